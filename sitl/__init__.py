@@ -1,0 +1,43 @@
+"""dodeca-sitl: software-in-the-loop simulator of a passenger coaxial dodeca-copter.
+
+The public Python API (see the README):
+
+    from sitl import load_params, Plant, hover_trim
+    params = load_params()                   # the default airframe, params/dodeca_pav.toml
+    plant = Plant(params)
+    trim = hover_trim(params)                # 12 hover speeds, paper rotor order
+    plant.reset((0, 0, -10), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v)
+    plant.step(trim.speed_rad_s)             # one physics tick
+    print(plant.state().pos_ned_m)
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .airframe import ARDUPILOT_MOTOR_OF_ROTOR, effectiveness_matrix, rotor_layout
+from .errors import InputError, ParamError, SitlError
+from .params import Params, load_params
+from .plant import FailureKind, Plant, PlantState, RotorFailure
+from .trim import Trim, hover_trim
+
+try:
+    __version__ = version("dodeca-sitl")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+source"
+
+__all__ = [
+    "ARDUPILOT_MOTOR_OF_ROTOR",
+    "FailureKind",
+    "InputError",
+    "ParamError",
+    "Params",
+    "Plant",
+    "PlantState",
+    "RotorFailure",
+    "SitlError",
+    "Trim",
+    "__version__",
+    "effectiveness_matrix",
+    "hover_trim",
+    "load_params",
+    "rotor_layout",
+]

@@ -1,0 +1,333 @@
+"""The plant's continuous dynamics: 12 DC motors with rotors, and the 6-DOF rigid body.
+
+`derivative(x, u, m)` is a pure function: no clock, randomness, I/O or globals. The fixed-step
+integrator `rk4_step` is separate. This module is the pure-Python reference kernel; a compiled
+kernel must agree with it (tests/unit/test_kernels.py).
+
+State x (flat list of 26 floats, the index map is `X_*` below):
+  pos_ned_m (3), vel_frd_m_s (3, body axes), q_body_to_ned (4, w first), rates_frd_rad_s (3),
+  motor_speed_rad_s (12, paper rotor order, always >= 0: the spin sense is the layout's),
+  charge_used_ah (1).
+
+Inputs u (`StepInputs`, held for the step: zero-order hold from the ESC and the battery):
+  motor_v (12, volts applied to each motor), mode (12, `DRIVE`, `FREEWHEEL` or `STUCK`),
+  thrust_scale (12, 1 = healthy), wind_ned_m_s (3), bus_v (battery terminal voltage).
+
+Models (paper equation numbers; corrections in paper-notes.md and airframe.md section 6):
+- Motor (eq. 25 with the propeller load): J w' = K i - b w - Q(w). The winding's L/R = 1.7 ms is
+  shorter than two 1 ms steps, so the current is quasi-static, i = (V - K w)/R, clipped to
+  +-current_limit (regenerative braking allowed). FREEWHEEL: i = 0 (spin-down on drag and
+  friction). STUCK: w' = 0, the motor supplies whatever torque that takes.
+- Rotor: T = eta_T (k_T w^2 - k_z w V_in), Q = eta_Q k_D w^2, with eta = 1 for an upper rotor;
+  a lower rotor's eta fade to 1 when its upper rotor slows below `wake_full_speed_ratio` of it.
+  In-plane (H) drag -k_d w v_perp at the hub, from the hub's air-relative velocity.
+- Rigid body (eq. 2), body axes: m (v' + w x v) = F, I w' + w x (I w + h_r) + h_r' = M, with the
+  rotors' angular momentum h_r = J sum(s_i w_i) z_b (gyroscopic and spin-up reaction terms that
+  the paper leaves out). F: gravity (eq. 12), thrust along -z_b (eq. 6 corrected), body drag
+  -1/2 rho CdA |v_a| v_a per axis, rotor H drag. Wind enters through the air-relative velocity.
+- Kinematics: p_ned' = R(q) v, q' = 1/2 q (x) (0, w).
+- Battery: charge_used' = I_bus / 3600, I_bus = sum(V_i i_i) / V_bus (an ideal ESC).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .airframe import N_ARMS, N_ROTORS, rotor_layout
+from .params import Params
+
+X_POS = 0
+X_VEL = 3
+X_QUAT = 6
+X_RATES = 10
+X_MOTOR = 13
+X_CHARGE = 25
+N_STATE = 26
+
+DRIVE = 0
+FREEWHEEL = 1
+STUCK = 2
+
+
+@dataclass(frozen=True, slots=True)
+class Model:
+    """Constants of the dynamics, derived once from `Params` (SI units)."""
+
+    mass_kg: float
+    gravity_m_s2: float
+    rho_kg_m3: float
+    half_rho_cda: tuple[float, float, float]
+    inertia: tuple[tuple[float, float, float], ...]
+    inertia_inv: tuple[tuple[float, float, float], ...]
+    rx: tuple[float, ...]
+    ry: tuple[float, ...]
+    rz: tuple[float, ...]
+    spin: tuple[float, ...]
+    rotors: tuple[tuple[int, float, float, float, float], ...]  # (index, x, y, z, spin)
+    k_t: float
+    k_d: float
+    eta_t: float
+    eta_q: float
+    wake_ratio: float
+    k_h: float
+    k_z: float
+    motor_k: float
+    motor_r: float
+    motor_b: float
+    rotor_j: float
+    current_limit_a: float
+    unlimited_battery: bool
+
+    @staticmethod
+    def from_params(p: Params) -> Model:
+        lay = rotor_layout(p)
+        inertia = p.inertia.matrix()
+        d = p.drag
+        half_rho = 0.5 * p.environment.air_density_kg_m3
+        return Model(
+            mass_kg=p.vehicle.mass_kg,
+            gravity_m_s2=p.environment.gravity_m_s2,
+            rho_kg_m3=p.environment.air_density_kg_m3,
+            half_rho_cda=(half_rho * d.cda_x_m2, half_rho * d.cda_y_m2, half_rho * d.cda_z_m2),
+            inertia=inertia,
+            inertia_inv=_inverse3(inertia),
+            rx=lay.x_m,
+            ry=lay.y_m,
+            rz=lay.z_m,
+            spin=tuple(float(s) for s in lay.spin),
+            rotors=tuple((i, lay.x_m[i], lay.y_m[i], lay.z_m[i], float(lay.spin[i])) for i in range(N_ROTORS)),
+            k_t=p.rotor.thrust_coeff_n_per_rad_s2,
+            k_d=p.rotor.torque_coeff_nm_per_rad_s2,
+            eta_t=p.coax.thrust_factor,
+            eta_q=p.coax.torque_factor,
+            wake_ratio=p.coax.wake_full_speed_ratio,
+            k_h=p.rotor.inplane_drag_n_per_m_s_rad_s,
+            k_z=p.rotor.inflow_n_per_m_s_rad_s,
+            motor_k=p.motor.torque_constant_nm_per_a,
+            motor_r=p.motor.resistance_ohm,
+            motor_b=p.motor.viscous_nm_s_per_rad,
+            rotor_j=p.motor.rotor_inertia_kg_m2,
+            current_limit_a=p.motor.current_limit_a,
+            unlimited_battery=p.battery.unlimited,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class StepInputs:
+    """What the plant's dynamics see during one step (held constant over it)."""
+
+    motor_v: tuple[float, ...]
+    mode: tuple[int, ...]
+    thrust_scale: tuple[float, ...]
+    wind_ned_m_s: tuple[float, float, float]
+    bus_v: float
+
+
+@dataclass(frozen=True, slots=True)
+class Outputs:
+    """Quantities derived from a state and its inputs (not integrated)."""
+
+    thrust_n: tuple[float, ...]
+    torque_nm: tuple[float, ...]
+    current_a: tuple[float, ...]
+    bus_current_a: float
+    force_frd_n: tuple[float, float, float]
+    moment_frd_nm: tuple[float, float, float]
+    accel_frd_m_s2: tuple[float, float, float]
+    specific_force_frd_m_s2: tuple[float, float, float]
+    rate_accel_frd_rad_s2: tuple[float, float, float]
+
+
+def derivative(x: list[float], u: StepInputs, m: Model) -> list[float]:
+    """dx/dt at state x with inputs u (see the module docstring for the layout)."""
+    return _evaluate(x, u, m, None)
+
+
+def outputs(x: list[float], u: StepInputs, m: Model) -> Outputs:
+    """Forces, moments, thrusts, currents and accelerations at state x with inputs u."""
+    sink: list[object] = []
+    _evaluate(x, u, m, sink)
+    return sink[0]  # type: ignore[return-value]
+
+
+def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None) -> list[float]:
+    (_pn, _pe, _pd, vu, vv, vw, qw, qx, qy, qz, p, q, r) = x[0:13]
+    w_rot = x[13:25]
+
+    # Rotation R = R_body_to_ned(q); columns are body axes in NED.
+    r00 = 1 - 2 * (qy * qy + qz * qz)
+    r01 = 2 * (qx * qy - qw * qz)
+    r02 = 2 * (qx * qz + qw * qy)
+    r10 = 2 * (qx * qy + qw * qz)
+    r11 = 1 - 2 * (qx * qx + qz * qz)
+    r12 = 2 * (qy * qz - qw * qx)
+    r20 = 2 * (qx * qz - qw * qy)
+    r21 = 2 * (qy * qz + qw * qx)
+    r22 = 1 - 2 * (qx * qx + qy * qy)
+
+    wn, we, wd = u.wind_ned_m_s
+    # Air-relative velocity in body axes: v - R^T wind.
+    au = vu - (r00 * wn + r10 * we + r20 * wd)
+    av = vv - (r01 * wn + r11 * we + r21 * wd)
+    aw = vw - (r02 * wn + r12 * we + r22 * wd)
+
+    k_t, k_d, k_h, k_z = m.k_t, m.k_d, m.k_h, m.k_z
+    mk, mr, mb, jr, ilim = m.motor_k, m.motor_r, m.motor_b, m.rotor_j, m.current_limit_a
+    eta_t_l, eta_q_l, wake_ratio = m.eta_t, m.eta_q, m.wake_ratio
+    volts, modes, scales = u.motor_v, u.mode, u.thrust_scale
+
+    fx = fy = fz = 0.0
+    mx = my = mz = 0.0
+    h_r = 0.0
+    power_w = 0.0
+    wdot = [0.0] * N_ROTORS
+    keep = sink is not None
+    thrusts = [0.0] * N_ROTORS
+    torques = [0.0] * N_ROTORS
+    currents = [0.0] * N_ROTORS
+
+    for i, xi, yi, zi, si in m.rotors:
+        w = w_rot[i]
+        # Hub air-relative velocity: v_a + omega x r_i (z: V_in = -hw, climbing = air from above).
+        hw = aw + p * yi - q * xi
+        if i < N_ARMS:
+            thrust = w * (k_t * w + k_z * hw)
+            torque = k_d * w * w
+        else:
+            w_up = w_rot[i - N_ARMS]
+            ref = wake_ratio * w
+            if w_up >= ref:
+                thrust = eta_t_l * w * (k_t * w + k_z * hw)
+                torque = eta_q_l * k_d * w * w
+            else:
+                s = (w_up / ref) ** 2
+                thrust = (1.0 - (1.0 - eta_t_l) * s) * w * (k_t * w + k_z * hw)
+                torque = (1.0 - (1.0 - eta_q_l) * s) * k_d * w * w
+        if thrust < 0.0:
+            thrust = 0.0
+        thrust *= scales[i]
+        mode = modes[i]
+        if mode == DRIVE:
+            v_i = volts[i]
+            cur = (v_i - mk * w) / mr
+            if cur > ilim:
+                cur = ilim
+            elif cur < -ilim:
+                cur = -ilim
+            acc = (mk * cur - mb * w - torque) / jr
+            power_w += v_i * cur
+        elif mode == FREEWHEEL:
+            cur = 0.0
+            acc = (-mb * w - torque) / jr
+        else:  # STUCK
+            cur = (torque + mb * w) / mk
+            acc = 0.0
+            power_w += (mk * w + mr * cur) * cur
+        wdot[i] = acc
+        # H (in-plane) drag at the hub, from the hub's in-plane air-relative velocity.
+        kw = k_h * w
+        hx = -kw * (au + q * zi - r * yi)
+        hy = -kw * (av + r * xi - p * zi)
+        fx += hx
+        fy += hy
+        fz -= thrust
+        # r_i x F_i with F_i = (hx, hy, -thrust), plus the reaction on the body of the rotor's
+        # drive, -s (J w' + Q) along z.
+        mx -= yi * thrust + zi * hy
+        my += zi * hx + xi * thrust
+        mz += xi * hy - yi * hx - si * (jr * acc + torque)
+        h_r += si * w
+        if keep:
+            thrusts[i] = thrust
+            torques[i] = torque
+            currents[i] = cur
+    h_r *= jr
+
+    # Body drag, quadratic per body axis.
+    c0, c1, c2 = m.half_rho_cda
+    fx -= c0 * abs(au) * au
+    fy -= c1 * abs(av) * av
+    fz -= c2 * abs(aw) * aw
+
+    mass = m.mass_kg
+    g = m.gravity_m_s2
+    # Translational: v' = F/m + R^T g - omega x v.
+    du = fx / mass + g * r20 - (q * vw - r * vv)
+    dv = fy / mass + g * r21 - (r * vu - p * vw)
+    dw = fz / mass + g * r22 - (p * vv - q * vu)
+
+    # Rotational: I omega' = M - omega x (I omega + h_r z).
+    (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = m.inertia
+    lx = i00 * p + i01 * q + i02 * r
+    ly = i10 * p + i11 * q + i12 * r
+    lz = i20 * p + i21 * q + i22 * r + h_r
+    tx = mx - (q * lz - r * ly)
+    ty = my - (r * lx - p * lz)
+    tz = mz - (p * ly - q * lx)
+    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = m.inertia_inv
+    dp = j00 * tx + j01 * ty + j02 * tz
+    dq = j10 * tx + j11 * ty + j12 * tz
+    dr = j20 * tx + j21 * ty + j22 * tz
+
+    bus_current = power_w / u.bus_v if u.bus_v > 0.0 else 0.0
+    if sink is not None:
+        sink.append(
+            Outputs(
+                thrust_n=tuple(thrusts),
+                torque_nm=tuple(torques),
+                current_a=tuple(currents),
+                bus_current_a=bus_current,
+                force_frd_n=(fx, fy, fz),
+                moment_frd_nm=(mx, my, mz),
+                accel_frd_m_s2=(du, dv, dw),
+                specific_force_frd_m_s2=(fx / mass, fy / mass, fz / mass),
+                rate_accel_frd_rad_s2=(dp, dq, dr),
+            )
+        )
+
+    return [
+        r00 * vu + r01 * vv + r02 * vw,
+        r10 * vu + r11 * vv + r12 * vw,
+        r20 * vu + r21 * vv + r22 * vw,
+        du,
+        dv,
+        dw,
+        0.5 * (-qx * p - qy * q - qz * r),
+        0.5 * (qw * p + qy * r - qz * q),
+        0.5 * (qw * q - qx * r + qz * p),
+        0.5 * (qw * r + qx * q - qy * p),
+        dp,
+        dq,
+        dr,
+        *wdot,
+        bus_current / 3600.0,  # counted even when unlimited: battery.state_of_charge ignores it then
+    ]
+
+
+def rk4_step(x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]:
+    """One classic fourth-order Runge-Kutta step of `derivative`, quaternion renormalised."""
+    h = 0.5 * dt_s
+    k1 = _evaluate(x, u, m, None)
+    k2 = _evaluate([a + h * b for a, b in zip(x, k1)], u, m, None)
+    k3 = _evaluate([a + h * b for a, b in zip(x, k2)], u, m, None)
+    k4 = _evaluate([a + dt_s * b for a, b in zip(x, k3)], u, m, None)
+    s = dt_s / 6.0
+    out = [a + s * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+    qw, qx, qy, qz = out[6:10]
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    out[6] = qw / n
+    out[7] = qx / n
+    out[8] = qy / n
+    out[9] = qz / n
+    return out
+
+
+def _inverse3(a: tuple[tuple[float, float, float], ...]) -> tuple[tuple[float, float, float], ...]:
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
+    det = a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+    return (
+        ((a11 * a22 - a12 * a21) / det, (a02 * a21 - a01 * a22) / det, (a01 * a12 - a02 * a11) / det),
+        ((a12 * a20 - a10 * a22) / det, (a00 * a22 - a02 * a20) / det, (a02 * a10 - a00 * a12) / det),
+        ((a10 * a21 - a11 * a20) / det, (a01 * a20 - a00 * a21) / det, (a00 * a11 - a01 * a10) / det),
+    )

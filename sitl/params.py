@@ -1,0 +1,382 @@
+"""Airframe and simulation parameters: typed frozen dataclasses loaded from `params/*.toml`.
+
+Every field declares its unit in its name and its admissible range in its metadata; the loader
+checks the file against the dataclasses (unknown, missing, wrongly typed, non-finite or
+out-of-range values) and raises `ParamError` naming the file, the key, the value and what was
+expected. A file may extend another with a top-level `extends = "base.toml"` (a deep merge: the
+child's tables override the base's key by key).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import typing
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import ParamError
+
+_INF = math.inf
+
+
+def _num(lo: float = -_INF, hi: float = _INF, *, lo_open: bool = False) -> Any:
+    """A numeric field in [lo, hi] (or (lo, hi] with lo_open)."""
+    return field(metadata={"lo": lo, "hi": hi, "lo_open": lo_open})
+
+
+def _choice(*choices: str) -> Any:
+    return field(metadata={"choices": choices})
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleParams:
+    name: str
+    mass_kg: float = _num(0.0, 1e5, lo_open=True)
+    hard_landing_speed_m_s: float = _num(0.0, 100.0, lo_open=True)
+
+
+@dataclass(frozen=True, slots=True)
+class InertiaParams:
+    """Inertia tensor about the CG in body FRD axes (products as +integrals of x y dm)."""
+
+    ixx_kg_m2: float = _num(0.0, 1e6, lo_open=True)
+    iyy_kg_m2: float = _num(0.0, 1e6, lo_open=True)
+    izz_kg_m2: float = _num(0.0, 1e6, lo_open=True)
+    ixy_kg_m2: float = _num(-1e6, 1e6)
+    ixz_kg_m2: float = _num(-1e6, 1e6)
+    iyz_kg_m2: float = _num(-1e6, 1e6)
+
+    def matrix(self) -> tuple[tuple[float, float, float], ...]:
+        """The 3x3 tensor [[Ixx, -Ixy, -Ixz], [-Ixy, Iyy, -Iyz], [-Ixz, -Iyz, Izz]] in kg m^2."""
+        return (
+            (self.ixx_kg_m2, -self.ixy_kg_m2, -self.ixz_kg_m2),
+            (-self.ixy_kg_m2, self.iyy_kg_m2, -self.iyz_kg_m2),
+            (-self.ixz_kg_m2, -self.iyz_kg_m2, self.izz_kg_m2),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class GeometryParams:
+    arm_length_m: float = _num(0.0, 100.0, lo_open=True)
+    upper_rotor_z_m: float = _num(-10.0, 10.0)
+    lower_rotor_z_m: float = _num(-10.0, 10.0)
+    rotor_diameter_m: float = _num(0.0, 20.0, lo_open=True)
+
+
+@dataclass(frozen=True, slots=True)
+class RotorParams:
+    thrust_coeff_n_per_rad_s2: float = _num(0.0, 100.0, lo_open=True)
+    torque_coeff_nm_per_rad_s2: float = _num(0.0, 100.0, lo_open=True)
+    max_speed_rad_s: float = _num(0.0, 1e4, lo_open=True)
+    inplane_drag_n_per_m_s_rad_s: float = _num(0.0, 100.0)
+    inflow_n_per_m_s_rad_s: float = _num(0.0, 100.0)
+
+
+@dataclass(frozen=True, slots=True)
+class CoaxParams:
+    thrust_factor: float = _num(0.0, 1.0, lo_open=True)
+    torque_factor: float = _num(0.0, 2.0, lo_open=True)
+    wake_full_speed_ratio: float = _num(0.0, 1.0, lo_open=True)
+
+
+@dataclass(frozen=True, slots=True)
+class MotorParams:
+    torque_constant_nm_per_a: float = _num(0.0, 100.0, lo_open=True)
+    resistance_ohm: float = _num(0.0, 100.0, lo_open=True)
+    inductance_h: float = _num(0.0, 1.0)
+    rotor_inertia_kg_m2: float = _num(0.0, 1e3, lo_open=True)
+    viscous_nm_s_per_rad: float = _num(0.0, 100.0)
+    current_limit_a: float = _num(0.0, 1e5, lo_open=True)
+    spin_down: str = _choice("freewheel")
+
+
+@dataclass(frozen=True, slots=True)
+class EscGains:
+    """Speed PID of eq. 26: volts per rad/s of error, per rad of integrated error, per rad/s^2."""
+
+    kp_v_per_rad_s: float = _num(0.0, 1e4)
+    ki_v_per_rad: float = _num(0.0, 1e6)
+    kd_v_s_per_rad: float = _num(0.0, 1e3)
+
+
+@dataclass(frozen=True, slots=True)
+class EscParams:
+    gain_set: str
+    gains: dict[str, EscGains]
+
+    def active(self) -> EscGains:
+        return self.gains[self.gain_set]
+
+
+@dataclass(frozen=True, slots=True)
+class BatteryParams:
+    cells_series: int = _num(1, 1000)
+    capacity_ah: float = _num(0.0, 1e5, lo_open=True)
+    internal_resistance_ohm: float = _num(0.0, 10.0)
+    initial_soc: float = _num(0.0, 1.0)
+    unlimited: bool
+    ocv_soc: tuple[float, ...] = _num(0.0, 1.0)
+    ocv_cell_v: tuple[float, ...] = _num(0.0, 10.0, lo_open=True)
+
+
+@dataclass(frozen=True, slots=True)
+class DragParams:
+    cda_x_m2: float = _num(0.0, 1e3)
+    cda_y_m2: float = _num(0.0, 1e3)
+    cda_z_m2: float = _num(0.0, 1e3)
+
+
+@dataclass(frozen=True, slots=True)
+class EnvironmentParams:
+    air_density_kg_m3: float = _num(0.0, 10.0)
+    gravity_m_s2: float = _num(0.0, 100.0)
+
+
+@dataclass(frozen=True, slots=True)
+class HomeParams:
+    lat_deg: float = _num(-90.0, 90.0)
+    lon_deg: float = _num(-180.0, 180.0)
+    alt_m: float = _num(-1000.0, 10000.0)
+    heading_deg: float = _num(-360.0, 360.0)
+
+
+@dataclass(frozen=True, slots=True)
+class RatesParams:
+    physics_hz: int = _num(1, 1_000_000)
+    autopilot_hz: int = _num(1, 1_000_000)
+    position_hz: int = _num(1, 1_000_000)
+
+    def ticks(self, hz: int) -> int:
+        """Physics ticks per period of a loop at `hz` (the loader checks that it divides)."""
+        return self.physics_hz // hz
+
+    @property
+    def dt_us(self) -> int:
+        """Physics step in integer microseconds."""
+        return 1_000_000 // self.physics_hz
+
+
+@dataclass(frozen=True, slots=True)
+class Params:
+    """All the parameters of one airframe; `source` is the file it was loaded from."""
+
+    vehicle: VehicleParams
+    inertia: InertiaParams
+    geometry: GeometryParams
+    rotor: RotorParams
+    coax: CoaxParams
+    motor: MotorParams
+    esc: EscParams
+    battery: BatteryParams
+    drag: DragParams
+    environment: EnvironmentParams
+    home: HomeParams
+    rates: RatesParams
+    source: str = ""
+
+
+def default_params_path() -> Path:
+    """The default airframe, `params/dodeca_pav.toml`, wherever the package is installed."""
+    return default_params_dir() / "dodeca_pav.toml"
+
+
+def default_params_dir() -> Path:
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "_params", here.parent / "params"):
+        if (candidate / "dodeca_pav.toml").is_file():
+            return candidate
+    raise ParamError(str(here / "_params"), "<file>", None, "the packaged default airframe")
+
+
+def load_params(path: str | Path | None = None) -> Params:
+    """Load and validate a parameter file (default: the packaged `dodeca_pav.toml`)."""
+    file = Path(path) if path is not None else default_params_path()
+    table = _read_with_extends(file, ())
+    table.pop("extends", None)
+    params = _build(Params, table, str(file), "", skip={"source"})
+    params = _replace_source(params, str(file))
+    _check_cross(params, str(file))
+    return params
+
+
+def params_to_dict(params: Params) -> dict[str, Any]:
+    """The parameter set as nested plain data (TOML- and JSON-friendly), `source` left out."""
+
+    def conv(obj: Any) -> Any:
+        if is_dataclass(obj):
+            return {f.name: conv(getattr(obj, f.name)) for f in fields(obj) if f.name != "source"}
+        if isinstance(obj, dict):
+            return {k: conv(v) for k, v in obj.items()}
+        if isinstance(obj, tuple):
+            return [conv(v) for v in obj]
+        return obj
+
+    return conv(params)  # type: ignore[no-any-return]
+
+
+def params_from_dict(table: dict[str, Any], source: str = "<dict>") -> Params:
+    """Inverse of `params_to_dict`, with the same validation as `load_params`."""
+    params = _build(Params, dict(table), source, "", skip={"source"})
+    params = _replace_source(params, source)
+    _check_cross(params, source)
+    return params
+
+
+# --- loading -------------------------------------------------------------------------------
+
+
+def _read_with_extends(file: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
+    name = str(file)
+    try:
+        with open(file, "rb") as fh:
+            table = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParamError(name, "<file>", name, "an existing parameter file") from None
+    except IsADirectoryError:
+        raise ParamError(name, "<file>", name, "a file, not a directory") from None
+    except OSError as exc:
+        raise ParamError(name, "<file>", name, f"a readable file ({exc.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ParamError(name, "<toml>", str(exc), "valid TOML") from None
+    base_name = table.get("extends")
+    if base_name is None:
+        return table
+    if not isinstance(base_name, str) or not base_name:
+        raise ParamError(name, "extends", base_name, "the name of a base parameter file")
+    base_file = (file.parent / base_name).resolve()
+    if base_file in chain or base_file == file.resolve():
+        raise ParamError(name, "extends", base_name, "a base file that does not extend itself")
+    base = _read_with_extends(base_file, chain + (file.resolve(),))
+    base.pop("extends", None)
+    return _deep_merge(base, table)
+
+
+def _deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _replace_source(params: Params, source: str) -> Params:
+    values = {f.name: getattr(params, f.name) for f in fields(params)}
+    values["source"] = source
+    return Params(**values)
+
+
+def _build(cls: type, table: Any, file: str, prefix: str, skip: frozenset[str] | set[str] = frozenset()) -> Any:
+    where = prefix.rstrip(".") or "<top level>"
+    if not isinstance(table, dict):
+        raise ParamError(file, where, table, f"a table of {cls.__name__} keys")
+    hints = typing.get_type_hints(cls)
+    flds = [f for f in fields(cls) if f.name not in skip]
+    known = {f.name for f in flds}
+    for key, value in table.items():
+        if key not in known:
+            raise ParamError(file, prefix + key, value, f"one of the known keys {sorted(known)}")
+    values: dict[str, Any] = {}
+    for f in flds:
+        key = prefix + f.name
+        if f.name not in table:
+            if f.default is not MISSING:
+                values[f.name] = f.default
+                continue
+            raise ParamError(file, key, None, "a value (the key is missing)")
+        values[f.name] = _convert(hints[f.name], table[f.name], f.metadata, file, key)
+    return cls(**values)
+
+
+def _convert(typ: Any, value: Any, meta: Any, file: str, key: str) -> Any:
+    origin = typing.get_origin(typ)
+    if is_dataclass(typ):
+        return _build(typ, value, file, key + ".")
+    if origin is dict:
+        _, inner = typing.get_args(typ)
+        if not isinstance(value, dict) or not value:
+            raise ParamError(file, key, value, "a table of named sub-tables")
+        return {name: _convert(inner, sub, {}, file, f"{key}.{name}") for name, sub in value.items()}
+    if origin is tuple:
+        (inner, _) = typing.get_args(typ)
+        if not isinstance(value, list) or not value:
+            raise ParamError(file, key, value, "a non-empty array of numbers")
+        return tuple(_convert(inner, v, meta, file, f"{key}[{i}]") for i, v in enumerate(value))
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ParamError(file, key, value, "true or false")
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise ParamError(file, key, value, "a string")
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            raise ParamError(file, key, value, f"one of {list(choices)}")
+        return value
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ParamError(file, key, value, "an integer")
+        _check_range(float(value), meta, file, key, value)
+        return value
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParamError(file, key, value, "a number")
+        number = float(value)
+        if not math.isfinite(number):
+            raise ParamError(file, key, value, "a finite number")
+        _check_range(number, meta, file, key, value)
+        return number
+    raise TypeError(f"unsupported parameter type {typ!r} for {key}")  # a programming error
+
+
+def _check_range(number: float, meta: Any, file: str, key: str, value: Any) -> None:
+    lo = meta.get("lo", -_INF)
+    hi = meta.get("hi", _INF)
+    lo_open = meta.get("lo_open", False)
+    below = number <= lo if lo_open else number < lo
+    if below or number > hi:
+        left = "(" if lo_open else "["
+        raise ParamError(file, key, value, f"a value in {left}{lo:g}, {hi:g}]")
+
+
+def _check_cross(p: Params, file: str) -> None:
+    """Checks that involve more than one key."""
+    inertia = p.inertia.matrix()
+    if not _positive_definite(inertia):
+        raise ParamError(file, "inertia", inertia, "a positive definite inertia tensor")
+    rates = p.rates
+    for name in ("autopilot_hz", "position_hz"):
+        hz = getattr(rates, name)
+        if hz > rates.physics_hz or rates.physics_hz % hz:
+            raise ParamError(
+                file, f"rates.{name}", hz, f"a rate that divides physics_hz = {rates.physics_hz} into whole ticks"
+            )
+    if rates.autopilot_hz % rates.position_hz:
+        raise ParamError(
+            file, "rates.position_hz", rates.position_hz, f"a rate that divides autopilot_hz = {rates.autopilot_hz}"
+        )
+    if 1_000_000 % rates.physics_hz:
+        raise ParamError(file, "rates.physics_hz", rates.physics_hz, "a rate that divides 1 s into whole microseconds")
+    b = p.battery
+    if len(b.ocv_soc) != len(b.ocv_cell_v) or len(b.ocv_soc) < 2:
+        raise ParamError(file, "battery.ocv_cell_v", list(b.ocv_cell_v), f"{len(b.ocv_soc)} voltages, one per ocv_soc entry")
+    if any(b2 <= b1 for b1, b2 in zip(b.ocv_soc, b.ocv_soc[1:], strict=False)):
+        raise ParamError(file, "battery.ocv_soc", list(b.ocv_soc), "strictly ascending states of charge")
+    if any(v2 < v1 for v1, v2 in zip(b.ocv_cell_v, b.ocv_cell_v[1:], strict=False)):
+        raise ParamError(file, "battery.ocv_cell_v", list(b.ocv_cell_v), "voltages that do not fall as charge rises")
+    if p.esc.gain_set not in p.esc.gains:
+        raise ParamError(file, "esc.gain_set", p.esc.gain_set, f"one of the gain sets {sorted(p.esc.gains)}")
+
+
+def _positive_definite(m: tuple[tuple[float, float, float], ...]) -> bool:
+    # Sylvester's criterion on the symmetric 3x3 tensor.
+    a, b, c = m[0]
+    _, e, f = m[1]
+    i = m[2][2]
+    d1 = a
+    d2 = a * e - b * b
+    d3 = a * (e * i - f * f) - b * (b * i - f * c) + c * (b * f - e * c)
+    return d1 > 0 and d2 > 0 and d3 > 0

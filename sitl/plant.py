@@ -1,0 +1,311 @@
+"""The plant: 12 ESC speed loops, motors, rotors, battery, rigid body and ground, on one tick.
+
+`Plant.step()` advances one physics tick (`rates.physics_hz`) with explicit inputs: 12 speed
+commands, optionally rotor failures and the wind. It knows nothing of wall time, sockets or
+files. The ESC loops and the battery voltage are sampled at the start of each tick and held
+over it (zero-order hold); the continuous part is one RK4 step of `dynamics.derivative`.
+
+Ground contact is a constraint, not a spring: flat ground at z_ned = 0 under the CG reference.
+On the ground the vehicle is held (no sinking, bouncing or sliding) until the forces would lift
+it; touching down (crossing z = 0 downwards) stops it, levels it about its heading and reports
+the touchdown speed; above `vehicle.hard_landing_speed_m_s` that is a hard landing.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from . import dynamics
+from .airframe import N_ROTORS
+from .battery import state_of_charge, terminal_voltage_v
+from .dynamics import N_STATE, X_CHARGE, X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL, Model, StepInputs
+from .errors import InputError
+from .esc import EscBank
+from .params import Params
+from .rotations import euler_to_quat, quat_to_dcm, quat_to_euler
+
+
+class FailureKind(enum.Enum):
+    """How a rotor has failed (a plant input; the autopilot is not told)."""
+
+    NONE = "none"
+    STOPPED = "stopped"  # no drive: spins down on its own drag and friction
+    STUCK = "stuck"  # keeps the speed it had when it failed (or `value` rad/s)
+    THRUST_LOSS = "thrust_loss"  # produces (1 - value) of its thrust, value in 0..1
+
+
+@dataclass(frozen=True, slots=True)
+class RotorFailure:
+    kind: FailureKind = FailureKind.NONE
+    value: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.value is not None and not math.isfinite(self.value):
+            raise InputError(f"rotor failure value {self.value!r}: expected a finite number")
+        if self.kind is FailureKind.THRUST_LOSS and not (self.value is not None and 0.0 <= self.value <= 1.0):
+            raise InputError(f"thrust loss {self.value!r}: expected a fraction in [0, 1]")
+        if self.kind is FailureKind.STUCK and self.value is not None and self.value < 0.0:
+            raise InputError(f"stuck speed {self.value!r}: expected >= 0 rad/s")
+
+
+HEALTHY = RotorFailure()
+
+
+@dataclass(frozen=True, slots=True)
+class PlantEvent:
+    """Something the plant did that the rest of the simulator should hear about."""
+
+    time_us: int
+    kind: str  # "touchdown", "hard_landing", "liftoff"
+    value: float = 0.0  # touchdown: the vertical speed at contact (m/s, down positive)
+
+
+@dataclass(frozen=True, slots=True)
+class PlantState:
+    """A snapshot of the plant. Frames: NED world, FRD body; q is w-first, body to NED."""
+
+    time_us: int
+    pos_ned_m: tuple[float, float, float]
+    vel_ned_m_s: tuple[float, float, float]
+    vel_frd_m_s: tuple[float, float, float]
+    q_body_to_ned: tuple[float, float, float, float]
+    euler_rad: tuple[float, float, float]  # ZYX: roll, pitch, yaw
+    rates_frd_rad_s: tuple[float, float, float]
+    accel_ned_m_s2: tuple[float, float, float]  # kinematic acceleration of the CG
+    specific_force_frd_m_s2: tuple[float, float, float]  # what an accelerometer reads
+    motor_speed_rad_s: tuple[float, ...]
+    motor_current_a: tuple[float, ...]
+    motor_voltage_v: tuple[float, ...]
+    rotor_thrust_n: tuple[float, ...]
+    battery_v: float
+    battery_a: float
+    battery_soc: float
+    charge_used_ah: float
+    landed: bool
+
+
+class Kernel(Protocol):
+    def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]: ...
+
+
+class PythonKernel:
+    """The pure-Python reference kernel (dynamics.rk4_step)."""
+
+    name = "python"
+
+    def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]:
+        return dynamics.rk4_step(x, u, m, dt_s)
+
+
+@dataclass(slots=True)
+class _Held:
+    failures: tuple[RotorFailure, ...] = (HEALTHY,) * N_ROTORS
+    wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    stuck_speed: list[float] = field(default_factory=lambda: [0.0] * N_ROTORS)
+
+
+class Plant:
+    """The vehicle's physics. Create with `Plant(params)`; it starts landed at home, motors still."""
+
+    def __init__(self, params: Params, kernel: Kernel | None = None) -> None:
+        self.params = params
+        self.model = Model.from_params(params)
+        self.kernel: Kernel = kernel if kernel is not None else PythonKernel()
+        self.dt_us = params.rates.dt_us
+        self.dt_s = self.dt_us * 1e-6
+        self.max_speed = params.rotor.max_speed_rad_s
+        self.esc = EscBank(params.esc.active(), self.dt_s, params.motor)
+        self.tick = 0
+        self.x: list[float] = [0.0] * N_STATE
+        self.x[X_QUAT] = 1.0
+        self.landed = True
+        self.bus_current_a = 0.0
+        self.bus_v = terminal_voltage_v(params.battery, params.battery.initial_soc, 0.0)
+        self.last_volts: list[float] = [0.0] * N_ROTORS
+        self.events: list[PlantEvent] = []
+        self._held = _Held()
+        self._modes = [dynamics.DRIVE] * N_ROTORS
+        self._scales = [1.0] * N_ROTORS
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    def set_failures(self, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
+        """Set the failure of each rotor (12 entries, paper order); takes effect next tick."""
+        if len(failures) != N_ROTORS:
+            raise InputError(f"{len(failures)} rotor failures: expected {N_ROTORS}")
+        for i, f in enumerate(failures):
+            old = self._held.failures[i]
+            if f.kind is FailureKind.STUCK and (old.kind is not FailureKind.STUCK or old.value != f.value):
+                self._held.stuck_speed[i] = self.x[X_MOTOR + i] if f.value is None else min(f.value, self.max_speed)
+            self._modes[i] = {
+                FailureKind.STOPPED: dynamics.FREEWHEEL,
+                FailureKind.STUCK: dynamics.STUCK,
+            }.get(f.kind, dynamics.DRIVE)
+            self._scales[i] = 1.0 - f.value if f.kind is FailureKind.THRUST_LOSS and f.value is not None else 1.0
+        self._held.failures = tuple(failures)
+
+    @property
+    def failures(self) -> tuple[RotorFailure, ...]:
+        return self._held.failures
+
+    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
+        """Set the air's velocity in NED (m/s; the direction the air moves to)."""
+        if len(wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in wind_ned_m_s):
+            raise InputError(f"wind {wind_ned_m_s!r}: expected 3 finite NED components in m/s")
+        self._held.wind_ned_m_s = (float(wind_ned_m_s[0]), float(wind_ned_m_s[1]), float(wind_ned_m_s[2]))
+
+    # --- stepping --------------------------------------------------------------------------
+
+    def step(self, speed_cmd_rad_s: list[float] | tuple[float, ...]) -> None:
+        """Advance one physics tick with the 12 ESC speed commands (rad/s, clipped to 0..max)."""
+        if len(speed_cmd_rad_s) != N_ROTORS:
+            raise InputError(f"{len(speed_cmd_rad_s)} speed commands: expected {N_ROTORS}")
+        wmax = self.max_speed
+        cmd = [0.0] * N_ROTORS
+        for i, c in enumerate(speed_cmd_rad_s):
+            if not (c == c) or c in (math.inf, -math.inf):
+                raise InputError(f"speed command {i + 1} = {c!r}: expected a finite number")
+            cmd[i] = 0.0 if c < 0.0 else (wmax if c > wmax else float(c))
+        self.step_unchecked(cmd)
+
+    def step_unchecked(self, cmd: list[float]) -> None:
+        """`step` for commands already known to be 12 finite values in 0..max (the fast path)."""
+        x = self.x
+        b = self.params.battery
+        soc = state_of_charge(b, x[X_CHARGE])
+        bus_v = terminal_voltage_v(b, soc, self.bus_current_a)
+        self.bus_v = bus_v
+        volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
+        self.last_volts = volts
+        held = self._held
+        u = StepInputs(volts, tuple(self._modes), tuple(self._scales), held.wind_ned_m_s, bus_v)
+        if self.landed and not self._would_lift(u):
+            new = self.kernel.rk4_step(x, u, self.model, self.dt_s)
+            new[0:13] = x[0:13]  # held by the ground: only motors and battery move
+        else:
+            if self.landed:
+                self.landed = False
+                self.events.append(PlantEvent(self.time_us, "liftoff"))
+            new = self.kernel.rk4_step(x, u, self.model, self.dt_s)
+            if new[X_POS + 2] > 0.0:
+                self._touch_down(new)
+        for i in range(N_ROTORS):
+            if self._modes[i] == dynamics.STUCK:
+                new[X_MOTOR + i] = held.stuck_speed[i]
+            elif new[X_MOTOR + i] < 0.0:
+                new[X_MOTOR + i] = 0.0
+        self.bus_current_a = (new[X_CHARGE] - x[X_CHARGE]) * 3600.0 / self.dt_s
+        self.x = new
+        self.tick += 1
+
+    def _would_lift(self, u: StepInputs) -> bool:
+        d = dynamics.derivative(self.x, u, self.model)
+        r = quat_to_dcm(tuple(self.x[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
+        a_down = r[2][0] * d[X_VEL] + r[2][1] * d[X_VEL + 1] + r[2][2] * d[X_VEL + 2]
+        return a_down < 0.0
+
+    def _touch_down(self, new: list[float]) -> None:
+        r = quat_to_dcm(tuple(new[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
+        v = new[X_VEL : X_VEL + 3]
+        v_down = r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2]
+        _, _, yaw = quat_to_euler(tuple(new[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
+        new[X_POS + 2] = 0.0
+        new[X_VEL : X_VEL + 3] = [0.0, 0.0, 0.0]
+        new[X_RATES : X_RATES + 3] = [0.0, 0.0, 0.0]
+        new[X_QUAT : X_QUAT + 4] = list(euler_to_quat(0.0, 0.0, yaw))
+        self.landed = True
+        t = self.time_us + self.dt_us
+        self.events.append(PlantEvent(t, "touchdown", v_down))
+        if v_down > self.params.vehicle.hard_landing_speed_m_s:
+            self.events.append(PlantEvent(t, "hard_landing", v_down))
+
+    def drain_events(self) -> list[PlantEvent]:
+        out, self.events = self.events, []
+        return out
+
+    # --- state -----------------------------------------------------------------------------
+
+    @property
+    def time_us(self) -> int:
+        return self.tick * self.dt_us
+
+    def reset(
+        self,
+        pos_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        euler_rad: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        vel_frd_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        rates_frd_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        motor_speed_rad_s: tuple[float, ...] | None = None,
+        motor_voltage_v: tuple[float, ...] | None = None,
+    ) -> None:
+        """Put the plant in a given state (landed if at or below z = 0 and at rest)."""
+        vals = [*pos_ned_m, *euler_rad, *vel_frd_m_s, *rates_frd_rad_s]
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(f"reset state {vals!r}: expected finite values")
+        x = [0.0] * N_STATE
+        x[X_POS : X_POS + 3] = [float(v) for v in pos_ned_m]
+        x[X_VEL : X_VEL + 3] = [float(v) for v in vel_frd_m_s]
+        x[X_QUAT : X_QUAT + 4] = list(euler_to_quat(*euler_rad))
+        x[X_RATES : X_RATES + 3] = [float(v) for v in rates_frd_rad_s]
+        speeds = [0.0] * N_ROTORS if motor_speed_rad_s is None else [float(w) for w in motor_speed_rad_s]
+        x[X_MOTOR : X_MOTOR + N_ROTORS] = speeds
+        self.x = x
+        self.landed = pos_ned_m[2] >= 0.0
+        if self.landed:
+            x[X_POS + 2] = 0.0
+        volts = [0.0] * N_ROTORS if motor_voltage_v is None else list(motor_voltage_v)
+        self.esc.preset(speeds, volts)
+        self.bus_current_a = 0.0
+        self.events = []
+
+    def state(self) -> PlantState:
+        """The full snapshot (costs one derivative evaluation: call it at the logging rate)."""
+        x = self.x
+        q = (x[6], x[7], x[8], x[9])
+        u = StepInputs(
+            tuple(self.last_volts), tuple(self._modes), tuple(self._scales), self._held.wind_ned_m_s, self.bus_v
+        )
+        out = dynamics.outputs(x, u, self.model)
+        r = quat_to_dcm(q)
+        vb = (x[3], x[4], x[5])
+        vel_ned = tuple(r[k][0] * vb[0] + r[k][1] * vb[1] + r[k][2] * vb[2] for k in range(3))
+        if self.landed:
+            acc_ned = (0.0, 0.0, 0.0)
+            g = self.model.gravity_m_s2
+            sf = (-g * r[2][0], -g * r[2][1], -g * r[2][2])
+        else:
+            # d/dt(R v) = R (v' + omega x v)
+            p, qq, rr = x[10], x[11], x[12]
+            a = out.accel_frd_m_s2
+            ab = (a[0] + qq * vb[2] - rr * vb[1], a[1] + rr * vb[0] - p * vb[2], a[2] + p * vb[1] - qq * vb[0])
+            acc_ned = tuple(r[k][0] * ab[0] + r[k][1] * ab[1] + r[k][2] * ab[2] for k in range(3))
+            sf = out.specific_force_frd_m_s2
+        return PlantState(
+            time_us=self.time_us,
+            pos_ned_m=(x[0], x[1], x[2]),
+            vel_ned_m_s=vel_ned,  # type: ignore[arg-type]
+            vel_frd_m_s=vb,
+            q_body_to_ned=q,
+            euler_rad=quat_to_euler(q),
+            rates_frd_rad_s=(x[10], x[11], x[12]),
+            accel_ned_m_s2=acc_ned,  # type: ignore[arg-type]
+            specific_force_frd_m_s2=sf,
+            motor_speed_rad_s=tuple(x[X_MOTOR : X_MOTOR + N_ROTORS]),
+            motor_current_a=out.current_a,
+            motor_voltage_v=tuple(self.last_volts),
+            rotor_thrust_n=out.thrust_n,
+            battery_v=self.bus_v,
+            battery_a=self.bus_current_a,
+            battery_soc=state_of_charge(self.params.battery, x[X_CHARGE]),
+            charge_used_ah=x[X_CHARGE],
+            landed=self.landed,
+        )
+
+    def step_inputs_now(self) -> StepInputs:
+        """The inputs the dynamics would see for the current held state (for analysis)."""
+        return StepInputs(
+            tuple(self.last_volts), tuple(self._modes), tuple(self._scales), self._held.wind_ned_m_s, self.bus_v
+        )
