@@ -22,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from sitl.inputs import Command, CommandResult, Severity
+from sitl.inputs import Command, CommandResult, PilotInput, Severity
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +80,10 @@ class Context(Protocol):
 
     def apply(self, cmd: Command) -> CommandResult:
         """Hand a typed input to the vehicle at the current tick (recorded); return its answer."""
+        ...
+
+    def set_pilot(self, pilot: PilotInput | None, source: str) -> None:
+        """Hand the pilot input in effect to the vehicle (recorded); source "manual_control" or "rc"."""
         ...
 
 

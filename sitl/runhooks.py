@@ -1,0 +1,52 @@
+"""Hooks through which the runner tells observers (the MCAP recorder) what happens in a run.
+
+The runner (`mavlink_bridge`) calls these; `sitl.recorder` implements them. Every typed input
+that reaches the vehicle goes through `on_input` with the tick at which it was applied, including
+what the bridge decides on its own (an override expiring, a heartbeat lost, a mission upload
+completed, a parameter changed), so that a run can be re-simulated from its log.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+
+class RunHooks(Protocol):
+    def on_start(self, vehicle: Any, argv: list[str], seed: int) -> None:
+        """Before the first tick: the vehicle (its params, parameter table), the command line, the seed."""
+        ...
+
+    def on_input(self, tick: int, item: Any, result: Any = None) -> None:
+        """A typed input (sitl.inputs record, or PilotInput / None for the pilot) applied at `tick`."""
+        ...
+
+    def on_mavlink(self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> None:
+        """A MAVLink message in ("in") or out ("out"): raw bytes, the decoded pymavlink message, peer address."""
+        ...
+
+    def on_tick(self, vehicle: Any) -> None:
+        """After every physics step; the observer decides what is due (state at its rate, digests)."""
+        ...
+
+    def on_close(self) -> None:
+        """The run ends (normal exit, SIGINT or SIGTERM): flush and close."""
+        ...
+
+
+class NoHooks:
+    """Observes nothing."""
+
+    def on_start(self, vehicle: Any, argv: list[str], seed: int) -> None:
+        pass
+
+    def on_input(self, tick: int, item: Any, result: Any = None) -> None:
+        pass
+
+    def on_mavlink(self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> None:
+        pass
+
+    def on_tick(self, vehicle: Any) -> None:
+        pass
+
+    def on_close(self) -> None:
+        pass
