@@ -15,7 +15,10 @@ class ParamError(SitlError):
         self.key = key
         self.value = value
         self.expected = expected
-        super().__init__(f"{file}: {key} = {value!r}: expected {expected}")
+        shown = repr(value)
+        if len(shown) > 80:
+            shown = shown[:77] + "..."
+        super().__init__(f"{file}: {key} = {shown}: expected {expected}")
 
 
 class InputError(SitlError):

@@ -319,12 +319,17 @@ def _convert(typ: Any, value: Any, meta: Any, file: str, key: str) -> Any:
     if typ is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ParamError(file, key, value, "an integer")
+        if abs(value) > 2**53:
+            raise ParamError(file, key, value, "an integer of a sensible size")
         _check_range(float(value), meta, file, key, value)
         return value
     if typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParamError(file, key, value, "a number")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            raise ParamError(file, key, value, "a finite number") from None
         if not math.isfinite(number):
             raise ParamError(file, key, value, "a finite number")
         _check_range(number, meta, file, key, value)
