@@ -65,6 +65,8 @@ class Model:
     rz: tuple[float, ...]
     spin: tuple[float, ...]
     rotors: tuple[tuple[int, float, float, float, float], ...]  # (index, x, y, z, spin)
+    # per arm: (upper rotor index, x, y, x^2 + y^2, z_upper, z_lower, z_upper^2, z_lower^2)
+    arms: tuple[tuple[int, float, float, float, float, float, float, float], ...]
     k_t: float
     k_d: float
     eta_t: float
@@ -97,6 +99,11 @@ class Model:
             rz=lay.z_m,
             spin=tuple(float(s) for s in lay.spin),
             rotors=tuple((i, lay.x_m[i], lay.y_m[i], lay.z_m[i], float(lay.spin[i])) for i in range(N_ROTORS)),
+            arms=tuple(
+                (j, lay.x_m[j], lay.y_m[j], lay.x_m[j] ** 2 + lay.y_m[j] ** 2, lay.z_m[j], lay.z_m[j + N_ARMS],
+                 lay.z_m[j] ** 2, lay.z_m[j + N_ARMS] ** 2)
+                for j in range(N_ARMS)
+            ),
             k_t=p.rotor.thrust_coeff_n_per_rad_s2,
             k_d=p.rotor.torque_coeff_nm_per_rad_s2,
             eta_t=p.coax.thrust_factor,
@@ -168,81 +175,106 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
 
     wn, we, wd = u.wind_ned_m_s
     # Air-relative velocity in body axes: v - R^T wind.
-    au = vu - (r00 * wn + r10 * we + r20 * wd)
-    av = vv - (r01 * wn + r11 * we + r21 * wd)
-    aw = vw - (r02 * wn + r12 * we + r22 * wd)
+    if wn or we or wd:
+        au = vu - (r00 * wn + r10 * we + r20 * wd)
+        av = vv - (r01 * wn + r11 * we + r21 * wd)
+        aw = vw - (r02 * wn + r12 * we + r22 * wd)
+    else:
+        au, av, aw = vu, vv, vw
 
-    k_t, k_d, k_h, k_z = m.k_t, m.k_d, m.k_h, m.k_z
-    mk, mr, mb, jr, ilim = m.motor_k, m.motor_r, m.motor_b, m.rotor_j, m.current_limit_a
+    k_t, k_d, k_z = m.k_t, m.k_d, m.k_z
     eta_t_l, eta_q_l, wake_ratio = m.eta_t, m.eta_q, m.wake_ratio
+    mk, mr, mb, jr, ilim = m.motor_k, m.motor_r, m.motor_b, m.rotor_j, m.current_limit_a
     volts, modes, scales = u.motor_v, u.mode, u.thrust_scale
-
-    fx = fy = fz = 0.0
-    mx = my = mz = 0.0
-    h_r = 0.0
-    power_w = 0.0
     wdot = [0.0] * N_ROTORS
     keep = sink is not None
-    thrusts = [0.0] * N_ROTORS
-    torques = [0.0] * N_ROTORS
-    currents = [0.0] * N_ROTORS
+    if keep:
+        thrusts = [0.0] * N_ROTORS
+        torques = [0.0] * N_ROTORS
+        currents = [0.0] * N_ROTORS
 
-    for i, xi, yi, zi, si in m.rotors:
-        w = w_rot[i]
-        # Hub air-relative velocity: v_a + omega x r_i (z: V_in = -hw, climbing = air from above).
-        hw = aw + p * yi - q * xi
-        if i < N_ARMS:
-            thrust = w * (k_t * w + k_z * hw)
-            torque = k_d * w * w
+    # One arm (a coaxial pair: upper rotor j, CW, spin +1; lower j+6, CCW, spin -1) at a time:
+    # both hubs of an arm share x, y and so the axial inflow. The H (in-plane) drag
+    # -k_h w_i (v_a + omega x r_i)_xy is linear in w_i, so its force and moment are sums of w_i
+    # times hub geometry (s_*), taken here and resolved after the loop.
+    fz = mx = my = mz = 0.0
+    h_r = 0.0
+    power_w = 0.0
+    s_w = s_wx = s_wy = s_wz = s_wxz = s_wyz = s_wzz = s_wrr = 0.0
+    for j, xj, yj, rrj, zu, zl, zu2, zl2 in m.arms:
+        k = j + N_ARMS
+        wu = w_rot[j]
+        wl = w_rot[k]
+        hw = aw + p * yj - q * xj  # hub axial air speed, V_in = -hw (climbing: air from above)
+        tu = wu * (k_t * wu + k_z * hw)
+        qu = k_d * wu * wu
+        tl = wl * (k_t * wl + k_z * hw)
+        ql = k_d * wl * wl
+        # The lower rotor works in the upper's wake, fully unless the upper slows below the ratio.
+        ref = wake_ratio * wl
+        if wu >= ref:
+            tl *= eta_t_l
+            ql *= eta_q_l
         else:
-            w_up = w_rot[i - N_ARMS]
-            ref = wake_ratio * w
-            if w_up >= ref:
-                thrust = eta_t_l * w * (k_t * w + k_z * hw)
-                torque = eta_q_l * k_d * w * w
-            else:
-                s = (w_up / ref) ** 2
-                thrust = (1.0 - (1.0 - eta_t_l) * s) * w * (k_t * w + k_z * hw)
-                torque = (1.0 - (1.0 - eta_q_l) * s) * k_d * w * w
-        if thrust < 0.0:
-            thrust = 0.0
-        thrust *= scales[i]
-        mode = modes[i]
-        if mode == DRIVE:
-            v_i = volts[i]
-            cur = (v_i - mk * w) / mr
-            if cur > ilim:
-                cur = ilim
-            elif cur < -ilim:
-                cur = -ilim
-            acc = (mk * cur - mb * w - torque) / jr
-            power_w += v_i * cur
-        elif mode == FREEWHEEL:
-            cur = 0.0
-            acc = (-mb * w - torque) / jr
-        else:  # STUCK
-            cur = (torque + mb * w) / mk
-            acc = 0.0
-            power_w += (mk * w + mr * cur) * cur
-        wdot[i] = acc
-        # H (in-plane) drag at the hub, from the hub's in-plane air-relative velocity.
-        kw = k_h * w
-        hx = -kw * (au + q * zi - r * yi)
-        hy = -kw * (av + r * xi - p * zi)
-        fx += hx
-        fy += hy
-        fz -= thrust
-        # r_i x F_i with F_i = (hx, hy, -thrust), plus the reaction on the body of the rotor's
-        # drive, -s (J w' + Q) along z.
-        mx -= yi * thrust + zi * hy
-        my += zi * hx + xi * thrust
-        mz += xi * hy - yi * hx - si * (jr * acc + torque)
-        h_r += si * w
+            s = (wu / ref) ** 2
+            tl *= 1.0 - (1.0 - eta_t_l) * s
+            ql *= 1.0 - (1.0 - eta_q_l) * s
+        tu = 0.0 if tu < 0.0 else tu * scales[j]
+        tl = 0.0 if tl < 0.0 else tl * scales[k]
+
+        # Motors (eq. 25, quasi-static current): J w' = tau - Q with the drive torque tau; its
+        # reaction -s tau acts on the body about z.
+        if modes[j] == DRIVE:
+            vi = volts[j]
+            cu = (vi - mk * wu) / mr
+            cu = ilim if cu > ilim else (-ilim if cu < -ilim else cu)
+            tau_u = mk * cu - mb * wu
+            power_w += vi * cu
+        else:
+            cu, tau_u, pw = _undriven(modes[j], wu, qu, m)
+            power_w += pw
+        if modes[k] == DRIVE:
+            vi = volts[k]
+            cl = (vi - mk * wl) / mr
+            cl = ilim if cl > ilim else (-ilim if cl < -ilim else cl)
+            tau_l = mk * cl - mb * wl
+            power_w += vi * cl
+        else:
+            cl, tau_l, pw = _undriven(modes[k], wl, ql, m)
+            power_w += pw
+        wdot[j] = (tau_u - qu) / jr
+        wdot[k] = (tau_l - ql) / jr
+        mz += tau_l - tau_u
+        h_r += wu - wl
+
+        t_arm = tu + tl
+        fz -= t_arm
+        mx -= yj * t_arm
+        my += xj * t_arm
+        w_arm = wu + wl
+        wz_arm = zu * wu + zl * wl
+        s_w += w_arm
+        s_wx += xj * w_arm
+        s_wy += yj * w_arm
+        s_wrr += rrj * w_arm
+        s_wz += wz_arm
+        s_wxz += xj * wz_arm
+        s_wyz += yj * wz_arm
+        s_wzz += zu2 * wu + zl2 * wl
         if keep:
-            thrusts[i] = thrust
-            torques[i] = torque
-            currents[i] = cur
+            thrusts[j], thrusts[k] = tu, tl
+            torques[j], torques[k] = qu, ql
+            currents[j], currents[k] = cu, cl
     h_r *= jr
+
+    # H drag resolved from the sums: hx_i = -k_h w_i (au + q z_i - r y_i),
+    # hy_i = -k_h w_i (av + r x_i - p z_i); moments r_i x (hx_i, hy_i, 0).
+    k_h = m.k_h
+    fx = -k_h * (au * s_w + q * s_wz - r * s_wy)
+    fy = -k_h * (av * s_w + r * s_wx - p * s_wz)
+    mx += k_h * (av * s_wz + r * s_wxz - p * s_wzz)
+    my -= k_h * (au * s_wz + q * s_wzz - r * s_wyz)
+    mz -= k_h * (av * s_wx - au * s_wy + r * s_wrr - p * s_wxz - q * s_wyz)
 
     # Body drag, quadratic per body axis.
     c0, c1, c2 = m.half_rho_cda
@@ -303,6 +335,18 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
         *wdot,
         bus_current / 3600.0,  # counted even when unlimited: battery.state_of_charge ignores it then
     ]
+
+
+def _undriven(mode: int, w: float, torque: float, m: Model) -> tuple[float, float, float]:
+    """(current, drive torque, electrical power) of a motor that is not driven by its ESC.
+
+    FREEWHEEL: no current, spins down on friction and drag. STUCK: w' = 0, so the motor
+    supplies the drag torque (tau = Q) with the current and power that takes.
+    """
+    if mode == FREEWHEEL:
+        return 0.0, -m.motor_b * w, 0.0
+    cur = (torque + m.motor_b * w) / m.motor_k
+    return cur, torque, (m.motor_k * w + m.motor_r * cur) * cur
 
 
 def rk4_step(x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]:
