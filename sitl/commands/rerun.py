@@ -1,0 +1,214 @@
+"""`dodeca-sitl rerun LOG`: re-simulate a run from its log and check that every tick matches.
+
+The vehicle is rebuilt from the log's full parameter set and seed; the recorded inputs are fed
+at their recorded ticks, in their recorded order (a command's answer is compared too); after
+every tick the CRC-32 of the vehicle's state digest is compared with the recorded one. At the
+first tick that differs, the re-simulation runs on to the next recorded state sample and names
+the first quantity that differs there. Identical is promised on the same build and machine type
+(the log's metadata says which). `--set KEY=VALUE` changes a parameter of the airframe file
+(`vehicle.mass_kg=310`) to see where a change first shows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import zlib
+from dataclasses import dataclass
+from typing import Any
+
+from ..errors import SitlError
+
+HELP = "re-simulate a log from its parameters, seed and inputs; print `identical` or the first difference"
+
+
+@dataclass(frozen=True, slots=True)
+class RerunResult:
+    """The outcome: identical, or the first tick that differs and what differs there."""
+
+    identical: bool
+    ticks: int  # ticks compared
+    inputs: int  # inputs fed
+    first_tick: int | None = None  # first tick whose state (or answer) differs
+    quantity: str = ""  # what differs, e.g. "/vehicle/state pos_ned_m[2] at tick 2360"
+    recorded: Any = None
+    rerun: Any = None
+    note: str = ""  # e.g. the log was cut short by a kill
+
+    def describe(self, dt_us: int) -> str:
+        if self.identical:
+            text = f"identical ({self.ticks} ticks, {self.ticks * dt_us * 1e-6:.3f} s, {self.inputs} inputs)"
+        else:
+            t = (self.first_tick or 0) * dt_us * 1e-6
+            text = f"first difference at tick {self.first_tick} ({t:.3f} s): {self.quantity}"
+            if self.recorded is not None or self.rerun is not None:
+                text += f": recorded {self.recorded!r}, rerun {self.rerun!r}"
+        return text + (f" [{self.note}]" if self.note else "")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", metavar="LOG", help="an MCAP log written by `dodeca-sitl run`")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change an airframe parameter before re-simulating (dotted key, e.g. vehicle.mass_kg=310)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..logread import read_log
+
+    overrides = [_parse_set(s) for s in args.set]
+    run_log = read_log(args.log)
+    result = rerun_log(run_log, overrides)
+    print(result.describe(int(run_log.meta["dt_us"])))
+    return 0 if result.identical else 1
+
+
+def _parse_set(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise SitlError(f"--set {text!r}: expected KEY=VALUE, e.g. vehicle.mass_kg=310")
+    try:
+        parsed = json.loads(value)
+    except ValueError:
+        parsed = value
+    return key.strip(), parsed
+
+
+def _apply_override(table: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    node: Any = table
+    for p in parts[:-1]:
+        if not isinstance(node, dict) or p not in node:
+            raise SitlError(f"--set {key}: no parameter {p!r} in the log's parameter set")
+        node = node[p]
+    if not isinstance(node, dict) or parts[-1] not in node:
+        raise SitlError(f"--set {key}: no parameter {parts[-1]!r} in the log's parameter set")
+    node[parts[-1]] = value
+
+
+def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> RerunResult:
+    """Re-simulate `run_log` (a `sitl.logread.RunLog`); see the module docstring."""
+    from ..logcodec import DataclassProto, decode_proto
+    from ..params import params_from_dict
+    from ..recorder import digest_function
+    from ..vehicle import Vehicle
+
+    meta = run_log.meta
+    table = json.loads(meta["params"])
+    for key, value in overrides or []:
+        _apply_override(table, key, value)
+    params = params_from_dict(table, source=meta.get("params_source", "<log>"))
+    if int(meta.get("start_tick", "0")) != 0:
+        raise SitlError(f"{run_log.path}: the run started at tick {meta['start_tick']}: expected 0")
+    vehicle = Vehicle(params, seed=int(meta["seed"]))
+    digest = digest_function(vehicle)
+    recorded = run_log.digests()
+    if not recorded:
+        raise SitlError(f"{run_log.path}: no /digest records: nothing to compare")
+    last = max(recorded)
+    note = "" if run_log.complete else f"interrupted run: compared up to tick {last}, its last complete chunk"
+    inputs = run_log.inputs()
+    samples = _samples(run_log)
+    codecs: dict[str, DataclassProto] = {}
+
+    def compare_sample(tick: int) -> tuple[str, Any, Any] | None:
+        rec = samples.get(tick)
+        if rec is None:
+            return None
+        telem = vehicle.telemetry()
+        for topic, obj, excl, name in (("/vehicle/state", telem.plant, frozenset(), "VehicleState"),
+                                       ("/autopilot", telem, frozenset({"plant"}), "Autopilot")):
+            if topic not in rec:
+                continue
+            codec = codecs.get(topic)
+            if codec is None:
+                codec = codecs[topic] = DataclassProto(type(obj), name, exclude=excl)
+            mine = decode_proto(codec.schema_data, codec.schema_name, codec.encode(obj))
+            diff = _first_diff(rec[topic], mine)
+            if diff is not None:
+                return (f"{topic} {diff[0]} at tick {tick}", diff[1], diff[2])
+        return None
+
+    first_bad: int | None = None
+    reason: tuple[str, Any, Any] | None = None
+    i = 0
+    n_fed = 0
+    tick = 0
+    if 0 in recorded and zlib.crc32(digest()) != recorded[0]:
+        first_bad = 0
+        reason = compare_sample(0)
+    while tick < last:
+        while i < len(inputs) and inputs[i][0] <= tick:
+            t_in, _, item, rec_result = inputs[i]
+            i += 1
+            if t_in < tick:
+                continue  # applied after the step of its tick in the run: cannot happen, skip
+            n_fed += 1
+            if item is None or type(item).__name__ == "PilotInput":
+                vehicle.set_pilot(item)
+                continue
+            result = vehicle.handle(item)
+            if first_bad is None and rec_result is not None:
+                mine = _result_name(result)
+                theirs = _recorded_result(rec_result)
+                if mine != theirs:
+                    return RerunResult(False, tick, n_fed, tick, f"answer to {type(item).__name__}", theirs, mine,
+                                       note)
+        vehicle.step()
+        vehicle.drain_events()
+        tick = vehicle.tick
+        if first_bad is None:
+            want = recorded.get(tick)
+            if want is not None and zlib.crc32(digest()) != want:
+                first_bad = tick
+        if first_bad is not None:
+            reason = compare_sample(tick)
+            if reason is not None or tick >= last or tick - first_bad > 10 * params.rates.physics_hz:
+                break
+    if first_bad is None:
+        return RerunResult(True, tick, n_fed, note=note)
+    if reason is None:
+        return RerunResult(False, tick, n_fed, first_bad,
+                           "state digest (no recorded sample differs: an internal state, e.g. an integrator)",
+                           note=note)
+    return RerunResult(False, tick, n_fed, first_bad, reason[0], reason[1], reason[2], note)
+
+
+def _samples(run_log: Any) -> dict[int, dict[str, dict[str, Any]]]:
+    dt_us = int(run_log.meta["dt_us"])
+    out: dict[int, dict[str, dict[str, Any]]] = {}
+    for topic in ("/vehicle/state", "/autopilot"):
+        for m, rec in run_log.decoded(topic):
+            tick = (m.log_time_ns // 1000) // dt_us
+            out.setdefault(tick, {})[topic] = rec
+    return out
+
+
+def _first_diff(a: Any, b: Any, path: str = "") -> tuple[str, Any, Any] | None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in a:
+            d = _first_diff(a[k], b.get(k), f"{path}.{k}" if path else k)
+            if d is not None:
+                return d
+        return None
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return (path, a, b)
+        for j, (x, y) in enumerate(zip(a, b)):
+            d = _first_diff(x, y, f"{path}[{j}]")
+            if d is not None:
+                return d
+        return None
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return None
+    return None if a == b else (path, a, b)
+
+
+def _result_name(result: Any) -> str:
+    r = getattr(result, "result", None)
+    return f"{getattr(r, 'name', r)} {getattr(result, 'reason', '')}".strip()
+
+
+def _recorded_result(rec: dict[str, Any]) -> str:
+    fields = rec.get("fields", {})
+    return f"{fields.get('result')} {fields.get('reason', '')}".strip()

@@ -1,0 +1,438 @@
+"""How records cross the log: typed inputs as JSON, states as protobuf, MAVLink as both.
+
+Three codecs, each with its encoder and decoder side by side:
+
+- `input_to_dict` / `input_from_dict`: any typed input (a frozen dataclass of `sitl.inputs`,
+  `sitl.plant` or another `sitl` module, or None for "no pilot") to plain JSON data and back,
+  exactly (floats keep every bit: JSON writes the shortest repr that reads back the same double;
+  non-finite floats are written as the strings "inf", "-inf", "nan").
+- `DataclassProto`: a protobuf message type built at run time from a dataclass's type hints
+  (floats as double, ints as int64, enums by number or name, tuples as repeated fields, nested
+  dataclasses as nested messages, `X | None` as proto2 presence), so a vehicle state record costs
+  ~20 µs to encode instead of ~100 µs as JSON and takes ~20 % less space after compression
+  (measured: see docs/logs.md). `decode_proto(schema_data, name, data)` reads any such record
+  back from the schema stored in the log, as a dict.
+- `MavlinkProto`: one protobuf type per MAVLink message (its fields with their wire types) inside
+  a record with the raw frame, the direction and the peer.
+
+Schemas are stored as a serialized `FileDescriptorSet` (MCAP schema encoding "protobuf"), which
+is what Foxglove reads without configuration.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import importlib
+import math
+import types
+import typing
+from functools import lru_cache
+from typing import Any
+
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.descriptor import Descriptor, FieldDescriptor, FileDescriptor
+
+from .errors import SitlError
+
+PACKAGE = "dodeca"
+
+
+class LogFormatError(SitlError):
+    """A record in a log cannot be read back (unknown type, malformed fields)."""
+
+
+# --- typed inputs <-> JSON -------------------------------------------------------------------
+
+
+def _enc(value: Any) -> Any:
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, enum.Enum):
+        return value.name
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float):
+        if math.isfinite(value):
+            return value
+        return "nan" if value != value else ("inf" if value > 0 else "-inf")
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return input_to_dict(value)
+    if isinstance(value, (tuple, list)):
+        return [_enc(v) for v in value]
+    return float(value)  # numpy scalars
+
+
+def input_to_dict(item: Any) -> dict[str, Any]:
+    """A typed input (a dataclass instance, or None) as JSON-ready data: {"type": ..., "fields": ...}."""
+    if item is None:
+        return {"type": "None", "fields": {}}
+    if not dataclasses.is_dataclass(item) or isinstance(item, type):
+        raise LogFormatError(f"input {item!r}: expected a dataclass record or None")
+    cls = type(item)
+    return {
+        "type": f"{cls.__module__}.{cls.__qualname__}",
+        "fields": {f.name: _enc(getattr(item, f.name)) for f in dataclasses.fields(item)},
+    }
+
+
+@lru_cache(maxsize=None)
+def _resolve_type(qualified: str) -> type:
+    module_name, _, name = qualified.rpartition(".")
+    if not (module_name == "sitl" or module_name.startswith("sitl.") or module_name.startswith("mavlink_bridge")):
+        raise LogFormatError(f"input type {qualified!r}: expected a record of the sitl package")
+    try:
+        cls = getattr(importlib.import_module(module_name), name)
+    except (ImportError, AttributeError) as exc:
+        raise LogFormatError(f"input type {qualified!r}: not found in this build ({exc})") from None
+    if not dataclasses.is_dataclass(cls):
+        raise LogFormatError(f"input type {qualified!r}: not a dataclass record")
+    return cls
+
+
+@lru_cache(maxsize=None)
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _dec(hint: Any, value: Any, where: str) -> Any:
+    if value is None:
+        return None
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        last: Exception | None = None
+        for a in args:
+            try:
+                return _dec(a, value, where)
+            except (LogFormatError, TypeError, ValueError, KeyError) as exc:
+                last = exc
+        raise LogFormatError(f"{where} = {value!r}: matches none of {hint} ({last})")
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if not isinstance(value, list):
+            raise LogFormatError(f"{where} = {value!r}: expected a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_dec(args[0], v, where) for v in value)
+        if len(args) != len(value):
+            raise LogFormatError(f"{where} = {value!r}: expected {len(args)} items")
+        return tuple(_dec(a, v, where) for a, v in zip(args, value))
+    if isinstance(hint, type):
+        if issubclass(hint, enum.Enum):
+            try:
+                return hint[value]
+            except KeyError:
+                raise LogFormatError(f"{where} = {value!r}: not a {hint.__name__}") from None
+        if dataclasses.is_dataclass(hint):
+            return input_from_dict(value)
+        if hint is bool:
+            if not isinstance(value, bool):
+                raise LogFormatError(f"{where} = {value!r}: expected true or false")
+            return value
+        if hint is float:
+            if isinstance(value, str) and value in ("inf", "-inf", "nan"):
+                return float(value)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise LogFormatError(f"{where} = {value!r}: expected a number")
+            return float(value)
+        if hint is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise LogFormatError(f"{where} = {value!r}: expected an integer")
+            return value
+        if hint is str:
+            if not isinstance(value, str):
+                raise LogFormatError(f"{where} = {value!r}: expected a string")
+            return value
+    return value
+
+
+def input_from_dict(data: Any) -> Any:
+    """The typed input that `input_to_dict` wrote (None for {"type": "None"})."""
+    if not isinstance(data, dict) or "type" not in data:
+        raise LogFormatError(f"input record {data!r}: expected {{'type': ..., 'fields': ...}}")
+    if data["type"] == "None":
+        return None
+    cls = _resolve_type(str(data["type"]))
+    hints = _hints(cls)
+    fields = data.get("fields", {})
+    if not isinstance(fields, dict):
+        raise LogFormatError(f"input record {data!r}: fields must be an object")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(fields) - names
+    if unknown:
+        raise LogFormatError(f"{data['type']}: unknown fields {sorted(unknown)}")
+    kwargs = {k: _dec(hints[k], v, f"{data['type']}.{k}") for k, v in fields.items()}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError, SitlError) as exc:
+        raise LogFormatError(f"{data['type']}{kwargs!r}: {exc}") from None
+
+
+# --- protobuf schemas -------------------------------------------------------------------------
+
+
+def file_descriptor_set(descriptor: Descriptor) -> bytes:
+    """The serialized FileDescriptorSet of a message type and everything it imports."""
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd: FileDescriptor) -> None:
+        if fd.name in seen:
+            return
+        seen.add(fd.name)
+        for dep in fd.dependencies:
+            add(dep)
+        proto = descriptor_pb2.FileDescriptorProto()
+        fd.CopyToProto(proto)
+        fds.file.append(proto)
+
+    add(descriptor.file)
+    return fds.SerializeToString()
+
+
+_T = FieldDescriptor
+_SCALARS = {bool: _T.TYPE_BOOL, int: _T.TYPE_INT64, float: _T.TYPE_DOUBLE, str: _T.TYPE_STRING, bytes: _T.TYPE_BYTES}
+
+
+def _strip_optional(hint: Any) -> Any:
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(args) == 1:
+            return args[0]
+        return None
+    return hint
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Field:
+    name: str
+    kind: str  # "scalar", "float", "enum_int", "enum_name", "repeated", "message"
+    sub: Any = None  # _MessagePlan for "message"
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _MessagePlan:
+    fields: tuple[_Field, ...]
+
+
+def _plan(cls: type, msg: descriptor_pb2.DescriptorProto, fdp: descriptor_pb2.FileDescriptorProto,
+          exclude: frozenset[str], done: dict[type, _MessagePlan]) -> _MessagePlan:
+    hints = _hints(cls)
+    fields: list[_Field] = []
+    number = 0
+    for f in dataclasses.fields(cls):
+        if f.name in exclude:
+            continue
+        hint = _strip_optional(hints[f.name])
+        if hint is None:
+            continue
+        number += 1
+        label = _T.LABEL_OPTIONAL
+        kind = "scalar"
+        sub = None
+        type_name = ""
+        origin = typing.get_origin(hint)
+        if origin is tuple:
+            args = [a for a in typing.get_args(hint) if a is not Ellipsis]
+            elem = args[0] if args and all(a is args[0] for a in args) else None
+            if elem not in (float, int, bool):
+                continue  # tuples of records (mission items) are in the inputs channel, not here
+            ftype = _SCALARS[elem]
+            label = _T.LABEL_REPEATED
+            kind = "repeated"
+        elif isinstance(hint, type) and issubclass(hint, enum.IntEnum):
+            ftype, kind = _T.TYPE_INT32, "enum_int"
+        elif isinstance(hint, type) and issubclass(hint, enum.Enum):
+            ftype, kind = _T.TYPE_STRING, "enum_name"
+        elif isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            ftype, kind = _T.TYPE_MESSAGE, "message"
+            type_name = f".{PACKAGE}.{hint.__name__}"
+            if hint not in done:
+                nested = fdp.message_type.add(name=hint.__name__)
+                done[hint] = _plan(hint, nested, fdp, frozenset(), done)
+            sub = done[hint]
+        elif hint in _SCALARS:
+            ftype = _SCALARS[hint]
+            kind = "float" if hint is float else "scalar"
+        else:
+            continue
+        fp = msg.field.add(name=f.name, number=number, type=ftype, label=label)
+        if label == _T.LABEL_REPEATED:
+            fp.options.packed = True
+        if type_name:
+            fp.type_name = type_name
+        fields.append(_Field(f.name, kind, sub))
+    return _MessagePlan(tuple(fields))
+
+
+def _values(plan: _MessagePlan, obj: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in plan.fields:
+        v = getattr(obj, f.name)
+        if v is None:
+            continue
+        if f.kind == "float":
+            out[f.name] = float(v)
+        elif f.kind == "repeated":
+            out[f.name] = v
+        elif f.kind == "enum_int":
+            out[f.name] = int(v)
+        elif f.kind == "enum_name":
+            out[f.name] = v.name
+        elif f.kind == "message":
+            out[f.name] = _values(f.sub, v)
+        else:
+            out[f.name] = v
+    return out
+
+
+class DataclassProto:
+    """A protobuf message type made from a dataclass's fields (`exclude`: fields left out).
+
+    `encode(obj)` serializes one instance; `schema_name` and `schema_data` go into the MCAP
+    schema record.
+    """
+
+    def __init__(self, cls: type, name: str | None = None, exclude: frozenset[str] = frozenset()) -> None:
+        name = name or cls.__name__
+        fdp = descriptor_pb2.FileDescriptorProto(name=f"{PACKAGE}/{name}.proto", package=PACKAGE, syntax="proto2")
+        top = fdp.message_type.add(name=name)
+        self._plan = _plan(cls, top, fdp, exclude, {})
+        pool = descriptor_pool.DescriptorPool()
+        pool.Add(fdp)
+        self.schema_name = f"{PACKAGE}.{name}"
+        descriptor = pool.FindMessageTypeByName(self.schema_name)
+        self._cls = message_factory.GetMessageClass(descriptor)
+        self.schema_data = file_descriptor_set(descriptor)
+        self.field_names = tuple(f.name for f in self._plan.fields)
+
+    def encode(self, obj: Any) -> bytes:
+        return self._cls(**_values(self._plan, obj)).SerializeToString()
+
+
+# --- MAVLink records --------------------------------------------------------------------------
+
+_MAV_TYPES = {
+    "int8_t": _T.TYPE_INT32, "int16_t": _T.TYPE_INT32, "int32_t": _T.TYPE_INT32, "int64_t": _T.TYPE_INT64,
+    "uint8_t": _T.TYPE_UINT32, "uint16_t": _T.TYPE_UINT32, "uint32_t": _T.TYPE_UINT32,
+    "uint64_t": _T.TYPE_UINT64, "float": _T.TYPE_FLOAT, "double": _T.TYPE_DOUBLE, "char": _T.TYPE_STRING,
+}
+
+
+class MavlinkProto:
+    """The record of one MAVLink message type: raw frame, direction, peer, header, decoded fields.
+
+    Built from the pymavlink message's own field list (`fieldnames`, `fieldtypes`,
+    `ordered_fieldnames`, `array_lengths`), duck-typed so that `sitl` does not import pymavlink.
+    """
+
+    def __init__(self, msg: Any) -> None:
+        self.msg_name = str(msg.get_type())
+        name = "".join(p.capitalize() for p in self.msg_name.split("_")) or "Unknown"
+        fdp = descriptor_pb2.FileDescriptorProto(
+            name=f"{PACKAGE}/mavlink/{name}.proto", package=f"{PACKAGE}.mavlink", syntax="proto3"
+        )
+        rec = fdp.message_type.add(name=name)
+        fields_msg = fdp.message_type.add(name=f"{name}Fields")
+        for number, (fname, ftype) in enumerate(
+            (("raw", _T.TYPE_BYTES), ("direction", _T.TYPE_STRING), ("peer", _T.TYPE_STRING),
+             ("msgid", _T.TYPE_UINT32), ("sysid", _T.TYPE_UINT32), ("compid", _T.TYPE_UINT32),
+             ("seq", _T.TYPE_UINT32), ("signed", _T.TYPE_BOOL)), start=1):
+            rec.field.add(name=fname, number=number, type=ftype, label=_T.LABEL_OPTIONAL)
+        rec.field.add(name="fields", number=20, type=_T.TYPE_MESSAGE, label=_T.LABEL_OPTIONAL,
+                      type_name=f".{PACKAGE}.mavlink.{name}Fields")
+        names = list(getattr(msg, "fieldnames", []) or [])
+        ftypes = list(getattr(msg, "fieldtypes", []) or [])
+        lengths = dict(zip(getattr(msg, "ordered_fieldnames", []) or [], getattr(msg, "array_lengths", []) or []))
+        self._plan: list[tuple[str, str]] = []  # (name, "string" | "array" | "scalar")
+        for number, (fname, ftype) in enumerate(zip(names, ftypes), start=1):
+            ptype = _MAV_TYPES.get(ftype)
+            if ptype is None:
+                continue
+            is_array = ftype != "char" and lengths.get(fname, 0) > 0
+            label = _T.LABEL_REPEATED if is_array else _T.LABEL_OPTIONAL
+            fields_msg.field.add(name=fname, number=number, type=ptype, label=label)
+            self._plan.append((fname, "string" if ftype == "char" else ("array" if is_array else "scalar")))
+        pool = descriptor_pool.DescriptorPool()
+        pool.Add(fdp)
+        self.schema_name = f"{PACKAGE}.mavlink.{name}"
+        descriptor = pool.FindMessageTypeByName(self.schema_name)
+        self._cls = message_factory.GetMessageClass(descriptor)
+        self._fields_cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{self.schema_name}Fields"))
+        self.schema_data = file_descriptor_set(descriptor)
+
+    def encode(self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> bytes:
+        fields = self._fields_cls()
+        for fname, kind in self._plan:
+            v = getattr(msg, fname, None)
+            if v is None:
+                continue
+            try:
+                if kind == "string":
+                    setattr(fields, fname, v if isinstance(v, str) else bytes(v).decode("utf-8", "replace"))
+                elif kind == "array":
+                    getattr(fields, fname).extend(list(v))
+                else:
+                    setattr(fields, fname, v)
+            except (TypeError, ValueError):
+                pass  # a field pymavlink decoded oddly stays in the raw bytes
+        header = _header(raw)
+        rec = self._cls(raw=raw, direction=direction, peer=f"{peer[0]}:{peer[1]}", fields=fields, **header)
+        return rec.SerializeToString()
+
+
+def _header(raw: bytes) -> dict[str, Any]:
+    """msgid, sysid, compid, seq and signing of a MAVLink 1 or 2 frame (empty if too short)."""
+    if len(raw) >= 10 and raw[0] == 0xFD:
+        return {"seq": raw[4], "sysid": raw[5], "compid": raw[6], "msgid": raw[7] | raw[8] << 8 | raw[9] << 16,
+                "signed": bool(raw[2] & 0x01)}
+    if len(raw) >= 6 and raw[0] == 0xFE:
+        return {"seq": raw[2], "sysid": raw[3], "compid": raw[4], "msgid": raw[5], "signed": False}
+    return {}
+
+
+# --- reading protobuf records back ------------------------------------------------------------
+
+
+@lru_cache(maxsize=256)
+def _message_class(schema_data: bytes, name: str) -> Any:
+    fds = descriptor_pb2.FileDescriptorSet.FromString(schema_data)
+    pool = descriptor_pool.DescriptorPool()
+    for fd in fds.file:
+        pool.Add(fd)
+    try:
+        return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+    except KeyError:
+        raise LogFormatError(f"schema {name!r}: not in its own descriptor set") from None
+
+
+def _is_repeated(f: FieldDescriptor) -> bool:
+    rep = getattr(f, "is_repeated", None)  # protobuf >= 5.28; `label` is gone in 7
+    if rep is not None:
+        return bool(rep)
+    return bool(f.label == _T.LABEL_REPEATED)
+
+
+def message_to_dict(msg: Any) -> dict[str, Any]:
+    """Every field of a protobuf message as plain data (unset proto2 fields as None)."""
+    out: dict[str, Any] = {}
+    for f in msg.DESCRIPTOR.fields:
+        v = getattr(msg, f.name)
+        if _is_repeated(f):
+            out[f.name] = [message_to_dict(x) for x in v] if f.type == _T.TYPE_MESSAGE else list(v)
+        elif f.has_presence and not msg.HasField(f.name):
+            out[f.name] = None
+        elif f.type == _T.TYPE_MESSAGE:
+            out[f.name] = message_to_dict(v)
+        else:
+            out[f.name] = v
+    return out
+
+
+def decode_proto(schema_data: bytes, name: str, data: bytes) -> dict[str, Any]:
+    """A protobuf record of the log as a dict, read with the schema stored next to it."""
+    cls = _message_class(schema_data, name)
+    try:
+        return message_to_dict(cls.FromString(data))
+    except Exception as exc:  # the protobuf runtime raises its own DecodeError
+        raise LogFormatError(f"{name} record of {len(data)} bytes: {exc}") from None

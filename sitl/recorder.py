@@ -1,0 +1,531 @@
+"""The MCAP recorder: every run, every input, every MAVLink message, in one file.
+
+`McapRecorder(path, log_rate_hz=50.0)` implements `sitl.runhooks.RunHooks`. The runner calls
+`on_start` before the first tick, `on_input` for each typed input it hands the vehicle,
+`on_mavlink` for each message in and out, `on_tick` after each physics step and `on_close` at
+the end. The file is chunked and zstd-compressed, with message indexes, statistics and summary.
+Log time is sim time (ns since the run's tick 0); publish time is wall time (ns since the epoch).
+
+Channels (see docs/logs.md): `/vehicle/state` (the plant state, protobuf), `/vehicle/pose`
+(`foxglove.PoseInFrame` in the `ned` frame), `/tf` (`foxglove.FrameTransforms`: `world` is
+z-up ENU, `ned` below it, `body` the FRD body), `/autopilot` (the rest of the telemetry:
+mode, targets, the 12 motor commands), `/pilot`, `/inputs` (every typed input with its tick
+and the vehicle's answer, JSON), `/mode` (on change), `/events` (JSON) and `/log`
+(`foxglove.Log`: events and STATUSTEXT), `/parameters` (all at start, then each change),
+`/digest` (a CRC-32 of the vehicle's full state at every tick, one record per
+`digest_interval_ticks`), and `/mavlink/in/NAME`, `/mavlink/out/NAME` (raw frame, peer and
+decoded fields).
+
+Interruption: the chunk in progress is written out at least every `flush_interval_s` of wall
+time, so a killed run loses at most that much and the file reads back up to its last complete
+chunk. A write that fails in flight stops the recording (logged once, kept in `error`) and
+never the vehicle; a file that cannot be written at all is a `RecorderError` at construction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import json
+import logging
+import math
+import os
+import platform
+import struct
+import sys
+import time
+import zlib
+from pathlib import Path
+from typing import IO, Any
+
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from mcap.writer import CompressionType, Writer
+
+from .errors import SitlError
+from .logcodec import DataclassProto, MavlinkProto, file_descriptor_set, input_to_dict
+
+log = logging.getLogger(__name__)
+
+FORMAT = "dodeca-sitl-log/1"
+METADATA_NAME = "dodeca-sitl"
+_SQRT_HALF = math.sqrt(0.5)
+
+
+class RecorderError(SitlError):
+    """The log cannot be written (raised at start; failures in flight are reported instead)."""
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class DigestRecord:
+    """CRC-32s of the vehicle's state digest at ticks first_tick, first_tick + 1, ...
+
+    `crc32` packs them as little-endian uint32, 4 bytes a tick.
+    """
+
+    first_tick: int
+    crc32: bytes
+
+
+def default_log_path(log_dir: str | os.PathLike[str], airframe_name: str) -> Path:
+    """`<log_dir>/<UTC time>_<airframe>.mcap`, e.g. logs/20261213T145000.123Z_dodeca_pav.mcap."""
+    now = _dt.datetime.now(_dt.UTC)
+    stamp = now.strftime("%Y%m%dT%H%M%S") + f".{now.microsecond // 1000:03d}Z"
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in airframe_name) or "vehicle"
+    return Path(log_dir) / f"{stamp}_{safe}.mcap"
+
+
+_JSON_SCHEMAS: dict[str, dict[str, Any]] = {
+    "dodeca.Input": {
+        "type": "object", "title": "dodeca.Input",
+        "properties": {
+            "seq": {"type": "integer"}, "tick": {"type": "integer"}, "time_us": {"type": "integer"},
+            "input": {"type": "object"}, "result": {"type": ["object", "null"]},
+        },
+    },
+    "dodeca.Pilot": {
+        "type": "object", "title": "dodeca.Pilot",
+        "properties": {
+            "seq": {"type": "integer"}, "tick": {"type": "integer"}, "present": {"type": "boolean"},
+            "roll": {"type": "number"}, "pitch": {"type": "number"}, "yaw": {"type": "number"},
+            "throttle": {"type": "number"}, "source": {"type": "string"},
+        },
+    },
+    "dodeca.Mode": {
+        "type": "object", "title": "dodeca.Mode",
+        "properties": {"tick": {"type": "integer"}, "mode": {"type": "integer"}, "name": {"type": "string"}},
+    },
+    "dodeca.Event": {
+        "type": "object", "title": "dodeca.Event",
+        "properties": {
+            "time_us": {"type": "integer"}, "kind": {"type": "string"}, "text": {"type": "string"},
+            "severity": {"type": "integer"}, "value": {"type": "number"},
+        },
+    },
+    "dodeca.Parameters": {
+        "type": "object", "title": "dodeca.Parameters",
+        "properties": {
+            "kind": {"type": "string", "enum": ["all", "change"]}, "tick": {"type": "integer"},
+            "params": {"type": "array", "items": {"type": "object", "properties": {
+                "name": {"type": "string"}, "value": {"type": "number"}, "is_int": {"type": "boolean"}}}},
+        },
+    },
+}
+
+_LOG_LEVEL = {0: Log.FATAL, 1: Log.FATAL, 2: Log.FATAL, 3: Log.ERROR, 4: Log.WARNING, 5: Log.INFO, 6: Log.INFO,
+              7: Log.DEBUG}
+
+
+def _num(v: float) -> float | str:
+    return v if math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+
+
+def digest_function(vehicle: Any) -> Any:
+    """What `on_tick` folds: `vehicle.state_digest` (the full state as bytes), or for a vehicle
+    without one, the plant's state vector, landed flag and tick. `rerun` uses the same."""
+    fn = getattr(vehicle, "state_digest", None)
+    if fn is not None:
+        return fn
+
+    def plant_digest() -> bytes:
+        plant = vehicle.plant
+        x = list(plant.x)
+        return struct.pack(f"<{len(x)}d?q", *x, bool(plant.landed), int(plant.tick))
+
+    return plant_digest
+
+
+class McapRecorder:
+    """Records a run to an MCAP file (see the module docstring for the channels)."""
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        log_rate_hz: float = 50.0,
+        *,
+        digest_interval_ticks: int = 200,
+        flush_interval_s: float = 0.5,
+        chunk_size: int = 1 << 20,
+    ) -> None:
+        if not isinstance(log_rate_hz, (int, float)) or not math.isfinite(log_rate_hz) or log_rate_hz <= 0:
+            raise RecorderError(f"log rate {log_rate_hz!r} Hz: expected a positive rate")
+        if not isinstance(digest_interval_ticks, int) or digest_interval_ticks < 1:
+            raise RecorderError(f"digest interval {digest_interval_ticks!r}: expected a positive number of ticks")
+        self.path = Path(path)
+        self.log_rate_hz = float(log_rate_hz)
+        self.digest_interval_ticks = digest_interval_ticks
+        self.flush_interval_s = flush_interval_s
+        self.error: str | None = None  # the write failure that stopped the recording, if any
+        self.dropped = 0  # records that could not be encoded (logged, not fatal)
+        self.counts: dict[str, int] = {}
+        self._closed = False
+        self._started = False
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in on_close
+            self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+            self._writer.start(profile="", library=f"dodeca-sitl {_version()}")
+            self._writer.flush()
+        except OSError as exc:
+            raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
+        self._last_flush = time.monotonic()
+        self._crcs: list[int] = []
+        self._digest_first = 0
+        self._input_seq = 0
+        self._mav_seq = 0
+        self._mode: Any = None
+        self._vehicle: Any = None
+
+    # --- channels ------------------------------------------------------------------------------
+
+    def _schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = self._schemas.get(name)
+        if sid is None:
+            sid = self._writer.register_schema(name=name, encoding=encoding, data=data)
+            self._schemas[name] = sid
+        return sid
+
+    def _channel(self, topic: str, schema_name: str, schema_encoding: str, schema_data: bytes,
+                 message_encoding: str) -> int:
+        cid = self._channels.get(topic)
+        if cid is None:
+            sid = self._schema(schema_name, schema_encoding, schema_data)
+            cid = self._writer.register_channel(topic=topic, message_encoding=message_encoding, schema_id=sid)
+            self._channels[topic] = cid
+        return cid
+
+    def _json_channel(self, topic: str, schema: str) -> int:
+        return self._channel(topic, schema, "jsonschema", json.dumps(_JSON_SCHEMAS[schema]).encode(), "json")
+
+    def _proto_channel(self, topic: str, schema_name: str, schema_data: bytes) -> int:
+        return self._channel(topic, schema_name, "protobuf", schema_data, "protobuf")
+
+    def _write(self, cid: int, topic: str, time_us: int, data: bytes, sequence: int = 0) -> None:
+        self._writer.add_message(channel_id=cid, log_time=time_us * 1000, data=data,
+                                 publish_time=time.time_ns(), sequence=sequence)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def _write_json(self, topic: str, schema: str, time_us: int, obj: dict[str, Any], sequence: int = 0) -> None:
+        cid = self._channels.get(topic) or self._json_channel(topic, schema)
+        self._write(cid, topic, time_us, json.dumps(obj, separators=(",", ":")).encode(), sequence)
+
+    # --- failure handling ----------------------------------------------------------------------
+
+    @property
+    def active(self) -> bool:
+        return self._started and not self._closed and self.error is None
+
+    def _fail(self, exc: BaseException) -> None:
+        if isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc)):
+            if self.error is None:
+                self.error = f"log {self.path}: write failed ({getattr(exc, 'strerror', None) or exc}); recording stopped"
+                log.error("dodeca-sitl: %s", self.error)
+            try:
+                self._file.close()
+            except OSError:
+                pass
+            self._closed = True
+        else:
+            self.dropped += 1
+            if self.dropped == 1:
+                log.warning("dodeca-sitl: log record dropped: %s: %s", type(exc).__name__, exc)
+
+    # --- hooks ---------------------------------------------------------------------------------
+
+    def on_start(self, vehicle: Any, argv: list[str], seed: int) -> None:
+        if self._closed:
+            return
+        params = vehicle.params
+        rates = params.rates
+        period = rates.physics_hz / self.log_rate_hz
+        if self.log_rate_hz > rates.physics_hz or abs(period - round(period)) > 1e-9:
+            self.on_close()
+            raise RecorderError(
+                f"log rate {self.log_rate_hz:g} Hz: expected a rate that divides the physics rate "
+                f"{rates.physics_hz} Hz into whole ticks"
+            )
+        self._period = int(round(period))
+        self._vehicle = vehicle
+        self._digest_fn = digest_function(vehicle)
+        self._dt_us = rates.dt_us
+        try:
+            self._setup_channels()
+            self._write_metadata(vehicle, argv, seed)
+            self._attach_params(params)
+            self._write_param_table(vehicle)
+            self._tee_events(vehicle)
+            self._started = True
+            self._digest_first = vehicle.tick
+            self._crcs = [zlib.crc32(self._digest_fn())]
+            self._mode = getattr(vehicle, "mode", None)
+            if self._mode is not None:
+                self._write_mode(vehicle.tick, self._mode)
+            self._write_state(vehicle)
+            self._writer.flush()
+        except OSError as exc:
+            raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
+
+    def on_input(self, tick: int, item: Any, result: Any = None) -> None:
+        if not self.active:
+            return
+        try:
+            self._input_seq += 1
+            seq = self._input_seq
+            time_us = tick * self._dt_us
+            if item is None or type(item).__name__ == "PilotInput":
+                rec: dict[str, Any] = {"seq": seq, "tick": tick, "present": item is not None,
+                                       "source": result if isinstance(result, str) else ""}
+                if item is not None:
+                    rec.update(roll=item.roll, pitch=item.pitch, yaw=item.yaw, throttle=item.throttle)
+                self._write_json("/pilot", "dodeca.Pilot", time_us, rec, seq)
+                return
+            res = input_to_dict(result) if dataclasses.is_dataclass(result) else None
+            self._write_json("/inputs", "dodeca.Input", time_us,
+                             {"seq": seq, "tick": tick, "time_us": time_us, "input": input_to_dict(item),
+                              "result": res}, seq)
+            if type(item).__name__ == "SetParam" and (result is None or getattr(result, "ok", False)):
+                getter = getattr(self._vehicle, "get_param", None)
+                value = getter(item.name) if getter is not None else None
+                value = item.value if value is None else value
+                self._write_json("/parameters", "dodeca.Parameters", time_us,
+                                 {"kind": "change", "tick": tick,
+                                  "params": [{"name": item.name, "value": _num(float(value))}]})
+        except Exception as exc:  # noqa: BLE001 - the vehicle flies on whatever the log does
+            self._fail(exc)
+
+    def on_mavlink(self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> None:
+        if not self.active:
+            return
+        try:
+            name = "BAD_DATA"
+            if msg is not None and hasattr(msg, "get_type"):
+                name = str(msg.get_type())
+            key = (direction, name)
+            entry = self._mavlink.get(key)
+            if entry is None:
+                codec = MavlinkProto(msg if name != "BAD_DATA" else _Bad())
+                topic = f"/mavlink/{direction}/{name}"
+                entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
+                self._mavlink[key] = entry
+            self._mav_seq += 1
+            topic = f"/mavlink/{direction}/{name}"
+            self._write(entry[0], topic, time_us, entry[1].encode(direction, peer, bytes(raw), msg), self._mav_seq)
+            if name == "STATUSTEXT":
+                self._write_log(time_us, int(getattr(msg, "severity", 6)), str(getattr(msg, "text", "")),
+                                f"STATUSTEXT {direction}")
+            self._maybe_flush()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def on_tick(self, vehicle: Any) -> None:
+        if not self.active:
+            return
+        try:
+            crcs = self._crcs
+            crcs.append(zlib.crc32(self._digest_fn()))
+            if len(crcs) >= self.digest_interval_ticks:
+                self._write_digest(vehicle.tick)
+            tick = vehicle.tick
+            if tick % self._period == 0:
+                self._write_state(vehicle)
+            mode = getattr(vehicle, "mode", None)
+            if mode is not self._mode and mode != self._mode:
+                self._mode = mode
+                self._write_mode(tick, mode)
+            if time.monotonic() - self._last_flush >= self.flush_interval_s:
+                self._flush()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def on_event(self, event: Any) -> None:
+        """A VehicleEvent (arming, failsafe, fault, hard landing, mission progress)."""
+        if not self.active:
+            return
+        try:
+            time_us = int(event.time_us)
+            sev = int(event.severity)
+            self._write_json("/events", "dodeca.Event", time_us,
+                             {"time_us": time_us, "kind": event.kind, "text": event.text, "severity": sev,
+                              "value": _num(float(event.value))})
+            self._write_log(time_us, sev, event.text, f"event {event.kind}")
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def on_close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._started and self._vehicle is not None and self.error is None:
+                if len(self._crcs) > 0:
+                    self._write_digest(self._vehicle.tick)
+            self._writer.finish()
+            self._file.flush()
+            self._file.close()
+        except (OSError, ValueError) as exc:
+            if self.error is None:
+                self.error = f"log {self.path}: close failed ({getattr(exc, 'strerror', None) or exc})"
+                log.error("dodeca-sitl: %s", self.error)
+            try:
+                self._file.close()
+            except OSError:
+                pass
+
+    # --- what is written -----------------------------------------------------------------------
+
+    def _setup_channels(self) -> None:
+        from .plant import PlantState
+
+        self._state_codec = DataclassProto(PlantState, "VehicleState")
+        self._state_cid = self._proto_channel("/vehicle/state", self._state_codec.schema_name,
+                                              self._state_codec.schema_data)
+        self._pose = PoseInFrame(frame_id="ned")
+        self._pose_cid = self._proto_channel("/vehicle/pose", "foxglove.PoseInFrame",
+                                             file_descriptor_set(PoseInFrame.DESCRIPTOR))
+        self._tf = FrameTransforms()
+        world = self._tf.transforms.add(parent_frame_id="world", child_frame_id="ned")
+        world.translation.SetInParent()
+        world.rotation.x, world.rotation.y, world.rotation.z, world.rotation.w = _SQRT_HALF, _SQRT_HALF, 0.0, 0.0
+        self._tf.transforms.add(parent_frame_id="ned", child_frame_id="body")
+        self._tf_cid = self._proto_channel("/tf", "foxglove.FrameTransforms",
+                                           file_descriptor_set(FrameTransforms.DESCRIPTOR))
+        self._log_msg = Log()
+        self._log_cid = self._proto_channel("/log", "foxglove.Log", file_descriptor_set(Log.DESCRIPTOR))
+        self._digest_codec = DataclassProto(DigestRecord)
+        self._digest_cid = self._proto_channel("/digest", self._digest_codec.schema_name,
+                                               self._digest_codec.schema_data)
+        self._autopilot_codec: DataclassProto | None = None
+
+    def _write_metadata(self, vehicle: Any, argv: list[str], seed: int) -> None:
+        import numpy
+
+        from .bench import cpu_name
+        from .params import params_to_dict
+
+        params = vehicle.params
+        kernel = getattr(getattr(vehicle, "plant", None), "kernel", None)
+        meta = {
+            "format": FORMAT,
+            "version": _version(),
+            "python": sys.version.split()[0],
+            "numpy": numpy.__version__,
+            "kernel": str(getattr(kernel, "name", type(kernel).__name__)),
+            "cpu": cpu_name(),
+            "machine": platform.machine(),
+            "platform": platform.platform(),
+            "airframe": str(params.vehicle.name),
+            "params_source": str(params.source),
+            "params": json.dumps(params_to_dict(params), separators=(",", ":")),
+            "seed": str(int(seed)),
+            "argv": json.dumps([str(a) for a in argv]),
+            "physics_hz": str(params.rates.physics_hz),
+            "dt_us": str(params.rates.dt_us),
+            "log_rate_hz": repr(self.log_rate_hz),
+            "digest_interval_ticks": str(self.digest_interval_ticks),
+            "start_tick": str(int(vehicle.tick)),
+            "started_utc": _dt.datetime.now(_dt.UTC).isoformat(),
+        }
+        self._writer.add_metadata(METADATA_NAME, meta)
+
+    def _attach_params(self, params: Any) -> None:
+        source = Path(str(params.source))
+        try:
+            data = source.read_bytes()
+        except OSError:
+            return  # parameters built in memory: the metadata holds the full set anyway
+        now = time.time_ns()
+        self._writer.add_attachment(create_time=now, log_time=0, name=source.name, media_type="application/toml",
+                                    data=data)
+
+    def _write_param_table(self, vehicle: Any) -> None:
+        table = vehicle.param_table() if hasattr(vehicle, "param_table") else []
+        rows = [{"name": p.name, "value": _num(float(p.value)), "is_int": bool(p.is_int),
+                 "min": _num(float(p.min_value)), "max": _num(float(p.max_value))} for p in table]
+        self._write_json("/parameters", "dodeca.Parameters", vehicle.time_us,
+                         {"kind": "all", "tick": vehicle.tick, "params": rows})
+
+    def _tee_events(self, vehicle: Any) -> None:
+        """Record every event the runner drains from the vehicle, without taking them from it."""
+        original = getattr(vehicle, "drain_events", None)
+        if original is None:
+            return
+
+        def drain_events() -> list[Any]:
+            events = original()
+            for e in events:
+                self.on_event(e)
+            return events
+
+        try:
+            vehicle.drain_events = drain_events
+        except AttributeError:  # a slotted vehicle: events reach the log as STATUSTEXT only
+            log.info("dodeca-sitl: vehicle events are not teed into the log")
+
+    def _write_state(self, vehicle: Any) -> None:
+        telem = vehicle.telemetry()
+        st = telem.plant
+        time_us = st.time_us
+        self._write(self._state_cid, "/vehicle/state", time_us, self._state_codec.encode(st))
+        sec, nsec = divmod(time_us * 1000, 1_000_000_000)
+        pose = self._pose
+        pose.timestamp.seconds, pose.timestamp.nanos = sec, nsec
+        p, q = st.pos_ned_m, st.q_body_to_ned
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = p
+        pose.pose.orientation.w, pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z = q
+        self._write(self._pose_cid, "/vehicle/pose", time_us, pose.SerializeToString())
+        world, body = self._tf.transforms
+        world.timestamp.seconds, world.timestamp.nanos = sec, nsec
+        body.timestamp.seconds, body.timestamp.nanos = sec, nsec
+        body.translation.x, body.translation.y, body.translation.z = p
+        body.rotation.w, body.rotation.x, body.rotation.y, body.rotation.z = q
+        self._write(self._tf_cid, "/tf", time_us, self._tf.SerializeToString())
+        if self._autopilot_codec is None:
+            self._autopilot_codec = DataclassProto(type(telem), "Autopilot", exclude=frozenset({"plant"}))
+            self._autopilot_cid = self._proto_channel("/autopilot", self._autopilot_codec.schema_name,
+                                                      self._autopilot_codec.schema_data)
+        self._write(self._autopilot_cid, "/autopilot", time_us, self._autopilot_codec.encode(telem))
+
+    def _write_mode(self, tick: int, mode: Any) -> None:
+        self._write_json("/mode", "dodeca.Mode", tick * self._dt_us,
+                         {"tick": tick, "mode": int(mode), "name": getattr(mode, "name", str(mode))})
+
+    def _write_log(self, time_us: int, severity: int, text: str, name: str) -> None:
+        m = self._log_msg
+        m.timestamp.seconds, m.timestamp.nanos = divmod(time_us * 1000, 1_000_000_000)
+        m.level = _LOG_LEVEL.get(severity, Log.INFO)
+        m.message = text
+        m.name = name
+        self._write(self._log_cid, "/log", time_us, m.SerializeToString())
+
+    def _write_digest(self, end_tick: int) -> None:
+        rec = DigestRecord(self._digest_first, struct.pack(f"<{len(self._crcs)}I", *self._crcs))
+        self._write(self._digest_cid, "/digest", end_tick * self._dt_us, self._digest_codec.encode(rec))
+        self._digest_first += len(self._crcs)
+        self._crcs = []
+
+    def _maybe_flush(self) -> None:
+        if time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self._flush()
+
+    def _flush(self) -> None:
+        self._writer.flush()
+        self._last_flush = time.monotonic()
+
+
+class _Bad:
+    """Stands for a frame pymavlink could not decode: only its raw bytes are recorded."""
+
+    fieldnames: list[str] = []
+
+    def get_type(self) -> str:
+        return "BAD_DATA"
+
+
+def _version() -> str:
+    from . import __version__
+
+    return str(__version__)

@@ -1,0 +1,201 @@
+"""The MCAP recorder, driven in process the way the runner drives it, and its log read back."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from mcap.exceptions import EndOfFile
+from mcap.reader import make_reader
+from mcap.records import Message
+from mcap.stream_reader import StreamReader
+
+from sitl.inputs import Arm, FlightMode, PilotInput, SetMode, SetParam, Takeoff
+from sitl.logread import read_log
+from sitl.recorder import McapRecorder, RecorderError, default_log_path
+from sitl.vehicle import Vehicle
+
+SCRIPT = {
+    5: [SetMode(FlightMode.GUIDED)],
+    10: [Arm()],
+    15: [Takeoff(5.0)],
+    400: [SetParam("NO_SUCH_PARAM", 1.0)],
+}
+
+
+def fly(vehicle, rec, ticks, script=SCRIPT, pilot_every=50, seen=None):
+    """What the runner does each tick: inputs (told to the hooks), step, on_tick, drain events."""
+    for _ in range(ticks):
+        t = vehicle.tick
+        if pilot_every and t % pilot_every == 0:
+            p = PilotInput(throttle=0.5, roll=0.01 * (t % 7))
+            vehicle.set_pilot(p)
+            rec.on_input(t, p, "manual_control")
+        for cmd in script.get(t, []):
+            rec.on_input(t, cmd, vehicle.handle(cmd))
+        vehicle.step()
+        rec.on_tick(vehicle)
+        if seen is not None and vehicle.tick % rec_period(vehicle, rec) == 0:
+            seen[vehicle.tick] = vehicle.telemetry()
+        vehicle.drain_events()
+
+
+def rec_period(vehicle, rec):
+    return round(vehicle.params.rates.physics_hz / rec.log_rate_hz)
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory, params):
+    tmp_path = tmp_path_factory.mktemp("flown")
+    vehicle = Vehicle(params, seed=7)
+    rec = McapRecorder(tmp_path / "run.mcap")
+    rec.on_start(vehicle, ["dodeca-sitl", "run", "--seed", "7"], 7)
+    seen = {0: vehicle.telemetry()}
+    fly(vehicle, rec, 1000, seen=seen)
+    rec.on_close()
+    return tmp_path / "run.mcap", vehicle, seen, rec
+
+
+def test_log_holds_every_channel_with_counts_matching_the_rates(flown):
+    path, vehicle, seen, rec = flown
+    log = read_log(path)
+    assert log.complete and log.truncated == ""
+    for topic in ("/vehicle/state", "/vehicle/pose", "/tf", "/autopilot"):
+        assert log.count(topic) == 1000 // 20 + 1, topic  # 50 Hz over 1 s, and tick 0
+    assert log.count("/pilot") == 1000 // 50
+    assert log.count("/inputs") == 4
+    assert log.count("/parameters") >= 1
+    assert log.count("/mode") >= 1
+    assert sum(len(r["crc32"]) for _, r in log.decoded("/digest")) == 4 * 1001
+    assert sorted(log.digests()) == list(range(1001))
+    assert rec.error is None and rec.dropped == 0
+
+
+def test_log_times_are_sim_time_in_order_and_publish_times_are_wall_time(flown):
+    path, *_ = flown
+    log = read_log(path)
+    for topic in log.topics():
+        times = [m.log_time_ns for m in log.messages(topic)]
+        assert times == sorted(times), topic
+    states = log.messages("/vehicle/state")
+    assert [m.log_time_ns for m in states] == [k * 20_000_000 for k in range(51)]
+    assert all(m.publish_time_ns > 1.6e18 for m in states)  # nanoseconds since the epoch, after 2020
+
+
+def test_states_read_back_equal_the_ones_the_api_reported(flown):
+    path, vehicle, seen, _ = flown
+    log = read_log(path)
+    got = {m.log_time_ns // 1_000_000: rec for m, rec in log.decoded("/vehicle/state")}
+    assert set(got) == set(seen)
+    for tick, telem in seen.items():
+        st = telem.plant
+        rec = got[tick]
+        for name in ("pos_ned_m", "vel_ned_m_s", "q_body_to_ned", "euler_rad", "rates_frd_rad_s",
+                     "accel_ned_m_s2", "motor_speed_rad_s", "motor_current_a", "rotor_thrust_n"):
+            assert tuple(rec[name]) == tuple(getattr(st, name)), (tick, name)  # bit for bit
+        assert (rec["battery_v"], rec["battery_a"], rec["battery_soc"], rec["landed"]) == (
+            st.battery_v, st.battery_a, st.battery_soc, st.landed)
+    autopilot = {m.log_time_ns // 1_000_000: rec for m, rec in log.decoded("/autopilot")}
+    for tick, telem in seen.items():
+        assert tuple(autopilot[tick]["motor_cmd_rad_s"]) == tuple(telem.motor_cmd_rad_s)
+        assert autopilot[tick]["mode"] == int(telem.mode)
+
+
+def test_pose_and_transforms_put_the_vehicle_right_way_up_in_a_z_up_world(flown):
+    path, *_ = flown
+    log = read_log(path)
+    _, tf = next(log.decoded("/tf"))
+    world, body = tf["transforms"]
+    assert (world["parent_frame_id"], world["child_frame_id"]) == ("world", "ned")
+    assert (body["parent_frame_id"], body["child_frame_id"]) == ("ned", "body")
+    # The ned frame is world (ENU) rotated 180 degrees about the north-east diagonal: down is -z.
+    q = world["rotation"]
+    assert (q["w"], q["z"]) == (0.0, 0.0) and q["x"] == pytest.approx(0.5**0.5) == q["y"]
+    _, pose = next(log.decoded("/vehicle/pose"))
+    assert pose["frame_id"] == "ned" and pose["pose"]["orientation"]["w"] == 1.0
+
+
+def test_inputs_and_answers_are_recorded_typed(flown):
+    path, *_ = flown
+    log = read_log(path)
+    fed = [(t, item) for t, _, item, _ in log.inputs() if not isinstance(item, PilotInput)]
+    assert fed == [(t, c) for t, cmds in sorted(SCRIPT.items()) for c in cmds]
+    answers = [rec["result"] for _, rec in log.decoded("/inputs")]
+    assert answers[-1]["fields"]["result"] in ("UNSUPPORTED", "DENIED")  # an unknown parameter
+    pilots = [rec for _, rec in log.decoded("/pilot")]
+    assert pilots[1]["source"] == "manual_control" and pilots[1]["roll"] == 0.01 * (50 % 7)
+
+
+def test_metadata_names_build_machine_parameters_seed_and_command_line(flown, params):
+    path, *_ = flown
+    log = read_log(path)
+    meta = log.meta
+    for key in ("version", "python", "numpy", "kernel", "cpu", "params", "seed", "argv"):
+        assert meta[key], key
+    assert meta["seed"] == "7"
+    assert json.loads(meta["argv"]) == ["dodeca-sitl", "run", "--seed", "7"]
+    assert json.loads(meta["params"])["vehicle"]["mass_kg"] == params.vehicle.mass_kg
+    assert [a.name for a in log.attachments] == [Path(params.source).name]
+    assert log.attachments[0].data == Path(params.source).read_bytes()
+
+
+def test_file_has_summary_indexes_statistics_and_zstd_chunks(flown):
+    path, *_ = flown
+    with open(path, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.statistics.message_count > 0
+    assert summary.chunk_indexes and all(c.compression == "zstd" for c in summary.chunk_indexes)
+    assert all(c.message_index_offsets for c in summary.chunk_indexes)
+
+
+def test_every_tick_rate_on_request(tmp_path, params):
+    vehicle = Vehicle(params, seed=1)
+    rec = McapRecorder(tmp_path / "fast.mcap", log_rate_hz=params.rates.physics_hz)
+    rec.on_start(vehicle, [], 1)
+    fly(vehicle, rec, 100, script={})
+    rec.on_close()
+    assert read_log(tmp_path / "fast.mcap").count("/vehicle/state") == 101
+
+
+def test_an_unflushed_file_reads_back_up_to_its_last_chunk(tmp_path, params):
+    vehicle = Vehicle(params, seed=1)
+    rec = McapRecorder(tmp_path / "live.mcap", flush_interval_s=0.0)  # a chunk after every tick
+    rec.on_start(vehicle, [], 1)
+    fly(vehicle, rec, 300, script={})
+    shutil.copy(tmp_path / "live.mcap", tmp_path / "killed.mcap")  # what a SIGKILL leaves
+    rec.on_close()
+    log = read_log(tmp_path / "killed.mcap")
+    assert not log.complete
+    assert log.count("/vehicle/state") == 300 // 20 + 1
+    n = 0
+    with open(tmp_path / "killed.mcap", "rb") as fh:  # the mcap library itself reads it too
+        with pytest.raises(EndOfFile):
+            for record in StreamReader(fh).records:
+                n += isinstance(record, Message)
+    assert n == sum(log.count(t) for t in log.topics())
+
+
+def test_log_that_cannot_be_written_is_a_clear_error_at_start(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(RecorderError, match="cannot be written"):
+        McapRecorder(blocker / "sub" / "run.mcap")
+    with pytest.raises(RecorderError, match="cannot be written"):
+        McapRecorder("/dev/full")
+    with pytest.raises(RecorderError, match="log rate"):
+        McapRecorder(tmp_path / "a.mcap", log_rate_hz=float("nan"))
+
+
+def test_a_rate_that_does_not_divide_the_physics_rate_is_refused(tmp_path, params):
+    rec = McapRecorder(tmp_path / "a.mcap", log_rate_hz=33.0)
+    with pytest.raises(RecorderError, match="divides the physics rate"):
+        rec.on_start(Vehicle(params), [], 0)
+
+
+def test_default_log_path_is_utc_time_and_airframe(tmp_path):
+    p = default_log_path(tmp_path / "logs", "dodeca pav/x")
+    assert p.parent == tmp_path / "logs" and p.suffix == ".mcap"
+    stamp, _, name = p.stem.partition("_")
+    assert stamp.endswith("Z") and len(stamp) == len("20261213T145000.123Z") and name == "dodeca_pav_x"
