@@ -61,8 +61,11 @@ from .guided import (
     TargetError,
     addressed_to_us,
     check_latlon,
+    ensure_polled,
     global_position,
     guided_waypoint,
+    polled_by_bridge,
+    telemetry,
 )
 from .handlers import CommandArgs, Context, Peer, on_command, on_message
 
@@ -390,6 +393,7 @@ def _state(ctx: Context) -> _Missions:
     st = _STATE.get(ctx.vehicle)
     if st is None:
         st = _STATE[ctx.vehicle] = _Missions()
+        ensure_polled(ctx, _poll)
     return st
 
 
@@ -427,7 +431,7 @@ def _finish_upload(ctx: Context, st: _Missions, peer: Peer, items: tuple[WireIte
         result = ctx.apply(ClearMission())
     else:
         try:
-            records = to_mission_items(items, Home.of(ctx.vehicle.telemetry()))
+            records = to_mission_items(items, Home.of(telemetry(ctx)))
         except MissionError as e:
             ctx.refuse(str(e), peer)
             _ack(ctx, peer, e.ack)
@@ -538,7 +542,7 @@ def _mission_request(ctx: Context, msg: Any, peer: Peer, is_int: bool) -> None:
         ctx.refuse(f"Mission: no item {seq}", peer)
         _ack(ctx, peer, Ack.INVALID_SEQUENCE)
         return
-    item = home_item(Home.of(ctx.vehicle.telemetry())) if seq == 0 else st.items[seq - 1]
+    item = home_item(Home.of(telemetry(ctx))) if seq == 0 else st.items[seq - 1]
     ctx.send(item.encode(ctx.mav, peer, is_int), peer)
 
 
@@ -623,7 +627,7 @@ def _mission_state(st: _Missions, tel: Any) -> int:
 
 def mission_current_message(ctx: Context, tel: Any = None) -> Any:
     """MISSION_CURRENT: seq of the active item, total N (UINT16_MAX: no mission), state and mode."""
-    tel = tel if tel is not None else ctx.vehicle.telemetry()
+    tel = tel if tel is not None else telemetry(ctx)
     st = _state(ctx)
     total = tel.mission_count or len(st.items)
     return ctx.mav.mission_current_encode(
@@ -637,6 +641,11 @@ def mission_current_message(ctx: Context, tel: Any = None) -> Any:
 def poll(ctx: Context, events: Sequence[VehicleEvent] = ()) -> None:
     """Call once per loop pass with the events drained this pass: upload retries and timeouts,
     MISSION_ITEM_REACHED, MISSION_CURRENT on change."""
+    polled_by_bridge(ctx, _poll)
+    _poll(ctx, events)
+
+
+def _poll(ctx: Context, events: Sequence[VehicleEvent]) -> None:
     st = _STATE.get(ctx.vehicle)
     if st is None:
         return  # no mission message seen yet: nothing to do
@@ -656,7 +665,7 @@ def poll(ctx: Context, events: Sequence[VehicleEvent] = ()) -> None:
     if not check and now < st.next_check_us:
         return
     st.next_check_us = now + CHECK_INTERVAL_US
-    tel = ctx.vehicle.telemetry()
+    tel = telemetry(ctx)
     if tel.mode is FlightMode.AUTO:
         st.started = True
     if tel.mission_current != st.last_current:
