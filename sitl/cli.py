@@ -19,6 +19,11 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("run", "demo"),  # becomes the MAVLink runner (issue 4)
     ("demo", "demo"),
     ("bench", "bench"),
+    ("info", "info"),
+    ("export", "export"),
+    ("plot", "plot"),
+    ("replay", "replay"),
+    ("rerun", "rerun"),
 )
 
 

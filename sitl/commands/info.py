@@ -1,0 +1,68 @@
+"""`dodeca-sitl info LOG`: what a log holds (channels, counts, duration) and a flight summary."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+HELP = "print a log's channels, message counts, duration and a flight summary"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", metavar="LOG", help="an MCAP log written by `dodeca-sitl run`")
+
+
+def flight_summary(run_log: Any) -> dict[str, Any]:
+    """Maximum altitude above home (m), horizontal distance flown (m), top speed (m/s), events, modes."""
+    max_alt = 0.0
+    distance = 0.0
+    top_speed = 0.0
+    last: tuple[float, float] | None = None
+    for _, st in run_log.decoded("/vehicle/state"):
+        n, e, d = st["pos_ned_m"]
+        max_alt = max(max_alt, -d)
+        top_speed = max(top_speed, math.sqrt(sum(v * v for v in st["vel_ned_m_s"])))
+        if last is not None:
+            distance += math.hypot(n - last[0], e - last[1])
+        last = (n, e)
+    events = [(m.time_s, rec["kind"], rec["text"]) for m, rec in run_log.decoded("/events")]
+    modes = [(m.time_s, rec["name"]) for m, rec in run_log.decoded("/mode")]
+    return {"max_altitude_m": max_alt, "distance_m": distance, "top_speed_m_s": top_speed,
+            "events": events, "modes": modes}
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..logread import read_log
+
+    log = read_log(args.log)
+    meta = log.meta
+    print(f"{log.path}: {meta.get('airframe', '?')}, dodeca-sitl {meta.get('version', '?')}, "
+          f"seed {meta.get('seed', '?')}, kernel {meta.get('kernel', '?')}")
+    print(f"  recorded {meta.get('started_utc', '?')} on {meta.get('cpu', '?')} "
+          f"(Python {meta.get('python', '?')}, numpy {meta.get('numpy', '?')})")
+    state = "complete (summary, indexes, statistics)" if log.complete else (
+        f"interrupted: no summary, read up to its last complete chunk ({log.truncated or 'end of file'})")
+    print(f"  file: {state}")
+    dur = log.duration_s
+    print(f"  duration {dur:.3f} s of sim time; log rate {meta.get('log_rate_hz', '?')} Hz")
+    print("  channels:")
+    for topic in log.topics():
+        ch = log.channels[topic]
+        n = len(ch.messages)
+        rate = f"{(n - 1) / dur:8.1f} Hz" if dur > 0 and n > 1 else " " * 11
+        print(f"    {topic:36s} {n:8d}  {rate}  {ch.schema_name} ({ch.message_encoding})")
+    mav_in = sum(log.count(t) for t in log.topics("/mavlink/in/"))
+    mav_out = sum(log.count(t) for t in log.topics("/mavlink/out/"))
+    s = flight_summary(log)
+    print("  flight:")
+    print(f"    maximum altitude {s['max_altitude_m']:.2f} m above home, distance {s['distance_m']:.1f} m, "
+          f"top speed {s['top_speed_m_s']:.2f} m/s")
+    print(f"    MAVLink messages: {mav_in} in, {mav_out} out; inputs: {log.count('/inputs')} commands, "
+          f"{log.count('/pilot')} pilot")
+    if s["modes"]:
+        print("    modes: " + ", ".join(f"{name} at {t:.2f} s" for t, name in s["modes"]))
+    print(f"    events: {len(s['events'])}")
+    for t, kind, text in s["events"]:
+        print(f"      {t:9.3f} s  {kind:24s} {text}")
+    return 0
