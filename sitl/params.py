@@ -159,6 +159,84 @@ class RatesParams:
 
 
 @dataclass(frozen=True, slots=True)
+class AutopilotParams:
+    """The autopilot's tunables. Each field is the ArduCopter parameter of the same name in lower
+    case (the MAVLink name is its upper case, <= 16 characters); units are SI or degrees as the
+    `[autopilot]` table's comments say, not necessarily ArduPilot's centi-units."""
+
+    gain_set: str = _choice("default", "paper")
+    atc_input_tc: float = _num(0.01, 2.0)  # s, attitude input shaping time constant
+    atc_ang_rll_p: float = _num(0.0, 50.0)  # (rad/s) per rad
+    atc_ang_pit_p: float = _num(0.0, 50.0)
+    atc_ang_yaw_p: float = _num(0.0, 50.0)
+    atc_rat_rll_p: float = _num(0.0, 500.0)  # (rad/s^2) per (rad/s)
+    atc_rat_rll_i: float = _num(0.0, 500.0)  # (rad/s^2) per rad
+    atc_rat_rll_d: float = _num(0.0, 50.0)  # (rad/s^2) per (rad/s^2)
+    atc_rat_rll_imax: float = _num(0.0, 100.0)  # rad/s^2
+    atc_rat_pit_p: float = _num(0.0, 500.0)
+    atc_rat_pit_i: float = _num(0.0, 500.0)
+    atc_rat_pit_d: float = _num(0.0, 50.0)
+    atc_rat_pit_imax: float = _num(0.0, 100.0)
+    atc_rat_yaw_p: float = _num(0.0, 500.0)
+    atc_rat_yaw_i: float = _num(0.0, 500.0)
+    atc_rat_yaw_d: float = _num(0.0, 50.0)
+    atc_rat_yaw_imax: float = _num(0.0, 100.0)
+    atc_accel_r_max: float = _num(1.0, 10000.0)  # deg/s^2, shaping
+    atc_accel_p_max: float = _num(1.0, 10000.0)
+    atc_accel_y_max: float = _num(1.0, 10000.0)
+    atc_rate_rp_max: float = _num(1.0, 1000.0)  # deg/s
+    angle_max: float = _num(1.0, 60.0)  # deg
+    pilot_y_rate: float = _num(1.0, 360.0)  # deg/s
+    pilot_speed_up: float = _num(0.1, 20.0)  # m/s
+    pilot_speed_dn: float = _num(0.1, 20.0)  # m/s
+    pilot_accel_z: float = _num(0.1, 20.0)  # m/s^2
+    pilot_thr_dz: float = _num(0.0, 0.4)  # fraction of the throttle range about mid stick
+    pilot_dz: float = _num(0.0, 0.5)  # fraction of the roll/pitch/yaw stick
+    pilot_expo: float = _num(0.0, 1.0)
+    psc_posxy_p: float = _num(0.0, 20.0)  # (m/s) per m
+    psc_velxy_p: float = _num(0.0, 50.0)  # (m/s^2) per (m/s)
+    psc_velxy_i: float = _num(0.0, 50.0)  # (m/s^2) per m
+    psc_velxy_d: float = _num(0.0, 10.0)
+    psc_velxy_imax: float = _num(0.0, 20.0)  # m/s^2
+    psc_posz_p: float = _num(0.0, 20.0)  # (m/s) per m
+    psc_velz_p: float = _num(0.0, 50.0)  # (m/s^2) per (m/s)
+    psc_velz_i: float = _num(0.0, 50.0)  # (m/s^2) per m
+    psc_velz_imax: float = _num(0.0, 20.0)  # m/s^2
+    psc_accz_max: float = _num(0.1, 20.0)  # m/s^2, vertical acceleration limit (up and down)
+    wpnav_speed: float = _num(0.1, 50.0)  # m/s
+    wpnav_speed_up: float = _num(0.1, 20.0)  # m/s
+    wpnav_speed_dn: float = _num(0.1, 20.0)  # m/s
+    wpnav_accel: float = _num(0.1, 20.0)  # m/s^2
+    wpnav_radius: float = _num(0.1, 1000.0)  # m
+    loit_speed: float = _num(0.1, 50.0)  # m/s
+    land_speed: float = _num(0.1, 5.0)  # m/s, final descent
+    land_speed_high: float = _num(0.1, 10.0)  # m/s, descent above land_alt_low
+    land_alt_low: float = _num(0.0, 1000.0)  # m
+    rtl_alt: float = _num(0.0, 1000.0)  # m above home
+    disarm_delay: float = _num(0.0, 127.0)  # s on the ground before the automatic disarm
+    mot_thst_hover: float = _num(0.05, 0.95)  # collective thrust for hover, fraction of the maximum
+    mot_spin_arm: float = _num(0.0, 0.5)  # fraction of maximum speed when armed, idle
+    mot_spin_min: float = _num(0.0, 0.5)  # fraction of maximum speed, least in flight
+    mot_spin_max: float = _num(0.5, 1.0)  # fraction of maximum speed, most commanded
+    mot_fail_err: float = _num(0.01, 1.0)  # speed shortfall (fraction of command) that counts
+    mot_fail_time: float = _num(0.004, 10.0)  # s the shortfall must last without spin-up
+    rc_override_time: float = _num(0.1, 120.0)  # s without pilot input = input lost
+    fs_thr_enable: int = _num(0, 3)  # 0 off, 1 RTL, 3 LAND on pilot-input loss
+    fs_gcs_enable: int = _num(0, 3)  # 0 off (ArduCopter's default), 1 RTL, 3 LAND
+    fs_gcs_timeout: float = _num(0.5, 120.0)  # s
+    sysid_mygcs: int = _num(1, 255)
+    batt_low_mah: float = _num(0.0, 1e8)  # remaining charge that is low (0: off)
+    batt_crt_mah: float = _num(0.0, 1e8)  # remaining charge that is critical (0: off)
+    batt_fs_low_act: int = _num(0, 3)  # 0 none, 2 RTL, 1 LAND
+    batt_fs_crt_act: int = _num(0, 3)
+    fence_enable: int = _num(0, 1)
+    fence_alt_max: float = _num(1.0, 10000.0)  # m above home
+    fence_radius: float = _num(1.0, 100000.0)  # m from home
+    fence_action: int = _num(0, 3)  # 0 report only, 1 RTL, 3 LAND
+    guid_timeout: float = _num(0.1, 60.0)  # s a GUIDED velocity target is held
+
+
+@dataclass(frozen=True, slots=True)
 class Params:
     """All the parameters of one airframe; `source` is the file it was loaded from."""
 
@@ -174,6 +252,7 @@ class Params:
     environment: EnvironmentParams
     home: HomeParams
     rates: RatesParams
+    autopilot: AutopilotParams
     source: str = ""
 
 

@@ -7,34 +7,73 @@ It knows nothing of sockets, files or wall time.
     v.handle(SetMode(FlightMode.GUIDED))   # -> CommandResult, applied at the current tick
     v.handle(Arm())
     v.handle(Takeoff(10.0))
-    v.set_pilot(PilotInput(throttle=0.5))  # or None: no pilot input this tick
+    v.set_pilot(PilotInput(throttle=0.5))  # held until replaced; None: no pilot input from now on
     v.step()                               # one physics tick (autopilot when its tick is due)
     t = v.telemetry()                      # VehicleTelemetry snapshot
     for e in v.drain_events(): ...         # VehicleEvent: arming, modes, failsafes, mission progress
 
+Pilot input: `set_pilot(p)` sets the sticks in effect until the next call; `set_pilot(None)` says
+that input has stopped: the last sticks are held for RC_OVERRIDE_TIME of sim time, then the
+input counts as lost (failsafe, sticks released). A vehicle that never had pilot input is a
+scripted vehicle: no failsafe.
+
 Parameters: `param_table()` lists every tunable as a MAVLink-style `ParamInfo`;
-`handle(SetParam(name, value))` validates and applies (DENIED with a reason when out of range,
-UNSUPPORTED for an unknown name); `get_param(name)` reads one.
+`handle(SetParam(name, value))` validates and applies at the next tick (DENIED with a reason
+when out of range or not finite, UNSUPPORTED for an unknown name); `get_param(name)` reads one.
+
+Everything is deterministic: timers run in sim time, randomness (turbulence) comes from
+`numpy.random.SeedSequence(seed)` streams. `state_digest()` hashes the full state.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
+import hashlib
+import math
+import struct
 from dataclasses import dataclass
 
+import numpy as np
+
+from .autopilot.control import DEG, Cascade, XyMode, YawMode, ZMode, wrap_pi
+from .autopilot.mission import MissionExecutor
+from .autopilot.motors import MotorMonitor
+from .autopilot.paramtable import autopilot_param_infos, numeric_fields
+from .autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
+from .autopilot.truth import Truth, read_truth
+from .dynamics import X_MOTOR
 from .inputs import (
     ACCEPTED,
+    Arm,
+    AttitudeTarget,
+    ChangeSpeed,
+    ClearMission,
     Command,
     CommandResult,
+    Disarm,
     FlightMode,
+    GcsHeartbeat,
+    GuidedTarget,
+    Land,
     ParamInfo,
     PilotInput,
     Result,
+    ReturnToLaunch,
+    SetHome,
+    SetMissionCurrent,
+    SetMode,
     SetParam,
+    Severity,
+    StartMission,
+    Takeoff,
+    UploadMission,
     VehicleEvent,
 )
-from .params import Params
-from .plant import Kernel, Plant, PlantState
+from .params import AutopilotParams, Params
+from .plant import FailureKind, Kernel, Plant, PlantState, RotorFailure
+from .rotations import euler_to_quat, quat_to_euler
+from .trim import hover_trim
 
 
 class SystemStatus(enum.IntEnum):
@@ -77,20 +116,74 @@ class VehicleTelemetry:
     motor_cmd_rad_s: tuple[float, ...]  # the 12 ESC speed commands, paper order
     pilot: PilotInput | None  # the pilot input in effect (None: none, or lost)
     failsafe: str  # "" or the active failsafe's name
+    home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # home about the local origin
+    motors_failed: tuple[int, ...] = ()  # rotors (1..12) the autopilot has found failed
+    attitude_target_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)  # shaped roll, pitch, yaw targets
+
+
+#: SIM_* parameters: (name, is_int, min, max, description)
+SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
+    ("SIM_MOT_FAIL", True, 0.0, 4095.0, "bitmask: bit k-1 stops rotor k (paper numbering)"),
+    ("SIM_WIND_SPD", False, 0.0, 60.0, "mean wind speed (m/s)"),
+    ("SIM_WIND_DIR", False, 0.0, 360.0, "direction the wind comes from (deg, clockwise from north)"),
+    ("SIM_WIND_TURB", False, 0.0, 20.0, "turbulence: gust standard deviation per axis (m/s)"),
+)
+
+_MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
+_EARTH_R = 6378137.0
 
 
 class Vehicle:
-    """Plant + autopilot. This first version has no autopilot: the motors stay still."""
+    """Plant + autopilot."""
 
     def __init__(self, params: Params, seed: int = 0, kernel: Kernel | None = None) -> None:
         self.params = params
         self.seed = seed
         self.plant = Plant(params, kernel=kernel)
+        self.ap: AutopilotParams = params.autopilot
+        self.cascade = Cascade(params, self.ap)
+        self.truth = Truth()
+        read_truth(self.plant.x, self.truth)
+        self.cascade.reset_to(self.truth)
+        self.monitor = MotorMonitor(self.ap.mot_fail_err, self.ap.mot_fail_time)
+        self.mission = MissionExecutor()
         self.mode = FlightMode.STABILIZE
         self.armed = False
-        self._pilot: PilotInput | None = None
+        self._ticks_att = params.rates.ticks(params.rates.autopilot_hz)
+        self._ticks_pos = params.rates.ticks(params.rates.position_hz)
+        self._dt_att = 1.0 / params.rates.autopilot_hz
+        self.home = (0.0, 0.0, 0.0)
         self._cmd = [0.0] * 12
         self._events: list[VehicleEvent] = []
+        # pilot input
+        self._pilot: PilotInput | None = None  # what is in effect
+        self._pilot_seen = False
+        self._pilot_stopped_us: int | None = None
+        # flight state
+        self._takeoff = False  # a takeoff is under way (GUIDED / AUTO)
+        self._landed_us: int | None = self.time_us  # since when on the ground
+        self._guided_vel_until_us = 0
+        self._guided_att_until_us = 0
+        self._guided_vel = (0.0, 0.0, 0.0)
+        self._yaw_face_target = False
+        self._rtl_phase = 0  # 0 climb, 1 return, 2 land
+        self._land_phase = False  # AUTO / RTL: descending to land
+        # failsafes
+        self._fs: dict[str, bool] = {"input": False, "gcs": False, "battery_low": False, "battery_critical": False,
+                                     "fence": False}
+        self._gcs_last_us: int | None = None
+        # simulation parameters
+        self._sim = {"SIM_MOT_FAIL": 0.0, "SIM_WIND_SPD": 0.0, "SIM_WIND_DIR": 0.0, "SIM_WIND_TURB": 0.0}
+        self._pending: dict[str, float] = {}
+        ss = np.random.SeedSequence(seed)
+        (self._turb_seq,) = ss.spawn(1)
+        self._turb_rng = np.random.default_rng(self._turb_seq)
+        self._turb_buf: list[float] = []
+        self._turb_draws = 0
+        self._gust = [0.0, 0.0, 0.0]
+        self._mean_wind = (0.0, 0.0, 0.0)
+
+    # --- clock -----------------------------------------------------------------------------
 
     @property
     def tick(self) -> int:
@@ -100,48 +193,785 @@ class Vehicle:
     def time_us(self) -> int:
         return self.plant.time_us
 
+    # --- scenario helpers ------------------------------------------------------------------
+
+    def start_hover(self, alt_m: float, mode: FlightMode = FlightMode.GUIDED, yaw_rad: float = 0.0) -> None:
+        """Put the vehicle in trimmed hover at `alt_m` above home, armed, in `mode` (GUIDED or
+        LOITER / ALT_HOLD), holding that point: the start of the step-response and failure cases."""
+        if not (math.isfinite(alt_m) and alt_m > 0.0):
+            raise ValueError(f"hover altitude {alt_m!r}: expected a positive number of metres")
+        tr = hover_trim(self.params)
+        self.plant.reset((0.0, 0.0, -alt_m), (0.0, 0.0, yaw_rad), motor_speed_rad_s=tr.speed_rad_s,
+                         motor_voltage_v=tr.voltage_v)
+        read_truth(self.plant.x, self.truth)
+        self.armed = True
+        self.mode = mode
+        self._landed_us = None
+        self._enter_mode(mode)
+        self._cmd = list(tr.speed_rad_s)
+        self.cascade.cmd[:] = self._cmd
+        self.monitor = MotorMonitor(self.ap.mot_fail_err, self.ap.mot_fail_time)
+
+    # --- commands --------------------------------------------------------------------------
+
     def handle(self, cmd: Command) -> CommandResult:
+        """Apply one typed command at the current tick; the answer says what happened and why."""
+        try:
+            return self._handle(cmd)
+        except (ValueError, TypeError) as exc:
+            return CommandResult(Result.DENIED, str(exc)[:50])
+
+    def _handle(self, cmd: Command) -> CommandResult:
         if isinstance(cmd, SetParam):
-            return CommandResult(Result.UNSUPPORTED, f"unknown parameter {cmd.name}")
-        return CommandResult(Result.UNSUPPORTED, f"{type(cmd).__name__}: no autopilot yet")
+            return self._set_param(cmd.name, cmd.value)
+        if isinstance(cmd, Arm):
+            return self._arm(cmd.force)
+        if isinstance(cmd, Disarm):
+            return self._disarm_cmd(cmd.force)
+        if isinstance(cmd, SetMode):
+            return self._set_mode(cmd.mode)
+        if isinstance(cmd, Takeoff):
+            return self._takeoff_cmd(cmd.alt_m)
+        if isinstance(cmd, GuidedTarget):
+            return self._guided_target(cmd)
+        if isinstance(cmd, AttitudeTarget):
+            return self._attitude_target(cmd)
+        if isinstance(cmd, Land):
+            return self._set_mode(FlightMode.LAND)
+        if isinstance(cmd, ReturnToLaunch):
+            return self._set_mode(FlightMode.RTL)
+        if isinstance(cmd, ChangeSpeed):
+            if not 0.1 <= cmd.speed_m_s <= 50.0:
+                return CommandResult(Result.DENIED, f"Speed {cmd.speed_m_s:g} m/s: expected 0.1..50")
+            self.cascade.set_xy_speed(cmd.speed_m_s)
+            return ACCEPTED
+        if isinstance(cmd, SetHome):
+            return self._set_home(cmd)
+        if isinstance(cmd, UploadMission):
+            return self._upload(cmd)
+        if isinstance(cmd, ClearMission):
+            if self.mode is FlightMode.AUTO and self.armed and not self.plant.landed:
+                return CommandResult(Result.DENIED, "Mission: cannot clear while flying it")
+            self.mission.clear()
+            return ACCEPTED
+        if isinstance(cmd, StartMission):
+            if not self.mission.items:
+                return CommandResult(Result.DENIED, "Mission: no mission")
+            if not 1 <= cmd.first <= len(self.mission.items):
+                return CommandResult(Result.DENIED, f"Mission: no item {cmd.first}")
+            res = self._set_mode(FlightMode.AUTO, start=cmd.first)
+            return res
+        if isinstance(cmd, SetMissionCurrent):
+            if not 1 <= cmd.seq <= len(self.mission.items):
+                return CommandResult(Result.DENIED, f"Mission: no item {cmd.seq}")
+            self.mission.set_current(cmd.seq)
+            if self.mode is FlightMode.AUTO:
+                self._mission_start_item()
+            self._event("mission_current", f"Mission: item {cmd.seq}", value=cmd.seq)
+            return ACCEPTED
+        if isinstance(cmd, GcsHeartbeat):
+            if cmd.sysid == self.ap.sysid_mygcs:
+                self._gcs_last_us = self.time_us
+            return ACCEPTED
+        return CommandResult(Result.UNSUPPORTED, f"{type(cmd).__name__}: not supported")
+
+    # --- arming ----------------------------------------------------------------------------
+
+    def prearm_failure(self) -> str:
+        """The first failing pre-arm check as its STATUSTEXT, or "" when the vehicle may arm."""
+        if self.mode in (FlightMode.RTL, FlightMode.LAND):
+            return f"Arm: mode {self.mode.name} not armable"
+        if self.mode is FlightMode.AUTO and not self.mission.items:
+            return "Arm: AUTO with no mission"
+        if self.mode in _MANUAL and self._pilot is not None and self._pilot.throttle > 0.05:
+            return "Arm: throttle not low"
+        if not self.plant.landed:
+            return "Arm: not on the ground"
+        t = self.truth
+        if abs(t.roll) > 10.0 * DEG or abs(t.pitch) > 10.0 * DEG:
+            return "Arm: not level"
+        if self.ap.batt_low_mah > 0.0 and self._remaining_mah() <= self.ap.batt_low_mah:
+            return "Arm: battery below reserve"
+        for name, on in self._fs.items():
+            if on:
+                return f"Arm: failsafe {name} active"
+        if self.monitor.failed:
+            return "Arm: motor failure"
+        return ""
+
+    def _arm(self, force: bool) -> CommandResult:
+        if self.armed:
+            return ACCEPTED
+        read_truth(self.plant.x, self.truth)
+        if not force:
+            why = self.prearm_failure()
+            if why:
+                return CommandResult(Result.DENIED, why)
+        self.armed = True
+        self._landed_us = self.time_us if self.plant.landed else None
+        self.cascade.reset_to(self.truth)
+        self._takeoff = False
+        self._event("armed", "Arming motors")
+        if self.mode is FlightMode.AUTO:
+            self._mission_start_item()
+        return ACCEPTED
+
+    def _disarm_cmd(self, force: bool) -> CommandResult:
+        if not self.armed:
+            return ACCEPTED
+        if not force and not self.plant.landed:
+            return CommandResult(Result.DENIED, "Disarm: vehicle flying")
+        self._disarm("Disarming motors")
+        return ACCEPTED
+
+    def _disarm(self, text: str) -> None:
+        self.armed = False
+        self._takeoff = False
+        self._event("disarmed", text)
+
+    # --- modes -----------------------------------------------------------------------------
+
+    def _set_mode(self, mode: FlightMode, start: int | None = None) -> CommandResult:
+        try:
+            mode = FlightMode(mode)
+        except ValueError:
+            return CommandResult(Result.UNSUPPORTED, f"Mode {mode!r}: unknown")
+        flying = self.armed and not self.plant.landed
+        if mode in _MANUAL and flying:
+            if self._fs["input"]:
+                return CommandResult(Result.DENIED, f"Mode {mode.name}: pilot input lost")
+            if self._pilot is None:
+                return CommandResult(Result.DENIED, f"Mode {mode.name}: no pilot input")
+        if mode is FlightMode.AUTO and not self.mission.items:
+            return CommandResult(Result.DENIED, "Mode AUTO: no mission")
+        if start is not None:
+            self.mission.set_current(start)
+        if mode is not self.mode or start is not None:
+            self.mode = mode
+            self._enter_mode(mode)
+            self._event("mode", f"Mode {mode.name}", value=float(mode.value))
+        return ACCEPTED
+
+    def _enter_mode(self, mode: FlightMode) -> None:
+        c = self.cascade
+        t = read_truth(self.plant.x, self.truth)
+        c.reset_xy(t)
+        c.reset_z(t)
+        c.pos_target = (t.n, t.e)
+        c.vel_ff = (0.0, 0.0)
+        c.alt_cmd = -t.d
+        c.yaw_cmd = t.yaw
+        c.set_xy_speed(self.ap.wpnav_speed)
+        self._takeoff = False
+        self._yaw_face_target = False
+        self._rtl_phase = 0
+        self._land_phase = False
+        self._guided_vel_until_us = 0
+        self._guided_att_until_us = 0
+        if mode is FlightMode.AUTO and self.armed:
+            self._mission_start_item()
+        if mode is FlightMode.RTL:
+            self._rtl_phase = 0
+
+    # --- GUIDED ----------------------------------------------------------------------------
+
+    def _takeoff_cmd(self, alt_m: float) -> CommandResult:
+        if self.mode not in (FlightMode.GUIDED, FlightMode.AUTO):
+            return CommandResult(Result.FAILED, f"Takeoff: not in mode {self.mode.name}")
+        if not self.armed:
+            return CommandResult(Result.FAILED, "Takeoff: not armed")
+        if not self.plant.landed:
+            return CommandResult(Result.FAILED, "Takeoff: already flying")
+        if not 0.5 <= alt_m <= self.ap.fence_alt_max:
+            return CommandResult(Result.FAILED, f"Takeoff: altitude {alt_m:g} m out of range")
+        self._start_takeoff(alt_m)
+        return ACCEPTED
+
+    def _start_takeoff(self, alt_m: float) -> None:
+        c = self.cascade
+        t = read_truth(self.plant.x, self.truth)
+        c.reset_to(t)
+        c.xy_mode = XyMode.POSITION
+        c.z_mode = ZMode.ALTITUDE
+        c.yaw_mode = YawMode.ANGLE
+        c.alt_cmd = alt_m - self.home[2]  # up from the origin: home altitude + alt_m
+        c.ref_z.vmax_up = self.ap.wpnav_speed_up
+        self._takeoff = True
+
+    def _guided_target(self, g: GuidedTarget) -> CommandResult:
+        if self.mode is not FlightMode.GUIDED:
+            return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
+        if not self.armed:
+            return CommandResult(Result.DENIED, "Guided: not armed")
+        c = self.cascade
+        c.xy_mode = XyMode.POSITION
+        self._guided_att_until_us = 0
+        if g.pos_ned_m is not None:
+            n, e, d = g.pos_ned_m
+            if -d > self.ap.fence_alt_max * 2 or math.hypot(n, e) > 1e6:
+                return CommandResult(Result.DENIED, "Guided: target out of range")
+            c.pos_target = (n, e)
+            c.vel_ff = (0.0, 0.0)
+            c.z_mode = ZMode.ALTITUDE
+            c.alt_cmd = -d
+            c.ref_z.vmax_up, c.ref_z.vmax_dn = self.ap.wpnav_speed_up, self.ap.wpnav_speed_dn
+            self._guided_vel_until_us = 0
+            if self.plant.landed and -d > 0.5:
+                self._takeoff = True
+        elif g.vel_ned_m_s is not None:
+            vn, ve, vd = g.vel_ned_m_s
+            if max(abs(vn), abs(ve), abs(vd)) > 50.0:
+                return CommandResult(Result.DENIED, "Guided: velocity out of range")
+            c.pos_target = None
+            c.vel_ff = (vn, ve)
+            c.z_mode = ZMode.CLIMB
+            c.climb_cmd = -vd
+            self._guided_vel = (vn, ve, vd)
+            self._guided_vel_until_us = self.time_us + int(self.ap.guid_timeout * 1e6)
+        if g.yaw_rad is not None:
+            c.yaw_mode = YawMode.ANGLE
+            c.yaw_cmd = wrap_pi(g.yaw_rad)
+            self._yaw_face_target = False
+        elif g.yaw_rate_rad_s is not None:
+            c.yaw_mode = YawMode.RATE
+            c.yaw_rate_cmd = max(-self.ap.pilot_y_rate * DEG, min(self.ap.pilot_y_rate * DEG, g.yaw_rate_rad_s))
+            self._yaw_face_target = False
+        else:
+            c.yaw_mode = YawMode.ANGLE
+            self._yaw_face_target = g.pos_ned_m is not None
+        return ACCEPTED
+
+    def _attitude_target(self, a: AttitudeTarget) -> CommandResult:
+        if self.mode is not FlightMode.GUIDED:
+            return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
+        if not self.armed:
+            return CommandResult(Result.DENIED, "Guided: not armed")
+        if not (isinstance(a.thrust, (int, float)) and math.isfinite(a.thrust) and 0.0 <= a.thrust <= 1.0):
+            return CommandResult(Result.DENIED, "Guided: thrust expected 0..1")
+        c = self.cascade
+        if a.q_body_to_ned is not None:
+            q = a.q_body_to_ned
+            n = math.sqrt(sum(v * v for v in q)) if all(math.isfinite(v) for v in q) else 0.0
+            if n < 1e-6:
+                return CommandResult(Result.DENIED, "Guided: bad attitude quaternion")
+            roll, pitch, yaw = quat_to_euler(tuple(v / n for v in q))  # type: ignore[arg-type]
+            lim = self.ap.angle_max * DEG
+            c.roll_cmd = max(-lim, min(lim, roll))
+            c.pitch_cmd = max(-lim, min(lim, pitch))
+            c.yaw_mode = YawMode.ANGLE
+            c.yaw_cmd = yaw
+        elif a.rates_frd_rad_s is not None:
+            if not all(math.isfinite(v) for v in a.rates_frd_rad_s):
+                return CommandResult(Result.DENIED, "Guided: rates not finite")
+            c.yaw_mode = YawMode.RATE
+            c.yaw_rate_cmd = max(-1.0, min(1.0, a.rates_frd_rad_s[2]))
+        c.xy_mode = XyMode.ANGLE
+        c.z_mode = ZMode.THROTTLE
+        c.throttle_cmd = throttle_to_thrust(a.thrust, self.ap.mot_thst_hover)
+        self._guided_att_until_us = self.time_us + int(self.ap.guid_timeout * 1e6)
+        self._takeoff = self.plant.landed and a.thrust > 0.5
+        return ACCEPTED
+
+    def _set_home(self, cmd: SetHome) -> CommandResult:
+        if cmd.pos_ned_m is None:
+            t = self.truth
+            self.home = (t.n, t.e, 0.0 if self.plant.landed else t.d)
+        else:
+            if not all(math.isfinite(v) for v in cmd.pos_ned_m) or max(abs(v) for v in cmd.pos_ned_m) > 1e6:
+                return CommandResult(Result.DENIED, "Home: position out of range")
+            self.home = tuple(float(v) for v in cmd.pos_ned_m)  # type: ignore[assignment]
+        return ACCEPTED
+
+    # --- missions --------------------------------------------------------------------------
+
+    def _upload(self, cmd: UploadMission) -> CommandResult:
+        items = tuple(cmd.items)
+        for k, it in enumerate(items, start=1):
+            if it.seq != k:
+                return CommandResult(Result.DENIED, f"Mission: item {k} has seq {it.seq}")
+            vals = (*it.pos_ned_m, it.param1, it.param2, it.param3, it.param4)
+            if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+                return CommandResult(Result.DENIED, f"Mission: item {k} not finite")
+        if self.mode is FlightMode.AUTO and self.armed and not self.plant.landed:
+            return CommandResult(Result.DENIED, "Mission: cannot replace while flying it")
+        self.mission.load(items)
+        return ACCEPTED
+
+    def _mission_start_item(self) -> None:
+        it = self.mission.current_item()
+        if it is None:
+            return
+        self._event("mission_current", f"Mission: {it.seq} {it.command.name}", value=it.seq)
+        self.mission.begin(self, it)
+
+    # --- pilot -----------------------------------------------------------------------------
 
     def set_pilot(self, pilot: PilotInput | None) -> None:
-        self._pilot = pilot
+        """The sticks in effect from this tick (held until the next call), or None: input stopped."""
+        if pilot is not None:
+            self._pilot = pilot
+            self._pilot_seen = True
+            self._pilot_stopped_us = None
+            if self._fs["input"]:
+                self._fs["input"] = False
+                self._event("failsafe_input_cleared", "Pilot input restored")
+        elif self._pilot_stopped_us is None and self._pilot is not None:
+            self._pilot_stopped_us = self.time_us
+
+    def _sticks(self) -> tuple[float, float, float, float]:
+        """roll, pitch, yaw (shaped, -1..1) and throttle (0..1); released: centred, mid throttle."""
+        p = self._pilot
+        if p is None:
+            return (0.0, 0.0, 0.0, 0.5)
+        ap = self.ap
+        return (shape_stick(p.roll, ap.pilot_dz, ap.pilot_expo), shape_stick(p.pitch, ap.pilot_dz, ap.pilot_expo),
+                shape_stick(p.yaw, ap.pilot_dz, ap.pilot_expo), p.throttle)
+
+    # --- stepping --------------------------------------------------------------------------
 
     def step(self) -> None:
+        """One physics tick; the autopilot runs first when its tick is due."""
+        if self._pending:
+            self._apply_pending()
+        tick = self.plant.tick
+        if tick % self._ticks_att == 0:
+            self._autopilot(tick % self._ticks_pos == 0)
+        if self._sim["SIM_WIND_TURB"] > 0.0 and tick % 20 == 0:
+            self._update_gust()
         self.plant.step_unchecked(self._cmd)
+        if self.plant.events:
+            for e in self.plant.drain_events():
+                if e.kind == "touchdown":
+                    self._landed_us = e.time_us
+                    self._event("touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value)
+                elif e.kind == "hard_landing":
+                    self._event("hard_landing", f"Hard landing: {e.value:.2f} m/s", Severity.WARNING, e.value)
+                elif e.kind == "liftoff":
+                    self._landed_us = None
+                    self._event("liftoff", "Liftoff")
+
+    def run(self, seconds: float) -> None:
+        for _ in range(int(round(seconds * self.params.rates.physics_hz))):
+            self.step()
+
+    def _autopilot(self, pos_due: bool) -> None:
+        t = read_truth(self.plant.x, self.truth)
+        now = self.time_us
+        self._check_failsafes(now, t)
+        c = self.cascade
+        if not self.armed:
+            c.reset_to(t)
+            self._cmd = c.stop()
+            return
+        w = self.plant.x[X_MOTOR : X_MOTOR + 12]
+        for i in self.monitor.update(self._cmd, w, self._dt_att, not self.plant.landed):
+            c.alloc.set_failed(frozenset(self.monitor.failed))
+            self._event("motor_failure_detected", f"Motor {i + 1} failure detected", Severity.CRITICAL, i + 1)
+        self._run_mode(now, t)
+        landed = self.plant.landed
+        if landed and not self._wants_to_fly():
+            c.reset_to(t)
+            self._cmd = c.idle(self.ap.mot_spin_arm)
+            if self._landed_us is not None and now - self._landed_us >= self.ap.disarm_delay * 1e6:
+                self._disarm("Disarming: landed")
+                if self.mode is FlightMode.AUTO:
+                    self.mission.finished = True
+            return
+        if landed:
+            c.reset_integrators()
+        if pos_due:
+            c.update_position(t)
+        self._cmd = c.update_attitude(t)
+
+    def _wants_to_fly(self) -> bool:
+        """On the ground: does the current mode ask to leave it?"""
+        m = self.mode
+        c = self.cascade
+        if m in (FlightMode.LAND, FlightMode.RTL):
+            return False
+        if m is FlightMode.STABILIZE:
+            return self._pilot is not None and self._pilot.throttle > 0.05
+        if m in (FlightMode.ALT_HOLD, FlightMode.LOITER):
+            return c.climb_cmd > 0.0
+        if m is FlightMode.GUIDED and c.z_mode is ZMode.THROTTLE:
+            return self._takeoff
+        return self._takeoff and not self._land_phase
+
+    def _run_mode(self, now: int, t: Truth) -> None:
+        """Write the cascade's setpoints for the current mode."""
+        c = self.cascade
+        ap = self.ap
+        m = self.mode
+        if self._pilot_stopped_us is not None and self._pilot is not None and \
+                now - self._pilot_stopped_us >= ap.rc_override_time * 1e6:
+            self._pilot = None  # input lost: the sticks are released
+        if m in _MANUAL:
+            roll, pitch, yaw, thr = self._sticks()
+            c.yaw_mode = YawMode.RATE
+            c.yaw_rate_cmd = yaw * ap.pilot_y_rate * DEG
+            if m is FlightMode.LOITER:
+                c.xy_mode = XyMode.POSITION
+                c.pos_target = None
+                cy, sy = math.cos(t.yaw), math.sin(t.yaw)
+                fwd, right = -pitch * ap.loit_speed, roll * ap.loit_speed
+                c.vel_ff = (fwd * cy - right * sy, fwd * sy + right * cy)
+                c.set_xy_speed(ap.loit_speed)
+            else:
+                c.xy_mode = XyMode.ANGLE
+                c.roll_cmd = roll * ap.angle_max * DEG
+                c.pitch_cmd = pitch * ap.angle_max * DEG
+            if m is FlightMode.STABILIZE:
+                c.z_mode = ZMode.THROTTLE
+                c.throttle_cmd = throttle_to_thrust(thr, ap.mot_thst_hover)
+            else:
+                if c.z_mode is not ZMode.CLIMB:
+                    c.reset_z(t)
+                c.z_mode = ZMode.CLIMB
+                c.climb_cmd = throttle_to_climb(thr, ap.pilot_thr_dz, ap.pilot_speed_up, ap.pilot_speed_dn)
+            return
+        if m is FlightMode.GUIDED:
+            if self._guided_vel_until_us and now >= self._guided_vel_until_us:
+                c.vel_ff = (0.0, 0.0)  # the velocity target timed out: hold
+                c.climb_cmd = 0.0
+                self._guided_vel_until_us = 0
+            if self._guided_att_until_us and now >= self._guided_att_until_us:
+                self._guided_att_until_us = 0
+                c.reset_xy(t)
+                c.reset_z(t)
+                c.xy_mode, c.z_mode, c.yaw_mode = XyMode.POSITION, ZMode.ALTITUDE, YawMode.ANGLE
+                c.pos_target, c.alt_cmd, c.yaw_cmd = (t.n, t.e), -t.d, t.yaw
+            if c.z_mode is not ZMode.THROTTLE:
+                c.xy_mode = XyMode.POSITION
+            if self._takeoff and abs(-t.d - c.alt_cmd) < 0.5 and not self.plant.landed:
+                self._takeoff = False
+            self._face_target(t)
+            return
+        if m is FlightMode.AUTO:
+            if self.mission.update(self, now, t):
+                self._mission_start_item()
+            self._face_target(t)
+            return
+        if m is FlightMode.RTL:
+            self.rtl_update(t)
+            return
+        if m is FlightMode.LAND:
+            self.land_update(t)
+
+    def _face_target(self, t: Truth) -> None:
+        c = self.cascade
+        if self._yaw_face_target and c.pos_target is not None:
+            dn, de = c.pos_target[0] - t.n, c.pos_target[1] - t.e
+            if math.hypot(dn, de) > 2.0 * self.ap.wpnav_radius:
+                c.yaw_cmd = math.atan2(de, dn)
+
+    # Navigation primitives (the mission executor and RTL use these) ---------------------
+
+    def goto(self, n: float, e: float, alt_m: float, face: bool = True) -> None:
+        c = self.cascade
+        c.xy_mode, c.z_mode, c.yaw_mode = XyMode.POSITION, ZMode.ALTITUDE, YawMode.ANGLE
+        c.pos_target = (n, e)
+        c.vel_ff = (0.0, 0.0)
+        c.alt_cmd = alt_m
+        c.ref_z.vmax_up, c.ref_z.vmax_dn = self.ap.wpnav_speed_up, self.ap.wpnav_speed_dn
+        self._yaw_face_target = face
+        self._land_phase = False
+
+    def arrived(self, n: float, e: float, alt_m: float, radius_m: float) -> bool:
+        t = self.truth
+        return math.hypot(t.n - n, t.e - e) <= radius_m and abs(-t.d - alt_m) <= max(0.5, 0.25 * radius_m)
+
+    def land_update(self, t: Truth) -> None:
+        """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position."""
+        c = self.cascade
+        ap = self.ap
+        if not self._land_phase:
+            self._land_phase = True
+            c.reset_z(t)
+            c.xy_mode = XyMode.POSITION
+            if c.pos_target is None:
+                c.pos_target = (t.n, t.e)
+            c.vel_ff = (0.0, 0.0)
+            c.yaw_mode = YawMode.ANGLE
+            self._yaw_face_target = False
+            self._takeoff = False
+        c.z_mode = ZMode.CLIMB
+        height = -t.d - (-self.home[2])
+        c.climb_cmd = -(ap.land_speed if height < ap.land_alt_low else ap.land_speed_high)
+        c.ref_z.vmax_dn = max(ap.land_speed_high, ap.land_speed)
+
+    def rtl_update(self, t: Truth) -> None:
+        """Climb to RTL_ALT (or stay higher), fly home, land."""
+        ap = self.ap
+        hn, he, hd = self.home
+        if self._rtl_phase == 0:
+            alt = max(ap.rtl_alt + (-hd), -t.d)
+            if self.cascade.z_mode is not ZMode.ALTITUDE or self.cascade.alt_cmd != alt:
+                self.goto(t.n, t.e, alt, face=False)
+                self._rtl_alt = alt
+            if abs(-t.d - self._rtl_alt) < 0.5:
+                self._rtl_phase = 1
+                self.goto(hn, he, self._rtl_alt)
+        elif self._rtl_phase == 1:
+            if self.arrived(hn, he, self._rtl_alt, ap.wpnav_radius):
+                self._rtl_phase = 2
+        else:
+            self.land_update(t)
+
+    # --- failsafes -------------------------------------------------------------------------
+
+    def _remaining_mah(self) -> float:
+        b = self.params.battery
+        if b.unlimited:
+            return b.capacity_ah * 1000.0
+        return (b.capacity_ah * b.initial_soc - self.plant.x[25]) * 1000.0
+
+    def _check_failsafes(self, now: int, t: Truth) -> None:
+        ap = self.ap
+        flying = self.armed and not self.plant.landed
+        # pilot input lost
+        lost = (self._pilot_stopped_us is not None and self._pilot_seen
+                and now - self._pilot_stopped_us >= ap.rc_override_time * 1e6)
+        if lost and not self._fs["input"]:
+            self._fs["input"] = True
+            self._event("failsafe_input", "Failsafe: pilot input lost", Severity.CRITICAL)
+            if self.mode in _MANUAL:
+                if flying and ap.fs_thr_enable:
+                    self._failsafe_action(ap.fs_thr_enable, "input")
+                elif self.armed and self.plant.landed:
+                    self._disarm("Disarming: pilot input lost")
+        # ground station heartbeat
+        if ap.fs_gcs_enable and self._gcs_last_us is not None:
+            gone = now - self._gcs_last_us >= ap.fs_gcs_timeout * 1e6
+            if gone and not self._fs["gcs"]:
+                self._fs["gcs"] = True
+                self._event("failsafe_gcs", "Failsafe: GCS heartbeat lost", Severity.CRITICAL)
+                if flying:
+                    self._failsafe_action(ap.fs_gcs_enable, "gcs")
+            elif not gone and self._fs["gcs"]:
+                self._fs["gcs"] = False
+                self._event("failsafe_gcs_cleared", "GCS heartbeat restored")
+        # battery (latched, as ArduCopter's)
+        rem = self._remaining_mah()
+        if ap.batt_crt_mah > 0.0 and rem <= ap.batt_crt_mah and not self._fs["battery_critical"]:
+            self._fs["battery_critical"] = True
+            self._event("failsafe_battery", "Failsafe: battery critical", Severity.CRITICAL, rem)
+            if flying:
+                self._failsafe_action({1: 3, 2: 1}.get(ap.batt_fs_crt_act, ap.batt_fs_crt_act), "battery")
+        elif ap.batt_low_mah > 0.0 and rem <= ap.batt_low_mah and not self._fs["battery_low"]:
+            self._fs["battery_low"] = True
+            self._event("failsafe_battery", "Failsafe: battery low", Severity.WARNING, rem)
+            if flying:
+                self._failsafe_action({1: 3, 2: 1}.get(ap.batt_fs_low_act, ap.batt_fs_low_act), "battery")
+        # geofence
+        if ap.fence_enable:
+            hn, he, hd = self.home
+            out = (-(t.d - hd) > ap.fence_alt_max) or math.hypot(t.n - hn, t.e - he) > ap.fence_radius
+            if out and not self._fs["fence"] and flying:
+                self._fs["fence"] = True
+                self._event("failsafe_fence", "Fence breached", Severity.CRITICAL)
+                if ap.fence_action:
+                    self._failsafe_action(ap.fence_action, "fence")
+            elif not out and self._fs["fence"]:
+                self._fs["fence"] = False
+                self._event("failsafe_fence_cleared", "Fence breach cleared")
+
+    def _failsafe_action(self, action: int, why: str) -> None:
+        """action: 1 RTL, 3 LAND (ArduCopter's FS_THR_ENABLE numbers)."""
+        target = FlightMode.RTL if action == 1 else FlightMode.LAND
+        if self.mode in (target, FlightMode.LAND):
+            return
+        self.mode = target
+        self._enter_mode(target)
+        self._event("mode", f"Mode {target.name} ({why} failsafe)", Severity.WARNING, float(target.value))
+
+    # --- simulation inputs -----------------------------------------------------------------
+
+    def set_failures(self, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
+        """Rotor failures in the plant (the autopilot is not told)."""
+        self.plant.set_failures(failures)
+
+    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
+        """Mean wind in NED (m/s, the direction the air moves to); turbulence adds to it."""
+        self._mean_wind = (float(wind_ned_m_s[0]), float(wind_ned_m_s[1]), float(wind_ned_m_s[2]))
+        self._push_wind()
+
+    def _push_wind(self) -> None:
+        g = self._gust
+        m = self._mean_wind
+        self.plant.set_wind((m[0] + g[0], m[1] + g[1], m[2] + g[2]))
+
+    def _update_gust(self) -> None:
+        """First-order Gauss-Markov gusts (the u-filter of airframe.md 4.4 on each axis), 50 Hz."""
+        sigma = self._sim["SIM_WIND_TURB"]
+        speed = max(1.0, math.hypot(self._mean_wind[0], self._mean_wind[1]))
+        length = 60.0  # m, about L_u at 10 m height
+        dt = 0.02
+        a = math.exp(-speed * dt / length)
+        s = sigma * math.sqrt(1.0 - a * a)
+        if len(self._turb_buf) < 3:
+            self._turb_buf = [float(v) for v in self._turb_rng.standard_normal(3000)]
+        g = self._gust
+        for k in range(3):
+            self._turb_draws += 1
+            g[k] = a * g[k] + s * self._turb_buf.pop() * (0.5 if k == 2 else 1.0)
+        self._push_wind()
+
+    # --- parameters ------------------------------------------------------------------------
+
+    def param_table(self) -> list[ParamInfo]:
+        ap = self._pending_ap()
+        infos = autopilot_param_infos(ap)
+        for name, is_int, lo, hi, desc in SIM_PARAMS:
+            infos.append(ParamInfo(name, self._pending.get(name, self._sim[name]), is_int, lo, hi, desc))
+        return infos
+
+    def _pending_ap(self) -> AutopilotParams:
+        changes = {k.lower(): v for k, v in self._pending.items() if not k.startswith("SIM_")}
+        if not changes:
+            return self.ap
+        return self._replace_ap(changes)
+
+    def _replace_ap(self, changes: dict[str, float]) -> AutopilotParams:
+        kinds = {name: is_int for name, is_int, _, _ in numeric_fields(self.ap)}
+        conv = {k: (int(round(v)) if kinds[k] else float(v)) for k, v in changes.items()}
+        return dataclasses.replace(self.ap, **conv)
+
+    def get_param(self, name: str) -> float | None:
+        if name in self._pending:
+            return self._pending[name]
+        if name in self._sim:
+            return self._sim[name]
+        low = name.lower()
+        if name == name.upper() and hasattr(self.ap, low) and isinstance(getattr(self.ap, low), (int, float)) \
+                and low != "gain_set":
+            return float(getattr(self.ap, low))
+        return None
+
+    def _set_param(self, name: str, value: float) -> CommandResult:
+        limits = {n.upper(): (is_int, lo, hi) for n, is_int, lo, hi in numeric_fields(self.ap)}
+        for n, is_int, lo, hi, _ in SIM_PARAMS:
+            limits[n] = (is_int, lo, hi)
+        if not isinstance(name, str) or name not in limits:
+            return CommandResult(Result.UNSUPPORTED, f"unknown parameter {name}"[:50])
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            return CommandResult(Result.DENIED, f"{name}: not a finite number")
+        is_int, lo, hi = limits[name]
+        if not lo <= value <= hi:
+            return CommandResult(Result.DENIED, f"{name} {value:g}: expected {lo:g}..{hi:g}"[:50])
+        if is_int and value != int(value):
+            return CommandResult(Result.DENIED, f"{name} {value:g}: expected an integer")
+        self._pending[name] = float(value)
+        return ACCEPTED
+
+    def _apply_pending(self) -> None:
+        pending, self._pending = self._pending, {}
+        sim_changed = False
+        for k in [k for k in pending if k.startswith("SIM_")]:
+            self._sim[k] = pending.pop(k)
+            sim_changed = True
+        if pending:
+            self.ap = self._replace_ap({k.lower(): v for k, v in pending.items()})
+            self.cascade.configure(self.ap)
+            self.monitor.err_frac, self.monitor.hold_s = self.ap.mot_fail_err, self.ap.mot_fail_time
+        if sim_changed:
+            mask = int(self._sim["SIM_MOT_FAIL"])
+            stopped = RotorFailure(FailureKind.STOPPED)
+            fails = tuple(stopped if mask >> i & 1 else self.plant.failures[i]
+                          if self.plant.failures[i].kind is not FailureKind.STOPPED else RotorFailure()
+                          for i in range(12))
+            self.plant.set_failures(fails)
+            spd, frm = self._sim["SIM_WIND_SPD"], self._sim["SIM_WIND_DIR"] * DEG
+            self._mean_wind = (-spd * math.cos(frm), -spd * math.sin(frm), 0.0)
+            if self._sim["SIM_WIND_TURB"] == 0.0:
+                self._gust = [0.0, 0.0, 0.0]
+            self._push_wind()
+
+    # --- outputs ---------------------------------------------------------------------------
 
     def drain_events(self) -> list[VehicleEvent]:
         out, self._events = self._events, []
         return out
 
-    def param_table(self) -> list[ParamInfo]:
-        return []
+    def _event(self, kind: str, text: str, severity: Severity = Severity.INFO, value: float = 0.0) -> None:
+        self._events.append(VehicleEvent(self.time_us, kind, text[:50], severity, float(value)))
 
-    def get_param(self, name: str) -> float | None:
-        return None
+    def active_failsafe(self) -> str:
+        for name, on in self._fs.items():
+            if on:
+                return name
+        return ""
 
     def telemetry(self) -> VehicleTelemetry:
         home = self.params.home
+        hn, he, hd = self.home
+        lat = home.lat_deg + math.degrees(hn / _EARTH_R)
+        lon = home.lon_deg + math.degrees(he / (_EARTH_R * math.cos(math.radians(home.lat_deg))))
+        ps = self.plant.state()
+        c = self.cascade
+        landed = self.plant.landed
+        if landed:
+            ls = LandedState.ON_GROUND
+        elif self._takeoff:
+            ls = LandedState.TAKEOFF
+        elif self._land_phase or self.mode is FlightMode.LAND:
+            ls = LandedState.LANDING
+        else:
+            ls = LandedState.IN_AIR
+        fs = self.active_failsafe()
+        status = SystemStatus.CRITICAL if fs and self.armed else (SystemStatus.ACTIVE if self.armed else SystemStatus.STANDBY)
+        target = None
+        if self.armed and c.xy_mode is XyMode.POSITION:
+            tn, te = c.pos_target if c.pos_target is not None else (c.ref_xy.n, c.ref_xy.e)
+            target = (tn, te, -(c.alt_cmd if c.z_mode is ZMode.ALTITUDE else c.ref_z.x))
         return VehicleTelemetry(
             time_us=self.time_us,
-            plant=self.plant.state(),
+            plant=ps,
             mode=self.mode,
             armed=self.armed,
-            landed_state=LandedState.ON_GROUND if self.plant.landed else LandedState.IN_AIR,
-            system_status=SystemStatus.STANDBY,
-            armable=False,
-            home_lat_deg=home.lat_deg,
-            home_lon_deg=home.lon_deg,
-            home_alt_m=home.alt_m,
-            battery_remaining_pct=100.0 * self.plant.state().battery_soc,
-            mission_current=0,
-            mission_count=0,
-            target_pos_ned_m=None,
+            landed_state=ls,
+            system_status=status,
+            armable=not self.armed and self.prearm_failure() == "",
+            home_lat_deg=lat,
+            home_lon_deg=lon,
+            home_alt_m=home.alt_m - hd,
+            battery_remaining_pct=100.0 * ps.battery_soc,
+            mission_current=self.mission.current,
+            mission_count=len(self.mission.items),
+            target_pos_ned_m=target,
             motor_cmd_rad_s=tuple(self._cmd),
             pilot=self._pilot,
-            failsafe="",
+            failsafe=fs,
+            home_ned_m=self.home,
+            motors_failed=tuple(sorted(i + 1 for i in self.monitor.failed)),
+            attitude_target_rad=(c.ref_roll.x, c.ref_pitch.x, c.ref_yaw.x),
         )
+
+    def state_digest(self) -> bytes:
+        """blake2b (16 bytes) of the full state: plant, ESCs, autopilot loops, timers, mode, mission."""
+        vals: list[float] = list(self.plant.x)
+        vals += self.plant.esc.state()
+        vals += (float(self.plant.tick), float(self.plant.landed), self.plant.bus_current_a)
+        vals += self.cascade.state()
+        vals += self.monitor.state()
+        vals += (float(self.mode.value), float(self.armed), float(self._takeoff), float(self._rtl_phase),
+                 float(self._land_phase), float(self._landed_us if self._landed_us is not None else -1),
+                 float(self._pilot_stopped_us if self._pilot_stopped_us is not None else -1),
+                 float(self._guided_vel_until_us), float(self._guided_att_until_us),
+                 float(self._gcs_last_us if self._gcs_last_us is not None else -1), *self.home,
+                 *(float(v) for v in self._fs.values()), *self._gust, *self._mean_wind, float(self._turb_draws),
+                 *self._sim.values())
+        p = self._pilot
+        vals += (p.roll, p.pitch, p.yaw, p.throttle) if p is not None else (math.nan,) * 4
+        vals += self.mission.state()
+        h = hashlib.blake2b(digest_size=16)
+        h.update(struct.pack(f"<{len(vals)}d", *vals))
+        h.update(repr(sorted(self._pending.items())).encode())
+        return h.digest()
+
+
+def euler_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """q_body_to_ned from ZYX Euler angles (a convenience for attitude targets)."""
+    return euler_to_quat(roll, pitch, yaw)
 
 
 __all__ = ["ACCEPTED", "LandedState", "SystemStatus", "Vehicle", "VehicleTelemetry"]
