@@ -27,7 +27,7 @@ import importlib
 import math
 import types
 import typing
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
@@ -76,7 +76,7 @@ def input_to_dict(item: Any) -> dict[str, Any]:
     }
 
 
-@lru_cache(maxsize=None)
+@cache
 def _resolve_type(qualified: str) -> type:
     module_name, _, name = qualified.rpartition(".")
     if not (module_name == "sitl" or module_name.startswith("sitl.") or module_name.startswith("mavlink_bridge")):
@@ -90,7 +90,7 @@ def _resolve_type(qualified: str) -> type:
     return cls
 
 
-@lru_cache(maxsize=None)
+@cache
 def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
@@ -116,7 +116,7 @@ def _dec(hint: Any, value: Any, where: str) -> Any:
             return tuple(_dec(args[0], v, where) for v in value)
         if len(args) != len(value):
             raise LogFormatError(f"{where} = {value!r}: expected {len(args)} items")
-        return tuple(_dec(a, v, where) for a, v in zip(args, value))
+        return tuple(_dec(a, v, where) for a, v in zip(args, value, strict=False))
     if isinstance(hint, type):
         if issubclass(hint, enum.Enum):
             try:
@@ -343,9 +343,9 @@ class MavlinkProto:
                       type_name=f".{PACKAGE}.mavlink.{name}Fields")
         names = list(getattr(msg, "fieldnames", []) or [])
         ftypes = list(getattr(msg, "fieldtypes", []) or [])
-        lengths = dict(zip(getattr(msg, "ordered_fieldnames", []) or [], getattr(msg, "array_lengths", []) or []))
+        lengths = dict(zip(getattr(msg, "ordered_fieldnames", []) or [], getattr(msg, "array_lengths", []) or [], strict=False))
         self._plan: list[tuple[str, str]] = []  # (name, "string" | "array" | "scalar")
-        for number, (fname, ftype) in enumerate(zip(names, ftypes), start=1):
+        for number, (fname, ftype) in enumerate(zip(names, ftypes, strict=False), start=1):
             ptype = _MAV_TYPES.get(ftype)
             if ptype is None:
                 continue

@@ -63,7 +63,7 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
         written.append(path)
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 7))
-    for k, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"))):
+    for k, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=False)):
         ax.plot(t, [r["euler_rad"][k] * deg for r in st], label=name)
         if ap and ap[0].get("attitude_target_rad"):
             ax.plot(ta, [r["attitude_target_rad"][k] * deg if r.get("attitude_target_rad") else math.nan
@@ -79,7 +79,7 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
     for k, name in enumerate("NED"):
         axes[0].plot(t, [r["pos_ned_m"][k] for r in st], label=f"{name} (m)")
         axes[1].plot(t, [r["vel_ned_m_s"][k] for r in st], label=f"v{name} (m/s)")
-    for ax, label in zip(axes, ("position (m)", "velocity (m/s)")):
+    for ax, label in zip(axes, ("position (m)", "velocity (m/s)"), strict=False):
         ax.set_ylabel(label)
         ax.legend(loc="upper right")
         ax.grid(True)
@@ -105,7 +105,7 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
         line, = ax.plot(t, [r["motor_speed_rad_s"][i] for r in st], label=f"rotor {i + 1}")
         if ap and ap[0].get("motor_cmd_rad_s"):
             ax.plot(ta, [r["motor_cmd_rad_s"][i] for r in ap], ":", color=line.get_color())
-    for ax, label in zip(axes, ("upper rotors 1-6 (CW)", "lower rotors 7-12 (CCW)")):
+    for ax, label in zip(axes, ("upper rotors 1-6 (CW)", "lower rotors 7-12 (CCW)"), strict=False):
         ax.set_ylabel("rad/s")
         ax.set_title(f"{label}; dotted: command", fontsize=9)
         ax.legend(loc="upper right", fontsize=7, ncol=3)
@@ -116,7 +116,7 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 7))
     for ax, key, label in zip(axes, ("battery_v", "battery_a", "battery_soc"),
-                              ("voltage (V)", "current (A)", "state of charge")):
+                              ("voltage (V)", "current (A)", "state of charge"), strict=False):
         ax.plot(t, [r[key] for r in st])
         ax.set_ylabel(label)
         ax.grid(True)

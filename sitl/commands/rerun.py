@@ -194,7 +194,7 @@ def _first_diff(a: Any, b: Any, path: str = "") -> tuple[str, Any, Any] | None:
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return (path, a, b)
-        for j, (x, y) in enumerate(zip(a, b)):
+        for j, (x, y) in enumerate(zip(a, b, strict=False)):
             d = _first_diff(x, y, f"{path}[{j}]")
             if d is not None:
                 return d
