@@ -378,7 +378,7 @@ class Upload:
 class _Missions:
     items: tuple[WireItem, ...] = ()  # 1..N as uploaded
     upload: Upload | None = None
-    last_current: int = -1
+    last_reported: tuple[int, int] = (-1, -1)  # (seq, mission_state) last sent on a change
     reached_last: bool = False
     started: bool = False
     next_check_us: int = 0
@@ -443,7 +443,7 @@ def _finish_upload(ctx: Context, st: _Missions, peer: Peer, items: tuple[WireIte
         return
     st.items = items
     st.reached_last = st.started = False
-    st.last_current = -1
+    st.next_check_us = 0  # report the new mission at the next poll
     _ack(ctx, peer, Ack.ACCEPTED)
     ctx.statustext(f"Mission: {len(items)} items received")
 
@@ -659,6 +659,8 @@ def _poll(ctx: Context, events: Sequence[VehicleEvent]) -> None:
             if st.items and seq >= len(st.items):
                 st.reached_last = True
             check = True
+        elif e.kind == "mission_complete":
+            st.reached_last = check = True
         elif e.kind.startswith("mission"):
             check = True
     now = ctx.now_us()
@@ -668,7 +670,7 @@ def _poll(ctx: Context, events: Sequence[VehicleEvent]) -> None:
     tel = telemetry(ctx)
     if tel.mode is FlightMode.AUTO:
         st.started = True
-    if tel.mission_current != st.last_current:
-        if st.last_current >= 0:
-            ctx.send(mission_current_message(ctx, tel))
-        st.last_current = tel.mission_current
+    now_state = (int(tel.mission_current), _mission_state(st, tel))
+    if now_state != st.last_reported:
+        st.last_reported = now_state
+        ctx.send(mission_current_message(ctx, tel))

@@ -17,8 +17,9 @@ RC_CHANNELS_OVERRIDE (PWM, 1000..2000 is full travel; 800..2200 accepted and cla
   roll/pitch/yaw = (pwm - 1500) / 500, throttle = (pwm - 1000) / 1000; low PWM on channel 2 is
   stick forward (nose down), as ArduPilot's default.
 
-Accepted from any ground-station peer while SYSID_MYGCS is 0 or absent (MAVSDK sends as system 245,
-QGroundControl and MAVProxy as 255), else only from that system id. Every override expires
+Accepted from any ground-station peer while SYSID_MYGCS is at its default 255 (or 0, or absent):
+MAVSDK sends as system 245, QGroundControl and MAVProxy as 255. Set to another id, only that system
+is listened to. Every override expires
 RC_OVERRIDE_TIME seconds of SIM time after it was last refreshed (3 s when the vehicle has no such
 parameter; negative: never); when the last of channels 1-4 expires the vehicle is told
 `set_pilot(None)`, which its input-loss failsafe acts on. Each accepted packet hands the pilot
@@ -195,10 +196,15 @@ def _param(ctx: Context, name: str) -> float | None:
     return None if v is None else float(v)
 
 
+SYSID_MYGCS_DEFAULT = 255  # ArduPilot's default: left there, any ground station is accepted
+
+
 def accepted_from(ctx: Context, peer: Peer) -> bool:
-    """SYSID_MYGCS filter: 0 or absent accepts any ground station."""
+    """SYSID_MYGCS filter: absent, 0 or its default 255 accepts any ground station, else only it."""
     mygcs = _param(ctx, "SYSID_MYGCS")
-    return not mygcs or int(mygcs) == peer.sysid
+    if mygcs is None or mygcs != mygcs or int(mygcs) in (0, SYSID_MYGCS_DEFAULT):
+        return True
+    return int(mygcs) == peer.sysid
 
 
 def _timeout_us(ctx: Context) -> int:
