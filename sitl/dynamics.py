@@ -60,13 +60,15 @@ class Model:
     half_rho_cda: tuple[float, float, float]
     inertia: tuple[tuple[float, float, float], ...]
     inertia_inv: tuple[tuple[float, float, float], ...]
+    inertia_diagonal: bool
     rx: tuple[float, ...]
     ry: tuple[float, ...]
     rz: tuple[float, ...]
     spin: tuple[float, ...]
     rotors: tuple[tuple[int, float, float, float, float], ...]  # (index, x, y, z, spin)
-    # per arm: (upper rotor index, x, y, x^2 + y^2, z_upper, z_lower, z_upper^2, z_lower^2)
-    arms: tuple[tuple[int, float, float, float, float, float, float, float], ...]
+    arms: tuple[tuple[int, int, float, float, float], ...]  # (upper index, lower index, x, y, x^2+y^2)
+    z_upper: float  # every upper rotor's hub z (m, FRD)
+    z_lower: float
     k_t: float
     k_d: float
     eta_t: float
@@ -94,16 +96,17 @@ class Model:
             half_rho_cda=(half_rho * d.cda_x_m2, half_rho * d.cda_y_m2, half_rho * d.cda_z_m2),
             inertia=inertia,
             inertia_inv=_inverse3(inertia),
+            inertia_diagonal=all(inertia[a][b] == 0.0 for a in range(3) for b in range(3) if a != b),
             rx=lay.x_m,
             ry=lay.y_m,
             rz=lay.z_m,
             spin=tuple(float(s) for s in lay.spin),
             rotors=tuple((i, lay.x_m[i], lay.y_m[i], lay.z_m[i], float(lay.spin[i])) for i in range(N_ROTORS)),
             arms=tuple(
-                (j, lay.x_m[j], lay.y_m[j], lay.x_m[j] ** 2 + lay.y_m[j] ** 2, lay.z_m[j], lay.z_m[j + N_ARMS],
-                 lay.z_m[j] ** 2, lay.z_m[j + N_ARMS] ** 2)
-                for j in range(N_ARMS)
+                (j, j + N_ARMS, lay.x_m[j], lay.y_m[j], lay.x_m[j] ** 2 + lay.y_m[j] ** 2) for j in range(N_ARMS)
             ),
+            z_upper=lay.z_m[0],
+            z_lower=lay.z_m[N_ARMS],
             k_t=p.rotor.thrust_coeff_n_per_rad_s2,
             k_d=p.rotor.torque_coeff_nm_per_rad_s2,
             eta_t=p.coax.thrust_factor,
@@ -185,6 +188,7 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     k_t, k_d, k_z = m.k_t, m.k_d, m.k_z
     eta_t_l, eta_q_l, wake_ratio = m.eta_t, m.eta_q, m.wake_ratio
     mk, mr, mb, jr, ilim = m.motor_k, m.motor_r, m.motor_b, m.rotor_j, m.current_limit_a
+    nlim = -ilim
     volts, modes, scales = u.motor_v, u.mode, u.thrust_scale
     wdot = [0.0] * N_ROTORS
     keep = sink is not None
@@ -193,16 +197,15 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
         torques = [0.0] * N_ROTORS
         currents = [0.0] * N_ROTORS
 
-    # One arm (a coaxial pair: upper rotor j, CW, spin +1; lower j+6, CCW, spin -1) at a time:
-    # both hubs of an arm share x, y and so the axial inflow. The H (in-plane) drag
-    # -k_h w_i (v_a + omega x r_i)_xy is linear in w_i, so its force and moment are sums of w_i
-    # times hub geometry (s_*), taken here and resolved after the loop.
+    # One arm (a coaxial pair: upper rotor j, CW, spin +1; lower k = j+6, CCW, spin -1) at a
+    # time: both hubs of an arm share x, y and so the axial inflow. The H (in-plane) drag
+    # -k_h w_i (v_a + omega x r_i)_xy is linear in w_i, so its force and moment need only the
+    # sums of w_i, x_i w_i, y_i w_i per rotor level (all uppers share one z, all lowers another)
+    # and of (x_i^2 + y_i^2) w_i; they are taken here and resolved after the loop.
     fz = mx = my = mz = 0.0
-    h_r = 0.0
     power_w = 0.0
-    s_w = s_wx = s_wy = s_wz = s_wxz = s_wyz = s_wzz = s_wrr = 0.0
-    for j, xj, yj, rrj, zu, zl, zu2, zl2 in m.arms:
-        k = j + N_ARMS
+    su = sl = sxu = sxl = syu = syl = srr = 0.0
+    for j, k, xj, yj, rrj in m.arms:
         wu = w_rot[j]
         wl = w_rot[k]
         hw = aw + p * yj - q * xj  # hub axial air speed, V_in = -hw (climbing: air from above)
@@ -227,7 +230,7 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
         if modes[j] == DRIVE:
             vi = volts[j]
             cu = (vi - mk * wu) / mr
-            cu = ilim if cu > ilim else (-ilim if cu < -ilim else cu)
+            cu = ilim if cu > ilim else (nlim if cu < nlim else cu)
             tau_u = mk * cu - mb * wu
             power_w += vi * cu
         else:
@@ -236,7 +239,7 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
         if modes[k] == DRIVE:
             vi = volts[k]
             cl = (vi - mk * wl) / mr
-            cl = ilim if cl > ilim else (-ilim if cl < -ilim else cl)
+            cl = ilim if cl > ilim else (nlim if cl < nlim else cl)
             tau_l = mk * cl - mb * wl
             power_w += vi * cl
         else:
@@ -245,36 +248,40 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
         wdot[j] = (tau_u - qu) / jr
         wdot[k] = (tau_l - ql) / jr
         mz += tau_l - tau_u
-        h_r += wu - wl
 
         t_arm = tu + tl
         fz -= t_arm
         mx -= yj * t_arm
         my += xj * t_arm
-        w_arm = wu + wl
-        wz_arm = zu * wu + zl * wl
-        s_w += w_arm
-        s_wx += xj * w_arm
-        s_wy += yj * w_arm
-        s_wrr += rrj * w_arm
-        s_wz += wz_arm
-        s_wxz += xj * wz_arm
-        s_wyz += yj * wz_arm
-        s_wzz += zu2 * wu + zl2 * wl
+        su += wu
+        sl += wl
+        sxu += xj * wu
+        sxl += xj * wl
+        syu += yj * wu
+        syl += yj * wl
+        srr += rrj * (wu + wl)
         if keep:
             thrusts[j], thrusts[k] = tu, tl
             torques[j], torques[k] = qu, ql
             currents[j], currents[k] = cu, cl
-    h_r *= jr
+    h_r = jr * (su - sl)  # the rotors' angular momentum along z body (CW positive)
 
     # H drag resolved from the sums: hx_i = -k_h w_i (au + q z_i - r y_i),
     # hy_i = -k_h w_i (av + r x_i - p z_i); moments r_i x (hx_i, hy_i, 0).
+    zu, zl = m.z_upper, m.z_lower
+    s_w = su + sl
+    s_wx = sxu + sxl
+    s_wy = syu + syl
+    s_wz = zu * su + zl * sl
+    s_wzz = zu * zu * su + zl * zl * sl
+    s_wxz = zu * sxu + zl * sxl
+    s_wyz = zu * syu + zl * syl
     k_h = m.k_h
     fx = -k_h * (au * s_w + q * s_wz - r * s_wy)
     fy = -k_h * (av * s_w + r * s_wx - p * s_wz)
     mx += k_h * (av * s_wz + r * s_wxz - p * s_wzz)
     my -= k_h * (au * s_wz + q * s_wzz - r * s_wyz)
-    mz -= k_h * (av * s_wx - au * s_wy + r * s_wrr - p * s_wxz - q * s_wyz)
+    mz -= k_h * (av * s_wx - au * s_wy + r * srr - p * s_wxz - q * s_wyz)
 
     # Body drag, quadratic per body axis.
     c0, c1, c2 = m.half_rho_cda
@@ -290,17 +297,30 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     dw = fz / mass + g * r22 - (p * vv - q * vu)
 
     # Rotational: I omega' = M - omega x (I omega + h_r z).
-    (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = m.inertia
-    lx = i00 * p + i01 * q + i02 * r
-    ly = i10 * p + i11 * q + i12 * r
-    lz = i20 * p + i21 * q + i22 * r + h_r
-    tx = mx - (q * lz - r * ly)
-    ty = my - (r * lx - p * lz)
-    tz = mz - (p * ly - q * lx)
-    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = m.inertia_inv
-    dp = j00 * tx + j01 * ty + j02 * tz
-    dq = j10 * tx + j11 * ty + j12 * tz
-    dr = j20 * tx + j21 * ty + j22 * tz
+    if m.inertia_diagonal:  # no products of inertia: the same sums without their zero terms
+        (i00, _, _), (_, i11, _), (_, _, i22) = m.inertia
+        lx = i00 * p
+        ly = i11 * q
+        lz = i22 * r + h_r
+        tx = mx - (q * lz - r * ly)
+        ty = my - (r * lx - p * lz)
+        tz = mz - (p * ly - q * lx)
+        (j00, _, _), (_, j11, _), (_, _, j22) = m.inertia_inv
+        dp = j00 * tx
+        dq = j11 * ty
+        dr = j22 * tz
+    else:
+        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = m.inertia
+        lx = i00 * p + i01 * q + i02 * r
+        ly = i10 * p + i11 * q + i12 * r
+        lz = i20 * p + i21 * q + i22 * r + h_r
+        tx = mx - (q * lz - r * ly)
+        ty = my - (r * lx - p * lz)
+        tz = mz - (p * ly - q * lx)
+        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = m.inertia_inv
+        dp = j00 * tx + j01 * ty + j02 * tz
+        dq = j10 * tx + j11 * ty + j12 * tz
+        dr = j20 * tx + j21 * ty + j22 * tz
 
     bus_current = power_w / u.bus_v if u.bus_v > 0.0 else 0.0
     if sink is not None:

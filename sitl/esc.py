@@ -33,32 +33,31 @@ class EscBank:
         self.integ = [v / self.ki if self.ki > 0 else 0.0 for v in volts]
 
     def update(self, cmd_rad_s: list[float] | tuple[float, ...], w_rad_s: list[float], bus_v: float) -> list[float]:
-        kp, ki, kd, dt = self.kp, self.ki, self.kd, self.dt_s
-        integ, last_w = self.integ, self.last_w
+        """The 12 output voltages for commanded speeds `cmd_rad_s` at measured speeds `w_rad_s`."""
+        kp, ki, kd_dt, dt = self.kp, self.ki, self.kd / self.dt_s, self.dt_s
         k, ri = self.k_v_s, self.ri_lim_v
-        out = [0.0] * len(w_rad_s)
-        for i, w in enumerate(w_rad_s):
-            e = cmd_rad_s[i] - w
-            d_term = -kd * (w - last_w[i]) / dt
-            last_w[i] = w
-            v = kp * e + ki * integ[i] + d_term
-            hi = k * w + ri
+        integ = self.integ
+        out = []
+        for i, (c, w, w_prev, acc) in enumerate(zip(cmd_rad_s, w_rad_s, self.last_w, integ)):
+            e = c - w
+            v = kp * e + ki * acc - kd_dt * (w - w_prev)
+            kw = k * w
+            hi = kw + ri
             if hi > bus_v:
                 hi = bus_v
-            lo = k * w - ri
-            if lo < 0.0:
-                lo = 0.0
+            lo = kw - ri
             if v > hi:
                 v = hi
                 if e < 0.0:
-                    integ[i] += e * dt
-            elif v < lo:
-                v = lo
+                    integ[i] = acc + e * dt
+            elif v < lo or v < 0.0:
+                v = lo if lo > 0.0 else 0.0
                 if e > 0.0:
-                    integ[i] += e * dt
+                    integ[i] = acc + e * dt
             else:
-                integ[i] += e * dt
-            out[i] = v
+                integ[i] = acc + e * dt
+            out.append(v)
+        self.last_w = list(w_rad_s)
         return out
 
     def state(self) -> tuple[float, ...]:

@@ -14,6 +14,7 @@ the touchdown speed; above `vehicle.hard_landing_speed_m_s` that is a hard landi
 from __future__ import annotations
 
 import enum
+import logging
 import math
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -26,6 +27,8 @@ from .errors import InputError
 from .esc import EscBank
 from .params import Params
 from .rotations import euler_to_quat, quat_to_dcm, quat_to_euler
+
+_log = logging.getLogger(__name__)
 
 
 class FailureKind(enum.Enum):
@@ -88,6 +91,12 @@ class PlantState:
 
 
 class Kernel(Protocol):
+    """How a plant tick is computed. A kernel has a `name` and `rk4_step` (one RK4 step of the
+    dynamics on a flat state list); a compiled kernel also has `make_core(params, model)`, which
+    returns a `Core` that runs the whole tick (ESC, battery, RK4, ground) in one call."""
+
+    name: str
+
     def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]: ...
 
 
@@ -100,6 +109,129 @@ class PythonKernel:
         return dynamics.rk4_step(x, u, m, dt_s)
 
 
+def default_kernel() -> Kernel:
+    """The compiled kernel (sitl.kernel_numba) if numba imports, else the Python reference."""
+    try:
+        from .kernel_numba import NumbaKernel
+    except ImportError as exc:
+        _log.warning("numba is not available (%s): the plant uses the pure-Python reference kernel", exc)
+        return PythonKernel()
+    return NumbaKernel()
+
+
+# Events a core's step reports, as bit flags (the plant turns them into PlantEvents).
+LIFTOFF = 1
+TOUCHDOWN = 2
+
+
+class Core(Protocol):
+    """The plant's state and its tick. `step(*cmd)` takes the 12 checked speed commands and
+    returns LIFTOFF | TOUCHDOWN flags; after a touchdown `v_down` is the contact speed."""
+
+    x: list[float]
+    landed: bool
+    bus_v: float
+    bus_current_a: float
+    last_volts: list[float]
+    v_down: float
+
+    def step(self, *cmd: float) -> int: ...
+
+    def set_failures(self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]) -> None: ...
+
+    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None: ...
+
+    def reset(self, x: list[float], landed: bool, speeds: list[float], volts: list[float]) -> None: ...
+
+    def esc_state(self) -> tuple[list[float], list[float]]: ...
+
+
+class PythonCore:
+    """The reference tick: ESC loops, battery voltage, one RK4 step of `kernel`, ground contact."""
+
+    def __init__(self, params: Params, model: Model, kernel: Kernel) -> None:
+        self.kernel = kernel
+        self.model = model
+        self.battery = params.battery
+        self.dt_s = params.rates.dt_us * 1e-6
+        self.esc = EscBank(params.esc.active(), self.dt_s, params.motor)
+        self.x: list[float] = [0.0] * N_STATE
+        self.x[X_QUAT] = 1.0
+        self.landed = True
+        self.bus_current_a = 0.0
+        self.bus_v = terminal_voltage_v(params.battery, params.battery.initial_soc, 0.0)
+        self.last_volts: list[float] = [0.0] * N_ROTORS
+        self.v_down = 0.0
+        self.modes: tuple[int, ...] = (dynamics.DRIVE,) * N_ROTORS
+        self.scales: tuple[float, ...] = (1.0,) * N_ROTORS
+        self.wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.stuck: tuple[tuple[int, float], ...] = ()  # (rotor index, held speed)
+
+    def step(self, *cmd: float) -> int:
+        x = self.x
+        b = self.battery
+        bus_v = terminal_voltage_v(b, state_of_charge(b, x[X_CHARGE]), self.bus_current_a)
+        self.bus_v = bus_v
+        volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
+        self.last_volts = volts
+        u = StepInputs(volts, self.modes, self.scales, self.wind, bus_v)
+        events = 0
+        if self.landed and not self._would_lift(u):
+            new = self.kernel.rk4_step(x, u, self.model, self.dt_s)
+            new[0:13] = x[0:13]  # held by the ground: only motors and battery move
+        else:
+            if self.landed:
+                self.landed = False
+                events = LIFTOFF
+            new = self.kernel.rk4_step(x, u, self.model, self.dt_s)
+            if new[X_POS + 2] > 0.0:
+                self._touch_down(new)
+                events |= TOUCHDOWN
+        if min(new[X_MOTOR : X_MOTOR + N_ROTORS]) < 0.0:
+            for i in range(X_MOTOR, X_MOTOR + N_ROTORS):
+                if new[i] < 0.0:
+                    new[i] = 0.0
+        for i, speed in self.stuck:
+            new[X_MOTOR + i] = speed
+        self.bus_current_a = (new[X_CHARGE] - x[X_CHARGE]) * 3600.0 / self.dt_s
+        self.x = new
+        return events
+
+    def _would_lift(self, u: StepInputs) -> bool:
+        d = dynamics.derivative(self.x, u, self.model)
+        r = quat_to_dcm(tuple(self.x[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
+        a_down = r[2][0] * d[X_VEL] + r[2][1] * d[X_VEL + 1] + r[2][2] * d[X_VEL + 2]
+        return a_down < 0.0
+
+    def _touch_down(self, new: list[float]) -> None:
+        r = quat_to_dcm(tuple(new[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
+        v = new[X_VEL : X_VEL + 3]
+        self.v_down = r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2]
+        _, _, yaw = quat_to_euler(tuple(new[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
+        new[X_POS + 2] = 0.0
+        new[X_VEL : X_VEL + 3] = [0.0, 0.0, 0.0]
+        new[X_RATES : X_RATES + 3] = [0.0, 0.0, 0.0]
+        new[X_QUAT : X_QUAT + 4] = list(euler_to_quat(0.0, 0.0, yaw))
+        self.landed = True
+
+    def set_failures(self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]) -> None:
+        self.modes = modes
+        self.scales = scales
+        self.stuck = tuple((i, stuck_speed[i]) for i in range(N_ROTORS) if modes[i] == dynamics.STUCK)
+
+    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
+        self.wind = wind_ned_m_s
+
+    def reset(self, x: list[float], landed: bool, speeds: list[float], volts: list[float]) -> None:
+        self.x = x
+        self.landed = landed
+        self.esc.preset(speeds, volts)
+        self.bus_current_a = 0.0
+
+    def esc_state(self) -> tuple[list[float], list[float]]:
+        return list(self.esc.integ), list(self.esc.last_w)
+
+
 @dataclass(slots=True)
 class _Held:
     failures: tuple[RotorFailure, ...] = (HEALTHY,) * N_ROTORS
@@ -108,27 +240,60 @@ class _Held:
 
 
 class Plant:
-    """The vehicle's physics. Create with `Plant(params)`; it starts landed at home, motors still."""
+    """The vehicle's physics. Create with `Plant(params)`; it starts landed at home, motors still.
+
+    `kernel` chooses how a tick is computed: None for the default (the compiled numba kernel,
+    or the Python reference if numba is missing), `PythonKernel()` for the reference.
+    """
 
     def __init__(self, params: Params, kernel: Kernel | None = None) -> None:
         self.params = params
         self.model = Model.from_params(params)
-        self.kernel: Kernel = kernel if kernel is not None else PythonKernel()
+        self.kernel: Kernel = kernel if kernel is not None else default_kernel()
         self.dt_us = params.rates.dt_us
         self.dt_s = self.dt_us * 1e-6
         self.max_speed = params.rotor.max_speed_rad_s
-        self.esc = EscBank(params.esc.active(), self.dt_s, params.motor)
+        make_core = getattr(self.kernel, "make_core", None)
+        self._core: Core = make_core(params, self.model) if make_core else PythonCore(params, self.model, self.kernel)
+        self._core_step = self._core.step
         self.tick = 0
-        self.x: list[float] = [0.0] * N_STATE
-        self.x[X_QUAT] = 1.0
-        self.landed = True
-        self.bus_current_a = 0.0
-        self.bus_v = terminal_voltage_v(params.battery, params.battery.initial_soc, 0.0)
-        self.last_volts: list[float] = [0.0] * N_ROTORS
         self.events: list[PlantEvent] = []
         self._held = _Held()
         self._modes = [dynamics.DRIVE] * N_ROTORS
         self._scales = [1.0] * N_ROTORS
+
+    # --- the state the core keeps --------------------------------------------------------------
+
+    @property
+    def x(self) -> list[float]:
+        """The state vector (a list in the `dynamics.X_*` layout)."""
+        return self._core.x
+
+    @property
+    def landed(self) -> bool:
+        return self._core.landed
+
+    @property
+    def bus_v(self) -> float:
+        """Battery terminal voltage held over the last tick (V)."""
+        return self._core.bus_v
+
+    @property
+    def bus_current_a(self) -> float:
+        """Battery current drawn over the last tick (A)."""
+        return self._core.bus_current_a
+
+    @property
+    def last_volts(self) -> list[float]:
+        """The 12 ESC output voltages of the last tick (V)."""
+        return self._core.last_volts
+
+    @property
+    def esc(self) -> EscBank:
+        """A copy of the 12 ESC speed loops' state."""
+        bank = EscBank(self.params.esc.active(), self.dt_s, self.params.motor)
+        bank.integ, bank.last_w = self._core.esc_state()
+        return bank
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -136,16 +301,20 @@ class Plant:
         """Set the failure of each rotor (12 entries, paper order); takes effect next tick."""
         if len(failures) != N_ROTORS:
             raise InputError(f"{len(failures)} rotor failures: expected {N_ROTORS}")
+        x = self.x
         for i, f in enumerate(failures):
+            if not isinstance(f, RotorFailure):
+                raise InputError(f"rotor failure {i + 1} = {f!r}: expected a RotorFailure")
             old = self._held.failures[i]
             if f.kind is FailureKind.STUCK and (old.kind is not FailureKind.STUCK or old.value != f.value):
-                self._held.stuck_speed[i] = self.x[X_MOTOR + i] if f.value is None else min(f.value, self.max_speed)
+                self._held.stuck_speed[i] = x[X_MOTOR + i] if f.value is None else min(f.value, self.max_speed)
             self._modes[i] = {
                 FailureKind.STOPPED: dynamics.FREEWHEEL,
                 FailureKind.STUCK: dynamics.STUCK,
             }.get(f.kind, dynamics.DRIVE)
             self._scales[i] = 1.0 - f.value if f.kind is FailureKind.THRUST_LOSS and f.value is not None else 1.0
         self._held.failures = tuple(failures)
+        self._core.set_failures(tuple(self._modes), tuple(self._scales), list(self._held.stuck_speed))
 
     @property
     def failures(self) -> tuple[RotorFailure, ...]:
@@ -156,6 +325,7 @@ class Plant:
         if len(wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in wind_ned_m_s):
             raise InputError(f"wind {wind_ned_m_s!r}: expected 3 finite NED components in m/s")
         self._held.wind_ned_m_s = (float(wind_ned_m_s[0]), float(wind_ned_m_s[1]), float(wind_ned_m_s[2]))
+        self._core.set_wind(self._held.wind_ned_m_s)
 
     # --- stepping --------------------------------------------------------------------------
 
@@ -173,54 +343,20 @@ class Plant:
 
     def step_unchecked(self, cmd: list[float]) -> None:
         """`step` for commands already known to be 12 finite values in 0..max (the fast path)."""
-        x = self.x
-        b = self.params.battery
-        soc = state_of_charge(b, x[X_CHARGE])
-        bus_v = terminal_voltage_v(b, soc, self.bus_current_a)
-        self.bus_v = bus_v
-        volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
-        self.last_volts = volts
-        held = self._held
-        u = StepInputs(volts, tuple(self._modes), tuple(self._scales), held.wind_ned_m_s, bus_v)
-        if self.landed and not self._would_lift(u):
-            new = self.kernel.rk4_step(x, u, self.model, self.dt_s)
-            new[0:13] = x[0:13]  # held by the ground: only motors and battery move
-        else:
-            if self.landed:
-                self.landed = False
-                self.events.append(PlantEvent(self.time_us, "liftoff"))
-            new = self.kernel.rk4_step(x, u, self.model, self.dt_s)
-            if new[X_POS + 2] > 0.0:
-                self._touch_down(new)
-        for i in range(N_ROTORS):
-            if self._modes[i] == dynamics.STUCK:
-                new[X_MOTOR + i] = held.stuck_speed[i]
-            elif new[X_MOTOR + i] < 0.0:
-                new[X_MOTOR + i] = 0.0
-        self.bus_current_a = (new[X_CHARGE] - x[X_CHARGE]) * 3600.0 / self.dt_s
-        self.x = new
+        events = self._core_step(*cmd)
+        if events:
+            self._report(events)
         self.tick += 1
 
-    def _would_lift(self, u: StepInputs) -> bool:
-        d = dynamics.derivative(self.x, u, self.model)
-        r = quat_to_dcm(tuple(self.x[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
-        a_down = r[2][0] * d[X_VEL] + r[2][1] * d[X_VEL + 1] + r[2][2] * d[X_VEL + 2]
-        return a_down < 0.0
-
-    def _touch_down(self, new: list[float]) -> None:
-        r = quat_to_dcm(tuple(new[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
-        v = new[X_VEL : X_VEL + 3]
-        v_down = r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2]
-        _, _, yaw = quat_to_euler(tuple(new[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
-        new[X_POS + 2] = 0.0
-        new[X_VEL : X_VEL + 3] = [0.0, 0.0, 0.0]
-        new[X_RATES : X_RATES + 3] = [0.0, 0.0, 0.0]
-        new[X_QUAT : X_QUAT + 4] = list(euler_to_quat(0.0, 0.0, yaw))
-        self.landed = True
-        t = self.time_us + self.dt_us
-        self.events.append(PlantEvent(t, "touchdown", v_down))
-        if v_down > self.params.vehicle.hard_landing_speed_m_s:
-            self.events.append(PlantEvent(t, "hard_landing", v_down))
+    def _report(self, events: int) -> None:
+        if events & LIFTOFF:
+            self.events.append(PlantEvent(self.time_us, "liftoff"))
+        if events & TOUCHDOWN:
+            t = self.time_us + self.dt_us
+            v_down = self._core.v_down
+            self.events.append(PlantEvent(t, "touchdown", v_down))
+            if v_down > self.params.vehicle.hard_landing_speed_m_s:
+                self.events.append(PlantEvent(t, "hard_landing", v_down))
 
     def drain_events(self) -> list[PlantEvent]:
         out, self.events = self.events, []
@@ -252,22 +388,20 @@ class Plant:
         x[X_RATES : X_RATES + 3] = [float(v) for v in rates_frd_rad_s]
         speeds = [0.0] * N_ROTORS if motor_speed_rad_s is None else [float(w) for w in motor_speed_rad_s]
         x[X_MOTOR : X_MOTOR + N_ROTORS] = speeds
-        self.x = x
-        self.landed = pos_ned_m[2] >= 0.0
-        if self.landed:
+        landed = pos_ned_m[2] >= 0.0
+        if landed:
             x[X_POS + 2] = 0.0
-        volts = [0.0] * N_ROTORS if motor_voltage_v is None else list(motor_voltage_v)
-        self.esc.preset(speeds, volts)
-        self.bus_current_a = 0.0
+        volts = [0.0] * N_ROTORS if motor_voltage_v is None else [float(v) for v in motor_voltage_v]
+        if len(speeds) != N_ROTORS or len(volts) != N_ROTORS or not all(map(math.isfinite, speeds + volts)):
+            raise InputError(f"reset motors {speeds!r} / {volts!r}: expected 12 finite speeds and voltages")
+        self._core.reset(x, landed, speeds, volts)
         self.events = []
 
     def state(self) -> PlantState:
         """The full snapshot (costs one derivative evaluation: call it at the logging rate)."""
         x = self.x
         q = (x[6], x[7], x[8], x[9])
-        u = StepInputs(
-            tuple(self.last_volts), tuple(self._modes), tuple(self._scales), self._held.wind_ned_m_s, self.bus_v
-        )
+        u = self.step_inputs_now()
         out = dynamics.outputs(x, u, self.model)
         r = quat_to_dcm(q)
         vb = (x[3], x[4], x[5])
