@@ -19,6 +19,8 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("run", "demo"),  # becomes the MAVLink runner (issue 4)
     ("demo", "demo"),
     ("bench", "bench"),
+    ("step-response", "step_response"),
+    ("failures", "failures"),
     ("info", "info"),
     ("export", "export"),
     ("plot", "plot"),

@@ -182,6 +182,9 @@ class Vehicle:
         self._turb_draws = 0
         self._gust = [0.0, 0.0, 0.0]
         self._mean_wind = (0.0, 0.0, 0.0)
+        #: True: the flight mode does not write the cascade's setpoints; the caller does (the
+        #: step-response test stand drives `cascade.roll_cmd`, `alt_cmd`, ... directly).
+        self.hold_setpoints = False
 
     # --- clock -----------------------------------------------------------------------------
 
@@ -362,6 +365,9 @@ class Vehicle:
         c.alt_cmd = -t.d
         c.yaw_cmd = t.yaw
         c.set_xy_speed(self.ap.wpnav_speed)
+        if mode not in _MANUAL:  # hold here until told otherwise
+            c.xy_mode, c.z_mode, c.yaw_mode = XyMode.POSITION, ZMode.ALTITUDE, YawMode.ANGLE
+            c.ref_z.vmax_up, c.ref_z.vmax_dn = self.ap.wpnav_speed_up, self.ap.wpnav_speed_dn
         self._takeoff = False
         self._yaw_face_target = False
         self._rtl_phase = 0
@@ -567,7 +573,8 @@ class Vehicle:
         for i in self.monitor.update(self._cmd, w, self._dt_att, not self.plant.landed):
             c.alloc.set_failed(frozenset(self.monitor.failed))
             self._event("motor_failure_detected", f"Motor {i + 1} failure detected", Severity.CRITICAL, i + 1)
-        self._run_mode(now, t)
+        if not self.hold_setpoints:
+            self._run_mode(now, t)
         landed = self.plant.landed
         if landed and not self._wants_to_fly():
             c.reset_to(t)
