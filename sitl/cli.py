@@ -16,7 +16,7 @@ from .errors import ParamError, SitlError
 
 # (name, module under sitl.commands). The first is the default command. Keep one line each.
 COMMANDS: tuple[tuple[str, str], ...] = (
-    ("run", "demo"),  # becomes the MAVLink runner (issue 4)
+    ("run", "run"),  # the MAVLink runner (issue 4)
     ("demo", "demo"),
     ("bench", "bench"),
     ("step-response", "step_response"),

@@ -1,0 +1,387 @@
+"""The bridge: one UDP socket, its peers, and the `handlers.Context` that protocol modules use.
+
+What arrives is parsed per peer (a peer is an address: each is its own link, as ArduPilot's serial
+ports are), filtered by target, and dispatched to `handlers.MESSAGE_HANDLERS`; COMMAND_LONG and
+COMMAND_INT go through `commands.dispatch`. Typed inputs reach the vehicle only through
+`apply()` / `set_pilot()`, which tell the run hooks (the recorder) the tick they were applied at.
+Nothing that arrives can stop the loop: a handler that raises is caught, logged and counted.
+
+Peers: every `--out` address is a permanent peer (it receives telemetry whether or not it is
+heard from); any other address that sends us a valid frame becomes a peer, and is dropped after
+`peer_timeout_s` of wall-clock silence. Each peer has its own stream schedule in sim ticks.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import socket
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from sitl.inputs import Command, CommandResult, GcsHeartbeat, PilotInput, Severity, VehicleEvent
+from sitl.runhooks import RunHooks
+
+from . import handlers
+from .geo import Home
+from .handlers import Peer
+from .parameters import ParamServer
+from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream
+from .wire import make_encoder, make_parser, mavlink
+
+log = logging.getLogger(__name__)
+
+MAV_TYPES = {"dodecarotor": mavlink.MAV_TYPE_DODECAROTOR, "hexarotor": mavlink.MAV_TYPE_HEXAROTOR}
+_STATUSTEXT_MAX_PER_S = 20  # sim time, all peers together
+_PARAMS_PER_POLL = 25  # PARAM_VALUE messages of a list download per poll (one autopilot tick)
+
+
+@dataclass(slots=True)
+class PeerLink:
+    """One link: where it is, its parser, its stream schedule (sim ticks), its parameter download queue."""
+
+    peer: Peer
+    permanent: bool
+    parser: Any
+    last_heard_s: float = 0.0
+    heard: bool = False
+    overrides: dict[int, int] = field(default_factory=dict)  # msg id -> interval ticks (0: off)
+    next_due: dict[int, int] = field(default_factory=dict)  # msg id -> tick
+    param_queue: deque[int] = field(default_factory=deque)
+    last_command: tuple[Any, CommandResult] | None = None  # (key, answer), for retransmissions
+
+
+class Bridge:
+    """MAVLink endpoint of one vehicle. Implements `mavlink_bridge.handlers.Context`."""
+
+    def __init__(
+        self,
+        vehicle: Any,
+        *,
+        listen: tuple[str, int] = ("127.0.0.1", 14555),
+        outs: Sequence[tuple[str, int]] = (),
+        sysid: int = 1,
+        mav_type: str = "dodecarotor",
+        hooks: Sequence[RunHooks] = (),
+        peer_timeout_s: float = 10.0,
+        epoch_us: int | None = None,
+    ) -> None:
+        from . import commands, ftp, identity, parameters  # noqa: F401  (register core handlers)
+
+        self._pollers = [m.poll for m in _import_optional_protocols() if callable(getattr(m, "poll", None))]
+        self.vehicle = vehicle
+        self.sysid = sysid
+        self.compid = mavlink.MAV_COMP_ID_AUTOPILOT1
+        self.mav = make_encoder(sysid, self.compid)
+        self.mav_type = MAV_TYPES[mav_type]
+        self.hooks = list(hooks)
+        self.peer_timeout_s = peer_timeout_s
+        self.epoch_us = int(time.time() * 1e6) if epoch_us is None else epoch_us
+        home = vehicle.params.home
+        self.origin = Home(home.lat_deg, home.lon_deg, home.alt_m)  # the local NED frame's origin
+        self.dt_us = vehicle.params.rates.dt_us
+        self.physics_hz = vehicle.params.rates.physics_hz
+        self.errors_comm = 0  # bad frames and refused inputs (SYS_STATUS errors_comm)
+        self.encode_errors = 0
+        self.handler_errors = 0
+        self.statustext_dropped = 0
+        self.messages_in = 0
+        self.messages_out = 0
+        self._text_window = (0, 0)  # (sim second, texts sent in it)
+        self._deferred: list[tuple[Any, Peer | None]] = []  # sent after the COMMAND_ACK being built
+        self._last_home: tuple[float, float, float] | None = None
+        self._telem: Any = None
+        self._telem_tick = -1
+        self.stream_hz: dict[str, float] = dict(DEFAULT_HZ)
+        self.params = ParamServer(self)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+        self.sock.bind(listen)
+        self.sock.setblocking(False)
+        self.listen_addr: tuple[str, int] = self.sock.getsockname()[:2]
+        self.peers: dict[tuple[str, int], PeerLink] = {}
+        self.next_due_min = 0  # the earliest tick at which any peer's stream is due
+        for host, port in outs:
+            self._add_peer(Peer(host, port), permanent=True)
+
+    # --- Context --------------------------------------------------------------------------
+
+    def now_us(self) -> int:
+        return int(self.vehicle.time_us)
+
+    def tick(self) -> int:
+        return int(self.vehicle.tick)
+
+    def telemetry(self) -> Any:
+        """The vehicle's telemetry at this tick (built once per tick)."""
+        tick = self.vehicle.tick
+        if tick != self._telem_tick:
+            self._telem = self.vehicle.telemetry()
+            self._telem_tick = tick
+        return self._telem
+
+    def send(self, msg: Any, peer: Peer | None = None) -> None:
+        try:
+            raw = msg.pack(self.mav)
+        except Exception as exc:  # a field that does not fit: counted, reported, never fatal
+            self.encode_errors += 1
+            log.warning("encoding %s failed: %s", msg.get_type(), exc)
+            return
+        if peer is None:
+            for link in self.peers.values():
+                self._sendto(raw, link.peer.addr, msg)
+        else:
+            self._sendto(raw, peer.addr, msg)
+
+    def send_after_ack(self, msg: Any, peer: Peer | None) -> None:
+        """Send `msg` right after the COMMAND_ACK of the command being handled (REQUEST_MESSAGE)."""
+        self._deferred.append((msg, peer))
+
+    def statustext(self, text: str, severity: Severity = Severity.INFO, peer: Peer | None = None) -> None:
+        second = self.vehicle.time_us // 1_000_000
+        sec, count = self._text_window
+        if sec != second:
+            sec, count = second, 0
+        if count >= _STATUSTEXT_MAX_PER_S:
+            self.statustext_dropped += 1
+            return
+        self._text_window = (sec, count + 1)
+        data = text.encode("utf-8", "replace")[:50]
+        self.send(self.mav.statustext_encode(int(severity), data), peer)
+
+    def refuse(self, reason: str, peer: Peer | None = None, severity: Severity = Severity.WARNING) -> None:
+        self.errors_comm += 1
+        log.info("refused: %s", reason)
+        self.statustext(reason, severity, peer)
+
+    def apply(self, cmd: Command) -> CommandResult:
+        result: CommandResult = self.vehicle.handle(cmd)
+        tick = self.vehicle.tick
+        for h in self.hooks:
+            h.on_input(tick, cmd, result)
+        return result
+
+    def set_pilot(self, pilot: PilotInput | None, source: str) -> None:
+        self.vehicle.set_pilot(pilot)
+        tick = self.vehicle.tick
+        for h in self.hooks:
+            h.on_input(tick, pilot, source)
+
+    # --- sockets and peers ----------------------------------------------------------------
+
+    def _sendto(self, raw: bytes, addr: tuple[str, int], msg: Any) -> None:
+        try:
+            self.sock.sendto(raw, addr)
+        except OSError:  # an unreachable peer (ICMP), a full buffer: telemetry is best effort
+            return
+        self.messages_out += 1
+        if self.hooks:
+            t = self.vehicle.time_us
+            for h in self.hooks:
+                h.on_mavlink(t, "out", addr, raw, msg)
+
+    def _add_peer(self, peer: Peer, permanent: bool) -> PeerLink:
+        link = PeerLink(peer, permanent, make_parser(), last_heard_s=time.monotonic())
+        tick = self.vehicle.tick
+        for i, s in enumerate(STREAMS):
+            link.next_due[s.msg_id] = tick + i  # spread the first burst over a few ticks
+        self.peers[peer.addr] = link
+        self.next_due_min = min(self.next_due_min, tick)
+        return link
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def wait_readable(self, timeout_s: float) -> None:
+        """Block up to `timeout_s` wall seconds for a datagram (the pacer's sleep, kept responsive)."""
+        try:
+            select.select([self.sock], [], [], timeout_s)
+        except (OSError, ValueError):
+            pass
+
+    def poll(self) -> None:
+        """Read every datagram waiting, dispatch them, then serve parameter downloads and events."""
+        sock = self.sock
+        while True:
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # ICMP port unreachable reported on a later call: ignore
+                continue
+            self._receive(data, addr[:2])
+        events = self.vehicle.drain_events()
+        for e in events:
+            self._event(e)
+        for poll in self._pollers:  # helper C's protocols: retries, expiries, MISSION_ITEM_REACHED
+            try:
+                poll(self, events)
+            except Exception:
+                self.handler_errors += 1
+                log.exception("polling %s failed", getattr(poll, "__module__", poll))
+        for link in self.peers.values():
+            if link.param_queue:
+                self.params.serve_queue(link, _PARAMS_PER_POLL)
+
+    def drop_silent_peers(self) -> None:
+        now = time.monotonic()
+        for addr in [a for a, lk in self.peers.items() if not lk.permanent and now - lk.last_heard_s > self.peer_timeout_s]:
+            log.info("peer %s:%d silent for %.0f s: dropped", addr[0], addr[1], self.peer_timeout_s)
+            del self.peers[addr]
+
+    def _receive(self, data: bytes, addr: tuple[str, int]) -> None:
+        link = self.peers.get(addr)
+        parser = link.parser if link is not None else make_parser()
+        try:
+            msgs = parser.parse_buffer(data) or []
+        except Exception:  # robust parsing should not raise; a frame that makes it do is bad data
+            msgs = []
+            self.errors_comm += 1
+        for msg in msgs:
+            mtype = msg.get_type()
+            if mtype == "BAD_DATA" or mtype.startswith("UNKNOWN"):
+                self.errors_comm += 1
+                continue
+            if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
+                continue  # our own messages echoed back by a router
+            if link is None:
+                link = self._add_peer(Peer(addr[0], addr[1], msg.get_srcSystem(), msg.get_srcComponent()), False)
+                link.parser = parser
+            elif not link.heard or link.peer.sysid != msg.get_srcSystem():
+                link.peer = replace(link.peer, sysid=msg.get_srcSystem(), compid=msg.get_srcComponent())
+            link.heard = True
+            link.last_heard_s = time.monotonic()
+            self.messages_in += 1
+            if self.hooks:
+                t = self.vehicle.time_us
+                for h in self.hooks:
+                    h.on_mavlink(t, "in", addr, msg.get_msgbuf(), msg)
+            self._dispatch(msg, mtype, link)
+
+    def _dispatch(self, msg: Any, mtype: str, link: PeerLink) -> None:
+        target = getattr(msg, "target_system", 0)
+        if target not in (0, self.sysid):
+            return  # for another vehicle
+        if mtype == "HEARTBEAT":
+            if msg.type == mavlink.MAV_TYPE_GCS:
+                self.apply(GcsHeartbeat(msg.get_srcSystem()))
+            return
+        handler = handlers.MESSAGE_HANDLERS.get(mtype)
+        if handler is None:
+            return  # a message we do not act on (ArduPilot ignores them too)
+        try:
+            handler(self, msg, link.peer)
+        except Exception:  # a handler bug must not stop the vehicle
+            self.handler_errors += 1
+            self.errors_comm += 1
+            log.exception("handler for %s failed", mtype)
+
+    def flush_deferred(self) -> None:
+        deferred, self._deferred = self._deferred, []
+        for msg, peer in deferred:
+            self.send(msg, peer)
+
+    def _event(self, e: VehicleEvent) -> None:
+        self.statustext(e.text, e.severity)
+
+    # --- streams --------------------------------------------------------------------------
+
+    def interval_ticks(self, link: PeerLink, msg_id: int) -> int:
+        """The peer's interval for a stream in ticks (0: off)."""
+        if msg_id in link.overrides:
+            return link.overrides[msg_id]
+        hz = self.stream_hz[STREAM_BY_ID[msg_id].param]
+        return max(1, round(self.physics_hz / hz)) if hz > 0 else 0
+
+    def set_interval(self, link: PeerLink, msg_id: int, ticks: int | None) -> None:
+        """Override one stream for one peer (None: back to the default rate)."""
+        if ticks is None:
+            link.overrides.pop(msg_id, None)
+        else:
+            link.overrides[msg_id] = ticks
+        tick = self.vehicle.tick
+        link.next_due[msg_id] = tick + 1
+        self.next_due_min = min(self.next_due_min, tick + 1)
+
+    def restart_streams(self, param: str) -> None:
+        """A default rate changed: every peer that follows the default picks it up at the next tick."""
+        tick = self.vehicle.tick
+        for link in self.peers.values():
+            for s in STREAMS:
+                if s.param == param and s.msg_id not in link.overrides:
+                    link.next_due[s.msg_id] = tick + 1
+        self.next_due_min = min(self.next_due_min, tick + 1)
+
+    def link_of(self, peer: Peer) -> PeerLink | None:
+        return self.peers.get(peer.addr)
+
+    def publish(self) -> None:
+        """Send every stream that is due at this tick, to each peer on its own schedule."""
+        tick = self.vehicle.tick
+        if tick < self.next_due_min:
+            return
+        built: dict[int, Any] = {}
+        t = self.telemetry()
+        home = (t.home_lat_deg, t.home_lon_deg, t.home_alt_m)
+        if home != self._last_home:
+            if self._last_home is not None:
+                self.send(STREAM_BY_ID[mavlink.MAVLINK_MSG_ID_HOME_POSITION].build(self, t))
+            self._last_home = home
+        next_min = tick + self.physics_hz
+        for link in self.peers.values():
+            nd = link.next_due
+            for msg_id, due in nd.items():
+                if due > tick:
+                    if due < next_min:
+                        next_min = due
+                    continue
+                interval = self.interval_ticks(link, msg_id)
+                if interval <= 0:
+                    nd[msg_id] = tick + self.physics_hz  # off: look again in a second (the rate may change)
+                    continue
+                msg = built.get(msg_id)
+                if msg is None:
+                    msg = self._build(STREAM_BY_ID[msg_id], t)
+                    built[msg_id] = msg
+                if msg is not None:
+                    self._send_built(msg, link.peer.addr)
+                due += interval
+                if due <= tick:
+                    due = tick + interval
+                nd[msg_id] = due
+                if due < next_min:
+                    next_min = due
+        self.next_due_min = next_min
+
+    def _build(self, stream: Stream, t: Any) -> Any:
+        try:
+            msg = stream.build(self, t)
+            return (msg, msg.pack(self.mav))
+        except Exception as exc:
+            self.encode_errors += 1
+            log.warning("building %s failed: %s", stream.name, exc)
+            return None
+
+    def _send_built(self, built: tuple[Any, bytes], addr: tuple[str, int]) -> None:
+        msg, raw = built
+        self._sendto(raw, addr, msg)
+
+
+def _import_optional_protocols() -> list[Any]:
+    """Helper C's protocol modules (missions, guided targets, pilot input), those that exist."""
+    import importlib
+
+    mods = []
+    for name in ("missions", "guided", "pilot"):
+        try:
+            mods.append(importlib.import_module(f"mavlink_bridge.{name}"))
+        except ModuleNotFoundError as exc:
+            if exc.name != f"mavlink_bridge.{name}":
+                log.exception("mavlink_bridge.%s could not be imported: its protocol is not served", name)
+        except Exception:  # a broken protocol module must not take the whole bridge down
+            log.exception("mavlink_bridge.%s could not be imported: its protocol is not served", name)
+    return mods

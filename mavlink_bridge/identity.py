@@ -1,0 +1,115 @@
+"""Who we are on the wire: HEARTBEAT fields, AUTOPILOT_VERSION, the standard modes protocol, SET_MODE, TIMESYNC.
+
+The vehicle is ArduCopter-compatible: MAV_AUTOPILOT_ARDUPILOTMEGA with ArduCopter's custom_mode
+numbers and base_mode flags. QGroundControl files MAV_TYPE_DODECAROTOR under its generic
+plugin, which knows modes only through the standard modes protocol (AVAILABLE_MODES on
+REQUEST_MESSAGE, CURRENT_MODE, AVAILABLE_MODES_MONITOR); `--mav-type hexarotor` selects its
+ArduCopter plugin instead.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from sitl.inputs import FlightMode, SetMode
+
+from .handlers import Peer, on_message
+from .wire import mavlink, to_int
+
+if TYPE_CHECKING:
+    from .bridge import Bridge
+
+_STD = mavlink
+# (mode, standard mode, properties): every mode the vehicle flies, in ArduCopter's order.
+MODES: tuple[tuple[FlightMode, int, int], ...] = (
+    (FlightMode.STABILIZE, _STD.MAV_STANDARD_MODE_NON_STANDARD, 0),
+    (FlightMode.ALT_HOLD, _STD.MAV_STANDARD_MODE_ALTITUDE_HOLD, 0),
+    (FlightMode.AUTO, _STD.MAV_STANDARD_MODE_MISSION, 0),
+    (FlightMode.GUIDED, _STD.MAV_STANDARD_MODE_NON_STANDARD, 0),
+    (FlightMode.LOITER, _STD.MAV_STANDARD_MODE_POSITION_HOLD, 0),
+    (FlightMode.RTL, _STD.MAV_STANDARD_MODE_SAFE_RECOVERY, 0),
+    (FlightMode.LAND, _STD.MAV_STANDARD_MODE_LAND, 0),
+)
+_STANDARD_OF = {mode: std for mode, std, _ in MODES}
+MODE_OF_STANDARD = {std: mode for mode, std, _ in MODES if std != _STD.MAV_STANDARD_MODE_NON_STANDARD}
+
+CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+)
+
+
+def standard_mode_of(mode: FlightMode) -> int:
+    return _STANDARD_OF.get(mode, _STD.MAV_STANDARD_MODE_NON_STANDARD)
+
+
+def flight_mode_of(custom_mode: float) -> FlightMode | None:
+    """An ArduCopter custom_mode number (sent as float or int) as a FlightMode; None if unknown or not whole."""
+    n = to_int(custom_mode, 0, 255)
+    if n is None:
+        return None
+    try:
+        return FlightMode(n)
+    except ValueError:
+        return None
+
+
+def sw_version() -> int:
+    """flight_sw_version from the package version: major, minor, patch, type (bytes 3..0)."""
+    import sitl
+
+    parts = []
+    for piece in str(sitl.__version__).split("+")[0].split(".")[:3]:
+        digits = "".join(ch for ch in piece if ch.isdigit())
+        parts.append(min(int(digits or 0), 255))
+    while len(parts) < 3:
+        parts.append(0)
+    dev = "dev" in str(sitl.__version__) or "+" in str(sitl.__version__)
+    kind = mavlink.FIRMWARE_VERSION_TYPE_DEV if dev else mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
+    return (parts[0] << 24) | (parts[1] << 16) | (parts[2] << 8) | kind
+
+
+def autopilot_version(b: Bridge) -> Any:
+    return b.mav.autopilot_version_encode(
+        CAPABILITIES, sw_version(), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, b.sysid,
+    )
+
+
+def available_modes(b: Bridge, index: int) -> list[Any]:
+    """AVAILABLE_MODES for one mode (index 1..N) or all of them (index 0)."""
+    out = []
+    for i, (mode, std, props) in enumerate(MODES, start=1):
+        if index in (0, i):
+            out.append(b.mav.available_modes_encode(len(MODES), i, std, int(mode), props, mode.name.encode()))
+    return out
+
+
+@on_message("SET_MODE")
+def _set_mode(ctx: Bridge, msg: Any, peer: Peer) -> None:
+    """The SET_MODE message (QGroundControl's generic plugin): answered with COMMAND_ACK for id 11, as ArduPilot does."""
+    if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        ctx.refuse(f"SET_MODE: base_mode {msg.base_mode} without custom mode", peer)
+        result = mavlink.MAV_RESULT_DENIED
+    else:
+        mode = flight_mode_of(msg.custom_mode)
+        if mode is None:
+            ctx.refuse(f"Mode change: unknown mode {msg.custom_mode}", peer)
+            result = mavlink.MAV_RESULT_DENIED
+        else:
+            r = ctx.apply(SetMode(mode))
+            if not r.ok and r.reason:
+                ctx.statustext(r.reason, peer=peer)
+            result = r.result.value
+    ctx.send(ctx.mav.command_ack_encode(mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, peer.sysid, peer.compid), peer)
+
+
+@on_message("TIMESYNC")
+def _timesync(ctx: Bridge, msg: Any, peer: Peer) -> None:
+    """A request (tc1 == 0) is answered with our sim time in nanoseconds and the requester's ts1."""
+    if msg.tc1 == 0:
+        ctx.send(ctx.mav.timesync_encode(ctx.now_us() * 1000, msg.ts1), peer)

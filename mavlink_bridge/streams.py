@@ -1,0 +1,280 @@
+"""Telemetry streams: which messages are sent unasked, at what default rate, and how each is built.
+
+Every stream has a default rate, a MAVLink parameter (`SR_*`, Hz, 0 = off) that a ground station
+may change, and a builder that turns one `VehicleTelemetry` snapshot into one message. Each peer
+keeps its own schedule (see `bridge.PeerLink`): SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM from
+one client do not change what another receives. Intervals run in sim time, in whole physics ticks.
+
+Field limits (MAVLink spec): a 24S pack (79-100.8 V) does not fit the uint16 millivolt fields, so
+SYS_STATUS.voltage_battery says "not sent" (UINT16_MAX) and BATTERY_STATUS carries cell 0 = 65534
+and cell 1 = the rest; a current that does not fit the int16 centiampere fields is sent as -1
+("not measured"): the 12-motor pack draws several hundred amperes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from sitl.inputs import FlightMode
+
+from .wire import INT16_MAX, UINT16_MAX, clamp_int, fits_or, mavlink
+
+if TYPE_CHECKING:
+    from sitl.vehicle import VehicleTelemetry
+
+    from .bridge import Bridge
+
+# ArduPilot's motor n is paper rotor ROTOR_OF_AP_MOTOR[n-1] (1-based), README's table.
+ROTOR_OF_AP_MOTOR = (7, 1, 2, 8, 9, 3, 4, 10, 11, 5, 6, 12)
+
+# ArduCopter modes that run the position controller: base_mode GUIDED_ENABLED (8).
+_GUIDED_FLAG_MODES = frozenset({FlightMode.AUTO, FlightMode.GUIDED, FlightMode.LOITER, FlightMode.RTL, FlightMode.LAND})
+
+_SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+)
+_PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+
+Builder = Callable[["Bridge", "VehicleTelemetry"], Any]
+
+
+@dataclass(frozen=True, slots=True)
+class Stream:
+    name: str  # MAVLink message name
+    msg_id: int
+    default_hz: float
+    param: str  # the SR_* parameter holding the default rate (Hz)
+    group: int  # MAV_DATA_STREAM group for REQUEST_DATA_STREAM
+    build: Builder
+
+
+def base_mode(t: VehicleTelemetry) -> int:
+    """ArduCopter's base_mode: 89 disarmed / 217 armed in a position-controlled mode, 81 / 209 otherwise."""
+    bm = (
+        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+        | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    )
+    if t.mode in _GUIDED_FLAG_MODES:
+        bm |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+    if t.armed:
+        bm |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    return bm
+
+
+def _ms(t: VehicleTelemetry) -> int:
+    return (t.time_us // 1000) & 0xFFFFFFFF
+
+
+def _heartbeat(b: Bridge, t: VehicleTelemetry) -> Any:
+    return b.mav.heartbeat_encode(b.mav_type, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode(t), int(t.mode),
+                                  int(t.system_status))
+
+
+def _attitude(b: Bridge, t: VehicleTelemetry) -> Any:
+    r, p, y = t.plant.euler_rad
+    wx, wy, wz = t.plant.rates_frd_rad_s
+    return b.mav.attitude_encode(_ms(t), r, p, y, wx, wy, wz)
+
+
+def _attitude_quaternion(b: Bridge, t: VehicleTelemetry) -> Any:
+    w, x, y, z = t.plant.q_body_to_ned
+    wx, wy, wz = t.plant.rates_frd_rad_s
+    return b.mav.attitude_quaternion_encode(_ms(t), w, x, y, z, wx, wy, wz)
+
+
+def _local_position(b: Bridge, t: VehicleTelemetry) -> Any:
+    x, y, z = t.plant.pos_ned_m
+    vx, vy, vz = t.plant.vel_ned_m_s
+    return b.mav.local_position_ned_encode(_ms(t), x, y, z, vx, vy, vz)
+
+
+def _cdeg_heading(yaw_rad: float) -> int:
+    return clamp_int(math.degrees(yaw_rad) % 360.0 * 100.0, 0, 35999, UINT16_MAX) % 36000
+
+
+def _cm_s(v: float) -> int:
+    return clamp_int(v * 100.0, -INT16_MAX, INT16_MAX, 0)
+
+
+def _global_position(b: Bridge, t: VehicleTelemetry) -> Any:
+    x, y, z = t.plant.pos_ned_m
+    lat, lon, alt = b.origin.to_geodetic(x, y, z)
+    vx, vy, vz = t.plant.vel_ned_m_s
+    rel_mm = (alt - t.home_alt_m) * 1000.0
+    return b.mav.global_position_int_encode(
+        _ms(t), round(lat * 1e7), round(lon * 1e7), clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
+        clamp_int(rel_mm, -(2**31), 2**31 - 1, 0), _cm_s(vx), _cm_s(vy), _cm_s(vz), _cdeg_heading(t.plant.euler_rad[2]),
+    )
+
+
+def _gps_raw(b: Bridge, t: VehicleTelemetry) -> Any:
+    x, y, z = t.plant.pos_ned_m
+    lat, lon, alt = b.origin.to_geodetic(x, y, z)
+    vx, vy, _ = t.plant.vel_ned_m_s
+    gs = math.hypot(vx, vy)
+    cog = _cdeg_heading(math.atan2(vy, vx)) if gs > 0.2 else UINT16_MAX
+    return b.mav.gps_raw_int_encode(
+        t.time_us, mavlink.GPS_FIX_TYPE_3D_FIX, round(lat * 1e7), round(lon * 1e7),
+        clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0), 80, 120, clamp_int(gs * 100.0, 0, UINT16_MAX - 1, 0), cog, 14,
+    )
+
+
+def _throttle_pct(t: VehicleTelemetry) -> float:
+    vbus = t.plant.battery_v
+    if not vbus > 0:
+        return 0.0
+    return 100.0 * sum(t.plant.motor_voltage_v) / (len(t.plant.motor_voltage_v) * vbus)
+
+
+def _vfr_hud(b: Bridge, t: VehicleTelemetry) -> Any:
+    vx, vy, vz = t.plant.vel_ned_m_s
+    gs = math.hypot(vx, vy)
+    heading = clamp_int(math.degrees(t.plant.euler_rad[2]) % 360.0, 0, 359, 0) % 360
+    alt = b.origin.alt_m - t.plant.pos_ned_m[2]
+    return b.mav.vfr_hud_encode(gs, gs, heading, clamp_int(_throttle_pct(t), 0, 100, 0), alt, -vz)
+
+
+def _current_ca(amps: float) -> int:
+    return fits_or(amps * 100.0, -INT16_MAX, INT16_MAX, -1)
+
+
+def _sys_status(b: Bridge, t: VehicleTelemetry) -> Any:
+    health = _SENSORS | (_PREARM if t.armable else 0)
+    return b.mav.sys_status_encode(
+        _SENSORS | _PREARM, _SENSORS | _PREARM, health, 0,
+        fits_or(t.plant.battery_v * 1000.0, 0, UINT16_MAX - 1, UINT16_MAX), _current_ca(t.plant.battery_a),
+        clamp_int(t.battery_remaining_pct, 0, 100, -1), 0, min(b.errors_comm, UINT16_MAX), 0, 0, 0, 0,
+    )
+
+
+def battery_cells_mv(volts: float) -> list[int]:
+    """BATTERY_STATUS.voltages: the pack voltage spread over cells of at most 65534 mV (MAVLink spec)."""
+    cells = [UINT16_MAX] * 10
+    mv = clamp_int(volts * 1000.0, 0, 10 * (UINT16_MAX - 1), 0)
+    i = 0
+    while i < 10:
+        cells[i] = min(mv, UINT16_MAX - 1)
+        mv -= cells[i]
+        i += 1
+        if mv <= 0:
+            break
+    return cells
+
+
+def _battery_status(b: Bridge, t: VehicleTelemetry) -> Any:
+    consumed_mah = clamp_int(t.plant.charge_used_ah * 1000.0, -1, 2**31 - 1, -1)
+    return b.mav.battery_status_encode(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, INT16_MAX,
+        battery_cells_mv(t.plant.battery_v), _current_ca(t.plant.battery_a), consumed_mah, -1,
+        clamp_int(t.battery_remaining_pct, 0, 100, -1), 0, mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+    )
+
+
+def home_position(b: Bridge, t: VehicleTelemetry) -> Any:
+    hx, hy, hz = b.origin.to_ned(t.home_lat_deg, t.home_lon_deg, t.home_alt_m)
+    return b.mav.home_position_encode(
+        round(t.home_lat_deg * 1e7), round(t.home_lon_deg * 1e7), clamp_int(t.home_alt_m * 1000.0, -(2**31), 2**31 - 1, 0),
+        hx, hy, hz, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t.time_us,
+    )
+
+
+def _extended_sys_state(b: Bridge, t: VehicleTelemetry) -> Any:
+    return b.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, int(t.landed_state))
+
+
+def _pwm(t: VehicleTelemetry) -> list[int]:
+    vbus = t.plant.battery_v
+    volts = t.plant.motor_voltage_v
+    out = []
+    for rotor in ROTOR_OF_AP_MOTOR:
+        duty = volts[rotor - 1] / vbus if vbus > 0 else 0.0
+        out.append(clamp_int(1000.0 + 1000.0 * duty, 1000, 2000, 1000) if t.armed else 1000)
+    return out
+
+
+def _servo_output(b: Bridge, t: VehicleTelemetry) -> Any:
+    pwm = _pwm(t)
+    return b.mav.servo_output_raw_encode(t.time_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:12], 0, 0, 0, 0)
+
+
+def _rc_channels(b: Bridge, t: VehicleTelemetry) -> Any:
+    p = t.pilot
+    if p is None:
+        return b.mav.rc_channels_encode(_ms(t), 0, *([UINT16_MAX] * 18), 255)
+    chans = [clamp_int(1500 + 500 * p.roll, 1000, 2000, 1500), clamp_int(1500 + 500 * p.pitch, 1000, 2000, 1500),
+             clamp_int(1000 + 1000 * p.throttle, 1000, 2000, 1000), clamp_int(1500 + 500 * p.yaw, 1000, 2000, 1500)]
+    return b.mav.rc_channels_encode(_ms(t), 4, *chans, *([UINT16_MAX] * 14), 254)
+
+
+def _esc(b: Bridge, t: VehicleTelemetry, first: int) -> Any:
+    rpm, volt, cur = [], [], []
+    for rotor in ROTOR_OF_AP_MOTOR[first : first + 4]:
+        i = rotor - 1
+        rpm.append(clamp_int(abs(t.plant.motor_speed_rad_s[i]) * 60.0 / (2 * math.pi), 0, UINT16_MAX, 0))
+        volt.append(clamp_int(t.plant.motor_voltage_v[i] * 100.0, 0, UINT16_MAX, 0))
+        cur.append(clamp_int(abs(t.plant.motor_current_a[i]) * 100.0, 0, UINT16_MAX, 0))
+    zeros = [0, 0, 0, 0]
+    enc = (b.mav.esc_telemetry_1_to_4_encode, b.mav.esc_telemetry_5_to_8_encode, b.mav.esc_telemetry_9_to_12_encode)
+    return enc[first // 4](zeros, volt, cur, zeros, rpm, zeros)
+
+
+def _system_time(b: Bridge, t: VehicleTelemetry) -> Any:
+    return b.mav.system_time_encode(b.epoch_us + t.time_us, _ms(t))
+
+
+def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
+    return b.mav.mission_current_encode(max(0, min(t.mission_current, UINT16_MAX)), min(t.mission_count + 1, UINT16_MAX))
+
+
+def current_mode(b: Bridge, t: VehicleTelemetry) -> Any:
+    from .identity import standard_mode_of
+
+    return b.mav.current_mode_encode(standard_mode_of(t.mode), int(t.mode), int(t.mode))
+
+
+def _modes_monitor(b: Bridge, t: VehicleTelemetry) -> Any:
+    return b.mav.available_modes_monitor_encode(0)
+
+
+_m = mavlink
+_G_RAW, _G_EXT, _G_RC, _G_POS = _m.MAV_DATA_STREAM_RAW_SENSORS, _m.MAV_DATA_STREAM_EXTENDED_STATUS, _m.MAV_DATA_STREAM_RC_CHANNELS, _m.MAV_DATA_STREAM_POSITION
+_G_X1, _G_X2, _G_X3 = _m.MAV_DATA_STREAM_EXTRA1, _m.MAV_DATA_STREAM_EXTRA2, _m.MAV_DATA_STREAM_EXTRA3
+_NONE = -1  # not in any REQUEST_DATA_STREAM group
+
+STREAMS: tuple[Stream, ...] = (
+    Stream("HEARTBEAT", _m.MAVLINK_MSG_ID_HEARTBEAT, 1.0, "SR_HEARTBEAT", _NONE, _heartbeat),
+    Stream("ATTITUDE", _m.MAVLINK_MSG_ID_ATTITUDE, 25.0, "SR_ATTITUDE", _G_X1, _attitude),
+    Stream("ATTITUDE_QUATERNION", _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 25.0, "SR_ATT_QUAT", _G_X1, _attitude_quaternion),
+    Stream("LOCAL_POSITION_NED", _m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 10.0, "SR_LOCAL_POS", _G_POS, _local_position),
+    Stream("GLOBAL_POSITION_INT", _m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10.0, "SR_GLOBAL_POS", _G_POS, _global_position),
+    Stream("GPS_RAW_INT", _m.MAVLINK_MSG_ID_GPS_RAW_INT, 5.0, "SR_GPS_RAW", _G_EXT, _gps_raw),
+    Stream("VFR_HUD", _m.MAVLINK_MSG_ID_VFR_HUD, 4.0, "SR_VFR_HUD", _G_X2, _vfr_hud),
+    Stream("SYS_STATUS", _m.MAVLINK_MSG_ID_SYS_STATUS, 2.0, "SR_SYS_STATUS", _G_EXT, _sys_status),
+    Stream("BATTERY_STATUS", _m.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, "SR_BATTERY", _G_X3, _battery_status),
+    Stream("HOME_POSITION", _m.MAVLINK_MSG_ID_HOME_POSITION, 1.0, "SR_HOME", _G_EXT, home_position),
+    Stream("EXTENDED_SYS_STATE", _m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1.0, "SR_EXT_SYS_STATE", _G_EXT, _extended_sys_state),
+    Stream("SERVO_OUTPUT_RAW", _m.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 4.0, "SR_SERVO_OUT", _G_RC, _servo_output),
+    Stream("RC_CHANNELS", _m.MAVLINK_MSG_ID_RC_CHANNELS, 2.0, "SR_RC_CHANNELS", _G_RC, _rc_channels),
+    Stream("ESC_TELEMETRY_1_TO_4", _m.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4, 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 0)),
+    Stream("ESC_TELEMETRY_5_TO_8", _m.MAVLINK_MSG_ID_ESC_TELEMETRY_5_TO_8, 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 4)),
+    Stream("ESC_TELEMETRY_9_TO_12", _m.MAVLINK_MSG_ID_ESC_TELEMETRY_9_TO_12, 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 8)),
+    Stream("SYSTEM_TIME", _m.MAVLINK_MSG_ID_SYSTEM_TIME, 1.0, "SR_SYSTEM_TIME", _G_X3, _system_time),
+    Stream("MISSION_CURRENT", _m.MAVLINK_MSG_ID_MISSION_CURRENT, 1.0, "SR_MISSION_CUR", _G_EXT, _mission_current),
+    Stream("CURRENT_MODE", _m.MAVLINK_MSG_ID_CURRENT_MODE, 1.0, "SR_CURRENT_MODE", _NONE, current_mode),
+    Stream("AVAILABLE_MODES_MONITOR", _m.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR, 0.2, "SR_MODES_MON", _NONE, _modes_monitor),
+)
+
+STREAM_BY_ID: dict[int, Stream] = {s.msg_id: s for s in STREAMS}
+STREAM_PARAMS: tuple[str, ...] = tuple(dict.fromkeys(s.param for s in STREAMS))
+DEFAULT_HZ: dict[str, float] = {s.param: s.default_hz for s in STREAMS}
+MAX_STREAM_HZ = 250.0  # the autopilot rate: SET_MESSAGE_INTERVAL below 4 ms is DENIED
