@@ -207,6 +207,8 @@ def _strip_optional(hint: Any) -> Any:
 class _Field:
     name: str
     kind: str  # "scalar", "float", "enum_int", "enum_name", "repeated", "message"
+    number: int
+    ftype: int  # FieldDescriptor.TYPE_*
     sub: Any = None  # _MessagePlan for "message"
 
 
@@ -261,7 +263,7 @@ def _plan(cls: type, msg: descriptor_pb2.DescriptorProto, fdp: descriptor_pb2.Fi
             fp.options.packed = True
         if type_name:
             fp.type_name = type_name
-        fields.append(_Field(f.name, kind, sub))
+        fields.append(_Field(f.name, kind, number, ftype, sub))
     return _MessagePlan(tuple(fields))
 
 

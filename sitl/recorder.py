@@ -12,7 +12,7 @@ z-up ENU, `ned` below it, `body` the FRD body), `/autopilot` (the rest of the te
 mode, targets, the 12 motor commands), `/pilot`, `/inputs` (every typed input with its tick
 and the vehicle's answer, JSON), `/mode` (on change), `/events` (JSON) and `/log`
 (`foxglove.Log`: events and STATUSTEXT), `/parameters` (all at start, then each change),
-`/digest` (a CRC-32 of the vehicle's full state at every tick, one record per
+`/digest` (a CRC-32 of the vehicle's state at every tick, see `TickDigest`, one record per
 `digest_interval_ticks`), and `/mavlink/in/NAME`, `/mavlink/out/NAME` (raw frame, peer and
 decoded fields).
 
@@ -121,19 +121,37 @@ def _num(v: float) -> float | str:
     return v if math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
 
 
-def digest_function(vehicle: Any) -> Any:
-    """What `on_tick` folds: `vehicle.state_digest` (the full state as bytes), or for a vehicle
-    without one, the plant's state vector, landed flag and tick. `rerun` uses the same."""
-    fn = getattr(vehicle, "state_digest", None)
-    if fn is not None:
-        return fn
+class TickDigest:
+    """The CRC-32 that `on_tick` records for each tick; `rerun` computes the same.
 
-    def plant_digest() -> bytes:
-        plant = vehicle.plant
-        x = list(plant.x)
-        return struct.pack(f"<{len(x)}d?q", *x, bool(plant.landed), int(plant.tick))
+    Every tick it covers the plant's state vector (position, velocity, attitude, rates, rotor
+    speeds, charge), landed flag, bus current and tick; every `full_every` ticks it also folds in
+    `vehicle.state_digest()` (the autopilot's integrators and filters, timers, mode, mission,
+    generator states), which costs ~50 us a call. The default `full_every` is the autopilot
+    period: the autopilot's state only moves on its ticks (and on inputs, which act on the
+    plant by the next autopilot tick), so nothing is left unchecked for more than one period,
+    and a difference anywhere in the plant shows at the very tick it appears.
+    """
 
-    return plant_digest
+    def __init__(self, vehicle: Any, full_every: int) -> None:
+        self.vehicle = vehicle
+        self.full_every = full_every
+        self.full = getattr(vehicle, "state_digest", None)
+        self._pack = struct.Struct(f"<{len(vehicle.plant.x)}d?dq").pack
+
+    def __call__(self) -> int:
+        plant = self.vehicle.plant
+        crc = zlib.crc32(self._pack(*plant.x, bool(plant.landed), float(plant.bus_current_a), int(plant.tick)))
+        if self.full is not None and plant.tick % self.full_every == 0:
+            crc = zlib.crc32(self.full(), crc)
+        return crc
+
+
+def default_full_digest_ticks(params: Any) -> int:
+    """The autopilot period in ticks (4 at 1000 Hz physics and a 250 Hz autopilot)."""
+    rates = params.rates
+    hz = getattr(rates, "autopilot_hz", None)
+    return max(1, rates.physics_hz // hz) if hz else 1
 
 
 class McapRecorder:
@@ -145,6 +163,7 @@ class McapRecorder:
         log_rate_hz: float = 50.0,
         *,
         digest_interval_ticks: int = 200,
+        full_digest_ticks: int | None = None,
         flush_interval_s: float = 0.5,
         chunk_size: int = 1 << 20,
     ) -> None:
@@ -155,6 +174,9 @@ class McapRecorder:
         self.path = Path(path)
         self.log_rate_hz = float(log_rate_hz)
         self.digest_interval_ticks = digest_interval_ticks
+        if full_digest_ticks is not None and (not isinstance(full_digest_ticks, int) or full_digest_ticks < 1):
+            raise RecorderError(f"full digest every {full_digest_ticks!r} ticks: expected a positive integer")
+        self.full_digest_ticks = full_digest_ticks
         self.flush_interval_s = flush_interval_s
         self.error: str | None = None  # the write failure that stopped the recording, if any
         self.dropped = 0  # records that could not be encoded (logged, not fatal)
@@ -250,7 +272,9 @@ class McapRecorder:
             )
         self._period = int(round(period))
         self._vehicle = vehicle
-        self._digest_fn = digest_function(vehicle)
+        if self.full_digest_ticks is None:
+            self.full_digest_ticks = default_full_digest_ticks(params)
+        self._digest_fn = TickDigest(vehicle, self.full_digest_ticks)
         self._dt_us = rates.dt_us
         try:
             self._setup_channels()
@@ -260,7 +284,7 @@ class McapRecorder:
             self._tee_events(vehicle)
             self._started = True
             self._digest_first = vehicle.tick
-            self._crcs = [zlib.crc32(self._digest_fn())]
+            self._crcs = [self._digest_fn()]
             self._mode = getattr(vehicle, "mode", None)
             if self._mode is not None:
                 self._write_mode(vehicle.tick, self._mode)
@@ -326,7 +350,7 @@ class McapRecorder:
             return
         try:
             crcs = self._crcs
-            crcs.append(zlib.crc32(self._digest_fn()))
+            crcs.append(self._digest_fn())
             if len(crcs) >= self.digest_interval_ticks:
                 self._write_digest(vehicle.tick)
             tick = vehicle.tick
@@ -426,6 +450,7 @@ class McapRecorder:
             "dt_us": str(params.rates.dt_us),
             "log_rate_hz": repr(self.log_rate_hz),
             "digest_interval_ticks": str(self.digest_interval_ticks),
+            "full_digest_ticks": str(self.full_digest_ticks),
             "start_tick": str(int(vehicle.tick)),
             "started_utc": _dt.datetime.now(_dt.UTC).isoformat(),
         }

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import zlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -90,7 +89,7 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     """Re-simulate `run_log` (a `sitl.logread.RunLog`); see the module docstring."""
     from ..logcodec import DataclassProto, decode_proto
     from ..params import params_from_dict
-    from ..recorder import digest_function
+    from ..recorder import TickDigest
     from ..vehicle import Vehicle
 
     meta = run_log.meta
@@ -100,13 +99,19 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     params = params_from_dict(table, source=meta.get("params_source", "<log>"))
     if int(meta.get("start_tick", "0")) != 0:
         raise SitlError(f"{run_log.path}: the run started at tick {meta['start_tick']}: expected 0")
-    vehicle = Vehicle(params, seed=int(meta["seed"]))
-    digest = digest_function(vehicle)
+    kernel = _kernel_like(meta.get("kernel", "python"))
+    vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel)
+    digest = TickDigest(vehicle, int(meta.get("full_digest_ticks", "1")))
     recorded = run_log.digests()
     if not recorded:
         raise SitlError(f"{run_log.path}: no /digest records: nothing to compare")
     last = max(recorded)
-    note = "" if run_log.complete else f"interrupted run: compared up to tick {last}, its last complete chunk"
+    notes = []
+    if getattr(kernel, "name", "") != meta.get("kernel", "python"):
+        notes.append(f"recorded with kernel {meta.get('kernel')!r}, re-simulated with {getattr(kernel, 'name', '?')!r}")
+    if not run_log.complete:
+        notes.append(f"interrupted run: compared up to tick {last}, its last complete chunk")
+    note = "; ".join(notes)
     inputs = run_log.inputs()
     samples = _samples(run_log)
     codecs: dict[str, DataclassProto] = {}
@@ -134,7 +139,7 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     i = 0
     n_fed = 0
     tick = 0
-    if 0 in recorded and zlib.crc32(digest()) != recorded[0]:
+    if 0 in recorded and digest() != recorded[0]:
         first_bad = 0
         reason = compare_sample(0)
     while tick < last:
@@ -159,7 +164,7 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         tick = vehicle.tick
         if first_bad is None:
             want = recorded.get(tick)
-            if want is not None and zlib.crc32(digest()) != want:
+            if want is not None and digest() != want:
                 first_bad = tick
         if first_bad is not None:
             reason = compare_sample(tick)
@@ -172,6 +177,15 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
                            "state digest (no recorded sample differs: an internal state, e.g. an integrator)",
                            note=note)
     return RerunResult(False, tick, n_fed, first_bad, reason[0], reason[1], reason[2], note)
+
+
+def _kernel_like(name: str) -> Any:
+    """The kernel the log was recorded with: the Python reference by name, else this build's default."""
+    from ..plant import PythonKernel, default_kernel
+
+    if name == PythonKernel.name:
+        return PythonKernel()
+    return default_kernel()
 
 
 def _samples(run_log: Any) -> dict[int, dict[str, dict[str, Any]]]:
