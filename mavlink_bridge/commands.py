@@ -47,6 +47,13 @@ def denied(reason: str) -> CommandResult:
     return CommandResult(Result.DENIED, reason)
 
 
+def _now_not_possible(result: CommandResult) -> CommandResult:
+    """The vehicle's refusal of a command whose parameters we checked: FAILED (as ArduCopter answers)."""
+    if result.result is Result.DENIED:
+        return CommandResult(Result.FAILED, result.reason)
+    return result
+
+
 # --- the dispatcher ------------------------------------------------------------------------
 
 
@@ -107,9 +114,9 @@ def _arm(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
     p1, p2 = args.params[0], args.params[1]
     force = p2 in (ARM_FORCE_MAGIC, DISARM_FORCE_MAGIC)
     if p1 == 1.0:
-        return ctx.apply(Arm(force=force))
+        return _now_not_possible(ctx.apply(Arm(force=force)))
     if p1 == 0.0:
-        return ctx.apply(Disarm(force=p2 == DISARM_FORCE_MAGIC))
+        return _now_not_possible(ctx.apply(Disarm(force=p2 == DISARM_FORCE_MAGIC)))
     return denied(f"Arm: param1 {p1!r}: expected 0 or 1")
 
 
@@ -128,28 +135,28 @@ def _takeoff(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
     alt = _relative_alt(ctx, args, z)
     if not 0.0 < alt <= MAX_TAKEOFF_ALT_M:
         return denied(f"Takeoff: altitude {alt:g} m: expected 0..{MAX_TAKEOFF_ALT_M:g}")
-    return ctx.apply(Takeoff(alt))
+    return _now_not_possible(ctx.apply(Takeoff(alt)))
 
 
 @on_command(C.MAV_CMD_NAV_LAND)
 def _land(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
-    return ctx.apply(Land())
+    return _now_not_possible(ctx.apply(Land()))
 
 
 @on_command(C.MAV_CMD_DO_LAND_START)
 def _land_start(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
     """MAVProxy's `land`. ArduCopter jumps to a mission's landing sequence; we have none: land here."""
-    return ctx.apply(Land())
+    return _now_not_possible(ctx.apply(Land()))
 
 
 @on_command(C.MAV_CMD_NAV_RETURN_TO_LAUNCH)
 def _rtl(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
-    return ctx.apply(ReturnToLaunch())
+    return _now_not_possible(ctx.apply(ReturnToLaunch()))
 
 
 @on_command(C.MAV_CMD_NAV_LOITER_UNLIM)
 def _loiter(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
-    return ctx.apply(SetMode(FlightMode.LOITER))
+    return _now_not_possible(ctx.apply(SetMode(FlightMode.LOITER)))
 
 
 @on_command(C.MAV_CMD_DO_SET_MODE)
@@ -160,7 +167,7 @@ def _do_set_mode(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
     mode = flight_mode_of(args.params[1])
     if mode is None:
         return denied(f"Mode change: unknown mode {args.params[1]!r}")
-    return ctx.apply(SetMode(mode))
+    return _now_not_possible(ctx.apply(SetMode(mode)))
 
 
 @on_command(C.MAV_CMD_DO_SET_STANDARD_MODE)
@@ -169,14 +176,14 @@ def _do_set_standard_mode(ctx: Bridge, args: CommandArgs, peer: Peer) -> Command
     mode = MODE_OF_STANDARD.get(std) if std is not None else None
     if mode is None:
         return denied(f"Mode change: standard mode {args.params[0]!r} not available")
-    return ctx.apply(SetMode(mode))
+    return _now_not_possible(ctx.apply(SetMode(mode)))
 
 
 @on_command(C.MAV_CMD_DO_SET_HOME)
 def _set_home(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
     p = args.params
     if p[0] == 1.0:
-        return ctx.apply(SetHome(None))
+        return _now_not_possible(ctx.apply(SetHome(None)))
     if p[0] != 0.0:
         return denied(f"Set home: param1 {p[0]!r}: expected 0 or 1")
     if args.is_int:
@@ -190,7 +197,7 @@ def _set_home(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
         alt += ctx.telemetry().home_alt_m
     if not -1000.0 <= alt <= 10000.0:
         return denied(f"Set home: altitude {alt:g} m out of range")
-    return ctx.apply(SetHome(ctx.origin.to_ned(lat, lon, alt)))
+    return _now_not_possible(ctx.apply(SetHome(ctx.origin.to_ned(lat, lon, alt))))
 
 
 # --- messages on request -----------------------------------------------------------------------

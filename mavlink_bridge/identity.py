@@ -104,7 +104,7 @@ def _set_mode(ctx: Bridge, msg: Any, peer: Peer) -> None:
             r = ctx.apply(SetMode(mode))
             if not r.ok and r.reason:
                 ctx.statustext(r.reason, peer=peer)
-            result = r.result.value
+            result = mavlink.MAV_RESULT_FAILED if r.result.name == "DENIED" else r.result.value
     ctx.send(ctx.mav.command_ack_encode(mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, peer.sysid, peer.compid), peer)
 
 
