@@ -210,6 +210,7 @@ class Vehicle:
         self.armed = True
         self.mode = mode
         self._landed_us = None
+        self.cascade.reset_to(self.truth)
         self._enter_mode(mode)
         self._cmd = list(tr.speed_rad_s)
         self.cascade.cmd[:] = self._cmd
