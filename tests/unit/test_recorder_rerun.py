@@ -1,0 +1,120 @@
+"""Re-simulation from a log, in process: a scripted flight (pilot input, commands, a mission, a
+parameter change, a motor failure, seeded gusts) reruns as identical; a changed parameter or a
+missing input is reported at the first tick that differs."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from sitl.commands.rerun import rerun_log
+from sitl.inputs import (
+    Arm,
+    FlightMode,
+    MissionCommand,
+    MissionItem,
+    PilotInput,
+    SetMode,
+    SetParam,
+    Takeoff,
+    UploadMission,
+)
+from sitl.logread import read_log
+from sitl.recorder import McapRecorder
+from sitl.vehicle import Vehicle
+
+MISSION = UploadMission((MissionItem(1, MissionCommand.NAV_WAYPOINT, (8.0, 3.0, -6.0)),
+                         MissionItem(2, MissionCommand.NAV_WAYPOINT, (0.0, 0.0, -6.0))))
+SCRIPT = {
+    100: [SetMode(FlightMode.GUIDED), Arm(), Takeoff(6.0)],
+    1500: [SetParam("SIM_WIND_SPD", 3.0), SetParam("SIM_WIND_TURB", 1.5)],  # seeded gusts from here
+    2000: [MISSION],
+    2500: [SetMode(FlightMode.AUTO)],
+    3500: [SetParam("SIM_MOT_FAIL", 1.0)],  # rotor 1 stops
+}
+TICKS = 4500
+
+
+def fly(path, params, seed=11, script=SCRIPT):
+    vehicle = Vehicle(params, seed=seed)
+    rec = McapRecorder(path)
+    rec.on_start(vehicle, ["test"], seed)
+    results = []
+    for _ in range(TICKS):
+        t = vehicle.tick
+        if t % 100 == 0:  # a pilot's sticks at 10 Hz, as MANUAL_CONTROL brings them
+            p = PilotInput(roll=0.02 * ((t // 100) % 3 - 1), throttle=0.5)
+            vehicle.set_pilot(p)
+            rec.on_input(t, p, "manual_control")
+        for cmd in script.get(t, []):
+            r = vehicle.handle(cmd)
+            results.append((t, cmd, r))
+            rec.on_input(t, cmd, r)
+        vehicle.step()
+        rec.on_tick(vehicle)
+        vehicle.drain_events()
+    rec.on_close()
+    return vehicle, results
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory, params):
+    path = tmp_path_factory.mktemp("rerun") / "flight.mcap"
+    vehicle, results = fly(path, params)
+    return path, vehicle, results
+
+
+def test_the_scripted_flight_really_flies_and_fails_a_motor(flight):
+    path, vehicle, results = flight
+    assert all(r.ok for _, _, r in results), results
+    log = read_log(path)
+    alts = [-rec["pos_ned_m"][2] for _, rec in log.decoded("/vehicle/state")]
+    assert max(alts) > 4.0
+    last = [rec for _, rec in log.decoded("/vehicle/state")][-1]
+    assert last["motor_speed_rad_s"][0] < 0.5 * max(last["motor_speed_rad_s"])  # rotor 1 spun down
+    assert {rec["name"] for _, rec in log.decoded("/mode")} >= {"GUIDED", "AUTO"}
+    assert log.count("/events") >= 1
+
+
+def test_a_rerun_of_the_log_is_identical(flight):
+    path, vehicle, _ = flight
+    result = rerun_log(read_log(path))
+    assert result.identical, result
+    assert result.ticks == TICKS and result.inputs == sum(len(v) for v in SCRIPT.values()) + TICKS // 100
+
+
+def test_a_changed_parameter_is_reported_at_the_first_tick_that_differs(flight):
+    path, *_ = flight
+    result = rerun_log(read_log(path), [("vehicle.mass_kg", 310.0)])
+    assert not result.identical
+    # On the ground nothing moves; the heavier vehicle first differs once the motors spin up.
+    assert 100 < result.first_tick < 1500
+    assert result.quantity.startswith("/vehicle/state") or result.quantity.startswith("/autopilot") \
+        or result.quantity.startswith("state digest")
+
+
+def test_a_different_seed_shows_where_the_gusts_start(flight, tmp_path):
+    path, *_ = flight
+    log = read_log(path)
+    log.meta["seed"] = "12"  # the same run with another gust stream
+    result = rerun_log(log)
+    assert not result.identical and 1500 <= result.first_tick < 1600, result
+
+
+def test_rerun_command_prints_identical_and_exits_0_or_the_difference_and_1(flight, capsys):
+    from sitl.cli import main
+
+    path, *_ = flight
+    assert main(["rerun", str(path)]) == 0
+    assert capsys.readouterr().out.startswith("identical")
+    assert main(["rerun", str(path), "--set", "vehicle.mass_kg=310"]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("first difference at tick ") and "recorded" in out
+
+
+def test_metadata_holds_everything_the_rerun_needs(flight):
+    path, *_ = flight
+    meta = read_log(path).meta
+    assert json.loads(meta["params"])["rates"]["physics_hz"] == 1000
+    assert meta["seed"] == "11" and meta["full_digest_ticks"] == "4"
