@@ -439,8 +439,8 @@ def take_target(ctx: Context, target: GuidedTarget, peer: Peer | None) -> Comman
         _state(ctx).target = target
         if peer is not None:
             for msg in (
-                position_target_local_ned_message(ctx),
-                position_target_global_int_message(ctx),
+                position_target_local_ned_message(ctx, target),
+                position_target_global_int_message(ctx, target),
             ):
                 if msg is not None:
                     ctx.send(msg, peer)
@@ -621,21 +621,14 @@ def _do_change_speed(ctx: Context, cmd: CommandArgs, peer: Peer) -> CommandResul
 
 
 def _reported_target(ctx: Context, tel: Any) -> GuidedTarget | None:
+    """In GUIDED: the target last taken here, else the position controller's target."""
     if tel.mode is not FlightMode.GUIDED:
         return None
     target = _state(ctx).target
+    if target is not None:
+        return target
     pos = tel.target_pos_ned_m
-    if pos is not None:
-        if target is None:
-            return GuidedTarget(pos_ned_m=tuple(pos))
-        return GuidedTarget(
-            pos_ned_m=tuple(pos),
-            vel_ned_m_s=target.vel_ned_m_s,
-            accel_ned_m_s2=target.accel_ned_m_s2,
-            yaw_rad=target.yaw_rad,
-            yaw_rate_rad_s=target.yaw_rate_rad_s,
-        )
-    return target
+    return None if pos is None else GuidedTarget(pos_ned_m=tuple(pos))
 
 
 def _mask_of(t: GuidedTarget) -> int:
@@ -648,10 +641,11 @@ def _mask_of(t: GuidedTarget) -> int:
     ).encode()
 
 
-def position_target_local_ned_message(ctx: Context) -> Any | None:
-    """POSITION_TARGET_LOCAL_NED of the target in effect, or None outside GUIDED."""
-    tel = telemetry(ctx)
-    t = _reported_target(ctx, tel)
+def position_target_local_ned_message(
+    ctx: Context, target: GuidedTarget | None = None
+) -> Any | None:
+    """POSITION_TARGET_LOCAL_NED of `target` or the target in effect (None outside GUIDED)."""
+    t = target if target is not None else _reported_target(ctx, telemetry(ctx))
     if t is None:
         return None
     p = t.pos_ned_m or (0.0, 0.0, 0.0)
@@ -675,10 +669,12 @@ def position_target_local_ned_message(ctx: Context) -> Any | None:
     )
 
 
-def position_target_global_int_message(ctx: Context) -> Any | None:
-    """POSITION_TARGET_GLOBAL_INT of the target in effect (frame GLOBAL_INT, altitude above MSL)."""
+def position_target_global_int_message(
+    ctx: Context, target: GuidedTarget | None = None
+) -> Any | None:
+    """POSITION_TARGET_GLOBAL_INT (frame GLOBAL_INT, altitude above MSL), as the one above."""
     tel = telemetry(ctx)
-    t = _reported_target(ctx, tel)
+    t = target if target is not None else _reported_target(ctx, tel)
     if t is None:
         return None
     home = Home.of(tel)

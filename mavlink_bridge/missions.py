@@ -420,8 +420,8 @@ def _run_replies(ctx: Context, st: _Missions, replies: list[Reply]) -> None:
             continue
         st.upload = None
         if r.ack is not Ack.ACCEPTED:
-            ctx.refuse(r.reason, up.peer)
             _ack(ctx, up.peer, r.ack)
+            ctx.refuse(r.reason, up.peer)
             continue
         _finish_upload(ctx, st, up.peer, r.items)
 
@@ -433,17 +433,17 @@ def _finish_upload(ctx: Context, st: _Missions, peer: Peer, items: tuple[WireIte
         try:
             records = to_mission_items(items, Home.of(telemetry(ctx)))
         except MissionError as e:
-            ctx.refuse(str(e), peer)
             _ack(ctx, peer, e.ack)
+            ctx.refuse(str(e), peer)
             return
         result = ctx.apply(UploadMission(records))
     if not result.ok:
-        ctx.refuse(result.reason or "Mission upload refused", peer)
         _ack(ctx, peer, Ack.DENIED if result.result is Result.DENIED else Ack.ERROR)
+        ctx.refuse(result.reason or "Mission upload refused", peer)
         return
     st.items = items
     st.reached_last = st.started = False
-    st.next_check_us = 0  # report the new mission at the next poll
+    st.next_check_us = ctx.now_us() + 1  # report the new mission from the next tick on
     _ack(ctx, peer, Ack.ACCEPTED)
     ctx.statustext(f"Mission: {len(items)} items received")
 

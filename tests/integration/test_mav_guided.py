@@ -1,0 +1,121 @@
+"""GUIDED targets over loopback UDP (pymavlink): SET_POSITION_TARGET_*, DO_REPOSITION, guided WP."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink import mavutil
+
+pytestmark = pytest.mark.integration
+
+M = mavutil.mavlink
+POS_ONLY = 3576
+VEL_ONLY = 3527
+DEG_E7_PER_M_NORTH = 1e7 / 111_190.0
+
+
+def takeoff(sim, alt=10.0):
+    assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 4).result == M.MAV_RESULT_ACCEPTED
+    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt).result == M.MAV_RESULT_ACCEPTED
+    sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > (alt - 0.3) * 1000, timeout=60)
+
+
+def local_target(sim, frame, mask, x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0, yaw=0.0):
+    sim.send(
+        sim.mav.mav.set_position_target_local_ned_encode(
+            0, 1, 1, frame, mask, x, y, z, vx, vy, vz, 0, 0, 0, yaw, 0
+        )
+    )
+
+
+def test_position_targets_local_and_global_reached(sim):
+    home = sim.recv("HOME_POSITION")
+    takeoff(sim)
+    # 20 m north of home, 10 m up, in LOCAL_NED: reported back, then reached
+    local_target(sim, M.MAV_FRAME_LOCAL_NED, POS_ONLY, 20.0, 0.0, -10.0)
+    rep = sim.recv("POSITION_TARGET_LOCAL_NED")
+    assert (rep.x, rep.y, rep.z, rep.type_mask) == (20.0, 0.0, -10.0, POS_ONLY)
+    sim.recv(
+        "LOCAL_POSITION_NED",
+        lambda m: math.hypot(m.x - 20.0, m.y) < 0.5 and abs(m.z + 10.0) < 0.5,
+        timeout=60,
+    )
+
+    # refused on the wire, never acted on: an unknown frame, NaN in a used field
+    local_target(sim, M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, POS_ONLY, 0.0, 0.0, 0.0)
+    assert "frame 11" in sim.recv("STATUSTEXT", lambda m: m.text.startswith("Guided")).text
+    local_target(sim, M.MAV_FRAME_LOCAL_NED, POS_ONLY, math.nan, 0.0, -10.0)
+    assert "not finite" in sim.recv("STATUSTEXT", lambda m: m.text.startswith("Guided")).text
+
+    # BODY_OFFSET_NED: 8 m to the right of the nose; the vehicle faces north, so 8 m east
+    local_target(sim, M.MAV_FRAME_BODY_OFFSET_NED, POS_ONLY, 0.0, 8.0, 0.0)
+    sim.recv(
+        "LOCAL_POSITION_NED", lambda m: abs(m.y - 8.0) < 0.5 and abs(m.x - 20.0) < 0.7, timeout=60
+    )
+
+    # DO_REPOSITION as MAVSDK's goto sends it: COMMAND_INT, GLOBAL_INT frame, altitude above MSL
+    lat = home.latitude + round(5.0 * DEG_E7_PER_M_NORTH)
+    ack = sim.command_int(
+        M.MAV_CMD_DO_REPOSITION,
+        M.MAV_FRAME_GLOBAL_INT,
+        (-1, 1, 0, math.nan),
+        lat,
+        home.longitude,
+        home.altitude / 1000.0 + 12.0,
+    )
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    g = sim.recv("POSITION_TARGET_GLOBAL_INT")
+    assert abs(g.lat_int - lat) <= 1 and g.alt == pytest.approx(
+        home.altitude / 1000.0 + 12.0, abs=0.01
+    )
+    sim.recv(
+        "LOCAL_POSITION_NED",
+        lambda m: math.hypot(m.x - 5.0, m.y) < 0.5 and abs(m.z + 12.0) < 0.5,
+        timeout=60,
+    )
+    bad = sim.command_int(
+        M.MAV_CMD_DO_REPOSITION, M.MAV_FRAME_GLOBAL_INT, (-1, 1, 0, 0), 950_000_000, 0, 10.0
+    )
+    assert bad.result == M.MAV_RESULT_DENIED
+
+    # MAVProxy's `guided LAT LON ALT`: MISSION_ITEM_INT with current = 2, answered by MISSION_ACK
+    sim.send(
+        sim.mav.mav.mission_item_int_encode(
+            1,
+            1,
+            0,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            M.MAV_CMD_NAV_WAYPOINT,
+            2,
+            0,
+            0,
+            0,
+            0,
+            0,
+            home.latitude,
+            home.longitude,
+            10.0,
+            0,
+        )
+    )
+    assert sim.recv("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
+    sim.recv(
+        "LOCAL_POSITION_NED",
+        lambda m: math.hypot(m.x, m.y) < 0.5 and abs(m.z + 10.0) < 0.5,
+        timeout=60,
+    )
+
+
+def test_velocity_target_change_speed_and_attitude_refusals(sim):
+    takeoff(sim, 6.0)
+    assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 3.0, -1).result == M.MAV_RESULT_ACCEPTED
+    assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, math.nan, -1).result == M.MAV_RESULT_DENIED
+    assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 2, 1.0, -1).result == M.MAV_RESULT_DENIED
+    # 2 m/s east in LOCAL_NED, velocity only: the vehicle moves east
+    local_target(sim, M.MAV_FRAME_LOCAL_NED, VEL_ONLY, vy=2.0)
+    sim.recv("LOCAL_POSITION_NED", lambda m: m.vy > 1.5 and m.y > 1.0, timeout=30)
+    # SET_ATTITUDE_TARGET with the throttle marked ignored is refused (ArduCopter ignores it)
+    sim.send(sim.mav.mav.set_attitude_target_encode(0, 1, 1, 64 | 7, [1, 0, 0, 0], 0, 0, 0, 0.5))
+    assert "thrust" in sim.recv("STATUSTEXT", lambda m: m.text.startswith("Attitude")).text

@@ -1,0 +1,96 @@
+"""Pilot input over real loopback UDP: MANUAL_CONTROL and RC_CHANNELS_OVERRIDE move the vehicle the
+way the stick points, in STABILIZE and ALT_HOLD; when the input stops, the vehicle lands.
+
+These stream pilot input as a ground station does (25 Hz), so the simulator runs at --speed 2.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from pymavlink import mavutil
+
+pytestmark = pytest.mark.integration
+
+M = mavutil.mavlink
+STREAM_PERIOD_S = 0.04  # QGroundControl's joystick rate, 25 Hz
+SPEED = "2"
+
+
+class Sticks:
+    """Sends one pilot-input message every STREAM_PERIOD_S while waiting for a condition."""
+
+    def __init__(self, sim, encode):
+        self.sim = sim
+        self.encode = encode  # () -> the message to send
+        self.next_send = 0.0
+
+    def until(self, mtype, cond, timeout):
+        deadline = time.monotonic() + timeout
+        conn = self.sim.mav
+        while (now := time.monotonic()) < deadline:
+            if now >= self.next_send:
+                self.sim.send(self.encode())
+                self.next_send = now + STREAM_PERIOD_S
+            # the socket wait paces the stream: it returns at the next message or the next send
+            msg = conn.recv_match(
+                type=mtype, blocking=True, timeout=max(0.0, self.next_send - time.monotonic())
+            )
+            if msg is not None and cond(msg):
+                return msg
+        raise AssertionError(f"no {mtype} meeting the condition within {timeout} s")
+
+
+def manual(sim, x=0, y=0, z=500, r=0):
+    return sim.mav.mav.manual_control_encode(1, x, y, z, r, 0)
+
+
+def rc(sim, roll=1500, pitch=1500, throttle=1500, yaw=1500):
+    return sim.mav.mav.rc_channels_override_encode(1, 1, roll, pitch, throttle, yaw, *([65535] * 4))
+
+
+def test_manual_control_stabilize_alt_hold_then_input_loss_lands(start_sim):
+    sim = start_sim(speed=SPEED)
+    state = {"x": 0, "y": 0, "z": 0, "r": 0}
+    s = Sticks(sim, lambda: manual(sim, **state))
+    s.until(
+        "HEARTBEAT", lambda m: m.custom_mode == 0, 20
+    )  # STABILIZE, throttle down, input flowing
+    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    # throttle up in STABILIZE climbs
+    state["z"] = 750
+    s.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 2500, 30)
+    # ALT_HOLD, sticks centred: it holds there; stick forward (x +) noses down and flies north
+    assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 2).result == M.MAV_RESULT_ACCEPTED
+    state.update(z=500, x=600)
+    s.until("LOCAL_POSITION_NED", lambda m: m.vx > 1.0, 20)
+    att = s.until("ATTITUDE", lambda m: True, 5)
+    assert att.pitch < -0.05  # nose down
+    # stick right (y +) rolls right and flies east (the nose points north)
+    state.update(x=0, y=600)
+    s.until("LOCAL_POSITION_NED", lambda m: m.vy > 1.0, 20)
+    # input stops: the overrides expire, the input-loss failsafe switches to LAND (mode 9) and lands
+    sim.recv("STATUSTEXT", lambda m: "input lost" in m.text, timeout=30)
+    sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9, timeout=30)
+    sim.recv(
+        "EXTENDED_SYS_STATE", lambda m: m.landed_state == M.MAV_LANDED_STATE_ON_GROUND, timeout=60
+    )
+
+
+def test_rc_override_alt_hold_directions_and_release(start_sim):
+    sim = start_sim(speed=SPEED)
+    ch = {"roll": 1500, "pitch": 1500, "throttle": 1000, "yaw": 1500}
+    s = Sticks(sim, lambda: rc(sim, **ch))
+    assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 2).result == M.MAV_RESULT_ACCEPTED
+    s.until("HEARTBEAT", lambda m: m.custom_mode == 2, 10)
+    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    ch["throttle"] = 1850  # high stick in ALT_HOLD: climb
+    s.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 2500, 30)
+    ch.update(throttle=1500, pitch=1200)  # low PWM on channel 2: stick forward, north
+    s.until("LOCAL_POSITION_NED", lambda m: m.vx > 1.0, 20)
+    ch.update(pitch=1500, roll=1200)  # roll left: west
+    s.until("LOCAL_POSITION_NED", lambda m: m.vy < -1.0, 20)
+    # 0 releases channels 1-8 (MAVLink spec): the pilot input is gone, the failsafe lands it
+    sim.send(sim.mav.mav.rc_channels_override_encode(1, 1, *([0] * 8)))
+    sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9, timeout=30)
