@@ -43,6 +43,21 @@ class LogMessage:
         return self.log_time_ns * 1e-9
 
 
+@dataclass(frozen=True, slots=True)
+class RecordedInput:
+    """A typed input as the runner applied it: at `tick`, in `seq` order, with its answer.
+
+    `before_start`: applied before the recorder's on_start (parameters loaded at start-up), so
+    before the tick-0 state digest was taken.
+    """
+
+    tick: int
+    seq: int
+    item: Any
+    result: dict[str, Any] | None
+    before_start: bool = False
+
+
 @dataclass(slots=True)
 class ChannelInfo:
     topic: str
@@ -117,18 +132,23 @@ class RunLog:
     def duration_s(self) -> float:
         return (self.end_ns - self.start_ns) * 1e-9
 
-    def inputs(self) -> list[tuple[int, int, Any, dict[str, Any] | None]]:
-        """Every recorded input as (tick, seq, typed input, recorded result), in the order applied."""
+    def inputs(self) -> list[RecordedInput]:
+        """Every recorded input (commands and pilot), in the order the runner applied them."""
         from .inputs import PilotInput
 
-        out: list[tuple[int, int, Any, dict[str, Any] | None]] = []
-        for _, rec in self.decoded("/inputs"):
-            out.append((int(rec["tick"]), int(rec["seq"]), input_from_dict(rec["input"]), rec.get("result")))
-        for _, rec in self.decoded("/pilot"):
-            item = (PilotInput(roll=rec["roll"], pitch=rec["pitch"], yaw=rec["yaw"], throttle=rec["throttle"])
-                    if rec["present"] else None)
-            out.append((int(rec["tick"]), int(rec["seq"]), item, None))
-        out.sort(key=lambda r: (r[0], r[1]))
+        out: list[RecordedInput] = []
+        try:
+            for _, rec in self.decoded("/inputs"):
+                out.append(RecordedInput(int(rec["tick"]), int(rec["seq"]), input_from_dict(rec["input"]),
+                                         rec.get("result"), bool(rec.get("before_start", False))))
+            for _, rec in self.decoded("/pilot"):
+                item = (PilotInput(roll=rec["roll"], pitch=rec["pitch"], yaw=rec["yaw"], throttle=rec["throttle"])
+                        if rec["present"] else None)
+                out.append(RecordedInput(int(rec["tick"]), int(rec["seq"]), item, None,
+                                         bool(rec.get("before_start", False))))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise LogFormatError(f"{self.path}: malformed input record ({type(exc).__name__}: {exc})") from None
+        out.sort(key=lambda r: (not r.before_start, r.tick, r.seq))
         return out
 
     def digests(self) -> dict[int, int]:

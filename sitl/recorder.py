@@ -82,6 +82,7 @@ _JSON_SCHEMAS: dict[str, dict[str, Any]] = {
         "properties": {
             "seq": {"type": "integer"}, "tick": {"type": "integer"}, "time_us": {"type": "integer"},
             "input": {"type": "object"}, "result": {"type": ["object", "null"]},
+            "before_start": {"type": "boolean"},
         },
     },
     "dodeca.Pilot": {
@@ -89,7 +90,7 @@ _JSON_SCHEMAS: dict[str, dict[str, Any]] = {
         "properties": {
             "seq": {"type": "integer"}, "tick": {"type": "integer"}, "present": {"type": "boolean"},
             "roll": {"type": "number"}, "pitch": {"type": "number"}, "yaw": {"type": "number"},
-            "throttle": {"type": "number"}, "source": {"type": "string"},
+            "throttle": {"type": "number"}, "source": {"type": "string"}, "before_start": {"type": "boolean"},
         },
     },
     "dodeca.Mode": {
@@ -201,6 +202,8 @@ class McapRecorder:
         self._mav_seq = 0
         self._mode: Any = None
         self._vehicle: Any = None
+        self._pending: list[tuple[int, Any, Any]] = []
+        self._before_start = False
 
     # --- channels ------------------------------------------------------------------------------
 
@@ -283,6 +286,11 @@ class McapRecorder:
             self._write_param_table(vehicle)
             self._tee_events(vehicle)
             self._started = True
+            self._before_start = True  # inputs the runner applied before calling on_start
+            for pending in self._pending:
+                self.on_input(*pending)
+            self._before_start = False
+            self._pending = []
             self._digest_first = vehicle.tick
             self._crcs = [self._digest_fn()]
             self._mode = getattr(vehicle, "mode", None)
@@ -294,6 +302,9 @@ class McapRecorder:
             raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
 
     def on_input(self, tick: int, item: Any, result: Any = None) -> None:
+        if not self._started and not self._closed:
+            self._pending.append((tick, item, result))  # recorded (flagged) once on_start comes
+            return
         if not self.active:
             return
         try:
@@ -305,12 +316,15 @@ class McapRecorder:
                                        "source": result if isinstance(result, str) else ""}
                 if item is not None:
                     rec.update(roll=item.roll, pitch=item.pitch, yaw=item.yaw, throttle=item.throttle)
+                if self._before_start:
+                    rec["before_start"] = True
                 self._write_json("/pilot", "dodeca.Pilot", time_us, rec, seq)
                 return
             res = input_to_dict(result) if dataclasses.is_dataclass(result) else None
-            self._write_json("/inputs", "dodeca.Input", time_us,
-                             {"seq": seq, "tick": tick, "time_us": time_us, "input": input_to_dict(item),
-                              "result": res}, seq)
+            rec = {"seq": seq, "tick": tick, "time_us": time_us, "input": input_to_dict(item), "result": res}
+            if self._before_start:
+                rec["before_start"] = True
+            self._write_json("/inputs", "dodeca.Input", time_us, rec, seq)
             if type(item).__name__ == "SetParam" and (result is None or getattr(result, "ok", False)):
                 getter = getattr(self._vehicle, "get_param", None)
                 value = getter(item.name) if getter is not None else None

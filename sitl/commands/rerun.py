@@ -139,26 +139,39 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     i = 0
     n_fed = 0
     tick = 0
+
+    def feed(inp: Any) -> RerunResult | None:
+        nonlocal n_fed
+        n_fed += 1
+        item = inp.item
+        if item is None or type(item).__name__ == "PilotInput":
+            vehicle.set_pilot(item)
+            return None
+        result = vehicle.handle(item)
+        if first_bad is None and inp.result is not None:
+            mine, theirs = _result_name(result), _recorded_result(inp.result)
+            if mine != theirs:
+                return RerunResult(False, vehicle.tick, n_fed, vehicle.tick, f"answer to {type(item).__name__}",
+                                   theirs, mine, note)
+        return None
+
+    while i < len(inputs) and inputs[i].before_start:
+        bad = feed(inputs[i])
+        i += 1
+        if bad is not None:
+            return bad
     if 0 in recorded and digest() != recorded[0]:
         first_bad = 0
         reason = compare_sample(0)
-    while tick < last:
-        while i < len(inputs) and inputs[i][0] <= tick:
-            t_in, _, item, rec_result = inputs[i]
+    while tick < last and reason is None:
+        while i < len(inputs) and inputs[i].tick <= tick:
+            inp = inputs[i]
             i += 1
-            if t_in < tick:
-                continue  # applied after the step of its tick in the run: cannot happen, skip
-            n_fed += 1
-            if item is None or type(item).__name__ == "PilotInput":
-                vehicle.set_pilot(item)
-                continue
-            result = vehicle.handle(item)
-            if first_bad is None and rec_result is not None:
-                mine = _result_name(result)
-                theirs = _recorded_result(rec_result)
-                if mine != theirs:
-                    return RerunResult(False, tick, n_fed, tick, f"answer to {type(item).__name__}", theirs, mine,
-                                       note)
+            if inp.tick < tick:
+                continue  # cannot happen: inputs are applied before the step of their tick
+            bad = feed(inp)
+            if bad is not None:
+                return bad
         vehicle.step()
         vehicle.drain_events()
         tick = vehicle.tick

@@ -120,7 +120,7 @@ def test_pose_and_transforms_put_the_vehicle_right_way_up_in_a_z_up_world(flown)
 def test_inputs_and_answers_are_recorded_typed(flown):
     path, *_ = flown
     log = read_log(path)
-    fed = [(t, item) for t, _, item, _ in log.inputs() if not isinstance(item, PilotInput)]
+    fed = [(r.tick, r.item) for r in log.inputs() if not isinstance(r.item, PilotInput)]
     assert fed == [(t, c) for t, cmds in sorted(SCRIPT.items()) for c in cmds]
     answers = [rec["result"] for _, rec in log.decoded("/inputs")]
     assert answers[-1]["fields"]["result"] in ("UNSUPPORTED", "DENIED")  # an unknown parameter
