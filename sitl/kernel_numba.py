@@ -1,0 +1,525 @@
+"""The compiled plant kernel: the whole physics tick in one numba call.
+
+The same model as the pure-Python reference, line for line: the ESC speed loops (`esc.py`), the
+battery's terminal voltage (`battery.py`), one RK4 step of the dynamics (`dynamics.py`) and the
+ground contact of `plant.PythonCore`. tests/unit/test_kernels.py keeps the two within 1e-9 over
+10 s of flight; change both or neither.
+
+Everything a tick reads or writes lives in one float64 array (`work`, layout `W_*` below) and
+the constants in another (`const`, layout `C_*`), so a tick is one call with two arrays and the
+12 speed commands as scalars: unboxing a Python list into numba costs more than the physics.
+The functions are compiled on first import with explicit signatures and cached on disk
+(`cache=True`), so only the first run on a machine pays the compilation.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numba
+import numpy as np
+
+from . import dynamics
+from .airframe import N_ARMS, N_ROTORS
+from .dynamics import N_STATE, Model, StepInputs
+from .params import Params
+
+# --- work array: the state of one plant --------------------------------------------------------
+W_X = 0  # the 26 state values, dynamics.X_* layout
+W_INTEG = W_X + N_STATE  # ESC integrators (rad)
+W_LAST_W = W_INTEG + N_ROTORS  # ESC's last measured speeds (rad/s)
+W_VOLTS = W_LAST_W + N_ROTORS  # ESC output voltages of the last tick (V)
+W_MODE = W_VOLTS + N_ROTORS  # dynamics.DRIVE / FREEWHEEL / STUCK, as floats
+W_SCALE = W_MODE + N_ROTORS  # thrust scale (1 = healthy)
+W_STUCK = W_SCALE + N_ROTORS  # speed a STUCK rotor holds (rad/s)
+W_WIND = W_STUCK + N_ROTORS  # wind NED (m/s)
+W_BUS_V = W_WIND + 3  # battery terminal voltage held over the last tick (V)
+W_BUS_A = W_BUS_V + 1  # battery current of the last tick (A)
+W_LANDED = W_BUS_A + 1  # 1.0 while held by the ground
+W_V_DOWN = W_LANDED + 1  # vertical speed at the last touchdown (m/s, down positive)
+W_K1 = W_V_DOWN + 1  # scratch: the four RK4 slopes, the stage state and the new state
+W_K2 = W_K1 + N_STATE
+W_K3 = W_K2 + N_STATE
+W_K4 = W_K3 + N_STATE
+W_STAGE = W_K4 + N_STATE
+W_NEW = W_STAGE + N_STATE
+W_SIZE = W_NEW + N_STATE
+
+# --- const array: the model, the ESC gains and the battery --------------------------------------
+C_MASS, C_G, C_CDA = 0, 1, 2  # C_CDA: 3 values, 1/2 rho CdA per body axis
+C_I = 5  # inertia, 9 values row-major
+C_IINV = 14  # its inverse, 9 values
+C_DIAG = 23  # 1.0 if the inertia is diagonal
+C_KT, C_KD, C_ETA_T, C_ETA_Q, C_WAKE, C_KH, C_KZ = 24, 25, 26, 27, 28, 29, 30
+C_MK, C_MR, C_MB, C_JR, C_ILIM, C_ZU, C_ZL = 31, 32, 33, 34, 35, 36, 37
+C_ARMS = 38  # per arm: x, y, x^2 + y^2 (3 * N_ARMS values)
+C_KP = C_ARMS + 3 * N_ARMS  # ESC gains: Kp, Ki, Kd/dt, and dt
+C_KI = C_KP + 1
+C_KD_DT = C_KP + 2
+C_DT = C_KP + 3
+C_CELLS = C_KP + 4  # battery: cells in series, capacity (Ah), R (ohm), initial SoC, unlimited
+C_CAP = C_CELLS + 1
+C_RINT = C_CELLS + 2
+C_SOC0 = C_CELLS + 3
+C_UNLIMITED = C_CELLS + 4
+C_N_OCV = C_CELLS + 5  # number of OCV table rows, then the SoCs, then the cell voltages
+C_OCV = C_CELLS + 6
+
+DRIVE = float(dynamics.DRIVE)
+FREEWHEEL = float(dynamics.FREEWHEEL)
+STUCK = float(dynamics.STUCK)
+LIFTOFF = 1  # event flags, the same as plant.LIFTOFF / plant.TOUCHDOWN
+TOUCHDOWN = 2
+
+_F64 = numba.float64
+_ARR = numba.float64[::1]
+_jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+
+
+def model_const(m: Model) -> np.ndarray:
+    """The dynamics' constants in the C_* layout (ESC and battery entries left at zero)."""
+    c = np.zeros(C_OCV)
+    c[C_MASS], c[C_G] = m.mass_kg, m.gravity_m_s2
+    c[C_CDA : C_CDA + 3] = m.half_rho_cda
+    c[C_I : C_I + 9] = [v for row in m.inertia for v in row]
+    c[C_IINV : C_IINV + 9] = [v for row in m.inertia_inv for v in row]
+    c[C_DIAG] = 1.0 if m.inertia_diagonal else 0.0
+    c[C_KT], c[C_KD], c[C_ETA_T], c[C_ETA_Q], c[C_WAKE] = m.k_t, m.k_d, m.eta_t, m.eta_q, m.wake_ratio
+    c[C_KH], c[C_KZ] = m.k_h, m.k_z
+    c[C_MK], c[C_MR], c[C_MB], c[C_JR], c[C_ILIM] = m.motor_k, m.motor_r, m.motor_b, m.rotor_j, m.current_limit_a
+    c[C_ZU], c[C_ZL] = m.z_upper, m.z_lower
+    for j, k, xj, yj, rrj in m.arms:
+        if k != j + N_ARMS:
+            raise ValueError(f"arm {j + 1}: lower rotor index {k}, expected {j + N_ARMS}")
+        c[C_ARMS + 3 * j : C_ARMS + 3 * j + 3] = (xj, yj, rrj)
+    return c
+
+
+def plant_const(params: Params, m: Model) -> np.ndarray:
+    """All the constants of a tick: the model's, the ESC gains and the battery with its table."""
+    b = params.battery
+    gains = params.esc.active()
+    dt_s = params.rates.dt_us * 1e-6
+    n = len(b.ocv_soc)
+    c = np.zeros(C_OCV + 2 * n)
+    c[:C_OCV] = model_const(m)
+    c[C_KP], c[C_KI], c[C_KD_DT], c[C_DT] = gains.kp_v_per_rad_s, gains.ki_v_per_rad, gains.kd_v_s_per_rad / dt_s, dt_s
+    c[C_CELLS], c[C_CAP], c[C_RINT], c[C_SOC0] = b.cells_series, b.capacity_ah, b.internal_resistance_ohm, b.initial_soc
+    c[C_UNLIMITED] = 1.0 if b.unlimited else 0.0
+    c[C_N_OCV] = n
+    c[C_OCV : C_OCV + n] = b.ocv_soc
+    c[C_OCV + n : C_OCV + 2 * n] = b.ocv_cell_v
+    return c
+
+
+@_jit(_F64(_ARR, _ARR, _ARR, _ARR))
+def derivative_into(x: np.ndarray, w: np.ndarray, c: np.ndarray, out: np.ndarray) -> float:
+    """dx/dt into `out` for state x with the inputs held in `w` (W_* layout); returns the bus
+    current (A). dynamics._evaluate, operation for operation."""
+    vu, vv, vw = x[3], x[4], x[5]
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    p, q, r = x[10], x[11], x[12]
+
+    r00 = 1 - 2 * (qy * qy + qz * qz)
+    r01 = 2 * (qx * qy - qw * qz)
+    r02 = 2 * (qx * qz + qw * qy)
+    r10 = 2 * (qx * qy + qw * qz)
+    r11 = 1 - 2 * (qx * qx + qz * qz)
+    r12 = 2 * (qy * qz - qw * qx)
+    r20 = 2 * (qx * qz - qw * qy)
+    r21 = 2 * (qy * qz + qw * qx)
+    r22 = 1 - 2 * (qx * qx + qy * qy)
+
+    wn, we, wd = w[W_WIND], w[W_WIND + 1], w[W_WIND + 2]
+    if wn != 0.0 or we != 0.0 or wd != 0.0:
+        au = vu - (r00 * wn + r10 * we + r20 * wd)
+        av = vv - (r01 * wn + r11 * we + r21 * wd)
+        aw = vw - (r02 * wn + r12 * we + r22 * wd)
+    else:
+        au, av, aw = vu, vv, vw
+
+    k_t, k_d, k_z = c[C_KT], c[C_KD], c[C_KZ]
+    eta_t_l, eta_q_l, wake_ratio = c[C_ETA_T], c[C_ETA_Q], c[C_WAKE]
+    mk, mr, mb, jr, ilim = c[C_MK], c[C_MR], c[C_MB], c[C_JR], c[C_ILIM]
+    nlim = -ilim
+
+    fz = 0.0
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    power_w = 0.0
+    su = sl = sxu = sxl = syu = syl = srr = 0.0
+    for j in range(N_ARMS):
+        k = j + N_ARMS
+        xj, yj, rrj = c[C_ARMS + 3 * j], c[C_ARMS + 3 * j + 1], c[C_ARMS + 3 * j + 2]
+        wu = x[13 + j]
+        wl = x[13 + k]
+        hw = aw + p * yj - q * xj
+        tu = wu * (k_t * wu + k_z * hw)
+        qu = k_d * wu * wu
+        tl = wl * (k_t * wl + k_z * hw)
+        ql = k_d * wl * wl
+        ref = wake_ratio * wl
+        if wu >= ref:
+            tl *= eta_t_l
+            ql *= eta_q_l
+        else:
+            s = (wu / ref) * (wu / ref)
+            tl *= 1.0 - (1.0 - eta_t_l) * s
+            ql *= 1.0 - (1.0 - eta_q_l) * s
+        tu = 0.0 if tu < 0.0 else tu * w[W_SCALE + j]
+        tl = 0.0 if tl < 0.0 else tl * w[W_SCALE + k]
+
+        mode = w[W_MODE + j]
+        if mode == DRIVE:
+            vi = w[W_VOLTS + j]
+            cu = (vi - mk * wu) / mr
+            cu = ilim if cu > ilim else (nlim if cu < nlim else cu)
+            tau_u = mk * cu - mb * wu
+            power_w += vi * cu
+        elif mode == FREEWHEEL:
+            tau_u = -mb * wu
+        else:
+            cu = (qu + mb * wu) / mk
+            tau_u = qu
+            power_w += (mk * wu + mr * cu) * cu
+        mode = w[W_MODE + k]
+        if mode == DRIVE:
+            vi = w[W_VOLTS + k]
+            cl = (vi - mk * wl) / mr
+            cl = ilim if cl > ilim else (nlim if cl < nlim else cl)
+            tau_l = mk * cl - mb * wl
+            power_w += vi * cl
+        elif mode == FREEWHEEL:
+            tau_l = -mb * wl
+        else:
+            cl = (ql + mb * wl) / mk
+            tau_l = ql
+            power_w += (mk * wl + mr * cl) * cl
+        out[13 + j] = (tau_u - qu) / jr
+        out[13 + k] = (tau_l - ql) / jr
+        mz += tau_l - tau_u
+
+        t_arm = tu + tl
+        fz -= t_arm
+        mx -= yj * t_arm
+        my += xj * t_arm
+        su += wu
+        sl += wl
+        sxu += xj * wu
+        sxl += xj * wl
+        syu += yj * wu
+        syl += yj * wl
+        srr += rrj * (wu + wl)
+    h_r = jr * (su - sl)
+
+    zu, zl = c[C_ZU], c[C_ZL]
+    s_w = su + sl
+    s_wx = sxu + sxl
+    s_wy = syu + syl
+    s_wz = zu * su + zl * sl
+    s_wzz = zu * zu * su + zl * zl * sl
+    s_wxz = zu * sxu + zl * sxl
+    s_wyz = zu * syu + zl * syl
+    k_h = c[C_KH]
+    fx = -k_h * (au * s_w + q * s_wz - r * s_wy)
+    fy = -k_h * (av * s_w + r * s_wx - p * s_wz)
+    mx += k_h * (av * s_wz + r * s_wxz - p * s_wzz)
+    my -= k_h * (au * s_wz + q * s_wzz - r * s_wyz)
+    mz -= k_h * (av * s_wx - au * s_wy + r * srr - p * s_wxz - q * s_wyz)
+
+    fx -= c[C_CDA] * abs(au) * au
+    fy -= c[C_CDA + 1] * abs(av) * av
+    fz -= c[C_CDA + 2] * abs(aw) * aw
+
+    mass = c[C_MASS]
+    g = c[C_G]
+    du = fx / mass + g * r20 - (q * vw - r * vv)
+    dv = fy / mass + g * r21 - (r * vu - p * vw)
+    dw = fz / mass + g * r22 - (p * vv - q * vu)
+
+    if c[C_DIAG] != 0.0:
+        lx = c[C_I] * p
+        ly = c[C_I + 4] * q
+        lz = c[C_I + 8] * r + h_r
+        tx = mx - (q * lz - r * ly)
+        ty = my - (r * lx - p * lz)
+        tz = mz - (p * ly - q * lx)
+        dp = c[C_IINV] * tx
+        dq = c[C_IINV + 4] * ty
+        dr = c[C_IINV + 8] * tz
+    else:
+        lx = c[C_I] * p + c[C_I + 1] * q + c[C_I + 2] * r
+        ly = c[C_I + 3] * p + c[C_I + 4] * q + c[C_I + 5] * r
+        lz = c[C_I + 6] * p + c[C_I + 7] * q + c[C_I + 8] * r + h_r
+        tx = mx - (q * lz - r * ly)
+        ty = my - (r * lx - p * lz)
+        tz = mz - (p * ly - q * lx)
+        dp = c[C_IINV] * tx + c[C_IINV + 1] * ty + c[C_IINV + 2] * tz
+        dq = c[C_IINV + 3] * tx + c[C_IINV + 4] * ty + c[C_IINV + 5] * tz
+        dr = c[C_IINV + 6] * tx + c[C_IINV + 7] * ty + c[C_IINV + 8] * tz
+
+    bus_v = w[W_BUS_V]
+    bus_current = power_w / bus_v if bus_v > 0.0 else 0.0
+    out[0] = r00 * vu + r01 * vv + r02 * vw
+    out[1] = r10 * vu + r11 * vv + r12 * vw
+    out[2] = r20 * vu + r21 * vv + r22 * vw
+    out[3] = du
+    out[4] = dv
+    out[5] = dw
+    out[6] = 0.5 * (-qx * p - qy * q - qz * r)
+    out[7] = 0.5 * (qw * p + qy * r - qz * q)
+    out[8] = 0.5 * (qw * q - qx * r + qz * p)
+    out[9] = 0.5 * (qw * r + qx * q - qy * p)
+    out[10] = dp
+    out[11] = dq
+    out[12] = dr
+    out[25] = bus_current / 3600.0
+    return bus_current
+
+
+@_jit(numba.void(_ARR, _ARR, _ARR, _F64, _ARR))
+def rk4_into(x: np.ndarray, w: np.ndarray, c: np.ndarray, dt_s: float, out: np.ndarray) -> None:
+    """One RK4 step of `derivative_into` from x into `out` (dynamics.rk4_step); uses the
+    scratch rows of `w`."""
+    h = 0.5 * dt_s
+    k1 = w[W_K1 : W_K1 + N_STATE]
+    k2 = w[W_K2 : W_K2 + N_STATE]
+    k3 = w[W_K3 : W_K3 + N_STATE]
+    k4 = w[W_K4 : W_K4 + N_STATE]
+    st = w[W_STAGE : W_STAGE + N_STATE]
+    derivative_into(x, w, c, k1)
+    for i in range(N_STATE):
+        st[i] = x[i] + h * k1[i]
+    derivative_into(st, w, c, k2)
+    for i in range(N_STATE):
+        st[i] = x[i] + h * k2[i]
+    derivative_into(st, w, c, k3)
+    for i in range(N_STATE):
+        st[i] = x[i] + dt_s * k3[i]
+    derivative_into(st, w, c, k4)
+    s = dt_s / 6.0
+    for i in range(N_STATE):
+        out[i] = x[i] + s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    qw, qx, qy, qz = out[6], out[7], out[8], out[9]
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    out[6] = qw / n
+    out[7] = qx / n
+    out[8] = qy / n
+    out[9] = qz / n
+
+
+@_jit(_F64(_ARR, _F64, _F64))
+def terminal_voltage(c: np.ndarray, charge_used_ah: float, current_a: float) -> float:
+    """Battery terminal voltage (V): battery.state_of_charge, cell_ocv_v, terminal_voltage_v."""
+    soc0 = c[C_SOC0]
+    if c[C_UNLIMITED] != 0.0:
+        soc = soc0
+    else:
+        soc = max(0.0, soc0 - charge_used_ah / c[C_CAP])
+    n = int(c[C_N_OCV])
+    xs = c[C_OCV : C_OCV + n]
+    ys = c[C_OCV + n : C_OCV + 2 * n]
+    if soc <= xs[0]:
+        ocv = ys[0]
+    elif soc >= xs[n - 1]:
+        ocv = ys[n - 1]
+    else:
+        k = 1
+        while xs[k] <= soc:  # bisect_right
+            k += 1
+        x0, x1, y0, y1 = xs[k - 1], xs[k], ys[k - 1], ys[k]
+        ocv = y0 + (y1 - y0) * (soc - x0) / (x1 - x0)
+    return max(0.0, c[C_CELLS] * ocv - current_a * c[C_RINT])
+
+
+@_jit(numba.int64(_ARR, _ARR, *([_F64] * N_ROTORS)))
+def tick(
+    w: np.ndarray, c: np.ndarray,
+    c0: float, c1: float, c2: float, c3: float, c4: float, c5: float,
+    c6: float, c7: float, c8: float, c9: float, c10: float, c11: float,
+) -> int:
+    """One physics tick of the plant held in `w` with the 12 speed commands (rad/s, already
+    checked); returns LIFTOFF | TOUCHDOWN flags. plant.PythonCore.step, step for step."""
+    cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
+    x = w[W_X : W_X + N_STATE]
+    new = w[W_NEW : W_NEW + N_STATE]
+    bus_v = terminal_voltage(c, x[25], w[W_BUS_A])
+    w[W_BUS_V] = bus_v
+
+    # ESC speed loops (esc.EscBank.update).
+    kp, ki, kd_dt, dt = c[C_KP], c[C_KI], c[C_KD_DT], c[C_DT]
+    mk, ri = c[C_MK], c[C_MR] * c[C_ILIM]
+    for i in range(N_ROTORS):
+        wi = x[13 + i]
+        acc = w[W_INTEG + i]
+        e = cmd[i] - wi
+        v = kp * e + ki * acc - kd_dt * (wi - w[W_LAST_W + i])
+        kw = mk * wi
+        hi = kw + ri
+        if hi > bus_v:
+            hi = bus_v
+        lo = kw - ri
+        if v > hi:
+            v = hi
+            if e < 0.0:
+                w[W_INTEG + i] = acc + e * dt
+        elif v < lo or v < 0.0:
+            v = lo if lo > 0.0 else 0.0
+            if e > 0.0:
+                w[W_INTEG + i] = acc + e * dt
+        else:
+            w[W_INTEG + i] = acc + e * dt
+        w[W_VOLTS + i] = v
+        w[W_LAST_W + i] = wi
+
+    # RK4 and the ground (plant.PythonCore.step).
+    events = 0
+    lift = True
+    if w[W_LANDED] != 0.0:
+        d = w[W_K1 : W_K1 + N_STATE]
+        derivative_into(x, w, c, d)
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        a_down = 2 * (qx * qz - qw * qy) * d[3] + 2 * (qy * qz + qw * qx) * d[4] + (1 - 2 * (qx * qx + qy * qy)) * d[5]
+        lift = a_down < 0.0
+    if not lift:
+        rk4_into(x, w, c, dt, new)
+        for i in range(13):
+            new[i] = x[i]
+    else:
+        if w[W_LANDED] != 0.0:
+            w[W_LANDED] = 0.0
+            events = LIFTOFF
+        rk4_into(x, w, c, dt, new)
+        if new[2] > 0.0:
+            qw, qx, qy, qz = new[6], new[7], new[8], new[9]
+            w[W_V_DOWN] = 2 * (qx * qz - qw * qy) * new[3] + 2 * (qy * qz + qw * qx) * new[4] + (
+                1 - 2 * (qx * qx + qy * qy)
+            ) * new[5]
+            yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+            new[2] = 0.0
+            for i in range(3, 6):
+                new[i] = 0.0
+            for i in range(10, 13):
+                new[i] = 0.0
+            new[6] = math.cos(yaw / 2)
+            new[7] = 0.0
+            new[8] = 0.0
+            new[9] = math.sin(yaw / 2)
+            w[W_LANDED] = 1.0
+            events |= TOUCHDOWN
+    for i in range(N_ROTORS):
+        if w[W_MODE + i] == STUCK:
+            new[13 + i] = w[W_STUCK + i]
+        elif new[13 + i] < 0.0:
+            new[13 + i] = 0.0
+    w[W_BUS_A] = (new[25] - x[25]) * 3600.0 / dt
+    for i in range(N_STATE):
+        x[i] = new[i]
+    return events
+
+
+def _entry_point(dispatcher: object) -> object:
+    """The compiled function behind a numba dispatcher with one signature: calling it skips
+    the dispatcher's type resolution (about 0.3 us a call). The dispatcher if numba hides it."""
+    overloads = getattr(dispatcher, "overloads", {})
+    if len(overloads) == 1:
+        entry = getattr(next(iter(overloads.values())), "entry_point", None)
+        if callable(entry):
+            return entry
+    return dispatcher
+
+
+class NumbaCore:
+    """A plant's state in one work array, stepped by the compiled `tick` (see plant.Core)."""
+
+    def __init__(self, params: Params, model: Model) -> None:
+        self.const = plant_const(params, model)
+        self.work = np.zeros(W_SIZE)
+        self.work[W_X + dynamics.X_QUAT] = 1.0
+        self.work[W_SCALE : W_SCALE + N_ROTORS] = 1.0
+        self.work[W_LANDED] = 1.0
+        self.work[W_BUS_V] = terminal_voltage(self.const, 0.0, 0.0)
+        self._ki = params.esc.active().ki_v_per_rad
+        self.step = functools.partial(_entry_point(tick), self.work, self.const)
+
+    @property
+    def x(self) -> list[float]:
+        return self.work[W_X : W_X + N_STATE].tolist()  # type: ignore[no-any-return]
+
+    @x.setter
+    def x(self, value: list[float]) -> None:
+        self.work[W_X : W_X + N_STATE] = value
+
+    @property
+    def landed(self) -> bool:
+        return bool(self.work[W_LANDED])
+
+    @property
+    def bus_v(self) -> float:
+        return float(self.work[W_BUS_V])
+
+    @property
+    def bus_current_a(self) -> float:
+        return float(self.work[W_BUS_A])
+
+    @property
+    def last_volts(self) -> list[float]:
+        return self.work[W_VOLTS : W_VOLTS + N_ROTORS].tolist()  # type: ignore[no-any-return]
+
+    @property
+    def v_down(self) -> float:
+        return float(self.work[W_V_DOWN])
+
+    def set_failures(self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]) -> None:
+        self.work[W_MODE : W_MODE + N_ROTORS] = modes
+        self.work[W_SCALE : W_SCALE + N_ROTORS] = scales
+        self.work[W_STUCK : W_STUCK + N_ROTORS] = stuck_speed
+
+    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
+        self.work[W_WIND : W_WIND + 3] = wind_ned_m_s
+
+    def reset(self, x: list[float], landed: bool, speeds: list[float], volts: list[float]) -> None:
+        w = self.work
+        w[W_X : W_X + N_STATE] = x
+        w[W_LANDED] = 1.0 if landed else 0.0
+        w[W_LAST_W : W_LAST_W + N_ROTORS] = speeds
+        w[W_INTEG : W_INTEG + N_ROTORS] = [v / self._ki if self._ki > 0 else 0.0 for v in volts]
+        w[W_BUS_A] = 0.0
+
+    def esc_state(self) -> tuple[list[float], list[float]]:
+        w = self.work
+        return w[W_INTEG : W_INTEG + N_ROTORS].tolist(), w[W_LAST_W : W_LAST_W + N_ROTORS].tolist()
+
+
+class NumbaKernel:
+    """The compiled kernel: `make_core` gives the plant its whole tick in one numba call;
+    `rk4_step` is one RK4 step of the same dynamics on a state list (for tests and analysis)."""
+
+    name = "numba"
+
+    def make_core(self, params: Params, model: Model) -> NumbaCore:
+        return NumbaCore(params, model)
+
+    def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]:
+        w = np.zeros(W_SIZE)
+        w[W_VOLTS : W_VOLTS + N_ROTORS] = u.motor_v
+        w[W_MODE : W_MODE + N_ROTORS] = u.mode
+        w[W_SCALE : W_SCALE + N_ROTORS] = u.thrust_scale
+        w[W_WIND : W_WIND + 3] = u.wind_ned_m_s
+        w[W_BUS_V] = u.bus_v
+        out = np.empty(N_STATE)
+        rk4_into(np.asarray(x, dtype=np.float64), w, model_const(m), dt_s, out)
+        return out.tolist()  # type: ignore[no-any-return]
+
+    def derivative(self, x: list[float], u: StepInputs, m: Model) -> list[float]:
+        w = np.zeros(W_SIZE)
+        w[W_VOLTS : W_VOLTS + N_ROTORS] = u.motor_v
+        w[W_MODE : W_MODE + N_ROTORS] = u.mode
+        w[W_SCALE : W_SCALE + N_ROTORS] = u.thrust_scale
+        w[W_WIND : W_WIND + 3] = u.wind_ned_m_s
+        w[W_BUS_V] = u.bus_v
+        out = np.zeros(N_STATE)
+        derivative_into(np.asarray(x, dtype=np.float64), w, model_const(m), out)
+        return out.tolist()  # type: ignore[no-any-return]
