@@ -20,9 +20,9 @@ Messages and commands handled here:
 * POSITION_TARGET_LOCAL_NED / POSITION_TARGET_GLOBAL_INT: sent back at once to the peer whose
   target was taken, and once a second to everyone while the vehicle is in GUIDED.
 
-Global positions become local NED about home on a local tangent plane: north and east from the
-latitude and longitude differences scaled by the WGS-84 meridian and prime-vertical radii at home,
-down = home altitude - altitude. Within a few kilometres of home this is good to centimetres.
+Global positions become local NED about the NED origin (the parameter file's home, where the
+vehicle boots) on the local tangent plane of `mavlink_bridge.geo`, the same one the bridge's
+GLOBAL_POSITION_INT uses; relative altitudes are above the current home (DO_SET_HOME may move it).
 
 Every field is checked before anything reaches the vehicle: NaN or inf in a used field, an unknown
 frame, a latitude beyond +-90 deg, an absurd speed: refused on the wire (`ctx.refuse`), never acted
@@ -51,56 +51,50 @@ from sitl.inputs import (
     VehicleEvent,
 )
 
+from . import geo
 from .handlers import CommandArgs, Context, Peer, on_command, on_message
 
 # --- the local tangent plane ----------------------------------------------------------------------
 
-WGS84_A_M = 6_378_137.0
-WGS84_F = 1.0 / 298.257223563
-_E2 = WGS84_F * (2.0 - WGS84_F)
-
 
 @dataclass(frozen=True, slots=True)
 class Home:
-    """The local NED origin: geodetic latitude and longitude (deg), altitude above MSL (m)."""
+    """Where global positions are measured from: the local NED origin (lat, lon deg; alt m above
+    MSL) and home's altitude, which relative-altitude frames add to (they are the same until home
+    is moved with DO_SET_HOME; the NED origin never moves)."""
 
     lat_deg: float
     lon_deg: float
     alt_m: float
+    home_alt_m: float | None = None
 
-    @classmethod
-    def of(cls, telemetry: Any) -> Home:
-        return cls(telemetry.home_lat_deg, telemetry.home_lon_deg, telemetry.home_alt_m)
+    @property
+    def rel_base_m(self) -> float:
+        return self.alt_m if self.home_alt_m is None else self.home_alt_m
 
-    def radii_m(self) -> tuple[float, float]:
-        """(meridian radius, prime-vertical radius x cos(lat)): metres per radian north and east."""
-        s = math.sin(math.radians(self.lat_deg))
-        w = 1.0 - _E2 * s * s
-        meridian = WGS84_A_M * (1.0 - _E2) / (w * math.sqrt(w)) + self.alt_m
-        prime = (WGS84_A_M / math.sqrt(w) + self.alt_m) * math.cos(math.radians(self.lat_deg))
-        return meridian, prime
+    def plane(self) -> geo.Home:
+        return geo.Home(self.lat_deg, self.lon_deg, self.alt_m)
 
 
-def _wrap_deg(d: float) -> float:
-    return (d + 180.0) % 360.0 - 180.0
+def home_of(ctx: Context, tel: Any) -> Home:
+    """The bridge's NED origin (the vehicle's parameter home) and the current home altitude."""
+    origin = getattr(ctx, "origin", None)
+    if origin is None:
+        h = ctx.vehicle.params.home
+        origin = geo.Home(h.lat_deg, h.lon_deg, h.alt_m)
+    return Home(origin.lat_deg, origin.lon_deg, origin.alt_m, float(tel.home_alt_m))
 
 
 def global_to_ned(
     lat_deg: float, lon_deg: float, alt_amsl_m: float, home: Home
 ) -> tuple[float, float, float]:
-    """Geodetic position -> local NED (m) about `home` (the local tangent plane above)."""
-    r_n, r_e = home.radii_m()
-    north = math.radians(lat_deg - home.lat_deg) * r_n
-    east = math.radians(_wrap_deg(lon_deg - home.lon_deg)) * r_e
-    return north, east, home.alt_m - alt_amsl_m
+    """Geodetic position -> local NED (m) about the origin (the tangent plane of `geo`)."""
+    return home.plane().to_ned(lat_deg, lon_deg, alt_amsl_m)
 
 
 def ned_to_global(pos_ned_m: Sequence[float], home: Home) -> tuple[float, float, float]:
-    """Local NED (m) about `home` -> (lat deg, lon deg, altitude above MSL m)."""
-    r_n, r_e = home.radii_m()
-    lat = home.lat_deg + math.degrees(pos_ned_m[0] / r_n)
-    lon = _wrap_deg(home.lon_deg + math.degrees(pos_ned_m[1] / r_e)) if r_e > 0.0 else home.lon_deg
-    return lat, lon, home.alt_m - pos_ned_m[2]
+    """Local NED (m) about the origin -> (lat deg, lon deg, altitude above MSL m)."""
+    return home.plane().to_geodetic(pos_ned_m[0], pos_ned_m[1], pos_ned_m[2])
 
 
 # --- type_mask and frames -------------------------------------------------------------------------
@@ -261,7 +255,7 @@ def global_position(
     alt = float(alt_m)
     if not math.isfinite(alt) or abs(alt) > MAX_ALT_M:
         raise TargetError(f"altitude {alt:g} out of range")
-    amsl = alt if GLOBAL_FRAMES[frame] else home.alt_m + alt
+    amsl = alt if GLOBAL_FRAMES[frame] else home.rel_base_m + alt
     pos = global_to_ned(lat, lon, amsl, home)
     if math.hypot(pos[0], pos[1]) > MAX_LOCAL_M:
         raise TargetError("position beyond 100 km from home")
@@ -492,7 +486,7 @@ def _set_position_target_global_int(ctx: Context, msg: Any, peer: Peer) -> None:
             (msg.afx, msg.afy, msg.afz),
             msg.yaw,
             msg.yaw_rate,
-            Home.of(tel),
+            home_of(ctx, tel),
             tel.plant.pos_ned_m,
         )
     except (TargetError, ValueError) as e:
@@ -536,7 +530,7 @@ def guided_waypoint(ctx: Context, msg: Any, peer: Peer, is_int: bool) -> None:
         if msg.frame not in GLOBAL_FRAMES:
             ack = mavlink.MAV_MISSION_UNSUPPORTED_FRAME
             raise TargetError(f"frame {msg.frame} not supported")
-        pos = global_position(msg.frame, lat_e7, lon_e7, msg.z, Home.of(tel))
+        pos = global_position(msg.frame, lat_e7, lon_e7, msg.z, home_of(ctx, tel))
     except (TargetError, ValueError) as e:
         if ack == mavlink.MAV_MISSION_ACCEPTED:
             ack = mavlink.MAV_MISSION_INVALID
@@ -569,13 +563,13 @@ def _do_reposition(ctx: Context, cmd: CommandArgs, peer: Peer) -> CommandResult:
         return CommandResult(DENIED, "Reposition: bad flags")
     change_mode = int(flags) & mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
     tel = telemetry(ctx)
-    home = Home.of(tel)
+    home = home_of(ctx, tel)
     try:
         if cmd.x_int == 0 and cmd.y_int == 0:
             if cmd.frame not in GLOBAL_FRAMES or not math.isfinite(alt) or abs(alt) > MAX_ALT_M:
                 raise TargetError("bad frame or altitude")
             cur = tel.plant.pos_ned_m
-            amsl = alt if GLOBAL_FRAMES[cmd.frame] else home.alt_m + alt
+            amsl = alt if GLOBAL_FRAMES[cmd.frame] else home.rel_base_m + alt
             pos = (cur[0], cur[1], home.alt_m - amsl)
         else:
             pos = global_position(cmd.frame, cmd.x_int, cmd.y_int, alt, home)
@@ -677,7 +671,7 @@ def position_target_global_int_message(
     t = target if target is not None else _reported_target(ctx, tel)
     if t is None:
         return None
-    home = Home.of(tel)
+    home = home_of(ctx, tel)
     lat, lon, alt = ned_to_global(t.pos_ned_m, home) if t.pos_ned_m is not None else (0.0, 0.0, 0.0)
     v = t.vel_ned_m_s or (0.0, 0.0, 0.0)
     a = t.accel_ned_m_s2 or (0.0, 0.0, 0.0)

@@ -64,6 +64,7 @@ from .guided import (
     ensure_polled,
     global_position,
     guided_waypoint,
+    home_of,
     polled_by_bridge,
     telemetry,
 )
@@ -207,7 +208,7 @@ class WireItem:
 
 
 def home_item(home: Home) -> WireItem:
-    """Item 0 as ArduPilot sends it: NAV_WAYPOINT at home, frame GLOBAL, altitude above MSL."""
+    """Item 0 as ArduPilot sends it: NAV_WAYPOINT at the current home, frame GLOBAL, above MSL."""
     return WireItem(
         0,
         mavlink.MAV_FRAME_GLOBAL,
@@ -431,7 +432,7 @@ def _finish_upload(ctx: Context, st: _Missions, peer: Peer, items: tuple[WireIte
         result = ctx.apply(ClearMission())
     else:
         try:
-            records = to_mission_items(items, Home.of(telemetry(ctx)))
+            records = to_mission_items(items, home_of(ctx, telemetry(ctx)))
         except MissionError as e:
             _ack(ctx, peer, e.ack)
             ctx.refuse(str(e), peer)
@@ -542,7 +543,11 @@ def _mission_request(ctx: Context, msg: Any, peer: Peer, is_int: bool) -> None:
         ctx.refuse(f"Mission: no item {seq}", peer)
         _ack(ctx, peer, Ack.INVALID_SEQUENCE)
         return
-    item = home_item(Home.of(telemetry(ctx))) if seq == 0 else st.items[seq - 1]
+    if seq == 0:
+        tel = telemetry(ctx)
+        item = home_item(Home(tel.home_lat_deg, tel.home_lon_deg, tel.home_alt_m))
+    else:
+        item = st.items[seq - 1]
     ctx.send(item.encode(ctx.mav, peer, is_int), peer)
 
 
