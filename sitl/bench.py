@@ -1,21 +1,34 @@
 """`dodeca-sitl bench`: timings of the simulator, medians over repeats, with the machine named.
 
-Figures (keys of the JSON object): plant_us_per_step (the default kernel, one call per physics
-tick as the runner steps it), plant_ref_us_per_step (the pure-Python reference). Later parts add
-their own keys.
+Figures (keys of the JSON object; a figure that cannot be measured is null, with the reason
+under "notes"):
+
+- plant_us_per_step: the plant alone with its default kernel, one `step_unchecked` call per
+  physics tick as the runner steps it, hovering on trim (median microseconds per tick).
+- plant_ref_us_per_step: the same with the pure-Python reference kernel.
+- kernel_compile_s / kernel_load_s: importing the compiled kernel with an empty cache (the first
+  run on a machine) and with a warm one, in a fresh interpreter.
+- full_loop_* and the real-time, latency, memory and log figures: `sitl.bench_loop`.
 """
 
 from __future__ import annotations
 
+import importlib.metadata
+import os
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 from .params import Params
-from .plant import Kernel, Plant, PythonKernel
+from .plant import Kernel, Plant, PythonKernel, default_kernel
 from .trim import hover_trim
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def cpu_name() -> str:
@@ -39,32 +52,70 @@ def plant_us_per_step(params: Params, kernel: Kernel, seconds: float, repeats: i
         plant = Plant(params, kernel=kernel)
         plant.reset((0.0, 0.0, -10.0), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v)
         plant.step_unchecked(cmd)  # warm-up (and compilation, for a compiled kernel)
+        step = plant.step_unchecked
         t0 = time.perf_counter()
         for _ in range(steps):
-            plant.step_unchecked(cmd)
+            step(cmd)
         times.append((time.perf_counter() - t0) / steps * 1e6)
     return statistics.median(times)
 
 
-def machine_info() -> dict[str, Any]:
-    import numpy
-    import scipy
+def kernel_import_s(cold: bool) -> float | None:
+    """Wall seconds to import the compiled kernel in a fresh interpreter: with an empty numba
+    cache (cold: the first run's compilation) or with the normal, warm one."""
+    code = "import time; t = time.perf_counter(); import sitl.kernel_numba; print(time.perf_counter() - t)"
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory(prefix="dodeca-numba-cache-") as cache:
+        if cold:
+            env["NUMBA_CACHE_DIR"] = cache
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT,
+                             timeout=300, check=False)
+    if out.returncode != 0:
+        return None
+    return float(out.stdout.split()[-1])
 
+
+def _version(dist: str) -> str | None:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def machine_info() -> dict[str, Any]:
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     return {
         "cpu": cpu_name(),
+        "cpus": os.cpu_count(),
+        "load_avg_1m": round(load[0], 2),
         "python": sys.version.split()[0],
-        "numpy": numpy.__version__,
-        "scipy": scipy.__version__,
         "platform": platform.platform(),
+        "versions": {d: _version(d) for d in ("numpy", "scipy", "numba", "llvmlite", "pymavlink", "mcap")},
     }
 
 
-def run_bench(params: Params, seconds: float, repeats: int = 5) -> dict[str, Any]:
-    ref = plant_us_per_step(params, PythonKernel(), seconds, repeats)
+def run_bench(params: Params, seconds: float, repeats: int = 5, loop: bool = True) -> dict[str, Any]:
+    """Every figure, as one JSON-ready dict; `loop=False` times the plant alone."""
+    kernel = default_kernel()
     result: dict[str, Any] = dict(machine_info())
     result["repeats"] = repeats
     result["seconds"] = seconds
-    result["kernel"] = PythonKernel.name
-    result["plant_us_per_step"] = ref
-    result["plant_ref_us_per_step"] = ref
+    result["kernel"] = kernel.name
+    notes: dict[str, str] = {}
+    result["plant_us_per_step"] = plant_us_per_step(params, kernel, seconds, repeats)
+    result["plant_ref_us_per_step"] = plant_us_per_step(params, PythonKernel(), seconds, repeats)
+    if kernel.name == "numba":
+        result["kernel_compile_s"] = kernel_import_s(cold=True)
+        result["kernel_load_s"] = kernel_import_s(cold=False)
+    else:
+        result["kernel_compile_s"] = result["kernel_load_s"] = None
+        notes["kernel_compile_s"] = "numba is not available: the plant runs the Python reference"
+    if loop:
+        from .bench_loop import loop_figures
+
+        figures, loop_notes = loop_figures(params, seconds, repeats)
+        result.update(figures)
+        notes.update(loop_notes)
+    result["load_avg_1m_end"] = round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
+    result["notes"] = notes
     return result

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 from ..errors import SitlError
 from ..params import load_params
@@ -16,21 +17,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--seconds", type=float, default=2.0, metavar="S", help="simulated seconds per figure (default 2)")
     p.add_argument("--repeats", type=int, default=5, metavar="N", help="repeats per figure (default 5)")
+    p.add_argument("--plant-only", action="store_true", help="time the plant alone (no runner, sockets or log)")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..bench import run_bench
 
-    if not args.seconds > 0 or args.repeats < 1:
-        raise SitlError(f"--seconds {args.seconds} / --repeats {args.repeats}: expected positive values")
+    if not (math.isfinite(args.seconds) and 0 < args.seconds <= 3600) or not 1 <= args.repeats <= 1000:
+        raise SitlError(f"--seconds {args.seconds} / --repeats {args.repeats}: expected 0 < S <= 3600 and 1 <= N <= 1000")
     params = load_params(args.params)
-    result = run_bench(params, args.seconds, args.repeats)
+    result = run_bench(params, args.seconds, args.repeats, loop=not args.plant_only)
     if args.json:
         print(json.dumps(result))
         return 0
-    print(f"CPU {result['cpu']}, Python {result['python']}, numpy {result['numpy']}, scipy {result['scipy']}")
-    print(f"medians of {result['repeats']} runs of {result['seconds']:g} simulated s")
+    v = result["versions"]
+    print(f"CPU {result['cpu']} ({result['cpus']} cores, load {result['load_avg_1m']}), Python {result['python']}, "
+          + ", ".join(f"{k} {val}" for k, val in v.items() if val))
+    print(f"kernel {result['kernel']}; medians of {result['repeats']} runs of {result['seconds']:g} simulated s")
     for key, value in result.items():
-        if isinstance(value, float) and key != "seconds":
+        if key in ("seconds", "repeats", "cpus", "load_avg_1m", "load_avg_1m_end"):
+            continue
+        if isinstance(value, float):
             print(f"  {key:28s} {value:12.3f}")
+        elif value is None:
+            print(f"  {key:28s} {'n/a':>12s}  ({result['notes'].get(key, '')})")
     return 0
