@@ -27,7 +27,8 @@ from ..params import Params
 
 class Allocator:
     __slots__ = ("params", "failed", "k", "t_min", "t_max", "pu", "pl", "pm", "pn", "w_min", "w_max",
-                 "sat_rp", "sat_yaw", "sat_hi", "sat_lo", "yaw_scale", "rp_scale", "thrust_out", "t_total_max")
+                 "sat_rp", "sat_yaw", "sat_hi", "sat_lo", "yaw_scale", "rp_scale", "thrust_out", "t_total_max",
+                 "_rows", "_dead", "_base", "_rp", "_t")
 
     def __init__(self, params: Params, spin_min: float, spin_max: float) -> None:
         self.params = params
@@ -67,77 +68,95 @@ class Allocator:
         self.pl = [float(v) for v in pinv[:, 1]]
         self.pm = [float(v) for v in pinv[:, 2]]
         self.pn = [float(v) for v in pinv[:, 3]]
+        self._rows = tuple((i, self.pu[i], self.pl[i], self.pm[i], self.pn[i], self.t_min[i], self.t_max[i], 1.0 / k[i])
+                           for i in range(N_ROTORS) if i not in self.failed)
+        self._dead = tuple(sorted(self.failed))
+        self._base = [0.0] * N_ROTORS
+        self._rp = [0.0] * N_ROTORS
+        self._t = [0.0] * N_ROTORS
 
     def allocate(self, thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float, out: list[float]) -> None:
         """Fill `out` with the 12 speed commands (rad/s) for the demanded wrench."""
-        pu, pl, pm, pn, tmin, tmax = self.pu, self.pl, self.pm, self.pn, self.t_min, self.t_max
-        failed = self.failed
-        n = N_ROTORS
-        base = [pu[i] * thrust_n for i in range(n)]
-        rp = [pl[i] * roll_nm + pm[i] * pitch_nm for i in range(n)]
-        # 1. collective shift: how far down (over > 0) or up (under > 0) it must go
-        over = -math.inf
-        room_dn = math.inf  # how far the collective may go down before a rotor hits T_min
-        under = -math.inf
-        room_up = math.inf
-        for i in range(n):
-            if i in failed or pu[i] <= 0.0:
-                continue
-            t = base[i] + rp[i]
-            u = pu[i]
-            o = (t - tmax[i]) / u
-            d = (t - tmin[i]) / u
-            if o > over:
-                over = o
-            if -o < room_up:
-                room_up = -o
-            if -d > under:
-                under = -d
-            if d < room_dn:
-                room_dn = d
-        shift = 0.0
-        self.sat_hi = self.sat_lo = False
-        if over > 0.0:
-            shift = -min(over, max(room_dn, 0.0))
-            self.sat_hi = True
-        elif under > 0.0:
-            shift = min(under, max(room_up, 0.0))
-            self.sat_lo = True
-        thrust = thrust_n + shift
-        if shift != 0.0:
-            base = [pu[i] * thrust for i in range(n)]
-        # 2. scale roll/pitch until every rotor fits
+        rows = self._rows
+        base = self._base
+        rp = self._rp
+        t = self._t
+        # 1. thrust + roll + pitch; note whether anything leaves its range
+        bad = False
+        for i, u, l, m, _n, lo, hi, _k in rows:
+            b = u * thrust_n
+            r = l * roll_nm + m * pitch_nm
+            base[i] = b
+            rp[i] = r
+            v = b + r
+            t[i] = v
+            if v > hi or v < lo:
+                bad = True
+        self.sat_hi = self.sat_lo = self.sat_rp = False
+        thrust = thrust_n
         s = 1.0
-        for i in range(n):
-            if i in failed:
-                continue
-            b, r = base[i], rp[i]
-            if b + r > tmax[i] and r > 0.0:
-                s = min(s, max(0.0, (tmax[i] - b) / r))
-            elif b + r < tmin[i] and r < 0.0:
-                s = min(s, max(0.0, (tmin[i] - b) / r))
+        if bad:
+            # collective shift: down if a rotor is above T_max (as far as the others allow), up if below T_min
+            over = under = -math.inf
+            room_dn = room_up = math.inf
+            for i, u, _l, _m, _n, lo, hi, _k in rows:
+                if u <= 0.0:
+                    continue
+                v = t[i]
+                o = (v - hi) / u
+                d = (v - lo) / u
+                over = o if o > over else over
+                room_up = -o if -o < room_up else room_up
+                under = -d if -d > under else under
+                room_dn = d if d < room_dn else room_dn
+            shift = 0.0
+            if over > 0.0:
+                shift = -min(over, max(room_dn, 0.0))
+                self.sat_hi = True
+            elif under > 0.0:
+                shift = min(under, max(room_up, 0.0))
+                self.sat_lo = True
+            thrust = thrust_n + shift
+            # scale roll/pitch until every rotor fits
+            for i, u, _l, _m, _n, lo, hi, _k in rows:
+                b = u * thrust
+                base[i] = b
+                r = rp[i]
+                if b + r > hi and r > 0.0:
+                    q = (hi - b) / r
+                    s = q if q < s else s
+                elif b + r < lo and r < 0.0:
+                    q = (lo - b) / r
+                    s = q if q < s else s
+            if s < 0.0:
+                s = 0.0
+            for i, *_ in rows:
+                t[i] = base[i] + s * rp[i]
+            self.sat_rp = s < 1.0
         self.rp_scale = s
-        self.sat_rp = s < 1.0
-        t = [base[i] + s * rp[i] for i in range(n)]
-        # 3. yaw gives way
+        # 2. yaw gives way
         sy = 1.0
-        for i in range(n):
-            if i in failed:
-                continue
-            y = pn[i] * yaw_nm
-            if y > 0.0 and t[i] + y > tmax[i]:
-                sy = min(sy, max(0.0, (tmax[i] - t[i]) / y))
-            elif y < 0.0 and t[i] + y < tmin[i]:
-                sy = min(sy, max(0.0, (tmin[i] - t[i]) / y))
+        if yaw_nm != 0.0:
+            for i, _u, _l, _m, n, lo, hi, _k in rows:
+                y = n * yaw_nm
+                v = t[i] + y
+                if y > 0.0 and v > hi:
+                    q = (hi - t[i]) / y
+                    sy = q if q < sy else sy
+                elif y < 0.0 and v < lo:
+                    q = (lo - t[i]) / y
+                    sy = q if q < sy else sy
+            if sy < 0.0:
+                sy = 0.0
         self.yaw_scale = sy
         self.sat_yaw = sy < 1.0
         self.thrust_out = thrust
-        k = self.k
         wmax, wmin = self.w_max, self.w_min
-        for i in range(n):
-            if i in failed:
-                out[i] = 0.0
-                continue
-            ti = t[i] + sy * pn[i] * yaw_nm
-            w = math.sqrt(ti / k[i]) if ti > 0.0 else 0.0
+        sqrt = math.sqrt
+        for i in self._dead:
+            out[i] = 0.0
+        ys = sy * yaw_nm
+        for i, _u, _l, _m, n, _lo, _hi, inv_k in rows:
+            ti = t[i] + ys * n
+            w = sqrt(ti * inv_k) if ti > 0.0 else 0.0
             out[i] = wmax if w > wmax else (wmin if w < wmin else w)
