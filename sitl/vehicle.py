@@ -12,10 +12,12 @@ It knows nothing of sockets, files or wall time.
     t = v.telemetry()                      # VehicleTelemetry snapshot
     for e in v.drain_events(): ...         # VehicleEvent: arming, modes, failsafes, mission progress
 
-Pilot input: `set_pilot(p)` sets the sticks in effect until the next call; `set_pilot(None)` says
-that input has stopped: the last sticks are held for RC_OVERRIDE_TIME of sim time, then the
-input counts as lost (failsafe, sticks released). A vehicle that never had pilot input is a
-scripted vehicle: no failsafe.
+Pilot input: `set_pilot(p)` says input p arrived (it stays in effect until the next call);
+`set_pilot(None)` says that input has stopped. The input counts as lost (failsafe, sticks
+released) once it has stopped and RC_OVERRIDE_TIME of sim time has passed since the last input
+arrived; until then the last sticks are held. (The bridge calls `set_pilot(None)` when its own
+overrides expire, RC_OVERRIDE_TIME after the last packet: the failsafe then acts at once.) A
+vehicle that never had pilot input is a scripted vehicle: no failsafe.
 
 Parameters: `param_table()` lists every tunable as a MAVLink-style `ParamInfo`;
 `handle(SetParam(name, value))` validates and applies at the next tick (DENIED with a reason
@@ -158,7 +160,8 @@ class Vehicle:
         # pilot input
         self._pilot: PilotInput | None = None  # what is in effect
         self._pilot_seen = False
-        self._pilot_stopped_us: int | None = None
+        self._pilot_stopped_us: int | None = None  # set_pilot(None) given (and no input since)
+        self._pilot_last_us = 0  # when the last input arrived
         # flight state
         self._takeoff = False  # a takeoff is under way (GUIDED / AUTO)
         self._landed_us: int | None = self.time_us  # since when on the ground
@@ -514,11 +517,12 @@ class Vehicle:
     # --- pilot -----------------------------------------------------------------------------
 
     def set_pilot(self, pilot: PilotInput | None) -> None:
-        """The sticks in effect from this tick (held until the next call), or None: input stopped."""
+        """Pilot input arrived (in effect from this tick until the next call), or None: input stopped."""
         if pilot is not None:
             self._pilot = pilot
             self._pilot_seen = True
             self._pilot_stopped_us = None
+            self._pilot_last_us = self.time_us
             if self._fs["input"]:
                 self._fs["input"] = False
                 self._event("failsafe_input_cleared", "Pilot input restored")
@@ -610,9 +614,6 @@ class Vehicle:
         c = self.cascade
         ap = self.ap
         m = self.mode
-        if self._pilot_stopped_us is not None and self._pilot is not None and \
-                now - self._pilot_stopped_us >= ap.rc_override_time * 1e6:
-            self._pilot = None  # input lost: the sticks are released
         if m in _MANUAL:
             roll, pitch, yaw, thr = self._sticks()
             c.yaw_mode = YawMode.RATE
@@ -738,7 +739,9 @@ class Vehicle:
         flying = self.armed and not self.plant.landed
         # pilot input lost
         lost = (self._pilot_stopped_us is not None and self._pilot_seen
-                and now - self._pilot_stopped_us >= ap.rc_override_time * 1e6)
+                and now - self._pilot_last_us >= ap.rc_override_time * 1e6)
+        if lost:
+            self._pilot = None  # the sticks are released
         if lost and not self._fs["input"]:
             self._fs["input"] = True
             self._event("failsafe_input", "Failsafe: pilot input lost", Severity.CRITICAL)
@@ -964,6 +967,7 @@ class Vehicle:
         vals += (float(self.mode.value), float(self.armed), float(self._takeoff), float(self._rtl_phase),
                  float(self._land_phase), float(self._landed_us if self._landed_us is not None else -1),
                  float(self._pilot_stopped_us if self._pilot_stopped_us is not None else -1),
+                 float(self._pilot_last_us),
                  float(self._guided_vel_until_us), float(self._guided_att_until_us),
                  float(self._gcs_last_us if self._gcs_last_us is not None else -1), *self.home,
                  *(float(v) for v in self._fs.values()), *self._gust, *self._mean_wind, float(self._turb_draws),

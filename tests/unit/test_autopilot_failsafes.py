@@ -14,10 +14,12 @@ def test_pilot_input_loss_lands_and_disarms(params):
     sc = Scenario(params)
     sc.vehicle.start_hover(6.0, FlightMode.ALT_HOLD)
     sc.at(0.0, MID)
-    sc.at(1.0, NoPilot)
+    sc.at(1.0, MID)  # the last input that arrives
+    sc.at(2.5, NoPilot)  # input has stopped
     tr = sc.run(25.0, sample_hz=20)
     fs = tr.events_of("failsafe_input")
-    assert len(fs) == 1 and math.isclose(fs[0].time_us * 1e-6, 4.0, abs_tol=0.005)  # RC_OVERRIDE_TIME = 3 s
+    # lost RC_OVERRIDE_TIME = 3 s after the last input arrived
+    assert len(fs) == 1 and math.isclose(fs[0].time_us * 1e-6, 4.0, abs_tol=0.005)
     assert tr.mode[tr.at(3.9)] == FlightMode.ALT_HOLD and tr.mode[tr.at(4.1)] == FlightMode.LAND
     assert np.max(np.abs(tr.altitude_m[tr.window(1.0, 4.0)] - 6.0)) < 0.2  # sticks held until lost
     assert tr.touchdowns_m_s and max(tr.touchdowns_m_s) < 0.7
