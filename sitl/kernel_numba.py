@@ -113,13 +113,16 @@ def plant_const(params: Params, m: Model) -> np.ndarray:
     return c
 
 
-@_jit(_F64(_ARR, _ARR, _ARR, _ARR))
-def derivative_into(x: np.ndarray, w: np.ndarray, c: np.ndarray, out: np.ndarray) -> float:
-    """dx/dt into `out` for state x with the inputs held in `w` (W_* layout); returns the bus
-    current (A). dynamics._evaluate, operation for operation."""
-    vu, vv, vw = x[3], x[4], x[5]
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    p, q, r = x[10], x[11], x[12]
+@_jit(_F64(_ARR, _ARR, numba.int64, numba.int64))
+def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
+    """dx/dt of the state at w[xo:xo+26] into w[oo:oo+26], with the inputs held in w (W_*
+    layout); returns the bus current (A). dynamics._evaluate, operation for operation.
+
+    Offsets into one array rather than array views: each array argument costs a reference
+    count round trip, which is a tenth of the whole evaluation."""
+    vu, vv, vw = w[xo + 3], w[xo + 4], w[xo + 5]
+    qw, qx, qy, qz = w[xo + 6], w[xo + 7], w[xo + 8], w[xo + 9]
+    p, q, r = w[xo + 10], w[xo + 11], w[xo + 12]
 
     r00 = 1 - 2 * (qy * qy + qz * qz)
     r01 = 2 * (qx * qy - qw * qz)
@@ -153,8 +156,8 @@ def derivative_into(x: np.ndarray, w: np.ndarray, c: np.ndarray, out: np.ndarray
     for j in range(N_ARMS):
         k = j + N_ARMS
         xj, yj, rrj = c[C_ARMS + 3 * j], c[C_ARMS + 3 * j + 1], c[C_ARMS + 3 * j + 2]
-        wu = x[13 + j]
-        wl = x[13 + k]
+        wu = w[xo + 13 + j]
+        wl = w[xo + 13 + k]
         hw = aw + p * yj - q * xj
         tu = wu * (k_t * wu + k_z * hw)
         qu = k_d * wu * wu
@@ -197,8 +200,8 @@ def derivative_into(x: np.ndarray, w: np.ndarray, c: np.ndarray, out: np.ndarray
             cl = (ql + mb * wl) / mk
             tau_l = ql
             power_w += (mk * wl + mr * cl) * cl
-        out[13 + j] = (tau_u - qu) / jr
-        out[13 + k] = (tau_l - ql) / jr
+        w[oo + 13 + j] = (tau_u - qu) / jr
+        w[oo + 13 + k] = (tau_l - ql) / jr
         mz += tau_l - tau_u
 
         t_arm = tu + tl
@@ -262,52 +265,47 @@ def derivative_into(x: np.ndarray, w: np.ndarray, c: np.ndarray, out: np.ndarray
 
     bus_v = w[W_BUS_V]
     bus_current = power_w / bus_v if bus_v > 0.0 else 0.0
-    out[0] = r00 * vu + r01 * vv + r02 * vw
-    out[1] = r10 * vu + r11 * vv + r12 * vw
-    out[2] = r20 * vu + r21 * vv + r22 * vw
-    out[3] = du
-    out[4] = dv
-    out[5] = dw
-    out[6] = 0.5 * (-qx * p - qy * q - qz * r)
-    out[7] = 0.5 * (qw * p + qy * r - qz * q)
-    out[8] = 0.5 * (qw * q - qx * r + qz * p)
-    out[9] = 0.5 * (qw * r + qx * q - qy * p)
-    out[10] = dp
-    out[11] = dq
-    out[12] = dr
-    out[25] = bus_current / 3600.0
+    w[oo + 0] = r00 * vu + r01 * vv + r02 * vw
+    w[oo + 1] = r10 * vu + r11 * vv + r12 * vw
+    w[oo + 2] = r20 * vu + r21 * vv + r22 * vw
+    w[oo + 3] = du
+    w[oo + 4] = dv
+    w[oo + 5] = dw
+    w[oo + 6] = 0.5 * (-qx * p - qy * q - qz * r)
+    w[oo + 7] = 0.5 * (qw * p + qy * r - qz * q)
+    w[oo + 8] = 0.5 * (qw * q - qx * r + qz * p)
+    w[oo + 9] = 0.5 * (qw * r + qx * q - qy * p)
+    w[oo + 10] = dp
+    w[oo + 11] = dq
+    w[oo + 12] = dr
+    w[oo + 25] = bus_current / 3600.0
     return bus_current
 
 
-@_jit(numba.void(_ARR, _ARR, _ARR, _F64, _ARR))
-def rk4_into(x: np.ndarray, w: np.ndarray, c: np.ndarray, dt_s: float, out: np.ndarray) -> None:
-    """One RK4 step of `derivative_into` from x into `out` (dynamics.rk4_step); uses the
-    scratch rows of `w`."""
+@_jit(numba.void(_ARR, _ARR, _F64))
+def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
+    """One RK4 step of `derivative_into` from the state at W_X into W_NEW (dynamics.rk4_step),
+    through the scratch rows W_K1..W_K4 and W_STAGE."""
     h = 0.5 * dt_s
-    k1 = w[W_K1 : W_K1 + N_STATE]
-    k2 = w[W_K2 : W_K2 + N_STATE]
-    k3 = w[W_K3 : W_K3 + N_STATE]
-    k4 = w[W_K4 : W_K4 + N_STATE]
-    st = w[W_STAGE : W_STAGE + N_STATE]
-    derivative_into(x, w, c, k1)
+    derivative_into(w, c, W_X, W_K1)
     for i in range(N_STATE):
-        st[i] = x[i] + h * k1[i]
-    derivative_into(st, w, c, k2)
+        w[W_STAGE + i] = w[W_X + i] + h * w[W_K1 + i]
+    derivative_into(w, c, W_STAGE, W_K2)
     for i in range(N_STATE):
-        st[i] = x[i] + h * k2[i]
-    derivative_into(st, w, c, k3)
+        w[W_STAGE + i] = w[W_X + i] + h * w[W_K2 + i]
+    derivative_into(w, c, W_STAGE, W_K3)
     for i in range(N_STATE):
-        st[i] = x[i] + dt_s * k3[i]
-    derivative_into(st, w, c, k4)
+        w[W_STAGE + i] = w[W_X + i] + dt_s * w[W_K3 + i]
+    derivative_into(w, c, W_STAGE, W_K4)
     s = dt_s / 6.0
     for i in range(N_STATE):
-        out[i] = x[i] + s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
-    qw, qx, qy, qz = out[6], out[7], out[8], out[9]
+        w[W_NEW + i] = w[W_X + i] + s * (w[W_K1 + i] + 2.0 * (w[W_K2 + i] + w[W_K3 + i]) + w[W_K4 + i])
+    qw, qx, qy, qz = w[W_NEW + 6], w[W_NEW + 7], w[W_NEW + 8], w[W_NEW + 9]
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    out[6] = qw / n
-    out[7] = qx / n
-    out[8] = qy / n
-    out[9] = qz / n
+    w[W_NEW + 6] = qw / n
+    w[W_NEW + 7] = qx / n
+    w[W_NEW + 8] = qy / n
+    w[W_NEW + 9] = qz / n
 
 
 @_jit(_F64(_ARR, _F64, _F64))
@@ -379,19 +377,19 @@ def tick(
     lift = True
     if w[W_LANDED] != 0.0:
         d = w[W_K1 : W_K1 + N_STATE]
-        derivative_into(x, w, c, d)
+        derivative_into(w, c, W_X, W_K1)
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
         a_down = 2 * (qx * qz - qw * qy) * d[3] + 2 * (qy * qz + qw * qx) * d[4] + (1 - 2 * (qx * qx + qy * qy)) * d[5]
         lift = a_down < 0.0
     if not lift:
-        rk4_into(x, w, c, dt, new)
+        rk4_into(w, c, dt)
         for i in range(13):
             new[i] = x[i]
     else:
         if w[W_LANDED] != 0.0:
             w[W_LANDED] = 0.0
             events = LIFTOFF
-        rk4_into(x, w, c, dt, new)
+        rk4_into(w, c, dt)
         if new[2] > 0.0:
             qw, qx, qy, qz = new[6], new[7], new[8], new[9]
             w[W_V_DOWN] = 2 * (qx * qz - qw * qy) * new[3] + 2 * (qy * qz + qw * qx) * new[4] + (
@@ -503,23 +501,23 @@ class NumbaKernel:
         return NumbaCore(params, model)
 
     def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]:
-        w = np.zeros(W_SIZE)
-        w[W_VOLTS : W_VOLTS + N_ROTORS] = u.motor_v
-        w[W_MODE : W_MODE + N_ROTORS] = u.mode
-        w[W_SCALE : W_SCALE + N_ROTORS] = u.thrust_scale
-        w[W_WIND : W_WIND + 3] = u.wind_ned_m_s
-        w[W_BUS_V] = u.bus_v
-        out = np.empty(N_STATE)
-        rk4_into(np.asarray(x, dtype=np.float64), w, model_const(m), dt_s, out)
-        return out.tolist()  # type: ignore[no-any-return]
+        w = _work_for(x, u)
+        rk4_into(w, model_const(m), dt_s)
+        return w[W_NEW : W_NEW + N_STATE].tolist()  # type: ignore[no-any-return]
 
     def derivative(self, x: list[float], u: StepInputs, m: Model) -> list[float]:
-        w = np.zeros(W_SIZE)
-        w[W_VOLTS : W_VOLTS + N_ROTORS] = u.motor_v
-        w[W_MODE : W_MODE + N_ROTORS] = u.mode
-        w[W_SCALE : W_SCALE + N_ROTORS] = u.thrust_scale
-        w[W_WIND : W_WIND + 3] = u.wind_ned_m_s
-        w[W_BUS_V] = u.bus_v
-        out = np.zeros(N_STATE)
-        derivative_into(np.asarray(x, dtype=np.float64), w, model_const(m), out)
-        return out.tolist()  # type: ignore[no-any-return]
+        w = _work_for(x, u)
+        derivative_into(w, model_const(m), W_X, W_K1)
+        return w[W_K1 : W_K1 + N_STATE].tolist()  # type: ignore[no-any-return]
+
+
+def _work_for(x: list[float], u: StepInputs) -> np.ndarray:
+    """A work array holding state x and inputs u."""
+    w = np.zeros(W_SIZE)
+    w[W_X : W_X + N_STATE] = x
+    w[W_VOLTS : W_VOLTS + N_ROTORS] = u.motor_v
+    w[W_MODE : W_MODE + N_ROTORS] = u.mode
+    w[W_SCALE : W_SCALE + N_ROTORS] = u.thrust_scale
+    w[W_WIND : W_WIND + 3] = u.wind_ned_m_s
+    w[W_BUS_V] = u.bus_v
+    return w
