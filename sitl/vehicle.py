@@ -58,6 +58,7 @@ from .inputs import (
     GcsHeartbeat,
     GuidedTarget,
     Land,
+    MissionCommand,
     ParamInfo,
     PilotInput,
     Result,
@@ -225,7 +226,7 @@ class Vehicle:
         """Apply one typed command at the current tick; the answer says what happened and why."""
         try:
             return self._handle(cmd)
-        except (ValueError, TypeError) as exc:
+        except (ValueError, TypeError, AttributeError, OverflowError) as exc:
             return CommandResult(Result.DENIED, str(exc)[:50])
 
     def _handle(self, cmd: Command) -> CommandResult:
@@ -499,9 +500,13 @@ class Vehicle:
         for k, it in enumerate(items, start=1):
             if it.seq != k:
                 return CommandResult(Result.DENIED, f"Mission: item {k} has seq {it.seq}")
+            if not isinstance(it.command, MissionCommand):
+                return CommandResult(Result.UNSUPPORTED, f"Mission: item {k} command {it.command!r} unknown"[:50])
             vals = (*it.pos_ned_m, it.param1, it.param2, it.param3, it.param4)
-            if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+            if len(it.pos_ned_m) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
                 return CommandResult(Result.DENIED, f"Mission: item {k} not finite")
+            if max(abs(v) for v in it.pos_ned_m) > 1e6:
+                return CommandResult(Result.DENIED, f"Mission: item {k} out of range")
         if self.mode is FlightMode.AUTO and self.armed and not self.plant.landed:
             return CommandResult(Result.DENIED, "Mission: cannot replace while flying it")
         self.mission.load(items)
