@@ -36,6 +36,7 @@ log = logging.getLogger(__name__)
 
 MAV_TYPES = {"dodecarotor": mavlink.MAV_TYPE_DODECAROTOR, "hexarotor": mavlink.MAV_TYPE_HEXAROTOR}
 _STATUSTEXT_MAX_PER_S = 20  # sim time, all peers together
+_PROTOCOL_POLL_EVERY = 5  # polls (autopilot ticks) between calls of the protocol modules' poll() without events
 _PARAMS_PER_POLL = 25  # PARAM_VALUE messages of a list download per poll (one autopilot tick)
 
 
@@ -102,6 +103,11 @@ class Bridge:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
         self.sock.bind(listen)
         self.sock.setblocking(False)
+        self._epoll = select.epoll() if hasattr(select, "epoll") else None
+        if self._epoll is not None:
+            self._epoll.register(self.sock.fileno(), select.EPOLLIN)
+        self._polls = 0
+        self._pending_events: list[VehicleEvent] = []
         self.listen_addr: tuple[str, int] = self.sock.getsockname()[:2]
         self.peers: dict[tuple[str, int], PeerLink] = {}
         self.next_due_min = 0  # the earliest tick at which any peer's stream is due
@@ -187,13 +193,15 @@ class Bridge:
     def _add_peer(self, peer: Peer, permanent: bool) -> PeerLink:
         link = PeerLink(peer, permanent, make_parser(), last_heard_s=time.monotonic())
         tick = self.vehicle.tick
-        for i, s in enumerate(STREAMS):
-            link.next_due[s.msg_id] = tick + i  # spread the first burst over a few ticks
+        for s in STREAMS:
+            link.next_due[s.msg_id] = tick  # in phase: one telemetry snapshot serves every stream due
         self.peers[peer.addr] = link
         self.next_due_min = min(self.next_due_min, tick)
         return link
 
     def close(self) -> None:
+        if self._epoll is not None:
+            self._epoll.close()
         self.sock.close()
 
     def wait_readable(self, timeout_s: float) -> None:
@@ -206,7 +214,8 @@ class Bridge:
     def poll(self) -> None:
         """Read every datagram waiting, dispatch them, then serve parameter downloads and events."""
         sock = self.sock
-        while True:
+        # a readiness check without an exception costs a third of a failing recvfrom
+        while self._epoll is None or self._epoll.poll(0):
             try:
                 data, addr = sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
@@ -217,12 +226,18 @@ class Bridge:
         events = self.vehicle.drain_events()
         for e in events:
             self._event(e)
-        for poll in self._pollers:  # helper C's protocols: retries, expiries, MISSION_ITEM_REACHED
-            try:
-                poll(self, events)
-            except Exception:
-                self.handler_errors += 1
-                log.exception("polling %s failed", getattr(poll, "__module__", poll))
+        self._polls += 1
+        if events:
+            self._pending_events.extend(events)
+        if self._pending_events or self._polls % _PROTOCOL_POLL_EVERY == 0:
+            # helper C's protocols: retries, expiries, MISSION_ITEM_REACHED (every event reaches them)
+            events, self._pending_events = self._pending_events, []
+            for poll in self._pollers:
+                try:
+                    poll(self, events)
+                except Exception:
+                    self.handler_errors += 1
+                    log.exception("polling %s failed", getattr(poll, "__module__", poll))
         for link in self.peers.values():
             if link.param_queue:
                 self.params.serve_queue(link, _PARAMS_PER_POLL)

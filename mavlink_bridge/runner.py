@@ -106,33 +106,42 @@ class Runner:
         paced = pacer.speed is not None
         wall0 = time.perf_counter()
         pacer.restart(v.time_us)
-        next_poll = tick0
         next_peer_check = wall0 + _PEER_CHECK_S
         self._stop = False
         while not self._stop:
             tick = v.tick
             if end is not None and tick >= end:
                 break
-            if tick >= next_poll:
-                next_poll = tick + poll_ticks
-                if paced:
+            # an autopilot tick: wait for wall time if paced, read the socket, apply what arrived
+            if paced:
+                wait = pacer.wait_s(v.time_us)
+                while wait > 0.0 and not self._stop:
+                    b.wait_readable(min(wait, 0.05))
+                    b.poll()
                     wait = pacer.wait_s(v.time_us)
-                    while wait > 0.0 and not self._stop:
-                        b.wait_readable(min(wait, 0.05))
-                        b.poll()
-                        wait = pacer.wait_s(v.time_us)
-                    if wait < -0.25:  # fell behind (a loaded machine): carry on from here, no sprint
-                        pacer.restart(v.time_us)
-                b.poll()
-                now = time.perf_counter()
-                if now >= next_peer_check:
-                    next_peer_check = now + _PEER_CHECK_S
-                    b.drop_silent_peers()
-            step()
-            for f in on_tick:
-                f(v)
-            if v.tick >= b.next_due_min:
-                b.publish()
+                if wait < -0.25:  # fell behind (a loaded machine): carry on from here, no sprint
+                    pacer.restart(v.time_us)
+            b.poll()
+            now = time.perf_counter()
+            if now >= next_peer_check:
+                next_peer_check = now + _PEER_CHECK_S
+                b.drop_silent_peers()
+            # the physics ticks up to the next autopilot tick
+            n = poll_ticks if end is None else min(poll_ticks, end - tick)
+            if on_tick:
+                for _ in range(n):
+                    step()
+                    for f in on_tick:
+                        f(v)
+                    tick += 1
+                    if tick >= b.next_due_min:
+                        b.publish()
+            else:
+                for _ in range(n):
+                    step()
+                    tick += 1
+                    if tick >= b.next_due_min:
+                        b.publish()
         wall = time.perf_counter() - wall0
         ticks = v.tick - tick0
         sim_s = ticks / rates.physics_hz

@@ -110,7 +110,8 @@ def _global_position(b: Bridge, t: VehicleTelemetry) -> Any:
     x, y, z = t.plant.pos_ned_m
     lat, lon, alt = b.origin.to_geodetic(x, y, z)
     vx, vy, vz = t.plant.vel_ned_m_s
-    rel_mm = (alt - t.home_alt_m) * 1000.0
+    home_ned = getattr(t, "home_ned_m", None)
+    rel_mm = (home_ned[2] - z if home_ned is not None else alt - t.home_alt_m) * 1000.0
     return b.mav.global_position_int_encode(
         _ms(t), round(lat * 1e7), round(lon * 1e7), clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
         clamp_int(rel_mm, -(2**31), 2**31 - 1, 0), _cm_s(vx), _cm_s(vy), _cm_s(vz), _cdeg_heading(t.plant.euler_rad[2]),
@@ -180,10 +181,19 @@ def _battery_status(b: Bridge, t: VehicleTelemetry) -> Any:
     )
 
 
+def home_geodetic(b: Bridge, t: VehicleTelemetry) -> tuple[float, float, float, tuple[float, float, float]]:
+    """Home as (lat_deg, lon_deg, alt_m AMSL, local NED m), through the same tangent plane as every position."""
+    ned = getattr(t, "home_ned_m", None)
+    if ned is None:
+        ned = b.origin.to_ned(t.home_lat_deg, t.home_lon_deg, t.home_alt_m)
+    lat, lon, alt = b.origin.to_geodetic(*ned)
+    return lat, lon, alt, tuple(ned)  # type: ignore[return-value]
+
+
 def home_position(b: Bridge, t: VehicleTelemetry) -> Any:
-    hx, hy, hz = b.origin.to_ned(t.home_lat_deg, t.home_lon_deg, t.home_alt_m)
+    lat, lon, alt, (hx, hy, hz) = home_geodetic(b, t)
     return b.mav.home_position_encode(
-        round(t.home_lat_deg * 1e7), round(t.home_lon_deg * 1e7), clamp_int(t.home_alt_m * 1000.0, -(2**31), 2**31 - 1, 0),
+        round(lat * 1e7), round(lon * 1e7), clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
         hx, hy, hz, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t.time_us,
     )
 
