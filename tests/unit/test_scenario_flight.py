@@ -107,7 +107,8 @@ def test_loiter_holds_position_in_still_air(params):
 def test_loiter_holds_position_in_wind_with_gusts(params):
     sc = Scenario(params, seed=3)
     sc.vehicle.start_hover(10.0, FlightMode.LOITER)
-    sc.at(0.0, MID, SetParam("SIM_WIND_SPD", 10.0), SetParam("SIM_WIND_DIR", 270.0), SetParam("SIM_WIND_TURB", 1.5))
+    sc.at(0.0, MID, SetParam("SIM_WIND_SPD", 10.0), SetParam("SIM_WIND_DIR", 270.0), SetParam("SIM_WIND_TURB", 3.0))
+    # moderate turbulence at 10 m: Dryden sigma_u = 0.1 W20 / 0.204^0.4 = 2.9 m/s with W20 = 15 m/s (30 kt)
     tr = sc.run(30.0, sample_hz=10)
     err = np.hypot(tr.pos_ned_m[:, 0], tr.pos_ned_m[:, 1])
     assert np.max(err) < 3.0
