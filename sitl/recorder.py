@@ -449,6 +449,7 @@ class McapRecorder:
         meta = {
             "format": FORMAT,
             "version": _version(),
+            "build": build_id(),
             "python": sys.version.split()[0],
             "numpy": numpy.__version__,
             "kernel": str(getattr(kernel, "name", type(kernel).__name__)),
@@ -562,6 +563,25 @@ class _Bad:
 
     def get_type(self) -> str:
         return "BAD_DATA"
+
+
+def build_id() -> str:
+    """SHA-256 (16 hex digits) of the simulator's source files (sitl/ and mavlink_bridge/).
+
+    `rerun` compares it with its own: identical re-simulation is promised on the same build only.
+    """
+    import hashlib
+
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for pkg in ("sitl", "mavlink_bridge"):
+        for f in sorted((root / pkg).rglob("*.py")):
+            try:
+                data = f.read_bytes()
+            except OSError:
+                continue
+            h.update(f.relative_to(root).as_posix().encode() + b"\0" + data + b"\0")
+    return h.hexdigest()[:16]
 
 
 def _version() -> str:

@@ -89,7 +89,7 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     """Re-simulate `run_log` (a `sitl.logread.RunLog`); see the module docstring."""
     from ..logcodec import DataclassProto, decode_proto
     from ..params import params_from_dict
-    from ..recorder import TickDigest
+    from ..recorder import TickDigest, build_id
     from ..vehicle import Vehicle
 
     meta = run_log.meta
@@ -109,6 +109,9 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     notes = []
     if getattr(kernel, "name", "") != meta.get("kernel", "python"):
         notes.append(f"recorded with kernel {meta.get('kernel')!r}, re-simulated with {getattr(kernel, 'name', '?')!r}")
+    if meta.get("build") and meta["build"] != build_id():
+        notes.append(f"recorded by build {meta['build']}, re-simulated by build {build_id()}: "
+                     "identical is promised on the same build only")
     if not run_log.complete:
         notes.append(f"interrupted run: compared up to tick {last}, its last complete chunk")
     note = "; ".join(notes)
