@@ -52,8 +52,12 @@ class Failures:
         for r in rotors:
             if not 1 <= r <= 12:
                 raise InputError(f"rotor {r!r}: expected 1..12")
-        return Failures(tuple(RotorFailure(FailureKind.STOPPED) if i + 1 in rotors else RotorFailure()
-                              for i in range(12)))
+        return Failures(
+            tuple(
+                RotorFailure(FailureKind.STOPPED) if i + 1 in rotors else RotorFailure()
+                for i in range(12)
+            )
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,8 +105,13 @@ class Trajectory:
 class Scenario:
     """A vehicle and a schedule of inputs."""
 
-    def __init__(self, params: Params, seed: int = 0, kernel: Kernel | None = None,
-                 vehicle: Vehicle | None = None) -> None:
+    def __init__(
+        self,
+        params: Params,
+        seed: int = 0,
+        kernel: Kernel | None = None,
+        vehicle: Vehicle | None = None,
+    ) -> None:
         self.vehicle = vehicle if vehicle is not None else Vehicle(params, seed=seed, kernel=kernel)
         self._t0_us = self.vehicle.time_us
         self._schedule: list[tuple[int, int, Any]] = []
@@ -118,10 +127,15 @@ class Scenario:
         if not (isinstance(t_s, (int, float)) and math.isfinite(t_s) and t_s >= 0.0):
             raise InputError(f"scenario time {t_s!r}: expected a finite time >= 0 s")
         for item in items:
-            if item is not None and not isinstance(item, (Wind, Failures, _NoPilot, PilotInput)) and \
-                    type(item).__module__ != "sitl.inputs":
-                raise InputError(f"scenario item {item!r}: expected a sitl.inputs record, PilotInput, NoPilot, "
-                                 "Failures or Wind")
+            if (
+                item is not None
+                and not isinstance(item, (Wind, Failures, _NoPilot, PilotInput))
+                and type(item).__module__ != "sitl.inputs"
+            ):
+                raise InputError(
+                    f"scenario item {item!r}: expected a sitl.inputs record, PilotInput, NoPilot, "
+                    "Failures or Wind"
+                )
             self._schedule.append((self._t0_us + int(round(t_s * 1e6)), self._n, item))
             self._n += 1
         self._schedule.sort(key=lambda s: (s[0], s[1]))
@@ -154,9 +168,31 @@ class Scenario:
                 read_truth(plant.x, tr)
                 x = plant.x
                 c = v.cascade
-                rows.append([(now - self._t0_us) * 1e-6, tr.n, tr.e, tr.d, tr.vn, tr.ve, tr.vd, tr.roll, tr.pitch,
-                             tr.yaw, tr.p, tr.q, tr.r, *x[13:25], *v._cmd, c.ref_roll.x, c.ref_pitch.x, c.ref_yaw.x,
-                             float(v.mode.value), float(v.armed), float(plant.landed)])
+                rows.append(
+                    [
+                        (now - self._t0_us) * 1e-6,
+                        tr.n,
+                        tr.e,
+                        tr.d,
+                        tr.vn,
+                        tr.ve,
+                        tr.vd,
+                        tr.roll,
+                        tr.pitch,
+                        tr.yaw,
+                        tr.p,
+                        tr.q,
+                        tr.r,
+                        *x[13:25],
+                        *v._cmd,
+                        c.ref_roll.x,
+                        c.ref_pitch.x,
+                        c.ref_yaw.x,
+                        float(v.mode.value),
+                        float(v.armed),
+                        float(plant.landed),
+                    ]
+                )
             if k == n:
                 break
             v.step()
@@ -164,10 +200,20 @@ class Scenario:
                 events.extend(v.drain_events())
         a = np.array(rows)
         return Trajectory(
-            t_s=a[:, 0], pos_ned_m=a[:, 1:4], vel_ned_m_s=a[:, 4:7], euler_rad=a[:, 7:10], rates_frd_rad_s=a[:, 10:13],
-            motor_speed_rad_s=a[:, 13:25], motor_cmd_rad_s=a[:, 25:37], attitude_target_rad=a[:, 37:40],
-            mode=a[:, 40].astype(int), armed=a[:, 41] > 0.5, landed=a[:, 42] > 0.5, events=tuple(events),
-            results=tuple(results), touchdowns_m_s=tuple(e.value for e in events if e.kind == "touchdown"),
+            t_s=a[:, 0],
+            pos_ned_m=a[:, 1:4],
+            vel_ned_m_s=a[:, 4:7],
+            euler_rad=a[:, 7:10],
+            rates_frd_rad_s=a[:, 10:13],
+            motor_speed_rad_s=a[:, 13:25],
+            motor_cmd_rad_s=a[:, 25:37],
+            attitude_target_rad=a[:, 37:40],
+            mode=a[:, 40].astype(int),
+            armed=a[:, 41] > 0.5,
+            landed=a[:, 42] > 0.5,
+            events=tuple(events),
+            results=tuple(results),
+            touchdowns_m_s=tuple(e.value for e in events if e.kind == "touchdown"),
         )
 
     def _apply(self, item: Any) -> CommandResult | None:
@@ -185,8 +231,15 @@ class Scenario:
         return None
 
 
-def run_scenario(params: Params, schedule: Sequence[tuple[float, Any]], duration_s: float, *, seed: int = 0,
-                 hover_alt_m: float | None = None, sample_hz: float = 50.0) -> Trajectory:
+def run_scenario(
+    params: Params,
+    schedule: Sequence[tuple[float, Any]],
+    duration_s: float,
+    *,
+    seed: int = 0,
+    hover_alt_m: float | None = None,
+    sample_hz: float = 50.0,
+) -> Trajectory:
     """One call: schedule is [(t_s, item), ...]; hover_alt_m starts in GUIDED hover there."""
     sc = Scenario(params, seed=seed)
     if hover_alt_m is not None:

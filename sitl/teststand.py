@@ -35,7 +35,9 @@ def with_custom_esc_gains(params: Params, gains: EscGains) -> Params:
     return replace(params, esc=replace(params.esc, gains=table, gain_set="custom"))
 
 
-def motor_step(params: Params, rotor: int = 1, step_fraction: float = 0.10, duration_s: float = 6.0) -> MotorStep:
+def motor_step(
+    params: Params, rotor: int = 1, step_fraction: float = 0.10, duration_s: float = 6.0
+) -> MotorStep:
     """Step rotor `rotor` (1..12) from its hover-trim speed by `step_fraction`, on the stand."""
     trim = hover_trim(params)
     i = rotor - 1
@@ -89,7 +91,8 @@ def with_gain_set(params: Params, gains: str, esc: bool = False) -> Params:
     """The autopilot's gains switched to the named set ("default" or "paper"); with esc, the ESC
     speed loops too. (The paper's printed ESC gains leave a 66 % steady-state speed error on this
     motor: with them the vehicle cannot hold hover, so the attitude and altitude steps of the
-    paper's gain set run on the default ESC loop and only the motor step uses the paper's ESC gains.)"""
+    paper's gain set run on the default ESC loop; only the motor step uses the paper's ESC gains.)
+    """
     p = with_esc_gains(params, gains) if esc else params
     return replace(p, autopilot=replace(p.autopilot, gain_set=gains))
 
@@ -149,5 +152,7 @@ def axis_step(params: Params, axis: str, alt_m: float = 10.0) -> AxisStep:
 def motor_axis(params: Params, gains: str) -> tuple[MotorStep, bool]:
     """The motor step of `step-response` with its PASS/FAIL."""
     m = motor_step(params)
-    ok = m.figures.meets(2.0, 1.0, SSE_LIMIT_PCT) and m.figures.settling_s < MOTOR_SETTLING_S.get(gains, 2.0)
+    ok = m.figures.meets(2.0, 1.0, SSE_LIMIT_PCT) and m.figures.settling_s < MOTOR_SETTLING_S.get(
+        gains, 2.0
+    )
     return m, ok

@@ -10,7 +10,7 @@ It knows nothing of sockets, files or wall time.
     v.set_pilot(PilotInput(throttle=0.5))  # held until replaced; None: no pilot input from now on
     v.step()                               # one physics tick (autopilot when its tick is due)
     t = v.telemetry()                      # VehicleTelemetry snapshot
-    for e in v.drain_events(): ...         # VehicleEvent: arming, modes, failsafes, mission progress
+    for e in v.drain_events(): ...         # VehicleEvent: arming, modes, failsafes, missions
 
 Pilot input: `set_pilot(p)` says input p arrived (it stays in effect until the next call);
 `set_pilot(None)` says that input has stopped. The input counts as lost (failsafe, sticks
@@ -121,14 +121,24 @@ class VehicleTelemetry:
     failsafe: str  # "" or the active failsafe's name
     home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # home about the local origin
     motors_failed: tuple[int, ...] = ()  # rotors (1..12) the autopilot has found failed
-    attitude_target_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)  # shaped roll, pitch, yaw targets
+    attitude_target_rad: tuple[float, float, float] = (
+        0.0,
+        0.0,
+        0.0,
+    )  # shaped roll, pitch, yaw targets
 
 
 #: SIM_* parameters: (name, is_int, min, max, description)
 SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
     ("SIM_MOT_FAIL", True, 0.0, 4095.0, "bitmask: bit k-1 stops rotor k (paper numbering)"),
     ("SIM_WIND_SPD", False, 0.0, 60.0, "mean wind speed (m/s)"),
-    ("SIM_WIND_DIR", False, 0.0, 360.0, "direction the wind comes from (deg, clockwise from north)"),
+    (
+        "SIM_WIND_DIR",
+        False,
+        0.0,
+        360.0,
+        "direction the wind comes from (deg, clockwise from north)",
+    ),
     ("SIM_WIND_TURB", False, 0.0, 20.0, "turbulence: gust standard deviation per axis (m/s)"),
 )
 
@@ -173,11 +183,21 @@ class Vehicle:
         self._rtl_phase = 0  # 0 climb, 1 return, 2 land
         self._land_phase = False  # AUTO / RTL: descending to land
         # failsafes
-        self._fs: dict[str, bool] = {"input": False, "gcs": False, "battery_low": False, "battery_critical": False,
-                                     "fence": False}
+        self._fs: dict[str, bool] = {
+            "input": False,
+            "gcs": False,
+            "battery_low": False,
+            "battery_critical": False,
+            "fence": False,
+        }
         self._gcs_last_us: int | None = None
         # simulation parameters
-        self._sim = {"SIM_MOT_FAIL": 0.0, "SIM_WIND_SPD": 0.0, "SIM_WIND_DIR": 0.0, "SIM_WIND_TURB": 0.0}
+        self._sim = {
+            "SIM_MOT_FAIL": 0.0,
+            "SIM_WIND_SPD": 0.0,
+            "SIM_WIND_DIR": 0.0,
+            "SIM_WIND_TURB": 0.0,
+        }
         self._pending: dict[str, float] = {}
         ss = np.random.SeedSequence(seed)
         (self._turb_seq,) = ss.spawn(1)
@@ -202,14 +222,20 @@ class Vehicle:
 
     # --- scenario helpers ------------------------------------------------------------------
 
-    def start_hover(self, alt_m: float, mode: FlightMode = FlightMode.GUIDED, yaw_rad: float = 0.0) -> None:
+    def start_hover(
+        self, alt_m: float, mode: FlightMode = FlightMode.GUIDED, yaw_rad: float = 0.0
+    ) -> None:
         """Put the vehicle in trimmed hover at `alt_m` above home, armed, in `mode` (GUIDED or
         LOITER / ALT_HOLD), holding that point: the start of the step-response and failure cases."""
         if not (math.isfinite(alt_m) and alt_m > 0.0):
             raise ValueError(f"hover altitude {alt_m!r}: expected a positive number of metres")
         tr = hover_trim(self.params)
-        self.plant.reset((0.0, 0.0, -alt_m), (0.0, 0.0, yaw_rad), motor_speed_rad_s=tr.speed_rad_s,
-                         motor_voltage_v=tr.voltage_v)
+        self.plant.reset(
+            (0.0, 0.0, -alt_m),
+            (0.0, 0.0, yaw_rad),
+            motor_speed_rad_s=tr.speed_rad_s,
+            motor_voltage_v=tr.voltage_v,
+        )
         read_truth(self.plant.x, self.truth)
         self.armed = True
         self.mode = mode
@@ -250,7 +276,9 @@ class Vehicle:
             return self._set_mode(FlightMode.RTL)
         if isinstance(cmd, ChangeSpeed):
             if not 0.1 <= cmd.speed_m_s <= 50.0:
-                return CommandResult(Result.DENIED, f"Speed {cmd.speed_m_s:g} m/s: expected 0.1..50")
+                return CommandResult(
+                    Result.DENIED, f"Speed {cmd.speed_m_s:g} m/s: expected 0.1..50"
+                )
             self.cascade.set_xy_speed(cmd.speed_m_s)
             return ACCEPTED
         if isinstance(cmd, SetHome):
@@ -445,7 +473,9 @@ class Vehicle:
             self._yaw_face_target = False
         elif g.yaw_rate_rad_s is not None:
             c.yaw_mode = YawMode.RATE
-            c.yaw_rate_cmd = max(-self.ap.pilot_y_rate * DEG, min(self.ap.pilot_y_rate * DEG, g.yaw_rate_rad_s))
+            c.yaw_rate_cmd = max(
+                -self.ap.pilot_y_rate * DEG, min(self.ap.pilot_y_rate * DEG, g.yaw_rate_rad_s)
+            )
             self._yaw_face_target = False
         else:
             c.yaw_mode = YawMode.ANGLE
@@ -457,7 +487,11 @@ class Vehicle:
             return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
         if not self.armed:
             return CommandResult(Result.DENIED, "Guided: not armed")
-        if not (isinstance(a.thrust, (int, float)) and math.isfinite(a.thrust) and 0.0 <= a.thrust <= 1.0):
+        if not (
+            isinstance(a.thrust, (int, float))
+            and math.isfinite(a.thrust)
+            and 0.0 <= a.thrust <= 1.0
+        ):
             return CommandResult(Result.DENIED, "Guided: thrust expected 0..1")
         c = self.cascade
         if a.q_body_to_ned is not None:
@@ -488,7 +522,10 @@ class Vehicle:
             t = self.truth
             self.home = (t.n, t.e, 0.0 if self.plant.landed else t.d)
         else:
-            if not all(math.isfinite(v) for v in cmd.pos_ned_m) or max(abs(v) for v in cmd.pos_ned_m) > 1e6:
+            if (
+                not all(math.isfinite(v) for v in cmd.pos_ned_m)
+                or max(abs(v) for v in cmd.pos_ned_m) > 1e6
+            ):
                 return CommandResult(Result.DENIED, "Home: position out of range")
             self.home = tuple(float(v) for v in cmd.pos_ned_m)  # type: ignore[assignment]
         return ACCEPTED
@@ -501,9 +538,13 @@ class Vehicle:
             if it.seq != k:
                 return CommandResult(Result.DENIED, f"Mission: item {k} has seq {it.seq}")
             if not isinstance(it.command, MissionCommand):
-                return CommandResult(Result.UNSUPPORTED, f"Mission: item {k} command {it.command!r} unknown"[:50])
+                return CommandResult(
+                    Result.UNSUPPORTED, f"Mission: item {k} command {it.command!r} unknown"[:50]
+                )
             vals = (*it.pos_ned_m, it.param1, it.param2, it.param3, it.param4)
-            if len(it.pos_ned_m) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
+            if len(it.pos_ned_m) != 3 or not all(
+                isinstance(v, (int, float)) and math.isfinite(v) for v in vals
+            ):
                 return CommandResult(Result.DENIED, f"Mission: item {k} not finite")
             if max(abs(v) for v in it.pos_ned_m) > 1e6:
                 return CommandResult(Result.DENIED, f"Mission: item {k} out of range")
@@ -522,7 +563,7 @@ class Vehicle:
     # --- pilot -----------------------------------------------------------------------------
 
     def set_pilot(self, pilot: PilotInput | None) -> None:
-        """Pilot input arrived (in effect from this tick until the next call), or None: input stopped."""
+        """Pilot input arrived (in effect from this tick until the next call); None: it stopped."""
         if pilot is not None:
             self._pilot = pilot
             self._pilot_seen = True
@@ -540,8 +581,12 @@ class Vehicle:
         if p is None:
             return (0.0, 0.0, 0.0, 0.5)
         ap = self.ap
-        return (shape_stick(p.roll, ap.pilot_dz, ap.pilot_expo), shape_stick(p.pitch, ap.pilot_dz, ap.pilot_expo),
-                shape_stick(p.yaw, ap.pilot_dz, ap.pilot_expo), p.throttle)
+        return (
+            shape_stick(p.roll, ap.pilot_dz, ap.pilot_expo),
+            shape_stick(p.pitch, ap.pilot_dz, ap.pilot_expo),
+            shape_stick(p.yaw, ap.pilot_dz, ap.pilot_expo),
+            p.throttle,
+        )
 
     # --- stepping --------------------------------------------------------------------------
 
@@ -561,7 +606,12 @@ class Vehicle:
                     self._landed_us = e.time_us
                     self._event("touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value)
                 elif e.kind == "hard_landing":
-                    self._event("hard_landing", f"Hard landing: {e.value:.2f} m/s", Severity.WARNING, e.value)
+                    self._event(
+                        "hard_landing",
+                        f"Hard landing: {e.value:.2f} m/s",
+                        Severity.WARNING,
+                        e.value,
+                    )
                 elif e.kind == "liftoff":
                     self._landed_us = None
                     self._event("liftoff", "Liftoff")
@@ -582,7 +632,12 @@ class Vehicle:
         w = self.plant.x[X_MOTOR : X_MOTOR + 12]
         for i in self.monitor.update(self._cmd, w, self._dt_att, not self.plant.landed):
             c.alloc.set_failed(frozenset(self.monitor.failed))
-            self._event("motor_failure_detected", f"Motor {i + 1} failure detected", Severity.CRITICAL, i + 1)
+            self._event(
+                "motor_failure_detected",
+                f"Motor {i + 1} failure detected",
+                Severity.CRITICAL,
+                i + 1,
+            )
         if not self.hold_setpoints:
             self._run_mode(now, t)
         landed = self.plant.landed
@@ -641,7 +696,9 @@ class Vehicle:
                 if c.z_mode is not ZMode.CLIMB:
                     c.reset_z(t)
                 c.z_mode = ZMode.CLIMB
-                c.climb_cmd = throttle_to_climb(thr, ap.pilot_thr_dz, ap.pilot_speed_up, ap.pilot_speed_dn)
+                c.climb_cmd = throttle_to_climb(
+                    thr, ap.pilot_thr_dz, ap.pilot_speed_up, ap.pilot_speed_dn
+                )
             return
         if m is FlightMode.GUIDED:
             if self._guided_vel_until_us and now >= self._guided_vel_until_us:
@@ -692,7 +749,9 @@ class Vehicle:
 
     def arrived(self, n: float, e: float, alt_m: float, radius_m: float) -> bool:
         t = self.truth
-        return math.hypot(t.n - n, t.e - e) <= radius_m and abs(-t.d - alt_m) <= max(0.5, 0.25 * radius_m)
+        return math.hypot(t.n - n, t.e - e) <= radius_m and abs(-t.d - alt_m) <= max(
+            0.5, 0.25 * radius_m
+        )
 
     def land_update(self, t: Truth) -> None:
         """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position."""
@@ -743,8 +802,11 @@ class Vehicle:
         ap = self.ap
         flying = self.armed and not self.plant.landed
         # pilot input lost
-        lost = (self._pilot_stopped_us is not None and self._pilot_seen
-                and now - self._pilot_last_us >= ap.rc_override_time * 1e6)
+        lost = (
+            self._pilot_stopped_us is not None
+            and self._pilot_seen
+            and now - self._pilot_last_us >= ap.rc_override_time * 1e6
+        )
         if lost:
             self._pilot = None  # the sticks are released
         if lost and not self._fs["input"]:
@@ -772,16 +834,22 @@ class Vehicle:
             self._fs["battery_critical"] = True
             self._event("failsafe_battery", "Failsafe: battery critical", Severity.CRITICAL, rem)
             if flying:
-                self._failsafe_action({1: 3, 2: 1}.get(ap.batt_fs_crt_act, ap.batt_fs_crt_act), "battery")
+                self._failsafe_action(
+                    {1: 3, 2: 1}.get(ap.batt_fs_crt_act, ap.batt_fs_crt_act), "battery"
+                )
         elif ap.batt_low_mah > 0.0 and rem <= ap.batt_low_mah and not self._fs["battery_low"]:
             self._fs["battery_low"] = True
             self._event("failsafe_battery", "Failsafe: battery low", Severity.WARNING, rem)
             if flying:
-                self._failsafe_action({1: 3, 2: 1}.get(ap.batt_fs_low_act, ap.batt_fs_low_act), "battery")
+                self._failsafe_action(
+                    {1: 3, 2: 1}.get(ap.batt_fs_low_act, ap.batt_fs_low_act), "battery"
+                )
         # geofence
         if ap.fence_enable:
             hn, he, hd = self.home
-            out = (-(t.d - hd) > ap.fence_alt_max) or math.hypot(t.n - hn, t.e - he) > ap.fence_radius
+            out = (-(t.d - hd) > ap.fence_alt_max) or math.hypot(
+                t.n - hn, t.e - he
+            ) > ap.fence_radius
             if out and not self._fs["fence"] and flying:
                 self._fs["fence"] = True
                 self._event("failsafe_fence", "Fence breached", Severity.CRITICAL)
@@ -798,7 +866,9 @@ class Vehicle:
             return
         self.mode = target
         self._enter_mode(target)
-        self._event("mode", f"Mode {target.name} ({why} failsafe)", Severity.WARNING, float(target.value))
+        self._event(
+            "mode", f"Mode {target.name} ({why} failsafe)", Severity.WARNING, float(target.value)
+        )
 
     # --- simulation inputs -----------------------------------------------------------------
 
@@ -838,7 +908,9 @@ class Vehicle:
         ap = self._pending_ap()
         infos = autopilot_param_infos(ap)
         for name, is_int, lo, hi, desc in SIM_PARAMS:
-            infos.append(ParamInfo(name, self._pending.get(name, self._sim[name]), is_int, lo, hi, desc))
+            infos.append(
+                ParamInfo(name, self._pending.get(name, self._sim[name]), is_int, lo, hi, desc)
+            )
         return infos
 
     def _pending_ap(self) -> AutopilotParams:
@@ -858,8 +930,12 @@ class Vehicle:
         if name in self._sim:
             return self._sim[name]
         low = name.lower()
-        if name == name.upper() and hasattr(self.ap, low) and isinstance(getattr(self.ap, low), (int, float)) \
-                and low != "gain_set":
+        if (
+            name == name.upper()
+            and hasattr(self.ap, low)
+            and isinstance(getattr(self.ap, low), (int, float))
+            and low != "gain_set"
+        ):
             return float(getattr(self.ap, low))
         return None
 
@@ -869,7 +945,11 @@ class Vehicle:
             limits[n] = (is_int, lo, hi)
         if not isinstance(name, str) or name not in limits:
             return CommandResult(Result.UNSUPPORTED, f"unknown parameter {name}"[:50])
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
             return CommandResult(Result.DENIED, f"{name}: not a finite number")
         is_int, lo, hi = limits[name]
         if not lo <= value <= hi:
@@ -892,9 +972,14 @@ class Vehicle:
         if sim_changed:
             mask = int(self._sim["SIM_MOT_FAIL"])
             stopped = RotorFailure(FailureKind.STOPPED)
-            fails = tuple(stopped if mask >> i & 1 else self.plant.failures[i]
-                          if self.plant.failures[i].kind is not FailureKind.STOPPED else RotorFailure()
-                          for i in range(12))
+            fails = tuple(
+                stopped
+                if mask >> i & 1
+                else self.plant.failures[i]
+                if self.plant.failures[i].kind is not FailureKind.STOPPED
+                else RotorFailure()
+                for i in range(12)
+            )
             self.plant.set_failures(fails)
             spd, frm = self._sim["SIM_WIND_SPD"], self._sim["SIM_WIND_DIR"] * DEG
             self._mean_wind = (-spd * math.cos(frm), -spd * math.sin(frm), 0.0)
@@ -908,7 +993,9 @@ class Vehicle:
         out, self._events = self._events, []
         return out
 
-    def _event(self, kind: str, text: str, severity: Severity = Severity.INFO, value: float = 0.0) -> None:
+    def _event(
+        self, kind: str, text: str, severity: Severity = Severity.INFO, value: float = 0.0
+    ) -> None:
         self._events.append(VehicleEvent(self.time_us, kind, text[:50], severity, float(value)))
 
     def active_failsafe(self) -> str:
@@ -934,7 +1021,11 @@ class Vehicle:
         else:
             ls = LandedState.IN_AIR
         fs = self.active_failsafe()
-        status = SystemStatus.CRITICAL if fs and self.armed else (SystemStatus.ACTIVE if self.armed else SystemStatus.STANDBY)
+        status = (
+            SystemStatus.CRITICAL
+            if fs and self.armed
+            else (SystemStatus.ACTIVE if self.armed else SystemStatus.STANDBY)
+        )
         target = None
         if self.armed and c.xy_mode is XyMode.POSITION:
             tn, te = c.pos_target if c.pos_target is not None else (c.ref_xy.n, c.ref_xy.e)
@@ -963,20 +1054,31 @@ class Vehicle:
         )
 
     def state_digest(self) -> bytes:
-        """blake2b (16 bytes) of the full state: plant, ESCs, autopilot loops, timers, mode, mission."""
+        """blake2b (16 bytes) of the full state: plant, ESCs, autopilot, timers, mode, mission."""
         vals: list[float] = list(self.plant.x)
         vals += self.plant.esc.state()
         vals += (float(self.plant.tick), float(self.plant.landed), self.plant.bus_current_a)
         vals += self.cascade.state()
         vals += self.monitor.state()
-        vals += (float(self.mode.value), float(self.armed), float(self._takeoff), float(self._rtl_phase),
-                 float(self._land_phase), float(self._landed_us if self._landed_us is not None else -1),
-                 float(self._pilot_stopped_us if self._pilot_stopped_us is not None else -1),
-                 float(self._pilot_last_us),
-                 float(self._guided_vel_until_us), float(self._guided_att_until_us),
-                 float(self._gcs_last_us if self._gcs_last_us is not None else -1), *self.home,
-                 *(float(v) for v in self._fs.values()), *self._gust, *self._mean_wind, float(self._turb_draws),
-                 *self._sim.values())
+        vals += (
+            float(self.mode.value),
+            float(self.armed),
+            float(self._takeoff),
+            float(self._rtl_phase),
+            float(self._land_phase),
+            float(self._landed_us if self._landed_us is not None else -1),
+            float(self._pilot_stopped_us if self._pilot_stopped_us is not None else -1),
+            float(self._pilot_last_us),
+            float(self._guided_vel_until_us),
+            float(self._guided_att_until_us),
+            float(self._gcs_last_us if self._gcs_last_us is not None else -1),
+            *self.home,
+            *(float(v) for v in self._fs.values()),
+            *self._gust,
+            *self._mean_wind,
+            float(self._turb_draws),
+            *self._sim.values(),
+        )
         p = self._pilot
         vals += (p.roll, p.pitch, p.yaw, p.throttle) if p is not None else (math.nan,) * 4
         vals += self.mission.state()

@@ -26,9 +26,32 @@ from ..params import Params
 
 
 class Allocator:
-    __slots__ = ("params", "failed", "k", "t_min", "t_max", "pu", "pl", "pm", "pn", "w_min", "w_max",
-                 "sat_rp", "sat_yaw", "sat_hi", "sat_lo", "yaw_scale", "rp_scale", "thrust_out", "t_total_max",
-                 "_rows", "_dead", "_base", "_rp", "_t")
+    __slots__ = (
+        "params",
+        "failed",
+        "k",
+        "t_min",
+        "t_max",
+        "pu",
+        "pl",
+        "pm",
+        "pn",
+        "w_min",
+        "w_max",
+        "sat_rp",
+        "sat_yaw",
+        "sat_hi",
+        "sat_lo",
+        "yaw_scale",
+        "rp_scale",
+        "thrust_out",
+        "t_total_max",
+        "_rows",
+        "_dead",
+        "_base",
+        "_rp",
+        "_t",
+    )
 
     def __init__(self, params: Params, spin_min: float, spin_max: float) -> None:
         self.params = params
@@ -63,19 +86,35 @@ class Allocator:
         self.k = k
         self.t_max = [0.0 if i in self.failed else k[i] * self.w_max**2 for i in range(N_ROTORS)]
         self.t_min = [0.0 if i in self.failed else k[i] * self.w_min**2 for i in range(N_ROTORS)]
-        self.t_total_max = sum(k[i] * p.rotor.max_speed_rad_s**2 for i in range(N_ROTORS) if i not in self.failed)
+        self.t_total_max = sum(
+            k[i] * p.rotor.max_speed_rad_s**2 for i in range(N_ROTORS) if i not in self.failed
+        )
         self.pu = [float(v) for v in pinv[:, 0]]
         self.pl = [float(v) for v in pinv[:, 1]]
         self.pm = [float(v) for v in pinv[:, 2]]
         self.pn = [float(v) for v in pinv[:, 3]]
-        self._rows = tuple((i, self.pu[i], self.pl[i], self.pm[i], self.pn[i], self.t_min[i], self.t_max[i], 1.0 / k[i])
-                           for i in range(N_ROTORS) if i not in self.failed)
+        self._rows = tuple(
+            (
+                i,
+                self.pu[i],
+                self.pl[i],
+                self.pm[i],
+                self.pn[i],
+                self.t_min[i],
+                self.t_max[i],
+                1.0 / k[i],
+            )
+            for i in range(N_ROTORS)
+            if i not in self.failed
+        )
         self._dead = tuple(sorted(self.failed))
         self._base = [0.0] * N_ROTORS
         self._rp = [0.0] * N_ROTORS
         self._t = [0.0] * N_ROTORS
 
-    def allocate(self, thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float, out: list[float]) -> None:
+    def allocate(
+        self, thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float, out: list[float]
+    ) -> None:
         """Fill `out` with the 12 speed commands (rad/s) for the demanded wrench."""
         rows = self._rows
         base = self._base
@@ -83,9 +122,9 @@ class Allocator:
         t = self._t
         # 1. thrust + roll + pitch; note whether anything leaves its range
         bad = False
-        for i, u, l, m, _n, lo, hi, _k in rows:
+        for i, u, c_roll, c_pitch, _n, lo, hi, _k in rows:
             b = u * thrust_n
-            r = l * roll_nm + m * pitch_nm
+            r = c_roll * roll_nm + c_pitch * pitch_nm
             base[i] = b
             rp[i] = r
             v = b + r
@@ -96,7 +135,8 @@ class Allocator:
         thrust = thrust_n
         s = 1.0
         if bad:
-            # collective shift: down if a rotor is above T_max (as far as the others allow), up if below T_min
+            # collective shift: down if a rotor is above T_max (as far as the others allow),
+            # up if one is below T_min
             over = under = -math.inf
             room_dn = room_up = math.inf
             for i, u, _l, _m, _n, lo, hi, _k in rows:

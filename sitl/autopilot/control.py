@@ -69,7 +69,11 @@ class Cascade:
         self.dt = 1.0 / params.rates.autopilot_hz
         self.dt_pos = 1.0 / params.rates.position_hz
         self.g = params.environment.gravity_m_s2
-        self.ixx, self.iyy, self.izz = params.inertia.ixx_kg_m2, params.inertia.iyy_kg_m2, params.inertia.izz_kg_m2
+        self.ixx, self.iyy, self.izz = (
+            params.inertia.ixx_kg_m2,
+            params.inertia.iyy_kg_m2,
+            params.inertia.izz_kg_m2,
+        )
         self.alloc = Allocator(params, ap.mot_spin_min, ap.mot_spin_max)
         self.t_max_nominal = self.alloc.t_total_max
         # setpoints (the mode logic writes these)
@@ -88,7 +92,9 @@ class Cascade:
         self.xy_speed = ap.wpnav_speed
         # internal state
         self.ref_xy = Reference2(ap.psc_posxy_p, ap.wpnav_accel, ap.wpnav_speed)
-        self.ref_z = Reference1(ap.psc_posz_p, ap.psc_accz_max, ap.pilot_speed_up, ap.pilot_speed_dn)
+        self.ref_z = Reference1(
+            ap.psc_posz_p, ap.psc_accz_max, ap.pilot_speed_up, ap.pilot_speed_dn
+        )
         self.ref_roll = Reference1(1.0, 1.0)
         self.ref_pitch = Reference1(1.0, 1.0)
         self.ref_yaw = Reference1(1.0, 1.0)
@@ -118,22 +124,50 @@ class Cascade:
         self.alloc.set_limits(ap.mot_spin_min, ap.mot_spin_max)
         inv_tc = 1.0 / ap.atc_input_tc
         rate_max = ap.atc_rate_rp_max * DEG
-        for ref, acc, vmax in ((self.ref_roll, ap.atc_accel_r_max, rate_max), (self.ref_pitch, ap.atc_accel_p_max, rate_max),
-                               (self.ref_yaw, ap.atc_accel_y_max, ap.pilot_y_rate * DEG * 2.0)):
+        for ref, acc, vmax in (
+            (self.ref_roll, ap.atc_accel_r_max, rate_max),
+            (self.ref_pitch, ap.atc_accel_p_max, rate_max),
+            (self.ref_yaw, ap.atc_accel_y_max, ap.pilot_y_rate * DEG * 2.0),
+        ):
             ref.p, ref.accel, ref.vmax_up, ref.vmax_dn = inv_tc, acc * DEG, vmax, vmax
         self.ref_yaw.p = min(inv_tc, ap.atc_ang_yaw_p)
-        self.ref_xy.p, self.ref_xy.accel, self.ref_xy.speed = ap.psc_posxy_p, ap.wpnav_accel, self.xy_speed
+        self.ref_xy.p, self.ref_xy.accel, self.ref_xy.speed = (
+            ap.psc_posxy_p,
+            ap.wpnav_accel,
+            self.xy_speed,
+        )
         self.ref_z.p, self.ref_z.accel = ap.psc_posz_p, ap.psc_accz_max
         self.ref_z.vmax_up, self.ref_z.vmax_dn = ap.pilot_speed_up, ap.pilot_speed_dn
         amax = self.g * math.tan(ap.angle_max * DEG)
         for pid in (self.pid_vn, self.pid_ve):
-            pid.kp, pid.ki, pid.kd, pid.imax, pid.out_max = ap.psc_velxy_p, ap.psc_velxy_i, ap.psc_velxy_d, ap.psc_velxy_imax, amax
+            pid.kp, pid.ki, pid.kd, pid.imax, pid.out_max = (
+                ap.psc_velxy_p,
+                ap.psc_velxy_i,
+                ap.psc_velxy_d,
+                ap.psc_velxy_imax,
+                amax,
+            )
         v = self.pid_vz
-        v.kp, v.ki, v.kd, v.imax, v.out_max = ap.psc_velz_p, ap.psc_velz_i, 0.0, ap.psc_velz_imax, self.g * 0.9
+        v.kp, v.ki, v.kd, v.imax, v.out_max = (
+            ap.psc_velz_p,
+            ap.psc_velz_i,
+            0.0,
+            ap.psc_velz_imax,
+            self.g * 0.9,
+        )
         for pid, (kp, ki, kd, imax) in (
-            (self.pid_p, (ap.atc_rat_rll_p, ap.atc_rat_rll_i, ap.atc_rat_rll_d, ap.atc_rat_rll_imax)),
-            (self.pid_q, (ap.atc_rat_pit_p, ap.atc_rat_pit_i, ap.atc_rat_pit_d, ap.atc_rat_pit_imax)),
-            (self.pid_r, (ap.atc_rat_yaw_p, ap.atc_rat_yaw_i, ap.atc_rat_yaw_d, ap.atc_rat_yaw_imax)),
+            (
+                self.pid_p,
+                (ap.atc_rat_rll_p, ap.atc_rat_rll_i, ap.atc_rat_rll_d, ap.atc_rat_rll_imax),
+            ),
+            (
+                self.pid_q,
+                (ap.atc_rat_pit_p, ap.atc_rat_pit_i, ap.atc_rat_pit_d, ap.atc_rat_pit_imax),
+            ),
+            (
+                self.pid_r,
+                (ap.atc_rat_yaw_p, ap.atc_rat_yaw_i, ap.atc_rat_yaw_d, ap.atc_rat_yaw_imax),
+            ),
         ):
             pid.kp, pid.ki, pid.kd, pid.imax = kp, ki, kd, imax
 
@@ -178,7 +212,9 @@ class Cascade:
         if self.xy_mode is XyMode.POSITION:
             r = self.ref_xy
             tgt = self.pos_target
-            r.update(tgt[0] if tgt else None, tgt[1] if tgt else None, dt, self.vel_ff[0], self.vel_ff[1])
+            r.update(
+                tgt[0] if tgt else None, tgt[1] if tgt else None, dt, self.vel_ff[0], self.vel_ff[1]
+            )
             kp = ap.psc_posxy_p
             vtn = r.vn + kp * (r.n - t.n)
             vte = r.ve + kp * (r.e - t.e)
@@ -207,7 +243,7 @@ class Cascade:
             self.vz_target = max(-ap.pilot_speed_dn * 1.5, min(ap.pilot_speed_up * 1.5, vz))
 
     def update_attitude(self, t: Truth) -> list[float]:
-        """The 250 Hz part: vertical velocity, attitude, rates, allocation. Returns the 12 commands."""
+        """The 250 Hz part: vertical velocity, attitude, rates, allocation -> the 12 commands."""
         dt = self.dt
         ap = self.ap
         alloc = self.alloc
@@ -217,7 +253,9 @@ class Cascade:
             thrust = self.throttle_cmd * self.t_max_nominal / cos_tilt
             self.pid_vz.reset()
         else:
-            a_up = self.pid_vz.update(self.vz_target, -t.vd, dt, self.ref_z.a, alloc.sat_hi, alloc.sat_lo)
+            a_up = self.pid_vz.update(
+                self.vz_target, -t.vd, dt, self.ref_z.a, alloc.sat_hi, alloc.sat_lo
+            )
             thrust = self.hover_n * (1.0 + a_up / self.g) / cos_tilt
         self.thrust_n = thrust
         # attitude targets
@@ -295,6 +333,16 @@ class Cascade:
             out += (pid.integ, pid.last_meas, float(pid.primed))
         out += self.ang_i
         out += (self.vz_target, *self.accel_ne, *self.lean, self.thrust_n, *self.moments, *self.cmd)
-        out += (self.roll_cmd, self.pitch_cmd, self.yaw_cmd, self.yaw_rate_cmd, self.throttle_cmd, self.climb_cmd,
-                self.alt_cmd, *(self.pos_target or (math.nan, math.nan)), *self.vel_ff, self.xy_speed)
+        out += (
+            self.roll_cmd,
+            self.pitch_cmd,
+            self.yaw_cmd,
+            self.yaw_rate_cmd,
+            self.throttle_cmd,
+            self.climb_cmd,
+            self.alt_cmd,
+            *(self.pos_target or (math.nan, math.nan)),
+            *self.vel_ff,
+            self.xy_speed,
+        )
         return tuple(out)

@@ -30,9 +30,15 @@ class FailureCase:
     passed: bool
 
     def to_dict(self) -> dict[str, object]:
-        return {"rotors": list(self.rotors), "max_attitude_deg": _fin(self.max_attitude_deg),
-                "max_altitude_err_m": _fin(self.max_altitude_err_m), "max_position_err_m": _fin(self.max_position_err_m),
-                "detection_s": _fin(self.detection_s), "touchdown_m_s": _fin(self.touchdown_m_s), "pass": self.passed}
+        return {
+            "rotors": list(self.rotors),
+            "max_attitude_deg": _fin(self.max_attitude_deg),
+            "max_altitude_err_m": _fin(self.max_altitude_err_m),
+            "max_position_err_m": _fin(self.max_position_err_m),
+            "detection_s": _fin(self.detection_s),
+            "touchdown_m_s": _fin(self.touchdown_m_s),
+            "pass": self.passed,
+        }
 
 
 def _fin(v: float) -> float | None:
@@ -48,8 +54,15 @@ def pair_cases() -> list[tuple[int, ...]]:
     return list(combinations(range(1, 13), 2))
 
 
-def run_case(params: Params, rotors: tuple[int, ...], alt_m: float = 10.0, settle_s: float = 1.0,
-             hold_s: float = 20.0, land_limit_s: float = 40.0, land_speed_m_s: float | None = None) -> FailureCase:
+def run_case(
+    params: Params,
+    rotors: tuple[int, ...],
+    alt_m: float = 10.0,
+    settle_s: float = 1.0,
+    hold_s: float = 20.0,
+    land_limit_s: float = 40.0,
+    land_speed_m_s: float | None = None,
+) -> FailureCase:
     """One case; land_speed_m_s overrides LAND_SPEED (the tests use 1 m/s to save sim time)."""
     from ..scenario import Failures, Scenario
 
@@ -66,7 +79,11 @@ def run_case(params: Params, rotors: tuple[int, ...], alt_m: float = 10.0, settl
     pos = float(np.max(np.hypot(tr.pos_ned_m[w, 0], tr.pos_ned_m[w, 1])))
     found = {int(e.value): e.time_us for e in tr.events if e.kind == "motor_failure_detected"}
     t_fail_us = int(settle_s * 1e6)
-    det = max((found[r] - t_fail_us) * 1e-6 for r in rotors) if all(r in found for r in rotors) else math.inf
+    det = (
+        max((found[r] - t_fail_us) * 1e-6 for r in rotors)
+        if all(r in found for r in rotors)
+        else math.inf
+    )
     touchdown = math.inf
     crashed = not math.isfinite(att) or att > 60.0
     if not crashed:
@@ -79,6 +96,10 @@ def run_case(params: Params, rotors: tuple[int, ...], alt_m: float = 10.0, settl
             if e.kind == "touchdown":
                 touchdown = e.value
                 break
-    ok = (att <= LIMITS["attitude_deg"] and alt <= LIMITS["altitude_m"] and pos <= LIMITS["position_m"]
-          and touchdown <= LIMITS["touchdown_m_s"])
+    ok = (
+        att <= LIMITS["attitude_deg"]
+        and alt <= LIMITS["altitude_m"]
+        and pos <= LIMITS["position_m"]
+        and touchdown <= LIMITS["touchdown_m_s"]
+    )
     return FailureCase(tuple(rotors), att, alt, pos, det, touchdown, ok)

@@ -58,7 +58,11 @@ class MissionExecutor:
                 v._start_takeoff(-d)
             else:
                 v.goto(t.n, t.e, max(alt, -t.d), face=False)
-        elif cmd in (MissionCommand.NAV_WAYPOINT, MissionCommand.NAV_LOITER_TIME, MissionCommand.NAV_LOITER_UNLIM):
+        elif cmd in (
+            MissionCommand.NAV_WAYPOINT,
+            MissionCommand.NAV_LOITER_TIME,
+            MissionCommand.NAV_LOITER_UNLIM,
+        ):
             self._target = (n, e, -d)
             v.goto(n, e, -d)
         elif cmd is MissionCommand.NAV_LAND:
@@ -84,12 +88,26 @@ class MissionExecutor:
             if not v.plant.landed and abs(-t.d - alt) < 0.5:
                 v._takeoff = False
                 done = True
-        elif cmd in (MissionCommand.NAV_WAYPOINT, MissionCommand.NAV_LOITER_TIME, MissionCommand.NAV_LOITER_UNLIM):
-            radius = it.param2 if cmd is MissionCommand.NAV_WAYPOINT and it.param2 > 0.0 else v.ap.wpnav_radius
+        elif cmd in (
+            MissionCommand.NAV_WAYPOINT,
+            MissionCommand.NAV_LOITER_TIME,
+            MissionCommand.NAV_LOITER_UNLIM,
+        ):
+            radius = (
+                it.param2
+                if cmd is MissionCommand.NAV_WAYPOINT and it.param2 > 0.0
+                else v.ap.wpnav_radius
+            )
             if self._hold_until_us is None and v.arrived(n, e, alt, radius):
                 hold = it.param1 if cmd is not MissionCommand.NAV_LOITER_UNLIM else math.inf
-                self._hold_until_us = now_us + int(min(max(hold, 0.0), 1e6) * 1e6) if math.isfinite(hold) else -1
-            if self._hold_until_us is not None and self._hold_until_us >= 0 and now_us >= self._hold_until_us:
+                self._hold_until_us = (
+                    now_us + int(min(max(hold, 0.0), 1e6) * 1e6) if math.isfinite(hold) else -1
+                )
+            if (
+                self._hold_until_us is not None
+                and self._hold_until_us >= 0
+                and now_us >= self._hold_until_us
+            ):
                 done = True
         elif cmd is MissionCommand.NAV_LAND:
             if self._phase == 0 and v.arrived(n, e, -t.d, v.ap.wpnav_radius):
@@ -119,5 +137,10 @@ class MissionExecutor:
         return True
 
     def state(self) -> tuple[float, ...]:
-        return (float(self.current), float(self.finished), float(self._hold_until_us if self._hold_until_us is not None
-                                                                   else -2), *self._target, float(self._phase))
+        return (
+            float(self.current),
+            float(self.finished),
+            float(self._hold_until_us if self._hold_until_us is not None else -2),
+            *self._target,
+            float(self._phase),
+        )

@@ -14,11 +14,25 @@ from ..inputs import ParamInfo
 from ..params import AutopilotParams
 
 UNITS: dict[str, str] = {
-    "atc_input_tc": "s", "angle_max": "deg", "pilot_y_rate": "deg/s", "atc_rate_rp_max": "deg/s",
-    "atc_accel_r_max": "deg/s^2", "atc_accel_p_max": "deg/s^2", "atc_accel_y_max": "deg/s^2",
-    "rc_override_time": "s", "fs_gcs_timeout": "s", "disarm_delay": "s", "guid_timeout": "s",
-    "mot_fail_time": "s", "batt_low_mah": "mAh", "batt_crt_mah": "mAh", "fence_alt_max": "m",
-    "fence_radius": "m", "rtl_alt": "m", "land_alt_low": "m", "wpnav_radius": "m",
+    "atc_input_tc": "s",
+    "angle_max": "deg",
+    "pilot_y_rate": "deg/s",
+    "atc_rate_rp_max": "deg/s",
+    "atc_accel_r_max": "deg/s^2",
+    "atc_accel_p_max": "deg/s^2",
+    "atc_accel_y_max": "deg/s^2",
+    "rc_override_time": "s",
+    "fs_gcs_timeout": "s",
+    "disarm_delay": "s",
+    "guid_timeout": "s",
+    "mot_fail_time": "s",
+    "batt_low_mah": "mAh",
+    "batt_crt_mah": "mAh",
+    "fence_alt_max": "m",
+    "fence_radius": "m",
+    "rtl_alt": "m",
+    "land_alt_low": "m",
+    "wpnav_radius": "m",
 }
 
 
@@ -40,7 +54,9 @@ def numeric_fields(ap: AutopilotParams) -> list[tuple[str, bool, float, float]]:
         typ = hints[f.name]
         if typ not in (int, float):
             continue
-        out.append((f.name, typ is int, f.metadata.get("lo", -math.inf), f.metadata.get("hi", math.inf)))
+        out.append(
+            (f.name, typ is int, f.metadata.get("lo", -math.inf), f.metadata.get("hi", math.inf))
+        )
     return out
 
 
@@ -48,6 +64,14 @@ def autopilot_param_infos(ap: AutopilotParams) -> list[ParamInfo]:
     infos = []
     for name, is_int, lo, hi in numeric_fields(ap):
         unit = _unit(name)
-        infos.append(ParamInfo(name.upper(), float(getattr(ap, name)), is_int, float(lo), float(hi),
-                               f"{name.upper()} ({unit})" if unit else name.upper()))
+        infos.append(
+            ParamInfo(
+                name.upper(),
+                float(getattr(ap, name)),
+                is_int,
+                float(lo),
+                float(hi),
+                f"{name.upper()} ({unit})" if unit else name.upper(),
+            )
+        )
     return infos

@@ -7,7 +7,9 @@ from __future__ import annotations
 class Pid:
     __slots__ = ("kp", "ki", "kd", "imax", "out_max", "integ", "last_meas", "primed")
 
-    def __init__(self, kp: float, ki: float, kd: float, imax: float, out_max: float = float("inf")) -> None:
+    def __init__(
+        self, kp: float, ki: float, kd: float, imax: float, out_max: float = float("inf")
+    ) -> None:
         self.kp, self.ki, self.kd, self.imax, self.out_max = kp, ki, kd, imax, out_max
         self.integ = 0.0
         self.last_meas = 0.0
@@ -17,8 +19,15 @@ class Pid:
         self.integ = integ
         self.primed = False
 
-    def update(self, target: float, meas: float, dt: float, ff: float = 0.0, hold_hi: bool = False,
-               hold_lo: bool = False) -> float:
+    def update(
+        self,
+        target: float,
+        meas: float,
+        dt: float,
+        ff: float = 0.0,
+        hold_hi: bool = False,
+        hold_lo: bool = False,
+    ) -> float:
         """Output = ff + kp e + integ - kd d(meas)/dt. hold_hi/hold_lo: the actuator is saturated
         high/low, so the integrator may not grow in that direction."""
         err = target - meas

@@ -33,8 +33,12 @@ def from_manual_control(x: float, y: float, z: float, r: float) -> PilotInput:
 def from_rc(ch1_us: float, ch2_us: float, ch3_us: float, ch4_us: float) -> PilotInput:
     """RC channels 1-4 (PWM microseconds, clipped to 1000..2000) -> PilotInput."""
     c1, c2, c3, c4 = (_clip(c, 1000.0, 2000.0) for c in (ch1_us, ch2_us, ch3_us, ch4_us))
-    return PilotInput(roll=(c1 - 1500.0) / 500.0, pitch=(c2 - 1500.0) / 500.0, yaw=(c4 - 1500.0) / 500.0,
-                      throttle=(c3 - 1000.0) / 1000.0)
+    return PilotInput(
+        roll=(c1 - 1500.0) / 500.0,
+        pitch=(c2 - 1500.0) / 500.0,
+        yaw=(c4 - 1500.0) / 500.0,
+        throttle=(c3 - 1000.0) / 1000.0,
+    )
 
 
 def shape_stick(v: float, dead_band: float, expo: float) -> float:
@@ -48,7 +52,7 @@ def shape_stick(v: float, dead_band: float, expo: float) -> float:
 
 
 def throttle_to_thrust(stick: float, hover: float) -> float:
-    """STABILIZE throttle curve: 0 -> 0, 0.5 -> `hover` (MOT_THST_HOVER), 1 -> 1, piecewise linear."""
+    """STABILIZE throttle: 0 -> 0, 0.5 -> `hover` (MOT_THST_HOVER), 1 -> 1, piecewise linear."""
     if stick <= 0.5:
         return 2.0 * stick * hover
     return hover + (stick - 0.5) * 2.0 * (1.0 - hover)

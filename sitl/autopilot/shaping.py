@@ -29,11 +29,13 @@ def sqrt_controller(err: float, p: float, accel: float, dt: float) -> float:
 
 
 class Reference1:
-    """A shaped 1-D setpoint: position `x`, its rate `v`, and acceleration `a` (for feed-forward)."""
+    """A shaped 1-D setpoint: position `x`, rate `v` and acceleration `a` (for feed-forward)."""
 
     __slots__ = ("x", "v", "a", "p", "accel", "vmax_up", "vmax_dn")
 
-    def __init__(self, p: float, accel: float, vmax_up: float = math.inf, vmax_dn: float = math.inf) -> None:
+    def __init__(
+        self, p: float, accel: float, vmax_up: float = math.inf, vmax_dn: float = math.inf
+    ) -> None:
         self.x = 0.0
         self.v = 0.0
         self.a = 0.0
@@ -75,7 +77,9 @@ class Reference2:
     def reset(self, n: float, e: float, vn: float = 0.0, ve: float = 0.0) -> None:
         self.n, self.e, self.vn, self.ve, self.an, self.ae = n, e, vn, ve, 0.0, 0.0
 
-    def update(self, tn: float | None, te: float | None, dt: float, vn_ff: float = 0.0, ve_ff: float = 0.0) -> None:
+    def update(
+        self, tn: float | None, te: float | None, dt: float, vn_ff: float = 0.0, ve_ff: float = 0.0
+    ) -> None:
         """Towards the target (tn, te), or at the velocity (vn_ff, ve_ff) with no target (None)."""
         if tn is not None and te is not None:
             en, ee = tn - self.n, te - self.e

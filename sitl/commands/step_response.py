@@ -1,4 +1,4 @@
-"""`dodeca-sitl step-response`: the paper's step tests on the full nonlinear plant (issue 3, item 10)."""
+"""`dodeca-sitl step-response`: the paper's step tests on the full nonlinear plant (issue 3)."""
 
 from __future__ import annotations
 
@@ -11,18 +11,29 @@ from typing import Any
 from ..errors import SitlError
 from ..params import load_params
 
-HELP = ("step responses from hover at 10 m (motor on a test stand; roll, pitch, yaw, altitude closed loop), "
-        "with PASS/FAIL against the paper's requirements")
+HELP = (
+    "step responses from hover at 10 m (motor on a test stand; roll, pitch, yaw, altitude "
+    "closed loop), "
+    "with PASS/FAIL against the paper's requirements"
+)
 
 AXES = ("motor", "roll", "pitch", "yaw", "altitude")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--params", metavar="FILE", help="airframe parameter file (default: params/dodeca_pav.toml)")
-    p.add_argument("--gains", choices=("default", "paper"), default="default",
-                   help="gain set: default (tuned for this plant) or paper (Table 1 and the paper's motor PID)")
+    p.add_argument(
+        "--params", metavar="FILE", help="airframe parameter file (default: params/dodeca_pav.toml)"
+    )
+    p.add_argument(
+        "--gains",
+        choices=("default", "paper"),
+        default="default",
+        help="gain set: default (tuned for this plant) or paper (Table 1, the paper's motor PID)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--plot", metavar="DIR", help="write PNG figures (like the paper's Figs. 9 and 10) into DIR")
+    p.add_argument(
+        "--plot", metavar="DIR", help="write PNG figures (like the paper's Figs. 9 and 10) into DIR"
+    )
 
 
 def _num(v: float) -> float | None:
@@ -77,7 +88,10 @@ def _plot(raw: dict[str, Any], gains: str, out: Path) -> list[Path]:
         ax.plot(r.t_s, r.response, label=axis)
         ax.plot(r.t_s, r.setpoint, "--", lw=0.8, label="shaped setpoint")
         ax.axhline(r.target, color="k", lw=0.5)
-        ax.set_title(f"{axis}: settling {r.figures.settling_s:.2f} s, overshoot {r.figures.overshoot_pct:.2f} %")
+        ax.set_title(
+            f"{axis}: settling {r.figures.settling_s:.2f} s, "
+            f"overshoot {r.figures.overshoot_pct:.2f} %"
+        )
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"{axis} ({unit})")
         ax.grid(True, alpha=0.3)
@@ -98,16 +112,24 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
         return 0
-    print(f"step responses, {args.gains} gains, from hover at 10 m, {params.vehicle.mass_kg:g} kg, on truth")
-    print(f"  {'axis':9s} {'rise s':>8s} {'settle s':>9s} {'overshoot %':>12s} {'sse %':>8s}  result")
+    print(
+        f"step responses, {args.gains} gains, from hover at 10 m, "
+        f"{params.vehicle.mass_kg:g} kg, on truth"
+    )
+    print(
+        f"  {'axis':9s} {'rise s':>8s} {'settle s':>9s} {'overshoot %':>12s} {'sse %':>8s}  result"
+    )
 
     def fmt(v: float | None, w: int, d: int) -> str:
         return f"{v:{w}.{d}f}" if v is not None else f"{'-':>{w}s}"
 
     for axis in AXES:
         a = result["axes"][axis]
-        print(f"  {axis:9s} {fmt(a['rise_s'], 8, 3)} {fmt(a['settling_s'], 9, 3)} {fmt(a['overshoot_pct'], 12, 3)} "
-              f"{fmt(a['steady_state_error_pct'], 8, 3)}  {'PASS' if a['pass'] else 'FAIL'}")
+        print(
+            f"  {axis:9s} {fmt(a['rise_s'], 8, 3)} {fmt(a['settling_s'], 9, 3)} "
+            f"{fmt(a['overshoot_pct'], 12, 3)} "
+            f"{fmt(a['steady_state_error_pct'], 8, 3)}  {'PASS' if a['pass'] else 'FAIL'}"
+        )
     for f in files:
         print(f"wrote {f}")
     return 0

@@ -1,4 +1,4 @@
-"""The allocator: wrench -> 12 speeds with the coaxial factors, saturation priorities, reconfiguration."""
+"""The allocator: wrench -> 12 speeds (coaxial factors), saturation priorities, reconfiguration."""
 
 import math
 
@@ -22,7 +22,9 @@ def wrench(params, speeds, failed=()):
     b = effectiveness_matrix(params)
     for i in failed:
         if i < 6:
-            b[3, i + 6] = -(-1) * params.rotor.torque_coeff_nm_per_rad_s2 / params.rotor.thrust_coeff_n_per_rad_s2
+            # the lower (CCW, spin -1) rotor in free air: yaw factor -spin k_D / k_T
+            r = params.rotor
+            b[3, i + 6] = r.torque_coeff_nm_per_rad_s2 / r.thrust_coeff_n_per_rad_s2
     return b @ thrusts(params, speeds, failed)
 
 
@@ -34,8 +36,15 @@ def test_hover_demand_gives_the_trim(params):
     np.testing.assert_allclose(out, hover_trim(params).speed_rad_s, rtol=1e-9)
 
 
-@pytest.mark.parametrize("demand", [(3000.0, 500.0, 0.0, 0.0), (3000.0, 0.0, -400.0, 0.0), (2500.0, 0.0, 0.0, 100.0),
-                                    (3200.0, -300.0, 200.0, -80.0)])
+@pytest.mark.parametrize(
+    "demand",
+    [
+        (3000.0, 500.0, 0.0, 0.0),
+        (3000.0, 0.0, -400.0, 0.0),
+        (2500.0, 0.0, 0.0, 100.0),
+        (3200.0, -300.0, 200.0, -80.0),
+    ],
+)
 def test_feasible_wrench_is_met_exactly(params, demand):
     a = Allocator(params, 0.15, 0.98)
     out = [0.0] * 12

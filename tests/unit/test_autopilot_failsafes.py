@@ -4,7 +4,15 @@ import math
 
 import numpy as np
 
-from sitl.inputs import FlightMode, GcsHeartbeat, GuidedTarget, PilotInput, Result, SetMode, SetParam
+from sitl.inputs import (
+    FlightMode,
+    GcsHeartbeat,
+    GuidedTarget,
+    PilotInput,
+    Result,
+    SetMode,
+    SetParam,
+)
 from sitl.scenario import NoPilot, Scenario
 
 MID = PilotInput(throttle=0.5)
@@ -83,4 +91,6 @@ def test_gcs_failsafe_is_off_by_default_and_lands_when_enabled(params):
         assert tr.mode[-1] == expect
         assert bool(tr.events_of("failsafe_gcs")) == (enable != 0)
         if enable:
-            assert math.isclose(tr.events_of("failsafe_gcs")[0].time_us * 1e-6, 6.0, abs_tol=0.005)  # FS_GCS_TIMEOUT 5 s
+            assert math.isclose(
+                tr.events_of("failsafe_gcs")[0].time_us * 1e-6, 6.0, abs_tol=0.005
+            )  # FS_GCS_TIMEOUT 5 s

@@ -4,7 +4,13 @@ import math
 
 import pytest
 
-from sitl.autopilot.pilot import from_manual_control, from_rc, shape_stick, throttle_to_climb, throttle_to_thrust
+from sitl.autopilot.pilot import (
+    from_manual_control,
+    from_rc,
+    shape_stick,
+    throttle_to_climb,
+    throttle_to_thrust,
+)
 from sitl.inputs import (
     AttitudeTarget,
     ChangeSpeed,
@@ -37,7 +43,9 @@ def test_manual_control_signs_follow_the_joystick():
 
 def test_rc_channels_in_ardupilot_order():
     p = from_rc(2000, 1000, 1500, 1500)
-    assert p.roll == 1.0 and p.pitch == -1.0 and p.throttle == 0.5 and p.yaw == 0.0  # low ch2 = nose down
+    assert (
+        p.roll == 1.0 and p.pitch == -1.0 and p.throttle == 0.5 and p.yaw == 0.0
+    )  # low ch2 = nose down
 
 
 def test_stick_shaping():
@@ -47,29 +55,34 @@ def test_stick_shaping():
     assert 0.0 < shape_stick(0.5, 0.05, 0.3) < 0.5  # expo: softer about centre
     assert throttle_to_thrust(0.5, 0.4998) == pytest.approx(0.4998)  # mid stick = hover
     assert throttle_to_thrust(1.0, 0.4998) == pytest.approx(1.0)
-    assert throttle_to_climb(0.55, 0.1, 3.0, 2.0) == 0.0 and throttle_to_climb(1.0, 0.1, 3.0, 2.0) == pytest.approx(3.0)
+    assert throttle_to_climb(0.55, 0.1, 3.0, 2.0) == 0.0 and throttle_to_climb(
+        1.0, 0.1, 3.0, 2.0
+    ) == pytest.approx(3.0)
     assert throttle_to_climb(0.0, 0.1, 3.0, 2.0) == pytest.approx(-2.0)
 
 
-@pytest.mark.parametrize("cmd", [
-    SetMode(99),  # type: ignore[arg-type]
-    SetMode("GUIDED"),  # type: ignore[arg-type]
-    ChangeSpeed(1e6),
-    SetHome((math.nan, 0.0, 0.0)),
-    SetHome((1e12, 0.0, 0.0)),
-    SetParam("ANGLE_MAX", math.nan),
-    SetParam("ANGLE_MAX", 1e300),
-    SetParam("", 1.0),
-    SetMissionCurrent(5),
-    StartMission(1),
-    UploadMission((MissionItem(2, MissionCommand.NAV_WAYPOINT),)),
-    UploadMission((MissionItem(1, 999),)),  # type: ignore[arg-type]
-    UploadMission((MissionItem(1, MissionCommand.NAV_WAYPOINT, (math.inf, 0.0, 0.0)),)),
-    GuidedTarget(pos_ned_m=(1e9, 0.0, -10.0)),
-    AttitudeTarget((math.nan, 0.0, 0.0, 0.0), None, 0.5),
-    AttitudeTarget((1.0, 0.0, 0.0, 0.0), None, 2.0),
-    "not a command",
-])
+@pytest.mark.parametrize(
+    "cmd",
+    [
+        SetMode(99),  # type: ignore[arg-type]
+        SetMode("GUIDED"),  # type: ignore[arg-type]
+        ChangeSpeed(1e6),
+        SetHome((math.nan, 0.0, 0.0)),
+        SetHome((1e12, 0.0, 0.0)),
+        SetParam("ANGLE_MAX", math.nan),
+        SetParam("ANGLE_MAX", 1e300),
+        SetParam("", 1.0),
+        SetMissionCurrent(5),
+        StartMission(1),
+        UploadMission((MissionItem(2, MissionCommand.NAV_WAYPOINT),)),
+        UploadMission((MissionItem(1, 999),)),  # type: ignore[arg-type]
+        UploadMission((MissionItem(1, MissionCommand.NAV_WAYPOINT, (math.inf, 0.0, 0.0)),)),
+        GuidedTarget(pos_ned_m=(1e9, 0.0, -10.0)),
+        AttitudeTarget((math.nan, 0.0, 0.0, 0.0), None, 0.5),
+        AttitudeTarget((1.0, 0.0, 0.0, 0.0), None, 2.0),
+        "not a command",
+    ],
+)
 def test_bad_commands_are_refused_with_a_reason(params, cmd):
     v = Vehicle(params)
     v.start_hover(10.0)

@@ -1,4 +1,4 @@
-"""The paper's step requirements on the full nonlinear plant, with the default gains (issue 3 item 2)."""
+"""The paper's step requirements on the full nonlinear plant, default gains (issue 3 item 2)."""
 
 import json
 import subprocess
@@ -9,9 +9,15 @@ import pytest
 from sitl.teststand import axis_step, with_gain_set
 
 
-@pytest.mark.parametrize("axis, settle_s, overshoot_pct", [
-    ("roll", 2.0, 1.0), ("pitch", 2.0, 1.0), ("yaw", 3.0, 1.0), ("altitude", 4.0, 2.0),
-])
+@pytest.mark.parametrize(
+    "axis, settle_s, overshoot_pct",
+    [
+        ("roll", 2.0, 1.0),
+        ("pitch", 2.0, 1.0),
+        ("yaw", 3.0, 1.0),
+        ("altitude", 4.0, 2.0),
+    ],
+)
 def test_default_gains_meet_the_requirements(params, axis, settle_s, overshoot_pct):
     r = axis_step(params, axis)
     f = r.figures
@@ -19,7 +25,7 @@ def test_default_gains_meet_the_requirements(params, axis, settle_s, overshoot_p
     assert f.overshoot_pct <= overshoot_pct
     assert abs(f.steady_state_error_pct) < 1.0
     assert r.passed
-    # the response goes the right way: + roll = right wing down, + pitch = nose up, + yaw = nose right
+    # the right way: + roll = right wing down, + pitch = nose up, + yaw = nose right
     assert r.response[-1] == pytest.approx(r.target, abs=0.02 * (r.target - r.start))
 
 
@@ -27,15 +33,28 @@ def test_paper_gain_set_is_selectable_and_differs(params):
     default = axis_step(params, "roll").figures
     paper = axis_step(with_gain_set(params, "paper"), "roll").figures
     assert paper != default
-    assert paper.steady_state_error_pct > default.steady_state_error_pct  # Kp = 1 /s corrects slowly
+    assert (
+        paper.steady_state_error_pct > default.steady_state_error_pct
+    )  # Kp = 1 /s corrects slowly
 
 
 def test_step_response_cli_json_shape():
-    out = subprocess.run([sys.executable, "-m", "sitl.cli", "step-response", "--json"], capture_output=True, text=True,
-                         timeout=300, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "sitl.cli", "step-response", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     data = json.loads(out.stdout)
     assert data["gains"] == "default"
     assert set(data["axes"]) == {"motor", "roll", "pitch", "yaw", "altitude"}
     for axis in data["axes"].values():
-        assert set(axis) == {"rise_s", "settling_s", "overshoot_pct", "steady_state_error_pct", "pass"}
+        assert set(axis) == {
+            "rise_s",
+            "settling_s",
+            "overshoot_pct",
+            "steady_state_error_pct",
+            "pass",
+        }
         assert axis["pass"] is True

@@ -4,7 +4,18 @@ import math
 
 import pytest
 
-from sitl.inputs import Arm, Disarm, FlightMode, GuidedTarget, Land, PilotInput, Result, SetMode, SetParam, Takeoff
+from sitl.inputs import (
+    Arm,
+    Disarm,
+    FlightMode,
+    GuidedTarget,
+    Land,
+    PilotInput,
+    Result,
+    SetMode,
+    SetParam,
+    Takeoff,
+)
 from sitl.vehicle import LandedState, SystemStatus, Vehicle
 
 
@@ -97,8 +108,18 @@ def test_set_param_validates_and_applies_next_tick(params):
     v = Vehicle(params)
     names = [p.name for p in v.param_table()]
     assert len(names) == len(set(names)) and all(len(n) <= 16 for n in names)
-    for needed in ("ATC_RAT_RLL_P", "PSC_POSZ_P", "MOT_THST_HOVER", "RC_OVERRIDE_TIME", "SYSID_MYGCS",
-                   "SIM_MOT_FAIL", "SIM_WIND_SPD", "SIM_WIND_DIR", "SIM_WIND_TURB", "FS_THR_ENABLE"):
+    for needed in (
+        "ATC_RAT_RLL_P",
+        "PSC_POSZ_P",
+        "MOT_THST_HOVER",
+        "RC_OVERRIDE_TIME",
+        "SYSID_MYGCS",
+        "SIM_MOT_FAIL",
+        "SIM_WIND_SPD",
+        "SIM_WIND_DIR",
+        "SIM_WIND_TURB",
+        "FS_THR_ENABLE",
+    ):
         assert needed in names
     assert v.handle(SetParam("NO_SUCH_PARAM", 1.0)).result is Result.UNSUPPORTED
     assert v.handle(SetParam("ANGLE_MAX", math.nan)).result is Result.DENIED

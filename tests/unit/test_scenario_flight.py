@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from sitl import load_params
 from sitl.inputs import (
     Arm,
     FlightMode,
@@ -13,11 +14,8 @@ from sitl.inputs import (
     PilotInput,
     SetMode,
     SetParam,
-    StartMission,
-    Takeoff,
     UploadMission,
 )
-from sitl import load_params
 from sitl.params import default_params_path
 from sitl.scenario import Scenario
 
@@ -44,14 +42,24 @@ def test_stabilize_mid_stick_hovers(params, empty, airframe):
     sc.vehicle.start_hover(10.0, FlightMode.STABILIZE)
     sc.at(0.0, MID)
     tr = sc.run(10.0)
-    assert np.max(np.abs(tr.altitude_m - 10.0)) < 0.5  # MOT_THST_HOVER at mid stick: thrust = weight
+    assert (
+        np.max(np.abs(tr.altitude_m - 10.0)) < 0.5
+    )  # MOT_THST_HOVER at mid stick: thrust = weight
 
 
-@pytest.mark.parametrize("heading_deg, stick, axis, sign", [
-    (0.0, PilotInput(roll=0.5, throttle=0.5), 1, +1),  # roll right: bank right, drift east
-    (0.0, PilotInput(pitch=-0.5, throttle=0.5), 0, +1),  # pitch forward: nose down, fly north
-    (90.0, PilotInput(pitch=-0.5, throttle=0.5), 1, +1),  # pitch forward at heading 90: fly east
-])
+@pytest.mark.parametrize(
+    "heading_deg, stick, axis, sign",
+    [
+        (0.0, PilotInput(roll=0.5, throttle=0.5), 1, +1),  # roll right: bank right, drift east
+        (0.0, PilotInput(pitch=-0.5, throttle=0.5), 0, +1),  # pitch forward: nose down, fly north
+        (
+            90.0,
+            PilotInput(pitch=-0.5, throttle=0.5),
+            1,
+            +1,
+        ),  # pitch forward at heading 90: fly east
+    ],
+)
 def test_stabilize_sticks_bank_and_fly_the_right_way(params, heading_deg, stick, axis, sign):
     sc = Scenario(params)
     sc.vehicle.start_hover(20.0, FlightMode.STABILIZE, yaw_rad=math.radians(heading_deg))
@@ -107,8 +115,14 @@ def test_loiter_holds_position_in_still_air(params):
 def test_loiter_holds_position_in_wind_with_gusts(params):
     sc = Scenario(params, seed=3)
     sc.vehicle.start_hover(10.0, FlightMode.LOITER)
-    sc.at(0.0, MID, SetParam("SIM_WIND_SPD", 10.0), SetParam("SIM_WIND_DIR", 270.0), SetParam("SIM_WIND_TURB", 3.0))
-    # moderate turbulence at 10 m: Dryden sigma_u = 0.1 W20 / 0.204^0.4 = 2.9 m/s with W20 = 15 m/s (30 kt)
+    sc.at(
+        0.0,
+        MID,
+        SetParam("SIM_WIND_SPD", 10.0),
+        SetParam("SIM_WIND_DIR", 270.0),
+        SetParam("SIM_WIND_TURB", 3.0),
+    )
+    # moderate turbulence at 10 m: Dryden sigma_u = 0.1 W20 / 0.204^0.4 = 2.9 m/s, W20 = 15 m/s
     tr = sc.run(30.0, sample_hz=10)
     err = np.hypot(tr.pos_ned_m[:, 0], tr.pos_ned_m[:, 1])
     assert np.max(err) < 3.0
@@ -134,4 +148,6 @@ def test_four_waypoint_mission_flown_in_order_then_landed(params):
     assert tr.landed[-1] and not tr.armed[-1]
     assert tr.touchdowns_m_s and max(tr.touchdowns_m_s) < 1.0
     end = tr.pos_ned_m[-1]
-    assert math.hypot(end[0], end[1]) < 2.5  # NAV_LAND at 0, 0: where the last waypoint was reached (2 m radius)
+    assert (
+        math.hypot(end[0], end[1]) < 2.5
+    )  # NAV_LAND at 0, 0: where the last waypoint was reached (2 m radius)
