@@ -36,6 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="TOML file of MAVLink parameters: loaded at start if it exists, written on exit with the changes")
     p.add_argument("--mav-type", choices=("dodecarotor", "hexarotor"), default="dodecarotor",
                    help="HEARTBEAT type: dodecarotor (true) or hexarotor (QGroundControl's ArduCopter plugin)")
+    p.add_argument("--peer-timeout", type=float, default=10.0, metavar="S",
+                   help="drop a peer (not an --out address) after S wall seconds of silence (default 10)")
     p.add_argument("--log", metavar="PATH", help="write the MCAP log to PATH")
     p.add_argument("--log-dir", default="logs", metavar="DIR", help="directory for automatically named logs (default logs)")
     p.add_argument("--no-log", action="store_true", help="write no log")
@@ -123,6 +125,8 @@ def run(args: argparse.Namespace) -> int:
     listen = parse_hostport(args.listen, "--listen", False)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise SitlError(f"--duration {args.duration!r}: expected a positive number of seconds")
+    if not (math.isfinite(args.peer_timeout) and args.peer_timeout > 0):
+        raise SitlError(f"--peer-timeout {args.peer_timeout!r}: expected a positive number of seconds")
     if not 1 <= args.sysid <= 255:
         raise SitlError(f"--sysid {args.sysid}: expected 1..255")
     if args.log_rate is not None and not (math.isfinite(args.log_rate) and args.log_rate > 0):
@@ -134,7 +138,8 @@ def run(args: argparse.Namespace) -> int:
     saved = load_saved_params(saved_path) if saved_path is not None and saved_path.exists() else {}
     try:
         runner = Runner(params, listen=listen, outs=outs, sysid=args.sysid, mav_type=args.mav_type, seed=args.seed,
-                        speed=speed, hooks=_build_hooks(args, params.vehicle.name), argv=sys.argv)
+                        speed=speed, hooks=_build_hooks(args, params.vehicle.name), argv=sys.argv,
+                        peer_timeout_s=args.peer_timeout)
     except OSError as exc:
         raise SitlError(f"--listen {args.listen}: {exc.strerror or exc}") from None
     bridge = runner.bridge
