@@ -66,7 +66,8 @@ class Model:
     rz: tuple[float, ...]
     spin: tuple[float, ...]
     rotors: tuple[tuple[int, float, float, float, float], ...]  # (index, x, y, z, spin)
-    arms: tuple[tuple[int, int, float, float, float], ...]  # (upper index, lower index, x, y, x^2+y^2)
+    arms: tuple[tuple[int, int, float, float], ...]  # (upper index, lower index, x, y)
+    hub_radius_sq: float  # x^2 + y^2 of every hub (m^2): all arms are one length
     z_upper: float  # every upper rotor's hub z (m, FRD)
     z_lower: float
     k_t: float
@@ -102,9 +103,8 @@ class Model:
             rz=lay.z_m,
             spin=tuple(float(s) for s in lay.spin),
             rotors=tuple((i, lay.x_m[i], lay.y_m[i], lay.z_m[i], float(lay.spin[i])) for i in range(N_ROTORS)),
-            arms=tuple(
-                (j, j + N_ARMS, lay.x_m[j], lay.y_m[j], lay.x_m[j] ** 2 + lay.y_m[j] ** 2) for j in range(N_ARMS)
-            ),
+            arms=tuple((j, j + N_ARMS, lay.x_m[j], lay.y_m[j]) for j in range(N_ARMS)),
+            hub_radius_sq=p.geometry.arm_length_m**2,
             z_upper=lay.z_m[0],
             z_lower=lay.z_m[N_ARMS],
             k_t=p.rotor.thrust_coeff_n_per_rad_s2,
@@ -166,15 +166,18 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     w_rot = x[13:25]
 
     # Rotation R = R_body_to_ned(q); columns are body axes in NED.
-    r00 = 1 - 2 * (qy * qy + qz * qz)
-    r01 = 2 * (qx * qy - qw * qz)
-    r02 = 2 * (qx * qz + qw * qy)
-    r10 = 2 * (qx * qy + qw * qz)
-    r11 = 1 - 2 * (qx * qx + qz * qz)
-    r12 = 2 * (qy * qz - qw * qx)
-    r20 = 2 * (qx * qz - qw * qy)
-    r21 = 2 * (qy * qz + qw * qx)
-    r22 = 1 - 2 * (qx * qx + qy * qy)
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    wx, wy, wz = qw * qx, qw * qy, qw * qz
+    r00 = 1 - 2 * (yy + zz)
+    r01 = 2 * (xy - wz)
+    r02 = 2 * (xz + wy)
+    r10 = 2 * (xy + wz)
+    r11 = 1 - 2 * (xx + zz)
+    r12 = 2 * (yz - wx)
+    r20 = 2 * (xz - wy)
+    r21 = 2 * (yz + wx)
+    r22 = 1 - 2 * (xx + yy)
 
     wn, we, wd = u.wind_ned_m_s
     # Air-relative velocity in body axes: v - R^T wind.
@@ -200,12 +203,13 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     # One arm (a coaxial pair: upper rotor j, CW, spin +1; lower k = j+6, CCW, spin -1) at a
     # time: both hubs of an arm share x, y and so the axial inflow. The H (in-plane) drag
     # -k_h w_i (v_a + omega x r_i)_xy is linear in w_i, so its force and moment need only the
-    # sums of w_i, x_i w_i, y_i w_i per rotor level (all uppers share one z, all lowers another)
-    # and of (x_i^2 + y_i^2) w_i; they are taken here and resolved after the loop.
+    # sums of w_i, x_i w_i, y_i w_i per rotor level (all uppers share one z, all lowers another,
+    # and every hub is one arm length from the z axis); they are taken here and resolved after
+    # the loop.
     fz = mx = my = mz = 0.0
     power_w = 0.0
-    su = sl = sxu = sxl = syu = syl = srr = 0.0
-    for j, k, xj, yj, rrj in m.arms:
+    su = sl = sxu = sxl = syu = syl = 0.0
+    for j, k, xj, yj in m.arms:
         wu = w_rot[j]
         wl = w_rot[k]
         hw = aw + p * yj - q * xj  # hub axial air speed, V_in = -hw (climbing: air from above)
@@ -259,7 +263,6 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
         sxl += xj * wl
         syu += yj * wu
         syl += yj * wl
-        srr += rrj * (wu + wl)
         if keep:
             thrusts[j], thrusts[k] = tu, tl
             torques[j], torques[k] = qu, ql
@@ -272,6 +275,7 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     s_w = su + sl
     s_wx = sxu + sxl
     s_wy = syu + syl
+    s_wrr = m.hub_radius_sq * s_w  # sum of (x_i^2 + y_i^2) w_i
     s_wz = zu * su + zl * sl
     s_wzz = zu * zu * su + zl * zl * sl
     s_wxz = zu * sxu + zl * sxl
@@ -281,7 +285,7 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     fy = -k_h * (av * s_w + r * s_wx - p * s_wz)
     mx += k_h * (av * s_wz + r * s_wxz - p * s_wzz)
     my -= k_h * (au * s_wz + q * s_wzz - r * s_wyz)
-    mz -= k_h * (av * s_wx - au * s_wy + r * srr - p * s_wxz - q * s_wyz)
+    mz -= k_h * (av * s_wx - au * s_wy + r * s_wrr - p * s_wxz - q * s_wyz)
 
     # Body drag, quadratic per body axis.
     c0, c1, c2 = m.half_rho_cda

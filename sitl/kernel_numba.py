@@ -53,8 +53,9 @@ C_IINV = 14  # its inverse, 9 values
 C_DIAG = 23  # 1.0 if the inertia is diagonal
 C_KT, C_KD, C_ETA_T, C_ETA_Q, C_WAKE, C_KH, C_KZ = 24, 25, 26, 27, 28, 29, 30
 C_MK, C_MR, C_MB, C_JR, C_ILIM, C_ZU, C_ZL = 31, 32, 33, 34, 35, 36, 37
-C_ARMS = 38  # per arm: x, y, x^2 + y^2 (3 * N_ARMS values)
-C_KP = C_ARMS + 3 * N_ARMS  # ESC gains: Kp, Ki, Kd/dt, and dt
+C_R2 = 38  # x^2 + y^2 of every hub
+C_ARMS = 39  # per arm: x, y (2 * N_ARMS values)
+C_KP = C_ARMS + 2 * N_ARMS  # ESC gains: Kp, Ki, Kd/dt, and dt
 C_KI = C_KP + 1
 C_KD_DT = C_KP + 2
 C_DT = C_KP + 3
@@ -89,10 +90,11 @@ def model_const(m: Model) -> np.ndarray:
     c[C_KH], c[C_KZ] = m.k_h, m.k_z
     c[C_MK], c[C_MR], c[C_MB], c[C_JR], c[C_ILIM] = m.motor_k, m.motor_r, m.motor_b, m.rotor_j, m.current_limit_a
     c[C_ZU], c[C_ZL] = m.z_upper, m.z_lower
-    for j, k, xj, yj, rrj in m.arms:
+    c[C_R2] = m.hub_radius_sq
+    for j, k, xj, yj in m.arms:
         if k != j + N_ARMS:
             raise ValueError(f"arm {j + 1}: lower rotor index {k}, expected {j + N_ARMS}")
-        c[C_ARMS + 3 * j : C_ARMS + 3 * j + 3] = (xj, yj, rrj)
+        c[C_ARMS + 2 * j : C_ARMS + 2 * j + 2] = (xj, yj)
     return c
 
 
@@ -124,15 +126,18 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
     qw, qx, qy, qz = w[xo + 6], w[xo + 7], w[xo + 8], w[xo + 9]
     p, q, r = w[xo + 10], w[xo + 11], w[xo + 12]
 
-    r00 = 1 - 2 * (qy * qy + qz * qz)
-    r01 = 2 * (qx * qy - qw * qz)
-    r02 = 2 * (qx * qz + qw * qy)
-    r10 = 2 * (qx * qy + qw * qz)
-    r11 = 1 - 2 * (qx * qx + qz * qz)
-    r12 = 2 * (qy * qz - qw * qx)
-    r20 = 2 * (qx * qz - qw * qy)
-    r21 = 2 * (qy * qz + qw * qx)
-    r22 = 1 - 2 * (qx * qx + qy * qy)
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    wx, wy, wz = qw * qx, qw * qy, qw * qz
+    r00 = 1 - 2 * (yy + zz)
+    r01 = 2 * (xy - wz)
+    r02 = 2 * (xz + wy)
+    r10 = 2 * (xy + wz)
+    r11 = 1 - 2 * (xx + zz)
+    r12 = 2 * (yz - wx)
+    r20 = 2 * (xz - wy)
+    r21 = 2 * (yz + wx)
+    r22 = 1 - 2 * (xx + yy)
 
     wn, we, wd = w[W_WIND], w[W_WIND + 1], w[W_WIND + 2]
     if wn != 0.0 or we != 0.0 or wd != 0.0:
@@ -152,10 +157,10 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
     my = 0.0
     mz = 0.0
     power_w = 0.0
-    su = sl = sxu = sxl = syu = syl = srr = 0.0
+    su = sl = sxu = sxl = syu = syl = 0.0
     for j in range(N_ARMS):
         k = j + N_ARMS
-        xj, yj, rrj = c[C_ARMS + 3 * j], c[C_ARMS + 3 * j + 1], c[C_ARMS + 3 * j + 2]
+        xj, yj = c[C_ARMS + 2 * j], c[C_ARMS + 2 * j + 1]
         wu = w[xo + 13 + j]
         wl = w[xo + 13 + k]
         hw = aw + p * yj - q * xj
@@ -214,13 +219,13 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
         sxl += xj * wl
         syu += yj * wu
         syl += yj * wl
-        srr += rrj * (wu + wl)
     h_r = jr * (su - sl)
 
     zu, zl = c[C_ZU], c[C_ZL]
     s_w = su + sl
     s_wx = sxu + sxl
     s_wy = syu + syl
+    s_wrr = c[C_R2] * s_w
     s_wz = zu * su + zl * sl
     s_wzz = zu * zu * su + zl * zl * sl
     s_wxz = zu * sxu + zl * sxl
@@ -230,7 +235,7 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
     fy = -k_h * (av * s_w + r * s_wx - p * s_wz)
     mx += k_h * (av * s_wz + r * s_wxz - p * s_wzz)
     my -= k_h * (au * s_wz + q * s_wzz - r * s_wyz)
-    mz -= k_h * (av * s_wx - au * s_wy + r * srr - p * s_wxz - q * s_wyz)
+    mz -= k_h * (av * s_wx - au * s_wy + r * s_wrr - p * s_wxz - q * s_wyz)
 
     fx -= c[C_CDA] * abs(au) * au
     fy -= c[C_CDA + 1] * abs(av) * av
