@@ -4,6 +4,7 @@ paced at the recorded timing divided by --speed; signed frames arrive unsigned o
 from __future__ import annotations
 
 import hashlib
+import os
 import subprocess
 import sys
 import time
@@ -86,6 +87,7 @@ def run_replay(path: Path, speed: str, *extra: str):
     import socket
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # a burst must not overflow it
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.2)
     port = sock.getsockname()[1]
@@ -150,3 +152,33 @@ def test_a_log_without_outgoing_mavlink_is_a_clear_error(tmp_path, params):
     proc = subprocess.run([sys.executable, "-m", "sitl.cli", "replay", str(tmp_path / "quiet.mcap"), "--out",
                            "udp:127.0.0.1:9"], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "nothing to replay" in proc.stderr
+
+
+@pytest.mark.integration
+def test_a_real_runs_telemetry_replays_frame_for_frame(tmp_path):
+    """`dodeca-sitl run --log` for 2 simulated seconds, then its outgoing MAVLink replayed."""
+    import socket
+
+    from sitl.logread import read_log
+
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the run's --out: nobody reads it
+    sink.bind(("127.0.0.1", 0))
+    log = tmp_path / "run.mcap"
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "sitl.cli", "run", "--speed", "max", "--duration", "2", "--log", str(log),
+             "--listen", "127.0.0.1:0", "--out", f"udp:127.0.0.1:{sink.getsockname()[1]}"],
+            cwd=tmp_path, capture_output=True, text=True, timeout=120,
+            env=dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")))
+    finally:
+        sink.close()
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    run_log = read_log(log)
+    recorded = []
+    for topic in run_log.topics("/mavlink/out/"):
+        for m, rec in run_log.decoded(topic):
+            recorded.append((m.log_time_ns, m.sequence, rec["raw"]))
+    recorded.sort()
+    assert len(recorded) > 50 and {"/mavlink/out/HEARTBEAT", "/mavlink/out/ATTITUDE"} <= set(run_log.topics())
+    frames, _ = run_replay(log, "8")
+    assert [data for _, data in frames] == [raw for *_, raw in recorded]  # unsigned: byte for byte

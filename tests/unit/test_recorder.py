@@ -199,3 +199,38 @@ def test_default_log_path_is_utc_time_and_airframe(tmp_path):
     assert p.parent == tmp_path / "logs" and p.suffix == ".mcap"
     stamp, _, name = p.stem.partition("_")
     assert stamp.endswith("Z") and len(stamp) == len("20261213T145000.123Z") and name == "dodeca_pav_x"
+
+
+_FAILING_DISK = r"""
+import resource, signal, sys
+from sitl import load_params
+from sitl.recorder import McapRecorder
+from sitl.vehicle import Vehicle
+sys.path.insert(0, sys.argv[2])
+from test_recorder import fly
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a full disk: writes fail with EFBIG, no signal
+rec = McapRecorder(sys.argv[1], flush_interval_s=0.0)
+vehicle = Vehicle(load_params(), seed=1)
+rec.on_start(vehicle, [], 1)
+resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000))
+fly(vehicle, rec, 3000)
+rec.on_close()
+print("ticks", vehicle.tick, "alt", -vehicle.telemetry().plant.pos_ned_m[2])
+print("error", rec.error)
+"""
+
+
+def test_a_write_failure_in_flight_stops_the_log_not_the_vehicle(tmp_path):
+    import subprocess
+    import sys
+
+    here = Path(__file__).resolve().parent
+    proc = subprocess.run([sys.executable, "-c", _FAILING_DISK, str(tmp_path / "full.mcap"), str(here)],
+                          capture_output=True, text=True, timeout=120, cwd=here.parents[1])
+    assert proc.returncode == 0, proc.stderr
+    lines = dict(line.split(" ", 1) for line in proc.stdout.splitlines())
+    assert lines["ticks"].startswith("3000")  # the vehicle flew on: every tick stepped
+    assert "write failed" in lines["error"] and "recording stopped" in lines["error"]
+    assert "write failed" in proc.stderr  # reported once, through logging
+    log = read_log(tmp_path / "full.mcap")  # and what was written reads back
+    assert not log.complete and log.count("/vehicle/state") > 10
