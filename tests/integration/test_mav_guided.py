@@ -108,14 +108,25 @@ def test_position_targets_local_and_global_reached(sim):
     )
 
 
-def test_velocity_target_change_speed_and_attitude_refusals(sim):
+def test_velocity_target_times_out_change_speed_and_attitude_target(sim):
     takeoff(sim, 6.0)
     assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 3.0, -1).result == M.MAV_RESULT_ACCEPTED
     assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, math.nan, -1).result == M.MAV_RESULT_DENIED
     assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 2, 1.0, -1).result == M.MAV_RESULT_DENIED
-    # 2 m/s east in LOCAL_NED, velocity only: the vehicle moves east
+    # 2 m/s east in LOCAL_NED, velocity only: the vehicle moves east...
     local_target(sim, M.MAV_FRAME_LOCAL_NED, VEL_ONLY, vy=2.0)
     sim.recv("LOCAL_POSITION_NED", lambda m: m.vy > 1.5 and m.y > 1.0, timeout=30)
-    # SET_ATTITUDE_TARGET with the throttle marked ignored is refused (ArduCopter ignores it)
+    # ...and, with no new target, stops after GUID_TIMEOUT (3 s) as ArduCopter's velocity targets do
+    stopped = sim.recv("LOCAL_POSITION_NED", lambda m: abs(m.vy) < 0.1 and m.y > 3.0, timeout=60)
+    assert stopped.y < 12.0  # about 3 s at 2 m/s, then the braking distance
+
+    # SET_ATTITUDE_TARGET: 10 deg of roll at hover thrust (MOT_THST_HOVER) banks 10 deg
+    sim.send(sim.mav.mav.param_request_read_encode(1, 1, b"MOT_THST_HOVER", -1))
+    hover = sim.recv("PARAM_VALUE", lambda m: m.param_id == "MOT_THST_HOVER").param_value
+    half = math.radians(10.0) / 2
+    q = [math.cos(half), math.sin(half), 0.0, 0.0]
+    sim.send(sim.mav.mav.set_attitude_target_encode(0, 1, 1, 7, q, 0, 0, 0, hover))
+    sim.recv("ATTITUDE", lambda m: abs(m.roll - math.radians(10.0)) < math.radians(1.0), timeout=20)
+    # with the throttle marked ignored it is refused (ArduCopter ignores it)
     sim.send(sim.mav.mav.set_attitude_target_encode(0, 1, 1, 64 | 7, [1, 0, 0, 0], 0, 0, 0, 0.5))
     assert "thrust" in sim.recv("STATUSTEXT", lambda m: m.text.startswith("Attitude")).text

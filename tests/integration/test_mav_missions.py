@@ -157,3 +157,22 @@ def test_legacy_items_fence_rally_and_refusals(sim):
     assert len(download(sim)) == 1  # home only
     ack = sim.command(M.MAV_CMD_MISSION_START, 0, 0)
     assert ack.result == M.MAV_RESULT_FAILED
+
+
+def test_an_unanswered_request_is_repeated_and_the_upload_completes(sim):
+    lat, lon, alt = home_of(sim)
+    items = plan(lat, lon, alt)[:3]
+    sim.send(sim.mav.mav.mission_count_encode(1, 1, len(items), 0))
+    first = sim.recv("MISSION_REQUEST_INT", lambda m: m.seq == 0)
+    assert first.mission_type == 0
+    # not answered: the vehicle asks again (after 1 s of wall time), then the upload goes on
+    sim.recv("MISSION_REQUEST_INT", lambda m: m.seq == 0, timeout=10)
+    sim.send(sim.mav.mav.mission_item_int_encode(1, 1, *items[0], 0))
+    r = sim.recv("MISSION_REQUEST_INT", lambda m: m.seq == 1)
+    sim.send(sim.mav.mav.mission_item_int_encode(1, 1, *items[r.seq], 0))
+    # a late duplicate of item 1 is harmless: the vehicle asks for item 2 again
+    sim.send(sim.mav.mav.mission_item_int_encode(1, 1, *items[1], 0))
+    r = sim.recv("MISSION_REQUEST_INT", lambda m: m.seq == 2)
+    sim.send(sim.mav.mav.mission_item_int_encode(1, 1, *items[2], 0))
+    assert sim.recv("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
+    assert len(download(sim)) == 3
