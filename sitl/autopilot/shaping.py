@@ -66,13 +66,18 @@ class Reference1:
 
 
 class Reference2:
-    """A shaped horizontal setpoint (north, east): speed and acceleration limited as vectors."""
+    """A shaped horizontal setpoint (north, east): speed, acceleration and jerk limited as vectors.
 
-    __slots__ = ("n", "e", "vn", "ve", "an", "ae", "p", "accel", "speed")
+    The acceleration follows `kv` x the velocity shortfall (a first-order velocity response,
+    time constant 1/kv) within `accel`, and changes at most `jerk` per second, so that the lean
+    angle it becomes can be flown (ArduCopter limits the jerk the same way: PSC_JERK_XY).
+    """
 
-    def __init__(self, p: float, accel: float, speed: float) -> None:
+    __slots__ = ("n", "e", "vn", "ve", "an", "ae", "p", "accel", "speed", "jerk", "kv")
+
+    def __init__(self, p: float, accel: float, speed: float, jerk: float = 5.0, kv: float = 3.0) -> None:
         self.n = self.e = self.vn = self.ve = self.an = self.ae = 0.0
-        self.p, self.accel, self.speed = p, accel, speed
+        self.p, self.accel, self.speed, self.jerk, self.kv = p, accel, speed, jerk, kv
 
     def reset(self, n: float, e: float, vn: float = 0.0, ve: float = 0.0) -> None:
         self.n, self.e, self.vn, self.ve, self.an, self.ae = n, e, vn, ve, 0.0, 0.0
@@ -84,7 +89,8 @@ class Reference2:
         if tn is not None and te is not None:
             en, ee = tn - self.n, te - self.e
             dist = math.hypot(en, ee)
-            s = sqrt_controller(dist, self.p, self.accel, dt) if dist > 1e-9 else 0.0
+            # decelerate early enough for the jerk-limited acceleration to follow
+            s = sqrt_controller(dist, self.p, 0.5 * self.accel, dt) if dist > 1e-9 else 0.0
             vdn = vn_ff + (s * en / dist if dist > 1e-9 else 0.0)
             vde = ve_ff + (s * ee / dist if dist > 1e-9 else 0.0)
         else:
@@ -93,14 +99,21 @@ class Reference2:
         if sp > self.speed:
             vdn *= self.speed / sp
             vde *= self.speed / sp
-        dn, de = vdn - self.vn, vde - self.ve
-        dv = math.hypot(dn, de)
-        dv_max = self.accel * dt
-        if dv > dv_max:
-            dn *= dv_max / dv
-            de *= dv_max / dv
-        self.an, self.ae = dn / dt, de / dt
-        self.vn += dn
-        self.ve += de
+        kv = self.kv
+        adn, ade = kv * (vdn - self.vn), kv * (vde - self.ve)
+        a = math.hypot(adn, ade)
+        if a > self.accel:
+            adn *= self.accel / a
+            ade *= self.accel / a
+        jn, je = adn - self.an, ade - self.ae
+        j = math.hypot(jn, je)
+        jmax = self.jerk * dt
+        if j > jmax:
+            jn *= jmax / j
+            je *= jmax / j
+        self.an += jn
+        self.ae += je
+        self.vn += self.an * dt
+        self.ve += self.ae * dt
         self.n += self.vn * dt
         self.e += self.ve * dt

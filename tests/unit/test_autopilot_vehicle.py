@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from sitl.inputs import (
@@ -142,3 +143,21 @@ def test_takeoff_bad_altitude_refused(params, bad):
             Takeoff(bad)
         return
     assert v.handle(Takeoff(bad)).result is Result.FAILED
+
+
+def test_guided_velocity_target_is_flown_then_times_out(params):
+    from sitl.scenario import Scenario
+
+    sc = Scenario(params).hover(10.0)
+    sc.at(0.5, GuidedTarget(vel_ned_m_s=(0.0, 3.0, 0.0)))  # 3 m/s east, refreshed once
+    sc.at(2.5, GuidedTarget(vel_ned_m_s=(0.0, 3.0, 0.0)))
+    tr = sc.run(12.0, sample_hz=50)
+    ve = tr.vel_ned_m_s[:, 1]
+    assert ve[tr.at(5.0)] == pytest.approx(3.0, abs=0.15)
+    assert max(ve) < 3.3  # at most 10 % over
+    lean = np.degrees(np.abs(tr.euler_rad[:, :2])).max()
+    assert lean <= params.autopilot.angle_max
+    # GUID_TIMEOUT = 3 s after the last target: stops and holds
+    assert abs(ve[tr.at(6.0)]) < 3.0 and np.max(np.abs(ve[tr.window(9.0, 12.0)])) < 0.1
+    assert min(ve[tr.window(5.5, 12.0)]) > -0.3  # no big swing back
+    assert abs(tr.altitude_m[-1] - 10.0) < 0.1
