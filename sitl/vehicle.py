@@ -143,6 +143,7 @@ SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
 )
 
 _MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
+_PACKERS: dict[int, struct.Struct] = {}
 _EARTH_R = 6378137.0
 
 
@@ -1082,8 +1083,11 @@ class Vehicle:
         p = self._pilot
         vals += (p.roll, p.pitch, p.yaw, p.throttle) if p is not None else (math.nan,) * 4
         vals += self.mission.state()
-        h = hashlib.blake2b(digest_size=16)
-        h.update(struct.pack(f"<{len(vals)}d", *vals))
+        n = len(vals)
+        packer = _PACKERS.get(n)
+        if packer is None:
+            packer = _PACKERS[n] = struct.Struct(f"<{n}d")
+        h = hashlib.blake2b(packer.pack(*vals), digest_size=16)
         h.update(repr(sorted(self._pending.items())).encode())
         return h.digest()
 

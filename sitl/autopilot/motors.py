@@ -14,13 +14,14 @@ N = 12
 
 
 class MotorMonitor:
-    __slots__ = ("err_frac", "hold_s", "timer", "last_w", "failed", "primed")
+    __slots__ = ("err_frac", "hold_s", "timer", "last_w", "failed", "primed", "flags")
 
     def __init__(self, err_frac: float, hold_s: float) -> None:
         self.err_frac, self.hold_s = err_frac, hold_s
         self.timer = [0.0] * N
         self.last_w = [0.0] * N
         self.failed: set[int] = set()
+        self.flags = [0.0] * N  # 1.0 for a rotor found failed (for the state digest)
         self.primed = False
 
     def update(self, cmd: list[float], w: list[float], dt: float, active: bool) -> list[int]:
@@ -38,6 +39,7 @@ class MotorMonitor:
                     timer[i] += dt
                     if timer[i] >= hold:
                         self.failed.add(i)
+                        self.flags[i] = 1.0
                         new.append(i)
                 else:
                     timer[i] = 0.0
@@ -47,4 +49,4 @@ class MotorMonitor:
         return new
 
     def state(self) -> tuple[float, ...]:
-        return (*self.timer, *self.last_w, *(1.0 if i in self.failed else 0.0 for i in range(N)))
+        return (*self.timer, *self.last_w, *self.flags)

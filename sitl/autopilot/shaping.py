@@ -75,7 +75,9 @@ class Reference2:
 
     __slots__ = ("n", "e", "vn", "ve", "an", "ae", "p", "accel", "speed", "jerk", "kv")
 
-    def __init__(self, p: float, accel: float, speed: float, jerk: float = 5.0, kv: float = 3.0) -> None:
+    def __init__(
+        self, p: float, accel: float, speed: float, jerk: float = 5.0, kv: float = 3.0
+    ) -> None:
         self.n = self.e = self.vn = self.ve = self.an = self.ae = 0.0
         self.p, self.accel, self.speed, self.jerk, self.kv = p, accel, speed, jerk, kv
 
