@@ -29,6 +29,7 @@ from . import handlers
 from .geo import Home
 from .handlers import Peer
 from .parameters import ParamServer
+from . import commands, ftp, identity  # noqa: F401,E402  (they register the core handlers)
 from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream
 from .wire import make_encoder, make_parser, mavlink
 
@@ -70,9 +71,7 @@ class Bridge:
         peer_timeout_s: float = 10.0,
         epoch_us: int | None = None,
     ) -> None:
-        from . import commands, ftp, identity, parameters  # noqa: F401  (register core handlers)
-
-        self._pollers = [m.poll for m in _import_optional_protocols() if callable(getattr(m, "poll", None))]
+        self._pollers = [m.poll for m in PROTOCOL_MODULES if callable(getattr(m, "poll", None))]
         self.vehicle = vehicle
         self.sysid = sysid
         self.compid = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -400,3 +399,6 @@ def _import_optional_protocols() -> list[Any]:
         except Exception:  # a broken protocol module must not take the whole bridge down
             log.exception("mavlink_bridge.%s could not be imported: its protocol is not served", name)
     return mods
+
+
+PROTOCOL_MODULES: list[Any] = _import_optional_protocols()

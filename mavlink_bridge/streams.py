@@ -8,7 +8,9 @@ one client do not change what another receives. Intervals run in sim time, in wh
 Field limits (MAVLink spec): a 24S pack (79-100.8 V) does not fit the uint16 millivolt fields, so
 SYS_STATUS.voltage_battery says "not sent" (UINT16_MAX) and BATTERY_STATUS carries cell 0 = 65534
 and cell 1 = the rest; a current that does not fit the int16 centiampere fields is sent as -1
-("not measured"): the 12-motor pack draws several hundred amperes.
+("not measured"): the 12-motor pack draws several hundred amperes. SYS_STATUS errors_comm counts
+bad frames and refused inputs, errors_count1 internal handler errors (a bug: expected 0),
+errors_count2 messages that could not be encoded.
 """
 
 from __future__ import annotations
@@ -154,7 +156,8 @@ def _sys_status(b: Bridge, t: VehicleTelemetry) -> Any:
     return b.mav.sys_status_encode(
         _SENSORS | _PREARM, _SENSORS | _PREARM, health, 0,
         fits_or(t.plant.battery_v * 1000.0, 0, UINT16_MAX - 1, UINT16_MAX), _current_ca(t.plant.battery_a),
-        clamp_int(t.battery_remaining_pct, 0, 100, -1), 0, min(b.errors_comm, UINT16_MAX), 0, 0, 0, 0,
+        clamp_int(t.battery_remaining_pct, 0, 100, -1), 0, min(b.errors_comm, UINT16_MAX),
+        min(b.handler_errors, UINT16_MAX), min(b.encode_errors, UINT16_MAX), 0, 0,
     )
 
 
