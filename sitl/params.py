@@ -213,7 +213,8 @@ class AutopilotParams:
     land_speed_high: float = _num(0.1, 10.0)  # m/s, descent above land_alt_low
     land_alt_low: float = _num(0.0, 1000.0)  # m
     rtl_alt: float = _num(0.0, 1000.0)  # m above home
-    disarm_delay: float = _num(0.0, 127.0)  # s on the ground before the automatic disarm
+    disarm_delay: float = _num(0.0, 127.0)  # s after touchdown before the automatic disarm
+    disarm_idle: float = _num(0.0, 127.0)  # s armed on the ground without taking off, then disarm
     mot_thst_hover: float = _num(0.05, 0.95)  # collective thrust for hover, fraction of the maximum
     mot_spin_arm: float = _num(0.0, 0.5)  # fraction of maximum speed when armed, idle
     mot_spin_min: float = _num(0.0, 0.5)  # fraction of maximum speed, least in flight

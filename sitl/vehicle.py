@@ -177,6 +177,7 @@ class Vehicle:
         # flight state
         self._takeoff = False  # a takeoff is under way (GUIDED / AUTO)
         self._landed_us: int | None = self.time_us  # since when on the ground
+        self._touched_down = False  # on the ground after a flight (not just armed there)
         self._guided_vel_until_us = 0
         self._guided_att_until_us = 0
         self._guided_vel = (0.0, 0.0, 0.0)
@@ -346,6 +347,7 @@ class Vehicle:
                 return CommandResult(Result.DENIED, why)
         self.armed = True
         self._landed_us = self.time_us if self.plant.landed else None
+        self._touched_down = False
         self.cascade.reset_to(self.truth)
         self._takeoff = False
         self._event("armed", "Arming motors")
@@ -605,6 +607,7 @@ class Vehicle:
             for e in self.plant.drain_events():
                 if e.kind == "touchdown":
                     self._landed_us = e.time_us
+                    self._touched_down = True
                     self._event("touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value)
                 elif e.kind == "hard_landing":
                     self._event(
@@ -645,7 +648,8 @@ class Vehicle:
         if landed and not self._wants_to_fly():
             c.reset_to(t)
             self._cmd = c.idle(self.ap.mot_spin_arm)
-            if self._landed_us is not None and now - self._landed_us >= self.ap.disarm_delay * 1e6:
+            delay = self.ap.disarm_delay if self._touched_down else self.ap.disarm_idle
+            if self._landed_us is not None and now - self._landed_us >= delay * 1e6:
                 self._disarm("Disarming: landed")
                 if self.mode is FlightMode.AUTO:
                     self.mission.finished = True
@@ -1068,6 +1072,7 @@ class Vehicle:
             float(self._rtl_phase),
             float(self._land_phase),
             float(self._landed_us if self._landed_us is not None else -1),
+            float(self._touched_down),
             float(self._pilot_stopped_us if self._pilot_stopped_us is not None else -1),
             float(self._pilot_last_us),
             float(self._guided_vel_until_us),

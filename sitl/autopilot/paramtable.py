@@ -24,6 +24,7 @@ UNITS: dict[str, str] = {
     "rc_override_time": "s",
     "fs_gcs_timeout": "s",
     "disarm_delay": "s",
+    "disarm_idle": "s",
     "guid_timeout": "s",
     "mot_fail_time": "s",
     "batt_low_mah": "mAh",

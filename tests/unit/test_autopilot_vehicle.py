@@ -161,3 +161,11 @@ def test_guided_velocity_target_is_flown_then_times_out(params):
     assert abs(ve[tr.at(6.0)]) < 3.0 and np.max(np.abs(ve[tr.window(9.0, 12.0)])) < 0.1
     assert min(ve[tr.window(5.5, 12.0)]) > -0.3  # no big swing back
     assert abs(tr.altitude_m[-1] - 10.0) < 0.1
+
+
+def test_armed_idle_on_the_ground_disarms_after_disarm_idle(params):
+    v = Vehicle(params)
+    v.handle(SetMode(FlightMode.GUIDED))
+    assert v.handle(Arm()).ok
+    took = run_until(v, lambda v: not v.armed, 12.0)
+    assert 9.9 < took < 10.1  # DISARM_IDLE, not the 3 s after a touchdown
