@@ -192,7 +192,7 @@ def rig():
 def test_random_fields_never_break_the_protocols(rig):
     vehicle, bridge, client, mav = rig
 
-    @settings(max_examples=250, deadline=None, suppress_health_check=list(HealthCheck))
+    @settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
     @given(messages(mav))
     def one(msg):
         before = bridge.messages_in

@@ -92,42 +92,7 @@ def all_ok(h) -> bool:
     )
 
 
-def test_mavsdk_health_arm_takeoff_goto_land(mavsdk_sim):
-    sim, grpc_port = mavsdk_sim
-
-    async def fly():
-        drone = await connected(grpc_port)
-        await first(drone.telemetry.health(), all_ok, 30)
-        start = await first(drone.telemetry.position(), lambda p: True, 10)
-        await drone.action.set_takeoff_altitude(5.0)
-        await drone.action.arm()
-        await drone.action.takeoff()
-        await first(drone.telemetry.position(), lambda p: p.relative_altitude_m > 4.5, 60)
-        lat = start.latitude_deg + 12.0 / M_PER_DEG_LAT
-        await drone.action.goto_location(
-            lat, start.longitude_deg, start.absolute_altitude_m + 6.0, 0.0
-        )
-        there = await first(
-            drone.telemetry.position(),
-            lambda p: (
-                abs(p.latitude_deg - lat) * M_PER_DEG_LAT < 0.7
-                and abs(p.relative_altitude_m - 6.0) < 0.5
-            ),
-            60,
-        )
-        assert (
-            abs(there.longitude_deg - start.longitude_deg)
-            * M_PER_DEG_LAT
-            * math.cos(math.radians(lat))
-            < 0.7
-        )
-        await drone.action.land()
-        await first(drone.telemetry.landed_state(), lambda s: s == LandedState.ON_GROUND, 90)
-
-    asyncio.run(fly())
-
-
-def test_mavsdk_mission_raw_with_home_item_flown_to_the_end(mavsdk_sim):
+def test_mavsdk_health_arm_takeoff_goto_land_then_mission_raw_flown_to_the_end(mavsdk_sim):
     sim, grpc_port = mavsdk_sim
 
     async def fly():
@@ -143,7 +108,33 @@ def test_mavsdk_mission_raw_with_home_item_flown_to_the_end(mavsdk_sim):
             MissionItem(3, 6, 21, 0, 1, 0, 0, 0, 0, 0, 0, 0.0, 0),
         ]
         await drone.mission_raw.upload_mission(items)
+
+        # action: arm, takeoff, goto_location (DO_REPOSITION as COMMAND_INT), land
         await drone.action.set_takeoff_altitude(5.0)
+        await drone.action.arm()
+        await drone.action.takeoff()
+        await first(drone.telemetry.position(), lambda p: p.relative_altitude_m > 4.5, 60)
+        lat = home.latitude_deg + 12.0 / M_PER_DEG_LAT
+        await drone.action.goto_location(
+            lat, home.longitude_deg, home.absolute_altitude_m + 6.0, 0.0
+        )
+        there = await first(
+            drone.telemetry.position(),
+            lambda p: (
+                abs(p.latitude_deg - lat) * M_PER_DEG_LAT < 0.7
+                and abs(p.relative_altitude_m - 6.0) < 0.5
+            ),
+            60,
+        )
+        east_m = (
+            (there.longitude_deg - home.longitude_deg) * M_PER_DEG_LAT * math.cos(math.radians(lat))
+        )
+        assert abs(east_m) < 0.7
+        await drone.action.land()
+        await first(drone.telemetry.landed_state(), lambda s: s == LandedState.ON_GROUND, 90)
+        await first(drone.telemetry.armed(), lambda a: not a, 60)  # disarms itself after landing
+
+        # mission_raw: arm and take off (start_mission only switches to AUTO), fly it to the end
         await drone.action.arm()
         await drone.action.takeoff()
         await first(drone.telemetry.position(), lambda p: p.relative_altitude_m > 4.5, 60)
@@ -151,9 +142,8 @@ def test_mavsdk_mission_raw_with_home_item_flown_to_the_end(mavsdk_sim):
         last = await first(drone.mission_raw.mission_progress(), lambda p: p.current == 3, 60)
         assert last.total == 4  # MAVSDK counts the items it uploaded, home included
         landed = await first(drone.telemetry.position(), lambda p: p.relative_altitude_m < 0.3, 90)
-        assert (landed.latitude_deg - home.latitude_deg) * M_PER_DEG_LAT == pytest.approx(
-            10.0, abs=1.0
-        )
+        north_m = (landed.latitude_deg - home.latitude_deg) * M_PER_DEG_LAT
+        assert north_m == pytest.approx(10.0, abs=1.0)  # NAV_LAND where the waypoint was
         await first(drone.telemetry.armed(), lambda a: not a, 60)
 
     asyncio.run(fly())
