@@ -68,7 +68,7 @@ from .guided import (
     polled_by_bridge,
     telemetry,
 )
-from .handlers import CommandArgs, Context, Peer, on_command, on_message
+from .handlers import COMMAND_HANDLERS, CommandArgs, Context, Peer, on_command, on_message
 
 
 class MissionType(enum.IntEnum):
@@ -598,6 +598,35 @@ def _mission_set_current(ctx: Context, msg: Any, peer: Peer) -> None:
         else:
             ctx.refuse(result.reason or "Mission set current refused", peer)
     ctx.send(mission_current_message(ctx), peer)
+
+
+def _do_set_mission_current(ctx: Context, cmd: CommandArgs, peer: Peer) -> CommandResult:
+    """MAV_CMD_DO_SET_MISSION_CURRENT (the command form of MISSION_SET_CURRENT): param1 seq
+    (-1: the current one, 0: the first), param2 1 = reset the mission's progress."""
+    seq, reset = cmd.params[0], cmd.params[1]
+    st = _state(ctx)
+    n = len(st.items)
+    if not (
+        math.isfinite(seq) and seq == int(seq) and math.isfinite(reset) and reset in (0.0, 1.0)
+    ):
+        return CommandResult(Result.DENIED, "Mission current: bad parameters")
+    if n == 0:
+        return CommandResult(Result.FAILED, "Mission current: no mission")
+    if seq == -1:
+        seq = max(1, int(telemetry(ctx).mission_current))
+    if not 0 <= seq <= n:
+        return CommandResult(Result.DENIED, f"Mission current: no item {seq:g}")
+    result = ctx.apply(SetMissionCurrent(max(1, int(seq))))
+    if result.ok:
+        st.reached_last = False
+        if reset:
+            st.started = False
+        st.next_check_us = ctx.now_us() + 1  # MISSION_CURRENT from the next tick on
+    return result
+
+
+if mavlink.MAV_CMD_DO_SET_MISSION_CURRENT not in COMMAND_HANDLERS:  # the bridge may serve it itself
+    on_command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)(_do_set_mission_current)
 
 
 @on_command(mavlink.MAV_CMD_MISSION_START)

@@ -132,6 +132,17 @@ def test_legacy_items_fence_rally_and_refusals(sim):
     assert [m.command for m in back[1:]] == [it[2] for it in items[1:]]
     assert abs(back[3].x - items[3][9]) <= 19  # float32 degrees: half an ulp, 0.2 m at 35 deg
 
+    # the current item: MISSION_SET_CURRENT and its command form, each answered by MISSION_CURRENT
+    sim.send(sim.mav.mav.mission_set_current_encode(1, 1, 2))
+    got = sim.recv("MISSION_CURRENT", lambda m: m.seq == 2 and m.mission_state != 0)
+    assert (got.total, got.mission_state) == (4, M.MISSION_STATE_NOT_STARTED)
+    assert sim.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 3, 0).result == M.MAV_RESULT_ACCEPTED
+    sim.recv(
+        "MISSION_CURRENT", lambda m: m.seq == 3 and m.mission_state == M.MISSION_STATE_NOT_STARTED
+    )
+    assert sim.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 9, 0).result == M.MAV_RESULT_DENIED
+    assert sim.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, math.nan, 0).result == M.MAV_RESULT_DENIED
+
     for mtype in (M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY):
         sim.send(sim.mav.mav.mission_count_encode(1, 1, 3, mtype))
         a = sim.recv("MISSION_ACK", lambda m, t=mtype: m.mission_type == t)
