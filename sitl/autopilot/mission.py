@@ -1,4 +1,4 @@
-"""The mission executor: items 1..N (sitl.inputs.MissionItem, local NED about home), one at a time.
+"""The mission executor: items 1..N (sitl.inputs.MissionItem, local NED), one at a time.
 
 NAV_TAKEOFF climbs to the item's altitude (above home) over the current position; NAV_WAYPOINT
 flies to the point, is reached within its acceptance radius (param2, else WPNAV_RADIUS) and then
@@ -52,10 +52,10 @@ class MissionExecutor:
         self._phase = 0
         cmd = it.command
         if cmd is MissionCommand.NAV_TAKEOFF:
-            alt = -d - hd
+            alt = -d  # up, local frame (the bridge converts the item's altitude above home)
             self._target = (t.n, t.e, alt)
             if v.plant.landed:
-                v._start_takeoff(-d)
+                v._start_takeoff(alt + hd)  # _start_takeoff takes metres above home
             else:
                 v.goto(t.n, t.e, max(alt, -t.d), face=False)
         elif cmd in (
