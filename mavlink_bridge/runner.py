@@ -1,8 +1,8 @@
 """The lockstep runner: one loop on the integer clock, the vehicle and its MAVLink bridge.
 
-Each pass of the loop is one physics tick (1 kHz by default). At every autopilot tick (250 Hz by
-default) the loop reads the socket without blocking and applies what arrived; then it steps the
-vehicle, tells the run hooks, and publishes the streams that are due. Pacing is separate from
+The loop runs on physics ticks (1 kHz by default). At every autopilot tick (250 Hz by default) it
+reads the socket without blocking and applies what arrived; then, tick by tick up to the next
+autopilot tick, it publishes the streams due at that tick, steps the vehicle and tells the run hooks. Pacing is separate from
 stepping: with a speed factor the loop waits (on the socket, so that a command is handled at
 once) until wall time catches up with sim time; with `speed=None` it runs flat out. Pacing never
 changes what happens at a tick, only when.
@@ -36,6 +36,7 @@ log = logging.getLogger(__name__)
 DEFAULT_LISTEN = ("127.0.0.1", 14555)  # documented: clients may send here first
 DEFAULT_OUTS = (("127.0.0.1", 14550), ("127.0.0.1", 14540))  # ground stations, APIs (MAVSDK)
 _PEER_CHECK_S = 1.0
+_MAX_LAG_S = 1.0  # paced and this far behind wall time: resume pacing from now instead of sprinting
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,29 +120,30 @@ class Runner:
                     b.wait_readable(min(wait, 0.05))
                     b.poll()
                     wait = pacer.wait_s(v.time_us)
-                if wait < -0.25:  # fell behind (a loaded machine): carry on from here, no sprint
+                if wait < -_MAX_LAG_S:  # far behind (a stalled machine): carry on from here, no long sprint
                     pacer.restart(v.time_us)
             b.poll()
             now = time.perf_counter()
             if now >= next_peer_check:
                 next_peer_check = now + _PEER_CHECK_S
                 b.drop_silent_peers()
-            # the physics ticks up to the next autopilot tick
+            # the physics ticks up to the next autopilot tick; what is due at a tick is sent before
+            # stepping from it, so that a paced run sends it when wall time has reached that tick
             n = poll_ticks if end is None else min(poll_ticks, end - tick)
             if on_tick:
                 for _ in range(n):
+                    if tick >= b.next_due_min:
+                        b.publish()
                     step()
                     for f in on_tick:
                         f(v)
                     tick += 1
-                    if tick >= b.next_due_min:
-                        b.publish()
             else:
                 for _ in range(n):
-                    step()
-                    tick += 1
                     if tick >= b.next_due_min:
                         b.publish()
+                    step()
+                    tick += 1
         wall = time.perf_counter() - wall0
         ticks = v.tick - tick0
         sim_s = ticks / rates.physics_hz

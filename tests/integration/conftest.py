@@ -14,6 +14,8 @@ plus the extra arguments; it waits (bounded) for the start-up line and reads the
 port from it. `sim.mav` is a pymavlink connection bound to the --out port (udpin), so it hears
 telemetry from the first tick and its replies go to the simulator's listening socket.
 `start_sim(..., clients=2)` makes two clients, each an --out address. `sim.extra_clients[i]`.
+`start_module_sim` starts one shared by a module's tests; `shared.with_new_client()` gives each
+test its own client (a peer heard from, with a clean backlog), closed with `.close()`.
 Teardown: SIGTERM by PID, then SIGKILL after 10 s; `sim.stop()` does it early and returns the
 exit code and output. Every wait has a deadline; nothing sleeps for a fixed time.
 """
@@ -152,6 +154,20 @@ class Sim:
         self.send(conn.mav.command_int_encode(1, 1, frame, command, 0, 0, *params, x, y, z), conn)
         return self.recv("COMMAND_ACK", lambda m: m.command == command, timeout, conn)
 
+    def with_new_client(self) -> Sim:
+        """The same simulator seen through a new client that is not an --out address: it sends a GCS
+        HEARTBEAT first and becomes a peer with its own stream schedule and an empty backlog. Its
+        `close()` closes only that client. For module-scoped simulators shared by several tests."""
+        view = Sim.__new__(Sim)
+        view.__dict__.update(self.__dict__)
+        view.mav = make_client()
+        view.extra_clients = []
+        view._shared_view = True
+        view.send(view.mav.mav.heartbeat_encode(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
+                                                0, 0, 0))
+        view.recv("HEARTBEAT", timeout=30)
+        return view
+
     # --- stopping ------------------------------------------------------------------------
 
     def stop(self, sig: int = signal.SIGTERM, timeout: float = 20.0) -> tuple[int, str]:
@@ -184,6 +200,9 @@ class Sim:
                 pass
 
     def close(self) -> None:
+        if self.__dict__.get("_shared_view"):
+            self.mav.close()
+            return
         try:
             self.stop(timeout=10)
         finally:
@@ -199,6 +218,21 @@ def start_sim(tmp_path: Path) -> Iterator[Callable[..., Sim]]:
 
     def start(*args: str, speed: str = "max", clients: int = 1) -> Sim:
         s = Sim(list(args), speed, clients, tmp_path)
+        sims.append(s)
+        return s
+
+    yield start
+    for s in sims:
+        s.close()
+
+
+@pytest.fixture(scope="module")
+def start_module_sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[..., Sim]]:
+    """Like start_sim, for a simulator shared by the tests of one module (stopped after the last)."""
+    sims: list[Sim] = []
+
+    def start(*args: str, speed: str = "max", clients: int = 1) -> Sim:
+        s = Sim(list(args), speed, clients, tmp_path_factory.mktemp("sim"))
         sims.append(s)
         return s
 

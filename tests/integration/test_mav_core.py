@@ -13,8 +13,22 @@ pytestmark = pytest.mark.integration
 M = mavutil.mavlink
 
 
-def test_heartbeat_identity(sim):
-    hb = sim.recv("HEARTBEAT", lambda m: m.get_srcSystem() == 1)
+@pytest.fixture(scope="module")
+def shared(start_module_sim):
+    """One simulator for the tests that change nothing another test looks at (speed 10: streams in sim time)."""
+    return start_module_sim("--peer-timeout", "300", speed="10")
+
+
+@pytest.fixture
+def csim(shared):
+    """The shared simulator through a fresh client of this test's own."""
+    view = shared.with_new_client()
+    yield view
+    view.close()
+
+
+def test_heartbeat_identity(csim):
+    hb = csim.recv("HEARTBEAT", lambda m: m.get_srcSystem() == 1)
     assert hb.get_srcComponent() == M.MAV_COMP_ID_AUTOPILOT1
     assert hb.type == M.MAV_TYPE_DODECAROTOR
     assert hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
@@ -23,8 +37,8 @@ def test_heartbeat_identity(sim):
     assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert hb.system_status in (M.MAV_STATE_STANDBY, M.MAV_STATE_BOOT)
     assert hb.mavlink_version == 3
-    assert hb.get_header().mlen == 9 and sim.mav.WIRE_PROTOCOL_VERSION == "2.0"
-    assert sim.mav.flightmode in ("STABILIZE", "GUIDED", "LOITER", "ALT_HOLD", "LAND")  # pymavlink decodes ACM modes
+    assert hb.get_header().mlen == 9 and csim.mav.WIRE_PROTOCOL_VERSION == "2.0"
+    assert csim.mav.flightmode in ("STABILIZE", "GUIDED", "LOITER", "ALT_HOLD", "LAND")  # pymavlink decodes ACM modes
 
 
 def test_mav_type_and_sysid_options(start_sim):
@@ -35,9 +49,9 @@ def test_mav_type_and_sysid_options(start_sim):
     assert ack.get_srcSystem() == 7
 
 
-def test_streams_at_their_rates_in_sim_time(start_sim):
+def test_streams_at_their_rates_in_sim_time(csim):
     """Each default stream within 10 % of its rate, counted against ATTITUDE's sim-time stamps."""
-    s = start_sim(speed="10")
+    s = csim
     rates = {"ATTITUDE": 25, "ATTITUDE_QUATERNION": 25, "LOCAL_POSITION_NED": 10, "GLOBAL_POSITION_INT": 10,
              "GPS_RAW_INT": 5, "VFR_HUD": 4, "SYS_STATUS": 2, "BATTERY_STATUS": 1, "HOME_POSITION": 1,
              "EXTENDED_SYS_STATE": 1, "SERVO_OUTPUT_RAW": 4, "RC_CHANNELS": 2, "ESC_TELEMETRY_1_TO_4": 2,
@@ -58,28 +72,29 @@ def test_streams_at_their_rates_in_sim_time(start_sim):
         assert abs(counts[name] - expected) <= 0.1 * expected, (name, counts[name], expected)
 
 
-def test_sys_status_and_battery_field_limits(sim):
-    st = sim.recv("SYS_STATUS")
+def test_sys_status_and_battery_field_limits(csim):
+    st = csim.recv("SYS_STATUS")
     sensors = M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | M.MAV_SYS_STATUS_SENSOR_3D_MAG
     sensors |= M.MAV_SYS_STATUS_SENSOR_GPS
     assert st.onboard_control_sensors_present & sensors == sensors
     assert st.onboard_control_sensors_health & sensors == sensors
     assert st.voltage_battery == 65535  # a 24S pack does not fit uint16 millivolts: "not sent"
-    bat = sim.recv("BATTERY_STATUS")
+    bat = csim.recv("BATTERY_STATUS")
     assert bat.voltages[0] == 65534
     assert 79_000 <= 65534 + bat.voltages[1] <= 100_800
     assert all(v == 65535 for v in bat.voltages[2:])
-    gps = sim.recv("GPS_RAW_INT")
+    gps = csim.recv("GPS_RAW_INT")
     assert gps.fix_type == M.GPS_FIX_TYPE_3D_FIX
-    home = sim.recv("HOME_POSITION")
-    glob = sim.recv("GLOBAL_POSITION_INT")
+    home = csim.recv("HOME_POSITION")
+    glob = csim.recv("GLOBAL_POSITION_INT")
     assert abs(glob.lat - home.latitude) < 20 and abs(glob.lon - home.longitude) < 20  # landed at home
     assert abs(glob.relative_alt) < 100
 
 
-def test_set_message_interval_is_per_peer(start_sim):
-    s = start_sim(speed="10", clients=2)
-    other = s.extra_clients[0]
+def test_set_message_interval_is_per_peer(csim, shared):
+    s = csim
+    other_view = shared.with_new_client()
+    other = other_view.mav
     ack = s.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 200_000)
     assert ack.result == M.MAV_RESULT_ACCEPTED
     ack = s.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE)
@@ -103,39 +118,40 @@ def test_set_message_interval_is_per_peer(start_sim):
     for p1, p2 in ((M.MAVLINK_MSG_ID_ATTITUDE, math.nan), (math.nan, 100_000), (M.MAVLINK_MSG_ID_ATTITUDE, 10),
                    (99_999, 100_000), (1e12, 100_000)):
         assert s.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, p1, p2).result == M.MAV_RESULT_DENIED, (p1, p2)
+    other_view.close()
 
 
-def test_request_data_stream_group(sim):
-    sim.send(sim.mav.mav.request_data_stream_encode(1, 1, M.MAV_DATA_STREAM_EXTRA1, 2, 1))
-    sim.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE)
-    assert sim.recv("MESSAGE_INTERVAL", lambda m: m.message_id == M.MAVLINK_MSG_ID_ATTITUDE).interval_us == 500_000
+def test_request_data_stream_group(csim):
+    csim.send(csim.mav.mav.request_data_stream_encode(1, 1, M.MAV_DATA_STREAM_EXTRA1, 2, 1))
+    csim.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE)
+    assert csim.recv("MESSAGE_INTERVAL", lambda m: m.message_id == M.MAVLINK_MSG_ID_ATTITUDE).interval_us == 500_000
 
 
-def _download(sim):
-    sim.send(sim.mav.mav.param_request_list_encode(1, 1))
-    first = sim.recv("PARAM_VALUE")
+def _download(csim):
+    csim.send(csim.mav.mav.param_request_list_encode(1, 1))
+    first = csim.recv("PARAM_VALUE")
     got = {first.param_index: first}
     while len(got) < first.param_count:
-        m = sim.recv("PARAM_VALUE", timeout=20)
+        m = csim.recv("PARAM_VALUE", timeout=20)
         assert m.param_count == first.param_count
         got[m.param_index] = m
     return got
 
 
-def test_full_parameter_download_and_read(sim):
-    got = _download(sim)
+def test_full_parameter_download_and_read(csim):
+    got = _download(csim)
     n = next(iter(got.values())).param_count
     assert sorted(got) == list(range(n))
     names = {m.param_id: m for m in got.values()}
     assert len(names) == n and all(len(name) <= 16 for name in names)
     assert names["SR_ATTITUDE"].param_value == 25.0
     # by name and by index
-    sim.send(sim.mav.mav.param_request_read_encode(1, 1, b"SR_GPS_RAW", -1))
-    m = sim.recv("PARAM_VALUE", lambda m: m.param_id == "SR_GPS_RAW")
+    csim.send(csim.mav.mav.param_request_read_encode(1, 1, b"SR_GPS_RAW", -1))
+    m = csim.recv("PARAM_VALUE", lambda m: m.param_id == "SR_GPS_RAW")
     assert m.param_value == 5.0
     idx = names["SR_VFR_HUD"].param_index
-    sim.send(sim.mav.mav.param_request_read_encode(1, 1, b"", idx))
-    assert sim.recv("PARAM_VALUE", lambda m: m.param_index == idx).param_id == "SR_VFR_HUD"
+    csim.send(csim.mav.mav.param_request_read_encode(1, 1, b"", idx))
+    assert csim.recv("PARAM_VALUE", lambda m: m.param_index == idx).param_id == "SR_VFR_HUD"
 
 
 def test_param_set_accepts_and_refuses(sim):
@@ -159,72 +175,72 @@ def test_param_set_accepts_and_refuses(sim):
     assert sim.poll("PARAM_VALUE", lambda m: m.param_id == "NO_SUCH_PARAM", timeout=1.0) is None
 
 
-def test_unknown_and_bad_commands(sim):
-    assert sim.command(31999, 1).result == M.MAV_RESULT_UNSUPPORTED
+def test_unknown_and_bad_commands(csim):
+    assert csim.command(31999, 1).result == M.MAV_RESULT_UNSUPPORTED
     for p1, p2 in ((math.nan, math.nan), (1, 1e9), (1, 7), (1, 4.5), (0, 4)):  # NaN, unknown, fractional, no custom flag
-        assert sim.command(M.MAV_CMD_DO_SET_MODE, p1, p2).result == M.MAV_RESULT_DENIED, (p1, p2)
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, math.nan).result == M.MAV_RESULT_DENIED
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 3).result == M.MAV_RESULT_DENIED
-    assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.nan).result == M.MAV_RESULT_DENIED
-    assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, -5).result == M.MAV_RESULT_DENIED
-    assert sim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, math.nan, math.nan, 10).result == M.MAV_RESULT_DENIED
-    assert sim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 91, 0, 10).result == M.MAV_RESULT_DENIED
-    assert sim.command(M.MAV_CMD_DO_SET_STANDARD_MODE, 99).result == M.MAV_RESULT_DENIED
-    assert sim.recv("HEARTBEAT").custom_mode == 0  # nothing acted on
-    st = sim.recv("SYS_STATUS", lambda m: m.errors_comm >= 10)
+        assert csim.command(M.MAV_CMD_DO_SET_MODE, p1, p2).result == M.MAV_RESULT_DENIED, (p1, p2)
+    assert csim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, math.nan).result == M.MAV_RESULT_DENIED
+    assert csim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 3).result == M.MAV_RESULT_DENIED
+    assert csim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.nan).result == M.MAV_RESULT_DENIED
+    assert csim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, -5).result == M.MAV_RESULT_DENIED
+    assert csim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, math.nan, math.nan, 10).result == M.MAV_RESULT_DENIED
+    assert csim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 91, 0, 10).result == M.MAV_RESULT_DENIED
+    assert csim.command(M.MAV_CMD_DO_SET_STANDARD_MODE, 99).result == M.MAV_RESULT_DENIED
+    assert csim.recv("HEARTBEAT").custom_mode == 0  # nothing acted on
+    st = csim.recv("SYS_STATUS", lambda m: m.errors_comm >= 10)
     assert st.errors_comm >= 10  # every refusal counted
 
 
-def test_requested_messages(sim):
-    ack = sim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+def test_requested_messages(csim):
+    ack = csim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     assert ack.result == M.MAV_RESULT_ACCEPTED
-    av = sim.recv("AUTOPILOT_VERSION")
+    av = csim.recv("AUTOPILOT_VERSION")
     for cap in (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2, M.MAV_PROTOCOL_CAPABILITY_MISSION_INT,
                 M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT, M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,
                 M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
                 M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT):
         assert av.capabilities & cap, cap
     assert not av.capabilities & M.MAV_PROTOCOL_CAPABILITY_FTP
-    assert sim.command(M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == M.MAV_RESULT_ACCEPTED
-    sim.recv("AUTOPILOT_VERSION")
-    assert sim.command(M.MAV_CMD_GET_HOME_POSITION).result == M.MAV_RESULT_ACCEPTED
-    sim.recv("HOME_POSITION")
+    assert csim.command(M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == M.MAV_RESULT_ACCEPTED
+    csim.recv("AUTOPILOT_VERSION")
+    assert csim.command(M.MAV_CMD_GET_HOME_POSITION).result == M.MAV_RESULT_ACCEPTED
+    csim.recv("HOME_POSITION")
     # the standard modes protocol, as QGroundControl's generic plugin asks for it
-    assert sim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AVAILABLE_MODES, 0).result == M.MAV_RESULT_ACCEPTED
+    assert csim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AVAILABLE_MODES, 0).result == M.MAV_RESULT_ACCEPTED
     modes = {}
     while len(modes) < 7:
-        m = sim.recv("AVAILABLE_MODES")
+        m = csim.recv("AVAILABLE_MODES")
         modes[m.mode_index] = m
     assert {m.mode_name: m.custom_mode for m in modes.values()} == {
         "STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
     assert all(m.number_modes == 7 for m in modes.values())
     assert modes[7].standard_mode == M.MAV_STANDARD_MODE_LAND
-    sim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AVAILABLE_MODES, 2)
-    assert sim.recv("AVAILABLE_MODES").mode_name == "ALT_HOLD"
-    cm = sim.recv("CURRENT_MODE")
-    assert cm.custom_mode == sim.recv("HEARTBEAT").custom_mode
-    assert sim.command(M.MAV_CMD_REQUEST_MESSAGE, 99_999).result == M.MAV_RESULT_UNSUPPORTED
+    csim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AVAILABLE_MODES, 2)
+    assert csim.recv("AVAILABLE_MODES").mode_name == "ALT_HOLD"
+    cm = csim.recv("CURRENT_MODE")
+    assert cm.custom_mode == csim.recv("HEARTBEAT").custom_mode
+    assert csim.command(M.MAV_CMD_REQUEST_MESSAGE, 99_999).result == M.MAV_RESULT_UNSUPPORTED
 
 
-def test_ftp_nak_timesync_and_garbage(sim):
+def test_ftp_nak_timesync_and_garbage(csim):
     # MAVProxy / QGroundControl open @PARAM/param.pck first: a NAK FileNotFound at once
     path = b"@PARAM/param.pck?withdefaults=1"
     payload = bytes([7, 0, 0, 4, len(path), 0, 0, 0, 0, 0, 0, 0]) + path
-    sim.send(sim.mav.mav.file_transfer_protocol_encode(0, 1, 1, list(payload.ljust(251, b"\0"))))
-    ftp = sim.recv("FILE_TRANSFER_PROTOCOL")
+    csim.send(csim.mav.mav.file_transfer_protocol_encode(0, 1, 1, list(payload.ljust(251, b"\0"))))
+    ftp = csim.recv("FILE_TRANSFER_PROTOCOL")
     p = bytes(ftp.payload)
     assert int.from_bytes(p[0:2], "little") == 8 and p[3] == 129 and p[5] == 4 and p[12] == 10
-    sim.send(sim.mav.mav.timesync_encode(0, 123456789))
-    ts = sim.recv("TIMESYNC", lambda m: m.ts1 == 123456789)
-    later = sim.recv("ATTITUDE")
-    assert ts.tc1 % 1000 == 0 and 0 <= ts.tc1 // 1_000_000 <= later.time_boot_ms  # sim time, in ns
+    csim.send(csim.mav.mav.timesync_encode(0, 123456789))
+    ts = csim.recv("TIMESYNC", lambda m: m.ts1 == 123456789)
+    later = csim.recv("ATTITUDE")
+    assert ts.tc1 % 1000 == 0 and 0 <= ts.tc1 // 1_000_000 <= later.time_boot_ms  # csim time, in ns
     # garbage and a frame with a bad CRC are counted, and the loop goes on
-    before = sim.recv("SYS_STATUS").errors_comm
-    sim.mav.port.sendto(b"\xfd\x09\x00\x00\x00\xff\xbe\x00\x00\x00" + b"\x00" * 11, sim.addr)
-    sim.mav.port.sendto(b"not mavlink at all", sim.addr)
-    st = sim.recv("SYS_STATUS", lambda m: m.errors_comm > before)
+    before = csim.recv("SYS_STATUS").errors_comm
+    csim.mav.port.sendto(b"\xfd\x09\x00\x00\x00\xff\xbe\x00\x00\x00" + b"\x00" * 11, csim.addr)
+    csim.mav.port.sendto(b"not mavlink at all", csim.addr)
+    st = csim.recv("SYS_STATUS", lambda m: m.errors_comm > before)
     assert st.errors_comm > before
-    sim.recv("HEARTBEAT")
+    csim.recv("HEARTBEAT")
 
 
 def test_duration_and_sigterm_stop_cleanly(start_sim):
@@ -233,11 +249,8 @@ def test_duration_and_sigterm_stop_cleanly(start_sim):
     assert deadline_ok == 0
     code, out = s.stop()
     assert code == 0 and "stopped after 2.000 simulated s" in out
-    s2 = start_sim(speed="1")
-    s2.recv("HEARTBEAT")
-    code, out = s2.stop(signal.SIGTERM)
-    assert code == 0 and "stopped after" in out
-    s3 = start_sim(speed="1")
-    s3.recv("HEARTBEAT")
-    code, out = s3.stop(signal.SIGINT)
-    assert code == 0 and "stopped after" in out
+    s2, s3 = start_sim(speed="1"), start_sim(speed="1")
+    for s, sig in ((s2, signal.SIGTERM), (s3, signal.SIGINT)):
+        s.recv("HEARTBEAT")
+        code, out = s.stop(sig)
+        assert code == 0 and "stopped after" in out, sig

@@ -9,6 +9,12 @@ pytestmark = pytest.mark.integration
 M = mavutil.mavlink
 
 
+@pytest.fixture(scope="module")
+def sim(start_module_sim):
+    """One simulator for this module's flights, run in order: each leaves the vehicle landed and disarmed."""
+    return start_module_sim()
+
+
 def _armed(hb) -> bool:
     return bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
 

@@ -40,7 +40,13 @@ def test_a_peer_that_sends_gets_telemetry_until_it_falls_silent(start_sim):
         gcs.close()
 
 
-def test_retransmission_is_handled_once(sim):
+@pytest.fixture(scope="module")
+def msim(start_module_sim):
+    return start_module_sim()
+
+
+def test_retransmission_is_handled_once(msim):
+    sim = msim
     before = sim.recv("SYS_STATUS").errors_comm
     a = sim.command(M.MAV_CMD_DO_SET_MODE, 1, math.nan)
     b = sim.command(M.MAV_CMD_DO_SET_MODE, 1, math.nan, confirmation=1)  # the same command, retransmitted
@@ -54,7 +60,8 @@ def test_retransmission_is_handled_once(sim):
     assert sim.recv("SYS_STATUS", lambda m: m.errors_comm == before + 2)
 
 
-def test_set_home_moves_home_position(sim):
+def test_set_home_moves_home_position(msim):
+    sim = msim
     home = sim.recv("HOME_POSITION")
     lat = home.latitude * 1e-7 + 0.001  # about 111 m north
     ack = sim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, home.longitude * 1e-7, home.altitude * 1e-3 + 5)
@@ -92,13 +99,11 @@ def test_save_params_round_trip(start_sim, tmp_path):
 @pytest.mark.parametrize("args, needle", [
     (("--speed", "fast"), "--speed"), (("--out", "tcp:1.2.3.4:5"), "--out"), (("--home", "1,2,3"), "--home"),
     (("--home", "91,0,0,0"), "--home"), (("--sysid", "0"), "--sysid"), (("--duration", "nan"), "--duration"),
+    (("--listen", "127.0.0.1:99999"), "--listen"), (("--peer-timeout", "-1"), "--peer-timeout"),
 ])
-def test_bad_options_are_one_line_errors(args, needle):
-    import subprocess
-    import sys
+def test_bad_options_are_one_line_errors(args, needle, capsys):
+    from sitl.cli import main
 
-    from conftest import REPO
-
-    r = subprocess.run([sys.executable, "-m", "sitl.cli", "run", "--no-log", *args], cwd=REPO, capture_output=True,
-                       text=True, timeout=120)
-    assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
+    assert main(["run", "--no-log", *args]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
