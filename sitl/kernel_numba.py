@@ -44,7 +44,19 @@ W_K3 = W_K2 + N_STATE
 W_K4 = W_K3 + N_STATE
 W_STAGE = W_K4 + N_STATE
 W_NEW = W_STAGE + N_STATE
-W_SIZE = W_NEW + N_STATE
+W_OUT = W_NEW + N_STATE  # outputs of the last `outputs_into`, O_* layout
+W_SIZE = W_OUT + 52
+
+# --- the outputs region (dynamics.Outputs) ---------------------------------------------------
+O_THRUST = 0  # 12 rotor thrusts (N)
+O_TORQUE = 12  # 12 drag torques (N m)
+O_CURRENT = 24  # 12 motor currents (A)
+O_BUS_A = 36
+O_FORCE = 37  # body force, moment, acceleration, specific force, rate acceleration (3 each)
+O_MOMENT = 40
+O_ACCEL = 43
+O_SF = 46
+O_RATE_ACC = 49
 
 # --- const array: the model, the ESC gains and the battery --------------------------------------
 C_MASS, C_G, C_CDA = 0, 1, 2  # C_CDA: 3 values, 1/2 rho CdA per body axis
@@ -115,10 +127,11 @@ def plant_const(params: Params, m: Model) -> np.ndarray:
     return c
 
 
-@_jit(_F64(_ARR, _ARR, numba.int64, numba.int64))
-def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
+@_jit(_F64(_ARR, _ARR, numba.int64, numba.int64, numba.boolean))
+def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) -> float:
     """dx/dt of the state at w[xo:xo+26] into w[oo:oo+26], with the inputs held in w (W_*
-    layout); returns the bus current (A). dynamics._evaluate, operation for operation.
+    layout); returns the bus current (A); with `keep`, also the outputs into W_OUT.
+    dynamics._evaluate, operation for operation.
 
     Offsets into one array rather than array views: each array argument costs a reference
     count round trip, which is a tenth of the whole evaluation."""
@@ -187,6 +200,7 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
             tau_u = mk * cu - mb * wu
             power_w += vi * cu
         elif mode == FREEWHEEL:
+            cu = 0.0
             tau_u = -mb * wu
         else:
             cu = (qu + mb * wu) / mk
@@ -200,6 +214,7 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
             tau_l = mk * cl - mb * wl
             power_w += vi * cl
         elif mode == FREEWHEEL:
+            cl = 0.0
             tau_l = -mb * wl
         else:
             cl = (ql + mb * wl) / mk
@@ -219,6 +234,10 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
         sxl += xj * wl
         syu += yj * wu
         syl += yj * wl
+        if keep:
+            w[W_OUT + O_THRUST + j], w[W_OUT + O_THRUST + k] = tu, tl
+            w[W_OUT + O_TORQUE + j], w[W_OUT + O_TORQUE + k] = qu, ql
+            w[W_OUT + O_CURRENT + j], w[W_OUT + O_CURRENT + k] = cu, cl
     h_r = jr * (su - sl)
 
     zu, zl = c[C_ZU], c[C_ZL]
@@ -270,6 +289,14 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int) -> float:
 
     bus_v = w[W_BUS_V]
     bus_current = power_w / bus_v if bus_v > 0.0 else 0.0
+    if keep:
+        o = W_OUT
+        w[o + O_BUS_A] = bus_current
+        w[o + O_FORCE], w[o + O_FORCE + 1], w[o + O_FORCE + 2] = fx, fy, fz
+        w[o + O_MOMENT], w[o + O_MOMENT + 1], w[o + O_MOMENT + 2] = mx, my, mz
+        w[o + O_ACCEL], w[o + O_ACCEL + 1], w[o + O_ACCEL + 2] = du, dv, dw
+        w[o + O_SF], w[o + O_SF + 1], w[o + O_SF + 2] = fx / mass, fy / mass, fz / mass
+        w[o + O_RATE_ACC], w[o + O_RATE_ACC + 1], w[o + O_RATE_ACC + 2] = dp, dq, dr
     w[oo + 0] = r00 * vu + r01 * vv + r02 * vw
     w[oo + 1] = r10 * vu + r11 * vv + r12 * vw
     w[oo + 2] = r20 * vu + r21 * vv + r22 * vw
@@ -292,16 +319,16 @@ def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
     """One RK4 step of `derivative_into` from the state at W_X into W_NEW (dynamics.rk4_step),
     through the scratch rows W_K1..W_K4 and W_STAGE."""
     h = 0.5 * dt_s
-    derivative_into(w, c, W_X, W_K1)
+    derivative_into(w, c, W_X, W_K1, False)
     for i in range(N_STATE):
         w[W_STAGE + i] = w[W_X + i] + h * w[W_K1 + i]
-    derivative_into(w, c, W_STAGE, W_K2)
+    derivative_into(w, c, W_STAGE, W_K2, False)
     for i in range(N_STATE):
         w[W_STAGE + i] = w[W_X + i] + h * w[W_K2 + i]
-    derivative_into(w, c, W_STAGE, W_K3)
+    derivative_into(w, c, W_STAGE, W_K3, False)
     for i in range(N_STATE):
         w[W_STAGE + i] = w[W_X + i] + dt_s * w[W_K3 + i]
-    derivative_into(w, c, W_STAGE, W_K4)
+    derivative_into(w, c, W_STAGE, W_K4, False)
     s = dt_s / 6.0
     for i in range(N_STATE):
         w[W_NEW + i] = w[W_X + i] + s * (w[W_K1 + i] + 2.0 * (w[W_K2 + i] + w[W_K3 + i]) + w[W_K4 + i])
@@ -382,7 +409,7 @@ def tick(
     lift = True
     if w[W_LANDED] != 0.0:
         d = w[W_K1 : W_K1 + N_STATE]
-        derivative_into(w, c, W_X, W_K1)
+        derivative_into(w, c, W_X, W_K1, False)
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
         a_down = 2 * (qx * qz - qw * qy) * d[3] + 2 * (qy * qz + qw * qx) * d[4] + (1 - 2 * (qx * qx + qy * qy)) * d[5]
         lift = a_down < 0.0
@@ -495,6 +522,22 @@ class NumbaCore:
         w = self.work
         return w[W_INTEG : W_INTEG + N_ROTORS].tolist(), w[W_LAST_W : W_LAST_W + N_ROTORS].tolist()
 
+    def outputs(self) -> dynamics.Outputs:
+        w = self.work
+        derivative_into(w, self.const, W_X, W_K1, True)
+        o = w[W_OUT : W_OUT + 52].tolist()
+        return dynamics.Outputs(
+            thrust_n=tuple(o[O_THRUST : O_THRUST + N_ROTORS]),
+            torque_nm=tuple(o[O_TORQUE : O_TORQUE + N_ROTORS]),
+            current_a=tuple(o[O_CURRENT : O_CURRENT + N_ROTORS]),
+            bus_current_a=o[O_BUS_A],
+            force_frd_n=(o[O_FORCE], o[O_FORCE + 1], o[O_FORCE + 2]),
+            moment_frd_nm=(o[O_MOMENT], o[O_MOMENT + 1], o[O_MOMENT + 2]),
+            accel_frd_m_s2=(o[O_ACCEL], o[O_ACCEL + 1], o[O_ACCEL + 2]),
+            specific_force_frd_m_s2=(o[O_SF], o[O_SF + 1], o[O_SF + 2]),
+            rate_accel_frd_rad_s2=(o[O_RATE_ACC], o[O_RATE_ACC + 1], o[O_RATE_ACC + 2]),
+        )
+
 
 class NumbaKernel:
     """The compiled kernel: `make_core` gives the plant its whole tick in one numba call;
@@ -512,7 +555,7 @@ class NumbaKernel:
 
     def derivative(self, x: list[float], u: StepInputs, m: Model) -> list[float]:
         w = _work_for(x, u)
-        derivative_into(w, model_const(m), W_X, W_K1)
+        derivative_into(w, model_const(m), W_X, W_K1, False)
         return w[W_K1 : W_K1 + N_STATE].tolist()  # type: ignore[no-any-return]
 
 

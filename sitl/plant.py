@@ -145,6 +145,8 @@ class Core(Protocol):
 
     def esc_state(self) -> tuple[list[float], list[float]]: ...
 
+    def outputs(self) -> dynamics.Outputs: ...
+
 
 class PythonCore:
     """The reference tick: ESC loops, battery voltage, one RK4 step of `kernel`, ground contact."""
@@ -231,6 +233,10 @@ class PythonCore:
     def esc_state(self) -> tuple[list[float], list[float]]:
         return list(self.esc.integ), list(self.esc.last_w)
 
+    def outputs(self) -> dynamics.Outputs:
+        u = StepInputs(tuple(self.last_volts), self.modes, self.scales, self.wind, self.bus_v)
+        return dynamics.outputs(self.x, u, self.model)
+
 
 @dataclass(slots=True)
 class _Held:
@@ -257,6 +263,11 @@ class Plant:
         self._core: Core = make_core(params, self.model) if make_core else PythonCore(params, self.model, self.kernel)
         self._core_step = self._core.step
         self.tick = 0
+        self.landed = True  # mirrored from the core's events (read every tick by the autopilot)
+        self._cache_tick = -1  # x, esc and state() are cached for the tick they were read at
+        self._x: list[float] = []
+        self._esc: EscBank | None = None
+        self._state: PlantState | None = None
         self.events: list[PlantEvent] = []
         self._held = _Held()
         self._modes = [dynamics.DRIVE] * N_ROTORS
@@ -264,14 +275,19 @@ class Plant:
 
     # --- the state the core keeps --------------------------------------------------------------
 
-    @property
-    def x(self) -> list[float]:
-        """The state vector (a list in the `dynamics.X_*` layout)."""
-        return self._core.x
+    def _fresh(self) -> None:
+        if self._cache_tick != self.tick:
+            self._cache_tick = self.tick
+            self._x = self._core.x
+            self._esc = None
+            self._state = None
 
     @property
-    def landed(self) -> bool:
-        return self._core.landed
+    def x(self) -> list[float]:
+        """The state vector (a list in the `dynamics.X_*` layout): a snapshot, do not modify it."""
+        if self._cache_tick != self.tick:
+            self._fresh()
+        return self._x
 
     @property
     def bus_v(self) -> float:
@@ -290,10 +306,13 @@ class Plant:
 
     @property
     def esc(self) -> EscBank:
-        """A copy of the 12 ESC speed loops' state."""
-        bank = EscBank(self.params.esc.active(), self.dt_s, self.params.motor)
-        bank.integ, bank.last_w = self._core.esc_state()
-        return bank
+        """A copy of the 12 ESC speed loops' state (a snapshot, do not modify it)."""
+        self._fresh()
+        if self._esc is None:
+            bank = EscBank(self.params.esc.active(), self.dt_s, self.params.motor)
+            bank.integ, bank.last_w = self._core.esc_state()
+            self._esc = bank
+        return self._esc
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -315,6 +334,7 @@ class Plant:
             self._scales[i] = 1.0 - f.value if f.kind is FailureKind.THRUST_LOSS and f.value is not None else 1.0
         self._held.failures = tuple(failures)
         self._core.set_failures(tuple(self._modes), tuple(self._scales), list(self._held.stuck_speed))
+        self._cache_tick = -1
 
     @property
     def failures(self) -> tuple[RotorFailure, ...]:
@@ -326,6 +346,7 @@ class Plant:
             raise InputError(f"wind {wind_ned_m_s!r}: expected 3 finite NED components in m/s")
         self._held.wind_ned_m_s = (float(wind_ned_m_s[0]), float(wind_ned_m_s[1]), float(wind_ned_m_s[2]))
         self._core.set_wind(self._held.wind_ned_m_s)
+        self._cache_tick = -1
 
     # --- stepping --------------------------------------------------------------------------
 
@@ -349,6 +370,7 @@ class Plant:
         self.tick += 1
 
     def _report(self, events: int) -> None:
+        self.landed = self._core.landed
         if events & LIFTOFF:
             self.events.append(PlantEvent(self.time_us, "liftoff"))
         if events & TOUCHDOWN:
@@ -395,14 +417,21 @@ class Plant:
         if len(speeds) != N_ROTORS or len(volts) != N_ROTORS or not all(map(math.isfinite, speeds + volts)):
             raise InputError(f"reset motors {speeds!r} / {volts!r}: expected 12 finite speeds and voltages")
         self._core.reset(x, landed, speeds, volts)
+        self.landed = landed
+        self._cache_tick = -1
         self.events = []
 
     def state(self) -> PlantState:
-        """The full snapshot (costs one derivative evaluation: call it at the logging rate)."""
-        x = self.x
+        """The full snapshot (one derivative evaluation, cached for the tick)."""
+        self._fresh()
+        if self._state is None:
+            self._state = self._snapshot()
+        return self._state
+
+    def _snapshot(self) -> PlantState:
+        x = self._x
         q = (x[6], x[7], x[8], x[9])
-        u = self.step_inputs_now()
-        out = dynamics.outputs(x, u, self.model)
+        out = self._core.outputs()
         r = quat_to_dcm(q)
         vb = (x[3], x[4], x[5])
         vel_ned = tuple(r[k][0] * vb[0] + r[k][1] * vb[1] + r[k][2] * vb[2] for k in range(3))

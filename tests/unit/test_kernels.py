@@ -157,3 +157,27 @@ def test_the_compiled_kernel_is_cached_on_disk():
     rows = [tuple(int(v) for v in line.split()) for line in out.stdout.splitlines()]
     assert rows == [(1, 0)] * 4, out.stdout + out.stderr
     assert Path(kernel_numba.tick.stats.cache_path).is_dir()
+
+
+def test_state_snapshots_agree_and_are_cached_per_tick(params):
+    plants, trim = _pair(params, 10.0)
+    failures = [RotorFailure()] * 12
+    failures[1] = RotorFailure(FailureKind.STOPPED)
+    failures[8] = RotorFailure(FailureKind.STUCK)
+    for p in plants:
+        p.set_wind((2.0, 1.0, 0.0))
+        p.set_failures(failures)
+    _fly(plants, 0.3, lambda t: list(trim.speed_rad_s))
+    ref, fast = (p.state() for p in plants)
+    for name in ref.__slots__:
+        a, b = getattr(fast, name), getattr(ref, name)
+        a, b = (a, b) if isinstance(a, tuple) else ((a,), (b,))
+        assert _worst([float(v) for v in a], [float(v) for v in b]) <= TOL, name
+    assert ref.motor_current_a[1] == 0.0 and ref.rotor_thrust_n[8] > 0.0
+    for p in plants:
+        assert p.state() is p.state()  # one snapshot per tick
+        before = p.state()
+        p.step(trim.speed_rad_s)
+        assert p.state() is not before and p.state().time_us == before.time_us + 1000
+        p.set_wind((0.0, 0.0, 0.0))
+        assert p.state().time_us == before.time_us + 1000 and p.state() is not before
