@@ -155,6 +155,7 @@ class Vehicle:
         self.seed = seed
         self.plant = Plant(params, kernel=kernel)
         self.ap: AutopilotParams = params.autopilot
+        self._ap_digest = repr(self.ap).encode()  # the tunables in effect, for the state digest
         self.cascade = Cascade(params, self.ap)
         self.truth = Truth()
         read_truth(self.plant.x, self.truth)
@@ -183,6 +184,7 @@ class Vehicle:
         self._guided_vel = (0.0, 0.0, 0.0)
         self._yaw_face_target = False
         self._rtl_phase = 0  # 0 climb, 1 return, 2 land
+        self._rtl_alt = 0.0  # m up: the altitude of the return leg
         self._land_phase = False  # AUTO / RTL: descending to land
         # failsafes
         self._fs: dict[str, bool] = {
@@ -973,6 +975,7 @@ class Vehicle:
         if pending:
             self.ap = self._replace_ap({k.lower(): v for k, v in pending.items()})
             self.cascade.configure(self.ap)
+            self._ap_digest = repr(self.ap).encode()
             self.monitor.err_frac, self.monitor.hold_s = self.ap.mot_fail_err, self.ap.mot_fail_time
         if sim_changed:
             mask = int(self._sim["SIM_MOT_FAIL"])
@@ -1073,6 +1076,9 @@ class Vehicle:
             float(self._land_phase),
             float(self._landed_us if self._landed_us is not None else -1),
             float(self._touched_down),
+            self._rtl_alt,
+            float(self._yaw_face_target),
+            float(self._pilot_seen),
             float(self._pilot_stopped_us if self._pilot_stopped_us is not None else -1),
             float(self._pilot_last_us),
             float(self._guided_vel_until_us),
@@ -1093,6 +1099,7 @@ class Vehicle:
         if packer is None:
             packer = _PACKERS[n] = struct.Struct(f"<{n}d")
         h = hashlib.blake2b(packer.pack(*vals), digest_size=16)
+        h.update(self._ap_digest)
         h.update(repr(sorted(self._pending.items())).encode())
         return h.digest()
 

@@ -57,6 +57,17 @@ class YawMode(enum.Enum):
     RATE = "rate"
 
 
+_MODE_CODE: dict[enum.Enum, float] = {
+    XyMode.ANGLE: 0.0,
+    XyMode.POSITION: 1.0,
+    ZMode.THROTTLE: 0.0,
+    ZMode.CLIMB: 1.0,
+    ZMode.ALTITUDE: 2.0,
+    YawMode.ANGLE: 0.0,
+    YawMode.RATE: 1.0,
+}
+
+
 def wrap_pi(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -344,5 +355,11 @@ class Cascade:
             *(self.pos_target or (math.nan, math.nan)),
             *self.vel_ff,
             self.xy_speed,
+            self.ref_xy.speed,
+            self.ref_z.vmax_up,
+            self.ref_z.vmax_dn,
+            _MODE_CODE[self.xy_mode],
+            _MODE_CODE[self.z_mode],
+            _MODE_CODE[self.yaw_mode],
         )
         return tuple(out)
