@@ -41,10 +41,10 @@ from typing import IO, Any
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
-from mcap.writer import CompressionType, Writer
 
 from .errors import SitlError
 from .logcodec import DataclassProto, MavlinkProto, file_descriptor_set, input_to_dict
+from .mcapfile import McapFileWriter
 
 log = logging.getLogger(__name__)
 
@@ -118,6 +118,30 @@ _LOG_LEVEL = {0: Log.FATAL, 1: Log.FATAL, 2: Log.FATAL, 3: Log.ERROR, 4: Log.WAR
               7: Log.DEBUG}
 
 
+# Hand-packed foxglove.PoseInFrame / FrameTransforms (their field numbers; proto3 wire format):
+# Vector3 {x=1, y=2, z=3} and Quaternion {x=1, y=2, z=3, w=4} as doubles, Timestamp {seconds=1,
+# nanos=2} as varints. A test decodes them with the protobuf runtime.
+_VEC3 = struct.Struct("<BdBdBd")
+_QUAT = struct.Struct("<BdBdBdBd")
+# world (z-up ENU) -> ned: no translation, 180 degrees about the north-east diagonal.
+_WORLD_TO_NED = (b"\x12\x05world\x1a\x03ned\x22\x1b" + struct.pack("<BdBdBd", 0x09, 0.0, 0x11, 0.0, 0x19, 0.0)
+                 + b"\x2a\x24" + struct.pack("<BdBdBdBd", 0x09, _SQRT_HALF, 0x11, _SQRT_HALF, 0x19, 0.0, 0x21, 0.0))
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n > 0x7F:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def _stamp(time_us: int) -> bytes:
+    sec, nsec = divmod(time_us * 1000, 1_000_000_000)
+    return b"\x08" + _varint(sec) + b"\x10" + _varint(nsec)
+
+
 def _num(v: float) -> float | str:
     return v if math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
 
@@ -125,34 +149,64 @@ def _num(v: float) -> float | str:
 class TickDigest:
     """The CRC-32 that `on_tick` records for each tick; `rerun` computes the same.
 
-    Every tick it covers the plant's state vector (position, velocity, attitude, rates, rotor
-    speeds, charge), landed flag, bus current and tick; every `full_every` ticks it also folds in
-    `vehicle.state_digest()` (the autopilot's integrators and filters, timers, mode, mission,
-    generator states), which costs ~50 us a call. The default `full_every` is the autopilot
-    period: the autopilot's state only moves on its ticks (and on inputs, which act on the
-    plant by the next autopilot tick), so nothing is left unchecked for more than one period,
-    and a difference anywhere in the plant shows at the very tick it appears.
+    Every tick it covers the plant's whole state: with the compiled kernel, its work array (the
+    state vector, ESC loops, battery, held inputs, failures and wind: one `zlib.crc32` of the
+    buffer, ~0.3 us); otherwise the state vector, landed flag, bus current and tick. Every
+    `full_every` ticks it also folds in `vehicle.state_digest()` (the autopilot's integrators
+    and filters, timers, mode, mission, the gust generator), which costs ~50-70 us a call, two to
+    three times a whole loop tick with the compiled kernel: at the default (`FULL_DIGEST_TICKS`,
+    100 ms) it costs ~0.6 us a tick. A difference anywhere in the plant shows at the very tick it
+    appears; one inside the autopilot shows on the next tick its output moves the plant, and at
+    the latest at the next full digest.
     """
 
-    def __init__(self, vehicle: Any, full_every: int) -> None:
+    def __init__(self, vehicle: Any, full_every: int, kind: str | None = None) -> None:
         self.vehicle = vehicle
         self.full_every = full_every
         self.full = getattr(vehicle, "state_digest", None)
-        self._pack = struct.Struct(f"<{len(vehicle.plant.x)}d?dq").pack
+        plant = vehicle.plant
+        work = _plant_work_state(plant)
+        usable = work is not None
+        self.kind = kind or ("work" if usable else "x")
+        if self.kind == "work" and not usable:
+            raise RecorderError("tick digest 'work': this plant has no work array (another kernel)")
+        self._work = work
+        self._pack = struct.Struct(f"<{len(plant.x)}d?dq").pack
 
     def __call__(self) -> int:
         plant = self.vehicle.plant
-        crc = zlib.crc32(self._pack(*plant.x, bool(plant.landed), float(plant.bus_current_a), int(plant.tick)))
+        if self._work is not None and self.kind == "work":
+            crc = zlib.crc32(self._work)
+        else:
+            crc = zlib.crc32(self._pack(*plant.x, bool(plant.landed), float(plant.bus_current_a), int(plant.tick)))
         if self.full is not None and plant.tick % self.full_every == 0:
             crc = zlib.crc32(self.full(), crc)
         return crc
 
 
+FULL_DIGEST_TICKS = 100
+
+
+def _plant_work_state(plant: Any) -> Any:
+    """The state part of the compiled kernel's work array (a view, without its scratch space,
+    which `plant.state()` overwrites), or None for another kernel."""
+    work = getattr(getattr(plant, "_core", None), "work", None)
+    if work is None or getattr(work, "dtype", None) is None:
+        return None
+    try:
+        from .kernel_numba import W_V_DOWN
+    except ImportError:
+        return None
+    view = work[: W_V_DOWN + 1]
+    return view if view.flags.c_contiguous else None
+
+
 def default_full_digest_ticks(params: Any) -> int:
-    """The autopilot period in ticks (4 at 1000 Hz physics and a 250 Hz autopilot)."""
+    """Ticks between full digests: 100 (10 Hz at 1 kHz physics), a multiple of the autopilot period."""
     rates = params.rates
     hz = getattr(rates, "autopilot_hz", None)
-    return max(1, rates.physics_hz // hz) if hz else 1
+    period = max(1, rates.physics_hz // hz) if hz else 1
+    return max(period, (FULL_DIGEST_TICKS // period) * period)
 
 
 class McapRecorder:
@@ -184,10 +238,11 @@ class McapRecorder:
         self.counts: dict[str, int] = {}
         self._closed = False
         self._started = False
+        self._live = False  # started, not closed, no write failure
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in on_close
-            self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+            self._writer = McapFileWriter(self._file, chunk_size=chunk_size)
             self._writer.start(profile="", library=f"dodeca-sitl {_version()}")
             self._writer.flush()
         except OSError as exc:
@@ -242,9 +297,11 @@ class McapRecorder:
 
     @property
     def active(self) -> bool:
-        return self._started and not self._closed and self.error is None
+        return self._live
 
     def _fail(self, exc: BaseException) -> None:
+        if isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc)):
+            self._live = False
         if isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc)):
             if self.error is None:
                 self.error = f"log {self.path}: write failed ({getattr(exc, 'strerror', None) or exc}); recording stopped"
@@ -286,6 +343,7 @@ class McapRecorder:
             self._write_param_table(vehicle)
             self._tee_events(vehicle)
             self._started = True
+            self._live = True
             self._before_start = True  # inputs the runner applied before calling on_start
             for pending in self._pending:
                 self.on_input(*pending)
@@ -360,14 +418,14 @@ class McapRecorder:
             self._fail(exc)
 
     def on_tick(self, vehicle: Any) -> None:
-        if not self.active:
+        if not self._live:
             return
         try:
             crcs = self._crcs
             crcs.append(self._digest_fn())
-            if len(crcs) >= self.digest_interval_ticks:
-                self._write_digest(vehicle.tick)
             tick = vehicle.tick
+            if len(crcs) >= self.digest_interval_ticks:
+                self._write_digest(tick)
             if tick % self._period == 0:
                 self._write_state(vehicle)
             mode = getattr(vehicle, "mode", None)
@@ -397,6 +455,7 @@ class McapRecorder:
         if self._closed:
             return
         self._closed = True
+        self._live = False
         try:
             if self._started and self._vehicle is not None and self.error is None:
                 if len(self._crcs) > 0:
@@ -421,14 +480,8 @@ class McapRecorder:
         self._state_codec = DataclassProto(PlantState, "VehicleState")
         self._state_cid = self._proto_channel("/vehicle/state", self._state_codec.schema_name,
                                               self._state_codec.schema_data)
-        self._pose = PoseInFrame(frame_id="ned")
         self._pose_cid = self._proto_channel("/vehicle/pose", "foxglove.PoseInFrame",
                                              file_descriptor_set(PoseInFrame.DESCRIPTOR))
-        self._tf = FrameTransforms()
-        world = self._tf.transforms.add(parent_frame_id="world", child_frame_id="ned")
-        world.translation.SetInParent()
-        world.rotation.x, world.rotation.y, world.rotation.z, world.rotation.w = _SQRT_HALF, _SQRT_HALF, 0.0, 0.0
-        self._tf.transforms.add(parent_frame_id="ned", child_frame_id="body")
         self._tf_cid = self._proto_channel("/tf", "foxglove.FrameTransforms",
                                            file_descriptor_set(FrameTransforms.DESCRIPTOR))
         self._log_msg = Log()
@@ -466,6 +519,7 @@ class McapRecorder:
             "log_rate_hz": repr(self.log_rate_hz),
             "digest_interval_ticks": str(self.digest_interval_ticks),
             "full_digest_ticks": str(self.full_digest_ticks),
+            "tick_digest": self._digest_fn.kind,
             "start_tick": str(int(vehicle.tick)),
             "started_utc": _dt.datetime.now(_dt.UTC).isoformat(),
         }
@@ -510,19 +564,17 @@ class McapRecorder:
         st = telem.plant
         time_us = st.time_us
         self._write(self._state_cid, "/vehicle/state", time_us, self._state_codec.encode(st))
-        sec, nsec = divmod(time_us * 1000, 1_000_000_000)
-        pose = self._pose
-        pose.timestamp.seconds, pose.timestamp.nanos = sec, nsec
         p, q = st.pos_ned_m, st.q_body_to_ned
-        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = p
-        pose.pose.orientation.w, pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z = q
-        self._write(self._pose_cid, "/vehicle/pose", time_us, pose.SerializeToString())
-        world, body = self._tf.transforms
-        world.timestamp.seconds, world.timestamp.nanos = sec, nsec
-        body.timestamp.seconds, body.timestamp.nanos = sec, nsec
-        body.translation.x, body.translation.y, body.translation.z = p
-        body.rotation.w, body.rotation.x, body.rotation.y, body.rotation.z = q
-        self._write(self._tf_cid, "/tf", time_us, self._tf.SerializeToString())
+        ts = _stamp(time_us)
+        ts_field = b"\x0a" + bytes((len(ts),)) + ts
+        vec = _VEC3.pack(0x09, p[0], 0x11, p[1], 0x19, p[2])
+        quat = _QUAT.pack(0x09, q[1], 0x11, q[2], 0x19, q[3], 0x21, q[0])  # foxglove: x, y, z, w
+        pose = b"\x0a\x1b" + vec + b"\x12\x24" + quat
+        self._write(self._pose_cid, "/vehicle/pose", time_us, ts_field + b"\x12\x03ned\x1a\x43" + pose)
+        body = ts_field + b"\x12\x03ned\x1a\x04body\x22\x1b" + vec + b"\x2a\x24" + quat
+        world = ts_field + _WORLD_TO_NED
+        tf = b"\x0a" + bytes((len(world),)) + world + b"\x0a" + bytes((len(body),)) + body
+        self._write(self._tf_cid, "/tf", time_us, tf)
         if self._autopilot_codec is None:
             self._autopilot_codec = DataclassProto(type(telem), "Autopilot", exclude=frozenset({"plant"}))
             self._autopilot_cid = self._proto_channel("/autopilot", self._autopilot_codec.schema_name,
@@ -588,3 +640,44 @@ def _version() -> str:
     from . import __version__
 
     return str(__version__)
+
+
+def recorder_figures(params: Any, seconds: float = 10.0, repeats: int = 3) -> dict[str, float]:
+    """`recorder_cost_pct` and `log_mb_per_min` for `dodeca-sitl bench` (issue 5's targets:
+    <= 20 % and <= 4 MB per simulated minute at default rates).
+
+    The full runner loop (`--speed max`, telemetry to one UDP address nobody reads), GUIDED
+    takeoff to 10 m and hover, timed in process CPU seconds with and without the recorder,
+    interleaved, medians over `repeats`; the log size is the whole file over its sim time.
+    """
+    import statistics
+    import tempfile
+
+    from mavlink_bridge.runner import Runner
+
+    from .inputs import Arm, FlightMode, SetMode, Takeoff
+
+    def one(record: bool, path: Path) -> tuple[float, float]:
+        hooks = [McapRecorder(path)] if record else []
+        runner = Runner(params, speed=None, outs=(("127.0.0.1", 9),), listen=("127.0.0.1", 0), hooks=hooks)
+        try:
+            runner.start_hooks()
+            runner.run(0.1)
+            for cmd in (SetMode(FlightMode.GUIDED), Arm(), Takeoff(10.0)):
+                runner.bridge.apply(cmd)
+            t0 = time.process_time()
+            stats = runner.run(seconds)
+            cpu = time.process_time() - t0
+        finally:
+            runner.close()
+        return cpu, stats.sim_s
+
+    costs, sizes = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeats):
+            path = Path(tmp) / f"bench{k}.mcap"
+            without, _ = one(False, path)
+            with_rec, _ = one(True, path)
+            costs.append(100.0 * (with_rec - without) / without)
+            sizes.append(path.stat().st_size / 1e6 / ((seconds + 0.1) / 60.0))
+    return {"recorder_cost_pct": statistics.median(costs), "log_mb_per_min": statistics.median(sizes)}

@@ -101,7 +101,10 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         raise SitlError(f"{run_log.path}: the run started at tick {meta['start_tick']}: expected 0")
     kernel = _kernel_like(meta.get("kernel", "python"))
     vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel)
-    digest = TickDigest(vehicle, int(meta.get("full_digest_ticks", "1")))
+    try:
+        digest = TickDigest(vehicle, int(meta.get("full_digest_ticks", "1")), meta.get("tick_digest", "x"))
+    except SitlError as exc:
+        raise SitlError(f"{run_log.path}: {exc}: rerun with the kernel the log names ({meta.get('kernel')})") from None
     recorded = run_log.digests()
     if not recorded:
         raise SitlError(f"{run_log.path}: no /digest records: nothing to compare")

@@ -150,3 +150,46 @@ def test_bad_command_options_are_one_line_errors(log_path, tmp_path, capsys):
     assert main(["export", str(log_path), "--csv", str(blocker / "x")]) == 2
     err = capsys.readouterr().err
     assert "udp:HOST:PORT" in err and "positive number" in err and "no_such_key" in err
+
+
+def test_mavlink_records_hold_raw_frame_header_peer_and_decoded_fields():
+    from pymavlink.dialects.v20 import all as mavlink
+
+    from sitl.logcodec import MavlinkProto
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    for msg in (mav.attitude_encode(1234, 0.1, -0.2, 3.0, 0.01, 0.02, -0.03),
+                mav.param_value_encode(b"SIM_WIND_SPD", 1.5, 9, 100, 3),
+                mav.statustext_encode(4, b"Mode LAND"),
+                mav.gps_raw_int_encode(123456789012, 3, -353632610, 1491652300, 584000, 100, 100, 0, 0, 10),
+                mav.rc_channels_override_encode(1, 1, *([1500] * 8))):
+        raw = msg.pack(mav)
+        back = mav.parse_char(raw)
+        codec = MavlinkProto(back)
+        fast = decode_proto(codec.schema_data, codec.schema_name, codec.encode("in", ("127.0.0.1", 14550), raw, back))
+        ref = decode_proto(codec.schema_data, codec.schema_name,
+                           codec.encode_reference("in", ("127.0.0.1", 14550), raw, back))
+        assert fast == ref
+        assert fast["raw"] == raw and fast["peer"] == "127.0.0.1:14550" and fast["direction"] == "in"
+        assert (fast["msgid"], fast["sysid"], fast["compid"]) == (back.get_msgId(), 1, 1)
+        for name in back.fieldnames:
+            want = getattr(back, name)
+            got = fast["fields"][name]
+            if isinstance(want, float):
+                assert got == pytest.approx(want, rel=1e-7), name  # float32 on the wire
+            else:
+                assert got == (list(want) if isinstance(want, (list, bytes)) else want), name
+
+
+def test_fast_encoders_write_the_protobuf_runtimes_bytes(params):
+    from sitl.inputs import PilotInput
+    from sitl.vehicle import Vehicle
+
+    vehicle = Vehicle(params, seed=1)
+    vehicle.set_pilot(PilotInput(roll=0.3, throttle=0.5))
+    for _ in range(50):
+        vehicle.step()
+    telem = vehicle.telemetry()
+    for codec, obj in ((DataclassProto(PlantState), telem.plant),
+                       (DataclassProto(type(telem), "Autopilot", exclude=frozenset({"plant"})), telem)):
+        assert codec.encode(obj) == codec.encode_reference(obj)

@@ -117,4 +117,6 @@ def test_metadata_holds_everything_the_rerun_needs(flight):
     path, *_ = flight
     meta = read_log(path).meta
     assert json.loads(meta["params"])["rates"]["physics_hz"] == 1000
-    assert meta["seed"] == "11" and meta["full_digest_ticks"] == "4"
+    assert meta["seed"] == "11"
+    full = int(meta["full_digest_ticks"])  # a whole number of autopilot periods, about 100 ms
+    assert 90 <= full <= 100 and full % (1000 // json.loads(meta["params"])["rates"]["autopilot_hz"]) == 0
