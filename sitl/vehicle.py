@@ -347,6 +347,10 @@ class Vehicle:
             why = self.prearm_failure()
             if why:
                 return CommandResult(Result.DENIED, why)
+        if force and self.monitor.failed and self.plant.landed:
+            # a forced arm on the ground is the pilot's word that the motors were checked
+            self.monitor = MotorMonitor(self.ap.mot_fail_err, self.ap.mot_fail_time)
+            self.cascade.alloc.set_failed(frozenset())
         self.armed = True
         self._landed_us = self.time_us if self.plant.landed else None
         self._touched_down = False
