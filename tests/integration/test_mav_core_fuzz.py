@@ -75,9 +75,15 @@ def test_hostile_messages_and_commands_never_stop_the_loop(sim):
         sim.mav.port.sendto(bytes(rng.randrange(256) for _ in range(rng.randint(1, 300))), sim.addr)
     assert sent > 500
     assert sim.proc.poll() is None  # still running
-    first = sim.recv("ATTITUDE").time_boot_ms
-    sim.recv("ATTITUDE", lambda m: m.time_boot_ms > first + 1000)  # and stepping
-    st = sim.recv("SYS_STATUS")
-    assert st.errors_comm > 0  # the refusals were counted
-    assert st.errors_count1 == 0, "a handler raised on hostile input (see the simulator's log)"
-    assert sim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION).result == M.MAV_RESULT_ACCEPTED
+    # the fuzz may legitimately have stopped this client's streams: look through a new one
+    fresh = sim.with_new_client()
+    try:
+        first = fresh.recv("SYSTEM_TIME").time_boot_ms
+        fresh.recv("SYSTEM_TIME", lambda m: m.time_boot_ms > first + 1000)  # still stepping
+        st = fresh.recv("SYS_STATUS")
+        assert st.errors_comm > 0  # the refusals were counted
+        assert st.errors_count1 == 0, "a handler raised on hostile input (see the simulator's log)"
+        ack = fresh.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+    finally:
+        fresh.close()
