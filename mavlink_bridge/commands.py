@@ -28,7 +28,7 @@ from sitl.inputs import (
 )
 
 from .handlers import COMMAND_HANDLERS, CommandArgs, Peer, on_command, on_message
-from .identity import MODE_OF_STANDARD, autopilot_version, available_modes, flight_mode_of
+from .identity import MODE_OF_STANDARD, ProtocolVersionMessage, autopilot_version, available_modes, flight_mode_of
 from .streams import MAX_STREAM_HZ, STREAM_BY_ID, home_position
 from .wire import is_finite, mavlink, to_int
 
@@ -233,12 +233,20 @@ def _request_message(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResul
             return denied(f"Request message: mode index {args.params[1]!r} out of range")
         for m in msgs:
             ctx.send_after_ack(m, peer)
+    elif msg_id == ProtocolVersionMessage.msg_id:
+        ctx.send_after_ack(ProtocolVersionMessage(), peer)
     elif msg_id == C.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
         return _get_interval(ctx, CommandArgs(C.MAV_CMD_GET_MESSAGE_INTERVAL, (args.params[1],) + (0.0,) * 6), peer)
     elif msg_id in STREAM_BY_ID:
         ctx.send_after_ack(STREAM_BY_ID[msg_id].build(ctx, ctx.telemetry()), peer)
     else:
         return CommandResult(Result.UNSUPPORTED, "")
+    return CommandResult(Result.ACCEPTED)
+
+
+@on_command(C.MAV_CMD_REQUEST_PROTOCOL_VERSION)
+def _protocol_version(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+    ctx.send_after_ack(ProtocolVersionMessage(), peer)
     return CommandResult(Result.ACCEPTED)
 
 
@@ -268,7 +276,7 @@ def _set_interval(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
 
 @on_command(C.MAV_CMD_GET_MESSAGE_INTERVAL)
 def _get_interval(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
-    msg_id = _msg_id(args.params[0])
+    msg_id = to_int(args.params[0], 0, 65535)  # MESSAGE_INTERVAL.message_id is a uint16
     if msg_id is None:
         return denied(f"Message interval: message {args.params[0]!r}: expected a message id")
     link = ctx.link_of(peer)

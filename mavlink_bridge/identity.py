@@ -9,6 +9,7 @@ ArduCopter plugin instead.
 
 from __future__ import annotations
 
+import struct
 from typing import TYPE_CHECKING, Any
 
 from sitl.inputs import FlightMode, SetMode
@@ -113,3 +114,42 @@ def _timesync(ctx: Bridge, msg: Any, peer: Peer) -> None:
     """A request (tc1 == 0) is answered with our sim time in nanoseconds and the requester's ts1."""
     if msg.tc1 == 0:
         ctx.send(ctx.mav.timesync_encode(ctx.now_us() * 1000, msg.ts1), peer)
+
+
+class ProtocolVersionMessage:
+    """PROTOCOL_VERSION (#300), which pymavlink 2.4.50 does not define: framed here, MAVLink 2 only.
+
+    version / min / max = 200 (MAVLink 2.0); the hashes are zeros (unknown). Duck-types the parts
+    of a pymavlink message that the bridge and the recorder use.
+    """
+
+    msg_id = 300
+    crc_extra = 217  # from the message definition (checked against pymavlink's rule in the tests)
+    fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
+    ordered_fieldnames = fieldnames
+    fieldtypes = ["uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t"]
+    array_lengths = [0, 0, 0, 8, 8]
+
+    def __init__(self) -> None:
+        self.version = self.min_version = self.max_version = 200
+        self.spec_version_hash = [0] * 8
+        self.library_version_hash = [0] * 8
+
+    def get_type(self) -> str:
+        return "PROTOCOL_VERSION"
+
+    def get_msgId(self) -> int:
+        return self.msg_id
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"mavpackettype": "PROTOCOL_VERSION", **{n: getattr(self, n) for n in self.fieldnames}}
+
+    def pack(self, mav: Any) -> bytes:
+        payload = struct.pack("<HHH8B8B", self.version, self.min_version, self.max_version,
+                              *self.spec_version_hash, *self.library_version_hash).rstrip(b"\x00") or b"\x00"
+        header = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                             self.msg_id & 0xFFFF, self.msg_id >> 16)
+        crc = mavlink.x25crc(header[1:] + payload)
+        crc.accumulate(bytes([self.crc_extra]))
+        mav.seq = (mav.seq + 1) % 256
+        return header + payload + struct.pack("<H", crc.crc)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import signal
+import struct
 from collections import Counter
 
 import pytest
@@ -254,3 +255,33 @@ def test_duration_and_sigterm_stop_cleanly(start_sim):
         s.recv("HEARTBEAT")
         code, out = s.stop(sig)
         assert code == 0 and "stopped after" in out, sig
+
+
+def _crc_extra(name: str, fields: list[tuple[str, str, int]]) -> int:
+    """MAVLink's CRC_EXTRA of a message definition (fields in wire order)."""
+    crc = mavutil.mavlink.x25crc(f"{name} ".encode())
+    for ftype, fname, n in fields:
+        crc.accumulate(f"{ftype} {fname} ".encode())
+        if n:
+            crc.accumulate(bytes([n]))
+    return (crc.crc & 0xFF) ^ (crc.crc >> 8)
+
+
+def test_protocol_version_on_request(csim):
+    """PROTOCOL_VERSION (#300) is unknown to pymavlink 2.4.50: check the frame by hand."""
+    assert csim.command(M.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1).result == M.MAV_RESULT_ACCEPTED
+    frame = bytes(csim.recv("UNKNOWN_300").data)
+    assert frame[0] == 0xFD and frame[5:7] == b"\x01\x01"
+    payload = frame[10:10 + frame[1]].ljust(22, b"\0")
+    assert struct.unpack_from("<HHH", payload) == (200, 200, 200)
+    extra = _crc_extra("PROTOCOL_VERSION", [("uint16_t", "version", 0), ("uint16_t", "min_version", 0),
+                                            ("uint16_t", "max_version", 0), ("uint8_t", "spec_version_hash", 8),
+                                            ("uint8_t", "library_version_hash", 8)])
+    assert _crc_extra("HEARTBEAT", [("uint32_t", "custom_mode", 0), ("uint8_t", "type", 0),
+                                    ("uint8_t", "autopilot", 0), ("uint8_t", "base_mode", 0),
+                                    ("uint8_t", "system_status", 0), ("uint8_t", "mavlink_version", 0)]) == 50
+    crc = mavutil.mavlink.x25crc(frame[1:10 + frame[1]])
+    crc.accumulate(bytes([extra]))
+    assert frame[10 + frame[1]:12 + frame[1]] == struct.pack("<H", crc.crc)
+    assert csim.command(M.MAV_CMD_REQUEST_MESSAGE, 300).result == M.MAV_RESULT_ACCEPTED
+    csim.recv("UNKNOWN_300")
