@@ -30,12 +30,13 @@ def local_target(sim, frame, mask, x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0, 
     )
 
 
-def test_position_targets_local_and_global_reached(sim):
+def test_guided_targets_position_velocity_attitude_reposition_and_refusals(sim):
     home = sim.recv("HOME_POSITION")
     takeoff(sim)
     # 20 m north of home, 10 m up, in LOCAL_NED: reported back, then reached
     local_target(sim, M.MAV_FRAME_LOCAL_NED, POS_ONLY, 20.0, 0.0, -10.0)
-    rep = sim.recv("POSITION_TARGET_LOCAL_NED")
+    # (the 1 Hz report of the takeoff target may come first)
+    rep = sim.recv("POSITION_TARGET_LOCAL_NED", lambda m: m.x != 0.0)
     assert (rep.x, rep.y, rep.z, rep.type_mask) == (20.0, 0.0, -10.0, POS_ONLY)
     sim.recv(
         "LOCAL_POSITION_NED",
@@ -66,7 +67,7 @@ def test_position_targets_local_and_global_reached(sim):
         home.altitude / 1000.0 + 12.0,
     )
     assert ack.result == M.MAV_RESULT_ACCEPTED
-    g = sim.recv("POSITION_TARGET_GLOBAL_INT")
+    g = sim.recv("POSITION_TARGET_GLOBAL_INT", lambda m: abs(m.lat_int - lat) <= 1)
     assert abs(g.lat_int - lat) <= 1 and g.alt == pytest.approx(
         home.altitude / 1000.0 + 12.0, abs=0.01
     )
@@ -107,9 +108,7 @@ def test_position_targets_local_and_global_reached(sim):
         timeout=60,
     )
 
-
-def test_velocity_target_times_out_change_speed_and_attitude_target(sim):
-    takeoff(sim, 6.0)
+    # (same flight, hovering over home at 10 m) velocity, speed and attitude targets
     assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 3.0, -1).result == M.MAV_RESULT_ACCEPTED
     assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, math.nan, -1).result == M.MAV_RESULT_DENIED
     assert sim.command(M.MAV_CMD_DO_CHANGE_SPEED, 2, 1.0, -1).result == M.MAV_RESULT_DENIED

@@ -123,7 +123,7 @@ def test_upload_download_identical_then_flown_in_auto_with_each_item_reached(sim
     assert hb.custom_mode in (3, 9)
 
 
-def test_legacy_items_fence_rally_and_refusals(sim):
+def test_legacy_items_current_item_fence_rally_refusals_and_retries(sim):
     lat, lon, alt = home_of(sim)
     items = plan(lat, lon, alt)
     ack, _ = upload(sim, items, legacy=True)
@@ -169,9 +169,7 @@ def test_legacy_items_fence_rally_and_refusals(sim):
     ack = sim.command(M.MAV_CMD_MISSION_START, 0, 0)
     assert ack.result == M.MAV_RESULT_FAILED
 
-
-def test_an_unanswered_request_is_repeated_and_the_upload_completes(sim):
-    lat, lon, alt = home_of(sim)
+    # an unanswered request is repeated and the upload completes
     items = plan(lat, lon, alt)[:3]
     sim.send(sim.mav.mav.mission_count_encode(1, 1, len(items), 0))
     first = sim.recv("MISSION_REQUEST_INT", lambda m: m.seq == 0)
