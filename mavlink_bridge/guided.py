@@ -174,8 +174,8 @@ def _vec(name: str, v: Sequence[float], limit: float) -> tuple[float, float, flo
 
 def _angle(name: str, v: float) -> float:
     v = float(v)
-    if not math.isfinite(v):
-        raise TargetError(f"{name} not finite")
+    if not math.isfinite(v) or abs(v) > 100.0:  # rad or rad/s: 1e30 is finite but absurd
+        raise TargetError(f"{name} {v:g}: expected a finite value within +-100")
     return v
 
 
