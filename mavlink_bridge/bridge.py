@@ -250,6 +250,9 @@ class Bridge:
     def _receive(self, data: bytes, addr: tuple[str, int]) -> None:
         link = self.peers.get(addr)
         parser = link.parser if link is not None else make_parser()
+        if parser.buf_len():  # a frame never continues in the next datagram: the rest of a cut one is bad data
+            parser.buf, parser.buf_index, parser.expected_length = bytearray(), 0, 8
+            self.errors_comm += 1
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception:  # robust parsing should not raise; a frame that makes it do is bad data
