@@ -6,8 +6,9 @@ under "notes"):
 - plant_us_per_step: the plant alone with its default kernel, one `step_unchecked` call per
   physics tick as the runner steps it, hovering on trim (median microseconds per tick).
 - plant_ref_us_per_step: the same with the pure-Python reference kernel.
-- kernel_compile_s / kernel_load_s: importing the compiled kernel with an empty cache (the first
-  run on a machine) and with a warm one, in a fresh interpreter.
+- kernel_compile_s (and its CPU seconds, kernel_compile_cpu_s, less sensitive to a loaded
+  machine) / kernel_load_s: importing the compiled kernel in a fresh interpreter with an empty
+  numba cache (the first run on a machine) and with the warm one.
 - full_loop_* and the real-time, latency, memory and log figures: `sitl.bench_loop`.
 """
 
@@ -16,6 +17,7 @@ from __future__ import annotations
 import importlib.metadata
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -60,19 +62,22 @@ def plant_us_per_step(params: Params, kernel: Kernel, seconds: float, repeats: i
     return statistics.median(times)
 
 
-def kernel_import_s(cold: bool) -> float | None:
-    """Wall seconds to import the compiled kernel in a fresh interpreter: with an empty numba
-    cache (cold: the first run's compilation) or with the normal, warm one."""
+def kernel_import_s(cold: bool) -> tuple[float, float] | None:
+    """(wall, CPU) seconds to import the compiled kernel in a fresh interpreter: with an empty
+    numba cache (cold: the first run's compilation) or with the normal, warm one."""
     code = "import time; t = time.perf_counter(); import sitl.kernel_numba; print(time.perf_counter() - t)"
     env = dict(os.environ)
     with tempfile.TemporaryDirectory(prefix="dodeca-numba-cache-") as cache:
         if cold:
             env["NUMBA_CACHE_DIR"] = cache
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT,
                              timeout=300, check=False)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out.returncode != 0:
         return None
-    return float(out.stdout.split()[-1])
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return float(out.stdout.split()[-1]), cpu
 
 
 def _version(dist: str) -> str | None:
@@ -104,12 +109,17 @@ def run_bench(params: Params, seconds: float, repeats: int = 5, loop: bool = Tru
     notes: dict[str, str] = {}
     result["plant_us_per_step"] = plant_us_per_step(params, kernel, seconds, repeats)
     result["plant_ref_us_per_step"] = plant_us_per_step(params, PythonKernel(), seconds, repeats)
+    keys = ("kernel_compile_s", "kernel_compile_cpu_s", "kernel_load_s")
+    result.update({k: None for k in keys})
     if kernel.name == "numba":
-        result["kernel_compile_s"] = kernel_import_s(cold=True)
-        result["kernel_load_s"] = kernel_import_s(cold=False)
+        cold, warm = kernel_import_s(cold=True), kernel_import_s(cold=False)
+        if cold is not None and warm is not None:
+            result["kernel_compile_s"], result["kernel_compile_cpu_s"] = cold
+            result["kernel_load_s"] = warm[0]
+        else:
+            notes.update({k: "importing sitl.kernel_numba failed in a fresh interpreter" for k in keys})
     else:
-        result["kernel_compile_s"] = result["kernel_load_s"] = None
-        notes["kernel_compile_s"] = "numba is not available: the plant runs the Python reference"
+        notes.update({k: "numba is not available: the plant runs the Python reference" for k in keys})
     if loop:
         from .bench_loop import loop_figures
 

@@ -1,14 +1,339 @@
-"""Full-loop figures of `dodeca-sitl bench` (the runner, its sockets and the recorder)."""
+"""Full-loop figures of `dodeca-sitl bench`: the runner, its sockets and the recorder.
+
+Every run is the real thing, in this process (the runner of `mavlink_bridge.runner`, its UDP
+socket on 127.0.0.1, the MCAP recorder of `sitl.recorder`) or, for the start-up time, the
+installed command in a subprocess. A figure that cannot be measured comes back as None, with the
+reason in the notes; none is ever estimated.
+
+- full_loop_rtf: hovering at 10 m in GUIDED, --speed max, the default telemetry streams to one
+  UDP sink that reads nothing, the recorder on at its default rates (simulated s per wall s).
+- full_loop_rtf_no_io: the same with no peer and no log.
+- full_loop_rtf_manoeuvres: as full_loop_rtf, flying GUIDED position targets 20 m apart.
+- recorder_cost_pct: the wall time the recorder adds to the full loop.
+- log_mb_per_min: the recorder's file size per simulated minute.
+- realtime_error_pct, telemetry_jitter_p99_ms, ack_latency_p99_ms (and ack_latency_max_ticks,
+  in physics ticks of sim time): --speed 1, a pymavlink client on another thread sending
+  MAV_CMD_REQUEST_MESSAGE every 50 ms; send times are taken at the bridge's send call.
+- ready_s: launch `dodeca-sitl run` to an accepted arm in GUIDED, wall seconds (warm caches).
+- rss_mb: peak resident memory of a subprocess flying the full loop with an unlimited battery.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import resource
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
 from typing import Any
 
+from .inputs import FlightMode, GuidedTarget
 from .params import Params
 
-LOOP_KEYS = ("full_loop_rtf", "full_loop_rtf_no_io", "realtime_error_pct", "telemetry_jitter_p99_ms",
-             "ack_latency_p99_ms", "ready_s", "rss_mb", "log_mb_per_min", "recorder_cost_pct")
+ROOT = Path(__file__).resolve().parent.parent
+LOOP_KEYS = ("full_loop_rtf", "full_loop_rtf_no_io", "full_loop_rtf_manoeuvres", "recorder_cost_pct",
+             "log_mb_per_min", "realtime_error_pct", "telemetry_jitter_p99_ms", "ack_latency_p99_ms",
+             "ack_latency_max_ticks", "ready_s", "rss_mb")
+HOVER_ALT_M = 10.0
 
 
-def loop_figures(params: Params, seconds: float, repeats: int) -> tuple[dict[str, Any], dict[str, str]]:
-    return {k: None for k in LOOP_KEYS}, {k: "not measured yet" for k in LOOP_KEYS}
+def _p99(values: list[float]) -> float:
+    s = sorted(values)
+    return s[min(len(s) - 1, math.ceil(0.99 * len(s)) - 1)]
+
+
+class _Sink:
+    """A UDP socket on 127.0.0.1 that never reads: the telemetry peer of the full loop."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.addr: tuple[str, int] = self.sock.getsockname()
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def _runner(params: Params, outs: list[tuple[str, int]], log_path: Path | None, speed: float | None) -> Any:
+    from mavlink_bridge.runner import Runner
+
+    hooks = []
+    if log_path is not None:
+        from .recorder import McapRecorder
+
+        hooks.append(McapRecorder(log_path))
+    runner = Runner(params, listen=("127.0.0.1", 0), outs=outs, speed=speed, hooks=hooks)
+    runner.vehicle.start_hover(HOVER_ALT_M, FlightMode.GUIDED)
+    return runner
+
+
+def _full_loop(params: Params, seconds: float, peer: bool, log: bool, manoeuvres: bool = False) -> tuple[float, float]:
+    """(rtf, log MB per simulated minute) of one run; the first 0.2 s are a warm-up."""
+    sink = _Sink() if peer else None
+    with tempfile.TemporaryDirectory(prefix="dodeca-bench-") as tmp:
+        path = Path(tmp) / "bench.mcap" if log else None
+        runner = _runner(params, [sink.addr] if sink else [], path, None)
+        try:
+            runner.run(0.2)
+            if manoeuvres:
+                wall = 0.0
+                legs = max(1, round(seconds / 2.0))
+                for k in range(legs):
+                    north = 20.0 if k % 2 == 0 else 0.0
+                    runner.vehicle.handle(GuidedTarget(pos_ned_m=(north, 0.0, -HOVER_ALT_M)))
+                    wall += runner.run(seconds / legs).wall_s
+                rtf = seconds / wall
+            else:
+                rtf = runner.run(seconds).rtf
+            alt = -runner.vehicle.plant.x[2]
+        finally:
+            runner.close()
+            if sink:
+                sink.close()
+        if abs(alt - HOVER_ALT_M) > 5.0:
+            raise RuntimeError(f"the benchmark flight did not hold its altitude: {alt:.1f} m")
+        mb_per_min = path.stat().st_size / 1e6 / ((seconds + 0.2) / 60.0) if path is not None else math.nan
+    return rtf, mb_per_min
+
+
+def _median_loop(params: Params, seconds: float, repeats: int, **kw: Any) -> tuple[float, float]:
+    runs = [_full_loop(params, seconds, **kw) for _ in range(repeats)]
+    return statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
+
+
+class _AckClient(threading.Thread):
+    """A MAVLink 2 client: heartbeats once a second, MAV_CMD_REQUEST_MESSAGE every 50 ms, and
+    the wall time from each command's send to its COMMAND_ACK."""
+
+    def __init__(self, target: tuple[str, int]) -> None:
+        super().__init__(daemon=True)
+        from mavlink_bridge.wire import make_encoder, make_parser, mavlink
+
+        self.mavlink = mavlink
+        self.enc = make_encoder(255, 190)
+        self.parser = make_parser()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.target = target
+        self.latencies_ms: list[float] = []
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        m = self.mavlink
+        next_hb = 0.0
+        while not self.stop.is_set():
+            now = time.perf_counter()
+            if now >= next_hb:
+                next_hb = now + 1.0
+                hb = self.enc.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                self.sock.sendto(hb.pack(self.enc), self.target)
+            cmd = self.enc.command_long_encode(1, 1, m.MAV_CMD_REQUEST_MESSAGE, 0,
+                                               m.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+            t0 = time.perf_counter()
+            self.sock.sendto(cmd.pack(self.enc), self.target)
+            deadline = t0 + 0.5
+            while time.perf_counter() < deadline and not self.stop.is_set():
+                try:
+                    data = self.sock.recv(65536)
+                except TimeoutError:
+                    continue
+                got = self.parser.parse_buffer(data) or []
+                if any(g.get_type() == "COMMAND_ACK" and g.command == m.MAV_CMD_REQUEST_MESSAGE for g in got):
+                    self.latencies_ms.append((time.perf_counter() - t0) * 1e3)
+                    break
+            rest = t0 + 0.05 - time.perf_counter()
+            if rest > 0:
+                self.stop.wait(rest)
+
+
+def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, float]:
+    """One --speed 1 run with a sink peer, the recorder (if `log`) and an acking client."""
+    from mavlink_bridge.streams import STREAM_BY_ID
+    from mavlink_bridge.wire import mavlink
+
+    stream_names = {mavlink.mavlink_map[i].msgname for i in STREAM_BY_ID if i in mavlink.mavlink_map}
+    sink = _Sink()
+    with tempfile.TemporaryDirectory(prefix="dodeca-bench-") as tmp:
+        runner = _runner(params, [sink.addr], Path(tmp) / "rt.mcap" if log else None, 1.0)
+        bridge, vehicle = runner.bridge, runner.vehicle
+        sends: dict[str, list[float]] = {}
+        cmd_ticks: list[int] = []
+        ack_ticks: list[int] = []
+        sendto, receive = bridge._sendto, bridge._receive  # instrumented on this instance only
+
+        def timed_sendto(raw: bytes, addr: tuple[str, int], msg: Any) -> None:
+            if addr == sink.addr:
+                sends.setdefault(msg.get_type(), []).append(time.perf_counter())
+            elif msg.get_type() == "COMMAND_ACK":
+                ack_ticks.append(vehicle.tick)
+            sendto(raw, addr, msg)
+
+        def noted_receive(data: bytes, addr: tuple[str, int]) -> None:
+            if addr != sink.addr:
+                cmd_ticks.append(vehicle.tick)
+            receive(data, addr)
+
+        bridge._sendto = timed_sendto
+        bridge._receive = noted_receive
+        client = _AckClient(bridge.listen_addr)
+        try:
+            runner.run(0.2)
+            client.start()
+            stats = runner.run(seconds)
+        finally:
+            client.stop.set()
+            client.join(timeout=2.0)
+            client.sock.close()
+            runner.close()
+            sink.close()
+    jitter: list[float] = []
+    for name, times in sends.items():
+        if name not in stream_names:
+            continue  # acks, status texts: not periodic
+        gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
+        if len(gaps) >= 10:
+            nominal = statistics.median(gaps)
+            jitter += [abs(g - nominal) * 1e3 for g in gaps]
+    out = {"realtime_error_pct": abs(stats.sim_s - stats.wall_s) / stats.wall_s * 100.0}
+    if jitter:
+        out["telemetry_jitter_p99_ms"] = _p99(jitter)
+    if client.latencies_ms:
+        out["ack_latency_p99_ms"] = _p99(client.latencies_ms)
+        out["ack_latency_samples"] = float(len(client.latencies_ms))
+    # every datagram the client sends is heard at one poll; its ACK goes out in the same tick
+    if ack_ticks and cmd_ticks:
+        out["ack_latency_max_ticks"] = float(max(a - max((c for c in cmd_ticks if c <= a), default=a)
+                                                 for a in ack_ticks))
+    return out
+
+
+def _ready_s(timeout_s: float = 60.0) -> float:
+    """Wall seconds from launching `dodeca-sitl run` to an accepted arm in GUIDED."""
+    from mavlink_bridge.wire import make_encoder, make_parser, mavlink as m
+
+    enc, parser = make_encoder(255, 190), make_parser()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.05)
+    listen = _free_udp_port()
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl.cli", "run", "--speed", "1", "--no-log", "--listen", f"127.0.0.1:{listen}",
+         "--out", f"udp:127.0.0.1:{sock.getsockname()[1]}"],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        target = ("127.0.0.1", listen)
+        next_try = 0.0
+        while time.perf_counter() - t0 < timeout_s:
+            now = time.perf_counter()
+            if now >= next_try:
+                next_try = now + 0.1
+                guided = enc.command_long_encode(1, 1, m.MAV_CMD_DO_SET_MODE, 0, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                                 float(FlightMode.GUIDED.value), 0, 0, 0, 0, 0)
+                arm = enc.command_long_encode(1, 1, m.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+                for msg in (guided, arm):
+                    sock.sendto(msg.pack(enc), target)
+            try:
+                data = sock.recv(65536)
+            except (TimeoutError, ConnectionRefusedError):
+                continue
+            for g in parser.parse_buffer(data) or []:
+                if (g.get_type() == "COMMAND_ACK" and g.command == m.MAV_CMD_COMPONENT_ARM_DISARM
+                        and g.result == m.MAV_RESULT_ACCEPTED):
+                    return time.perf_counter() - t0
+        raise RuntimeError(f"no accepted arm within {timeout_s:.0f} s")
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        sock.close()
+
+
+def _free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port: int = s.getsockname()[1]
+    s.close()
+    return port
+
+
+_RSS_CHILD = """
+import dataclasses, resource, sys
+from sitl.bench_loop import _full_loop
+from sitl.params import load_params
+p = load_params(sys.argv[2] if len(sys.argv) > 2 else None)
+p = dataclasses.replace(p, battery=dataclasses.replace(p.battery, unlimited=True))
+_full_loop(p, float(sys.argv[1]), peer=True, log=True)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+"""
+
+
+def _rss_mb(params: Params, seconds: float) -> float:
+    """Peak RSS (MB) of a fresh process flying the full loop for `seconds` (unlimited battery)."""
+    args = [sys.executable, "-c", _RSS_CHILD, str(seconds)]
+    if params.source:
+        args.append(params.source)
+    out = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=7200, check=True)
+    return float(out.stdout.split()[-1])
+
+
+def loop_figures(params: Params, seconds: float, repeats: int, rss_seconds: float | None = None
+                 ) -> tuple[dict[str, Any], dict[str, str]]:
+    """The full-loop figures and the notes on any that could not be measured."""
+    figures: dict[str, Any] = {k: None for k in LOOP_KEYS}
+    notes: dict[str, str] = {}
+    try:
+        import mavlink_bridge.runner  # noqa: F401
+    except ImportError as exc:
+        return figures, {k: f"the MAVLink runner is not available ({exc})" for k in LOOP_KEYS}
+    try:
+        import sitl.recorder  # noqa: F401
+
+        have_log = True
+    except ImportError as exc:
+        have_log = False
+        notes["log_mb_per_min"] = notes["recorder_cost_pct"] = f"the recorder is not available ({exc})"
+    params = dataclasses.replace(params, battery=dataclasses.replace(params.battery, unlimited=True))
+    rtf, mb = _median_loop(params, seconds, repeats, peer=True, log=have_log)
+    figures["full_loop_rtf"] = rtf
+    figures["full_loop_rtf_no_io"] = _median_loop(params, seconds, repeats, peer=False, log=False)[0]
+    figures["full_loop_rtf_manoeuvres"] = _median_loop(params, seconds, repeats, peer=True, log=have_log,
+                                                       manoeuvres=True)[0]
+    if have_log:
+        rtf_no_log = _median_loop(params, seconds, repeats, peer=True, log=False)[0]
+        figures["recorder_cost_pct"] = (rtf_no_log / rtf - 1.0) * 100.0
+        figures["log_mb_per_min"] = mb
+    rt_s = max(seconds, 5.0)
+    figures.update(_realtime(params, rt_s, log=have_log))
+    figures["realtime_s"] = rt_s
+    if have_log:
+        no_log = _realtime(params, rt_s, log=False)
+        for k in ("realtime_error_pct", "telemetry_jitter_p99_ms", "ack_latency_p99_ms"):
+            if k in no_log:
+                figures[k + "_no_log"] = no_log[k]
+    for k in ("telemetry_jitter_p99_ms", "ack_latency_p99_ms", "ack_latency_max_ticks"):
+        if figures.get(k) is None:
+            notes[k] = "no samples in the real-time run"
+    try:
+        figures["ready_s"] = statistics.median(_ready_s() for _ in range(repeats))
+    except (RuntimeError, OSError) as exc:
+        notes["ready_s"] = str(exc)
+    rss_s = rss_seconds if rss_seconds is not None else max(60.0, 10 * seconds)
+    try:
+        figures["rss_mb"] = _rss_mb(params, rss_s)
+        figures["rss_sim_s"] = rss_s
+    except (subprocess.SubprocessError, ValueError, IndexError) as exc:
+        notes["rss_mb"] = f"the memory run failed: {exc}"
+    figures["resource_maxrss_mb_bench"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return figures, notes
