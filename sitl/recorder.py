@@ -35,6 +35,7 @@ import struct
 import sys
 import time
 import zlib
+from collections import defaultdict
 from pathlib import Path
 from typing import IO, Any
 
@@ -175,11 +176,11 @@ class TickDigest:
 
     def __call__(self) -> int:
         plant = self.vehicle.plant
-        if self._work is not None and self.kind == "work":
+        if self.kind == "work":
             crc = zlib.crc32(self._work)
         else:
             crc = zlib.crc32(self._pack(*plant.x, bool(plant.landed), float(plant.bus_current_a), int(plant.tick)))
-        if self.full is not None and plant.tick % self.full_every == 0:
+        if plant.tick % self.full_every == 0 and self.full is not None:
             crc = zlib.crc32(self.full(), crc)
         return crc
 
@@ -235,7 +236,7 @@ class McapRecorder:
         self.flush_interval_s = flush_interval_s
         self.error: str | None = None  # the write failure that stopped the recording, if any
         self.dropped = 0  # records that could not be encoded (logged, not fatal)
-        self.counts: dict[str, int] = {}
+        self.counts: dict[str, int] = defaultdict(int)  # messages written, by topic
         self._closed = False
         self._started = False
         self._live = False  # started, not closed, no write failure
@@ -243,6 +244,7 @@ class McapRecorder:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in on_close
             self._writer = McapFileWriter(self._file, chunk_size=chunk_size)
+            self._add = self._writer.add_message
             self._writer.start(profile="", library=f"dodeca-sitl {_version()}")
             self._writer.flush()
         except OSError as exc:
@@ -285,9 +287,8 @@ class McapRecorder:
         return self._channel(topic, schema_name, "protobuf", schema_data, "protobuf")
 
     def _write(self, cid: int, topic: str, time_us: int, data: bytes, sequence: int = 0) -> None:
-        self._writer.add_message(channel_id=cid, log_time=time_us * 1000, data=data,
-                                 publish_time=time.time_ns(), sequence=sequence)
-        self.counts[topic] = self.counts.get(topic, 0) + 1
+        self._add(cid, time_us * 1000, data, time.time_ns(), sequence)
+        self.counts[topic] += 1
 
     def _write_json(self, topic: str, schema: str, time_us: int, obj: dict[str, Any], sequence: int = 0) -> None:
         cid = self._channels.get(topic) or self._json_channel(topic, schema)
@@ -351,6 +352,7 @@ class McapRecorder:
             self._pending = []
             self._digest_first = vehicle.tick
             self._crcs = [self._digest_fn()]
+            self._has_mode = hasattr(vehicle, "mode")
             self._mode = getattr(vehicle, "mode", None)
             if self._mode is not None:
                 self._write_mode(vehicle.tick, self._mode)
@@ -428,11 +430,11 @@ class McapRecorder:
                 self._write_digest(tick)
             if tick % self._period == 0:
                 self._write_state(vehicle)
-            mode = getattr(vehicle, "mode", None)
+            mode = vehicle.mode if self._has_mode else None
             if mode is not self._mode and mode != self._mode:
                 self._mode = mode
                 self._write_mode(tick, mode)
-            if time.monotonic() - self._last_flush >= self.flush_interval_s:
+            if tick & 15 == 0 and time.monotonic() - self._last_flush >= self.flush_interval_s:
                 self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)

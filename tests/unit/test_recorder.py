@@ -161,14 +161,14 @@ def test_every_tick_rate_on_request(tmp_path, params):
 
 def test_an_unflushed_file_reads_back_up_to_its_last_chunk(tmp_path, params):
     vehicle = Vehicle(params, seed=1)
-    rec = McapRecorder(tmp_path / "live.mcap", flush_interval_s=0.0)  # a chunk after every tick
+    rec = McapRecorder(tmp_path / "live.mcap", flush_interval_s=0.0)  # a chunk every 16 ticks
     rec.on_start(vehicle, [], 1)
-    fly(vehicle, rec, 300, script={})
+    fly(vehicle, rec, 320, script={})
     shutil.copy(tmp_path / "live.mcap", tmp_path / "killed.mcap")  # what a SIGKILL leaves
     rec.on_close()
     log = read_log(tmp_path / "killed.mcap")
     assert not log.complete
-    assert log.count("/vehicle/state") == 300 // 20 + 1
+    assert log.count("/vehicle/state") == 320 // 20 + 1
     n = 0
     with open(tmp_path / "killed.mcap", "rb") as fh:  # the mcap library itself reads it too
         with pytest.raises(EndOfFile):
