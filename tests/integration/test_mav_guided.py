@@ -81,6 +81,36 @@ def test_guided_targets_position_velocity_attitude_reposition_and_refusals(sim):
     )
     assert bad.result == M.MAV_RESULT_DENIED
 
+    # SET_POSITION_TARGET_GLOBAL_INT, altitude above home: 6 m east of home at 8 m
+    lon = home.longitude + round(
+        6.0 * DEG_E7_PER_M_NORTH / math.cos(math.radians(home.latitude / 1e7))
+    )
+    sim.send(
+        sim.mav.mav.set_position_target_global_int_encode(
+            0,
+            1,
+            1,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            POS_ONLY,
+            home.latitude,
+            lon,
+            8.0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+    )
+    sim.recv(
+        "LOCAL_POSITION_NED",
+        lambda m: math.hypot(m.x, m.y - 6.0) < 0.5 and abs(m.z + 8.0) < 0.5,
+        timeout=60,
+    )
+
     # MAVProxy's `guided LAT LON ALT`: MISSION_ITEM_INT with current = 2, answered by MISSION_ACK
     sim.send(
         sim.mav.mav.mission_item_int_encode(
