@@ -644,13 +644,14 @@ def _version() -> str:
     return str(__version__)
 
 
-def recorder_figures(params: Any, seconds: float = 10.0, repeats: int = 3) -> dict[str, float]:
+def recorder_figures(params: Any, seconds: float = 10.0, repeats: int = 3, kernel: Any = None) -> dict[str, float]:
     """`recorder_cost_pct` and `log_mb_per_min` for `dodeca-sitl bench` (issue 5's targets:
     <= 20 % and <= 4 MB per simulated minute at default rates).
 
     The full runner loop (`--speed max`, telemetry to one UDP address nobody reads), GUIDED
     takeoff to 10 m and hover, timed in process CPU seconds with and without the recorder,
     interleaved, medians over `repeats`; the log size is the whole file over its sim time.
+    `kernel`: the plant's kernel (None: the default, the compiled one where numba imports).
     """
     import statistics
     import tempfile
@@ -661,7 +662,8 @@ def recorder_figures(params: Any, seconds: float = 10.0, repeats: int = 3) -> di
 
     def one(record: bool, path: Path) -> tuple[float, float]:
         hooks = [McapRecorder(path)] if record else []
-        runner = Runner(params, speed=None, outs=(("127.0.0.1", 9),), listen=("127.0.0.1", 0), hooks=hooks)
+        runner = Runner(params, speed=None, outs=(("127.0.0.1", 9),), listen=("127.0.0.1", 0), hooks=hooks,
+                        kernel=kernel)
         try:
             runner.start_hooks()
             runner.run(0.1)
