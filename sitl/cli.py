@@ -26,6 +26,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("plot", "plot"),
     ("replay", "replay"),
     ("rerun", "rerun"),
+    ("fuzz", "fuzz"),  # hostile packets over UDP (issue 6)
 )
 
 
