@@ -179,6 +179,10 @@ def _angle(name: str, v: float) -> float:
     return v
 
 
+def _here(pos: Sequence[float]) -> tuple[float, float, float]:
+    return float(pos[0]), float(pos[1]), float(pos[2])
+
+
 def _rotate_yaw(v: tuple[float, float, float], yaw_rad: float) -> tuple[float, float, float]:
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     return c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]
@@ -226,7 +230,7 @@ def local_target(
     yaw = _angle("yaw", yaw_rad) + (current_yaw_rad if body else 0.0) if use.yaw else None
     yaw_rate = _angle("yaw rate", yaw_rate_rad_s) if use.yaw_rate else None
     if p is None and v is None and a is None:
-        p = tuple(float(c) for c in current_pos_ned_m)  # ArduCopter: nothing valid -> stop
+        p = _here(current_pos_ned_m)  # ArduCopter: nothing valid -> stop
     return GuidedTarget(
         pos_ned_m=p,
         vel_ned_m_s=v,
@@ -285,7 +289,7 @@ def global_target(
     yaw = math.remainder(_angle("yaw", yaw_rad), math.tau) if use.yaw else None
     yaw_rate = _angle("yaw rate", yaw_rate_rad_s) if use.yaw_rate else None
     if p is None and v is None and a is None:
-        p = tuple(float(c) for c in current_pos_ned_m)
+        p = _here(current_pos_ned_m)
     return GuidedTarget(
         pos_ned_m=p, vel_ned_m_s=v, accel_ned_m_s2=a, yaw_rad=yaw, yaw_rate_rad_s=yaw_rate
     )
