@@ -99,8 +99,10 @@ def machine_info() -> dict[str, Any]:
     }
 
 
-def run_bench(params: Params, seconds: float, repeats: int = 5, loop: bool = True) -> dict[str, Any]:
-    """Every figure, as one JSON-ready dict; `loop=False` times the plant alone."""
+def run_bench(params: Params, seconds: float, repeats: int = 5, loop: bool = True, compile_times: bool = True
+              ) -> dict[str, Any]:
+    """Every figure, as one JSON-ready dict; `loop=False` times the plant alone, and
+    `compile_times=False` skips the kernel's compile and load times (fresh interpreters)."""
     kernel = default_kernel()
     result: dict[str, Any] = dict(machine_info())
     result["repeats"] = repeats
@@ -111,7 +113,9 @@ def run_bench(params: Params, seconds: float, repeats: int = 5, loop: bool = Tru
     result["plant_ref_us_per_step"] = plant_us_per_step(params, PythonKernel(), seconds, repeats)
     keys = ("kernel_compile_s", "kernel_compile_cpu_s", "kernel_load_s")
     result.update({k: None for k in keys})
-    if kernel.name == "numba":
+    if not compile_times:
+        notes.update({k: "not measured (--no-compile)" for k in keys})
+    elif kernel.name == "numba":
         cold, warm = kernel_import_s(cold=True), kernel_import_s(cold=False)
         if cold is not None and warm is not None:
             result["kernel_compile_s"], result["kernel_compile_cpu_s"] = cold

@@ -18,6 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=2.0, metavar="S", help="simulated seconds per figure (default 2)")
     p.add_argument("--repeats", type=int, default=5, metavar="N", help="repeats per figure (default 5)")
     p.add_argument("--plant-only", action="store_true", help="time the plant alone (no runner, sockets or log)")
+    p.add_argument("--no-compile", action="store_true",
+                   help="skip timing the kernel's first-run compilation and cache load (fresh interpreters)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.seconds) and 0 < args.seconds <= 3600) or not 1 <= args.repeats <= 1000:
         raise SitlError(f"--seconds {args.seconds} / --repeats {args.repeats}: expected 0 < S <= 3600 and 1 <= N <= 1000")
     params = load_params(args.params)
-    result = run_bench(params, args.seconds, args.repeats, loop=not args.plant_only)
+    result = run_bench(params, args.seconds, args.repeats, loop=not args.plant_only,
+                       compile_times=not args.no_compile)
     if args.json:
         print(json.dumps(result))
         return 0

@@ -6,6 +6,7 @@ covers hover, manoeuvres, wind, a touchdown, a lift-off and rotor failures.
 """
 
 import importlib
+import json
 import logging
 import math
 import subprocess
@@ -181,3 +182,25 @@ def test_state_snapshots_agree_and_are_cached_per_tick(params):
         assert p.state() is not before and p.state().time_us == before.time_us + 1000
         p.set_wind((0.0, 0.0, 0.0))
         assert p.state().time_us == before.time_us + 1000 and p.state() is not before
+
+
+def test_bench_prints_one_json_object_with_the_plant_figures():
+    root = Path(__file__).resolve().parents[2]
+    cmd = [sys.executable, "-m", "sitl.cli", "bench", "--plant-only", "--no-compile", "--json", "--seconds", "0.05",
+           "--repeats", "1"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=True, cwd=root)
+    result = json.loads(out.stdout)
+    assert result["kernel"] == "numba" and result["versions"]["numba"]
+    for key in ("plant_us_per_step", "plant_ref_us_per_step"):
+        assert math.isfinite(result[key]) and result[key] > 0, key
+    assert result["kernel_compile_s"] is None and "--no-compile" in result["notes"]["kernel_compile_s"]
+    assert result["cpu"] and result["python"].startswith("3.")
+
+
+@pytest.mark.parametrize("args", [["--seconds", "-1"], ["--seconds", "nan"], ["--repeats", "0"]])
+def test_bench_refuses_bad_options_with_one_line(args):
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-m", "sitl.cli", "bench", *args], capture_output=True, text=True,
+                         timeout=120, cwd=root)
+    assert out.returncode == 2
+    assert out.stderr.startswith("dodeca-sitl: --seconds") and len(out.stderr.strip().splitlines()) == 1
