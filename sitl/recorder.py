@@ -327,6 +327,10 @@ class McapRecorder:
         period = rates.physics_hz / self.log_rate_hz
         if self.log_rate_hz > rates.physics_hz or abs(period - round(period)) > 1e-9:
             self.on_close()
+            try:
+                self.path.unlink()  # a refused start leaves no empty log behind
+            except OSError:
+                pass
             raise RecorderError(
                 f"log rate {self.log_rate_hz:g} Hz: expected a rate that divides the physics rate "
                 f"{rates.physics_hz} Hz into whole ticks"

@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
     for topic in log.topics():
         ch = log.channels[topic]
         n = len(ch.messages)
-        rate = f"{(n - 1) / dur:8.1f} Hz" if dur > 0 and n > 1 else " " * 11
+        span = (ch.messages[-1].log_time_ns - ch.messages[0].log_time_ns) * 1e-9 if n > 1 else 0.0
+        rate = f"{(n - 1) / span:8.1f} Hz" if span > 0 else " " * 11
         print(f"    {topic:36s} {n:8d}  {rate}  {ch.schema_name} ({ch.message_encoding})")
     mav_in = sum(log.count(t) for t in log.topics("/mavlink/in/"))
     mav_out = sum(log.count(t) for t in log.topics("/mavlink/out/"))

@@ -192,6 +192,7 @@ def test_a_rate_that_does_not_divide_the_physics_rate_is_refused(tmp_path, param
     rec = McapRecorder(tmp_path / "a.mcap", log_rate_hz=33.0)
     with pytest.raises(RecorderError, match="divides the physics rate"):
         rec.on_start(Vehicle(params), [], 0)
+    assert not (tmp_path / "a.mcap").exists()
 
 
 def test_default_log_path_is_utc_time_and_airframe(tmp_path):
