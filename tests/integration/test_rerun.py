@@ -184,6 +184,9 @@ def test_a_flight_flown_over_mavlink_reruns_identical_and_a_changed_parameter_sh
     assert max(-s["pos_ned_m"][2] for _, s in run_log.decoded("/vehicle/state")) > 5.0
     kinds = {rec["kind"] for _, rec in run_log.decoded("/events")}
     assert "armed" in kinds
+    logs = [(rec["name"], rec["message"]) for _, rec in run_log.decoded("/log")]  # foxglove.Log
+    assert ("event armed", "Arming motors") in logs or any(n == "event armed" for n, _ in logs)
+    assert any(n == "STATUSTEXT out" for n, _ in logs)
     assert any(t.startswith("/mavlink/out/") for t in run_log.topics())
 
     result = rerun_log(run_log)
