@@ -524,6 +524,7 @@ def guided_waypoint(ctx: Context, msg: Any, peer: Peer, is_int: bool) -> None:
     """MISSION_ITEM_INT / MISSION_ITEM with current = 2: fly to it in GUIDED; answer MISSION_ACK."""
     tel = telemetry(ctx)
     ack = mavlink.MAV_MISSION_ACCEPTED
+    reason = ""
     try:
         if is_int:
             lat_e7, lon_e7 = int(msg.x), int(msg.y)
@@ -538,16 +539,18 @@ def guided_waypoint(ctx: Context, msg: Any, peer: Peer, is_int: bool) -> None:
     except (TargetError, ValueError) as e:
         if ack == mavlink.MAV_MISSION_ACCEPTED:
             ack = mavlink.MAV_MISSION_INVALID
-        ctx.refuse(f"Guided WP: {e}", peer)
+        reason = f"Guided WP: {e}"
     else:
         result = take_target(ctx, GuidedTarget(pos_ned_m=pos), peer)
         if not result.ok:
             ack = mavlink.MAV_MISSION_ERROR
-            ctx.refuse(result.reason or "Guided WP refused", peer)
+            reason = result.reason or "Guided WP refused"
     ctx.send(
         ctx.mav.mission_ack_encode(peer.sysid, peer.compid, ack, mavlink.MAV_MISSION_TYPE_MISSION),
         peer,
     )
+    if reason:  # the answer first, then why
+        ctx.refuse(reason, peer)
 
 
 # --- commands -------------------------------------------------------------------------------------

@@ -455,19 +455,19 @@ def _mission_count(ctx: Context, msg: Any, peer: Peer) -> None:
         return
     mtype = _mission_type(msg)
     if mtype != MissionType.MISSION:
-        ctx.refuse(f"Mission type {mtype} not supported", peer)
         _ack(ctx, peer, Ack.UNSUPPORTED, mtype)
+        ctx.refuse(f"Mission type {mtype} not supported", peer)
         return
     st = _state(ctx)
     if st.upload is not None and st.upload.peer.addr != peer.addr:
-        ctx.refuse("Mission upload already in progress", peer)
         _ack(ctx, peer, Ack.DENIED)
+        ctx.refuse("Mission upload already in progress", peer)
         return
     count = int(msg.count)
     if count - 1 > MAX_ITEMS:
         st.upload = None
-        ctx.refuse(f"Mission: {count - 1} items, at most {MAX_ITEMS}", peer)
         _ack(ctx, peer, Ack.NO_SPACE)
+        ctx.refuse(f"Mission: {count - 1} items, at most {MAX_ITEMS}", peer)
         return
     if count <= 1:
         st.upload = Upload(peer, count, WALL_CLOCK())
@@ -484,8 +484,8 @@ def _mission_item(ctx: Context, msg: Any, peer: Peer, is_int: bool) -> None:
         guided_waypoint(ctx, msg, peer, is_int)
         return
     if msg.current == 3:
-        ctx.refuse("Guided altitude change not supported", peer)
         _ack(ctx, peer, Ack.UNSUPPORTED)
+        ctx.refuse("Guided altitude change not supported", peer)
         return
     mtype = _mission_type(msg)
     st = _state(ctx)
@@ -540,8 +540,8 @@ def _mission_request(ctx: Context, msg: Any, peer: Peer, is_int: bool) -> None:
         return
     seq = int(msg.seq)
     if not 0 <= seq <= len(st.items):
-        ctx.refuse(f"Mission: no item {seq}", peer)
         _ack(ctx, peer, Ack.INVALID_SEQUENCE)
+        ctx.refuse(f"Mission: no item {seq}", peer)
         return
     if seq == 0:
         tel = telemetry(ctx)
@@ -574,8 +574,8 @@ def _mission_clear_all(ctx: Context, msg: Any, peer: Peer) -> None:
         return
     result = ctx.apply(ClearMission())
     if not result.ok:
-        ctx.refuse(result.reason or "Mission clear refused", peer)
         _ack(ctx, peer, Ack.DENIED, mtype)
+        ctx.refuse(result.reason or "Mission clear refused", peer)
         return
     st = _state(ctx)
     st.items, st.upload = (), None
