@@ -76,13 +76,29 @@ class Home:
         return geo.Home(self.lat_deg, self.lon_deg, self.alt_m)
 
 
-def home_of(ctx: Context, tel: Any) -> Home:
-    """The bridge's NED origin (the vehicle's parameter home) and the current home altitude."""
+def _origin(ctx: Context) -> geo.Home:
     origin = getattr(ctx, "origin", None)
     if origin is None:
         h = ctx.vehicle.params.home
         origin = geo.Home(h.lat_deg, h.lon_deg, h.alt_m)
-    return Home(origin.lat_deg, origin.lon_deg, origin.alt_m, float(tel.home_alt_m))
+    return origin
+
+
+def home_of(ctx: Context, tel: Any) -> Home:
+    """The bridge's NED origin (the vehicle's parameter home) and the current home altitude."""
+    origin = _origin(ctx)
+    ned = getattr(tel, "home_ned_m", None)
+    home_alt = origin.alt_m - ned[2] if ned is not None else float(tel.home_alt_m)
+    return Home(origin.lat_deg, origin.lon_deg, origin.alt_m, home_alt)
+
+
+def current_home(ctx: Context, tel: Any) -> Home:
+    """Where home is now (lat, lon, alt above MSL), on the tangent plane HOME_POSITION uses."""
+    ned = getattr(tel, "home_ned_m", None)
+    if ned is None:
+        return Home(tel.home_lat_deg, tel.home_lon_deg, tel.home_alt_m)
+    lat, lon, alt = _origin(ctx).to_geodetic(ned[0], ned[1], ned[2])
+    return Home(lat, lon, alt)
 
 
 def global_to_ned(

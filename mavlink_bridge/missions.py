@@ -61,6 +61,7 @@ from .guided import (
     TargetError,
     addressed_to_us,
     check_latlon,
+    current_home,
     ensure_polled,
     global_position,
     guided_waypoint,
@@ -544,8 +545,7 @@ def _mission_request(ctx: Context, msg: Any, peer: Peer, is_int: bool) -> None:
         ctx.refuse(f"Mission: no item {seq}", peer)
         return
     if seq == 0:
-        tel = telemetry(ctx)
-        item = home_item(Home(tel.home_lat_deg, tel.home_lon_deg, tel.home_alt_m))
+        item = home_item(current_home(ctx, telemetry(ctx)))
     else:
         item = st.items[seq - 1]
     ctx.send(item.encode(ctx.mav, peer, is_int), peer)
