@@ -166,6 +166,17 @@ def test_legacy_items_current_item_fence_rally_refusals_and_retries(sim):
     sim.send(sim.mav.mav.mission_clear_all_encode(1, 1, 0))
     assert sim.recv("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
     assert len(download(sim)) == 1  # home only
+
+    # home moved (DO_SET_HOME, COMMAND_INT): item 0 follows it, exactly as HOME_POSITION says
+    new_lat = lat + round(8.0 / 111_190.0 * 1e7)
+    ack = sim.command_int(
+        M.MAV_CMD_DO_SET_HOME, M.MAV_FRAME_GLOBAL_INT, (0, 0, 0, 0), new_lat, lon, alt + 2.0
+    )
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    h = sim.recv("HOME_POSITION", lambda m: abs(m.latitude - new_lat) <= 1)
+    (item0,) = download(sim)
+    assert (item0.x, item0.y) == (h.latitude, h.longitude)
+    assert item0.z == pytest.approx(h.altitude / 1000.0, abs=1e-3)
     ack = sim.command(M.MAV_CMD_MISSION_START, 0, 0)
     assert ack.result == M.MAV_RESULT_FAILED
 
