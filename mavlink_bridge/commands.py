@@ -12,6 +12,7 @@ Helper C registers MISSION_START, DO_REPOSITION and DO_CHANGE_SPEED in its own m
 
 from __future__ import annotations
 
+import logging
 from typing import TYPE_CHECKING, Any
 
 from sitl.inputs import (
@@ -36,6 +37,7 @@ if TYPE_CHECKING:
     from .bridge import Bridge
 
 C = mavlink
+log = logging.getLogger(__name__)
 ARM_FORCE_MAGIC = 2989.0  # MAVProxy / QGC "arm force"
 DISARM_FORCE_MAGIC = 21196.0  # ArduPilot: forces arming and disarming
 MAX_TAKEOFF_ALT_M = 1000.0
@@ -90,11 +92,9 @@ def dispatch(ctx: Bridge, args: CommandArgs, peer: Peer, target_component: int) 
             try:
                 result = handler(ctx, args, peer)
             except Exception:  # a handler bug: answered FAILED and counted, the loop goes on
-                import logging
-
-                logging.getLogger(__name__).exception("command %d failed", args.command)
+                log.exception("command %d failed", args.command)
                 ctx.handler_errors += 1
-                ctx._deferred.clear()
+                ctx._deferred.clear()  # nothing half-built follows the ACK
                 result = CommandResult(Result.FAILED, f"command {args.command}: internal error")
         if result.result is Result.DENIED:
             ctx.errors_comm += 1
