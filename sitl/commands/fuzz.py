@@ -306,6 +306,7 @@ def udp_client() -> socket.socket:
 
 def drain(sock: socket.socket) -> None:
     """Throw away what is waiting (telemetry of the campaign), so that what follows is fresh."""
+    timeout = sock.gettimeout()
     sock.setblocking(False)
     try:
         while True:
@@ -313,7 +314,7 @@ def drain(sock: socket.socket) -> None:
     except (BlockingIOError, InterruptedError):
         pass
     finally:
-        sock.settimeout(0.2)
+        sock.settimeout(timeout)
 
 
 def wait_timesync(sock: socket.socket, parser: Any, ts1: int, timeout_s: float) -> bool:
