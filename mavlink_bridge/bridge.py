@@ -70,12 +70,16 @@ class Bridge:
         hooks: Sequence[RunHooks] = (),
         peer_timeout_s: float = 10.0,
         epoch_us: int | None = None,
+        signing: Any = None,  # a mavlink_bridge.signing.Signing: refuse unsigned commanding frames, sign ours
     ) -> None:
         self._pollers = [m.poll for m in PROTOCOL_MODULES if callable(getattr(m, "poll", None))]
         self.vehicle = vehicle
         self.sysid = sysid
         self.compid = mavlink.MAV_COMP_ID_AUTOPILOT1
         self.mav = make_encoder(sysid, self.compid)
+        self.signing = signing
+        if signing is not None:
+            signing.sign_encoder(self.mav)
         self.mav_type = MAV_TYPES[mav_type]
         self.hooks = list(hooks)
         self.peer_timeout_s = peer_timeout_s
@@ -277,6 +281,9 @@ class Bridge:
                 t = self.vehicle.time_us
                 for h in self.hooks:
                     h.on_mavlink(t, "in", addr, msg.get_msgbuf(), msg)
+            if self.signing is not None and (why := self.signing.check(msg)):
+                self.refuse(why, link.peer)
+                continue
             self._dispatch(msg, mtype, link)
 
     def _dispatch(self, msg: Any, mtype: str, link: PeerLink) -> None:
