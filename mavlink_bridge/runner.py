@@ -71,12 +71,14 @@ class Runner:
         kernel: Any = None,
         argv: Sequence[str] = (),
         peer_timeout_s: float = 10.0,
+        signing: Any = None,
     ) -> None:
         self.params = params
         self.vehicle = Vehicle(params, seed=seed, kernel=kernel)
         self.hooks = list(hooks)
         self.bridge = Bridge(self.vehicle, listen=listen, outs=outs, sysid=sysid, mav_type=mav_type,
-                             hooks=self.hooks, peer_timeout_s=peer_timeout_s)
+                             hooks=self.hooks, peer_timeout_s=peer_timeout_s,
+                             signing=signing)
         self.pacer = Pacer(speed)
         self.seed = seed
         self.argv = list(argv)
