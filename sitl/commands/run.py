@@ -38,6 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="HEARTBEAT type: dodecarotor (true) or hexarotor (QGroundControl's ArduCopter plugin)")
     p.add_argument("--peer-timeout", type=float, default=10.0, metavar="S",
                    help="drop a peer (not an --out address) after S wall seconds of silence (default 10)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing: FILE holds 64 hex characters or a passphrase (hashed with SHA-256 as "
+                        "MAVProxy's `signing setup` does); commanding messages must then be signed, ours are")
     p.add_argument("--log", metavar="PATH", help="write the MCAP log to PATH")
     p.add_argument("--log-dir", default="logs", metavar="DIR", help="directory for automatically named logs (default logs)")
     p.add_argument("--no-log", action="store_true", help="write no log")
@@ -134,12 +137,18 @@ def run(args: argparse.Namespace) -> int:
     params = load_params(args.params)
     if args.home:
         params = dataclasses.replace(params, home=parse_home(args.home))
+    from mavlink_bridge.signing import signing_from_file
+
+    signing = signing_from_file(args.signing_key)
+    if signing is None and not (listen[0].startswith("127.") or listen[0] in ("localhost", "::1")):
+        log.warning("dodeca-sitl: WARNING: listening on %s without --signing-key: anyone who can reach it can fly "
+                    "the vehicle", listen[0])
     saved_path = Path(args.save_params) if args.save_params else None
     saved = load_saved_params(saved_path) if saved_path is not None and saved_path.exists() else {}
     try:
         runner = Runner(params, listen=listen, outs=outs, sysid=args.sysid, mav_type=args.mav_type, seed=args.seed,
                         speed=speed, hooks=_build_hooks(args, params.vehicle.name), argv=sys.argv,
-                        peer_timeout_s=args.peer_timeout)
+                        peer_timeout_s=args.peer_timeout, signing=signing)
     except OSError as exc:
         raise SitlError(f"--listen {args.listen}: {exc.strerror or exc}") from None
     bridge = runner.bridge
