@@ -29,7 +29,13 @@ from sitl.inputs import (
 )
 
 from .handlers import COMMAND_HANDLERS, CommandArgs, Peer, on_command, on_message
-from .identity import MODE_OF_STANDARD, ProtocolVersionMessage, autopilot_version, available_modes, flight_mode_of
+from .identity import (
+    MODE_OF_STANDARD,
+    ProtocolVersionMessage,
+    autopilot_version,
+    available_modes,
+    flight_mode_of,
+)
 from .streams import MAX_STREAM_HZ, STREAM_BY_ID, home_position
 from .wire import is_finite, mavlink, to_int
 
@@ -83,7 +89,9 @@ def dispatch(ctx: Bridge, args: CommandArgs, peer: Peer, target_component: int) 
     link = ctx.link_of(peer)
     last = link.last_command if link is not None else None
     if args.confirmation > 0 and last is not None and last[0] == _key(args):
-        result = last[1]  # a retransmission of what we just handled: the same answer, not applied again
+        result = last[
+            1
+        ]  # a retransmission of what we just handled: the same answer, not applied again
     else:
         handler = COMMAND_HANDLERS.get(args.command)
         if handler is None:
@@ -100,7 +108,12 @@ def dispatch(ctx: Bridge, args: CommandArgs, peer: Peer, target_component: int) 
             ctx.errors_comm += 1
         if link is not None:
             link.last_command = (_key(args), result)
-    ctx.send(ctx.mav.command_ack_encode(args.command, result.result.value, 0, 0, peer.sysid, peer.compid), peer)
+    ctx.send(
+        ctx.mav.command_ack_encode(
+            args.command, result.result.value, 0, 0, peer.sysid, peer.compid
+        ),
+        peer,
+    )
     if not result.ok and result.reason:
         ctx.statustext(result.reason, peer=peer)
     ctx.flush_deferred()
@@ -236,7 +249,9 @@ def _request_message(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResul
     elif msg_id == ProtocolVersionMessage.msg_id:
         ctx.send_after_ack(ProtocolVersionMessage(), peer)
     elif msg_id == C.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
-        return _get_interval(ctx, CommandArgs(C.MAV_CMD_GET_MESSAGE_INTERVAL, (args.params[1],) + (0.0,) * 6), peer)
+        return _get_interval(
+            ctx, CommandArgs(C.MAV_CMD_GET_MESSAGE_INTERVAL, (args.params[1],) + (0.0,) * 6), peer
+        )
     elif msg_id in STREAM_BY_ID:
         ctx.send_after_ack(STREAM_BY_ID[msg_id].build(ctx, ctx.telemetry()), peer)
     else:
@@ -308,4 +323,3 @@ def _request_data_stream(ctx: Bridge, msg: Any, peer: Peer) -> None:
             ctx.set_interval(link, msg_id, 0)
         else:
             ctx.set_interval(link, msg_id, max(1, round(ctx.physics_hz / rate_hz)))
-

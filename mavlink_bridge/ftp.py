@@ -26,7 +26,23 @@ OP_NAK = 129
 ERR_FAIL = 1
 ERR_UNKNOWN_COMMAND = 7
 ERR_FILE_NOT_FOUND = 10
-_FILE_OPS = {3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}  # list, open, read, create, ..., burst read
+_FILE_OPS = {
+    3,
+    4,
+    5,
+    6,
+    7,
+    8,
+    9,
+    10,
+    11,
+    12,
+    13,
+    14,
+    15,
+    16,
+    17,
+}  # list, open, read, create, ..., burst read
 _HEADER = struct.Struct("<HBBBBBBI")
 
 

@@ -40,7 +40,9 @@ class Home:
             self.alt_m - alt_m,
         )
 
-    def to_geodetic(self, north_m: float, east_m: float, down_m: float) -> tuple[float, float, float]:
+    def to_geodetic(
+        self, north_m: float, east_m: float, down_m: float
+    ) -> tuple[float, float, float]:
         """(lat_deg, lon_deg, alt_m AMSL) of a local NED point."""
         r_north, r_east = self._radii_m()
         lon = self.lon_deg + math.degrees(east_m / r_east)

@@ -32,7 +32,9 @@ MODES: tuple[tuple[FlightMode, int, int], ...] = (
     (FlightMode.LAND, _STD.MAV_STANDARD_MODE_LAND, 0),
 )
 _STANDARD_OF = {mode: std for mode, std, _ in MODES}
-MODE_OF_STANDARD = {std: mode for mode, std, _ in MODES if std != _STD.MAV_STANDARD_MODE_NON_STANDARD}
+MODE_OF_STANDARD = {
+    std: mode for mode, std, _ in MODES if std != _STD.MAV_STANDARD_MODE_NON_STANDARD
+}
 
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -77,7 +79,17 @@ def sw_version() -> int:
 
 def autopilot_version(b: Bridge) -> Any:
     return b.mav.autopilot_version_encode(
-        CAPABILITIES, sw_version(), 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, b.sysid,
+        CAPABILITIES,
+        sw_version(),
+        0,
+        0,
+        0,
+        [0] * 8,
+        [0] * 8,
+        [0] * 8,
+        0,
+        0,
+        b.sysid,
     )
 
 
@@ -86,7 +98,11 @@ def available_modes(b: Bridge, index: int) -> list[Any]:
     out = []
     for i, (mode, std, props) in enumerate(MODES, start=1):
         if index in (0, i):
-            out.append(b.mav.available_modes_encode(len(MODES), i, std, int(mode), props, mode.name.encode()))
+            out.append(
+                b.mav.available_modes_encode(
+                    len(MODES), i, std, int(mode), props, mode.name.encode()
+                )
+            )
     return out
 
 
@@ -106,7 +122,12 @@ def _set_mode(ctx: Bridge, msg: Any, peer: Peer) -> None:
             if not r.ok and r.reason:
                 ctx.statustext(r.reason, peer=peer)
             result = mavlink.MAV_RESULT_FAILED if r.result.name == "DENIED" else r.result.value
-    ctx.send(ctx.mav.command_ack_encode(mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, peer.sysid, peer.compid), peer)
+    ctx.send(
+        ctx.mav.command_ack_encode(
+            mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, peer.sysid, peer.compid
+        ),
+        peer,
+    )
 
 
 @on_message("TIMESYNC")
@@ -125,7 +146,13 @@ class ProtocolVersionMessage:
 
     msg_id = 300
     crc_extra = 217  # from the message definition (checked against pymavlink's rule in the tests)
-    fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
+    fieldnames = [
+        "version",
+        "min_version",
+        "max_version",
+        "spec_version_hash",
+        "library_version_hash",
+    ]
     ordered_fieldnames = fieldnames
     fieldtypes = ["uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t"]
     array_lengths = [0, 0, 0, 8, 8]
@@ -142,13 +169,35 @@ class ProtocolVersionMessage:
         return self.msg_id
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mavpackettype": "PROTOCOL_VERSION", **{n: getattr(self, n) for n in self.fieldnames}}
+        return {
+            "mavpackettype": "PROTOCOL_VERSION",
+            **{n: getattr(self, n) for n in self.fieldnames},
+        }
 
     def pack(self, mav: Any) -> bytes:
-        payload = struct.pack("<HHH8B8B", self.version, self.min_version, self.max_version,
-                              *self.spec_version_hash, *self.library_version_hash).rstrip(b"\x00") or b"\x00"
-        header = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
-                             self.msg_id & 0xFFFF, self.msg_id >> 16)
+        payload = (
+            struct.pack(
+                "<HHH8B8B",
+                self.version,
+                self.min_version,
+                self.max_version,
+                *self.spec_version_hash,
+                *self.library_version_hash,
+            ).rstrip(b"\x00")
+            or b"\x00"
+        )
+        header = struct.pack(
+            "<BBBBBBBHB",
+            0xFD,
+            len(payload),
+            0,
+            0,
+            mav.seq,
+            mav.srcSystem,
+            mav.srcComponent,
+            self.msg_id & 0xFFFF,
+            self.msg_id >> 16,
+        )
         crc = mavlink.x25crc(header[1:] + payload)
         crc.accumulate(bytes([self.crc_extra]))
         mav.seq = (mav.seq + 1) % 256

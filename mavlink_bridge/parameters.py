@@ -42,13 +42,23 @@ class ParamServer:
         infos: dict[str, ParamInfo] = {}
         for info in bridge.vehicle.param_table():
             if not 0 < len(info.name) <= 16 or info.name in infos:
-                log.warning("vehicle parameter %r: not a valid MAVLink name, or a duplicate: left out", info.name)
+                log.warning(
+                    "vehicle parameter %r: not a valid MAVLink name, or a duplicate: left out",
+                    info.name,
+                )
                 continue
             infos[info.name] = info
         self.own: set[str] = set()
         for name, hz in DEFAULT_HZ.items():
             if name not in infos:
-                infos[name] = ParamInfo(name, hz, False, 0.0, MAX_STREAM_HZ, "default rate of a telemetry stream (Hz, 0 off)")
+                infos[name] = ParamInfo(
+                    name,
+                    hz,
+                    False,
+                    0.0,
+                    MAX_STREAM_HZ,
+                    "default rate of a telemetry stream (Hz, 0 off)",
+                )
                 self.own.add(name)
         self.names: list[str] = sorted(infos)
         self.info = infos
@@ -67,7 +77,9 @@ class ParamServer:
         if not math.isfinite(v) or abs(v) > _FLOAT32_MAX:
             v = math.copysign(_FLOAT32_MAX, v) if math.isinf(v) else 0.0
         ptype = mavlink.MAV_PARAM_TYPE_INT32 if info.is_int else mavlink.MAV_PARAM_TYPE_REAL32
-        return self.bridge.mav.param_value_encode(name.encode(), v, ptype, len(self.names), self.index[name])
+        return self.bridge.mav.param_value_encode(
+            name.encode(), v, ptype, len(self.names), self.index[name]
+        )
 
     def serve_queue(self, link: PeerLink, n: int) -> None:
         q = link.param_queue
@@ -97,7 +109,9 @@ class ParamServer:
                 reason = r.reason or f"{name}: refused"
         if reason:
             if peer is not None:
-                b.send(self.param_value(name), peer)  # the unchanged value first: clients wait for it
+                b.send(
+                    self.param_value(name), peer
+                )  # the unchanged value first: clients wait for it
             b.refuse(reason[:50], peer)
             return False
         self.changed[name] = self.value(name)

@@ -33,7 +33,9 @@ if TYPE_CHECKING:
 ROTOR_OF_AP_MOTOR = (7, 1, 2, 8, 9, 3, 4, 10, 11, 5, 6, 12)
 
 # ArduCopter modes that run the position controller: base_mode GUIDED_ENABLED (8).
-_GUIDED_FLAG_MODES = frozenset({FlightMode.AUTO, FlightMode.GUIDED, FlightMode.LOITER, FlightMode.RTL, FlightMode.LAND})
+_GUIDED_FLAG_MODES = frozenset(
+    {FlightMode.AUTO, FlightMode.GUIDED, FlightMode.LOITER, FlightMode.RTL, FlightMode.LAND}
+)
 
 _SENSORS = (
     mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -78,8 +80,13 @@ def _ms(t: VehicleTelemetry) -> int:
 
 
 def _heartbeat(b: Bridge, t: VehicleTelemetry) -> Any:
-    return b.mav.heartbeat_encode(b.mav_type, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base_mode(t), int(t.mode),
-                                  int(t.system_status))
+    return b.mav.heartbeat_encode(
+        b.mav_type,
+        mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode(t),
+        int(t.mode),
+        int(t.system_status),
+    )
 
 
 def _attitude(b: Bridge, t: VehicleTelemetry) -> Any:
@@ -115,8 +122,15 @@ def _global_position(b: Bridge, t: VehicleTelemetry) -> Any:
     home_ned = getattr(t, "home_ned_m", None)
     rel_mm = (home_ned[2] - z if home_ned is not None else alt - t.home_alt_m) * 1000.0
     return b.mav.global_position_int_encode(
-        _ms(t), round(lat * 1e7), round(lon * 1e7), clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
-        clamp_int(rel_mm, -(2**31), 2**31 - 1, 0), _cm_s(vx), _cm_s(vy), _cm_s(vz), _cdeg_heading(t.plant.euler_rad[2]),
+        _ms(t),
+        round(lat * 1e7),
+        round(lon * 1e7),
+        clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
+        clamp_int(rel_mm, -(2**31), 2**31 - 1, 0),
+        _cm_s(vx),
+        _cm_s(vy),
+        _cm_s(vz),
+        _cdeg_heading(t.plant.euler_rad[2]),
     )
 
 
@@ -127,8 +141,16 @@ def _gps_raw(b: Bridge, t: VehicleTelemetry) -> Any:
     gs = math.hypot(vx, vy)
     cog = _cdeg_heading(math.atan2(vy, vx)) if gs > 0.2 else UINT16_MAX
     return b.mav.gps_raw_int_encode(
-        t.time_us, mavlink.GPS_FIX_TYPE_3D_FIX, round(lat * 1e7), round(lon * 1e7),
-        clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0), 80, 120, clamp_int(gs * 100.0, 0, UINT16_MAX - 1, 0), cog, 14,
+        t.time_us,
+        mavlink.GPS_FIX_TYPE_3D_FIX,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
+        80,
+        120,
+        clamp_int(gs * 100.0, 0, UINT16_MAX - 1, 0),
+        cog,
+        14,
     )
 
 
@@ -154,10 +176,19 @@ def _current_ca(amps: float) -> int:
 def _sys_status(b: Bridge, t: VehicleTelemetry) -> Any:
     health = _SENSORS | (_PREARM if t.armable else 0)
     return b.mav.sys_status_encode(
-        _SENSORS | _PREARM, _SENSORS | _PREARM, health, 0,
-        fits_or(t.plant.battery_v * 1000.0, 0, UINT16_MAX - 1, UINT16_MAX), _current_ca(t.plant.battery_a),
-        clamp_int(t.battery_remaining_pct, 0, 100, -1), 0, min(b.errors_comm, UINT16_MAX),
-        min(b.handler_errors, UINT16_MAX), min(b.encode_errors, UINT16_MAX), 0, 0,
+        _SENSORS | _PREARM,
+        _SENSORS | _PREARM,
+        health,
+        0,
+        fits_or(t.plant.battery_v * 1000.0, 0, UINT16_MAX - 1, UINT16_MAX),
+        _current_ca(t.plant.battery_a),
+        clamp_int(t.battery_remaining_pct, 0, 100, -1),
+        0,
+        min(b.errors_comm, UINT16_MAX),
+        min(b.handler_errors, UINT16_MAX),
+        min(b.encode_errors, UINT16_MAX),
+        0,
+        0,
     )
 
 
@@ -178,13 +209,23 @@ def battery_cells_mv(volts: float) -> list[int]:
 def _battery_status(b: Bridge, t: VehicleTelemetry) -> Any:
     consumed_mah = clamp_int(t.plant.charge_used_ah * 1000.0, -1, 2**31 - 1, -1)
     return b.mav.battery_status_encode(
-        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, INT16_MAX,
-        battery_cells_mv(t.plant.battery_v), _current_ca(t.plant.battery_a), consumed_mah, -1,
-        clamp_int(t.battery_remaining_pct, 0, 100, -1), 0, mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+        0,
+        mavlink.MAV_BATTERY_FUNCTION_ALL,
+        mavlink.MAV_BATTERY_TYPE_LIPO,
+        INT16_MAX,
+        battery_cells_mv(t.plant.battery_v),
+        _current_ca(t.plant.battery_a),
+        consumed_mah,
+        -1,
+        clamp_int(t.battery_remaining_pct, 0, 100, -1),
+        0,
+        mavlink.MAV_BATTERY_CHARGE_STATE_OK,
     )
 
 
-def home_geodetic(b: Bridge, t: VehicleTelemetry) -> tuple[float, float, float, tuple[float, float, float]]:
+def home_geodetic(
+    b: Bridge, t: VehicleTelemetry
+) -> tuple[float, float, float, tuple[float, float, float]]:
     """Home as (lat_deg, lon_deg, alt_m AMSL, local NED m), through the same tangent plane as every position."""
     ned = getattr(t, "home_ned_m", None)
     if ned is None:
@@ -196,8 +237,17 @@ def home_geodetic(b: Bridge, t: VehicleTelemetry) -> tuple[float, float, float, 
 def home_position(b: Bridge, t: VehicleTelemetry) -> Any:
     lat, lon, alt, (hx, hy, hz) = home_geodetic(b, t)
     return b.mav.home_position_encode(
-        round(lat * 1e7), round(lon * 1e7), clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
-        hx, hy, hz, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t.time_us,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
+        hx,
+        hy,
+        hz,
+        [1.0, 0.0, 0.0, 0.0],
+        0.0,
+        0.0,
+        0.0,
+        t.time_us,
     )
 
 
@@ -217,15 +267,21 @@ def _pwm(t: VehicleTelemetry) -> list[int]:
 
 def _servo_output(b: Bridge, t: VehicleTelemetry) -> Any:
     pwm = _pwm(t)
-    return b.mav.servo_output_raw_encode(t.time_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:12], 0, 0, 0, 0)
+    return b.mav.servo_output_raw_encode(
+        t.time_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:12], 0, 0, 0, 0
+    )
 
 
 def _rc_channels(b: Bridge, t: VehicleTelemetry) -> Any:
     p = t.pilot
     if p is None:
         return b.mav.rc_channels_encode(_ms(t), 0, *([UINT16_MAX] * 18), 255)
-    chans = [clamp_int(1500 + 500 * p.roll, 1000, 2000, 1500), clamp_int(1500 + 500 * p.pitch, 1000, 2000, 1500),
-             clamp_int(1000 + 1000 * p.throttle, 1000, 2000, 1000), clamp_int(1500 + 500 * p.yaw, 1000, 2000, 1500)]
+    chans = [
+        clamp_int(1500 + 500 * p.roll, 1000, 2000, 1500),
+        clamp_int(1500 + 500 * p.pitch, 1000, 2000, 1500),
+        clamp_int(1000 + 1000 * p.throttle, 1000, 2000, 1000),
+        clamp_int(1500 + 500 * p.yaw, 1000, 2000, 1500),
+    ]
     return b.mav.rc_channels_encode(_ms(t), 4, *chans, *([UINT16_MAX] * 14), 254)
 
 
@@ -233,11 +289,17 @@ def _esc(b: Bridge, t: VehicleTelemetry, first: int) -> Any:
     rpm, volt, cur = [], [], []
     for rotor in ROTOR_OF_AP_MOTOR[first : first + 4]:
         i = rotor - 1
-        rpm.append(clamp_int(abs(t.plant.motor_speed_rad_s[i]) * 60.0 / (2 * math.pi), 0, UINT16_MAX, 0))
+        rpm.append(
+            clamp_int(abs(t.plant.motor_speed_rad_s[i]) * 60.0 / (2 * math.pi), 0, UINT16_MAX, 0)
+        )
         volt.append(clamp_int(t.plant.motor_voltage_v[i] * 100.0, 0, UINT16_MAX, 0))
         cur.append(clamp_int(abs(t.plant.motor_current_a[i]) * 100.0, 0, UINT16_MAX, 0))
     zeros = [0, 0, 0, 0]
-    enc = (b.mav.esc_telemetry_1_to_4_encode, b.mav.esc_telemetry_5_to_8_encode, b.mav.esc_telemetry_9_to_12_encode)
+    enc = (
+        b.mav.esc_telemetry_1_to_4_encode,
+        b.mav.esc_telemetry_5_to_8_encode,
+        b.mav.esc_telemetry_9_to_12_encode,
+    )
     return enc[first // 4](zeros, volt, cur, zeros, rpm, zeros)
 
 
@@ -246,7 +308,9 @@ def _system_time(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
-    return b.mav.mission_current_encode(max(0, min(t.mission_current, UINT16_MAX)), min(t.mission_count + 1, UINT16_MAX))
+    return b.mav.mission_current_encode(
+        max(0, min(t.mission_current, UINT16_MAX)), min(t.mission_count + 1, UINT16_MAX)
+    )
 
 
 def current_mode(b: Bridge, t: VehicleTelemetry) -> Any:
@@ -260,31 +324,123 @@ def _modes_monitor(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 _m = mavlink
-_G_RAW, _G_EXT, _G_RC, _G_POS = _m.MAV_DATA_STREAM_RAW_SENSORS, _m.MAV_DATA_STREAM_EXTENDED_STATUS, _m.MAV_DATA_STREAM_RC_CHANNELS, _m.MAV_DATA_STREAM_POSITION
-_G_X1, _G_X2, _G_X3 = _m.MAV_DATA_STREAM_EXTRA1, _m.MAV_DATA_STREAM_EXTRA2, _m.MAV_DATA_STREAM_EXTRA3
+_G_RAW, _G_EXT, _G_RC, _G_POS = (
+    _m.MAV_DATA_STREAM_RAW_SENSORS,
+    _m.MAV_DATA_STREAM_EXTENDED_STATUS,
+    _m.MAV_DATA_STREAM_RC_CHANNELS,
+    _m.MAV_DATA_STREAM_POSITION,
+)
+_G_X1, _G_X2, _G_X3 = (
+    _m.MAV_DATA_STREAM_EXTRA1,
+    _m.MAV_DATA_STREAM_EXTRA2,
+    _m.MAV_DATA_STREAM_EXTRA3,
+)
 _NONE = -1  # not in any REQUEST_DATA_STREAM group
 
 STREAMS: tuple[Stream, ...] = (
     Stream("HEARTBEAT", _m.MAVLINK_MSG_ID_HEARTBEAT, 1.0, "SR_HEARTBEAT", _NONE, _heartbeat),
     Stream("ATTITUDE", _m.MAVLINK_MSG_ID_ATTITUDE, 25.0, "SR_ATTITUDE", _G_X1, _attitude),
-    Stream("ATTITUDE_QUATERNION", _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, 25.0, "SR_ATT_QUAT", _G_X1, _attitude_quaternion),
-    Stream("LOCAL_POSITION_NED", _m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 10.0, "SR_LOCAL_POS", _G_POS, _local_position),
-    Stream("GLOBAL_POSITION_INT", _m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10.0, "SR_GLOBAL_POS", _G_POS, _global_position),
+    Stream(
+        "ATTITUDE_QUATERNION",
+        _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+        25.0,
+        "SR_ATT_QUAT",
+        _G_X1,
+        _attitude_quaternion,
+    ),
+    Stream(
+        "LOCAL_POSITION_NED",
+        _m.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        10.0,
+        "SR_LOCAL_POS",
+        _G_POS,
+        _local_position,
+    ),
+    Stream(
+        "GLOBAL_POSITION_INT",
+        _m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+        10.0,
+        "SR_GLOBAL_POS",
+        _G_POS,
+        _global_position,
+    ),
     Stream("GPS_RAW_INT", _m.MAVLINK_MSG_ID_GPS_RAW_INT, 5.0, "SR_GPS_RAW", _G_EXT, _gps_raw),
     Stream("VFR_HUD", _m.MAVLINK_MSG_ID_VFR_HUD, 4.0, "SR_VFR_HUD", _G_X2, _vfr_hud),
     Stream("SYS_STATUS", _m.MAVLINK_MSG_ID_SYS_STATUS, 2.0, "SR_SYS_STATUS", _G_EXT, _sys_status),
-    Stream("BATTERY_STATUS", _m.MAVLINK_MSG_ID_BATTERY_STATUS, 1.0, "SR_BATTERY", _G_X3, _battery_status),
+    Stream(
+        "BATTERY_STATUS",
+        _m.MAVLINK_MSG_ID_BATTERY_STATUS,
+        1.0,
+        "SR_BATTERY",
+        _G_X3,
+        _battery_status,
+    ),
     Stream("HOME_POSITION", _m.MAVLINK_MSG_ID_HOME_POSITION, 1.0, "SR_HOME", _G_EXT, home_position),
-    Stream("EXTENDED_SYS_STATE", _m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1.0, "SR_EXT_SYS_STATE", _G_EXT, _extended_sys_state),
-    Stream("SERVO_OUTPUT_RAW", _m.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, 4.0, "SR_SERVO_OUT", _G_RC, _servo_output),
-    Stream("RC_CHANNELS", _m.MAVLINK_MSG_ID_RC_CHANNELS, 2.0, "SR_RC_CHANNELS", _G_RC, _rc_channels),
-    Stream("ESC_TELEMETRY_1_TO_4", _m.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4, 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 0)),
-    Stream("ESC_TELEMETRY_5_TO_8", _m.MAVLINK_MSG_ID_ESC_TELEMETRY_5_TO_8, 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 4)),
-    Stream("ESC_TELEMETRY_9_TO_12", _m.MAVLINK_MSG_ID_ESC_TELEMETRY_9_TO_12, 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 8)),
-    Stream("SYSTEM_TIME", _m.MAVLINK_MSG_ID_SYSTEM_TIME, 1.0, "SR_SYSTEM_TIME", _G_X3, _system_time),
-    Stream("MISSION_CURRENT", _m.MAVLINK_MSG_ID_MISSION_CURRENT, 1.0, "SR_MISSION_CUR", _G_EXT, _mission_current),
-    Stream("CURRENT_MODE", _m.MAVLINK_MSG_ID_CURRENT_MODE, 1.0, "SR_CURRENT_MODE", _NONE, current_mode),
-    Stream("AVAILABLE_MODES_MONITOR", _m.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR, 0.2, "SR_MODES_MON", _NONE, _modes_monitor),
+    Stream(
+        "EXTENDED_SYS_STATE",
+        _m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+        1.0,
+        "SR_EXT_SYS_STATE",
+        _G_EXT,
+        _extended_sys_state,
+    ),
+    Stream(
+        "SERVO_OUTPUT_RAW",
+        _m.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
+        4.0,
+        "SR_SERVO_OUT",
+        _G_RC,
+        _servo_output,
+    ),
+    Stream(
+        "RC_CHANNELS", _m.MAVLINK_MSG_ID_RC_CHANNELS, 2.0, "SR_RC_CHANNELS", _G_RC, _rc_channels
+    ),
+    Stream(
+        "ESC_TELEMETRY_1_TO_4",
+        _m.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4,
+        2.0,
+        "SR_ESC_TELEM",
+        _G_X1,
+        lambda b, t: _esc(b, t, 0),
+    ),
+    Stream(
+        "ESC_TELEMETRY_5_TO_8",
+        _m.MAVLINK_MSG_ID_ESC_TELEMETRY_5_TO_8,
+        2.0,
+        "SR_ESC_TELEM",
+        _G_X1,
+        lambda b, t: _esc(b, t, 4),
+    ),
+    Stream(
+        "ESC_TELEMETRY_9_TO_12",
+        _m.MAVLINK_MSG_ID_ESC_TELEMETRY_9_TO_12,
+        2.0,
+        "SR_ESC_TELEM",
+        _G_X1,
+        lambda b, t: _esc(b, t, 8),
+    ),
+    Stream(
+        "SYSTEM_TIME", _m.MAVLINK_MSG_ID_SYSTEM_TIME, 1.0, "SR_SYSTEM_TIME", _G_X3, _system_time
+    ),
+    Stream(
+        "MISSION_CURRENT",
+        _m.MAVLINK_MSG_ID_MISSION_CURRENT,
+        1.0,
+        "SR_MISSION_CUR",
+        _G_EXT,
+        _mission_current,
+    ),
+    Stream(
+        "CURRENT_MODE", _m.MAVLINK_MSG_ID_CURRENT_MODE, 1.0, "SR_CURRENT_MODE", _NONE, current_mode
+    ),
+    Stream(
+        "AVAILABLE_MODES_MONITOR",
+        _m.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR,
+        0.2,
+        "SR_MODES_MON",
+        _NONE,
+        _modes_monitor,
+    ),
 )
 
 STREAM_BY_ID: dict[int, Stream] = {s.msg_id: s for s in STREAMS}

@@ -47,8 +47,12 @@ _LINE = re.compile(r"listening on udp:([\d.]+):(\d+)")
 
 def make_client(port: int = 0, source_system: int = 255) -> Any:
     """A pymavlink client (dialect `all`, MAVLink 2) bound to 127.0.0.1:port (0: any free port)."""
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=source_system,
-                                      source_component=mavutil.mavlink.MAV_COMP_ID_MISSIONPLANNER, dialect="all")
+    conn = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{port}",
+        source_system=source_system,
+        source_component=mavutil.mavlink.MAV_COMP_ID_MISSIONPLANNER,
+        dialect="all",
+    )
     conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     return conn
 
@@ -66,11 +70,29 @@ class Sim:
         outs: list[str] = []
         for c in [self.mav, *self.extra_clients]:
             outs += ["--out", f"udp:127.0.0.1:{client_port(c)}"]
-        cmd = [sys.executable, "-m", "sitl.cli", "run", "--no-log", "--listen", "127.0.0.1:0", "--speed", speed,
-               *outs, *args]
+        cmd = [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "run",
+            "--no-log",
+            "--listen",
+            "127.0.0.1:0",
+            "--speed",
+            speed,
+            *outs,
+            *args,
+        ]
         env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        self.proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     text=True, bufsize=1)
+        self.proc = subprocess.Popen(
+            cmd,
+            cwd=cwd,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+        )
         self.lines: list[str] = []
         self._eof = False
         self._q: queue.Queue[str | None] = queue.Queue()
@@ -114,16 +136,26 @@ class Sim:
 
     # --- talking to it -------------------------------------------------------------------
 
-    def recv(self, mtype: str | list[str], cond: Callable[[Any], bool] | None = None, timeout: float = 20.0,
-             conn: Any = None) -> Any:
+    def recv(
+        self,
+        mtype: str | list[str],
+        cond: Callable[[Any], bool] | None = None,
+        timeout: float = 20.0,
+        conn: Any = None,
+    ) -> Any:
         """The next message of that type (and condition) on a client; fails the test at the deadline."""
         msg = self.poll(mtype, cond, timeout, conn)
         if msg is None:
             raise AssertionError(f"no {mtype} within {timeout} s")
         return msg
 
-    def poll(self, mtype: str | list[str], cond: Callable[[Any], bool] | None = None, timeout: float = 20.0,
-             conn: Any = None) -> Any:
+    def poll(
+        self,
+        mtype: str | list[str],
+        cond: Callable[[Any], bool] | None = None,
+        timeout: float = 20.0,
+        conn: Any = None,
+    ) -> Any:
         """Like recv, but None at the deadline."""
         conn = conn or self.mav
         deadline = time.monotonic() + timeout
@@ -140,16 +172,31 @@ class Sim:
         conn = conn or self.mav
         conn.port.sendto(msg.pack(conn.mav), self.addr)
 
-    def command(self, command: int, *params: float, conn: Any = None, confirmation: int = 0,
-                timeout: float = 20.0) -> Any:
+    def command(
+        self,
+        command: int,
+        *params: float,
+        conn: Any = None,
+        confirmation: int = 0,
+        timeout: float = 20.0,
+    ) -> Any:
         """COMMAND_LONG (params 1..7, missing ones 0) -> its COMMAND_ACK."""
         conn = conn or self.mav
         p = list(params) + [0.0] * (7 - len(params))
         self.send(conn.mav.command_long_encode(1, 1, command, confirmation, *p), conn)
         return self.recv("COMMAND_ACK", lambda m: m.command == command, timeout, conn)
 
-    def command_int(self, command: int, frame: int, params: tuple[float, float, float, float], x: int, y: int,
-                    z: float, conn: Any = None, timeout: float = 20.0) -> Any:
+    def command_int(
+        self,
+        command: int,
+        frame: int,
+        params: tuple[float, float, float, float],
+        x: int,
+        y: int,
+        z: float,
+        conn: Any = None,
+        timeout: float = 20.0,
+    ) -> Any:
         conn = conn or self.mav
         self.send(conn.mav.command_int_encode(1, 1, frame, command, 0, 0, *params, x, y, z), conn)
         return self.recv("COMMAND_ACK", lambda m: m.command == command, timeout, conn)
@@ -163,8 +210,11 @@ class Sim:
         view.mav = make_client()
         view.extra_clients = []
         view._shared_view = True
-        view.send(view.mav.mav.heartbeat_encode(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
-                                                0, 0, 0))
+        view.send(
+            view.mav.mav.heartbeat_encode(
+                mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0
+            )
+        )
         view.recv("HEARTBEAT", timeout=30)
         return view
 

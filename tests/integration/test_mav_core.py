@@ -34,12 +34,21 @@ def test_heartbeat_identity(csim):
     assert hb.type == M.MAV_TYPE_DODECAROTOR
     assert hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    assert hb.base_mode & (M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED) == 80
+    assert (
+        hb.base_mode & (M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
+        == 80
+    )
     assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
     assert hb.system_status in (M.MAV_STATE_STANDBY, M.MAV_STATE_BOOT)
     assert hb.mavlink_version == 3
     assert hb.get_header().mlen == 9 and csim.mav.WIRE_PROTOCOL_VERSION == "2.0"
-    assert csim.mav.flightmode in ("STABILIZE", "GUIDED", "LOITER", "ALT_HOLD", "LAND")  # pymavlink decodes ACM modes
+    assert csim.mav.flightmode in (
+        "STABILIZE",
+        "GUIDED",
+        "LOITER",
+        "ALT_HOLD",
+        "LAND",
+    )  # pymavlink decodes ACM modes
 
 
 def test_mav_type_and_sysid_options(start_sim):
@@ -53,11 +62,26 @@ def test_mav_type_and_sysid_options(start_sim):
 def test_streams_at_their_rates_in_sim_time(csim):
     """Each default stream within 10 % of its rate, counted against ATTITUDE's sim-time stamps."""
     s = csim
-    rates = {"ATTITUDE": 25, "ATTITUDE_QUATERNION": 25, "LOCAL_POSITION_NED": 10, "GLOBAL_POSITION_INT": 10,
-             "GPS_RAW_INT": 5, "VFR_HUD": 4, "SYS_STATUS": 2, "BATTERY_STATUS": 1, "HOME_POSITION": 1,
-             "EXTENDED_SYS_STATE": 1, "SERVO_OUTPUT_RAW": 4, "RC_CHANNELS": 2, "ESC_TELEMETRY_1_TO_4": 2,
-             "ESC_TELEMETRY_5_TO_8": 2, "ESC_TELEMETRY_9_TO_12": 2, "SYSTEM_TIME": 1, "MISSION_CURRENT": 1,
-             "HEARTBEAT": 1}
+    rates = {
+        "ATTITUDE": 25,
+        "ATTITUDE_QUATERNION": 25,
+        "LOCAL_POSITION_NED": 10,
+        "GLOBAL_POSITION_INT": 10,
+        "GPS_RAW_INT": 5,
+        "VFR_HUD": 4,
+        "SYS_STATUS": 2,
+        "BATTERY_STATUS": 1,
+        "HOME_POSITION": 1,
+        "EXTENDED_SYS_STATE": 1,
+        "SERVO_OUTPUT_RAW": 4,
+        "RC_CHANNELS": 2,
+        "ESC_TELEMETRY_1_TO_4": 2,
+        "ESC_TELEMETRY_5_TO_8": 2,
+        "ESC_TELEMETRY_9_TO_12": 2,
+        "SYSTEM_TIME": 1,
+        "MISSION_CURRENT": 1,
+        "HEARTBEAT": 1,
+    }
     t0 = s.recv("ATTITUDE").time_boot_ms + 500  # skip the first half second (start-up burst)
     window_ms = 20_000
     counts: Counter[str] = Counter()
@@ -75,7 +99,11 @@ def test_streams_at_their_rates_in_sim_time(csim):
 
 def test_sys_status_and_battery_field_limits(csim):
     st = csim.recv("SYS_STATUS")
-    sensors = M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    sensors = (
+        M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    )
     sensors |= M.MAV_SYS_STATUS_SENSOR_GPS
     assert st.onboard_control_sensors_present & sensors == sensors
     assert st.onboard_control_sensors_health & sensors == sensors
@@ -88,7 +116,9 @@ def test_sys_status_and_battery_field_limits(csim):
     assert gps.fix_type == M.GPS_FIX_TYPE_3D_FIX
     home = csim.recv("HOME_POSITION")
     glob = csim.recv("GLOBAL_POSITION_INT")
-    assert abs(glob.lat - home.latitude) < 20 and abs(glob.lon - home.longitude) < 20  # landed at home
+    assert (
+        abs(glob.lat - home.latitude) < 20 and abs(glob.lon - home.longitude) < 20
+    )  # landed at home
     assert abs(glob.relative_alt) < 100
 
 
@@ -109,23 +139,48 @@ def test_set_message_interval_is_per_peer(csim, shared):
         b = s.recv("ATTITUDE", conn=conn)
         assert b.time_boot_ms - a.time_boot_ms == period_ms
     # -1 stops it; 0 restores the default
-    assert s.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, -1).result == M.MAV_RESULT_ACCEPTED
+    assert (
+        s.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, -1).result
+        == M.MAV_RESULT_ACCEPTED
+    )
     s.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE)
-    assert s.recv("MESSAGE_INTERVAL", lambda m: m.message_id == M.MAVLINK_MSG_ID_ATTITUDE).interval_us == -1
-    assert s.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 0).result == M.MAV_RESULT_ACCEPTED
+    assert (
+        s.recv("MESSAGE_INTERVAL", lambda m: m.message_id == M.MAVLINK_MSG_ID_ATTITUDE).interval_us
+        == -1
+    )
+    assert (
+        s.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 0).result
+        == M.MAV_RESULT_ACCEPTED
+    )
     s.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE)
-    assert s.recv("MESSAGE_INTERVAL", lambda m: m.message_id == M.MAVLINK_MSG_ID_ATTITUDE).interval_us == 40_000
+    assert (
+        s.recv("MESSAGE_INTERVAL", lambda m: m.message_id == M.MAVLINK_MSG_ID_ATTITUDE).interval_us
+        == 40_000
+    )
     # bad requests are denied and change nothing
-    for p1, p2 in ((M.MAVLINK_MSG_ID_ATTITUDE, math.nan), (math.nan, 100_000), (M.MAVLINK_MSG_ID_ATTITUDE, 10),
-                   (99_999, 100_000), (1e12, 100_000)):
-        assert s.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, p1, p2).result == M.MAV_RESULT_DENIED, (p1, p2)
+    for p1, p2 in (
+        (M.MAVLINK_MSG_ID_ATTITUDE, math.nan),
+        (math.nan, 100_000),
+        (M.MAVLINK_MSG_ID_ATTITUDE, 10),
+        (99_999, 100_000),
+        (1e12, 100_000),
+    ):
+        assert s.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, p1, p2).result == M.MAV_RESULT_DENIED, (
+            p1,
+            p2,
+        )
     other_view.close()
 
 
 def test_request_data_stream_group(csim):
     csim.send(csim.mav.mav.request_data_stream_encode(1, 1, M.MAV_DATA_STREAM_EXTRA1, 2, 1))
     csim.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE)
-    assert csim.recv("MESSAGE_INTERVAL", lambda m: m.message_id == M.MAVLINK_MSG_ID_ATTITUDE).interval_us == 500_000
+    assert (
+        csim.recv(
+            "MESSAGE_INTERVAL", lambda m: m.message_id == M.MAVLINK_MSG_ID_ATTITUDE
+        ).interval_us
+        == 500_000
+    )
 
 
 def _download(csim):
@@ -178,13 +233,25 @@ def test_param_set_accepts_and_refuses(sim):
 
 def test_unknown_and_bad_commands(csim):
     assert csim.command(31999, 1).result == M.MAV_RESULT_UNSUPPORTED
-    for p1, p2 in ((math.nan, math.nan), (1, 1e9), (1, 7), (1, 4.5), (0, 4)):  # NaN, unknown, fractional, no custom flag
+    for p1, p2 in (
+        (math.nan, math.nan),
+        (1, 1e9),
+        (1, 7),
+        (1, 4.5),
+        (0, 4),
+    ):  # NaN, unknown, fractional, no custom flag
         assert csim.command(M.MAV_CMD_DO_SET_MODE, p1, p2).result == M.MAV_RESULT_DENIED, (p1, p2)
     assert csim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, math.nan).result == M.MAV_RESULT_DENIED
     assert csim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 3).result == M.MAV_RESULT_DENIED
-    assert csim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.nan).result == M.MAV_RESULT_DENIED
+    assert (
+        csim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.nan).result
+        == M.MAV_RESULT_DENIED
+    )
     assert csim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, -5).result == M.MAV_RESULT_DENIED
-    assert csim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, math.nan, math.nan, 10).result == M.MAV_RESULT_DENIED
+    assert (
+        csim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, math.nan, math.nan, 10).result
+        == M.MAV_RESULT_DENIED
+    )
     assert csim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 91, 0, 10).result == M.MAV_RESULT_DENIED
     assert csim.command(M.MAV_CMD_DO_SET_STANDARD_MODE, 99).result == M.MAV_RESULT_DENIED
     assert csim.recv("HEARTBEAT").custom_mode == 0  # nothing acted on
@@ -196,10 +263,14 @@ def test_requested_messages(csim):
     ack = csim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     assert ack.result == M.MAV_RESULT_ACCEPTED
     av = csim.recv("AUTOPILOT_VERSION")
-    for cap in (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2, M.MAV_PROTOCOL_CAPABILITY_MISSION_INT,
-                M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT, M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,
-                M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
-                M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT):
+    for cap in (
+        M.MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+        M.MAV_PROTOCOL_CAPABILITY_MISSION_INT,
+        M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+        M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,
+        M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
+        M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT,
+    ):
         assert av.capabilities & cap, cap
     assert not av.capabilities & M.MAV_PROTOCOL_CAPABILITY_FTP
     assert csim.command(M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == M.MAV_RESULT_ACCEPTED
@@ -207,13 +278,23 @@ def test_requested_messages(csim):
     assert csim.command(M.MAV_CMD_GET_HOME_POSITION).result == M.MAV_RESULT_ACCEPTED
     csim.recv("HOME_POSITION")
     # the standard modes protocol, as QGroundControl's generic plugin asks for it
-    assert csim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AVAILABLE_MODES, 0).result == M.MAV_RESULT_ACCEPTED
+    assert (
+        csim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AVAILABLE_MODES, 0).result
+        == M.MAV_RESULT_ACCEPTED
+    )
     modes = {}
     while len(modes) < 7:
         m = csim.recv("AVAILABLE_MODES")
         modes[m.mode_index] = m
     assert {m.mode_name: m.custom_mode for m in modes.values()} == {
-        "STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
+        "STABILIZE": 0,
+        "ALT_HOLD": 2,
+        "AUTO": 3,
+        "GUIDED": 4,
+        "LOITER": 5,
+        "RTL": 6,
+        "LAND": 9,
+    }
     assert all(m.number_modes == 7 for m in modes.values())
     assert modes[7].standard_mode == M.MAV_STANDARD_MODE_LAND
     csim.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AVAILABLE_MODES, 2)
@@ -272,16 +353,34 @@ def test_protocol_version_on_request(csim):
     assert csim.command(M.MAV_CMD_REQUEST_PROTOCOL_VERSION, 1).result == M.MAV_RESULT_ACCEPTED
     frame = bytes(csim.recv("UNKNOWN_300").data)
     assert frame[0] == 0xFD and frame[5:7] == b"\x01\x01"
-    payload = frame[10:10 + frame[1]].ljust(22, b"\0")
+    payload = frame[10 : 10 + frame[1]].ljust(22, b"\0")
     assert struct.unpack_from("<HHH", payload) == (200, 200, 200)
-    extra = _crc_extra("PROTOCOL_VERSION", [("uint16_t", "version", 0), ("uint16_t", "min_version", 0),
-                                            ("uint16_t", "max_version", 0), ("uint8_t", "spec_version_hash", 8),
-                                            ("uint8_t", "library_version_hash", 8)])
-    assert _crc_extra("HEARTBEAT", [("uint32_t", "custom_mode", 0), ("uint8_t", "type", 0),
-                                    ("uint8_t", "autopilot", 0), ("uint8_t", "base_mode", 0),
-                                    ("uint8_t", "system_status", 0), ("uint8_t", "mavlink_version", 0)]) == 50
-    crc = mavutil.mavlink.x25crc(frame[1:10 + frame[1]])
+    extra = _crc_extra(
+        "PROTOCOL_VERSION",
+        [
+            ("uint16_t", "version", 0),
+            ("uint16_t", "min_version", 0),
+            ("uint16_t", "max_version", 0),
+            ("uint8_t", "spec_version_hash", 8),
+            ("uint8_t", "library_version_hash", 8),
+        ],
+    )
+    assert (
+        _crc_extra(
+            "HEARTBEAT",
+            [
+                ("uint32_t", "custom_mode", 0),
+                ("uint8_t", "type", 0),
+                ("uint8_t", "autopilot", 0),
+                ("uint8_t", "base_mode", 0),
+                ("uint8_t", "system_status", 0),
+                ("uint8_t", "mavlink_version", 0),
+            ],
+        )
+        == 50
+    )
+    crc = mavutil.mavlink.x25crc(frame[1 : 10 + frame[1]])
     crc.accumulate(bytes([extra]))
-    assert frame[10 + frame[1]:12 + frame[1]] == struct.pack("<H", crc.crc)
+    assert frame[10 + frame[1] : 12 + frame[1]] == struct.pack("<H", crc.crc)
     assert csim.command(M.MAV_CMD_REQUEST_MESSAGE, 300).result == M.MAV_RESULT_ACCEPTED
     csim.recv("UNKNOWN_300")

@@ -45,14 +45,18 @@ def test_guided_takeoff_to_10_m_then_land_and_disarm(sim):
     assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == M.MAV_RESULT_ACCEPTED
     up = sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 9_500, timeout=120)
     start_ms = up.time_boot_ms
-    hover = sim.recv("GLOBAL_POSITION_INT", lambda m: m.time_boot_ms > start_ms + 5_000, timeout=120)
+    hover = sim.recv(
+        "GLOBAL_POSITION_INT", lambda m: m.time_boot_ms > start_ms + 5_000, timeout=120
+    )
     assert 9_500 <= hover.relative_alt <= 10_500  # holds 10 m
     assert sim.recv("EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_IN_AIR
     hb = sim.recv("HEARTBEAT")
     assert hb.system_status == M.MAV_STATE_ACTIVE and hb.base_mode == 217
     assert sim.command(M.MAV_CMD_NAV_LAND).result == M.MAV_RESULT_ACCEPTED
     sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9)
-    hb = sim.recv("HEARTBEAT", lambda m: not _armed(m), timeout=180)  # lands, then disarms by itself
+    hb = sim.recv(
+        "HEARTBEAT", lambda m: not _armed(m), timeout=180
+    )  # lands, then disarms by itself
     assert hb.system_status == M.MAV_STATE_STANDBY
     assert abs(sim.recv("GLOBAL_POSITION_INT").relative_alt) < 200
     assert sim.recv("EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_ON_GROUND

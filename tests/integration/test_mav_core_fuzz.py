@@ -19,9 +19,16 @@ from mavlink_bridge.handlers import COMMAND_HANDLERS, MESSAGE_HANDLERS
 
 pytestmark = pytest.mark.integration
 M = mavutil.mavlink
-_INT_RANGE = {"uint8_t": (0, 255), "int8_t": (-128, 127), "uint16_t": (0, 65535), "int16_t": (-32768, 32767),
-              "uint32_t": (0, 2**32 - 1), "int32_t": (-(2**31), 2**31 - 1), "uint64_t": (0, 2**64 - 1),
-              "int64_t": (-(2**63), 2**63 - 1)}
+_INT_RANGE = {
+    "uint8_t": (0, 255),
+    "int8_t": (-128, 127),
+    "uint16_t": (0, 65535),
+    "int16_t": (-32768, 32767),
+    "uint32_t": (0, 2**32 - 1),
+    "int32_t": (-(2**31), 2**31 - 1),
+    "uint64_t": (0, 2**64 - 1),
+    "int64_t": (-(2**63), 2**63 - 1),
+}
 _FLOATS = (math.nan, math.inf, -math.inf, 0.0, -0.0, 1e38, -1e38, 1.0, -1.0, 1e-38, 4.0, 1000.0)
 
 
@@ -40,7 +47,9 @@ def _value(rng: random.Random, ftype: str, name: str):
 
 def _random_message(rng: random.Random, cls):
     args = []
-    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))  # pymavlink keeps these in wire order
+    lengths = dict(
+        zip(cls.ordered_fieldnames, cls.array_lengths)
+    )  # pymavlink keeps these in wire order
     for name, ftype in zip(cls.fieldnames, cls.fieldtypes):
         n = lengths[name]
         if n and ftype == "char":
@@ -69,8 +78,15 @@ def test_hostile_messages_and_commands_never_stop_the_loop(sim):
         for command in sorted(COMMAND_HANDLERS) + [0, 65535]:
             p = [rng.choice(_FLOATS) for _ in range(7)]
             sim.send(sim.mav.mav.command_long_encode(1, 1, command, rng.choice((0, 1, 255)), *p))
-            x, y = rng.choice((0, 2**31 - 1, -(2**31), 473977420)), rng.choice((0, 2**31 - 1, -(2**31)))
-            sim.send(sim.mav.mav.command_int_encode(1, 1, rng.randint(0, 255), command, 0, 0, *p[:4], x, y, p[6]))
+            x, y = (
+                rng.choice((0, 2**31 - 1, -(2**31), 473977420)),
+                rng.choice((0, 2**31 - 1, -(2**31))),
+            )
+            sim.send(
+                sim.mav.mav.command_int_encode(
+                    1, 1, rng.randint(0, 255), command, 0, 0, *p[:4], x, y, p[6]
+                )
+            )
             sent += 2
         sim.mav.port.sendto(bytes(rng.randrange(256) for _ in range(rng.randint(1, 300))), sim.addr)
     assert sent > 500

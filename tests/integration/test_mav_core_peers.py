@@ -49,13 +49,19 @@ def test_retransmission_is_handled_once(msim):
     sim = msim
     before = sim.recv("SYS_STATUS").errors_comm
     a = sim.command(M.MAV_CMD_DO_SET_MODE, 1, math.nan)
-    b = sim.command(M.MAV_CMD_DO_SET_MODE, 1, math.nan, confirmation=1)  # the same command, retransmitted
+    b = sim.command(
+        M.MAV_CMD_DO_SET_MODE, 1, math.nan, confirmation=1
+    )  # the same command, retransmitted
     assert a.result == b.result == M.MAV_RESULT_DENIED
     sim.recv("SYS_STATUS", lambda m: m.errors_comm > before)
     first = sim.recv("ATTITUDE").time_boot_ms
-    sim.recv("ATTITUDE", lambda m: m.time_boot_ms > first + 1000)  # a sim second later, nothing more counted
+    sim.recv(
+        "ATTITUDE", lambda m: m.time_boot_ms > first + 1000
+    )  # a sim second later, nothing more counted
     assert sim.recv("SYS_STATUS").errors_comm == before + 1  # handled (and counted) once
-    c = sim.command(M.MAV_CMD_DO_SET_MODE, 1, math.nan)  # a new command (confirmation 0) is handled again
+    c = sim.command(
+        M.MAV_CMD_DO_SET_MODE, 1, math.nan
+    )  # a new command (confirmation 0) is handled again
     assert c.result == M.MAV_RESULT_DENIED
     assert sim.recv("SYS_STATUS", lambda m: m.errors_comm == before + 2)
 
@@ -64,17 +70,27 @@ def test_set_home_moves_home_position(msim):
     sim = msim
     home = sim.recv("HOME_POSITION")
     lat = home.latitude * 1e-7 + 0.001  # about 111 m north
-    ack = sim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, home.longitude * 1e-7, home.altitude * 1e-3 + 5)
+    ack = sim.command(
+        M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, home.longitude * 1e-7, home.altitude * 1e-3 + 5
+    )
     assert ack.result == M.MAV_RESULT_ACCEPTED
     moved = sim.recv("HOME_POSITION", lambda m: m.latitude != home.latitude)
-    lat32 = struct.unpack("<f", struct.pack("<f", lat))[0]  # COMMAND_LONG carries float32: ~0.4 m here
+    lat32 = struct.unpack("<f", struct.pack("<f", lat))[
+        0
+    ]  # COMMAND_LONG carries float32: ~0.4 m here
     assert abs(moved.latitude - round(lat32 * 1e7)) <= 1
     assert abs(moved.x - 111.0) < 1.0 and abs(moved.z + 5.0) < 0.01
     pos = sim.recv("GLOBAL_POSITION_INT", lambda m: m.time_boot_ms > moved.time_usec // 1000)
     assert abs(pos.relative_alt + 5000) < 50  # the vehicle is 5 m below the new home
     # COMMAND_INT, relative altitude frame, back to where it was
-    ack = sim.command_int(M.MAV_CMD_DO_SET_HOME, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, (0, 0, 0, 0),
-                          home.latitude, home.longitude, -5.0)
+    ack = sim.command_int(
+        M.MAV_CMD_DO_SET_HOME,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        (0, 0, 0, 0),
+        home.latitude,
+        home.longitude,
+        -5.0,
+    )
     assert ack.result == M.MAV_RESULT_ACCEPTED
     back = sim.recv("HOME_POSITION", lambda m: m.latitude == home.latitude)
     assert abs(back.altitude - home.altitude) <= 10
@@ -96,11 +112,19 @@ def test_save_params_round_trip(start_sim, tmp_path):
     assert b.time_usec - a.time_usec == 500_000
 
 
-@pytest.mark.parametrize("args, needle", [
-    (("--speed", "fast"), "--speed"), (("--out", "tcp:1.2.3.4:5"), "--out"), (("--home", "1,2,3"), "--home"),
-    (("--home", "91,0,0,0"), "--home"), (("--sysid", "0"), "--sysid"), (("--duration", "nan"), "--duration"),
-    (("--listen", "127.0.0.1:99999"), "--listen"), (("--peer-timeout", "-1"), "--peer-timeout"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (("--speed", "fast"), "--speed"),
+        (("--out", "tcp:1.2.3.4:5"), "--out"),
+        (("--home", "1,2,3"), "--home"),
+        (("--home", "91,0,0,0"), "--home"),
+        (("--sysid", "0"), "--sysid"),
+        (("--duration", "nan"), "--duration"),
+        (("--listen", "127.0.0.1:99999"), "--listen"),
+        (("--peer-timeout", "-1"), "--peer-timeout"),
+    ],
+)
 def test_bad_options_are_one_line_errors(args, needle, capsys):
     from sitl.cli import main
 

@@ -33,14 +33,22 @@ def _mavproxy_cmd() -> list[str]:
 def test_mavproxy_params_guided_takeoff_land(start_sim, tmp_path):
     port = _free_udp_port()
     sim = start_sim("--out", f"udp:127.0.0.1:{port}", speed="4")
-    cmd = _mavproxy_cmd() + [f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
-                             "--default-modules=param,mode,arm,cmdlong,misc,ftp,wp", "--nowait"]
-    mp = pexpect.spawn(cmd[0], cmd[1:], encoding="utf-8", timeout=60, cwd=str(tmp_path), dimensions=(50, 200))
+    cmd = _mavproxy_cmd() + [
+        f"--master=udpin:127.0.0.1:{port}",
+        f"--state-basedir={tmp_path}",
+        "--default-modules=param,mode,arm,cmdlong,misc,ftp,wp",
+        "--nowait",
+    ]
+    mp = pexpect.spawn(
+        cmd[0], cmd[1:], encoding="utf-8", timeout=60, cwd=str(tmp_path), dimensions=(50, 200)
+    )
     try:
         mp.expect(r"Received (\d+) parameters", timeout=90)
         loaded = int(mp.match.group(1))
         sim.send(sim.mav.mav.param_request_read_encode(1, 1, b"SR_ATTITUDE", -1))
-        assert loaded == sim.recv("PARAM_VALUE", lambda m: m.param_id == "SR_ATTITUDE").param_count  # every one
+        assert (
+            loaded == sim.recv("PARAM_VALUE", lambda m: m.param_id == "SR_ATTITUDE").param_count
+        )  # every one
         mp.sendline("mode GUIDED")
         mp.expect(r"GUIDED> ", timeout=30)
         mp.sendline("arm throttle")
@@ -53,7 +61,9 @@ def test_mavproxy_params_guided_takeoff_land(start_sim, tmp_path):
         mp.expect(r"LAND> ", timeout=30)
         mp.expect("DISARMED", timeout=120)
         sim.recv("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout=60)
-        down = sim.recv("GLOBAL_POSITION_INT")  # the client reads in order: this one is after the disarm
+        down = sim.recv(
+            "GLOBAL_POSITION_INT"
+        )  # the client reads in order: this one is after the disarm
         assert abs(down.relative_alt) < 200
     finally:
         mp.sendline("exit")
