@@ -52,7 +52,9 @@ def plant_us_per_step(params: Params, kernel: Kernel, seconds: float, repeats: i
     times = []
     for _ in range(repeats):
         plant = Plant(params, kernel=kernel)
-        plant.reset((0.0, 0.0, -10.0), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v)
+        plant.reset(
+            (0.0, 0.0, -10.0), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v
+        )
         plant.step_unchecked(cmd)  # warm-up (and compilation, for a compiled kernel)
         step = plant.step_unchecked
         t0 = time.perf_counter()
@@ -65,14 +67,24 @@ def plant_us_per_step(params: Params, kernel: Kernel, seconds: float, repeats: i
 def kernel_import_s(cold: bool) -> tuple[float, float] | None:
     """(wall, CPU) seconds to import the compiled kernel in a fresh interpreter: with an empty
     numba cache (cold: the first run's compilation) or with the normal, warm one."""
-    code = "import time; t = time.perf_counter(); import sitl.kernel_numba; print(time.perf_counter() - t)"
+    code = (
+        "import time; t = time.perf_counter(); import sitl.kernel_numba; "
+        "print(time.perf_counter() - t)"
+    )
     env = dict(os.environ)
     with tempfile.TemporaryDirectory(prefix="dodeca-numba-cache-") as cache:
         if cold:
             env["NUMBA_CACHE_DIR"] = cache
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT,
-                             timeout=300, check=False)
+        out = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=ROOT,
+            timeout=300,
+            check=False,
+        )
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out.returncode != 0:
         return None
@@ -95,12 +107,15 @@ def machine_info() -> dict[str, Any]:
         "load_avg_1m": round(load[0], 2),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
-        "versions": {d: _version(d) for d in ("numpy", "scipy", "numba", "llvmlite", "pymavlink", "mcap")},
+        "versions": {
+            d: _version(d) for d in ("numpy", "scipy", "numba", "llvmlite", "pymavlink", "mcap")
+        },
     }
 
 
-def run_bench(params: Params, seconds: float, repeats: int = 5, loop: bool = True, compile_times: bool = True
-              ) -> dict[str, Any]:
+def run_bench(
+    params: Params, seconds: float, repeats: int = 5, loop: bool = True, compile_times: bool = True
+) -> dict[str, Any]:
     """Every figure, as one JSON-ready dict; `loop=False` times the plant alone, and
     `compile_times=False` skips the kernel's compile and load times (fresh interpreters)."""
     kernel = default_kernel()
@@ -121,9 +136,13 @@ def run_bench(params: Params, seconds: float, repeats: int = 5, loop: bool = Tru
             result["kernel_compile_s"], result["kernel_compile_cpu_s"] = cold
             result["kernel_load_s"] = warm[0]
         else:
-            notes.update({k: "importing sitl.kernel_numba failed in a fresh interpreter" for k in keys})
+            notes.update(
+                {k: "importing sitl.kernel_numba failed in a fresh interpreter" for k in keys}
+            )
     else:
-        notes.update({k: "numba is not available: the plant runs the Python reference" for k in keys})
+        notes.update(
+            {k: "numba is not available: the plant runs the Python reference" for k in keys}
+        )
     if loop:
         from .bench_loop import loop_figures
 

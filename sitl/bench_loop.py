@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import resource
 import socket
 import statistics
 import subprocess
@@ -37,9 +36,19 @@ from .inputs import FlightMode, GuidedTarget
 from .params import Params
 
 ROOT = Path(__file__).resolve().parent.parent
-LOOP_KEYS = ("full_loop_rtf", "full_loop_rtf_no_io", "full_loop_rtf_manoeuvres", "recorder_cost_pct",
-             "log_mb_per_min", "realtime_error_pct", "telemetry_jitter_p99_ms", "ack_latency_p99_ms",
-             "ack_latency_max_ticks", "ready_s", "rss_mb")
+LOOP_KEYS = (
+    "full_loop_rtf",
+    "full_loop_rtf_no_io",
+    "full_loop_rtf_manoeuvres",
+    "recorder_cost_pct",
+    "log_mb_per_min",
+    "realtime_error_pct",
+    "telemetry_jitter_p99_ms",
+    "ack_latency_p99_ms",
+    "ack_latency_max_ticks",
+    "ready_s",
+    "rss_mb",
+)
 HOVER_ALT_M = 10.0
 
 
@@ -60,7 +69,9 @@ class _Sink:
         self.sock.close()
 
 
-def _runner(params: Params, outs: list[tuple[str, int]], log_path: Path | None, speed: float | None) -> Any:
+def _runner(
+    params: Params, outs: list[tuple[str, int]], log_path: Path | None, speed: float | None
+) -> Any:
     from mavlink_bridge.runner import Runner
 
     hooks = []
@@ -73,7 +84,9 @@ def _runner(params: Params, outs: list[tuple[str, int]], log_path: Path | None, 
     return runner
 
 
-def _full_loop(params: Params, seconds: float, peer: bool, log: bool, manoeuvres: bool = False) -> tuple[float, float]:
+def _full_loop(
+    params: Params, seconds: float, peer: bool, log: bool, manoeuvres: bool = False
+) -> tuple[float, float]:
     """(rtf, log MB per simulated minute) of one run; the first 0.2 s are a warm-up."""
     sink = _Sink() if peer else None
     with tempfile.TemporaryDirectory(prefix="dodeca-bench-") as tmp:
@@ -98,7 +111,9 @@ def _full_loop(params: Params, seconds: float, peer: bool, log: bool, manoeuvres
                 sink.close()
         if abs(alt - HOVER_ALT_M) > 5.0:
             raise RuntimeError(f"the benchmark flight did not hold its altitude: {alt:.1f} m")
-        mb_per_min = path.stat().st_size / 1e6 / ((seconds + 0.2) / 60.0) if path is not None else math.nan
+        mb_per_min = (
+            path.stat().st_size / 1e6 / ((seconds + 0.2) / 60.0) if path is not None else math.nan
+        )
     return rtf, mb_per_min
 
 
@@ -134,8 +149,19 @@ class _AckClient(threading.Thread):
                 next_hb = now + 1.0
                 hb = self.enc.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
                 self.sock.sendto(hb.pack(self.enc), self.target)
-            cmd = self.enc.command_long_encode(1, 1, m.MAV_CMD_REQUEST_MESSAGE, 0,
-                                               m.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+            cmd = self.enc.command_long_encode(
+                1,
+                1,
+                m.MAV_CMD_REQUEST_MESSAGE,
+                0,
+                m.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
             t0 = time.perf_counter()
             self.sock.sendto(cmd.pack(self.enc), self.target)
             deadline = t0 + 0.5
@@ -145,7 +171,10 @@ class _AckClient(threading.Thread):
                 except TimeoutError:
                     continue
                 got = self.parser.parse_buffer(data) or []
-                if any(g.get_type() == "COMMAND_ACK" and g.command == m.MAV_CMD_REQUEST_MESSAGE for g in got):
+                if any(
+                    g.get_type() == "COMMAND_ACK" and g.command == m.MAV_CMD_REQUEST_MESSAGE
+                    for g in got
+                ):
                     self.latencies_ms.append((time.perf_counter() - t0) * 1e3)
                     break
             rest = t0 + 0.05 - time.perf_counter()
@@ -158,7 +187,9 @@ def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, flo
     from mavlink_bridge.streams import STREAM_BY_ID
     from mavlink_bridge.wire import mavlink
 
-    stream_names = {mavlink.mavlink_map[i].msgname for i in STREAM_BY_ID if i in mavlink.mavlink_map}
+    stream_names = {
+        mavlink.mavlink_map[i].msgname for i in STREAM_BY_ID if i in mavlink.mavlink_map
+    }
     sink = _Sink()
     with tempfile.TemporaryDirectory(prefix="dodeca-bench-") as tmp:
         runner = _runner(params, [sink.addr], Path(tmp) / "rt.mcap" if log else None, 1.0)
@@ -209,14 +240,16 @@ def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, flo
         out["ack_latency_samples"] = float(len(client.latencies_ms))
     # every datagram the client sends is heard at one poll; its ACK goes out in the same tick
     if ack_ticks and cmd_ticks:
-        out["ack_latency_max_ticks"] = float(max(a - max((c for c in cmd_ticks if c <= a), default=a)
-                                                 for a in ack_ticks))
+        out["ack_latency_max_ticks"] = float(
+            max(a - max((c for c in cmd_ticks if c <= a), default=a) for a in ack_ticks)
+        )
     return out
 
 
 def _ready_s(timeout_s: float = 60.0) -> float:
     """Wall seconds from launching `dodeca-sitl run` to an accepted arm in GUIDED."""
-    from mavlink_bridge.wire import make_encoder, make_parser, mavlink as m
+    from mavlink_bridge.wire import make_encoder, make_parser
+    from mavlink_bridge.wire import mavlink as m
 
     enc, parser = make_encoder(255, 190), make_parser()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -225,9 +258,22 @@ def _ready_s(timeout_s: float = 60.0) -> float:
     listen = _free_udp_port()
     t0 = time.perf_counter()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "sitl.cli", "run", "--speed", "1", "--no-log", "--listen", f"127.0.0.1:{listen}",
-         "--out", f"udp:127.0.0.1:{sock.getsockname()[1]}"],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "run",
+            "--speed",
+            "1",
+            "--no-log",
+            "--listen",
+            f"127.0.0.1:{listen}",
+            "--out",
+            f"udp:127.0.0.1:{sock.getsockname()[1]}",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         target = ("127.0.0.1", listen)
@@ -236,9 +282,22 @@ def _ready_s(timeout_s: float = 60.0) -> float:
             now = time.perf_counter()
             if now >= next_try:
                 next_try = now + 0.1
-                guided = enc.command_long_encode(1, 1, m.MAV_CMD_DO_SET_MODE, 0, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                                 float(FlightMode.GUIDED.value), 0, 0, 0, 0, 0)
-                arm = enc.command_long_encode(1, 1, m.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+                guided = enc.command_long_encode(
+                    1,
+                    1,
+                    m.MAV_CMD_DO_SET_MODE,
+                    0,
+                    m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    float(FlightMode.GUIDED.value),
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                )
+                arm = enc.command_long_encode(
+                    1, 1, m.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+                )
                 for msg in (guided, arm):
                     sock.sendto(msg.pack(enc), target)
             try:
@@ -246,8 +305,11 @@ def _ready_s(timeout_s: float = 60.0) -> float:
             except (TimeoutError, ConnectionRefusedError):
                 continue
             for g in parser.parse_buffer(data) or []:
-                if (g.get_type() == "COMMAND_ACK" and g.command == m.MAV_CMD_COMPONENT_ARM_DISARM
-                        and g.result == m.MAV_RESULT_ACCEPTED):
+                if (
+                    g.get_type() == "COMMAND_ACK"
+                    and g.command == m.MAV_CMD_COMPONENT_ARM_DISARM
+                    and g.result == m.MAV_RESULT_ACCEPTED
+                ):
                     return time.perf_counter() - t0
         raise RuntimeError(f"no accepted arm within {timeout_s:.0f} s")
     finally:
@@ -288,8 +350,9 @@ def _rss_mb(params: Params, seconds: float) -> float:
     return float(out.stdout.split()[-1])
 
 
-def loop_figures(params: Params, seconds: float, repeats: int, rss_seconds: float | None = None
-                 ) -> tuple[dict[str, Any], dict[str, str]]:
+def loop_figures(
+    params: Params, seconds: float, repeats: int, rss_seconds: float | None = None
+) -> tuple[dict[str, Any], dict[str, str]]:
     """The full-loop figures and the notes on any that could not be measured."""
     figures: dict[str, Any] = {k: None for k in LOOP_KEYS}
     notes: dict[str, str] = {}
@@ -303,17 +366,36 @@ def loop_figures(params: Params, seconds: float, repeats: int, rss_seconds: floa
         have_log = True
     except ImportError as exc:
         have_log = False
-        notes["log_mb_per_min"] = notes["recorder_cost_pct"] = f"the recorder is not available ({exc})"
-    params = dataclasses.replace(params, battery=dataclasses.replace(params.battery, unlimited=True))
+        notes["log_mb_per_min"] = notes["recorder_cost_pct"] = (
+            f"the recorder is not available ({exc})"
+        )
+    params = dataclasses.replace(
+        params, battery=dataclasses.replace(params.battery, unlimited=True)
+    )
     rtf, mb = _median_loop(params, seconds, repeats, peer=True, log=have_log)
     figures["full_loop_rtf"] = rtf
-    figures["full_loop_rtf_no_io"] = _median_loop(params, seconds, repeats, peer=False, log=False)[0]
-    figures["full_loop_rtf_manoeuvres"] = _median_loop(params, seconds, repeats, peer=True, log=have_log,
-                                                       manoeuvres=True)[0]
+    figures["full_loop_rtf_no_io"] = _median_loop(params, seconds, repeats, peer=False, log=False)[
+        0
+    ]
+    figures["full_loop_rtf_manoeuvres"] = _median_loop(
+        params, seconds, repeats, peer=True, log=have_log, manoeuvres=True
+    )[0]
     if have_log:
         rtf_no_log = _median_loop(params, seconds, repeats, peer=True, log=False)[0]
         figures["recorder_cost_pct"] = (rtf_no_log / rtf - 1.0) * 100.0
         figures["log_mb_per_min"] = mb
+    # Where a full-loop tick goes: wall microseconds per physics tick, and the autopilot's own
+    # Python cost per 250 Hz tick (sitl.autopilot.bench, the autopilot part's figure).
+    figures["full_loop_us_per_tick"] = 1e6 / (rtf * params.rates.physics_hz)
+    figures["full_loop_us_per_tick_no_io"] = 1e6 / (
+        figures["full_loop_rtf_no_io"] * params.rates.physics_hz
+    )
+    try:
+        from .autopilot.bench import tick_cost_us
+
+        figures["autopilot_us_per_tick"] = tick_cost_us(params, max(seconds, 2.0))["median_us"]
+    except ImportError as exc:
+        notes["autopilot_us_per_tick"] = f"sitl.autopilot.bench is not available ({exc})"
     rt_s = max(seconds, 5.0)
     figures.update(_realtime(params, rt_s, log=have_log))
     figures["realtime_s"] = rt_s
@@ -335,5 +417,4 @@ def loop_figures(params: Params, seconds: float, repeats: int, rss_seconds: floa
         figures["rss_sim_s"] = rss_s
     except (subprocess.SubprocessError, ValueError, IndexError) as exc:
         notes["rss_mb"] = f"the memory run failed: {exc}"
-    figures["resource_maxrss_mb_bench"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return figures, notes

@@ -97,12 +97,16 @@ class Model:
             half_rho_cda=(half_rho * d.cda_x_m2, half_rho * d.cda_y_m2, half_rho * d.cda_z_m2),
             inertia=inertia,
             inertia_inv=_inverse3(inertia),
-            inertia_diagonal=all(inertia[a][b] == 0.0 for a in range(3) for b in range(3) if a != b),
+            inertia_diagonal=all(
+                inertia[a][b] == 0.0 for a in range(3) for b in range(3) if a != b
+            ),
             rx=lay.x_m,
             ry=lay.y_m,
             rz=lay.z_m,
             spin=tuple(float(s) for s in lay.spin),
-            rotors=tuple((i, lay.x_m[i], lay.y_m[i], lay.z_m[i], float(lay.spin[i])) for i in range(N_ROTORS)),
+            rotors=tuple(
+                (i, lay.x_m[i], lay.y_m[i], lay.z_m[i], float(lay.spin[i])) for i in range(N_ROTORS)
+            ),
             arms=tuple((j, j + N_ARMS, lay.x_m[j], lay.y_m[j]) for j in range(N_ARMS)),
             hub_radius_sq=p.geometry.arm_length_m**2,
             z_upper=lay.z_m[0],
@@ -357,7 +361,8 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
         dq,
         dr,
         *wdot,
-        bus_current / 3600.0,  # counted even when unlimited: battery.state_of_charge ignores it then
+        bus_current
+        / 3600.0,  # counted even when unlimited: battery.state_of_charge ignores it then
     ]
 
 
@@ -393,9 +398,25 @@ def rk4_step(x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float
 
 def _inverse3(a: tuple[tuple[float, float, float], ...]) -> tuple[tuple[float, float, float], ...]:
     (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
-    det = a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20) + a02 * (a10 * a21 - a11 * a20)
+    det = (
+        a00 * (a11 * a22 - a12 * a21)
+        - a01 * (a10 * a22 - a12 * a20)
+        + a02 * (a10 * a21 - a11 * a20)
+    )
     return (
-        ((a11 * a22 - a12 * a21) / det, (a02 * a21 - a01 * a22) / det, (a01 * a12 - a02 * a11) / det),
-        ((a12 * a20 - a10 * a22) / det, (a00 * a22 - a02 * a20) / det, (a02 * a10 - a00 * a12) / det),
-        ((a10 * a21 - a11 * a20) / det, (a01 * a20 - a00 * a21) / det, (a00 * a11 - a01 * a10) / det),
+        (
+            (a11 * a22 - a12 * a21) / det,
+            (a02 * a21 - a01 * a22) / det,
+            (a01 * a12 - a02 * a11) / det,
+        ),
+        (
+            (a12 * a20 - a10 * a22) / det,
+            (a00 * a22 - a02 * a20) / det,
+            (a02 * a10 - a00 * a12) / det,
+        ),
+        (
+            (a10 * a21 - a11 * a20) / det,
+            (a01 * a20 - a00 * a21) / det,
+            (a00 * a11 - a01 * a10) / det,
+        ),
     )

@@ -32,13 +32,17 @@ class EscBank:
         self.last_w = list(speeds_rad_s)
         self.integ = [v / self.ki if self.ki > 0 else 0.0 for v in volts]
 
-    def update(self, cmd_rad_s: list[float] | tuple[float, ...], w_rad_s: list[float], bus_v: float) -> list[float]:
+    def update(
+        self, cmd_rad_s: list[float] | tuple[float, ...], w_rad_s: list[float], bus_v: float
+    ) -> list[float]:
         """The 12 output voltages for commanded speeds `cmd_rad_s` at measured speeds `w_rad_s`."""
         kp, ki, kd_dt, dt = self.kp, self.ki, self.kd / self.dt_s, self.dt_s
         k, ri = self.k_v_s, self.ri_lim_v
         integ = self.integ
         out = []
-        for i, (c, w, w_prev, acc) in enumerate(zip(cmd_rad_s, w_rad_s, self.last_w, integ)):
+        for i, (c, w, w_prev, acc) in enumerate(
+            zip(cmd_rad_s, w_rad_s, self.last_w, integ, strict=True)
+        ):
             e = c - w
             v = kp * e + ki * acc - kd_dt * (w - w_prev)
             kw = k * w

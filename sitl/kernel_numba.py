@@ -98,9 +98,21 @@ def model_const(m: Model) -> np.ndarray:
     c[C_I : C_I + 9] = [v for row in m.inertia for v in row]
     c[C_IINV : C_IINV + 9] = [v for row in m.inertia_inv for v in row]
     c[C_DIAG] = 1.0 if m.inertia_diagonal else 0.0
-    c[C_KT], c[C_KD], c[C_ETA_T], c[C_ETA_Q], c[C_WAKE] = m.k_t, m.k_d, m.eta_t, m.eta_q, m.wake_ratio
+    c[C_KT], c[C_KD], c[C_ETA_T], c[C_ETA_Q], c[C_WAKE] = (
+        m.k_t,
+        m.k_d,
+        m.eta_t,
+        m.eta_q,
+        m.wake_ratio,
+    )
     c[C_KH], c[C_KZ] = m.k_h, m.k_z
-    c[C_MK], c[C_MR], c[C_MB], c[C_JR], c[C_ILIM] = m.motor_k, m.motor_r, m.motor_b, m.rotor_j, m.current_limit_a
+    c[C_MK], c[C_MR], c[C_MB], c[C_JR], c[C_ILIM] = (
+        m.motor_k,
+        m.motor_r,
+        m.motor_b,
+        m.rotor_j,
+        m.current_limit_a,
+    )
     c[C_ZU], c[C_ZL] = m.z_upper, m.z_lower
     c[C_R2] = m.hub_radius_sq
     for j, k, xj, yj in m.arms:
@@ -118,8 +130,18 @@ def plant_const(params: Params, m: Model) -> np.ndarray:
     n = len(b.ocv_soc)
     c = np.zeros(C_OCV + 2 * n)
     c[:C_OCV] = model_const(m)
-    c[C_KP], c[C_KI], c[C_KD_DT], c[C_DT] = gains.kp_v_per_rad_s, gains.ki_v_per_rad, gains.kd_v_s_per_rad / dt_s, dt_s
-    c[C_CELLS], c[C_CAP], c[C_RINT], c[C_SOC0] = b.cells_series, b.capacity_ah, b.internal_resistance_ohm, b.initial_soc
+    c[C_KP], c[C_KI], c[C_KD_DT], c[C_DT] = (
+        gains.kp_v_per_rad_s,
+        gains.ki_v_per_rad,
+        gains.kd_v_s_per_rad / dt_s,
+        dt_s,
+    )
+    c[C_CELLS], c[C_CAP], c[C_RINT], c[C_SOC0] = (
+        b.cells_series,
+        b.capacity_ah,
+        b.internal_resistance_ohm,
+        b.initial_soc,
+    )
     c[C_UNLIMITED] = 1.0 if b.unlimited else 0.0
     c[C_N_OCV] = n
     c[C_OCV : C_OCV + n] = b.ocv_soc
@@ -331,7 +353,9 @@ def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
     derivative_into(w, c, W_STAGE, W_K4, False)
     s = dt_s / 6.0
     for i in range(N_STATE):
-        w[W_NEW + i] = w[W_X + i] + s * (w[W_K1 + i] + 2.0 * (w[W_K2 + i] + w[W_K3 + i]) + w[W_K4 + i])
+        w[W_NEW + i] = w[W_X + i] + s * (
+            w[W_K1 + i] + 2.0 * (w[W_K2 + i] + w[W_K3 + i]) + w[W_K4 + i]
+        )
     qw, qx, qy, qz = w[W_NEW + 6], w[W_NEW + 7], w[W_NEW + 8], w[W_NEW + 9]
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     w[W_NEW + 6] = qw / n
@@ -366,9 +390,20 @@ def terminal_voltage(c: np.ndarray, charge_used_ah: float, current_a: float) -> 
 
 @_jit(numba.int64(_ARR, _ARR, *([_F64] * N_ROTORS)))
 def tick(
-    w: np.ndarray, c: np.ndarray,
-    c0: float, c1: float, c2: float, c3: float, c4: float, c5: float,
-    c6: float, c7: float, c8: float, c9: float, c10: float, c11: float,
+    w: np.ndarray,
+    c: np.ndarray,
+    c0: float,
+    c1: float,
+    c2: float,
+    c3: float,
+    c4: float,
+    c5: float,
+    c6: float,
+    c7: float,
+    c8: float,
+    c9: float,
+    c10: float,
+    c11: float,
 ) -> int:
     """One physics tick of the plant held in `w` with the 12 speed commands (rad/s, already
     checked); returns LIFTOFF | TOUCHDOWN flags. plant.PythonCore.step, step for step."""
@@ -411,7 +446,11 @@ def tick(
         d = w[W_K1 : W_K1 + N_STATE]
         derivative_into(w, c, W_X, W_K1, False)
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-        a_down = 2 * (qx * qz - qw * qy) * d[3] + 2 * (qy * qz + qw * qx) * d[4] + (1 - 2 * (qx * qx + qy * qy)) * d[5]
+        a_down = (
+            2 * (qx * qz - qw * qy) * d[3]
+            + 2 * (qy * qz + qw * qx) * d[4]
+            + (1 - 2 * (qx * qx + qy * qy)) * d[5]
+        )
         lift = a_down < 0.0
     if not lift:
         rk4_into(w, c, dt)
@@ -424,9 +463,11 @@ def tick(
         rk4_into(w, c, dt)
         if new[2] > 0.0:
             qw, qx, qy, qz = new[6], new[7], new[8], new[9]
-            w[W_V_DOWN] = 2 * (qx * qz - qw * qy) * new[3] + 2 * (qy * qz + qw * qx) * new[4] + (
-                1 - 2 * (qx * qx + qy * qy)
-            ) * new[5]
+            w[W_V_DOWN] = (
+                2 * (qx * qz - qw * qy) * new[3]
+                + 2 * (qy * qz + qw * qx) * new[4]
+                + (1 - 2 * (qx * qx + qy * qy)) * new[5]
+            )
             yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
             new[2] = 0.0
             for i in range(3, 6):
@@ -502,7 +543,9 @@ class NumbaCore:
     def v_down(self) -> float:
         return float(self.work[W_V_DOWN])
 
-    def set_failures(self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]) -> None:
+    def set_failures(
+        self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]
+    ) -> None:
         self.work[W_MODE : W_MODE + N_ROTORS] = modes
         self.work[W_SCALE : W_SCALE + N_ROTORS] = scales
         self.work[W_STUCK : W_STUCK + N_ROTORS] = stuck_speed

@@ -48,7 +48,9 @@ class RotorFailure:
     def __post_init__(self) -> None:
         if self.value is not None and not math.isfinite(self.value):
             raise InputError(f"rotor failure value {self.value!r}: expected a finite number")
-        if self.kind is FailureKind.THRUST_LOSS and not (self.value is not None and 0.0 <= self.value <= 1.0):
+        if self.kind is FailureKind.THRUST_LOSS and not (
+            self.value is not None and 0.0 <= self.value <= 1.0
+        ):
             raise InputError(f"thrust loss {self.value!r}: expected a fraction in [0, 1]")
         if self.kind is FailureKind.STUCK and self.value is not None and self.value < 0.0:
             raise InputError(f"stuck speed {self.value!r}: expected >= 0 rad/s")
@@ -114,7 +116,9 @@ def default_kernel() -> Kernel:
     try:
         from .kernel_numba import NumbaKernel
     except ImportError as exc:
-        _log.warning("numba is not available (%s): the plant uses the pure-Python reference kernel", exc)
+        _log.warning(
+            "numba is not available (%s): the plant uses the pure-Python reference kernel", exc
+        )
         return PythonKernel()
     return NumbaKernel()
 
@@ -137,11 +141,15 @@ class Core(Protocol):
 
     def step(self, *cmd: float) -> int: ...
 
-    def set_failures(self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]) -> None: ...
+    def set_failures(
+        self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]
+    ) -> None: ...
 
     def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None: ...
 
-    def reset(self, x: list[float], landed: bool, speeds: list[float], volts: list[float]) -> None: ...
+    def reset(
+        self, x: list[float], landed: bool, speeds: list[float], volts: list[float]
+    ) -> None: ...
 
     def esc_state(self) -> tuple[list[float], list[float]]: ...
 
@@ -216,10 +224,14 @@ class PythonCore:
         new[X_QUAT : X_QUAT + 4] = list(euler_to_quat(0.0, 0.0, yaw))
         self.landed = True
 
-    def set_failures(self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]) -> None:
+    def set_failures(
+        self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]
+    ) -> None:
         self.modes = modes
         self.scales = scales
-        self.stuck = tuple((i, stuck_speed[i]) for i in range(N_ROTORS) if modes[i] == dynamics.STUCK)
+        self.stuck = tuple(
+            (i, stuck_speed[i]) for i in range(N_ROTORS) if modes[i] == dynamics.STUCK
+        )
 
     def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
         self.wind = wind_ned_m_s
@@ -260,7 +272,11 @@ class Plant:
         self.dt_s = self.dt_us * 1e-6
         self.max_speed = params.rotor.max_speed_rad_s
         make_core = getattr(self.kernel, "make_core", None)
-        self._core: Core = make_core(params, self.model) if make_core else PythonCore(params, self.model, self.kernel)
+        self._core: Core = (
+            make_core(params, self.model)
+            if make_core
+            else PythonCore(params, self.model, self.kernel)
+        )
         self._core_step = self._core.step
         self.tick = 0
         self.landed = True  # mirrored from the core's events (read every tick by the autopilot)
@@ -325,15 +341,23 @@ class Plant:
             if not isinstance(f, RotorFailure):
                 raise InputError(f"rotor failure {i + 1} = {f!r}: expected a RotorFailure")
             old = self._held.failures[i]
-            if f.kind is FailureKind.STUCK and (old.kind is not FailureKind.STUCK or old.value != f.value):
-                self._held.stuck_speed[i] = x[X_MOTOR + i] if f.value is None else min(f.value, self.max_speed)
+            if f.kind is FailureKind.STUCK and (
+                old.kind is not FailureKind.STUCK or old.value != f.value
+            ):
+                self._held.stuck_speed[i] = (
+                    x[X_MOTOR + i] if f.value is None else min(f.value, self.max_speed)
+                )
             self._modes[i] = {
                 FailureKind.STOPPED: dynamics.FREEWHEEL,
                 FailureKind.STUCK: dynamics.STUCK,
             }.get(f.kind, dynamics.DRIVE)
-            self._scales[i] = 1.0 - f.value if f.kind is FailureKind.THRUST_LOSS and f.value is not None else 1.0
+            self._scales[i] = (
+                1.0 - f.value if f.kind is FailureKind.THRUST_LOSS and f.value is not None else 1.0
+            )
         self._held.failures = tuple(failures)
-        self._core.set_failures(tuple(self._modes), tuple(self._scales), list(self._held.stuck_speed))
+        self._core.set_failures(
+            tuple(self._modes), tuple(self._scales), list(self._held.stuck_speed)
+        )
         self._cache_tick = -1
 
     @property
@@ -344,7 +368,11 @@ class Plant:
         """Set the air's velocity in NED (m/s; the direction the air moves to)."""
         if len(wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in wind_ned_m_s):
             raise InputError(f"wind {wind_ned_m_s!r}: expected 3 finite NED components in m/s")
-        self._held.wind_ned_m_s = (float(wind_ned_m_s[0]), float(wind_ned_m_s[1]), float(wind_ned_m_s[2]))
+        self._held.wind_ned_m_s = (
+            float(wind_ned_m_s[0]),
+            float(wind_ned_m_s[1]),
+            float(wind_ned_m_s[2]),
+        )
         self._core.set_wind(self._held.wind_ned_m_s)
         self._cache_tick = -1
 
@@ -408,14 +436,22 @@ class Plant:
         x[X_VEL : X_VEL + 3] = [float(v) for v in vel_frd_m_s]
         x[X_QUAT : X_QUAT + 4] = list(euler_to_quat(*euler_rad))
         x[X_RATES : X_RATES + 3] = [float(v) for v in rates_frd_rad_s]
-        speeds = [0.0] * N_ROTORS if motor_speed_rad_s is None else [float(w) for w in motor_speed_rad_s]
+        speeds = (
+            [0.0] * N_ROTORS if motor_speed_rad_s is None else [float(w) for w in motor_speed_rad_s]
+        )
         x[X_MOTOR : X_MOTOR + N_ROTORS] = speeds
         landed = pos_ned_m[2] >= 0.0
         if landed:
             x[X_POS + 2] = 0.0
         volts = [0.0] * N_ROTORS if motor_voltage_v is None else [float(v) for v in motor_voltage_v]
-        if len(speeds) != N_ROTORS or len(volts) != N_ROTORS or not all(map(math.isfinite, speeds + volts)):
-            raise InputError(f"reset motors {speeds!r} / {volts!r}: expected 12 finite speeds and voltages")
+        if (
+            len(speeds) != N_ROTORS
+            or len(volts) != N_ROTORS
+            or not all(map(math.isfinite, speeds + volts))
+        ):
+            raise InputError(
+                f"reset motors {speeds!r} / {volts!r}: expected 12 finite speeds and voltages"
+            )
         self._core.reset(x, landed, speeds, volts)
         self.landed = landed
         self._cache_tick = -1
@@ -443,7 +479,11 @@ class Plant:
             # d/dt(R v) = R (v' + omega x v)
             p, qq, rr = x[10], x[11], x[12]
             a = out.accel_frd_m_s2
-            ab = (a[0] + qq * vb[2] - rr * vb[1], a[1] + rr * vb[0] - p * vb[2], a[2] + p * vb[1] - qq * vb[0])
+            ab = (
+                a[0] + qq * vb[2] - rr * vb[1],
+                a[1] + rr * vb[0] - p * vb[2],
+                a[2] + p * vb[1] - qq * vb[0],
+            )
             acc_ned = tuple(r[k][0] * ab[0] + r[k][1] * ab[1] + r[k][2] * ab[2] for k in range(3))
             sf = out.specific_force_frd_m_s2
         return PlantState(
@@ -470,5 +510,9 @@ class Plant:
     def step_inputs_now(self) -> StepInputs:
         """The inputs the dynamics would see for the current held state (for analysis)."""
         return StepInputs(
-            tuple(self.last_volts), tuple(self._modes), tuple(self._scales), self._held.wind_ned_m_s, self.bus_v
+            tuple(self.last_volts),
+            tuple(self._modes),
+            tuple(self._scales),
+            self._held.wind_ned_m_s,
+            self.bus_v,
         )

@@ -16,12 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from sitl import FailureKind, Plant, RotorFailure, hover_trim
-from sitl import dynamics
+from sitl import FailureKind, Plant, RotorFailure, dynamics, hover_trim
 from sitl.dynamics import Model, StepInputs
-from sitl.plant import PythonKernel, default_kernel
-
 from sitl.kernel_numba import NumbaKernel
+from sitl.plant import PythonKernel, default_kernel
 
 TOL = 1e-9
 
@@ -34,7 +32,9 @@ def _pair(params, alt_m):
     trim = hover_trim(params)
     plants = (Plant(params, kernel=PythonKernel()), Plant(params, kernel=NumbaKernel()))
     for p in plants:
-        p.reset((0.0, 0.0, -alt_m), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v)
+        p.reset(
+            (0.0, 0.0, -alt_m), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v
+        )
     return plants, trim
 
 
@@ -111,13 +111,25 @@ def test_a_hard_landing_is_reported_alike(params):
 
 
 def test_products_of_inertia_and_wind_agree(params):
-    p = replace(params, inertia=replace(params.inertia, ixy_kg_m2=5.0, ixz_kg_m2=-3.0, iyz_kg_m2=2.0))
+    p = replace(
+        params, inertia=replace(params.inertia, ixy_kg_m2=5.0, ixz_kg_m2=-3.0, iyz_kg_m2=2.0)
+    )
     plants, trim = _pair(p, 50.0)
     for pl in plants:
         pl.set_wind((-3.0, 5.0, 0.0))
-        pl.reset((0.0, 0.0, -50.0), rates_frd_rad_s=(0.2, -0.1, 0.3), motor_speed_rad_s=trim.speed_rad_s,
-                 motor_voltage_v=trim.voltage_v)
-    worst, _ = _fly(plants, 2.0, lambda t: [w * (1.0 + 0.02 * math.cos(5.0 * t + i)) for i, w in enumerate(trim.speed_rad_s)])
+        pl.reset(
+            (0.0, 0.0, -50.0),
+            rates_frd_rad_s=(0.2, -0.1, 0.3),
+            motor_speed_rad_s=trim.speed_rad_s,
+            motor_voltage_v=trim.voltage_v,
+        )
+    worst, _ = _fly(
+        plants,
+        2.0,
+        lambda t: [
+            w * (1.0 + 0.02 * math.cos(5.0 * t + i)) for i, w in enumerate(trim.speed_rad_s)
+        ],
+    )
     assert worst <= TOL
 
 
@@ -125,15 +137,29 @@ def test_one_rk4_step_and_derivative_match_the_reference(params):
     trim = hover_trim(params)
     model = Model.from_params(params)
     x = [0.0] * dynamics.N_STATE
-    x[2], x[3:6], x[6:10], x[10:13] = -20.0, [3.0, -1.0, 0.5], [0.99, 0.05, -0.1, 0.07], [0.1, -0.2, 0.3]
+    x[2], x[3:6], x[6:10], x[10:13] = (
+        -20.0,
+        [3.0, -1.0, 0.5],
+        [0.99, 0.05, -0.1, 0.07],
+        [0.1, -0.2, 0.3],
+    )
     n = math.sqrt(sum(v * v for v in x[6:10]))
     x[6:10] = [v / n for v in x[6:10]]
     x[13:25] = [w * (0.9 + 0.02 * i) for i, w in enumerate(trim.speed_rad_s)]
     modes = [dynamics.DRIVE] * 12
     modes[2], modes[9] = dynamics.FREEWHEEL, dynamics.STUCK
-    u = StepInputs(tuple(v * 1.1 for v in trim.voltage_v), tuple(modes), (1.0,) * 11 + (0.6,), (2.0, 1.0, -0.5), 90.0)
+    u = StepInputs(
+        tuple(v * 1.1 for v in trim.voltage_v),
+        tuple(modes),
+        (1.0,) * 11 + (0.6,),
+        (2.0, 1.0, -0.5),
+        90.0,
+    )
     assert _worst(NumbaKernel().derivative(x, u, model), dynamics.derivative(x, u, model)) <= 1e-12
-    assert _worst(NumbaKernel().rk4_step(x, u, model, 1e-3), dynamics.rk4_step(x, u, model, 1e-3)) <= 1e-12
+    assert (
+        _worst(NumbaKernel().rk4_step(x, u, model, 1e-3), dynamics.rk4_step(x, u, model, 1e-3))
+        <= 1e-12
+    )
 
 
 def test_without_numba_the_plant_falls_back_to_the_reference_with_a_warning(monkeypatch, caplog):
@@ -154,8 +180,16 @@ def test_the_compiled_kernel_is_cached_on_disk():
         "    print(sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()))\n"
     )
     root = Path(__file__).resolve().parents[2]
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True, cwd=root)
-    rows = [tuple(int(v) for v in line.split()) for line in out.stdout.splitlines()]
+    for _ in range(2):  # the first run writes the cache if another process changed it meanwhile
+        out = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            check=True,
+            cwd=root,
+        )
+        rows = [tuple(int(v) for v in line.split()) for line in out.stdout.splitlines()]
     assert rows == [(1, 0)] * 4, out.stdout + out.stderr
     assert Path(kernel_numba.tick.stats.cache_path).is_dir()
 
@@ -186,21 +220,42 @@ def test_state_snapshots_agree_and_are_cached_per_tick(params):
 
 def test_bench_prints_one_json_object_with_the_plant_figures():
     root = Path(__file__).resolve().parents[2]
-    cmd = [sys.executable, "-m", "sitl.cli", "bench", "--plant-only", "--no-compile", "--json", "--seconds", "0.05",
-           "--repeats", "1"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "sitl.cli",
+        "bench",
+        "--plant-only",
+        "--no-compile",
+        "--json",
+        "--seconds",
+        "0.05",
+        "--repeats",
+        "1",
+    ]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=True, cwd=root)
     result = json.loads(out.stdout)
     assert result["kernel"] == "numba" and result["versions"]["numba"]
     for key in ("plant_us_per_step", "plant_ref_us_per_step"):
         assert math.isfinite(result[key]) and result[key] > 0, key
-    assert result["kernel_compile_s"] is None and "--no-compile" in result["notes"]["kernel_compile_s"]
+    assert (
+        result["kernel_compile_s"] is None and "--no-compile" in result["notes"]["kernel_compile_s"]
+    )
     assert result["cpu"] and result["python"].startswith("3.")
 
 
 @pytest.mark.parametrize("args", [["--seconds", "-1"], ["--seconds", "nan"], ["--repeats", "0"]])
 def test_bench_refuses_bad_options_with_one_line(args):
     root = Path(__file__).resolve().parents[2]
-    out = subprocess.run([sys.executable, "-m", "sitl.cli", "bench", *args], capture_output=True, text=True,
-                         timeout=120, cwd=root)
+    out = subprocess.run(
+        [sys.executable, "-m", "sitl.cli", "bench", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=root,
+    )
     assert out.returncode == 2
-    assert out.stderr.startswith("dodeca-sitl: --seconds") and len(out.stderr.strip().splitlines()) == 1
+    assert (
+        out.stderr.startswith("dodeca-sitl: --seconds")
+        and len(out.stderr.strip().splitlines()) == 1
+    )
