@@ -25,11 +25,10 @@ from typing import Any
 from sitl.inputs import Command, CommandResult, GcsHeartbeat, PilotInput, Severity, VehicleEvent
 from sitl.runhooks import RunHooks
 
-from . import handlers
+from . import commands, ftp, handlers, identity  # noqa: F401  (commands, ftp, identity register handlers)
 from .geo import Home
 from .handlers import Peer
 from .parameters import ParamServer
-from . import commands, ftp, identity  # noqa: F401,E402  (they register the core handlers)
 from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream
 from .wire import make_encoder, make_parser, mavlink
 
@@ -37,7 +36,9 @@ log = logging.getLogger(__name__)
 
 MAV_TYPES = {"dodecarotor": mavlink.MAV_TYPE_DODECAROTOR, "hexarotor": mavlink.MAV_TYPE_HEXAROTOR}
 _STATUSTEXT_MAX_PER_S = 20  # sim time, all peers together
-_PROTOCOL_POLL_EVERY = 5  # polls (autopilot ticks) between calls of the protocol modules' poll() without events
+# polls (autopilot ticks) between calls of the protocol modules' poll() when there are no events
+_PROTOCOL_POLL_EVERY = 5
+_MAX_DATAGRAMS_PER_POLL = 64  # per autopilot tick: 16,000 a second at 250 Hz
 _PARAMS_PER_POLL = 25  # PARAM_VALUE messages of a list download per poll (one autopilot tick)
 
 
@@ -150,7 +151,9 @@ class Bridge:
         """Send `msg` right after the COMMAND_ACK of the command being handled (REQUEST_MESSAGE)."""
         self._deferred.append((msg, peer))
 
-    def statustext(self, text: str, severity: Severity = Severity.INFO, peer: Peer | None = None) -> None:
+    def statustext(
+        self, text: str, severity: Severity = Severity.INFO, peer: Peer | None = None
+    ) -> None:
         second = self.vehicle.time_us // 1_000_000
         sec, count = self._text_window
         if sec != second:
@@ -162,7 +165,9 @@ class Bridge:
         data = text.encode("utf-8", "replace")[:50]
         self.send(self.mav.statustext_encode(int(severity), data), peer)
 
-    def refuse(self, reason: str, peer: Peer | None = None, severity: Severity = Severity.WARNING) -> None:
+    def refuse(
+        self, reason: str, peer: Peer | None = None, severity: Severity = Severity.WARNING
+    ) -> None:
         self.errors_comm += 1
         log.info("refused: %s", reason)
         self.statustext(reason, severity, peer)
@@ -197,7 +202,9 @@ class Bridge:
         link = PeerLink(peer, permanent, make_parser(), last_heard_s=time.monotonic())
         tick = self.vehicle.tick
         for s in STREAMS:
-            link.next_due[s.msg_id] = tick  # in phase: one telemetry snapshot serves every stream due
+            link.next_due[s.msg_id] = (
+                tick  # in phase: one telemetry snapshot serves every stream due
+            )
         self.peers[peer.addr] = link
         self.next_due_min = min(self.next_due_min, tick)
         return link
@@ -217,8 +224,11 @@ class Bridge:
     def poll(self) -> None:
         """Read every datagram waiting, dispatch them, then serve parameter downloads and events."""
         sock = self.sock
-        # a readiness check without an exception costs a third of a failing recvfrom
-        while self._epoll is None or self._epoll.poll(0):
+        # a readiness check without an exception costs a third of a failing recvfrom; at most
+        # _MAX_DATAGRAMS_PER_POLL per poll, so that a flood cannot stop the loop (the rest waits in the kernel)
+        for _ in range(_MAX_DATAGRAMS_PER_POLL):
+            if self._epoll is not None and not self._epoll.poll(0):
+                break
             try:
                 data, addr = sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
@@ -247,14 +257,20 @@ class Bridge:
 
     def drop_silent_peers(self) -> None:
         now = time.monotonic()
-        for addr in [a for a, lk in self.peers.items() if not lk.permanent and now - lk.last_heard_s > self.peer_timeout_s]:
+        for addr in [
+            a
+            for a, lk in self.peers.items()
+            if not lk.permanent and now - lk.last_heard_s > self.peer_timeout_s
+        ]:
             log.info("peer %s:%d silent for %.0f s: dropped", addr[0], addr[1], self.peer_timeout_s)
             del self.peers[addr]
 
     def _receive(self, data: bytes, addr: tuple[str, int]) -> None:
         link = self.peers.get(addr)
         parser = link.parser if link is not None else make_parser()
-        if parser.buf_len():  # a frame never continues in the next datagram: the rest of a cut one is bad data
+        if (
+            parser.buf_len()
+        ):  # a frame never continues in the next datagram: the rest of a cut one is bad data
             parser.buf, parser.buf_index, parser.expected_length = bytearray(), 0, 8
             self.errors_comm += 1
         try:
@@ -270,10 +286,14 @@ class Bridge:
             if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
                 continue  # our own messages echoed back by a router
             if link is None:
-                link = self._add_peer(Peer(addr[0], addr[1], msg.get_srcSystem(), msg.get_srcComponent()), False)
+                link = self._add_peer(
+                    Peer(addr[0], addr[1], msg.get_srcSystem(), msg.get_srcComponent()), False
+                )
                 link.parser = parser
             elif not link.heard or link.peer.sysid != msg.get_srcSystem():
-                link.peer = replace(link.peer, sysid=msg.get_srcSystem(), compid=msg.get_srcComponent())
+                link.peer = replace(
+                    link.peer, sysid=msg.get_srcSystem(), compid=msg.get_srcComponent()
+                )
             link.heard = True
             link.last_heard_s = time.monotonic()
             self.messages_in += 1
@@ -365,7 +385,9 @@ class Bridge:
                     continue
                 interval = self.interval_ticks(link, msg_id)
                 if interval <= 0:
-                    nd[msg_id] = tick + self.physics_hz  # off: look again in a second (the rate may change)
+                    nd[msg_id] = (
+                        tick + self.physics_hz
+                    )  # off: look again in a second (the rate may change)
                     continue
                 msg = built.get(msg_id)
                 if msg is None:
@@ -405,9 +427,13 @@ def _import_optional_protocols() -> list[Any]:
             mods.append(importlib.import_module(f"mavlink_bridge.{name}"))
         except ModuleNotFoundError as exc:
             if exc.name != f"mavlink_bridge.{name}":
-                log.exception("mavlink_bridge.%s could not be imported: its protocol is not served", name)
+                log.exception(
+                    "mavlink_bridge.%s could not be imported: its protocol is not served", name
+                )
         except Exception:  # a broken protocol module must not take the whole bridge down
-            log.exception("mavlink_bridge.%s could not be imported: its protocol is not served", name)
+            log.exception(
+                "mavlink_bridge.%s could not be imported: its protocol is not served", name
+            )
     return mods
 
 
