@@ -14,6 +14,7 @@ from sitl.inputs import (
     PilotInput,
     SetMode,
     SetParam,
+    StartMission,
     UploadMission,
 )
 from sitl.params import default_params_path
@@ -151,3 +152,25 @@ def test_four_waypoint_mission_flown_in_order_then_landed(params):
     assert (
         math.hypot(end[0], end[1]) < 2.5
     )  # NAV_LAND at 0, 0: where the last waypoint was reached (2 m radius)
+
+
+def test_mission_loiter_time_then_return_to_launch(params):
+    items = (
+        MissionItem(1, MissionCommand.NAV_TAKEOFF, (0.0, 0.0, -8.0)),
+        MissionItem(2, MissionCommand.NAV_LOITER_TIME, (10.0, 0.0, -8.0), param1=5.0),
+        MissionItem(3, MissionCommand.NAV_RETURN_TO_LAUNCH),
+    )
+    sc = Scenario(params)
+    sc.at(0.0, UploadMission(items), SetMode(FlightMode.GUIDED), Arm(), StartMission(1))
+    tr = sc.run(60.0, sample_hz=10)
+    reached = {int(e.value): e.time_us * 1e-6 for e in tr.events_of("mission_item_reached")}
+    assert sorted(reached) == [1, 2, 3]
+    current = [int(e.value) for e in tr.events_of("mission_current")]
+    assert current == [1, 2, 3]
+    arrive = next(
+        t for t, p in zip(tr.t_s, tr.pos_ned_m, strict=True) if math.hypot(p[0] - 10.0, p[1]) < 2.0
+    )
+    assert reached[2] - arrive == pytest.approx(5.0, abs=0.3)  # held 5 s at the point
+    assert np.max(tr.altitude_m) == pytest.approx(params.autopilot.rtl_alt, abs=0.3)  # RTL_ALT
+    assert tr.landed[-1] and not tr.armed[-1]
+    assert math.hypot(*tr.pos_ned_m[-1, :2]) < 1.0  # at home
