@@ -161,6 +161,8 @@ class PythonCore:
 
     def __init__(self, params: Params, model: Model, kernel: Kernel) -> None:
         self.kernel = kernel
+        # the reference's own function, not through the kernel object: one call less a tick
+        self._rk4 = dynamics.rk4_step if type(kernel) is PythonKernel else kernel.rk4_step
         self.model = model
         self.battery = params.battery
         self.dt_s = params.rates.dt_us * 1e-6
@@ -187,13 +189,13 @@ class PythonCore:
         u = StepInputs(volts, self.modes, self.scales, self.wind, bus_v)
         events = 0
         if self.landed and not self._would_lift(u):
-            new = self.kernel.rk4_step(x, u, self.model, self.dt_s)
+            new = self._rk4(x, u, self.model, self.dt_s)
             new[0:13] = x[0:13]  # held by the ground: only motors and battery move
         else:
             if self.landed:
                 self.landed = False
                 events = LIFTOFF
-            new = self.kernel.rk4_step(x, u, self.model, self.dt_s)
+            new = self._rk4(x, u, self.model, self.dt_s)
             if new[X_POS + 2] > 0.0:
                 self._touch_down(new)
                 events |= TOUCHDOWN
