@@ -202,9 +202,8 @@ class Bridge:
         link = PeerLink(peer, permanent, make_parser(), last_heard_s=time.monotonic())
         tick = self.vehicle.tick
         for s in STREAMS:
-            link.next_due[s.msg_id] = (
-                tick  # in phase: one telemetry snapshot serves every stream due
-            )
+            # in phase: one telemetry snapshot serves every stream due
+            link.next_due[s.msg_id] = tick
         self.peers[peer.addr] = link
         self.next_due_min = min(self.next_due_min, tick)
         return link
@@ -268,9 +267,8 @@ class Bridge:
     def _receive(self, data: bytes, addr: tuple[str, int]) -> None:
         link = self.peers.get(addr)
         parser = link.parser if link is not None else make_parser()
-        if (
-            parser.buf_len()
-        ):  # a frame never continues in the next datagram: the rest of a cut one is bad data
+        # a frame never continues in the next datagram: the rest of a cut one is bad data
+        if parser.buf_len():
             parser.buf, parser.buf_index, parser.expected_length = bytearray(), 0, 8
             self.errors_comm += 1
         try:
@@ -385,9 +383,8 @@ class Bridge:
                     continue
                 interval = self.interval_ticks(link, msg_id)
                 if interval <= 0:
-                    nd[msg_id] = (
-                        tick + self.physics_hz
-                    )  # off: look again in a second (the rate may change)
+                    # off: look again in a second (the rate may change)
+                    nd[msg_id] = tick + self.physics_hz
                     continue
                 msg = built.get(msg_id)
                 if msg is None:

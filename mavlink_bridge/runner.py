@@ -76,9 +76,16 @@ class Runner:
         self.params = params
         self.vehicle = Vehicle(params, seed=seed, kernel=kernel)
         self.hooks = list(hooks)
-        self.bridge = Bridge(self.vehicle, listen=listen, outs=outs, sysid=sysid, mav_type=mav_type,
-                             hooks=self.hooks, peer_timeout_s=peer_timeout_s,
-                             signing=signing)
+        self.bridge = Bridge(
+            self.vehicle,
+            listen=listen,
+            outs=outs,
+            sysid=sysid,
+            mav_type=mav_type,
+            hooks=self.hooks,
+            peer_timeout_s=peer_timeout_s,
+            signing=signing,
+        )
         self.pacer = Pacer(speed)
         self.seed = seed
         self.argv = list(argv)
@@ -122,7 +129,8 @@ class Runner:
                     b.wait_readable(min(wait, 0.05))
                     b.poll()
                     wait = pacer.wait_s(v.time_us)
-                if wait < -_MAX_LAG_S:  # far behind (a stalled machine): carry on from here, no long sprint
+                # far behind (a stalled machine): carry on from here, no long sprint
+                if wait < -_MAX_LAG_S:
                     pacer.restart(v.time_us)
             b.poll()
             now = time.perf_counter()
@@ -149,8 +157,17 @@ class Runner:
         wall = time.perf_counter() - wall0
         ticks = v.tick - tick0
         sim_s = ticks / rates.physics_hz
-        return RunStats(sim_s, wall, sim_s / wall if wall > 0 else float("inf"), ticks, b.messages_in,
-                        b.messages_out, b.errors_comm, b.encode_errors, b.handler_errors)
+        return RunStats(
+            sim_s,
+            wall,
+            sim_s / wall if wall > 0 else float("inf"),
+            ticks,
+            b.messages_in,
+            b.messages_out,
+            b.errors_comm,
+            b.encode_errors,
+            b.handler_errors,
+        )
 
     def close(self) -> None:
         """Close the hooks (the log) and the socket; safe to call twice."""
