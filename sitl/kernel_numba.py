@@ -23,6 +23,7 @@ import numpy as np
 from . import dynamics
 from .airframe import N_ARMS, N_ROTORS
 from .dynamics import N_STATE, Model, StepInputs
+from .battery import terminal_voltage_v
 from .params import Params
 
 # --- work array: the state of one plant --------------------------------------------------------
@@ -88,6 +89,9 @@ TOUCHDOWN = 2
 _F64 = numba.float64
 _ARR = numba.float64[::1]
 _jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+# Functions only `tick` calls are compiled into it (and cached with it) without a signature of
+# their own, so that a warm start loads two functions from the cache, not four.
+_jit_inner = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 
 
 def model_const(m: Model) -> np.ndarray:
@@ -336,7 +340,7 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
     return bus_current
 
 
-@_jit(numba.void(_ARR, _ARR, _F64))
+@_jit_inner
 def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
     """One RK4 step of `derivative_into` from the state at W_X into W_NEW (dynamics.rk4_step),
     through the scratch rows W_K1..W_K4 and W_STAGE."""
@@ -364,7 +368,7 @@ def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
     w[W_NEW + 9] = qz / n
 
 
-@_jit(_F64(_ARR, _F64, _F64))
+@_jit_inner
 def terminal_voltage(c: np.ndarray, charge_used_ah: float, current_a: float) -> float:
     """Battery terminal voltage (V): battery.state_of_charge, cell_ocv_v, terminal_voltage_v."""
     soc0 = c[C_SOC0]
@@ -511,7 +515,8 @@ class NumbaCore:
         self.work[W_X + dynamics.X_QUAT] = 1.0
         self.work[W_SCALE : W_SCALE + N_ROTORS] = 1.0
         self.work[W_LANDED] = 1.0
-        self.work[W_BUS_V] = terminal_voltage(self.const, 0.0, 0.0)
+        b = params.battery
+        self.work[W_BUS_V] = terminal_voltage_v(b, b.initial_soc, 0.0)
         self._ki = params.esc.active().ki_v_per_rad
         self.step = functools.partial(_entry_point(tick), self.work, self.const)
 

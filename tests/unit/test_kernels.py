@@ -171,12 +171,13 @@ def test_without_numba_the_plant_falls_back_to_the_reference_with_a_warning(monk
 
 
 def test_the_compiled_kernel_is_cached_on_disk():
-    # This process has compiled (or loaded) the kernel; a fresh process must load every
-    # function from the on-disk cache, compiling none.
+    # This process has compiled (or loaded) the kernel; a fresh process must load the two
+    # functions the plant calls from the on-disk cache and compile nothing (the helpers that
+    # only `tick` calls come inside it and are not even loaded).
     kernel_numba = importlib.import_module("sitl.kernel_numba")
     code = (
         "import sitl.kernel_numba as k\n"
-        "for f in (k.tick, k.rk4_into, k.derivative_into, k.terminal_voltage):\n"
+        "for f in (k.tick, k.derivative_into, k.rk4_into, k.terminal_voltage):\n"
         "    print(sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()))\n"
     )
     root = Path(__file__).resolve().parents[2]
@@ -190,7 +191,7 @@ def test_the_compiled_kernel_is_cached_on_disk():
             cwd=root,
         )
         rows = [tuple(int(v) for v in line.split()) for line in out.stdout.splitlines()]
-    assert rows == [(1, 0)] * 4, out.stdout + out.stderr
+    assert rows == [(1, 0), (1, 0), (0, 0), (0, 0)], out.stdout + out.stderr
     assert Path(kernel_numba.tick.stats.cache_path).is_dir()
 
 
