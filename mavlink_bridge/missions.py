@@ -321,23 +321,29 @@ Reply = RequestItem | Finish
 
 @dataclass(slots=True)
 class Upload:
-    """One upload in progress from `peer`: MISSION_COUNT received, items arriving."""
+    """One upload in progress from `peer`: items `first` .. `first + count - 1` arriving in turn.
+
+    A whole mission (MISSION_COUNT) has first = 0: its `Finish` carries items 1..N (home dropped).
+    A partial write (MISSION_WRITE_PARTIAL_LIST) has first >= 1: its `Finish` carries the items
+    received, which replace (or extend) the mission at their seq.
+    """
 
     peer: Peer
     count: int
     now_s: float
     retry_s: float = RETRY_S
     max_retries: int = MAX_RETRIES
+    first: int = 0
     received: list[WireItem] = field(default_factory=list)
     retries: int = 0
     done: bool = False
 
     @property
     def next_seq(self) -> int:
-        return len(self.received)
+        return self.first + len(self.received)
 
     def start(self) -> list[Reply]:
-        return [RequestItem(0)]
+        return [RequestItem(self.first)]
 
     def item(self, item: WireItem, now_s: float) -> list[Reply]:
         """An item arrived. Out of order: the one wanted is asked again (duplicates: harmless)."""
@@ -354,10 +360,11 @@ class Upload:
                 return [Finish(e.ack, str(e))]
         self.received.append(item)
         self.now_s, self.retries = now_s, 0
-        if self.next_seq < self.count:
+        if len(self.received) < self.count:
             return [RequestItem(self.next_seq)]
         self.done = True
-        return [Finish(Ack.ACCEPTED, items=tuple(self.received[1:]))]
+        got = tuple(self.received)
+        return [Finish(Ack.ACCEPTED, items=got[1:] if self.first == 0 else got)]
 
     def poll(self, now_s: float) -> list[Reply]:
         """Wall clock advanced: ask again after retry_s; give up after max_retries."""
@@ -425,7 +432,18 @@ def _run_replies(ctx: Context, st: _Missions, replies: list[Reply]) -> None:
             _ack(ctx, up.peer, r.ack)
             ctx.refuse(r.reason, up.peer)
             continue
-        _finish_upload(ctx, st, up.peer, r.items)
+        _finish_upload(ctx, st, up.peer, r.items if up.first == 0 else splice(st.items, r.items))
+
+
+def splice(items: tuple[WireItem, ...], part: Sequence[WireItem]) -> tuple[WireItem, ...]:
+    """Items 1..N with the partial write `part` (seq >= 1, consecutive) put in at their seq."""
+    out = list(items)
+    for it in part:
+        if it.seq - 1 < len(out):
+            out[it.seq - 1] = it
+        else:
+            out.append(it)
+    return tuple(out)
 
 
 def _finish_upload(ctx: Context, st: _Missions, peer: Peer, items: tuple[WireItem, ...]) -> None:
@@ -475,6 +493,34 @@ def _mission_count(ctx: Context, msg: Any, peer: Peer) -> None:
         _run_replies(ctx, st, [Finish(Ack.ACCEPTED)])
         return
     st.upload = Upload(peer, count, WALL_CLOCK())
+    _run_replies(ctx, st, st.upload.start())
+
+
+@on_message("MISSION_WRITE_PARTIAL_LIST")
+def _mission_write_partial_list(ctx: Context, msg: Any, peer: Peer) -> None:
+    """Replace items start..end (MAVProxy's `wp update` / `wp move`), as ArduPilot: end may be the
+    next free seq (one item appended); item 0 (home) cannot be written this way."""
+    if not addressed_to_us(ctx, msg.target_system, msg.target_component):
+        return
+    mtype = _mission_type(msg)
+    if mtype != MissionType.MISSION:
+        _ack(ctx, peer, Ack.UNSUPPORTED, mtype)
+        ctx.refuse(f"Mission type {mtype} not supported", peer)
+        return
+    st = _state(ctx)
+    n = len(st.items)
+    start, end = int(msg.start_index), int(msg.end_index)
+    if end == -1:
+        end = start
+    if not 1 <= start <= end <= n + 1:
+        _ack(ctx, peer, Ack.INVALID_SEQUENCE)
+        ctx.refuse(f"Mission: partial write {start}..{end} of 1..{n}", peer)
+        return
+    if st.upload is not None and st.upload.peer.addr != peer.addr:
+        _ack(ctx, peer, Ack.DENIED)
+        ctx.refuse("Mission upload already in progress", peer)
+        return
+    st.upload = Upload(peer, end - start + 1, WALL_CLOCK(), first=start)
     _run_replies(ctx, st, st.upload.start())
 
 

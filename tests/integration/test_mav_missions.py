@@ -163,6 +163,16 @@ def test_legacy_items_current_item_fence_rally_refusals_and_retries(sim):
     assert "altitude" in text.text
     assert len(download(sim)) == len(items)  # a refused upload leaves the mission as it was
 
+    # a partial write (MAVProxy's `wp update`): item 2 alone is asked for and replaced
+    sim.send(sim.mav.mav.mission_write_partial_list_encode(1, 1, 2, 2, 0))
+    assert sim.recv("MISSION_REQUEST_INT").seq == 2
+    faster = items[2][:6] + (6.0,) + items[2][7:]
+    sim.send(sim.mav.mav.mission_item_int_encode(1, 1, *faster, 0))
+    assert sim.recv("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
+    after = download(sim)
+    assert len(after) == len(items) and after[2].param2 == 6.0
+    assert fields(after[3]) == fields(back[3])  # the others untouched
+
     sim.send(sim.mav.mav.mission_clear_all_encode(1, 1, 0))
     assert sim.recv("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
     assert len(download(sim)) == 1  # home only

@@ -156,3 +156,15 @@ def test_wire_items_survive_both_encodings():
         LON,
         488.0,
     )
+
+
+def test_partial_write_asks_for_its_range_and_splices_it_in():
+    from mavlink_bridge.missions import splice
+
+    mission = (wp(1, 10, 0), wp(2, 20, 0), wp(3, 30, 0))
+    up = Upload(PEER, count=2, now_s=0.0, first=3)  # replace item 3, append item 4
+    assert up.start() == [RequestItem(3)]
+    assert up.item(wp(3, 33, 0), 0.1) == [RequestItem(4)]
+    (fin,) = up.item(wp(4, 40, 0), 0.2)
+    assert fin == Finish(Ack.ACCEPTED, items=(wp(3, 33, 0), wp(4, 40, 0)))
+    assert splice(mission, fin.items) == (wp(1, 10, 0), wp(2, 20, 0), wp(3, 33, 0), wp(4, 40, 0))
