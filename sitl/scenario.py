@@ -93,7 +93,7 @@ class Trajectory:
 
     def at(self, t_s: float) -> int:
         """Index of the first sample at or after t_s."""
-        return int(min(len(self.t_s) - 1, np.searchsorted(self.t_s, t_s - 1e-9)))
+        return min(len(self.t_s) - 1, int(np.searchsorted(self.t_s, t_s - 1e-9)))
 
     def window(self, t0_s: float, t1_s: float) -> slice:
         return slice(self.at(t0_s), self.at(t1_s) + 1)

@@ -35,6 +35,7 @@ import hashlib
 import math
 import struct
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -932,7 +933,9 @@ class Vehicle:
 
     def _replace_ap(self, changes: dict[str, float]) -> AutopilotParams:
         kinds = {name: is_int for name, is_int, _, _ in numeric_fields(self.ap)}
-        conv = {k: (int(round(v)) if kinds[k] else float(v)) for k, v in changes.items()}
+        conv: dict[str, Any] = {
+            k: (int(round(v)) if kinds[k] else float(v)) for k, v in changes.items()
+        }
         return dataclasses.replace(self.ap, **conv)
 
     def get_param(self, name: str) -> float | None:
