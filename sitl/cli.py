@@ -27,6 +27,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("replay", "replay"),
     ("rerun", "rerun"),
     ("fuzz", "fuzz"),  # hostile packets over UDP (issue 6)
+    ("soak", "soak"),  # a long run under a scripted client (issue 6)
 )
 
 
