@@ -131,3 +131,25 @@ def test_bad_options_are_one_line_errors(args, needle, capsys):
     assert main(["run", "--no-log", *args]) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_no_subcommand_runs_the_simulator_with_home(capsys):
+    """`dodeca-sitl` alone is `dodeca-sitl run`; --home sets where GLOBAL_POSITION_INT and HOME_POSITION are.
+
+    (Its heading reaches the vehicle as params.home.heading_deg; the vehicle does not use it yet.)"""
+    from sitl.cli import main
+
+    client = make_client()
+    try:
+        port = client.port.getsockname()[1]
+        args = ["--no-log", "--speed", "max", "--duration", "1", "--listen", "127.0.0.1:0"]
+        args += ["--out", f"udp:127.0.0.1:{port}", "--home", "47.25,8.5,500,90"]
+        assert main(args) == 0
+        out = capsys.readouterr().out
+        assert "listening on udp:127.0.0.1:" in out and "stopped after 1.000 simulated s" in out
+        home = client.recv_match(type="HOME_POSITION", blocking=True, timeout=5)
+        assert (home.latitude, home.longitude, home.altitude) == (472_500_000, 85_000_000, 500_000)
+        pos = client.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=5)
+        assert abs(pos.lat - 472_500_000) < 10 and abs(pos.alt - 500_000) < 100
+    finally:
+        client.close()
