@@ -311,7 +311,8 @@ class Vehicle:
             self._event("mission_current", f"Mission: item {cmd.seq}", value=cmd.seq)
             return ACCEPTED
         if isinstance(cmd, GcsHeartbeat):
-            if cmd.sysid == self.ap.sysid_mygcs:
+            # SYSID_MYGCS at its default 255 takes any ground station (as the bridge does)
+            if cmd.sysid == self.ap.sysid_mygcs or self.ap.sysid_mygcs == 255:
                 self._gcs_last_us = self.time_us
             return ACCEPTED
         return CommandResult(Result.UNSUPPORTED, f"{type(cmd).__name__}: not supported")
