@@ -89,8 +89,13 @@ def _plot(raw: dict[str, Any], gains: str, out: Path) -> list[Path]:
         ax.plot(r.t_s, r.setpoint, "--", lw=0.8, label="shaped setpoint")
         ax.axhline(r.target, color="k", lw=0.5)
         ax.set_title(
-            f"{axis}: settling {r.figures.settling_s:.2f} s, "
-            f"overshoot {r.figures.overshoot_pct:.2f} %"
+            f"{axis}: settling "
+            + (
+                f"{r.figures.settling_s:.2f} s, "
+                if math.isfinite(r.figures.settling_s)
+                else "never, "
+            )
+            + f"overshoot {r.figures.overshoot_pct:.2f} %"
         )
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"{axis} ({unit})")
