@@ -38,9 +38,9 @@ def test_paper_gain_set_is_selectable_and_differs(params):
     )  # Kp = 1 /s corrects slowly
 
 
-def test_step_response_cli_json_shape():
+def test_step_response_cli_json_shape_and_plots(tmp_path):
     out = subprocess.run(
-        [sys.executable, "-m", "sitl.cli", "step-response", "--json"],
+        [sys.executable, "-m", "sitl.cli", "step-response", "--json", "--plot", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -58,3 +58,5 @@ def test_step_response_cli_json_shape():
             "pass",
         }
         assert axis["pass"] is True
+    for name in ("step_motor_default.png", "step_attitude_default.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
