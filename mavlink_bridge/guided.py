@@ -31,10 +31,9 @@ on. Fields of ignored groups are not looked at (clients put anything there, NaN 
 
 from __future__ import annotations
 
-import logging
 import math
 import weakref
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -384,60 +383,6 @@ def telemetry(ctx: Context) -> Any:
     return cached() if callable(cached) else ctx.vehicle.telemetry()
 
 
-# --- polling: what happens without a message arriving -------------------------------------------
-#
-# Override expiry, upload retries and MISSION_ITEM_REACHED need a call from the loop. The bridge
-# may call each module's `poll(ctx, events)` once per pass. Until it does, the first handler call
-# of a module wraps the vehicle's `drain_events` (which the bridge calls once per pass) so that the
-# module is polled with the events drained there; a module polled by the bridge is dropped from the
-# wrapper, so nothing runs twice.
-
-Poller = Callable[[Any, Sequence[VehicleEvent]], None]
-_POLLED: weakref.WeakKeyDictionary[Any, list[Poller]] = weakref.WeakKeyDictionary()
-log = logging.getLogger(__name__)
-
-
-def ensure_polled(ctx: Context, poller: Poller) -> None:
-    """Have `poller(ctx, events)` called after each drain of the vehicle's events."""
-    v = ctx.vehicle
-    pollers = _POLLED.get(v)
-    if pollers is None:
-        pollers = _POLLED[v] = []
-        drain = v.drain_events
-
-        def drain_and_poll() -> list[VehicleEvent]:
-            events = drain()
-            for f in tuple(pollers):
-                try:
-                    f(ctx, events)
-                except Exception:  # a protocol bug must not stop the loop
-                    log.exception("polling %s failed", getattr(f, "__module__", f))
-            return events
-
-        try:
-            v.drain_events = drain_and_poll
-        except AttributeError:
-            log.warning("cannot poll C's protocols: the bridge must call their poll()")
-    if poller not in pollers and poller not in _EXTERNAL.get(v, ()):
-        pollers.append(poller)
-
-
-_EXTERNAL: weakref.WeakKeyDictionary[Any, set[Poller]] = weakref.WeakKeyDictionary()
-
-
-def polled_by_bridge(ctx: Context, poller: Poller) -> None:
-    """The bridge calls this module's poll itself: take it out of the drain wrapper."""
-    v = ctx.vehicle
-    ext = _EXTERNAL.get(v)
-    if ext is None:
-        ext = _EXTERNAL[v] = set()
-    if poller not in ext:
-        ext.add(poller)
-        pollers = _POLLED.get(v)
-        if pollers is not None and poller in pollers:
-            pollers.remove(poller)
-
-
 def addressed_to_us(ctx: Context, target_system: int, target_component: int | None = None) -> bool:
     """True when a message is for this vehicle (its system id or broadcast 0)."""
     if target_system not in (0, ctx.mav.srcSystem):
@@ -449,7 +394,6 @@ def take_target(ctx: Context, target: GuidedTarget, peer: Peer | None) -> Comman
     """Hand a GuidedTarget to the vehicle; on success remember it and report it back to `peer`."""
     result = ctx.apply(target)
     if result.ok:
-        ensure_polled(ctx, _poll)
         _state(ctx).target = target
         if peer is not None:
             for msg in (
@@ -718,11 +662,6 @@ def position_target_global_int_message(
 
 def poll(ctx: Context, events: Sequence[VehicleEvent] = ()) -> None:
     """Call once per loop pass: reports the target in effect to everyone once a second in GUIDED."""
-    polled_by_bridge(ctx, _poll)
-    _poll(ctx, events)
-
-
-def _poll(ctx: Context, events: Sequence[VehicleEvent]) -> None:
     st = _state(ctx)
     now = ctx.now_us()
     if now - st.last_report_us < REPORT_INTERVAL_US:

@@ -62,11 +62,9 @@ from .guided import (
     addressed_to_us,
     check_latlon,
     current_home,
-    ensure_polled,
     global_position,
     guided_waypoint,
     home_of,
-    polled_by_bridge,
     telemetry,
 )
 from .handlers import COMMAND_HANDLERS, CommandArgs, Context, Peer, on_command, on_message
@@ -402,7 +400,6 @@ def _state(ctx: Context) -> _Missions:
     st = _STATE.get(ctx.vehicle)
     if st is None:
         st = _STATE[ctx.vehicle] = _Missions()
-        ensure_polled(ctx, _poll)
     return st
 
 
@@ -721,11 +718,6 @@ def mission_current_message(ctx: Context, tel: Any = None) -> Any:
 def poll(ctx: Context, events: Sequence[VehicleEvent] = ()) -> None:
     """Call once per loop pass with the events drained this pass: upload retries and timeouts,
     MISSION_ITEM_REACHED, MISSION_CURRENT on change."""
-    polled_by_bridge(ctx, _poll)
-    _poll(ctx, events)
-
-
-def _poll(ctx: Context, events: Sequence[VehicleEvent]) -> None:
     st = _STATE.get(ctx.vehicle)
     if st is None:
         return  # no mission message seen yet: nothing to do

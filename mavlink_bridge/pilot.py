@@ -36,7 +36,6 @@ from typing import Any
 
 from sitl.inputs import PilotInput, VehicleEvent
 
-from .guided import ensure_polled, polled_by_bridge
 from .handlers import Context, Peer, on_message
 
 INT16_MAX = 32767
@@ -184,7 +183,6 @@ def _state(ctx: Context) -> _Pilot:
     st = _STATE.get(ctx.vehicle)
     if st is None:
         st = _STATE[ctx.vehicle] = _Pilot()
-        ensure_polled(ctx, _poll)
     return st
 
 
@@ -266,11 +264,6 @@ def rc_channels_pwm(ctx: Context) -> tuple[int, ...]:
 
 def poll(ctx: Context, events: Sequence[VehicleEvent] = ()) -> None:
     """Call once per loop pass: expires overrides RC_OVERRIDE_TIME (sim time) after a refresh."""
-    polled_by_bridge(ctx, _poll)
-    _poll(ctx, events)
-
-
-def _poll(ctx: Context, events: Sequence[VehicleEvent]) -> None:
     st = _STATE.get(ctx.vehicle)
     if st is None or st.next_expiry_us is None:
         return
