@@ -207,9 +207,12 @@ class Cascade:
         self.ang_i = [0.0, 0.0, 0.0]
 
     def reset_xy(self, t: Truth) -> None:
+        """Restart the horizontal reference at the vehicle. The velocity integrators (the wind
+        they have learned) are kept while the horizontal loop has been running."""
         self.ref_xy.reset(t.n, t.e, t.vn, t.ve)
-        self.pid_vn.reset()
-        self.pid_ve.reset()
+        if self.xy_mode is not XyMode.POSITION:
+            self.pid_vn.reset()
+            self.pid_ve.reset()
 
     def reset_z(self, t: Truth) -> None:
         self.ref_z.reset(-t.d, -t.vd)
