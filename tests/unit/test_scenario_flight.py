@@ -174,3 +174,15 @@ def test_mission_loiter_time_then_return_to_launch(params):
     assert np.max(tr.altitude_m) == pytest.approx(params.autopilot.rtl_alt, abs=0.3)  # RTL_ALT
     assert tr.landed[-1] and not tr.armed[-1]
     assert math.hypot(*tr.pos_ned_m[-1, :2]) < 1.0  # at home
+
+
+def test_mode_changes_in_wind_keep_position(params):
+    sc = Scenario(params, seed=1)
+    sc.vehicle.start_hover(10.0, FlightMode.LOITER)
+    sc.at(0.0, MID, SetParam("SIM_WIND_SPD", 10.0), SetParam("SIM_WIND_DIR", 270.0))
+    sc.at(20.0, SetMode(FlightMode.GUIDED))
+    sc.at(25.0, SetMode(FlightMode.LOITER))
+    tr = sc.run(30.0, sample_hz=10)
+    p0 = tr.pos_ned_m[tr.at(20.0), :2]
+    moved = np.hypot(*(tr.pos_ned_m[tr.window(20.0, 30.0), :2] - p0).T)
+    assert np.max(moved) < 0.1  # the learned wind stays in the velocity integrators
