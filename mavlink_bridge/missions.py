@@ -252,6 +252,10 @@ def check_item(item: WireItem) -> None:
         math.isnan(item.param2) or item.param2 in (-1.0, -2.0) or 0.0 < item.param2 <= 100.0
     ):
         raise MissionError(Ack.INVALID_PARAM2, f"{where} speed out of range")
+    if cmd is MissionCommand.DO_CHANGE_SPEED and not (
+        math.isnan(item.param1) or item.param1 in (0.0, 1.0)
+    ):  # 0 air / 1 ground speed: the horizontal speed; 2 climb / 3 descent: not here
+        raise MissionError(Ack.INVALID_PARAM1, f"{where} only air/ground speed")
 
 
 def _p(v: float) -> float:

@@ -84,6 +84,7 @@ def test_a_bad_item_ends_the_upload_with_the_error_naming_it():
         (WireItem(1, REL, 16, x=LAT, y=LON, z=math.nan), Ack.INVALID_PARAM7),
         (WireItem(1, REL, 16, param1=math.inf, x=LAT, y=LON, z=10.0), Ack.INVALID_PARAM1),
         (WireItem(1, mavlink.MAV_FRAME_MISSION, 178, param2=-5.0), Ack.INVALID_PARAM2),
+        (WireItem(1, mavlink.MAV_FRAME_MISSION, 178, param1=2.0, param2=1.0), Ack.INVALID_PARAM1),
     ],
 )
 def test_item_checks(item, ack):
