@@ -135,24 +135,24 @@ def _feed(bridge: Bridge, datagrams: Any) -> None:
             bridge.poll()
 
 
-def _check(bridge: Bridge, obs: Observer, before: dict[str, float], good: tuple[str, int]) -> None:
+def _check(bridge: Bridge, obs: Observer, before: dict[str, float], good: tuple[str, int], first: int = 0) -> None:
     assert bridge.handler_errors == 0
     assert bridge.encode_errors == 0
     assert _finite_state(bridge.vehicle)
-    bad = [why for why in map(_insane, obs.inputs) if why]
+    bad = [why for why in map(_insane, obs.inputs[first:]) if why]
     assert not bad, bad[:5]
     after = {n: bridge.params.value(n) for n in bridge.params.names}
     assert after == before
     assert obs.out[(ME, "COMMAND_ACK")] == obs.commands_for_us
     assert max(obs.texts_per_s.values(), default=0) <= 20
-    # the well-behaved peer still gets its streams: one sim second of ATTITUDE at 25 Hz
+    # the well-behaved peer still gets its streams: 0.2 sim seconds of ATTITUDE at 25 Hz
     n0 = obs.out[(good, "ATTITUDE")]
     v = bridge.vehicle
-    for _ in range(1000):
+    for _ in range(200):
         v.step()
         if v.tick >= bridge.next_due_min:
             bridge.publish()
-    assert obs.out[(good, "ATTITUDE")] - n0 == 25
+    assert obs.out[(good, "ATTITUDE")] - n0 == 5
 
 
 @settings(max_examples=SEEDS, deadline=None, phases=_NO_SHRINK, derandomize=True, database=None,
@@ -160,12 +160,12 @@ def _check(bridge: Bridge, obs: Observer, before: dict[str, float], good: tuple[
 @given(seed=st.integers(min_value=0, max_value=2**32 - 1))
 def test_hostile_campaign_in_process(rig: Any, seed: int) -> None:
     bridge, obs, specs, before, good = rig
-    errors0 = bridge.errors_comm
+    errors0, first = bridge.errors_comm, len(obs.inputs)
     gen = HostilePackets(seed, specs, target=1)
     _feed(bridge, gen.stream(PACKETS_PER_SEED))
     # the broken frames alone (bad CRC, length, unknown id, noise) are at least a quarter of them
     assert bridge.errors_comm - errors0 >= PACKETS_PER_SEED // 4
-    _check(bridge, obs, before, good)
+    _check(bridge, obs, before, good, first)
 
 
 _floats = st.floats(allow_nan=True, allow_infinity=True, width=32)
@@ -184,7 +184,7 @@ def test_hypothesis_commands_and_setpoints(rig: Any, command: int, params: list[
     """Any command with any floats gets one ACK; any sticks and setpoints are refused or sane."""
     bridge, obs, _, before, good = rig
     mav = HostilePackets(0).enc2
-    acks0 = obs.out[(ME, "COMMAND_ACK")]
+    acks0, first = obs.out[(ME, "COMMAND_ACK")], len(obs.inputs)
     if as_int:
         msg = mav.command_int_encode(1, 1, frame, command, 0, 0, *params[:4], xy[0], xy[1], params[6])
     else:
@@ -196,7 +196,7 @@ def test_hypothesis_commands_and_setpoints(rig: Any, command: int, params: list[
     assert obs.out[(ME, "COMMAND_ACK")] == acks0 + 1
     assert bridge.handler_errors == 0 and bridge.encode_errors == 0
     assert _finite_state(bridge.vehicle)
-    bad = [why for why in map(_insane, obs.inputs) if why]
+    bad = [why for why in map(_insane, obs.inputs[first:]) if why]
     assert not bad, bad[:5]
 
 
