@@ -86,7 +86,7 @@ def _resolve_type(qualified: str) -> type:
         cls = getattr(importlib.import_module(module_name), name)
     except (ImportError, AttributeError) as exc:
         raise LogFormatError(f"input type {qualified!r}: not found in this build ({exc})") from None
-    if not dataclasses.is_dataclass(cls):
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
         raise LogFormatError(f"input type {qualified!r}: not a dataclass record")
     return cls
 
@@ -110,14 +110,14 @@ def _dec(hint: Any, value: Any, where: str) -> Any:
                 last = exc
         raise LogFormatError(f"{where} = {value!r}: matches none of {hint} ({last})")
     if origin is tuple:
-        args = typing.get_args(hint)
+        targs = typing.get_args(hint)
         if not isinstance(value, list):
             raise LogFormatError(f"{where} = {value!r}: expected a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_dec(args[0], v, where) for v in value)
-        if len(args) != len(value):
-            raise LogFormatError(f"{where} = {value!r}: expected {len(args)} items")
-        return tuple(_dec(a, v, where) for a, v in zip(args, value, strict=False))
+        if len(targs) == 2 and targs[1] is Ellipsis:
+            return tuple(_dec(targs[0], v, where) for v in value)
+        if len(targs) != len(value):
+            raise LogFormatError(f"{where} = {value!r}: expected {len(targs)} items")
+        return tuple(_dec(a, v, where) for a, v in zip(targs, value, strict=True))
     if isinstance(hint, type):
         if issubclass(hint, enum.Enum):
             try:
