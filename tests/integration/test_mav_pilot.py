@@ -54,22 +54,20 @@ def test_manual_control_stabilize_alt_hold_then_input_loss_lands(start_sim):
     sim = start_sim(speed=SPEED)
     state = {"x": 0, "y": 0, "z": 0, "r": 0}
     s = Sticks(sim, lambda: manual(sim, **state))
-    s.until(
-        "HEARTBEAT", lambda m: m.custom_mode == 0, 20
-    )  # STABILIZE, throttle down, input flowing
+    # STABILIZE (the boot mode), throttle down, input flowing: arm
+    s.until("HEARTBEAT", lambda m: m.custom_mode == 0, 20)
     assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-    # throttle up in STABILIZE climbs
+    # STABILIZE: throttle up climbs; mid throttle and stick right (y +) banks right, flies east
     state["z"] = 750
-    s.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 2500, 30)
-    # ALT_HOLD, sticks centred: it holds there; stick forward (x +) noses down and flies north
-    assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 2).result == M.MAV_RESULT_ACCEPTED
-    state.update(z=500, x=600)
-    s.until("LOCAL_POSITION_NED", lambda m: m.vx > 1.0, 20)
-    att = s.until("ATTITUDE", lambda m: True, 5)
-    assert att.pitch < -0.05  # nose down
-    # stick right (y +) rolls right and flies east (the nose points north)
-    state.update(x=0, y=600)
+    s.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 3500, 30)
+    state.update(z=500, y=600)
     s.until("LOCAL_POSITION_NED", lambda m: m.vy > 1.0, 20)
+    assert s.until("ATTITUDE", lambda m: True, 5).roll > 0.05  # right wing down
+    # ALT_HOLD: stick forward (x +) noses down and flies north (the nose points north)
+    assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 2).result == M.MAV_RESULT_ACCEPTED
+    state.update(y=0, x=600)
+    s.until("LOCAL_POSITION_NED", lambda m: m.vx > 1.0, 20)
+    assert s.until("ATTITUDE", lambda m: True, 5).pitch < -0.05  # nose down
     # input stops: the overrides expire, the input-loss failsafe switches to LAND (mode 9) and lands
     sim.recv("STATUSTEXT", lambda m: "input lost" in m.text, timeout=30)
     sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9, timeout=30)
@@ -78,19 +76,21 @@ def test_manual_control_stabilize_alt_hold_then_input_loss_lands(start_sim):
     )
 
 
-def test_rc_override_alt_hold_directions_and_release(start_sim):
+def test_rc_override_stabilize_alt_hold_directions_and_release(start_sim):
     sim = start_sim(speed=SPEED)
     ch = {"roll": 1500, "pitch": 1500, "throttle": 1000, "yaw": 1500}
     s = Sticks(sim, lambda: rc(sim, **ch))
-    assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 2).result == M.MAV_RESULT_ACCEPTED
-    s.until("HEARTBEAT", lambda m: m.custom_mode == 2, 10)
+    s.until("HEARTBEAT", lambda m: m.custom_mode == 0, 20)
     assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-    ch["throttle"] = 1850  # high stick in ALT_HOLD: climb
-    s.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 2500, 30)
-    ch.update(throttle=1500, pitch=1200)  # low PWM on channel 2: stick forward, north
-    s.until("LOCAL_POSITION_NED", lambda m: m.vx > 1.0, 20)
-    ch.update(pitch=1500, roll=1200)  # roll left: west
+    # STABILIZE: high throttle climbs; mid throttle and roll left (channel 1 low) flies west
+    ch["throttle"] = 1800
+    s.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 3500, 30)
+    ch.update(throttle=1500, roll=1200)
     s.until("LOCAL_POSITION_NED", lambda m: m.vy < -1.0, 20)
+    # ALT_HOLD: low PWM on channel 2 is stick forward: north
+    assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 2).result == M.MAV_RESULT_ACCEPTED
+    ch.update(roll=1500, pitch=1200)
+    s.until("LOCAL_POSITION_NED", lambda m: m.vx > 1.0, 20)
     # 0 releases channels 1-8 (MAVLink spec): the pilot input is gone, the failsafe lands it
     sim.send(sim.mav.mav.rc_channels_override_encode(1, 1, *([0] * 8)))
     sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9, timeout=30)
