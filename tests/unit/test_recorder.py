@@ -148,6 +148,29 @@ def test_file_has_summary_indexes_statistics_and_zstd_chunks(flown):
     assert summary is not None and summary.statistics.message_count > 0
     assert summary.chunk_indexes and all(c.compression == "zstd" for c in summary.chunk_indexes)
     assert all(c.message_index_offsets for c in summary.chunk_indexes)
+    # Every message index entry points at a message of its channel with its log time.
+    import io
+    import struct
+
+    import zstandard
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk, MessageIndex
+
+    data = path.read_bytes()
+    checked = 0
+    for ci in summary.chunk_indexes:
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(data[ci.chunk_start_offset + 9:
+                                                          ci.chunk_start_offset + ci.chunk_length])))
+        raw = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        assert len(raw) == ci.uncompressed_size
+        for cid, off in ci.message_index_offsets.items():
+            (length,) = struct.unpack_from("<Q", data, off + 1)
+            index = MessageIndex.read(ReadDataStream(io.BytesIO(data[off + 9: off + 9 + length])))
+            for log_time, offset in index.records:
+                opcode, _, channel, _, t, _ = struct.unpack_from("<BQHIQQ", raw, offset)
+                assert (opcode, channel, t) == (5, cid, log_time)
+                checked += 1
+    assert checked == summary.statistics.message_count
 
 
 def test_every_tick_rate_on_request(tmp_path, params):
