@@ -315,9 +315,10 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
     """A generated encoder for one record type: runs of fixed-width fields (floats, required
     tuples of floats of the lengths in `sample`, bools, ints as sfixed64, IntEnums as sfixed32)
     packed by one `struct.pack` with the field keys packed in as bytes; optional tuples, strings,
-    int tuples and nested records appended one by one. ~5 us for a vehicle state instead of ~30 us
-    through the protobuf runtime, and the same bytes (a test checks). It returns None for an
-    instance whose tuple lengths differ from `sample`'s (the runtime encodes that one)."""
+    int tuples and nested records appended one by one (`sample` None: every tuple is appended
+    with its own length). ~5 us for a vehicle state instead of ~30 us through the protobuf
+    runtime, and the same bytes (a test checks). It returns None for an instance whose tuple
+    lengths differ from `sample`'s (the runtime encodes that one)."""
     ns: dict[str, Any] = {"_varint": _varint, "_doubles": _doubles}
     lines = ["def encode(o):", "    parts = []"]
     fmt: list[str] = []
@@ -349,7 +350,8 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
                 fixed = (_key(f.number, 0), "?")
             elif f.kind == "enum_int":
                 fixed = (_key(f.number, 5), "i")
-            elif f.kind == "repeated" and f.ftype == _T.TYPE_DOUBLE and len(getattr(sample, f.name)) > 0:
+            elif (f.kind == "repeated" and f.ftype == _T.TYPE_DOUBLE and sample is not None
+                  and len(getattr(sample, f.name)) > 0):
                 n = len(getattr(sample, f.name))
                 fixed = (_key(f.number, 2) + _varint(8 * n), f"{n}d")
                 checks.append(f"len({attr}) != {n}")
@@ -375,7 +377,7 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
             lines.append(f"        b = {conv}")
             lines.append(f"        parts.append(K{i} + _varint(len(b)) + b)")
         elif f.kind == "message":
-            sub = _fast_encoder(f.sub, getattr(sample, f.name)) if getattr(sample, f.name) is not None else None
+            sub = _fast_encoder(f.sub, None if sample is None else getattr(sample, f.name))
             if sub is None:
                 return None
             ns[f"K{i}"], ns[f"S{i}"] = _key(f.number, 2), sub

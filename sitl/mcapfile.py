@@ -16,6 +16,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import defaultdict
+from itertools import chain
 from typing import IO
 
 import zstandard
@@ -30,7 +31,6 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -41,6 +41,8 @@ from mcap.records import (
 MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 _OP_MESSAGE = int(Opcode.MESSAGE)
+_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, records length
+_OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
 
 
 class McapFileWriter:
@@ -147,13 +149,18 @@ class McapFileWriter:
                       message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw))
         chunk_at = self._record(chunk)
         chunk_len = self._offset - chunk_at
-        b = RecordBuilder()
         offsets: dict[int, int] = {}
-        index_at = self._offset
+        parts: list[bytes] = []
+        at = self._offset
         for cid, entries in self._index.items():
-            offsets[cid] = index_at + b.count
-            MessageIndex(channel_id=cid, records=entries).write(b)
-        index_data = b.end()
+            offsets[cid] = at
+            n = len(entries)
+            # MessageIndex: channel id, records length, then (log time, offset) pairs, packed at once
+            rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + struct.pack(
+                f"<{2 * n}Q", *chain.from_iterable(entries))
+            parts.append(rec)
+            at += len(rec)
+        index_data = b"".join(parts)
         self._write(index_data)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=chunk_at,
