@@ -130,7 +130,7 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
     for k, (t0, name) in enumerate(modes):
         t1 = modes[k + 1][0] if k + 1 < len(modes) else end
         ax.axvspan(t0, max(t1, t0 + 1e-3), ymin=0.0, ymax=0.25, alpha=0.35, color=f"C{k % 10}")
-        ax.text(t0, 0.12, name, fontsize=8, va="center")
+        ax.text(t0, 0.06 + 0.12 * (k % 2), name, fontsize=8, va="center")  # staggered: short modes
     events = [(m.time_s, rec["kind"], rec["text"]) for m, rec in run_log.decoded("/events")]
     for k, (te, kind, text) in enumerate(events):
         y = 0.35 + 0.6 * ((k % 8) / 8)
