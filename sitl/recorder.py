@@ -251,7 +251,7 @@ class McapRecorder:
             raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
-        self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
+        self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto, str]] = {}
         self._last_flush = time.monotonic()
         self._crcs: list[int] = []
         self._digest_first = 0
@@ -400,26 +400,26 @@ class McapRecorder:
             self._fail(exc)
 
     def on_mavlink(self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> None:
-        if not self.active:
+        if not self._live:
             return
         try:
-            name = "BAD_DATA"
-            if msg is not None and hasattr(msg, "get_type"):
-                name = str(msg.get_type())
-            key = (direction, name)
-            entry = self._mavlink.get(key)
+            name = str(msg.get_type()) if msg is not None and hasattr(msg, "get_type") else "BAD_DATA"
+            entry = self._mavlink.get((direction, name))
             if entry is None:
                 codec = MavlinkProto(msg if name != "BAD_DATA" else _Bad())
                 topic = f"/mavlink/{direction}/{name}"
-                entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
-                self._mavlink[key] = entry
+                entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec, topic)
+                self._mavlink[(direction, name)] = entry
             self._mav_seq += 1
-            topic = f"/mavlink/{direction}/{name}"
-            self._write(entry[0], topic, time_us, entry[1].encode(direction, peer, bytes(raw), msg), self._mav_seq)
+            cid, codec, topic = entry
+            self._add(cid, time_us * 1000, codec.encode(direction, peer, bytes(raw), msg), time.time_ns(),
+                      self._mav_seq)
+            self.counts[topic] += 1
             if name == "STATUSTEXT":
                 self._write_log(time_us, int(getattr(msg, "severity", 6)), str(getattr(msg, "text", "")),
                                 f"STATUSTEXT {direction}")
-            self._maybe_flush()
+            if time.monotonic() - self._last_flush >= self.flush_interval_s:
+                self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
