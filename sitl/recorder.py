@@ -605,10 +605,6 @@ class McapRecorder:
         self._digest_first += len(self._crcs)
         self._crcs = []
 
-    def _maybe_flush(self) -> None:
-        if time.monotonic() - self._last_flush >= self.flush_interval_s:
-            self._flush()
-
     def _flush(self) -> None:
         self._writer.flush()
         self._last_flush = time.monotonic()
