@@ -173,16 +173,33 @@ class TickDigest:
             raise RecorderError("tick digest 'work': this plant has no work array (another kernel)")
         self._work = work
         self._pack = struct.Struct(f"<{len(plant.x)}d?dq").pack
+        self.fn = self._make_fn()
+
+    def _make_fn(self) -> Any:
+        """The digest as a closure over what it reads (the per-tick path: ~1 us)."""
+        plant, full, every, crc32 = self.vehicle.plant, self.full, self.full_every, zlib.crc32
+        if self.kind == "work":
+            buf = memoryview(self._work).cast("B")  # the kernel's array lives as long as the plant
+
+            def work_digest() -> int:
+                crc = crc32(buf)
+                if full is not None and plant.tick % every == 0:
+                    crc = crc32(full(), crc)
+                return crc
+
+            return work_digest
+        pack = self._pack
+
+        def state_digest() -> int:
+            crc = crc32(pack(*plant.x, bool(plant.landed), float(plant.bus_current_a), int(plant.tick)))
+            if full is not None and plant.tick % every == 0:
+                crc = crc32(full(), crc)
+            return crc
+
+        return state_digest
 
     def __call__(self) -> int:
-        plant = self.vehicle.plant
-        if self.kind == "work":
-            crc = zlib.crc32(self._work)
-        else:
-            crc = zlib.crc32(self._pack(*plant.x, bool(plant.landed), float(plant.bus_current_a), int(plant.tick)))
-        if plant.tick % self.full_every == 0 and self.full is not None:
-            crc = zlib.crc32(self.full(), crc)
-        return crc
+        return int(self.fn())
 
 
 FULL_DIGEST_TICKS = 100
@@ -339,7 +356,8 @@ class McapRecorder:
         self._vehicle = vehicle
         if self.full_digest_ticks is None:
             self.full_digest_ticks = default_full_digest_ticks(params)
-        self._digest_fn = TickDigest(vehicle, self.full_digest_ticks)
+        self._digest = TickDigest(vehicle, self.full_digest_ticks)
+        self._digest_fn = self._digest.fn
         self._dt_us = rates.dt_us
         try:
             self._setup_channels()
@@ -525,7 +543,7 @@ class McapRecorder:
             "log_rate_hz": repr(self.log_rate_hz),
             "digest_interval_ticks": str(self.digest_interval_ticks),
             "full_digest_ticks": str(self.full_digest_ticks),
-            "tick_digest": self._digest_fn.kind,
+            "tick_digest": self._digest.kind,
             "start_tick": str(int(vehicle.tick)),
             "started_utc": _dt.datetime.now(_dt.UTC).isoformat(),
         }

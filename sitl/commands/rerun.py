@@ -102,7 +102,7 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     kernel = _kernel_like(meta.get("kernel", "python"))
     vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel)
     try:
-        digest = TickDigest(vehicle, int(meta.get("full_digest_ticks", "1")), meta.get("tick_digest", "x"))
+        digest = TickDigest(vehicle, int(meta.get("full_digest_ticks", "1")), meta.get("tick_digest", "x")).fn
     except SitlError as exc:
         raise SitlError(f"{run_log.path}: {exc}: rerun with the kernel the log names ({meta.get('kernel')})") from None
     recorded = run_log.digests()
