@@ -16,14 +16,15 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numba
 import numpy as np
 
 from . import dynamics
 from .airframe import N_ARMS, N_ROTORS
-from .dynamics import N_STATE, Model, StepInputs
 from .battery import terminal_voltage_v
+from .dynamics import N_STATE, Model, StepInputs
 from .params import Params
 
 # --- work array: the state of one plant --------------------------------------------------------
@@ -88,10 +89,10 @@ TOUCHDOWN = 2
 
 _F64 = numba.float64
 _ARR = numba.float64[::1]
-_jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+_jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 # Functions only `tick` calls are compiled into it (and cached with it) without a signature of
 # their own, so that a warm start loads two functions from the cache, not four.
-_jit_inner = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+_jit_inner: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 
 
 def model_const(m: Model) -> np.ndarray:
@@ -495,7 +496,7 @@ def tick(
     return events
 
 
-def _entry_point(dispatcher: object) -> object:
+def _entry_point(dispatcher: Any) -> Any:
     """The compiled function behind a numba dispatcher with one signature: calling it skips
     the dispatcher's type resolution (about 0.3 us a call). The dispatcher if numba hides it."""
     overloads = getattr(dispatcher, "overloads", {})

@@ -186,7 +186,7 @@ class PythonCore:
         self.bus_v = bus_v
         volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
         self.last_volts = volts
-        u = StepInputs(volts, self.modes, self.scales, self.wind, bus_v)
+        u = StepInputs(volts, self.modes, self.scales, self.wind, bus_v)  # type: ignore[arg-type]
         events = 0
         if self.landed and not self._would_lift(u):
             new = self._rk4(x, u, self.model, self.dt_s)
@@ -486,7 +486,7 @@ class Plant:
                 a[1] + rr * vb[0] - p * vb[2],
                 a[2] + p * vb[1] - qq * vb[0],
             )
-            acc_ned = tuple(r[k][0] * ab[0] + r[k][1] * ab[1] + r[k][2] * ab[2] for k in range(3))
+            acc_ned = tuple(r[k][0] * ab[0] + r[k][1] * ab[1] + r[k][2] * ab[2] for k in range(3))  # type: ignore[assignment]
             sf = out.specific_force_frd_m_s2
         return PlantState(
             time_us=self.time_us,
