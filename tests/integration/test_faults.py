@@ -55,8 +55,8 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
 
     # rotor 1 stops: the autopilot finds it and the vehicle stays up
     _set(sim, "SIM_MOT_FAIL", 1.0)
-    text = sim.recv("STATUSTEXT", lambda m: "otor" in m.text or "otor" in m.text.lower(), timeout=60)
-    assert "1" in text.text
+    text = sim.recv("STATUSTEXT", lambda m: m.text.startswith("Motor"), timeout=60)
+    assert text.text == "Motor 1 failure detected"
     alt = _after(sim, "GLOBAL_POSITION_INT", 10_000)
     assert alt.relative_alt > 7_000
     rpm = [*sim.recv("ESC_TELEMETRY_1_TO_4").rpm, *sim.recv("ESC_TELEMETRY_5_TO_8").rpm,
