@@ -45,12 +45,30 @@ ONE_MINUTE = 6_000_000  # in signing timestamp units (10 us)
 _SIGNED = 0x01  # MAVLINK_IFLAG_SIGNED
 _SIGNATURE_LEN = 13
 
-COMMANDING = frozenset({
-    "COMMAND_LONG", "COMMAND_INT", "PARAM_SET", "PARAM_EXT_SET", "MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT",
-    "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_WRITE_PARTIAL_LIST", "MANUAL_CONTROL",
-    "RC_CHANNELS_OVERRIDE", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET",
-    "SET_MODE", "FILE_TRANSFER_PROTOCOL", "SETUP_SIGNING", "SET_HOME_POSITION", "SET_GPS_GLOBAL_ORIGIN",
-})
+COMMANDING = frozenset(
+    {
+        "COMMAND_LONG",
+        "COMMAND_INT",
+        "PARAM_SET",
+        "PARAM_EXT_SET",
+        "MISSION_COUNT",
+        "MISSION_ITEM",
+        "MISSION_ITEM_INT",
+        "MISSION_CLEAR_ALL",
+        "MISSION_SET_CURRENT",
+        "MISSION_WRITE_PARTIAL_LIST",
+        "MANUAL_CONTROL",
+        "RC_CHANNELS_OVERRIDE",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "SET_POSITION_TARGET_GLOBAL_INT",
+        "SET_ATTITUDE_TARGET",
+        "SET_MODE",
+        "FILE_TRANSFER_PROTOCOL",
+        "SETUP_SIGNING",
+        "SET_HOME_POSITION",
+        "SET_GPS_GLOBAL_ORIGIN",
+    }
+)
 
 
 def parse_key(text: str, source: str = "key") -> bytes:
@@ -95,7 +113,9 @@ class _OutgoingSigning:
         self.sign_outgoing = True
         self.allow_unsigned_callback = None
         self.stream_timestamps: dict[tuple[int, int, int], int] = {}
-        self.sig_count = self.badsig_count = self.goodsig_count = self.unsigned_count = self.reject_count = 0
+        self.sig_count = self.badsig_count = self.goodsig_count = self.unsigned_count = (
+            self.reject_count
+        ) = 0
 
     @property
     def timestamp(self) -> int:
@@ -109,7 +129,9 @@ class _OutgoingSigning:
 class Signing:
     """A key and the replay-protection state of every stream that has sent us a valid signed frame."""
 
-    def __init__(self, key: bytes, link_id: int = 0, clock: Callable[[], float] = time.time) -> None:
+    def __init__(
+        self, key: bytes, link_id: int = 0, clock: Callable[[], float] = time.time
+    ) -> None:
         if len(key) != 32:
             raise SitlError(f"signing key: {len(key)} bytes, expected 32")
         self.key = key
@@ -118,7 +140,13 @@ class Signing:
         self.timestamp = wall_timestamp(clock())
         self.streams: dict[tuple[int, int, int], int] = {}
         self.accepted = 0
-        self.refused: dict[str, int] = {"unsigned": 0, "mavlink1": 0, "bad_signature": 0, "replay": 0, "stale": 0}
+        self.refused: dict[str, int] = {
+            "unsigned": 0,
+            "mavlink1": 0,
+            "bad_signature": 0,
+            "replay": 0,
+            "stale": 0,
+        }
 
     def now(self) -> int:
         """Our timestamp: the wall clock, or later if we have sent or accepted later ones."""
@@ -130,7 +158,7 @@ class Signing:
         encoder.signing = _OutgoingSigning(self)
 
     def check(self, msg: Any) -> str:
-        """"" if the message may go on, else why it is refused (and counted)."""
+        """ "" if the message may go on, else why it is refused (and counted)."""
         frame = bytes(msg.get_msgbuf())
         commanding = msg.get_type() in COMMANDING
         if not frame or frame[0] != 0xFD:

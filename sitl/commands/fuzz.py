@@ -37,28 +37,93 @@ HELP = "send N hostile packets over UDP to a simulator in this process, then che
 
 # values that break naive code: NaN, infinities, float32 extremes, signed zero, huge, tiny
 HOSTILE_FLOATS: tuple[float, ...] = (
-    math.nan, math.inf, -math.inf, 3.4e38, -3.4e38, 1e30, -1e30, 1e9, -1e9, 65536.0, -1.0, -0.0, 0.0,
-    0.5, 1.0, 2.0, 1e-45, 4294967296.0, 2147483648.0, -2147483649.0, 1e6, 1000.0, 180.0, -90.0,
+    math.nan,
+    math.inf,
+    -math.inf,
+    3.4e38,
+    -3.4e38,
+    1e30,
+    -1e30,
+    1e9,
+    -1e9,
+    65536.0,
+    -1.0,
+    -0.0,
+    0.0,
+    0.5,
+    1.0,
+    2.0,
+    1e-45,
+    4294967296.0,
+    2147483648.0,
+    -2147483649.0,
+    1e6,
+    1000.0,
+    180.0,
+    -90.0,
 )
 _INT_RANGES = {
-    "uint8_t": (0, 255), "int8_t": (-128, 127), "uint16_t": (0, 65535), "int16_t": (-32768, 32767),
-    "uint32_t": (0, 2**32 - 1), "int32_t": (-(2**31), 2**31 - 1), "uint64_t": (0, 2**64 - 1),
-    "int64_t": (-(2**63), 2**63 - 1), "uint8_t_mavlink_version": (0, 255),
+    "uint8_t": (0, 255),
+    "int8_t": (-128, 127),
+    "uint16_t": (0, 65535),
+    "int16_t": (-32768, 32767),
+    "uint32_t": (0, 2**32 - 1),
+    "int32_t": (-(2**31), 2**31 - 1),
+    "uint64_t": (0, 2**64 - 1),
+    "int64_t": (-(2**63), 2**63 - 1),
+    "uint8_t_mavlink_version": (0, 255),
 }
 # the messages the bridge acts on (mavlink_bridge.handlers.MESSAGE_HANDLERS) and the commands
 HANDLED = (
-    "MANUAL_CONTROL", "RC_CHANNELS_OVERRIDE", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT",
-    "SET_ATTITUDE_TARGET", "COMMAND_LONG", "COMMAND_INT", "PARAM_SET", "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST",
-    "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_INT", "MISSION_REQUEST",
-    "MISSION_REQUEST_LIST", "MISSION_ACK", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "SET_MODE",
-    "REQUEST_DATA_STREAM", "TIMESYNC", "FILE_TRANSFER_PROTOCOL", "HEARTBEAT",
+    "MANUAL_CONTROL",
+    "RC_CHANNELS_OVERRIDE",
+    "SET_POSITION_TARGET_LOCAL_NED",
+    "SET_POSITION_TARGET_GLOBAL_INT",
+    "SET_ATTITUDE_TARGET",
+    "COMMAND_LONG",
+    "COMMAND_INT",
+    "PARAM_SET",
+    "PARAM_REQUEST_READ",
+    "PARAM_REQUEST_LIST",
+    "MISSION_COUNT",
+    "MISSION_ITEM_INT",
+    "MISSION_ITEM",
+    "MISSION_REQUEST_INT",
+    "MISSION_REQUEST",
+    "MISSION_REQUEST_LIST",
+    "MISSION_ACK",
+    "MISSION_CLEAR_ALL",
+    "MISSION_SET_CURRENT",
+    "SET_MODE",
+    "REQUEST_DATA_STREAM",
+    "TIMESYNC",
+    "FILE_TRANSFER_PROTOCOL",
+    "HEARTBEAT",
 )
-_MISSION = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_INT", "MISSION_REQUEST",
-            "MISSION_REQUEST_LIST", "MISSION_ACK", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT")
+_MISSION = (
+    "MISSION_COUNT",
+    "MISSION_ITEM_INT",
+    "MISSION_ITEM",
+    "MISSION_REQUEST_INT",
+    "MISSION_REQUEST",
+    "MISSION_REQUEST_LIST",
+    "MISSION_ACK",
+    "MISSION_CLEAR_ALL",
+    "MISSION_SET_CURRENT",
+)
 # the kinds of packet, with their weights in a campaign
 KINDS: tuple[tuple[str, int], ...] = (
-    ("random", 8), ("magic_noise", 6), ("bad_crc", 8), ("bad_length", 6), ("truncated", 6), ("unknown_id", 4),
-    ("hostile_v2", 34), ("hostile_v1", 8), ("command", 12), ("param_set", 4), ("mission_sequence", 4),
+    ("random", 8),
+    ("magic_noise", 6),
+    ("bad_crc", 8),
+    ("bad_length", 6),
+    ("truncated", 6),
+    ("unknown_id", 4),
+    ("hostile_v2", 34),
+    ("hostile_v1", 8),
+    ("command", 12),
+    ("param_set", 4),
+    ("mission_sequence", 4),
 )
 
 
@@ -98,18 +163,44 @@ class ParamSpec:
 class HostilePackets:
     """A reproducible source of hostile datagrams for a vehicle of system `target` (seeded)."""
 
-    def __init__(self, seed: int, params: Sequence[ParamSpec] = (), target: int = 1, commands: Sequence[int] = ()):
+    def __init__(
+        self,
+        seed: int,
+        params: Sequence[ParamSpec] = (),
+        target: int = 1,
+        commands: Sequence[int] = (),
+    ):
         d = _dialect()
         self.d = d
         self.rng = random.Random(seed)
         self.target = target
         self.params = list(params)
-        self.commands = list(commands) or [16, 17, 20, 21, 22, 176, 178, 179, 189, 192, 262, 300, 400, 410, 510,
-                                           511, 512, 520]
+        self.commands = list(commands) or [
+            16,
+            17,
+            20,
+            21,
+            22,
+            176,
+            178,
+            179,
+            189,
+            192,
+            262,
+            300,
+            400,
+            410,
+            510,
+            511,
+            512,
+            520,
+        ]
         self.enc2 = d.MAVLink(None, srcSystem=255, srcComponent=190, use_native=False)
         self.enc1 = d.MAVLink(None, srcSystem=255, srcComponent=190, use_native=False)
         self.enc1.WIRE_PROTOCOL_VERSION = "1.0"
-        self.classes = {cls.msgname: cls for cls in d.mavlink_map.values() if cls.msgname in HANDLED}
+        self.classes = {
+            cls.msgname: cls for cls in d.mavlink_map.values() if cls.msgname in HANDLED
+        }
         self.names = sorted(self.classes)
         self.v1_ok = [n for n in self.names if self.classes[n].id < 256]
         self.known_ids = set(d.mavlink_map)
@@ -151,14 +242,19 @@ class HostilePackets:
         if name == "target_component":
             return self.rng.choice((1, 1, 0, self.rng.randrange(256)))
         if length:
-            return [self._float() if ftype in ("float", "double") else self._int(ftype) for _ in range(length)]
+            return [
+                self._float() if ftype in ("float", "double") else self._int(ftype)
+                for _ in range(length)
+            ]
         if ftype in ("float", "double"):
             return self._float()
         return self._int(ftype)
 
     def message(self, name: str, overrides: dict[str, Any] | None = None) -> Any:
         """A message of type `name` with hostile fields (some fixed by `overrides`)."""
-        cls = self.classes.get(name) or self.d.mavlink_map[getattr(self.d, f"MAVLINK_MSG_ID_{name}")]
+        cls = (
+            self.classes.get(name) or self.d.mavlink_map[getattr(self.d, f"MAVLINK_MSG_ID_{name}")]
+        )
         lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
         values = []
         for fname, ftype in zip(cls.fieldnames, cls.fieldtypes, strict=True):
@@ -185,8 +281,10 @@ class HostilePackets:
             return self.message("PARAM_SET", {"param_id": name[:16], "target_system": self.target})
         p = self.params[r.randrange(len(self.params))]
         value = r.choice(invalid_param_values(p.name, p.is_int, p.min_value, p.max_value))
-        return self.message("PARAM_SET", {"param_id": p.name.encode(), "param_value": value,
-                                          "target_system": self.target})
+        return self.message(
+            "PARAM_SET",
+            {"param_id": p.name.encode(), "param_value": value, "target_system": self.target},
+        )
 
     def _valid_frame(self) -> bytes:
         name = self.rng.choice(self.names)
@@ -212,20 +310,32 @@ class HostilePackets:
             f[1] = r.randrange(256)
             return [bytes(f)]
         if kind == "truncated":
-            f = self._valid_frame()
-            return [f[: r.randrange(1, len(f))]]
+            whole = self._valid_frame()
+            return [whole[: r.randrange(1, len(whole))]]
         if kind == "unknown_id":
             msgid = r.randrange(2**24)
             while msgid in self.known_ids:
                 msgid = r.randrange(2**24)
             payload = r.randbytes(r.randint(1, 40))
-            hdr = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, r.randrange(256), 255, 190,
-                              msgid & 0xFFFF, msgid >> 16)
+            hdr = struct.pack(
+                "<BBBBBBBHB",
+                0xFD,
+                len(payload),
+                0,
+                0,
+                r.randrange(256),
+                255,
+                190,
+                msgid & 0xFFFF,
+                msgid >> 16,
+            )
             return [hdr + payload + struct.pack("<H", r.randrange(65536))]
         if kind in ("hostile_v2", "hostile_v1"):
             v1 = kind == "hostile_v1"
             name = r.choice(self.v1_ok if v1 else self.names)
-            if name == "PARAM_SET":  # only values that must be refused: a campaign changes no parameter
+            if (
+                name == "PARAM_SET"
+            ):  # only values that must be refused: a campaign changes no parameter
                 return [self.pack(self._param_set(), v1=v1)]
             return [self.pack(self.message(name), v1=v1)]
         if kind == "command":
@@ -236,15 +346,26 @@ class HostilePackets:
             return [self.pack(self._param_set())]
         # a mission exchange, in and out of order: count, items (some seq wrong), acks, requests
         seqs = list(range(r.randint(0, 6)))
-        out = [self.pack(self.message("MISSION_COUNT", {"count": len(seqs), "target_system": self.target,
-                                                        "target_component": 1}))]
+        out = [
+            self.pack(
+                self.message(
+                    "MISSION_COUNT",
+                    {"count": len(seqs), "target_system": self.target, "target_component": 1},
+                )
+            )
+        ]
         if r.random() < 0.5:
             r.shuffle(seqs)
         for s in seqs:
             name = r.choice(_MISSION)
             over: dict[str, Any] = {"target_system": self.target, "target_component": 1}
-            if name in ("MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_INT", "MISSION_REQUEST",
-                        "MISSION_SET_CURRENT"):
+            if name in (
+                "MISSION_ITEM_INT",
+                "MISSION_ITEM",
+                "MISSION_REQUEST_INT",
+                "MISSION_REQUEST",
+                "MISSION_SET_CURRENT",
+            ):
                 over["seq"] = s if r.random() < 0.7 else r.randrange(65536)
             out.append(self.pack(self.message(name, over)))
         return out
@@ -269,11 +390,26 @@ def param_specs(infos: Any) -> list[ParamSpec]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--packets", type=int, default=100_000, metavar="N", help="hostile datagrams to send (default 100000)")
-    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the packet generator (default 0)")
-    p.add_argument("--burst", type=int, default=200, metavar="N",
-                   help="datagrams per burst; each burst ends with a TIMESYNC the simulator must answer (default 200)")
-    p.add_argument("--params", metavar="FILE", help="airframe parameter file (default: params/dodeca_pav.toml)")
+    p.add_argument(
+        "--packets",
+        type=int,
+        default=100_000,
+        metavar="N",
+        help="hostile datagrams to send (default 100000)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, metavar="N", help="seed of the packet generator (default 0)"
+    )
+    p.add_argument(
+        "--burst",
+        type=int,
+        default=200,
+        metavar="N",
+        help="datagrams per burst; each burst ends with a TIMESYNC the simulator must answer (default 200)",
+    )
+    p.add_argument(
+        "--params", metavar="FILE", help="airframe parameter file (default: params/dodeca_pav.toml)"
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -291,9 +427,17 @@ class FuzzReport:
     params_unchanged: bool
 
     def ok(self, expected_hz: dict[str, float]) -> bool:
-        rates = all(abs(self.stream_hz.get(k, 0.0) - hz) <= 0.1 * hz for k, hz in expected_hz.items())
-        return (rates and self.finite and self.params_unchanged and self.handler_errors == 0
-                and self.bursts_answered == self.bursts and self.errors_comm > 0)
+        rates = all(
+            abs(self.stream_hz.get(k, 0.0) - hz) <= 0.1 * hz for k, hz in expected_hz.items()
+        )
+        return (
+            rates
+            and self.finite
+            and self.params_unchanged
+            and self.handler_errors == 0
+            and self.bursts_answered == self.bursts
+            and self.errors_comm > 0
+        )
 
 
 def udp_client() -> socket.socket:
@@ -330,12 +474,19 @@ def wait_timesync(sock: socket.socket, parser: Any, ts1: int, timeout_s: float) 
     return False
 
 
-def measure_streams(sock: socket.socket, sim_s: float, timeout_s: float) -> tuple[dict[str, float], bool, int]:
+def measure_streams(
+    sock: socket.socket, sim_s: float, timeout_s: float
+) -> tuple[dict[str, float], bool, int]:
     """Stream rates (Hz of sim time, from time_boot_ms) over `sim_s` simulated seconds; finite; errors_comm."""
     d = _dialect()
     parser = d.MAVLink(None, srcSystem=0, srcComponent=0, use_native=False)
     parser.robust_parsing = True
-    seen: dict[str, list[int]] = {"ATTITUDE": [], "LOCAL_POSITION_NED": [], "GLOBAL_POSITION_INT": [], "VFR_HUD": []}
+    seen: dict[str, list[int]] = {
+        "ATTITUDE": [],
+        "LOCAL_POSITION_NED": [],
+        "GLOBAL_POSITION_INT": [],
+        "VFR_HUD": [],
+    }
     finite = True
     errors = -1
     first_ms = None
@@ -361,7 +512,9 @@ def measure_streams(sock: socket.socket, sim_s: float, timeout_s: float) -> tupl
                 finite = finite and all(math.isfinite(v) for v in vals)
             if t == "VFR_HUD":
                 seen[t].append(last_ms)
-                finite = finite and all(math.isfinite(v) for v in (m.airspeed, m.groundspeed, m.alt, m.climb))
+                finite = finite and all(
+                    math.isfinite(v) for v in (m.airspeed, m.groundspeed, m.alt, m.climb)
+                )
         if first_ms is not None and last_ms - first_ms >= sim_s * 1000:
             break
     rates = {}
@@ -377,9 +530,13 @@ def run(args: argparse.Namespace) -> int:
     from sitl.params import load_params
 
     if args.packets < 1 or args.burst < 1:
-        raise SitlError(f"--packets {args.packets} / --burst {args.burst}: expected positive numbers")
+        raise SitlError(
+            f"--packets {args.packets} / --burst {args.burst}: expected positive numbers"
+        )
     params = load_params(args.params)
-    logging.getLogger("mavlink_bridge").setLevel(logging.WARNING)  # one INFO line per refusal is most of the cost
+    logging.getLogger("mavlink_bridge").setLevel(
+        logging.WARNING
+    )  # one INFO line per refusal is most of the cost
     watcher = udp_client()
     attacker = udp_client()
     syncer = udp_client()  # its own peer: hostile traffic cannot slow or fill what it reads
@@ -423,16 +580,34 @@ def run(args: argparse.Namespace) -> int:
         for sock in (watcher, attacker, syncer):
             sock.close()
     t = runner.vehicle.telemetry()
-    state_finite = finite and all(math.isfinite(v) for v in (*t.plant.pos_ned_m, *t.plant.vel_ned_m_s))
-    same = all(before[n] == after[n] or (math.isnan(before[n]) and math.isnan(after[n])) for n in before)
-    rep = FuzzReport(sent, wall, runner.vehicle.time_us / 1e6, answered, bursts, bridge.errors_comm,
-                     bridge.handler_errors, bridge.encode_errors, rates, state_finite, same)
+    state_finite = finite and all(
+        math.isfinite(v) for v in (*t.plant.pos_ned_m, *t.plant.vel_ned_m_s)
+    )
+    same = all(
+        before[n] == after[n] or (math.isnan(before[n]) and math.isnan(after[n])) for n in before
+    )
+    rep = FuzzReport(
+        sent,
+        wall,
+        runner.vehicle.time_us / 1e6,
+        answered,
+        bursts,
+        bridge.errors_comm,
+        bridge.handler_errors,
+        bridge.encode_errors,
+        rates,
+        state_finite,
+        same,
+    )
     expected = {"ATTITUDE": 25.0, "LOCAL_POSITION_NED": 10.0, "GLOBAL_POSITION_INT": 10.0}
     ok = rep.ok(expected)
-    print(f"dodeca-sitl fuzz: {rep.packets} hostile datagrams in {rep.wall_s:.1f} s ({rep.packets / rep.wall_s:.0f}/s), "
-          f"{rep.bursts_answered}/{rep.bursts} bursts answered, errors_comm {rep.errors_comm} "
-          f"(SYS_STATUS {errors_wire}), handler errors {rep.handler_errors}, encode errors {rep.encode_errors}, "
-          f"streams " + ", ".join(f"{k} {v:.1f} Hz" for k, v in rep.stream_hz.items())
-          + f", state finite {rep.finite}, parameters unchanged {rep.params_unchanged}: {'OK' if ok else 'FAILED'}",
-          flush=True)
+    print(
+        f"dodeca-sitl fuzz: {rep.packets} hostile datagrams in {rep.wall_s:.1f} s ({rep.packets / rep.wall_s:.0f}/s), "
+        f"{rep.bursts_answered}/{rep.bursts} bursts answered, errors_comm {rep.errors_comm} "
+        f"(SYS_STATUS {errors_wire}), handler errors {rep.handler_errors}, encode errors {rep.encode_errors}, "
+        f"streams "
+        + ", ".join(f"{k} {v:.1f} Hz" for k, v in rep.stream_hz.items())
+        + f", state finite {rep.finite}, parameters unchanged {rep.params_unchanged}: {'OK' if ok else 'FAILED'}",
+        flush=True,
+    )
     return 0 if ok else 1

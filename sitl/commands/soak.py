@@ -34,19 +34,40 @@ MAX_GROWTH_MB = 10.0
 
 # (parameter, low, high, integer): values a scripted ground station may set during a soak
 SOAK_PARAMS: tuple[tuple[str, float, float, bool], ...] = (
-    ("SR_VFR_HUD", 1.0, 10.0, False), ("SR_ATTITUDE", 10.0, 50.0, False), ("WPNAV_SPEED", 2.0, 10.0, False),
-    ("SIM_WIND_SPD", 0.0, 8.0, False), ("SIM_WIND_DIR", 0.0, 359.0, False), ("SIM_WIND_TURB", 0.0, 2.0, False),
+    ("SR_VFR_HUD", 1.0, 10.0, False),
+    ("SR_ATTITUDE", 10.0, 50.0, False),
+    ("WPNAV_SPEED", 2.0, 10.0, False),
+    ("SIM_WIND_SPD", 0.0, 8.0, False),
+    ("SIM_WIND_DIR", 0.0, 359.0, False),
+    ("SIM_WIND_TURB", 0.0, 2.0, False),
 )
 _MODES = (2, 4, 5, 6, 9)  # ALT_HOLD, GUIDED, LOITER, RTL, LAND
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--minutes", type=float, default=120.0, metavar="M", help="simulated minutes (default 120)")
-    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the run and of the client (default 0)")
-    p.add_argument("--log", metavar="PATH", help="the MCAP log (default: a temporary file, removed if all held)")
-    p.add_argument("--battery", action="store_true",
-                   help="keep the battery as the parameter file has it (default: unlimited; landings re-arm)")
-    p.add_argument("--params", metavar="FILE", help="airframe parameter file (default: params/dodeca_pav.toml)")
+    p.add_argument(
+        "--minutes", type=float, default=120.0, metavar="M", help="simulated minutes (default 120)"
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="seed of the run and of the client (default 0)",
+    )
+    p.add_argument(
+        "--log",
+        metavar="PATH",
+        help="the MCAP log (default: a temporary file, removed if all held)",
+    )
+    p.add_argument(
+        "--battery",
+        action="store_true",
+        help="keep the battery as the parameter file has it (default: unlimited; landings re-arm)",
+    )
+    p.add_argument(
+        "--params", metavar="FILE", help="airframe parameter file (default: params/dodeca_pav.toml)"
+    )
 
 
 def rss_mb() -> float:
@@ -115,6 +136,8 @@ class ScriptedClient:
             self._param("SIM_MOT_FAIL", 0.0)
             self.fail_until_ms = 0
         if not self.armed:
+            # sticks centred, throttle low: clears a pilot-input failsafe left by an earlier burst
+            self.send(self.mav.manual_control_encode(1, 0, 0, 0, 0, 0))
             self.command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
             self.command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             self.command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, r.uniform(5.0, 30.0))
@@ -124,11 +147,30 @@ class ScriptedClient:
         if x < 0.3:
             if self.mode != 4:
                 self.command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
-            self.send(self.mav.set_position_target_local_ned_encode(
-                0, 1, 1, C.MAV_FRAME_LOCAL_NED, 0b110111111000, r.uniform(-60, 60), r.uniform(-60, 60),
-                -r.uniform(5, 40), 0, 0, 0, 0, 0, 0, 0, 0))
+            self.send(
+                self.mav.set_position_target_local_ned_encode(
+                    0,
+                    1,
+                    1,
+                    C.MAV_FRAME_LOCAL_NED,
+                    0b110111111000,
+                    r.uniform(-60, 60),
+                    r.uniform(-60, 60),
+                    -r.uniform(5, 40),
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                )
+            )
         elif x < 0.5:
-            self.command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, r.choice(_MODES))
+            self.command(
+                C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, r.choice(_MODES)
+            )
         elif x < 0.7:
             name, lo, hi, is_int = r.choice(SOAK_PARAMS)
             v = r.uniform(lo, hi)
@@ -138,17 +180,31 @@ class ScriptedClient:
             self.fail_until_ms = self.sim_ms + 10_000
         elif x < 0.85:
             for _ in range(5):
-                self.send(self.mav.manual_control_encode(1, r.randint(-300, 300), r.randint(-300, 300),
-                                                         r.randint(400, 600), r.randint(-300, 300), 0))
+                self.send(
+                    self.mav.manual_control_encode(
+                        1,
+                        r.randint(-300, 300),
+                        r.randint(-300, 300),
+                        r.randint(400, 600),
+                        r.randint(-300, 300),
+                        0,
+                    )
+                )
         elif x < 0.95:
-            stream = r.choice((C.MAVLINK_MSG_ID_ATTITUDE, C.MAVLINK_MSG_ID_VFR_HUD, C.MAVLINK_MSG_ID_GPS_RAW_INT))
-            self.command(C.MAV_CMD_SET_MESSAGE_INTERVAL, stream, r.choice((0, 20_000, 100_000, 1_000_000)))
+            stream = r.choice(
+                (C.MAVLINK_MSG_ID_ATTITUDE, C.MAVLINK_MSG_ID_VFR_HUD, C.MAVLINK_MSG_ID_GPS_RAW_INT)
+            )
+            self.command(
+                C.MAV_CMD_SET_MESSAGE_INTERVAL, stream, r.choice((0, 20_000, 100_000, 1_000_000))
+            )
             self.command(C.MAV_CMD_REQUEST_MESSAGE, C.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         else:
             self.command(C.MAV_CMD_NAV_LAND)
 
     def _param(self, name: str, value: float) -> None:
-        self.send(self.mav.param_set_encode(1, 1, name.encode(), value, self.C.MAV_PARAM_TYPE_REAL32))
+        self.send(
+            self.mav.param_set_encode(1, 1, name.encode(), value, self.C.MAV_PARAM_TYPE_REAL32)
+        )
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -168,8 +224,14 @@ class SoakReport:
 
     @property
     def ok(self) -> bool:
-        return (not self.error and self.handler_errors == 0 and self.encode_errors == 0
-                and self.rss_growth_mb < MAX_GROWTH_MB and self.log_complete and self.log_messages > 0)
+        return (
+            not self.error
+            and self.handler_errors == 0
+            and self.encode_errors == 0
+            and self.rss_growth_mb < MAX_GROWTH_MB
+            and self.log_complete
+            and self.log_messages > 0
+        )
 
 
 def soak(minutes: float, seed: int, log_path: Path, params: Any) -> SoakReport:
@@ -182,8 +244,15 @@ def soak(minutes: float, seed: int, log_path: Path, params: Any) -> SoakReport:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.02)
-    runner = Runner(params, listen=("127.0.0.1", 0), outs=[sock.getsockname()[:2]], speed=None, seed=seed,
-                    hooks=[McapRecorder(log_path)], argv=["dodeca-sitl", "soak"])
+    runner = Runner(
+        params,
+        listen=("127.0.0.1", 0),
+        outs=[sock.getsockname()[:2]],
+        speed=None,
+        seed=seed,
+        hooks=[McapRecorder(log_path)],
+        argv=["dodeca-sitl", "soak"],
+    )
     errors: list[str] = []
 
     def body() -> None:
@@ -218,8 +287,20 @@ def soak(minutes: float, seed: int, log_path: Path, params: Any) -> SoakReport:
         errors.append(f"log: {exc}")
         complete, n = False, 0
     b = runner.bridge
-    return SoakReport(runner.vehicle.time_us / 1e6, wall, client.actions, client.takeoffs, client.refused,
-                      client.messages, "; ".join(errors), b.handler_errors, b.encode_errors, growth, complete, n)
+    return SoakReport(
+        runner.vehicle.time_us / 1e6,
+        wall,
+        client.actions,
+        client.takeoffs,
+        client.refused,
+        client.messages,
+        "; ".join(errors),
+        b.handler_errors,
+        b.encode_errors,
+        growth,
+        complete,
+        n,
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -229,7 +310,9 @@ def run(args: argparse.Namespace) -> int:
         raise SitlError(f"--minutes {args.minutes!r}: expected a positive number up to 10000")
     params = load_params(args.params)
     if not args.battery:
-        params = dataclasses.replace(params, battery=dataclasses.replace(params.battery, unlimited=True))
+        params = dataclasses.replace(
+            params, battery=dataclasses.replace(params.battery, unlimited=True)
+        )
     logging.getLogger("mavlink_bridge").setLevel(logging.WARNING)
     logging.getLogger("sitl").setLevel(logging.WARNING)
     tmp = None
@@ -239,12 +322,14 @@ def run(args: argparse.Namespace) -> int:
         tmp = Path(tempfile.mkdtemp(prefix="dodeca-soak-"))
         path = tmp / "soak.mcap"
     rep = soak(args.minutes, args.seed, path, params)
-    print(f"dodeca-sitl soak: {rep.sim_s / 60:.1f} simulated min in {rep.wall_s:.0f} s ({rep.sim_s / rep.wall_s:.1f}x), "
-          f"{rep.actions} actions ({rep.takeoffs} take-offs, {rep.refused} refused), {rep.messages} messages read, "
-          f"handler errors {rep.handler_errors}, encode errors {rep.encode_errors}, "
-          f"memory growth {rep.rss_growth_mb:.1f} MB, log {'complete' if rep.log_complete else 'INCOMPLETE'} "
-          f"({rep.log_messages} messages){', error ' + rep.error if rep.error else ''}: {'OK' if rep.ok else 'FAILED'}",
-          flush=True)
+    print(
+        f"dodeca-sitl soak: {rep.sim_s / 60:.1f} simulated min in {rep.wall_s:.0f} s ({rep.sim_s / rep.wall_s:.1f}x), "
+        f"{rep.actions} actions ({rep.takeoffs} take-offs, {rep.refused} refused), {rep.messages} messages read, "
+        f"handler errors {rep.handler_errors}, encode errors {rep.encode_errors}, "
+        f"memory growth {rep.rss_growth_mb:.1f} MB, log {'complete' if rep.log_complete else 'INCOMPLETE'} "
+        f"({rep.log_messages} messages){', error ' + rep.error if rep.error else ''}: {'OK' if rep.ok else 'FAILED'}",
+        flush=True,
+    )
     if tmp is not None and rep.ok:
         shutil.rmtree(tmp, ignore_errors=True)
     elif tmp is not None:

@@ -30,7 +30,9 @@ def _set(sim, name: str, value: float) -> None:
 def _after(sim, mtype: str, ms: int, cond=None, timeout: float = 60.0):
     """The first `mtype` stamped at least `ms` of sim time from now (and meeting `cond`)."""
     t0 = sim.recv("ATTITUDE").time_boot_ms
-    return sim.recv(mtype, lambda m: m.time_boot_ms >= t0 + ms and (cond is None or cond(m)), timeout=timeout)
+    return sim.recv(
+        mtype, lambda m: m.time_boot_ms >= t0 + ms and (cond is None or cond(m)), timeout=timeout
+    )
 
 
 def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
@@ -47,7 +49,9 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
     _set(sim, "SIM_WIND_SPD", 8.0)
     att = _after(sim, "ATTITUDE", 15_000)
     pos = sim.recv("LOCAL_POSITION_NED")
-    north_force = -att.pitch * math.cos(att.yaw) - att.roll * math.sin(att.yaw)  # small-angle tilt, NED north
+    north_force = -att.pitch * math.cos(att.yaw) - att.roll * math.sin(
+        att.yaw
+    )  # small-angle tilt, NED north
     assert north_force > 0.02, (att.roll, att.pitch, att.yaw)
     assert math.hypot(pos.x - hold.x, pos.y - hold.y) < 5.0
     _set(sim, "SIM_WIND_SPD", 0.0)
@@ -59,10 +63,15 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
     assert text.text == "Motor 1 failure detected"
     alt = _after(sim, "GLOBAL_POSITION_INT", 10_000)
     assert alt.relative_alt > 7_000
-    rpm = [*sim.recv("ESC_TELEMETRY_1_TO_4").rpm, *sim.recv("ESC_TELEMETRY_5_TO_8").rpm,
-           *sim.recv("ESC_TELEMETRY_9_TO_12").rpm]  # ESCs in ArduCopter's motor order
+    rpm = [
+        *sim.recv("ESC_TELEMETRY_1_TO_4").rpm,
+        *sim.recv("ESC_TELEMETRY_5_TO_8").rpm,
+        *sim.recv("ESC_TELEMETRY_9_TO_12").rpm,
+    ]  # ESCs in ArduCopter's motor order
     slot = ROTOR_OF_AP_MOTOR.index(1)
-    assert rpm[slot] < 0.2 * min(r for i, r in enumerate(rpm) if i != slot), rpm  # rotor 1 is the stopped one
+    assert rpm[slot] < 0.2 * min(r for i, r in enumerate(rpm) if i != slot), (
+        rpm
+    )  # rotor 1 is the stopped one
 
     # battery low: RTL; battery critical: LAND; then down and disarmed
     _set(sim, "BATT_LOW_MAH", 170_000.0)
@@ -71,7 +80,9 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
     _set(sim, "BATT_CRT_MAH", 165_000.0)
     sim.recv("STATUSTEXT", lambda m: "battery critical" in m.text, timeout=30)
     sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9, timeout=30)
-    hb = sim.recv("HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout=120)
+    hb = sim.recv(
+        "HEARTBEAT", lambda m: not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout=120
+    )
     assert hb.system_status in (M.MAV_STATE_STANDBY, M.MAV_STATE_CRITICAL)
     drain(sim.mav.port)
     assert sim.recv("EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_ON_GROUND

@@ -45,14 +45,17 @@ def test_flood_of_20000_messages_from_three_peers_while_flying(start_sim):
     drain(sim.mav.port)  # what is counted starts with the flood
 
     peers = [udp_client() for _ in range(PEERS)]
-    encs = [M.MAVLink(None, srcSystem=240 + i, srcComponent=190, use_native=False) for i in range(PEERS)]
+    encs = [
+        M.MAVLink(None, srcSystem=240 + i, srcComponent=190, use_native=False) for i in range(PEERS)
+    ]
     frames = []
     for i, enc in enumerate(encs):
         kinds = [
             enc.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0),
             enc.param_request_read_encode(1, 1, b"", i * 7 % 50),
-            enc.command_long_encode(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_SYS_STATUS, 0, 0, 0, 0,
-                                    0, 0),
+            enc.command_long_encode(
+                1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_SYS_STATUS, 0, 0, 0, 0, 0, 0
+            ),
         ]
         frames.append([bytes(m.pack(enc)) for m in kinds])
     sent = timesyncs = 0
@@ -100,7 +103,9 @@ def test_flood_of_20000_messages_from_three_peers_while_flying(start_sim):
                     data = s.recv(65535)
                 except TimeoutError:
                     break
-                answers[i] += sum(1 for m in parser.parse_buffer(data) or [] if m.get_type() == "TIMESYNC")
+                answers[i] += sum(
+                    1 for m in parser.parse_buffer(data) or [] if m.get_type() == "TIMESYNC"
+                )
     finally:
         for s in peers:
             s.close()
@@ -108,7 +113,9 @@ def test_flood_of_20000_messages_from_three_peers_while_flying(start_sim):
     span_s = (att[-1] - att[0]) / 1000.0
     assert (len(att) - 1) / span_s == pytest.approx(25.0, rel=0.1)
     error_pct = abs(flood_sim_s - wall) / wall * 100.0
-    print(f"flood_realtime_error_pct {error_pct:.1f} ({sent} messages in {wall:.2f} s wall, {flood_sim_s:.2f} s sim)")
+    print(
+        f"flood_realtime_error_pct {error_pct:.1f} ({sent} messages in {wall:.2f} s wall, {flood_sim_s:.2f} s sim)"
+    )
     # every peer is answered; how many of a flood's datagrams the kernel drops depends on the machine
     print(f"TIMESYNC answered {sum(answers)} of {timesyncs}, per peer {answers}")
     assert all(n > 0 for n in answers)

@@ -88,13 +88,24 @@ def test_signed_link_works_and_everything_else_is_refused(start_sim, tmp_path):
     # other's frames: unsigned, wrongly signed, MAVLink 1 -- reads still work unsigned
     assert _param(sim, "SR_VFR_HUD", other) == 6.0
     refused(_param_set(other, "SR_VFR_HUD", 7.0).pack(other.mav), "unsigned", other)
-    arm = other.mav.command_long_encode(1, 1, C.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    arm = other.mav.command_long_encode(
+        1, 1, C.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+    )
     refused(arm.pack(other.mav), "unsigned", other)
     refused(other.mav.manual_control_encode(1, 0, 0, 500, 0, 0).pack(other.mav), "unsigned", other)
-    refused(other.mav.command_long_encode(1, 1, C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 10)
-            .pack(other.mav, force_mavlink1=True), "MAVLink 1", other)
+    refused(
+        other.mav.command_long_encode(1, 1, C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 10).pack(
+            other.mav, force_mavlink1=True
+        ),
+        "MAVLink 1",
+        other,
+    )
     now = int((time.time() - EPOCH_2015_S) * 100_000)
-    refused(_signed_with(_param_set(other, "SR_VFR_HUD", 7.0), b"\x01" * 32, 7, now), "bad signature", other)
+    refused(
+        _signed_with(_param_set(other, "SR_VFR_HUD", 7.0), b"\x01" * 32, 7, now),
+        "bad signature",
+        other,
+    )
     # replays: the first signed frame again, from its own port and from another one
     refused(first_bytes, "replayed", good)
     refused(first_bytes, "replayed", other)
@@ -106,7 +117,9 @@ def test_signed_link_works_and_everything_else_is_refused(start_sim, tmp_path):
     status = sim.recv("SYS_STATUS")
     assert status.errors_comm >= 8
     drain(good.port)
-    assert not sim.recv("HEARTBEAT").base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED  # the unsigned arm did nothing
+    assert (
+        not sim.recv("HEARTBEAT").base_mode & C.MAV_MODE_FLAG_SAFETY_ARMED
+    )  # the unsigned arm did nothing
 
 
 def test_non_loopback_listen_without_key_warns(start_sim):

@@ -33,9 +33,17 @@ def test_mavproxy_signing_key(start_sim, tmp_path):
     sim = start_sim("--signing-key", str(keyfile), "--out", f"udp:127.0.0.1:{port}", speed="4")
     exe = shutil.which("mavproxy.py")
     assert exe, "mavproxy.py is not installed (pip install '.[test]')"
-    cmd = [sys.executable, exe, f"--master=udpin:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
-           "--default-modules=param,mode,arm,cmdlong,misc,signing", "--nowait"]
-    mp = pexpect.spawn(cmd[0], cmd[1:], encoding="utf-8", timeout=60, cwd=str(tmp_path), dimensions=(50, 200))
+    cmd = [
+        sys.executable,
+        exe,
+        f"--master=udpin:127.0.0.1:{port}",
+        f"--state-basedir={tmp_path}",
+        "--default-modules=param,mode,arm,cmdlong,misc,signing",
+        "--nowait",
+    ]
+    mp = pexpect.spawn(
+        cmd[0], cmd[1:], encoding="utf-8", timeout=60, cwd=str(tmp_path), dimensions=(50, 200)
+    )
     try:
         mp.expect(r"Received \d+ parameters", timeout=90)  # reads work unsigned
         mp.sendline("mode GUIDED")
@@ -47,5 +55,10 @@ def test_mavproxy_signing_key(start_sim, tmp_path):
     finally:
         mp.sendline("exit")
         mp.terminate(force=True)
-    hb = sim.recv("HEARTBEAT")  # the watcher has no key: it sees the signature flag, cannot check it
-    assert hb.type == mavutil.mavlink.MAV_TYPE_DODECAROTOR and hb.get_msgbuf()[2] & mavutil.mavlink.MAVLINK_IFLAG_SIGNED
+    hb = sim.recv(
+        "HEARTBEAT"
+    )  # the watcher has no key: it sees the signature flag, cannot check it
+    assert (
+        hb.type == mavutil.mavlink.MAV_TYPE_DODECAROTOR
+        and hb.get_msgbuf()[2] & mavutil.mavlink.MAVLINK_IFLAG_SIGNED
+    )

@@ -19,7 +19,9 @@ pytestmark = pytest.mark.integration
 
 def test_two_simulated_minutes_of_random_commands(tmp_path):
     params = load_params(None)
-    params = dataclasses.replace(params, battery=dataclasses.replace(params.battery, unlimited=True))
+    params = dataclasses.replace(
+        params, battery=dataclasses.replace(params.battery, unlimited=True)
+    )
     rep = soak(2.0, 7, tmp_path / "soak.mcap", params)
     assert rep.error == ""
     assert rep.sim_s == pytest.approx(120.0)

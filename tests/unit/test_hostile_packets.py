@@ -32,7 +32,10 @@ from sitl.vehicle import Vehicle
 
 PACKETS_PER_SEED = 5000
 SEEDS = 20  # 10^5 datagrams in all
-_NO_SHRINK = (Phase.explicit, Phase.generate)  # a failure prints its seed; shrinking 5000 packets takes minutes
+_NO_SHRINK = (
+    Phase.explicit,
+    Phase.generate,
+)  # a failure prints its seed; shrinking 5000 packets takes minutes
 MAX_POS_M = 2.1e7  # half the Earth's circumference: the farthest a valid global target can be
 # the hostile peer: a bound socket that is never read (sending to a closed port would fail after an ICMP)
 _HOSTILE = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -55,13 +58,19 @@ class Observer:
     def on_input(self, tick: int, item: Any, result: Any = None) -> None:
         self.inputs.append(item)
 
-    def on_mavlink(self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> None:
+    def on_mavlink(
+        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
+    ) -> None:
         t = msg.get_type()
         if direction == "out":
             self.out[(peer, t)] += 1
             if t == "STATUSTEXT" and peer == ME:
                 self.texts_per_s[time_us // 1_000_000] += 1
-        elif t in ("COMMAND_LONG", "COMMAND_INT") and msg.target_system in (0, 1) and msg.target_component in (0, 1):
+        elif (
+            t in ("COMMAND_LONG", "COMMAND_INT")
+            and msg.target_system in (0, 1)
+            and msg.target_component in (0, 1)
+        ):
             self.commands_for_us += 1
         elif t == "SET_MODE" and msg.target_system in (0, 1):
             self.commands_for_us += 1  # answered with a COMMAND_ACK too, as ArduCopter does
@@ -98,14 +107,25 @@ def _insane(item: Any) -> str:
                 why = _insane(x)
                 if why:
                     return why
-            elif isinstance(x, float) and not isinstance(x, enum.Enum) and (not math.isfinite(x) or abs(x) > MAX_POS_M):
+            elif (
+                isinstance(x, float)
+                and not isinstance(x, enum.Enum)
+                and (not math.isfinite(x) or abs(x) > MAX_POS_M)
+            ):
                 return f"{type(item).__name__}.{f.name} = {v!r}"
     return ""
 
 
 def _finite_state(v: Vehicle) -> bool:
     s = v.plant.state()
-    vals = (*s.pos_ned_m, *s.vel_ned_m_s, *s.q_body_to_ned, *s.rates_frd_rad_s, *s.motor_speed_rad_s, s.battery_v)
+    vals = (
+        *s.pos_ned_m,
+        *s.vel_ned_m_s,
+        *s.q_body_to_ned,
+        *s.rates_frd_rad_s,
+        *s.motor_speed_rad_s,
+        s.battery_v,
+    )
     return all(math.isfinite(x) for x in vals)
 
 
@@ -135,7 +155,9 @@ def _feed(bridge: Bridge, datagrams: Any) -> None:
             bridge.poll()
 
 
-def _check(bridge: Bridge, obs: Observer, before: dict[str, float], good: tuple[str, int], first: int = 0) -> None:
+def _check(
+    bridge: Bridge, obs: Observer, before: dict[str, float], good: tuple[str, int], first: int = 0
+) -> None:
     assert bridge.handler_errors == 0
     assert bridge.encode_errors == 0
     assert _finite_state(bridge.vehicle)
@@ -155,8 +177,14 @@ def _check(bridge: Bridge, obs: Observer, before: dict[str, float], good: tuple[
     assert obs.out[(good, "ATTITUDE")] - n0 == 5
 
 
-@settings(max_examples=SEEDS, deadline=None, phases=_NO_SHRINK, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=SEEDS,
+    deadline=None,
+    phases=_NO_SHRINK,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 @given(seed=st.integers(min_value=0, max_value=2**32 - 1))
 def test_hostile_campaign_in_process(rig: Any, seed: int) -> None:
     bridge, obs, specs, before, good = rig
@@ -171,27 +199,49 @@ def test_hostile_campaign_in_process(rig: Any, seed: int) -> None:
 _floats = st.floats(allow_nan=True, allow_infinity=True, width=32)
 
 
-@settings(max_examples=400, deadline=None, phases=_NO_SHRINK, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(command=st.sampled_from(sorted(COMMAND_HANDLERS)) | st.integers(0, 65535),
-       params=st.lists(_floats, min_size=7, max_size=7), as_int=st.booleans(),
-       xy=st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1)),
-       frame=st.integers(0, 255), stick=st.tuples(*[st.integers(-32768, 32767)] * 4),
-       target=st.tuples(*[_floats] * 6), type_mask=st.integers(0, 65535))
-def test_hypothesis_commands_and_setpoints(rig: Any, command: int, params: list[float], as_int: bool,
-                                           xy: tuple[int, int], frame: int, stick: tuple[int, ...],
-                                           target: tuple[float, ...], type_mask: int) -> None:
+@settings(
+    max_examples=400,
+    deadline=None,
+    phases=_NO_SHRINK,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(
+    command=st.sampled_from(sorted(COMMAND_HANDLERS)) | st.integers(0, 65535),
+    params=st.lists(_floats, min_size=7, max_size=7),
+    as_int=st.booleans(),
+    xy=st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(-(2**31), 2**31 - 1)),
+    frame=st.integers(0, 255),
+    stick=st.tuples(*[st.integers(-32768, 32767)] * 4),
+    target=st.tuples(*[_floats] * 6),
+    type_mask=st.integers(0, 65535),
+)
+def test_hypothesis_commands_and_setpoints(
+    rig: Any,
+    command: int,
+    params: list[float],
+    as_int: bool,
+    xy: tuple[int, int],
+    frame: int,
+    stick: tuple[int, ...],
+    target: tuple[float, ...],
+    type_mask: int,
+) -> None:
     """Any command with any floats gets one ACK; any sticks and setpoints are refused or sane."""
     bridge, obs, _, before, good = rig
     mav = HostilePackets(0).enc2
     acks0, first = obs.out[(ME, "COMMAND_ACK")], len(obs.inputs)
     if as_int:
-        msg = mav.command_int_encode(1, 1, frame, command, 0, 0, *params[:4], xy[0], xy[1], params[6])
+        msg = mav.command_int_encode(
+            1, 1, frame, command, 0, 0, *params[:4], xy[0], xy[1], params[6]
+        )
     else:
         msg = mav.command_long_encode(1, 1, command, 0, *params)
     manual = mav.manual_control_encode(1, *stick, 0)
-    setpoint = mav.set_position_target_local_ned_encode(0, 1, 1, frame % 22, type_mask, *target[:3], *target[3:],
-                                                        *target[:3], params[0], params[1])
+    setpoint = mav.set_position_target_local_ned_encode(
+        0, 1, 1, frame % 22, type_mask, *target[:3], *target[3:], *target[:3], params[0], params[1]
+    )
     _feed(bridge, [bytes(m.pack(mav)) for m in (msg, manual, setpoint)])
     assert obs.out[(ME, "COMMAND_ACK")] == acks0 + 1
     assert bridge.handler_errors == 0 and bridge.encode_errors == 0
