@@ -220,12 +220,19 @@ class Bridge:
         except (OSError, ValueError):
             pass
 
-    def poll(self) -> None:
-        """Read every datagram waiting, dispatch them, then serve parameter downloads and events."""
+    def poll(self, budget_s: float | None = None) -> None:
+        """Read the datagrams waiting, dispatch them, then serve parameter downloads and events.
+
+        At most _MAX_DATAGRAMS_PER_POLL, and (`budget_s`, wall seconds) no longer than the pacer
+        allows, so that a flood cannot stop the loop nor, paced, make it fall behind wall time:
+        the rest waits in the kernel's buffer (and UDP drops what does not fit, as a radio would).
+        """
         sock = self.sock
-        # a readiness check without an exception costs a third of a failing recvfrom; at most
-        # _MAX_DATAGRAMS_PER_POLL per poll, so that a flood cannot stop the loop (the rest waits in the kernel)
-        for _ in range(_MAX_DATAGRAMS_PER_POLL):
+        deadline = None if budget_s is None else time.perf_counter() + budget_s
+        for i in range(_MAX_DATAGRAMS_PER_POLL):
+            if deadline is not None and i and time.perf_counter() > deadline:
+                break
+            # a readiness check without an exception costs a third of a failing recvfrom
             if self._epoll is not None and not self._epoll.poll(0):
                 break
             try:

@@ -114,6 +114,10 @@ class Runner:
         step = v.step
         on_tick = tuple(h.on_tick for h in self.hooks)
         paced = pacer.speed is not None
+        # paced, reading the socket at a tick may take a quarter of the tick's wall time (the rest
+        # is for stepping); flat out, only the datagram count bounds it
+        speed = pacer.speed
+        poll_budget_s = None if speed is None else poll_ticks * rates.dt_us * 1e-6 / speed * 0.25
         wall0 = time.perf_counter()
         pacer.restart(v.time_us)
         next_peer_check = wall0 + _PEER_CHECK_S
@@ -127,12 +131,12 @@ class Runner:
                 wait = pacer.wait_s(v.time_us)
                 while wait > 0.0 and not self._stop:
                     b.wait_readable(min(wait, 0.05))
-                    b.poll()
+                    b.poll(pacer.wait_s(v.time_us))
                     wait = pacer.wait_s(v.time_us)
                 # far behind (a stalled machine): carry on from here, no long sprint
                 if wait < -_MAX_LAG_S:
                     pacer.restart(v.time_us)
-            b.poll()
+            b.poll(poll_budget_s)
             now = time.perf_counter()
             if now >= next_peer_check:
                 next_peer_check = now + _PEER_CHECK_S
