@@ -397,15 +397,26 @@ def loop_figures(
     except ImportError as exc:
         notes["autopilot_us_per_tick"] = f"sitl.autopilot.bench is not available ({exc})"
     rt_s = max(seconds, 5.0)
-    figures.update(_realtime(params, rt_s, log=have_log))
-    figures["realtime_s"] = rt_s
-    if have_log:
-        no_log = _realtime(params, rt_s, log=False)
-        for k in ("realtime_error_pct", "telemetry_jitter_p99_ms", "ack_latency_p99_ms"):
-            if k in no_log:
-                figures[k + "_no_log"] = no_log[k]
-    for k in ("telemetry_jitter_p99_ms", "ack_latency_p99_ms", "ack_latency_max_ticks"):
-        if figures.get(k) is None:
+    rt_keys = (
+        "realtime_error_pct",
+        "telemetry_jitter_p99_ms",
+        "ack_latency_p99_ms",
+        "ack_latency_max_ticks",
+    )
+    try:  # the send and receive calls are timed on the bridge instance (its _sendto, _receive)
+        figures.update(_realtime(params, rt_s, log=have_log))
+        figures["realtime_s"] = rt_s
+        if have_log:
+            no_log = _realtime(params, rt_s, log=False)
+            for k in rt_keys[:3]:
+                if k in no_log:
+                    figures[k + "_no_log"] = no_log[k]
+    except AttributeError as exc:
+        notes.update(
+            {k: f"the bridge's send/receive calls cannot be timed ({exc})" for k in rt_keys}
+        )
+    for k in rt_keys:
+        if figures.get(k) is None and k not in notes:
             notes[k] = "no samples in the real-time run"
     try:
         figures["ready_s"] = statistics.median(_ready_s() for _ in range(repeats))
