@@ -10,7 +10,7 @@ reason in the notes; none is ever estimated.
 - full_loop_rtf_no_io: the same with no peer and no log.
 - full_loop_rtf_manoeuvres: as full_loop_rtf, flying GUIDED position targets 20 m apart.
 - recorder_cost_pct: the wall time the recorder adds to the full loop.
-- log_mb_per_min: the recorder's file size per simulated minute.
+- log_mb_per_min: the recorder's file size per simulated minute (a run of max(S, 30) s).
 - realtime_error_pct, telemetry_jitter_p99_ms, ack_latency_p99_ms (and ack_latency_max_ticks,
   in physics ticks of sim time): --speed 1, a pymavlink client on another thread sending
   MAV_CMD_REQUEST_MESSAGE every 50 ms; send times are taken at the bridge's send call.
@@ -383,7 +383,12 @@ def loop_figures(
     if have_log:
         rtf_no_log = _median_loop(params, seconds, repeats, peer=True, log=False)[0]
         figures["recorder_cost_pct"] = (rtf_no_log / rtf - 1.0) * 100.0
-        figures["log_mb_per_min"] = mb
+        # a file's fixed part (schemas, metadata, summary) would dominate a short run's rate
+        log_s = max(seconds, 30.0)
+        figures["log_mb_per_min"] = (
+            mb if log_s == seconds else _full_loop(params, log_s, peer=True, log=True)[1]
+        )
+        figures["log_sim_s"] = log_s
     # Where a full-loop tick goes: wall microseconds per physics tick, and the autopilot's own
     # Python cost per 250 Hz tick (sitl.autopilot.bench, the autopilot part's figure).
     figures["full_loop_us_per_tick"] = 1e6 / (rtf * params.rates.physics_hz)
