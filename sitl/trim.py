@@ -14,7 +14,6 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from . import dynamics
 from .airframe import N_ARMS, N_ROTORS, rotor_layout
@@ -52,6 +51,8 @@ def hover_trim(params: Params, failed: Iterable[int] = ()) -> Trim:
     u_alive = sub.T @ np.linalg.solve(sub @ sub.T, b)
     umax = r.max_speed_rad_s**2
     if u_alive.min() < 0.0 or u_alive.max() > umax:
+        from scipy.optimize import lsq_linear  # only for saturated trims: keeps start-up light
+
         res = lsq_linear(sub, b, bounds=(0.0, umax), tol=1e-14, max_iter=10_000)
         u_alive = res.x
         if np.max(np.abs(sub @ u_alive - b)) > 1e-6 * b[0]:
