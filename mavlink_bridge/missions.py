@@ -293,6 +293,7 @@ def to_mission_items(items: Sequence[WireItem], home: Home) -> tuple[MissionItem
                 param2=_p(it.param2),
                 param3=_p(it.param3),
                 param4=_p(it.param4),
+                here=cmd is MissionCommand.NAV_LAND and it.x == 0 and it.y == 0,
                 autocontinue=bool(it.autocontinue),
             )
         )

@@ -183,6 +183,8 @@ class MissionItem:
 
     param1..4 as MAV_CMD defines them for `command` (NAV_WAYPOINT: hold s, acceptance radius m;
     NAV_LOITER_TIME: seconds; DO_CHANGE_SPEED: param2 speed m/s). `seq` is 1..N (0 is home).
+    `here`: NAV_LAND where the vehicle is when the item begins (MAVLink: latitude and longitude 0);
+    the horizontal part of `pos_ned_m` is then ignored. Without it a NAV_LAND at (0, 0) lands at home.
     """
 
     seq: int
@@ -193,6 +195,7 @@ class MissionItem:
     param3: float = 0.0
     param4: float = 0.0
     autocontinue: bool = True
+    here: bool = False
 
 
 @dataclass(frozen=True, slots=True)

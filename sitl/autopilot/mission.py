@@ -66,7 +66,7 @@ class MissionExecutor:
             self._target = (n, e, -d)
             v.goto(n, e, -d)
         elif cmd is MissionCommand.NAV_LAND:
-            if n == 0.0 and e == 0.0:
+            if it.here:
                 n, e = t.n, t.e
             self._target = (n, e, -t.d)
             v.goto(n, e, -t.d)

@@ -169,3 +169,16 @@ def test_partial_write_asks_for_its_range_and_splices_it_in():
     (fin,) = up.item(wp(4, 40, 0), 0.2)
     assert fin == Finish(Ack.ACCEPTED, items=(wp(3, 33, 0), wp(4, 40, 0)))
     assert splice(mission, fin.items) == (wp(1, 10, 0), wp(2, 20, 0), wp(3, 33, 0), wp(4, 40, 0))
+
+
+def test_nav_land_at_home_coordinates_is_home_not_here():
+    """A NAV_LAND at home's exact coordinates lands at home; only latitude = longitude = 0 means here."""
+    items = (
+        WireItem(1, REL, MissionCommand.NAV_TAKEOFF, z=10.0),
+        wp(2, 1800, 0, alt=10.0),  # about 20 m north
+        WireItem(3, REL, MissionCommand.NAV_LAND, x=LAT, y=LON, z=0.0),
+        WireItem(4, REL, MissionCommand.NAV_LAND, z=0.0),
+    )
+    out = to_mission_items(items, HOME)
+    assert not out[2].here and out[2].pos_ned_m[:2] == pytest.approx((0.0, 0.0), abs=0.01)
+    assert out[3].here

@@ -186,3 +186,18 @@ def test_mode_changes_in_wind_keep_position(params):
     p0 = tr.pos_ned_m[tr.at(20.0), :2]
     moved = np.hypot(*(tr.pos_ned_m[tr.window(20.0, 30.0), :2] - p0).T)
     assert np.max(moved) < 0.1  # the learned wind stays in the velocity integrators
+
+
+@pytest.mark.parametrize("here, expected_north_m", [(False, 0.0), (True, 20.0)])
+def test_mission_land_at_home_or_where_the_vehicle_is(params, here, expected_north_m):
+    items = (
+        MissionItem(1, MissionCommand.NAV_TAKEOFF, (0.0, 0.0, -8.0)),
+        MissionItem(2, MissionCommand.NAV_WAYPOINT, (20.0, 0.0, -8.0)),
+        MissionItem(3, MissionCommand.NAV_LAND, (0.0, 0.0, 0.0), here=here),
+    )
+    sc = Scenario(params)
+    sc.at(0.0, UploadMission(items), SetMode(FlightMode.AUTO), Arm())
+    tr = sc.run(60.0, sample_hz=5)
+    assert [int(e.value) for e in tr.events_of("mission_item_reached")] == [1, 2, 3]
+    assert tr.landed[-1]
+    assert tr.pos_ned_m[-1][0] == pytest.approx(expected_north_m, abs=2.5)
