@@ -44,6 +44,7 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
 from .errors import SitlError
+from .inputs import Severity
 from .logcodec import DataclassProto, MavlinkProto, file_descriptor_set, input_to_dict
 from .mcapfile import McapFileWriter
 
@@ -320,10 +321,12 @@ class McapRecorder:
     def _fail(self, exc: BaseException) -> None:
         if isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc)):
             self._live = False
-        if isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc)):
             if self.error is None:
                 self.error = f"log {self.path}: write failed ({getattr(exc, 'strerror', None) or exc}); recording stopped"
                 log.error("dodeca-sitl: %s", self.error)
+                notify = getattr(self._vehicle, "notify", None)
+                if notify is not None:  # an event: the bridge sends it as STATUSTEXT
+                    notify("log_failed", "Log write failed: recording stopped", Severity.ERROR)
             try:
                 self._file.close()
             except OSError:

@@ -1009,6 +1009,11 @@ class Vehicle:
         out, self._events = self._events, []
         return out
 
+    def notify(self, kind: str, text: str, severity: Severity = Severity.INFO) -> None:
+        """Report something from outside the vehicle (the recorder's disk trouble) as an event,
+        which the bridge sends as STATUSTEXT and the log records."""
+        self._event(kind, text, severity)
+
     def _event(
         self, kind: str, text: str, severity: Severity = Severity.INFO, value: float = 0.0
     ) -> None:

@@ -236,11 +236,15 @@ signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a full disk: writes fail with E
 rec = McapRecorder(sys.argv[1], flush_interval_s=0.0)
 vehicle = Vehicle(load_params(), seed=1)
 rec.on_start(vehicle, [], 1)
+seen = []
+drain = vehicle.drain_events
+vehicle.drain_events = lambda: seen.extend(drain()) or seen[len(seen):]
 resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000))
 fly(vehicle, rec, 3000)
 rec.on_close()
 print("ticks", vehicle.tick, "alt", -vehicle.telemetry().plant.pos_ned_m[2])
 print("error", rec.error)
+print("events", [(e.kind, e.text, int(e.severity)) for e in seen if e.kind == "log_failed"])
 """
 
 
@@ -256,5 +260,7 @@ def test_a_write_failure_in_flight_stops_the_log_not_the_vehicle(tmp_path):
     assert lines["ticks"].startswith("3000")  # the vehicle flew on: every tick stepped
     assert "write failed" in lines["error"] and "recording stopped" in lines["error"]
     assert "write failed" in proc.stderr  # reported once, through logging
+    # and told to the pilot: an event the bridge sends as STATUSTEXT (severity ERROR = 3)
+    assert lines["events"] == "[('log_failed', 'Log write failed: recording stopped', 3)]"
     log = read_log(tmp_path / "full.mcap")  # and what was written reads back
     assert not log.complete and log.count("/vehicle/state") > 10
