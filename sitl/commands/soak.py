@@ -4,7 +4,8 @@ A simulator runs in this process (a `Runner` on a thread, flat out, loopback onl
 unlimited unless `--battery`), with the MCAP recorder on. A scripted pymavlink-level client,
 seeded, drives it over UDP in sim time: take-off cycles (GUIDED, arm, take off to 5..30 m),
 guided targets within 60 m, mode changes (LOITER, ALT_HOLD, GUIDED, RTL, LAND), parameter sets
-(stream rates, waypoint speed, wind and turbulence, a rotor failure set and cleared), manual
+(stream rates, waypoint speed, wind and turbulence; with `--rotor-failures` also a rotor
+failure set and cleared 10 s later), manual
 control, stream-interval and message requests, and landings, after which it re-arms.
 
 At the end: the run raised nothing, no handler or encoder failed, resident memory grew less than
@@ -61,6 +62,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="the MCAP log (default: a temporary file, removed if all held)",
     )
     p.add_argument(
+        "--rotor-failures",
+        action="store_true",
+        help="also fail a rotor now and then (SIM_MOT_FAIL, cleared 10 s later); the autopilot then "
+        "refuses to arm again, so the rest of the run stays on the ground",
+    )
+    p.add_argument(
         "--battery",
         action="store_true",
         help="keep the battery as the parameter file has it (default: unlimited; landings re-arm)",
@@ -81,7 +88,9 @@ def rss_mb() -> float:
 class ScriptedClient:
     """A ground station that acts on its own every few simulated seconds (seeded)."""
 
-    def __init__(self, addr: tuple[str, int], sock: socket.socket, seed: int) -> None:
+    def __init__(
+        self, addr: tuple[str, int], sock: socket.socket, seed: int, rotor_failures: bool = False
+    ) -> None:
         from pymavlink.dialects.v20 import all as dialect  # the runner's dialect, chosen explicitly
 
         self.C = dialect
@@ -95,6 +104,9 @@ class ScriptedClient:
         self.landed = True
         self.mode = 0
         self.fail_until_ms = 0
+        # off by default: the autopilot latches a detected rotor failure and refuses to arm
+        # again ("Arm: motor failure") until restarted, which would ground the rest of the soak
+        self.rotor_failures = rotor_failures
         self.actions = 0
         self.refused = 0
         self.takeoffs = 0
@@ -175,7 +187,7 @@ class ScriptedClient:
             name, lo, hi, is_int = r.choice(SOAK_PARAMS)
             v = r.uniform(lo, hi)
             self._param(name, float(round(v)) if is_int else v)
-        elif x < 0.75 and not self.fail_until_ms:
+        elif x < 0.75 and self.rotor_failures and not self.fail_until_ms:
             self._param("SIM_MOT_FAIL", float(1 << r.randrange(12)))  # one rotor of a coaxial pair
             self.fail_until_ms = self.sim_ms + 10_000
         elif x < 0.85:
@@ -234,7 +246,9 @@ class SoakReport:
         )
 
 
-def soak(minutes: float, seed: int, log_path: Path, params: Any) -> SoakReport:
+def soak(
+    minutes: float, seed: int, log_path: Path, params: Any, rotor_failures: bool = False
+) -> SoakReport:
     """Run the soak; the report says what held."""
     from mavlink_bridge.runner import Runner
     from sitl.logread import read_log
@@ -261,7 +275,7 @@ def soak(minutes: float, seed: int, log_path: Path, params: Any) -> SoakReport:
         except BaseException as exc:  # noqa: BLE001 - the point of a soak is to catch anything
             errors.append(f"{type(exc).__name__}: {exc}")
 
-    client = ScriptedClient(runner.bridge.listen_addr, sock, seed)
+    client = ScriptedClient(runner.bridge.listen_addr, sock, seed, rotor_failures)
     wall0 = time.perf_counter()
     thread = threading.Thread(target=body, daemon=True)
     thread.start()
@@ -321,7 +335,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         tmp = Path(tempfile.mkdtemp(prefix="dodeca-soak-"))
         path = tmp / "soak.mcap"
-    rep = soak(args.minutes, args.seed, path, params)
+    rep = soak(args.minutes, args.seed, path, params, args.rotor_failures)
     print(
         f"dodeca-sitl soak: {rep.sim_s / 60:.1f} simulated min in {rep.wall_s:.0f} s ({rep.sim_s / rep.wall_s:.1f}x), "
         f"{rep.actions} actions ({rep.takeoffs} take-offs, {rep.refused} refused), {rep.messages} messages read, "
