@@ -108,7 +108,7 @@ def _local_position(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 def _cdeg_heading(yaw_rad: float) -> int:
-    return clamp_int(math.degrees(yaw_rad) % 360.0 * 100.0, 0, 35999, UINT16_MAX) % 36000
+    return clamp_int(math.degrees(yaw_rad) % 360.0 * 100.0, 0, 35999, UINT16_MAX)  # NaN: UINT16_MAX, unknown
 
 
 def _cm_s(v: float) -> int:
@@ -308,9 +308,9 @@ def _system_time(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
-    return b.mav.mission_current_encode(
-        max(0, min(t.mission_current, UINT16_MAX)), min(t.mission_count + 1, UINT16_MAX)
-    )
+    from .missions import mission_current_message  # one builder for the stream and the on-change sends
+
+    return mission_current_message(b, t)
 
 
 def current_mode(b: Bridge, t: VehicleTelemetry) -> Any:

@@ -92,6 +92,10 @@ def test_upload_download_identical_then_flown_in_auto_with_each_item_reached(sim
     # on the last item)
     cur = sim.recv("MISSION_CURRENT", lambda m: m.mission_state == M.MISSION_STATE_NOT_STARTED)
     assert (cur.seq, cur.total) == (1, 4)
+    # the 1 Hz stream and the on-change sends agree: total is always 4, with a mission state
+    for _ in range(3):
+        m = sim.recv("MISSION_CURRENT", timeout=10)
+        assert (m.total, m.mission_state) == (4, M.MISSION_STATE_NOT_STARTED)
 
     got = download(sim)
     assert len(got) == len(items)
