@@ -155,6 +155,8 @@ class Vehicle:
         self.params = params
         self.seed = seed
         self.plant = Plant(params, kernel=kernel)
+        # on the ground at home, facing the home heading (--home LAT,LON,ALT,HEADING)
+        self.plant.reset((0.0, 0.0, 0.0), (0.0, 0.0, math.radians(params.home.heading_deg)))
         self.ap: AutopilotParams = params.autopilot
         self._ap_digest = repr(self.ap).encode()  # the tunables in effect, for the state digest
         self.cascade = Cascade(params, self.ap)

@@ -384,3 +384,14 @@ def test_protocol_version_on_request(csim):
     assert frame[10 + frame[1] : 12 + frame[1]] == struct.pack("<H", crc.crc)
     assert csim.command(M.MAV_CMD_REQUEST_MESSAGE, 300).result == M.MAV_RESULT_ACCEPTED
     csim.recv("UNKNOWN_300")
+
+
+def test_home_option_sets_position_and_heading(start_sim):
+    s = start_sim("--home", "47.397742,8.545594,488,90")
+    home = s.recv("HOME_POSITION")
+    assert (home.latitude, home.longitude) == (473977420, 85455940)
+    assert home.altitude == 488000
+    att = s.recv("ATTITUDE")
+    assert abs(att.yaw - math.pi / 2) < 1e-3  # standing on the ground, nose east
+    vfr = s.recv("VFR_HUD")
+    assert vfr.heading == 90
