@@ -266,11 +266,14 @@ def to_mission_items(items: Sequence[WireItem], home: Home) -> tuple[MissionItem
     """Items 1..N (already checked) -> MissionItem records in local NED about `home`."""
     out = []
     prev = (0.0, 0.0, 0.0)
+    have_prev = False  # a position earlier in the mission stands for "here" (lat/lon 0)
     for it in items:
         cmd = MissionCommand(it.command)
         pos = (0.0, 0.0, 0.0)
+        land_here = False
         if cmd in NAV_WITH_POSITION:
             here = (it.x == 0 and it.y == 0) or cmd is MissionCommand.NAV_TAKEOFF
+            land_here = cmd is MissionCommand.NAV_LAND and here and not have_prev
             x, y = (round(home.lat_deg * 1e7), round(home.lon_deg * 1e7)) if here else (it.x, it.y)
             try:
                 n, e, d = global_position(it.frame, x, y, it.z, home)
@@ -282,8 +285,10 @@ def to_mission_items(items: Sequence[WireItem], home: Home) -> tuple[MissionItem
                 d = prev[2]
             pos = (n, e, d)
             prev = pos
+            have_prev = have_prev or cmd is not MissionCommand.NAV_TAKEOFF
         elif cmd is MissionCommand.NAV_RETURN_TO_LAUNCH:
             prev = (0.0, 0.0, prev[2])
+            have_prev = True
         out.append(
             MissionItem(
                 seq=it.seq,
@@ -293,7 +298,7 @@ def to_mission_items(items: Sequence[WireItem], home: Home) -> tuple[MissionItem
                 param2=_p(it.param2),
                 param3=_p(it.param3),
                 param4=_p(it.param4),
-                here=cmd is MissionCommand.NAV_LAND and it.x == 0 and it.y == 0,
+                here=land_here,
                 autocontinue=bool(it.autocontinue),
             )
         )

@@ -172,7 +172,8 @@ def test_partial_write_asks_for_its_range_and_splices_it_in():
 
 
 def test_nav_land_at_home_coordinates_is_home_not_here():
-    """A NAV_LAND at home's exact coordinates lands at home; only latitude = longitude = 0 means here."""
+    """A NAV_LAND at home's exact coordinates lands at home. Latitude = longitude = 0 means here:
+    the previous waypoint's position, or where the vehicle is when nothing came before."""
     items = (
         WireItem(1, REL, MissionCommand.NAV_TAKEOFF, z=10.0),
         wp(2, 1800, 0, alt=10.0),  # about 20 m north
@@ -181,4 +182,6 @@ def test_nav_land_at_home_coordinates_is_home_not_here():
     )
     out = to_mission_items(items, HOME)
     assert not out[2].here and out[2].pos_ned_m[:2] == pytest.approx((0.0, 0.0), abs=0.01)
-    assert out[3].here
+    assert not out[3].here and out[3].pos_ned_m[:2] == pytest.approx(out[2].pos_ned_m[:2])  # item 3 (home)
+    (first,) = to_mission_items((WireItem(1, REL, MissionCommand.NAV_LAND, z=0.0),), HOME)
+    assert first.here
