@@ -17,6 +17,8 @@ import logging
 import select
 import socket
 import time
+
+import numpy as np
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -101,6 +103,15 @@ class Bridge:
         self._telem: Any = None
         self._telem_tick = -1
         self.stream_hz: dict[str, float] = dict(DEFAULT_HZ)
+        # SIM_LINK_LOSS: datagrams dropped each way, from a random stream of the run's seed of its
+        # own (spawn key 1000, apart from the vehicle's spawned streams), so a lossy link does not
+        # change the gusts; what is dropped never reaches the vehicle, so reruns stay exact
+        self.link_loss_pct = 0.0
+        self.dropped_in = 0
+        self.dropped_out = 0
+        self._loss_rng = np.random.default_rng(
+            np.random.SeedSequence(int(getattr(vehicle, "seed", 0)), spawn_key=(1000,))
+        )
         self.params = ParamServer(self)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -187,7 +198,19 @@ class Bridge:
 
     # --- sockets and peers ----------------------------------------------------------------
 
+    def set_link_loss(self, pct: float) -> None:
+        self.link_loss_pct = pct
+        notify = getattr(self.vehicle, "notify", None)
+        if notify is not None:  # a fault: an event, so the log and the ground station hear of it
+            notify("fault_link_loss", f"SIM_LINK_LOSS: {pct:g} % of packets dropped", Severity.WARNING)
+
+    def _lost(self) -> bool:
+        return self.link_loss_pct > 0.0 and self._loss_rng.random() * 100.0 < self.link_loss_pct
+
     def _sendto(self, raw: bytes, addr: tuple[str, int], msg: Any) -> None:
+        if self.link_loss_pct and self._lost():
+            self.dropped_out += 1
+            return
         try:
             self.sock.sendto(raw, addr)
         except OSError:  # an unreachable peer (ICMP), a full buffer: telemetry is best effort
@@ -272,6 +295,9 @@ class Bridge:
             del self.peers[addr]
 
     def _receive(self, data: bytes, addr: tuple[str, int]) -> None:
+        if self.link_loss_pct and self._lost():
+            self.dropped_in += 1
+            return
         link = self.peers.get(addr)
         parser = link.parser if link is not None else make_parser()
         # a frame never continues in the next datagram: the rest of a cut one is bad data

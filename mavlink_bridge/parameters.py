@@ -30,6 +30,9 @@ log = logging.getLogger(__name__)
 _FLOAT32_MAX = 3.4028234663852886e38
 
 
+LINK_LOSS_PARAM = "SIM_LINK_LOSS"  # the bridge's own: the link is the bridge's business
+
+
 def _name_of(raw: Any) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("utf-8", "replace")
@@ -60,12 +63,20 @@ class ParamServer:
                     "default rate of a telemetry stream (Hz, 0 off)",
                 )
                 self.own.add(name)
+        if LINK_LOSS_PARAM not in infos:
+            infos[LINK_LOSS_PARAM] = ParamInfo(
+                LINK_LOSS_PARAM, 0.0, False, 0.0, 100.0,
+                "simulated link loss: percentage of datagrams dropped each way",
+            )
+            self.own.add(LINK_LOSS_PARAM)
         self.names: list[str] = sorted(infos)
         self.info = infos
         self.index = {n: i for i, n in enumerate(self.names)}
         self.changed: dict[str, float] = {}  # set over MAVLink this run (for --save-params)
 
     def value(self, name: str) -> float:
+        if name == LINK_LOSS_PARAM and name in self.own:
+            return self.bridge.link_loss_pct
         if name in self.own:
             return self.bridge.stream_hz[name]
         v = self.bridge.vehicle.get_param(name)
@@ -100,6 +111,8 @@ class ParamServer:
             reason = f"{name}: {value:g} is not a whole number"
         elif not info.min_value <= value <= info.max_value:
             reason = f"{name}: {value:g} not in {info.min_value:g}..{info.max_value:g}"
+        elif name == LINK_LOSS_PARAM and name in self.own:
+            b.set_link_loss(float(value))
         elif name in self.own:
             b.stream_hz[name] = float(value)
             b.restart_streams(name)

@@ -86,3 +86,38 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
     assert hb.system_status in (M.MAV_STATE_STANDBY, M.MAV_STATE_CRITICAL)
     drain(sim.mav.port)
     assert sim.recv("EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_ON_GROUND
+
+
+def _set_link_loss(sim, pct):
+    """PARAM_SET SIM_LINK_LOSS, repeated until its echo gets through (the link may be lossy)."""
+    for _ in range(40):
+        sim.send(sim.mav.mav.param_set_encode(1, 1, b"SIM_LINK_LOSS", pct, 9))  # 9: REAL32
+        echo = sim.poll(
+            "PARAM_VALUE", lambda m: m.param_id == "SIM_LINK_LOSS" and m.param_value == pct, timeout=1.0
+        )
+        if echo is not None:
+            return
+    raise AssertionError(f"SIM_LINK_LOSS {pct} never confirmed")
+
+
+def _attitude_share(sim, seconds):
+    """ATTITUDE messages received per message sent (25 Hz in sim time) over `seconds` of sim time."""
+    first = sim.recv("ATTITUDE")
+    n, last = 1, first
+    while last.time_boot_ms - first.time_boot_ms < seconds * 1000:
+        last = sim.recv("ATTITUDE")
+        n += 1
+    sent = (last.time_boot_ms - first.time_boot_ms) / 40.0 + 1
+    return n / sent
+
+
+def test_link_loss_drops_its_share_each_way_and_is_reported(start_sim):
+    sim = start_sim(speed="4")
+    assert _attitude_share(sim, 4.0) > 0.97
+    _set_link_loss(sim, 50.0)
+    share = _attitude_share(sim, 20.0)
+    assert 0.4 < share < 0.6, share  # out: half of ATTITUDE lost
+    _set_link_loss(sim, 0.0)
+    text = sim.recv("STATUSTEXT", lambda m: "SIM_LINK_LOSS" in m.text, timeout=10)
+    assert "0 %" in text.text
+    assert _attitude_share(sim, 4.0) > 0.97
