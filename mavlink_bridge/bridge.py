@@ -205,7 +205,8 @@ class Bridge:
             notify("fault_link_loss", f"SIM_LINK_LOSS: {pct:g} % of packets dropped", Severity.WARNING)
 
     def _lost(self) -> bool:
-        return self.link_loss_pct > 0.0 and self._loss_rng.random() * 100.0 < self.link_loss_pct
+        """One draw: is this datagram lost? (Callers test `link_loss_pct` first: no draw at 0.)"""
+        return self._loss_rng.random() * 100.0 < self.link_loss_pct
 
     def _sendto(self, raw: bytes, addr: tuple[str, int], msg: Any) -> None:
         if self.link_loss_pct and self._lost():

@@ -105,17 +105,24 @@ class Sim:
             self._q.put(line)
         self._q.put(None)
 
+    def _next_line(self, timeout: float) -> str | None:
+        """The simulator's next output line (kept in `lines`), None if none came or it ended."""
+        try:
+            line = self._q.get(timeout=timeout)
+        except queue.Empty:
+            return None
+        if line is None:
+            self._eof = True
+            return None
+        self.lines.append(line)
+        return line
+
     def _wait_start(self) -> tuple[str, int]:
         deadline = time.monotonic() + START_TIMEOUT_S
-        while time.monotonic() < deadline:
-            try:
-                line = self._q.get(timeout=0.5)
-            except queue.Empty:
-                continue
+        while not self._eof and time.monotonic() < deadline:
+            line = self._next_line(0.5)
             if line is None:
-                self._eof = True
-                break
-            self.lines.append(line)
+                continue
             m = _LINE.search(line)
             if m:
                 return m.group(1), int(m.group(2))
@@ -231,14 +238,7 @@ class Sim:
                 self.proc.wait(timeout=10)
         deadline = time.monotonic() + 5
         while not self._eof and time.monotonic() < deadline:
-            try:
-                line = self._q.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            if line is None:
-                self._eof = True
-                break
-            self.lines.append(line)
+            self._next_line(0.2)
         return int(self.proc.returncode), "".join(self.lines)
 
     def kill(self) -> None:
