@@ -10,6 +10,11 @@ the constants in another (`const`, layout `C_*`), so a tick is one call with two
 12 speed commands as scalars: unboxing a Python list into numba costs more than the physics.
 The functions are compiled on first import with explicit signatures and cached on disk
 (`cache=True`), so only the first run on a machine pays the compilation.
+
+`tick` is one physics tick, `tick_n` up to n of them with the same commands (the loop compiled,
+stopping after a tick with events); both fold the state digest of `plant` (its docstring) into
+W_DIGEST after every tick, with this file's own copy of the constants, since a numba cache is
+invalidated by changes to this file only.
 """
 
 from __future__ import annotations
@@ -47,7 +52,16 @@ W_K4 = W_K3 + N_STATE
 W_STAGE = W_K4 + N_STATE
 W_NEW = W_STAGE + N_STATE
 W_OUT = W_NEW + N_STATE  # outputs of the last `outputs_into`, O_* layout
-W_SIZE = W_OUT + 52
+W_DIGEST = W_OUT + 52  # the running digest: a uint64 bit pattern in a float64 slot
+W_TICK = W_DIGEST + 1  # the plant's tick after the last step, as a float (for the digest)
+W_SIZE = W_TICK + 1
+
+# --- the digest's constants (splitmix64's increment and finaliser multipliers) -----------------
+DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)  # word i is weighted by (2 i + 1) * _GOLDEN (odd)
+_GOLDEN_2 = np.uint64((2 * 0x9E3779B97F4A7C15) % 2**64)
+_MIX_1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX_2 = np.uint64(0x94D049BB133111EB)
 
 # --- the outputs region (dynamics.Outputs) ---------------------------------------------------
 O_THRUST = 0  # 12 rotor thrusts (N)
@@ -393,26 +407,10 @@ def terminal_voltage(c: np.ndarray, charge_used_ah: float, current_a: float) -> 
     return max(0.0, c[C_CELLS] * ocv - current_a * c[C_RINT])
 
 
-@_jit(numba.int64(_ARR, _ARR, *([_F64] * N_ROTORS)))
-def tick(
-    w: np.ndarray,
-    c: np.ndarray,
-    c0: float,
-    c1: float,
-    c2: float,
-    c3: float,
-    c4: float,
-    c5: float,
-    c6: float,
-    c7: float,
-    c8: float,
-    c9: float,
-    c10: float,
-    c11: float,
-) -> int:
+@_jit_inner
+def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
     """One physics tick of the plant held in `w` with the 12 speed commands (rad/s, already
     checked); returns LIFTOFF | TOUCHDOWN flags. plant.PythonCore.step, step for step."""
-    cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
     x = w[W_X : W_X + N_STATE]
     new = w[W_NEW : W_NEW + N_STATE]
     bus_v = terminal_voltage(c, x[25], w[W_BUS_A])
@@ -496,6 +494,82 @@ def tick(
     return events
 
 
+@_jit_inner
+def _fold_digest(w: np.ndarray) -> None:
+    """Count the tick and fold the plant's state into the running digest (module docstring):
+    the 50 words x, ESC integrators and last speeds (contiguous from W_X), the battery
+    current, the landed flag and the tick, each as its float64 bit pattern."""
+    w[W_TICK] += 1.0
+    u = w.view(np.uint64)
+    acc = np.uint64(0)
+    k = _GOLDEN
+    for i in range(W_X, W_LAST_W + N_ROTORS):
+        acc += u[i] * k
+        k += _GOLDEN_2
+    acc += u[W_BUS_A] * k
+    k += _GOLDEN_2
+    acc += u[W_LANDED] * k
+    k += _GOLDEN_2
+    acc += u[W_TICK] * k
+    z = u[W_DIGEST] ^ acc
+    z = (z ^ (z >> np.uint64(30))) * _MIX_1
+    z = (z ^ (z >> np.uint64(27))) * _MIX_2
+    u[W_DIGEST] = z ^ (z >> np.uint64(31))
+
+
+@_jit(numba.int64(_ARR, _ARR, *([_F64] * N_ROTORS)))
+def tick(
+    w: np.ndarray,
+    c: np.ndarray,
+    c0: float,
+    c1: float,
+    c2: float,
+    c3: float,
+    c4: float,
+    c5: float,
+    c6: float,
+    c7: float,
+    c8: float,
+    c9: float,
+    c10: float,
+    c11: float,
+) -> int:
+    """One physics tick with the 12 speed commands (rad/s, already checked), digest folded;
+    returns LIFTOFF | TOUCHDOWN flags."""
+    events = _tick_once(w, c, (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11))
+    _fold_digest(w)
+    return events
+
+
+@_jit(numba.int64(_ARR, _ARR, numba.int64, *([_F64] * N_ROTORS)))
+def tick_n(
+    w: np.ndarray,
+    c: np.ndarray,
+    n: int,
+    c0: float,
+    c1: float,
+    c2: float,
+    c3: float,
+    c4: float,
+    c5: float,
+    c6: float,
+    c7: float,
+    c8: float,
+    c9: float,
+    c10: float,
+    c11: float,
+) -> int:
+    """Up to n ticks of `tick` with the same commands, stopping after the first tick that has
+    events (so that each event is reported at its own tick); returns ticks_done << 2 | flags."""
+    cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
+    for i in range(n):
+        events = _tick_once(w, c, cmd)
+        _fold_digest(w)
+        if events:
+            return ((i + 1) << 2) | events
+    return n << 2
+
+
 def _entry_point(dispatcher: Any) -> Any:
     """The compiled function behind a numba dispatcher with one signature: calling it skips
     the dispatcher's type resolution (about 0.3 us a call). The dispatcher if numba hides it."""
@@ -518,8 +592,20 @@ class NumbaCore:
         self.work[W_LANDED] = 1.0
         b = params.battery
         self.work[W_BUS_V] = terminal_voltage_v(b, b.initial_soc, 0.0)
+        self.work.view(np.uint64)[W_DIGEST] = DIGEST_SEED
         self._ki = params.esc.active().ki_v_per_rad
         self.step = functools.partial(_entry_point(tick), self.work, self.const)
+        self.step_n = functools.partial(_entry_point(tick_n), self.work, self.const)
+
+    track_digest = True  # folded in every compiled tick (about 20 ns): never off
+
+    @property
+    def digest(self) -> int:
+        return int(self.work.view(np.uint64)[W_DIGEST])
+
+    def restart_digest(self, tick: int) -> None:
+        self.work.view(np.uint64)[W_DIGEST] = DIGEST_SEED
+        self.work[W_TICK] = float(tick)
 
     @property
     def x(self) -> list[float]:

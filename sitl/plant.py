@@ -9,6 +9,27 @@ Ground contact is a constraint, not a spring: flat ground at z_ned = 0 under the
 On the ground the vehicle is held (no sinking, bouncing or sliding) until the forces would lift
 it; touching down (crossing z = 0 downwards) stops it, levels it about its heading and reports
 the touchdown speed; above `vehicle.hard_landing_speed_m_s` that is a hard landing.
+
+`Plant.step_n_unchecked(cmd, n)` is n `step_unchecked(cmd)` calls, bit for bit (state, tick,
+ESCs, battery, digest, events with their times), with the loop inside the compiled kernel: one
+call for the batch, which returns early only at a tick with an event, so that the event is
+reported with its own time (tests/unit/test_plant_batch.py).
+
+The state digest (`Plant.digest`, an int in [0, 2^64)) is a running fold of the plant's full
+state after every physics tick, for checking that a re-run is bit-exact. After each tick the
+53 words x (26, `dynamics.X_*` layout), the ESC integrators (12), the ESC's last measured
+speeds (12), the battery current of the tick (it sets the next tick's voltage), the landed flag
+(1.0 / 0.0) and the tick (as a float) are taken as float64 bit patterns b_i; then
+  acc = sum_i b_i (2 i + 1) G mod 2^64,  G = 0x9E3779B97F4A7C15,
+  digest = splitmix64_finaliser(digest XOR acc)
+(the finaliser: z ^= z >> 30; z *= 0xBF58476D1CE4E5B9; z ^= z >> 27; z *= 0x94D049BB133111EB;
+z ^= z >> 31, all mod 2^64). Every step is a bijection of each word, so a one-ulp change of any
+word at a tick changes that tick's digest and, the state then differing, every later one (with
+probability 1 - 2^-64 per tick). It starts at `DIGEST_SEED` and `reset()` restarts it there.
+The compiled kernel folds it inside its tick (about 20 ns, always on); the reference kernel
+folds it in Python (about 10 us a tick), so only when asked: `Plant(params, kernel,
+track_digest=True)` or `plant.track_digest = True` (which restarts it); otherwise `digest` is
+None. The two kernels use the same fold but need not agree (their rounding may differ).
 """
 
 from __future__ import annotations
@@ -16,6 +37,7 @@ from __future__ import annotations
 import enum
 import logging
 import math
+import struct
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -127,10 +149,36 @@ def default_kernel() -> Kernel:
 LIFTOFF = 1
 TOUCHDOWN = 2
 
+# The state digest (module docstring). kernel_numba has its own copy of these constants (a
+# numba cache is keyed on its own file only); tests/unit/test_plant_batch.py checks they agree.
+DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
+DIGEST_WORDS = N_STATE + 2 * N_ROTORS + 3  # x, ESC integrators and last speeds, A, landed, tick
+_M64 = (1 << 64) - 1
+_GOLDEN = 0x9E3779B97F4A7C15
+_WEIGHTS = tuple(((2 * i + 1) * _GOLDEN) & _M64 for i in range(DIGEST_WORDS))
+_MIX_1 = 0xBF58476D1CE4E5B9
+_MIX_2 = 0x94D049BB133111EB
+_AS_FLOATS = struct.Struct(f"<{DIGEST_WORDS}d")
+_AS_WORDS = struct.Struct(f"<{DIGEST_WORDS}Q")
+
+
+def fold_digest(digest: int, words: list[float]) -> int:
+    """The digest after one more tick whose state is `words` (DIGEST_WORDS floats, in the
+    order of the module docstring): each word's float64 bit pattern weighted by an odd
+    constant, summed mod 2^64, xored into the digest and mixed by splitmix64's finaliser."""
+    bits = _AS_WORDS.unpack(_AS_FLOATS.pack(*words))
+    z = digest ^ (sum(b * k for b, k in zip(bits, _WEIGHTS, strict=True)) & _M64)
+    z = ((z ^ (z >> 30)) * _MIX_1) & _M64
+    z = ((z ^ (z >> 27)) * _MIX_2) & _M64
+    return z ^ (z >> 31)
+
 
 class Core(Protocol):
     """The plant's state and its tick. `step(*cmd)` takes the 12 checked speed commands and
-    returns LIFTOFF | TOUCHDOWN flags; after a touchdown `v_down` is the contact speed."""
+    returns LIFTOFF | TOUCHDOWN flags; after a touchdown `v_down` is the contact speed.
+    `step_n(n, *cmd)` runs up to n such ticks, stopping after the first with events, and
+    returns ticks_done << 2 | flags. `digest` is the running state digest (while
+    `track_digest`), restarted by `restart_digest(tick)`."""
 
     x: list[float]
     landed: bool
@@ -138,8 +186,16 @@ class Core(Protocol):
     bus_current_a: float
     last_volts: list[float]
     v_down: float
+    track_digest: bool
+
+    @property
+    def digest(self) -> int: ...
 
     def step(self, *cmd: float) -> int: ...
+
+    def step_n(self, n: int, *cmd: float) -> int: ...
+
+    def restart_digest(self, tick: int) -> None: ...
 
     def set_failures(
         self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]
@@ -178,6 +234,21 @@ class PythonCore:
         self.scales: tuple[float, ...] = (1.0,) * N_ROTORS
         self.wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.stuck: tuple[tuple[int, float], ...] = ()  # (rotor index, held speed)
+        self.track_digest = False  # off by default: folding costs about 10 us a tick here
+        self.digest = DIGEST_SEED
+        self.ticks = 0  # the plant's tick, counted for the digest
+
+    def step_n(self, n: int, *cmd: float) -> int:
+        step = self.step
+        for i in range(n):
+            events = step(*cmd)
+            if events:
+                return ((i + 1) << 2) | events
+        return n << 2
+
+    def restart_digest(self, tick: int) -> None:
+        self.digest = DIGEST_SEED
+        self.ticks = tick
 
     def step(self, *cmd: float) -> int:
         x = self.x
@@ -207,6 +278,20 @@ class PythonCore:
             new[X_MOTOR + i] = speed
         self.bus_current_a = (new[X_CHARGE] - x[X_CHARGE]) * 3600.0 / self.dt_s
         self.x = new
+        if self.track_digest:
+            self.ticks += 1
+            esc = self.esc
+            self.digest = fold_digest(
+                self.digest,
+                [
+                    *new,
+                    *esc.integ,
+                    *esc.last_w,
+                    self.bus_current_a,
+                    1.0 if self.landed else 0.0,
+                    float(self.ticks),
+                ],
+            )
         return events
 
     def _would_lift(self, u: StepInputs) -> bool:
@@ -264,9 +349,13 @@ class Plant:
 
     `kernel` chooses how a tick is computed: None for the default (the compiled numba kernel,
     or the Python reference if numba is missing), `PythonKernel()` for the reference.
+    `track_digest` (see `digest`): None for the kernel's default (on for the compiled kernel,
+    which folds it at no measurable cost, off for the reference, where it costs ~10 %).
     """
 
-    def __init__(self, params: Params, kernel: Kernel | None = None) -> None:
+    def __init__(
+        self, params: Params, kernel: Kernel | None = None, track_digest: bool | None = None
+    ) -> None:
         self.params = params
         self.model = Model.from_params(params)
         self.kernel: Kernel = kernel if kernel is not None else default_kernel()
@@ -280,6 +369,9 @@ class Plant:
             else PythonCore(params, self.model, self.kernel)
         )
         self._core_step = self._core.step
+        self._core_step_n = self._core.step_n
+        if track_digest is not None:
+            self._core.track_digest = bool(track_digest)
         self.tick = 0
         self.landed = True  # mirrored from the core's events (read every tick by the autopilot)
         self._cache_tick = -1  # x, esc and state() are cached for the tick they were read at
@@ -399,6 +491,42 @@ class Plant:
             self._report(events)
         self.tick += 1
 
+    def step_n_unchecked(self, cmd: list[float], n: int) -> None:
+        """n ticks of `step_unchecked(cmd)`, bit for bit (state, tick, ESCs, battery, digest,
+        events with their times), in one compiled call for the numba kernel (a batch stops
+        early only to report an event at its own tick). n = 0 does nothing."""
+        if n < 0:
+            raise InputError(f"{n!r} ticks: expected a count >= 0")
+        step_n = self._core_step_n
+        while n > 0:
+            done_events = step_n(n, *cmd)
+            done = done_events >> 2
+            events = done_events & 3
+            if events:
+                self.tick += done - 1
+                self._report(events)
+                self.tick += 1
+            else:
+                self.tick += done
+            n -= done
+
+    @property
+    def track_digest(self) -> bool:
+        """Whether `digest` is kept. Turning it on restarts the digest (as `reset` does)."""
+        return self._core.track_digest
+
+    @track_digest.setter
+    def track_digest(self, on: bool) -> None:
+        if on and not self._core.track_digest:
+            self._core.restart_digest(self.tick)
+        self._core.track_digest = bool(on)
+
+    @property
+    def digest(self) -> int | None:
+        """The running 64-bit digest of the plant's state after every tick since the last
+        `reset` (module docstring); None while `track_digest` is off."""
+        return self._core.digest if self._core.track_digest else None
+
     def _report(self, events: int) -> None:
         self.landed = self._core.landed
         if events & LIFTOFF:
@@ -455,6 +583,7 @@ class Plant:
                 f"reset motors {speeds!r} / {volts!r}: expected 12 finite speeds and voltages"
             )
         self._core.reset(x, landed, speeds, volts)
+        self._core.restart_digest(self.tick)
         self.landed = landed
         self._cache_tick = -1
         self.events = []
