@@ -32,7 +32,7 @@ from .geo import Home
 from .handlers import Peer
 from .parameters import ParamServer
 from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream
-from .wire import make_encoder, make_parser, mavlink
+from .wire import make_encoder, make_parser, mavlink, pack
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +85,9 @@ class Bridge:
             signing.sign_encoder(self.mav)
         self.mav_type = MAV_TYPES[mav_type]
         self.hooks = list(hooks)
+        self._bad_packet_hooks = [
+            f for h in self.hooks if callable(f := getattr(h, "on_bad_packet", None))
+        ]
         self.peer_timeout_s = peer_timeout_s
         self.epoch_us = int(time.time() * 1e6) if epoch_us is None else epoch_us
         home = vehicle.params.home
@@ -147,7 +150,7 @@ class Bridge:
 
     def send(self, msg: Any, peer: Peer | None = None) -> None:
         try:
-            raw = msg.pack(self.mav)
+            raw = pack(msg, self.mav)
         except Exception as exc:  # a field that does not fit: counted, reported, never fatal
             self.encode_errors += 1
             log.warning("encoding %s failed: %s", msg.get_type(), exc)
@@ -301,19 +304,23 @@ class Bridge:
             return
         link = self.peers.get(addr)
         parser = link.parser if link is not None else make_parser()
-        # a frame never continues in the next datagram: the rest of a cut one is bad data
-        if parser.buf_len():
-            parser.buf, parser.buf_index, parser.expected_length = bytearray(), 0, 8
-            self.errors_comm += 1
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception:  # robust parsing should not raise; a frame that makes it do is bad data
             msgs = []
-            self.errors_comm += 1
+            self._bad_packet(addr, data, "unparsable datagram")
+        # a frame never continues in the next datagram: what is left of a cut one is bad data
+        if parser.buf_len():
+            rest = bytes(parser.buf[parser.buf_index :])
+            parser.buf, parser.buf_index, parser.expected_length = bytearray(), 0, 8
+            self._bad_packet(addr, rest, "frame cut short at the end of the datagram")
         for msg in msgs:
             mtype = msg.get_type()
-            if mtype == "BAD_DATA" or mtype.startswith("UNKNOWN"):
-                self.errors_comm += 1
+            if mtype == "BAD_DATA":
+                self._bad_packet(addr, bytes(msg.get_msgbuf()), str(getattr(msg, "reason", "bad data")))
+                continue
+            if mtype.startswith("UNKNOWN"):
+                self._bad_packet(addr, bytes(msg.get_msgbuf()), f"unknown message id {msg.get_msgId()}")
                 continue
             if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
                 continue  # our own messages echoed back by a router
@@ -335,8 +342,22 @@ class Bridge:
                     h.on_mavlink(t, "in", addr, msg.get_msgbuf(), msg)
             if self.signing is not None and (why := self.signing.check(msg)):
                 self.refuse(why, link.peer)
+                self._tell_bad_packet(addr, bytes(msg.get_msgbuf()), why)
                 continue
             self._dispatch(msg, mtype, link)
+
+    def _bad_packet(self, addr: tuple[str, int], raw: bytes, reason: str) -> None:
+        """A rejected datagram or frame: counted (SYS_STATUS errors_comm) and told to the hooks."""
+        self.errors_comm += 1
+        self._tell_bad_packet(addr, raw, reason)
+
+    def _tell_bad_packet(self, addr: tuple[str, int], raw: bytes, reason: str) -> None:
+        """`on_bad_packet(time_us, peer, raw, reason)` on each hook that has it (the log records it)."""
+        for f in self._bad_packet_hooks:
+            try:
+                f(self.vehicle.time_us, addr, raw, reason)
+            except Exception:  # an observer's failure must not stop the vehicle
+                log.exception("on_bad_packet failed")
 
     def _dispatch(self, msg: Any, mtype: str, link: PeerLink) -> None:
         target = getattr(msg, "target_system", 0)
@@ -437,7 +458,7 @@ class Bridge:
     def _build(self, stream: Stream, t: Any) -> Any:
         try:
             msg = stream.build(self, t)
-            return (msg, msg.pack(self.mav))
+            return (msg, pack(msg, self.mav))
         except Exception as exc:
             self.encode_errors += 1
             log.warning("building %s failed: %s", stream.name, exc)

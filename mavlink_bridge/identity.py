@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 from sitl.inputs import FlightMode, SetMode
 
 from .handlers import Peer, on_message
-from .wire import mavlink, to_int
+from .wire import frame_v2, mavlink, to_int
 
 if TYPE_CHECKING:
     from .bridge import Bridge
@@ -175,30 +175,13 @@ class ProtocolVersionMessage:
         }
 
     def pack(self, mav: Any) -> bytes:
-        payload = (
-            struct.pack(
-                "<HHH8B8B",
-                self.version,
-                self.min_version,
-                self.max_version,
-                *self.spec_version_hash,
-                *self.library_version_hash,
-            ).rstrip(b"\x00")
-            or b"\x00"
+        """The frame through `wire.frame_v2`: sequenced, and signed when the encoder signs."""
+        payload = struct.pack(
+            "<HHH8B8B",
+            self.version,
+            self.min_version,
+            self.max_version,
+            *self.spec_version_hash,
+            *self.library_version_hash,
         )
-        header = struct.pack(
-            "<BBBBBBBHB",
-            0xFD,
-            len(payload),
-            0,
-            0,
-            mav.seq,
-            mav.srcSystem,
-            mav.srcComponent,
-            self.msg_id & 0xFFFF,
-            self.msg_id >> 16,
-        )
-        crc = mavlink.x25crc(header[1:] + payload)
-        crc.accumulate(bytes([self.crc_extra]))
-        mav.seq = (mav.seq + 1) % 256
-        return header + payload + struct.pack("<H", crc.crc)
+        return frame_v2(mav, self.msg_id, self.crc_extra, payload)

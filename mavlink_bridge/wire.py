@@ -8,11 +8,22 @@ ardupilotmega message has the same id and CRC in both, so clients on either dial
 
 Guards: every float that becomes an integer field goes through `to_int` / `clamp_int`, because
 `int(float("nan"))` raises and a struct overflow would stop the loop.
+
+Framing: `frame_v2` builds a MAVLink 2 frame from a payload (trailing zeros cut, the encoder's
+sequence number, its signature when the encoder signs), and `pack` frames a pymavlink message
+through it: byte for byte what `msg.pack(encoder)` gives (a test compares them for every stream
+and reply), in about a fifth of the time (pymavlink builds a header object, a bytearray and a
+CRC object for each frame: ~8 us; this is ~1.5 us). Messages with character fields, and any
+message not from the dialect, keep pymavlink's own `pack`.
 """
 
 from __future__ import annotations
 
+import binascii
+import hashlib
 import math
+import struct
+from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import all as dialect  # explicit: never MAVLINK_DIALECT / MAVLINK20
@@ -65,3 +76,96 @@ def fits_or(value: float, lo: int, hi: int, missing: int) -> int:
         return missing
     v = round(value)
     return v if lo <= v <= hi else missing
+
+
+# --- frames -------------------------------------------------------------------------------
+
+# CRC-16/MCRF4XX (MAVLink's X.25 CRC) is CRC-16/CCITT with reflected bits: binascii's C
+# crc_hqx on bit-reversed bytes, its result bit-reversed (pymavlink's fastcrc when installed).
+_REV = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
+
+
+def _crc_hqx_reflected(data: bytes, crc: int = 0xFFFF) -> int:
+    r = binascii.crc_hqx(data.translate(_REV), _REV[crc & 0xFF] << 8 | _REV[crc >> 8])
+    return _REV[r & 0xFF] << 8 | _REV[r >> 8]
+
+
+try:
+    from fastcrc.crc16 import mcrf4xx as _mcrf4xx  # what pymavlink itself uses, when installed
+except ImportError:  # pragma: no cover - depends on the installation
+    _mcrf4xx = None
+x25crc: Callable[..., int] = _crc_hqx_reflected if _mcrf4xx is None else _mcrf4xx
+"""MAVLink's CRC-16/MCRF4XX: x25crc(data, crc=0xFFFF) -> int."""
+
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")
+_SIGNED = 0x01  # MAVLINK_IFLAG_SIGNED
+_SIGN_HEAD = struct.Struct("<BQ")  # link id, then the 48-bit timestamp (the first 7 bytes)
+_BYTE = [bytes((i,)) for i in range(256)]
+
+
+def frame_v2(enc: Any, msg_id: int, crc_extra: int, payload: bytes) -> bytes:
+    """A MAVLink 2 frame from `enc` (a `make_encoder` encoder): its system and component ids, its
+    sequence number (then advanced, as pymavlink's `MAVLink.send` does) and its signature if it
+    signs; the payload's trailing zeros cut (at least one byte stays), as the spec says."""
+    body = payload.rstrip(b"\x00")
+    if not body:
+        body = payload[:1]
+    signing = enc.signing
+    signed = signing.sign_outgoing
+    seq = enc.seq
+    enc.seq = (seq + 1) & 0xFF
+    body = (
+        _HEADER_V2.pack(
+            0xFD,
+            len(body),
+            _SIGNED if signed else 0,
+            0,
+            seq,
+            enc.srcSystem,
+            enc.srcComponent,
+            msg_id & 0xFFFF,
+            msg_id >> 16,
+        )
+        + body
+    )
+    frame = body + x25crc(body[1:] + _BYTE[crc_extra]).to_bytes(2, "little")
+    if not signed:
+        return frame
+    stamp = signing.timestamp
+    frame += _SIGN_HEAD.pack(signing.link_id, stamp)[:7]
+    signing.timestamp = stamp + 1
+    return frame + hashlib.sha256(signing.secret_key + frame).digest()[:6]
+
+
+_PAYLOADS: dict[type, Callable[[Any], bytes] | None] = {}
+
+
+def _payload_function(cls: type) -> Callable[[Any], bytes] | None:
+    """The payload packer of a dialect message class, from its own field tables (None: use its pack)."""
+    names = getattr(cls, "ordered_fieldnames", None)
+    lengths = getattr(cls, "array_lengths", None)
+    unpacker = getattr(cls, "unpacker", None)
+    if names is None or lengths is None or unpacker is None or not hasattr(cls, "crc_extra"):
+        return None
+    types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))  # type: ignore[attr-defined]
+    if "char" in types.values():
+        return None  # pymavlink packs character fields from private attributes: keep its pack
+    args = ", ".join(f"*m.{n}" if k else f"m.{n}" for n, k in zip(names, lengths, strict=True))
+    ns: dict[str, Any] = {"P": unpacker.pack}
+    exec(f"def payload(m):\n    return P({args})\n", ns)  # noqa: S102 - generated from the dialect
+    fn: Callable[[Any], bytes] = ns["payload"]
+    return fn
+
+
+def pack(msg: Any, enc: Any) -> bytes:
+    """`msg.pack(enc)`, byte for byte, through `frame_v2` when the message's class allows it;
+    then the encoder's sequence number advances (pymavlink's `MAVLink.send` does that, not `pack`)."""
+    cls = type(msg)
+    fn = _PAYLOADS.get(cls, False)
+    if fn is False:
+        fn = _PAYLOADS[cls] = _payload_function(cls)
+    if fn is None:
+        raw = bytes(msg.pack(enc))  # pymavlink's pack does not advance the sequence number
+        enc.seq = (enc.seq + 1) & 0xFF
+        return raw
+    return frame_v2(enc, cls.id, cls.crc_extra, fn(msg))
