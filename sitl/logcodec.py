@@ -291,7 +291,7 @@ def _values(plan: _MessagePlan, obj: Any) -> dict[str, Any]:
     return out
 
 
-def _varint(n: int) -> bytes:
+def _varint_slow(n: int) -> bytes:
     if n < 0:
         n += 1 << 64
     out = bytearray()
@@ -300,6 +300,14 @@ def _varint(n: int) -> bytes:
         n >>= 7
     out.append(n)
     return bytes(out)
+
+
+_SMALL_VARINTS = tuple(_varint_slow(n) for n in range(4096))
+
+
+def _varint(n: int) -> bytes:
+    """A protobuf varint (negative numbers as 64-bit two's complement): a lookup below 4096."""
+    return _SMALL_VARINTS[n] if 0 <= n < 4096 else _varint_slow(n)
 
 
 def _key(number: int, wire: int) -> bytes:
@@ -368,8 +376,9 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
             lines.append(f"        if v: parts.append(K{i} + _varint(8 * len(v)) + _doubles(len(v))(*v))")
         elif f.kind == "repeated":
             ns[f"K{i}"] = _key(f.number, 2)
-            lines.append("        b = b''.join(_varint(int(x)) for x in v)")
-            lines.append(f"        if v: parts.append(K{i} + _varint(len(b)) + b)")
+            lines.append("        if v:")
+            lines.append("            b = b''.join([_varint(int(x)) for x in v])")
+            lines.append(f"            parts.append(K{i} + _varint(len(b)) + b)")
         elif f.kind in ("scalar", "enum_name") and f.ftype in (_T.TYPE_STRING, _T.TYPE_BYTES):
             ns[f"K{i}"] = _key(f.number, 2)
             conv = "v.name.encode()" if f.kind == "enum_name" else (

@@ -152,10 +152,17 @@ class RunLog:
         return out
 
     def digests(self) -> dict[int, int]:
-        """The recorded CRC-32 of the vehicle's state digest, by tick."""
+        """The recorded state digests by tick: a CRC-32 every tick (tick digests "work", "x") or
+        the plant's running 64-bit digest every `stride` ticks (tick digest "fold")."""
         out: dict[int, int] = {}
         for _, rec in self.decoded("/digest"):
             first = int(rec["first_tick"])
+            fold = rec.get("fold") or b""
+            if fold:
+                stride = int(rec.get("stride") or 1)
+                for i in range(len(fold) // 8):
+                    out[first + i * stride] = int.from_bytes(fold[8 * i : 8 * i + 8], "little")
+                continue
             crcs = rec["crc32"]
             if isinstance(crcs, (bytes, bytearray)):
                 crcs = [int.from_bytes(crcs[i : i + 4], "little") for i in range(0, len(crcs), 4)]

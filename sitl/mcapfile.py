@@ -9,15 +9,24 @@ summary, footer), so the file is what `mcap.writer.Writer` writes: chunked and c
 message indexes after each chunk and a summary with schemas, channels, statistics, chunk,
 attachment and metadata indexes and summary offsets. Schemas and channels are written outside
 chunks when registered, so a file cut short by a kill still names every channel its chunks use.
+
+With `background=True` the compression and every write to the stream happen on a writer
+thread, in the order they were asked for (zstd and the file write release the GIL): the loop
+thread only appends message records and, once a chunk is full or flushed, hands its bytes and
+its packed message indexes over. A failed write on that thread is kept and raised by the next
+`flush`, `sync` or `finish` on the caller's thread; `sync()` waits until everything handed over
+is in the operating system's hands (a SIGKILL loses only what is still queued).
 """
 
 from __future__ import annotations
 
+import queue
 import struct
+import threading
 import zlib
 from collections import defaultdict
 from itertools import chain
-from typing import IO
+from typing import IO, Any
 
 import zstandard
 from mcap.data_stream import RecordBuilder
@@ -43,12 +52,16 @@ _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequ
 _OP_MESSAGE = int(Opcode.MESSAGE)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, records length
 _OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
+# Chunk: opcode, record length, start and end time, uncompressed size and CRC, "zstd", records length
+_CHUNK_HEAD = struct.Struct("<BQQQQII4sQ")
+_OP_CHUNK = int(Opcode.CHUNK)
 
 
 class McapFileWriter:
     """Writes one MCAP file to a binary stream (zstd chunks; see the module docstring)."""
 
-    def __init__(self, stream: IO[bytes], chunk_size: int = 1 << 20, zstd_level: int = 3) -> None:
+    def __init__(self, stream: IO[bytes], chunk_size: int = 1 << 20, zstd_level: int = 3,
+                 background: bool = False) -> None:
         self._stream = stream
         self._chunk_size = chunk_size
         self._zstd = zstandard.ZstdCompressor(level=zstd_level)
@@ -65,26 +78,87 @@ class McapFileWriter:
         self._counts: dict[int, int] = defaultdict(int)
         self._start_time: int | None = None
         self._end_time = 0
-        self._offset = 0
+        self._offset = 0  # where the next record goes (the writer thread's, while it runs)
         self._finished = False
+        self.error: BaseException | None = None  # a failed write of the writer thread
+        self._queue: queue.Queue[tuple[Any, ...] | None] | None = None
+        self._thread: threading.Thread | None = None
+        if background:
+            self._queue = queue.Queue(maxsize=64)  # a slow disk holds the loop back, not memory
+            self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
+            self._thread.start()
+
+    # --- the writer thread ---------------------------------------------------------------------
+
+    def _run(self) -> None:
+        q = self._queue
+        assert q is not None
+        while True:
+            op = q.get()
+            if op is None:
+                return
+            if self.error is not None:
+                if op[0] == "sync":
+                    op[1].set()
+                continue  # after a failure nothing more reaches the file
+            try:
+                self._do(op)
+            except BaseException as exc:  # noqa: BLE001 - raised on the caller's thread instead
+                self.error = exc
+                if op[0] == "sync":
+                    op[1].set()
+
+    def _do(self, op: tuple[Any, ...]) -> None:
+        kind = op[0]
+        if kind == "chunk":
+            self._write_chunk(*op[1:])
+        elif kind == "record":
+            self._write_record(op[1], op[2])
+        elif kind == "flush":
+            self._stream.flush()
+        elif kind == "sync":
+            self._stream.flush()
+            op[1].set()
+
+    def _submit(self, *op: Any) -> None:
+        if self._queue is None:
+            self._do(op)
+        else:
+            self._raise_error()
+            self._queue.put(op)
+
+    def _raise_error(self) -> None:
+        if self.error is not None:
+            raise self.error
+
+    def sync(self) -> None:
+        """Wait until everything asked for so far is written and flushed to the operating system;
+        raises the writer thread's failure, if any."""
+        if self._queue is not None and self._thread is not None and self._thread.is_alive():
+            done = threading.Event()
+            self._queue.put(("sync", done))
+            done.wait()
+        elif self._queue is None:
+            self._stream.flush()
+        self._raise_error()
 
     # --- the data section ----------------------------------------------------------------------
 
-    def _write(self, data: bytes | bytearray) -> None:
+    def _write_record(self, data: bytes, index: Any) -> None:
+        """One record outside chunks; `index(offset, length)` makes its summary index entry."""
+        at = self._offset
         self._stream.write(data)
         self._offset += len(data)
+        if index is not None:
+            index(at, len(data))
 
-    def _record(self, rec: object) -> int:
-        """Write one record outside chunks; returns its offset."""
+    def _record(self, rec: object, index: Any = None) -> None:
         b = RecordBuilder()
         rec.write(b)  # type: ignore[attr-defined]
-        data = b.end()
-        at = self._offset
-        self._write(data)
-        return at
+        self._submit("record", b.end(), index)
 
     def start(self, profile: str = "", library: str = "") -> None:
-        self._write(MAGIC)
+        self._submit("record", MAGIC, None)
         self._record(Header(profile=profile, library=library))
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
@@ -119,61 +193,94 @@ class McapFileWriter:
         if len(chunk) >= self._chunk_size:
             self._finish_chunk()
 
+    def add_messages(self, log_time: int, publish_time: int, messages: tuple[tuple[int, bytes], ...]) -> None:
+        """Several (channel id, data) messages of one log time (a state sample's records), sequence 0."""
+        chunk = self._chunk
+        index = self._index
+        if not chunk:
+            self._chunk_start = self._chunk_end = log_time
+        elif log_time < self._chunk_start:
+            self._chunk_start = log_time
+        if log_time > self._chunk_end:
+            self._chunk_end = log_time
+        pack = _MESSAGE_HEAD.pack
+        for channel_id, data in messages:
+            entries = index.get(channel_id)
+            if entries is None:
+                entries = index[channel_id] = []
+            entries.append((log_time, len(chunk)))
+            chunk += pack(_OP_MESSAGE, 22 + len(data), channel_id, 0, log_time, publish_time)
+            chunk += data
+        if len(chunk) >= self._chunk_size:
+            self._finish_chunk()
+
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        b = RecordBuilder()
-        Metadata(name=name, metadata=data).write(b)
-        raw = b.end()
-        self._metadata_indexes.append(MetadataIndex(offset=self._offset, length=len(raw), name=name))
-        self._write(raw)
+        indexes = self._metadata_indexes
+
+        def index(at: int, length: int) -> None:
+            indexes.append(MetadataIndex(offset=at, length=length, name=name))
+
+        self._record(Metadata(name=name, metadata=data), index)
 
     def add_attachment(self, create_time: int, log_time: int, name: str, media_type: str, data: bytes) -> None:
-        b = RecordBuilder()
-        Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type, data=data).write(b)
-        raw = b.end()
-        self._attachment_indexes.append(AttachmentIndex(
-            offset=self._offset, length=len(raw), create_time=create_time, log_time=log_time,
-            data_size=len(data), name=name, media_type=media_type))
-        self._write(raw)
+        indexes = self._attachment_indexes
+
+        def index(at: int, length: int) -> None:
+            indexes.append(AttachmentIndex(offset=at, length=length, create_time=create_time, log_time=log_time,
+                                           data_size=len(data), name=name, media_type=media_type))
+
+        self._record(Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type,
+                                data=data), index)
 
     def _finish_chunk(self) -> None:
+        """Hand the chunk in progress over (its bytes and packed message indexes) and start another."""
         if not self._chunk:
             return
-        raw = bytes(self._chunk)
+        raw = self._chunk
         for cid, entries in self._index.items():
             self._counts[cid] += len(entries)
         if self._start_time is None or self._chunk_start < self._start_time:
             self._start_time = self._chunk_start
         self._end_time = max(self._end_time, self._chunk_end)
-        compressed = self._zstd.compress(raw)
-        chunk = Chunk(compression="zstd", data=compressed, message_start_time=self._chunk_start,
-                      message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw))
-        chunk_at = self._record(chunk)
-        chunk_len = self._offset - chunk_at
-        offsets: dict[int, int] = {}
+        rel: dict[int, int] = {}
         parts: list[bytes] = []
-        at = self._offset
+        at = 0
         for cid, entries in self._index.items():
-            offsets[cid] = at
+            rel[cid] = at
             n = len(entries)
             # MessageIndex: channel id, records length, then (log time, offset) pairs, packed at once
             rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + struct.pack(
                 f"<{2 * n}Q", *chain.from_iterable(entries))
             parts.append(rec)
             at += len(rec)
-        index_data = b"".join(parts)
-        self._write(index_data)
-        self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._chunk_start, message_end_time=self._chunk_end, chunk_start_offset=chunk_at,
-            chunk_length=chunk_len, message_index_offsets=offsets, message_index_length=len(index_data),
-            compression="zstd", compressed_size=len(compressed), uncompressed_size=len(raw)))
         self._chunk_count += 1
+        self._submit("chunk", raw, self._chunk_start, self._chunk_end, b"".join(parts), rel)
         self._chunk = bytearray()
         self._index = {}
 
+    def _write_chunk(self, raw: bytearray, start: int, end: int, index_data: bytes, rel: dict[int, int]) -> None:
+        """Compress and write one chunk and its message indexes (the writer thread's part)."""
+        compressed = self._zstd.compress(raw)
+        head = _CHUNK_HEAD.pack(_OP_CHUNK, 44 + len(compressed), start, end, len(raw), zlib.crc32(raw), 4, b"zstd",
+                                len(compressed))
+        chunk_at = self._offset
+        self._stream.write(head)
+        self._stream.write(compressed)
+        chunk_len = len(head) + len(compressed)
+        at = chunk_at + chunk_len
+        self._stream.write(index_data)
+        self._offset = at + len(index_data)
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=start, message_end_time=end, chunk_start_offset=chunk_at,
+            chunk_length=chunk_len, message_index_offsets={cid: at + r for cid, r in rel.items()},
+            message_index_length=len(index_data), compression="zstd", compressed_size=len(compressed),
+            uncompressed_size=len(raw)))
+
     def flush(self) -> None:
-        """End the chunk in progress (if any) and push everything to the operating system."""
+        """End the chunk in progress (if any) and push everything to the operating system (on the
+        writer thread: asked for, not waited for; raises an earlier failure of that thread)."""
         self._finish_chunk()
-        self._stream.flush()
+        self._submit("flush")
 
     # --- the summary ---------------------------------------------------------------------------
 
@@ -182,8 +289,12 @@ class McapFileWriter:
         if self._finished:
             return
         self._finished = True
-        self._finish_chunk()
-        self._record(DataEnd(data_section_crc=0))
+        try:
+            self._finish_chunk()
+            self._record(DataEnd(data_section_crc=0))
+        finally:
+            self.stop_thread()
+        self._raise_error()
         summary_start = self._offset
         b = RecordBuilder()
         offsets: list[SummaryOffset] = []
@@ -215,12 +326,29 @@ class McapFileWriter:
         summary = b.end()
         crc = zlib.crc32(summary)
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start), crc)
-        self._write(summary)
+        self._write_record(summary, None)
         self._record(Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc))
-        self._write(MAGIC)
+        self._write_record(MAGIC, None)
         self._stream.flush()
+
+    def stop_thread(self) -> None:
+        """Let the writer thread write what it was handed, then end it (later writes are made on the
+        caller's thread). Safe to call twice, or without a thread."""
+        if self._queue is not None and self._thread is not None:
+            if self._thread.is_alive():
+                self._queue.put(None)
+                self._thread.join()
+        self._queue = None
+        self._thread = None
 
     @property
     def message_counts(self) -> dict[int, int]:
         """Messages per channel id in finished chunks."""
         return dict(self._counts)
+
+    def counts_so_far(self) -> dict[int, int]:
+        """Messages per channel id, the chunk in progress included."""
+        out = dict(self._counts)
+        for cid, entries in self._index.items():
+            out[cid] = out.get(cid, 0) + len(entries)
+        return out

@@ -35,7 +35,6 @@ import struct
 import sys
 import time
 import zlib
-from collections import defaultdict
 from pathlib import Path
 from typing import IO, Any
 
@@ -45,7 +44,7 @@ from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
 from .errors import SitlError
 from .inputs import Severity
-from .logcodec import DataclassProto, MavlinkProto, file_descriptor_set, input_to_dict
+from .logcodec import DataclassProto, MavlinkProto, _varint, file_descriptor_set, input_to_dict
 from .mcapfile import McapFileWriter
 
 log = logging.getLogger(__name__)
@@ -61,13 +60,17 @@ class RecorderError(SitlError):
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class DigestRecord:
-    """CRC-32s of the vehicle's state digest at ticks first_tick, first_tick + 1, ...
+    """The vehicle's state digest at ticks first_tick, first_tick + stride, first_tick + 2 stride, ...
 
-    `crc32` packs them as little-endian uint32, 4 bytes a tick.
+    Tick digest "fold" (see `TickDigest`): `fold` packs them as little-endian uint64, 8 bytes a
+    sample, one sample every `stride` ticks. Tick digests "work" and "x": `crc32` packs them as
+    little-endian uint32, 4 bytes a tick (stride 1).
     """
 
     first_tick: int
     crc32: bytes
+    stride: int = 1
+    fold: bytes = b""
 
 
 def default_log_path(log_dir: str | os.PathLike[str], airframe_name: str) -> Path:
@@ -116,6 +119,7 @@ _JSON_SCHEMAS: dict[str, dict[str, Any]] = {
     },
 }
 
+_SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
 _LOG_LEVEL = {0: Log.FATAL, 1: Log.FATAL, 2: Log.FATAL, 3: Log.ERROR, 4: Log.WARNING, 5: Log.INFO, 6: Log.INFO,
               7: Log.DEBUG}
 
@@ -130,18 +134,18 @@ _WORLD_TO_NED = (b"\x12\x05world\x1a\x03ned\x22\x1b" + struct.pack("<BdBdBd", 0x
                  + b"\x2a\x24" + struct.pack("<BdBdBdBd", 0x09, _SQRT_HALF, 0x11, _SQRT_HALF, 0x19, 0.0, 0x21, 0.0))
 
 
-def _varint(n: int) -> bytes:
-    out = bytearray()
-    while n > 0x7F:
-        out.append((n & 0x7F) | 0x80)
-        n >>= 7
-    out.append(n)
-    return bytes(out)
+_NANOS: dict[int, bytes] = {}  # Timestamp.nanos fields by microsecond of the second (bounded)
 
 
 def _stamp(time_us: int) -> bytes:
-    sec, nsec = divmod(time_us * 1000, 1_000_000_000)
-    return b"\x08" + _varint(sec) + b"\x10" + _varint(nsec)
+    """A google.protobuf.Timestamp {seconds=1, nanos=2} (varints) for a time in microseconds."""
+    sec, usec = divmod(time_us, 1_000_000)
+    nanos = _NANOS.get(usec)
+    if nanos is None:
+        nanos = b"\x10" + _varint(usec * 1000)
+        if len(_NANOS) < 4096:
+            _NANOS[usec] = nanos
+    return b"\x08" + _varint(sec) + nanos
 
 
 def _num(v: float) -> float | str:
@@ -149,8 +153,18 @@ def _num(v: float) -> float | str:
 
 
 class TickDigest:
-    """The CRC-32 that `on_tick` records for each tick; `rerun` computes the same.
+    """The digest that `on_tick` records; `rerun` computes the same.
 
+    Kind "fold" (the compiled kernel, whose plant keeps `Plant.digest`): the plant folds its whole
+    state (state vector, ESC loops, bus current, landed flag, tick) into a running 64-bit digest
+    after every physics tick, in compiled code. The recorder samples it every `stride` ticks
+    (the state's period and the full digest's interval have it as a divisor: 20 ticks at the
+    default 50 Hz), so a difference at any tick changes every later sample, and the first
+    differing sample names the tick at which it appeared to within `stride` ticks. Every
+    `full_every` ticks the sample also holds the CRC-32 of `vehicle.state_digest()` (autopilot,
+    timers, mode, mission, gusts) in its low 32 bits (xored in).
+
+    Kinds "work" and "x" (another kernel, a plant without `digest`): a CRC-32 every tick.
     Every tick it covers the plant's whole state: with the compiled kernel, its work array (the
     state vector, ESC loops, battery, held inputs, failures and wind: one `zlib.crc32` of the
     buffer, ~0.3 us); otherwise the state vector, landed flag, bus current and tick. Every
@@ -174,11 +188,27 @@ class TickDigest:
             raise RecorderError("tick digest 'work': this plant has no work array (another kernel)")
         self._work = work
         self._pack = struct.Struct(f"<{len(plant.x)}d?dq").pack
+        if self.kind == "fold" and getattr(plant, "digest", None) is None:
+            raise RecorderError("tick digest 'fold': this plant keeps no running digest (another kernel)")
         self.fn = self._make_fn()
+
+    @staticmethod
+    def default_kind(vehicle: Any) -> str | None:
+        """"fold" where the plant keeps its running digest, else None (TickDigest's own choice)."""
+        return "fold" if getattr(vehicle.plant, "digest", None) is not None else None
 
     def _make_fn(self) -> Any:
         """The digest as a closure over what it reads (the per-tick path: ~1 us)."""
         plant, full, every, crc32 = self.vehicle.plant, self.full, self.full_every, zlib.crc32
+        if self.kind == "fold":
+
+            def fold_digest() -> int:
+                d: int = plant.digest
+                if full is not None and plant.tick % every == 0:
+                    d ^= crc32(full())
+                return d
+
+            return fold_digest
         if self.kind == "work":
             buf = memoryview(self._work).cast("B")  # the kernel's array lives as long as the plant
 
@@ -254,18 +284,20 @@ class McapRecorder:
         self.flush_interval_s = flush_interval_s
         self.error: str | None = None  # the write failure that stopped the recording, if any
         self.dropped = 0  # records that could not be encoded (logged, not fatal)
-        self.counts: dict[str, int] = defaultdict(int)  # messages written, by topic
         self._closed = False
         self._started = False
         self._live = False  # started, not closed, no write failure
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in on_close
-            self._writer = McapFileWriter(self._file, chunk_size=chunk_size)
+            self._writer = McapFileWriter(self._file, chunk_size=chunk_size, background=True)
             self._add = self._writer.add_message
+            self._add_many = self._writer.add_messages
             self._writer.start(profile="", library=f"dodeca-sitl {_version()}")
             self._writer.flush()
+            self._writer.sync()
         except OSError as exc:
+            self._stop_writer()
             raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
@@ -279,6 +311,8 @@ class McapRecorder:
         self._vehicle: Any = None
         self._pending: list[tuple[int, Any, Any]] = []
         self._before_start = False
+        self.tick_stride = 1  # set by on_start: the runner calls on_tick at multiples of it
+        self._period = 1
 
     # --- channels ------------------------------------------------------------------------------
 
@@ -304,9 +338,14 @@ class McapRecorder:
     def _proto_channel(self, topic: str, schema_name: str, schema_data: bytes) -> int:
         return self._channel(topic, schema_name, "protobuf", schema_data, "protobuf")
 
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, by topic."""
+        by_id = self._writer.counts_so_far()
+        return {topic: by_id.get(cid, 0) for topic, cid in self._channels.items()}
+
     def _write(self, cid: int, topic: str, time_us: int, data: bytes, sequence: int = 0) -> None:
         self._add(cid, time_us * 1000, data, time.time_ns(), sequence)
-        self.counts[topic] += 1
 
     def _write_json(self, topic: str, schema: str, time_us: int, obj: dict[str, Any], sequence: int = 0) -> None:
         cid = self._channels.get(topic) or self._json_channel(topic, schema)
@@ -327,6 +366,7 @@ class McapRecorder:
                 notify = getattr(self._vehicle, "notify", None)
                 if notify is not None:  # an event: the bridge sends it as STATUSTEXT
                     notify("log_failed", "Log write failed: recording stopped", Severity.ERROR)
+            self._stop_writer()
             try:
                 self._file.close()
             except OSError:
@@ -359,8 +399,12 @@ class McapRecorder:
         self._vehicle = vehicle
         if self.full_digest_ticks is None:
             self.full_digest_ticks = default_full_digest_ticks(params)
-        self._digest = TickDigest(vehicle, self.full_digest_ticks)
+        self._digest = TickDigest(vehicle, self.full_digest_ticks, TickDigest.default_kind(vehicle))
         self._digest_fn = self._digest.fn
+        # With the plant's running digest, nothing is due between multiples of the stride: the
+        # runner calls on_tick only there (it reads tick_stride once on_start has returned).
+        stride = math.gcd(self._period, self.full_digest_ticks) if self._digest.kind == "fold" else 1
+        self.tick_stride = stride if vehicle.tick % stride == 0 else 1
         self._dt_us = rates.dt_us
         try:
             self._setup_channels()
@@ -383,7 +427,9 @@ class McapRecorder:
                 self._write_mode(vehicle.tick, self._mode)
             self._write_state(vehicle)
             self._writer.flush()
+            self._writer.sync()  # a file that cannot take the start is an error now, not later
         except OSError as exc:
+            self._stop_writer()
             raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
 
     def on_input(self, tick: int, item: Any, result: Any = None) -> None:
@@ -435,7 +481,6 @@ class McapRecorder:
             cid, codec, topic = entry
             self._add(cid, time_us * 1000, codec.encode(direction, peer, bytes(raw), msg), time.time_ns(),
                       self._mav_seq)
-            self.counts[topic] += 1
             if name == "STATUSTEXT":
                 self._write_log(time_us, int(getattr(msg, "severity", 6)), str(getattr(msg, "text", "")),
                                 f"STATUSTEXT {direction}")
@@ -445,13 +490,16 @@ class McapRecorder:
             self._fail(exc)
 
     def on_tick(self, vehicle: Any) -> None:
-        if not self._live:
+        """After a physics step: the digest, the state when due, the mode if it changed, a flush
+        when due. Between multiples of `tick_stride` nothing is due (a runner that calls every
+        tick costs one test here)."""
+        tick = vehicle.tick
+        if tick % self.tick_stride or not self._live:
             return
         try:
-            crcs = self._crcs
-            crcs.append(self._digest_fn())
-            tick = vehicle.tick
-            if len(crcs) >= self.digest_interval_ticks:
+            samples = self._crcs
+            samples.append(self._digest_fn())
+            if len(samples) * self.tick_stride >= self.digest_interval_ticks:
                 self._write_digest(tick)
             if tick % self._period == 0:
                 self._write_state(vehicle)
@@ -459,7 +507,7 @@ class McapRecorder:
             if mode is not self._mode and mode != self._mode:
                 self._mode = mode
                 self._write_mode(tick, mode)
-            if tick & 15 == 0 and time.monotonic() - self._last_flush >= self.flush_interval_s:
+            if (self.tick_stride > 1 or tick & 15 == 0) and time.monotonic() - self._last_flush >= self.flush_interval_s:
                 self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
@@ -471,6 +519,11 @@ class McapRecorder:
         try:
             time_us = int(event.time_us)
             sev = int(event.severity)
+            if event.kind == "mode" and self._mode is not None:  # the mode record at its own tick
+                mode = type(self._mode)(int(event.value))
+                if mode != self._mode:
+                    self._mode = mode
+                    self._write_mode(time_us // self._dt_us, mode)
             self._write_json("/events", "dodeca.Event", time_us,
                              {"time_us": time_us, "kind": event.kind, "text": event.text, "severity": sev,
                               "value": _num(float(event.value))})
@@ -485,8 +538,15 @@ class McapRecorder:
         self._live = False
         try:
             if self._started and self._vehicle is not None and self.error is None:
+                tick = self._vehicle.tick
                 if len(self._crcs) > 0:
-                    self._write_digest(self._vehicle.tick)
+                    self._write_digest(tick)
+                if tick > self._digest_first - self.tick_stride:  # the last ticks, short of a stride
+                    self._crcs = [self._digest_fn()]
+                    rec = DigestRecord(tick, b"", 1, struct.pack("<Q", self._crcs[0])) if (
+                        self._digest.kind == "fold") else DigestRecord(tick, struct.pack("<I", self._crcs[0]))
+                    self._write(self._digest_cid, "/digest", tick * self._dt_us, self._digest_codec.encode(rec))
+                    self._crcs = []
             self._writer.finish()
             self._file.flush()
             self._file.close()
@@ -547,6 +607,7 @@ class McapRecorder:
             "digest_interval_ticks": str(self.digest_interval_ticks),
             "full_digest_ticks": str(self.full_digest_ticks),
             "tick_digest": self._digest.kind,
+            "tick_stride": str(self.tick_stride),
             "start_tick": str(int(vehicle.tick)),
             "started_utc": _dt.datetime.now(_dt.UTC).isoformat(),
         }
@@ -587,26 +648,26 @@ class McapRecorder:
             log.info("dodeca-sitl: vehicle events are not teed into the log")
 
     def _write_state(self, vehicle: Any) -> None:
+        """The state sample: /vehicle/state, /vehicle/pose, /tf and /autopilot, in one call to the writer."""
         telem = vehicle.telemetry()
         st = telem.plant
         time_us = st.time_us
-        self._write(self._state_cid, "/vehicle/state", time_us, self._state_codec.encode(st))
         p, q = st.pos_ned_m, st.q_body_to_ned
         ts = _stamp(time_us)
-        ts_field = b"\x0a" + bytes((len(ts),)) + ts
+        ts_field = b"\x0a" + _SMALL[len(ts)] + ts
         vec = _VEC3.pack(0x09, p[0], 0x11, p[1], 0x19, p[2])
         quat = _QUAT.pack(0x09, q[1], 0x11, q[2], 0x19, q[3], 0x21, q[0])  # foxglove: x, y, z, w
-        pose = b"\x0a\x1b" + vec + b"\x12\x24" + quat
-        self._write(self._pose_cid, "/vehicle/pose", time_us, ts_field + b"\x12\x03ned\x1a\x43" + pose)
         body = ts_field + b"\x12\x03ned\x1a\x04body\x22\x1b" + vec + b"\x2a\x24" + quat
         world = ts_field + _WORLD_TO_NED
-        tf = b"\x0a" + bytes((len(world),)) + world + b"\x0a" + bytes((len(body),)) + body
-        self._write(self._tf_cid, "/tf", time_us, tf)
         if self._autopilot_codec is None:
             self._autopilot_codec = DataclassProto(type(telem), "Autopilot", exclude=frozenset({"plant"}))
             self._autopilot_cid = self._proto_channel("/autopilot", self._autopilot_codec.schema_name,
                                                       self._autopilot_codec.schema_data)
-        self._write(self._autopilot_cid, "/autopilot", time_us, self._autopilot_codec.encode(telem))
+        self._add_many(time_us * 1000, time.time_ns(), (
+            (self._state_cid, self._state_codec.encode(st)),
+            (self._pose_cid, ts_field + b"\x12\x03ned\x1a\x43\x0a\x1b" + vec + b"\x12\x24" + quat),
+            (self._tf_cid, b"\x0a" + _SMALL[len(world)] + world + b"\x0a" + _SMALL[len(body)] + body),
+            (self._autopilot_cid, self._autopilot_codec.encode(telem))))
 
     def _write_mode(self, tick: int, mode: Any) -> None:
         self._write_json("/mode", "dodeca.Mode", tick * self._dt_us,
@@ -621,14 +682,35 @@ class McapRecorder:
         self._write(self._log_cid, "/log", time_us, m.SerializeToString())
 
     def _write_digest(self, end_tick: int) -> None:
-        rec = DigestRecord(self._digest_first, struct.pack(f"<{len(self._crcs)}I", *self._crcs))
+        n = len(self._crcs)
+        if self._digest.kind == "fold":
+            rec = DigestRecord(self._digest_first, b"", self.tick_stride, struct.pack(f"<{n}Q", *self._crcs))
+        else:
+            rec = DigestRecord(self._digest_first, struct.pack(f"<{n}I", *self._crcs))
         self._write(self._digest_cid, "/digest", end_tick * self._dt_us, self._digest_codec.encode(rec))
-        self._digest_first += len(self._crcs)
+        self._digest_first += n * self.tick_stride
         self._crcs = []
 
     def _flush(self) -> None:
         self._writer.flush()
         self._last_flush = time.monotonic()
+
+    def _stop_writer(self) -> None:
+        writer = getattr(self, "_writer", None)
+        if writer is not None:
+            writer.stop_thread()
+
+    def sync(self) -> None:
+        """Write out the chunk in progress and wait until the writer thread has handed everything
+        to the operating system (what a SIGKILL after this would leave); a failed write stops the
+        recording as in flight."""
+        if not self._live:
+            return
+        try:
+            self._writer.flush()
+            self._writer.sync()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
 
 
 class _Bad:

@@ -1,9 +1,12 @@
 """`dodeca-sitl rerun LOG`: re-simulate a run from its log and check that every tick matches.
 
 The vehicle is rebuilt from the log's full parameter set and seed; the recorded inputs are fed
-at their recorded ticks, in their recorded order (a command's answer is compared too); after
-every tick the CRC-32 of the vehicle's state digest is compared with the recorded one. At the
-first tick that differs, the re-simulation runs on to the next recorded state sample and names
+at their recorded ticks, in their recorded order (a command's answer is compared too), and the
+vehicle's state digest is compared with the recorded one wherever the log has one: every tick
+(a CRC-32, tick digests "work" and "x"), or every `tick_stride` ticks (tick digest "fold": the
+plant's running digest, folded after every tick, so a difference at any tick shows in the next
+sample; the first difference is then named to within the stride, e.g. "between ticks 321 and
+340"). At the first sample that differs, the re-simulation runs on to the next recorded state sample and names
 the first quantity that differs there. Identical is promised on the same build and machine type
 (the log's metadata says which). `--set KEY=VALUE` changes a parameter of the airframe file
 (`vehicle.mass_kg=310`) to see where a change first shows.
@@ -34,6 +37,7 @@ class RerunResult:
     recorded: Any = None
     rerun: Any = None
     note: str = ""  # e.g. the log was cut short by a kill
+    since_tick: int | None = None  # the difference appeared after this tick (the last digest that agreed)
 
     def describe(self, dt_us: int) -> str:
         if self.identical:
@@ -41,6 +45,9 @@ class RerunResult:
         else:
             t = (self.first_tick or 0) * dt_us * 1e-6
             text = f"first difference at tick {self.first_tick} ({t:.3f} s): {self.quantity}"
+            if self.since_tick is not None and self.first_tick is not None and self.since_tick + 1 < self.first_tick:
+                text = (f"first difference at tick {self.first_tick} ({t:.3f} s; it appeared between ticks "
+                        f"{self.since_tick + 1} and {self.first_tick}): {self.quantity}")
             if self.recorded is not None or self.rerun is not None:
                 text += f": recorded {self.recorded!r}, rerun {self.rerun!r}"
         return text + (f" [{self.note}]" if self.note else "")
@@ -141,6 +148,7 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         return None
 
     first_bad: int | None = None
+    last_ok: int | None = None  # the last tick whose digest agreed
     reason: tuple[str, Any, Any] | None = None
     i = 0
     n_fed = 0
@@ -166,9 +174,12 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         i += 1
         if bad is not None:
             return bad
-    if 0 in recorded and digest() != recorded[0]:
-        first_bad = 0
-        reason = compare_sample(0)
+    if 0 in recorded:
+        if digest() != recorded[0]:
+            first_bad = 0
+            reason = compare_sample(0)
+        else:
+            last_ok = 0
     while tick < last and reason is None:
         while i < len(inputs) and inputs[i].tick <= tick:
             inp = inputs[i]
@@ -183,8 +194,11 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         tick = vehicle.tick
         if first_bad is None:
             want = recorded.get(tick)
-            if want is not None and digest() != want:
-                first_bad = tick
+            if want is not None:
+                if digest() != want:
+                    first_bad = tick
+                else:
+                    last_ok = tick
         if first_bad is not None:
             reason = compare_sample(tick)
             if reason is not None or tick >= last or tick - first_bad > 10 * params.rates.physics_hz:
@@ -194,8 +208,8 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     if reason is None:
         return RerunResult(False, tick, n_fed, first_bad,
                            "state digest (no recorded sample differs: an internal state, e.g. an integrator)",
-                           note=note)
-    return RerunResult(False, tick, n_fed, first_bad, reason[0], reason[1], reason[2], note)
+                           note=note, since_tick=last_ok)
+    return RerunResult(False, tick, n_fed, first_bad, reason[0], reason[1], reason[2], note, last_ok)
 
 
 def _kernel_like(name: str) -> Any:

@@ -68,8 +68,10 @@ def test_log_holds_every_channel_with_counts_matching_the_rates(flown):
     assert log.count("/inputs") == 4
     assert log.count("/parameters") >= 1
     assert log.count("/mode") >= 1
-    assert sum(len(r["crc32"]) for _, r in log.decoded("/digest")) == 4 * 1001
-    assert sorted(log.digests()) == list(range(1001))
+    # the plant's running digest (folded every tick) sampled at each multiple of the stride
+    assert rec.tick_stride == 20 and log.meta["tick_digest"] == "fold" and log.meta["tick_stride"] == "20"
+    assert sum(len(r["fold"]) for _, r in log.decoded("/digest")) == 8 * (1000 // 20 + 1)
+    assert sorted(log.digests()) == list(range(0, 1001, 20))
     assert rec.error is None and rec.dropped == 0
 
 
@@ -187,6 +189,7 @@ def test_an_unflushed_file_reads_back_up_to_its_last_chunk(tmp_path, params):
     rec = McapRecorder(tmp_path / "live.mcap", flush_interval_s=0.0)  # a chunk every 16 ticks
     rec.on_start(vehicle, [], 1)
     fly(vehicle, rec, 320, script={})
+    rec.sync()  # the writer thread has written every chunk handed to it
     shutil.copy(tmp_path / "live.mcap", tmp_path / "killed.mcap")  # what a SIGKILL leaves
     rec.on_close()
     log = read_log(tmp_path / "killed.mcap")

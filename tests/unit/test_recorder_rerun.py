@@ -120,3 +120,42 @@ def test_metadata_holds_everything_the_rerun_needs(flight):
     assert meta["seed"] == "11"
     full = int(meta["full_digest_ticks"])  # a whole number of autopilot periods, about 100 ms
     assert 90 <= full <= 100 and full % (1000 // json.loads(meta["params"])["rates"]["autopilot_hz"]) == 0
+
+
+class _WithoutInput:
+    """A read log whose inputs lack the one at `tick` (everything else as recorded)."""
+
+    def __init__(self, log, tick):
+        self._log, self._tick = log, tick
+
+    def __getattr__(self, name):
+        return getattr(self._log, name)
+
+    def inputs(self):
+        return [i for i in self._log.inputs() if i.tick != self._tick]
+
+
+def test_a_difference_between_digest_samples_is_caught_and_placed_within_the_stride(tmp_path, params):
+    # A takeoff at tick 333, between two samples of the plant's running digest (every 20 ticks):
+    # the motors speed up from the next autopilot tick (336). Rerun without that input must
+    # differ at the next sample and say where the difference appeared.
+    script = {100: [SetMode(FlightMode.GUIDED), Arm()], 333: [Takeoff(6.0)]}
+    path = tmp_path / "wind.mcap"
+    vehicle = Vehicle(params, seed=3)
+    rec = McapRecorder(path)
+    rec.on_start(vehicle, ["test"], 3)
+    stride = rec.tick_stride
+    for _ in range(600):
+        t = vehicle.tick
+        for cmd in script.get(t, []):
+            rec.on_input(t, cmd, vehicle.handle(cmd))
+        vehicle.step()
+        rec.on_tick(vehicle)
+        vehicle.drain_events()
+    rec.on_close()
+    log = read_log(path)
+    assert stride == 20 and rerun_log(log).identical
+    result = rerun_log(_WithoutInput(log, 333))
+    assert not result.identical
+    assert result.first_tick == 340 and result.since_tick == 320, result  # the tick is in (320, 340]
+    assert "between ticks 321 and 340" in result.describe(1000)
