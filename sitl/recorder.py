@@ -12,9 +12,14 @@ z-up ENU, `ned` below it, `body` the FRD body), `/autopilot` (the rest of the te
 mode, targets, the 12 motor commands), `/pilot`, `/inputs` (every typed input with its tick
 and the vehicle's answer, JSON), `/mode` (on change), `/events` (JSON) and `/log`
 (`foxglove.Log`: events and STATUSTEXT), `/parameters` (all at start, then each change),
-`/digest` (a CRC-32 of the vehicle's state at every tick, see `TickDigest`, one record per
-`digest_interval_ticks`), and `/mavlink/in/NAME`, `/mavlink/out/NAME` (raw frame, peer and
-decoded fields).
+`/digest` (the vehicle's state digest, see `TickDigest`, one record per
+`digest_interval_ticks`), `/mavlink/in/NAME`, `/mavlink/out/NAME` (raw frame, peer and
+decoded fields), and `/mavlink/bad_count`, `/mavlink/bad` (packets the bridge rejected: every
+one counted, once a second; the raw bytes of at most BAD_RAW_PER_S a second).
+
+The runner calls `on_tick` only at multiples of `tick_stride` (set by `on_start`): with the
+plant's running digest nothing is due in between. Chunks are compressed and written on a
+writer thread (`McapFileWriter(background=True)`), off the loop.
 
 Interruption: the chunk in progress is written out at least every `flush_interval_s` of wall
 time, so a killed run loses at most that much and the file reads back up to its last complete
@@ -31,6 +36,7 @@ import logging
 import math
 import os
 import platform
+import re
 import struct
 import sys
 import time
@@ -109,6 +115,21 @@ _JSON_SCHEMAS: dict[str, dict[str, Any]] = {
             "severity": {"type": "integer"}, "value": {"type": "number"},
         },
     },
+    "dodeca.BadPacket": {
+        "type": "object", "title": "dodeca.BadPacket",
+        "properties": {
+            "time_us": {"type": "integer"}, "peer": {"type": "string"}, "reason": {"type": "string"},
+            "length": {"type": "integer"}, "raw_hex": {"type": "string"}, "truncated": {"type": "boolean"},
+        },
+    },
+    "dodeca.BadPacketCount": {
+        "type": "object", "title": "dodeca.BadPacketCount",
+        "properties": {
+            "time_us": {"type": "integer"}, "second": {"type": "integer"}, "count": {"type": "integer"},
+            "total": {"type": "integer"}, "raw_recorded": {"type": "integer"}, "raw_dropped": {"type": "integer"},
+            "reasons": {"type": "object", "additionalProperties": {"type": "integer"}},
+        },
+    },
     "dodeca.Parameters": {
         "type": "object", "title": "dodeca.Parameters",
         "properties": {
@@ -119,6 +140,14 @@ _JSON_SCHEMAS: dict[str, dict[str, Any]] = {
     },
 }
 
+# Bad packets (datagrams and frames the bridge rejected): every one is counted, in one
+# /mavlink/bad_count record per second of sim time that had any; the raw bytes of the first
+# BAD_RAW_PER_S of each second go to /mavlink/bad, cut to BAD_RAW_MAX_BYTES (a MAVLink 2 frame
+# is at most 280 bytes). A flood of garbage thus adds at most about 4 kB per second to the log.
+BAD_RAW_PER_S = 10
+BAD_RAW_MAX_BYTES = 300
+_BAD_REASONS_MAX = 32  # distinct reasons kept per count record; more are counted as "other"
+_DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
 _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
 _LOG_LEVEL = {0: Log.FATAL, 1: Log.FATAL, 2: Log.FATAL, 3: Log.ERROR, 4: Log.WARNING, 5: Log.INFO, 6: Log.INFO,
               7: Log.DEBUG}
@@ -312,6 +341,13 @@ class McapRecorder:
         self._pending: list[tuple[int, Any, Any]] = []
         self._before_start = False
         self.tick_stride = 1  # set by on_start: the runner calls on_tick at multiples of it
+        self.bad_packets = 0  # bad packets told to on_bad_packet while recording
+        self._bad_sec = -1  # the second of sim time the count in progress is for
+        self._bad_n = 0
+        self._bad_raw = 0
+        self._bad_dropped = 0
+        self._bad_last_us = 0
+        self._bad_reasons: dict[str, int] = {}
         self._period = 1
 
     # --- channels ------------------------------------------------------------------------------
@@ -489,6 +525,45 @@ class McapRecorder:
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
+    def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
+        """A datagram or frame the bridge rejected (bad CRC, truncated, unknown id, refused by
+        signing...): counted; its bytes recorded if fewer than BAD_RAW_PER_S came this second."""
+        if not self._live:
+            return
+        try:
+            sec = time_us // 1_000_000
+            if sec != self._bad_sec:
+                self._write_bad_count()
+                self._bad_sec = sec
+            self.bad_packets += 1
+            self._bad_n += 1
+            self._bad_last_us = time_us
+            key = _DIGITS.sub("N", str(reason))[:80]  # "unknown message id N": one key, not thousands
+            reasons = self._bad_reasons
+            if key not in reasons and len(reasons) >= _BAD_REASONS_MAX:
+                key = "other"
+            reasons[key] = reasons.get(key, 0) + 1
+            if self._bad_raw >= BAD_RAW_PER_S:
+                self._bad_dropped += 1
+                return
+            self._bad_raw += 1
+            data = bytes(raw)
+            self._write_json("/mavlink/bad", "dodeca.BadPacket", time_us, {
+                "time_us": time_us, "peer": f"{peer[0]}:{peer[1]}", "reason": str(reason)[:200],
+                "length": len(data), "raw_hex": data[:BAD_RAW_MAX_BYTES].hex(),
+                "truncated": len(data) > BAD_RAW_MAX_BYTES})
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def _write_bad_count(self) -> None:
+        if not self._bad_n:
+            return
+        self._write_json("/mavlink/bad_count", "dodeca.BadPacketCount", self._bad_last_us, {
+            "time_us": self._bad_last_us, "second": self._bad_sec, "count": self._bad_n, "total": self.bad_packets,
+            "raw_recorded": self._bad_raw, "raw_dropped": self._bad_dropped, "reasons": self._bad_reasons})
+        self._bad_n = self._bad_raw = self._bad_dropped = 0
+        self._bad_reasons = {}
+
     def on_tick(self, vehicle: Any) -> None:
         """After a physics step: the digest, the state when due, the mode if it changed, a flush
         when due. Between multiples of `tick_stride` nothing is due (a runner that calls every
@@ -507,6 +582,8 @@ class McapRecorder:
             if mode is not self._mode and mode != self._mode:
                 self._mode = mode
                 self._write_mode(tick, mode)
+            if self._bad_n and tick * self._dt_us // 1_000_000 != self._bad_sec:
+                self._write_bad_count()  # the second is over
             if (self.tick_stride > 1 or tick & 15 == 0) and time.monotonic() - self._last_flush >= self.flush_interval_s:
                 self._flush()
         except Exception as exc:  # noqa: BLE001
@@ -538,6 +615,7 @@ class McapRecorder:
         self._live = False
         try:
             if self._started and self._vehicle is not None and self.error is None:
+                self._write_bad_count()
                 tick = self._vehicle.tick
                 if len(self._crcs) > 0:
                     self._write_digest(tick)

@@ -25,8 +25,13 @@ class RunHooks(Protocol):
         ...
 
     def on_tick(self, vehicle: Any) -> None:
-        """After every physics step; the observer decides what is due (state at its rate, digests)."""
+        """After a physics step: at every tick, or only at multiples of the hook's `tick_stride`
+        (an int attribute, read once `on_start` has returned; 1 if absent), between which the
+        runner may step several ticks at once."""
         ...
+
+    # Optional: on_bad_packet(time_us, peer, raw, reason), for each datagram or frame the bridge
+    # rejects (bad CRC, truncated, unknown message id, refused by signing, ...).
 
     def on_close(self) -> None:
         """The run ends (normal exit, SIGINT or SIGTERM): flush and close."""
@@ -46,6 +51,9 @@ class NoHooks:
         pass
 
     def on_tick(self, vehicle: Any) -> None:
+        pass
+
+    def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
         pass
 
     def on_close(self) -> None:

@@ -32,6 +32,17 @@ def flight_summary(run_log: Any) -> dict[str, Any]:
             "events": events, "modes": modes}
 
 
+def bad_packet_summary(run_log: Any) -> dict[str, Any]:
+    """Bad packets the bridge rejected: the total and the count by reason (from /mavlink/bad_count)."""
+    total = 0
+    reasons: dict[str, int] = {}
+    for _, rec in run_log.decoded("/mavlink/bad_count"):
+        total += int(rec.get("count", 0))
+        for r, n in (rec.get("reasons") or {}).items():
+            reasons[r] = reasons.get(r, 0) + int(n)
+    return {"total": total, "reasons": reasons}
+
+
 def run(args: argparse.Namespace) -> int:
     from ..logread import read_log
 
@@ -61,6 +72,12 @@ def run(args: argparse.Namespace) -> int:
           f"top speed {s['top_speed_m_s']:.2f} m/s")
     print(f"    MAVLink messages: {mav_in} in, {mav_out} out; inputs: {log.count('/inputs')} commands, "
           f"{log.count('/pilot')} pilot")
+    bad = bad_packet_summary(log)
+    if bad["total"] or log.count("/mavlink/bad"):
+        reasons = ", ".join(f"{n} {r}" for r, n in sorted(bad["reasons"].items(), key=lambda kv: -kv[1]))
+        print(f"    bad packets: {bad['total']} rejected ({reasons}); {log.count('/mavlink/bad')} recorded raw")
+    else:
+        print("    bad packets: 0")
     if s["modes"]:
         print("    modes: " + ", ".join(f"{name} at {t:.2f} s" for t, name in s["modes"]))
     print(f"    events: {len(s['events'])}")
