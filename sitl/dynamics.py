@@ -32,7 +32,7 @@ Models (paper equation numbers; corrections in paper-notes.md and airframe.md se
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .airframe import N_ARMS, N_ROTORS, rotor_layout
 from .params import Params
@@ -83,6 +83,38 @@ class Model:
     rotor_j: float
     current_limit_a: float
     unlimited_battery: bool
+    # The scalars one evaluation reads, in `_evaluate`'s order (one unpacking instead of 21
+    # attribute reads per evaluation); derived in __post_init__.
+    scalars: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self,
+            "scalars",
+            (
+                self.k_t,
+                self.k_d,
+                self.k_z,
+                self.eta_t,
+                self.eta_q,
+                self.wake_ratio,
+                self.motor_k,
+                self.motor_r,
+                self.motor_b,
+                self.rotor_j,
+                self.current_limit_a,
+                self.z_upper,
+                self.z_lower,
+                self.z_upper * self.z_upper,
+                self.z_lower * self.z_lower,
+                self.hub_radius_sq,
+                self.k_h,
+                -self.k_h,
+                *self.half_rho_cda,
+                self.mass_kg,
+                self.gravity_m_s2,
+            ),
+        )
 
     @staticmethod
     def from_params(p: Params) -> Model:
@@ -166,6 +198,23 @@ def outputs(x: list[float], u: StepInputs, m: Model) -> Outputs:
 
 
 def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None) -> list[float]:
+    return _slope(x, u.motor_v, u.mode, u.thrust_scale, u.wind_ned_m_s, u.bus_v, m, sink, False)
+
+
+def _slope(
+    x: list[float],
+    volts: tuple[float, ...] | list[float],
+    modes: tuple[int, ...],
+    scales: tuple[float, ...],
+    wind: tuple[float, float, float],
+    bus_v: float,
+    m: Model,
+    sink: list[object] | None,
+    healthy: bool,
+) -> list[float]:
+    """dx/dt (and with `sink`, the Outputs) at x. `healthy` promises that every rotor is
+    driven at full thrust (modes all DRIVE, scales all 1): the arm loop then skips the mode and
+    scale reads, with the same arithmetic, so the same result to the bit."""
     (_pn, _pe, _pd, vu, vv, vw, qw, qx, qy, qz, p, q, r) = x[0:13]
     w_rot = x[13:25]
 
@@ -173,17 +222,18 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     xx, yy, zz = qx * qx, qy * qy, qz * qz
     xy, xz, yz = qx * qy, qx * qz, qy * qz
     wx, wy, wz = qw * qx, qw * qy, qw * qz
-    r00 = 1 - 2 * (yy + zz)
-    r01 = 2 * (xy - wz)
-    r02 = 2 * (xz + wy)
-    r10 = 2 * (xy + wz)
-    r11 = 1 - 2 * (xx + zz)
-    r12 = 2 * (yz - wx)
-    r20 = 2 * (xz - wy)
-    r21 = 2 * (yz + wx)
-    r22 = 1 - 2 * (xx + yy)
+    # (float constants: a float op is faster than a mixed int-float one, with the same result)
+    r00 = 1.0 - 2.0 * (yy + zz)
+    r01 = 2.0 * (xy - wz)
+    r02 = 2.0 * (xz + wy)
+    r10 = 2.0 * (xy + wz)
+    r11 = 1.0 - 2.0 * (xx + zz)
+    r12 = 2.0 * (yz - wx)
+    r20 = 2.0 * (xz - wy)
+    r21 = 2.0 * (yz + wx)
+    r22 = 1.0 - 2.0 * (xx + yy)
 
-    wn, we, wd = u.wind_ned_m_s
+    wn, we, wd = wind
     # Air-relative velocity in body axes: v - R^T wind.
     if wn or we or wd:
         au = vu - (r00 * wn + r10 * we + r20 * wd)
@@ -192,17 +242,33 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     else:
         au, av, aw = vu, vv, vw
 
-    k_t, k_d, k_z = m.k_t, m.k_d, m.k_z
-    eta_t_l, eta_q_l, wake_ratio = m.eta_t, m.eta_q, m.wake_ratio
-    mk, mr, mb, jr, ilim = m.motor_k, m.motor_r, m.motor_b, m.rotor_j, m.current_limit_a
+    (
+        k_t,
+        k_d,
+        k_z,
+        eta_t_l,
+        eta_q_l,
+        wake_ratio,
+        mk,
+        mr,
+        mb,
+        jr,
+        ilim,
+        zu,
+        zl,
+        zu2,
+        zl2,
+        hub_r2,
+        k_h,
+        neg_k_h,
+        c0,
+        c1,
+        c2,
+        mass,
+        g,
+    ) = m.scalars
     nlim = -ilim
-    volts, modes, scales = u.motor_v, u.mode, u.thrust_scale
     wdot = [0.0] * N_ROTORS
-    keep = sink is not None
-    if keep:
-        thrusts = [0.0] * N_ROTORS
-        torques = [0.0] * N_ROTORS
-        currents = [0.0] * N_ROTORS
 
     # One arm (a coaxial pair: upper rotor j, CW, spin +1; lower k = j+6, CCW, spin -1) at a
     # time: both hubs of an arm share x, y and so the axial inflow. The H (in-plane) drag
@@ -213,92 +279,145 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
     fz = mx = my = mz = 0.0
     power_w = 0.0
     su = sl = sxu = sxl = syu = syl = 0.0
-    for j, k, xj, yj in m.arms:
-        wu = w_rot[j]
-        wl = w_rot[k]
-        hw = aw + p * yj - q * xj  # hub axial air speed, V_in = -hw (climbing: air from above)
-        tu = wu * (k_t * wu + k_z * hw)
-        qu = k_d * wu * wu
-        tl = wl * (k_t * wl + k_z * hw)
-        ql = k_d * wl * wl
-        # The lower rotor works in the upper's wake, fully unless the upper slows below the ratio.
-        ref = wake_ratio * wl
-        if wu >= ref:
-            tl *= eta_t_l
-            ql *= eta_q_l
-        else:
-            s = (wu / ref) ** 2
-            tl *= 1.0 - (1.0 - eta_t_l) * s
-            ql *= 1.0 - (1.0 - eta_q_l) * s
-        tu = 0.0 if tu < 0.0 else tu * scales[j]
-        tl = 0.0 if tl < 0.0 else tl * scales[k]
-
-        # Motors (eq. 25, quasi-static current): J w' = tau - Q with the drive torque tau; its
-        # reaction -s tau acts on the body about z.
-        if modes[j] == DRIVE:
+    if healthy and sink is None:
+        # The loop below for driven, full-thrust rotors, without reading modes and scales
+        # (x * 1.0 == x): the reference kernel's hot path. Change both loops or neither.
+        for j, k, xj, yj in m.arms:
+            wu = w_rot[j]
+            wl = w_rot[k]
+            hw = aw + p * yj - q * xj
+            tu = wu * (k_t * wu + k_z * hw)
+            qu = k_d * wu * wu
+            tl = wl * (k_t * wl + k_z * hw)
+            ql = k_d * wl * wl
+            ref = wake_ratio * wl
+            if wu >= ref:
+                tl *= eta_t_l
+                ql *= eta_q_l
+            else:
+                s = (wu / ref) ** 2
+                tl *= 1.0 - (1.0 - eta_t_l) * s
+                ql *= 1.0 - (1.0 - eta_q_l) * s
+            if tu < 0.0:
+                tu = 0.0
+            if tl < 0.0:
+                tl = 0.0
             vi = volts[j]
             cu = (vi - mk * wu) / mr
-            cu = ilim if cu > ilim else (nlim if cu < nlim else cu)
+            if cu > ilim:
+                cu = ilim
+            elif cu < nlim:
+                cu = nlim
             tau_u = mk * cu - mb * wu
             power_w += vi * cu
-        else:
-            cu, tau_u, pw = _undriven(modes[j], wu, qu, m)
-            power_w += pw
-        if modes[k] == DRIVE:
             vi = volts[k]
             cl = (vi - mk * wl) / mr
-            cl = ilim if cl > ilim else (nlim if cl < nlim else cl)
+            if cl > ilim:
+                cl = ilim
+            elif cl < nlim:
+                cl = nlim
             tau_l = mk * cl - mb * wl
             power_w += vi * cl
-        else:
-            cl, tau_l, pw = _undriven(modes[k], wl, ql, m)
-            power_w += pw
-        wdot[j] = (tau_u - qu) / jr
-        wdot[k] = (tau_l - ql) / jr
-        mz += tau_l - tau_u
+            wdot[j] = (tau_u - qu) / jr
+            wdot[k] = (tau_l - ql) / jr
+            mz += tau_l - tau_u
+            t_arm = tu + tl
+            fz -= t_arm
+            mx -= yj * t_arm
+            my += xj * t_arm
+            su += wu
+            sl += wl
+            sxu += xj * wu
+            sxl += xj * wl
+            syu += yj * wu
+            syl += yj * wl
+    else:
+        keep = sink is not None
+        thrusts = [0.0] * N_ROTORS
+        torques = [0.0] * N_ROTORS
+        currents = [0.0] * N_ROTORS
+        for j, k, xj, yj in m.arms:
+            wu = w_rot[j]
+            wl = w_rot[k]
+            hw = aw + p * yj - q * xj  # hub axial air speed, V_in = -hw (climbing: from above)
+            tu = wu * (k_t * wu + k_z * hw)
+            qu = k_d * wu * wu
+            tl = wl * (k_t * wl + k_z * hw)
+            ql = k_d * wl * wl
+            # The lower rotor works in the upper's wake, fully unless the upper slows below
+            # the ratio.
+            ref = wake_ratio * wl
+            if wu >= ref:
+                tl *= eta_t_l
+                ql *= eta_q_l
+            else:
+                s = (wu / ref) ** 2
+                tl *= 1.0 - (1.0 - eta_t_l) * s
+                ql *= 1.0 - (1.0 - eta_q_l) * s
+            tu = 0.0 if tu < 0.0 else tu * scales[j]
+            tl = 0.0 if tl < 0.0 else tl * scales[k]
 
-        t_arm = tu + tl
-        fz -= t_arm
-        mx -= yj * t_arm
-        my += xj * t_arm
-        su += wu
-        sl += wl
-        sxu += xj * wu
-        sxl += xj * wl
-        syu += yj * wu
-        syl += yj * wl
-        if keep:
-            thrusts[j], thrusts[k] = tu, tl
-            torques[j], torques[k] = qu, ql
-            currents[j], currents[k] = cu, cl
+            # Motors (eq. 25, quasi-static current): J w' = tau - Q with the drive torque tau;
+            # its reaction -s tau acts on the body about z.
+            if modes[j] == DRIVE:
+                vi = volts[j]
+                cu = (vi - mk * wu) / mr
+                cu = ilim if cu > ilim else (nlim if cu < nlim else cu)
+                tau_u = mk * cu - mb * wu
+                power_w += vi * cu
+            else:
+                cu, tau_u, pw = _undriven(modes[j], wu, qu, m)
+                power_w += pw
+            if modes[k] == DRIVE:
+                vi = volts[k]
+                cl = (vi - mk * wl) / mr
+                cl = ilim if cl > ilim else (nlim if cl < nlim else cl)
+                tau_l = mk * cl - mb * wl
+                power_w += vi * cl
+            else:
+                cl, tau_l, pw = _undriven(modes[k], wl, ql, m)
+                power_w += pw
+            wdot[j] = (tau_u - qu) / jr
+            wdot[k] = (tau_l - ql) / jr
+            mz += tau_l - tau_u
+
+            t_arm = tu + tl
+            fz -= t_arm
+            mx -= yj * t_arm
+            my += xj * t_arm
+            su += wu
+            sl += wl
+            sxu += xj * wu
+            sxl += xj * wl
+            syu += yj * wu
+            syl += yj * wl
+            if keep:
+                thrusts[j], thrusts[k] = tu, tl
+                torques[j], torques[k] = qu, ql
+                currents[j], currents[k] = cu, cl
     h_r = jr * (su - sl)  # the rotors' angular momentum along z body (CW positive)
 
     # H drag resolved from the sums: hx_i = -k_h w_i (au + q z_i - r y_i),
     # hy_i = -k_h w_i (av + r x_i - p z_i); moments r_i x (hx_i, hy_i, 0).
-    zu, zl = m.z_upper, m.z_lower
     s_w = su + sl
     s_wx = sxu + sxl
     s_wy = syu + syl
-    s_wrr = m.hub_radius_sq * s_w  # sum of (x_i^2 + y_i^2) w_i
+    s_wrr = hub_r2 * s_w  # sum of (x_i^2 + y_i^2) w_i
     s_wz = zu * su + zl * sl
-    s_wzz = zu * zu * su + zl * zl * sl
+    s_wzz = zu2 * su + zl2 * sl  # (zu * zu) * su, as written out before
     s_wxz = zu * sxu + zl * sxl
     s_wyz = zu * syu + zl * syl
-    k_h = m.k_h
-    fx = -k_h * (au * s_w + q * s_wz - r * s_wy)
-    fy = -k_h * (av * s_w + r * s_wx - p * s_wz)
+    fx = neg_k_h * (au * s_w + q * s_wz - r * s_wy)
+    fy = neg_k_h * (av * s_w + r * s_wx - p * s_wz)
     mx += k_h * (av * s_wz + r * s_wxz - p * s_wzz)
     my -= k_h * (au * s_wz + q * s_wzz - r * s_wyz)
     mz -= k_h * (av * s_wx - au * s_wy + r * s_wrr - p * s_wxz - q * s_wyz)
 
     # Body drag, quadratic per body axis.
-    c0, c1, c2 = m.half_rho_cda
     fx -= c0 * abs(au) * au
     fy -= c1 * abs(av) * av
     fz -= c2 * abs(aw) * aw
 
-    mass = m.mass_kg
-    g = m.gravity_m_s2
     # Translational: v' = F/m + R^T g - omega x v.
     du = fx / mass + g * r20 - (q * vw - r * vv)
     dv = fy / mass + g * r21 - (r * vu - p * vw)
@@ -330,7 +449,7 @@ def _evaluate(x: list[float], u: StepInputs, m: Model, sink: list[object] | None
         dq = j10 * tx + j11 * ty + j12 * tz
         dr = j20 * tx + j21 * ty + j22 * tz
 
-    bus_current = power_w / u.bus_v if u.bus_v > 0.0 else 0.0
+    bus_current = power_w / bus_v if bus_v > 0.0 else 0.0
     if sink is not None:
         sink.append(
             Outputs(
@@ -378,15 +497,41 @@ def _undriven(mode: int, w: float, torque: float, m: Model) -> tuple[float, floa
     return cur, torque, (m.motor_k * w + m.motor_r * cur) * cur
 
 
+_ALL_DRIVE = (DRIVE,) * N_ROTORS
+_FULL_THRUST = (1.0,) * N_ROTORS
+
+
 def rk4_step(x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]:
     """One classic fourth-order Runge-Kutta step of `derivative`, quaternion renormalised."""
+    return rk4_step_with(x, u.motor_v, u.mode, u.thrust_scale, u.wind_ned_m_s, u.bus_v, m, dt_s)
+
+
+def rk4_step_with(
+    x: list[float],
+    volts: tuple[float, ...] | list[float],
+    modes: tuple[int, ...],
+    scales: tuple[float, ...],
+    wind: tuple[float, float, float],
+    bus_v: float,
+    m: Model,
+    dt_s: float,
+) -> list[float]:
+    """`rk4_step` with the inputs as arguments (no StepInputs built: the reference plant's
+    tick calls this)."""
     h = 0.5 * dt_s
-    k1 = _evaluate(x, u, m, None)
-    k2 = _evaluate([a + h * b for a, b in zip(x, k1)], u, m, None)
-    k3 = _evaluate([a + h * b for a, b in zip(x, k2)], u, m, None)
-    k4 = _evaluate([a + dt_s * b for a, b in zip(x, k3)], u, m, None)
+    healthy = modes == _ALL_DRIVE and scales == _FULL_THRUST
+    k1 = _slope(x, volts, modes, scales, wind, bus_v, m, None, healthy)
+    x2 = [a + h * b for a, b in zip(x, k1, strict=True)]
+    k2 = _slope(x2, volts, modes, scales, wind, bus_v, m, None, healthy)
+    x3 = [a + h * b for a, b in zip(x, k2, strict=True)]
+    k3 = _slope(x3, volts, modes, scales, wind, bus_v, m, None, healthy)
+    x4 = [a + dt_s * b for a, b in zip(x, k3, strict=True)]
+    k4 = _slope(x4, volts, modes, scales, wind, bus_v, m, None, healthy)
     s = dt_s / 6.0
-    out = [a + s * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+    out = [
+        a + s * (b1 + 2.0 * (b2 + b3) + b4)
+        for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
+    ]
     qw, qx, qy, qz = out[6:10]
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     out[6] = qw / n

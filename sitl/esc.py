@@ -39,28 +39,29 @@ class EscBank:
         kp, ki, kd_dt, dt = self.kp, self.ki, self.kd / self.dt_s, self.dt_s
         k, ri = self.k_v_s, self.ri_lim_v
         integ = self.integ
-        out = []
-        for i, (c, w, w_prev, acc) in enumerate(
-            zip(cmd_rad_s, w_rad_s, self.last_w, integ, strict=True)
-        ):
+        out = [0.0] * len(integ)
+        i = 0  # (a counter and stores: cheaper than enumerate and appends)
+        for c, w, w_prev, acc in zip(cmd_rad_s, w_rad_s, self.last_w, integ, strict=True):
             e = c - w
             v = kp * e + ki * acc - kd_dt * (w - w_prev)
             kw = k * w
             hi = kw + ri
             if hi > bus_v:
                 hi = bus_v
-            lo = kw - ri
             if v > hi:
                 v = hi
                 if e < 0.0:
                     integ[i] = acc + e * dt
-            elif v < lo or v < 0.0:
-                v = lo if lo > 0.0 else 0.0
-                if e > 0.0:
-                    integ[i] = acc + e * dt
             else:
-                integ[i] = acc + e * dt
-            out.append(v)
+                lo = kw - ri
+                if v < lo or v < 0.0:
+                    v = lo if lo > 0.0 else 0.0
+                    if e > 0.0:
+                        integ[i] = acc + e * dt
+                else:
+                    integ[i] = acc + e * dt
+            out[i] = v
+            i += 1
         self.last_w = list(w_rad_s)
         return out
 

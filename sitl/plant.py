@@ -44,7 +44,17 @@ from typing import Protocol
 from . import dynamics
 from .airframe import N_ROTORS
 from .battery import state_of_charge, terminal_voltage_v
-from .dynamics import N_STATE, X_CHARGE, X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL, Model, StepInputs
+from .dynamics import (
+    N_STATE,
+    X_CHARGE,
+    X_MOTOR,
+    X_POS,
+    X_QUAT,
+    X_RATES,
+    X_VEL,
+    Model,
+    StepInputs,
+)
 from .errors import InputError
 from .esc import EscBank
 from .params import Params
@@ -217,8 +227,10 @@ class PythonCore:
 
     def __init__(self, params: Params, model: Model, kernel: Kernel) -> None:
         self.kernel = kernel
-        # the reference's own function, not through the kernel object: one call less a tick
-        self._rk4 = dynamics.rk4_step if type(kernel) is PythonKernel else kernel.rk4_step
+        # the reference's own function, with the inputs as arguments (no StepInputs built)
+        self._rk4_with = (
+            dynamics.rk4_step_with if type(kernel) is PythonKernel else self._kernel_rk4
+        )
         self.model = model
         self.battery = params.battery
         self.dt_s = params.rates.dt_us * 1e-6
@@ -250,6 +262,20 @@ class PythonCore:
         self.digest = DIGEST_SEED
         self.ticks = tick
 
+    def _kernel_rk4(
+        self,
+        x: list[float],
+        volts: list[float],
+        modes: tuple[int, ...],
+        scales: tuple[float, ...],
+        wind: tuple[float, float, float],
+        bus_v: float,
+        m: Model,
+        dt_s: float,
+    ) -> list[float]:
+        u = StepInputs(tuple(volts), modes, scales, wind, bus_v)
+        return self.kernel.rk4_step(x, u, m, dt_s)
+
     def step(self, *cmd: float) -> int:
         x = self.x
         b = self.battery
@@ -257,16 +283,21 @@ class PythonCore:
         self.bus_v = bus_v
         volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
         self.last_volts = volts
-        u = StepInputs(volts, self.modes, self.scales, self.wind, bus_v)  # type: ignore[arg-type]
         events = 0
-        if self.landed and not self._would_lift(u):
-            new = self._rk4(x, u, self.model, self.dt_s)
-            new[0:13] = x[0:13]  # held by the ground: only motors and battery move
-        else:
-            if self.landed:
+        if self.landed:
+            u = StepInputs(tuple(volts), self.modes, self.scales, self.wind, bus_v)
+            if not self._would_lift(u):
+                new = self._rk4_with(
+                    x, volts, self.modes, self.scales, self.wind, bus_v, self.model, self.dt_s
+                )
+                new[0:13] = x[0:13]  # held by the ground: only motors and battery move
+            else:
                 self.landed = False
                 events = LIFTOFF
-            new = self._rk4(x, u, self.model, self.dt_s)
+        if not self.landed:
+            new = self._rk4_with(
+                x, volts, self.modes, self.scales, self.wind, bus_v, self.model, self.dt_s
+            )
             if new[X_POS + 2] > 0.0:
                 self._touch_down(new)
                 events |= TOUCHDOWN
