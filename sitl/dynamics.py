@@ -113,6 +113,12 @@ class Model:
                 *self.half_rho_cda,
                 self.mass_kg,
                 self.gravity_m_s2,
+                self.inertia[0][0],
+                self.inertia[1][1],
+                self.inertia[2][2],
+                self.inertia_inv[0][0],
+                self.inertia_inv[1][1],
+                self.inertia_inv[2][2],
             ),
         )
 
@@ -266,6 +272,12 @@ def _slope(
         c2,
         mass,
         g,
+        i00,
+        i11,
+        i22,
+        j00,
+        j11,
+        j22,
     ) = m.scalars
     nlim = -ilim
     wdot = [0.0] * N_ROTORS
@@ -425,14 +437,12 @@ def _slope(
 
     # Rotational: I omega' = M - omega x (I omega + h_r z).
     if m.inertia_diagonal:  # no products of inertia: the same sums without their zero terms
-        (i00, _, _), (_, i11, _), (_, _, i22) = m.inertia
         lx = i00 * p
         ly = i11 * q
         lz = i22 * r + h_r
         tx = mx - (q * lz - r * ly)
         ty = my - (r * lx - p * lz)
         tz = mz - (p * ly - q * lx)
-        (j00, _, _), (_, j11, _), (_, _, j22) = m.inertia_inv
         dp = j00 * tx
         dq = j11 * ty
         dr = j22 * tz
@@ -521,16 +531,17 @@ def rk4_step_with(
     h = 0.5 * dt_s
     healthy = modes == _ALL_DRIVE and scales == _FULL_THRUST
     k1 = _slope(x, volts, modes, scales, wind, bus_v, m, None, healthy)
-    x2 = [a + h * b for a, b in zip(x, k1, strict=True)]
+    # (strict=False: all are 26 long, and a strict zip costs 0.4 us a stage here)
+    x2 = [a + h * b for a, b in zip(x, k1, strict=False)]
     k2 = _slope(x2, volts, modes, scales, wind, bus_v, m, None, healthy)
-    x3 = [a + h * b for a, b in zip(x, k2, strict=True)]
+    x3 = [a + h * b for a, b in zip(x, k2, strict=False)]
     k3 = _slope(x3, volts, modes, scales, wind, bus_v, m, None, healthy)
-    x4 = [a + dt_s * b for a, b in zip(x, k3, strict=True)]
+    x4 = [a + dt_s * b for a, b in zip(x, k3, strict=False)]
     k4 = _slope(x4, volts, modes, scales, wind, bus_v, m, None, healthy)
     s = dt_s / 6.0
     out = [
         a + s * (b1 + 2.0 * (b2 + b3) + b4)
-        for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
+        for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=False)
     ]
     qw, qx, qy, qz = out[6:10]
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
