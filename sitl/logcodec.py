@@ -525,13 +525,20 @@ class MavlinkProto:
         exec(compile("\n".join(src) + "\n", "<logcodec mavlink encoder>", "exec"), ns)  # noqa: S102
         self._fast_fields = ns["fields"]
         self._peers: dict[tuple[str, str, int], bytes] = {}
-        pool = descriptor_pool.DescriptorPool()
-        pool.Add(fdp)
         self.schema_name = f"{PACKAGE}.mavlink.{name}"
-        descriptor = pool.FindMessageTypeByName(self.schema_name)
-        self._cls = message_factory.GetMessageClass(descriptor)
-        self._fields_cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{self.schema_name}Fields"))
-        self.schema_data = file_descriptor_set(descriptor)
+        # The schema as stored in the log: this one file (it imports nothing). The protobuf
+        # classes are made only if a message needs the runtime path (`encode_reference`).
+        self._fdp = fdp
+        self.schema_data = descriptor_pb2.FileDescriptorSet(file=[fdp]).SerializeToString()
+        self._classes: tuple[Any, Any] | None = None
+
+    def _runtime_classes(self) -> tuple[Any, Any]:
+        if self._classes is None:
+            pool = descriptor_pool.DescriptorPool()
+            pool.Add(self._fdp)
+            self._classes = (message_factory.GetMessageClass(pool.FindMessageTypeByName(self.schema_name)),
+                             message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{self.schema_name}Fields")))
+        return self._classes
 
     def encode(self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> bytes:
         """The record, through generated code (~3-5 us); the runtime path if a field will not pack."""
@@ -542,7 +549,9 @@ class MavlinkProto:
         dp = self._peers.get((direction, peer[0], peer[1]))
         if dp is None:
             d, p = direction.encode(), f"{peer[0]}:{peer[1]}".encode()
-            dp = self._peers[(direction, peer[0], peer[1])] = b"\x12" + _varint(len(d)) + d + b"\x1a" + _varint(len(p)) + p
+            dp = b"\x12" + _varint(len(d)) + d + b"\x1a" + _varint(len(p)) + p
+            if len(self._peers) < 256:  # bounded: a flood from many ports must not grow it
+                self._peers[(direction, peer[0], peer[1])] = dp
         if len(raw) >= 10 and raw[0] == 0xFD:
             hdr = _HEADER.pack(0x25, raw[7] | raw[8] << 8 | raw[9] << 16, 0x2D, raw[5], 0x35, raw[6], 0x3D, raw[4],
                                0x40, bool(raw[2] & 0x01))
@@ -554,7 +563,8 @@ class MavlinkProto:
 
     def encode_reference(self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> bytes:
         """Through the protobuf runtime (slower; what a field that will not pack goes through)."""
-        fields = self._fields_cls()
+        rec_cls, fields_cls = self._runtime_classes()
+        fields = fields_cls()
         for fname, kind in self._plan:
             v = getattr(msg, fname, None)
             if v is None:
@@ -569,8 +579,21 @@ class MavlinkProto:
             except (TypeError, ValueError):
                 pass  # a field pymavlink decoded oddly stays in the raw bytes
         header = _header(raw)
-        rec = self._cls(raw=raw, direction=direction, peer=f"{peer[0]}:{peer[1]}", fields=fields, **header)
+        rec = rec_cls(raw=raw, direction=direction, peer=f"{peer[0]}:{peer[1]}", fields=fields, **header)
         return rec.SerializeToString()
+
+
+_CODECS: dict[tuple[type, str], MavlinkProto] = {}
+
+
+def mavlink_codec(msg: Any) -> MavlinkProto:
+    """The `MavlinkProto` of a message's type, made once a process (pymavlink's field lists are
+    attributes of the message class)."""
+    key = (type(msg), str(msg.get_type()))
+    codec = _CODECS.get(key)
+    if codec is None:
+        codec = _CODECS[key] = MavlinkProto(msg)
+    return codec
 
 
 def _header(raw: bytes) -> dict[str, Any]:

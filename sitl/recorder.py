@@ -50,7 +50,7 @@ from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
 from .errors import SitlError
 from .inputs import Severity
-from .logcodec import DataclassProto, MavlinkProto, _varint, file_descriptor_set, input_to_dict
+from .logcodec import DataclassProto, MavlinkProto, _varint, file_descriptor_set, input_to_dict, mavlink_codec
 from .mcapfile import McapFileWriter
 
 log = logging.getLogger(__name__)
@@ -148,7 +148,8 @@ BAD_RAW_PER_S = 10
 BAD_RAW_MAX_BYTES = 300
 _BAD_REASONS_MAX = 32  # distinct reasons kept per count record; more are counted as "other"
 _DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
-_SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
+_SMALL = tuple(bytes((n,)) for n in range(128))
+_MAV_LATER_MAX = 2000  # messages waiting for their type's codec; more and every codec is made at once  # a length below 128 as its one-byte varint
 _LOG_LEVEL = {0: Log.FATAL, 1: Log.FATAL, 2: Log.FATAL, 3: Log.ERROR, 4: Log.WARNING, 5: Log.INFO, 6: Log.INFO,
               7: Log.DEBUG}
 
@@ -330,7 +331,8 @@ class McapRecorder:
             raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
-        self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto, str]] = {}
+        self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
+        self._mav_later: list[tuple[Any, ...]] = []  # messages of types whose codec is not made yet
         self._last_flush = time.monotonic()
         self._crcs: list[int] = []
         self._digest_first = 0
@@ -507,16 +509,19 @@ class McapRecorder:
             return
         try:
             name = str(msg.get_type()) if msg is not None and hasattr(msg, "get_type") else "BAD_DATA"
+            self._mav_seq += 1
             entry = self._mavlink.get((direction, name))
             if entry is None:
-                codec = MavlinkProto(msg if name != "BAD_DATA" else _Bad())
-                topic = f"/mavlink/{direction}/{name}"
-                entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec, topic)
-                self._mavlink[(direction, name)] = entry
-            self._mav_seq += 1
-            cid, codec, topic = entry
-            self._add(cid, time_us * 1000, codec.encode(direction, peer, bytes(raw), msg), time.time_ns(),
-                      self._mav_seq)
+                # A message type not seen yet: its codec (~0.2 ms) is made at the next on_tick, one
+                # type a tick, not between two sends of a publish, which it would hold apart.
+                self._mav_later.append((direction, name, time_us, peer, bytes(raw), msg, time.time_ns(),
+                                        self._mav_seq))
+                if len(self._mav_later) > _MAV_LATER_MAX:
+                    self._mav_catch_up(None)
+            else:
+                cid, codec = entry
+                self._add(cid, time_us * 1000, codec.encode(direction, peer, bytes(raw), msg), time.time_ns(),
+                          self._mav_seq)
             if name == "STATUSTEXT":
                 self._write_log(time_us, int(getattr(msg, "severity", 6)), str(getattr(msg, "text", "")),
                                 f"STATUSTEXT {direction}")
@@ -524,6 +529,28 @@ class McapRecorder:
                 self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
+
+    def _mav_catch_up(self, types: int | None) -> None:
+        """Make the codecs of up to `types` new message types (None: all) and write the messages
+        that waited for them, each with its own log time, publish time and sequence."""
+        later = self._mav_later
+        made = 0
+        keep = []
+        for item in later:
+            direction, name, time_us, peer, raw, msg, publish_ns, seq = item
+            entry = self._mavlink.get((direction, name))
+            if entry is None:
+                if types is not None and made >= types:
+                    keep.append(item)
+                    continue
+                codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
+                topic = f"/mavlink/{direction}/{name}"
+                entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
+                self._mavlink[(direction, name)] = entry
+                made += 1
+            cid, codec = entry
+            self._add(cid, time_us * 1000, codec.encode(direction, peer, raw, msg), publish_ns, seq)
+        self._mav_later = keep
 
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
         """A datagram or frame the bridge rejected (bad CRC, truncated, unknown id, refused by
@@ -572,6 +599,8 @@ class McapRecorder:
         if tick % self.tick_stride or not self._live:
             return
         try:
+            if self._mav_later:
+                self._mav_catch_up(1)
             samples = self._crcs
             samples.append(self._digest_fn())
             if len(samples) * self.tick_stride >= self.digest_interval_ticks:
@@ -615,6 +644,7 @@ class McapRecorder:
         self._live = False
         try:
             if self._started and self._vehicle is not None and self.error is None:
+                self._mav_catch_up(None)
                 self._write_bad_count()
                 tick = self._vehicle.tick
                 if len(self._crcs) > 0:
