@@ -5,9 +5,10 @@ battery's terminal voltage (`battery.py`), one RK4 step of the dynamics (`dynami
 ground contact of `plant.PythonCore`. tests/unit/test_kernels.py keeps the two within 1e-9 over
 10 s of flight; change both or neither.
 
-Everything a tick reads or writes lives in one float64 array (`work`, layout `W_*` below) and
-the constants in another (`const`, layout `C_*`), so a tick is one call with two arrays and the
-12 speed commands as scalars: unboxing a Python list into numba costs more than the physics.
+Everything a tick reads or writes lives in one float64 array (`work`, layout `W_*` below),
+followed in the same array by the constants (`const`, layout `C_*`, from W_SIZE on), so a tick
+is one call with one array and the 12 speed commands as scalars: unboxing a Python list into
+numba costs more than the physics.
 The functions are compiled on first import with explicit signatures and cached on disk
 (`cache=True`), so only the first run on a machine pays the compilation.
 
@@ -517,10 +518,9 @@ def _fold_digest(w: np.ndarray) -> None:
     u[W_DIGEST] = z ^ (z >> np.uint64(31))
 
 
-@_jit(numba.int64(_ARR, _ARR, *([_F64] * N_ROTORS)))
+@_jit(numba.int64(_ARR, *([_F64] * N_ROTORS)))
 def tick(
     w: np.ndarray,
-    c: np.ndarray,
     c0: float,
     c1: float,
     c2: float,
@@ -535,16 +535,17 @@ def tick(
     c11: float,
 ) -> int:
     """One physics tick with the 12 speed commands (rad/s, already checked), digest folded;
-    returns LIFTOFF | TOUCHDOWN flags."""
+    returns LIFTOFF | TOUCHDOWN flags. The constants are the tail of `w` (from W_SIZE): one
+    array argument less to unbox a call (60 ns of a 1.8 us step)."""
+    c = w[W_SIZE:]
     events = _tick_once(w, c, (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11))
     _fold_digest(w)
     return events
 
 
-@_jit(numba.int64(_ARR, _ARR, numba.int64, *([_F64] * N_ROTORS)))
+@_jit(numba.int64(_ARR, numba.int64, *([_F64] * N_ROTORS)))
 def tick_n(
     w: np.ndarray,
-    c: np.ndarray,
     n: int,
     c0: float,
     c1: float,
@@ -561,6 +562,7 @@ def tick_n(
 ) -> int:
     """Up to n ticks of `tick` with the same commands, stopping after the first tick that has
     events (so that each event is reported at its own tick); returns ticks_done << 2 | flags."""
+    c = w[W_SIZE:]
     cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
     for i in range(n):
         events = _tick_once(w, c, cmd)
@@ -585,8 +587,10 @@ class NumbaCore:
     """A plant's state in one work array, stepped by the compiled `tick` (see plant.Core)."""
 
     def __init__(self, params: Params, model: Model) -> None:
-        self.const = plant_const(params, model)
-        self.work = np.zeros(W_SIZE)
+        const = plant_const(params, model)
+        self.work = np.zeros(W_SIZE + const.size)  # the state, then the constants
+        self.work[W_SIZE:] = const
+        self.const = self.work[W_SIZE:]
         self.work[W_X + dynamics.X_QUAT] = 1.0
         self.work[W_SCALE : W_SCALE + N_ROTORS] = 1.0
         self.work[W_LANDED] = 1.0
@@ -594,8 +598,8 @@ class NumbaCore:
         self.work[W_BUS_V] = terminal_voltage_v(b, b.initial_soc, 0.0)
         self.work.view(np.uint64)[W_DIGEST] = DIGEST_SEED
         self._ki = params.esc.active().ki_v_per_rad
-        self.step = functools.partial(_entry_point(tick), self.work, self.const)
-        self.step_n = functools.partial(_entry_point(tick_n), self.work, self.const)
+        self.step = functools.partial(_entry_point(tick), self.work)
+        self.step_n = functools.partial(_entry_point(tick_n), self.work)
 
     track_digest = True  # folded in every compiled tick (about 20 ns): never off
 
