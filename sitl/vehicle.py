@@ -33,6 +33,7 @@ import dataclasses
 import enum
 import hashlib
 import math
+import os
 import struct
 from dataclasses import dataclass
 from typing import Any
@@ -144,6 +145,26 @@ SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
 )
 
 _MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
+_NO_X = np.zeros(1)  # the plant-state argument of a compiled call that does not read it
+AUTOPILOTS = ("compiled", "python")
+
+
+def _autopilot_choice(name: str | None) -> str:
+    """The autopilot implementation: `name`, else $DODECA_AUTOPILOT, else the compiled one when
+    numba imports (as the plant's `default_kernel`)."""
+    if name is None:
+        name = os.environ.get("DODECA_AUTOPILOT") or None
+    if name is not None:
+        if name not in AUTOPILOTS:
+            raise ValueError(f"autopilot {name!r}: expected one of {', '.join(AUTOPILOTS)}")
+        return name
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return "python"
+    return "compiled"
+
+
 _PACKERS: dict[int, struct.Struct] = {}
 _EARTH_R = 6378137.0
 
@@ -151,7 +172,13 @@ _EARTH_R = 6378137.0
 class Vehicle:
     """Plant + autopilot."""
 
-    def __init__(self, params: Params, seed: int = 0, kernel: Kernel | None = None) -> None:
+    def __init__(
+        self,
+        params: Params,
+        seed: int = 0,
+        kernel: Kernel | None = None,
+        autopilot: str | None = None,
+    ) -> None:
         self.params = params
         self.seed = seed
         self.plant = Plant(params, kernel=kernel)
@@ -159,11 +186,26 @@ class Vehicle:
         self.plant.reset((0.0, 0.0, 0.0), (0.0, 0.0, math.radians(params.home.heading_deg)))
         self.ap: AutopilotParams = params.autopilot
         self._ap_digest = repr(self.ap).encode()  # the tunables in effect, for the state digest
-        self.cascade = Cascade(params, self.ap)
-        self.truth = Truth()
+        #: "compiled" (sitl.autopilot.kernel) or "python" (the reference cascade)
+        self.autopilot = _autopilot_choice(autopilot)
+        self._fast: Any = None  # sitl.autopilot.kernel when compiled
+        self.truth: Any
+        if self.autopilot == "compiled":
+            from .autopilot import compiled
+            from .autopilot import kernel as ap_kernel
+
+            self._fast = ap_kernel
+            self.cascade: Cascade = compiled.CompiledCascade(params, self.ap)
+            self.truth = compiled.TruthView(self.cascade.s)  # type: ignore[attr-defined]
+            self._autopilot = self._autopilot_compiled  # type: ignore[method-assign]
+        else:
+            self.cascade = Cascade(params, self.ap)
+            self.truth = Truth()
+        self._xwork: Any = None
+        self._xview: Any = None
         read_truth(self.plant.x, self.truth)
         self.cascade.reset_to(self.truth)
-        self.monitor = MotorMonitor(self.ap.mot_fail_err, self.ap.mot_fail_time)
+        self.monitor: Any = self._new_monitor()
         self.mission = MissionExecutor()
         self.mode = FlightMode.STABILIZE
         self.armed = False
@@ -250,8 +292,21 @@ class Vehicle:
         self.cascade.reset_to(self.truth)
         self._enter_mode(mode)
         self._cmd = list(tr.speed_rad_s)
-        self.cascade.cmd[:] = self._cmd
-        self.monitor = MotorMonitor(self.ap.mot_fail_err, self.ap.mot_fail_time)
+        self.cascade.cmd = list(self._cmd)
+        self.monitor = self._new_monitor()
+
+    def _new_monitor(self) -> Any:
+        """A fresh motor-failure monitor (the compiled one keeps its state in the cascade's
+        array)."""
+        if self._fast is not None:
+            from .autopilot.compiled import CompiledMonitor
+
+            return CompiledMonitor(
+                self.cascade.s,  # type: ignore[attr-defined]
+                self.ap.mot_fail_err,
+                self.ap.mot_fail_time,
+            )
+        return MotorMonitor(self.ap.mot_fail_err, self.ap.mot_fail_time)
 
     # --- commands --------------------------------------------------------------------------
 
@@ -353,7 +408,7 @@ class Vehicle:
                 return CommandResult(Result.DENIED, why)
         if force and self.monitor.failed and self.plant.landed:
             # a forced arm on the ground is the pilot's word that the motors were checked
-            self.monitor = MotorMonitor(self.ap.mot_fail_err, self.ap.mot_fail_time)
+            self.monitor = self._new_monitor()
             self.cascade.alloc.set_failed(frozenset())
         self.armed = True
         self._landed_us = self.time_us if self.plant.landed else None
@@ -614,25 +669,63 @@ class Vehicle:
             self._update_gust()
         self.plant.step_unchecked(self._cmd)
         if self.plant.events:
-            for e in self.plant.drain_events():
-                if e.kind == "touchdown":
-                    self._landed_us = e.time_us
-                    self._touched_down = True
-                    self._event("touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value)
-                elif e.kind == "hard_landing":
-                    self._event(
-                        "hard_landing",
-                        f"Hard landing: {e.value:.2f} m/s",
-                        Severity.WARNING,
-                        e.value,
-                    )
-                elif e.kind == "liftoff":
-                    self._landed_us = None
-                    self._event("liftoff", "Liftoff")
+            self._plant_events()
+
+    def advance(self, n: int) -> None:
+        """n physics ticks, exactly as n `step()` calls (autopilot ticks where due, gusts, events
+        with their own times), with the ticks between autopilot ticks in one plant call."""
+        if not isinstance(n, int) or n < 0:
+            raise ValueError(f"{n!r} ticks: expected a whole number >= 0")
+        plant = self.plant
+        step_n = getattr(plant, "step_n_unchecked", None)
+        ta, tp = self._ticks_att, self._ticks_pos
+        while n > 0:
+            if self._pending:
+                self._apply_pending()
+            tick = plant.tick
+            phase = tick % ta
+            if phase == 0:
+                self._autopilot(tick % tp == 0)
+            k = ta - phase
+            if self._sim["SIM_WIND_TURB"] > 0.0:
+                if tick % 20 == 0:
+                    self._update_gust()
+                k = min(k, 20 - tick % 20)
+            if k > n:
+                k = n
+            if step_n is not None:
+                step_n(self._cmd, k)
+            else:
+                for _ in range(k):
+                    plant.step_unchecked(self._cmd)
+            if plant.events:
+                self._plant_events()
+            n -= k
+
+    def _plant_events(self) -> None:
+        """The plant's events as vehicle events, at the end of the tick each happened in."""
+        dt = self.plant.dt_us
+        for e in self.plant.drain_events():
+            if e.kind == "touchdown":
+                self._landed_us = e.time_us
+                self._touched_down = True
+                self._event_at(
+                    e.time_us, "touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value
+                )
+            elif e.kind == "hard_landing":
+                self._event_at(
+                    e.time_us,
+                    "hard_landing",
+                    f"Hard landing: {e.value:.2f} m/s",
+                    Severity.WARNING,
+                    e.value,
+                )
+            elif e.kind == "liftoff":  # stamped at the start of its tick
+                self._landed_us = None
+                self._event_at(e.time_us + dt, "liftoff", "Liftoff")
 
     def run(self, seconds: float) -> None:
-        for _ in range(int(round(seconds * self.params.rates.physics_hz))):
-            self.step()
+        self.advance(int(round(seconds * self.params.rates.physics_hz)))
 
     def _autopilot(self, pos_due: bool) -> None:
         t = read_truth(self.plant.x, self.truth)
@@ -669,6 +762,61 @@ class Vehicle:
         if pos_due:
             c.update_position(t)
         self._cmd = c.update_attitude(t)
+
+    def _autopilot_compiled(self, pos_due: bool) -> None:
+        """`_autopilot` with the truth read, the monitor and the cascade compiled
+        (sitl.autopilot.kernel); the flight modes, failsafes and events stay here."""
+        now = self.time_us
+        if self._pilot_stopped_us is not None:
+            self._check_input_failsafe(now)
+        c = self.cascade
+        s = c.s  # type: ignore[attr-defined]
+        fast = self._fast
+        plant = self.plant
+        new = fast.STEP(s, self._x_view(), fast.OP_PRE, self.armed, not plant.landed)
+        t = self.truth
+        self._check_other_failsafes(now, t, s.item(fast.S_CHARGE))
+        if not self.armed:
+            c.reset_to(t)
+            self._cmd = c.stop()
+            return
+        if new:
+            for i in self.monitor.take_new():
+                c.alloc.set_failed(frozenset(self.monitor.failed))
+                self._event(
+                    "motor_failure_detected",
+                    f"Motor {i + 1} failure detected",
+                    Severity.CRITICAL,
+                    i + 1,
+                )
+        if not self.hold_setpoints:
+            self._run_mode(now, t)
+        landed = plant.landed
+        if landed and not self._wants_to_fly():
+            c.reset_to(t)
+            self._cmd = c.idle(self.ap.mot_spin_arm)
+            delay = self.ap.disarm_delay if self._touched_down else self.ap.disarm_idle
+            if self._landed_us is not None and now - self._landed_us >= delay * 1e6:
+                self._disarm("Disarming: landed")
+                if self.mode is FlightMode.AUTO:
+                    self.mission.finished = True
+            return
+        fast.STEP(s, _NO_X, fast.OP_POST, pos_due, landed)
+        self._cmd = s[fast.S_CMD : fast.S_CMD + 12].tolist()
+
+    def _x_view(self) -> Any:
+        """The plant state as a float64 array: a view of the compiled plant's work array, or a
+        copy of the reference plant's list."""
+        work = getattr(self.plant._core, "work", None)
+        if work is None:
+            return np.array(self.plant.x)
+        if work is not self._xwork:
+            from .dynamics import N_STATE
+            from .kernel_numba import W_X
+
+            self._xwork = work
+            self._xview = work[W_X : W_X + N_STATE]
+        return self._xview
 
     def _wants_to_fly(self) -> bool:
         """On the ground: does the current mode ask to leave it?"""
@@ -807,24 +955,28 @@ class Vehicle:
 
     # --- failsafes -------------------------------------------------------------------------
 
-    def _remaining_mah(self) -> float:
+    def _remaining_mah(self, charge_ah: float | None = None) -> float:
         b = self.params.battery
         if b.unlimited:
             return b.capacity_ah * 1000.0
-        return (b.capacity_ah * b.initial_soc - self.plant.x[25]) * 1000.0
+        if charge_ah is None:
+            charge_ah = self.plant.x[25]
+        return (b.capacity_ah * b.initial_soc - charge_ah) * 1000.0
 
     def _check_failsafes(self, now: int, t: Truth) -> None:
+        self._check_input_failsafe(now)
+        self._check_other_failsafes(now, t, self.plant.x[25])
+
+    def _check_input_failsafe(self, now: int) -> None:
+        """Pilot input lost (the only failsafe that can disarm: on the ground in a manual mode)."""
+        if self._pilot_stopped_us is None:
+            return
         ap = self.ap
-        flying = self.armed and not self.plant.landed
-        # pilot input lost
-        lost = (
-            self._pilot_stopped_us is not None
-            and self._pilot_seen
-            and now - self._pilot_last_us >= ap.rc_override_time * 1e6
-        )
+        lost = self._pilot_seen and now - self._pilot_last_us >= ap.rc_override_time * 1e6
         if lost:
             self._pilot = None  # the sticks are released
         if lost and not self._fs["input"]:
+            flying = self.armed and not self.plant.landed
             self._fs["input"] = True
             self._event("failsafe_input", "Failsafe: pilot input lost", Severity.CRITICAL)
             if self.mode in _MANUAL:
@@ -832,6 +984,11 @@ class Vehicle:
                     self._failsafe_action(ap.fs_thr_enable, "input")
                 elif self.armed and self.plant.landed:
                     self._disarm("Disarming: pilot input lost")
+
+    def _check_other_failsafes(self, now: int, t: Truth, charge_ah: float) -> None:
+        """Ground-station heartbeat, battery, geofence (`charge_ah`: the charge used so far)."""
+        ap = self.ap
+        flying = self.armed and not self.plant.landed
         # ground station heartbeat
         if ap.fs_gcs_enable and self._gcs_last_us is not None:
             gone = now - self._gcs_last_us >= ap.fs_gcs_timeout * 1e6
@@ -844,7 +1001,7 @@ class Vehicle:
                 self._fs["gcs"] = False
                 self._event("failsafe_gcs_cleared", "GCS heartbeat restored")
         # battery (latched, as ArduCopter's)
-        rem = self._remaining_mah()
+        rem = self._remaining_mah(charge_ah)
         if ap.batt_crt_mah > 0.0 and rem <= ap.batt_crt_mah and not self._fs["battery_critical"]:
             self._fs["battery_critical"] = True
             self._event("failsafe_battery", "Failsafe: battery critical", Severity.CRITICAL, rem)
@@ -1020,6 +1177,16 @@ class Vehicle:
         self, kind: str, text: str, severity: Severity = Severity.INFO, value: float = 0.0
     ) -> None:
         self._events.append(VehicleEvent(self.time_us, kind, text[:50], severity, float(value)))
+
+    def _event_at(
+        self,
+        time_us: int,
+        kind: str,
+        text: str,
+        severity: Severity = Severity.INFO,
+        value: float = 0.0,
+    ) -> None:
+        self._events.append(VehicleEvent(time_us, kind, text[:50], severity, float(value)))
 
     def active_failsafe(self) -> str:
         for name, on in self._fs.items():

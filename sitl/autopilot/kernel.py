@@ -1,0 +1,634 @@
+"""The compiled autopilot tick: the 250 Hz cascade, the 50 Hz position loop, the allocator, the
+truth read and the motor monitor in two numba calls per autopilot tick.
+
+The same computation as the Python reference (`control.py`, `shaping.py`, `pid.py`,
+`allocator.py`, `truth.py`, `motors.py`), operation for operation, so that the results are the
+same to the last bit: numba without fastmath gives IEEE-identical arithmetic and calls the same
+libm for sin, cos, tan, atan2, asin and exp; `math.hypot`, which CPython computes with its own
+algorithm (`vector_norm`: power-of-two scaling, compensated sums, then a correction step), is
+rebuilt here as `py_hypot`; `min`/`max` keep Python's tie rules. tests/unit/
+test_autopilot_kernel.py flies the same scenarios with both and compares the full state digest
+tick by tick (equality, not a tolerance).
+
+Everything one tick reads or writes lives in one float64 array (`s`, layout `S_*` below): the
+loops' state, the setpoints the flight modes write, the gains, the allocator's rows and the
+monitor's timers. `CompiledCascade` (in `compiled.py`) puts the reference's interface over it.
+The functions are compiled with explicit signatures and cached on disk (`cache=True`).
+
+Per autopilot tick the vehicle calls `ap_pre(s, x, active)` (truth from the plant state `x`,
+then the monitor: returns the number of rotors newly found failed, flagged in S_MON_NEW) and,
+after the flight-mode logic, `ap_post(s, pos_due, landed)` (the position loop when due, the
+vertical, attitude and rate loops and the allocator: the 12 commands in S_CMD).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numba
+import numpy as np
+
+N = 12
+
+# --- layout of `s` ----------------------------------------------------------------------------
+# Reference1 blocks: x, v, a, p, accel, vmax_up, vmax_dn
+R1_X, R1_V, R1_A, R1_P, R1_ACCEL, R1_VUP, R1_VDN = range(7)
+R1_SIZE = 7
+# Reference2 block: n, e, vn, ve, an, ae, p, accel, speed, jerk, kv
+R2_N, R2_E, R2_VN, R2_VE, R2_AN, R2_AE, R2_P, R2_ACCEL, R2_SPEED, R2_JERK, R2_KV = range(11)
+R2_SIZE = 11
+# Pid blocks: kp, ki, kd, imax, out_max, integ, last_meas, primed
+P_KP, P_KI, P_KD, P_IMAX, P_OUT, P_INTEG, P_LAST, P_PRIMED = range(8)
+P_SIZE = 8
+
+S_REF_Z = 0
+S_REF_ROLL = S_REF_Z + R1_SIZE
+S_REF_PITCH = S_REF_ROLL + R1_SIZE
+S_REF_YAW = S_REF_PITCH + R1_SIZE
+S_REF_XY = S_REF_YAW + R1_SIZE
+S_PID_VN = S_REF_XY + R2_SIZE
+S_PID_VE = S_PID_VN + P_SIZE
+S_PID_VZ = S_PID_VE + P_SIZE
+S_PID_P = S_PID_VZ + P_SIZE
+S_PID_Q = S_PID_P + P_SIZE
+S_PID_R = S_PID_Q + P_SIZE
+_o = S_PID_R + P_SIZE
+S_ANG_I = _o  # 3
+S_VZ_TARGET = _o + 3
+S_ACCEL_NE = _o + 4  # 2
+S_LEAN = _o + 6  # 2
+S_THRUST = _o + 8
+S_MOMENTS = _o + 9  # 3
+S_CMD = _o + 12  # 12
+_o = S_CMD + N
+S_ROLL_CMD, S_PITCH_CMD, S_YAW_CMD, S_YAW_RATE_CMD = _o, _o + 1, _o + 2, _o + 3
+S_THROTTLE_CMD, S_CLIMB_CMD, S_ALT_CMD = _o + 4, _o + 5, _o + 6
+S_POS_T = _o + 7  # 2
+S_HAS_POS_T = _o + 9  # 1.0: pos_target set
+S_VEL_FF = _o + 10  # 2
+S_XY_SPEED = _o + 12
+S_XY_MODE, S_Z_MODE, S_YAW_MODE = _o + 13, _o + 14, _o + 15  # control._MODE_CODE values
+S_PAPER = _o + 16
+S_HOVER_N = _o + 17
+S_T_MAX_NOMINAL = _o + 18
+_o = _o + 19
+# allocator outputs
+S_SAT_RP, S_SAT_YAW, S_SAT_HI, S_SAT_LO = _o, _o + 1, _o + 2, _o + 3
+S_YAW_SCALE, S_RP_SCALE, S_THRUST_OUT = _o + 4, _o + 5, _o + 6
+_o = _o + 7
+# truth: n e d vn ve vd roll pitch yaw p q r cos_tilt, then the charge used (Ah)
+S_TRUTH = _o
+T_N, T_E, T_D, T_VN, T_VE, T_VD, T_ROLL, T_PITCH, T_YAW, T_P, T_Q, T_R, T_COS = range(13)
+S_CHARGE = S_TRUTH + 13
+_o = S_CHARGE + 1
+# constants: timing, inertia, gains the loops read from AutopilotParams
+S_DT, S_DT_POS, S_G, S_IXX, S_IYY, S_IZZ = _o, _o + 1, _o + 2, _o + 3, _o + 4, _o + 5
+S_POSXY_P, S_ANGLE_MAX, S_POSZ_P = _o + 6, _o + 7, _o + 8
+S_PILOT_DN, S_PILOT_UP = _o + 9, _o + 10
+S_ANG_RLL_P, S_ANG_PIT_P, S_ANG_YAW_P = _o + 11, _o + 12, _o + 13
+S_PAPER_K = _o + 14  # 9: PAPER_TABLE1 roll, pitch, yaw (kp, ki, kd)
+_o = S_PAPER_K + 9
+# allocator rows: per rotor u, roll, pitch, yaw, t_min, t_max, 1/k, alive (1.0) / dead (0.0)
+S_A_U = _o
+S_A_L = S_A_U + N
+S_A_M = S_A_L + N
+S_A_N = S_A_M + N
+S_A_TMIN = S_A_N + N
+S_A_TMAX = S_A_TMIN + N
+S_A_INVK = S_A_TMAX + N
+S_A_ALIVE = S_A_INVK + N
+S_A_WMIN = S_A_ALIVE + N
+S_A_WMAX = S_A_WMIN + 1
+S_A_BASE = S_A_WMAX + 1  # scratch: base, rp, t (12 each)
+S_A_RP = S_A_BASE + N
+S_A_T = S_A_RP + N
+_o = S_A_T + N
+# motor monitor
+S_MON_TIMER = _o
+S_MON_LAST = S_MON_TIMER + N
+S_MON_FLAGS = S_MON_LAST + N
+S_MON_NEW = S_MON_FLAGS + N  # 1.0 for a rotor found failed by the last ap_pre
+S_MON_PRIMED = S_MON_NEW + N
+S_MON_ERR, S_MON_HOLD = S_MON_PRIMED + 1, S_MON_PRIMED + 2
+S_SIZE = S_MON_HOLD + 1
+
+_F64 = numba.float64
+_ARR = numba.float64[::1]
+_jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+
+# The plant state layout of sitl.dynamics (position, body velocity, quaternion, rates, motors,
+# charge), repeated here as literals for the compiled code.
+_X_MOTOR = 13
+_DEG = math.pi / 180.0  # control.DEG
+_X_CHARGE = 25
+
+
+@_jit
+def _pmin(a: float, b: float) -> float:
+    """Python's min(a, b): the first unless the second is smaller."""
+    return b if b < a else a
+
+
+@_jit
+def _pmax(a: float, b: float) -> float:
+    """Python's max(a, b): the first unless the second is larger."""
+    return b if b > a else a
+
+
+@_jit
+def py_hypot(a: float, b: float) -> float:
+    """CPython 3.11's math.hypot of two values (Modules/mathmodule.c, vector_norm), bit for bit:
+    power-of-two scaling, Veltkamp's split, compensated sums and a correction step."""
+    x0 = abs(a)
+    x1 = abs(b)
+    found_nan = x0 != x0 or x1 != x1
+    mx = 0.0
+    if x0 > mx:
+        mx = x0
+    if x1 > mx:
+        mx = x1
+    if math.isinf(mx):
+        return mx
+    if found_nan:
+        return math.nan
+    if mx == 0.0:
+        return mx
+    _, max_e = math.frexp(mx)
+    csum = 1.0
+    frac1 = 0.0
+    if max_e < -1023:
+        # ldexp(1.0, -max_e) would overflow: divide by the largest instead
+        for k in range(2):
+            x = (x0 if k == 0 else x1) / mx
+            x = x * x
+            oldcsum = csum
+            csum += x
+            frac1 += (oldcsum - csum) + x
+        return mx * math.sqrt(csum - 1.0 + frac1)
+    t27 = 134217729.0  # 2^27 + 1
+    frac2 = 0.0
+    frac3 = 0.0
+    scale = math.ldexp(1.0, -max_e)
+    for k in range(2):
+        x = (x0 if k == 0 else x1) * scale
+        t = x * t27
+        hi = t - (t - x)
+        lo = x - hi
+        x = hi * hi
+        oldcsum = csum
+        csum += x
+        frac1 += (oldcsum - csum) + x
+        x = 2.0 * hi * lo
+        oldcsum = csum
+        csum += x
+        frac2 += (oldcsum - csum) + x
+        frac3 += lo * lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
+    x = h
+    t = x * t27
+    hi = t - (t - x)
+    lo = x - hi
+    x = -hi * hi
+    oldcsum = csum
+    csum += x
+    frac1 += (oldcsum - csum) + x
+    x = -2.0 * hi * lo
+    oldcsum = csum
+    csum += x
+    frac2 += (oldcsum - csum) + x
+    x = -lo * lo
+    oldcsum = csum
+    csum += x
+    frac3 += (oldcsum - csum) + x
+    x = csum - 1.0 + (frac1 + frac2 + frac3)
+    return (h + x / (2.0 * h)) / scale
+
+
+@_jit
+def _wrap_pi(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@_jit
+def _sqrt_controller(err: float, p: float, accel: float, dt: float) -> float:
+    if accel <= 0.0:
+        v = p * err
+    elif p <= 0.0:
+        v = math.copysign(math.sqrt(2.0 * accel * abs(err)), err)
+    else:
+        lin = accel / (p * p)
+        if err > lin:
+            v = math.sqrt(2.0 * accel * (err - 0.5 * lin))
+        elif err < -lin:
+            v = -math.sqrt(2.0 * accel * (-err - 0.5 * lin))
+        else:
+            v = p * err
+    lim = abs(err) / dt
+    return lim if v > lim else (-lim if v < -lim else v)
+
+
+@_jit
+def _ref1(r: np.ndarray, target: float, dt: float, v_ff: float) -> None:
+    """shaping.Reference1.update on the block `r` (a slice of `s`)."""
+    vd = v_ff + _sqrt_controller(target - r[R1_X], r[R1_P], r[R1_ACCEL], dt)
+    if vd > r[R1_VUP]:
+        vd = r[R1_VUP]
+    elif vd < -r[R1_VDN]:
+        vd = -r[R1_VDN]
+    dv_max = r[R1_ACCEL] * dt
+    dv = vd - r[R1_V]
+    if dv > dv_max:
+        dv = dv_max
+    elif dv < -dv_max:
+        dv = -dv_max
+    r[R1_A] = dv / dt
+    r[R1_V] += dv
+    r[R1_X] += r[R1_V] * dt
+
+
+@_jit
+def _pid(
+    c: np.ndarray,
+    target: float,
+    meas: float,
+    dt: float,
+    ff: float,
+    hold_hi: bool,
+    hold_lo: bool,
+) -> float:
+    """pid.Pid.update on the block `c` (a slice of `s`)."""
+    err = target - meas
+    d = 0.0
+    kd = c[P_KD]
+    if c[P_PRIMED] != 0.0 and kd != 0.0:
+        d = -kd * (meas - c[P_LAST]) / dt
+    c[P_LAST] = meas
+    c[P_PRIMED] = 1.0
+    ki = c[P_KI]
+    if ki != 0.0:
+        step = ki * err * dt
+        if not ((step > 0.0 and hold_hi) or (step < 0.0 and hold_lo)):
+            i = c[P_INTEG] + step
+            lim = c[P_IMAX]
+            c[P_INTEG] = lim if i > lim else (-lim if i < -lim else i)
+    out = ff + c[P_KP] * err + c[P_INTEG] + d
+    lim = c[P_OUT]
+    return lim if out > lim else (-lim if out < -lim else out)
+
+
+@_jit
+def _ref2(
+    s: np.ndarray, has_t: bool, tn: float, te: float, dt: float, vn_ff: float, ve_ff: float
+) -> None:
+    """shaping.Reference2.update on the horizontal reference."""
+    o = S_REF_XY
+    if has_t:
+        en, ee = tn - s[o + R2_N], te - s[o + R2_E]
+        dist = py_hypot(en, ee)
+        sc = _sqrt_controller(dist, s[o + R2_P], 0.5 * s[o + R2_ACCEL], dt) if dist > 1e-9 else 0.0
+        vdn = vn_ff + (sc * en / dist if dist > 1e-9 else 0.0)
+        vde = ve_ff + (sc * ee / dist if dist > 1e-9 else 0.0)
+    else:
+        vdn, vde = vn_ff, ve_ff
+    sp = py_hypot(vdn, vde)
+    speed = s[o + R2_SPEED]
+    if sp > speed:
+        vdn *= speed / sp
+        vde *= speed / sp
+    kv = s[o + R2_KV]
+    adn, ade = kv * (vdn - s[o + R2_VN]), kv * (vde - s[o + R2_VE])
+    a = py_hypot(adn, ade)
+    accel = s[o + R2_ACCEL]
+    if a > accel:
+        adn *= accel / a
+        ade *= accel / a
+    jn, je = adn - s[o + R2_AN], ade - s[o + R2_AE]
+    j = py_hypot(jn, je)
+    jmax = s[o + R2_JERK] * dt
+    if j > jmax:
+        jn *= jmax / j
+        je *= jmax / j
+    s[o + R2_AN] += jn
+    s[o + R2_AE] += je
+    s[o + R2_VN] += s[o + R2_AN] * dt
+    s[o + R2_VE] += s[o + R2_AE] * dt
+    s[o + R2_N] += s[o + R2_VN] * dt
+    s[o + R2_E] += s[o + R2_VE] * dt
+
+
+@_jit
+def _read_truth(s: np.ndarray, x: np.ndarray) -> None:
+    """truth.read_truth into S_TRUTH, and the charge used."""
+    vu, vv, vw, qw, qx, qy, qz = x[3], x[4], x[5], x[6], x[7], x[8], x[9]
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    r00 = 1.0 - 2.0 * (yy + zz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (xx + zz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (xx + yy)
+    t = S_TRUTH
+    s[t + T_N], s[t + T_E], s[t + T_D] = x[0], x[1], x[2]
+    s[t + T_VN] = r00 * vu + r01 * vv + r02 * vw
+    s[t + T_VE] = r10 * vu + r11 * vv + r12 * vw
+    s[t + T_VD] = r20 * vu + r21 * vv + r22 * vw
+    s[t + T_ROLL] = math.atan2(r21, r22)
+    s[t + T_PITCH] = math.asin(-r20 if -1.0 < -r20 < 1.0 else (1.0 if r20 < 0 else -1.0))
+    s[t + T_YAW] = math.atan2(r10, r00)
+    s[t + T_P], s[t + T_Q], s[t + T_R] = x[10], x[11], x[12]
+    s[t + T_COS] = r22
+    s[S_CHARGE] = x[_X_CHARGE]
+
+
+@_jit
+def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
+    """Truth from the plant state; when armed, the motor monitor (motors.MotorMonitor.update
+    with the last commands): returns how many rotors it newly found failed (S_MON_NEW)."""
+    _read_truth(s, x)
+    if not armed:
+        return 0
+    new = 0
+    dt = s[S_DT]
+    if active and s[S_MON_PRIMED] != 0.0:
+        ef, hold = s[S_MON_ERR], s[S_MON_HOLD]
+        for i in range(N):
+            if s[S_MON_FLAGS + i] != 0.0:
+                continue
+            c, wi = s[S_CMD + i], x[_X_MOTOR + i]
+            short = c - wi
+            if short > 5.0 and short > ef * c and (wi - s[S_MON_LAST + i]) < 20.0 * dt:
+                s[S_MON_TIMER + i] += dt
+                if s[S_MON_TIMER + i] >= hold:
+                    s[S_MON_FLAGS + i] = 1.0
+                    s[S_MON_NEW + i] = 1.0
+                    new += 1
+            else:
+                s[S_MON_TIMER + i] = 0.0
+    for i in range(N):
+        s[S_MON_LAST + i] = x[_X_MOTOR + i]
+    s[S_MON_PRIMED] = 1.0
+    return new
+
+
+@_jit
+def _position(s: np.ndarray) -> None:
+    """control.Cascade.update_position."""
+    dt = s[S_DT_POS]
+    t = S_TRUTH
+    g = s[S_G]
+    if s[S_XY_MODE] == 1.0:
+        r = S_REF_XY
+        has_t = s[S_HAS_POS_T] != 0.0
+        _ref2(s, has_t, s[S_POS_T], s[S_POS_T + 1], dt, s[S_VEL_FF], s[S_VEL_FF + 1])
+        kp = s[S_POSXY_P]
+        vtn = s[r + R2_VN] + kp * (s[r + R2_N] - s[t + T_N])
+        vte = s[r + R2_VE] + kp * (s[r + R2_E] - s[t + T_E])
+        amax = g * math.tan(s[S_ANGLE_MAX] * _DEG)
+        sat = py_hypot(s[S_ACCEL_NE], s[S_ACCEL_NE + 1]) >= amax * 0.999
+        an = _pid(s[S_PID_VN : S_PID_VN + P_SIZE], vtn, s[t + T_VN], dt, s[r + R2_AN], sat, sat)
+        ae = _pid(s[S_PID_VE : S_PID_VE + P_SIZE], vte, s[t + T_VE], dt, s[r + R2_AE], sat, sat)
+        a = py_hypot(an, ae)
+        if a > amax:
+            an *= amax / a
+            ae *= amax / a
+        s[S_ACCEL_NE], s[S_ACCEL_NE + 1] = an, ae
+        yaw = s[t + T_YAW]
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        af = an * cy + ae * sy
+        ar = -an * sy + ae * cy
+        pitch = -math.atan2(af, g)
+        roll = math.atan2(ar * math.cos(pitch), g)
+        s[S_LEAN], s[S_LEAN + 1] = roll, pitch
+    zm = s[S_Z_MODE]
+    rz = S_REF_Z
+    if zm == 2.0:
+        _ref1(s[rz : rz + R1_SIZE], s[S_ALT_CMD], dt, 0.0)
+    elif zm == 1.0:
+        _ref1(s[rz : rz + R1_SIZE], s[rz + R1_X], dt, s[S_CLIMB_CMD])
+    if zm != 0.0:
+        vz = s[rz + R1_V] + s[S_POSZ_P] * (s[rz + R1_X] - (-s[t + T_D]))
+        s[S_VZ_TARGET] = _pmax(-s[S_PILOT_DN] * 1.5, _pmin(s[S_PILOT_UP] * 1.5, vz))
+
+
+@_jit
+def _allocate(
+    s: np.ndarray, thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float
+) -> None:
+    """allocator.Allocator.allocate into S_CMD."""
+    base, rp, tt = S_A_BASE, S_A_RP, S_A_T
+    bad = False
+    for i in range(N):
+        if s[S_A_ALIVE + i] == 0.0:
+            continue
+        b = s[S_A_U + i] * thrust_n
+        r = s[S_A_L + i] * roll_nm + s[S_A_M + i] * pitch_nm
+        s[base + i] = b
+        s[rp + i] = r
+        v = b + r
+        s[tt + i] = v
+        if v > s[S_A_TMAX + i] or v < s[S_A_TMIN + i]:
+            bad = True
+    s[S_SAT_HI] = s[S_SAT_LO] = s[S_SAT_RP] = 0.0
+    thrust = thrust_n
+    sc = 1.0
+    if bad:
+        over = under = -math.inf
+        room_dn = room_up = math.inf
+        for i in range(N):
+            if s[S_A_ALIVE + i] == 0.0:
+                continue
+            u = s[S_A_U + i]
+            if u <= 0.0:
+                continue
+            v = s[tt + i]
+            o = (v - s[S_A_TMAX + i]) / u
+            d = (v - s[S_A_TMIN + i]) / u
+            over = o if o > over else over
+            room_up = -o if -o < room_up else room_up
+            under = -d if -d > under else under
+            room_dn = d if d < room_dn else room_dn
+        shift = 0.0
+        if over > 0.0:
+            shift = -_pmin(over, _pmax(room_dn, 0.0))
+            s[S_SAT_HI] = 1.0
+        elif under > 0.0:
+            shift = _pmin(under, _pmax(room_up, 0.0))
+            s[S_SAT_LO] = 1.0
+        thrust = thrust_n + shift
+        for i in range(N):
+            if s[S_A_ALIVE + i] == 0.0:
+                continue
+            b = s[S_A_U + i] * thrust
+            s[base + i] = b
+            r = s[rp + i]
+            hi, lo = s[S_A_TMAX + i], s[S_A_TMIN + i]
+            if b + r > hi and r > 0.0:
+                q = (hi - b) / r
+                sc = q if q < sc else sc
+            elif b + r < lo and r < 0.0:
+                q = (lo - b) / r
+                sc = q if q < sc else sc
+        if sc < 0.0:
+            sc = 0.0
+        for i in range(N):
+            if s[S_A_ALIVE + i] == 0.0:
+                continue
+            s[tt + i] = s[base + i] + sc * s[rp + i]
+        s[S_SAT_RP] = 1.0 if sc < 1.0 else 0.0
+    s[S_RP_SCALE] = sc
+    sy = 1.0
+    if yaw_nm != 0.0:
+        for i in range(N):
+            if s[S_A_ALIVE + i] == 0.0:
+                continue
+            y = s[S_A_N + i] * yaw_nm
+            ti = s[tt + i]
+            v = ti + y
+            if y > 0.0 and v > s[S_A_TMAX + i]:
+                q = (s[S_A_TMAX + i] - ti) / y
+                sy = q if q < sy else sy
+            elif y < 0.0 and v < s[S_A_TMIN + i]:
+                q = (s[S_A_TMIN + i] - ti) / y
+                sy = q if q < sy else sy
+        if sy < 0.0:
+            sy = 0.0
+    s[S_YAW_SCALE] = sy
+    s[S_SAT_YAW] = 1.0 if sy < 1.0 else 0.0
+    s[S_THRUST_OUT] = thrust
+    wmax, wmin = s[S_A_WMAX], s[S_A_WMIN]
+    ys = sy * yaw_nm
+    for i in range(N):
+        if s[S_A_ALIVE + i] == 0.0:
+            s[S_CMD + i] = 0.0
+            continue
+        ti = s[tt + i] + ys * s[S_A_N + i]
+        w = math.sqrt(ti * s[S_A_INVK + i]) if ti > 0.0 else 0.0
+        s[S_CMD + i] = wmax if w > wmax else (wmin if w < wmin else w)
+
+
+@_jit
+def _attitude(s: np.ndarray) -> None:
+    """control.Cascade.update_attitude (commands into S_CMD)."""
+    dt = s[S_DT]
+    t = S_TRUTH
+    ct_ = s[t + T_COS]
+    cos_tilt = ct_ if ct_ > 0.5 else 0.5
+    if s[S_Z_MODE] == 0.0:
+        thrust = s[S_THROTTLE_CMD] * s[S_T_MAX_NOMINAL] / cos_tilt
+        s[S_PID_VZ + P_INTEG] = 0.0
+        s[S_PID_VZ + P_PRIMED] = 0.0
+    else:
+        a_up = _pid(
+            s[S_PID_VZ : S_PID_VZ + P_SIZE],
+            s[S_VZ_TARGET],
+            -s[t + T_VD],
+            dt,
+            s[S_REF_Z + R1_A],
+            s[S_SAT_HI] != 0.0,
+            s[S_SAT_LO] != 0.0,
+        )
+        thrust = s[S_HOVER_N] * (1.0 + a_up / s[S_G]) / cos_tilt
+    s[S_THRUST] = thrust
+    if s[S_XY_MODE] == 1.0:
+        roll_t, pitch_t = s[S_LEAN], s[S_LEAN + 1]
+    else:
+        roll_t, pitch_t = s[S_ROLL_CMD], s[S_PITCH_CMD]
+    rr, rp, ry = S_REF_ROLL, S_REF_PITCH, S_REF_YAW
+    _ref1(s[rr : rr + R1_SIZE], roll_t, dt, 0.0)
+    _ref1(s[rp : rp + R1_SIZE], pitch_t, dt, 0.0)
+    if s[S_YAW_MODE] == 0.0:
+        _ref1(s[ry : ry + R1_SIZE], s[ry + R1_X] + _wrap_pi(s[S_YAW_CMD] - s[ry + R1_X]), dt, 0.0)
+    else:
+        _ref1(s[ry : ry + R1_SIZE], s[ry + R1_X], dt, s[S_YAW_RATE_CMD])
+    roll, pitch = s[t + T_ROLL], s[t + T_PITCH]
+    p, q, r = s[t + T_P], s[t + T_Q], s[t + T_R]
+    e_r = s[rr + R1_X] - roll
+    e_p = s[rp + R1_X] - pitch
+    e_y = _wrap_pi(s[ry + R1_X] - s[t + T_YAW])
+    if s[S_PAPER] != 0.0:
+        k = S_PAPER_K
+        s[S_ANG_I] += e_r * dt
+        s[S_ANG_I + 1] += e_p * dt
+        s[S_ANG_I + 2] += e_y * dt
+        sr, cr = math.sin(roll), math.cos(roll)
+        st, ct = math.sin(pitch), math.cos(pitch)
+        dr_m = p + (q * sr + r * cr) * st / ct
+        dp_m = q * cr - r * sr
+        dy_m = (q * sr + r * cr) / ct
+        der = s[rr + R1_V] + s[k] * e_r + s[k + 1] * s[S_ANG_I] - s[k + 2] * dr_m
+        dep = s[rp + R1_V] + s[k + 3] * e_p + s[k + 4] * s[S_ANG_I + 1] - s[k + 5] * dp_m
+        dey = s[ry + R1_V] + s[k + 6] * e_y + s[k + 7] * s[S_ANG_I + 2] - s[k + 8] * dy_m
+    else:
+        der = s[rr + R1_V] + s[S_ANG_RLL_P] * e_r
+        dep = s[rp + R1_V] + s[S_ANG_PIT_P] * e_p
+        dey = s[ry + R1_V] + s[S_ANG_YAW_P] * e_y
+    sr, cr = math.sin(roll), math.cos(roll)
+    st, ct = math.sin(pitch), math.cos(pitch)
+    p_d = der - st * dey
+    q_d = cr * dep + sr * ct * dey
+    r_d = -sr * dep + cr * ct * dey
+    ra_, pa_, ya_ = s[rr + R1_A], s[rp + R1_A], s[ry + R1_A]
+    pa = ra_ - st * ya_
+    qa = cr * pa_ + sr * ct * ya_
+    ra = -sr * pa_ + cr * ct * ya_
+    sat_rp, sat_y = s[S_SAT_RP] != 0.0, s[S_SAT_YAW] != 0.0
+    a_p = _pid(s[S_PID_P : S_PID_P + P_SIZE], p_d, p, dt, pa, sat_rp, sat_rp)
+    a_q = _pid(s[S_PID_Q : S_PID_Q + P_SIZE], q_d, q, dt, qa, sat_rp, sat_rp)
+    a_r = _pid(s[S_PID_R : S_PID_R + P_SIZE], r_d, r, dt, ra, sat_y, sat_y)
+    mx, my, mz = s[S_IXX] * a_p, s[S_IYY] * a_q, s[S_IZZ] * a_r
+    s[S_MOMENTS], s[S_MOMENTS + 1], s[S_MOMENTS + 2] = mx, my, mz
+    _allocate(s, thrust, mx, my, mz)
+
+
+@_jit
+def ap_post(s: np.ndarray, pos_due: bool, landed: bool) -> None:
+    """The cascade after the flight-mode logic: integrators held on the ground, the position loop
+    when due, then the 250 Hz loops and the allocator (Vehicle._autopilot's last lines)."""
+    if landed:
+        for o in (S_PID_VN, S_PID_VE, S_PID_VZ, S_PID_P, S_PID_Q, S_PID_R):
+            s[o + P_INTEG] = 0.0
+            s[o + P_PRIMED] = 0.0
+        s[S_ANG_I] = s[S_ANG_I + 1] = s[S_ANG_I + 2] = 0.0
+    if pos_due:
+        _position(s)
+    _attitude(s)
+
+
+# what `step` does (one compiled function, so that a warm start loads one entry from the cache)
+OP_PRE = 0  # truth, then the monitor when armed: returns the number of rotors newly failed
+OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
+OP_POSITION = 2  # the position loop alone
+OP_HYPOT = 3  # s[0] = py_hypot(x[0], x[1]) (for tests: CPython's hypot to the bit)
+
+
+@_jit(numba.int64(_ARR, _ARR, numba.int64, numba.boolean, numba.boolean))
+def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
+    """OP_PRE: a = armed, b = flying (monitor active); OP_POST: a = position due, b = landed."""
+    if op == OP_PRE:
+        return ap_pre(s, x, a, b)
+    if op == OP_POST:
+        ap_post(s, a, b)
+    elif op == OP_POSITION:
+        _position(s)
+    elif op == OP_HYPOT:
+        s[0] = py_hypot(x[0], x[1])
+    return 0
+
+
+def entry_point(dispatcher: Any) -> Any:
+    """The compiled function behind a numba dispatcher with one signature (skips the dispatcher's
+    type resolution); the dispatcher itself if numba hides it."""
+    overloads = getattr(dispatcher, "overloads", {})
+    if len(overloads) == 1:
+        entry = getattr(next(iter(overloads.values())), "entry_point", None)
+        if callable(entry):
+            return entry
+    return dispatcher
+
+
+STEP = entry_point(step)

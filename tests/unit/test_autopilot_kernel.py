@@ -1,0 +1,196 @@
+"""The compiled autopilot (sitl.autopilot.kernel) against the Python reference cascade, and
+Vehicle.advance against Vehicle.step: the same flights, compared by the full state digest tick
+by tick (equality, not a tolerance)."""
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from sitl.autopilot import kernel
+from sitl.inputs import (
+    Arm,
+    FlightMode,
+    GuidedTarget,
+    Land,
+    PilotInput,
+    SetMode,
+    SetParam,
+    Takeoff,
+)
+from sitl.plant import FailureKind, RotorFailure
+from sitl.vehicle import Vehicle
+
+
+def _stopped(*rotors):
+    return tuple(
+        RotorFailure(FailureKind.STOPPED) if i + 1 in rotors else RotorFailure() for i in range(12)
+    )
+
+
+def _takeoff(v):
+    v.handle(SetMode(FlightMode.GUIDED))
+    v.handle(Arm())
+    v.handle(Takeoff(10.0))
+
+
+def _schedule(name):
+    """(setup(vehicle), {tick: action(vehicle)}, ticks) of each differential flight."""
+    if name == "takeoff_manoeuvres":
+        return (
+            _takeoff,
+            {
+                8000: lambda v: v.handle(GuidedTarget(pos_ned_m=(25.0, -10.0, -14.0))),
+                14000: lambda v: v.handle(
+                    GuidedTarget(pos_ned_m=(25.0, -10.0, -14.0), yaw_rad=2.0)
+                ),
+                17000: lambda v: v.handle(GuidedTarget(vel_ned_m_s=(3.0, 2.0, -0.5))),
+            },
+            20000,
+        )
+    if name == "motor_failure":
+        return (
+            lambda v: v.start_hover(10.0),
+            {
+                1000: lambda v: v.set_failures(_stopped(3)),
+                6000: lambda v: v.set_failures(_stopped(3, 9)),
+                9000: lambda v: v.handle(Land()),
+            },
+            30000,
+        )
+    if name == "modes_and_landing":
+        return (
+            lambda v: (
+                v.start_hover(4.0, FlightMode.LOITER),
+                v.set_pilot(PilotInput(throttle=0.5)),
+            ),
+            {
+                500: lambda v: v.set_pilot(
+                    PilotInput(roll=0.6, pitch=-0.4, yaw=0.3, throttle=0.55)
+                ),
+                3000: lambda v: v.handle(SetMode(FlightMode.ALT_HOLD)),
+                5000: lambda v: v.handle(SetMode(FlightMode.STABILIZE)),
+                5001: lambda v: v.set_pilot(PilotInput(roll=-0.2, throttle=0.52)),
+                7000: lambda v: v.handle(SetMode(FlightMode.RTL)),
+                7500: lambda v: v.handle(SetMode(FlightMode.LAND)),
+            },
+            22000,
+        )
+    if name == "paper_gains_gusts":
+        return (
+            lambda v: (
+                v.handle(SetParam("SIM_WIND_SPD", 8.0)),
+                v.handle(SetParam("SIM_WIND_TURB", 2.0)),
+                v.start_hover(10.0),
+            ),
+            {3000: lambda v: v.handle(GuidedTarget(pos_ned_m=(5.0, 5.0, -12.0)))},
+            8000,
+        )
+    raise KeyError(name)
+
+
+def _vehicle(params, autopilot, name):
+    if name == "paper_gains_gusts":
+        import dataclasses
+
+        params = dataclasses.replace(
+            params, autopilot=dataclasses.replace(params.autopilot, gain_set="paper")
+        )
+    v = Vehicle(params, seed=3, autopilot=autopilot)
+    return v
+
+
+@pytest.mark.parametrize(
+    "name", ["takeoff_manoeuvres", "motor_failure", "modes_and_landing", "paper_gains_gusts"]
+)
+def test_compiled_autopilot_flies_bit_for_bit_as_the_reference(params, name):
+    setup, actions, ticks = _schedule(name)
+    ref, fast = _vehicle(params, "python", name), _vehicle(params, "compiled", name)
+    assert (ref.autopilot, fast.autopilot) == ("python", "compiled")
+    for v in (ref, fast):
+        setup(v)
+    events = []
+    for tick in range(ticks):
+        act = actions.get(tick)
+        answers = [act(v) for v in (ref, fast)] if act else None
+        if answers:
+            assert answers[0] == answers[1]
+        ref.step()
+        fast.step()
+        if tick % 10 == 0 or ref._events or fast._events:
+            assert ref.state_digest() == fast.state_digest(), f"{name}: tick {tick}"
+        got = ref.drain_events(), fast.drain_events()
+        assert got[0] == got[1]
+        events += got[0]
+    assert ref.telemetry() == fast.telemetry()
+    kinds = {e.kind for e in events}
+    # each flight did what it was meant to exercise
+    want = {
+        "takeoff_manoeuvres": {"liftoff"},
+        "motor_failure": {"motor_failure_detected", "touchdown"},
+        "modes_and_landing": {"mode", "touchdown", "disarmed"},
+        "paper_gains_gusts": set(),
+    }[name]
+    assert want <= kinds, kinds
+    if name == "motor_failure":
+        assert fast.telemetry().motors_failed == (3, 9)
+    if name == "paper_gains_gusts":
+        assert fast.cascade.paper and abs(fast.truth.n - 5.0) < 2.0
+
+
+def test_advance_is_n_steps(params):
+    """Vehicle.advance(n) == n Vehicle.step() calls: takeoff (liftoff), gusts, a landing
+    (touchdown, disarm), batches of every size, with both autopilots."""
+    rng = random.Random(7)
+    for autopilot in ("compiled", "python"):
+        a = Vehicle(params, seed=1, autopilot=autopilot)
+        b = Vehicle(params, seed=1, autopilot=autopilot)
+        for v in (a, b):
+            v.handle(SetParam("SIM_WIND_SPD", 4.0))
+            v.handle(SetParam("SIM_WIND_TURB", 1.5))
+            _takeoff(v)
+        total = 0
+        land_at = 9000 if autopilot == "compiled" else None
+        while total < 34000:
+            k = rng.choice((1, 2, 3, 4, 5, 7, 19, 20, 33, 250))
+            if land_at is not None and total < land_at < total + k:
+                k = land_at - total
+            a.advance(k)
+            for _ in range(k):
+                b.step()
+            total += k
+            if total == land_at:
+                assert a.handle(Land()) == b.handle(Land())
+            assert a.tick == b.tick == total
+            assert a.state_digest() == b.state_digest(), (autopilot, total)
+            assert a.drain_events() == b.drain_events()
+            if autopilot == "python" and total > 6000:
+                break
+        if autopilot == "compiled":
+            assert not a.armed and a.plant.landed  # landed and disarmed
+    with pytest.raises(ValueError):
+        a.advance(-1)
+
+
+def test_hypot_is_cpythons_to_the_bit():
+    rng = np.random.default_rng(5)
+    mags = rng.choice([1e-310, 1e-200, 1e-8, 0.01, 1.0, 3.0, 100.0, 1e8, 1e307], size=(30000, 2))
+    vals = rng.standard_normal((30000, 2)) * mags
+    specials = [(0.0, 0.0), (-0.0, 3.0), (math.inf, 1.0), (1.0, -math.inf), (math.nan, 1.0),
+                (3.0, 4.0), (5e-324, 5e-324), (1.7e308, 1.7e308)]  # fmt: skip
+    s = np.zeros(kernel.S_SIZE)
+    for x, y in [*map(tuple, vals.tolist()), *specials]:
+        kernel.STEP(s, np.array([x, y]), kernel.OP_HYPOT, False, False)
+        want = math.hypot(x, y)
+        assert s[0] == want or (math.isnan(want) and math.isnan(s[0])), (x, y)
+
+
+def test_the_reference_can_be_forced(params, monkeypatch):
+    assert Vehicle(params).autopilot == "compiled"  # numba is a core dependency
+    assert Vehicle(params, autopilot="python").autopilot == "python"
+    monkeypatch.setenv("DODECA_AUTOPILOT", "python")
+    assert Vehicle(params).autopilot == "python"
+    monkeypatch.setenv("DODECA_AUTOPILOT", "fast")
+    with pytest.raises(ValueError, match="compiled, python"):
+        Vehicle(params)
