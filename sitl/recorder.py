@@ -508,7 +508,10 @@ class McapRecorder:
         if not self._live:
             return
         try:
-            name = str(msg.get_type()) if msg is not None and hasattr(msg, "get_type") else "BAD_DATA"
+            try:
+                name = msg.get_type()
+            except AttributeError:  # None, or not a pymavlink message: its raw bytes only
+                name = "BAD_DATA"
             self._mav_seq += 1
             entry = self._mavlink.get((direction, name))
             if entry is None:
@@ -525,8 +528,8 @@ class McapRecorder:
             if name == "STATUSTEXT":
                 self._write_log(time_us, int(getattr(msg, "severity", 6)), str(getattr(msg, "text", "")),
                                 f"STATUSTEXT {direction}")
-            if time.monotonic() - self._last_flush >= self.flush_interval_s:
-                self._flush()
+            if self._mav_seq & 63 == 0 and time.monotonic() - self._last_flush >= self.flush_interval_s:
+                self._flush()  # on_tick flushes too; this is for a run whose ticks are far apart
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 

@@ -267,3 +267,43 @@ def test_a_write_failure_in_flight_stops_the_log_not_the_vehicle(tmp_path):
     assert lines["events"] == "[('log_failed', 'Log write failed: recording stopped', 3)]"
     log = read_log(tmp_path / "full.mcap")  # and what was written reads back
     assert not log.complete and log.count("/vehicle/state") > 10
+
+
+def test_mavlink_messages_of_new_types_keep_their_times_and_order(tmp_path, params):
+    # A type's codec is made at the next on_tick: the messages that waited keep their log time,
+    # publish time and sequence, and nothing is lost when the run ends before that tick.
+    from mavlink_bridge.wire import make_encoder
+
+    enc = make_encoder(1, 1)
+    vehicle = Vehicle(params, seed=1)
+    rec = McapRecorder(tmp_path / "mav.mcap")
+    rec.on_start(vehicle, [], 1)
+    peer = ("127.0.0.1", 14550)
+    sent = []
+    for k in range(45):
+        t = vehicle.time_us
+        for msg in (enc.heartbeat_encode(2, 3, 0, 0, 4), enc.attitude_encode(t // 1000, 0.1 * k, 0.0, 0.0, 0.0, 0.0, 0.0),
+                    enc.statustext_encode(6, f"text {k}".encode())):
+            raw = msg.pack(enc)
+            rec.on_mavlink(t, "out", peer, raw, msg)
+            sent.append((msg.get_type(), t, raw))
+        vehicle.step()
+        rec.on_tick(vehicle)
+    rec.on_close()
+    log = read_log(tmp_path / "mav.mcap")
+    for name in ("HEARTBEAT", "ATTITUDE", "STATUSTEXT"):
+        got = [(m.log_time_ns // 1000, r["raw"]) for m, r in log.decoded(f"/mavlink/out/{name}")]
+        assert got == [(t, raw) for n, t, raw in sent if n == name], name
+    att = [r["fields"]["roll"] for _, r in log.decoded("/mavlink/out/ATTITUDE")]
+    assert att == [float(np_f32(0.1 * k)) for k in range(45)]
+    seqs = sorted((m.sequence, m.topic) for t in log.topics("/mavlink/out/") for m in log.messages(t))
+    assert [s for s, _ in seqs] == list(range(1, 3 * 45 + 1))
+    assert [topic for _, topic in seqs[:3]] == ["/mavlink/out/HEARTBEAT", "/mavlink/out/ATTITUDE",
+                                                "/mavlink/out/STATUSTEXT"]
+    assert log.count("/log") >= 45  # every STATUSTEXT, straight away
+
+
+def np_f32(x):
+    import struct
+
+    return struct.unpack("<f", struct.pack("<f", x))[0]
