@@ -196,6 +196,7 @@ class Vehicle:
 
             self._fast = ap_kernel
             self.cascade: Cascade = compiled.CompiledCascade(params, self.ap)
+            self._cmd_view = self.cascade.s[ap_kernel.S_CMD : ap_kernel.S_CMD + 12]  # type: ignore[attr-defined]
             self.truth = compiled.TruthView(self.cascade.s)  # type: ignore[attr-defined]
             self._autopilot = self._autopilot_compiled  # type: ignore[method-assign]
         else:
@@ -203,6 +204,9 @@ class Vehicle:
             self.truth = Truth()
         self._xwork: Any = None
         self._xview: Any = None
+        self._home_in_s: Any = None  # the home the compiled fence test has
+        self._batt_quiet_ap: Any = None
+        self._batt_quiet_below = -math.inf
         read_truth(self.plant.x, self.truth)
         self.cascade.reset_to(self.truth)
         self.monitor: Any = self._new_monitor()
@@ -766,21 +770,28 @@ class Vehicle:
     def _autopilot_compiled(self, pos_due: bool) -> None:
         """`_autopilot` with the truth read, the monitor and the cascade compiled
         (sitl.autopilot.kernel); the flight modes, failsafes and events stay here."""
-        now = self.time_us
+        plant = self.plant
+        now = plant.tick * plant.dt_us
         if self._pilot_stopped_us is not None:
             self._check_input_failsafe(now)
         c = self.cascade
         s = c.s  # type: ignore[attr-defined]
         fast = self._fast
-        plant = self.plant
-        new = fast.STEP(s, self._x_view(), fast.OP_PRE, self.armed, not plant.landed)
+        if self.home is not self._home_in_s:
+            s[fast.S_HOME : fast.S_HOME + 3] = self.home
+            self._home_in_s = self.home
+        armed = self.armed
+        landed = plant.landed
+        r = fast.STEP(s, self._x_view(), fast.OP_PRE, armed, not landed)
         t = self.truth
-        self._check_other_failsafes(now, t, s.item(fast.S_CHARGE))
+        charge = s.item(fast.S_CHARGE)
+        if not self._failsafes_quiet(r >= fast.FENCE_OUT, charge, armed and not landed):
+            self._check_other_failsafes(now, t, charge)
         if not self.armed:
             c.reset_to(t)
             self._cmd = c.stop()
             return
-        if new:
+        if r & 255:
             for i in self.monitor.take_new():
                 c.alloc.set_failed(frozenset(self.monitor.failed))
                 self._event(
@@ -802,7 +813,38 @@ class Vehicle:
                     self.mission.finished = True
             return
         fast.STEP(s, _NO_X, fast.OP_POST, pos_due, landed)
-        self._cmd = s[fast.S_CMD : fast.S_CMD + 12].tolist()
+        self._cmd = self._cmd_view.tolist()
+
+    def _failsafes_quiet(self, fence_out: bool, charge_ah: float, flying: bool) -> bool:
+        """True when `_check_other_failsafes` would do nothing this tick (so it is skipped):
+        no ground-station timeout armed, the charge used too small for either battery threshold
+        (with a margin far above rounding), the fence test unchanged."""
+        ap = self.ap
+        if ap.fs_gcs_enable and self._gcs_last_us is not None:
+            return False
+        if self._batt_quiet_ap is not ap:
+            self._batt_quiet_below = self._battery_quiet_charge()
+            self._batt_quiet_ap = ap
+        if not charge_ah < self._batt_quiet_below:
+            return False
+        if ap.fence_enable:
+            on = self._fs["fence"]
+            if (fence_out and not on and flying) or (not fence_out and on):
+                return False
+        return True
+
+    def _battery_quiet_charge(self) -> float:
+        """The charge used (Ah) below which neither battery threshold can be reached."""
+        ap = self.ap
+        b = self.params.battery
+        on = [v for v in (ap.batt_crt_mah, ap.batt_low_mah) if v > 0.0]
+        if not on:
+            return math.inf
+        m = max(on)
+        if b.unlimited:
+            return math.inf if b.capacity_ah * 1000.0 > m else -math.inf
+        full = b.capacity_ah * b.initial_soc
+        return full - m / 1000.0 - 1e-9 * max(1.0, abs(full))
 
     def _x_view(self) -> Any:
         """The plant state as a float64 array: a view of the compiled plant's work array, or a
@@ -892,11 +934,13 @@ class Vehicle:
             self.land_update(t)
 
     def _face_target(self, t: Truth) -> None:
-        c = self.cascade
-        if self._yaw_face_target and c.pos_target is not None:
-            dn, de = c.pos_target[0] - t.n, c.pos_target[1] - t.e
-            if math.hypot(dn, de) > 2.0 * self.ap.wpnav_radius:
-                c.yaw_cmd = math.atan2(de, dn)
+        if self._yaw_face_target:
+            c = self.cascade
+            tgt = c.pos_target
+            if tgt is not None:
+                dn, de = tgt[0] - t.n, tgt[1] - t.e
+                if math.hypot(dn, de) > 2.0 * self.ap.wpnav_radius:
+                    c.yaw_cmd = math.atan2(de, dn)
 
     # Navigation primitives (the mission executor and RTL use these) ---------------------
 

@@ -317,6 +317,7 @@ class CompiledCascade(Cascade):
             ap.atc_ang_pit_p,
             ap.atc_ang_yaw_p,
         )
+        s[k.S_FENCE_ALT], s[k.S_FENCE_R] = ap.fence_alt_max, ap.fence_radius
 
     # the setpoints and loop outputs, over `s`
     dt = _scalar(k.S_DT)
@@ -349,7 +350,7 @@ class CompiledCascade(Cascade):
     @property
     def pos_target(self) -> tuple[float, float] | None:
         s = self._s
-        if s[k.S_HAS_POS_T] == 0.0:
+        if s.item(k.S_HAS_POS_T) == 0.0:
             return None
         return (s.item(k.S_POS_T), s.item(k.S_POS_T + 1))
 

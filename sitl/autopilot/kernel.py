@@ -112,7 +112,13 @@ S_MON_FLAGS = S_MON_LAST + N
 S_MON_NEW = S_MON_FLAGS + N  # 1.0 for a rotor found failed by the last ap_pre
 S_MON_PRIMED = S_MON_NEW + N
 S_MON_ERR, S_MON_HOLD = S_MON_PRIMED + 1, S_MON_PRIMED + 2
-S_SIZE = S_MON_HOLD + 1
+# geofence: home (NED, m), FENCE_ALT_MAX, FENCE_RADIUS (the vehicle's failsafe check reads the
+# breach flag that ap_pre returns)
+S_HOME = S_MON_HOLD + 1  # 3
+S_FENCE_ALT, S_FENCE_R = S_HOME + 3, S_HOME + 4
+S_SIZE = S_FENCE_R + 1
+#: ap_pre's result: the number of rotors newly found failed, plus FENCE_OUT when outside the fence
+FENCE_OUT = 256
 
 _F64 = numba.float64
 _ARR = numba.float64[::1]
@@ -347,12 +353,18 @@ def _read_truth(s: np.ndarray, x: np.ndarray) -> None:
 
 @_jit
 def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
-    """Truth from the plant state; when armed, the motor monitor (motors.MotorMonitor.update
-    with the last commands): returns how many rotors it newly found failed (S_MON_NEW)."""
+    """Truth from the plant state and the geofence test (FENCE_OUT); when armed, the motor
+    monitor (motors.MotorMonitor.update with the last commands): adds how many rotors it newly
+    found failed (flagged in S_MON_NEW)."""
     _read_truth(s, x)
+    t = S_TRUTH
+    # Vehicle._check_other_failsafes' test, to the bit
+    out = (-(s[t + T_D] - s[S_HOME + 2]) > s[S_FENCE_ALT]) or py_hypot(
+        s[t + T_N] - s[S_HOME], s[t + T_E] - s[S_HOME + 1]
+    ) > s[S_FENCE_R]
+    new = FENCE_OUT if out else 0
     if not armed:
-        return 0
-    new = 0
+        return new
     dt = s[S_DT]
     if active and s[S_MON_PRIMED] != 0.0:
         ef, hold = s[S_MON_ERR], s[S_MON_HOLD]

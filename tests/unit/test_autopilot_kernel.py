@@ -12,6 +12,7 @@ from sitl.autopilot import kernel
 from sitl.inputs import (
     Arm,
     FlightMode,
+    GcsHeartbeat,
     GuidedTarget,
     Land,
     PilotInput,
@@ -87,6 +88,27 @@ def _schedule(name):
             {3000: lambda v: v.handle(GuidedTarget(pos_ned_m=(5.0, 5.0, -12.0)))},
             8000,
         )
+    if name == "failsafes":
+        # fence breach -> RTL and cleared; GCS heartbeat lost -> RTL; battery low -> RTL
+        return (
+            lambda v: (
+                v.start_hover(10.0),
+                v.handle(SetParam("FENCE_RADIUS", 12.0)),
+                v.handle(SetParam("FS_GCS_ENABLE", 1.0)),
+                v.handle(SetParam("FS_GCS_TIMEOUT", 0.5)),
+            ),
+            {
+                10: lambda v: v.handle(GuidedTarget(pos_ned_m=(20.0, 0.0, -10.0))),
+                7000: lambda v: v.handle(GcsHeartbeat()),  # lost 0.5 s later
+                7700: lambda v: v.handle(GcsHeartbeat()),
+                7701: lambda v: v.handle(SetMode(FlightMode.GUIDED)),
+                9000: lambda v: v.handle(SetMode(FlightMode.GUIDED)),
+                9001: lambda v: v.handle(
+                    SetParam("BATT_LOW_MAH", round(v._remaining_mah() - 150.0))
+                ),
+            },
+            12000,
+        )
     raise KeyError(name)
 
 
@@ -102,7 +124,8 @@ def _vehicle(params, autopilot, name):
 
 
 @pytest.mark.parametrize(
-    "name", ["takeoff_manoeuvres", "motor_failure", "modes_and_landing", "paper_gains_gusts"]
+    "name",
+    ["takeoff_manoeuvres", "motor_failure", "modes_and_landing", "paper_gains_gusts", "failsafes"],
 )
 def test_compiled_autopilot_flies_bit_for_bit_as_the_reference(params, name):
     setup, actions, ticks = _schedule(name)
@@ -131,6 +154,13 @@ def test_compiled_autopilot_flies_bit_for_bit_as_the_reference(params, name):
         "motor_failure": {"motor_failure_detected", "touchdown"},
         "modes_and_landing": {"mode", "touchdown", "disarmed"},
         "paper_gains_gusts": set(),
+        "failsafes": {
+            "failsafe_fence",
+            "failsafe_fence_cleared",
+            "failsafe_gcs",
+            "failsafe_gcs_cleared",
+            "failsafe_battery",
+        },
     }[name]
     assert want <= kinds, kinds
     if name == "motor_failure":
