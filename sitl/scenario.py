@@ -157,7 +157,9 @@ class Scenario:
         sched = self._schedule
         tr = v.truth
         plant = v.plant
-        for k in range(n + 1):
+        dt_us = plant.dt_us
+        k = 0
+        while True:
             now = v.time_us
             while sched and sched[0][0] <= now:
                 _, _, item = sched.pop(0)
@@ -195,7 +197,12 @@ class Scenario:
                 )
             if k == n:
                 break
-            v.step()
+            # up to the next sample, scheduled item or the end, in one advance
+            step = min(every - k % every, n - k)
+            if sched:
+                step = min(step, max(1, -(-(sched[0][0] - now) // dt_us)))
+            v.advance(step)
+            k += step
             if v._events:
                 events.extend(v.drain_events())
         a = np.array(rows)

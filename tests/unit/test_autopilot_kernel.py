@@ -224,3 +224,22 @@ def test_the_reference_can_be_forced(params, monkeypatch):
     monkeypatch.setenv("DODECA_AUTOPILOT", "fast")
     with pytest.raises(ValueError, match="compiled, python"):
         Vehicle(params)
+
+
+def test_scenario_runs_agree_between_the_autopilots(params):
+    """The scenario API (which advances between samples and scheduled items) gives the same
+    trajectory with the compiled autopilot as with the reference, to the bit."""
+    from sitl.scenario import Failures, Scenario, Wind
+
+    trajs = []
+    for autopilot in ("python", "compiled"):
+        sc = Scenario(params, vehicle=Vehicle(params, seed=2, autopilot=autopilot)).hover(10.0)
+        sc.at(0.5, GuidedTarget(pos_ned_m=(8.0, 3.0, -11.0)))
+        sc.at(2.013, Failures.stopped(5))
+        sc.at(3.0, Wind((2.0, -1.0, 0.0)))
+        trajs.append(sc.run(6.0, sample_hz=100.0))
+    a, b = trajs
+    for name in ("t_s", "pos_ned_m", "euler_rad", "motor_cmd_rad_s", "attitude_target_rad"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.events == b.events and a.events_of("motor_failure_detected")
+    assert abs(a.pos_ned_m[-1, 0] - 8.0) < 1.0
