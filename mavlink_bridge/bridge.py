@@ -31,8 +31,8 @@ from . import commands, ftp, handlers, identity  # noqa: F401  (commands, ftp, i
 from .geo import Home
 from .handlers import Peer
 from .parameters import ParamServer
-from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream
-from .wire import make_encoder, make_parser, mavlink, pack
+from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream, StreamView
+from .wire import frame_v2, make_encoder, make_parser, mavlink, pack, payload
 
 log = logging.getLogger(__name__)
 
@@ -125,6 +125,7 @@ class Bridge:
         if self._epoll is not None:
             self._epoll.register(self.sock.fileno(), select.EPOLLIN)
         self._polls = 0
+        self._changes = 0  # inputs applied and schedule changes (see change_key)
         self._pending_events: list[VehicleEvent] = []
         self.listen_addr: tuple[str, int] = self.sock.getsockname()[:2]
         self.peers: dict[tuple[str, int], PeerLink] = {}
@@ -187,6 +188,7 @@ class Bridge:
         self.statustext(reason, severity, peer)
 
     def apply(self, cmd: Command) -> CommandResult:
+        self._changes += 1
         result: CommandResult = self.vehicle.handle(cmd)
         tick = self.vehicle.tick
         for h in self.hooks:
@@ -194,6 +196,7 @@ class Bridge:
         return result
 
     def set_pilot(self, pilot: PilotInput | None, source: str) -> None:
+        self._changes += 1
         self.vehicle.set_pilot(pilot)
         tick = self.vehicle.tick
         for h in self.hooks:
@@ -233,6 +236,7 @@ class Bridge:
             link.next_due[s.msg_id] = tick
         self.peers[peer.addr] = link
         self.next_due_min = min(self.next_due_min, tick)
+        self._changes += 1
         return link
 
     def close(self) -> None:
@@ -297,6 +301,7 @@ class Bridge:
         ]:
             log.info("peer %s:%d silent for %.0f s: dropped", addr[0], addr[1], self.peer_timeout_s)
             del self.peers[addr]
+            self._changes += 1
 
     def _receive(self, data: bytes, addr: tuple[str, int]) -> None:
         if self.link_loss_pct and self._lost():
@@ -403,6 +408,7 @@ class Bridge:
         tick = self.vehicle.tick
         link.next_due[msg_id] = tick + 1
         self.next_due_min = min(self.next_due_min, tick + 1)
+        self._changes += 1
 
     def restart_streams(self, param: str) -> None:
         """A default rate changed: every peer that follows the default picks it up at the next tick."""
@@ -412,23 +418,32 @@ class Bridge:
                 if s.param == param and s.msg_id not in link.overrides:
                     link.next_due[s.msg_id] = tick + 1
         self.next_due_min = min(self.next_due_min, tick + 1)
+        self._changes += 1
 
     def link_of(self, peer: Peer) -> PeerLink | None:
         return self.peers.get(peer.addr)
 
-    def publish(self) -> None:
-        """Send every stream that is due at this tick, to each peer on its own schedule."""
+    def change_key(self) -> tuple[int, ...]:
+        """Changes since which prepared streams are stale: inputs applied, schedules, counters."""
+        return (self._changes, self.errors_comm, self.handler_errors, self.encode_errors)
+
+    def prepare(self) -> Prepared | None:
+        """Build (not send) the streams due at this tick: the costly part of `publish`, which a
+        paced loop does before it waits for the tick's wall time (None: nothing is due)."""
         tick = self.vehicle.tick
         if tick < self.next_due_min:
-            return
-        built: dict[int, Any] = {}
-        t = self.telemetry()
-        home = (t.home_lat_deg, t.home_lon_deg, t.home_alt_m)
-        if home != self._last_home:
-            if self._last_home is not None:
-                self.send(STREAM_BY_ID[mavlink.MAVLINK_MSG_ID_HOME_POSITION].build(self, t))
-            self._last_home = home
+            return None
         next_min = tick + self.physics_hz
+        if not self.peers:  # a peer that appears is due at once (_add_peer)
+            return Prepared(tick, self.change_key(), [], [], next_min, self._last_home, None)
+        t = StreamView(self)  # the full telemetry only if a stream due reads beyond it
+        home = t.home_ned_m  # the origin is fixed: home moves only with the vehicle's NED home
+        home_msg = None
+        if home != self._last_home and self._last_home is not None:
+            home_msg = self._build(STREAM_BY_ID[mavlink.MAVLINK_MSG_ID_HOME_POSITION], t)
+        built: dict[int, tuple[Any, list[tuple[str, int]]]] = {}
+        updates: list[tuple[dict[int, int], int, int]] = []
+        off = tick + self.physics_hz  # a stream that is off: look again in a second
         for link in self.peers.values():
             nd = link.next_due
             for msg_id, due in nd.items():
@@ -438,35 +453,81 @@ class Bridge:
                     continue
                 interval = self.interval_ticks(link, msg_id)
                 if interval <= 0:
-                    # off: look again in a second (the rate may change)
-                    nd[msg_id] = tick + self.physics_hz
+                    updates.append((nd, msg_id, off))
                     continue
-                msg = built.get(msg_id)
-                if msg is None:
-                    msg = self._build(STREAM_BY_ID[msg_id], t)
-                    built[msg_id] = msg
-                if msg is not None:
-                    self._send_built(msg, link.peer.addr)
+                entry = built.get(msg_id)
+                if entry is None:
+                    entry = built[msg_id] = (self._build(STREAM_BY_ID[msg_id], t), [])
+                entry[1].append(link.peer.addr)
                 due += interval
                 if due <= tick:
                     due = tick + interval
-                nd[msg_id] = due
+                updates.append((nd, msg_id, due))
                 if due < next_min:
                     next_min = due
-        self.next_due_min = next_min
+        return Prepared(
+            tick, self.change_key(), list(built.values()), updates, next_min, home, home_msg
+        )
 
-    def _build(self, stream: Stream, t: Any) -> Any:
+    def publish(self, prepared: Prepared | None = None) -> None:
+        """Send every stream that is due at this tick, to each peer on its own schedule; from
+        `prepared` (this tick's `prepare()`) unless an input or a schedule changed since."""
+        tick = self.vehicle.tick
+        if tick < self.next_due_min:
+            return
+        if prepared is None or prepared.tick != tick or prepared.key != self.change_key():
+            prepared = self.prepare()
+            if prepared is None:
+                return
+        self._last_home = prepared.home
+        if prepared.home_msg is not None:
+            self._send_built(prepared.home_msg, [link.peer.addr for link in self.peers.values()])
+        for nd, msg_id, due in prepared.updates:
+            nd[msg_id] = due
+        for b, addrs in prepared.sends:
+            if b is not None:
+                self._send_built(b, addrs)
+        self.next_due_min = prepared.next_min
+
+    def _build(self, stream: Stream, t: Any) -> tuple[Any, tuple[int, int, bytes] | None] | None:
+        """(message, payload for frame_v2 or None: pymavlink frames it), or None if it failed."""
         try:
             msg = stream.build(self, t)
-            return (msg, pack(msg, self.mav))
+            return (msg, payload(msg))
         except Exception as exc:
             self.encode_errors += 1
             log.warning("building %s failed: %s", stream.name, exc)
             return None
 
-    def _send_built(self, built: tuple[Any, bytes], addr: tuple[str, int]) -> None:
-        msg, raw = built
-        self._sendto(raw, addr, msg)
+    def _send_built(
+        self, built: tuple[Any, tuple[int, int, bytes] | None], addrs: list[tuple[str, int]]
+    ) -> None:
+        """Frame once (sequence number and signature now, in send order), send to each peer."""
+        msg, pl = built
+        if pl is None:
+            try:
+                raw = pack(msg, self.mav)
+            except Exception as exc:
+                self.encode_errors += 1
+                log.warning("encoding %s failed: %s", msg.get_type(), exc)
+                return
+        else:
+            raw = frame_v2(self.mav, *pl)
+        for addr in addrs:
+            self._sendto(raw, addr, msg)
+
+
+@dataclass(slots=True)
+class Prepared:
+    """The streams of one tick, built: what `Bridge.publish` sends and the schedule it leaves."""
+
+    tick: int
+    key: tuple[int, ...]  # Bridge.change_key() when built
+    sends: list[tuple[Any, list[tuple[str, int]]]]  # (built message, peer addresses)
+    updates: list[tuple[dict[int, int], int, int]]  # (a peer's next_due, message id, next tick)
+    next_min: int
+    home: Any  # the vehicle's NED home when built
+    home_msg: Any  # HOME_POSITION to every peer (home moved), or None
 
 
 def _import_optional_protocols() -> list[Any]:

@@ -20,7 +20,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from sitl.dynamics import X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.inputs import FlightMode
+from sitl.rotations import quat_to_dcm, quat_to_euler
 
 from .wire import INT16_MAX, UINT16_MAX, clamp_int, fits_or, mavlink
 
@@ -49,6 +51,77 @@ _SENSORS = (
 _PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
 
 Builder = Callable[["Bridge", "VehicleTelemetry"], Any]
+
+
+class PlantView:
+    """The plant state fields the fast streams read, straight from the state vector and computed
+    as `Plant.state()` computes them (same functions, same order: the same floats); any other
+    field from the full `Plant.state()` snapshot."""
+
+    __slots__ = ("_plant", "_x", "_vel_ned", "_euler")
+
+    def __init__(self, plant: Any) -> None:
+        self._plant = plant
+        self._x = plant.x
+        self._vel_ned: tuple[float, float, float] | None = None
+        self._euler: tuple[float, float, float] | None = None
+
+    @property
+    def pos_ned_m(self) -> tuple[float, float, float]:
+        x = self._x
+        return (x[X_POS], x[X_POS + 1], x[X_POS + 2])
+
+    @property
+    def q_body_to_ned(self) -> tuple[float, float, float, float]:
+        x = self._x
+        return (x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
+
+    @property
+    def rates_frd_rad_s(self) -> tuple[float, float, float]:
+        x = self._x
+        return (x[X_RATES], x[X_RATES + 1], x[X_RATES + 2])
+
+    @property
+    def euler_rad(self) -> tuple[float, float, float]:
+        if self._euler is None:
+            self._euler = quat_to_euler(self.q_body_to_ned)
+        return self._euler
+
+    @property
+    def vel_ned_m_s(self) -> tuple[float, float, float]:
+        if self._vel_ned is None:
+            x = self._x
+            r = quat_to_dcm(self.q_body_to_ned)
+            vb = (x[X_VEL], x[X_VEL + 1], x[X_VEL + 2])
+            self._vel_ned = tuple(  # type: ignore[assignment]
+                r[k][0] * vb[0] + r[k][1] * vb[1] + r[k][2] * vb[2] for k in range(3)
+            )
+        return self._vel_ned  # type: ignore[return-value]
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._plant.state(), name)
+
+
+class StreamView:
+    """What the stream builders read at one tick: time, mode, arming, home and the plant's
+    position, velocity and attitude cheaply (most publish ticks carry only ATTITUDE, positions
+    and GPS); any other field from the vehicle's full telemetry, built at most once per tick.
+    Every field has the value `Vehicle.telemetry()` gives it (a test compares every stream)."""
+
+    __slots__ = ("_bridge", "_vehicle", "time_us", "mode", "armed", "home_ned_m", "plant")
+
+    def __init__(self, bridge: Bridge) -> None:
+        v = bridge.vehicle
+        self._bridge = bridge
+        self._vehicle = v
+        self.time_us = v.time_us
+        self.mode = v.mode
+        self.armed = v.armed
+        self.home_ned_m = v.home
+        self.plant = PlantView(v.plant)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._bridge.telemetry(), name)
 
 
 @dataclass(frozen=True, slots=True)

@@ -157,15 +157,24 @@ def _payload_function(cls: type) -> Callable[[Any], bytes] | None:
     return fn
 
 
-def pack(msg: Any, enc: Any) -> bytes:
-    """`msg.pack(enc)`, byte for byte, through `frame_v2` when the message's class allows it;
-    then the encoder's sequence number advances (pymavlink's `MAVLink.send` does that, not `pack`)."""
+def payload(msg: Any) -> tuple[int, int, bytes] | None:
+    """(message id, CRC extra, payload) for `frame_v2`, or None where pymavlink's own pack must
+    frame the message; raises as `msg.pack` would on a field that does not fit."""
     cls = type(msg)
     fn = _PAYLOADS.get(cls, False)
     if fn is False:
         fn = _PAYLOADS[cls] = _payload_function(cls)
     if fn is None:
+        return None
+    return cls.id, cls.crc_extra, fn(msg)  # type: ignore[attr-defined]
+
+
+def pack(msg: Any, enc: Any) -> bytes:
+    """`msg.pack(enc)`, byte for byte, through `frame_v2` when the message's class allows it;
+    then the encoder's sequence number advances (pymavlink's `MAVLink.send` does that, not `pack`)."""
+    p = payload(msg)
+    if p is None:
         raw = bytes(msg.pack(enc))  # pymavlink's pack does not advance the sequence number
         enc.seq = (enc.seq + 1) & 0xFF
         return raw
-    return frame_v2(enc, cls.id, cls.crc_extra, fn(msg))
+    return frame_v2(enc, *p)

@@ -12,8 +12,14 @@ reason in the notes; none is ever estimated.
 - recorder_cost_pct: the wall time the recorder adds to the full loop.
 - log_mb_per_min: the recorder's file size per simulated minute (a run of max(S, 30) s).
 - realtime_error_pct, telemetry_jitter_p99_ms, ack_latency_p99_ms (and ack_latency_max_ticks,
-  in physics ticks of sim time): --speed 1, a pymavlink client on another thread sending
-  MAV_CMD_REQUEST_MESSAGE every 50 ms; send times are taken at the bridge's send call.
+  in physics ticks of sim time): --speed 1, a pymavlink client in a subprocess (a ground station
+  is another process: a thread would share our GIL and add its waits) sending
+  MAV_CMD_REQUEST_MESSAGE every 50 ms; send times are taken at the bridge's send call, after a
+  0.2 s warm-up.
+- flood_realtime_error_pct: --speed 1 with the sink peer and the recorder, hovering, while a
+  subprocess sends 20,000 messages in 2 s from three peers (heartbeats, PARAM_REQUEST_READ,
+  REQUEST_MESSAGE commands, TIMESYNC requests): how far sim time falls behind wall time over 2
+  simulated seconds, in % (issue 6); flood_messages_in says how many the vehicle read and handled.
 - ready_s: launch `dodeca-sitl run` to an accepted arm in GUIDED, wall seconds (warm caches).
 - rss_mb: peak resident memory of a subprocess flying the full loop with an unlimited battery.
 """
@@ -27,7 +33,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -46,6 +51,7 @@ LOOP_KEYS = (
     "telemetry_jitter_p99_ms",
     "ack_latency_p99_ms",
     "ack_latency_max_ticks",
+    "flood_realtime_error_pct",
     "ready_s",
     "rss_mb",
 )
@@ -122,64 +128,81 @@ def _median_loop(params: Params, seconds: float, repeats: int, **kw: Any) -> tup
     return statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
 
 
-class _AckClient(threading.Thread):
-    """A MAVLink 2 client: heartbeats once a second, MAV_CMD_REQUEST_MESSAGE every 50 ms, and
-    the wall time from each command's send to its COMMAND_ACK."""
+_ACK_CHILD = """
+import json, socket, sys, time
+from mavlink_bridge.wire import make_encoder, make_parser, mavlink as m
+port, seconds = int(sys.argv[1]), float(sys.argv[2])
+enc, parser = make_encoder(255, 190), make_parser()
+sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+sock.bind(("127.0.0.1", 0))
+sock.settimeout(0.05)
+target = ("127.0.0.1", port)
+hb = enc.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+print("ready", flush=True)
+sys.stdin.readline()
+latencies, next_hb, stop = [], 0.0, time.perf_counter() + seconds
+while time.perf_counter() < stop:
+    now = time.perf_counter()
+    if now >= next_hb:
+        next_hb = now + 1.0
+        sock.sendto(hb.pack(enc), target)
+    cmd = enc.command_long_encode(1, 1, m.MAV_CMD_REQUEST_MESSAGE, 0,
+                                  m.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+    t0 = time.perf_counter()
+    sock.sendto(cmd.pack(enc), target)
+    deadline = t0 + 0.5
+    while time.perf_counter() < deadline:
+        try:
+            data = sock.recv(65536)
+        except TimeoutError:
+            continue
+        if any(g.get_type() == "COMMAND_ACK" and g.command == m.MAV_CMD_REQUEST_MESSAGE
+               for g in parser.parse_buffer(data) or []):
+            latencies.append((time.perf_counter() - t0) * 1e3)
+            break
+    rest = t0 + 0.05 - time.perf_counter()
+    if rest > 0:
+        time.sleep(rest)
+print(json.dumps(latencies), flush=True)
+"""
 
-    def __init__(self, target: tuple[str, int]) -> None:
-        super().__init__(daemon=True)
-        from mavlink_bridge.wire import make_encoder, make_parser, mavlink
 
-        self.mavlink = mavlink
-        self.enc = make_encoder(255, 190)
-        self.parser = make_parser()
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.sock.settimeout(0.05)
-        self.target = target
+class _AckClient:
+    """A MAVLink 2 client in a subprocess (its own interpreter: no GIL shared with the simulator,
+    as a real ground station): heartbeats once a second, MAV_CMD_REQUEST_MESSAGE every 50 ms,
+    and the wall time from each command's send to its COMMAND_ACK."""
+
+    def __init__(self, target: tuple[str, int], seconds: float) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", _ACK_CHILD, str(target[1]), str(seconds)],
+            cwd=ROOT,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         self.latencies_ms: list[float] = []
-        self.stop = threading.Event()
+        assert self.proc.stdout is not None
+        if self.proc.stdout.readline().strip() != "ready":
+            self.close()
+            raise RuntimeError("the acking client did not start")
 
-    def run(self) -> None:
-        m = self.mavlink
-        next_hb = 0.0
-        while not self.stop.is_set():
-            now = time.perf_counter()
-            if now >= next_hb:
-                next_hb = now + 1.0
-                hb = self.enc.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-                self.sock.sendto(hb.pack(self.enc), self.target)
-            cmd = self.enc.command_long_encode(
-                1,
-                1,
-                m.MAV_CMD_REQUEST_MESSAGE,
-                0,
-                m.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-                0,
-                0,
-                0,
-                0,
-                0,
-                0,
-            )
-            t0 = time.perf_counter()
-            self.sock.sendto(cmd.pack(self.enc), self.target)
-            deadline = t0 + 0.5
-            while time.perf_counter() < deadline and not self.stop.is_set():
-                try:
-                    data = self.sock.recv(65536)
-                except TimeoutError:
-                    continue
-                got = self.parser.parse_buffer(data) or []
-                if any(
-                    g.get_type() == "COMMAND_ACK" and g.command == m.MAV_CMD_REQUEST_MESSAGE
-                    for g in got
-                ):
-                    self.latencies_ms.append((time.perf_counter() - t0) * 1e3)
-                    break
-            rest = t0 + 0.05 - time.perf_counter()
-            if rest > 0:
-                self.stop.wait(rest)
+    def start(self) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write("go\n")
+        self.proc.stdin.flush()
+
+    def finish(self) -> None:
+        """Wait for the client's run to end and read its latencies."""
+        import json
+
+        assert self.proc.stdout is not None
+        out, _ = self.proc.communicate(timeout=60)
+        self.latencies_ms = [float(x) for x in json.loads(out.strip().splitlines()[-1])]
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
 
 
 def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, float]:
@@ -199,8 +222,12 @@ def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, flo
         ack_ticks: list[int] = []
         sendto, receive = bridge._sendto, bridge._receive  # instrumented on this instance only
 
+        warm = [False]  # the warm-up's sends (first frames, imports) are not the running loop's
+
         def timed_sendto(raw: bytes, addr: tuple[str, int], msg: Any) -> None:
-            if addr == sink.addr:
+            if not warm[0]:
+                pass
+            elif addr == sink.addr:
                 sends.setdefault(msg.get_type(), []).append(time.perf_counter())
             elif msg.get_type() == "COMMAND_ACK":
                 ack_ticks.append(vehicle.tick)
@@ -213,15 +240,15 @@ def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, flo
 
         bridge._sendto = timed_sendto
         bridge._receive = noted_receive
-        client = _AckClient(bridge.listen_addr)
+        client = _AckClient(bridge.listen_addr, seconds - 0.2)
         try:
             runner.run(0.2)
+            warm[0] = True
             client.start()
             stats = runner.run(seconds)
+            client.finish()
         finally:
-            client.stop.set()
-            client.join(timeout=2.0)
-            client.sock.close()
+            client.close()
             runner.close()
             sink.close()
     jitter: list[float] = []
@@ -244,6 +271,88 @@ def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, flo
             max(a - max((c for c in cmd_ticks if c <= a), default=a) for a in ack_ticks)
         )
     return out
+
+
+FLOOD_MESSAGES = 20_000
+FLOOD_PEERS = 3
+FLOOD_S = 2.0
+_FLOOD_CHILD = """
+import socket, sys, time
+from mavlink_bridge.wire import make_encoder, mavlink as M
+port, messages, peers, seconds = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
+target = ("127.0.0.1", port)
+socks, encs, frames = [], [], []
+for i in range(peers):
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    socks.append(s)
+    enc = make_encoder(240 + i, 190)
+    encs.append(enc)
+    frames.append([enc.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(enc),
+                   enc.param_request_read_encode(1, 1, b"", i * 7 % 50).pack(enc),
+                   enc.command_long_encode(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                           M.MAVLINK_MSG_ID_SYS_STATUS, 0, 0, 0, 0, 0, 0).pack(enc)])
+print("ready", flush=True)
+sys.stdin.readline()
+sent, wall0 = 0, time.monotonic()
+while sent < messages:
+    due = min(messages, int((time.monotonic() - wall0) / seconds * messages) + 50)
+    while sent < due:
+        p = sent % peers
+        if sent % 4 == 3:
+            raw = encs[p].timesync_encode(0, sent).pack(encs[p])
+        else:
+            raw = frames[p][sent // peers % 3]
+        socks[p].sendto(raw, target)
+        sent += 1
+    time.sleep(0.0005)
+print(sent, time.monotonic() - wall0, flush=True)
+"""
+
+
+def _flood(params: Params, log: bool = True) -> dict[str, float]:
+    """--speed 1 under the flood of issue 6 (a subprocess, so that it does not share our GIL)."""
+    sink = _Sink()
+    with tempfile.TemporaryDirectory(prefix="dodeca-bench-") as tmp:
+        runner = _runner(params, [sink.addr], Path(tmp) / "flood.mcap" if log else None, 1.0)
+        child = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                _FLOOD_CHILD,
+                str(runner.bridge.listen_addr[1]),
+                str(FLOOD_MESSAGES),
+                str(FLOOD_PEERS),
+                str(FLOOD_S),
+            ],
+            cwd=ROOT,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert child.stdin is not None and child.stdout is not None
+            if child.stdout.readline().strip() != "ready":
+                raise RuntimeError("the flood sender did not start")
+            runner.run(0.2)
+            in0 = runner.bridge.messages_in
+            child.stdin.write("go\n")
+            child.stdin.flush()
+            stats = runner.run(FLOOD_S)
+            handled = runner.bridge.messages_in - in0
+            child.wait(timeout=60)
+        finally:
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+            runner.close()
+            sink.close()
+    if runner.vehicle.plant.x[2] > -HOVER_ALT_M + 5.0:
+        raise RuntimeError("the vehicle did not hold its altitude under the flood")
+    return {
+        "flood_realtime_error_pct": abs(stats.sim_s - stats.wall_s) / stats.wall_s * 100.0,
+        "flood_messages_in": float(handled),
+    }
 
 
 def _ready_s(timeout_s: float = 60.0) -> float:
@@ -401,6 +510,9 @@ def loop_figures(
         figures["autopilot_us_per_tick"] = tick_cost_us(params, max(seconds, 2.0))["median_us"]
     except ImportError as exc:
         notes["autopilot_us_per_tick"] = f"sitl.autopilot.bench is not available ({exc})"
+    from mavlink_bridge.runner import freeze_startup_objects
+
+    freeze_startup_objects()  # as `dodeca-sitl run` does before its loop
     rt_s = max(seconds, 5.0)
     rt_keys = (
         "realtime_error_pct",
@@ -423,6 +535,12 @@ def loop_figures(
     for k in rt_keys:
         if figures.get(k) is None and k not in notes:
             notes[k] = "no samples in the real-time run"
+    try:
+        floods = [_flood(params, log=have_log) for _ in range(max(1, min(repeats, 3)))]
+        for k in ("flood_realtime_error_pct", "flood_messages_in"):
+            figures[k] = statistics.median(f[k] for f in floods)
+    except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+        notes["flood_realtime_error_pct"] = f"the flood run failed: {exc}"
     try:
         figures["ready_s"] = statistics.median(_ready_s() for _ in range(repeats))
     except (RuntimeError, OSError) as exc:

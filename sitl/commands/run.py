@@ -180,7 +180,7 @@ def write_saved_params(path: Path, values: dict[str, float]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavlink_bridge.runner import DEFAULT_OUTS, Runner
+    from mavlink_bridge.runner import DEFAULT_OUTS, Runner, freeze_startup_objects
 
     speed = parse_speed(args.speed)
     outs = [parse_hostport(o, "--out", True) for o in args.out] if args.out else list(DEFAULT_OUTS)
@@ -243,6 +243,7 @@ def run(args: argparse.Namespace) -> int:
         f"listening on udp:{host}:{port}, sending to {sends}",
         flush=True,
     )
+    freeze_startup_objects()  # full collections in flight then scan only what the run allocates
     try:
         stats = runner.run(args.duration)
     finally:

@@ -4,6 +4,7 @@
 sequence number, signed or not, for every stream and the replies the bridge sends; then advance
 the sequence number. PROTOCOL_VERSION (framed by hand) is signed when signing is on. Every
 datagram or frame the bridge rejects is counted in errors_comm and told to `on_bad_packet`.
+Streams built from the cheap `StreamView` are the frames built from the full telemetry.
 """
 
 from __future__ import annotations
@@ -18,9 +19,9 @@ from pymavlink.generator.mavcrc import x25crc_slow
 from mavlink_bridge.bridge import Bridge
 from mavlink_bridge.identity import ProtocolVersionMessage
 from mavlink_bridge.signing import Signing, signature
-from mavlink_bridge.streams import STREAMS
+from mavlink_bridge.streams import STREAMS, StreamView
 from mavlink_bridge.wire import _crc_hqx_reflected, make_encoder, make_parser, mavlink, pack, x25crc
-from sitl.inputs import FlightMode
+from sitl.inputs import FlightMode, GuidedTarget
 from sitl.params import load_params
 from sitl.vehicle import Vehicle
 
@@ -164,4 +165,28 @@ def test_every_rejected_datagram_is_counted_and_told_to_on_bad_packet() -> None:
         assert all(t == vehicle.time_us for t, _, _, _ in hook.seen)
     finally:
         sender.close()
+        b.close()
+
+
+def test_streams_built_from_the_stream_view_equal_those_from_the_full_telemetry() -> None:
+    vehicle = Vehicle(load_params(None), seed=0)
+    b = Bridge(vehicle, listen=("127.0.0.1", 0), outs=[])
+    try:
+        checked = 0
+        for phase in ("landed", "hover", "moving"):
+            if phase == "hover":
+                vehicle.start_hover(10.0, FlightMode.GUIDED)
+            elif phase == "moving":
+                vehicle.handle(GuidedTarget(pos_ned_m=(30.0, -20.0, -15.0)))
+            for _ in range(3):
+                for _ in range(377):
+                    vehicle.step()
+                view, full = StreamView(b), b.telemetry()
+                for s in STREAMS:
+                    a, c = make_encoder(1, 1), make_encoder(1, 1)
+                    assert pack(s.build(b, view), a) == pack(s.build(b, full), c), (phase, s.name)
+                    checked += 1
+        assert max(abs(v) for v in vehicle.plant.state().vel_ned_m_s) > 1.0  # it was moving
+        assert checked == 9 * len(STREAMS)
+    finally:
         b.close()
