@@ -772,21 +772,44 @@ class Vehicle:
         (sitl.autopilot.kernel); the flight modes, failsafes and events stay here."""
         plant = self.plant
         now = plant.tick * plant.dt_us
-        if self._pilot_stopped_us is not None:
-            self._check_input_failsafe(now)
         c = self.cascade
         s = c.s  # type: ignore[attr-defined]
         fast = self._fast
+        ap = self.ap
         if self.home is not self._home_in_s:
             s[fast.S_HOME : fast.S_HOME + 3] = self.home
             self._home_in_s = self.home
-        armed = self.armed
+        if self._batt_quiet_ap is not ap:
+            self._batt_quiet_below = s[fast.S_BATT_QUIET] = self._battery_quiet_charge()
+            self._batt_quiet_ap = ap
         landed = plant.landed
-        r = fast.STEP(s, self._x_view(), fast.OP_PRE, armed, not landed)
+        if (
+            self.mode is FlightMode.GUIDED
+            and self.armed
+            and not landed
+            and self._pilot_stopped_us is None
+            and not self._takeoff
+            and not self._guided_vel_until_us
+            and not self._guided_att_until_us
+            and not self.hold_setpoints
+            and not (ap.fs_gcs_enable and self._gcs_last_us is not None)
+        ):
+            # steady GUIDED flight: the whole tick in one call, unless it finds work for us
+            r = fast.STEP(s, self._x_view(), fast.OP_STEADY, pos_due, self._yaw_face_target)
+            if r < fast.NEEDS_PYTHON:
+                self._cmd = self._cmd_view.tolist()
+                return
+            r -= fast.NEEDS_PYTHON  # OP_PRE's part is done: go on from there
+        else:
+            if self._pilot_stopped_us is not None:
+                self._check_input_failsafe(now)
+            r = fast.STEP(s, self._x_view(), fast.OP_PRE, self.armed, not landed)
+        armed = self.armed
         t = self.truth
         charge = s.item(fast.S_CHARGE)
         if not self._failsafes_quiet(r >= fast.FENCE_OUT, charge, armed and not landed):
             self._check_other_failsafes(now, t, charge)
+            s[fast.S_FENCE_FS] = 1.0 if self._fs["fence"] else 0.0
         if not self.armed:
             c.reset_to(t)
             self._cmd = c.stop()

@@ -318,6 +318,7 @@ class CompiledCascade(Cascade):
             ap.atc_ang_yaw_p,
         )
         s[k.S_FENCE_ALT], s[k.S_FENCE_R] = ap.fence_alt_max, ap.fence_radius
+        s[k.S_FENCE_ON], s[k.S_WP_RADIUS] = ap.fence_enable, ap.wpnav_radius
 
     # the setpoints and loop outputs, over `s`
     dt = _scalar(k.S_DT)

@@ -116,7 +116,12 @@ S_MON_ERR, S_MON_HOLD = S_MON_PRIMED + 1, S_MON_PRIMED + 2
 # breach flag that ap_pre returns)
 S_HOME = S_MON_HOLD + 1  # 3
 S_FENCE_ALT, S_FENCE_R = S_HOME + 3, S_HOME + 4
-S_SIZE = S_FENCE_R + 1
+# what OP_STEADY needs to know it may run the whole tick (the vehicle keeps these current)
+S_BATT_QUIET = S_FENCE_R + 1  # charge used (Ah) below which no battery threshold is reached
+S_FENCE_ON = S_BATT_QUIET + 1  # FENCE_ENABLE
+S_FENCE_FS = S_FENCE_ON + 1  # 1.0 while the fence failsafe is active
+S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
+S_SIZE = S_WP_RADIUS + 1
 #: ap_pre's result: the number of rotors newly found failed, plus FENCE_OUT when outside the fence
 FENCE_OUT = 256
 
@@ -616,11 +621,38 @@ OP_PRE = 0  # truth, then the monitor when armed: returns the number of rotors n
 OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
 OP_POSITION = 2  # the position loop alone
 OP_HYPOT = 3  # s[0] = py_hypot(x[0], x[1]) (for tests: CPython's hypot to the bit)
+OP_STEADY = 4  # a whole GUIDED tick when the vehicle's logic has nothing to do (below)
+#: OP_STEADY's result when the tick needs the vehicle's Python (only OP_PRE's part was done)
+NEEDS_PYTHON = 1 << 16
+
+
+@_jit
+def _steady(s: np.ndarray, x: np.ndarray, pos_due: bool, face: bool) -> int:
+    """One autopilot tick of steady GUIDED flight (armed, flying, no timers, takeoff or pilot
+    input pending: Vehicle._steady_guided) in one call: OP_PRE, then, unless a rotor was found
+    failed, a battery threshold may be near or the fence test changed (NEEDS_PYTHON: the
+    vehicle goes on from OP_PRE's result), GUIDED's setpoint logic (Vehicle._run_mode: the
+    horizontal loop on unless the collective is direct; facing the target) and OP_POST."""
+    r = ap_pre(s, x, True, True)
+    if r & 255 or not s[S_CHARGE] < s[S_BATT_QUIET]:
+        return r | NEEDS_PYTHON
+    if s[S_FENCE_ON] != 0.0 and (r >= FENCE_OUT) != (s[S_FENCE_FS] != 0.0):
+        return r | NEEDS_PYTHON
+    if s[S_Z_MODE] != 0.0:
+        s[S_XY_MODE] = 1.0
+    if face and s[S_HAS_POS_T] != 0.0:
+        t = S_TRUTH
+        dn, de = s[S_POS_T] - s[t + T_N], s[S_POS_T + 1] - s[t + T_E]
+        if py_hypot(dn, de) > 2.0 * s[S_WP_RADIUS]:
+            s[S_YAW_CMD] = math.atan2(de, dn)
+    ap_post(s, pos_due, False)
+    return r
 
 
 @_jit(numba.int64(_ARR, _ARR, numba.int64, numba.boolean, numba.boolean))
 def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
-    """OP_PRE: a = armed, b = flying (monitor active); OP_POST: a = position due, b = landed."""
+    """OP_PRE: a = armed, b = flying (monitor active); OP_POST: a = position due, b = landed;
+    OP_STEADY: a = position due, b = face the target."""
     if op == OP_PRE:
         return ap_pre(s, x, a, b)
     if op == OP_POST:
@@ -629,6 +661,8 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
         _position(s)
     elif op == OP_HYPOT:
         s[0] = py_hypot(x[0], x[1])
+    elif op == OP_STEADY:
+        return _steady(s, x, a, b)
     return 0
 
 
