@@ -224,6 +224,8 @@ class Vehicle:
         self._pilot_seen = False
         self._pilot_stopped_us: int | None = None  # set_pilot(None) given (and no input since)
         self._pilot_last_us = 0  # when the last input arrived
+        self._sticks_for: tuple[Any, Any] = (None, None)  # (input, parameters) shaped last
+        self._sticks_now = (0.0, 0.0, 0.0, 0.5)
         # flight state
         self._takeoff = False  # a takeoff is under way (GUIDED / AUTO)
         self._landed_us: int | None = self.time_us  # since when on the ground
@@ -653,12 +655,16 @@ class Vehicle:
         if p is None:
             return (0.0, 0.0, 0.0, 0.5)
         ap = self.ap
-        return (
+        if self._sticks_for[0] is p and self._sticks_for[1] is ap:
+            return self._sticks_now  # the same input and parameters as last tick
+        sticks = (
             shape_stick(p.roll, ap.pilot_dz, ap.pilot_expo),
             shape_stick(p.pitch, ap.pilot_dz, ap.pilot_expo),
             shape_stick(p.yaw, ap.pilot_dz, ap.pilot_expo),
             p.throttle,
         )
+        self._sticks_for, self._sticks_now = (p, ap), sticks
+        return sticks
 
     # --- stepping --------------------------------------------------------------------------
 

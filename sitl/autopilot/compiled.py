@@ -382,6 +382,29 @@ class CompiledCascade(Cascade):
     def cmd(self, v: list[float]) -> None:
         self._s[k.S_CMD : k.S_CMD + k.N] = v
 
+    def reset_to(self, t: Truth) -> None:
+        """Cascade.reset_to with direct writes (the same values; it runs every tick on the
+        ground)."""
+        s = self._s
+        n, e, up, roll, pitch, yaw = t.n, t.e, -t.d, t.roll, t.pitch, t.yaw
+        o = k.S_REF_XY
+        s[o + k.R2_N], s[o + k.R2_E] = n, e
+        s[o + k.R2_VN : o + k.R2_AE + 1] = 0.0
+        for o, x in (
+            (k.S_REF_Z, up),
+            (k.S_REF_ROLL, roll),
+            (k.S_REF_PITCH, pitch),
+            (k.S_REF_YAW, yaw),
+        ):
+            s[o + k.R1_X], s[o + k.R1_V], s[o + k.R1_A] = x, 0.0, 0.0
+        for o in (k.S_PID_VN, k.S_PID_VE, k.S_PID_VZ, k.S_PID_P, k.S_PID_Q, k.S_PID_R):
+            s[o + k.P_INTEG] = 0.0
+            s[o + k.P_PRIMED] = 0.0
+        s[k.S_ANG_I : k.S_ANG_I + 3] = 0.0
+        s[k.S_HAS_POS_T], s[k.S_POS_T], s[k.S_POS_T + 1] = 1.0, n, e
+        s[k.S_ALT_CMD], s[k.S_YAW_CMD] = up, yaw
+        s[k.S_LEAN], s[k.S_LEAN + 1] = 0.0, 0.0
+
     def set_cmd(self, cmd: list[float]) -> None:
         self._s[k.S_CMD : k.S_CMD + k.N] = cmd
 
