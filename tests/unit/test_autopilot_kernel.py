@@ -15,10 +15,13 @@ from sitl.inputs import (
     GcsHeartbeat,
     GuidedTarget,
     Land,
+    MissionCommand,
+    MissionItem,
     PilotInput,
     SetMode,
     SetParam,
     Takeoff,
+    UploadMission,
 )
 from sitl.plant import FailureKind, RotorFailure
 from sitl.vehicle import Vehicle
@@ -109,6 +112,23 @@ def _schedule(name):
             },
             12000,
         )
+    if name == "mission":
+        items = (
+            MissionItem(1, MissionCommand.NAV_TAKEOFF, (0.0, 0.0, -6.0)),
+            MissionItem(2, MissionCommand.DO_CHANGE_SPEED, param2=4.0),
+            MissionItem(3, MissionCommand.NAV_WAYPOINT, (12.0, 0.0, -6.0), param1=1.0),
+            MissionItem(4, MissionCommand.NAV_WAYPOINT, (12.0, 9.0, -5.0)),
+            MissionItem(5, MissionCommand.NAV_LAND, (12.0, 9.0, 0.0)),
+        )
+        return (
+            lambda v: (
+                v.handle(UploadMission(items)),
+                v.handle(SetMode(FlightMode.AUTO)),
+                v.handle(Arm()),
+            ),
+            {},
+            25000,
+        )
     raise KeyError(name)
 
 
@@ -125,7 +145,14 @@ def _vehicle(params, autopilot, name):
 
 @pytest.mark.parametrize(
     "name",
-    ["takeoff_manoeuvres", "motor_failure", "modes_and_landing", "paper_gains_gusts", "failsafes"],
+    [
+        "takeoff_manoeuvres",
+        "motor_failure",
+        "modes_and_landing",
+        "paper_gains_gusts",
+        "failsafes",
+        "mission",
+    ],
 )
 def test_compiled_autopilot_flies_bit_for_bit_as_the_reference(params, name):
     setup, actions, ticks = _schedule(name)
@@ -161,6 +188,7 @@ def test_compiled_autopilot_flies_bit_for_bit_as_the_reference(params, name):
             "failsafe_gcs_cleared",
             "failsafe_battery",
         },
+        "mission": {"mission_item_reached", "mission_complete", "touchdown", "disarmed"},
     }[name]
     assert want <= kinds, kinds
     if name == "motor_failure":
