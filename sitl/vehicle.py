@@ -33,6 +33,7 @@ import dataclasses
 import enum
 import hashlib
 import math
+import operator
 import os
 import struct
 from dataclasses import dataclass
@@ -684,7 +685,11 @@ class Vehicle:
     def advance(self, n: int) -> None:
         """n physics ticks, exactly as n `step()` calls (autopilot ticks where due, gusts, events
         with their own times), with the ticks between autopilot ticks in one plant call."""
-        if not isinstance(n, int) or n < 0:
+        try:
+            n = operator.index(n)
+        except TypeError:
+            raise ValueError(f"{n!r} ticks: expected a whole number >= 0") from None
+        if n < 0:
             raise ValueError(f"{n!r} ticks: expected a whole number >= 0")
         plant = self.plant
         step_n = getattr(plant, "step_n_unchecked", None)

@@ -227,8 +227,11 @@ def test_advance_is_n_steps(params):
                 break
         if autopilot == "compiled":
             assert not a.armed and a.plant.landed  # landed and disarmed
-    with pytest.raises(ValueError):
-        a.advance(-1)
+    for bad in (-1, 2.5, "4", None):
+        with pytest.raises(ValueError, match="expected a whole number"):
+            a.advance(bad)
+    a.advance(np.int64(3))
+    assert a.tick == total + 3
 
 
 def test_hypot_is_cpythons_to_the_bit():
