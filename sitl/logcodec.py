@@ -65,7 +65,8 @@ def _enc(value: Any) -> Any:
 
 
 def input_to_dict(item: Any) -> dict[str, Any]:
-    """A typed input (a dataclass instance, or None) as JSON-ready data: {"type": ..., "fields": ...}."""
+    """A typed input (a dataclass instance, or None) as JSON-ready data:
+    {"type": ..., "fields": ...}."""
     if item is None:
         return {"type": "None", "fields": {}}
     if not dataclasses.is_dataclass(item) or isinstance(item, type):
@@ -80,7 +81,11 @@ def input_to_dict(item: Any) -> dict[str, Any]:
 @cache
 def _resolve_type(qualified: str) -> type:
     module_name, _, name = qualified.rpartition(".")
-    if not (module_name == "sitl" or module_name.startswith("sitl.") or module_name.startswith("mavlink_bridge")):
+    if not (
+        module_name == "sitl"
+        or module_name.startswith("sitl.")
+        or module_name.startswith("mavlink_bridge")
+    ):
         raise LogFormatError(f"input type {qualified!r}: expected a record of the sitl package")
     try:
         cls = getattr(importlib.import_module(module_name), name)
@@ -192,7 +197,13 @@ def file_descriptor_set(descriptor: Descriptor) -> bytes:
 
 
 _T = FieldDescriptor
-_SCALARS = {bool: _T.TYPE_BOOL, int: _T.TYPE_INT64, float: _T.TYPE_DOUBLE, str: _T.TYPE_STRING, bytes: _T.TYPE_BYTES}
+_SCALARS = {
+    bool: _T.TYPE_BOOL,
+    int: _T.TYPE_INT64,
+    float: _T.TYPE_DOUBLE,
+    str: _T.TYPE_STRING,
+    bytes: _T.TYPE_BYTES,
+}
 
 
 def _strip_optional(hint: Any) -> Any:
@@ -219,8 +230,13 @@ class _MessagePlan:
     fields: tuple[_Field, ...]
 
 
-def _plan(cls: type, msg: descriptor_pb2.DescriptorProto, fdp: descriptor_pb2.FileDescriptorProto,
-          exclude: frozenset[str], done: dict[type, _MessagePlan]) -> _MessagePlan:
+def _plan(
+    cls: type,
+    msg: descriptor_pb2.DescriptorProto,
+    fdp: descriptor_pb2.FileDescriptorProto,
+    exclude: frozenset[str],
+    done: dict[type, _MessagePlan],
+) -> _MessagePlan:
     hints = _hints(cls)
     fields: list[_Field] = []
     number = 0
@@ -358,22 +374,31 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
                 fixed = (_key(f.number, 0), "?")
             elif f.kind == "enum_int":
                 fixed = (_key(f.number, 5), "i")
-            elif (f.kind == "repeated" and f.ftype == _T.TYPE_DOUBLE and sample is not None
-                  and len(getattr(sample, f.name)) > 0):
+            elif (
+                f.kind == "repeated"
+                and f.ftype == _T.TYPE_DOUBLE
+                and sample is not None
+                and len(getattr(sample, f.name)) > 0
+            ):
                 n = len(getattr(sample, f.name))
                 fixed = (_key(f.number, 2) + _varint(8 * n), f"{n}d")
                 checks.append(f"len({attr}) != {n}")
         if fixed is not None:
             ns[f"K{i}"] = fixed[0]
             fmt.append(f"{len(fixed[0])}s{fixed[1]}")
-            run_args += [f"K{i}", f"*{attr}" if fixed[1].endswith("d") and len(fixed[1]) > 1 else attr]
+            run_args += [
+                f"K{i}",
+                f"*{attr}" if fixed[1].endswith("d") and len(fixed[1]) > 1 else attr,
+            ]
             continue
         close_run()
         lines.append(f"    v = {attr}")
         lines.append("    if v is not None:")
         if f.kind == "repeated" and f.ftype == _T.TYPE_DOUBLE:
             ns[f"K{i}"] = _key(f.number, 2)
-            lines.append(f"        if v: parts.append(K{i} + _varint(8 * len(v)) + _doubles(len(v))(*v))")
+            lines.append(
+                f"        if v: parts.append(K{i} + _varint(8 * len(v)) + _doubles(len(v))(*v))"
+            )
         elif f.kind == "repeated":
             ns[f"K{i}"] = _key(f.number, 2)
             lines.append("        if v:")
@@ -381,8 +406,11 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
             lines.append(f"            parts.append(K{i} + _varint(len(b)) + b)")
         elif f.kind in ("scalar", "enum_name") and f.ftype in (_T.TYPE_STRING, _T.TYPE_BYTES):
             ns[f"K{i}"] = _key(f.number, 2)
-            conv = "v.name.encode()" if f.kind == "enum_name" else (
-                "v.encode('utf-8')" if f.ftype == _T.TYPE_STRING else "bytes(v)")
+            conv = (
+                "v.name.encode()"
+                if f.kind == "enum_name"
+                else ("v.encode('utf-8')" if f.ftype == _T.TYPE_STRING else "bytes(v)")
+            )
             lines.append(f"        b = {conv}")
             lines.append(f"        parts.append(K{i} + _varint(len(b)) + b)")
         elif f.kind == "message":
@@ -420,9 +448,13 @@ class DataclassProto:
     schema record.
     """
 
-    def __init__(self, cls: type, name: str | None = None, exclude: frozenset[str] = frozenset()) -> None:
+    def __init__(
+        self, cls: type, name: str | None = None, exclude: frozenset[str] = frozenset()
+    ) -> None:
         name = name or cls.__name__
-        fdp = descriptor_pb2.FileDescriptorProto(name=f"{PACKAGE}/{name}.proto", package=PACKAGE, syntax="proto2")
+        fdp = descriptor_pb2.FileDescriptorProto(
+            name=f"{PACKAGE}/{name}.proto", package=PACKAGE, syntax="proto2"
+        )
         top = fdp.message_type.add(name=name)
         self._plan = _plan(cls, top, fdp, exclude, {})
         pool = descriptor_pool.DescriptorPool()
@@ -458,13 +490,21 @@ class DataclassProto:
 # Fixed-width protobuf types, so that a message's numeric fields pack in one struct.pack:
 # MAVLink type -> (protobuf type, wire type, struct code, bytes).
 _MAV_TYPES = {
-    "int8_t": (_T.TYPE_SFIXED32, 5, "i", 4), "int16_t": (_T.TYPE_SFIXED32, 5, "i", 4),
-    "int32_t": (_T.TYPE_SFIXED32, 5, "i", 4), "int64_t": (_T.TYPE_SFIXED64, 1, "q", 8),
-    "uint8_t": (_T.TYPE_FIXED32, 5, "I", 4), "uint16_t": (_T.TYPE_FIXED32, 5, "I", 4),
-    "uint32_t": (_T.TYPE_FIXED32, 5, "I", 4), "uint64_t": (_T.TYPE_FIXED64, 1, "Q", 8),
-    "float": (_T.TYPE_FLOAT, 5, "f", 4), "double": (_T.TYPE_DOUBLE, 1, "d", 8), "char": (_T.TYPE_STRING, 2, "", 0),
+    "int8_t": (_T.TYPE_SFIXED32, 5, "i", 4),
+    "int16_t": (_T.TYPE_SFIXED32, 5, "i", 4),
+    "int32_t": (_T.TYPE_SFIXED32, 5, "i", 4),
+    "int64_t": (_T.TYPE_SFIXED64, 1, "q", 8),
+    "uint8_t": (_T.TYPE_FIXED32, 5, "I", 4),
+    "uint16_t": (_T.TYPE_FIXED32, 5, "I", 4),
+    "uint32_t": (_T.TYPE_FIXED32, 5, "I", 4),
+    "uint64_t": (_T.TYPE_FIXED64, 1, "Q", 8),
+    "float": (_T.TYPE_FLOAT, 5, "f", 4),
+    "double": (_T.TYPE_DOUBLE, 1, "d", 8),
+    "char": (_T.TYPE_STRING, 2, "", 0),
 }
-_HEADER = struct.Struct("<BIBIBIBIB?")  # keys and values of msgid, sysid, compid, seq (fixed32), signed
+_HEADER = struct.Struct(
+    "<BIBIBIBIB?"
+)  # keys and values of msgid, sysid, compid, seq (fixed32), signed
 
 
 class MavlinkProto:
@@ -483,15 +523,35 @@ class MavlinkProto:
         rec = fdp.message_type.add(name=name)
         fields_msg = fdp.message_type.add(name=f"{name}Fields")
         for number, (fname, ftype) in enumerate(
-            (("raw", _T.TYPE_BYTES), ("direction", _T.TYPE_STRING), ("peer", _T.TYPE_STRING),
-             ("msgid", _T.TYPE_FIXED32), ("sysid", _T.TYPE_FIXED32), ("compid", _T.TYPE_FIXED32),
-             ("seq", _T.TYPE_FIXED32), ("signed", _T.TYPE_BOOL)), start=1):
+            (
+                ("raw", _T.TYPE_BYTES),
+                ("direction", _T.TYPE_STRING),
+                ("peer", _T.TYPE_STRING),
+                ("msgid", _T.TYPE_FIXED32),
+                ("sysid", _T.TYPE_FIXED32),
+                ("compid", _T.TYPE_FIXED32),
+                ("seq", _T.TYPE_FIXED32),
+                ("signed", _T.TYPE_BOOL),
+            ),
+            start=1,
+        ):
             rec.field.add(name=fname, number=number, type=ftype, label=_T.LABEL_OPTIONAL)
-        rec.field.add(name="fields", number=20, type=_T.TYPE_MESSAGE, label=_T.LABEL_OPTIONAL,
-                      type_name=f".{PACKAGE}.mavlink.{name}Fields")
+        rec.field.add(
+            name="fields",
+            number=20,
+            type=_T.TYPE_MESSAGE,
+            label=_T.LABEL_OPTIONAL,
+            type_name=f".{PACKAGE}.mavlink.{name}Fields",
+        )
         names = list(getattr(msg, "fieldnames", []) or [])
         ftypes = list(getattr(msg, "fieldtypes", []) or [])
-        lengths = dict(zip(getattr(msg, "ordered_fieldnames", []) or [], getattr(msg, "array_lengths", []) or [], strict=False))
+        lengths = dict(
+            zip(
+                getattr(msg, "ordered_fieldnames", []) or [],
+                getattr(msg, "array_lengths", []) or [],
+                strict=False,
+            )
+        )
         self._plan: list[tuple[str, str]] = []  # (name, "string" | "array" | "scalar")
         src = ["def fields(m):", "    parts = []"]
         ns: dict[str, Any] = {"_varint": _varint, "struct": struct}
@@ -504,15 +564,23 @@ class MavlinkProto:
             is_array = ftype != "char" and lengths.get(fname, 0) > 0
             label = _T.LABEL_REPEATED if is_array else _T.LABEL_OPTIONAL
             fields_msg.field.add(name=fname, number=number, type=ptype, label=label)
-            self._plan.append((fname, "string" if ftype == "char" else ("array" if is_array else "scalar")))
+            self._plan.append(
+                (fname, "string" if ftype == "char" else ("array" if is_array else "scalar"))
+            )
             if ftype == "char":
                 ns[f"K{number}"] = _key(number, 2)
-                src += [f"    v = m.{fname}", "    b = v.encode('utf-8') if isinstance(v, str) else bytes(v)",
-                        f"    parts.append(K{number} + _varint(len(b)) + b)"]
+                src += [
+                    f"    v = m.{fname}",
+                    "    b = v.encode('utf-8') if isinstance(v, str) else bytes(v)",
+                    f"    parts.append(K{number} + _varint(len(b)) + b)",
+                ]
             elif is_array:
                 ns[f"K{number}"] = _key(number, 2)
-                src += [f"    v = m.{fname}",
-                        f"    parts.append(K{number} + _varint({size} * len(v)) + struct.pack('<%d{code}' % len(v), *v))"]
+                src += [
+                    f"    v = m.{fname}",
+                    f"    parts.append(K{number} + _varint({size} * len(v))"
+                    f" + struct.pack('<%d{code}' % len(v), *v))",
+                ]
             else:
                 k = _key(number, wire)
                 ns[f"K{number}"] = k
@@ -536,12 +604,16 @@ class MavlinkProto:
         if self._classes is None:
             pool = descriptor_pool.DescriptorPool()
             pool.Add(self._fdp)
-            self._classes = (message_factory.GetMessageClass(pool.FindMessageTypeByName(self.schema_name)),
-                             message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{self.schema_name}Fields")))
+            self._classes = (
+                message_factory.GetMessageClass(pool.FindMessageTypeByName(self.schema_name)),
+                message_factory.GetMessageClass(
+                    pool.FindMessageTypeByName(f"{self.schema_name}Fields")
+                ),
+            )
         return self._classes
 
     def encode(self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> bytes:
-        """The record, through generated code (~3-5 us); the runtime path if a field will not pack."""
+        """The record, through generated code (~3-5 us); the runtime path if a field won't pack."""
         try:
             fields = self._fast_fields(msg) if msg is not None and self._plan else b""
         except (struct.error, TypeError, ValueError, AttributeError, OverflowError):
@@ -553,15 +625,29 @@ class MavlinkProto:
             if len(self._peers) < 256:  # bounded: a flood from many ports must not grow it
                 self._peers[(direction, peer[0], peer[1])] = dp
         if len(raw) >= 10 and raw[0] == 0xFD:
-            hdr = _HEADER.pack(0x25, raw[7] | raw[8] << 8 | raw[9] << 16, 0x2D, raw[5], 0x35, raw[6], 0x3D, raw[4],
-                               0x40, bool(raw[2] & 0x01))
+            hdr = _HEADER.pack(
+                0x25,
+                raw[7] | raw[8] << 8 | raw[9] << 16,
+                0x2D,
+                raw[5],
+                0x35,
+                raw[6],
+                0x3D,
+                raw[4],
+                0x40,
+                bool(raw[2] & 0x01),
+            )
         elif len(raw) >= 6 and raw[0] == 0xFE:
             hdr = _HEADER.pack(0x25, raw[5], 0x2D, raw[3], 0x35, raw[4], 0x3D, raw[2], 0x40, False)
         else:
             hdr = b""
-        return b"".join((b"\x0a", _varint(len(raw)), raw, dp, hdr, b"\xa2\x01", _varint(len(fields)), fields))
+        return b"".join(
+            (b"\x0a", _varint(len(raw)), raw, dp, hdr, b"\xa2\x01", _varint(len(fields)), fields)
+        )
 
-    def encode_reference(self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> bytes:
+    def encode_reference(
+        self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
+    ) -> bytes:
         """Through the protobuf runtime (slower; what a field that will not pack goes through)."""
         rec_cls, fields_cls = self._runtime_classes()
         fields = fields_cls()
@@ -571,7 +657,11 @@ class MavlinkProto:
                 continue
             try:
                 if kind == "string":
-                    setattr(fields, fname, v if isinstance(v, str) else bytes(v).decode("utf-8", "replace"))
+                    setattr(
+                        fields,
+                        fname,
+                        v if isinstance(v, str) else bytes(v).decode("utf-8", "replace"),
+                    )
                 elif kind == "array":
                     getattr(fields, fname).extend(list(v))
                 else:
@@ -579,7 +669,9 @@ class MavlinkProto:
             except (TypeError, ValueError):
                 pass  # a field pymavlink decoded oddly stays in the raw bytes
         header = _header(raw)
-        rec = rec_cls(raw=raw, direction=direction, peer=f"{peer[0]}:{peer[1]}", fields=fields, **header)
+        rec = rec_cls(
+            raw=raw, direction=direction, peer=f"{peer[0]}:{peer[1]}", fields=fields, **header
+        )
         return rec.SerializeToString()
 
 
@@ -599,8 +691,13 @@ def mavlink_codec(msg: Any) -> MavlinkProto:
 def _header(raw: bytes) -> dict[str, Any]:
     """msgid, sysid, compid, seq and signing of a MAVLink 1 or 2 frame (empty if too short)."""
     if len(raw) >= 10 and raw[0] == 0xFD:
-        return {"seq": raw[4], "sysid": raw[5], "compid": raw[6], "msgid": raw[7] | raw[8] << 8 | raw[9] << 16,
-                "signed": bool(raw[2] & 0x01)}
+        return {
+            "seq": raw[4],
+            "sysid": raw[5],
+            "compid": raw[6],
+            "msgid": raw[7] | raw[8] << 8 | raw[9] << 16,
+            "signed": bool(raw[2] & 0x01),
+        }
     if len(raw) >= 6 and raw[0] == 0xFE:
         return {"seq": raw[2], "sysid": raw[3], "compid": raw[4], "msgid": raw[5], "signed": False}
     return {}

@@ -74,7 +74,9 @@ class ChannelInfo:
             except ValueError as exc:
                 raise LogFormatError(f"{self.topic}: malformed JSON record ({exc})") from None
             if not isinstance(out, dict):
-                raise LogFormatError(f"{self.topic}: expected a JSON object, got {type(out).__name__}")
+                raise LogFormatError(
+                    f"{self.topic}: expected a JSON object, got {type(out).__name__}"
+                )
             return out
         if self.message_encoding == "protobuf":
             return decode_proto(self.schema_data, self.schema_name, m.data)
@@ -83,7 +85,8 @@ class ChannelInfo:
 
 @dataclass(slots=True)
 class RunLog:
-    """Everything in a log. `complete` is False for a file without its summary (an interrupted run)."""
+    """Everything in a log. `complete` is False for a file without its summary (an interrupted
+    run)."""
 
     path: Path
     channels: dict[str, ChannelInfo]
@@ -98,7 +101,9 @@ class RunLog:
         """The simulator's metadata record (version, parameters, seed, command line, ...)."""
         m = self.metadata.get(METADATA_NAME)
         if m is None:
-            raise LogReadError(f"{self.path}: no {METADATA_NAME!r} metadata record: not a dodeca-sitl log")
+            raise LogReadError(
+                f"{self.path}: no {METADATA_NAME!r} metadata record: not a dodeca-sitl log"
+            )
         return m
 
     def topics(self, prefix: str = "") -> list[str]:
@@ -139,15 +144,39 @@ class RunLog:
         out: list[RecordedInput] = []
         try:
             for _, rec in self.decoded("/inputs"):
-                out.append(RecordedInput(int(rec["tick"]), int(rec["seq"]), input_from_dict(rec["input"]),
-                                         rec.get("result"), bool(rec.get("before_start", False))))
+                out.append(
+                    RecordedInput(
+                        int(rec["tick"]),
+                        int(rec["seq"]),
+                        input_from_dict(rec["input"]),
+                        rec.get("result"),
+                        bool(rec.get("before_start", False)),
+                    )
+                )
             for _, rec in self.decoded("/pilot"):
-                item = (PilotInput(roll=rec["roll"], pitch=rec["pitch"], yaw=rec["yaw"], throttle=rec["throttle"])
-                        if rec["present"] else None)
-                out.append(RecordedInput(int(rec["tick"]), int(rec["seq"]), item, None,
-                                         bool(rec.get("before_start", False))))
+                item = (
+                    PilotInput(
+                        roll=rec["roll"],
+                        pitch=rec["pitch"],
+                        yaw=rec["yaw"],
+                        throttle=rec["throttle"],
+                    )
+                    if rec["present"]
+                    else None
+                )
+                out.append(
+                    RecordedInput(
+                        int(rec["tick"]),
+                        int(rec["seq"]),
+                        item,
+                        None,
+                        bool(rec.get("before_start", False)),
+                    )
+                )
         except (KeyError, TypeError, ValueError) as exc:
-            raise LogFormatError(f"{self.path}: malformed input record ({type(exc).__name__}: {exc})") from None
+            raise LogFormatError(
+                f"{self.path}: malformed input record ({type(exc).__name__}: {exc})"
+            ) from None
         out.sort(key=lambda r: (not r.before_start, r.tick, r.seq))
         return out
 
@@ -194,16 +223,28 @@ def read_log(path: str | Path) -> RunLog:
                 if isinstance(rec, Message):
                     ch = by_id.get(rec.channel_id)
                     if ch is not None:
-                        ch.messages.append(LogMessage(ch.topic, rec.log_time, rec.publish_time, rec.sequence,
-                                                      bytes(rec.data)))
+                        ch.messages.append(
+                            LogMessage(
+                                ch.topic,
+                                rec.log_time,
+                                rec.publish_time,
+                                rec.sequence,
+                                bytes(rec.data),
+                            )
+                        )
                 elif isinstance(rec, Schema):
                     schemas[rec.id] = rec
                 elif isinstance(rec, Channel):
                     if rec.id in by_id:
                         continue  # repeated in the summary
                     s = schemas.get(rec.schema_id)
-                    info = ChannelInfo(rec.topic, rec.message_encoding, s.name if s else "", s.encoding if s else "",
-                                       bytes(s.data) if s else b"")
+                    info = ChannelInfo(
+                        rec.topic,
+                        rec.message_encoding,
+                        s.name if s else "",
+                        s.encoding if s else "",
+                        bytes(s.data) if s else b"",
+                    )
                     by_id[rec.id] = info
                     channels[rec.topic] = info
                 elif isinstance(rec, Metadata):

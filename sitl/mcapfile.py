@@ -35,7 +35,6 @@ from mcap.records import (
     Attachment,
     AttachmentIndex,
     Channel,
-    Chunk,
     ChunkIndex,
     DataEnd,
     Footer,
@@ -52,7 +51,8 @@ _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequ
 _OP_MESSAGE = int(Opcode.MESSAGE)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, records length
 _OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
-# Chunk: opcode, record length, start and end time, uncompressed size and CRC, "zstd", records length
+# Chunk: opcode, record length, start and end time, uncompressed size and CRC, "zstd", records
+# length
 _CHUNK_HEAD = struct.Struct("<BQQQQII4sQ")
 _OP_CHUNK = int(Opcode.CHUNK)
 
@@ -60,8 +60,13 @@ _OP_CHUNK = int(Opcode.CHUNK)
 class McapFileWriter:
     """Writes one MCAP file to a binary stream (zstd chunks; see the module docstring)."""
 
-    def __init__(self, stream: IO[bytes], chunk_size: int = 1 << 20, zstd_level: int = 3,
-                 background: bool = False) -> None:
+    def __init__(
+        self,
+        stream: IO[bytes],
+        chunk_size: int = 1 << 20,
+        zstd_level: int = 3,
+        background: bool = False,
+    ) -> None:
         self._stream = stream
         self._chunk_size = chunk_size
         self._zstd = zstandard.ZstdCompressor(level=zstd_level)
@@ -170,12 +175,16 @@ class McapFileWriter:
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
         cid = len(self._channels)
-        channel = Channel(id=cid, topic=topic, message_encoding=message_encoding, schema_id=schema_id, metadata={})
+        channel = Channel(
+            id=cid, topic=topic, message_encoding=message_encoding, schema_id=schema_id, metadata={}
+        )
         self._channels[cid] = channel
         self._record(channel)
         return cid
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0) -> None:
+    def add_message(
+        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
+    ) -> None:
         """The hot path: one struct.pack and two list appends."""
         chunk = self._chunk
         entries = self._index.get(channel_id)
@@ -188,13 +197,18 @@ class McapFileWriter:
             self._chunk_start = log_time
         if log_time > self._chunk_end:
             self._chunk_end = log_time
-        chunk += _MESSAGE_HEAD.pack(_OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time)
+        chunk += _MESSAGE_HEAD.pack(
+            _OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time
+        )
         chunk += data
         if len(chunk) >= self._chunk_size:
             self._finish_chunk()
 
-    def add_messages(self, log_time: int, publish_time: int, messages: tuple[tuple[int, bytes], ...]) -> None:
-        """Several (channel id, data) messages of one log time (a state sample's records), sequence 0."""
+    def add_messages(
+        self, log_time: int, publish_time: int, messages: tuple[tuple[int, bytes], ...]
+    ) -> None:
+        """Several (channel id, data) messages of one log time (a state sample's records),
+        sequence 0."""
         chunk = self._chunk
         index = self._index
         if not chunk:
@@ -222,18 +236,37 @@ class McapFileWriter:
 
         self._record(Metadata(name=name, metadata=data), index)
 
-    def add_attachment(self, create_time: int, log_time: int, name: str, media_type: str, data: bytes) -> None:
+    def add_attachment(
+        self, create_time: int, log_time: int, name: str, media_type: str, data: bytes
+    ) -> None:
         indexes = self._attachment_indexes
 
         def index(at: int, length: int) -> None:
-            indexes.append(AttachmentIndex(offset=at, length=length, create_time=create_time, log_time=log_time,
-                                           data_size=len(data), name=name, media_type=media_type))
+            indexes.append(
+                AttachmentIndex(
+                    offset=at,
+                    length=length,
+                    create_time=create_time,
+                    log_time=log_time,
+                    data_size=len(data),
+                    name=name,
+                    media_type=media_type,
+                )
+            )
 
-        self._record(Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type,
-                                data=data), index)
+        self._record(
+            Attachment(
+                create_time=create_time,
+                log_time=log_time,
+                name=name,
+                media_type=media_type,
+                data=data,
+            ),
+            index,
+        )
 
     def _finish_chunk(self) -> None:
-        """Hand the chunk in progress over (its bytes and packed message indexes) and start another."""
+        """Hand the chunk in progress over (its bytes and packed message indexes); start another."""
         if not self._chunk:
             return
         raw = self._chunk
@@ -248,9 +281,10 @@ class McapFileWriter:
         for cid, entries in self._index.items():
             rel[cid] = at
             n = len(entries)
-            # MessageIndex: channel id, records length, then (log time, offset) pairs, packed at once
+            # MessageIndex: channel id, records length, (log time, offset) pairs, packed at once
             rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + struct.pack(
-                f"<{2 * n}Q", *chain.from_iterable(entries))
+                f"<{2 * n}Q", *chain.from_iterable(entries)
+            )
             parts.append(rec)
             at += len(rec)
         self._chunk_count += 1
@@ -258,11 +292,22 @@ class McapFileWriter:
         self._chunk = bytearray()
         self._index = {}
 
-    def _write_chunk(self, raw: bytearray, start: int, end: int, index_data: bytes, rel: dict[int, int]) -> None:
+    def _write_chunk(
+        self, raw: bytearray, start: int, end: int, index_data: bytes, rel: dict[int, int]
+    ) -> None:
         """Compress and write one chunk and its message indexes (the writer thread's part)."""
         compressed = self._zstd.compress(raw)
-        head = _CHUNK_HEAD.pack(_OP_CHUNK, 44 + len(compressed), start, end, len(raw), zlib.crc32(raw), 4, b"zstd",
-                                len(compressed))
+        head = _CHUNK_HEAD.pack(
+            _OP_CHUNK,
+            44 + len(compressed),
+            start,
+            end,
+            len(raw),
+            zlib.crc32(raw),
+            4,
+            b"zstd",
+            len(compressed),
+        )
         chunk_at = self._offset
         self._stream.write(head)
         self._stream.write(compressed)
@@ -270,11 +315,19 @@ class McapFileWriter:
         at = chunk_at + chunk_len
         self._stream.write(index_data)
         self._offset = at + len(index_data)
-        self._chunk_indexes.append(ChunkIndex(
-            message_start_time=start, message_end_time=end, chunk_start_offset=chunk_at,
-            chunk_length=chunk_len, message_index_offsets={cid: at + r for cid, r in rel.items()},
-            message_index_length=len(index_data), compression="zstd", compressed_size=len(compressed),
-            uncompressed_size=len(raw)))
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=start,
+                message_end_time=end,
+                chunk_start_offset=chunk_at,
+                chunk_length=chunk_len,
+                message_index_offsets={cid: at + r for cid, r in rel.items()},
+                message_index_length=len(index_data),
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(raw),
+            )
+        )
 
     def flush(self) -> None:
         """End the chunk in progress (if any) and push everything to the operating system (on the
@@ -305,17 +358,27 @@ class McapFileWriter:
             start = b.count
             for r in records:
                 r.write(b)  # type: ignore[attr-defined]
-            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
-                                         group_length=b.count - start))
+            offsets.append(
+                SummaryOffset(
+                    group_opcode=opcode,
+                    group_start=summary_start + start,
+                    group_length=b.count - start,
+                )
+            )
 
         group(Opcode.SCHEMA, list(self._schemas.values()))
         group(Opcode.CHANNEL, list(self._channels.values()))
         stats = Statistics(
-            message_count=sum(self._counts.values()), schema_count=len(self._schemas),
-            channel_count=len(self._channels), attachment_count=len(self._attachment_indexes),
-            metadata_count=len(self._metadata_indexes), chunk_count=self._chunk_count,
-            message_start_time=self._start_time or 0, message_end_time=self._end_time,
-            channel_message_counts=dict(self._counts))
+            message_count=sum(self._counts.values()),
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=len(self._attachment_indexes),
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=self._chunk_count,
+            message_start_time=self._start_time or 0,
+            message_end_time=self._end_time,
+            channel_message_counts=dict(self._counts),
+        )
         group(Opcode.STATISTICS, [stats])
         group(Opcode.CHUNK_INDEX, list(self._chunk_indexes))
         group(Opcode.ATTACHMENT_INDEX, list(self._attachment_indexes))
@@ -327,7 +390,9 @@ class McapFileWriter:
         crc = zlib.crc32(summary)
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, offset_start), crc)
         self._write_record(summary, None)
-        self._record(Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc))
+        self._record(
+            Footer(summary_start=summary_start, summary_offset_start=offset_start, summary_crc=crc)
+        )
         self._write_record(MAGIC, None)
         self._stream.flush()
 

@@ -50,7 +50,14 @@ from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
 from .errors import SitlError
 from .inputs import Severity
-from .logcodec import DataclassProto, MavlinkProto, _varint, file_descriptor_set, input_to_dict, mavlink_codec
+from .logcodec import (
+    DataclassProto,
+    MavlinkProto,
+    _varint,
+    file_descriptor_set,
+    input_to_dict,
+    mavlink_codec,
+)
 from .mcapfile import McapFileWriter
 
 log = logging.getLogger(__name__)
@@ -66,7 +73,7 @@ class RecorderError(SitlError):
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class DigestRecord:
-    """The vehicle's state digest at ticks first_tick, first_tick + stride, first_tick + 2 stride, ...
+    """The vehicle's state digest at ticks first_tick, first_tick + stride, + 2 stride, ...
 
     Tick digest "fold" (see `TickDigest`): `fold` packs them as little-endian uint64, 8 bytes a
     sample, one sample every `stride` ticks. Tick digests "work" and "x": `crc32` packs them as
@@ -89,53 +96,94 @@ def default_log_path(log_dir: str | os.PathLike[str], airframe_name: str) -> Pat
 
 _JSON_SCHEMAS: dict[str, dict[str, Any]] = {
     "dodeca.Input": {
-        "type": "object", "title": "dodeca.Input",
+        "type": "object",
+        "title": "dodeca.Input",
         "properties": {
-            "seq": {"type": "integer"}, "tick": {"type": "integer"}, "time_us": {"type": "integer"},
-            "input": {"type": "object"}, "result": {"type": ["object", "null"]},
+            "seq": {"type": "integer"},
+            "tick": {"type": "integer"},
+            "time_us": {"type": "integer"},
+            "input": {"type": "object"},
+            "result": {"type": ["object", "null"]},
             "before_start": {"type": "boolean"},
         },
     },
     "dodeca.Pilot": {
-        "type": "object", "title": "dodeca.Pilot",
+        "type": "object",
+        "title": "dodeca.Pilot",
         "properties": {
-            "seq": {"type": "integer"}, "tick": {"type": "integer"}, "present": {"type": "boolean"},
-            "roll": {"type": "number"}, "pitch": {"type": "number"}, "yaw": {"type": "number"},
-            "throttle": {"type": "number"}, "source": {"type": "string"}, "before_start": {"type": "boolean"},
+            "seq": {"type": "integer"},
+            "tick": {"type": "integer"},
+            "present": {"type": "boolean"},
+            "roll": {"type": "number"},
+            "pitch": {"type": "number"},
+            "yaw": {"type": "number"},
+            "throttle": {"type": "number"},
+            "source": {"type": "string"},
+            "before_start": {"type": "boolean"},
         },
     },
     "dodeca.Mode": {
-        "type": "object", "title": "dodeca.Mode",
-        "properties": {"tick": {"type": "integer"}, "mode": {"type": "integer"}, "name": {"type": "string"}},
+        "type": "object",
+        "title": "dodeca.Mode",
+        "properties": {
+            "tick": {"type": "integer"},
+            "mode": {"type": "integer"},
+            "name": {"type": "string"},
+        },
     },
     "dodeca.Event": {
-        "type": "object", "title": "dodeca.Event",
+        "type": "object",
+        "title": "dodeca.Event",
         "properties": {
-            "time_us": {"type": "integer"}, "kind": {"type": "string"}, "text": {"type": "string"},
-            "severity": {"type": "integer"}, "value": {"type": "number"},
+            "time_us": {"type": "integer"},
+            "kind": {"type": "string"},
+            "text": {"type": "string"},
+            "severity": {"type": "integer"},
+            "value": {"type": "number"},
         },
     },
     "dodeca.BadPacket": {
-        "type": "object", "title": "dodeca.BadPacket",
+        "type": "object",
+        "title": "dodeca.BadPacket",
         "properties": {
-            "time_us": {"type": "integer"}, "peer": {"type": "string"}, "reason": {"type": "string"},
-            "length": {"type": "integer"}, "raw_hex": {"type": "string"}, "truncated": {"type": "boolean"},
+            "time_us": {"type": "integer"},
+            "peer": {"type": "string"},
+            "reason": {"type": "string"},
+            "length": {"type": "integer"},
+            "raw_hex": {"type": "string"},
+            "truncated": {"type": "boolean"},
         },
     },
     "dodeca.BadPacketCount": {
-        "type": "object", "title": "dodeca.BadPacketCount",
+        "type": "object",
+        "title": "dodeca.BadPacketCount",
         "properties": {
-            "time_us": {"type": "integer"}, "second": {"type": "integer"}, "count": {"type": "integer"},
-            "total": {"type": "integer"}, "raw_recorded": {"type": "integer"}, "raw_dropped": {"type": "integer"},
+            "time_us": {"type": "integer"},
+            "second": {"type": "integer"},
+            "count": {"type": "integer"},
+            "total": {"type": "integer"},
+            "raw_recorded": {"type": "integer"},
+            "raw_dropped": {"type": "integer"},
             "reasons": {"type": "object", "additionalProperties": {"type": "integer"}},
         },
     },
     "dodeca.Parameters": {
-        "type": "object", "title": "dodeca.Parameters",
+        "type": "object",
+        "title": "dodeca.Parameters",
         "properties": {
-            "kind": {"type": "string", "enum": ["all", "change"]}, "tick": {"type": "integer"},
-            "params": {"type": "array", "items": {"type": "object", "properties": {
-                "name": {"type": "string"}, "value": {"type": "number"}, "is_int": {"type": "boolean"}}}},
+            "kind": {"type": "string", "enum": ["all", "change"]},
+            "tick": {"type": "integer"},
+            "params": {
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "properties": {
+                        "name": {"type": "string"},
+                        "value": {"type": "number"},
+                        "is_int": {"type": "boolean"},
+                    },
+                },
+            },
         },
     },
 }
@@ -148,10 +196,19 @@ BAD_RAW_PER_S = 10
 BAD_RAW_MAX_BYTES = 300
 _BAD_REASONS_MAX = 32  # distinct reasons kept per count record; more are counted as "other"
 _DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
-_SMALL = tuple(bytes((n,)) for n in range(128))
-_MAV_LATER_MAX = 2000  # messages waiting for their type's codec; more and every codec is made at once  # a length below 128 as its one-byte varint
-_LOG_LEVEL = {0: Log.FATAL, 1: Log.FATAL, 2: Log.FATAL, 3: Log.ERROR, 4: Log.WARNING, 5: Log.INFO, 6: Log.INFO,
-              7: Log.DEBUG}
+_SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
+# messages waiting for their type's codec; with more, every missing codec is made at once
+_MAV_LATER_MAX = 2000
+_LOG_LEVEL = {
+    0: Log.FATAL,
+    1: Log.FATAL,
+    2: Log.FATAL,
+    3: Log.ERROR,
+    4: Log.WARNING,
+    5: Log.INFO,
+    6: Log.INFO,
+    7: Log.DEBUG,
+}
 
 
 # Hand-packed foxglove.PoseInFrame / FrameTransforms (their field numbers; proto3 wire format):
@@ -160,8 +217,12 @@ _LOG_LEVEL = {0: Log.FATAL, 1: Log.FATAL, 2: Log.FATAL, 3: Log.ERROR, 4: Log.WAR
 _VEC3 = struct.Struct("<BdBdBd")
 _QUAT = struct.Struct("<BdBdBdBd")
 # world (z-up ENU) -> ned: no translation, 180 degrees about the north-east diagonal.
-_WORLD_TO_NED = (b"\x12\x05world\x1a\x03ned\x22\x1b" + struct.pack("<BdBdBd", 0x09, 0.0, 0x11, 0.0, 0x19, 0.0)
-                 + b"\x2a\x24" + struct.pack("<BdBdBdBd", 0x09, _SQRT_HALF, 0x11, _SQRT_HALF, 0x19, 0.0, 0x21, 0.0))
+_WORLD_TO_NED = (
+    b"\x12\x05world\x1a\x03ned\x22\x1b"
+    + struct.pack("<BdBdBd", 0x09, 0.0, 0x11, 0.0, 0x19, 0.0)
+    + b"\x2a\x24"
+    + struct.pack("<BdBdBdBd", 0x09, _SQRT_HALF, 0x11, _SQRT_HALF, 0x19, 0.0, 0x21, 0.0)
+)
 
 
 _NANOS: dict[int, bytes] = {}  # Timestamp.nanos fields by microsecond of the second (bounded)
@@ -219,12 +280,14 @@ class TickDigest:
         self._work = work
         self._pack = struct.Struct(f"<{len(plant.x)}d?dq").pack
         if self.kind == "fold" and getattr(plant, "digest", None) is None:
-            raise RecorderError("tick digest 'fold': this plant keeps no running digest (another kernel)")
+            raise RecorderError(
+                "tick digest 'fold': this plant keeps no running digest (another kernel)"
+            )
         self.fn = self._make_fn()
 
     @staticmethod
     def default_kind(vehicle: Any) -> str | None:
-        """"fold" where the plant keeps its running digest, else None (TickDigest's own choice)."""
+        """ "fold" where the plant keeps its running digest, else None (TickDigest's own choice)."""
         return "fold" if getattr(vehicle.plant, "digest", None) is not None else None
 
     def _make_fn(self) -> Any:
@@ -252,7 +315,9 @@ class TickDigest:
         pack = self._pack
 
         def state_digest() -> int:
-            crc = crc32(pack(*plant.x, bool(plant.landed), float(plant.bus_current_a), int(plant.tick)))
+            crc = crc32(
+                pack(*plant.x, bool(plant.landed), float(plant.bus_current_a), int(plant.tick))
+            )
             if full is not None and plant.tick % every == 0:
                 crc = crc32(full(), crc)
             return crc
@@ -281,7 +346,8 @@ def _plant_work_state(plant: Any) -> Any:
 
 
 def default_full_digest_ticks(params: Any) -> int:
-    """Ticks between full digests: 100 (10 Hz at 1 kHz physics), a multiple of the autopilot period."""
+    """Ticks between full digests: 100 (10 Hz at 1 kHz physics), a whole number of autopilot
+    periods."""
     rates = params.rates
     hz = getattr(rates, "autopilot_hz", None)
     period = max(1, rates.physics_hz // hz) if hz else 1
@@ -301,15 +367,25 @@ class McapRecorder:
         flush_interval_s: float = 0.5,
         chunk_size: int = 1 << 20,
     ) -> None:
-        if not isinstance(log_rate_hz, (int, float)) or not math.isfinite(log_rate_hz) or log_rate_hz <= 0:
+        if (
+            not isinstance(log_rate_hz, (int, float))
+            or not math.isfinite(log_rate_hz)
+            or log_rate_hz <= 0
+        ):
             raise RecorderError(f"log rate {log_rate_hz!r} Hz: expected a positive rate")
         if not isinstance(digest_interval_ticks, int) or digest_interval_ticks < 1:
-            raise RecorderError(f"digest interval {digest_interval_ticks!r}: expected a positive number of ticks")
+            raise RecorderError(
+                f"digest interval {digest_interval_ticks!r}: expected a positive number of ticks"
+            )
         self.path = Path(path)
         self.log_rate_hz = float(log_rate_hz)
         self.digest_interval_ticks = digest_interval_ticks
-        if full_digest_ticks is not None and (not isinstance(full_digest_ticks, int) or full_digest_ticks < 1):
-            raise RecorderError(f"full digest every {full_digest_ticks!r} ticks: expected a positive integer")
+        if full_digest_ticks is not None and (
+            not isinstance(full_digest_ticks, int) or full_digest_ticks < 1
+        ):
+            raise RecorderError(
+                f"full digest every {full_digest_ticks!r} ticks: expected a positive integer"
+            )
         self.full_digest_ticks = full_digest_ticks
         self.flush_interval_s = flush_interval_s
         self.error: str | None = None  # the write failure that stopped the recording, if any
@@ -328,7 +404,9 @@ class McapRecorder:
             self._writer.sync()
         except OSError as exc:
             self._stop_writer()
-            raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
+            raise RecorderError(
+                f"log {self.path}: cannot be written ({exc.strerror or exc})"
+            ) from None
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
@@ -361,17 +439,27 @@ class McapRecorder:
             self._schemas[name] = sid
         return sid
 
-    def _channel(self, topic: str, schema_name: str, schema_encoding: str, schema_data: bytes,
-                 message_encoding: str) -> int:
+    def _channel(
+        self,
+        topic: str,
+        schema_name: str,
+        schema_encoding: str,
+        schema_data: bytes,
+        message_encoding: str,
+    ) -> int:
         cid = self._channels.get(topic)
         if cid is None:
             sid = self._schema(schema_name, schema_encoding, schema_data)
-            cid = self._writer.register_channel(topic=topic, message_encoding=message_encoding, schema_id=sid)
+            cid = self._writer.register_channel(
+                topic=topic, message_encoding=message_encoding, schema_id=sid
+            )
             self._channels[topic] = cid
         return cid
 
     def _json_channel(self, topic: str, schema: str) -> int:
-        return self._channel(topic, schema, "jsonschema", json.dumps(_JSON_SCHEMAS[schema]).encode(), "json")
+        return self._channel(
+            topic, schema, "jsonschema", json.dumps(_JSON_SCHEMAS[schema]).encode(), "json"
+        )
 
     def _proto_channel(self, topic: str, schema_name: str, schema_data: bytes) -> int:
         return self._channel(topic, schema_name, "protobuf", schema_data, "protobuf")
@@ -385,7 +473,9 @@ class McapRecorder:
     def _write(self, cid: int, topic: str, time_us: int, data: bytes, sequence: int = 0) -> None:
         self._add(cid, time_us * 1000, data, time.time_ns(), sequence)
 
-    def _write_json(self, topic: str, schema: str, time_us: int, obj: dict[str, Any], sequence: int = 0) -> None:
+    def _write_json(
+        self, topic: str, schema: str, time_us: int, obj: dict[str, Any], sequence: int = 0
+    ) -> None:
         cid = self._channels.get(topic) or self._json_channel(topic, schema)
         self._write(cid, topic, time_us, json.dumps(obj, separators=(",", ":")).encode(), sequence)
 
@@ -399,7 +489,8 @@ class McapRecorder:
         if isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc)):
             self._live = False
             if self.error is None:
-                self.error = f"log {self.path}: write failed ({getattr(exc, 'strerror', None) or exc}); recording stopped"
+                why = getattr(exc, "strerror", None) or exc
+                self.error = f"log {self.path}: write failed ({why}); recording stopped"
                 log.error("dodeca-sitl: %s", self.error)
                 notify = getattr(self._vehicle, "notify", None)
                 if notify is not None:  # an event: the bridge sends it as STATUSTEXT
@@ -441,7 +532,9 @@ class McapRecorder:
         self._digest_fn = self._digest.fn
         # With the plant's running digest, nothing is due between multiples of the stride: the
         # runner calls on_tick only there (it reads tick_stride once on_start has returned).
-        stride = math.gcd(self._period, self.full_digest_ticks) if self._digest.kind == "fold" else 1
+        stride = (
+            math.gcd(self._period, self.full_digest_ticks) if self._digest.kind == "fold" else 1
+        )
         self.tick_stride = stride if vehicle.tick % stride == 0 else 1
         self._dt_us = rates.dt_us
         try:
@@ -468,7 +561,9 @@ class McapRecorder:
             self._writer.sync()  # a file that cannot take the start is an error now, not later
         except OSError as exc:
             self._stop_writer()
-            raise RecorderError(f"log {self.path}: cannot be written ({exc.strerror or exc})") from None
+            raise RecorderError(
+                f"log {self.path}: cannot be written ({exc.strerror or exc})"
+            ) from None
 
     def on_input(self, tick: int, item: Any, result: Any = None) -> None:
         if not self._started and not self._closed:
@@ -481,30 +576,53 @@ class McapRecorder:
             seq = self._input_seq
             time_us = tick * self._dt_us
             if item is None or type(item).__name__ == "PilotInput":
-                rec: dict[str, Any] = {"seq": seq, "tick": tick, "present": item is not None,
-                                       "source": result if isinstance(result, str) else ""}
+                rec: dict[str, Any] = {
+                    "seq": seq,
+                    "tick": tick,
+                    "present": item is not None,
+                    "source": result if isinstance(result, str) else "",
+                }
                 if item is not None:
-                    rec.update(roll=item.roll, pitch=item.pitch, yaw=item.yaw, throttle=item.throttle)
+                    rec.update(
+                        roll=item.roll, pitch=item.pitch, yaw=item.yaw, throttle=item.throttle
+                    )
                 if self._before_start:
                     rec["before_start"] = True
                 self._write_json("/pilot", "dodeca.Pilot", time_us, rec, seq)
                 return
             res = input_to_dict(result) if dataclasses.is_dataclass(result) else None
-            rec = {"seq": seq, "tick": tick, "time_us": time_us, "input": input_to_dict(item), "result": res}
+            rec = {
+                "seq": seq,
+                "tick": tick,
+                "time_us": time_us,
+                "input": input_to_dict(item),
+                "result": res,
+            }
             if self._before_start:
                 rec["before_start"] = True
             self._write_json("/inputs", "dodeca.Input", time_us, rec, seq)
-            if type(item).__name__ == "SetParam" and (result is None or getattr(result, "ok", False)):
+            if type(item).__name__ == "SetParam" and (
+                result is None or getattr(result, "ok", False)
+            ):
                 getter = getattr(self._vehicle, "get_param", None)
                 value = getter(item.name) if getter is not None else None
                 value = item.value if value is None else value
-                self._write_json("/parameters", "dodeca.Parameters", time_us,
-                                 {"kind": "change", "tick": tick,
-                                  "params": [{"name": item.name, "value": _num(float(value))}]})
+                self._write_json(
+                    "/parameters",
+                    "dodeca.Parameters",
+                    time_us,
+                    {
+                        "kind": "change",
+                        "tick": tick,
+                        "params": [{"name": item.name, "value": _num(float(value))}],
+                    },
+                )
         except Exception as exc:  # noqa: BLE001 - the vehicle flies on whatever the log does
             self._fail(exc)
 
-    def on_mavlink(self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> None:
+    def on_mavlink(
+        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
+    ) -> None:
         if not self._live:
             return
         try:
@@ -517,18 +635,31 @@ class McapRecorder:
             if entry is None:
                 # A message type not seen yet: its codec (~0.2 ms) is made at the next on_tick, one
                 # type a tick, not between two sends of a publish, which it would hold apart.
-                self._mav_later.append((direction, name, time_us, peer, bytes(raw), msg, time.time_ns(),
-                                        self._mav_seq))
+                self._mav_later.append(
+                    (direction, name, time_us, peer, bytes(raw), msg, time.time_ns(), self._mav_seq)
+                )
                 if len(self._mav_later) > _MAV_LATER_MAX:
                     self._mav_catch_up(None)
             else:
                 cid, codec = entry
-                self._add(cid, time_us * 1000, codec.encode(direction, peer, bytes(raw), msg), time.time_ns(),
-                          self._mav_seq)
+                self._add(
+                    cid,
+                    time_us * 1000,
+                    codec.encode(direction, peer, bytes(raw), msg),
+                    time.time_ns(),
+                    self._mav_seq,
+                )
             if name == "STATUSTEXT":
-                self._write_log(time_us, int(getattr(msg, "severity", 6)), str(getattr(msg, "text", "")),
-                                f"STATUSTEXT {direction}")
-            if self._mav_seq & 63 == 0 and time.monotonic() - self._last_flush >= self.flush_interval_s:
+                self._write_log(
+                    time_us,
+                    int(getattr(msg, "severity", 6)),
+                    str(getattr(msg, "text", "")),
+                    f"STATUSTEXT {direction}",
+                )
+            if (
+                self._mav_seq & 63 == 0
+                and time.monotonic() - self._last_flush >= self.flush_interval_s
+            ):
                 self._flush()  # on_tick flushes too; this is for a run whose ticks are far apart
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
@@ -568,7 +699,9 @@ class McapRecorder:
             self.bad_packets += 1
             self._bad_n += 1
             self._bad_last_us = time_us
-            key = _DIGITS.sub("N", str(reason))[:80]  # "unknown message id N": one key, not thousands
+            key = _DIGITS.sub("N", str(reason))[
+                :80
+            ]  # "unknown message id N": one key, not thousands
             reasons = self._bad_reasons
             if key not in reasons and len(reasons) >= _BAD_REASONS_MAX:
                 key = "other"
@@ -578,19 +711,39 @@ class McapRecorder:
                 return
             self._bad_raw += 1
             data = bytes(raw)
-            self._write_json("/mavlink/bad", "dodeca.BadPacket", time_us, {
-                "time_us": time_us, "peer": f"{peer[0]}:{peer[1]}", "reason": str(reason)[:200],
-                "length": len(data), "raw_hex": data[:BAD_RAW_MAX_BYTES].hex(),
-                "truncated": len(data) > BAD_RAW_MAX_BYTES})
+            self._write_json(
+                "/mavlink/bad",
+                "dodeca.BadPacket",
+                time_us,
+                {
+                    "time_us": time_us,
+                    "peer": f"{peer[0]}:{peer[1]}",
+                    "reason": str(reason)[:200],
+                    "length": len(data),
+                    "raw_hex": data[:BAD_RAW_MAX_BYTES].hex(),
+                    "truncated": len(data) > BAD_RAW_MAX_BYTES,
+                },
+            )
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
     def _write_bad_count(self) -> None:
         if not self._bad_n:
             return
-        self._write_json("/mavlink/bad_count", "dodeca.BadPacketCount", self._bad_last_us, {
-            "time_us": self._bad_last_us, "second": self._bad_sec, "count": self._bad_n, "total": self.bad_packets,
-            "raw_recorded": self._bad_raw, "raw_dropped": self._bad_dropped, "reasons": self._bad_reasons})
+        self._write_json(
+            "/mavlink/bad_count",
+            "dodeca.BadPacketCount",
+            self._bad_last_us,
+            {
+                "time_us": self._bad_last_us,
+                "second": self._bad_sec,
+                "count": self._bad_n,
+                "total": self.bad_packets,
+                "raw_recorded": self._bad_raw,
+                "raw_dropped": self._bad_dropped,
+                "reasons": self._bad_reasons,
+            },
+        )
         self._bad_n = self._bad_raw = self._bad_dropped = 0
         self._bad_reasons = {}
 
@@ -616,7 +769,9 @@ class McapRecorder:
                 self._write_mode(tick, mode)
             if self._bad_n and tick * self._dt_us // 1_000_000 != self._bad_sec:
                 self._write_bad_count()  # the second is over
-            if (self.tick_stride > 1 or tick & 15 == 0) and time.monotonic() - self._last_flush >= self.flush_interval_s:
+            if (
+                self.tick_stride > 1 or tick & 15 == 0
+            ) and time.monotonic() - self._last_flush >= self.flush_interval_s:
                 self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
@@ -633,9 +788,18 @@ class McapRecorder:
                 if mode != self._mode:
                     self._mode = mode
                     self._write_mode(time_us // self._dt_us, mode)
-            self._write_json("/events", "dodeca.Event", time_us,
-                             {"time_us": time_us, "kind": event.kind, "text": event.text, "severity": sev,
-                              "value": _num(float(event.value))})
+            self._write_json(
+                "/events",
+                "dodeca.Event",
+                time_us,
+                {
+                    "time_us": time_us,
+                    "kind": event.kind,
+                    "text": event.text,
+                    "severity": sev,
+                    "value": _num(float(event.value)),
+                },
+            )
             self._write_log(time_us, sev, event.text, f"event {event.kind}")
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
@@ -652,18 +816,30 @@ class McapRecorder:
                 tick = self._vehicle.tick
                 if len(self._crcs) > 0:
                     self._write_digest(tick)
-                if tick > self._digest_first - self.tick_stride:  # the last ticks, short of a stride
+                if (
+                    tick > self._digest_first - self.tick_stride
+                ):  # the last ticks, short of a stride
                     self._crcs = [self._digest_fn()]
-                    rec = DigestRecord(tick, b"", 1, struct.pack("<Q", self._crcs[0])) if (
-                        self._digest.kind == "fold") else DigestRecord(tick, struct.pack("<I", self._crcs[0]))
-                    self._write(self._digest_cid, "/digest", tick * self._dt_us, self._digest_codec.encode(rec))
+                    rec = (
+                        DigestRecord(tick, b"", 1, struct.pack("<Q", self._crcs[0]))
+                        if (self._digest.kind == "fold")
+                        else DigestRecord(tick, struct.pack("<I", self._crcs[0]))
+                    )
+                    self._write(
+                        self._digest_cid,
+                        "/digest",
+                        tick * self._dt_us,
+                        self._digest_codec.encode(rec),
+                    )
                     self._crcs = []
             self._writer.finish()
             self._file.flush()
             self._file.close()
         except (OSError, ValueError) as exc:
             if self.error is None:
-                self.error = f"log {self.path}: close failed ({getattr(exc, 'strerror', None) or exc})"
+                self.error = (
+                    f"log {self.path}: close failed ({getattr(exc, 'strerror', None) or exc})"
+                )
                 log.error("dodeca-sitl: %s", self.error)
             try:
                 self._file.close()
@@ -676,17 +852,23 @@ class McapRecorder:
         from .plant import PlantState
 
         self._state_codec = DataclassProto(PlantState, "VehicleState")
-        self._state_cid = self._proto_channel("/vehicle/state", self._state_codec.schema_name,
-                                              self._state_codec.schema_data)
-        self._pose_cid = self._proto_channel("/vehicle/pose", "foxglove.PoseInFrame",
-                                             file_descriptor_set(PoseInFrame.DESCRIPTOR))
-        self._tf_cid = self._proto_channel("/tf", "foxglove.FrameTransforms",
-                                           file_descriptor_set(FrameTransforms.DESCRIPTOR))
+        self._state_cid = self._proto_channel(
+            "/vehicle/state", self._state_codec.schema_name, self._state_codec.schema_data
+        )
+        self._pose_cid = self._proto_channel(
+            "/vehicle/pose", "foxglove.PoseInFrame", file_descriptor_set(PoseInFrame.DESCRIPTOR)
+        )
+        self._tf_cid = self._proto_channel(
+            "/tf", "foxglove.FrameTransforms", file_descriptor_set(FrameTransforms.DESCRIPTOR)
+        )
         self._log_msg = Log()
-        self._log_cid = self._proto_channel("/log", "foxglove.Log", file_descriptor_set(Log.DESCRIPTOR))
+        self._log_cid = self._proto_channel(
+            "/log", "foxglove.Log", file_descriptor_set(Log.DESCRIPTOR)
+        )
         self._digest_codec = DataclassProto(DigestRecord)
-        self._digest_cid = self._proto_channel("/digest", self._digest_codec.schema_name,
-                                               self._digest_codec.schema_data)
+        self._digest_cid = self._proto_channel(
+            "/digest", self._digest_codec.schema_name, self._digest_codec.schema_data
+        )
         self._autopilot_codec: DataclassProto | None = None
 
     def _write_metadata(self, vehicle: Any, argv: list[str], seed: int) -> None:
@@ -731,15 +913,28 @@ class McapRecorder:
         except OSError:
             return  # parameters built in memory: the metadata holds the full set anyway
         now = time.time_ns()
-        self._writer.add_attachment(create_time=now, log_time=0, name=source.name, media_type="application/toml",
-                                    data=data)
+        self._writer.add_attachment(
+            create_time=now, log_time=0, name=source.name, media_type="application/toml", data=data
+        )
 
     def _write_param_table(self, vehicle: Any) -> None:
         table = vehicle.param_table() if hasattr(vehicle, "param_table") else []
-        rows = [{"name": p.name, "value": _num(float(p.value)), "is_int": bool(p.is_int),
-                 "min": _num(float(p.min_value)), "max": _num(float(p.max_value))} for p in table]
-        self._write_json("/parameters", "dodeca.Parameters", vehicle.time_us,
-                         {"kind": "all", "tick": vehicle.tick, "params": rows})
+        rows = [
+            {
+                "name": p.name,
+                "value": _num(float(p.value)),
+                "is_int": bool(p.is_int),
+                "min": _num(float(p.min_value)),
+                "max": _num(float(p.max_value)),
+            }
+            for p in table
+        ]
+        self._write_json(
+            "/parameters",
+            "dodeca.Parameters",
+            vehicle.time_us,
+            {"kind": "all", "tick": vehicle.tick, "params": rows},
+        )
 
     def _tee_events(self, vehicle: Any) -> None:
         """Record every event the runner drains from the vehicle, without taking them from it."""
@@ -759,7 +954,7 @@ class McapRecorder:
             log.info("dodeca-sitl: vehicle events are not teed into the log")
 
     def _write_state(self, vehicle: Any) -> None:
-        """The state sample: /vehicle/state, /vehicle/pose, /tf and /autopilot, in one call to the writer."""
+        """The state sample (/vehicle/state, /vehicle/pose, /tf, /autopilot): one writer call."""
         telem = vehicle.telemetry()
         st = telem.plant
         time_us = st.time_us
@@ -771,18 +966,36 @@ class McapRecorder:
         body = ts_field + b"\x12\x03ned\x1a\x04body\x22\x1b" + vec + b"\x2a\x24" + quat
         world = ts_field + _WORLD_TO_NED
         if self._autopilot_codec is None:
-            self._autopilot_codec = DataclassProto(type(telem), "Autopilot", exclude=frozenset({"plant"}))
-            self._autopilot_cid = self._proto_channel("/autopilot", self._autopilot_codec.schema_name,
-                                                      self._autopilot_codec.schema_data)
-        self._add_many(time_us * 1000, time.time_ns(), (
-            (self._state_cid, self._state_codec.encode(st)),
-            (self._pose_cid, ts_field + b"\x12\x03ned\x1a\x43\x0a\x1b" + vec + b"\x12\x24" + quat),
-            (self._tf_cid, b"\x0a" + _SMALL[len(world)] + world + b"\x0a" + _SMALL[len(body)] + body),
-            (self._autopilot_cid, self._autopilot_codec.encode(telem))))
+            self._autopilot_codec = DataclassProto(
+                type(telem), "Autopilot", exclude=frozenset({"plant"})
+            )
+            self._autopilot_cid = self._proto_channel(
+                "/autopilot", self._autopilot_codec.schema_name, self._autopilot_codec.schema_data
+            )
+        self._add_many(
+            time_us * 1000,
+            time.time_ns(),
+            (
+                (self._state_cid, self._state_codec.encode(st)),
+                (
+                    self._pose_cid,
+                    ts_field + b"\x12\x03ned\x1a\x43\x0a\x1b" + vec + b"\x12\x24" + quat,
+                ),
+                (
+                    self._tf_cid,
+                    b"\x0a" + _SMALL[len(world)] + world + b"\x0a" + _SMALL[len(body)] + body,
+                ),
+                (self._autopilot_cid, self._autopilot_codec.encode(telem)),
+            ),
+        )
 
     def _write_mode(self, tick: int, mode: Any) -> None:
-        self._write_json("/mode", "dodeca.Mode", tick * self._dt_us,
-                         {"tick": tick, "mode": int(mode), "name": getattr(mode, "name", str(mode))})
+        self._write_json(
+            "/mode",
+            "dodeca.Mode",
+            tick * self._dt_us,
+            {"tick": tick, "mode": int(mode), "name": getattr(mode, "name", str(mode))},
+        )
 
     def _write_log(self, time_us: int, severity: int, text: str, name: str) -> None:
         m = self._log_msg
@@ -795,10 +1008,14 @@ class McapRecorder:
     def _write_digest(self, end_tick: int) -> None:
         n = len(self._crcs)
         if self._digest.kind == "fold":
-            rec = DigestRecord(self._digest_first, b"", self.tick_stride, struct.pack(f"<{n}Q", *self._crcs))
+            rec = DigestRecord(
+                self._digest_first, b"", self.tick_stride, struct.pack(f"<{n}Q", *self._crcs)
+            )
         else:
             rec = DigestRecord(self._digest_first, struct.pack(f"<{n}I", *self._crcs))
-        self._write(self._digest_cid, "/digest", end_tick * self._dt_us, self._digest_codec.encode(rec))
+        self._write(
+            self._digest_cid, "/digest", end_tick * self._dt_us, self._digest_codec.encode(rec)
+        )
         self._digest_first += n * self.tick_stride
         self._crcs = []
 
@@ -858,7 +1075,9 @@ def _version() -> str:
     return str(__version__)
 
 
-def recorder_figures(params: Any, seconds: float = 10.0, repeats: int = 3, kernel: Any = None) -> dict[str, float]:
+def recorder_figures(
+    params: Any, seconds: float = 10.0, repeats: int = 3, kernel: Any = None
+) -> dict[str, float]:
     """`recorder_cost_pct` and `log_mb_per_min` for `dodeca-sitl bench` (issue 5's targets:
     <= 20 % and <= 4 MB per simulated minute at default rates).
 
@@ -876,8 +1095,14 @@ def recorder_figures(params: Any, seconds: float = 10.0, repeats: int = 3, kerne
 
     def one(record: bool, path: Path) -> tuple[float, float]:
         hooks = [McapRecorder(path)] if record else []
-        runner = Runner(params, speed=None, outs=(("127.0.0.1", 9),), listen=("127.0.0.1", 0), hooks=hooks,
-                        kernel=kernel)
+        runner = Runner(
+            params,
+            speed=None,
+            outs=(("127.0.0.1", 9),),
+            listen=("127.0.0.1", 0),
+            hooks=hooks,
+            kernel=kernel,
+        )
         try:
             runner.start_hooks()
             runner.run(0.1)
@@ -898,4 +1123,7 @@ def recorder_figures(params: Any, seconds: float = 10.0, repeats: int = 3, kerne
             with_rec, _ = one(True, path)
             costs.append(100.0 * (with_rec - without) / without)
             sizes.append(path.stat().st_size / 1e6 / ((seconds + 0.1) / 60.0))
-    return {"recorder_cost_pct": statistics.median(costs), "log_mb_per_min": statistics.median(sizes)}
+    return {
+        "recorder_cost_pct": statistics.median(costs),
+        "log_mb_per_min": statistics.median(sizes),
+    }

@@ -13,15 +13,20 @@ from typing import Any, Protocol
 
 class RunHooks(Protocol):
     def on_start(self, vehicle: Any, argv: list[str], seed: int) -> None:
-        """Before the first tick: the vehicle (its params, parameter table), the command line, the seed."""
+        """Before the first tick: the vehicle (its params, parameter table), the command line and
+        the seed."""
         ...
 
     def on_input(self, tick: int, item: Any, result: Any = None) -> None:
-        """A typed input (sitl.inputs record, or PilotInput / None for the pilot) applied at `tick`."""
+        """A typed input (sitl.inputs record, or PilotInput / None for the pilot) applied at
+        `tick`."""
         ...
 
-    def on_mavlink(self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> None:
-        """A MAVLink message in ("in") or out ("out"): raw bytes, the decoded pymavlink message, peer address."""
+    def on_mavlink(
+        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
+    ) -> None:
+        """A MAVLink message in ("in") or out ("out"): raw bytes, the decoded pymavlink message,
+        the peer's address."""
         ...
 
     def on_tick(self, vehicle: Any) -> None:
@@ -47,7 +52,9 @@ class NoHooks:
     def on_input(self, tick: int, item: Any, result: Any = None) -> None:
         pass
 
-    def on_mavlink(self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> None:
+    def on_mavlink(
+        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
+    ) -> None:
         pass
 
     def on_tick(self, vehicle: Any) -> None:

@@ -18,7 +18,12 @@ HELP = "write one CSV file per channel of a log"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", metavar="LOG", help="an MCAP log written by `dodeca-sitl run`")
-    p.add_argument("--csv", required=True, metavar="DIR", help="directory for the CSV files (created if missing)")
+    p.add_argument(
+        "--csv",
+        required=True,
+        metavar="DIR",
+        help="directory for the CSV files (created if missing)",
+    )
 
 
 def csv_name(topic: str) -> str:
@@ -32,7 +37,9 @@ def export_csv(run_log, out_dir: Path) -> dict[str, int]:
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise SitlError(f"--csv {out_dir}: cannot create the directory ({exc.strerror or exc})") from None
+        raise SitlError(
+            f"--csv {out_dir}: cannot create the directory ({exc.strerror or exc})"
+        ) from None
     rows_written: dict[str, int] = {}
     for topic in run_log.topics():
         rows = [(m, flatten(rec)) for m, rec in run_log.decoded(topic)]
@@ -45,8 +52,13 @@ def export_csv(run_log, out_dir: Path) -> dict[str, int]:
                 w = csv.writer(fh)
                 w.writerow(["log_time_s", "publish_time_ns", *columns])
                 for m, row in rows:
-                    w.writerow([repr(m.log_time_ns * 1e-9), m.publish_time_ns,
-                                *(_cell(row.get(c, "")) for c in columns)])
+                    w.writerow(
+                        [
+                            repr(m.log_time_ns * 1e-9),
+                            m.publish_time_ns,
+                            *(_cell(row.get(c, "")) for c in columns),
+                        ]
+                    )
         except OSError as exc:
             raise SitlError(f"{path}: cannot be written ({exc.strerror or exc})") from None
         rows_written[topic] = len(rows)

@@ -14,7 +14,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def flight_summary(run_log: Any) -> dict[str, Any]:
-    """Maximum altitude above home (m), horizontal distance flown (m), top speed (m/s), events, modes."""
+    """Maximum altitude above home (m), horizontal distance flown (m), top speed (m/s), events
+    and modes."""
     max_alt = 0.0
     distance = 0.0
     top_speed = 0.0
@@ -28,12 +29,17 @@ def flight_summary(run_log: Any) -> dict[str, Any]:
         last = (n, e)
     events = [(m.time_s, rec["kind"], rec["text"]) for m, rec in run_log.decoded("/events")]
     modes = [(m.time_s, rec["name"]) for m, rec in run_log.decoded("/mode")]
-    return {"max_altitude_m": max_alt, "distance_m": distance, "top_speed_m_s": top_speed,
-            "events": events, "modes": modes}
+    return {
+        "max_altitude_m": max_alt,
+        "distance_m": distance,
+        "top_speed_m_s": top_speed,
+        "events": events,
+        "modes": modes,
+    }
 
 
 def bad_packet_summary(run_log: Any) -> dict[str, Any]:
-    """Bad packets the bridge rejected: the total and the count by reason (from /mavlink/bad_count)."""
+    """Bad packets the bridge rejected: the total and the count by reason (/mavlink/bad_count)."""
     total = 0
     reasons: dict[str, int] = {}
     for _, rec in run_log.decoded("/mavlink/bad_count"):
@@ -48,12 +54,22 @@ def run(args: argparse.Namespace) -> int:
 
     log = read_log(args.log)
     meta = log.meta
-    print(f"{log.path}: {meta.get('airframe', '?')}, dodeca-sitl {meta.get('version', '?')}, "
-          f"seed {meta.get('seed', '?')}, kernel {meta.get('kernel', '?')}")
-    print(f"  recorded {meta.get('started_utc', '?')} on {meta.get('cpu', '?')} "
-          f"(Python {meta.get('python', '?')}, numpy {meta.get('numpy', '?')})")
-    state = "complete (summary, indexes, statistics)" if log.complete else (
-        f"interrupted: no summary, read up to its last complete chunk ({log.truncated or 'end of file'})")
+    print(
+        f"{log.path}: {meta.get('airframe', '?')}, dodeca-sitl {meta.get('version', '?')}, "
+        f"seed {meta.get('seed', '?')}, kernel {meta.get('kernel', '?')}"
+    )
+    print(
+        f"  recorded {meta.get('started_utc', '?')} on {meta.get('cpu', '?')} "
+        f"(Python {meta.get('python', '?')}, numpy {meta.get('numpy', '?')})"
+    )
+    state = (
+        "complete (summary, indexes, statistics)"
+        if log.complete
+        else (
+            "interrupted: no summary, read up to its last complete chunk "
+            f"({log.truncated or 'end of file'})"
+        )
+    )
     print(f"  file: {state}")
     dur = log.duration_s
     print(f"  duration {dur:.3f} s of sim time; log rate {meta.get('log_rate_hz', '?')} Hz")
@@ -68,14 +84,25 @@ def run(args: argparse.Namespace) -> int:
     mav_out = sum(log.count(t) for t in log.topics("/mavlink/out/"))
     s = flight_summary(log)
     print("  flight:")
-    print(f"    maximum altitude {s['max_altitude_m']:.2f} m above home, distance {s['distance_m']:.1f} m, "
-          f"top speed {s['top_speed_m_s']:.2f} m/s")
-    print(f"    MAVLink messages: {mav_in} in, {mav_out} out; inputs: {log.count('/inputs')} commands, "
-          f"{log.count('/pilot')} pilot")
+    print(
+        f"    maximum altitude {s['max_altitude_m']:.2f} m above home, "
+        f"distance {s['distance_m']:.1f} m, "
+        f"top speed {s['top_speed_m_s']:.2f} m/s"
+    )
+    print(
+        f"    MAVLink messages: {mav_in} in, {mav_out} out; "
+        f"inputs: {log.count('/inputs')} commands, "
+        f"{log.count('/pilot')} pilot"
+    )
     bad = bad_packet_summary(log)
     if bad["total"] or log.count("/mavlink/bad"):
-        reasons = ", ".join(f"{n} {r}" for r, n in sorted(bad["reasons"].items(), key=lambda kv: -kv[1]))
-        print(f"    bad packets: {bad['total']} rejected ({reasons}); {log.count('/mavlink/bad')} recorded raw")
+        reasons = ", ".join(
+            f"{n} {r}" for r, n in sorted(bad["reasons"].items(), key=lambda kv: -kv[1])
+        )
+        print(
+            f"    bad packets: {bad['total']} rejected ({reasons}); "
+            f"{log.count('/mavlink/bad')} recorded raw"
+        )
     else:
         print("    bad packets: 0")
     if s["modes"]:

@@ -17,13 +17,25 @@ from ..errors import SitlError
 
 HELP = "write PNG figures of a log (attitude, position, altitude, rotors, battery, timeline)"
 
-FIGURES = ("attitude.png", "position_velocity.png", "altitude.png", "rotors.png", "battery.png", "timeline.png")
+FIGURES = (
+    "attitude.png",
+    "position_velocity.png",
+    "altitude.png",
+    "rotors.png",
+    "battery.png",
+    "timeline.png",
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", metavar="LOG", help="an MCAP log written by `dodeca-sitl run`")
-    p.add_argument("-o", "--out", metavar="DIR", default=None,
-                   help="directory for the PNG files (default: the log's name without .mcap)")
+    p.add_argument(
+        "-o",
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="directory for the PNG files (default: the log's name without .mcap)",
+    )
 
 
 def _series(run_log: Any, topic: str) -> tuple[list[float], list[dict[str, Any]]]:
@@ -43,7 +55,9 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise SitlError(f"-o {out_dir}: cannot create the directory ({exc.strerror or exc})") from None
+        raise SitlError(
+            f"-o {out_dir}: cannot create the directory ({exc.strerror or exc})"
+        ) from None
     t, st = _series(run_log, "/vehicle/state")
     if not st:
         raise SitlError(f"{run_log.path}: no /vehicle/state records to plot")
@@ -66,8 +80,15 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
     for k, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=False)):
         ax.plot(t, [r["euler_rad"][k] * deg for r in st], label=name)
         if ap and ap[0].get("attitude_target_rad"):
-            ax.plot(ta, [r["attitude_target_rad"][k] * deg if r.get("attitude_target_rad") else math.nan
-                         for r in ap], "--", label=f"{name} target")
+            ax.plot(
+                ta,
+                [
+                    r["attitude_target_rad"][k] * deg if r.get("attitude_target_rad") else math.nan
+                    for r in ap
+                ],
+                "--",
+                label=f"{name} target",
+            )
         ax.set_ylabel("deg")
         ax.legend(loc="upper right")
         ax.grid(True)
@@ -90,8 +111,12 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
     fig, ax = plt.subplots(figsize=(9, 4))
     ax.plot(t, [-r["pos_ned_m"][2] for r in st], label="altitude")
     if ap:
-        ax.plot(ta, [-r["target_pos_ned_m"][2] if r.get("target_pos_ned_m") else math.nan for r in ap], "--",
-                label="target")
+        ax.plot(
+            ta,
+            [-r["target_pos_ned_m"][2] if r.get("target_pos_ned_m") else math.nan for r in ap],
+            "--",
+            label="target",
+        )
     ax.set_xlabel("sim time (s)")
     ax.set_ylabel("m above home")
     ax.legend(loc="upper right")
@@ -102,7 +127,7 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 7))
     for i in range(len(st[0]["motor_speed_rad_s"])):
         ax = axes[0] if i < 6 else axes[1]
-        line, = ax.plot(t, [r["motor_speed_rad_s"][i] for r in st], label=f"rotor {i + 1}")
+        (line,) = ax.plot(t, [r["motor_speed_rad_s"][i] for r in st], label=f"rotor {i + 1}")
         if ap and ap[0].get("motor_cmd_rad_s"):
             ax.plot(ta, [r["motor_cmd_rad_s"][i] for r in ap], ":", color=line.get_color())
     for ax, label in zip(axes, ("upper rotors 1-6 (CW)", "lower rotors 7-12 (CCW)"), strict=False):
@@ -115,8 +140,12 @@ def plot_log(run_log: Any, out_dir: Path) -> list[Path]:
     save(fig, "rotors.png")
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 7))
-    for ax, key, label in zip(axes, ("battery_v", "battery_a", "battery_soc"),
-                              ("voltage (V)", "current (A)", "state of charge"), strict=False):
+    for ax, key, label in zip(
+        axes,
+        ("battery_v", "battery_a", "battery_soc"),
+        ("voltage (V)", "current (A)", "state of charge"),
+        strict=False,
+    ):
         ax.plot(t, [r[key] for r in st])
         ax.set_ylabel(label)
         ax.grid(True)

@@ -28,11 +28,21 @@ _EPOCH_2015 = 1420070400  # MAVLink signing timestamps count 10 us from 2015-01-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", metavar="LOG", help="an MCAP log written by `dodeca-sitl run`")
-    p.add_argument("--out", default="udp:127.0.0.1:14550", metavar="udp:HOST:PORT",
-                   help="where to send (default udp:127.0.0.1:14550, where ground stations listen)")
-    p.add_argument("--speed", default="1", metavar="N", help="replay N times faster than recorded (default 1)")
-    p.add_argument("--signing-key", default=None, metavar="KEY",
-                   help="re-sign signed frames: 64 hex digits, or a passphrase (its SHA-256, as MAVProxy)")
+    p.add_argument(
+        "--out",
+        default="udp:127.0.0.1:14550",
+        metavar="udp:HOST:PORT",
+        help="where to send (default udp:127.0.0.1:14550, where ground stations listen)",
+    )
+    p.add_argument(
+        "--speed", default="1", metavar="N", help="replay N times faster than recorded (default 1)"
+    )
+    p.add_argument(
+        "--signing-key",
+        default=None,
+        metavar="KEY",
+        help="re-sign signed frames: 64 hex digits, or a passphrase (its SHA-256, as MAVProxy)",
+    )
 
 
 def parse_out(text: str) -> tuple[str, int]:
@@ -123,8 +133,9 @@ def outgoing(run_log: Any) -> list[tuple[int, int, bytes]]:
     return out
 
 
-def replay(frames: list[tuple[int, int, bytes]], addr: tuple[str, int], speed: float,
-           reframe: Reframer) -> tuple[int, float]:
+def replay(
+    frames: list[tuple[int, int, bytes]], addr: tuple[str, int], speed: float, reframe: Reframer
+) -> tuple[int, float]:
     """Send the frames paced at `speed`; returns (frames sent, wall seconds)."""
     if not frames:
         return 0, 0.0
@@ -162,10 +173,15 @@ def run(args: argparse.Namespace) -> int:
     log = read_log(args.log)
     frames = outgoing(log)
     if not frames:
-        raise SitlError(f"{args.log}: no outgoing MAVLink recorded (/mavlink/out/*): nothing to replay")
+        raise SitlError(
+            f"{args.log}: no outgoing MAVLink recorded (/mavlink/out/*): nothing to replay"
+        )
     span = (frames[-1][0] - frames[0][0]) * 1e-9
-    print(f"replaying {len(frames)} messages ({span:.3f} s recorded) to udp:{addr[0]}:{addr[1]} at {speed:g}x",
-          flush=True)
+    print(
+        f"replaying {len(frames)} messages ({span:.3f} s recorded) "
+        f"to udp:{addr[0]}:{addr[1]} at {speed:g}x",
+        flush=True,
+    )
     try:
         sent, wall = replay(frames, addr, speed, reframe)
     except KeyboardInterrupt:

@@ -6,10 +6,10 @@ vehicle's state digest is compared with the recorded one wherever the log has on
 (a CRC-32, tick digests "work" and "x"), or every `tick_stride` ticks (tick digest "fold": the
 plant's running digest, folded after every tick, so a difference at any tick shows in the next
 sample; the first difference is then named to within the stride, e.g. "between ticks 321 and
-340"). At the first sample that differs, the re-simulation runs on to the next recorded state sample and names
-the first quantity that differs there. Identical is promised on the same build and machine type
-(the log's metadata says which). `--set KEY=VALUE` changes a parameter of the airframe file
-(`vehicle.mass_kg=310`) to see where a change first shows.
+340"). At the first sample that differs, the re-simulation runs on to the next recorded state
+sample and names the first quantity that differs there. Identical is promised on the same
+build and machine type (the log's metadata says which). `--set KEY=VALUE` changes a parameter
+of the airframe file (`vehicle.mass_kg=310`) to see where a change first shows.
 """
 
 from __future__ import annotations
@@ -22,7 +22,10 @@ from typing import Any
 
 from ..errors import SitlError
 
-HELP = "re-simulate a log from its parameters, seed and inputs; print `identical` or the first difference"
+HELP = (
+    "re-simulate a log from its parameters, seed and inputs; print `identical` or the first "
+    "difference"
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,17 +40,27 @@ class RerunResult:
     recorded: Any = None
     rerun: Any = None
     note: str = ""  # e.g. the log was cut short by a kill
-    since_tick: int | None = None  # the difference appeared after this tick (the last digest that agreed)
+    since_tick: int | None = (
+        None  # the difference appeared after this tick (the last digest that agreed)
+    )
 
     def describe(self, dt_us: int) -> str:
         if self.identical:
-            text = f"identical ({self.ticks} ticks, {self.ticks * dt_us * 1e-6:.3f} s, {self.inputs} inputs)"
+            secs = self.ticks * dt_us * 1e-6
+            text = f"identical ({self.ticks} ticks, {secs:.3f} s, {self.inputs} inputs)"
         else:
             t = (self.first_tick or 0) * dt_us * 1e-6
             text = f"first difference at tick {self.first_tick} ({t:.3f} s): {self.quantity}"
-            if self.since_tick is not None and self.first_tick is not None and self.since_tick + 1 < self.first_tick:
-                text = (f"first difference at tick {self.first_tick} ({t:.3f} s; it appeared between ticks "
-                        f"{self.since_tick + 1} and {self.first_tick}): {self.quantity}")
+            if (
+                self.since_tick is not None
+                and self.first_tick is not None
+                and self.since_tick + 1 < self.first_tick
+            ):
+                text = (
+                    f"first difference at tick {self.first_tick} ({t:.3f} s; "
+                    "it appeared between ticks "
+                    f"{self.since_tick + 1} and {self.first_tick}): {self.quantity}"
+                )
             if self.recorded is not None or self.rerun is not None:
                 text += f": recorded {self.recorded!r}, rerun {self.rerun!r}"
         return text + (f" [{self.note}]" if self.note else "")
@@ -55,8 +68,14 @@ class RerunResult:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", metavar="LOG", help="an MCAP log written by `dodeca-sitl run`")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="change an airframe parameter before re-simulating (dotted key, e.g. vehicle.mass_kg=310)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change an airframe parameter before re-simulating "
+        "(dotted key, e.g. vehicle.mass_kg=310)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -109,19 +128,28 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     kernel = _kernel_like(meta.get("kernel", "python"))
     vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel)
     try:
-        digest = TickDigest(vehicle, int(meta.get("full_digest_ticks", "1")), meta.get("tick_digest", "x")).fn
+        digest = TickDigest(
+            vehicle, int(meta.get("full_digest_ticks", "1")), meta.get("tick_digest", "x")
+        ).fn
     except SitlError as exc:
-        raise SitlError(f"{run_log.path}: {exc}: rerun with the kernel the log names ({meta.get('kernel')})") from None
+        raise SitlError(
+            f"{run_log.path}: {exc}: rerun with the kernel the log names ({meta.get('kernel')})"
+        ) from None
     recorded = run_log.digests()
     if not recorded:
         raise SitlError(f"{run_log.path}: no /digest records: nothing to compare")
     last = max(recorded)
     notes = []
     if getattr(kernel, "name", "") != meta.get("kernel", "python"):
-        notes.append(f"recorded with kernel {meta.get('kernel')!r}, re-simulated with {getattr(kernel, 'name', '?')!r}")
+        notes.append(
+            f"recorded with kernel {meta.get('kernel')!r}, "
+            f"re-simulated with {getattr(kernel, 'name', '?')!r}"
+        )
     if meta.get("build") and meta["build"] != build_id():
-        notes.append(f"recorded by build {meta['build']}, re-simulated by build {build_id()}: "
-                     "identical is promised on the same build only")
+        notes.append(
+            f"recorded by build {meta['build']}, re-simulated by build {build_id()}: "
+            "identical is promised on the same build only"
+        )
     if not run_log.complete:
         notes.append(f"interrupted run: compared up to tick {last}, its last complete chunk")
     note = "; ".join(notes)
@@ -134,8 +162,10 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         if rec is None:
             return None
         telem = vehicle.telemetry()
-        for topic, obj, excl, name in (("/vehicle/state", telem.plant, frozenset(), "VehicleState"),
-                                       ("/autopilot", telem, frozenset({"plant"}), "Autopilot")):
+        for topic, obj, excl, name in (
+            ("/vehicle/state", telem.plant, frozenset(), "VehicleState"),
+            ("/autopilot", telem, frozenset({"plant"}), "Autopilot"),
+        ):
             if topic not in rec:
                 continue
             codec = codecs.get(topic)
@@ -165,8 +195,16 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         if first_bad is None and inp.result is not None:
             mine, theirs = _result_name(result), _recorded_result(inp.result)
             if mine != theirs:
-                return RerunResult(False, vehicle.tick, n_fed, vehicle.tick, f"answer to {type(item).__name__}",
-                                   theirs, mine, note)
+                return RerunResult(
+                    False,
+                    vehicle.tick,
+                    n_fed,
+                    vehicle.tick,
+                    f"answer to {type(item).__name__}",
+                    theirs,
+                    mine,
+                    note,
+                )
         return None
 
     while i < len(inputs) and inputs[i].before_start:
@@ -201,19 +239,32 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
                     last_ok = tick
         if first_bad is not None:
             reason = compare_sample(tick)
-            if reason is not None or tick >= last or tick - first_bad > 10 * params.rates.physics_hz:
+            if (
+                reason is not None
+                or tick >= last
+                or tick - first_bad > 10 * params.rates.physics_hz
+            ):
                 break
     if first_bad is None:
         return RerunResult(True, tick, n_fed, note=note)
     if reason is None:
-        return RerunResult(False, tick, n_fed, first_bad,
-                           "state digest (no recorded sample differs: an internal state, e.g. an integrator)",
-                           note=note, since_tick=last_ok)
-    return RerunResult(False, tick, n_fed, first_bad, reason[0], reason[1], reason[2], note, last_ok)
+        return RerunResult(
+            False,
+            tick,
+            n_fed,
+            first_bad,
+            "state digest (no recorded sample differs: an internal state, e.g. an integrator)",
+            note=note,
+            since_tick=last_ok,
+        )
+    return RerunResult(
+        False, tick, n_fed, first_bad, reason[0], reason[1], reason[2], note, last_ok
+    )
 
 
 def _kernel_like(name: str) -> Any:
-    """The kernel the log was recorded with: the Python reference by name, else this build's default."""
+    """The kernel the log was recorded with: the Python reference by name, else this build's
+    default."""
     from ..plant import PythonKernel, default_kernel
 
     if name == PythonKernel.name:

@@ -32,7 +32,9 @@ def _encoder(signed: bool):
     return mav
 
 
-def record_flight(path: Path, params, seconds: float = 1.6, signed_every: int = 5) -> list[tuple[str, int]]:
+def record_flight(
+    path: Path, params, seconds: float = 1.6, signed_every: int = 5
+) -> list[tuple[str, int]]:
     """A log whose outgoing MAVLink is ATTITUDE at 50 Hz, HEARTBEAT at 1 Hz, some STATUSTEXT,
     every `signed_every`-th frame signed. Returns the (type, seq) of every frame in send order."""
     vehicle = Vehicle(params)
@@ -47,7 +49,9 @@ def record_flight(path: Path, params, seconds: float = 1.6, signed_every: int = 
         t = vehicle.tick
         msgs = []
         if t % 20 == 0:
-            msgs.append(lambda m, t=t: m.attitude_encode(t, 0.01 * t, -0.002 * t, 1.0, 0.0, 0.0, 0.0))
+            msgs.append(
+                lambda m, t=t: m.attitude_encode(t, 0.01 * t, -0.002 * t, 1.0, 0.0, 0.0, 0.0)
+            )
         if t % 1000 == 1:
             msgs.append(lambda m: m.heartbeat_encode(2, 3, 81, 0, 3))
         if t % 400 == 7:
@@ -92,8 +96,23 @@ def run_replay(path: Path, speed: str, *extra: str):
     sock.settimeout(0.2)
     port = sock.getsockname()[1]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "sitl.cli", "replay", str(path), "--out", f"udp:127.0.0.1:{port}", "--speed", speed,
-         *extra], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "replay",
+            str(path),
+            "--out",
+            f"udp:127.0.0.1:{port}",
+            "--speed",
+            speed,
+            *extra,
+        ],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     frames: list[tuple[float, bytes]] = []
     deadline = time.monotonic() + 60.0
     try:
@@ -149,8 +168,21 @@ def test_a_log_without_outgoing_mavlink_is_a_clear_error(tmp_path, params):
     rec = McapRecorder(tmp_path / "quiet.mcap")
     rec.on_start(vehicle, [], 0)
     rec.on_close()
-    proc = subprocess.run([sys.executable, "-m", "sitl.cli", "replay", str(tmp_path / "quiet.mcap"), "--out",
-                           "udp:127.0.0.1:9"], cwd=REPO, capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "replay",
+            str(tmp_path / "quiet.mcap"),
+            "--out",
+            "udp:127.0.0.1:9",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2 and "nothing to replay" in proc.stderr
 
 
@@ -166,10 +198,30 @@ def test_a_real_runs_telemetry_replays_frame_for_frame(tmp_path):
     log = tmp_path / "run.mcap"
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "sitl.cli", "run", "--speed", "max", "--duration", "2", "--log", str(log),
-             "--listen", "127.0.0.1:0", "--out", f"udp:127.0.0.1:{sink.getsockname()[1]}"],
-            cwd=tmp_path, capture_output=True, text=True, timeout=120,
-            env=dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")))
+            [
+                sys.executable,
+                "-m",
+                "sitl.cli",
+                "run",
+                "--speed",
+                "max",
+                "--duration",
+                "2",
+                "--log",
+                str(log),
+                "--listen",
+                "127.0.0.1:0",
+                "--out",
+                f"udp:127.0.0.1:{sink.getsockname()[1]}",
+            ],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=dict(
+                os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")
+            ),
+        )
     finally:
         sink.close()
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -179,6 +231,8 @@ def test_a_real_runs_telemetry_replays_frame_for_frame(tmp_path):
         for m, rec in run_log.decoded(topic):
             recorded.append((m.log_time_ns, m.sequence, rec["raw"]))
     recorded.sort()
-    assert len(recorded) > 50 and {"/mavlink/out/HEARTBEAT", "/mavlink/out/ATTITUDE"} <= set(run_log.topics())
+    assert len(recorded) > 50 and {"/mavlink/out/HEARTBEAT", "/mavlink/out/ATTITUDE"} <= set(
+        run_log.topics()
+    )
     frames, _ = run_replay(log, "8")
     assert [data for _, data in frames] == [raw for *_, raw in recorded]  # unsigned: byte for byte

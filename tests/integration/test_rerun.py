@@ -38,11 +38,30 @@ class Run:
         self.sock.settimeout(0.2)
         self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
         self.mav.robust_parsing = True
-        cmd = [sys.executable, "-m", "sitl.cli", "run", "--log", str(log), "--listen", "127.0.0.1:0", "--speed",
-               speed, "--out", f"udp:127.0.0.1:{self.sock.getsockname()[1]}", *extra]
+        cmd = [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "run",
+            "--log",
+            str(log),
+            "--listen",
+            "127.0.0.1:0",
+            "--speed",
+            speed,
+            "--out",
+            f"udp:127.0.0.1:{self.sock.getsockname()[1]}",
+            *extra,
+        ]
         env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        self.proc = subprocess.Popen(cmd, cwd=log.parent, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True)
+        self.proc = subprocess.Popen(
+            cmd,
+            cwd=log.parent,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         self.lines: queue.Queue[str] = queue.Queue()
         threading.Thread(target=self._read, daemon=True).start()
         self.addr = self._wait_start()
@@ -99,7 +118,8 @@ class Run:
         return self.recv("PARAM_VALUE", lambda m: m.param_id == name)
 
     def upload_mission(self, home, items: list[tuple[int, float, float, float]]) -> int:
-        """items: (MAV_CMD, north_m, east_m, alt_m above home); item 0 is home. -> MISSION_ACK type."""
+        """items: (MAV_CMD, north_m, east_m, alt_m above home); item 0 is home.
+        Returns the MISSION_ACK type."""
         self.send(self.mav.mission_count_encode(1, 1, len(items) + 1, 0))
         while True:
             m = self._next_request()
@@ -107,10 +127,29 @@ class Run:
                 return m.type
             cmd, n, e, alt = (16, 0.0, 0.0, 0.0) if m.seq == 0 else items[m.seq - 1]
             lat = home.lat_deg + math.degrees(n / 6378137.0)
-            lon = home.lon_deg + math.degrees(e / (6378137.0 * math.cos(math.radians(home.lat_deg))))
+            lon = home.lon_deg + math.degrees(
+                e / (6378137.0 * math.cos(math.radians(home.lat_deg)))
+            )
             frame = 0 if m.seq == 0 else 3  # home: GLOBAL; items: GLOBAL_RELATIVE_ALT
-            self.send(self.mav.mission_item_int_encode(1, 1, m.seq, frame, cmd, 0, 1, 0, 0, 0, 0,
-                                                       round(lat * 1e7), round(lon * 1e7), alt, 0))
+            self.send(
+                self.mav.mission_item_int_encode(
+                    1,
+                    1,
+                    m.seq,
+                    frame,
+                    cmd,
+                    0,
+                    1,
+                    0,
+                    0,
+                    0,
+                    0,
+                    round(lat * 1e7),
+                    round(lon * 1e7),
+                    alt,
+                    0,
+                )
+            )
 
     def _next_request(self):
         deadline = time.monotonic() + 30
@@ -156,7 +195,9 @@ def runs():
 
 
 @pytest.mark.integration
-def test_a_flight_flown_over_mavlink_reruns_identical_and_a_changed_parameter_shows(runs, tmp_path, params):
+def test_a_flight_flown_over_mavlink_reruns_identical_and_a_changed_parameter_shows(
+    runs, tmp_path, params
+):
     log = tmp_path / "flight.mcap"
     r = runs(log, "4", "--seed", "21")
     r.recv("HEARTBEAT")

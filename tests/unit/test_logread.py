@@ -26,15 +26,35 @@ from sitl.vehicle import Vehicle
 EVERY_INPUT = [
     None,
     I.PilotInput(roll=-0.25, pitch=0.1, yaw=1.0, throttle=0.123456789012345),
-    I.Arm(force=True), I.Disarm(), I.SetMode(I.FlightMode.LOITER), I.Takeoff(12.5),
+    I.Arm(force=True),
+    I.Disarm(),
+    I.SetMode(I.FlightMode.LOITER),
+    I.Takeoff(12.5),
     I.GuidedTarget(pos_ned_m=(1.0, -2.0, -3.0000000000000004), yaw_rad=0.1),
     I.GuidedTarget(vel_ned_m_s=(0.5, 0.0, -0.1), yaw_rate_rad_s=-0.2),
     I.AttitudeTarget(q_body_to_ned=(1.0, 0.0, 0.0, 0.0), rates_frd_rad_s=None, thrust=0.55),
-    I.Land(), I.ReturnToLaunch(), I.ChangeSpeed(7.0), I.SetHome(), I.SetHome((1.0, 2.0, 0.0)),
-    I.UploadMission((I.MissionItem(1, I.MissionCommand.NAV_TAKEOFF, (0.0, 0.0, -10.0)),
-                     I.MissionItem(2, I.MissionCommand.NAV_WAYPOINT, (50.0, 20.0, -10.0), param1=2.0,
-                                   param2=1.5, autocontinue=False))),
-    I.ClearMission(), I.StartMission(2), I.SetMissionCurrent(3), I.SetParam("SIM_MOT_FAIL", 1.0),
+    I.Land(),
+    I.ReturnToLaunch(),
+    I.ChangeSpeed(7.0),
+    I.SetHome(),
+    I.SetHome((1.0, 2.0, 0.0)),
+    I.UploadMission(
+        (
+            I.MissionItem(1, I.MissionCommand.NAV_TAKEOFF, (0.0, 0.0, -10.0)),
+            I.MissionItem(
+                2,
+                I.MissionCommand.NAV_WAYPOINT,
+                (50.0, 20.0, -10.0),
+                param1=2.0,
+                param2=1.5,
+                autocontinue=False,
+            ),
+        )
+    ),
+    I.ClearMission(),
+    I.StartMission(2),
+    I.SetMissionCurrent(3),
+    I.SetParam("SIM_MOT_FAIL", 1.0),
     I.GcsHeartbeat(254),
     I.CommandResult(I.Result.DENIED, "Arm: throttle not low"),
     RotorFailure(FailureKind.THRUST_LOSS, 0.25),
@@ -55,16 +75,19 @@ def test_non_finite_floats_round_trip_as_strings():
     assert input_from_dict(d) == info
 
 
-@pytest.mark.parametrize("bad", [
-    {"type": "os.system", "fields": {}},
-    {"type": "sitl.inputs.NoSuchThing", "fields": {}},
-    {"type": "sitl.inputs.Takeoff", "fields": {"alt_m": "high"}},
-    {"type": "sitl.inputs.Takeoff", "fields": {"alt_m": "nan"}},
-    {"type": "sitl.inputs.SetMode", "fields": {"mode": "HOVER"}},
-    {"type": "sitl.inputs.Arm", "fields": {"force": True, "extra": 1}},
-    {"fields": {}},
-    "Arm",
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"type": "os.system", "fields": {}},
+        {"type": "sitl.inputs.NoSuchThing", "fields": {}},
+        {"type": "sitl.inputs.Takeoff", "fields": {"alt_m": "high"}},
+        {"type": "sitl.inputs.Takeoff", "fields": {"alt_m": "nan"}},
+        {"type": "sitl.inputs.SetMode", "fields": {"mode": "HOVER"}},
+        {"type": "sitl.inputs.Arm", "fields": {"force": True, "extra": 1}},
+        {"fields": {}},
+        "Arm",
+    ],
+)
 def test_malformed_input_records_are_clear_errors(bad):
     with pytest.raises(LogFormatError):
         input_from_dict(bad)
@@ -75,8 +98,12 @@ def test_plant_state_round_trips_through_protobuf_bit_for_bit(params):
 
     trim = hover_trim(params)
     plant = Plant(params)
-    plant.reset((1.0, 2.0, -10.0), euler_rad=(0.1, -0.2, 3.0), motor_speed_rad_s=trim.speed_rad_s,
-                motor_voltage_v=trim.voltage_v)
+    plant.reset(
+        (1.0, 2.0, -10.0),
+        euler_rad=(0.1, -0.2, 3.0),
+        motor_speed_rad_s=trim.speed_rad_s,
+        motor_voltage_v=trim.voltage_v,
+    )
     for _ in range(5):
         plant.step(trim.speed_rad_s)
     st = plant.state()
@@ -116,8 +143,16 @@ def test_export_writes_one_csv_per_channel_with_the_logs_row_counts(log_path, tm
 def test_plot_writes_the_expected_pngs(log_path, tmp_path, capsys):
     assert main(["plot", str(log_path), "-o", str(tmp_path / "png")]) == 0
     names = sorted(p.name for p in (tmp_path / "png").iterdir())
-    assert names == sorted(["attitude.png", "position_velocity.png", "altitude.png", "rotors.png", "battery.png",
-                            "timeline.png"])
+    assert names == sorted(
+        [
+            "attitude.png",
+            "position_velocity.png",
+            "altitude.png",
+            "rotors.png",
+            "battery.png",
+            "timeline.png",
+        ]
+    )
     for p in (tmp_path / "png").iterdir():
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000
 
@@ -158,19 +193,30 @@ def test_mavlink_records_hold_raw_frame_header_peer_and_decoded_fields():
     from sitl.logcodec import MavlinkProto
 
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    for msg in (mav.attitude_encode(1234, 0.1, -0.2, 3.0, 0.01, 0.02, -0.03),
-                mav.param_value_encode(b"SIM_WIND_SPD", 1.5, 9, 100, 3),
-                mav.statustext_encode(4, b"Mode LAND"),
-                mav.gps_raw_int_encode(123456789012, 3, -353632610, 1491652300, 584000, 100, 100, 0, 0, 10),
-                mav.rc_channels_override_encode(1, 1, *([1500] * 8))):
+    for msg in (
+        mav.attitude_encode(1234, 0.1, -0.2, 3.0, 0.01, 0.02, -0.03),
+        mav.param_value_encode(b"SIM_WIND_SPD", 1.5, 9, 100, 3),
+        mav.statustext_encode(4, b"Mode LAND"),
+        mav.gps_raw_int_encode(123456789012, 3, -353632610, 1491652300, 584000, 100, 100, 0, 0, 10),
+        mav.rc_channels_override_encode(1, 1, *([1500] * 8)),
+    ):
         raw = msg.pack(mav)
         back = mav.parse_char(raw)
         codec = MavlinkProto(back)
-        fast = decode_proto(codec.schema_data, codec.schema_name, codec.encode("in", ("127.0.0.1", 14550), raw, back))
-        ref = decode_proto(codec.schema_data, codec.schema_name,
-                           codec.encode_reference("in", ("127.0.0.1", 14550), raw, back))
+        fast = decode_proto(
+            codec.schema_data,
+            codec.schema_name,
+            codec.encode("in", ("127.0.0.1", 14550), raw, back),
+        )
+        ref = decode_proto(
+            codec.schema_data,
+            codec.schema_name,
+            codec.encode_reference("in", ("127.0.0.1", 14550), raw, back),
+        )
         assert fast == ref
-        assert fast["raw"] == raw and fast["peer"] == "127.0.0.1:14550" and fast["direction"] == "in"
+        assert (
+            fast["raw"] == raw and fast["peer"] == "127.0.0.1:14550" and fast["direction"] == "in"
+        )
         assert (fast["msgid"], fast["sysid"], fast["compid"]) == (back.get_msgId(), 1, 1)
         for name in back.fieldnames:
             want = getattr(back, name)
@@ -190,6 +236,8 @@ def test_fast_encoders_write_the_protobuf_runtimes_bytes(params):
     for _ in range(50):
         vehicle.step()
     telem = vehicle.telemetry()
-    for codec, obj in ((DataclassProto(PlantState), telem.plant),
-                       (DataclassProto(type(telem), "Autopilot", exclude=frozenset({"plant"})), telem)):
+    for codec, obj in (
+        (DataclassProto(PlantState), telem.plant),
+        (DataclassProto(type(telem), "Autopilot", exclude=frozenset({"plant"})), telem),
+    ):
         assert codec.encode(obj) == codec.encode_reference(obj)

@@ -69,7 +69,11 @@ def test_log_holds_every_channel_with_counts_matching_the_rates(flown):
     assert log.count("/parameters") >= 1
     assert log.count("/mode") >= 1
     # the plant's running digest (folded every tick) sampled at each multiple of the stride
-    assert rec.tick_stride == 20 and log.meta["tick_digest"] == "fold" and log.meta["tick_stride"] == "20"
+    assert (
+        rec.tick_stride == 20
+        and log.meta["tick_digest"] == "fold"
+        and log.meta["tick_stride"] == "20"
+    )
     assert sum(len(r["fold"]) for _, r in log.decoded("/digest")) == 8 * (1000 // 20 + 1)
     assert sorted(log.digests()) == list(range(0, 1001, 20))
     assert rec.error is None and rec.dropped == 0
@@ -83,7 +87,9 @@ def test_log_times_are_sim_time_in_order_and_publish_times_are_wall_time(flown):
         assert times == sorted(times), topic
     states = log.messages("/vehicle/state")
     assert [m.log_time_ns for m in states] == [k * 20_000_000 for k in range(51)]
-    assert all(m.publish_time_ns > 1.6e18 for m in states)  # nanoseconds since the epoch, after 2020
+    assert all(
+        m.publish_time_ns > 1.6e18 for m in states
+    )  # nanoseconds since the epoch, after 2020
 
 
 def test_states_read_back_equal_the_ones_the_api_reported(flown):
@@ -94,11 +100,24 @@ def test_states_read_back_equal_the_ones_the_api_reported(flown):
     for tick, telem in seen.items():
         st = telem.plant
         rec = got[tick]
-        for name in ("pos_ned_m", "vel_ned_m_s", "q_body_to_ned", "euler_rad", "rates_frd_rad_s",
-                     "accel_ned_m_s2", "motor_speed_rad_s", "motor_current_a", "rotor_thrust_n"):
+        for name in (
+            "pos_ned_m",
+            "vel_ned_m_s",
+            "q_body_to_ned",
+            "euler_rad",
+            "rates_frd_rad_s",
+            "accel_ned_m_s2",
+            "motor_speed_rad_s",
+            "motor_current_a",
+            "rotor_thrust_n",
+        ):
             assert tuple(rec[name]) == tuple(getattr(st, name)), (tick, name)  # bit for bit
         assert (rec["battery_v"], rec["battery_a"], rec["battery_soc"], rec["landed"]) == (
-            st.battery_v, st.battery_a, st.battery_soc, st.landed)
+            st.battery_v,
+            st.battery_a,
+            st.battery_soc,
+            st.landed,
+        )
     autopilot = {m.log_time_ns // 1_000_000: rec for m, rec in log.decoded("/autopilot")}
     for tick, telem in seen.items():
         assert tuple(autopilot[tick]["motor_cmd_rad_s"]) == tuple(telem.motor_cmd_rad_s)
@@ -161,13 +180,20 @@ def test_file_has_summary_indexes_statistics_and_zstd_chunks(flown):
     data = path.read_bytes()
     checked = 0
     for ci in summary.chunk_indexes:
-        chunk = Chunk.read(ReadDataStream(io.BytesIO(data[ci.chunk_start_offset + 9:
-                                                          ci.chunk_start_offset + ci.chunk_length])))
-        raw = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        chunk = Chunk.read(
+            ReadDataStream(
+                io.BytesIO(
+                    data[ci.chunk_start_offset + 9 : ci.chunk_start_offset + ci.chunk_length]
+                )
+            )
+        )
+        raw = zstandard.ZstdDecompressor().decompress(
+            chunk.data, max_output_size=chunk.uncompressed_size
+        )
         assert len(raw) == ci.uncompressed_size
         for cid, off in ci.message_index_offsets.items():
             (length,) = struct.unpack_from("<Q", data, off + 1)
-            index = MessageIndex.read(ReadDataStream(io.BytesIO(data[off + 9: off + 9 + length])))
+            index = MessageIndex.read(ReadDataStream(io.BytesIO(data[off + 9 : off + 9 + length])))
             for log_time, offset in index.records:
                 opcode, _, channel, _, t, _ = struct.unpack_from("<BQHIQQ", raw, offset)
                 assert (opcode, channel, t) == (5, cid, log_time)
@@ -225,7 +251,9 @@ def test_default_log_path_is_utc_time_and_airframe(tmp_path):
     p = default_log_path(tmp_path / "logs", "dodeca pav/x")
     assert p.parent == tmp_path / "logs" and p.suffix == ".mcap"
     stamp, _, name = p.stem.partition("_")
-    assert stamp.endswith("Z") and len(stamp) == len("20261213T145000.123Z") and name == "dodeca_pav_x"
+    assert (
+        stamp.endswith("Z") and len(stamp) == len("20261213T145000.123Z") and name == "dodeca_pav_x"
+    )
 
 
 _FAILING_DISK = r"""
@@ -256,8 +284,13 @@ def test_a_write_failure_in_flight_stops_the_log_not_the_vehicle(tmp_path):
     import sys
 
     here = Path(__file__).resolve().parent
-    proc = subprocess.run([sys.executable, "-c", _FAILING_DISK, str(tmp_path / "full.mcap"), str(here)],
-                          capture_output=True, text=True, timeout=120, cwd=here.parents[1])
+    proc = subprocess.run(
+        [sys.executable, "-c", _FAILING_DISK, str(tmp_path / "full.mcap"), str(here)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=here.parents[1],
+    )
     assert proc.returncode == 0, proc.stderr
     lines = dict(line.split(" ", 1) for line in proc.stdout.splitlines())
     assert lines["ticks"].startswith("3000")  # the vehicle flew on: every tick stepped
@@ -282,8 +315,11 @@ def test_mavlink_messages_of_new_types_keep_their_times_and_order(tmp_path, para
     sent = []
     for k in range(45):
         t = vehicle.time_us
-        for msg in (enc.heartbeat_encode(2, 3, 0, 0, 4), enc.attitude_encode(t // 1000, 0.1 * k, 0.0, 0.0, 0.0, 0.0, 0.0),
-                    enc.statustext_encode(6, f"text {k}".encode())):
+        for msg in (
+            enc.heartbeat_encode(2, 3, 0, 0, 4),
+            enc.attitude_encode(t // 1000, 0.1 * k, 0.0, 0.0, 0.0, 0.0, 0.0),
+            enc.statustext_encode(6, f"text {k}".encode()),
+        ):
             raw = msg.pack(enc)
             rec.on_mavlink(t, "out", peer, raw, msg)
             sent.append((msg.get_type(), t, raw))
@@ -296,10 +332,15 @@ def test_mavlink_messages_of_new_types_keep_their_times_and_order(tmp_path, para
         assert got == [(t, raw) for n, t, raw in sent if n == name], name
     att = [r["fields"]["roll"] for _, r in log.decoded("/mavlink/out/ATTITUDE")]
     assert att == [float(np_f32(0.1 * k)) for k in range(45)]
-    seqs = sorted((m.sequence, m.topic) for t in log.topics("/mavlink/out/") for m in log.messages(t))
+    seqs = sorted(
+        (m.sequence, m.topic) for t in log.topics("/mavlink/out/") for m in log.messages(t)
+    )
     assert [s for s, _ in seqs] == list(range(1, 3 * 45 + 1))
-    assert [topic for _, topic in seqs[:3]] == ["/mavlink/out/HEARTBEAT", "/mavlink/out/ATTITUDE",
-                                                "/mavlink/out/STATUSTEXT"]
+    assert [topic for _, topic in seqs[:3]] == [
+        "/mavlink/out/HEARTBEAT",
+        "/mavlink/out/ATTITUDE",
+        "/mavlink/out/STATUSTEXT",
+    ]
     assert log.count("/log") >= 45  # every STATUSTEXT, straight away
 
 

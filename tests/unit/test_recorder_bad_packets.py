@@ -53,10 +53,14 @@ def test_every_rejected_packet_is_counted_once_a_second(flooded):
     path, rec, counted = flooded
     log = read_log(path)
     counts = [r for _, r in log.decoded("/mavlink/bad_count")]
-    assert counted >= 150 and rec.bad_packets == counted  # what arrived; the good heartbeat is not among them
+    assert (
+        counted >= 150 and rec.bad_packets == counted
+    )  # what arrived; the good heartbeat is not among them
     assert [c["second"] for c in counts] == [0, 1]
     assert sum(c["count"] for c in counts) == counted and counts[-1]["total"] == counted
-    assert counts[1]["count"] == 5 and counts[1]["raw_recorded"] == 5 and counts[1]["raw_dropped"] == 0
+    assert (
+        counts[1]["count"] == 5 and counts[1]["raw_recorded"] == 5 and counts[1]["raw_dropped"] == 0
+    )
     assert sum(counts[0]["reasons"].values()) == counts[0]["count"]
     assert any("CRC" in r for r in counts[0]["reasons"]), counts[0]["reasons"]
 

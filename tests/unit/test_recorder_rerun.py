@@ -24,8 +24,12 @@ from sitl.logread import read_log
 from sitl.recorder import McapRecorder
 from sitl.vehicle import Vehicle
 
-MISSION = UploadMission((MissionItem(1, MissionCommand.NAV_WAYPOINT, (8.0, 3.0, -6.0)),
-                         MissionItem(2, MissionCommand.NAV_WAYPOINT, (0.0, 0.0, -6.0))))
+MISSION = UploadMission(
+    (
+        MissionItem(1, MissionCommand.NAV_WAYPOINT, (8.0, 3.0, -6.0)),
+        MissionItem(2, MissionCommand.NAV_WAYPOINT, (0.0, 0.0, -6.0)),
+    )
+)
 SCRIPT = {
     100: [SetMode(FlightMode.GUIDED), Arm(), Takeoff(6.0)],
     1500: [SetParam("SIM_WIND_SPD", 3.0), SetParam("SIM_WIND_TURB", 1.5)],  # seeded gusts from here
@@ -81,7 +85,10 @@ def test_a_rerun_of_the_log_is_identical(flight):
     path, vehicle, _ = flight
     result = rerun_log(read_log(path))
     assert result.identical, result
-    assert result.ticks == TICKS and result.inputs == sum(len(v) for v in SCRIPT.values()) + TICKS // 100
+    assert (
+        result.ticks == TICKS
+        and result.inputs == sum(len(v) for v in SCRIPT.values()) + TICKS // 100
+    )
 
 
 def test_a_changed_parameter_is_reported_at_the_first_tick_that_differs(flight):
@@ -90,8 +97,11 @@ def test_a_changed_parameter_is_reported_at_the_first_tick_that_differs(flight):
     assert not result.identical
     # On the ground nothing moves; the heavier vehicle first differs once the motors spin up.
     assert 100 < result.first_tick < 1500
-    assert result.quantity.startswith("/vehicle/state") or result.quantity.startswith("/autopilot") \
+    assert (
+        result.quantity.startswith("/vehicle/state")
+        or result.quantity.startswith("/autopilot")
         or result.quantity.startswith("state digest")
+    )
 
 
 def test_a_different_seed_shows_where_the_gusts_start(flight, tmp_path):
@@ -119,7 +129,10 @@ def test_metadata_holds_everything_the_rerun_needs(flight):
     assert json.loads(meta["params"])["rates"]["physics_hz"] == 1000
     assert meta["seed"] == "11"
     full = int(meta["full_digest_ticks"])  # a whole number of autopilot periods, about 100 ms
-    assert 90 <= full <= 100 and full % (1000 // json.loads(meta["params"])["rates"]["autopilot_hz"]) == 0
+    assert (
+        90 <= full <= 100
+        and full % (1000 // json.loads(meta["params"])["rates"]["autopilot_hz"]) == 0
+    )
 
 
 class _WithoutInput:
@@ -135,7 +148,9 @@ class _WithoutInput:
         return [i for i in self._log.inputs() if i.tick != self._tick]
 
 
-def test_a_difference_between_digest_samples_is_caught_and_placed_within_the_stride(tmp_path, params):
+def test_a_difference_between_digest_samples_is_caught_and_placed_within_the_stride(
+    tmp_path, params
+):
     # A takeoff at tick 333, between two samples of the plant's running digest (every 20 ticks):
     # the motors speed up from the next autopilot tick (336). Rerun without that input must
     # differ at the next sample and say where the difference appeared.
@@ -157,5 +172,7 @@ def test_a_difference_between_digest_samples_is_caught_and_placed_within_the_str
     assert stride == 20 and rerun_log(log).identical
     result = rerun_log(_WithoutInput(log, 333))
     assert not result.identical
-    assert result.first_tick == 340 and result.since_tick == 320, result  # the tick is in (320, 340]
+    assert result.first_tick == 340 and result.since_tick == 320, (
+        result
+    )  # the tick is in (320, 340]
     assert "between ticks 321 and 340" in result.describe(1000)
