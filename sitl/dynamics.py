@@ -4,6 +4,12 @@
 integrator `rk4_step` is separate. This module is the pure-Python reference kernel; a compiled
 kernel must agree with it (tests/unit/test_kernels.py).
 
+Speed (the reference runs about 100 us a physics tick, 4 evaluations of ~16 us): `rk4_step`
+evaluates through `_slope` with every rotor driven at full thrust through a loop that reads no
+modes or scales, and the model's scalars come unpacked from one tuple (`Model.scalars`). The
+arithmetic is the general loop's, operation for operation, so the results are the same to the
+bit (tests/unit/test_reference_fast_path.py: rk4_step == the textbook RK4 of `derivative`).
+
 State x (flat list of 26 floats, the index map is `X_*` below):
   pos_ned_m (3), vel_frd_m_s (3, body axes), q_body_to_ned (4, w first), rates_frd_rad_s (3),
   motor_speed_rad_s (12, paper rotor order, always >= 0: the spin sense is the layout's),

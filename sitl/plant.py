@@ -37,6 +37,7 @@ from __future__ import annotations
 import enum
 import logging
 import math
+import operator
 import struct
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -158,6 +159,8 @@ def default_kernel() -> Kernel:
 # Events a core's step reports, as bit flags (the plant turns them into PlantEvents).
 LIFTOFF = 1
 TOUCHDOWN = 2
+
+_MAX_BATCH = 1 << 60  # ticks per core call (the compiled one counts them in an int64)
 
 # The state digest (module docstring). kernel_numba has its own copy of these constants (a
 # numba cache is keyed on its own file only); tests/unit/test_plant_batch.py checks they agree.
@@ -526,11 +529,15 @@ class Plant:
         """n ticks of `step_unchecked(cmd)`, bit for bit (state, tick, ESCs, battery, digest,
         events with their times), in one compiled call for the numba kernel (a batch stops
         early only to report an event at its own tick). n = 0 does nothing."""
+        try:
+            n = operator.index(n)
+        except TypeError:
+            raise InputError(f"{n!r} ticks: expected a whole number >= 0") from None
         if n < 0:
-            raise InputError(f"{n!r} ticks: expected a count >= 0")
+            raise InputError(f"{n!r} ticks: expected a whole number >= 0")
         step_n = self._core_step_n
         while n > 0:
-            done_events = step_n(n, *cmd)
+            done_events = step_n(min(n, _MAX_BATCH), *cmd)
             done = done_events >> 2
             events = done_events & 3
             if events:

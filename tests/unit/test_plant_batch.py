@@ -79,13 +79,15 @@ def test_a_batch_is_the_one_by_one_loop_bit_for_bit(params, kernel):
 
 
 @pytest.mark.parametrize("kernel", KERNELS, ids=lambda k: k.name)
-def test_a_batch_of_zero_does_nothing_and_a_negative_one_is_refused(params, kernel):
+def test_a_batch_of_zero_does_nothing_and_a_bad_count_is_refused(params, kernel):
     p, trim = _plant(params, kernel)
     before = _everything(p)
     p.step_n_unchecked(list(trim.speed_rad_s), 0)
     assert _everything(p) == before
-    with pytest.raises(InputError, match="-3 ticks"):
-        p.step_n_unchecked(list(trim.speed_rad_s), -3)
+    for bad in (-3, 2.5, "4", None):
+        with pytest.raises(InputError, match="ticks: expected a whole number"):
+            p.step_n_unchecked(list(trim.speed_rad_s), bad)
+    assert _everything(p) == before
 
 
 @pytest.mark.parametrize("kernel", KERNELS, ids=lambda k: k.name)
