@@ -601,7 +601,7 @@ class NumbaCore:
         self.step = functools.partial(_entry_point(tick), self.work)
         self.step_n = functools.partial(_entry_point(tick_n), self.work)
 
-    track_digest = True  # folded in every compiled tick (about 20 ns): never off
+    track_digest = True  # folded in every compiled tick (about 30 ns): never off
 
     @property
     def digest(self) -> int:

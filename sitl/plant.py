@@ -26,10 +26,12 @@ speeds (12), the battery current of the tick (it sets the next tick's voltage), 
 z ^= z >> 31, all mod 2^64). Every step is a bijection of each word, so a one-ulp change of any
 word at a tick changes that tick's digest and, the state then differing, every later one (with
 probability 1 - 2^-64 per tick). It starts at `DIGEST_SEED` and `reset()` restarts it there.
-The compiled kernel folds it inside its tick (about 20 ns, always on); the reference kernel
-folds it in Python (about 10 us a tick), so only when asked: `Plant(params, kernel,
-track_digest=True)` or `plant.track_digest = True` (which restarts it); otherwise `digest` is
-None. The two kernels use the same fold but need not agree (their rounding may differ).
+The compiled kernel folds it inside its tick (about 30 ns of its ~1 us, always on); the
+reference kernel folds it in Python (about 16 us a tick: 64-bit products as Python ints), so
+only when asked: `Plant(params, kernel, track_digest=True)` or `plant.track_digest = True`
+(which restarts it); otherwise `digest` is None. The two kernels use the same fold but need
+not agree (their rounding may differ; on this machine a 6 s flight with wind, a touchdown,
+a lift-off and rotor failures gives the same digest on both, tick for tick).
 """
 
 from __future__ import annotations
@@ -180,7 +182,7 @@ def fold_digest(digest: int, words: list[float]) -> int:
     order of the module docstring): each word's float64 bit pattern weighted by an odd
     constant, summed mod 2^64, xored into the digest and mixed by splitmix64's finaliser."""
     bits = _AS_WORDS.unpack(_AS_FLOATS.pack(*words))
-    z = digest ^ (sum(b * k for b, k in zip(bits, _WEIGHTS, strict=True)) & _M64)
+    z = digest ^ (sum(map(operator.mul, bits, _WEIGHTS)) & _M64)  # (struct checked the count)
     z = ((z ^ (z >> 30)) * _MIX_1) & _M64
     z = ((z ^ (z >> 27)) * _MIX_2) & _M64
     return z ^ (z >> 31)
@@ -249,7 +251,7 @@ class PythonCore:
         self.scales: tuple[float, ...] = (1.0,) * N_ROTORS
         self.wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.stuck: tuple[tuple[int, float], ...] = ()  # (rotor index, held speed)
-        self.track_digest = False  # off by default: folding costs about 10 us a tick here
+        self.track_digest = False  # off by default: folding costs about 16 us a tick here
         self.digest = DIGEST_SEED
         self.ticks = 0  # the plant's tick, counted for the digest
 
@@ -384,7 +386,7 @@ class Plant:
     `kernel` chooses how a tick is computed: None for the default (the compiled numba kernel,
     or the Python reference if numba is missing), `PythonKernel()` for the reference.
     `track_digest` (see `digest`): None for the kernel's default (on for the compiled kernel,
-    which folds it at no measurable cost, off for the reference, where it costs ~10 %).
+    which folds it in ~30 ns, off for the reference, where it costs ~16 %).
     """
 
     def __init__(
