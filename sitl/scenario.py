@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 
-from .autopilot.truth import read_truth
 from .errors import InputError
 from .inputs import CommandResult, FlightMode, PilotInput, VehicleEvent
 from .params import Params
@@ -167,7 +166,7 @@ class Scenario:
                 if res is not None:
                     results.append(((now - self._t0_us) * 1e-6, item, res))
             if k % every == 0:
-                read_truth(plant.x, tr)
+                v.refresh_truth()
                 x = plant.x
                 c = v.cascade
                 rows.append(

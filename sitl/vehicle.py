@@ -208,7 +208,7 @@ class Vehicle:
         self._home_in_s: Any = None  # the home the compiled fence test has
         self._batt_quiet_ap: Any = None
         self._batt_quiet_below = -math.inf
-        read_truth(self.plant.x, self.truth)
+        self.refresh_truth()
         self.cascade.reset_to(self.truth)
         self.monitor: Any = self._new_monitor()
         self.mission = MissionExecutor()
@@ -292,7 +292,7 @@ class Vehicle:
             motor_speed_rad_s=tr.speed_rad_s,
             motor_voltage_v=tr.voltage_v,
         )
-        read_truth(self.plant.x, self.truth)
+        self.refresh_truth()
         self.armed = True
         self.mode = mode
         self._landed_us = None
@@ -301,6 +301,15 @@ class Vehicle:
         self._cmd = list(tr.speed_rad_s)
         self.cascade.cmd = list(self._cmd)
         self.monitor = self._new_monitor()
+
+    def refresh_truth(self) -> Any:
+        """Read the true state from the plant now into `self.truth` (the autopilot reads it at its
+        own ticks) and return it."""
+        fast = self._fast
+        if fast is None:
+            return read_truth(self.plant.x, self.truth)
+        fast.STEP(self.cascade.s, self._x_view(), fast.OP_PRE, False, False)  # type: ignore[attr-defined]
+        return self.truth
 
     def _new_monitor(self) -> Any:
         """A fresh motor-failure monitor (the compiled one keeps its state in the cascade's
@@ -408,7 +417,7 @@ class Vehicle:
     def _arm(self, force: bool) -> CommandResult:
         if self.armed:
             return ACCEPTED
-        read_truth(self.plant.x, self.truth)
+        self.refresh_truth()
         if not force:
             why = self.prearm_failure()
             if why:
@@ -465,7 +474,7 @@ class Vehicle:
 
     def _enter_mode(self, mode: FlightMode) -> None:
         c = self.cascade
-        t = read_truth(self.plant.x, self.truth)
+        t = self.refresh_truth()
         c.reset_xy(t)
         c.reset_z(t)
         c.pos_target = (t.n, t.e)
@@ -503,7 +512,7 @@ class Vehicle:
 
     def _start_takeoff(self, alt_m: float) -> None:
         c = self.cascade
-        t = read_truth(self.plant.x, self.truth)
+        t = self.refresh_truth()
         c.reset_to(t)
         c.xy_mode = XyMode.POSITION
         c.z_mode = ZMode.ALTITUDE

@@ -88,8 +88,9 @@ def run_case(
     crashed = not math.isfinite(att) or att > 60.0
     if not crashed:
         n = int(land_limit_s * params.rates.physics_hz)
-        for _ in range(n):
-            v.step()
+        chunk = params.rates.ticks(params.rates.autopilot_hz)  # only the touchdown speed is used
+        for _ in range(0, n, chunk):
+            v.advance(chunk)
             if v.plant.landed:
                 break
         for e in v.drain_events():
