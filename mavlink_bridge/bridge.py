@@ -55,6 +55,7 @@ class PeerLink:
     heard: bool = False
     overrides: dict[int, int] = field(default_factory=dict)  # msg id -> interval ticks (0: off)
     next_due: dict[int, int] = field(default_factory=dict)  # msg id -> tick
+    intervals: dict[int, int] = field(default_factory=dict)  # msg id -> interval ticks, cached
     param_queue: deque[int] = field(default_factory=deque)
     last_command: tuple[Any, CommandResult] | None = None  # (key, answer), for retransmissions
 
@@ -393,11 +394,17 @@ class Bridge:
     # --- streams --------------------------------------------------------------------------
 
     def interval_ticks(self, link: PeerLink, msg_id: int) -> int:
-        """The peer's interval for a stream in ticks (0: off)."""
-        if msg_id in link.overrides:
-            return link.overrides[msg_id]
-        hz = self.stream_hz[STREAM_BY_ID[msg_id].param]
-        return max(1, round(self.physics_hz / hz)) if hz > 0 else 0
+        """The peer's interval for a stream in ticks (0: off); cached until set_interval or
+        restart_streams (the only ways an override or a default rate changes)."""
+        iv = link.intervals.get(msg_id)
+        if iv is None:
+            if msg_id in link.overrides:
+                iv = link.overrides[msg_id]
+            else:
+                hz = self.stream_hz[STREAM_BY_ID[msg_id].param]
+                iv = max(1, round(self.physics_hz / hz)) if hz > 0 else 0
+            link.intervals[msg_id] = iv
+        return iv
 
     def set_interval(self, link: PeerLink, msg_id: int, ticks: int | None) -> None:
         """Override one stream for one peer (None: back to the default rate)."""
@@ -405,6 +412,7 @@ class Bridge:
             link.overrides.pop(msg_id, None)
         else:
             link.overrides[msg_id] = ticks
+        link.intervals.pop(msg_id, None)
         tick = self.vehicle.tick
         link.next_due[msg_id] = tick + 1
         self.next_due_min = min(self.next_due_min, tick + 1)
@@ -414,6 +422,7 @@ class Bridge:
         """A default rate changed: every peer that follows the default picks it up at the next tick."""
         tick = self.vehicle.tick
         for link in self.peers.values():
+            link.intervals.clear()
             for s in STREAMS:
                 if s.param == param and s.msg_id not in link.overrides:
                     link.next_due[s.msg_id] = tick + 1

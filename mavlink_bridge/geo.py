@@ -8,6 +8,7 @@ which is all a multicopter SITL needs. MAVLink integer forms: degrees * 1e7, mil
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -24,11 +25,7 @@ class Home:
     alt_m: float
 
     def _radii_m(self) -> tuple[float, float]:
-        s = math.sin(math.radians(self.lat_deg))
-        w = math.sqrt(1.0 - _E2 * s * s)
-        r_north = _A_M * (1.0 - _E2) / (w * w * w)  # meridian radius of curvature
-        r_east = _A_M / w * math.cos(math.radians(self.lat_deg))  # parallel's radius
-        return r_north, max(r_east, 1e-3)
+        return _radii_m(self.lat_deg)
 
     def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
         """Local NED (m) of a geodetic point; alt_m above mean sea level."""
@@ -48,6 +45,15 @@ class Home:
         lon = self.lon_deg + math.degrees(east_m / r_east)
         lon = (lon + 180.0) % 360.0 - 180.0
         return self.lat_deg + math.degrees(north_m / r_north), lon, self.alt_m - down_m
+
+
+@functools.lru_cache(maxsize=16)  # a home latitude's radii, computed once (every stream tick needs them)
+def _radii_m(lat_deg: float) -> tuple[float, float]:
+    s = math.sin(math.radians(lat_deg))
+    w = math.sqrt(1.0 - _E2 * s * s)
+    r_north = _A_M * (1.0 - _E2) / (w * w * w)  # meridian radius of curvature
+    r_east = _A_M / w * math.cos(math.radians(lat_deg))  # parallel's radius
+    return r_north, max(r_east, 1e-3)
 
 
 def deg_to_e7(deg: float) -> int:

@@ -20,7 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from sitl.dynamics import X_POS, X_QUAT, X_RATES, X_VEL
+from sitl.airframe import N_ROTORS
+from sitl.dynamics import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.inputs import FlightMode
 from sitl.rotations import quat_to_dcm, quat_to_euler
 
@@ -98,6 +99,22 @@ class PlantView:
             )
         return self._vel_ned  # type: ignore[return-value]
 
+    @property
+    def motor_speed_rad_s(self) -> tuple[float, ...]:
+        return tuple(self._x[X_MOTOR : X_MOTOR + N_ROTORS])
+
+    @property
+    def motor_voltage_v(self) -> tuple[float, ...]:
+        return tuple(self._plant.last_volts)
+
+    @property
+    def battery_v(self) -> float:
+        return float(self._plant.bus_v)
+
+    @property
+    def battery_a(self) -> float:
+        return float(self._plant.bus_current_a)
+
     def __getattr__(self, name: str) -> Any:
         return getattr(self._plant.state(), name)
 
@@ -108,20 +125,33 @@ class StreamView:
     and GPS); any other field from the vehicle's full telemetry, built at most once per tick.
     Every field has the value `Vehicle.telemetry()` gives it (a test compares every stream)."""
 
-    __slots__ = ("_bridge", "_vehicle", "time_us", "mode", "armed", "home_ned_m", "plant")
+    __slots__ = ("_bridge", "time_us", "mode", "armed", "home_ned_m", "plant", "_geodetic")
 
     def __init__(self, bridge: Bridge) -> None:
         v = bridge.vehicle
         self._bridge = bridge
-        self._vehicle = v
         self.time_us = v.time_us
         self.mode = v.mode
         self.armed = v.armed
         self.home_ned_m = v.home
         self.plant = PlantView(v.plant)
+        self._geodetic: tuple[float, float, float] | None = None
+
+    def geodetic(self) -> tuple[float, float, float]:
+        """(lat_deg, lon_deg, alt_m AMSL) of the vehicle, once per tick (two streams need it)."""
+        if self._geodetic is None:
+            self._geodetic = self._bridge.origin.to_geodetic(*self.plant.pos_ned_m)
+        return self._geodetic
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._bridge.telemetry(), name)
+
+
+def _geodetic(b: Bridge, t: Any) -> tuple[float, float, float]:
+    if isinstance(t, StreamView):
+        return t.geodetic()
+    x, y, z = t.plant.pos_ned_m
+    return b.origin.to_geodetic(x, y, z)  # type: ignore[no-any-return]
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,8 +219,8 @@ def _cm_s(v: float) -> int:
 
 
 def _global_position(b: Bridge, t: VehicleTelemetry) -> Any:
-    x, y, z = t.plant.pos_ned_m
-    lat, lon, alt = b.origin.to_geodetic(x, y, z)
+    z = t.plant.pos_ned_m[2]
+    lat, lon, alt = _geodetic(b, t)
     vx, vy, vz = t.plant.vel_ned_m_s
     home_ned = getattr(t, "home_ned_m", None)
     rel_mm = (home_ned[2] - z if home_ned is not None else alt - t.home_alt_m) * 1000.0
@@ -208,8 +238,7 @@ def _global_position(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 def _gps_raw(b: Bridge, t: VehicleTelemetry) -> Any:
-    x, y, z = t.plant.pos_ned_m
-    lat, lon, alt = b.origin.to_geodetic(x, y, z)
+    lat, lon, alt = _geodetic(b, t)
     vx, vy, _ = t.plant.vel_ned_m_s
     gs = math.hypot(vx, vy)
     cog = _cdeg_heading(math.atan2(vy, vx)) if gs > 0.2 else UINT16_MAX
