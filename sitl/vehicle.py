@@ -1303,10 +1303,9 @@ class Vehicle:
             if fs and self.armed
             else (SystemStatus.ACTIVE if self.armed else SystemStatus.STANDBY)
         )
-        target = None
-        if self.armed and c.xy_mode is XyMode.POSITION:
-            tn, te = c.pos_target if c.pos_target is not None else (c.ref_xy.n, c.ref_xy.e)
-            target = (tn, te, -(c.alt_cmd if c.z_mode is ZMode.ALTITUDE else c.ref_z.x))
+        target, att_target = c.telemetry_targets()
+        if not self.armed:
+            target = None
         return VehicleTelemetry(
             time_us=self.time_us,
             plant=ps,
@@ -1327,7 +1326,7 @@ class Vehicle:
             failsafe=fs,
             home_ned_m=self.home,
             motors_failed=tuple(sorted(i + 1 for i in self.monitor.failed)),
-            attitude_target_rad=(c.ref_roll.x, c.ref_pitch.x, c.ref_yaw.x),
+            attitude_target_rad=att_target,
         )
 
     def state_digest(self) -> bytes:

@@ -15,6 +15,7 @@ environment variable DODECA_AUTOPILOT=python) forces the reference.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -404,6 +405,49 @@ class CompiledCascade(Cascade):
         s[k.S_HAS_POS_T], s[k.S_POS_T], s[k.S_POS_T + 1] = 1.0, n, e
         s[k.S_ALT_CMD], s[k.S_YAW_CMD] = up, yaw
         s[k.S_LEAN], s[k.S_LEAN + 1] = 0.0, 0.0
+
+    def telemetry_targets(
+        self,
+    ) -> tuple[tuple[float, float, float] | None, tuple[float, float, float]]:
+        s = self._s
+        target = None
+        if s.item(k.S_XY_MODE) == 1.0:
+            if s.item(k.S_HAS_POS_T) != 0.0:
+                tn, te = s.item(k.S_POS_T), s.item(k.S_POS_T + 1)
+            else:
+                tn, te = s.item(k.S_REF_XY + k.R2_N), s.item(k.S_REF_XY + k.R2_E)
+            up = s.item(k.S_ALT_CMD) if s.item(k.S_Z_MODE) == 2.0 else s.item(k.S_REF_Z + k.R1_X)
+            target = (tn, te, -up)
+        att = (
+            s.item(k.S_REF_ROLL + k.R1_X),
+            s.item(k.S_REF_PITCH + k.R1_X),
+            s.item(k.S_REF_YAW + k.R1_X),
+        )
+        return target, att
+
+    def state(self) -> tuple[float, ...]:
+        """Cascade.state, the same floats in the same order, read from the array at once."""
+        v = self._s[: k.S_YAW_MODE + 1].tolist()  # the loops and setpoints come first
+        out: list[float] = []
+        for o in (k.S_REF_Z, k.S_REF_ROLL, k.S_REF_PITCH, k.S_REF_YAW):
+            out += v[o : o + 3]  # x, v, a
+        out += v[k.S_REF_XY : k.S_REF_XY + 6]  # n, e, vn, ve, an, ae
+        for o in (k.S_PID_VN, k.S_PID_VE, k.S_PID_VZ, k.S_PID_P, k.S_PID_Q, k.S_PID_R):
+            out += (v[o + k.P_INTEG], v[o + k.P_LAST], v[o + k.P_PRIMED])
+        out += v[k.S_ANG_I : k.S_CMD + k.N]  # ang_i, vz_target, accel, lean, thrust, moments, cmd
+        out += v[k.S_ROLL_CMD : k.S_ALT_CMD + 1]
+        out += v[k.S_POS_T : k.S_POS_T + 2] if v[k.S_HAS_POS_T] != 0.0 else (math.nan, math.nan)
+        out += v[k.S_VEL_FF : k.S_VEL_FF + 2]
+        out += (
+            v[k.S_XY_SPEED],
+            v[k.S_REF_XY + k.R2_SPEED],
+            v[k.S_REF_Z + k.R1_VUP],
+            v[k.S_REF_Z + k.R1_VDN],
+            v[k.S_XY_MODE],
+            v[k.S_Z_MODE],
+            v[k.S_YAW_MODE],
+        )
+        return tuple(out)
 
     def set_cmd(self, cmd: list[float]) -> None:
         self._s[k.S_CMD : k.S_CMD + k.N] = cmd

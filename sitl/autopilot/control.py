@@ -336,6 +336,19 @@ class Cascade:
             self.cmd[i] = 0.0
         return self.cmd
 
+    def telemetry_targets(
+        self,
+    ) -> tuple[tuple[float, float, float] | None, tuple[float, float, float]]:
+        """(the position controller's target (north, east, down; None while the horizontal loop
+        is off), the shaped roll, pitch and yaw targets)."""
+        target = None
+        if self.xy_mode is XyMode.POSITION:
+            tn, te = (
+                self.pos_target if self.pos_target is not None else (self.ref_xy.n, self.ref_xy.e)
+            )
+            target = (tn, te, -(self.alt_cmd if self.z_mode is ZMode.ALTITUDE else self.ref_z.x))
+        return target, (self.ref_roll.x, self.ref_pitch.x, self.ref_yaw.x)
+
     def state(self) -> tuple[float, ...]:
         """Every float of the loops' state (for the state digest)."""
         out: list[float] = []

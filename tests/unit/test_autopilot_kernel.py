@@ -274,3 +274,24 @@ def test_scenario_runs_agree_between_the_autopilots(params):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert a.events == b.events and a.events_of("motor_failure_detected")
     assert abs(a.pos_ned_m[-1, 0] - 8.0) < 1.0
+
+
+def test_compiled_cascade_reads_as_the_reference_does(params):
+    """What others read of the cascade (state for the digest, telemetry targets) is the same
+    whether read through the reference's attribute code or the compiled cascade's own."""
+    import struct
+
+    from sitl.autopilot.control import Cascade
+
+    v = Vehicle(params, autopilot="compiled")
+    _takeoff(v)
+    c = v.cascade
+    for step in range(6):
+        v.advance(1500)
+        if step == 2:
+            v.handle(GuidedTarget(vel_ned_m_s=(2.0, -1.0, 0.0)))  # no position target
+        if step == 4:
+            v.handle(SetMode(FlightMode.LAND))
+        a, b = Cascade.state(c), c.state()
+        assert struct.pack(f"{len(a)}d", *a) == struct.pack(f"{len(b)}d", *b)
+        assert Cascade.telemetry_targets(c) == c.telemetry_targets()
