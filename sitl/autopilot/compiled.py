@@ -6,11 +6,11 @@ references and PIDs (`ref_z`, `pid_p`, ...) are views with the fields of `Refere
 `Reference2` and `Pid`, so the flight modes, the telemetry, the state digest and the step-response
 stand read and write it exactly as they do the Python objects. `TruthView` and
 `CompiledMonitor` do the same for the truth reading and the motor monitor. The vehicle calls the
-compiled function (`kernel.STEP`, OP_PRE then OP_POST) on `cascade.s` once per autopilot
-tick; `update_position` / `update_attitude` stay callable for other users.
+compiled function (`kernel.STEP`) on `cascade.s` once or twice per autopilot tick;
+`update_position` / `update_attitude` stay callable for other users.
 
-`compiled_available()` says whether numba imports; `Vehicle(autopilot="python")` (or the
-environment variable DODECA_AUTOPILOT=python) forces the reference.
+The vehicle uses it whenever numba imports; `Vehicle(autopilot="python")` (or the environment
+variable DODECA_AUTOPILOT=python) forces the reference.
 """
 
 from __future__ import annotations
@@ -483,14 +483,9 @@ class CompiledCascade(Cascade):
         return [0.0] * k.N
 
 
-def compiled_available() -> bool:
-    return True
-
-
 __all__ = [
     "CompiledCascade",
     "CompiledMonitor",
     "LinkedAllocator",
     "TruthView",
-    "compiled_available",
 ]

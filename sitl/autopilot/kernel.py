@@ -1,24 +1,24 @@
-"""The compiled autopilot tick: the 250 Hz cascade, the 50 Hz position loop, the allocator, the
-truth read and the motor monitor in two numba calls per autopilot tick.
+"""The compiled autopilot tick: the truth read, the motor monitor, the geofence test, the 50 Hz
+position loop, the 250 Hz vertical, attitude and rate loops and the allocator, in numba.
 
 The same computation as the Python reference (`control.py`, `shaping.py`, `pid.py`,
-`allocator.py`, `truth.py`, `motors.py`), operation for operation, so that the results are the
-same to the last bit: numba without fastmath gives IEEE-identical arithmetic and calls the same
-libm for sin, cos, tan, atan2, asin and exp; `math.hypot`, which CPython computes with its own
-algorithm (`vector_norm`: power-of-two scaling, compensated sums, then a correction step), is
-rebuilt here as `py_hypot`; `min`/`max` keep Python's tie rules. tests/unit/
-test_autopilot_kernel.py flies the same scenarios with both and compares the full state digest
-tick by tick (equality, not a tolerance).
+`allocator.py`, `truth.py`, `motors.py` and the fence test of `Vehicle._check_other_failsafes`),
+operation for operation, so that the results are the same to the last bit: numba without
+fastmath gives IEEE-identical arithmetic and calls the same libm for sin, cos, tan, atan2, asin
+and exp; `math.hypot`, which CPython computes with its own algorithm (`vector_norm`:
+power-of-two scaling, compensated sums, then a correction step), is rebuilt here as `py_hypot`;
+`min`/`max` keep Python's tie rules. tests/unit/test_autopilot_kernel.py flies the same
+scenarios with both and compares the full state digest tick by tick (equality, not a tolerance).
 
 Everything one tick reads or writes lives in one float64 array (`s`, layout `S_*` below): the
 loops' state, the setpoints the flight modes write, the gains, the allocator's rows and the
 monitor's timers. `CompiledCascade` (in `compiled.py`) puts the reference's interface over it.
-The functions are compiled with explicit signatures and cached on disk (`cache=True`).
-
-Per autopilot tick the vehicle calls `ap_pre(s, x, active)` (truth from the plant state `x`,
-then the monitor: returns the number of rotors newly found failed, flagged in S_MON_NEW) and,
-after the flight-mode logic, `ap_post(s, pos_due, landed)` (the position loop when due, the
-vertical, attitude and rate loops and the allocator: the 12 commands in S_CMD).
+There is one compiled entry, `step(s, x, op, a, b)` (`STEP`: its compiled function without the
+dispatcher), with an explicit signature and cached on disk (`cache=True`), so that a warm start
+loads one function. Per autopilot tick the vehicle calls OP_PRE (truth from the plant state `x`,
+the fence test, the monitor) and, after its flight-mode logic, OP_POST (position loop when due,
+the 250 Hz loops, the allocator: the 12 commands in S_CMD); in steady GUIDED flight OP_STEADY
+does the whole tick in one call.
 """
 
 from __future__ import annotations
