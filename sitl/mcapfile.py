@@ -89,7 +89,7 @@ class McapFileWriter:
         self._queue: queue.Queue[tuple[Any, ...] | None] | None = None
         self._thread: threading.Thread | None = None
         if background:
-            self._queue = queue.Queue(maxsize=64)  # a slow disk holds the loop back, not memory
+            self._queue = queue.Queue(maxsize=16)  # a slow disk holds the loop back, not memory
             self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
             self._thread.start()
 

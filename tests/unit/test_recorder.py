@@ -348,3 +348,35 @@ def np_f32(x):
     import struct
 
     return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def test_the_writer_thread_writes_the_same_file_as_the_caller_would(tmp_path):
+    import io
+
+    from sitl.mcapfile import McapFileWriter
+
+    def write(background):
+        buf = io.BytesIO()
+        w = McapFileWriter(buf, chunk_size=4096, background=background)
+        w.start(library="test")
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        chans = [w.register_channel(f"/c{k}", "json", sid) for k in range(3)]
+        w.add_metadata("m", {"a": "1"})
+        for i in range(2000):
+            w.add_message(chans[i % 3], i * 1000, b'{"i":%d}' % i, 7, i)
+            if i % 500 == 0:
+                w.flush()
+                w.add_attachment(1, i, f"a{i}", "text/plain", b"x" * i)
+            if i == 1000:
+                w.add_messages(i * 1000, 7, ((chans[0], b"{}"), (chans[1], b"[]")))
+        w.finish()
+        return buf.getvalue()
+
+    same = write(False)
+    assert write(True) == same
+    (tmp_path / "w.mcap").write_bytes(same)
+    with open(tmp_path / "w.mcap", "rb") as fh:  # the mcap library reads it, summary and all
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == 2002 and summary.statistics.chunk_count > 10
+        assert sum(1 for _ in reader.iter_messages()) == 2002
