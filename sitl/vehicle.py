@@ -9,6 +9,7 @@ It knows nothing of sockets, files or wall time.
     v.handle(Takeoff(10.0))
     v.set_pilot(PilotInput(throttle=0.5))  # held until replaced; None: no pilot input from now on
     v.step()                               # one physics tick (autopilot when its tick is due)
+    v.advance(250)                         # 250 ticks, exactly as 250 step() calls, faster
     t = v.telemetry()                      # VehicleTelemetry snapshot
     for e in v.drain_events(): ...         # VehicleEvent: arming, modes, failsafes, missions
 
@@ -22,6 +23,9 @@ vehicle that never had pilot input is a scripted vehicle: no failsafe.
 Parameters: `param_table()` lists every tunable as a MAVLink-style `ParamInfo`;
 `handle(SetParam(name, value))` validates and applies at the next tick (DENIED with a reason
 when out of range or not finite, UNSUPPORTED for an unknown name); `get_param(name)` reads one.
+
+The autopilot runs compiled (`sitl.autopilot.kernel`, bit for bit the Python cascade) when numba
+imports; `Vehicle(params, autopilot="python")` or DODECA_AUTOPILOT=python runs the reference.
 
 Everything is deterministic: timers run in sim time, randomness (turbulence) comes from
 `numpy.random.SeedSequence(seed)` streams. `state_digest()` hashes the full state.
