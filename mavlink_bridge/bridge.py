@@ -17,12 +17,12 @@ import logging
 import select
 import socket
 import time
-
-import numpy as np
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
+
+import numpy as np
 
 from sitl.inputs import Command, CommandResult, GcsHeartbeat, PilotInput, Severity, VehicleEvent
 from sitl.runhooks import RunHooks
@@ -209,7 +209,9 @@ class Bridge:
         self.link_loss_pct = pct
         notify = getattr(self.vehicle, "notify", None)
         if notify is not None:  # a fault: an event, so the log and the ground station hear of it
-            notify("fault_link_loss", f"SIM_LINK_LOSS: {pct:g} % of packets dropped", Severity.WARNING)
+            notify(
+                "fault_link_loss", f"SIM_LINK_LOSS: {pct:g} % of packets dropped", Severity.WARNING
+            )
 
     def _lost(self) -> bool:
         """One draw: is this datagram lost? (Callers test `link_loss_pct` first: no draw at 0.)"""
@@ -323,10 +325,14 @@ class Bridge:
         for msg in msgs:
             mtype = msg.get_type()
             if mtype == "BAD_DATA":
-                self._bad_packet(addr, bytes(msg.get_msgbuf()), str(getattr(msg, "reason", "bad data")))
+                self._bad_packet(
+                    addr, bytes(msg.get_msgbuf()), str(getattr(msg, "reason", "bad data"))
+                )
                 continue
             if mtype.startswith("UNKNOWN"):
-                self._bad_packet(addr, bytes(msg.get_msgbuf()), f"unknown message id {msg.get_msgId()}")
+                self._bad_packet(
+                    addr, bytes(msg.get_msgbuf()), f"unknown message id {msg.get_msgId()}"
+                )
                 continue
             if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
                 continue  # our own messages echoed back by a router

@@ -47,7 +47,9 @@ class Home:
         return self.lat_deg + math.degrees(north_m / r_north), lon, self.alt_m - down_m
 
 
-@functools.lru_cache(maxsize=16)  # a home latitude's radii, computed once (every stream tick needs them)
+@functools.lru_cache(
+    maxsize=16
+)  # a home latitude's radii, computed once (every stream tick needs them)
 def _radii_m(lat_deg: float) -> tuple[float, float]:
     s = math.sin(math.radians(lat_deg))
     w = math.sqrt(1.0 - _E2 * s * s)

@@ -70,11 +70,15 @@ class Context(Protocol):
         """Send an encoded message to one peer (None: every peer and --out address)."""
         ...
 
-    def statustext(self, text: str, severity: Severity = Severity.INFO, peer: Peer | None = None) -> None:
+    def statustext(
+        self, text: str, severity: Severity = Severity.INFO, peer: Peer | None = None
+    ) -> None:
         """STATUSTEXT (rate-limited by the bridge); at most 50 characters are sent."""
         ...
 
-    def refuse(self, reason: str, peer: Peer | None = None, severity: Severity = Severity.WARNING) -> None:
+    def refuse(
+        self, reason: str, peer: Peer | None = None, severity: Severity = Severity.WARNING
+    ) -> None:
         """Count a refused input and tell the peer why (STATUSTEXT)."""
         ...
 

@@ -65,7 +65,11 @@ class ParamServer:
                 self.own.add(name)
         if LINK_LOSS_PARAM not in infos:
             infos[LINK_LOSS_PARAM] = ParamInfo(
-                LINK_LOSS_PARAM, 0.0, False, 0.0, 100.0,
+                LINK_LOSS_PARAM,
+                0.0,
+                False,
+                0.0,
+                100.0,
                 "simulated link loss: percentage of datagrams dropped each way",
             )
             self.own.add(LINK_LOSS_PARAM)

@@ -211,7 +211,9 @@ def _local_position(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 def _cdeg_heading(yaw_rad: float) -> int:
-    return clamp_int(math.degrees(yaw_rad) % 360.0 * 100.0, 0, 35999, UINT16_MAX)  # NaN: UINT16_MAX, unknown
+    return clamp_int(
+        math.degrees(yaw_rad) % 360.0 * 100.0, 0, 35999, UINT16_MAX
+    )  # NaN: UINT16_MAX, unknown
 
 
 def _cm_s(v: float) -> int:
@@ -410,7 +412,9 @@ def _system_time(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
-    from .missions import mission_current_message  # one builder for the stream and the on-change sends
+    from .missions import (
+        mission_current_message,
+    )  # one builder for the stream and the on-change sends
 
     return mission_current_message(b, t)
 

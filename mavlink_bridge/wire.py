@@ -90,11 +90,13 @@ def _crc_hqx_reflected(data: bytes, crc: int = 0xFFFF) -> int:
     return _REV[r & 0xFF] << 8 | _REV[r >> 8]
 
 
+x25crc: Callable[..., int] = _crc_hqx_reflected
 try:
-    from fastcrc.crc16 import mcrf4xx as _mcrf4xx  # what pymavlink itself uses, when installed
+    from fastcrc.crc16 import mcrf4xx  # what pymavlink itself uses, when installed
+
+    x25crc = mcrf4xx
 except ImportError:  # pragma: no cover - depends on the installation
-    _mcrf4xx = None
-x25crc: Callable[..., int] = _crc_hqx_reflected if _mcrf4xx is None else _mcrf4xx
+    pass
 """MAVLink's CRC-16/MCRF4XX: x25crc(data, crc=0xFFFF) -> int."""
 
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
@@ -161,8 +163,9 @@ def payload(msg: Any) -> tuple[int, int, bytes] | None:
     """(message id, CRC extra, payload) for `frame_v2`, or None where pymavlink's own pack must
     frame the message; raises as `msg.pack` would on a field that does not fit."""
     cls = type(msg)
-    fn = _PAYLOADS.get(cls, False)
-    if fn is False:
+    if cls in _PAYLOADS:
+        fn = _PAYLOADS[cls]
+    else:
         fn = _PAYLOADS[cls] = _payload_function(cls)
     if fn is None:
         return None

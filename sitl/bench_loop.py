@@ -481,6 +481,9 @@ def loop_figures(
     params = dataclasses.replace(
         params, battery=dataclasses.replace(params.battery, unlimited=True)
     )
+    from mavlink_bridge.runner import freeze_startup_objects
+
+    freeze_startup_objects()  # as `dodeca-sitl run` does before its loop
     rtf, mb = _median_loop(params, seconds, repeats, peer=True, log=have_log)
     figures["full_loop_rtf"] = rtf
     figures["full_loop_rtf_no_io"] = _median_loop(params, seconds, repeats, peer=False, log=False)[
@@ -510,9 +513,6 @@ def loop_figures(
         figures["autopilot_us_per_tick"] = tick_cost_us(params, max(seconds, 2.0))["median_us"]
     except ImportError as exc:
         notes["autopilot_us_per_tick"] = f"sitl.autopilot.bench is not available ({exc})"
-    from mavlink_bridge.runner import freeze_startup_objects
-
-    freeze_startup_objects()  # as `dodeca-sitl run` does before its loop
     rt_s = max(seconds, 5.0)
     rt_keys = (
         "realtime_error_pct",

@@ -33,7 +33,9 @@ class SimClock:
             raise SitlError(f"rate {hz!r} Hz: expected a positive rate")
         ticks = round(1e6 / (hz * self.dt_us))
         if ticks < 1 or abs(ticks * self.dt_us * hz - 1e6) > 1e-6 * 1e6:
-            raise SitlError(f"rate {hz!r} Hz: expected a rate that divides {1e6 / self.dt_us:g} Hz into whole ticks")
+            raise SitlError(
+                f"rate {hz!r} Hz: expected a rate that divides {1e6 / self.dt_us:g} Hz into whole ticks"
+            )
         return ticks
 
     def due(self, period_ticks: int, phase: int = 0) -> bool:

@@ -98,8 +98,17 @@ def test_flat_out_inputs_land_on_autopilot_ticks_and_commands_are_answered() -> 
         while (acks < 5 or len(hook.inputs) < 5) and time.monotonic() < deadline:
             hb = enc.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             cmd = enc.command_long_encode(
-                1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_SYS_STATUS,
-                0, 0, 0, 0, 0, 0,
+                1,
+                1,
+                mavlink.MAV_CMD_REQUEST_MESSAGE,
+                0,
+                mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
             )
             client.sendto(hb.pack(enc), r.bridge.listen_addr)
             client.sendto(cmd.pack(enc), r.bridge.listen_addr)
