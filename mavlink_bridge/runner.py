@@ -215,7 +215,7 @@ class Runner:
                 prepared = b.prepare() if tick >= b.next_due_min else None
                 if poll_now or prepared is not None:
                     wait = pacer.wait_s(tick * dt_us)
-                    if gc_auto and wait > _GC_SLACK_S or gc.get_count()[0] > _gc_force:
+                    if gc_auto and (wait > _GC_SLACK_S or gc.get_count()[0] > _gc_force):
                         collect_when_due()
                         wait = pacer.wait_s(tick * dt_us)
                 if poll_now:

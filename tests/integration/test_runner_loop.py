@@ -8,6 +8,7 @@ input still lands on an autopilot tick and a command is still answered.
 
 from __future__ import annotations
 
+import gc
 import socket
 import threading
 import time
@@ -129,3 +130,25 @@ def test_flat_out_inputs_land_on_autopilot_ticks_and_commands_are_answered() -> 
     poll_ticks = r.params.rates.ticks(r.params.rates.autopilot_hz)
     assert all(t % poll_ticks == 0 for t in hook.inputs)
     assert hook.ticks == list(range(20, hook.ticks[-1] + 1, 20))
+
+
+class GcHook(TickHook):
+    def __init__(self) -> None:
+        super().__init__(None)
+        self.enabled: set[bool] = set()
+
+    def on_tick(self, vehicle: Any) -> None:
+        self.enabled.add(gc.isenabled())
+
+
+def test_paced_runs_collect_only_in_their_waits_and_leave_the_collector_as_found() -> None:
+    assert gc.isenabled()
+    for speed, inside in ((20.0, {False}), (None, {True})):
+        hook = GcHook()
+        r = Runner(load_params(None), listen=("127.0.0.1", 0), outs=[], speed=speed, hooks=[hook])
+        try:
+            r.run(0.2)
+        finally:
+            r.close()
+        assert hook.enabled == inside
+        assert gc.isenabled()
