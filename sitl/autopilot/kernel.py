@@ -602,20 +602,6 @@ def _attitude(s: np.ndarray) -> None:
     _allocate(s, thrust, mx, my, mz)
 
 
-@_jit
-def ap_post(s: np.ndarray, pos_due: bool, landed: bool) -> None:
-    """The cascade after the flight-mode logic: integrators held on the ground, the position loop
-    when due, then the 250 Hz loops and the allocator (Vehicle._autopilot's last lines)."""
-    if landed:
-        for o in (S_PID_VN, S_PID_VE, S_PID_VZ, S_PID_P, S_PID_Q, S_PID_R):
-            s[o + P_INTEG] = 0.0
-            s[o + P_PRIMED] = 0.0
-        s[S_ANG_I] = s[S_ANG_I + 1] = s[S_ANG_I + 2] = 0.0
-    if pos_due:
-        _position(s)
-    _attitude(s)
-
-
 # what `step` does (one compiled function, so that a warm start loads one entry from the cache)
 OP_PRE = 0  # truth, then the monitor when armed: returns the number of rotors newly failed
 OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
@@ -626,44 +612,54 @@ OP_STEADY = 4  # a whole GUIDED tick when the vehicle's logic has nothing to do 
 NEEDS_PYTHON = 1 << 16
 
 
-@_jit
-def _steady(s: np.ndarray, x: np.ndarray, pos_due: bool, face: bool) -> int:
-    """One autopilot tick of steady GUIDED flight (armed, flying, no timers, takeoff or pilot
-    input pending: Vehicle._steady_guided) in one call: OP_PRE, then, unless a rotor was found
-    failed, a battery threshold may be near or the fence test changed (NEEDS_PYTHON: the
-    vehicle goes on from OP_PRE's result), GUIDED's setpoint logic (Vehicle._run_mode: the
-    horizontal loop on unless the collective is direct; facing the target) and OP_POST."""
-    r = ap_pre(s, x, True, True)
-    if r & 255 or not s[S_CHARGE] < s[S_BATT_QUIET]:
-        return r | NEEDS_PYTHON
-    if s[S_FENCE_ON] != 0.0 and (r >= FENCE_OUT) != (s[S_FENCE_FS] != 0.0):
-        return r | NEEDS_PYTHON
-    if s[S_Z_MODE] != 0.0:
-        s[S_XY_MODE] = 1.0
-    if face and s[S_HAS_POS_T] != 0.0:
-        t = S_TRUTH
-        dn, de = s[S_POS_T] - s[t + T_N], s[S_POS_T + 1] - s[t + T_E]
-        if py_hypot(dn, de) > 2.0 * s[S_WP_RADIUS]:
-            s[S_YAW_CMD] = math.atan2(de, dn)
-    ap_post(s, pos_due, False)
-    return r
-
-
 @_jit(numba.int64(_ARR, _ARR, numba.int64, numba.boolean, numba.boolean))
 def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     """OP_PRE: a = armed, b = flying (monitor active); OP_POST: a = position due, b = landed;
-    OP_STEADY: a = position due, b = face the target."""
-    if op == OP_PRE:
-        return ap_pre(s, x, a, b)
-    if op == OP_POST:
-        ap_post(s, a, b)
-    elif op == OP_POSITION:
-        _position(s)
-    elif op == OP_HYPOT:
+    OP_STEADY: a = position due, b = face the target.
+
+    OP_STEADY is one autopilot tick of steady GUIDED flight (armed, flying, no timers, takeoff
+    or pilot input pending: see Vehicle._autopilot_compiled) in one call: OP_PRE, then, unless a
+    rotor was found failed, a battery threshold may be near or the fence test changed
+    (NEEDS_PYTHON: the vehicle goes on from OP_PRE's result), GUIDED's setpoint logic
+    (Vehicle._run_mode: the horizontal loop on unless the collective is direct; facing the
+    target) and OP_POST. (One function with one call of each part: numba compiles each part
+    once.)"""
+    if op == OP_HYPOT:
         s[0] = py_hypot(x[0], x[1])
-    elif op == OP_STEADY:
-        return _steady(s, x, a, b)
-    return 0
+        return 0
+    if op == OP_POSITION:
+        _position(s)
+        return 0
+    r = 0
+    pos_due, landed = a, b
+    if op != OP_POST:
+        steady = op == OP_STEADY
+        r = ap_pre(s, x, a or steady, b or steady)
+        if not steady:
+            return r
+        if r & 255 or not s[S_CHARGE] < s[S_BATT_QUIET]:
+            return r | NEEDS_PYTHON
+        if s[S_FENCE_ON] != 0.0 and (r >= FENCE_OUT) != (s[S_FENCE_FS] != 0.0):
+            return r | NEEDS_PYTHON
+        if s[S_Z_MODE] != 0.0:
+            s[S_XY_MODE] = 1.0
+        if b and s[S_HAS_POS_T] != 0.0:  # face the target
+            t = S_TRUTH
+            dn, de = s[S_POS_T] - s[t + T_N], s[S_POS_T + 1] - s[t + T_E]
+            if py_hypot(dn, de) > 2.0 * s[S_WP_RADIUS]:
+                s[S_YAW_CMD] = math.atan2(de, dn)
+        landed = not steady  # False
+    # the cascade after the flight-mode logic (Vehicle._autopilot's last lines): integrators
+    # held on the ground, the position loop when due, the 250 Hz loops and the allocator
+    if landed:
+        for o in (S_PID_VN, S_PID_VE, S_PID_VZ, S_PID_P, S_PID_Q, S_PID_R):
+            s[o + P_INTEG] = 0.0
+            s[o + P_PRIMED] = 0.0
+        s[S_ANG_I] = s[S_ANG_I + 1] = s[S_ANG_I + 2] = 0.0
+    if pos_due:
+        _position(s)
+    _attitude(s)
+    return r
 
 
 def entry_point(dispatcher: Any) -> Any:
