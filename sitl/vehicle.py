@@ -707,15 +707,18 @@ class Vehicle:
         plant = self.plant
         step_n = getattr(plant, "step_n_unchecked", None)
         ta, tp = self._ticks_att, self._ticks_pos
+        autopilot = self._autopilot
+        turb = self._sim["SIM_WIND_TURB"] > 0.0
         while n > 0:
             if self._pending:
                 self._apply_pending()
+                turb = self._sim["SIM_WIND_TURB"] > 0.0
             tick = plant.tick
             phase = tick % ta
             if phase == 0:
-                self._autopilot(tick % tp == 0)
+                autopilot(tick % tp == 0)
             k = ta - phase
-            if self._sim["SIM_WIND_TURB"] > 0.0:
+            if turb:
                 if tick % 20 == 0:
                     self._update_gust()
                 k = min(k, 20 - tick % 20)
