@@ -295,3 +295,18 @@ def test_compiled_cascade_reads_as_the_reference_does(params):
         a, b = Cascade.state(c), c.state()
         assert struct.pack(f"{len(a)}d", *a) == struct.pack(f"{len(b)}d", *b)
         assert Cascade.telemetry_targets(c) == c.telemetry_targets()
+
+
+def test_compiled_autopilot_on_the_reference_plant(params):
+    """The compiled autopilot also flies the pure-Python plant (it reads the state list), to the
+    bit as the reference autopilot does."""
+    from sitl.plant import PythonKernel
+
+    a = Vehicle(params, kernel=PythonKernel(), autopilot="python")
+    b = Vehicle(params, kernel=PythonKernel(), autopilot="compiled")
+    for v in (a, b):
+        v.start_hover(10.0)
+        v.handle(GuidedTarget(pos_ned_m=(2.0, 1.0, -10.5)))
+        v.advance(1500)
+    assert a.state_digest() == b.state_digest()
+    assert b.truth.n > 0.05  # it moved towards the target
