@@ -55,7 +55,8 @@ W_NEW = W_STAGE + N_STATE
 W_OUT = W_NEW + N_STATE  # outputs of the last `outputs_into`, O_* layout
 W_DIGEST = W_OUT + 52  # the running digest: a uint64 bit pattern in a float64 slot
 W_TICK = W_DIGEST + 1  # the plant's tick after the last step, as a float (for the digest)
-W_SIZE = W_TICK + 1
+W_SAMPLE = W_TICK + 1  # the last `sample`: PlantState's floats in field order, S_* layout
+W_SIZE = W_SAMPLE + 77
 
 # --- the digest's constants (splitmix64's increment and finaliser multipliers) -----------------
 DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
@@ -74,6 +75,25 @@ O_MOMENT = 40
 O_ACCEL = 43
 O_SF = 46
 O_RATE_ACC = 49
+
+# --- the sample region (plant.PlantState's float fields, in their order) ----------------------
+S_POS = 0  # position NED (3)
+S_VEL_NED = 3  # velocity NED (3)
+S_VEL_FRD = 6  # velocity FRD (3)
+S_QUAT = 9  # q body to NED, w first (4)
+S_EULER = 13  # roll, pitch, yaw (3)
+S_RATES = 16  # body rates (3)
+S_ACCEL = 19  # kinematic acceleration NED (3)
+S_SF = 22  # specific force FRD (3)
+S_SPEED = 25  # motor speeds (12)
+S_CURRENT = 37  # motor currents (12)
+S_VOLTS = 49  # ESC output voltages (12)
+S_THRUST = 61  # rotor thrusts (12)
+S_BUS_V = 73  # battery terminal voltage, current, state of charge, charge used
+S_BUS_A = 74
+S_SOC = 75
+S_CHARGE = 76
+S_SIZE = 77
 
 # --- const array: the model, the ESC gains and the battery --------------------------------------
 C_MASS, C_G, C_CDA = 0, 1, 2  # C_CDA: 3 values, 1/2 rho CdA per body axis
@@ -384,6 +404,80 @@ def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
     w[W_NEW + 9] = qz / n
 
 
+@_jit(numba.int64(_ARR, _F64))
+def sample(w: np.ndarray, landed: float) -> int:
+    """Every float of a plant.PlantState into W_SAMPLE (S_* layout), with `landed` (1.0 / 0.0)
+    the plant's landed flag: plant.Plant._snapshot_reference's formulas, operation for
+    operation (tests/unit/test_state_sample.py checks the two bit for bit). Returns 0."""
+    c = w[W_SIZE:]
+    derivative_into(w, c, W_X, W_K1, True)
+    s = W_SAMPLE
+    o = W_OUT
+    vu, vv, vw = w[W_X + 3], w[W_X + 4], w[W_X + 5]
+    qw, qx, qy, qz = w[W_X + 6], w[W_X + 7], w[W_X + 8], w[W_X + 9]
+    p, q, r = w[W_X + 10], w[W_X + 11], w[W_X + 12]
+    # rotations.quat_to_dcm
+    r00 = 1 - 2 * (qy * qy + qz * qz)
+    r01 = 2 * (qx * qy - qw * qz)
+    r02 = 2 * (qx * qz + qw * qy)
+    r10 = 2 * (qx * qy + qw * qz)
+    r11 = 1 - 2 * (qx * qx + qz * qz)
+    r12 = 2 * (qy * qz - qw * qx)
+    r20 = 2 * (qx * qz - qw * qy)
+    r21 = 2 * (qy * qz + qw * qx)
+    r22 = 1 - 2 * (qx * qx + qy * qy)
+    for i in range(3):
+        w[s + S_POS + i] = w[W_X + i]
+        w[s + S_VEL_FRD + i] = w[W_X + 3 + i]
+        w[s + S_RATES + i] = w[W_X + 10 + i]
+    for i in range(4):
+        w[s + S_QUAT + i] = w[W_X + 6 + i]
+    w[s + S_VEL_NED] = r00 * vu + r01 * vv + r02 * vw
+    w[s + S_VEL_NED + 1] = r10 * vu + r11 * vv + r12 * vw
+    w[s + S_VEL_NED + 2] = r20 * vu + r21 * vv + r22 * vw
+    if landed != 0.0:
+        g = c[C_G]
+        w[s + S_ACCEL] = 0.0
+        w[s + S_ACCEL + 1] = 0.0
+        w[s + S_ACCEL + 2] = 0.0
+        w[s + S_SF] = -g * r20
+        w[s + S_SF + 1] = -g * r21
+        w[s + S_SF + 2] = -g * r22
+    else:
+        a0 = w[o + O_ACCEL] + q * vw - r * vv
+        a1 = w[o + O_ACCEL + 1] + r * vu - p * vw
+        a2 = w[o + O_ACCEL + 2] + p * vv - q * vu
+        w[s + S_ACCEL] = r00 * a0 + r01 * a1 + r02 * a2
+        w[s + S_ACCEL + 1] = r10 * a0 + r11 * a1 + r12 * a2
+        w[s + S_ACCEL + 2] = r20 * a0 + r21 * a1 + r22 * a2
+        for i in range(3):
+            w[s + S_SF + i] = w[o + O_SF + i]
+    # rotations.quat_to_euler (min / max written out as Python's: the first of equals wins)
+    w[s + S_EULER] = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+    sp = 2 * (qw * qy - qz * qx)
+    sp = sp if sp < 1.0 else 1.0
+    sp = sp if sp > -1.0 else -1.0
+    w[s + S_EULER + 1] = math.asin(sp)
+    w[s + S_EULER + 2] = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    for i in range(N_ROTORS):
+        w[s + S_SPEED + i] = w[W_X + 13 + i]
+        w[s + S_CURRENT + i] = w[o + O_CURRENT + i]
+        w[s + S_VOLTS + i] = w[W_VOLTS + i]
+        w[s + S_THRUST + i] = w[o + O_THRUST + i]
+    w[s + S_BUS_V] = w[W_BUS_V]
+    w[s + S_BUS_A] = w[W_BUS_A]
+    charge = w[W_X + 25]
+    # battery.state_of_charge
+    if c[C_UNLIMITED] != 0.0:
+        soc = c[C_SOC0]
+    else:
+        soc = c[C_SOC0] - charge / c[C_CAP]
+        soc = soc if soc > 0.0 else 0.0
+    w[s + S_SOC] = soc
+    w[s + S_CHARGE] = charge
+    return 0
+
+
 @_jit_inner
 def terminal_voltage(c: np.ndarray, charge_used_ah: float, current_a: float) -> float:
     """Battery terminal voltage (V): battery.state_of_charge, cell_ocv_v, terminal_voltage_v."""
@@ -600,6 +694,14 @@ class NumbaCore:
         self._ki = params.esc.active().ki_v_per_rad
         self.step = functools.partial(_entry_point(tick), self.work)
         self.step_n = functools.partial(_entry_point(tick_n), self.work)
+        self._sample = functools.partial(_entry_point(sample), self.work)
+        self._sample_row = self.work[W_SAMPLE : W_SAMPLE + S_SIZE]  # a view, made once
+
+    def sample(self, landed: float) -> list[float]:
+        """PlantState's floats in field order (S_* layout) from one compiled call; `landed`
+        is the plant's landed flag as 1.0 / 0.0."""
+        self._sample(landed)
+        return self._sample_row.tolist()  # type: ignore[no-any-return]
 
     track_digest = True  # folded in every compiled tick (about 30 ns): never off
 

@@ -127,6 +127,37 @@ class PlantState:
     landed: bool
 
 
+# PlantState's slots, set directly: a frozen dataclass's __init__ sets each field through
+# object.__setattr__, which is half the cost of a compiled snapshot (4.4 us of 8).
+_SLOT = {name: getattr(PlantState, name).__set__ for name in PlantState.__slots__}
+_NEW = object.__new__
+
+
+def _state_from_sample(time_us: int, s: list[float], landed: bool) -> PlantState:
+    """The PlantState of a compiled core's sample (kernel_numba S_* layout): the same object
+    `PlantState(...)` would make (equal, frozen, hashable), without its per-field setattr."""
+    st = _NEW(PlantState)
+    _SLOT["time_us"](st, time_us)
+    _SLOT["pos_ned_m"](st, (s[0], s[1], s[2]))
+    _SLOT["vel_ned_m_s"](st, (s[3], s[4], s[5]))
+    _SLOT["vel_frd_m_s"](st, (s[6], s[7], s[8]))
+    _SLOT["q_body_to_ned"](st, (s[9], s[10], s[11], s[12]))
+    _SLOT["euler_rad"](st, (s[13], s[14], s[15]))
+    _SLOT["rates_frd_rad_s"](st, (s[16], s[17], s[18]))
+    _SLOT["accel_ned_m_s2"](st, (s[19], s[20], s[21]))
+    _SLOT["specific_force_frd_m_s2"](st, (s[22], s[23], s[24]))
+    _SLOT["motor_speed_rad_s"](st, tuple(s[25:37]))
+    _SLOT["motor_current_a"](st, tuple(s[37:49]))
+    _SLOT["motor_voltage_v"](st, tuple(s[49:61]))
+    _SLOT["rotor_thrust_n"](st, tuple(s[61:73]))
+    _SLOT["battery_v"](st, s[73])
+    _SLOT["battery_a"](st, s[74])
+    _SLOT["battery_soc"](st, s[75])
+    _SLOT["charge_used_ah"](st, s[76])
+    _SLOT["landed"](st, landed)
+    return st
+
+
 class Kernel(Protocol):
     """How a plant tick is computed. A kernel has a `name` and `rk4_step` (one RK4 step of the
     dynamics on a flat state list); a compiled kernel also has `make_core(params, model)`, which
@@ -411,7 +442,7 @@ class Plant:
         self.tick = 0
         self.landed = True  # mirrored from the core's events (read every tick by the autopilot)
         self._cache_tick = -1  # x, esc and state() are cached for the tick they were read at
-        self._x: list[float] = []
+        self._x: list[float] | None = None
         self._esc: EscBank | None = None
         self._state: PlantState | None = None
         self.events: list[PlantEvent] = []
@@ -424,7 +455,7 @@ class Plant:
     def _fresh(self) -> None:
         if self._cache_tick != self.tick:
             self._cache_tick = self.tick
-            self._x = self._core.x
+            self._x = None  # read from the core when asked (`x`)
             self._esc = None
             self._state = None
 
@@ -433,7 +464,10 @@ class Plant:
         """The state vector (a list in the `dynamics.X_*` layout): a snapshot, do not modify it."""
         if self._cache_tick != self.tick:
             self._fresh()
-        return self._x
+        x = self._x
+        if x is None:
+            x = self._x = self._core.x
+        return x
 
     @property
     def bus_v(self) -> float:
@@ -636,7 +670,18 @@ class Plant:
         return self._state
 
     def _snapshot(self) -> PlantState:
-        x = self._x
+        """The snapshot: from the core's compiled `sample` (every float in one call) if it has
+        one, else `_snapshot_reference`; the two are the same bit for bit."""
+        sample = getattr(self._core, "sample", None)
+        if sample is None:
+            return self._snapshot_reference()
+        landed = self.landed
+        return _state_from_sample(self.time_us, sample(1.0 if landed else 0.0), landed)
+
+    def _snapshot_reference(self) -> PlantState:
+        """The snapshot's formulas in Python, on the core's `outputs()` (the reference of the
+        compiled `sample`, and the path of the Python core)."""
+        x = self.x
         q = (x[6], x[7], x[8], x[9])
         out = self._core.outputs()
         r = quat_to_dcm(q)
