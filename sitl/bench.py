@@ -7,8 +7,9 @@ under "notes"):
   physics tick as the runner steps it, hovering on trim (median microseconds per tick).
 - plant_ref_us_per_step: the same with the pure-Python reference kernel.
 - kernel_compile_s (and its CPU seconds, kernel_compile_cpu_s, less sensitive to a loaded
-  machine) / kernel_load_s: importing the compiled kernel in a fresh interpreter with an empty
-  numba cache (the first run on a machine) and with the warm one.
+  machine) / kernel_load_s: loading both compiled kernels (plant and autopilot) in a fresh
+  interpreter with an empty numba cache (the first run on a machine: the two compile in
+  parallel, `sitl.jitcache`) and with the warm one.
 - full_loop_* and the real-time, latency, memory and log figures: `sitl.bench_loop`.
 """
 
@@ -65,11 +66,12 @@ def plant_us_per_step(params: Params, kernel: Kernel, seconds: float, repeats: i
 
 
 def kernel_import_s(cold: bool) -> tuple[float, float] | None:
-    """(wall, CPU) seconds to import the compiled kernel in a fresh interpreter: with an empty
-    numba cache (cold: the first run's compilation) or with the normal, warm one."""
+    """(wall, CPU) seconds to load both compiled kernels (plant and autopilot, as a first run does:
+    `sitl.jitcache.load_kernels`) in a fresh interpreter: with an empty numba cache (cold: the
+    first run's compilation, CPU counting both processes) or with the normal, warm one."""
     code = (
-        "import time; t = time.perf_counter(); import sitl.kernel_numba; "
-        "print(time.perf_counter() - t)"
+        "import time; t = time.perf_counter(); from sitl.jitcache import load_kernels; "
+        "load_kernels(); print(time.perf_counter() - t)"
     )
     env = dict(os.environ)
     with tempfile.TemporaryDirectory(prefix="dodeca-numba-cache-") as cache:
@@ -137,7 +139,7 @@ def run_bench(
             result["kernel_load_s"] = warm[0]
         else:
             notes.update(
-                {k: "importing sitl.kernel_numba failed in a fresh interpreter" for k in keys}
+                {k: "loading the compiled kernels failed in a fresh interpreter" for k in keys}
             )
     else:
         notes.update(

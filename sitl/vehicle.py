@@ -186,13 +186,17 @@ class Vehicle:
     ) -> None:
         self.params = params
         self.seed = seed
+        #: "compiled" (sitl.autopilot.kernel) or "python" (the reference cascade)
+        self.autopilot = _autopilot_choice(autopilot)
+        if self.autopilot == "compiled":  # a first run compiles both kernels at once (jitcache)
+            from .jitcache import load_kernels
+
+            load_kernels(plant=kernel is None)
         self.plant = Plant(params, kernel=kernel)
         # on the ground at home, facing the home heading (--home LAT,LON,ALT,HEADING)
         self.plant.reset((0.0, 0.0, 0.0), (0.0, 0.0, math.radians(params.home.heading_deg)))
         self.ap: AutopilotParams = params.autopilot
         self._ap_digest = repr(self.ap).encode()  # the tunables in effect, for the state digest
-        #: "compiled" (sitl.autopilot.kernel) or "python" (the reference cascade)
-        self.autopilot = _autopilot_choice(autopilot)
         self._fast: Any = None  # sitl.autopilot.kernel when compiled
         self.truth: Any
         if self.autopilot == "compiled":

@@ -1,0 +1,125 @@
+"""The compiled kernels' first run: both compiled at once, on two cores.
+
+The plant kernel (`sitl.kernel_numba`) and the autopilot kernel (`sitl.autopilot.kernel`) compile
+when they are first imported, about 8 s of CPU each, and are cached on disk by numba
+(`cache=True`), so that later runs load them in about a second. Compiled one after the other, a
+first run would take the sum. `load_kernels()` takes the maximum instead: when the autopilot
+kernel's cache is cold, a child interpreter compiles it (and writes numba's cache) while this
+process compiles the plant kernel; then this process imports the autopilot kernel from the cache
+the child wrote. With a warm cache nothing is started.
+
+"Cold" means: numba's cache directory for the module (the one numba itself would use:
+NUMBA_CACHE_DIR, else `__pycache__` beside the source, else the user-wide cache) holds no index
+file (`<module>.<function>-<line>.py<ver>.nbi`) written by this numba for the source as it is
+now (numba's index records a stamp of the source; this check compares it as numba does). A wrong
+verdict costs only time: a needless child on a warm cache, or a compilation in this process on a
+cold one. If the child fails (no numba, a cache that cannot be written) this process compiles
+the kernel itself, as it would have without this module.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+PLANT_KERNEL = "sitl.kernel_numba"
+AUTOPILOT_KERNEL = "sitl.autopilot.kernel"
+_CHILD_ENV = "DODECA_JIT_CHILD"  # set in the child: it compiles, it starts nothing
+_loaded = False
+
+
+def _source(module: str) -> Path | None:
+    spec = importlib.util.find_spec(module)
+    return Path(spec.origin) if spec is not None and spec.origin else None
+
+
+def cache_is_cold(module: str) -> bool:
+    """True when numba's cache holds no index for `module` as its source is now."""
+    src = _source(module)
+    if src is None:
+        return False
+    try:
+        from numba.core import caching
+    except ImportError:
+        return False
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    directory = found = None
+    for locator in getattr(impl, "_locator_classes", ()):
+        try:
+            found = locator.from_function(cache_is_cold, str(src))
+        except Exception:  # noqa: BLE001 - a locator that does not apply here
+            found = None
+        if found is not None:
+            directory = Path(found.get_cache_path())
+            break
+    if directory is None or found is None or not directory.is_dir():
+        return True
+    try:
+        stamp = found.get_source_stamp()  # what numba's index records of the source
+    except (OSError, AttributeError):
+        return True
+    version = getattr(caching, "numba", None)
+    version = getattr(version, "__version__", None)
+    tag = f"py{sys.version_info[0]}{sys.version_info[1]}"
+    for index in directory.glob(f"{src.stem}.*.{tag}.nbi"):
+        try:
+            with open(index, "rb") as fh:
+                if pickle.load(fh) != version:
+                    continue
+                if pickle.loads(fh.read())[0] == stamp:
+                    return False
+        except Exception:  # noqa: BLE001 - an unreadable or foreign index: not ours to trust
+            continue
+    return True
+
+
+def _compile_in_child(module: str) -> subprocess.Popen[bytes] | None:
+    """Start a child interpreter that imports (so compiles and caches) `module`."""
+    src = _source(module)
+    if src is None:
+        return None
+    root = src.parents[len(module.split(".")) - 1]  # the directory that holds the `sitl` package
+    env = dict(os.environ)
+    env[_CHILD_ENV] = "1"
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), env.get("PYTHONPATH", "")) if p)
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-c", f"import {module}"],
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    except OSError:
+        return None
+
+
+def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
+    """Import the compiled kernels asked for, compiling the two in parallel on a cold cache.
+    Raises ImportError as the imports would (numba missing)."""
+    global _loaded
+    if _loaded or not (plant and autopilot) or os.environ.get(_CHILD_ENV):
+        if plant:
+            importlib.import_module(PLANT_KERNEL)
+        if autopilot:
+            importlib.import_module(AUTOPILOT_KERNEL)
+        return
+    child = None
+    if AUTOPILOT_KERNEL not in sys.modules and cache_is_cold(AUTOPILOT_KERNEL):
+        child = _compile_in_child(AUTOPILOT_KERNEL)
+    try:
+        importlib.import_module(PLANT_KERNEL)
+    finally:
+        if child is not None:
+            try:
+                child.wait(timeout=600)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+    importlib.import_module(AUTOPILOT_KERNEL)
+    _loaded = True
