@@ -104,3 +104,19 @@ def test_the_sample_is_cached_and_frozen(params):
     b = plant.state()
     assert b is not a and b.time_us == a.time_us + plant.dt_us
     assert plant.x[2] == b.pos_ned_m[2] == 0.0 and b.landed
+
+
+def test_a_new_input_on_the_same_tick_samples_again(params):
+    trim = hover_trim(params)
+    plant = Plant(params, kernel=NumbaKernel())
+    plant.reset((0.0, 0.0, -20.0), motor_speed_rad_s=trim.speed_rad_s)
+    plant.step(trim.speed_rad_s)
+    calm = _check(plant)
+    plant.set_wind((8.0, 0.0, 0.0))  # the same tick, another derivative: drag on the body
+    windy = _check(plant)
+    assert windy is not calm and windy.time_us == calm.time_us
+    assert windy.accel_ned_m_s2[0] > calm.accel_ned_m_s2[0]  # the wind pushes it north
+    failures = [RotorFailure()] * 12
+    failures[0] = RotorFailure(FailureKind.STOPPED)
+    plant.set_failures(failures)
+    assert _check(plant).motor_current_a[0] == 0.0
