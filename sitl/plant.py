@@ -540,6 +540,21 @@ class Plant:
         self._core.set_wind(self._held.wind_ned_m_s)
         self._cache_tick = -1
 
+    def set_charge_used(self, charge_used_ah: float) -> None:
+        """Set the charge drawn from the battery so far (Ah): a fault injection (SIM_BATT_SOC).
+        The state of charge, the open-circuit voltage and so the thrust available follow from the
+        next tick; the battery goes on draining from there."""
+        if (
+            isinstance(charge_used_ah, bool)
+            or not isinstance(charge_used_ah, (int, float))
+            or not math.isfinite(charge_used_ah)
+        ):
+            raise InputError(f"charge used {charge_used_ah!r}: expected a finite number of Ah")
+        x = list(self._core.x)
+        x[X_CHARGE] = float(charge_used_ah)
+        self._core.x = x
+        self._cache_tick = -1
+
     # --- stepping --------------------------------------------------------------------------
 
     def step(self, speed_cmd_rad_s: list[float] | tuple[float, ...]) -> None:

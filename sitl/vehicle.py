@@ -147,6 +147,13 @@ SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
         "direction the wind comes from (deg, clockwise from north)",
     ),
     ("SIM_WIND_TURB", False, 0.0, 20.0, "turbulence: gust standard deviation per axis (m/s)"),
+    (
+        "SIM_BATT_SOC",
+        False,
+        -1.0,
+        100.0,
+        "sets the battery's state of charge now (%); it drains on from there; -1: untouched",
+    ),
 )
 
 _MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
@@ -261,6 +268,7 @@ class Vehicle:
             "SIM_WIND_SPD": 0.0,
             "SIM_WIND_DIR": 0.0,
             "SIM_WIND_TURB": 0.0,
+            "SIM_BATT_SOC": -1.0,
         }
         self._pending: dict[str, float] = {}
         ss = np.random.SeedSequence(seed)
@@ -1234,9 +1242,19 @@ class Vehicle:
     def _apply_pending(self) -> None:
         pending, self._pending = self._pending, {}
         sim_changed = False
+        soc = pending.get("SIM_BATT_SOC")
         for k in [k for k in pending if k.startswith("SIM_")]:
             self._sim[k] = pending.pop(k)
             sim_changed = True
+        if soc is not None and soc >= 0.0:
+            b = self.params.battery
+            if b.unlimited:
+                self._event("fault_battery", "SIM_BATT_SOC: unlimited battery", Severity.WARNING)
+            else:
+                self.plant.set_charge_used((b.initial_soc - soc / 100.0) * b.capacity_ah)
+                self._event(
+                    "fault_battery", f"SIM_BATT_SOC: battery at {soc:g} %", Severity.WARNING, soc
+                )
         if pending:
             self.ap = self._replace_ap({k.lower(): v for k, v in pending.items()})
             self.cascade.configure(self.ap)

@@ -4,7 +4,8 @@ One flight at --speed max, hovering in GUIDED at 10 m: a steady wind from the no
 SIM_WIND_DIR) with turbulence (SIM_WIND_TURB) is held against (the vehicle leans north and stays
 within a few metres); a stopped rotor (SIM_MOT_FAIL) is detected and flown through; a battery
 reported low (BATT_LOW_MAH above what is left) sends it home (RTL), critical (BATT_CRT_MAH) makes
-it land, and it lands and disarms. SIM_LINK_LOSS does not exist (yet): see docs/reliability.md.
+it land, and it lands and disarms. A second flight drains the battery itself (SIM_BATT_SOC) through
+low and critical; SIM_LINK_LOSS drops its share of datagrams each way.
 """
 
 from __future__ import annotations
@@ -86,6 +87,39 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
     assert hb.system_status in (M.MAV_STATE_STANDBY, M.MAV_STATE_CRITICAL)
     drain(sim.mav.port)
     assert sim.recv("EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_ON_GROUND
+
+
+
+def test_battery_drained_by_sim_batt_soc_goes_low_then_critical_in_flight(start_sim):
+    sim = start_sim()
+    assert sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4).result == 0
+    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == 0
+    sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 9_500, timeout=60)
+    full = sim.recv("SYS_STATUS")
+    assert full.battery_remaining >= 99
+    full_mv = sum(v for v in sim.recv("BATTERY_STATUS").voltages if v != 65535)
+    # 15 % left: below BATT_LOW_MAH (20 % of 162 Ah by default), above BATT_CRT_MAH (10 %)
+    _set(sim, "SIM_BATT_SOC", 15.0)
+    sim.recv("STATUSTEXT", lambda m: m.text == "SIM_BATT_SOC: battery at 15 %", timeout=30)
+    sim.recv("STATUSTEXT", lambda m: "battery low" in m.text, timeout=30)
+    sim.recv("HEARTBEAT", lambda m: m.custom_mode == 6, timeout=30)  # RTL
+    low = sim.recv("SYS_STATUS", lambda m: m.battery_remaining <= 15, timeout=30)
+    assert low.battery_remaining >= 14
+    low_mv = sum(v for v in sim.recv("BATTERY_STATUS").voltages if v != 65535)
+    assert low_mv < full_mv - 5_000, (low_mv, full_mv)  # the open-circuit voltage fell with it
+    # 5 % left: critical, it lands where it is
+    _set(sim, "SIM_BATT_SOC", 5.0)
+    sim.recv("STATUSTEXT", lambda m: "battery critical" in m.text, timeout=30)
+    sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9, timeout=30)  # LAND
+    crit = sim.recv("SYS_STATUS", lambda m: m.battery_remaining <= 5, timeout=30)
+    assert crit.battery_remaining >= 4
+    # out of range: refused on the wire, the value stays
+    sim.send(sim.mav.mav.param_set_encode(1, 1, b"SIM_BATT_SOC", 150.0, 9))
+    echo = sim.recv("PARAM_VALUE", lambda m: m.param_id == "SIM_BATT_SOC", timeout=20)
+    assert echo.param_value == pytest.approx(5.0)
+    text = sim.recv("STATUSTEXT", lambda m: m.text.startswith("SIM_BATT_SOC: 150"), timeout=20)
+    assert text.text == "SIM_BATT_SOC: 150 not in -1..100"
 
 
 def _set_link_loss(sim, pct):
