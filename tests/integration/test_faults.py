@@ -36,12 +36,18 @@ def _after(sim, mtype: str, ms: int, cond=None, timeout: float = 60.0):
     )
 
 
-def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
+def _hovering(start_sim):
+    """A simulator at --speed max, hovering in GUIDED at 10 m."""
     sim = start_sim()
     assert sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4).result == 0
     assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
     assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == 0
     sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 9_500, timeout=60)
+    return sim
+
+
+def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
+    sim = _hovering(start_sim)
     hold = _after(sim, "LOCAL_POSITION_NED", 2000)
 
     # wind from the north at 8 m/s with 1 m/s gusts: it leans into it (thrust northwards) and holds
@@ -91,11 +97,7 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
 
 
 def test_battery_drained_by_sim_batt_soc_goes_low_then_critical_in_flight(start_sim):
-    sim = start_sim()
-    assert sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4).result == 0
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-    assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == 0
-    sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 9_500, timeout=60)
+    sim = _hovering(start_sim)
     full = sim.recv("SYS_STATUS")
     assert full.battery_remaining >= 99
     full_mv = sum(v for v in sim.recv("BATTERY_STATUS").voltages if v != 65535)
