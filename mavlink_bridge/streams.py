@@ -25,6 +25,7 @@ from sitl.dynamics import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.inputs import FlightMode
 from sitl.rotations import quat_to_dcm, quat_to_euler
 
+from .pilot import rc_channels_pwm
 from .wire import INT16_MAX, UINT16_MAX, clamp_int, fits_or, mavlink
 
 if TYPE_CHECKING:
@@ -377,16 +378,20 @@ def _servo_output(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 def _rc_channels(b: Bridge, t: VehicleTelemetry) -> Any:
+    """The 18 channels as the overrides hold them now (MANUAL_CONTROL's sticks as PWM on 1-4,
+    RC_CHANNELS_OVERRIDE's values; UINT16_MAX where nothing does); chancount: the highest channel
+    with a value. A pilot input set on the vehicle directly shows on 1-4."""
+    chans = [v or UINT16_MAX for v in rc_channels_pwm(b)]  # type: ignore[arg-type]
     p = t.pilot
-    if p is None:
-        return b.mav.rc_channels_encode(_ms(t), 0, *([UINT16_MAX] * 18), 255)
-    chans = [
-        clamp_int(1500 + 500 * p.roll, 1000, 2000, 1500),
-        clamp_int(1500 + 500 * p.pitch, 1000, 2000, 1500),
-        clamp_int(1000 + 1000 * p.throttle, 1000, 2000, 1000),
-        clamp_int(1500 + 500 * p.yaw, 1000, 2000, 1500),
-    ]
-    return b.mav.rc_channels_encode(_ms(t), 4, *chans, *([UINT16_MAX] * 14), 254)
+    if p is not None and chans[:4] == [UINT16_MAX] * 4:
+        chans[:4] = [
+            clamp_int(1500 + 500 * p.roll, 1000, 2000, 1500),
+            clamp_int(1500 + 500 * p.pitch, 1000, 2000, 1500),
+            clamp_int(1000 + 1000 * p.throttle, 1000, 2000, 1000),
+            clamp_int(1500 + 500 * p.yaw, 1000, 2000, 1500),
+        ]
+    count = max((i + 1 for i, v in enumerate(chans) if v != UINT16_MAX), default=0)
+    return b.mav.rc_channels_encode(_ms(t), count, *chans, 254 if count else 255)
 
 
 def _esc(b: Bridge, t: VehicleTelemetry, first: int) -> Any:

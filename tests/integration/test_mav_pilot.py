@@ -94,3 +94,17 @@ def test_rc_override_stabilize_alt_hold_directions_and_release(start_sim):
     # 0 releases channels 1-8 (MAVLink spec): the pilot input is gone, the failsafe lands it
     sim.send(sim.mav.mav.rc_channels_override_encode(1, 1, *([0] * 8)))
     sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9, timeout=30)
+
+
+def test_rc_channels_reports_what_is_overridden_on_channels_5_to_18(start_sim):
+    sim = start_sim(speed=SPEED)
+    # channels 1-4 sticks, 7 at 1800, 12 at 1300 (9-18: 0 means "not overridden", MAVLink spec)
+    chans = [1500, 1500, 1000, 1500, 65535, 65535, 1800, 65535, 0, 0, 0, 1300, 0, 0, 0, 0, 0, 0]
+    s = Sticks(sim, lambda: sim.mav.mav.rc_channels_override_encode(1, 1, *chans))
+    got = s.until("RC_CHANNELS", lambda m: m.chancount == 12, 20)
+    assert (got.chan1_raw, got.chan3_raw, got.chan7_raw, got.chan12_raw) == (1500, 1000, 1800, 1300)
+    assert got.chan5_raw == got.chan8_raw == got.chan13_raw == 65535  # nothing there
+    # releasing channel 12 (UINT16_MAX - 1 on channels 9-18) leaves 7 as the highest
+    chans[11] = 65534
+    got = s.until("RC_CHANNELS", lambda m: m.chancount == 7, 20)
+    assert got.chan7_raw == 1800 and got.chan12_raw == 65535
