@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 from sitl.inputs import ParamInfo, SetParam
 
 from .handlers import Peer, on_message
+from .pilot import MODE_SWITCH_DEFAULTS, set_switch_param, switch_param
 from .streams import DEFAULT_HZ, MAX_STREAM_HZ, STREAMS
 from .wire import mavlink
 
@@ -73,6 +74,19 @@ class ParamServer:
                 "simulated link loss: percentage of datagrams dropped each way",
             )
             self.own.add(LINK_LOSS_PARAM)
+        for name, default in MODE_SWITCH_DEFAULTS.items():
+            if name not in infos:
+                infos[name] = ParamInfo(
+                    name,
+                    default,
+                    True,
+                    0.0,
+                    18.0 if name == "FLTMODE_CH" else 255.0,
+                    "RC channel of the flight-mode switch (0: none)"
+                    if name == "FLTMODE_CH"
+                    else f"flight mode of switch position {name[-1]} (ArduCopter number)",
+                )
+                self.own.add(name)
         self.names: list[str] = sorted(infos)
         self.info = infos
         self.index = {n: i for i, n in enumerate(self.names)}
@@ -81,6 +95,8 @@ class ParamServer:
     def value(self, name: str) -> float:
         if name == LINK_LOSS_PARAM and name in self.own:
             return self.bridge.link_loss_pct
+        if name in MODE_SWITCH_DEFAULTS and name in self.own:
+            return switch_param(self.bridge, name)
         if name in self.own:
             return self.bridge.stream_hz[name]
         v = self.bridge.vehicle.get_param(name)
@@ -117,6 +133,8 @@ class ParamServer:
             reason = f"{name}: {value:g} not in {info.min_value:g}..{info.max_value:g}"
         elif name == LINK_LOSS_PARAM and name in self.own:
             b.set_link_loss(float(value))
+        elif name in MODE_SWITCH_DEFAULTS and name in self.own:
+            reason = set_switch_param(b, name, float(value))
         elif name in self.own:
             b.stream_hz[name] = float(value)
             b.restart_streams(name)

@@ -34,7 +34,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from sitl.inputs import PilotInput, VehicleEvent
+from sitl.inputs import PilotInput, SetMode, VehicleEvent
 
 from .handlers import Context, Peer, on_message
 
@@ -43,6 +43,42 @@ UINT16_MAX = 65535
 DEFAULT_OVERRIDE_TIME_S = 3.0
 PWM_ACCEPT = (800, 2200)
 N_CHANNELS = 18
+
+
+#: The flight-mode switch (ArduCopter's FLTMODE_CH and FLTMODE1..6): an RC_CHANNELS_OVERRIDE value
+#: on that channel selects one of six positions (ArduPilot's PWM bands), and a change of position
+#: selects that position's mode (ArduCopter mode numbers; STABILIZE by default, as ArduCopter).
+MODE_SWITCH_DEFAULTS: dict[str, float] = {
+    "FLTMODE_CH": 5.0,
+    **{f"FLTMODE{i}": 0.0 for i in range(1, 7)},
+}
+_SWITCH_BANDS = (1230, 1360, 1490, 1620, 1749)  # upper PWM of positions 1..5; 6 above
+
+
+def switch_position(pwm: int) -> int:
+    """The flight-mode switch position (1..6) of a PWM value, ArduPilot's bands."""
+    for i, top in enumerate(_SWITCH_BANDS):
+        if pwm <= top:
+            return i + 1
+    return 6
+
+
+def switch_param(ctx: Context, name: str) -> float:
+    return _state(ctx).switch[name]
+
+
+def set_switch_param(ctx: Context, name: str, value: float) -> str:
+    """Set FLTMODE_CH or FLTMODEn; "" when done, else why not (the value stays)."""
+    if name != "FLTMODE_CH":
+        from .identity import flight_mode_of
+
+        if flight_mode_of(value) is None:
+            return f"{name}: {value:g} is not a flight mode"[:50]
+    st = _state(ctx)
+    st.switch[name] = float(value)
+    if name == "FLTMODE_CH":
+        st.switch_slot = None  # a new channel: its next value is a change of position
+    return ""
 
 
 class Axis(enum.IntEnum):
@@ -174,6 +210,8 @@ class _Pilot:
     next_expiry_us: int | None = None
     source: str = "rc"
     in_effect: PilotInput | None = None
+    switch: dict[str, float] = field(default_factory=lambda: dict(MODE_SWITCH_DEFAULTS))
+    switch_slot: int | None = None  # the flight-mode switch's last position (1..6)
 
 
 _STATE: weakref.WeakKeyDictionary[Any, _Pilot] = weakref.WeakKeyDictionary()
@@ -253,6 +291,20 @@ def _rc_channels_override(ctx: Context, msg: Any, peer: Peer) -> None:
         ctx.refuse(str(e), peer)
         return
     _take(ctx, peer, updates, True, "rc")
+    st = _state(ctx)
+    ch = int(st.switch["FLTMODE_CH"])
+    pwm = updates.get(ch) if ch else None
+    if pwm is not None and pwm is not RELEASE:
+        pos = switch_position(int(pwm))
+        if pos != st.switch_slot:
+            st.switch_slot = pos
+            from .identity import flight_mode_of
+
+            mode = flight_mode_of(st.switch[f"FLTMODE{pos}"])
+            if mode is not None:
+                r = ctx.apply(SetMode(mode))
+                if not r.ok and r.reason:
+                    ctx.statustext(r.reason, peer=peer)
 
 
 def rc_channels_pwm(ctx: Context) -> tuple[int, ...]:

@@ -108,3 +108,34 @@ def test_rc_channels_reports_what_is_overridden_on_channels_5_to_18(start_sim):
     chans[11] = 65534
     got = s.until("RC_CHANNELS", lambda m: m.chancount == 7, 20)
     assert got.chan7_raw == 1800 and got.chan12_raw == 65535
+
+
+def _set_param(sim, name, value):
+    sim.send(sim.mav.mav.param_set_encode(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_INT32))
+    return sim.recv("PARAM_VALUE", lambda m: m.param_id == name, timeout=20)
+
+
+def test_flight_mode_switch_on_channel_5_selects_fltmode_of_its_position(start_sim):
+    sim = start_sim(speed=SPEED)
+    assert _set_param(sim, "FLTMODE_CH", 5).param_value == 5  # ArduCopter's default channel
+    assert _set_param(sim, "FLTMODE2", 2).param_value == 2  # ALT_HOLD
+    assert _set_param(sim, "FLTMODE5", 5).param_value == 5  # LOITER
+    ch5 = [1300]
+    s = Sticks(
+        sim,
+        lambda: sim.mav.mav.rc_channels_override_encode(
+            1, 1, 1500, 1500, 1000, 1500, ch5[0], 65535, 65535, 65535
+        ),
+    )
+    s.until("HEARTBEAT", lambda m: m.custom_mode == 2, 20)  # 1300 us: position 2
+    ch5[0] = 1700
+    s.until("HEARTBEAT", lambda m: m.custom_mode == 5, 20)  # 1700 us: position 5
+    # a mode set another way holds while the switch stays where it is (only a change acts)
+    assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 0).result == M.MAV_RESULT_ACCEPTED
+    s.until("RC_CHANNELS", lambda m: m.chan5_raw == 1700, 20)
+    assert s.until("HEARTBEAT", lambda m: True, 20).custom_mode == 0
+    # a mode number that does not exist is refused, the value stays
+    sim.send(sim.mav.mav.param_set_encode(1, 1, b"FLTMODE1", 99, M.MAV_PARAM_TYPE_INT32))
+    assert sim.recv("PARAM_VALUE", lambda m: m.param_id == "FLTMODE1", timeout=20).param_value == 0
+    text = sim.recv("STATUSTEXT", lambda m: m.text.startswith("FLTMODE1"), timeout=20)
+    assert text.text == "FLTMODE1: 99 is not a flight mode"
