@@ -30,13 +30,13 @@ def _mavproxy_cmd() -> list[str]:
     return [sys.executable, exe]
 
 
-def test_mavproxy_params_guided_takeoff_land(start_sim, tmp_path):
+def test_mavproxy_params_guided_takeoff_land_mode_switch(start_sim, tmp_path):
     port = _free_udp_port()
     sim = start_sim("--out", f"udp:127.0.0.1:{port}", speed="4")
     cmd = _mavproxy_cmd() + [
         f"--master=udpin:127.0.0.1:{port}",
         f"--state-basedir={tmp_path}",
-        "--default-modules=param,mode,arm,cmdlong,misc,ftp,wp",
+        "--default-modules=param,mode,arm,cmdlong,misc,ftp,wp,rc",
         "--nowait",
     ]
     mp = pexpect.spawn(
@@ -65,6 +65,12 @@ def test_mavproxy_params_guided_takeoff_land(start_sim, tmp_path):
             "GLOBAL_POSITION_INT"
         )  # the client reads in order: this one is after the disarm
         assert abs(down.relative_alt) < 200
+        # the flight-mode switch: MAVProxy's `switch 3` overrides FLTMODE_CH (5) with 1425 us
+        mp.sendline("param set FLTMODE3 5")
+        sim.recv("PARAM_VALUE", lambda m: m.param_id == "FLTMODE3" and m.param_value == 5)
+        mp.sendline("switch 3")
+        mp.expect(r"LOITER> ", timeout=30)
+        sim.recv("HEARTBEAT", lambda m: m.custom_mode == 5, timeout=30)
     finally:
         mp.sendline("exit")
         if mp.isalive():
