@@ -37,6 +37,7 @@ from typing import Any
 from sitl.inputs import PilotInput, SetMode, VehicleEvent
 
 from .handlers import Context, Peer, on_message
+from .identity import flight_mode_of
 
 INT16_MAX = 32767
 UINT16_MAX = 65535
@@ -69,11 +70,8 @@ def switch_param(ctx: Context, name: str) -> float:
 
 def set_switch_param(ctx: Context, name: str, value: float) -> str:
     """Set FLTMODE_CH or FLTMODEn; "" when done, else why not (the value stays)."""
-    if name != "FLTMODE_CH":
-        from .identity import flight_mode_of
-
-        if flight_mode_of(value) is None:
-            return f"{name}: {value:g} is not a flight mode"[:50]
+    if name != "FLTMODE_CH" and flight_mode_of(value) is None:
+        return f"{name}: {value:g} is not a flight mode"[:50]
     st = _state(ctx)
     st.switch[name] = float(value)
     if name == "FLTMODE_CH":
@@ -298,8 +296,6 @@ def _rc_channels_override(ctx: Context, msg: Any, peer: Peer) -> None:
         pos = switch_position(int(pwm))
         if pos != st.switch_slot:
             st.switch_slot = pos
-            from .identity import flight_mode_of
-
             mode = flight_mode_of(st.switch[f"FLTMODE{pos}"])
             if mode is not None:
                 r = ctx.apply(SetMode(mode))

@@ -40,6 +40,7 @@ import math
 import operator
 import os
 import struct
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -780,25 +781,14 @@ class Vehicle:
             self._cmd = c.stop()
             return
         w = self.plant.x[X_MOTOR : X_MOTOR + 12]
-        for i in self.monitor.update(self._cmd, w, self._dt_att, not self.plant.landed):
-            c.alloc.set_failed(frozenset(self.monitor.failed))
-            self._event(
-                "motor_failure_detected",
-                f"Motor {i + 1} failure detected",
-                Severity.CRITICAL,
-                i + 1,
-            )
+        self._motors_found_failed(
+            self.monitor.update(self._cmd, w, self._dt_att, not self.plant.landed)
+        )
         if not self.hold_setpoints:
             self._run_mode(now, t)
         landed = self.plant.landed
         if landed and not self._wants_to_fly():
-            c.reset_to(t)
-            self._cmd = c.idle(self.ap.mot_spin_arm)
-            delay = self.ap.disarm_delay if self._touched_down else self.ap.disarm_idle
-            if self._landed_us is not None and now - self._landed_us >= delay * 1e6:
-                self._disarm("Disarming: landed")
-                if self.mode is FlightMode.AUTO:
-                    self.mission.finished = True
+            self._idle_on_ground(now, t)
             return
         if landed:
             c.reset_integrators()
@@ -854,25 +844,12 @@ class Vehicle:
             self._cmd = c.stop()
             return
         if r & 255:
-            for i in self.monitor.take_new():
-                c.alloc.set_failed(frozenset(self.monitor.failed))
-                self._event(
-                    "motor_failure_detected",
-                    f"Motor {i + 1} failure detected",
-                    Severity.CRITICAL,
-                    i + 1,
-                )
+            self._motors_found_failed(self.monitor.take_new())
         if not self.hold_setpoints:
             self._run_mode(now, t)
         landed = plant.landed
         if landed and not self._wants_to_fly():
-            c.reset_to(t)
-            self._cmd = c.idle(self.ap.mot_spin_arm)
-            delay = self.ap.disarm_delay if self._touched_down else self.ap.disarm_idle
-            if self._landed_us is not None and now - self._landed_us >= delay * 1e6:
-                self._disarm("Disarming: landed")
-                if self.mode is FlightMode.AUTO:
-                    self.mission.finished = True
+            self._idle_on_ground(now, t)
             return
         fast.STEP(s, _NO_X, fast.OP_POST, pos_due, landed)
         self._cmd = self._cmd_view.tolist()
@@ -921,6 +898,28 @@ class Vehicle:
             self._xwork = work
             self._xview = work[W_X : W_X + N_STATE]
         return self._xview
+
+    def _motors_found_failed(self, rotors: Iterable[int]) -> None:
+        """The monitor found these rotors (0-based) failed: the allocator flies without them."""
+        for i in rotors:
+            self.cascade.alloc.set_failed(frozenset(self.monitor.failed))
+            self._event(
+                "motor_failure_detected",
+                f"Motor {i + 1} failure detected",
+                Severity.CRITICAL,
+                i + 1,
+            )
+
+    def _idle_on_ground(self, now: int, t: Any) -> None:
+        """Armed on the ground with nothing asking to fly: spin at MOT_SPIN_ARM, and disarm after
+        DISARM_DELAY (after a touchdown) or the idle delay."""
+        self.cascade.reset_to(t)
+        self._cmd = self.cascade.idle(self.ap.mot_spin_arm)
+        delay = self.ap.disarm_delay if self._touched_down else self.ap.disarm_idle
+        if self._landed_us is not None and now - self._landed_us >= delay * 1e6:
+            self._disarm("Disarming: landed")
+            if self.mode is FlightMode.AUTO:
+                self.mission.finished = True
 
     def _wants_to_fly(self) -> bool:
         """On the ground: does the current mode ask to leave it?"""
