@@ -26,6 +26,7 @@ import pickle
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 PLANT_KERNEL = "sitl.kernel_numba"
 AUTOPILOT_KERNEL = "sitl.autopilot.kernel"
@@ -123,3 +124,14 @@ def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
                 child.wait()
     importlib.import_module(AUTOPILOT_KERNEL)
     _loaded = True
+
+
+def entry_point(dispatcher: Any) -> Any:
+    """The compiled function behind a numba dispatcher with one signature: calling it skips the
+    dispatcher's type resolution (about 0.3 us a call). The dispatcher if numba hides it."""
+    overloads = getattr(dispatcher, "overloads", {})
+    if len(overloads) == 1:
+        entry = getattr(next(iter(overloads.values())), "entry_point", None)
+        if callable(entry):
+            return entry
+    return dispatcher

@@ -31,6 +31,7 @@ from . import dynamics
 from .airframe import N_ARMS, N_ROTORS
 from .battery import terminal_voltage_v
 from .dynamics import N_STATE, Model, StepInputs
+from .jitcache import entry_point
 from .params import Params
 
 # --- work array: the state of one plant --------------------------------------------------------
@@ -666,17 +667,6 @@ def tick_n(
     return n << 2
 
 
-def _entry_point(dispatcher: Any) -> Any:
-    """The compiled function behind a numba dispatcher with one signature: calling it skips
-    the dispatcher's type resolution (about 0.3 us a call). The dispatcher if numba hides it."""
-    overloads = getattr(dispatcher, "overloads", {})
-    if len(overloads) == 1:
-        entry = getattr(next(iter(overloads.values())), "entry_point", None)
-        if callable(entry):
-            return entry
-    return dispatcher
-
-
 class NumbaCore:
     """A plant's state in one work array, stepped by the compiled `tick` (see plant.Core)."""
 
@@ -692,9 +682,9 @@ class NumbaCore:
         self.work[W_BUS_V] = terminal_voltage_v(b, b.initial_soc, 0.0)
         self.work.view(np.uint64)[W_DIGEST] = DIGEST_SEED
         self._ki = params.esc.active().ki_v_per_rad
-        self.step = functools.partial(_entry_point(tick), self.work)
-        self.step_n = functools.partial(_entry_point(tick_n), self.work)
-        self._sample = functools.partial(_entry_point(sample), self.work)
+        self.step = functools.partial(entry_point(tick), self.work)
+        self.step_n = functools.partial(entry_point(tick_n), self.work)
+        self._sample = functools.partial(entry_point(sample), self.work)
         self._sample_row = self.work[W_SAMPLE : W_SAMPLE + S_SIZE]  # a view, made once
 
     def sample(self, landed: float) -> list[float]:

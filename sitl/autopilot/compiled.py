@@ -24,7 +24,7 @@ import numpy as np
 from ..params import AutopilotParams, Params
 from . import kernel as k
 from .allocator import Allocator
-from .control import PAPER_TABLE1, Cascade, XyMode, YawMode, ZMode
+from .control import _MODE_CODE, PAPER_TABLE1, Cascade, XyMode, YawMode, ZMode
 from .pid import Pid
 from .shaping import Reference1, Reference2
 from .truth import Truth
@@ -33,15 +33,6 @@ _NO_X = np.zeros(1)  # the plant-state argument of a compiled call that does not
 _XY = {0.0: XyMode.ANGLE, 1.0: XyMode.POSITION}
 _Z = {0.0: ZMode.THROTTLE, 1.0: ZMode.CLIMB, 2.0: ZMode.ALTITUDE}
 _YAW = {0.0: YawMode.ANGLE, 1.0: YawMode.RATE}
-_CODE: dict[Any, float] = {
-    XyMode.ANGLE: 0.0,
-    XyMode.POSITION: 1.0,
-    ZMode.THROTTLE: 0.0,
-    ZMode.CLIMB: 1.0,
-    ZMode.ALTITUDE: 2.0,
-    YawMode.ANGLE: 0.0,
-    YawMode.RATE: 1.0,
-}
 
 
 def _scalar(i: int, doc: str = "") -> property:
@@ -79,7 +70,7 @@ def _mode(i: int, names: dict[float, Any]) -> property:
         return names[self._s.item(i)]
 
     def put(self: Any, v: Any) -> None:
-        self._s[i] = _CODE[v]
+        self._s[i] = _MODE_CODE[v]
 
     return property(get, put)
 

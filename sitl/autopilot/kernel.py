@@ -30,6 +30,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from ..jitcache import entry_point
+
 N = 12
 
 # --- layout of `s` ----------------------------------------------------------------------------
@@ -660,17 +662,6 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
         _position(s)
     _attitude(s)
     return r
-
-
-def entry_point(dispatcher: Any) -> Any:
-    """The compiled function behind a numba dispatcher with one signature (skips the dispatcher's
-    type resolution); the dispatcher itself if numba hides it."""
-    overloads = getattr(dispatcher, "overloads", {})
-    if len(overloads) == 1:
-        entry = getattr(next(iter(overloads.values())), "entry_point", None)
-        if callable(entry):
-            return entry
-    return dispatcher
 
 
 STEP = entry_point(step)
