@@ -5,8 +5,8 @@ default) it may read the socket and apply what arrived, so every input takes eff
 autopilot tick and is reported to the hooks with it; at a tick where a stream is due it
 publishes before stepping from it; then it advances the vehicle to the next of: the next
 autopilot tick at which it reads the socket, the next stream due (`bridge.next_due_min`), a
-hook's next stride tick, the end of the run; in one `Vehicle.advance(k)` call where nothing
-needs every tick (a loop of `step()` on a vehicle without it).
+hook's next stride tick, the end of the run; in one `Vehicle.advance(k)` call where no hook
+needs every tick (a loop of `step()` otherwise).
 
 Run hooks: `tick_stride = int(getattr(hook, "tick_stride", 1))`, read right after `on_start`;
 `hook.on_tick(vehicle)` is called after the physics ticks t with t % stride == 0 only
@@ -187,7 +187,7 @@ class Runner:
         poll_ticks = rates.ticks(rates.autopilot_hz)
         dt_us = rates.dt_us
         step = v.step
-        advance = getattr(v, "advance", None)
+        advance = v.advance
         hooks = [(h.on_tick, s) for h, s in zip(self.hooks, self._strides, strict=True)]
         every_tick = tuple(f for f, s in hooks if s == 1)  # stepped tick by tick
         strided = tuple(sorted({s for _, s in hooks if s > 1}))
@@ -271,11 +271,8 @@ class Runner:
                     step()
                     for f in every_tick:
                         f(v)
-            elif advance is not None:
-                advance(k)
             else:
-                for _ in range(k):
-                    step()
+                advance(k)
             if strided:
                 for f, s in hooks:
                     if s > 1 and stop_at % s == 0:

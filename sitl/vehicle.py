@@ -718,7 +718,7 @@ class Vehicle:
         if n < 0:
             raise ValueError(f"{n!r} ticks: expected a whole number >= 0")
         plant = self.plant
-        step_n = getattr(plant, "step_n_unchecked", None)
+        step_n = plant.step_n_unchecked
         ta, tp = self._ticks_att, self._ticks_pos
         autopilot = self._autopilot
         turb = self._sim["SIM_WIND_TURB"] > 0.0
@@ -737,11 +737,7 @@ class Vehicle:
                 k = min(k, 20 - tick % 20)
             if k > n:
                 k = n
-            if step_n is not None:
-                step_n(self._cmd, k)
-            else:
-                for _ in range(k):
-                    plant.step_unchecked(self._cmd)
+            step_n(self._cmd, k)
             if plant.events:
                 self._plant_events()
             n -= k
