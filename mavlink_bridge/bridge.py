@@ -32,7 +32,7 @@ from .geo import Home
 from .handlers import Peer
 from .parameters import ParamServer
 from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream, StreamView
-from .wire import frame_v2, make_encoder, make_parser, mavlink, pack, payload
+from .wire import FrameMessage, frame_v2, make_encoder, make_parser, mavlink, pack, payload
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +42,9 @@ _STATUSTEXT_MAX_PER_S = 20  # sim time, all peers together
 _PROTOCOL_POLL_EVERY = 5
 _MAX_DATAGRAMS_PER_POLL = 64  # per autopilot tick: 16,000 a second at 250 Hz
 _PARAMS_PER_POLL = 25  # PARAM_VALUE messages of a list download per poll (one autopilot tick)
+# telemetry frames due at one tick for one peer share datagrams of at most this many bytes (a
+# frame longer than that goes alone): below a 1500-byte Ethernet MTU with IP and UDP headers
+DATAGRAM_MAX = 1400
 
 
 @dataclass(slots=True)
@@ -157,11 +160,12 @@ class Bridge:
             self.encode_errors += 1
             log.warning("encoding %s failed: %s", msg.get_type(), exc)
             return
+        frames = ((raw, msg),)
         if peer is None:
             for link in self.peers.values():
-                self._sendto(raw, link.peer.addr, msg)
+                self._sendto(raw, link.peer.addr, frames)
         else:
-            self._sendto(raw, peer.addr, msg)
+            self._sendto(raw, peer.addr, frames)
 
     def send_after_ack(self, msg: Any, peer: Peer | None) -> None:
         """Send `msg` right after the COMMAND_ACK of the command being handled (REQUEST_MESSAGE)."""
@@ -217,19 +221,24 @@ class Bridge:
         """One draw: is this datagram lost? (Callers test `link_loss_pct` first: no draw at 0.)"""
         return self._loss_rng.random() * 100.0 < self.link_loss_pct
 
-    def _sendto(self, raw: bytes, addr: tuple[str, int], msg: Any) -> None:
+    def _sendto(
+        self, data: bytes, addr: tuple[str, int], frames: Sequence[tuple[bytes, Any]]
+    ) -> None:
+        """One datagram to `addr`: `data`, the concatenation of `frames` ((frame bytes, message)
+        pairs, in order); then each frame, once sent, to the hooks' `on_mavlink`."""
         if self.link_loss_pct and self._lost():
             self.dropped_out += 1
             return
         try:
-            self.sock.sendto(raw, addr)
+            self.sock.sendto(data, addr)
         except OSError:  # an unreachable peer (ICMP), a full buffer: telemetry is best effort
             return
-        self.messages_out += 1
+        self.messages_out += len(frames)
         if self.hooks:
             t = self.vehicle.time_us
-            for h in self.hooks:
-                h.on_mavlink(t, "out", addr, raw, msg)
+            for raw, msg in frames:
+                for h in self.hooks:
+                    h.on_mavlink(t, "out", addr, raw, msg)
 
     def _add_peer(self, peer: Peer, permanent: bool) -> PeerLink:
         link = PeerLink(peer, permanent, make_parser(), last_heard_s=time.monotonic())
@@ -456,17 +465,20 @@ class Bridge:
         home_msg = None
         if home != self._last_home and self._last_home is not None:
             home_msg = self._build(STREAM_BY_ID[mavlink.MAVLINK_MSG_ID_HOME_POSITION], t)
-        built: dict[int, tuple[Any, list[tuple[str, int]]]] = {}
+        built: dict[int, tuple[Built | None, list[tuple[str, int]]]] = {}
         updates: list[tuple[dict[int, int], int, int]] = []
         off = tick + self.physics_hz  # a stream that is off: look again in a second
         for link in self.peers.values():
             nd = link.next_due
+            intervals = link.intervals
             for msg_id, due in nd.items():
                 if due > tick:
                     if due < next_min:
                         next_min = due
                     continue
-                interval = self.interval_ticks(link, msg_id)
+                interval = intervals.get(msg_id)
+                if interval is None:
+                    interval = self.interval_ticks(link, msg_id)
                 if interval <= 0:
                     updates.append((nd, msg_id, off))
                     continue
@@ -486,7 +498,11 @@ class Bridge:
 
     def publish(self, prepared: Prepared | None = None) -> None:
         """Send every stream that is due at this tick, to each peer on its own schedule; from
-        `prepared` (this tick's `prepare()`) unless an input or a schedule changed since."""
+        `prepared` (this tick's `prepare()`) unless an input or a schedule changed since.
+
+        Each frame is framed once (sequence number and signature in build order) and the frames
+        for one peer leave in as few datagrams as DATAGRAM_MAX allows, in that order (several
+        frames to a datagram, as ArduPilot sends them: every MAVLink parser reads them in turn)."""
         tick = self.vehicle.tick
         if tick < self.next_due_min:
             return
@@ -495,41 +511,84 @@ class Bridge:
             if prepared is None:
                 return
         self._last_home = prepared.home
+        out: dict[tuple[str, int], list[tuple[bytes, Any]]] = {}
         if prepared.home_msg is not None:
-            self._send_built(prepared.home_msg, [link.peer.addr for link in self.peers.values()])
+            framed = self._frame(prepared.home_msg)
+            if framed is not None:
+                for link in self.peers.values():
+                    out[link.peer.addr] = [framed]
         for nd, msg_id, due in prepared.updates:
             nd[msg_id] = due
         for b, addrs in prepared.sends:
-            if b is not None:
-                self._send_built(b, addrs)
+            if b is None:
+                continue
+            framed = self._frame(b)
+            if framed is None:
+                continue
+            for addr in addrs:
+                frames = out.get(addr)
+                if frames is None:
+                    out[addr] = [framed]
+                else:
+                    frames.append(framed)
         self.next_due_min = prepared.next_min
+        for addr, frames in out.items():
+            self._send_frames(addr, frames)
 
-    def _build(self, stream: Stream, t: Any) -> tuple[Any, tuple[int, int, bytes] | None] | None:
-        """(message, payload for frame_v2 or None: pymavlink frames it), or None if it failed."""
+    def _send_frames(self, addr: tuple[str, int], frames: list[tuple[bytes, Any]]) -> None:
+        """`frames` to `addr` in order, as few datagrams of at most DATAGRAM_MAX bytes as fit."""
+        if len(frames) == 1:
+            raw = frames[0][0]
+            self._sendto(raw, addr, frames)
+            return
+        start, size = 0, 0
+        for i, (raw, _) in enumerate(frames):
+            n = len(raw)
+            if size + n > DATAGRAM_MAX and i > start:
+                part = frames[start:i]
+                self._sendto(b"".join([f[0] for f in part]), addr, part)
+                start, size = i, 0
+            size += n
+        part = frames[start:] if start else frames
+        self._sendto(b"".join([f[0] for f in part]), addr, part)
+
+    def _build(self, stream: Stream, t: Any) -> Built | None:
+        """The stream's message ready to frame (see `Built`), or None if it failed."""
         try:
+            if stream.packer is not None:  # straight from the fields: no pymavlink object
+                pl = stream.packer(*stream.fields(self, t))  # type: ignore[misc]
+                return (stream.name, stream.msg_id, stream.crc_extra, pl, None)
             msg = stream.build(self, t)
-            return (msg, payload(msg))
+            p = payload(msg)
+            if p is None:
+                return (stream.name, stream.msg_id, 0, None, msg)
+            return (stream.name, p[0], p[1], p[2], msg)
         except Exception as exc:
             self.encode_errors += 1
             log.warning("building %s failed: %s", stream.name, exc)
             return None
 
-    def _send_built(
-        self, built: tuple[Any, tuple[int, int, bytes] | None], addrs: list[tuple[str, int]]
-    ) -> None:
-        """Frame once (sequence number and signature now, in send order), send to each peer."""
-        msg, pl = built
+    def _frame(self, built: Built) -> tuple[bytes, Any] | None:
+        """(frame bytes, message for the hooks): the sequence number and signature now, in
+        send order; None if the message cannot be encoded."""
+        name, msg_id, crc_extra, pl, msg = built
         if pl is None:
             try:
                 raw = pack(msg, self.mav)
             except Exception as exc:
                 self.encode_errors += 1
-                log.warning("encoding %s failed: %s", msg.get_type(), exc)
-                return
+                log.warning("encoding %s failed: %s", name, exc)
+                return None
         else:
-            raw = frame_v2(self.mav, *pl)
-        for addr in addrs:
-            self._sendto(raw, addr, msg)
+            raw = frame_v2(self.mav, msg_id, crc_extra, pl)
+        return raw, msg if msg is not None else FrameMessage(name, raw)
+
+
+# A stream's message built, not yet framed: (message name, id, CRC extra, payload, pymavlink
+# message). The payload is None where pymavlink's own pack frames the message; the message is
+# None where the payload was packed straight from the stream's fields (the hooks then get a
+# wire.FrameMessage of the frame).
+Built = tuple[str, int, int, "bytes | None", Any]
 
 
 @dataclass(slots=True)
@@ -538,11 +597,11 @@ class Prepared:
 
     tick: int
     key: tuple[int, ...]  # Bridge.change_key() when built
-    sends: list[tuple[Any, list[tuple[str, int]]]]  # (built message, peer addresses)
+    sends: list[tuple[Built | None, list[tuple[str, int]]]]  # (built message, peer addresses)
     updates: list[tuple[dict[int, int], int, int]]  # (a peer's next_due, message id, next tick)
     next_min: int
     home: Any  # the vehicle's NED home when built
-    home_msg: Any  # HOME_POSITION to every peer (home moved), or None
+    home_msg: Built | None  # HOME_POSITION to every peer (home moved), or None
 
 
 def _import_optional_protocols() -> list[Any]:

@@ -26,7 +26,7 @@ from sitl.inputs import FlightMode
 from sitl.rotations import quat_to_dcm, quat_to_euler
 
 from .pilot import rc_channels_pwm
-from .wire import INT16_MAX, UINT16_MAX, clamp_int, fits_or, mavlink
+from .wire import INT16_MAX, UINT16_MAX, args_packer, clamp_int, fits_or, mavlink, payload
 
 if TYPE_CHECKING:
     from sitl.vehicle import VehicleTelemetry
@@ -85,20 +85,26 @@ class PlantView:
 
     @property
     def euler_rad(self) -> tuple[float, float, float]:
-        if self._euler is None:
-            self._euler = quat_to_euler(self.q_body_to_ned)
-        return self._euler
+        e = self._euler
+        if e is None:
+            x = self._x
+            e = self._euler = quat_to_euler(x[X_QUAT : X_QUAT + 4])
+        return e
 
     @property
     def vel_ned_m_s(self) -> tuple[float, float, float]:
-        if self._vel_ned is None:
+        v = self._vel_ned
+        if v is None:
             x = self._x
-            r = quat_to_dcm(self.q_body_to_ned)
-            vb = (x[X_VEL], x[X_VEL + 1], x[X_VEL + 2])
-            self._vel_ned = tuple(  # type: ignore[assignment]
-                r[k][0] * vb[0] + r[k][1] * vb[1] + r[k][2] * vb[2] for k in range(3)
+            r0, r1, r2 = quat_to_dcm(self.q_body_to_ned)
+            u, w, z = x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
+            # R v_body, row by row in Plant.state()'s order of operations (the same floats)
+            v = self._vel_ned = (
+                r0[0] * u + r0[1] * w + r0[2] * z,
+                r1[0] * u + r1[1] * w + r1[2] * z,
+                r2[0] * u + r2[1] * w + r2[2] * z,
             )
-        return self._vel_ned  # type: ignore[return-value]
+        return v
 
     @property
     def motor_speed_rad_s(self) -> tuple[float, ...]:
@@ -126,7 +132,7 @@ class StreamView:
     and GPS); any other field from the vehicle's full telemetry, built at most once per tick.
     Every field has the value `Vehicle.telemetry()` gives it (a test compares every stream)."""
 
-    __slots__ = ("_bridge", "time_us", "mode", "armed", "home_ned_m", "plant", "_geodetic")
+    __slots__ = ("_bridge", "time_us", "mode", "armed", "home_ned_m", "plant", "_geodetic", "_esc")
 
     def __init__(self, bridge: Bridge) -> None:
         v = bridge.vehicle
@@ -137,6 +143,7 @@ class StreamView:
         self.home_ned_m = v.home
         self.plant = PlantView(v.plant)
         self._geodetic: tuple[float, float, float] | None = None
+        self._esc: tuple[list[int], list[int], list[int]] | None = None
 
     def geodetic(self) -> tuple[float, float, float]:
         """(lat_deg, lon_deg, alt_m AMSL) of the vehicle, once per tick (two streams need it)."""
@@ -155,14 +162,45 @@ def _geodetic(b: Bridge, t: Any) -> tuple[float, float, float]:
     return b.origin.to_geodetic(x, y, z)  # type: ignore[no-any-return]
 
 
+Fields = Callable[["Bridge", "VehicleTelemetry"], tuple[Any, ...]]
+
+
 @dataclass(frozen=True, slots=True)
 class Stream:
+    """One telemetry stream. `fields(bridge, telemetry)` gives the message's fields in its
+    `*_encode` order; the bridge packs them straight into the payload (`wire.args_packer`, the
+    bytes pymavlink would pack) and `build` makes the pymavlink message of the same fields (for
+    replies, tests). A stream with no `fields` (MISSION_CURRENT: missions.py builds it) goes
+    through `build` and `wire.payload`."""
+
     name: str  # MAVLink message name
     msg_id: int
     default_hz: float
     param: str  # the SR_* parameter holding the default rate (Hz)
     group: int  # MAV_DATA_STREAM group for REQUEST_DATA_STREAM
     build: Builder
+    fields: Fields | None = None
+    packer: Callable[..., bytes] | None = None  # wire.args_packer of the message class
+    crc_extra: int = 0
+
+    def payload(self, b: Bridge, t: Any) -> bytes | None:
+        """The payload this stream sends at `t` (for `wire.frame_v2`; None: pymavlink packs it)."""
+        if self.packer is not None:
+            return self.packer(*self.fields(b, t))  # type: ignore[misc]
+        p = payload(self.build(b, t))
+        return None if p is None else p[2]
+
+
+def _stream(name: str, hz: float, param: str, group: int, fields: Fields) -> Stream:
+    """A stream packed straight from `fields`; its `build` encodes the same fields with pymavlink."""
+    msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+    cls = mavlink.mavlink_map[msg_id]
+    encode = f"{name.lower()}_encode"
+
+    def build(b: Bridge, t: Any) -> Any:
+        return getattr(b.mav, encode)(*fields(b, t))
+
+    return Stream(name, msg_id, hz, param, group, build, fields, args_packer(cls), cls.crc_extra)
 
 
 def base_mode(t: VehicleTelemetry) -> int:
@@ -183,8 +221,8 @@ def _ms(t: VehicleTelemetry) -> int:
     return (t.time_us // 1000) & 0xFFFFFFFF
 
 
-def _heartbeat(b: Bridge, t: VehicleTelemetry) -> Any:
-    return b.mav.heartbeat_encode(
+def _heartbeat(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return (
         b.mav_type,
         mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
         base_mode(t),
@@ -193,22 +231,19 @@ def _heartbeat(b: Bridge, t: VehicleTelemetry) -> Any:
     )
 
 
-def _attitude(b: Bridge, t: VehicleTelemetry) -> Any:
-    r, p, y = t.plant.euler_rad
-    wx, wy, wz = t.plant.rates_frd_rad_s
-    return b.mav.attitude_encode(_ms(t), r, p, y, wx, wy, wz)
+def _attitude(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+    p = t.plant
+    return (_ms(t), *p.euler_rad, *p.rates_frd_rad_s)
 
 
-def _attitude_quaternion(b: Bridge, t: VehicleTelemetry) -> Any:
-    w, x, y, z = t.plant.q_body_to_ned
-    wx, wy, wz = t.plant.rates_frd_rad_s
-    return b.mav.attitude_quaternion_encode(_ms(t), w, x, y, z, wx, wy, wz)
+def _attitude_quaternion(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+    p = t.plant
+    return (_ms(t), *p.q_body_to_ned, *p.rates_frd_rad_s)
 
 
-def _local_position(b: Bridge, t: VehicleTelemetry) -> Any:
-    x, y, z = t.plant.pos_ned_m
-    vx, vy, vz = t.plant.vel_ned_m_s
-    return b.mav.local_position_ned_encode(_ms(t), x, y, z, vx, vy, vz)
+def _local_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+    p = t.plant
+    return (_ms(t), *p.pos_ned_m, *p.vel_ned_m_s)
 
 
 def _cdeg_heading(yaw_rad: float) -> int:
@@ -221,13 +256,13 @@ def _cm_s(v: float) -> int:
     return clamp_int(v * 100.0, -INT16_MAX, INT16_MAX, 0)
 
 
-def _global_position(b: Bridge, t: VehicleTelemetry) -> Any:
+def _global_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     z = t.plant.pos_ned_m[2]
     lat, lon, alt = _geodetic(b, t)
     vx, vy, vz = t.plant.vel_ned_m_s
     home_ned = getattr(t, "home_ned_m", None)
     rel_mm = (home_ned[2] - z if home_ned is not None else alt - t.home_alt_m) * 1000.0
-    return b.mav.global_position_int_encode(
+    return (
         _ms(t),
         round(lat * 1e7),
         round(lon * 1e7),
@@ -240,12 +275,12 @@ def _global_position(b: Bridge, t: VehicleTelemetry) -> Any:
     )
 
 
-def _gps_raw(b: Bridge, t: VehicleTelemetry) -> Any:
+def _gps_raw(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     lat, lon, alt = _geodetic(b, t)
     vx, vy, _ = t.plant.vel_ned_m_s
     gs = math.hypot(vx, vy)
     cog = _cdeg_heading(math.atan2(vy, vx)) if gs > 0.2 else UINT16_MAX
-    return b.mav.gps_raw_int_encode(
+    return (
         t.time_us,
         mavlink.GPS_FIX_TYPE_3D_FIX,
         round(lat * 1e7),
@@ -263,24 +298,25 @@ def _throttle_pct(t: VehicleTelemetry) -> float:
     vbus = t.plant.battery_v
     if not vbus > 0:
         return 0.0
-    return 100.0 * sum(t.plant.motor_voltage_v) / (len(t.plant.motor_voltage_v) * vbus)
+    volts = t.plant.motor_voltage_v
+    return 100.0 * sum(volts) / (len(volts) * vbus)
 
 
-def _vfr_hud(b: Bridge, t: VehicleTelemetry) -> Any:
+def _vfr_hud(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     vx, vy, vz = t.plant.vel_ned_m_s
     gs = math.hypot(vx, vy)
     heading = clamp_int(math.degrees(t.plant.euler_rad[2]) % 360.0, 0, 359, 0) % 360
     alt = b.origin.alt_m - t.plant.pos_ned_m[2]
-    return b.mav.vfr_hud_encode(gs, gs, heading, clamp_int(_throttle_pct(t), 0, 100, 0), alt, -vz)
+    return (gs, gs, heading, clamp_int(_throttle_pct(t), 0, 100, 0), alt, -vz)
 
 
 def _current_ca(amps: float) -> int:
     return fits_or(amps * 100.0, -INT16_MAX, INT16_MAX, -1)
 
 
-def _sys_status(b: Bridge, t: VehicleTelemetry) -> Any:
+def _sys_status(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     health = _SENSORS | (_PREARM if t.armable else 0)
-    return b.mav.sys_status_encode(
+    return (
         _SENSORS | _PREARM,
         _SENSORS | _PREARM,
         health,
@@ -311,9 +347,9 @@ def battery_cells_mv(volts: float) -> list[int]:
     return cells
 
 
-def _battery_status(b: Bridge, t: VehicleTelemetry) -> Any:
+def _battery_status(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     consumed_mah = clamp_int(t.plant.charge_used_ah * 1000.0, -1, 2**31 - 1, -1)
-    return b.mav.battery_status_encode(
+    return (
         0,
         mavlink.MAV_BATTERY_FUNCTION_ALL,
         mavlink.MAV_BATTERY_TYPE_LIPO,
@@ -339,9 +375,9 @@ def home_geodetic(
     return lat, lon, alt, tuple(ned)  # type: ignore[return-value]
 
 
-def home_position(b: Bridge, t: VehicleTelemetry) -> Any:
+def _home_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     lat, lon, alt, (hx, hy, hz) = home_geodetic(b, t)
-    return b.mav.home_position_encode(
+    return (
         round(lat * 1e7),
         round(lon * 1e7),
         clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
@@ -356,8 +392,13 @@ def home_position(b: Bridge, t: VehicleTelemetry) -> Any:
     )
 
 
-def _extended_sys_state(b: Bridge, t: VehicleTelemetry) -> Any:
-    return b.mav.extended_sys_state_encode(mavlink.MAV_VTOL_STATE_UNDEFINED, int(t.landed_state))
+def home_position(b: Bridge, t: VehicleTelemetry) -> Any:
+    """HOME_POSITION as a pymavlink message (MAV_CMD_GET_HOME_POSITION's answer)."""
+    return b.mav.home_position_encode(*_home_position(b, t))
+
+
+def _extended_sys_state(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return (mavlink.MAV_VTOL_STATE_UNDEFINED, int(t.landed_state))
 
 
 def _pwm(t: VehicleTelemetry) -> list[int]:
@@ -370,14 +411,12 @@ def _pwm(t: VehicleTelemetry) -> list[int]:
     return out
 
 
-def _servo_output(b: Bridge, t: VehicleTelemetry) -> Any:
+def _servo_output(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     pwm = _pwm(t)
-    return b.mav.servo_output_raw_encode(
-        t.time_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:12], 0, 0, 0, 0
-    )
+    return (t.time_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:12], 0, 0, 0, 0)
 
 
-def _rc_channels(b: Bridge, t: VehicleTelemetry) -> Any:
+def _rc_channels(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     """The 18 channels as the overrides hold them now (MANUAL_CONTROL's sticks as PWM on 1-4,
     RC_CHANNELS_OVERRIDE's values; UINT16_MAX where nothing does); chancount: the highest channel
     with a value. A pilot input set on the vehicle directly shows on 1-4."""
@@ -391,29 +430,41 @@ def _rc_channels(b: Bridge, t: VehicleTelemetry) -> Any:
             clamp_int(1500 + 500 * p.yaw, 1000, 2000, 1500),
         ]
     count = max((i + 1 for i, v in enumerate(chans) if v != UINT16_MAX), default=0)
-    return b.mav.rc_channels_encode(_ms(t), count, *chans, 254 if count else 255)
+    return (_ms(t), count, *chans, 254 if count else 255)
 
 
-def _esc(b: Bridge, t: VehicleTelemetry, first: int) -> Any:
+def _esc_values(t: Any) -> tuple[list[int], list[int], list[int]]:
+    """(rpm, cV, cA) of the 12 motors in ArduPilot's order, once per tick for the three ESC streams."""
+    if isinstance(t, StreamView):
+        if t._esc is None:
+            t._esc = _esc_compute(t)
+        return t._esc
+    return _esc_compute(t)
+
+
+def _esc_compute(t: Any) -> tuple[list[int], list[int], list[int]]:
+    p = t.plant
+    speeds, volts, amps = p.motor_speed_rad_s, p.motor_voltage_v, p.motor_current_a
     rpm, volt, cur = [], [], []
-    for rotor in ROTOR_OF_AP_MOTOR[first : first + 4]:
+    for rotor in ROTOR_OF_AP_MOTOR:
         i = rotor - 1
-        rpm.append(
-            clamp_int(abs(t.plant.motor_speed_rad_s[i]) * 60.0 / (2 * math.pi), 0, UINT16_MAX, 0)
-        )
-        volt.append(clamp_int(t.plant.motor_voltage_v[i] * 100.0, 0, UINT16_MAX, 0))
-        cur.append(clamp_int(abs(t.plant.motor_current_a[i]) * 100.0, 0, UINT16_MAX, 0))
-    zeros = [0, 0, 0, 0]
-    enc = (
-        b.mav.esc_telemetry_1_to_4_encode,
-        b.mav.esc_telemetry_5_to_8_encode,
-        b.mav.esc_telemetry_9_to_12_encode,
-    )
-    return enc[first // 4](zeros, volt, cur, zeros, rpm, zeros)
+        rpm.append(clamp_int(abs(speeds[i]) * 60.0 / (2 * math.pi), 0, UINT16_MAX, 0))
+        volt.append(clamp_int(volts[i] * 100.0, 0, UINT16_MAX, 0))
+        cur.append(clamp_int(abs(amps[i]) * 100.0, 0, UINT16_MAX, 0))
+    return rpm, volt, cur
 
 
-def _system_time(b: Bridge, t: VehicleTelemetry) -> Any:
-    return b.mav.system_time_encode(b.epoch_us + t.time_us, _ms(t))
+_ZEROS = (0, 0, 0, 0)
+
+
+def _esc(b: Bridge, t: VehicleTelemetry, first: int) -> tuple[Any, ...]:
+    rpm, volt, cur = _esc_values(t)
+    k = slice(first, first + 4)
+    return (_ZEROS, volt[k], cur[k], _ZEROS, rpm[k], _ZEROS)
+
+
+def _system_time(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return (b.epoch_us + t.time_us, _ms(t))
 
 
 def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
@@ -424,14 +475,19 @@ def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
     return mission_current_message(b, t)
 
 
-def current_mode(b: Bridge, t: VehicleTelemetry) -> Any:
+def _current_mode(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     from .identity import standard_mode_of
 
-    return b.mav.current_mode_encode(standard_mode_of(t.mode), int(t.mode), int(t.mode))
+    return (standard_mode_of(t.mode), int(t.mode), int(t.mode))
 
 
-def _modes_monitor(b: Bridge, t: VehicleTelemetry) -> Any:
-    return b.mav.available_modes_monitor_encode(0)
+def current_mode(b: Bridge, t: VehicleTelemetry) -> Any:
+    """CURRENT_MODE as a pymavlink message (sent on a mode change too)."""
+    return b.mav.current_mode_encode(*_current_mode(b, t))
+
+
+def _modes_monitor(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return (0,)
 
 
 _m = mavlink
@@ -449,90 +505,23 @@ _G_X1, _G_X2, _G_X3 = (
 _NONE = -1  # not in any REQUEST_DATA_STREAM group
 
 STREAMS: tuple[Stream, ...] = (
-    Stream("HEARTBEAT", _m.MAVLINK_MSG_ID_HEARTBEAT, 1.0, "SR_HEARTBEAT", _NONE, _heartbeat),
-    Stream("ATTITUDE", _m.MAVLINK_MSG_ID_ATTITUDE, 25.0, "SR_ATTITUDE", _G_X1, _attitude),
-    Stream(
-        "ATTITUDE_QUATERNION",
-        _m.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-        25.0,
-        "SR_ATT_QUAT",
-        _G_X1,
-        _attitude_quaternion,
-    ),
-    Stream(
-        "LOCAL_POSITION_NED",
-        _m.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-        10.0,
-        "SR_LOCAL_POS",
-        _G_POS,
-        _local_position,
-    ),
-    Stream(
-        "GLOBAL_POSITION_INT",
-        _m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-        10.0,
-        "SR_GLOBAL_POS",
-        _G_POS,
-        _global_position,
-    ),
-    Stream("GPS_RAW_INT", _m.MAVLINK_MSG_ID_GPS_RAW_INT, 5.0, "SR_GPS_RAW", _G_EXT, _gps_raw),
-    Stream("VFR_HUD", _m.MAVLINK_MSG_ID_VFR_HUD, 4.0, "SR_VFR_HUD", _G_X2, _vfr_hud),
-    Stream("SYS_STATUS", _m.MAVLINK_MSG_ID_SYS_STATUS, 2.0, "SR_SYS_STATUS", _G_EXT, _sys_status),
-    Stream(
-        "BATTERY_STATUS",
-        _m.MAVLINK_MSG_ID_BATTERY_STATUS,
-        1.0,
-        "SR_BATTERY",
-        _G_X3,
-        _battery_status,
-    ),
-    Stream("HOME_POSITION", _m.MAVLINK_MSG_ID_HOME_POSITION, 1.0, "SR_HOME", _G_EXT, home_position),
-    Stream(
-        "EXTENDED_SYS_STATE",
-        _m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-        1.0,
-        "SR_EXT_SYS_STATE",
-        _G_EXT,
-        _extended_sys_state,
-    ),
-    Stream(
-        "SERVO_OUTPUT_RAW",
-        _m.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
-        4.0,
-        "SR_SERVO_OUT",
-        _G_RC,
-        _servo_output,
-    ),
-    Stream(
-        "RC_CHANNELS", _m.MAVLINK_MSG_ID_RC_CHANNELS, 2.0, "SR_RC_CHANNELS", _G_RC, _rc_channels
-    ),
-    Stream(
-        "ESC_TELEMETRY_1_TO_4",
-        _m.MAVLINK_MSG_ID_ESC_TELEMETRY_1_TO_4,
-        2.0,
-        "SR_ESC_TELEM",
-        _G_X1,
-        lambda b, t: _esc(b, t, 0),
-    ),
-    Stream(
-        "ESC_TELEMETRY_5_TO_8",
-        _m.MAVLINK_MSG_ID_ESC_TELEMETRY_5_TO_8,
-        2.0,
-        "SR_ESC_TELEM",
-        _G_X1,
-        lambda b, t: _esc(b, t, 4),
-    ),
-    Stream(
-        "ESC_TELEMETRY_9_TO_12",
-        _m.MAVLINK_MSG_ID_ESC_TELEMETRY_9_TO_12,
-        2.0,
-        "SR_ESC_TELEM",
-        _G_X1,
-        lambda b, t: _esc(b, t, 8),
-    ),
-    Stream(
-        "SYSTEM_TIME", _m.MAVLINK_MSG_ID_SYSTEM_TIME, 1.0, "SR_SYSTEM_TIME", _G_X3, _system_time
-    ),
+    _stream("HEARTBEAT", 1.0, "SR_HEARTBEAT", _NONE, _heartbeat),
+    _stream("ATTITUDE", 25.0, "SR_ATTITUDE", _G_X1, _attitude),
+    _stream("ATTITUDE_QUATERNION", 25.0, "SR_ATT_QUAT", _G_X1, _attitude_quaternion),
+    _stream("LOCAL_POSITION_NED", 10.0, "SR_LOCAL_POS", _G_POS, _local_position),
+    _stream("GLOBAL_POSITION_INT", 10.0, "SR_GLOBAL_POS", _G_POS, _global_position),
+    _stream("GPS_RAW_INT", 5.0, "SR_GPS_RAW", _G_EXT, _gps_raw),
+    _stream("VFR_HUD", 4.0, "SR_VFR_HUD", _G_X2, _vfr_hud),
+    _stream("SYS_STATUS", 2.0, "SR_SYS_STATUS", _G_EXT, _sys_status),
+    _stream("BATTERY_STATUS", 1.0, "SR_BATTERY", _G_X3, _battery_status),
+    _stream("HOME_POSITION", 1.0, "SR_HOME", _G_EXT, _home_position),
+    _stream("EXTENDED_SYS_STATE", 1.0, "SR_EXT_SYS_STATE", _G_EXT, _extended_sys_state),
+    _stream("SERVO_OUTPUT_RAW", 4.0, "SR_SERVO_OUT", _G_RC, _servo_output),
+    _stream("RC_CHANNELS", 2.0, "SR_RC_CHANNELS", _G_RC, _rc_channels),
+    _stream("ESC_TELEMETRY_1_TO_4", 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 0)),
+    _stream("ESC_TELEMETRY_5_TO_8", 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 4)),
+    _stream("ESC_TELEMETRY_9_TO_12", 2.0, "SR_ESC_TELEM", _G_X1, lambda b, t: _esc(b, t, 8)),
+    _stream("SYSTEM_TIME", 1.0, "SR_SYSTEM_TIME", _G_X3, _system_time),
     Stream(
         "MISSION_CURRENT",
         _m.MAVLINK_MSG_ID_MISSION_CURRENT,
@@ -541,17 +530,8 @@ STREAMS: tuple[Stream, ...] = (
         _G_EXT,
         _mission_current,
     ),
-    Stream(
-        "CURRENT_MODE", _m.MAVLINK_MSG_ID_CURRENT_MODE, 1.0, "SR_CURRENT_MODE", _NONE, current_mode
-    ),
-    Stream(
-        "AVAILABLE_MODES_MONITOR",
-        _m.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR,
-        0.2,
-        "SR_MODES_MON",
-        _NONE,
-        _modes_monitor,
-    ),
+    _stream("CURRENT_MODE", 1.0, "SR_CURRENT_MODE", _NONE, _current_mode),
+    _stream("AVAILABLE_MODES_MONITOR", 0.2, "SR_MODES_MON", _NONE, _modes_monitor),
 )
 
 STREAM_BY_ID: dict[int, Stream] = {s.msg_id: s for s in STREAMS}

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import binascii
 import hashlib
+import inspect
 import math
 import struct
 from collections.abc import Callable
@@ -103,19 +104,18 @@ _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _SIGNED = 0x01  # MAVLINK_IFLAG_SIGNED
 _SIGN_HEAD = struct.Struct("<BQ")  # link id, then the 48-bit timestamp (the first 7 bytes)
 _BYTE = [bytes((i,)) for i in range(256)]
+_CRC = struct.Struct("<H")
 
 
 def frame_v2(enc: Any, msg_id: int, crc_extra: int, payload: bytes) -> bytes:
     """A MAVLink 2 frame from `enc` (a `make_encoder` encoder): its system and component ids, its
     sequence number (then advanced, as pymavlink's `MAVLink.send` does) and its signature if it
     signs; the payload's trailing zeros cut (at least one byte stays), as the spec says."""
-    body = payload.rstrip(b"\x00")
-    if not body:
-        body = payload[:1]
-    signing = enc.signing
-    signed = signing.sign_outgoing
+    body = payload.rstrip(b"\x00") or payload[:1]
     seq = enc.seq
     enc.seq = (seq + 1) & 0xFF
+    signing = enc.signing
+    signed = signing.sign_outgoing
     body = (
         _HEADER_V2.pack(
             0xFD,
@@ -130,7 +130,7 @@ def frame_v2(enc: Any, msg_id: int, crc_extra: int, payload: bytes) -> bytes:
         )
         + body
     )
-    frame = body + x25crc(body[1:] + _BYTE[crc_extra]).to_bytes(2, "little")
+    frame = body + _CRC.pack(x25crc(body[1:] + _BYTE[crc_extra]))
     if not signed:
         return frame
     stamp = signing.timestamp
@@ -157,6 +157,92 @@ def _payload_function(cls: type) -> Callable[[Any], bytes] | None:
     exec(f"def payload(m):\n    return P({args})\n", ns)  # noqa: S102 - generated from the dialect
     fn: Callable[[Any], bytes] = ns["payload"]
     return fn
+
+
+_ARG_PACKERS: dict[type, Callable[..., bytes] | None] = {}
+
+
+def args_packer(cls: type) -> Callable[..., bytes] | None:
+    """The payload packer of a dialect message class called with the message's fields as its
+    `*_encode` method takes them (the dialect's order, arrays as sequences): the payload bytes
+    pymavlink's `pack` would put in the frame, with no message object (None: use pymavlink's)."""
+    if cls in _ARG_PACKERS:
+        return _ARG_PACKERS[cls]
+    fn: Callable[..., bytes] | None = None
+    names = getattr(cls, "ordered_fieldnames", None)
+    lengths = getattr(cls, "array_lengths", None)
+    unpacker = getattr(cls, "unpacker", None)
+    fieldnames = getattr(cls, "fieldnames", None)
+    fieldtypes = getattr(cls, "fieldtypes", None)
+    if (
+        names is not None
+        and lengths is not None
+        and unpacker is not None
+        and fieldnames is not None
+        and fieldtypes is not None
+        and hasattr(cls, "crc_extra")
+        and "char" not in fieldtypes
+    ):
+        # as pymavlink's generated pack: array items by index, so a longer sequence is cut
+        arg = {n: f"a{i}" for i, n in enumerate(fieldnames)}
+        items = []
+        for n, k in zip(names, lengths, strict=True):
+            items += [f"{arg[n]}[{j}]" for j in range(k)] if k else [arg[n]]
+        # the defaults of the encoder's method (extension fields, HEARTBEAT's mavlink_version)
+        encode = getattr(dialect.MAVLink, f"{cls.msgname.lower()}_encode", cls.__init__)  # type: ignore[attr-defined,misc]
+        sig = inspect.signature(encode)
+        ns: dict[str, Any] = {"P": unpacker.pack}
+        params = []
+        for n in fieldnames:
+            default = sig.parameters[n].default
+            if default is inspect.Parameter.empty:
+                params.append(arg[n])
+            else:
+                ns[f"D{arg[n]}"] = default
+                params.append(f"{arg[n]}=D{arg[n]}")
+        params = ", ".join(params)  # type: ignore[assignment]
+        src = f"def payload({params}):\n    return P({', '.join(items)})\n"
+        exec(src, ns)  # noqa: S102 - generated from the dialect
+        fn = ns["payload"]
+    _ARG_PACKERS[cls] = fn
+    return fn
+
+
+_DECODER: Any = None
+
+
+class FrameMessage:
+    """A message sent as a frame we packed ourselves (no pymavlink object was made): its name at
+    once (`get_type()`), every other attribute (fields, `get_seq()`, ...) from the frame decoded
+    by pymavlink on first use, so an observer that reads only the name and the bytes pays nothing."""
+
+    __slots__ = ("_name", "_raw", "_msg")
+
+    def __init__(self, name: str, raw: bytes) -> None:
+        self._name = name
+        self._raw = raw
+        self._msg: Any = None
+
+    def get_type(self) -> str:
+        return self._name
+
+    def get_msgbuf(self) -> bytes:
+        return self._raw
+
+    def decoded(self) -> Any:
+        """The pymavlink message of the frame (decoded once)."""
+        if self._msg is None:
+            global _DECODER
+            if _DECODER is None:
+                _DECODER = make_parser()
+            self._msg = _DECODER.decode(bytearray(self._raw))
+        return self._msg
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.decoded(), name)
+
+    def __repr__(self) -> str:
+        return f"FrameMessage({self._name}, {len(self._raw)} bytes)"
 
 
 def payload(msg: Any) -> tuple[int, int, bytes] | None:

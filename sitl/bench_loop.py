@@ -220,18 +220,22 @@ def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, flo
         sends: dict[str, list[float]] = {}
         cmd_ticks: list[int] = []
         ack_ticks: list[int] = []
-        sendto, receive = bridge._sendto, bridge._receive  # instrumented on this instance only
+        # instrumented on this instance only: _sendto(datagram, addr, [(frame, message), ...])
+        sendto, receive = bridge._sendto, bridge._receive
 
         warm = [False]  # the warm-up's sends (first frames, imports) are not the running loop's
 
-        def timed_sendto(raw: bytes, addr: tuple[str, int], msg: Any) -> None:
+        def timed_sendto(data: bytes, addr: tuple[str, int], frames: Any) -> None:
+            # one datagram, maybe several frames: each frame's send time is the datagram's
             if not warm[0]:
                 pass
             elif addr == sink.addr:
-                sends.setdefault(msg.get_type(), []).append(time.perf_counter())
-            elif msg.get_type() == "COMMAND_ACK":
+                now = time.perf_counter()
+                for _, msg in frames:
+                    sends.setdefault(msg.get_type(), []).append(now)
+            elif any(msg.get_type() == "COMMAND_ACK" for _, msg in frames):
                 ack_ticks.append(vehicle.tick)
-            sendto(raw, addr, msg)
+            sendto(data, addr, frames)
 
         def noted_receive(data: bytes, addr: tuple[str, int]) -> None:
             if addr != sink.addr:

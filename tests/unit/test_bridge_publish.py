@@ -47,7 +47,7 @@ def test_prepared_streams_are_sent_as_built_and_in_sequence(rig: Any) -> None:
     assert first is not None and first.sends  # everything is due at tick 0
     b.publish(first)
     got = _received(sink, len(first.sends))
-    assert [m.get_type() for m in got] == [built[0].get_type() for built, _ in first.sends]
+    assert [m.get_type() for m in got] == [built[0] for built, _ in first.sends]
     seqs = [m.get_seq() for m in got]
     assert seqs == list(range(seqs[0], seqs[0] + len(got)))
     _step_to(b, b.next_due_min)
@@ -57,7 +57,7 @@ def test_prepared_streams_are_sent_as_built_and_in_sequence(rig: Any) -> None:
     b.publish(prepared)
     got = _received(sink, 1 + len(prepared.sends))
     assert [m.get_seq() for m in got] == [(seqs[-1] + 1 + i) % 256 for i in range(len(got))]
-    assert [m.get_type() for m in got[1:]] == [bt[0].get_type() for bt, _ in prepared.sends]
+    assert [m.get_type() for m in got[1:]] == [bt[0] for bt, _ in prepared.sends]
 
 
 def test_an_input_between_prepare_and_publish_is_in_what_goes_out(rig: Any) -> None:
@@ -67,7 +67,7 @@ def test_an_input_between_prepare_and_publish_is_in_what_goes_out(rig: Any) -> N
         _step_to(b, b.next_due_min)
         p = b.prepare()
         assert p is not None
-        if any(bt[0].get_type() == "HEARTBEAT" for bt, _ in p.sends):
+        if any(bt[0] == "HEARTBEAT" for bt, _ in p.sends):
             break
         b.publish(p)
     assert b.vehicle.tick == 1000
