@@ -225,7 +225,8 @@ class Bridge:
         self, data: bytes, addr: tuple[str, int], frames: Sequence[tuple[bytes, Any]]
     ) -> None:
         """One datagram to `addr`: `data`, the concatenation of `frames` ((frame bytes, message)
-        pairs, in order); then each frame, once sent, to the hooks' `on_mavlink`."""
+        pairs, in order; a telemetry frame's message is None when there are no hooks); then
+        each frame, once sent, to the hooks' `on_mavlink`."""
         if self.link_loss_pct and self._lost():
             self.dropped_out += 1
             return
@@ -569,8 +570,8 @@ class Bridge:
             return None
 
     def _frame(self, built: Built) -> tuple[bytes, Any] | None:
-        """(frame bytes, message for the hooks): the sequence number and signature now, in
-        send order; None if the message cannot be encoded."""
+        """(frame bytes, message for the hooks, None if there are none): the sequence number
+        and signature now, in send order; None if the message cannot be encoded."""
         name, msg_id, crc_extra, pl, msg = built
         if pl is None:
             try:
@@ -581,7 +582,9 @@ class Bridge:
                 return None
         else:
             raw = frame_v2(self.mav, msg_id, crc_extra, pl)
-        return raw, msg if msg is not None else FrameMessage(name, raw)
+        if msg is None and self.hooks:  # only an observer needs a message object
+            msg = FrameMessage(name, raw)
+        return raw, msg
 
 
 # A stream's message built, not yet framed: (message name, id, CRC extra, payload, pymavlink

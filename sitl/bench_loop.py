@@ -225,15 +225,19 @@ def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, flo
 
         warm = [False]  # the warm-up's sends (first frames, imports) are not the running loop's
 
+        def name(raw: bytes) -> str:  # from the frame: without hooks a frame has no message
+            cls = mavlink.mavlink_map.get(int.from_bytes(raw[7:10], "little"))
+            return cls.msgname if cls is not None else "UNKNOWN"
+
         def timed_sendto(data: bytes, addr: tuple[str, int], frames: Any) -> None:
             # one datagram, maybe several frames: each frame's send time is the datagram's
             if not warm[0]:
                 pass
             elif addr == sink.addr:
                 now = time.perf_counter()
-                for _, msg in frames:
-                    sends.setdefault(msg.get_type(), []).append(now)
-            elif any(msg.get_type() == "COMMAND_ACK" for _, msg in frames):
+                for raw, _ in frames:
+                    sends.setdefault(name(raw), []).append(now)
+            elif any(name(raw) == "COMMAND_ACK" for raw, _ in frames):
                 ack_ticks.append(vehicle.tick)
             sendto(data, addr, frames)
 
