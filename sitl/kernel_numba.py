@@ -686,6 +686,7 @@ class NumbaCore:
         self.step_n = functools.partial(entry_point(tick_n), self.work)
         self._sample = functools.partial(entry_point(sample), self.work)
         self._sample_row = self.work[W_SAMPLE : W_SAMPLE + S_SIZE]  # a view, made once
+        self._bits = self.work.view(np.uint64)  # the digest's slot as its bit pattern
 
     def sample(self, landed: float) -> list[float]:
         """PlantState's floats in field order (S_* layout) from one compiled call; `landed`
@@ -693,11 +694,17 @@ class NumbaCore:
         self._sample(landed)
         return self._sample_row.tolist()  # type: ignore[no-any-return]
 
+    def sample_row(self, landed: float) -> np.ndarray:
+        """As `sample`, as the float64 array the compiled call wrote (a view into the work
+        array: valid until the next step or sample; do not modify it)."""
+        self._sample(landed)
+        return self._sample_row
+
     track_digest = True  # folded in every compiled tick (about 30 ns): never off
 
     @property
     def digest(self) -> int:
-        return int(self.work.view(np.uint64)[W_DIGEST])
+        return int(self._bits[W_DIGEST])
 
     def restart_digest(self, tick: int) -> None:
         self.work.view(np.uint64)[W_DIGEST] = DIGEST_SEED

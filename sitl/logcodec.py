@@ -335,14 +335,19 @@ def _doubles(n: int) -> Any:
     return struct.Struct(f"<{n}d").pack
 
 
-def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
+def _get(sample: Any, i: int, name: str, by_index: bool) -> Any:
+    return sample[i] if by_index else getattr(sample, name)
+
+
+def _fast_encoder(plan: _MessagePlan, sample: Any, by_index: bool = False) -> Any:
     """A generated encoder for one record type: runs of fixed-width fields (floats, required
     tuples of floats of the lengths in `sample`, bools, ints as sfixed64, IntEnums as sfixed32)
     packed by one `struct.pack` with the field keys packed in as bytes; optional tuples, strings,
     int tuples and nested records appended one by one (`sample` None: every tuple is appended
     with its own length). ~5 us for a vehicle state instead of ~30 us through the protobuf
     runtime, and the same bytes (a test checks). It returns None for an instance whose tuple
-    lengths differ from `sample`'s (the runtime encodes that one)."""
+    lengths differ from `sample`'s (the runtime encodes that one). `by_index`: the encoder takes
+    a tuple of the field values in plan order instead of an instance (and `sample` is one)."""
     ns: dict[str, Any] = {"_varint": _varint, "_doubles": _doubles}
     lines = ["def encode(o):", "    parts = []"]
     fmt: list[str] = []
@@ -363,7 +368,7 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
         fmt, run_args, checks = [], [], []
 
     for i, f in enumerate(plan.fields):
-        attr = f"o.{f.name}"
+        attr = f"o[{i}]" if by_index else f"o.{f.name}"
         fixed: tuple[bytes, str] | None = None
         if not f.optional:
             if f.kind == "float":
@@ -378,9 +383,9 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
                 f.kind == "repeated"
                 and f.ftype == _T.TYPE_DOUBLE
                 and sample is not None
-                and len(getattr(sample, f.name)) > 0
+                and len(_get(sample, i, f.name, by_index)) > 0
             ):
-                n = len(getattr(sample, f.name))
+                n = len(_get(sample, i, f.name, by_index))
                 fixed = (_key(f.number, 2) + _varint(8 * n), f"{n}d")
                 checks.append(f"len({attr}) != {n}")
         if fixed is not None:
@@ -414,7 +419,9 @@ def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
             lines.append(f"        b = {conv}")
             lines.append(f"        parts.append(K{i} + _varint(len(b)) + b)")
         elif f.kind == "message":
-            sub = _fast_encoder(f.sub, None if sample is None else getattr(sample, f.name))
+            sub = _fast_encoder(
+                f.sub, None if sample is None else _get(sample, i, f.name, by_index)
+            )
             if sub is None:
                 return None
             ns[f"K{i}"], ns[f"S{i}"] = _key(f.number, 2), sub
@@ -483,6 +490,32 @@ class DataclassProto:
     def encode_reference(self, obj: Any) -> bytes:
         """Through the protobuf runtime: any record; the fast path's reference."""
         return self._cls(**_values(self._plan, obj)).SerializeToString()
+
+    def packed_layout(self, obj: Any) -> tuple[bytes, dict[str, int]] | None:
+        """Where each field's value sits in `obj`'s record when every field is fixed-width (a
+        double, an int as sfixed64, a bool, an IntEnum, a non-empty tuple of doubles): (the
+        record, {field: byte offset of its value}), the value's bytes being its little-endian
+        encoding; None for a record with any other field."""
+        offsets: dict[str, int] = {}
+        at = 0
+        for f in self._plan.fields:
+            v = getattr(obj, f.name)
+            if f.optional or v is None:
+                return None
+            if f.kind == "float" or (f.kind == "scalar" and f.ftype == _T.TYPE_SFIXED64):
+                key, size = _key(f.number, 1), 8
+            elif f.kind == "scalar" and f.ftype == _T.TYPE_BOOL:
+                key, size = _key(f.number, 0), 1
+            elif f.kind == "enum_int":
+                key, size = _key(f.number, 5), 4
+            elif f.kind == "repeated" and f.ftype == _T.TYPE_DOUBLE and len(v) > 0:
+                key, size = _key(f.number, 2) + _varint(8 * len(v)), 8 * len(v)
+            else:
+                return None
+            offsets[f.name] = at + len(key)
+            at += len(key) + size
+        data = self.encode(obj)
+        return (data, offsets) if len(data) == at else None
 
 
 # --- MAVLink records --------------------------------------------------------------------------
@@ -593,6 +626,11 @@ class MavlinkProto:
         src.append("    return b''.join(parts)")
         exec(compile("\n".join(src) + "\n", "<logcodec mavlink encoder>", "exec"), ns)  # noqa: S102
         self._fast_fields = ns["fields"]
+        self._payload_fields = _payload_fields(msg, names, ftypes, lengths, ns)
+        self._fields_plan = (
+            _fields_plan(msg, names, ftypes, lengths) if self._payload_fields is not None else None
+        )
+        self._gathers: dict[tuple[Any, ...], Any] = {}
         self._peers: dict[tuple[str, tuple[str, int]], bytes] = {}
         self.schema_name = f"{PACKAGE}.mavlink.{name}"
         # The schema as stored in the log: this one file (it imports nothing). The protobuf
@@ -614,9 +652,17 @@ class MavlinkProto:
         return self._classes
 
     def encode(self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any) -> bytes:
-        """The record, through generated code (~2-3 us); the runtime path if a field won't pack."""
+        """The record, through generated code (~2-3 us); the runtime path if a field won't pack.
+        The decoded fields come from the frame's own payload where the message has no character
+        fields (`msg`'s attributes are not read: it may decode lazily), else from `msg`."""
         try:
-            fields = self._fast_fields(msg) if msg is not None and self._plan else b""
+            from_payload = self._payload_fields
+            if from_payload is not None and self._plan:
+                fields = from_payload(raw)
+                if fields is None:
+                    fields = self._fast_fields(msg) if msg is not None else b""
+            else:
+                fields = self._fast_fields(msg) if msg is not None and self._plan else b""
         except (struct.error, TypeError, ValueError, AttributeError, OverflowError):
             return self.encode_reference(direction, peer, raw, msg)
         dp = self._peers.get((direction, peer))
@@ -650,6 +696,96 @@ class MavlinkProto:
             )
         )
 
+    def encode_many(self, direction: str, peer: tuple[str, int], raws: list[bytes]) -> Any:
+        """The records of several frames of this type that share their length, magic and payload
+        length, as one (frames x record size) numpy uint8 array: row k is `encode` of
+        `raws[k]`, byte for byte (a test checks). Each row is gathered from the frame's bytes in
+        one numpy call. None where it cannot be done so (character fields, no payload table,
+        frames that are not whole MAVLink 1 or 2 frames, or that differ in shape)."""
+        if self._fields_plan is None or not raws or not self._plan:
+            return None
+        first = raws[0]
+        n_raw = len(first)
+        if n_raw < 12 or first[0] not in (0xFD, 0xFE) or (first[0] == 0xFE and n_raw < 8):
+            return None
+        shape = (direction, peer, n_raw, first[0], first[1])
+        if any(len(r) != n_raw or r[0] != first[0] or r[1] != first[1] for r in raws):
+            return None
+        import numpy as np
+
+        plan = self._gathers.get(shape)
+        if plan is None:
+            if len(self._gathers) >= 64:  # bounded: shapes are few (lengths, peers)
+                self._gathers.clear()
+            plan = self._gathers[shape] = self._gather_plan(direction, peer, n_raw, first)
+        index, signs = plan
+        frames = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), n_raw)
+        zeros = np.zeros((len(raws), 1), dtype=np.uint8)
+        cols: list[Any] = [frames, zeros, (frames[:, 2:3] & 1) if first[0] == 0xFD else zeros]
+        if len(signs):
+            cols.append(((frames[:, signs] >> 7) * 0xFF).astype(np.uint8))
+        cols.append(np.broadcast_to(_BYTE_VALUES, (len(raws), 256)))
+        return np.concatenate(cols, axis=1).take(index, axis=1)
+
+    def _gather_plan(
+        self, direction: str, peer: tuple[str, int], n_raw: int, first: bytes
+    ) -> tuple[Any, Any]:
+        """Where each byte of `encode_many`'s rows comes from, for frames shaped as `first`:
+        the frame's bytes, then a zero, the signing flag, one sign byte per signed 8/16-bit
+        value, then the 256 byte values (constants)."""
+        import numpy as np
+
+        v2 = first[0] == 0xFD
+        start = 10 if v2 else 6
+        plen = first[1]
+        zero, flag = n_raw, n_raw + 1
+        plan = self._fields_plan or []
+        sign_of: dict[int, int] = {}  # a frame byte (a value's top byte) -> its sign column
+        for _, _, elems in plan:
+            for at, size, _, signed in elems:
+                if signed and at + size - 1 < plen:
+                    sign_of.setdefault(start + at + size - 1, len(sign_of))
+        consts = n_raw + 2 + len(sign_of)
+
+        def const(data: bytes) -> list[int]:
+            return [consts + b for b in data]
+
+        def payload_byte(at: int) -> int:
+            return start + at if at < plen else zero
+
+        out: list[int] = const(b"\x0a" + _varint(n_raw)) + list(range(n_raw))
+        d, p = direction.encode(), f"{peer[0]}:{peer[1]}".encode()
+        out += const(b"\x12" + _varint(len(d)) + d + b"\x1a" + _varint(len(p)) + p)
+        if v2:
+            ids = (
+                [7, 8, 9, zero],
+                [5, zero, zero, zero],
+                [6, zero, zero, zero],
+                [4, zero, zero, zero],
+            )
+        else:
+            ids = (
+                [5, zero, zero, zero],
+                [3, zero, zero, zero],
+                [4, zero, zero, zero],
+                [2, zero, zero, zero],
+            )
+        for id_key, src in zip((0x25, 0x2D, 0x35, 0x3D), ids, strict=True):
+            out += const(bytes((id_key,))) + src
+        out += const(b"\x40") + [flag if v2 else zero]
+        fields: list[int] = []
+        for key, _, elems in plan:
+            fields += const(key)
+            for at, size, width, signed in elems:
+                fields += [payload_byte(at + i) for i in range(size)]
+                if width > size:
+                    top = start + at + size - 1
+                    ext = n_raw + 2 + sign_of[top] if signed and at + size - 1 < plen else zero
+                    fields += [ext] * (width - size)
+        out += const(b"\xa2\x01" + _varint(len(fields))) + fields
+        by_column = sorted(sign_of, key=lambda byte: sign_of[byte])
+        return np.array(out, dtype=np.intp), np.array(by_column, dtype=np.intp)
+
     def encode_reference(
         self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
     ) -> bytes:
@@ -678,6 +814,118 @@ class MavlinkProto:
             raw=raw, direction=direction, peer=f"{peer[0]}:{peer[1]}", fields=fields, **header
         )
         return rec.SerializeToString()
+
+
+_BYTE_VALUES: Any = None  # numpy's 0..255 as uint8 (made on first use: numpy loads lazily here)
+# MAVLink type -> (bytes in the payload, signed)
+_MAV_SIZES = {
+    "int8_t": (1, True),
+    "uint8_t": (1, False),
+    "int16_t": (2, True),
+    "uint16_t": (2, False),
+    "int32_t": (4, True),
+    "uint32_t": (4, False),
+    "int64_t": (8, True),
+    "uint64_t": (8, False),
+    "float": (4, False),
+    "double": (8, False),
+}
+
+
+def _fields_plan(
+    msg: Any, names: list[str], ftypes: list[str], lengths: dict[str, int]
+) -> list[tuple[bytes, str, list[tuple[int, int, int, bool]]]] | None:
+    """`MavlinkProto`'s decoded fields as the generated encoder writes them (the scalars first,
+    then the arrays, each in field order): (key bytes with the length of an array, name,
+    [(payload offset, size, width in the record, signed)] per element); None if unknown."""
+    global _BYTE_VALUES
+    ordered = list(getattr(msg, "ordered_fieldnames", []) or [])
+    types_of = dict(zip(names, ftypes, strict=False))
+    at_of: dict[str, int] = {}
+    at = 0
+    for fname in ordered:
+        sized = _MAV_SIZES.get(types_of.get(fname, ""))
+        if sized is None:
+            return None
+        at_of[fname] = at
+        at += sized[0] * max(lengths.get(fname, 0), 1)
+    scalars, arrays = [], []
+    for number, (fname, ftype) in enumerate(zip(names, ftypes, strict=False), start=1):
+        spec = _MAV_TYPES.get(ftype)
+        if spec is None:
+            continue
+        _, wire, _, width = spec
+        size, signed = _MAV_SIZES[ftype]
+        n = lengths.get(fname, 0)
+        if n > 0:
+            elems = [(at_of[fname] + size * i, size, width, signed) for i in range(n)]
+            arrays.append((_key(number, 2) + _varint(width * n), fname, elems))
+        else:
+            scalars.append((_key(number, wire), fname, [(at_of[fname], size, width, signed)]))
+    if _BYTE_VALUES is None:
+        import numpy as np
+
+        _BYTE_VALUES = np.arange(256, dtype=np.uint8)
+    return scalars + arrays
+
+
+def _payload_fields(
+    msg: Any, names: list[str], ftypes: list[str], lengths: dict[str, int], ns: dict[str, Any]
+) -> Any:
+    """The decoded-fields encoder of `MavlinkProto` reading a frame's payload instead of a
+    message object: the same bytes as its `fields(m)` (a test checks), or None where the
+    message has character fields or no payload table. The function returns None for a frame it
+    cannot read (too short, not MAVLink 1 or 2)."""
+    unpacker = getattr(msg, "unpacker", None)
+    ordered = list(getattr(msg, "ordered_fieldnames", []) or [])
+    if unpacker is None or not ordered or "char" in ftypes:
+        return None
+    where: dict[str, tuple[int, int]] = {}  # field -> (index in the unpacked tuple, array length)
+    i = 0
+    for fname in ordered:
+        n = lengths.get(fname, 0)
+        where[fname] = (i, n)
+        i += max(n, 1)
+    if set(where) != set(names):
+        return None
+    size = unpacker.size
+    fixed_fmt, fixed_args, tail = ["<"], [], []
+    for number, (fname, ftype) in enumerate(zip(names, ftypes, strict=False), start=1):
+        spec = _MAV_TYPES.get(ftype)
+        if spec is None:
+            continue
+        _, wire, code, width = spec
+        at, n = where[fname]
+        if n > 0:
+            tail.append(
+                f"    parts.append(K{number} + _varint({width * n}) + "
+                f"struct.pack('<{n}{code}', *o[{at}:{at + n}]))"
+            )
+        else:
+            k = _key(number, wire)
+            fixed_fmt.append(f"{len(k)}s{code}")
+            fixed_args += [f"K{number}", f"o[{at}]"]
+    src = [
+        "def fields_p(raw):",
+        "    if raw[:1] == b'\\xfd' and len(raw) >= 12:",
+        "        body = raw[10 : 10 + raw[1]]",
+        "    elif raw[:1] == b'\\xfe' and len(raw) >= 8:",
+        "        body = raw[6 : 6 + raw[1]]",
+        "    else:",
+        "        return None",
+        f"    if len(body) < {size}:",
+        f"        body = body + bytes({size} - len(body))",
+        f"    o = U(body[:{size}])",
+        "    parts = []",
+    ]
+    if fixed_args:
+        ns["FIXED_P"] = struct.Struct("".join(fixed_fmt)).pack
+        src.append(f"    parts.append(FIXED_P({', '.join(fixed_args)}))")
+    src += tail
+    src.append("    return b''.join(parts)")
+    ns["U"] = unpacker.unpack
+    exec(compile("\n".join(src) + "\n", "<logcodec mavlink payload encoder>", "exec"), ns)  # noqa: S102
+    return ns["fields_p"]
 
 
 _CODECS: dict[tuple[type, str], MavlinkProto] = {}

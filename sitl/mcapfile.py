@@ -228,6 +228,33 @@ class McapFileWriter:
         if len(chunk) >= self._chunk_size:
             self._finish_chunk()
 
+    def add_record_block(self, channel_id: int, log_times: list[int], block: bytes) -> None:
+        """Message records of one channel, already framed (opcode, length, channel id, sequence,
+        log and publish times, data), all of one size, in log-time order: `block` is their
+        bytes end to end and `log_times` their log times. MCAP does not ask the messages of a
+        chunk to be in log-time order across channels (the message indexes order each one)."""
+        n = len(log_times)
+        if not n:
+            return
+        size, rest = divmod(len(block), n)
+        if rest:
+            raise ValueError(f"a block of {len(block)} bytes is not {n} records of one size")
+        chunk = self._chunk
+        entries = self._index.get(channel_id)
+        if entries is None:
+            entries = self._index[channel_id] = []
+        at = len(chunk)
+        entries.extend(zip(log_times, range(at, at + n * size, size), strict=True))
+        first, last = log_times[0], log_times[-1]
+        if not chunk:
+            self._chunk_start, self._chunk_end = first, last
+        else:
+            self._chunk_start = min(self._chunk_start, first)
+            self._chunk_end = max(self._chunk_end, last)
+        chunk += block
+        if len(chunk) >= self._chunk_size:
+            self._finish_chunk()
+
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         indexes = self._metadata_indexes
 

@@ -42,7 +42,7 @@ import math
 import operator
 import struct
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 from . import dynamics
 from .airframe import N_ROTORS
@@ -683,6 +683,16 @@ class Plant:
         if self._state is None:
             self._state = self._snapshot()
         return self._state
+
+    def state_row(self) -> Any:
+        """PlantState's float fields in field order (the kernel_numba S_* layout: every field but
+        `time_us` and `landed`) as a float64 array, from the compiled core's one `sample` call:
+        the floats `state()` holds, bit for bit. It is a view the next step or sample overwrites:
+        copy it to keep it. None for a core without a compiled sample (the Python one)."""
+        row = getattr(self._core, "sample_row", None)
+        if row is None:
+            return None
+        return row(1.0 if self.landed else 0.0)
 
     def _snapshot(self) -> PlantState:
         """The snapshot: from the core's compiled `sample` (every float in one call) if it has

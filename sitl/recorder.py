@@ -49,7 +49,7 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
 from .errors import SitlError
-from .inputs import Severity
+from .inputs import FlightMode, Severity
 from .logcodec import (
     DataclassProto,
     MavlinkProto,
@@ -197,8 +197,8 @@ BAD_RAW_MAX_BYTES = 300
 _BAD_REASONS_MAX = 32  # distinct reasons kept per count record; more are counted as "other"
 _DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
 _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
-# messages waiting for their type's codec; with more, every missing codec is made at once
-_MAV_LATER_MAX = 2000
+# MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, it runs
+_MAV_LATER_MAX = 4096
 _LOG_LEVEL = {
     0: Log.FATAL,
     1: Log.FATAL,
@@ -410,7 +410,7 @@ class McapRecorder:
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
-        self._mav_later: list[tuple[Any, ...]] = []  # messages of types whose codec is not made yet
+        self._mav_later: list[tuple[Any, ...]] = []  # messages kept for the next batch
         self._last_flush = time.monotonic()
         self._crcs: list[int] = []
         self._digest_first = 0
@@ -429,6 +429,7 @@ class McapRecorder:
         self._bad_last_us = 0
         self._bad_reasons: dict[str, int] = {}
         self._period = 1
+        self._batch: _StateBatch | None = None
 
     # --- channels ------------------------------------------------------------------------------
 
@@ -467,6 +468,10 @@ class McapRecorder:
     @property
     def counts(self) -> dict[str, int]:
         """Messages written so far, by topic."""
+        if self._live:
+            self._mav_catch_up(None)
+            if self._batch is not None:
+                self._batch.emit()
         by_id = self._writer.counts_so_far()
         return {topic: by_id.get(cid, 0) for topic, cid in self._channels.items()}
 
@@ -631,24 +636,23 @@ class McapRecorder:
             except AttributeError:  # None, or not a pymavlink message: its raw bytes only
                 name = "BAD_DATA"
             self._mav_seq += 1
-            entry = self._mavlink.get((direction, name))
-            if entry is None:
-                # A message type not seen yet: its codec (~0.2 ms) is made at the next on_tick, one
-                # type a tick, not between two sends of a publish, which it would hold apart.
-                self._mav_later.append(
-                    (direction, name, time_us, peer, bytes(raw), msg, time.time_ns(), self._mav_seq)
-                )
-                if len(self._mav_later) > _MAV_LATER_MAX:
-                    self._mav_catch_up(None)
-            else:
-                cid, codec = entry
-                self._add(
-                    cid,
-                    time_us * 1000,
-                    codec.encode(direction, peer, bytes(raw), msg),
+            # Kept, encoded in batches (`_mav_catch_up`, at every flush and when many wait): the
+            # loop pays an append here, and a new type's codec (~0.2 ms) is made off the sends.
+            later = self._mav_later
+            later.append(
+                (
+                    direction,
+                    name,
+                    time_us,
+                    peer,
+                    raw if type(raw) is bytes else bytes(raw),
+                    msg,
                     time.time_ns(),
                     self._mav_seq,
                 )
+            )
+            if len(later) >= _MAV_LATER_MAX:
+                self._mav_catch_up(None)
             if name == "STATUSTEXT":
                 self._write_log(
                     time_us,
@@ -664,27 +668,72 @@ class McapRecorder:
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
-    def _mav_catch_up(self, types: int | None) -> None:
-        """Make the codecs of up to `types` new message types (None: all) and write the messages
-        that waited for them, each with its own log time, publish time and sequence."""
+    def _mav_catch_up(self, types: int | None = None) -> None:
+        """Write the MAVLink messages kept (see `on_mavlink`), each with its own log time,
+        publish time and sequence: the messages of one channel that share a frame shape as one
+        block of records made by numpy (`MavlinkProto.encode_many`), the others one by one.
+        Each channel's records stay in log-time order; records of different channels may
+        interleave out of it inside a chunk, which MCAP allows (its message indexes order them)."""
+        del types
         later = self._mav_later
-        made = 0
-        keep = []
+        if not later:
+            return
+        self._mav_later = []
+        channels: dict[tuple[str, str], list[tuple[Any, ...]]] = {}
         for item in later:
-            direction, name, time_us, peer, raw, msg, publish_ns, seq = item
-            entry = self._mavlink.get((direction, name))
+            key = (item[0], item[1])
+            group = channels.get(key)
+            if group is None:
+                channels[key] = [item]
+            else:
+                group.append(item)
+        add = self._add
+        for key, items in channels.items():
+            entry = self._mavlink.get(key)
             if entry is None:
-                if types is not None and made >= types:
-                    keep.append(item)
-                    continue
+                direction, name = key
+                msg = items[0][5]
                 codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
                 topic = f"/mavlink/{direction}/{name}"
                 entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
-                self._mavlink[(direction, name)] = entry
-                made += 1
+                self._mavlink[key] = entry
             cid, codec = entry
-            self._add(cid, time_us * 1000, codec.encode(direction, peer, raw, msg), publish_ns, seq)
-        self._mav_later = keep
+            # runs of one peer and frame shape (length, magic, payload length), in order
+            start = 0
+            n = len(items)
+            while start < n:
+                first = items[start]
+                shape = (first[3], len(first[4]), first[4][:2])
+                end = start + 1
+                while end < n and (items[end][3], len(items[end][4]), items[end][4][:2]) == shape:
+                    end += 1
+                run = items[start:end]
+                if end - start < 3 or not self._mav_block(cid, codec, run):
+                    for direction, _, time_us, peer, raw, msg, publish_ns, seq in run:
+                        data = codec.encode(direction, peer, raw, msg)
+                        add(cid, time_us * 1000, data, publish_ns, seq)
+                start = end
+
+    def _mav_block(self, cid: int, codec: MavlinkProto, items: list[tuple[Any, ...]]) -> bool:
+        """Write `items` (one channel's messages of one peer and frame shape, in order) as one
+        block of records; False (nothing written) if the codec cannot."""
+        peer = items[0][3]
+        data = codec.encode_many(items[0][0], peer, [it[4] for it in items])
+        if data is None:
+            return False
+        import numpy as np
+
+        n, size = data.shape
+        head = np.zeros((n, 31), dtype=np.uint8)
+        head[:, :11] = np.frombuffer(struct.pack("<BQH", 5, 22 + size, cid), dtype=np.uint8)
+        seq = np.array([it[7] for it in items], dtype="<u4")
+        head[:, 11:15] = seq.view(np.uint8).reshape(n, 4) if n else seq
+        times = np.array([(it[2] * 1000, it[6]) for it in items], dtype="<u8")
+        head[:, 15:31] = times.view(np.uint8).reshape(n, 16)
+        self._writer.add_record_block(
+            cid, times[:, 0].tolist(), np.concatenate((head, data), axis=1).tobytes()
+        )
+        return True
 
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
         """A datagram or frame the bridge rejected (bad CRC, truncated, unknown id, refused by
@@ -755,8 +804,6 @@ class McapRecorder:
         if tick % self.tick_stride or not self._live:
             return
         try:
-            if self._mav_later:
-                self._mav_catch_up(1)
             samples = self._crcs
             samples.append(self._digest_fn())
             if len(samples) * self.tick_stride >= self.digest_interval_ticks:
@@ -832,6 +879,8 @@ class McapRecorder:
                         self._digest_codec.encode(rec),
                     )
                     self._crcs = []
+            if self._batch is not None:
+                self._batch.emit()
             self._writer.finish()
             self._file.flush()
             self._file.close()
@@ -954,40 +1003,20 @@ class McapRecorder:
             log.info("dodeca-sitl: vehicle events are not teed into the log")
 
     def _write_state(self, vehicle: Any) -> None:
-        """The state sample (/vehicle/state, /vehicle/pose, /tf, /autopilot): one writer call."""
-        telem = vehicle.telemetry()
-        st = telem.plant
-        time_us = st.time_us
-        p, q = st.pos_ned_m, st.q_body_to_ned
-        ts = _stamp(time_us)
-        ts_field = b"\x0a" + _SMALL[len(ts)] + ts
-        vec = _VEC3.pack(0x09, p[0], 0x11, p[1], 0x19, p[2])
-        quat = _QUAT.pack(0x09, q[1], 0x11, q[2], 0x19, q[3], 0x21, q[0])  # foxglove: x, y, z, w
-        body = ts_field + b"\x12\x03ned\x1a\x04body\x22\x1b" + vec + b"\x2a\x24" + quat
-        world = ts_field + _WORLD_TO_NED
-        if self._autopilot_codec is None:
-            self._autopilot_codec = DataclassProto(
-                type(telem), "Autopilot", exclude=frozenset({"plant"})
+        """The state sample (/vehicle/state, /vehicle/pose, /tf, /autopilot), into the batch."""
+        batch = self._batch
+        if batch is None:
+            ap = DataclassProto(AutopilotSample)
+            self._autopilot_codec = ap
+            self._autopilot_cid = self._proto_channel("/autopilot", ap.schema_name, ap.schema_data)
+            batch = self._batch = _StateBatch(
+                vehicle,
+                self._writer,
+                self._state_codec,
+                ap,
+                (self._state_cid, self._pose_cid, self._tf_cid, self._autopilot_cid),
             )
-            self._autopilot_cid = self._proto_channel(
-                "/autopilot", self._autopilot_codec.schema_name, self._autopilot_codec.schema_data
-            )
-        self._add_many(
-            time_us * 1000,
-            time.time_ns(),
-            (
-                (self._state_cid, self._state_codec.encode(st)),
-                (
-                    self._pose_cid,
-                    ts_field + b"\x12\x03ned\x1a\x43\x0a\x1b" + vec + b"\x12\x24" + quat,
-                ),
-                (
-                    self._tf_cid,
-                    b"\x0a" + _SMALL[len(world)] + world + b"\x0a" + _SMALL[len(body)] + body,
-                ),
-                (self._autopilot_cid, self._autopilot_codec.encode(telem)),
-            ),
-        )
+        batch.sample(vehicle)
 
     def _write_mode(self, tick: int, mode: Any) -> None:
         self._write_json(
@@ -1020,6 +1049,9 @@ class McapRecorder:
         self._crcs = []
 
     def _flush(self) -> None:
+        self._mav_catch_up(None)
+        if self._batch is not None:
+            self._batch.emit()
         self._writer.flush()
         self._last_flush = time.monotonic()
 
@@ -1035,10 +1067,311 @@ class McapRecorder:
         if not self._live:
             return
         try:
+            self._mav_catch_up(None)
+            if self._batch is not None:
+                self._batch.emit()
             self._writer.flush()
             self._writer.sync()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class AutopilotSample:
+    """The /autopilot record, at the state's rate: the flight mode, arming, the setpoints the
+    controllers track and the 12 ESC speed commands. `target_pos_ned_m` is NaN where there is no
+    position target (disarmed, or a mode that flies attitude only)."""
+
+    time_us: int
+    mode: FlightMode
+    armed: bool
+    target_pos_ned_m: tuple[float, float, float]
+    attitude_target_rad: tuple[float, float, float]  # shaped roll, pitch, yaw targets
+    motor_cmd_rad_s: tuple[float, ...]
+
+
+_NAN3 = (math.nan, math.nan, math.nan)
+
+
+def autopilot_sample(vehicle: Any) -> AutopilotSample:
+    """The vehicle's AutopilotSample now (what the recorder writes, and rerun compares)."""
+    target, att = vehicle.cascade.telemetry_targets()
+    armed = bool(vehicle.armed)
+    return AutopilotSample(
+        int(vehicle.time_us),
+        vehicle.mode,
+        armed,
+        tuple(target) if target is not None and armed else _NAN3,  # type: ignore[arg-type]
+        tuple(att),  # type: ignore[arg-type]
+        tuple(vehicle.motor_cmd_rad_s),
+    )
+
+
+class _Layout:
+    """A fixed-size record: constant bytes and named slots (each at one or more offsets), so
+    that many records are made at once by numpy assignments into a (records x size) array."""
+
+    def __init__(self) -> None:
+        self.template = bytearray()
+        self.slots: dict[str, tuple[list[int], int]] = {}
+
+    def const(self, data: bytes) -> _Layout:
+        self.template += data
+        return self
+
+    def slot(self, name: str, size: int) -> _Layout:
+        offsets, _ = self.slots.setdefault(name, ([], size))
+        offsets.append(len(self.template))
+        self.template += bytes(size)
+        return self
+
+    def stamp(self) -> _Layout:
+        """A google.protobuf.Timestamp field (number 1) with 5-byte varints: fixed size."""
+        self.const(b"\x0a\x0c\x08").slot("sec", 5).const(b"\x10").slot("nanos", 5)
+        return self
+
+
+def _mcap_head(layout: _Layout, channel_id: int, data_size: int) -> _Layout:
+    """An MCAP message record's head: opcode, record length, channel, sequence 0, times."""
+    head = struct.pack("<BQHI", 5, 22 + data_size, channel_id, 0)
+    return layout.const(head).slot("log", 8).slot("pub", 8)
+
+
+_V5: dict[int, bytes] = {}  # 5-byte varints by value (seconds and nanoseconds seen; bounded)
+
+
+def _v5(v: int) -> bytes:
+    """A non-negative integer below 2**35 as a 5-byte protobuf varint (longer than the shortest
+    encoding where it is small, which protobuf readers accept: every record has one size)."""
+    b = _V5.get(v)
+    if b is None:
+        b = bytes(((v >> 7 * i) & 0x7F) | (0x80 if i < 4 else 0) for i in range(5))
+        if len(_V5) < 8192:
+            _V5[v] = b
+    return b
+
+
+def _stamp5(time_us: int) -> bytes:
+    """The seconds and nanoseconds of a Timestamp as two 5-byte varints (10 bytes)."""
+    sec, usec = divmod(time_us, 1_000_000)
+    return _v5(sec) + _v5(usec * 1000)
+
+
+class _StateBatch:
+    """The state samples (/vehicle/state, /vehicle/pose, /tf, /autopilot) of up to ROWS ticks,
+    kept as one float row each and written as four blocks of fixed-size records.
+
+    A sample costs a compiled plant sample and a few array assignments (~5 us) instead of ~35
+    us of encoding; `emit` (when the batch is full, and before every flush, sync and close)
+    makes the records of the whole batch with numpy. The bytes are those `DataclassProto.encode`
+    gives (a test decodes them with the protobuf runtime), except that pose and transform
+    timestamps use 5-byte varints so that every record of a channel has one size."""
+
+    ROWS = 50
+    _SRC = 800  # bytes of a sample's source row (see `emit`), before the constants
+    # after the plant's 77 floats: log time, publish time, time, target, attitude target, motor
+    # commands, mode, landed, armed (the timestamp varints are added at `emit`)
+    _PACK = struct.Struct("<qqq3d3d12di??").pack
+
+    def __init__(
+        self,
+        vehicle: Any,
+        writer: McapFileWriter,
+        state_codec: DataclassProto,
+        ap_codec: DataclassProto,
+        channels: tuple[int, int, int, int],
+    ) -> None:
+        import numpy as np
+
+        self._np = np
+        self._writer = writer
+        plant = vehicle.plant
+        self._plant = plant
+        self._row_of = getattr(plant, "state_row", None)
+        st = plant.state()
+        self._float_fields = [
+            f.name for f in dataclasses.fields(st) if f.name not in ("time_us", "landed")
+        ]
+        n_floats = sum(
+            len(getattr(st, n)) if isinstance(getattr(st, n), tuple) else 1
+            for n in self._float_fields
+        )
+        if n_floats != 77:
+            raise RecorderError(f"a plant state of {n_floats} floats: expected 77")
+        self._parts: list[bytes] = []
+        self._times: list[int] = []
+        self._channels = channels
+        self._targets = vehicle.cascade.telemetry_targets
+        # /vehicle/state: the codec's own record, its float fields copied from the row in order
+        layout = state_codec.packed_layout(st)
+        if layout is None:
+            raise RecorderError("the vehicle state record is not fixed-width")
+        data, offsets = layout
+        where: list[int] = []
+        for name in self._float_fields:
+            v = getattr(st, name)
+            n = len(v) if isinstance(v, tuple) else 1
+            where.extend(range(offsets[name], offsets[name] + 8 * n))
+        self._state = self._record(channels[0], data, {"time_us": 8, "landed": 1}, offsets)
+        self._state_where = where
+        sample = autopilot_sample(vehicle)
+        ap = ap_codec.packed_layout(sample)
+        if ap is None:
+            raise RecorderError("the autopilot record is not fixed-width")
+        ap_data, ap_off = ap
+        self._ap = self._record(
+            channels[3],
+            ap_data,
+            {
+                "time_us": 8,
+                "mode": 4,
+                "armed": 1,
+                "target_pos_ned_m": 24,
+                "attitude_target_rad": 24,
+                "motor_cmd_rad_s": 96,
+            },
+            ap_off,
+        )
+        pose = _Layout().stamp().const(b"\x12\x03ned\x1a\x43\x0a\x1b")
+        self._vec3(pose, "p").const(b"\x12\x24")
+        self._quat(pose, "q")
+        body = _Layout().stamp().const(b"\x12\x03ned\x1a\x04body\x22\x1b")
+        self._vec3(body, "p").const(b"\x2a\x24")
+        self._quat(body, "q")
+        world = _Layout().stamp().const(_WORLD_TO_NED)
+        tf = _Layout().const(b"\x0a" + _SMALL[len(world.template)])
+        self._append(tf, world)
+        tf.const(b"\x0a" + _SMALL[len(body.template)])
+        self._append(tf, body)
+        self._pose = self._wrap(channels[1], pose)
+        self._tf = self._wrap(channels[2], tf)
+        # where each slot's bytes are in a sample's source row (see `sample` and `emit`)
+        src = {f"p{i}": (8 * i, 8) for i in range(3)}
+        src |= {f"q{i}": (8 * (9 + (i + 1) % 4), 8) for i in range(4)}  # x, y, z, w from w-first
+        src |= {"log": (616, 8), "pub": (624, 8), "time_us": (632, 8)}
+        src |= {"target_pos_ned_m": (640, 24), "attitude_target_rad": (664, 24)}
+        src |= {"motor_cmd_rad_s": (688, 96), "mode": (784, 4), "landed": (788, 1)}
+        src |= {"armed": (789, 1), "sec": (790, 5), "nanos": (795, 5)}
+        f = 0  # the plant's floats start the row
+        # Each record is one gather from the sample's source row followed by the constant bytes
+        # of every template: out[:, j] = source[:, index[j]].
+        consts = b"".join(
+            bytes(lay.template) for lay in (self._state, self._pose, self._tf, self._ap)
+        )
+        self._consts = np.frombuffer(consts, dtype=np.uint8)
+        base = 0
+        self._moves = []
+        for rec in (self._state, self._pose, self._tf, self._ap):
+            size = len(rec.template)
+            index = [self._SRC + base + j for j in range(size)]  # the template's own bytes
+            for name, (slot_at, width) in rec.slots.items():
+                at, n = src[name]
+                if n != width:
+                    raise RecorderError(f"state batch: slot {name} of {width} bytes, source {n}")
+                for o in slot_at:
+                    index[o : o + width] = range(at, at + width)
+            if rec is self._state:
+                for j, w in enumerate(where):
+                    index[31 + w] = f + j
+            self._moves.append(np.array(index, dtype=np.intp))
+            base += size
+
+    # --- layouts -------------------------------------------------------------------------------
+
+    @staticmethod
+    def _vec3(layout: _Layout, name: str) -> _Layout:
+        for i, key in enumerate((0x09, 0x11, 0x19)):
+            layout.const(bytes((key,))).slot(f"{name}{i}", 8)
+        return layout
+
+    @staticmethod
+    def _quat(layout: _Layout, name: str) -> _Layout:
+        for i, key in enumerate((0x09, 0x11, 0x19, 0x21)):  # x, y, z, w
+            layout.const(bytes((key,))).slot(f"{name}{i}", 8)
+        return layout
+
+    @staticmethod
+    def _append(outer: _Layout, inner: _Layout) -> None:
+        base = len(outer.template)
+        outer.template += inner.template
+        for name, (offsets, size) in inner.slots.items():
+            mine, _ = outer.slots.setdefault(name, ([], size))
+            mine.extend(base + o for o in offsets)
+
+    def _wrap(self, channel_id: int, body: _Layout) -> _Layout:
+        rec = _mcap_head(_Layout(), channel_id, len(body.template))
+        self._append(rec, body)
+        return rec
+
+    def _record(
+        self, channel_id: int, data: bytes, sizes: dict[str, int], offsets: dict[str, int]
+    ) -> _Layout:
+        rec = _mcap_head(_Layout(), channel_id, len(data))
+        base = len(rec.template)
+        rec.template += data
+        for name, size in sizes.items():
+            rec.slots[name] = ([base + offsets[name]], size)
+        return rec
+
+    # --- the hot path --------------------------------------------------------------------------
+
+    def sample(self, vehicle: Any) -> None:
+        """Keep this tick's sample: a compiled plant sample and one pack (~5 us); the records
+        are made at `emit`."""
+        plant = self._plant
+        row = self._row_of() if self._row_of is not None else None
+        if row is not None:
+            floats = row.tobytes()
+        else:
+            st = plant.state()
+            flat: list[float] = []
+            for name in self._float_fields:
+                v = getattr(st, name)
+                flat.extend(v) if isinstance(v, tuple) else flat.append(v)
+            floats = struct.pack("<77d", *flat)
+        target, att = self._targets()
+        armed = vehicle.armed
+        if target is None or not armed:
+            target = _NAN3
+        t = plant.time_us
+        parts = self._parts
+        parts.append(floats)
+        parts.append(
+            self._PACK(
+                t * 1000,
+                time.time_ns(),
+                t,
+                *target,
+                *att,
+                *vehicle.motor_cmd_rad_s,
+                vehicle.mode,
+                plant.landed,
+                armed,
+            )
+        )
+        self._times.append(t)
+        if len(self._times) >= self.ROWS:
+            self.emit()
+
+    def emit(self) -> None:
+        """Write the samples kept so far as four blocks of records (one per channel): each
+        sample's values as one row of bytes, then each record's bytes gathered from it at once."""
+        times = self._times
+        n = len(times)
+        if not n:
+            return
+        np = self._np
+        rows = np.frombuffer(b"".join(self._parts), dtype=np.uint8).reshape(n, -1)
+        stamps = np.frombuffer(b"".join([_stamp5(t) for t in times]), dtype=np.uint8)
+        self._parts, self._times = [], []
+        src = np.concatenate(
+            (rows, stamps.reshape(n, 10), np.broadcast_to(self._consts, (n, len(self._consts)))),
+            axis=1,
+        )
+        log_ns = [t * 1000 for t in times]
+        add = self._writer.add_record_block
+        for cid, index in zip(self._channels, self._moves, strict=True):
+            add(cid, log_ns, src.take(index, axis=1).tobytes())
 
 
 class _Bad:

@@ -120,8 +120,16 @@ def test_states_read_back_equal_the_ones_the_api_reported(flown):
         )
     autopilot = {m.log_time_ns // 1_000_000: rec for m, rec in log.decoded("/autopilot")}
     for tick, telem in seen.items():
-        assert tuple(autopilot[tick]["motor_cmd_rad_s"]) == tuple(telem.motor_cmd_rad_s)
-        assert autopilot[tick]["mode"] == int(telem.mode)
+        ap = autopilot[tick]
+        assert tuple(ap["motor_cmd_rad_s"]) == tuple(telem.motor_cmd_rad_s)
+        assert ap["mode"] == int(telem.mode) and ap["armed"] == telem.armed
+        assert tuple(ap["attitude_target_rad"]) == tuple(telem.attitude_target_rad)
+        target = ap["target_pos_ned_m"]  # NaN where the vehicle has no position target
+        if telem.target_pos_ned_m is None:
+            assert all(v != v for v in target), tick
+        else:
+            assert tuple(target) == tuple(telem.target_pos_ned_m), tick
+    assert any(telem.target_pos_ned_m is not None for telem in seen.values())
 
 
 def test_pose_and_transforms_put_the_vehicle_right_way_up_in_a_z_up_world(flown):
