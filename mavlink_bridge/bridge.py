@@ -467,11 +467,14 @@ class Bridge:
         if home != self._last_home and self._last_home is not None:
             home_msg = self._build(STREAM_BY_ID[mavlink.MAVLINK_MSG_ID_HOME_POSITION], t)
         built: dict[int, tuple[Built | None, list[tuple[str, int]]]] = {}
-        updates: list[tuple[dict[int, int], int, int]] = []
+        updates: list[tuple[dict[int, int], dict[int, int]]] = []
         off = tick + self.physics_hz  # a stream that is off: look again in a second
+        build = self._build
         for link in self.peers.values():
             nd = link.next_due
             intervals = link.intervals
+            addr = link.peer.addr
+            changes: dict[int, int] = {}
             for msg_id, due in nd.items():
                 if due > tick:
                     if due < next_min:
@@ -481,18 +484,21 @@ class Bridge:
                 if interval is None:
                     interval = self.interval_ticks(link, msg_id)
                 if interval <= 0:
-                    updates.append((nd, msg_id, off))
+                    changes[msg_id] = off
                     continue
                 entry = built.get(msg_id)
                 if entry is None:
-                    entry = built[msg_id] = (self._build(STREAM_BY_ID[msg_id], t), [])
-                entry[1].append(link.peer.addr)
+                    built[msg_id] = (build(STREAM_BY_ID[msg_id], t), [addr])
+                else:
+                    entry[1].append(addr)
                 due += interval
                 if due <= tick:
                     due = tick + interval
-                updates.append((nd, msg_id, due))
+                changes[msg_id] = due
                 if due < next_min:
                     next_min = due
+            if changes:
+                updates.append((nd, changes))
         return Prepared(
             tick, self.change_key(), list(built.values()), updates, next_min, home, home_msg
         )
@@ -512,27 +518,35 @@ class Bridge:
             if prepared is None:
                 return
         self._last_home = prepared.home
-        out: dict[tuple[str, int], list[tuple[bytes, Any]]] = {}
+        for nd, changes in prepared.updates:
+            nd.update(changes)
+        self.next_due_min = prepared.next_min
+        sends = prepared.sends
         if prepared.home_msg is not None:
-            framed = self._frame(prepared.home_msg)
-            if framed is not None:
-                for link in self.peers.values():
-                    out[link.peer.addr] = [framed]
-        for nd, msg_id, due in prepared.updates:
-            nd[msg_id] = due
-        for b, addrs in prepared.sends:
+            sends = [(prepared.home_msg, [lk.peer.addr for lk in self.peers.values()]), *sends]
+        out: dict[tuple[str, int], list[tuple[bytes, Any]]] = {}
+        mav, hooks = self.mav, self.hooks
+        for b, addrs in sends:
             if b is None:
                 continue
-            framed = self._frame(b)
-            if framed is None:
-                continue
+            name, msg_id, crc_extra, pl, msg = b
+            if pl is not None:
+                raw = frame_v2(mav, msg_id, crc_extra, pl)
+                if msg is None and hooks:  # only an observer needs a message object
+                    msg = FrameMessage(name, raw)
+            else:
+                try:
+                    raw = pack(msg, mav)
+                except Exception as exc:
+                    self.encode_errors += 1
+                    log.warning("encoding %s failed: %s", name, exc)
+                    continue
             for addr in addrs:
                 frames = out.get(addr)
                 if frames is None:
-                    out[addr] = [framed]
+                    out[addr] = [(raw, msg)]
                 else:
-                    frames.append(framed)
-        self.next_due_min = prepared.next_min
+                    frames.append((raw, msg))
         for addr, frames in out.items():
             self._send_frames(addr, frames)
 
@@ -569,23 +583,6 @@ class Bridge:
             log.warning("building %s failed: %s", stream.name, exc)
             return None
 
-    def _frame(self, built: Built) -> tuple[bytes, Any] | None:
-        """(frame bytes, message for the hooks, None if there are none): the sequence number
-        and signature now, in send order; None if the message cannot be encoded."""
-        name, msg_id, crc_extra, pl, msg = built
-        if pl is None:
-            try:
-                raw = pack(msg, self.mav)
-            except Exception as exc:
-                self.encode_errors += 1
-                log.warning("encoding %s failed: %s", name, exc)
-                return None
-        else:
-            raw = frame_v2(self.mav, msg_id, crc_extra, pl)
-        if msg is None and self.hooks:  # only an observer needs a message object
-            msg = FrameMessage(name, raw)
-        return raw, msg
-
 
 # A stream's message built, not yet framed: (message name, id, CRC extra, payload, pymavlink
 # message). The payload is None where pymavlink's own pack frames the message; the message is
@@ -601,7 +598,7 @@ class Prepared:
     tick: int
     key: tuple[int, ...]  # Bridge.change_key() when built
     sends: list[tuple[Built | None, list[tuple[str, int]]]]  # (built message, peer addresses)
-    updates: list[tuple[dict[int, int], int, int]]  # (a peer's next_due, message id, next tick)
+    updates: list[tuple[dict[int, int], dict[int, int]]]  # (a peer's next_due, its new entries)
     next_min: int
     home: Any  # the vehicle's NED home when built
     home_msg: Built | None  # HOME_POSITION to every peer (home moved), or None

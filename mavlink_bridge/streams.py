@@ -401,13 +401,21 @@ def _extended_sys_state(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     return (mavlink.MAV_VTOL_STATE_UNDEFINED, int(t.landed_state))
 
 
+_AP_MOTOR_INDEX = tuple(r - 1 for r in ROTOR_OF_AP_MOTOR)
+
+
 def _pwm(t: VehicleTelemetry) -> list[int]:
+    """The 12 outputs in ArduPilot's motor order: 1000 + 1000 * duty (ESC volts / bus volts), as
+    clamp_int(..., 1000, 2000, 1000) gives it (inline: twelve calls a message); 1000 disarmed."""
     vbus = t.plant.battery_v
+    if not t.armed or not vbus > 0:
+        return [1000] * len(_AP_MOTOR_INDEX)
     volts = t.plant.motor_voltage_v
     out = []
-    for rotor in ROTOR_OF_AP_MOTOR:
-        duty = volts[rotor - 1] / vbus if vbus > 0 else 0.0
-        out.append(clamp_int(1000.0 + 1000.0 * duty, 1000, 2000, 1000) if t.armed else 1000)
+    for i in _AP_MOTOR_INDEX:
+        v = 1000.0 + 1000.0 * (volts[i] / vbus)
+        p = round(v) if math.isfinite(v) else 1000
+        out.append(1000 if p < 1000 else 2000 if p > 2000 else p)
     return out
 
 

@@ -20,7 +20,15 @@ import pytest
 
 from mavlink_bridge.bridge import DATAGRAM_MAX, Bridge
 from mavlink_bridge.streams import STREAMS, StreamView
-from mavlink_bridge.wire import FrameMessage, args_packer, make_encoder, make_parser, mavlink, payload
+from mavlink_bridge.wire import (
+    FrameMessage,
+    args_packer,
+    frame_v2,
+    make_encoder,
+    make_parser,
+    mavlink,
+    payload,
+)
 from sitl.inputs import FlightMode, GuidedTarget
 from sitl.params import load_params
 from sitl.vehicle import Vehicle
@@ -119,13 +127,14 @@ def test_streams_packed_over_a_flight_equal_pymavlink_frames() -> None:
                         msg = s.build(b, t)
                         ours = s.payload(b, t)
                         assert ours == payload(msg)[2], (phase, s.name)  # type: ignore[index]
-                        ref, enc = make_encoder(1, 1), make_encoder(1, 1)
+                        ref = make_encoder(1, 1)
                         built = b._build(s, t)
-                        assert built is not None
+                        assert built is not None and built[0] == s.name
                         b.mav.seq = ref.seq = 17
-                        framed = b._frame(built)
-                        assert framed is not None and framed[0] == bytes(msg.pack(ref)), s.name
-                        del enc
+                        name, msg_id, crc_extra, pl, _ = built
+                        assert pl is not None
+                        frame = frame_v2(b.mav, msg_id, crc_extra, pl)
+                        assert frame == bytes(msg.pack(ref)), s.name
                         checked += 1
         assert checked == 9 * 2 * len(STREAMS)
     finally:
@@ -202,3 +211,31 @@ def test_frames_beyond_the_datagram_size_start_a_new_datagram() -> None:
     finally:
         b.close()
         sink.close()
+
+
+class _Plant:
+    def __init__(self, vbus: float, volts: list[float]) -> None:
+        self.battery_v = vbus
+        self.motor_voltage_v = tuple(volts)
+
+
+class _Tel:
+    def __init__(self, armed: bool, vbus: float, volts: list[float]) -> None:
+        self.armed = armed
+        self.plant = _Plant(vbus, volts)
+
+
+def test_servo_pwm_is_clamp_int_of_the_duty_in_ardupilot_motor_order() -> None:
+    from mavlink_bridge.streams import ROTOR_OF_AP_MOTOR, _pwm
+    from mavlink_bridge.wire import clamp_int
+
+    volts = [0.0, 10.0, 49.9996, 50.0004, 99.9, 100.0, 150.0, -5.0, math.nan, math.inf, 0.0004, 75.5]
+    for armed in (True, False):
+        for vbus in (100.0, 0.0, -1.0, math.nan, 1e-300):
+            got = _pwm(_Tel(armed, vbus, volts))  # type: ignore[arg-type]
+            want = []
+            for rotor in ROTOR_OF_AP_MOTOR:  # the formula as it was written before it was inlined
+                duty = volts[rotor - 1] / vbus if vbus > 0 else 0.0
+                want.append(clamp_int(1000.0 + 1000.0 * duty, 1000, 2000, 1000) if armed else 1000)
+            assert got == want, (armed, vbus)
+
