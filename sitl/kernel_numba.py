@@ -479,6 +479,21 @@ def sample(w: np.ndarray, landed: float) -> int:
     return 0
 
 
+@_jit(numba.int64(_ARR, _F64, _ARR, numba.int64, numba.float64[:, ::1], numba.int64))
+def log_row(
+    w: np.ndarray, landed: float, src: np.ndarray, n_src: int, out: np.ndarray, k: int
+) -> int:
+    """A recorder's sample in one call: `sample` (the S_* floats), copied to out[k, :S_SIZE],
+    then src[:n_src] (the compiled autopilot's state array: setpoints, commands) after them.
+    Returns 0."""
+    sample(w, landed)
+    for i in range(S_SIZE):
+        out[k, i] = w[W_SAMPLE + i]
+    for i in range(n_src):
+        out[k, S_SIZE + i] = src[i]
+    return 0
+
+
 @_jit_inner
 def terminal_voltage(c: np.ndarray, charge_used_ah: float, current_a: float) -> float:
     """Battery terminal voltage (V): battery.state_of_charge, cell_ocv_v, terminal_voltage_v."""
@@ -685,6 +700,7 @@ class NumbaCore:
         self.step = functools.partial(entry_point(tick), self.work)
         self.step_n = functools.partial(entry_point(tick_n), self.work)
         self._sample = functools.partial(entry_point(sample), self.work)
+        self._log_row = functools.partial(entry_point(log_row), self.work)
         self._sample_row = self.work[W_SAMPLE : W_SAMPLE + S_SIZE]  # a view, made once
         self._bits = self.work.view(np.uint64)  # the digest's slot as its bit pattern
 
@@ -693,6 +709,10 @@ class NumbaCore:
         is the plant's landed flag as 1.0 / 0.0."""
         self._sample(landed)
         return self._sample_row.tolist()  # type: ignore[no-any-return]
+
+    def log_row(self, landed: float, src: np.ndarray, n_src: int, out: np.ndarray, k: int) -> None:
+        """`sample` into out[k, :S_SIZE], then src[:n_src] after it (kernel function log_row)."""
+        self._log_row(landed, src, n_src, out, k)
 
     def sample_row(self, landed: float) -> np.ndarray:
         """As `sample`, as the float64 array the compiled call wrote (a view into the work
@@ -705,6 +725,10 @@ class NumbaCore:
     @property
     def digest(self) -> int:
         return int(self._bits[W_DIGEST])
+
+    def digest_reader(self) -> Any:
+        """A function of no arguments that returns `digest` (~0.1 us a call)."""
+        return functools.partial(self._bits.item, W_DIGEST)
 
     def restart_digest(self, tick: int) -> None:
         self.work.view(np.uint64)[W_DIGEST] = DIGEST_SEED

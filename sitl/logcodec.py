@@ -709,9 +709,14 @@ class MavlinkProto:
         if n_raw < 12 or first[0] not in (0xFD, 0xFE) or (first[0] == 0xFE and n_raw < 8):
             return None
         shape = (direction, peer, n_raw, first[0], first[1])
-        if any(len(r) != n_raw or r[0] != first[0] or r[1] != first[1] for r in raws):
-            return None
         import numpy as np
+
+        joined = b"".join(raws)
+        if len(joined) != n_raw * len(raws):
+            return None
+        frames = np.frombuffer(joined, dtype=np.uint8).reshape(len(raws), n_raw)
+        if not ((frames[:, 0] == first[0]).all() and (frames[:, 1] == first[1]).all()):
+            return None
 
         plan = self._gathers.get(shape)
         if plan is None:
@@ -719,7 +724,6 @@ class MavlinkProto:
                 self._gathers.clear()
             plan = self._gathers[shape] = self._gather_plan(direction, peer, n_raw, first)
         index, signs = plan
-        frames = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), n_raw)
         zeros = np.zeros((len(raws), 1), dtype=np.uint8)
         cols: list[Any] = [frames, zeros, (frames[:, 2:3] & 1) if first[0] == 0xFD else zeros]
         if len(signs):

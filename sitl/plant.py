@@ -616,6 +616,14 @@ class Plant:
         `reset` (module docstring); None while `track_digest` is off."""
         return self._core.digest if self._core.track_digest else None
 
+    def digest_reader(self) -> Any:
+        """A function of no arguments that returns `digest`, cheaper to call than the property
+        where the core allows (the compiled one); valid while `track_digest` stays as it is."""
+        reader = getattr(self._core, "digest_reader", None)
+        if reader is not None and self._core.track_digest:
+            return reader()
+        return lambda: self.digest
+
     def _report(self, events: int) -> None:
         self.landed = self._core.landed
         if events & LIFTOFF:
@@ -693,6 +701,16 @@ class Plant:
         if row is None:
             return None
         return row(1.0 if self.landed else 0.0)
+
+    def sample_into(self, out: Any, k: int, src: Any = None, n_src: int = 0) -> bool:
+        """`state_row()` into row k of `out` (a C-contiguous float64 array of rows), then
+        src[:n_src] (another float64 array) after it, in one compiled call; False (nothing
+        written) for a core without one (the Python one)."""
+        fn = getattr(self._core, "log_row", None)
+        if fn is None:
+            return False
+        fn(1.0 if self.landed else 0.0, out[0] if src is None else src, n_src, out, k)
+        return True
 
     def _snapshot(self) -> PlantState:
         """The snapshot: from the core's compiled `sample` (every float in one call) if it has

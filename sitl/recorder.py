@@ -199,6 +199,7 @@ _DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
 _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
 # MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, it runs
 _MAV_LATER_MAX = 4096
+_MAV_HEAD = struct.Struct("<IQQ")  # an MCAP message record's sequence, log time, publish time
 _LOG_LEVEL = {
     0: Log.FATAL,
     1: Log.FATAL,
@@ -252,8 +253,9 @@ class TickDigest:
     (the state's period and the full digest's interval have it as a divisor: 20 ticks at the
     default 50 Hz), so a difference at any tick changes every later sample, and the first
     differing sample names the tick at which it appeared to within `stride` ticks. Every
-    `full_every` ticks the sample also holds the CRC-32 of `vehicle.state_digest()` (autopilot,
-    timers, mode, mission, gusts) in its low 32 bits (xored in).
+    `full_every` ticks the sample also holds `vehicle.control_digest()` (a CRC-32 of the state
+    beyond the plant's: autopilot, timers, mode, mission, gusts; ~8 us) in its low 32 bits
+    (xored in); a vehicle without it, the CRC-32 of `vehicle.state_digest()`.
 
     Kinds "work" and "x" (another kernel, a plant without `digest`): a CRC-32 every tick.
     Every tick it covers the plant's whole state: with the compiled kernel, its work array (the
@@ -294,6 +296,19 @@ class TickDigest:
         """The digest as a closure over what it reads (the per-tick path: ~1 us)."""
         plant, full, every, crc32 = self.vehicle.plant, self.full, self.full_every, zlib.crc32
         if self.kind == "fold":
+            # the plant folds its own state in every tick: the rest is the vehicle's control state
+            control = getattr(self.vehicle, "control_digest", None)
+            reader = getattr(plant, "digest_reader", None)
+            if full is not None and control is not None and reader is not None:
+                digest = reader()
+
+                def fold_control() -> int:
+                    d: int = digest()
+                    if plant.tick % every == 0:
+                        d ^= control()
+                    return d
+
+                return fold_control
 
             def fold_digest() -> int:
                 d: int = plant.digest
@@ -703,10 +718,10 @@ class McapRecorder:
             n = len(items)
             while start < n:
                 first = items[start]
-                shape = (first[3], len(first[4]), first[4][:2])
+                peer, length = first[3], len(first[4])
                 end = start + 1
-                while end < n and (items[end][3], len(items[end][4]), items[end][4][:2]) == shape:
-                    end += 1
+                while end < n and len(items[end][4]) == length and items[end][3] == peer:
+                    end += 1  # encode_many checks the rest of the shape (magic, payload length)
                 run = items[start:end]
                 if end - start < 3 or not self._mav_block(cid, codec, run):
                     for direction, _, time_us, peer, raw, msg, publish_ns, seq in run:
@@ -724,15 +739,19 @@ class McapRecorder:
         import numpy as np
 
         n, size = data.shape
-        head = np.zeros((n, 31), dtype=np.uint8)
-        head[:, :11] = np.frombuffer(struct.pack("<BQH", 5, 22 + size, cid), dtype=np.uint8)
-        seq = np.array([it[7] for it in items], dtype="<u4")
-        head[:, 11:15] = seq.view(np.uint8).reshape(n, 4) if n else seq
-        times = np.array([(it[2] * 1000, it[6]) for it in items], dtype="<u8")
-        head[:, 15:31] = times.view(np.uint8).reshape(n, 16)
-        self._writer.add_record_block(
-            cid, times[:, 0].tolist(), np.concatenate((head, data), axis=1).tobytes()
+        log_ns = [it[2] * 1000 for it in items]
+        pack = _MAV_HEAD.pack
+        head = b"".join([pack(it[7], t, it[6]) for it, t in zip(items, log_ns, strict=True)])
+        fixed = np.frombuffer(struct.pack("<BQH", 5, 22 + size, cid), dtype=np.uint8)
+        block = np.concatenate(
+            (
+                np.broadcast_to(fixed, (n, 11)),
+                np.frombuffer(head, dtype=np.uint8).reshape(n, 20),
+                data,
+            ),
+            axis=1,
         )
+        self._writer.add_record_block(cid, log_ns, block.tobytes())
         return True
 
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
@@ -935,6 +954,7 @@ class McapRecorder:
             "python": sys.version.split()[0],
             "numpy": numpy.__version__,
             "kernel": str(getattr(kernel, "name", type(kernel).__name__)),
+            "autopilot": str(getattr(vehicle, "autopilot", "")),
             "cpu": cpu_name(),
             "machine": platform.machine(),
             "platform": platform.platform(),
@@ -1167,7 +1187,7 @@ class _StateBatch:
     gives (a test decodes them with the protobuf runtime), except that pose and transform
     timestamps use 5-byte varints so that every record of a channel has one size."""
 
-    ROWS = 50
+    ROWS = 500  # 10 s at the default 50 Hz; a flush (every flush_interval_s of wall time) is sooner
     _SRC = 800  # bytes of a sample's source row (see `emit`), before the constants
     # after the plant's 77 floats: log time, publish time, time, target, attitude target, motor
     # commands, mode, landed, armed (the timestamp varints are added at `emit`)
@@ -1200,6 +1220,20 @@ class _StateBatch:
             raise RecorderError(f"a plant state of {n_floats} floats: expected 77")
         self._parts: list[bytes] = []
         self._times: list[int] = []
+        # The compiled plant and autopilot: one compiled call copies the plant's sample and the
+        # autopilot's setpoints and commands into a row here; the targets come at `emit`.
+        cascade = vehicle.cascade
+        self._rows_of = getattr(cascade, "telemetry_rows", None)
+        self._ap_state = getattr(cascade, "s", None)
+        self._ap_n = int(getattr(cascade, "TELEMETRY_FLOATS", 0))
+        self._rows = np.zeros((self.ROWS, 77 + self._ap_n))
+        self._meta: list[tuple[int, int, int, bool, bool]] = []
+        self._compiled = (
+            self._rows_of is not None
+            and self._ap_state is not None
+            and getattr(vehicle, "autopilot", "") == "compiled"
+            and plant.sample_into(self._rows, 0, self._ap_state, self._ap_n)
+        )
         self._channels = channels
         self._targets = vehicle.cascade.telemetry_targets
         # /vehicle/state: the codec's own record, its float fields copied from the row in order
@@ -1316,9 +1350,18 @@ class _StateBatch:
     # --- the hot path --------------------------------------------------------------------------
 
     def sample(self, vehicle: Any) -> None:
-        """Keep this tick's sample: a compiled plant sample and one pack (~5 us); the records
-        are made at `emit`."""
+        """Keep this tick's sample: one compiled call and a tuple (~3 us) with the compiled
+        plant and autopilot, else the plant's sample and one pack; records at `emit`."""
         plant = self._plant
+        if self._compiled:
+            meta = self._meta
+            plant.sample_into(self._rows, len(meta), self._ap_state, self._ap_n)
+            meta.append(
+                (plant.time_us, time.time_ns(), int(vehicle.mode), plant.landed, vehicle.armed)
+            )
+            if len(meta) >= self.ROWS:
+                self.emit()
+            return
         row = self._row_of() if self._row_of is not None else None
         if row is not None:
             floats = row.tobytes()
@@ -1356,16 +1399,40 @@ class _StateBatch:
     def emit(self) -> None:
         """Write the samples kept so far as four blocks of records (one per channel): each
         sample's values as one row of bytes, then each record's bytes gathered from it at once."""
-        times = self._times
-        n = len(times)
-        if not n:
-            return
         np = self._np
-        rows = np.frombuffer(b"".join(self._parts), dtype=np.uint8).reshape(n, -1)
+        if self._compiled:
+            meta = self._meta
+            n = len(meta)
+            if not n:
+                return
+            self._meta = []
+            m = np.array(meta, dtype=np.int64)
+            times = m[:, 0].tolist()
+            rows = self._rows[:n]
+            target, att, cmd = self._rows_of(rows[:, 77:], m[:, 4] != 0)  # type: ignore[misc]
+            ints = np.stack((m[:, 0] * 1000, m[:, 1], m[:, 0]), axis=1).astype("<i8")
+            floats = np.concatenate((rows[:, :77], target, att, cmd), axis=1).astype("<f8")
+            parts: tuple[Any, ...] = (
+                floats[:, :77].view(np.uint8),
+                ints.view(np.uint8),
+                floats[:, 77:].copy().view(np.uint8),
+                m[:, 2:3].astype("<i4").view(np.uint8),
+                m[:, 3:5].astype(np.uint8),
+            )
+        else:
+            times = self._times
+            n = len(times)
+            if not n:
+                return
+            parts = (np.frombuffer(b"".join(self._parts), dtype=np.uint8).reshape(n, -1),)
+            self._parts, self._times = [], []
         stamps = np.frombuffer(b"".join([_stamp5(t) for t in times]), dtype=np.uint8)
-        self._parts, self._times = [], []
         src = np.concatenate(
-            (rows, stamps.reshape(n, 10), np.broadcast_to(self._consts, (n, len(self._consts)))),
+            (
+                *parts,
+                stamps.reshape(n, 10),
+                np.broadcast_to(self._consts, (n, len(self._consts))),
+            ),
             axis=1,
         )
         log_ns = [t * 1000 for t in times]

@@ -40,6 +40,7 @@ import math
 import operator
 import os
 import struct
+import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -1369,7 +1370,43 @@ class Vehicle:
         vals += (float(self.plant.tick), float(self.plant.landed), self.plant.bus_current_a)
         vals += self.cascade.state()
         vals += self.monitor.state()
-        vals += (
+        vals += self._control_values()
+        n = len(vals)
+        packer = _PACKERS.get(n)
+        if packer is None:
+            packer = _PACKERS[n] = struct.Struct(f"<{n}d")
+        h = hashlib.blake2b(packer.pack(*vals), digest_size=16)
+        h.update(self._ap_digest)
+        h.update(repr(sorted(self._pending.items())).encode())
+        return h.digest()
+
+    def control_digest(self) -> int:
+        """CRC-32 of the state beyond the plant's (which `Plant.digest` folds in every tick):
+        the autopilot's loops, filters, setpoints and failure monitor, the mode, phases and
+        timers, failsafes, wind and gusts, the pilot input, the mission, the tunables and the
+        inputs waiting. With the compiled autopilot its whole state array is read as it lies
+        (~0.3 us), so the value depends on the autopilot in use (`self.autopilot`), not only on
+        the state: compare it between runs of the same one (rerun does)."""
+        s = getattr(self.cascade, "s", None)
+        if s is not None and self.autopilot == "compiled":
+            crc = zlib.crc32(s)
+        else:
+            loops = (*self.cascade.state(), *self.monitor.state())
+            crc = zlib.crc32(struct.pack(f"<{len(loops)}d", *loops))
+        vals = self._control_values()
+        n = len(vals)
+        packer = _PACKERS.get(n)
+        if packer is None:
+            packer = _PACKERS[n] = struct.Struct(f"<{n}d")
+        crc = zlib.crc32(packer.pack(*vals), crc)
+        crc = zlib.crc32(self._ap_digest, crc)
+        if self._pending:
+            crc = zlib.crc32(repr(sorted(self._pending.items())).encode(), crc)
+        return crc
+
+    def _control_values(self) -> list[float]:
+        """The vehicle's own state (not the plant's nor the autopilot cascade's) as floats."""
+        vals = [
             float(self.mode.value),
             float(self.armed),
             float(self._takeoff),
@@ -1391,18 +1428,11 @@ class Vehicle:
             *self._mean_wind,
             float(self._turb_draws),
             *self._sim.values(),
-        )
+        ]
         p = self._pilot
         vals += (p.roll, p.pitch, p.yaw, p.throttle) if p is not None else (math.nan,) * 4
         vals += self.mission.state()
-        n = len(vals)
-        packer = _PACKERS.get(n)
-        if packer is None:
-            packer = _PACKERS[n] = struct.Struct(f"<{n}d")
-        h = hashlib.blake2b(packer.pack(*vals), digest_size=16)
-        h.update(self._ap_digest)
-        h.update(repr(sorted(self._pending.items())).encode())
-        return h.digest()
+        return vals
 
 
 def euler_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:

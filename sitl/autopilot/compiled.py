@@ -416,6 +416,24 @@ class CompiledCascade(Cascade):
         )
         return target, att
 
+    #: the floats at the start of the state array that `telemetry_rows` reads
+    TELEMETRY_FLOATS = k.S_YAW_MODE + 1
+
+    @staticmethod
+    def telemetry_rows(rows: np.ndarray, armed: np.ndarray) -> tuple[Any, Any, Any]:
+        """`telemetry_targets` and the motor commands of many samples at once: `rows` holds
+        the first TELEMETRY_FLOATS floats of the state array, one sample a row; `armed` says
+        for each whether the vehicle was armed. (position targets, NaN where none or disarmed;
+        attitude targets; the 12 commands), each one row a sample: the same floats."""
+        has_xy = (rows[:, k.S_XY_MODE] == 1.0) & armed
+        has_pos = rows[:, k.S_HAS_POS_T] != 0.0
+        tn = np.where(has_pos, rows[:, k.S_POS_T], rows[:, k.S_REF_XY + k.R2_N])
+        te = np.where(has_pos, rows[:, k.S_POS_T + 1], rows[:, k.S_REF_XY + k.R2_E])
+        up = np.where(rows[:, k.S_Z_MODE] == 2.0, rows[:, k.S_ALT_CMD], rows[:, k.S_REF_Z + k.R1_X])
+        target = np.where(has_xy[:, None], np.stack((tn, te, -up), axis=1), math.nan)
+        att = rows[:, [k.S_REF_ROLL + k.R1_X, k.S_REF_PITCH + k.R1_X, k.S_REF_YAW + k.R1_X]]
+        return target, att, rows[:, k.S_CMD : k.S_CMD + k.N]
+
     def state(self) -> tuple[float, ...]:
         """Cascade.state, the same floats in the same order, read from the array at once."""
         v = self._s[: k.S_YAW_MODE + 1].tolist()  # the loops and setpoints come first

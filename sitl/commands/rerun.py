@@ -115,8 +115,8 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     """Re-simulate `run_log` (a `sitl.logread.RunLog`); see the module docstring."""
     from ..logcodec import DataclassProto, decode_proto
     from ..params import params_from_dict
-    from ..recorder import TickDigest, build_id
-    from ..vehicle import Vehicle
+    from ..recorder import TickDigest, autopilot_sample, build_id
+    from ..vehicle import AUTOPILOTS, Vehicle
 
     meta = run_log.meta
     table = json.loads(meta["params"])
@@ -126,7 +126,11 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     if int(meta.get("start_tick", "0")) != 0:
         raise SitlError(f"{run_log.path}: the run started at tick {meta['start_tick']}: expected 0")
     kernel = _kernel_like(meta.get("kernel", "python"))
-    vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel)
+    # the autopilot the run used (its control digest reads that implementation's own state)
+    autopilot = meta.get("autopilot") or None
+    if autopilot is not None and autopilot not in AUTOPILOTS:
+        raise SitlError(f"{run_log.path}: autopilot {autopilot!r}: this build has {AUTOPILOTS}")
+    vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel, autopilot=autopilot)
     try:
         digest = TickDigest(
             vehicle, int(meta.get("full_digest_ticks", "1")), meta.get("tick_digest", "x")
@@ -161,16 +165,15 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         rec = samples.get(tick)
         if rec is None:
             return None
-        telem = vehicle.telemetry()
-        for topic, obj, excl, name in (
-            ("/vehicle/state", telem.plant, frozenset(), "VehicleState"),
-            ("/autopilot", telem, frozenset({"plant"}), "Autopilot"),
+        for topic, obj, name in (
+            ("/vehicle/state", vehicle.plant.state(), "VehicleState"),
+            ("/autopilot", autopilot_sample(vehicle), None),
         ):
             if topic not in rec:
                 continue
             codec = codecs.get(topic)
             if codec is None:
-                codec = codecs[topic] = DataclassProto(type(obj), name, exclude=excl)
+                codec = codecs[topic] = DataclassProto(type(obj), name)
             mine = decode_proto(codec.schema_data, codec.schema_name, codec.encode(obj))
             diff = _first_diff(rec[topic], mine)
             if diff is not None:
