@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import queue
 import struct
+import sys
 import threading
 import zlib
+from array import array
 from collections import defaultdict
 from itertools import chain
 from typing import IO, Any
@@ -244,7 +246,8 @@ class McapFileWriter:
         if entries is None:
             entries = self._index[channel_id] = []
         at = len(chunk)
-        entries.extend(zip(log_times, range(at, at + n * size, size), strict=True))
+        # the block's index entries as one packed run (log time, offset), not n tuples
+        entries.append(_IndexRun(n, _pairs(log_times, at, size)))
         first, last = log_times[0], log_times[-1]
         if not chunk:
             self._chunk_start, self._chunk_end = first, last
@@ -298,7 +301,7 @@ class McapFileWriter:
             return
         raw = self._chunk
         for cid, entries in self._index.items():
-            self._counts[cid] += len(entries)
+            self._counts[cid] += _count(entries)
         if self._start_time is None or self._chunk_start < self._start_time:
             self._start_time = self._chunk_start
         self._end_time = max(self._end_time, self._chunk_end)
@@ -307,10 +310,10 @@ class McapFileWriter:
         at = 0
         for cid, entries in self._index.items():
             rel[cid] = at
-            n = len(entries)
+            n = _count(entries)
             # MessageIndex: channel id, records length, (log time, offset) pairs, packed at once
-            rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + struct.pack(
-                f"<{2 * n}Q", *chain.from_iterable(entries)
+            rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + _pack_pairs(
+                entries
             )
             parts.append(rec)
             at += len(rec)
@@ -442,5 +445,47 @@ class McapFileWriter:
         """Messages per channel id, the chunk in progress included."""
         out = dict(self._counts)
         for cid, entries in self._index.items():
-            out[cid] = out.get(cid, 0) + len(entries)
+            out[cid] = out.get(cid, 0) + _count(entries)
         return out
+
+
+class _IndexRun:
+    """The message index entries of a block of records: `n` pairs, packed (`data`)."""
+
+    __slots__ = ("n", "data")
+
+    def __init__(self, n: int, data: bytes) -> None:
+        self.n = n
+        self.data = data
+
+
+def _pairs(log_times: list[int], at: int, size: int) -> bytes:
+    """(log time, offset) pairs of records of `size` bytes from offset `at`, as uint64s."""
+    out = array("Q", bytes(16 * len(log_times)))
+    out[0::2] = array("Q", log_times)
+    out[1::2] = array("Q", range(at, at + size * len(log_times), size))
+    if sys.byteorder != "little":
+        out.byteswap()
+    return out.tobytes()
+
+
+def _count(entries: list[Any]) -> int:
+    """Index entries in a channel's list: (log time, offset) tuples and packed runs."""
+    return sum(e.n if type(e) is _IndexRun else 1 for e in entries)
+
+
+def _pack_pairs(entries: list[Any]) -> bytes:
+    """A channel's index entries, in order, as little-endian uint64 pairs."""
+    parts: list[bytes] = []
+    pending: list[tuple[int, int]] = []
+    for e in entries:
+        if type(e) is _IndexRun:
+            if pending:
+                parts.append(struct.pack(f"<{2 * len(pending)}Q", *chain.from_iterable(pending)))
+                pending = []
+            parts.append(e.data)
+        else:
+            pending.append(e)
+    if pending:
+        parts.append(struct.pack(f"<{2 * len(pending)}Q", *chain.from_iterable(pending)))
+    return b"".join(parts)
