@@ -66,7 +66,7 @@ class McapFileWriter:
         self,
         stream: IO[bytes],
         chunk_size: int = 1 << 20,
-        zstd_level: int = 3,
+        zstd_level: int = 1,  # measured on a state-heavy chunk: 1.6x faster than 3, 11 % larger
         background: bool = False,
     ) -> None:
         self._stream = stream
