@@ -89,6 +89,9 @@ class Bridge:
             signing.sign_encoder(self.mav)
         self.mav_type = MAV_TYPES[mav_type]
         self.hooks = list(hooks)
+        self._out_hooks = [
+            (getattr(h, "on_mavlink_frames", None), h.on_mavlink) for h in self.hooks
+        ]
         self._bad_packet_hooks = [
             f for h in self.hooks if callable(f := getattr(h, "on_bad_packet", None))
         ]
@@ -237,9 +240,12 @@ class Bridge:
         self.messages_out += len(frames)
         if self.hooks:
             t = self.vehicle.time_us
-            for raw, msg in frames:
-                for h in self.hooks:
-                    h.on_mavlink(t, "out", addr, raw, msg)
+            for batch, each in self._out_hooks:
+                if batch is not None:  # the datagram's frames in one call
+                    batch(t, "out", addr, frames)
+                else:
+                    for raw, msg in frames:
+                        each(t, "out", addr, raw, msg)
 
     def _add_peer(self, peer: Peer, permanent: bool) -> PeerLink:
         link = PeerLink(peer, permanent, make_parser(), last_heard_s=time.monotonic())

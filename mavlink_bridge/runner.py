@@ -190,7 +190,8 @@ class Runner:
         advance = v.advance
         hooks = [(h.on_tick, s) for h, s in zip(self.hooks, self._strides, strict=True)]
         every_tick = tuple(f for f, s in hooks if s == 1)  # stepped tick by tick
-        strided = tuple(sorted({s for _, s in hooks if s > 1}))
+        # the strided hooks run inside Vehicle.advance, at their ticks, without ending its batch
+        strided = tuple((s, f) for f, s in hooks if s > 1)
         paced = pacer.speed is not None
         # paced, reading the socket at a tick may take a quarter of the tick's wall time (the rest
         # is for stepping); flat out, only the datagram count bounds it
@@ -254,15 +255,11 @@ class Runner:
                 if now >= next_peer_check:
                     next_peer_check = now + _PEER_CHECK_S
                     b.drop_silent_peers()
-            # the batch: up to the next socket read, stream, stride tick or the end
+            # the batch: up to the next socket read, stream or the end
             stop_at = -(-max(next_poll, tick + 1) // poll_ticks) * poll_ticks
             due = b.next_due_min
             if tick < due < stop_at:
                 stop_at = due
-            for s in strided:
-                t = tick - tick % s + s
-                if t < stop_at:
-                    stop_at = t
             if end is not None and end < stop_at:
                 stop_at = end
             k = stop_at - tick
@@ -271,12 +268,13 @@ class Runner:
                     step()
                     for f in every_tick:
                         f(v)
+                    for s, f in strided:
+                        if v.tick % s == 0:
+                            f(v)
+            elif strided:
+                advance(k, strided)
             else:
                 advance(k)
-            if strided:
-                for f, s in hooks:
-                    if s > 1 and stop_at % s == 0:
-                        f(v)
 
     def close(self) -> None:
         """Close the hooks (the log) and the socket; safe to call twice."""

@@ -479,18 +479,33 @@ def sample(w: np.ndarray, landed: float) -> int:
     return 0
 
 
-@_jit(numba.int64(_ARR, _F64, _ARR, numba.int64, numba.float64[:, ::1], numba.int64))
+@_jit(
+    numba.int64(_ARR, _F64, _ARR, numba.int64, numba.float64[:, ::1], numba.int64, _F64, _F64, _F64)
+)
 def log_row(
-    w: np.ndarray, landed: float, src: np.ndarray, n_src: int, out: np.ndarray, k: int
+    w: np.ndarray,
+    landed: float,
+    src: np.ndarray,
+    n_src: int,
+    out: np.ndarray,
+    k: int,
+    a: float,
+    b: float,
+    c: float,
 ) -> int:
     """A recorder's sample in one call: `sample` (the S_* floats), copied to out[k, :S_SIZE],
-    then src[:n_src] (the compiled autopilot's state array: setpoints, commands) after them.
-    Returns 0."""
+    then src[:n_src] (the compiled autopilot's state array: setpoints, commands), then a, b, c
+    (the caller's: time, mode, arming) and `landed`. Returns 0."""
     sample(w, landed)
     for i in range(S_SIZE):
         out[k, i] = w[W_SAMPLE + i]
     for i in range(n_src):
         out[k, S_SIZE + i] = src[i]
+    j = S_SIZE + n_src
+    out[k, j] = a
+    out[k, j + 1] = b
+    out[k, j + 2] = c
+    out[k, j + 3] = landed
     return 0
 
 
@@ -710,9 +725,20 @@ class NumbaCore:
         self._sample(landed)
         return self._sample_row.tolist()  # type: ignore[no-any-return]
 
-    def log_row(self, landed: float, src: np.ndarray, n_src: int, out: np.ndarray, k: int) -> None:
-        """`sample` into out[k, :S_SIZE], then src[:n_src] after it (kernel function log_row)."""
-        self._log_row(landed, src, n_src, out, k)
+    def log_row(
+        self,
+        landed: float,
+        src: np.ndarray,
+        n_src: int,
+        out: np.ndarray,
+        k: int,
+        a: float = 0.0,
+        b: float = 0.0,
+        c: float = 0.0,
+    ) -> None:
+        """`sample` into out[k, :S_SIZE], then src[:n_src], a, b, c and `landed` after it
+        (kernel function log_row)."""
+        self._log_row(landed, src, n_src, out, k, a, b, c)
 
     def sample_row(self, landed: float) -> np.ndarray:
         """As `sample`, as the float64 array the compiled call wrote (a view into the work

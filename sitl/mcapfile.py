@@ -75,7 +75,7 @@ class McapFileWriter:
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._chunk = bytearray()
-        self._index: dict[int, list[tuple[int, int]]] = {}
+        self._index: dict[int, list[Any]] = {}  # (log time, offset) tuples and _IndexRun blocks
         self._chunk_start = 0
         self._chunk_end = 0
         self._chunk_count = 0

@@ -702,14 +702,28 @@ class Plant:
             return None
         return row(1.0 if self.landed else 0.0)
 
-    def sample_into(self, out: Any, k: int, src: Any = None, n_src: int = 0) -> bool:
+    def row_sampler(self) -> Any:
+        """`sample_into`'s compiled call itself, for a caller that makes it often: a function of
+        (landed 1.0 / 0.0, src, n_src, out, k, extra0, extra1, extra2); None for the Python
+        core."""
+        return getattr(self._core, "_log_row", None)
+
+    def sample_into(
+        self,
+        out: Any,
+        k: int,
+        src: Any = None,
+        n_src: int = 0,
+        extra: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> bool:
         """`state_row()` into row k of `out` (a C-contiguous float64 array of rows), then
-        src[:n_src] (another float64 array) after it, in one compiled call; False (nothing
-        written) for a core without one (the Python one)."""
+        src[:n_src] (another float64 array), the three `extra` floats and the landed flag (1.0 /
+        0.0) after it, in one compiled call; False (nothing written) for a core without one (the
+        Python one)."""
         fn = getattr(self._core, "log_row", None)
         if fn is None:
             return False
-        fn(1.0 if self.landed else 0.0, out[0] if src is None else src, n_src, out, k)
+        fn(1.0 if self.landed else 0.0, out[0] if src is None else src, n_src, out, k, *extra)
         return True
 
     def _snapshot(self) -> PlantState:

@@ -377,7 +377,7 @@ class McapRecorder:
         path: str | os.PathLike[str],
         log_rate_hz: float = 50.0,
         *,
-        digest_interval_ticks: int = 200,
+        digest_interval_ticks: int = 1000,
         full_digest_ticks: int | None = None,
         flush_interval_s: float = 0.5,
         chunk_size: int = 1 << 20,
@@ -426,6 +426,7 @@ class McapRecorder:
         self._schemas: dict[str, int] = {}
         self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
         self._mav_later: list[tuple[Any, ...]] = []  # messages kept for the next batch
+        self._new_types: dict[tuple[str, str], Any] = {}  # types waiting for their codec
         self._last_flush = time.monotonic()
         self._crcs: list[int] = []
         self._digest_first = 0
@@ -577,6 +578,9 @@ class McapRecorder:
             if self._mode is not None:
                 self._write_mode(vehicle.tick, self._mode)
             self._write_state(vehicle)
+            fast = self._fast_tick(vehicle)
+            if fast is not None:
+                self.on_tick = fast  # type: ignore[method-assign]
             self._writer.flush()
             self._writer.sync()  # a file that cannot take the start is an error now, not later
         except OSError as exc:
@@ -652,7 +656,10 @@ class McapRecorder:
                 name = "BAD_DATA"
             self._mav_seq += 1
             # Kept, encoded in batches (`_mav_catch_up`, at every flush and when many wait): the
-            # loop pays an append here, and a new type's codec (~0.2 ms) is made off the sends.
+            # loop pays an append here. A new type's codec (~0.6 ms) is made at the next on_tick,
+            # not between two datagrams of a publish.
+            if (direction, name) not in self._mavlink:
+                self._new_types[(direction, name)] = msg
             later = self._mav_later
             later.append(
                 (
@@ -683,6 +690,72 @@ class McapRecorder:
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
+    def on_mavlink_frames(
+        self,
+        time_us: int,
+        direction: str,
+        peer: tuple[str, int],
+        frames: list[tuple[bytes, Any]],
+    ) -> None:
+        """The frames of one datagram ((raw, msg) pairs, in order): as `on_mavlink` for each,
+        in one call."""
+        if not self._live:
+            return
+        try:
+            pub = time.time_ns()
+            seq = self._mav_seq
+            later = self._mav_later
+            known, new = self._mavlink, self._new_types
+            for raw, msg in frames:
+                seq += 1
+                try:
+                    name = msg.get_type()
+                except AttributeError:
+                    name = "BAD_DATA"
+                if (direction, name) not in known:
+                    new[(direction, name)] = msg
+                later.append(
+                    (
+                        direction,
+                        name,
+                        time_us,
+                        peer,
+                        raw if type(raw) is bytes else bytes(raw),
+                        msg,
+                        pub,
+                        seq,
+                    )
+                )
+                if name == "STATUSTEXT":
+                    self._write_log(
+                        time_us,
+                        int(getattr(msg, "severity", 6)),
+                        str(getattr(msg, "text", "")),
+                        f"STATUSTEXT {direction}",
+                    )
+            self._mav_seq = seq
+            if len(later) >= _MAV_LATER_MAX:
+                self._mav_catch_up(None)
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def _make_codecs(self) -> None:
+        """The channels and codecs of the MAVLink types seen since the last call."""
+        new, self._new_types = self._new_types, {}
+        for key, msg in new.items():
+            self._mav_entry(key, msg)
+
+    def _mav_entry(self, key: tuple[str, str], msg: Any) -> tuple[int, MavlinkProto]:
+        """The (channel id, codec) of a direction and message type, made on first use."""
+        entry = self._mavlink.get(key)
+        if entry is None:
+            direction, name = key
+            codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
+            topic = f"/mavlink/{direction}/{name}"
+            entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
+            self._mavlink[key] = entry
+        return entry
+
     def _mav_catch_up(self, types: int | None = None) -> None:
         """Write the MAVLink messages kept (see `on_mavlink`), each with its own log time,
         publish time and sequence: the messages of one channel that share a frame shape as one
@@ -704,15 +777,7 @@ class McapRecorder:
                 group.append(item)
         add = self._add
         for key, items in channels.items():
-            entry = self._mavlink.get(key)
-            if entry is None:
-                direction, name = key
-                msg = items[0][5]
-                codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
-                topic = f"/mavlink/{direction}/{name}"
-                entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
-                self._mavlink[key] = entry
-            cid, codec = entry
+            cid, codec = self._mav_entry(key, items[0][5])
             # runs of one peer and frame shape (length, magic, payload length), in order
             start = 0
             n = len(items)
@@ -823,6 +888,8 @@ class McapRecorder:
         if tick % self.tick_stride or not self._live:
             return
         try:
+            if self._new_types:
+                self._make_codecs()
             samples = self._crcs
             samples.append(self._digest_fn())
             if len(samples) * self.tick_stride >= self.digest_interval_ticks:
@@ -841,6 +908,66 @@ class McapRecorder:
                 self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
+
+    def _fast_tick(self, vehicle: Any) -> Any:
+        """`on_tick` for the usual case, in one function with what it reads bound: the plant's
+        running digest, the compiled plant and autopilot, a state sample at every stride tick
+        (the same records, digests and checks as `on_tick`). None where that case does not
+        hold (another kernel or autopilot, a log rate whose period is not the stride)."""
+        batch = self._batch
+        plant = vehicle.plant
+        sampler = getattr(plant, "row_sampler", lambda: None)()
+        if (
+            batch is None
+            or not batch._compiled
+            or sampler is None
+            or self._digest.kind != "fold"
+            or self.tick_stride != self._period
+            or not self._has_mode
+        ):
+            return None
+        stride, interval, dt_us = self.tick_stride, self.digest_interval_ticks, self._dt_us
+        digest = self._digest_fn
+        rows, ap_state, ap_n, rows_max = batch._rows, batch._ap_state, batch._ap_n, batch.ROWS
+        time_ns, monotonic = time.time_ns, time.monotonic
+
+        def on_tick(v: Any) -> None:
+            tick = plant.tick
+            if tick % stride or not self._live:
+                return
+            try:
+                if self._new_types:
+                    self._make_codecs()
+                crcs = self._crcs
+                crcs.append(digest())
+                if len(crcs) * stride >= interval:
+                    self._write_digest(tick)
+                pubs = batch._pubs
+                mode = v.mode
+                sampler(
+                    1.0 if plant.landed else 0.0,
+                    ap_state,
+                    ap_n,
+                    rows,
+                    len(pubs),
+                    tick * dt_us,
+                    mode,
+                    1.0 if v.armed else 0.0,
+                )
+                pubs.append(time_ns())
+                if len(pubs) >= rows_max:
+                    batch.emit()
+                if mode is not self._mode and mode != self._mode:
+                    self._mode = mode
+                    self._write_mode(tick, mode)
+                if self._bad_n and tick * dt_us // 1_000_000 != self._bad_sec:
+                    self._write_bad_count()  # the second is over
+                if monotonic() - self._last_flush >= self.flush_interval_s:
+                    self._flush()
+            except Exception as exc:  # noqa: BLE001
+                self._fail(exc)
+
+        return on_tick
 
     def on_event(self, event: Any) -> None:
         """A VehicleEvent (arming, failsafe, fault, hard landing, mission progress)."""
@@ -1157,24 +1284,17 @@ def _mcap_head(layout: _Layout, channel_id: int, data_size: int) -> _Layout:
     return layout.const(head).slot("log", 8).slot("pub", 8)
 
 
-_V5: dict[int, bytes] = {}  # 5-byte varints by value (seconds and nanoseconds seen; bounded)
+def _varint5(v: Any) -> Any:
+    """Non-negative integers below 2**35 (a numpy int64 array) as 5-byte protobuf varints, one
+    row each: longer than the shortest encoding where small, which protobuf readers accept, so
+    that every record of a channel has one size."""
+    import numpy as np
 
-
-def _v5(v: int) -> bytes:
-    """A non-negative integer below 2**35 as a 5-byte protobuf varint (longer than the shortest
-    encoding where it is small, which protobuf readers accept: every record has one size)."""
-    b = _V5.get(v)
-    if b is None:
-        b = bytes(((v >> 7 * i) & 0x7F) | (0x80 if i < 4 else 0) for i in range(5))
-        if len(_V5) < 8192:
-            _V5[v] = b
-    return b
-
-
-def _stamp5(time_us: int) -> bytes:
-    """The seconds and nanoseconds of a Timestamp as two 5-byte varints (10 bytes)."""
-    sec, usec = divmod(time_us, 1_000_000)
-    return _v5(sec) + _v5(usec * 1000)
+    out = np.empty((len(v), 5), dtype=np.uint8)
+    for i in range(4):
+        out[:, i] = ((v >> (7 * i)) & 0x7F) | 0x80
+    out[:, 4] = (v >> 28) & 0x7F
+    return out
 
 
 class _StateBatch:
@@ -1188,7 +1308,7 @@ class _StateBatch:
     timestamps use 5-byte varints so that every record of a channel has one size."""
 
     ROWS = 500  # 10 s at the default 50 Hz; a flush (every flush_interval_s of wall time) is sooner
-    _SRC = 800  # bytes of a sample's source row (see `emit`), before the constants
+    _SRC = 800  # bytes of a sample's source row (see `emit`)
     # after the plant's 77 floats: log time, publish time, time, target, attitude target, motor
     # commands, mode, landed, armed (the timestamp varints are added at `emit`)
     _PACK = struct.Struct("<qqq3d3d12di??").pack
@@ -1226,8 +1346,9 @@ class _StateBatch:
         self._rows_of = getattr(cascade, "telemetry_rows", None)
         self._ap_state = getattr(cascade, "s", None)
         self._ap_n = int(getattr(cascade, "TELEMETRY_FLOATS", 0))
-        self._rows = np.zeros((self.ROWS, 77 + self._ap_n))
-        self._meta: list[tuple[int, int, int, bool, bool]] = []
+        # a row: the plant's 77 floats, the autopilot's first _ap_n, time, mode, armed, landed
+        self._rows = np.zeros((self.ROWS, 77 + self._ap_n + 4))
+        self._pubs: list[int] = []  # each row's publish time (wall ns)
         self._compiled = (
             self._rows_of is not None
             and self._ap_state is not None
@@ -1287,12 +1408,8 @@ class _StateBatch:
         src |= {"motor_cmd_rad_s": (688, 96), "mode": (784, 4), "landed": (788, 1)}
         src |= {"armed": (789, 1), "sec": (790, 5), "nanos": (795, 5)}
         f = 0  # the plant's floats start the row
-        # Each record is one gather from the sample's source row followed by the constant bytes
-        # of every template: out[:, j] = source[:, index[j]].
-        consts = b"".join(
-            bytes(lay.template) for lay in (self._state, self._pose, self._tf, self._ap)
-        )
-        self._consts = np.frombuffer(consts, dtype=np.uint8)
+        # Where each byte of a record comes from: the sample's source row (index < _SRC), or
+        # the record's template (its constant bytes: keys, lengths, frame names).
         base = 0
         self._moves = []
         for rec in (self._state, self._pose, self._tf, self._ap):
@@ -1307,7 +1424,17 @@ class _StateBatch:
             if rec is self._state:
                 for j, w in enumerate(where):
                     index[31 + w] = f + j
-            self._moves.append(np.array(index, dtype=np.intp))
+            # the record's variable bytes as runs copied from the source row (the rest is
+            # the template's): (destination, source, length)
+            runs: list[list[int]] = []
+            for j, i in enumerate(index):
+                if i >= self._SRC:
+                    continue
+                if runs and runs[-1][0] + runs[-1][2] == j and runs[-1][1] + runs[-1][2] == i:
+                    runs[-1][2] += 1
+                else:
+                    runs.append([j, i, 1])
+            self._moves.append((np.frombuffer(bytes(rec.template), dtype=np.uint8), runs))
             base += size
 
     # --- layouts -------------------------------------------------------------------------------
@@ -1354,12 +1481,16 @@ class _StateBatch:
         plant and autopilot, else the plant's sample and one pack; records at `emit`."""
         plant = self._plant
         if self._compiled:
-            meta = self._meta
-            plant.sample_into(self._rows, len(meta), self._ap_state, self._ap_n)
-            meta.append(
-                (plant.time_us, time.time_ns(), int(vehicle.mode), plant.landed, vehicle.armed)
+            pubs = self._pubs
+            plant.sample_into(
+                self._rows,
+                len(pubs),
+                self._ap_state,
+                self._ap_n,
+                (plant.time_us, vehicle.mode, 1.0 if vehicle.armed else 0.0),
             )
-            if len(meta) >= self.ROWS:
+            pubs.append(time.time_ns())
+            if len(pubs) >= self.ROWS:
                 self.emit()
             return
         row = self._row_of() if self._row_of is not None else None
@@ -1401,23 +1532,27 @@ class _StateBatch:
         sample's values as one row of bytes, then each record's bytes gathered from it at once."""
         np = self._np
         if self._compiled:
-            meta = self._meta
-            n = len(meta)
+            pubs = self._pubs
+            n = len(pubs)
             if not n:
                 return
-            self._meta = []
-            m = np.array(meta, dtype=np.int64)
-            times = m[:, 0].tolist()
+            self._pubs = []
             rows = self._rows[:n]
-            target, att, cmd = self._rows_of(rows[:, 77:], m[:, 4] != 0)  # type: ignore[misc]
-            ints = np.stack((m[:, 0] * 1000, m[:, 1], m[:, 0]), axis=1).astype("<i8")
-            floats = np.concatenate((rows[:, :77], target, att, cmd), axis=1).astype("<f8")
+            j = 77 + self._ap_n  # time, mode, armed, landed
+            time_us = rows[:, j].astype(np.int64)  # whole microseconds, exact in a double
+            times = time_us.tolist()
+            armed = rows[:, j + 2] != 0.0
+            target, att, cmd = self._rows_of(rows[:, 77:j], armed)  # type: ignore[misc]
+            ints = np.stack(
+                (time_us * 1000, np.array(pubs, dtype=np.int64), time_us), axis=1
+            ).astype("<i8")
+            floats = np.concatenate((target, att, cmd), axis=1).astype("<f8")
             parts: tuple[Any, ...] = (
-                floats[:, :77].view(np.uint8),
+                np.ascontiguousarray(rows[:, :77], dtype="<f8").view(np.uint8),
                 ints.view(np.uint8),
-                floats[:, 77:].copy().view(np.uint8),
-                m[:, 2:3].astype("<i4").view(np.uint8),
-                m[:, 3:5].astype(np.uint8),
+                floats.view(np.uint8),
+                rows[:, j + 1 : j + 2].astype("<i4").view(np.uint8),
+                np.stack((rows[:, j + 3] != 0.0, armed), axis=1).astype(np.uint8),
             )
         else:
             times = self._times
@@ -1426,19 +1561,16 @@ class _StateBatch:
                 return
             parts = (np.frombuffer(b"".join(self._parts), dtype=np.uint8).reshape(n, -1),)
             self._parts, self._times = [], []
-        stamps = np.frombuffer(b"".join([_stamp5(t) for t in times]), dtype=np.uint8)
-        src = np.concatenate(
-            (
-                *parts,
-                stamps.reshape(n, 10),
-                np.broadcast_to(self._consts, (n, len(self._consts))),
-            ),
-            axis=1,
-        )
+        sec, usec = np.divmod(np.array(times, dtype=np.int64), 1_000_000)
+        src = np.concatenate((*parts, _varint5(sec), _varint5(usec * 1000)), axis=1)
         log_ns = [t * 1000 for t in times]
         add = self._writer.add_record_block
-        for cid, index in zip(self._channels, self._moves, strict=True):
-            add(cid, log_ns, src.take(index, axis=1).tobytes())
+        for cid, (template, runs) in zip(self._channels, self._moves, strict=True):
+            block = np.empty((n, len(template)), dtype=np.uint8)
+            block[:] = template
+            for dst, at, length in runs:
+                block[:, dst : dst + length] = src[:, at : at + length]
+            add(cid, log_ns, block.tobytes())
 
 
 class _Bad:

@@ -37,6 +37,8 @@ class RunHooks(Protocol):
 
     # Optional: on_bad_packet(time_us, peer, raw, reason), for each datagram or frame the bridge
     # rejects (bad CRC, truncated, unknown message id, refused by signing, ...).
+    # Optional: on_mavlink_frames(time_us, direction, peer, frames), the frames of one datagram
+    # ((raw, msg) pairs, in order) in one call; a hook that has it gets no on_mavlink for them.
 
     def on_close(self) -> None:
         """The run ends (normal exit, SIGINT or SIGTERM): flush and close."""

@@ -709,9 +709,12 @@ class Vehicle:
         if self.plant.events:
             self._plant_events()
 
-    def advance(self, n: int) -> None:
+    def advance(self, n: int, every: tuple[tuple[int, Any], ...] = ()) -> None:
         """n physics ticks, exactly as n `step()` calls (autopilot ticks where due, gusts, events
-        with their own times), with the ticks between autopilot ticks in one plant call."""
+        with their own times), with the ticks between autopilot ticks in one plant call.
+
+        `every`: (stride, fn) pairs; fn(vehicle) runs after each tick that is a multiple of its
+        stride (a run hook's `on_tick`, as the runner would call it there), without leaving."""
         try:
             n = operator.index(n)
         except TypeError:
@@ -723,6 +726,8 @@ class Vehicle:
         ta, tp = self._ticks_att, self._ticks_pos
         autopilot = self._autopilot
         turb = self._sim["SIM_WIND_TURB"] > 0.0
+        # the next tick at which an `every` function is due (never, without any)
+        due = min((plant.tick // s + 1) * s for s, _ in every) if every else -1
         while n > 0:
             if self._pending:
                 self._apply_pending()
@@ -738,10 +743,17 @@ class Vehicle:
                 k = min(k, 20 - tick % 20)
             if k > n:
                 k = n
+            if tick + k > due >= 0:
+                k = due - tick
             step_n(self._cmd, k)
             if plant.events:
                 self._plant_events()
             n -= k
+            if tick + k == due:
+                for stride, fn in every:
+                    if due % stride == 0:
+                        fn(self)
+                due = min((due // s + 1) * s for s, _ in every)
 
     def _plant_events(self) -> None:
         """The plant's events as vehicle events, at the end of the tick each happened in."""
