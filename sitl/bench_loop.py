@@ -90,6 +90,17 @@ def _runner(
     return runner
 
 
+def _drain(runner: Any) -> float:
+    """Wall seconds for the hooks to write out what they hold (the recorder batches its records:
+    a timed window pays for the records of its own ticks, not the next window or the close)."""
+    t0 = time.perf_counter()
+    for h in runner.hooks:
+        sync = getattr(h, "sync", None)
+        if sync is not None:
+            sync()
+    return time.perf_counter() - t0
+
+
 def _full_loop(
     params: Params, seconds: float, peer: bool, log: bool, manoeuvres: bool = False
 ) -> tuple[float, float]:
@@ -100,6 +111,7 @@ def _full_loop(
         runner = _runner(params, [sink.addr] if sink else [], path, None)
         try:
             runner.run(0.2)
+            _drain(runner)
             if manoeuvres:
                 wall = 0.0
                 legs = max(1, round(seconds / 2.0))
@@ -107,9 +119,10 @@ def _full_loop(
                     north = 20.0 if k % 2 == 0 else 0.0
                     runner.vehicle.handle(GuidedTarget(pos_ned_m=(north, 0.0, -HOVER_ALT_M)))
                     wall += runner.run(seconds / legs).wall_s
+                wall += _drain(runner)
                 rtf = seconds / wall
             else:
-                rtf = runner.run(seconds).rtf
+                rtf = seconds / (runner.run(seconds).wall_s + _drain(runner))
             alt = -runner.vehicle.plant.x[2]
         finally:
             runner.close()

@@ -206,6 +206,7 @@ class Vehicle:
         self.plant.reset((0.0, 0.0, 0.0), (0.0, 0.0, math.radians(params.home.heading_deg)))
         self.ap: AutopilotParams = params.autopilot
         self._ap_digest = repr(self.ap).encode()  # the tunables in effect, for the state digest
+        self._ap_crc = zlib.crc32(self._ap_digest)  # ... and for the control digest
         self._fast: Any = None  # sitl.autopilot.kernel when compiled
         self.truth: Any
         if self.autopilot == "compiled":
@@ -1267,6 +1268,7 @@ class Vehicle:
             self.ap = self._replace_ap({k.lower(): v for k, v in pending.items()})
             self.cascade.configure(self.ap)
             self._ap_digest = repr(self.ap).encode()
+            self._ap_crc = zlib.crc32(self._ap_digest)
             self.monitor.err_frac, self.monitor.hold_s = self.ap.mot_fail_err, self.ap.mot_fail_time
         if sim_changed:
             mask = int(self._sim["SIM_MOT_FAIL"])
@@ -1410,8 +1412,7 @@ class Vehicle:
         packer = _PACKERS.get(n)
         if packer is None:
             packer = _PACKERS[n] = struct.Struct(f"<{n}d")
-        crc = zlib.crc32(packer.pack(*vals), crc)
-        crc = zlib.crc32(self._ap_digest, crc)
+        crc = zlib.crc32(packer.pack(*vals), crc) ^ self._ap_crc  # the tunables' CRC, kept
         if self._pending:
             crc = zlib.crc32(repr(sorted(self._pending.items())).encode(), crc)
         return crc
