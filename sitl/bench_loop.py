@@ -92,12 +92,13 @@ def _runner(
 
 def _drain(runner: Any) -> float:
     """Wall seconds for the hooks to write out what they hold (the recorder batches its records:
-    a timed window pays for the records of its own ticks, not the next window or the close)."""
+    a timed window pays for the records of its own ticks, not the next window or the close).
+    The chunk goes to the writer thread as in a run; its compression is not waited for."""
     t0 = time.perf_counter()
     for h in runner.hooks:
-        sync = getattr(h, "sync", None)
-        if sync is not None:
-            sync()
+        flush = getattr(h, "flush", None)
+        if flush is not None:
+            flush()
     return time.perf_counter() - t0
 
 

@@ -580,15 +580,16 @@ class Plant:
         """n ticks of `step_unchecked(cmd)`, bit for bit (state, tick, ESCs, battery, digest,
         events with their times), in one compiled call for the numba kernel (a batch stops
         early only to report an event at its own tick). n = 0 does nothing."""
-        try:
-            n = operator.index(n)
-        except TypeError:
-            raise InputError(f"{n!r} ticks: expected a whole number >= 0") from None
+        if type(n) is not int:
+            try:
+                n = operator.index(n)
+            except TypeError:
+                raise InputError(f"{n!r} ticks: expected a whole number >= 0") from None
         if n < 0:
             raise InputError(f"{n!r} ticks: expected a whole number >= 0")
         step_n = self._core_step_n
         while n > 0:
-            done_events = step_n(min(n, _MAX_BATCH), *cmd)
+            done_events = step_n(n if n < _MAX_BATCH else _MAX_BATCH, *cmd)
             done = done_events >> 2
             events = done_events & 3
             if events:

@@ -1207,6 +1207,16 @@ class McapRecorder:
         if writer is not None:
             writer.stop_thread()
 
+    def flush(self) -> None:
+        """Write out the batches held (state samples, MAVLink messages) and hand the chunk in
+        progress to the writer thread, without waiting for it."""
+        if not self._live:
+            return
+        try:
+            self._flush()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
     def sync(self) -> None:
         """Write out the chunk in progress and wait until the writer thread has handed everything
         to the operating system (what a SIGKILL after this would leave); a failed write stops the

@@ -215,7 +215,8 @@ class Vehicle:
 
             self._fast = ap_kernel
             self.cascade: Cascade = compiled.CompiledCascade(params, self.ap)
-            self._cmd_view = self.cascade.s[ap_kernel.S_CMD : ap_kernel.S_CMD + 12]  # type: ignore[attr-defined]
+            self._ap_s = self.cascade.s  # type: ignore[attr-defined]  # the state array, kept
+            self._cmd_view = self._ap_s[ap_kernel.S_CMD : ap_kernel.S_CMD + 12]
             self.truth = compiled.TruthView(self.cascade.s)  # type: ignore[attr-defined]
             self._autopilot = self._autopilot_compiled  # type: ignore[method-assign]
         else:
@@ -810,9 +811,8 @@ class Vehicle:
         """`_autopilot` with the truth read, the monitor and the cascade compiled
         (sitl.autopilot.kernel); the flight modes, failsafes and events stay here."""
         plant = self.plant
-        now = plant.tick * plant.dt_us
         c = self.cascade
-        s = c.s  # type: ignore[attr-defined]
+        s = self._ap_s
         fast = self._fast
         ap = self.ap
         if self.home is not self._home_in_s:
@@ -834,12 +834,16 @@ class Vehicle:
             and not (ap.fs_gcs_enable and self._gcs_last_us is not None)
         ):
             # steady GUIDED flight: the whole tick in one call, unless it finds work for us
-            r = fast.STEP(s, self._x_view(), fast.OP_STEADY, pos_due, self._yaw_face_target)
+            # the compiled plant's state view, made once (the Python core's is a fresh copy)
+            xv = self._xview if self._xwork is not None else self._x_view()
+            r = fast.STEP(s, xv, fast.OP_STEADY, pos_due, self._yaw_face_target)
             if r < fast.NEEDS_PYTHON:
                 self._cmd = self._cmd_view.tolist()
                 return
             r -= fast.NEEDS_PYTHON  # OP_PRE's part is done: go on from there
+            now = plant.tick * plant.dt_us
         else:
+            now = plant.tick * plant.dt_us
             if self._pilot_stopped_us is not None:
                 self._check_input_failsafe(now)
             r = fast.STEP(s, self._x_view(), fast.OP_PRE, self.armed, not landed)
