@@ -468,7 +468,12 @@ from sitl.params import load_params
 p = load_params(sys.argv[2] if len(sys.argv) > 2 else None)
 p = dataclasses.replace(p, battery=dataclasses.replace(p.battery, unlimited=True))
 _full_loop(p, float(sys.argv[1]), peer=True, log=True)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+# this process's own peak (VmHWM: reset at exec); ru_maxrss keeps the parent's at the fork
+try:
+    with open("/proc/self/status") as f:
+        print(next(int(l.split()[1]) for l in f if l.startswith("VmHWM:")) / 1024.0)
+except (OSError, StopIteration):
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 """
 
 
