@@ -388,3 +388,39 @@ def test_the_writer_thread_writes_the_same_file_as_the_caller_would(tmp_path):
         summary = reader.get_summary()
         assert summary.statistics.message_count == 2002 and summary.statistics.chunk_count > 10
         assert sum(1 for _ in reader.iter_messages()) == 2002
+
+
+@pytest.mark.parametrize("autopilot, kernel", [("python", None), ("compiled", "python")])
+def test_the_reference_autopilot_and_plant_record_the_same_records(
+    tmp_path, params, autopilot, kernel
+):
+    """The recorder's other path (a sample packed in Python, no compiled sample or autopilot
+    array) writes the same /vehicle/state and /autopilot values as the API reports."""
+    from sitl.plant import PythonKernel
+
+    vehicle = Vehicle(
+        params, seed=7, autopilot=autopilot, kernel=PythonKernel() if kernel else None
+    )
+    rec = McapRecorder(tmp_path / "ref.mcap")
+    rec.on_start(vehicle, ["dodeca-sitl"], 7)
+    seen = {0: vehicle.telemetry()}
+    fly(vehicle, rec, 300, seen=seen)
+    rec.on_close()
+    log = read_log(tmp_path / "ref.mcap")
+    states = {m.log_time_ns // 1_000_000: r for m, r in log.decoded("/vehicle/state")}
+    autopilot_recs = {m.log_time_ns // 1_000_000: r for m, r in log.decoded("/autopilot")}
+    assert set(states) == set(seen) == set(autopilot_recs)
+    for tick, telem in seen.items():
+        assert tuple(states[tick]["pos_ned_m"]) == telem.plant.pos_ned_m
+        assert tuple(states[tick]["motor_speed_rad_s"]) == telem.plant.motor_speed_rad_s
+        assert states[tick]["landed"] == telem.plant.landed
+        ap = autopilot_recs[tick]
+        assert tuple(ap["motor_cmd_rad_s"]) == telem.motor_cmd_rad_s
+        assert ap["mode"] == int(telem.mode) and ap["armed"] == telem.armed
+        assert tuple(ap["attitude_target_rad"]) == tuple(telem.attitude_target_rad)
+        want = telem.target_pos_ned_m
+        assert (
+            all(v != v for v in ap["target_pos_ned_m"])
+            if want is None
+            else tuple(ap["target_pos_ned_m"]) == want
+        )
