@@ -647,48 +647,9 @@ class McapRecorder:
     def on_mavlink(
         self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
     ) -> None:
-        if not self._live:
-            return
-        try:
-            try:
-                name = msg.get_type()
-            except AttributeError:  # None, or not a pymavlink message: its raw bytes only
-                name = "BAD_DATA"
-            self._mav_seq += 1
-            # Kept, encoded in batches (`_mav_catch_up`, at every flush and when many wait): the
-            # loop pays an append here. A new type's codec (~0.6 ms) is made at the next on_tick,
-            # not between two datagrams of a publish.
-            if (direction, name) not in self._mavlink:
-                self._new_types[(direction, name)] = msg
-            later = self._mav_later
-            later.append(
-                (
-                    direction,
-                    name,
-                    time_us,
-                    peer,
-                    raw if type(raw) is bytes else bytes(raw),
-                    msg,
-                    time.time_ns(),
-                    self._mav_seq,
-                )
-            )
-            if len(later) >= _MAV_LATER_MAX:
-                self._mav_catch_up(None)
-            if name == "STATUSTEXT":
-                self._write_log(
-                    time_us,
-                    int(getattr(msg, "severity", 6)),
-                    str(getattr(msg, "text", "")),
-                    f"STATUSTEXT {direction}",
-                )
-            if (
-                self._mav_seq & 63 == 0
-                and time.monotonic() - self._last_flush >= self.flush_interval_s
-            ):
-                self._flush()  # on_tick flushes too; this is for a run whose ticks are far apart
-        except Exception as exc:  # noqa: BLE001
-            self._fail(exc)
+        """One MAVLink message in or out (see `on_mavlink_frames`, which the bridge calls with
+        a datagram's frames at once)."""
+        self.on_mavlink_frames(time_us, direction, peer, [(raw, msg)])
 
     def on_mavlink_frames(
         self,
@@ -697,13 +658,15 @@ class McapRecorder:
         peer: tuple[str, int],
         frames: list[tuple[bytes, Any]],
     ) -> None:
-        """The frames of one datagram ((raw, msg) pairs, in order): as `on_mavlink` for each,
-        in one call."""
+        """The frames of one datagram ((raw, msg) pairs, in order), each with its own sequence
+        number. They are kept and encoded in batches (`_mav_catch_up`, at every flush and when
+        many wait): the loop pays an append here. A new type's codec (~0.6 ms) is made at the
+        next on_tick, not between two datagrams of a publish."""
         if not self._live:
             return
         try:
             pub = time.time_ns()
-            seq = self._mav_seq
+            seq = first = self._mav_seq
             later = self._mav_later
             known, new = self._mavlink, self._new_types
             for raw, msg in frames:
@@ -736,6 +699,11 @@ class McapRecorder:
             self._mav_seq = seq
             if len(later) >= _MAV_LATER_MAX:
                 self._mav_catch_up(None)
+            if (
+                seq >> 6 != first >> 6
+                and time.monotonic() - self._last_flush >= self.flush_interval_s
+            ):
+                self._flush()  # on_tick flushes too; this is for a run whose ticks are far apart
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 

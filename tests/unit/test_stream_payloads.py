@@ -29,20 +29,12 @@ from mavlink_bridge.wire import (
     mavlink,
     payload,
 )
+from sitl.commands.fuzz import _INT_RANGES
 from sitl.inputs import FlightMode, GuidedTarget
 from sitl.params import load_params
 from sitl.vehicle import Vehicle
 
-_INT_LIMITS = {
-    "uint8_t": (0, 255),
-    "int8_t": (-128, 127),
-    "uint16_t": (0, 65535),
-    "int16_t": (-32768, 32767),
-    "uint32_t": (0, 2**32 - 1),
-    "int32_t": (-(2**31), 2**31 - 1),
-    "uint64_t": (0, 2**64 - 1),
-    "int64_t": (-(2**63), 2**63 - 1),
-}
+_INT_LIMITS = _INT_RANGES  # each MAVLink integer type's range (the fuzzer's own table)
 _FLOATS = (3.4028234e38, -3.4028234e38, 1e-45, -0.0, math.inf, -math.inf, 0.1, 1 / 3)
 
 
