@@ -715,7 +715,8 @@ class NumbaCore:
         self.step = functools.partial(entry_point(tick), self.work)
         self.step_n = functools.partial(entry_point(tick_n), self.work)
         self._sample = functools.partial(entry_point(sample), self.work)
-        self._log_row = functools.partial(entry_point(log_row), self.work)
+        # (landed, src, n_src, out, k, a, b, c): the kernel function log_row on this plant
+        self.log_row = functools.partial(entry_point(log_row), self.work)
         self._sample_row = self.work[W_SAMPLE : W_SAMPLE + S_SIZE]  # a view, made once
         self._bits = self.work.view(np.uint64)  # the digest's slot as its bit pattern
 
@@ -724,27 +725,6 @@ class NumbaCore:
         is the plant's landed flag as 1.0 / 0.0."""
         self._sample(landed)
         return self._sample_row.tolist()  # type: ignore[no-any-return]
-
-    def log_row(
-        self,
-        landed: float,
-        src: np.ndarray,
-        n_src: int,
-        out: np.ndarray,
-        k: int,
-        a: float = 0.0,
-        b: float = 0.0,
-        c: float = 0.0,
-    ) -> None:
-        """`sample` into out[k, :S_SIZE], then src[:n_src], a, b, c and `landed` after it
-        (kernel function log_row)."""
-        self._log_row(landed, src, n_src, out, k, a, b, c)
-
-    def sample_row(self, landed: float) -> np.ndarray:
-        """As `sample`, as the float64 array the compiled call wrote (a view into the work
-        array: valid until the next step or sample; do not modify it)."""
-        self._sample(landed)
-        return self._sample_row
 
     track_digest = True  # folded in every compiled tick (about 30 ns): never off
 

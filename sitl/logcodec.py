@@ -335,19 +335,14 @@ def _doubles(n: int) -> Any:
     return struct.Struct(f"<{n}d").pack
 
 
-def _get(sample: Any, i: int, name: str, by_index: bool) -> Any:
-    return sample[i] if by_index else getattr(sample, name)
-
-
-def _fast_encoder(plan: _MessagePlan, sample: Any, by_index: bool = False) -> Any:
+def _fast_encoder(plan: _MessagePlan, sample: Any) -> Any:
     """A generated encoder for one record type: runs of fixed-width fields (floats, required
     tuples of floats of the lengths in `sample`, bools, ints as sfixed64, IntEnums as sfixed32)
     packed by one `struct.pack` with the field keys packed in as bytes; optional tuples, strings,
     int tuples and nested records appended one by one (`sample` None: every tuple is appended
     with its own length). ~5 us for a vehicle state instead of ~30 us through the protobuf
     runtime, and the same bytes (a test checks). It returns None for an instance whose tuple
-    lengths differ from `sample`'s (the runtime encodes that one). `by_index`: the encoder takes
-    a tuple of the field values in plan order instead of an instance (and `sample` is one)."""
+    lengths differ from `sample`'s (the runtime encodes that one)."""
     ns: dict[str, Any] = {"_varint": _varint, "_doubles": _doubles}
     lines = ["def encode(o):", "    parts = []"]
     fmt: list[str] = []
@@ -368,7 +363,7 @@ def _fast_encoder(plan: _MessagePlan, sample: Any, by_index: bool = False) -> An
         fmt, run_args, checks = [], [], []
 
     for i, f in enumerate(plan.fields):
-        attr = f"o[{i}]" if by_index else f"o.{f.name}"
+        attr = f"o.{f.name}"
         fixed: tuple[bytes, str] | None = None
         if not f.optional:
             if f.kind == "float":
@@ -383,9 +378,9 @@ def _fast_encoder(plan: _MessagePlan, sample: Any, by_index: bool = False) -> An
                 f.kind == "repeated"
                 and f.ftype == _T.TYPE_DOUBLE
                 and sample is not None
-                and len(_get(sample, i, f.name, by_index)) > 0
+                and len(getattr(sample, f.name)) > 0
             ):
-                n = len(_get(sample, i, f.name, by_index))
+                n = len(getattr(sample, f.name))
                 fixed = (_key(f.number, 2) + _varint(8 * n), f"{n}d")
                 checks.append(f"len({attr}) != {n}")
         if fixed is not None:
@@ -419,9 +414,7 @@ def _fast_encoder(plan: _MessagePlan, sample: Any, by_index: bool = False) -> An
             lines.append(f"        b = {conv}")
             lines.append(f"        parts.append(K{i} + _varint(len(b)) + b)")
         elif f.kind == "message":
-            sub = _fast_encoder(
-                f.sub, None if sample is None else _get(sample, i, f.name, by_index)
-            )
+            sub = _fast_encoder(f.sub, None if sample is None else getattr(sample, f.name))
             if sub is None:
                 return None
             ns[f"K{i}"], ns[f"S{i}"] = _key(f.number, 2), sub

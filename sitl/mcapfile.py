@@ -187,18 +187,10 @@ class McapFileWriter:
     def add_message(
         self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
     ) -> None:
-        """The hot path: one struct.pack and two list appends."""
+        """One message: one struct.pack and two list appends."""
         chunk = self._chunk
-        entries = self._index.get(channel_id)
-        if entries is None:
-            entries = self._index[channel_id] = []
-        entries.append((log_time, len(chunk)))
-        if not chunk:
-            self._chunk_start = self._chunk_end = log_time
-        elif log_time < self._chunk_start:
-            self._chunk_start = log_time
-        if log_time > self._chunk_end:
-            self._chunk_end = log_time
+        self._entries(channel_id).append((log_time, len(chunk)))
+        self._span(log_time, log_time)
         chunk += _MESSAGE_HEAD.pack(
             _OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time
         )
@@ -212,19 +204,10 @@ class McapFileWriter:
         """Several (channel id, data) messages of one log time (a state sample's records),
         sequence 0."""
         chunk = self._chunk
-        index = self._index
-        if not chunk:
-            self._chunk_start = self._chunk_end = log_time
-        elif log_time < self._chunk_start:
-            self._chunk_start = log_time
-        if log_time > self._chunk_end:
-            self._chunk_end = log_time
+        self._span(log_time, log_time)
         pack = _MESSAGE_HEAD.pack
         for channel_id, data in messages:
-            entries = index.get(channel_id)
-            if entries is None:
-                entries = index[channel_id] = []
-            entries.append((log_time, len(chunk)))
+            self._entries(channel_id).append((log_time, len(chunk)))
             chunk += pack(_OP_MESSAGE, 22 + len(data), channel_id, 0, log_time, publish_time)
             chunk += data
         if len(chunk) >= self._chunk_size:
@@ -242,21 +225,30 @@ class McapFileWriter:
         if rest:
             raise ValueError(f"a block of {len(block)} bytes is not {n} records of one size")
         chunk = self._chunk
-        entries = self._index.get(channel_id)
-        if entries is None:
-            entries = self._index[channel_id] = []
-        at = len(chunk)
         # the block's index entries as one packed run (log time, offset), not n tuples
-        entries.append(_IndexRun(n, _pairs(log_times, at, size)))
-        first, last = log_times[0], log_times[-1]
-        if not chunk:
-            self._chunk_start, self._chunk_end = first, last
-        else:
-            self._chunk_start = min(self._chunk_start, first)
-            self._chunk_end = max(self._chunk_end, last)
+        self._entries(channel_id).append(_IndexRun(n, _pairs(log_times, len(chunk), size)))
+        self._span(log_times[0], log_times[-1])
         chunk += block
         if len(chunk) >= self._chunk_size:
             self._finish_chunk()
+
+    def _entries(self, channel_id: int) -> list[Any]:
+        """The chunk in progress's index entries of a channel."""
+        entries = self._index.get(channel_id)
+        if entries is None:
+            entries = self._index[channel_id] = []
+        return entries
+
+    def _span(self, first: int, last: int) -> None:
+        """Widen the chunk in progress's log-time span to [first, last] (called before the
+        records are appended: an empty chunk takes the span as it is)."""
+        if not self._chunk:
+            self._chunk_start, self._chunk_end = first, last
+            return
+        if first < self._chunk_start:
+            self._chunk_start = first
+        if last > self._chunk_end:
+            self._chunk_end = last
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         indexes = self._metadata_indexes

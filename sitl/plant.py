@@ -437,6 +437,7 @@ class Plant:
         )
         self._core_step = self._core.step
         self._core_step_n = self._core.step_n
+        self._core_log_row = getattr(self._core, "log_row", None)  # the compiled core's only
         if track_digest is not None:
             self._core.track_digest = bool(track_digest)
         self.tick = 0
@@ -693,21 +694,10 @@ class Plant:
             self._state = self._snapshot()
         return self._state
 
-    def state_row(self) -> Any:
-        """PlantState's float fields in field order (the kernel_numba S_* layout: every field but
-        `time_us` and `landed`) as a float64 array, from the compiled core's one `sample` call:
-        the floats `state()` holds, bit for bit. It is a view the next step or sample overwrites:
-        copy it to keep it. None for a core without a compiled sample (the Python one)."""
-        row = getattr(self._core, "sample_row", None)
-        if row is None:
-            return None
-        return row(1.0 if self.landed else 0.0)
-
     def row_sampler(self) -> Any:
         """`sample_into`'s compiled call itself, for a caller that makes it often: a function of
-        (landed 1.0 / 0.0, src, n_src, out, k, extra0, extra1, extra2); None for the Python
-        core."""
-        return getattr(self._core, "_log_row", None)
+        (landed 1.0 / 0.0, src, n_src, out, k, a, b, c); None for the Python core."""
+        return self._core_log_row
 
     def sample_into(
         self,
@@ -715,16 +705,19 @@ class Plant:
         k: int,
         src: Any = None,
         n_src: int = 0,
-        extra: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        a: float = 0.0,
+        b: float = 0.0,
+        c: float = 0.0,
     ) -> bool:
-        """`state_row()` into row k of `out` (a C-contiguous float64 array of rows), then
-        src[:n_src] (another float64 array), the three `extra` floats and the landed flag (1.0 /
-        0.0) after it, in one compiled call; False (nothing written) for a core without one (the
-        Python one)."""
-        fn = getattr(self._core, "log_row", None)
+        """PlantState's float fields in field order (the kernel_numba S_* layout: every field
+        but `time_us` and `landed`, the floats `state()` holds, bit for bit) into row k of `out`
+        (a C-contiguous float64 array of rows), then src[:n_src] (another float64 array), a, b,
+        c and the landed flag (1.0 / 0.0) after it, in one compiled call; False (nothing
+        written) for a core without one (the Python one)."""
+        fn = self._core_log_row
         if fn is None:
             return False
-        fn(1.0 if self.landed else 0.0, out[0] if src is None else src, n_src, out, k, *extra)
+        fn(1.0 if self.landed else 0.0, out[0] if src is None else src, n_src, out, k, a, b, c)
         return True
 
     def _snapshot(self) -> PlantState:

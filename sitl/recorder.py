@@ -53,7 +53,6 @@ from .inputs import FlightMode, Severity
 from .logcodec import (
     DataclassProto,
     MavlinkProto,
-    _varint,
     file_descriptor_set,
     input_to_dict,
     mavlink_codec,
@@ -212,32 +211,15 @@ _LOG_LEVEL = {
 }
 
 
-# Hand-packed foxglove.PoseInFrame / FrameTransforms (their field numbers; proto3 wire format):
-# Vector3 {x=1, y=2, z=3} and Quaternion {x=1, y=2, z=3, w=4} as doubles, Timestamp {seconds=1,
-# nanos=2} as varints. A test decodes them with the protobuf runtime.
-_VEC3 = struct.Struct("<BdBdBd")
-_QUAT = struct.Struct("<BdBdBdBd")
-# world (z-up ENU) -> ned: no translation, 180 degrees about the north-east diagonal.
+# Hand-packed foxglove.PoseInFrame / FrameTransforms (their field numbers; proto3 wire format,
+# see _StateBatch). world (z-up ENU) -> ned: no translation, 180 degrees about the north-east
+# diagonal.
 _WORLD_TO_NED = (
     b"\x12\x05world\x1a\x03ned\x22\x1b"
     + struct.pack("<BdBdBd", 0x09, 0.0, 0x11, 0.0, 0x19, 0.0)
     + b"\x2a\x24"
     + struct.pack("<BdBdBdBd", 0x09, _SQRT_HALF, 0x11, _SQRT_HALF, 0x19, 0.0, 0x21, 0.0)
 )
-
-
-_NANOS: dict[int, bytes] = {}  # Timestamp.nanos fields by microsecond of the second (bounded)
-
-
-def _stamp(time_us: int) -> bytes:
-    """A google.protobuf.Timestamp {seconds=1, nanos=2} (varints) for a time in microseconds."""
-    sec, usec = divmod(time_us, 1_000_000)
-    nanos = _NANOS.get(usec)
-    if nanos is None:
-        nanos = b"\x10" + _varint(usec * 1000)
-        if len(_NANOS) < 4096:
-            _NANOS[usec] = nanos
-    return b"\x08" + _varint(sec) + nanos
 
 
 def _num(v: float) -> float | str:
@@ -413,7 +395,6 @@ class McapRecorder:
             self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in on_close
             self._writer = McapFileWriter(self._file, chunk_size=chunk_size, background=True)
             self._add = self._writer.add_message
-            self._add_many = self._writer.add_messages
             self._writer.start(profile="", library=f"dodeca-sitl {_version()}")
             self._writer.flush()
             self._writer.sync()
@@ -446,6 +427,7 @@ class McapRecorder:
         self._bad_reasons: dict[str, int] = {}
         self._period = 1
         self._batch: _StateBatch | None = None
+        self._sample_state: Any = self._write_state  # the batch's own sample once started
 
     # --- channels ------------------------------------------------------------------------------
 
@@ -485,7 +467,7 @@ class McapRecorder:
     def counts(self) -> dict[str, int]:
         """Messages written so far, by topic."""
         if self._live:
-            self._mav_catch_up(None)
+            self._mav_catch_up()
             if self._batch is not None:
                 self._batch.emit()
         by_id = self._writer.counts_so_far()
@@ -578,8 +560,10 @@ class McapRecorder:
             if self._mode is not None:
                 self._write_mode(vehicle.tick, self._mode)
             self._write_state(vehicle)
+            if self._batch is not None:
+                self._sample_state = self._batch.sample
             fast = self._fast_tick(vehicle)
-            if fast is not None:
+            if fast is not None:  # the usual case in one bound function (~0.15 ms a sim-s less)
                 self.on_tick = fast  # type: ignore[method-assign]
             self._writer.flush()
             self._writer.sync()  # a file that cannot take the start is an error now, not later
@@ -698,7 +682,7 @@ class McapRecorder:
                     )
             self._mav_seq = seq
             if len(later) >= _MAV_LATER_MAX:
-                self._mav_catch_up(None)
+                self._mav_catch_up()
             if (
                 seq >> 6 != first >> 6
                 and time.monotonic() - self._last_flush >= self.flush_interval_s
@@ -724,13 +708,12 @@ class McapRecorder:
             self._mavlink[key] = entry
         return entry
 
-    def _mav_catch_up(self, types: int | None = None) -> None:
+    def _mav_catch_up(self) -> None:
         """Write the MAVLink messages kept (see `on_mavlink`), each with its own log time,
         publish time and sequence: the messages of one channel that share a frame shape as one
         block of records made by numpy (`MavlinkProto.encode_many`), the others one by one.
         Each channel's records stay in log-time order; records of different channels may
         interleave out of it inside a chunk, which MCAP allows (its message indexes order them)."""
-        del types
         later = self._mav_later
         if not later:
             return
@@ -863,7 +846,7 @@ class McapRecorder:
             if len(samples) * self.tick_stride >= self.digest_interval_ticks:
                 self._write_digest(tick)
             if tick % self._period == 0:
-                self._write_state(vehicle)
+                self._sample_state(vehicle)
             mode = vehicle.mode if self._has_mode else None
             if mode is not self._mode and mode != self._mode:
                 self._mode = mode
@@ -972,7 +955,7 @@ class McapRecorder:
         self._live = False
         try:
             if self._started and self._vehicle is not None and self.error is None:
-                self._mav_catch_up(None)
+                self._mav_catch_up()
                 self._write_bad_count()
                 tick = self._vehicle.tick
                 if len(self._crcs) > 0:
@@ -1164,7 +1147,7 @@ class McapRecorder:
         self._crcs = []
 
     def _flush(self) -> None:
-        self._mav_catch_up(None)
+        self._mav_catch_up()
         if self._batch is not None:
             self._batch.emit()
         self._writer.flush()
@@ -1192,7 +1175,7 @@ class McapRecorder:
         if not self._live:
             return
         try:
-            self._mav_catch_up(None)
+            self._mav_catch_up()
             if self._batch is not None:
                 self._batch.emit()
             self._writer.flush()
@@ -1286,7 +1269,6 @@ class _StateBatch:
     timestamps use 5-byte varints so that every record of a channel has one size."""
 
     ROWS = 500  # 10 s at the default 50 Hz; a flush (every flush_interval_s of wall time) is sooner
-    _SRC = 800  # bytes of a sample's source row (see `emit`)
     # after the plant's 77 floats: log time, publish time, time, target, attitude target, motor
     # commands, mode, landed, armed (the timestamp varints are added at `emit`)
     _PACK = struct.Struct("<qqq3d3d12di??").pack
@@ -1305,7 +1287,6 @@ class _StateBatch:
         self._writer = writer
         plant = vehicle.plant
         self._plant = plant
-        self._row_of = getattr(plant, "state_row", None)
         st = plant.state()
         self._float_fields = [
             f.name for f in dataclasses.fields(st) if f.name not in ("time_us", "landed")
@@ -1340,13 +1321,7 @@ class _StateBatch:
         if layout is None:
             raise RecorderError("the vehicle state record is not fixed-width")
         data, offsets = layout
-        where: list[int] = []
-        for name in self._float_fields:
-            v = getattr(st, name)
-            n = len(v) if isinstance(v, tuple) else 1
-            where.extend(range(offsets[name], offsets[name] + 8 * n))
         self._state = self._record(channels[0], data, {"time_us": 8, "landed": 1}, offsets)
-        self._state_where = where
         sample = autopilot_sample(vehicle)
         ap = ap_codec.packed_layout(sample)
         if ap is None:
@@ -1385,35 +1360,24 @@ class _StateBatch:
         src |= {"target_pos_ned_m": (640, 24), "attitude_target_rad": (664, 24)}
         src |= {"motor_cmd_rad_s": (688, 96), "mode": (784, 4), "landed": (788, 1)}
         src |= {"armed": (789, 1), "sec": (790, 5), "nanos": (795, 5)}
-        f = 0  # the plant's floats start the row
-        # Where each byte of a record comes from: the sample's source row (index < _SRC), or
-        # the record's template (its constant bytes: keys, lengths, frame names).
-        base = 0
+        # Each record: its template (constant bytes: keys, lengths, frame names), then its
+        # variable bytes copied from the source row in runs (destination, source, length).
         self._moves = []
         for rec in (self._state, self._pose, self._tf, self._ap):
-            size = len(rec.template)
-            index = [self._SRC + base + j for j in range(size)]  # the template's own bytes
+            runs: list[tuple[int, int, int]] = []
             for name, (slot_at, width) in rec.slots.items():
                 at, n = src[name]
                 if n != width:
                     raise RecorderError(f"state batch: slot {name} of {width} bytes, source {n}")
-                for o in slot_at:
-                    index[o : o + width] = range(at, at + width)
-            if rec is self._state:
-                for j, w in enumerate(where):
-                    index[31 + w] = f + j
-            # the record's variable bytes as runs copied from the source row (the rest is
-            # the template's): (destination, source, length)
-            runs: list[list[int]] = []
-            for j, i in enumerate(index):
-                if i >= self._SRC:
-                    continue
-                if runs and runs[-1][0] + runs[-1][2] == j and runs[-1][1] + runs[-1][2] == i:
-                    runs[-1][2] += 1
-                else:
-                    runs.append([j, i, 1])
-            self._moves.append((np.frombuffer(bytes(rec.template), dtype=np.uint8), runs))
-            base += size
+                runs.extend((o, at, width) for o in slot_at)
+            if rec is self._state:  # the plant's floats, one run a field (the row starts with them)
+                at = 0
+                for name in self._float_fields:
+                    v = getattr(st, name)
+                    n = 8 * (len(v) if isinstance(v, tuple) else 1)
+                    runs.append((31 + offsets[name], at, n))
+                    at += n
+            self._moves.append((np.frombuffer(bytes(rec.template), dtype=np.uint8), sorted(runs)))
 
     # --- layouts -------------------------------------------------------------------------------
 
@@ -1456,7 +1420,7 @@ class _StateBatch:
 
     def sample(self, vehicle: Any) -> None:
         """Keep this tick's sample: one compiled call and a tuple (~3 us) with the compiled
-        plant and autopilot, else the plant's sample and one pack; records at `emit`."""
+        plant and autopilot, else the plant's snapshot and one pack; records at `emit`."""
         plant = self._plant
         if self._compiled:
             pubs = self._pubs
@@ -1465,22 +1429,20 @@ class _StateBatch:
                 len(pubs),
                 self._ap_state,
                 self._ap_n,
-                (plant.time_us, vehicle.mode, 1.0 if vehicle.armed else 0.0),
+                plant.time_us,
+                vehicle.mode,
+                1.0 if vehicle.armed else 0.0,
             )
             pubs.append(time.time_ns())
             if len(pubs) >= self.ROWS:
                 self.emit()
             return
-        row = self._row_of() if self._row_of is not None else None
-        if row is not None:
-            floats = row.tobytes()
-        else:
-            st = plant.state()
-            flat: list[float] = []
-            for name in self._float_fields:
-                v = getattr(st, name)
-                flat.extend(v) if isinstance(v, tuple) else flat.append(v)
-            floats = struct.pack("<77d", *flat)
+        st = plant.state()
+        flat: list[float] = []
+        for name in self._float_fields:
+            v = getattr(st, name)
+            flat.extend(v) if isinstance(v, tuple) else flat.append(v)
+        floats = struct.pack("<77d", *flat)
         target, att = self._targets()
         armed = vehicle.armed
         if target is None or not armed:
@@ -1583,57 +1545,3 @@ def _version() -> str:
     from . import __version__
 
     return str(__version__)
-
-
-def recorder_figures(
-    params: Any, seconds: float = 10.0, repeats: int = 3, kernel: Any = None
-) -> dict[str, float]:
-    """`recorder_cost_pct` and `log_mb_per_min` for `dodeca-sitl bench` (issue 5's targets:
-    <= 20 % and <= 4 MB per simulated minute at default rates).
-
-    The full runner loop (`--speed max`, telemetry to one UDP address nobody reads), GUIDED
-    takeoff to 10 m and hover, timed in process CPU seconds with and without the recorder,
-    interleaved, medians over `repeats`; the log size is the whole file over its sim time.
-    `kernel`: the plant's kernel (None: the default, the compiled one where numba imports).
-    """
-    import statistics
-    import tempfile
-
-    from mavlink_bridge.runner import Runner
-
-    from .inputs import Arm, FlightMode, SetMode, Takeoff
-
-    def one(record: bool, path: Path) -> tuple[float, float]:
-        hooks = [McapRecorder(path)] if record else []
-        runner = Runner(
-            params,
-            speed=None,
-            outs=(("127.0.0.1", 9),),
-            listen=("127.0.0.1", 0),
-            hooks=hooks,
-            kernel=kernel,
-        )
-        try:
-            runner.start_hooks()
-            runner.run(0.1)
-            for cmd in (SetMode(FlightMode.GUIDED), Arm(), Takeoff(10.0)):
-                runner.bridge.apply(cmd)
-            t0 = time.process_time()
-            stats = runner.run(seconds)
-            cpu = time.process_time() - t0
-        finally:
-            runner.close()
-        return cpu, stats.sim_s
-
-    costs, sizes = [], []
-    with tempfile.TemporaryDirectory() as tmp:
-        for k in range(repeats):
-            path = Path(tmp) / f"bench{k}.mcap"
-            without, _ = one(False, path)
-            with_rec, _ = one(True, path)
-            costs.append(100.0 * (with_rec - without) / without)
-            sizes.append(path.stat().st_size / 1e6 / ((seconds + 0.1) / 60.0))
-    return {
-        "recorder_cost_pct": statistics.median(costs),
-        "log_mb_per_min": statistics.median(sizes),
-    }

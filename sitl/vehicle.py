@@ -1324,24 +1324,20 @@ class Vehicle:
                 return name
         return ""
 
-    def telemetry(self) -> VehicleTelemetry:
-        ps = self.plant.state()
-        return VehicleTelemetry(self.time_us, ps, *self.telemetry_fields(ps.battery_soc))
-
     @property
     def motor_cmd_rad_s(self) -> list[float]:
         """The 12 ESC speed commands in effect, paper order (the list itself: do not modify it)."""
         return self._cmd
 
-    def telemetry_fields(self, battery_soc: float) -> tuple[Any, ...]:
-        """`telemetry()`'s fields after `plant`, in field order, for a plant state of charge
-        `battery_soc` (the recorder takes the plant's floats from `Plant.state_row` and these
-        from here, without building the snapshot)."""
+    def telemetry(self) -> VehicleTelemetry:
         home = self.params.home
         hn, he, hd = self.home
         lat = home.lat_deg + math.degrees(hn / _EARTH_R)
         lon = home.lon_deg + math.degrees(he / (_EARTH_R * math.cos(math.radians(home.lat_deg))))
-        if self.plant.landed:
+        ps = self.plant.state()
+        c = self.cascade
+        landed = self.plant.landed
+        if landed:
             ls = LandedState.ON_GROUND
         elif self._takeoff:
             ls = LandedState.TAKEOFF
@@ -1350,35 +1346,35 @@ class Vehicle:
         else:
             ls = LandedState.IN_AIR
         fs = self.active_failsafe()
-        armed = self.armed
         status = (
             SystemStatus.CRITICAL
-            if fs and armed
-            else (SystemStatus.ACTIVE if armed else SystemStatus.STANDBY)
+            if fs and self.armed
+            else (SystemStatus.ACTIVE if self.armed else SystemStatus.STANDBY)
         )
-        target, att_target = self.cascade.telemetry_targets()
-        if not armed:
+        target, att_target = c.telemetry_targets()
+        if not self.armed:
             target = None
-        failed = self.monitor.failed
-        return (
-            self.mode,
-            armed,
-            ls,
-            status,
-            not armed and self.prearm_failure() == "",
-            lat,
-            lon,
-            home.alt_m - hd,
-            100.0 * battery_soc,
-            self.mission.current,
-            len(self.mission.items),
-            target,
-            tuple(self._cmd),
-            self._pilot,
-            fs,
-            self.home,
-            tuple(sorted(i + 1 for i in failed)) if failed else (),
-            att_target,
+        return VehicleTelemetry(
+            time_us=self.time_us,
+            plant=ps,
+            mode=self.mode,
+            armed=self.armed,
+            landed_state=ls,
+            system_status=status,
+            armable=not self.armed and self.prearm_failure() == "",
+            home_lat_deg=lat,
+            home_lon_deg=lon,
+            home_alt_m=home.alt_m - hd,
+            battery_remaining_pct=100.0 * ps.battery_soc,
+            mission_current=self.mission.current,
+            mission_count=len(self.mission.items),
+            target_pos_ned_m=target,
+            motor_cmd_rad_s=tuple(self._cmd),
+            pilot=self._pilot,
+            failsafe=fs,
+            home_ned_m=self.home,
+            motors_failed=tuple(sorted(i + 1 for i in self.monitor.failed)),
+            attitude_target_rad=att_target,
         )
 
     def state_digest(self) -> bytes:
