@@ -53,40 +53,33 @@ class ParamServer:
                 continue
             infos[info.name] = info
         self.own: set[str] = set()
-        for name, hz in DEFAULT_HZ.items():
+
+        def own(name: str, default: float, is_int: bool, hi: float, text: str) -> None:
+            """A parameter the bridge keeps itself, unless the vehicle has one of that name."""
             if name not in infos:
-                infos[name] = ParamInfo(
-                    name,
-                    hz,
-                    False,
-                    0.0,
-                    MAX_STREAM_HZ,
-                    "default rate of a telemetry stream (Hz, 0 off)",
-                )
+                infos[name] = ParamInfo(name, default, is_int, 0.0, hi, text)
                 self.own.add(name)
-        if LINK_LOSS_PARAM not in infos:
-            infos[LINK_LOSS_PARAM] = ParamInfo(
-                LINK_LOSS_PARAM,
-                0.0,
-                False,
-                0.0,
-                100.0,
-                "simulated link loss: percentage of datagrams dropped each way",
-            )
-            self.own.add(LINK_LOSS_PARAM)
+
+        for name, hz in DEFAULT_HZ.items():
+            own(name, hz, False, MAX_STREAM_HZ, "default rate of a telemetry stream (Hz, 0 off)")
+        own(
+            LINK_LOSS_PARAM,
+            0.0,
+            False,
+            100.0,
+            "simulated link loss: percentage of datagrams dropped each way",
+        )
         for name, default in MODE_SWITCH_DEFAULTS.items():
-            if name not in infos:
-                infos[name] = ParamInfo(
+            if name == "FLTMODE_CH":
+                own(name, default, True, 18.0, "RC channel of the flight-mode switch (0: none)")
+            else:
+                own(
                     name,
                     default,
                     True,
-                    0.0,
-                    18.0 if name == "FLTMODE_CH" else 255.0,
-                    "RC channel of the flight-mode switch (0: none)"
-                    if name == "FLTMODE_CH"
-                    else f"flight mode of switch position {name[-1]} (ArduCopter number)",
+                    255.0,
+                    f"flight mode of switch position {name[-1]} (ArduCopter number)",
                 )
-                self.own.add(name)
         self.names: list[str] = sorted(infos)
         self.info = infos
         self.index = {n: i for i, n in enumerate(self.names)}
