@@ -697,6 +697,94 @@ def tick_n(
     return n << 2
 
 
+# --- the log tap: a recorder's state samples, written by the compiled tick loop ----------------
+# A tap is one float64 array: a header (T_*), then T_CAP rows of T_WIDTH floats. After every tick
+# whose number is a multiple of T_PERIOD, `tick_n_tap` writes a row: the S_* sample, then
+# src[:T_NSRC] (the compiled autopilot's state array), then the time (us), src[T_MODE],
+# src[T_MODE + 1] (the vehicle's mode and arming), the landed flag and the running digest (its
+# uint64 bit pattern). The reader empties the tap by setting T_COUNT back to 0.
+T_COUNT = 0  # rows written
+T_CAP = 1  # rows the tap holds
+T_PERIOD = 2  # ticks between rows
+T_WIDTH = 3  # floats a row
+T_NSRC = 4
+T_MODE = 5
+T_DT_US = 6  # the tick's length (us)
+T_LAST_MODE = 7  # the mode of the last row written; T_MODE_SEEN and beyond: the first row whose
+T_MODE_ROW = 8  # mode differs from the row before it since the reader last cleared it (-1: none)
+T_ROWS = 10  # where the first row starts
+TAP_EXTRA = 5  # the floats of a row after src[:T_NSRC]
+TAP_FULL = 4  # in tick_n_tap's result: the tap is full (the reader must empty it)
+
+
+@_jit_inner
+def _tap_write(w: np.ndarray, tap: np.ndarray, src: np.ndarray) -> bool:
+    """One row (see above) at the end of the tap; True once the tap is full."""
+    k = int(tap[T_COUNT])
+    landed = w[W_LANDED]
+    sample(w, landed)
+    o = T_ROWS + k * int(tap[T_WIDTH])
+    for i in range(S_SIZE):
+        tap[o + i] = w[W_SAMPLE + i]
+    o += S_SIZE
+    n = int(tap[T_NSRC])
+    for i in range(n):
+        tap[o + i] = src[i]
+    o += n
+    m = int(tap[T_MODE])
+    tap[o] = w[W_TICK] * tap[T_DT_US]
+    if src[m] != tap[T_LAST_MODE]:
+        tap[T_LAST_MODE] = src[m]
+        if tap[T_MODE_ROW] < 0.0:
+            tap[T_MODE_ROW] = k
+    tap[o + 1] = src[m]
+    tap[o + 2] = src[m + 1]
+    tap[o + 3] = landed
+    tap[o + 4] = w[W_DIGEST]  # the bit pattern as it lies (a float64 view of the uint64)
+    tap[T_COUNT] = k + 1
+    return k + 1 >= int(tap[T_CAP])
+
+
+@_jit(numba.boolean(_ARR, _ARR, _ARR))
+def tap_now(w: np.ndarray, tap: np.ndarray, src: np.ndarray) -> bool:
+    """A tap's row for the plant as it is now, whatever the tick; True once the tap is full."""
+    return _tap_write(w, tap, src)
+
+
+@_jit(numba.int64(_ARR, _ARR, _ARR, numba.int64, *([_F64] * N_ROTORS)))
+def tick_n_tap(
+    w: np.ndarray,
+    tap: np.ndarray,
+    src: np.ndarray,
+    n: int,
+    c0: float,
+    c1: float,
+    c2: float,
+    c3: float,
+    c4: float,
+    c5: float,
+    c6: float,
+    c7: float,
+    c8: float,
+    c9: float,
+    c10: float,
+    c11: float,
+) -> int:
+    """`tick_n` that also writes the tap's rows where due; it stops after a tick with events
+    or after the row that fills the tap. Returns ticks_done << 3 | TAP_FULL | flags."""
+    c = w[W_SIZE:]
+    cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
+    period = tap[T_PERIOD]
+    for i in range(n):
+        events = _tick_once(w, c, cmd)
+        _fold_digest(w)
+        if w[W_TICK] % period == 0.0 and _tap_write(w, tap, src):
+            events |= TAP_FULL
+        if events:
+            return ((i + 1) << 3) | events
+    return n << 3
+
+
 class NumbaCore:
     """A plant's state in one work array, stepped by the compiled `tick` (see plant.Core)."""
 
@@ -719,6 +807,25 @@ class NumbaCore:
         self.log_row = functools.partial(entry_point(log_row), self.work)
         self._sample_row = self.work[W_SAMPLE : W_SAMPLE + S_SIZE]  # a view, made once
         self._bits = self.work.view(np.uint64)  # the digest's slot as its bit pattern
+        self.tap: np.ndarray | None = None
+
+    def attach_tap(self, tap: np.ndarray | None, src: np.ndarray | None = None) -> None:
+        """Step with `tick_n_tap` on `tap` and `src` from now on (see T_*); None: without."""
+        if tap is None:
+            self.tap = None
+            self.step_n_tap = self.tap_now = None
+            return
+        self.tap = tap
+        self.step_n_tap = functools.partial(entry_point(tick_n_tap), self.work, tap, src)
+        self.tap_now = functools.partial(entry_point(tap_now), self.work, tap, src)
+
+    step_n_tap: Any = None  # (n, *cmd) -> ticks_done << 3 | TAP_FULL | flags, with a tap
+    tap_now: Any = None
+
+    @property
+    def tick_float(self) -> float:
+        """The tick the digest counts (the tap's rows are due at its multiples)."""
+        return float(self.work[W_TICK])
 
     def sample(self, landed: float) -> list[float]:
         """PlantState's floats in field order (S_* layout) from one compiled call; `landed`

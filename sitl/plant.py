@@ -194,6 +194,8 @@ LIFTOFF = 1
 TOUCHDOWN = 2
 
 _MAX_BATCH = 1 << 60  # ticks per core call (the compiled one counts them in an int64)
+_MAX_BATCH_TAP = 1 << 56  # ... and with a log tap (whose result has one more flag bit)
+TAP_FULL = 4  # kernel_numba.TAP_FULL
 
 # The state digest (module docstring). kernel_numba has its own copy of these constants (a
 # numba cache is keyed on its own file only); tests/unit/test_plant_batch.py checks they agree.
@@ -438,6 +440,7 @@ class Plant:
         self._core_step = self._core.step
         self._core_step_n = self._core.step_n
         self._core_log_row = getattr(self._core, "log_row", None)  # the compiled core's only
+        self._tap_full: Any = None  # with a log tap attached: called when it is full
         if track_digest is not None:
             self._core.track_digest = bool(track_digest)
         self.tick = 0
@@ -572,6 +575,9 @@ class Plant:
 
     def step_unchecked(self, cmd: list[float]) -> None:
         """`step` for commands already known to be 12 finite values in 0..max (the fast path)."""
+        if self._tap_full is not None:
+            self._step_n_tap(cmd, 1)
+            return
         events = self._core_step(*cmd)
         if events:
             self._report(events)
@@ -588,6 +594,9 @@ class Plant:
                 raise InputError(f"{n!r} ticks: expected a whole number >= 0") from None
         if n < 0:
             raise InputError(f"{n!r} ticks: expected a whole number >= 0")
+        if self._tap_full is not None:
+            self._step_n_tap(cmd, n)
+            return
         step_n = self._core_step_n
         while n > 0:
             done_events = step_n(n if n < _MAX_BATCH else _MAX_BATCH, *cmd)
@@ -600,6 +609,52 @@ class Plant:
             else:
                 self.tick += done
             n -= done
+
+    def _step_n_tap(self, cmd: list[float], n: int) -> None:
+        """`step_n_unchecked` with the log tap: the core stops also after the row that fills
+        the tap, and the tap's owner empties it before the next tick."""
+        step_n = self._core_step_n
+        while n > 0:
+            r = step_n(n if n < _MAX_BATCH_TAP else _MAX_BATCH_TAP, *cmd)
+            done = r >> 3
+            events = r & 3
+            if events:
+                self.tick += done - 1
+                self._report(events)
+                self.tick += 1
+            else:
+                self.tick += done
+            n -= done
+            if r & TAP_FULL:
+                self._tap_full()
+
+    # --- the log tap -----------------------------------------------------------------------
+
+    def attach_tap(self, tap: Any, src: Any, on_full: Any) -> bool:
+        """Have the compiled core write a recorder's state rows itself, in its tick loop (see
+        kernel_numba's T_* layout: the S_* sample, src[:n] and the vehicle's mode and arming
+        from `src`, time, landed flag and digest, at every tick that is a multiple of the
+        tap's period); `on_full()` is called once a row fills it, and must empty it. False
+        (nothing attached) for a core without a tap (the Python one), or one whose digest
+        does not count the plant's ticks (track_digest off)."""
+        attach = getattr(self._core, "attach_tap", None)
+        if attach is None or not self.track_digest or self._core.tick_float != float(self.tick):
+            return False
+        attach(tap, src)
+        self._tap_full = on_full
+        self._core_step_n = self._core.step_n_tap
+        return True
+
+    def detach_tap(self) -> None:
+        if self._tap_full is None:
+            return
+        self._core.attach_tap(None)
+        self._tap_full = None
+        self._core_step_n = self._core.step_n
+
+    def tap_now(self) -> bool:
+        """The attached tap's row for the plant as it is now (any tick); True once full."""
+        return bool(self._core.tap_now())
 
     @property
     def track_digest(self) -> bool:

@@ -418,6 +418,14 @@ class McapRecorder:
         self._pending: list[tuple[int, Any, Any]] = []
         self._before_start = False
         self.tick_stride = 1  # set by on_start: the runner calls on_tick at multiples of it
+        self._digest_stride = 1  # ticks between digest samples (tick_stride but with a tap)
+        # the log tap (`_tap_tick`): the rows the compiled plant writes, what has been read of them
+        self._tap: Any = None
+        self._ctrl: dict[int, int] = {}  # control digests taken, by tick, not yet folded in
+        self._ctrl_upto = -1  # the last tick at which on_tick took one
+        self._row_mode: Any = None  # the mode of the last row scanned
+        self._mode_events: list[tuple[int, Any]] = []  # /mode records on_event wrote, unmatched
+        self._tap_pend: list[tuple[Any, Any]] = []  # (ticks, fold digests) not yet in _crcs
         self.bad_packets = 0  # bad packets told to on_bad_packet while recording
         self._bad_sec = -1  # the second of sim time the count in progress is for
         self._bad_n = 0
@@ -468,8 +476,7 @@ class McapRecorder:
         """Messages written so far, by topic."""
         if self._live:
             self._mav_catch_up()
-            if self._batch is not None:
-                self._batch.emit()
+            self._emit_state()
         by_id = self._writer.counts_so_far()
         return {topic: by_id.get(cid, 0) for topic, cid in self._channels.items()}
 
@@ -539,6 +546,7 @@ class McapRecorder:
             math.gcd(self._period, self.full_digest_ticks) if self._digest.kind == "fold" else 1
         )
         self.tick_stride = stride if vehicle.tick % stride == 0 else 1
+        self._digest_stride = self.tick_stride
         self._dt_us = rates.dt_us
         try:
             self._setup_channels()
@@ -562,7 +570,7 @@ class McapRecorder:
             self._write_state(vehicle)
             if self._batch is not None:
                 self._sample_state = self._batch.sample
-            fast = self._fast_tick(vehicle)
+            fast = self._tap_tick(vehicle) or self._fast_tick(vehicle)
             if fast is not None:  # the usual case in one bound function (~0.15 ms a sim-s less)
                 self.on_tick = fast  # type: ignore[method-assign]
             self._writer.flush()
@@ -920,6 +928,219 @@ class McapRecorder:
 
         return on_tick
 
+    # --- the log tap -----------------------------------------------------------------------------
+
+    def _tap_tick(self, vehicle: Any) -> Any:
+        """`on_tick` with a log tap: the compiled plant writes each state sample itself, in its
+        tick loop (`Plant.attach_tap`: the plant's sample, the autopilot's setpoints and commands,
+        time, mode, arming, landed flag and the running digest, one row every `_period` ticks),
+        so the runner calls on_tick only every `full_digest_ticks`, for the control digest, the
+        rows' mode changes, the batch and the flush. The records and digests are those of the
+        per-tick path; publish times are spread over the wall time between two reads of the rows.
+        None where it does not apply (the Python plant or autopilot, a log period that does not
+        divide the full digest's)."""
+        batch = self._batch
+        plant = vehicle.plant
+        slots = getattr(vehicle, "status_slots", lambda: None)()
+        control = getattr(vehicle, "control_digest", None)
+        full = int(self.full_digest_ticks or 0)
+        if (
+            batch is None
+            or not batch._compiled
+            or slots is None
+            or slots[0] is not batch._ap_state
+            or control is None
+            or getattr(vehicle, "state_digest", None) is None
+            or self._digest.kind != "fold"
+            or self._digest_stride != self._period
+            or full % self._period
+            or vehicle.tick % full
+            or not self._has_mode
+            or not hasattr(plant, "attach_tap")
+        ):
+            return None
+        tap = batch.use_tap(slots[1], float(vehicle.mode.value), self._period, self._dt_us)
+        if not plant.attach_tap(tap, slots[0], self._tap_full):
+            batch.tap = None
+            return None
+        self._tap = tap
+        self._plant = plant
+        self.tick_stride = full
+        self._row_mode = float(vehicle.mode.value)
+        ctrl, dt_us = self._ctrl, self._dt_us
+        from .kernel_numba import T_MODE_ROW as mode_row
+
+        drain_at = batch.ROWS - full // self._period - 1  # so that one more stride cannot fill it
+        monotonic = time.monotonic
+
+        def on_tick(v: Any) -> None:
+            tick = plant.tick
+            if tick % full or not self._live:
+                return
+            try:
+                if self._new_types:
+                    self._make_codecs()
+                ctrl[tick] = control()
+                self._ctrl_upto = tick
+                k = int(tap[0])
+                if tap[mode_row] >= 0.0:  # a row whose mode differs from the one before it
+                    self._tap_modes(k)
+                if k >= drain_at:
+                    self._tap_drain()
+                if self._bad_n and tick * dt_us // 1_000_000 != self._bad_sec:
+                    self._write_bad_count()  # the second is over
+                if monotonic() - self._last_flush >= self.flush_interval_s:
+                    self._flush()
+            except Exception as exc:  # noqa: BLE001
+                self._fail(exc)
+
+        return on_tick
+
+    def _tap_modes(self, k: int) -> None:
+        """/mode records for the mode changes in the tap's first k rows, from the first row the
+        plant marked (T_MODE_ROW), each at the tick of the first row that shows it; one that
+        on_event has written already (at the change's own tick) is not written again."""
+        from .kernel_numba import T_MODE_ROW
+
+        tap, batch = self._tap, self._batch
+        assert batch is not None
+        first = int(tap[T_MODE_ROW])
+        if first < 0:
+            return
+        tap[T_MODE_ROW] = -1.0
+        col = batch.column
+        rows = batch._rows
+        kind = type(self._mode)
+        for i in range(first, k):
+            m = rows[i, col + 1]
+            if m == self._row_mode:
+                continue
+            self._row_mode = m
+            tick = int(rows[i, col]) // self._dt_us
+            mode = kind(int(m))
+            events = self._mode_events
+            hit = next((j for j, (t, e) in enumerate(events) if e == mode and t <= tick), None)
+            if hit is not None:
+                del events[: hit + 1]
+            elif mode != self._mode:
+                self._mode = mode
+                self._write_mode(tick, mode)
+        # an event at or before the last row read that no row showed (a change undone in between)
+        t_last = int(rows[k - 1, col]) // self._dt_us
+        self._mode_events = [e for e in self._mode_events if e[0] > t_last]
+
+    def _tap_full(self) -> None:
+        """The plant filled the tap (on_tick was not called for a while): read it out."""
+        if not self._live:
+            self._detach_tap()
+            return
+        try:
+            self._tap_drain()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+            if self._tap is not None:
+                self._detach_tap()
+
+    def _tap_drain(self) -> None:
+        """The tap's rows as records (`_StateBatch.emit`), their digests into `_crcs`."""
+        tap, batch = self._tap, self._batch
+        assert batch is not None
+        k = int(tap[0])
+        if not k:
+            return
+        self._tap_modes(k)
+        import numpy as np
+
+        col = batch.column
+        rows = batch._rows[:k]
+        ticks = rows[:, col].astype(np.int64) // self._dt_us
+        bits = np.ascontiguousarray(rows[:, col + 4]).view(np.uint64)
+        self._tap_pend.append((ticks, bits))
+        batch.emit()  # empties the tap
+        self._tap_digests()
+
+    def _tap_digests(self) -> None:
+        """The tap's digest samples into `_crcs` (and /digest records), each at a multiple of
+        `full_digest_ticks` with its control digest folded in as `TickDigest` does; those whose
+        control digest on_tick has not taken yet wait. A sample whose tick on_tick was never
+        called at (a caller that skipped it) is left out: the records go on after a gap."""
+        import numpy as np
+
+        if not self._tap_pend:
+            return
+        ticks = np.concatenate([t for t, _ in self._tap_pend])
+        bits = np.concatenate([b for _, b in self._tap_pend])
+        ctrl, full = self._ctrl, int(self.full_digest_ticks or 1)
+        stride, crcs = self._digest_stride, self._crcs
+        n = int(np.searchsorted(ticks, self._ctrl_upto, side="right"))  # the rest wait
+        due = np.flatnonzero(ticks[:n] % full == 0)
+        due_ticks = ticks[due].tolist()
+        start = self._digest_first + len(crcs) * stride
+        if (
+            n
+            and ticks[0] == start
+            and ticks[n - 1] - ticks[0] == (n - 1) * stride
+            and all(t in ctrl for t in due_ticks)
+        ):  # the usual case: in step, every control digest there
+            bits[due] ^= np.array([ctrl.pop(t) for t in due_ticks], dtype=np.uint64)
+            vals = bits[:n].tolist()
+            per = -(-self.digest_interval_ticks // stride)  # samples a record
+            while vals:
+                take = per - len(crcs)
+                crcs.extend(vals[:take])
+                vals = vals[take:]
+                if len(crcs) >= per:
+                    self._write_digest(self._digest_first + (len(crcs) - 1) * stride)
+                    crcs = self._crcs
+        else:
+            for tick, d in zip(ticks[:n].tolist(), bits[:n].tolist(), strict=True):
+                if tick % full == 0:
+                    c = ctrl.pop(tick, None)
+                    if c is None:  # never taken: a gap
+                        if crcs:
+                            self._write_digest(self._digest_first + (len(crcs) - 1) * stride)
+                            crcs = self._crcs
+                        self._digest_first = tick + stride
+                        continue
+                    d ^= c
+                if tick != self._digest_first + len(crcs) * stride:
+                    if crcs:
+                        self._write_digest(self._digest_first + (len(crcs) - 1) * stride)
+                        crcs = self._crcs
+                    self._digest_first = tick
+                crcs.append(d)
+                if len(crcs) * stride >= self.digest_interval_ticks:
+                    self._write_digest(tick)
+                    crcs = self._crcs
+        self._tap_pend = [(ticks[n:], bits[n:])] if n < len(ticks) else []
+        for t in [t for t in ctrl if t <= self._ctrl_upto and t < self._digest_first]:
+            del ctrl[t]  # taken at a tick with no row (cannot happen while the period divides)
+
+    def _tap_close(self, tick: int) -> None:
+        """At the end: the control digest of the last tick if due and not taken, every row."""
+        control = getattr(self._vehicle, "control_digest", None)
+        full = int(self.full_digest_ticks or 1)
+        if tick % full == 0 and tick > self._ctrl_upto and control is not None:
+            self._ctrl[tick] = control()
+        self._ctrl_upto = max(self._ctrl_upto, tick)
+        self._tap_drain()
+        self._tap_digests()
+
+    def _detach_tap(self) -> None:
+        if self._tap is None:
+            return
+        self._tap = None
+        plant = getattr(self, "_plant", None)
+        if plant is not None:
+            plant.detach_tap()
+
+    def _emit_state(self) -> None:
+        """Write out the state samples kept (the batch's, or the tap's rows)."""
+        if self._tap is not None:
+            self._tap_drain()
+        elif self._batch is not None:
+            self._batch.emit()
+
     def on_event(self, event: Any) -> None:
         """A VehicleEvent (arming, failsafe, fault, hard landing, mission progress)."""
         if not self.active:
@@ -932,6 +1153,8 @@ class McapRecorder:
                 if mode != self._mode:
                     self._mode = mode
                     self._write_mode(time_us // self._dt_us, mode)
+                    if self._tap is not None:  # the tap's rows will show it: one record
+                        self._mode_events.append((time_us // self._dt_us, mode))
             self._write_json(
                 "/events",
                 "dodeca.Event",
@@ -958,10 +1181,12 @@ class McapRecorder:
                 self._mav_catch_up()
                 self._write_bad_count()
                 tick = self._vehicle.tick
+                if self._tap is not None:
+                    self._tap_close(tick)
                 if len(self._crcs) > 0:
                     self._write_digest(tick)
                 if (
-                    tick > self._digest_first - self.tick_stride
+                    tick > self._digest_first - self._digest_stride
                 ):  # the last ticks, short of a stride
                     self._crcs = [self._digest_fn()]
                     rec = (
@@ -976,8 +1201,7 @@ class McapRecorder:
                         self._digest_codec.encode(rec),
                     )
                     self._crcs = []
-            if self._batch is not None:
-                self._batch.emit()
+            self._emit_state()
             self._writer.finish()
             self._file.flush()
             self._file.close()
@@ -991,6 +1215,8 @@ class McapRecorder:
                 self._file.close()
             except OSError:
                 pass
+        finally:
+            self._detach_tap()  # the plant steps on without it
 
     # --- what is written -----------------------------------------------------------------------
 
@@ -1047,7 +1273,7 @@ class McapRecorder:
             "digest_interval_ticks": str(self.digest_interval_ticks),
             "full_digest_ticks": str(self.full_digest_ticks),
             "tick_digest": self._digest.kind,
-            "tick_stride": str(self.tick_stride),
+            "tick_stride": str(self._digest_stride),  # ticks between digest samples
             "start_tick": str(int(vehicle.tick)),
             "started_utc": _dt.datetime.now(_dt.UTC).isoformat(),
         }
@@ -1136,20 +1362,19 @@ class McapRecorder:
         n = len(self._crcs)
         if self._digest.kind == "fold":
             rec = DigestRecord(
-                self._digest_first, b"", self.tick_stride, struct.pack(f"<{n}Q", *self._crcs)
+                self._digest_first, b"", self._digest_stride, struct.pack(f"<{n}Q", *self._crcs)
             )
         else:
             rec = DigestRecord(self._digest_first, struct.pack(f"<{n}I", *self._crcs))
         self._write(
             self._digest_cid, "/digest", end_tick * self._dt_us, self._digest_codec.encode(rec)
         )
-        self._digest_first += n * self.tick_stride
+        self._digest_first += n * self._digest_stride
         self._crcs = []
 
     def _flush(self) -> None:
         self._mav_catch_up()
-        if self._batch is not None:
-            self._batch.emit()
+        self._emit_state()
         self._writer.flush()
         self._last_flush = time.monotonic()
 
@@ -1176,8 +1401,7 @@ class McapRecorder:
             return
         try:
             self._mav_catch_up()
-            if self._batch is not None:
-                self._batch.emit()
+            self._emit_state()
             self._writer.flush()
             self._writer.sync()
         except Exception as exc:  # noqa: BLE001
@@ -1306,8 +1530,11 @@ class _StateBatch:
         self._ap_state = getattr(cascade, "s", None)
         self._ap_n = int(getattr(cascade, "TELEMETRY_FLOATS", 0))
         # a row: the plant's 77 floats, the autopilot's first _ap_n, time, mode, armed, landed
-        self._rows = np.zeros((self.ROWS, 77 + self._ap_n + 4))
+        # and (written by a log tap only, see `use_tap`) the plant's running digest
+        self._rows = np.zeros((self.ROWS, 77 + self._ap_n + 5))
         self._pubs: list[int] = []  # each row's publish time (wall ns)
+        self.tap: Any = None  # with a log tap: the array whose rows the compiled plant writes
+        self._tap_pub = 0  # ... and the wall time (ns) at which its rows were last read
         self._compiled = (
             self._rows_of is not None
             and self._ap_state is not None
@@ -1378,6 +1605,29 @@ class _StateBatch:
                     runs.append((31 + offsets[name], at, n))
                     at += n
             self._moves.append((np.frombuffer(bytes(rec.template), dtype=np.uint8), sorted(runs)))
+
+    def use_tap(self, mode_at: int, mode: float, period: int, dt_us: int) -> Any:
+        """Keep the rows in a log tap (kernel_numba's T_* layout) from now on, for the compiled
+        plant to write (Plant.attach_tap), reading the mode and arming at src[mode_at] and
+        src[mode_at + 1] (the mode's number is `mode` now); `emit` reads the tap's rows.
+        Returns the tap. Rows kept so far are written out first."""
+        from . import kernel_numba as kn
+
+        self.emit()
+        width = self._rows.shape[1]
+        tap = self._np.zeros(kn.T_ROWS + self.ROWS * width)
+        tap[kn.T_CAP], tap[kn.T_PERIOD], tap[kn.T_WIDTH] = self.ROWS, period, width
+        tap[kn.T_NSRC], tap[kn.T_MODE], tap[kn.T_DT_US] = self._ap_n, mode_at, dt_us
+        tap[kn.T_LAST_MODE], tap[kn.T_MODE_ROW] = mode, -1.0
+        self._rows = tap[kn.T_ROWS :].reshape(self.ROWS, width)
+        self.tap = tap
+        self._tap_pub = time.time_ns()
+        return tap
+
+    @property
+    def column(self) -> int:
+        """Where a row's time is (mode, armed, landed and the tap's digest follow it)."""
+        return 77 + self._ap_n
 
     # --- layouts -------------------------------------------------------------------------------
 
@@ -1472,11 +1722,20 @@ class _StateBatch:
         sample's values as one row of bytes, then each record's bytes gathered from it at once."""
         np = self._np
         if self._compiled:
-            pubs = self._pubs
-            n = len(pubs)
-            if not n:
-                return
-            self._pubs = []
+            tap = self.tap
+            if tap is None:
+                pubs: Any = self._pubs
+                n = len(pubs)
+                if not n:
+                    return
+                self._pubs = []
+            else:  # the compiled plant wrote them: publish times spread over since the last read
+                n = int(tap[0])
+                if not n:
+                    return
+                now = time.time_ns()
+                pubs = self._tap_pub + ((now - self._tap_pub) * np.arange(1, n + 1)) // n
+                self._tap_pub = now
             rows = self._rows[:n]
             j = 77 + self._ap_n  # time, mode, armed, landed
             time_us = rows[:, j].astype(np.int64)  # whole microseconds, exact in a double
@@ -1511,6 +1770,8 @@ class _StateBatch:
             for dst, at, length in runs:
                 block[:, dst : dst + length] = src[:, at : at + length]
             add(cid, log_ns, block.tobytes())
+        if self.tap is not None:
+            self.tap[0] = 0.0  # emptied: the plant writes from the first row again
 
 
 class _Bad:

@@ -180,6 +180,7 @@ def _autopilot_choice(name: str | None) -> str:
 
 
 _PACKERS: dict[int, struct.Struct] = {}
+_NAN4 = (math.nan, math.nan, math.nan, math.nan)  # no pilot input
 _EARTH_R = 6378137.0
 
 
@@ -216,6 +217,7 @@ class Vehicle:
             self._fast = ap_kernel
             self.cascade: Cascade = compiled.CompiledCascade(params, self.ap)
             self._ap_s = self.cascade.s  # type: ignore[attr-defined]  # the state array, kept
+            self._status = self._ap_s  # mode and arming mirrored into it (see `mode`)
             self._cmd_view = self._ap_s[ap_kernel.S_CMD : ap_kernel.S_CMD + 12]
             self.truth = compiled.TruthView(self.cascade.s)  # type: ignore[attr-defined]
             self._autopilot = self._autopilot_compiled  # type: ignore[method-assign]
@@ -285,6 +287,36 @@ class Vehicle:
         #: True: the flight mode does not write the cascade's setpoints; the caller does (the
         #: step-response test stand drives `cascade.roll_cmd`, `alt_cmd`, ... directly).
         self.hold_setpoints = False
+
+    # --- mode and arming -------------------------------------------------------------------
+
+    _status: Any = None  # the compiled autopilot's state array, which mirrors the two below
+
+    @property
+    def mode(self) -> FlightMode:
+        return self._mode
+
+    @mode.setter
+    def mode(self, mode: FlightMode) -> None:
+        self._mode = mode
+        if self._status is not None:  # for compiled readers (a recorder's log tap)
+            self._status[self._fast.S_MODE] = float(mode.value)
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    @armed.setter
+    def armed(self, armed: bool) -> None:
+        self._armed = armed
+        if self._status is not None:
+            self._status[self._fast.S_ARMED] = 1.0 if armed else 0.0
+
+    def status_slots(self) -> tuple[Any, int] | None:
+        """(array, i): the compiled autopilot's state array, which holds the mode's number at
+        i and the arming (1.0 / 0.0) at i + 1, kept current by every change; None with the
+        Python autopilot."""
+        return None if self._status is None else (self._status, self._fast.S_MODE)
 
     # --- clock -----------------------------------------------------------------------------
 
@@ -823,8 +855,8 @@ class Vehicle:
             self._batt_quiet_ap = ap
         landed = plant.landed
         if (
-            self.mode is FlightMode.GUIDED
-            and self.armed
+            self._mode is FlightMode.GUIDED
+            and self._armed
             and not landed
             and self._pilot_stopped_us is None
             and not self._takeoff
@@ -1401,8 +1433,8 @@ class Vehicle:
         inputs waiting. With the compiled autopilot its whole state array is read as it lies
         (~0.3 us), so the value depends on the autopilot in use (`self.autopilot`), not only on
         the state: compare it between runs of the same one (rerun does)."""
-        s = getattr(self.cascade, "s", None)
-        if s is not None and self.autopilot == "compiled":
+        s = self._status  # the compiled autopilot's state array
+        if s is not None:
             crc = zlib.crc32(s)
         else:
             loops = (*self.cascade.state(), *self.monitor.state())
@@ -1417,35 +1449,36 @@ class Vehicle:
             crc = zlib.crc32(repr(sorted(self._pending.items())).encode(), crc)
         return crc
 
-    def _control_values(self) -> list[float]:
-        """The vehicle's own state (not the plant's nor the autopilot cascade's) as floats."""
-        vals = [
-            float(self.mode.value),
-            float(self.armed),
-            float(self._takeoff),
-            float(self._rtl_phase),
-            float(self._land_phase),
-            float(self._landed_us if self._landed_us is not None else -1),
-            float(self._touched_down),
+    def _control_values(self) -> tuple[float, ...]:
+        """The vehicle's own state (not the plant's nor the autopilot cascade's) as numbers that
+        pack as doubles (bools and ints among them: struct's "d" takes them as float() would)."""
+        p = self._pilot
+        landed_us, stopped_us, gcs_us = self._landed_us, self._pilot_stopped_us, self._gcs_last_us
+        return (
+            self._mode.value,
+            self._armed,
+            self._takeoff,
+            self._rtl_phase,
+            self._land_phase,
+            landed_us if landed_us is not None else -1,
+            self._touched_down,
             self._rtl_alt,
-            float(self._yaw_face_target),
-            float(self._pilot_seen),
-            float(self._pilot_stopped_us if self._pilot_stopped_us is not None else -1),
-            float(self._pilot_last_us),
-            float(self._guided_vel_until_us),
-            float(self._guided_att_until_us),
-            float(self._gcs_last_us if self._gcs_last_us is not None else -1),
+            self._yaw_face_target,
+            self._pilot_seen,
+            stopped_us if stopped_us is not None else -1,
+            self._pilot_last_us,
+            self._guided_vel_until_us,
+            self._guided_att_until_us,
+            gcs_us if gcs_us is not None else -1,
             *self.home,
-            *(float(v) for v in self._fs.values()),
+            *self._fs.values(),
             *self._gust,
             *self._mean_wind,
-            float(self._turb_draws),
+            self._turb_draws,
             *self._sim.values(),
-        ]
-        p = self._pilot
-        vals += (p.roll, p.pitch, p.yaw, p.throttle) if p is not None else (math.nan,) * 4
-        vals += self.mission.state()
-        return vals
+            *((p.roll, p.pitch, p.yaw, p.throttle) if p is not None else _NAN4),
+            *self.mission.state(),
+        )
 
 
 def euler_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:

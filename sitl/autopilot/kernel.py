@@ -123,7 +123,10 @@ S_BATT_QUIET = S_FENCE_R + 1  # charge used (Ah) below which no battery threshol
 S_FENCE_ON = S_BATT_QUIET + 1  # FENCE_ENABLE
 S_FENCE_FS = S_FENCE_ON + 1  # 1.0 while the fence failsafe is active
 S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
-S_SIZE = S_WP_RADIUS + 1
+# the vehicle's flight mode number and arming (1.0 / 0.0), kept here by the vehicle for compiled
+# readers (a recorder's log tap, sitl.kernel_numba.tick_n_tap); no function here reads them
+S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
+S_SIZE = S_ARMED + 1
 #: ap_pre's result: the number of rotors newly found failed, plus FENCE_OUT when outside the fence
 FENCE_OUT = 256
 

@@ -68,9 +68,10 @@ def test_log_holds_every_channel_with_counts_matching_the_rates(flown):
     assert log.count("/inputs") == 4
     assert log.count("/parameters") >= 1
     assert log.count("/mode") >= 1
-    # the plant's running digest (folded every tick) sampled at each multiple of the stride
+    # the plant's running digest (folded every tick) sampled at each multiple of the stride;
+    # the compiled plant writes the samples itself, so on_tick is needed only every full digest
     assert (
-        rec.tick_stride == 20
+        rec.tick_stride == 100
         and log.meta["tick_digest"] == "fold"
         and log.meta["tick_stride"] == "20"
     )

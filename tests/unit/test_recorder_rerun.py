@@ -159,7 +159,6 @@ def test_a_difference_between_digest_samples_is_caught_and_placed_within_the_str
     vehicle = Vehicle(params, seed=3)
     rec = McapRecorder(path)
     rec.on_start(vehicle, ["test"], 3)
-    stride = rec.tick_stride
     for _ in range(600):
         t = vehicle.tick
         for cmd in script.get(t, []):
@@ -169,7 +168,7 @@ def test_a_difference_between_digest_samples_is_caught_and_placed_within_the_str
         vehicle.drain_events()
     rec.on_close()
     log = read_log(path)
-    assert stride == 20 and rerun_log(log).identical
+    assert log.meta["tick_stride"] == "20" and rerun_log(log).identical  # samples every 20 ticks
     result = rerun_log(_WithoutInput(log, 333))
     assert not result.identical
     assert result.first_tick == 340 and result.since_tick == 320, (
