@@ -213,11 +213,12 @@ class McapFileWriter:
         if len(chunk) >= self._chunk_size:
             self._finish_chunk()
 
-    def add_record_block(self, channel_id: int, log_times: list[int], block: bytes) -> None:
+    def add_record_block(self, channel_id: int, log_times: Any, block: Any) -> None:
         """Message records of one channel, already framed (opcode, length, channel id, sequence,
         log and publish times, data), all of one size, in log-time order: `block` is their
-        bytes end to end and `log_times` their log times. MCAP does not ask the messages of a
-        chunk to be in log-time order across channels (the message indexes order each one)."""
+        bytes end to end and `log_times` their log times (a list of ints or a numpy integer
+        array; `block` bytes or a 1-D uint8 array). MCAP does not ask the messages of a chunk
+        to be in log-time order across channels (the message indexes order each one)."""
         n = len(log_times)
         if not n:
             return
@@ -227,8 +228,8 @@ class McapFileWriter:
         chunk = self._chunk
         # the block's index entries as one packed run (log time, offset), not n tuples
         self._entries(channel_id).append(_IndexRun(n, _pairs(log_times, len(chunk), size)))
-        self._span(log_times[0], log_times[-1])
-        chunk += block
+        self._span(int(log_times[0]), int(log_times[-1]))
+        chunk += block if type(block) is bytes else memoryview(block)
         if len(chunk) >= self._chunk_size:
             self._finish_chunk()
 
@@ -451,8 +452,17 @@ class _IndexRun:
         self.data = data
 
 
-def _pairs(log_times: list[int], at: int, size: int) -> bytes:
-    """(log time, offset) pairs of records of `size` bytes from offset `at`, as uint64s."""
+def _pairs(log_times: Any, at: int, size: int) -> bytes:
+    """(log time, offset) pairs of records of `size` bytes from offset `at`, as uint64s;
+    `log_times` a list of ints or a numpy integer array."""
+    if not isinstance(log_times, list):  # numpy
+        import numpy as np
+
+        n = len(log_times)
+        pairs = np.empty((n, 2), dtype="<u8")
+        pairs[:, 0] = log_times
+        pairs[:, 1] = np.arange(at, at + size * n, size, dtype=np.uint64)
+        return pairs.tobytes()
     out = array("Q", bytes(16 * len(log_times)))
     out[0::2] = array("Q", log_times)
     out[1::2] = array("Q", range(at, at + size * len(log_times), size))

@@ -749,11 +749,6 @@ class Plant:
             self._state = self._snapshot()
         return self._state
 
-    def row_sampler(self) -> Any:
-        """`sample_into`'s compiled call itself, for a caller that makes it often: a function of
-        (landed 1.0 / 0.0, src, n_src, out, k, a, b, c); None for the Python core."""
-        return self._core_log_row
-
     def sample_into(
         self,
         out: Any,

@@ -424,7 +424,6 @@ class McapRecorder:
         self._ctrl: dict[int, int] = {}  # control digests taken, by tick, not yet folded in
         self._ctrl_upto = -1  # the last tick at which on_tick took one
         self._row_mode: Any = None  # the mode of the last row scanned
-        self._mode_events: list[tuple[int, Any]] = []  # /mode records on_event wrote, unmatched
         self._tap_pend: list[tuple[Any, Any]] = []  # (ticks, fold digests) not yet in _crcs
         self.bad_packets = 0  # bad packets told to on_bad_packet while recording
         self._bad_sec = -1  # the second of sim time the count in progress is for
@@ -570,9 +569,9 @@ class McapRecorder:
             self._write_state(vehicle)
             if self._batch is not None:
                 self._sample_state = self._batch.sample
-            fast = self._tap_tick(vehicle) or self._fast_tick(vehicle)
-            if fast is not None:  # the usual case in one bound function (~0.15 ms a sim-s less)
-                self.on_tick = fast  # type: ignore[method-assign]
+            tapped = self._tap_tick(vehicle)
+            if tapped is not None:  # the usual case: the compiled plant writes the samples
+                self.on_tick = tapped  # type: ignore[method-assign]
             self._writer.flush()
             self._writer.sync()  # a file that cannot take the start is an error now, not later
         except OSError as exc:
@@ -868,66 +867,6 @@ class McapRecorder:
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
-    def _fast_tick(self, vehicle: Any) -> Any:
-        """`on_tick` for the usual case, in one function with what it reads bound: the plant's
-        running digest, the compiled plant and autopilot, a state sample at every stride tick
-        (the same records, digests and checks as `on_tick`). None where that case does not
-        hold (another kernel or autopilot, a log rate whose period is not the stride)."""
-        batch = self._batch
-        plant = vehicle.plant
-        sampler = getattr(plant, "row_sampler", lambda: None)()
-        if (
-            batch is None
-            or not batch._compiled
-            or sampler is None
-            or self._digest.kind != "fold"
-            or self.tick_stride != self._period
-            or not self._has_mode
-        ):
-            return None
-        stride, interval, dt_us = self.tick_stride, self.digest_interval_ticks, self._dt_us
-        digest = self._digest_fn
-        rows, ap_state, ap_n, rows_max = batch._rows, batch._ap_state, batch._ap_n, batch.ROWS
-        time_ns, monotonic = time.time_ns, time.monotonic
-
-        def on_tick(v: Any) -> None:
-            tick = plant.tick
-            if tick % stride or not self._live:
-                return
-            try:
-                if self._new_types:
-                    self._make_codecs()
-                crcs = self._crcs
-                crcs.append(digest())
-                if len(crcs) * stride >= interval:
-                    self._write_digest(tick)
-                pubs = batch._pubs
-                mode = v.mode
-                sampler(
-                    1.0 if plant.landed else 0.0,
-                    ap_state,
-                    ap_n,
-                    rows,
-                    len(pubs),
-                    tick * dt_us,
-                    mode,
-                    1.0 if v.armed else 0.0,
-                )
-                pubs.append(time_ns())
-                if len(pubs) >= rows_max:
-                    batch.emit()
-                if mode is not self._mode and mode != self._mode:
-                    self._mode = mode
-                    self._write_mode(tick, mode)
-                if self._bad_n and tick * dt_us // 1_000_000 != self._bad_sec:
-                    self._write_bad_count()  # the second is over
-                if monotonic() - self._last_flush >= self.flush_interval_s:
-                    self._flush()
-            except Exception as exc:  # noqa: BLE001
-                self._fail(exc)
-
-        return on_tick
-
     # --- the log tap -----------------------------------------------------------------------------
 
     def _tap_tick(self, vehicle: Any) -> Any:
@@ -998,8 +937,8 @@ class McapRecorder:
 
     def _tap_modes(self, k: int) -> None:
         """/mode records for the mode changes in the tap's first k rows, from the first row the
-        plant marked (T_MODE_ROW), each at the tick of the first row that shows it; one that
-        on_event has written already (at the change's own tick) is not written again."""
+        plant marked (T_MODE_ROW), each at the tick of the first row that shows it, unless
+        on_event has written it already."""
         from .kernel_numba import T_MODE_ROW
 
         tap, batch = self._tap, self._batch
@@ -1018,16 +957,9 @@ class McapRecorder:
             self._row_mode = m
             tick = int(rows[i, col]) // self._dt_us
             mode = kind(int(m))
-            events = self._mode_events
-            hit = next((j for j, (t, e) in enumerate(events) if e == mode and t <= tick), None)
-            if hit is not None:
-                del events[: hit + 1]
-            elif mode != self._mode:
+            if mode != self._mode:  # else on_event has written it, at the change's own tick
                 self._mode = mode
                 self._write_mode(tick, mode)
-        # an event at or before the last row read that no row showed (a change undone in between)
-        t_last = int(rows[k - 1, col]) // self._dt_us
-        self._mode_events = [e for e in self._mode_events if e[0] > t_last]
 
     def _tap_full(self) -> None:
         """The plant filled the tap (on_tick was not called for a while): read it out."""
@@ -1153,8 +1085,6 @@ class McapRecorder:
                 if mode != self._mode:
                     self._mode = mode
                     self._write_mode(time_us // self._dt_us, mode)
-                    if self._tap is not None:  # the tap's rows will show it: one record
-                        self._mode_events.append((time_us // self._dt_us, mode))
             self._write_json(
                 "/events",
                 "dodeca.Event",
@@ -1739,7 +1669,7 @@ class _StateBatch:
             rows = self._rows[:n]
             j = 77 + self._ap_n  # time, mode, armed, landed
             time_us = rows[:, j].astype(np.int64)  # whole microseconds, exact in a double
-            times = time_us.tolist()
+            times: Any = time_us
             armed = rows[:, j + 2] != 0.0
             target, att, cmd = self._rows_of(rows[:, 77:j], armed)  # type: ignore[misc]
             ints = np.stack(
@@ -1760,16 +1690,17 @@ class _StateBatch:
                 return
             parts = (np.frombuffer(b"".join(self._parts), dtype=np.uint8).reshape(n, -1),)
             self._parts, self._times = [], []
-        sec, usec = np.divmod(np.array(times, dtype=np.int64), 1_000_000)
+        times_us = np.asarray(times, dtype=np.int64)
+        sec, usec = np.divmod(times_us, 1_000_000)
         src = np.concatenate((*parts, _varint5(sec), _varint5(usec * 1000)), axis=1)
-        log_ns = [t * 1000 for t in times]
+        log_ns = times_us * 1000
         add = self._writer.add_record_block
         for cid, (template, runs) in zip(self._channels, self._moves, strict=True):
             block = np.empty((n, len(template)), dtype=np.uint8)
             block[:] = template
             for dst, at, length in runs:
                 block[:, dst : dst + length] = src[:, at : at + length]
-            add(cid, log_ns, block.tobytes())
+            add(cid, log_ns, block.reshape(-1))  # its bytes, without a copy
         if self.tap is not None:
             self.tap[0] = 0.0  # emptied: the plant writes from the first row again
 

@@ -425,3 +425,42 @@ def test_the_reference_autopilot_and_plant_record_the_same_records(
             if want is None
             else tuple(ap["target_pos_ned_m"]) == want
         )
+
+
+def test_each_mode_change_is_one_mode_record_at_its_tick(tmp_path, params):
+    # As the runner flies flat out: on_tick inside Vehicle.advance at its stride, the vehicle's
+    # events drained only every 250 ticks; modes changed by command (between batches) and by a
+    # battery failsafe (inside a batch, by the autopilot). The change at 1700 reaches the log's
+    # on_event (at 1750) before the next on_tick (1800); the others come after one.
+    vehicle = Vehicle(params, seed=5)
+    path = tmp_path / "modes.mcap"
+    rec = McapRecorder(path)
+    rec.on_start(vehicle, ["test"], 5)
+    every = ((rec.tick_stride, rec.on_tick),)
+    script = {
+        100: [SetMode(FlightMode.GUIDED), Arm(), Takeoff(5.0)],
+        1500: [SetParam("SIM_BATT_SOC", 15.0)],  # below BATT_LOW_MAH: RTL
+        1700: [SetMode(FlightMode.GUIDED)],
+        3000: [SetMode(FlightMode.LAND)],
+    }
+    changes = []  # (tick, mode name) of each change, from the vehicle's own events
+    dt_us = params.rates.dt_us
+    for t0 in range(0, 4000, 50):
+        for cmd in script.get(t0, []):
+            rec.on_input(t0, cmd, vehicle.handle(cmd))
+        vehicle.advance(50, every)
+        if vehicle.tick % 250 == 0:
+            changes += [
+                (e.time_us // dt_us, FlightMode(int(e.value)).name)
+                for e in vehicle.drain_events()
+                if e.kind == "mode"
+            ]
+    rec.on_close()
+    assert [name for _, name in changes] == ["GUIDED", "RTL", "GUIDED", "LAND"]
+    assert (1700, "GUIDED") in changes
+    got = [(r["tick"], r["name"]) for _, r in read_log(path).decoded("/mode")]
+    assert [name for _, name in got] == ["STABILIZE"] + [name for _, name in changes]
+    period = rec_period(vehicle, rec)
+    for (tick, _), (changed, _) in zip(got[1:], changes, strict=True):
+        assert changed <= tick <= changed + period  # its own tick, or the first sample after
+    assert (1700, "GUIDED") in got  # told by the event before a sample showed it: its own tick
