@@ -18,8 +18,10 @@ decoded fields), and `/mavlink/bad_count`, `/mavlink/bad` (packets the bridge re
 one counted, once a second; the raw bytes of at most BAD_RAW_PER_S a second).
 
 The runner calls `on_tick` only at multiples of `tick_stride` (set by `on_start`): with the
-plant's running digest nothing is due in between. Chunks are compressed and written on a
-writer thread (`McapFileWriter(background=True)`), off the loop.
+plant's running digest nothing is due in between. With the compiled plant and autopilot the
+plant writes the state samples itself (a log tap, `_tap_tick`), and `tick_stride` is the full
+digest's interval (100 ticks). Chunks are compressed and written on a writer thread
+(`McapFileWriter(background=True)`), off the loop.
 
 Interruption: the chunk in progress is written out at least every `flush_interval_s` of wall
 time, so a killed run loses at most that much and the file reads back up to its last complete
