@@ -1017,15 +1017,19 @@ class McapRecorder:
             and all(t in ctrl for t in due_ticks)
         ):  # the usual case: in step, every control digest there
             bits[due] ^= np.array([ctrl.pop(t) for t in due_ticks], dtype=np.uint64)
-            vals = bits[:n].tolist()
+            vals = bits[:n]
             per = -(-self.digest_interval_ticks // stride)  # samples a record
-            while vals:
+            if crcs:  # the record in progress first
                 take = per - len(crcs)
-                crcs.extend(vals[:take])
+                crcs.extend(vals[:take].tolist())
                 vals = vals[take:]
                 if len(crcs) >= per:
                     self._write_digest(self._digest_first + (len(crcs) - 1) * stride)
                     crcs = self._crcs
+            while len(vals) >= per:  # whole records straight from the array
+                self._write_digest_values(vals[:per])
+                vals = vals[per:]
+            crcs.extend(vals.tolist())
         else:
             for tick, d in zip(ticks[:n].tolist(), bits[:n].tolist(), strict=True):
                 if tick % full == 0:
@@ -1303,6 +1307,15 @@ class McapRecorder:
         )
         self._digest_first += n * self._digest_stride
         self._crcs = []
+
+    def _write_digest_values(self, values: Any) -> None:
+        """A /digest record of `values` (a numpy uint64 array) from `_digest_first` on, with
+        nothing kept in `_crcs` (the "fold" kind)."""
+        first, stride = self._digest_first, self._digest_stride
+        end = first + (len(values) - 1) * stride
+        rec = DigestRecord(first, b"", stride, values.astype("<u8").tobytes())
+        self._write(self._digest_cid, "/digest", end * self._dt_us, self._digest_codec.encode(rec))
+        self._digest_first = end + stride
 
     def _flush(self) -> None:
         self._mav_catch_up()
