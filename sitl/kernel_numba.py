@@ -710,17 +710,20 @@ T_WIDTH = 3  # floats a row
 T_NSRC = 4
 T_MODE = 5
 T_DT_US = 6  # the tick's length (us)
-T_LAST_MODE = 7  # the mode of the last row written; T_MODE_SEEN and beyond: the first row whose
-T_MODE_ROW = 8  # mode differs from the row before it since the reader last cleared it (-1: none)
+T_LAST_MODE = 7  # the mode of the last row written
+T_MODE_ROW = 8  # the first row whose mode differs from the row before it, since the reader last
+# set this back to -1 (-1: none)
 T_ROWS = 10  # where the first row starts
-TAP_EXTRA = 5  # the floats of a row after src[:T_NSRC]
 TAP_FULL = 4  # in tick_n_tap's result: the tap is full (the reader must empty it)
 
 
 @_jit_inner
 def _tap_write(w: np.ndarray, tap: np.ndarray, src: np.ndarray) -> bool:
-    """One row (see above) at the end of the tap; True once the tap is full."""
+    """One row (see above) at the end of the tap; True once the tap is full (a full tap takes
+    no row: nothing is written past its end)."""
     k = int(tap[T_COUNT])
+    if k >= int(tap[T_CAP]):
+        return True
     landed = w[W_LANDED]
     sample(w, landed)
     o = T_ROWS + k * int(tap[T_WIDTH])
@@ -743,12 +746,6 @@ def _tap_write(w: np.ndarray, tap: np.ndarray, src: np.ndarray) -> bool:
     tap[o + 4] = w[W_DIGEST]  # the bit pattern as it lies (a float64 view of the uint64)
     tap[T_COUNT] = k + 1
     return k + 1 >= int(tap[T_CAP])
-
-
-@_jit(numba.boolean(_ARR, _ARR, _ARR))
-def tap_now(w: np.ndarray, tap: np.ndarray, src: np.ndarray) -> bool:
-    """A tap's row for the plant as it is now, whatever the tick; True once the tap is full."""
-    return _tap_write(w, tap, src)
 
 
 @_jit(numba.int64(_ARR, _ARR, _ARR, numba.int64, *([_F64] * N_ROTORS)))
@@ -807,20 +804,14 @@ class NumbaCore:
         self.log_row = functools.partial(entry_point(log_row), self.work)
         self._sample_row = self.work[W_SAMPLE : W_SAMPLE + S_SIZE]  # a view, made once
         self._bits = self.work.view(np.uint64)  # the digest's slot as its bit pattern
-        self.tap: np.ndarray | None = None
 
     def attach_tap(self, tap: np.ndarray | None, src: np.ndarray | None = None) -> None:
         """Step with `tick_n_tap` on `tap` and `src` from now on (see T_*); None: without."""
-        if tap is None:
-            self.tap = None
-            self.step_n_tap = self.tap_now = None
-            return
-        self.tap = tap
-        self.step_n_tap = functools.partial(entry_point(tick_n_tap), self.work, tap, src)
-        self.tap_now = functools.partial(entry_point(tap_now), self.work, tap, src)
+        self.step_n_tap = (
+            None if tap is None else functools.partial(entry_point(tick_n_tap), self.work, tap, src)
+        )
 
     step_n_tap: Any = None  # (n, *cmd) -> ticks_done << 3 | TAP_FULL | flags, with a tap
-    tap_now: Any = None
 
     @property
     def tick_float(self) -> float:

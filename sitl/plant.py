@@ -627,6 +627,9 @@ class Plant:
             n -= done
             if r & TAP_FULL:
                 self._tap_full()
+                if self._tap_full is None:  # its owner let go of it: the rest without
+                    self.step_n_unchecked(cmd, n)
+                    return
 
     # --- the log tap -----------------------------------------------------------------------
 
@@ -651,10 +654,6 @@ class Plant:
         self._core.attach_tap(None)
         self._tap_full = None
         self._core_step_n = self._core.step_n
-
-    def tap_now(self) -> bool:
-        """The attached tap's row for the plant as it is now (any tick); True once full."""
-        return bool(self._core.tap_now())
 
     @property
     def track_digest(self) -> bool:

@@ -464,3 +464,29 @@ def test_each_mode_change_is_one_mode_record_at_its_tick(tmp_path, params):
     for (tick, _), (changed, _) in zip(got[1:], changes, strict=True):
         assert changed <= tick <= changed + period  # its own tick, or the first sample after
     assert (1700, "GUIDED") in got  # told by the event before a sample showed it: its own tick
+
+
+def test_a_caller_that_skips_on_tick_loses_no_sample_and_still_reruns(tmp_path, params):
+    # The plant writes the samples into the recorder's tap by itself; 30 s without one on_tick
+    # fill it three times over. Every sample is there; the digests of the ticks at which the
+    # control digest was never taken are left out, the others still rerun as identical.
+    from sitl.commands.rerun import rerun_log
+
+    vehicle = Vehicle(params, seed=2)
+    path = tmp_path / "skipped.mcap"
+    rec = McapRecorder(path)
+    rec.on_start(vehicle, ["test"], 2)
+    for cmd in (SetMode(FlightMode.GUIDED), Arm(), Takeoff(5.0)):
+        rec.on_input(0, cmd, vehicle.handle(cmd))
+    vehicle.advance(30_000)
+    final = vehicle.telemetry().plant
+    rec.on_close()
+    assert rec.error is None and rec.dropped == 0
+    log = read_log(path)
+    states = list(log.decoded("/vehicle/state"))
+    assert [m.log_time_ns // 20_000_000 for m, _ in states] == list(range(1501))
+    assert states[-1][1]["pos_ned_m"] == list(final.pos_ned_m)
+    ticks = sorted(log.digests())
+    assert 0 in ticks and 30_000 in ticks  # taken at start and at close
+    assert [t for t in ticks if 0 < t < 30_000] == [t for t in range(20, 30_000, 20) if t % 100]
+    assert rerun_log(log).identical
