@@ -92,6 +92,10 @@ class Bridge:
         self._out_hooks = [
             (getattr(h, "on_mavlink_frames", None), h.on_mavlink) for h in self.hooks
         ]
+        for h in self.hooks:  # a hook that keeps a datagram's bytes may decode a frame later
+            use = getattr(h, "use_mavlink_decoder", None)
+            if callable(use):
+                use(decode_frame)
         self._bad_packet_hooks = [
             f for h in self.hooks if callable(f := getattr(h, "on_bad_packet", None))
         ]
@@ -228,8 +232,9 @@ class Bridge:
         self, data: bytes, addr: tuple[str, int], frames: Sequence[tuple[bytes, Any]]
     ) -> None:
         """One datagram to `addr`: `data`, the concatenation of `frames` ((frame bytes, message)
-        pairs, in order; a telemetry frame's message is None when there are no hooks); then
-        each frame, once sent, to the hooks' `on_mavlink`."""
+        pairs, in order; a telemetry frame's message is None when there are no hooks); then, once
+        sent, the datagram to the hooks' `on_mavlink_frames` (its frames and `data`), or each
+        frame to their `on_mavlink`."""
         if self.link_loss_pct and self._lost():
             self.dropped_out += 1
             return
@@ -241,8 +246,8 @@ class Bridge:
         if self.hooks:
             t = self.vehicle.time_us
             for batch, each in self._out_hooks:
-                if batch is not None:  # the datagram's frames in one call
-                    batch(t, "out", addr, frames)
+                if batch is not None:  # the datagram's frames and bytes in one call
+                    batch(t, "out", addr, frames, data)
                 else:
                     for raw, msg in frames:
                         each(t, "out", addr, raw, msg)
@@ -588,6 +593,23 @@ class Bridge:
             self.encode_errors += 1
             log.warning("building %s failed: %s", stream.name, exc)
             return None
+
+
+_DECODER: Any = None
+
+
+def decode_frame(raw: bytes) -> Any:
+    """The pymavlink message of one whole frame, or None if it does not decode (the decoder a
+    hook's `use_mavlink_decoder` gets: the recorder decodes the few frames it needs a message
+    of, of a datagram it kept as bytes)."""
+    global _DECODER
+    if _DECODER is None:
+        _DECODER = make_parser()
+    try:
+        msg = _DECODER.decode(bytearray(raw))
+    except Exception:  # noqa: BLE001 - pymavlink raises its own errors for a bad frame
+        return None
+    return None if msg is None or msg.get_type() == "BAD_DATA" else msg
 
 
 # A stream's message built, not yet framed: (message name, id, CRC extra, payload, pymavlink

@@ -534,6 +534,26 @@ _HEADER = struct.Struct("<BIBIBIBIB?")
 _MAV2_HEAD = struct.Struct("<BBBBBBBHB")
 
 
+@dataclasses.dataclass(frozen=True)
+class BlockProgram:
+    """How `MavlinkProto.encode` writes the record of a whole frame of one shape (type, magic,
+    length, payload length, peer fields' length), for `logcodec_numba.write_records`: the
+    record with its constants in place (`template`), where the frame's `n_raw` bytes and the
+    peer's fields go (`raw_at`, `peer_at`), and each other byte's place and source (`var_pos`,
+    `var_src`: a frame byte's index, or `logcodec_numba.FLAG` / `SIGN`)."""
+
+    template: bytes
+    raw_at: int
+    n_raw: int
+    peer_at: int
+    var_pos: Any  # numpy int64
+    var_src: Any  # numpy int64
+
+    @property
+    def layout(self) -> tuple[int, int, int]:
+        return (self.raw_at, self.n_raw, self.peer_at)
+
+
 class MavlinkProto:
     """The record of one MAVLink message type: raw frame, direction, peer, header, decoded fields.
 
@@ -623,7 +643,10 @@ class MavlinkProto:
         self._fields_plan = (
             _fields_plan(msg, names, ftypes, lengths) if self._payload_fields is not None else None
         )
-        self._gathers: dict[tuple[Any, ...], Any] = {}
+        # `encode`'s decoded fields as a program over the payload; the block plans made from it
+        self._tail = _tail_program(self._fields_plan) if self._plan else None
+        self.blockable = self._tail is not None  # `block_program` can make this type's records
+        self._blocks: dict[tuple[int, ...], BlockProgram] = {}
         self._peers: dict[tuple[str, tuple[str, int]], bytes] = {}
         self.schema_name = f"{PACKAGE}.mavlink.{name}"
         # The schema as stored in the log: this one file (it imports nothing). The protobuf
@@ -660,8 +683,7 @@ class MavlinkProto:
             return self.encode_reference(direction, peer, raw, msg)
         dp = self._peers.get((direction, peer))
         if dp is None:
-            d, p = direction.encode(), f"{peer[0]}:{peer[1]}".encode()
-            dp = b"\x12" + _varint(len(d)) + d + b"\x1a" + _varint(len(p)) + p
+            dp = peer_fields(direction, peer)
             if len(self._peers) < 256:  # bounded: a flood from many ports must not grow it
                 self._peers[(direction, peer)] = dp
         n = len(raw)
@@ -692,96 +714,86 @@ class MavlinkProto:
     def encode_many(self, direction: str, peer: tuple[str, int], raws: list[bytes]) -> Any:
         """The records of several frames of this type that share their length, magic and payload
         length, as one (frames x record size) numpy uint8 array: row k is `encode` of
-        `raws[k]`, byte for byte (a test checks). Each row is gathered from the frame's bytes in
-        one numpy call. None where it cannot be done so (character fields, no payload table,
-        frames that are not whole MAVLink 1 or 2 frames, or that differ in shape)."""
-        if self._fields_plan is None or not raws or not self._plan:
+        `raws[k]`, byte for byte (a test checks), made by `block_program`'s program. None where
+        it cannot be done so (character fields, no payload table, frames that are not whole
+        MAVLink 1 or 2 frames, or that differ in shape)."""
+        if not self.blockable or not raws:
             return None
-        first = raws[0]
-        n_raw = len(first)
-        if n_raw < 12 or first[0] not in (0xFD, 0xFE) or (first[0] == 0xFE and n_raw < 8):
-            return None
-        shape = (direction, peer, n_raw, first[0], first[1])
         import numpy as np
 
-        joined = b"".join(raws)
-        if len(joined) != n_raw * len(raws):
+        batch = FrameBatch.of(raws)
+        n, n_raw = batch.n, len(raws[0])
+        if not (
+            batch.ok.all()
+            and (batch.lengths == n_raw).all()
+            and (batch.head[:, :2] == batch.head[0, :2]).all()
+        ):
             return None
-        frames = np.frombuffer(joined, dtype=np.uint8).reshape(len(raws), n_raw)
-        if not ((frames[:, 0] == first[0]).all() and (frames[:, 1] == first[1]).all()):
-            return None
+        fields = peer_fields(direction, peer)
+        prog = self.block_program(n_raw, int(batch.head[0, 0]), int(batch.head[0, 1]), len(fields))
+        out = write_blocks(batch, np.arange(n), [(prog, n, 0)], [fields])
+        size = len(prog.template)
+        return out.reshape(n, size)
 
-        plan = self._gathers.get(shape)
-        if plan is None:
-            if len(self._gathers) >= 64:  # bounded: shapes are few (lengths, peers)
-                self._gathers.clear()
-            plan = self._gathers[shape] = self._gather_plan(direction, peer, n_raw, first)
-        index, signs = plan
-        zeros = np.zeros((len(raws), 1), dtype=np.uint8)
-        cols: list[Any] = [frames, zeros, (frames[:, 2:3] & 1) if first[0] == 0xFD else zeros]
-        if len(signs):
-            cols.append(((frames[:, signs] >> 7) * 0xFF).astype(np.uint8))
-        cols.append(np.broadcast_to(_BYTE_VALUES, (len(raws), 256)))
-        return np.concatenate(cols, axis=1).take(index, axis=1)
+    def block_program(self, n_raw: int, magic: int, plen: int, peer_len: int) -> BlockProgram:
+        """How `encode` writes the record of a whole frame of this (`blockable`) type of
+        `n_raw` bytes, magic and payload length `plen`, whose direction and peer fields are
+        `peer_len` long (see `BlockProgram`). Made once a shape (cached)."""
+        key = (n_raw, magic, plen, peer_len)
+        made = self._blocks.get(key)
+        if made is None:
+            if len(self._blocks) >= 64:  # bounded: shapes are few (lengths, peers' lengths)
+                self._blocks.clear()
+            made = self._blocks[key] = self._block_program(*key)
+        return made
 
-    def _gather_plan(
-        self, direction: str, peer: tuple[str, int], n_raw: int, first: bytes
-    ) -> tuple[Any, Any]:
-        """Where each byte of `encode_many`'s rows comes from, for frames shaped as `first`:
-        the frame's bytes, then a zero, the signing flag, one sign byte per signed 8/16-bit
-        value, then the 256 byte values (constants)."""
+    def _block_program(self, n_raw: int, magic: int, plen: int, peer_len: int) -> BlockProgram:
         import numpy as np
 
-        v2 = first[0] == 0xFD
-        start = 10 if v2 else 6
-        plen = first[1]
-        zero, flag = n_raw, n_raw + 1
-        plan = self._fields_plan or []
-        sign_of: dict[int, int] = {}  # a frame byte (a value's top byte) -> its sign column
-        for _, _, elems in plan:
-            for at, size, _, signed in elems:
-                if signed and at + size - 1 < plen:
-                    sign_of.setdefault(start + at + size - 1, len(sign_of))
-        consts = n_raw + 2 + len(sign_of)
+        from .logcodec_numba import FLAG, SIGN
 
-        def const(data: bytes) -> list[int]:
-            return [consts + b for b in data]
+        template = bytearray()
+        var_pos: list[int] = []
+        var_src: list[int] = []
 
-        def payload_byte(at: int) -> int:
-            return start + at if at < plen else zero
+        def var(src: int) -> None:
+            var_pos.append(len(template))
+            var_src.append(src)
+            template.append(0)
 
-        out: list[int] = const(b"\x0a" + _varint(n_raw)) + list(range(n_raw))
-        d, p = direction.encode(), f"{peer[0]}:{peer[1]}".encode()
-        out += const(b"\x12" + _varint(len(d)) + d + b"\x1a" + _varint(len(p)) + p)
+        v2 = magic == 0xFD
+        start = 10 if v2 else 6  # the payload's first byte in the frame
+        template += b"\x0a" + _varint(n_raw)
+        raw_at = len(template)
+        template += bytes(n_raw)
+        peer_at = len(template)
+        template += bytes(peer_len)
+        # msgid (3 bytes of MAVLink 2's header), sysid, compid, seq, each widened to fixed32
+        ids = ([7, 8, 9], [5], [6], [4]) if v2 else ([5], [3], [4], [2])
+        for id_key, src in zip(_HEADER_KEYS, ids, strict=True):
+            template.append(id_key)
+            for at in src:
+                var(at)
+            template += bytes(4 - len(src))
+        template.append(0x40)
         if v2:
-            ids = (
-                [7, 8, 9, zero],
-                [5, zero, zero, zero],
-                [6, zero, zero, zero],
-                [4, zero, zero, zero],
-            )
+            var(FLAG)
         else:
-            ids = (
-                [5, zero, zero, zero],
-                [3, zero, zero, zero],
-                [4, zero, zero, zero],
-                [2, zero, zero, zero],
-            )
-        for id_key, src in zip((0x25, 0x2D, 0x35, 0x3D), ids, strict=True):
-            out += const(bytes((id_key,))) + src
-        out += const(b"\x40") + [flag if v2 else zero]
-        fields: list[int] = []
-        for key, _, elems in plan:
-            fields += const(key)
-            for at, size, width, signed in elems:
-                fields += [payload_byte(at + i) for i in range(size)]
-                if width > size:
-                    top = start + at + size - 1
-                    ext = n_raw + 2 + sign_of[top] if signed and at + size - 1 < plen else zero
-                    fields += [ext] * (width - size)
-        out += const(b"\xa2\x01" + _varint(len(fields))) + fields
-        by_column = sorted(sign_of, key=lambda byte: sign_of[byte])
-        return np.array(out, dtype=np.intp), np.array(by_column, dtype=np.intp)
+            template.append(0)
+        for code in self._tail or ():
+            at = code & 0xFFFF
+            if code & (_PAY | _SIGN) and at < plen:
+                var(start + at if code & _PAY else SIGN - (start + at))
+            else:
+                template.append(0 if code & (_PAY | _SIGN) else code)
+        return BlockProgram(
+            bytes(template),
+            raw_at,
+            n_raw,
+            peer_at,
+            np.array(var_pos, dtype=np.int64),
+            np.array(var_src, dtype=np.int64),
+        )
 
     def encode_reference(
         self, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
@@ -813,7 +825,6 @@ class MavlinkProto:
         return rec.SerializeToString()
 
 
-_BYTE_VALUES: Any = None  # numpy's 0..255 as uint8 (made on first use: numpy loads lazily here)
 # MAVLink type -> (bytes in the payload, signed)
 _MAV_SIZES = {
     "int8_t": (1, True),
@@ -835,7 +846,6 @@ def _fields_plan(
     """`MavlinkProto`'s decoded fields as the generated encoder writes them (the scalars first,
     then the arrays, each in field order): (key bytes with the length of an array, name,
     [(payload offset, size, width in the record, signed)] per element); None if unknown."""
-    global _BYTE_VALUES
     ordered = list(getattr(msg, "ordered_fieldnames", []) or [])
     types_of = dict(zip(names, ftypes, strict=False))
     at_of: dict[str, int] = {}
@@ -859,10 +869,6 @@ def _fields_plan(
             arrays.append((_key(number, 2) + _varint(width * n), fname, elems))
         else:
             scalars.append((_key(number, wire), fname, [(at_of[fname], size, width, signed)]))
-    if _BYTE_VALUES is None:
-        import numpy as np
-
-        _BYTE_VALUES = np.arange(256, dtype=np.uint8)
     return scalars + arrays
 
 
@@ -926,16 +932,154 @@ def _payload_fields(
 
 
 _CODECS: dict[tuple[type, str], MavlinkProto] = {}
+_CODECS_BY_ID: dict[int, MavlinkProto] = {}
 
 
 def mavlink_codec(msg: Any) -> MavlinkProto:
     """The `MavlinkProto` of a message's type, made once a process (pymavlink's field lists are
-    attributes of the message class)."""
+    attributes of the message class); then also `mavlink_codec_of_id` of its message id."""
     key = (type(msg), str(msg.get_type()))
     codec = _CODECS.get(key)
     if codec is None:
         codec = _CODECS[key] = MavlinkProto(msg)
+        msgid = getattr(msg, "id", None)  # pymavlink's message classes carry their id
+        if type(msgid) is int:
+            _CODECS_BY_ID.setdefault(msgid, codec)
     return codec
+
+
+def mavlink_codec_of_id(msgid: int) -> MavlinkProto | None:
+    """The codec `mavlink_codec` made in this process for a message of id `msgid`, if any (a
+    MAVLink message id names one type in every dialect)."""
+    return _CODECS_BY_ID.get(msgid)
+
+
+def peer_fields(direction: str, peer: tuple[str, int]) -> bytes:
+    """A `MavlinkProto` record's direction and peer fields (protobuf fields 2 and 3)."""
+    d, p = direction.encode(), f"{peer[0]}:{peer[1]}".encode()
+    return b"\x12" + _varint(len(d)) + d + b"\x1a" + _varint(len(p)) + p
+
+
+# --- the records of many frames at once ------------------------------------------------------
+
+# A tail program's codes (`_tail_program`): a constant byte is its value; these mark the others
+_PAY = 1 << 16  # | payload offset: that payload byte (zero past the frame's payload length)
+_SIGN = 2 << 16  # | payload offset: 0xFF if that payload byte is negative (top bit set), else 0
+_HEADER_KEYS = (0x25, 0x2D, 0x35, 0x3D)  # the keys of fields msgid, sysid, compid, seq
+
+
+def _tail_program(plan: Any) -> list[int] | None:
+    """The last part of `MavlinkProto.encode`'s record (b"\xa2\x01", the fields' length, the
+    decoded fields as the generated encoder writes them: scalars then arrays, each value
+    widened to its fixed-width type, signed 8/16-bit ones with their sign) as one code per
+    byte: a constant, `_PAY` | payload offset, `_SIGN` | payload offset; None where the fields
+    cannot be read from the payload."""
+    if plan is None:
+        return None
+    fields: list[int] = []
+    for key, _, elems in plan:
+        fields += key
+        for at, n, width, signed in elems:
+            fields += [_PAY | (at + i) for i in range(n)]
+            fields += [(_SIGN | (at + n - 1)) if signed else 0] * (width - n)
+    return [*b"\xa2\x01", *_varint(len(fields)), *fields]
+
+
+class FrameBatch:
+    """Frames laid end to end, what their headers say read at once (numpy).
+
+    Frame k is `lengths[k]` bytes of `buf` (uint8) from `starts[k]`; `buf` goes on at least 10
+    bytes past its last frame. `head[k]` is frame k's first 10 bytes (and what follows it, past
+    its end). `ok[k]`: it is one whole MAVLink 2 frame (magic 0xFD; 12 bytes, or 25 signed,
+    around the payload length of byte 1) or MAVLink 1 frame (magic 0xFE; 8 bytes around it);
+    there `msgid[k]` is its message id (bytes 7..9 little-endian, or byte 5).
+    """
+
+    def __init__(self, buf: Any, starts: Any, lengths: Any) -> None:
+        import numpy as np
+
+        self.n = len(starts)
+        self.buf, self.starts, self.lengths = buf, starts, lengths
+        head = self.head = self.rows(10)[starts]
+        v2 = head[:, 0] == 0xFD
+        signed = v2 & (head[:, 2] & 1 == 1)
+        self.ok = (v2 | (head[:, 0] == 0xFE)) & (
+            lengths == np.where(v2, 12 + 13 * signed, 8) + head[:, 1]
+        )
+        self.msgid = np.where(
+            v2,
+            head[:, 7] | head[:, 8].astype(np.int64) << 8 | head[:, 9].astype(np.int64) << 16,
+            head[:, 5],
+        )
+
+    @classmethod
+    def of(cls, raws: list[bytes]) -> FrameBatch:
+        """The batch of these frames."""
+        import numpy as np
+
+        buf = np.frombuffer(b"".join([*raws, bytes(10)]), dtype=np.uint8)
+        lengths = np.fromiter(map(len, raws), dtype=np.int64, count=len(raws))
+        return cls(buf, np.cumsum(lengths) - lengths, lengths)
+
+    def rows(self, length: int) -> Any:
+        """Every `length` bytes of `buf` from each offset, as the rows of a read-only view (no
+        copy): `rows(n)[starts[ks]]` are the frames `ks` of `n` bytes, one a row."""
+        import numpy as np
+
+        return np.ndarray((len(self.buf) - length + 1, length), np.uint8, self.buf, 0, (1, 1))
+
+
+def write_blocks(
+    batch: FrameBatch,
+    frames: Any,
+    blocks: list[tuple[BlockProgram, int, int]],
+    peers: list[bytes],
+    head: Any = None,
+) -> Any:
+    """The records of frames `frames` of `batch` (whole frames), block after block: a block is
+    (program, number of frames, index of its peer's fields in `peers`), its frames the next ones
+    of `frames`, its records its program's (`MavlinkProto.block_program`), each after its row
+    of `head` (records x any uint8, or None), end to end in one uint8 array. One compiled pass
+    (`logcodec_numba.write_records`)."""
+    import numpy as np
+
+    from .logcodec_numba import write_records
+
+    programs: dict[int, int] = {}  # id of a program -> its index in `made`
+    made: list[BlockProgram] = []
+    of_block = []
+    for prog, _, _ in blocks:
+        p = programs.get(id(prog))
+        if p is None:
+            p = programs[id(prog)] = len(made)
+            made.append(prog)
+        of_block.append(p)
+    rows = np.array([n for _, n, _ in blocks], dtype=np.int64)
+    size = np.array([len(prog.template) for prog in made], dtype=np.int64)
+    if head is None:
+        head = np.empty((int(rows.sum()), 0), dtype=np.uint8)
+    out = np.empty(int(((size[of_block] + head.shape[1]) * rows).sum()), dtype=np.uint8)
+    var_len = [len(prog.var_pos) for prog in made]
+    peer_len = [len(b) for b in peers]
+    write_records(
+        batch.buf,
+        batch.starts,
+        frames,
+        rows,
+        np.array(of_block, dtype=np.int64),
+        np.array([peer for _, _, peer in blocks], dtype=np.int64),
+        np.frombuffer(b"".join([prog.template for prog in made]), dtype=np.uint8),
+        np.cumsum([0, *size.tolist()]),
+        np.array([prog.layout for prog in made], dtype=np.int64),
+        np.cumsum([0, *var_len]),
+        np.concatenate([prog.var_pos for prog in made]),
+        np.concatenate([prog.var_src for prog in made]),
+        np.frombuffer(b"".join(peers), dtype=np.uint8),
+        np.cumsum([0, *peer_len]),
+        head,
+        out,
+    )
+    return out
 
 
 def _header(raw: bytes) -> dict[str, Any]:

@@ -41,6 +41,8 @@ import struct
 import sys
 import time
 import zlib
+from array import array
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -52,10 +54,14 @@ from .errors import SitlError
 from .inputs import FlightMode, Severity
 from .logcodec import (
     DataclassProto,
+    FrameBatch,
     MavlinkProto,
     file_descriptor_set,
     input_to_dict,
     mavlink_codec,
+    mavlink_codec_of_id,
+    peer_fields,
+    write_blocks,
 )
 from .mcapfile import McapFileWriter
 
@@ -198,7 +204,30 @@ _DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
 _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
 # MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, it runs
 _MAV_LATER_MAX = 4096
-_MAV_HEAD = struct.Struct("<IQQ")  # an MCAP message record's sequence, log time, publish time
+_MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded one by one
+_MCAP_MESSAGE: Any = None  # numpy dtype of an MCAP message record's header: see _mcap_heads
+
+
+def _mcap_heads(n: int) -> Any:
+    """`n` MCAP message record headers (opcode, record length, channel id, sequence, log time,
+    publish time: 31 bytes, little-endian, no padding) as a numpy structured array."""
+    global _MCAP_MESSAGE
+    import numpy as np
+
+    if _MCAP_MESSAGE is None:
+        _MCAP_MESSAGE = np.dtype(
+            [
+                ("op", "u1"),
+                ("length", "<u8"),
+                ("channel", "<u2"),
+                ("sequence", "<u4"),
+                ("log_time", "<u8"),
+                ("publish_time", "<u8"),
+            ]
+        )
+    return np.empty(n, dtype=_MCAP_MESSAGE)
+
+
 _LOG_LEVEL = {
     0: Log.FATAL,
     1: Log.FATAL,
@@ -633,55 +662,41 @@ class McapRecorder:
     ) -> None:
         """One MAVLink message in or out (see `on_mavlink_frames`, which the bridge calls with
         a datagram's frames at once)."""
-        self.on_mavlink_frames(time_us, direction, peer, [(raw, msg)])
+        raw = raw if type(raw) is bytes else bytes(raw)
+        self.on_mavlink_frames(time_us, direction, peer, ((raw, msg),), raw)
+
+    # A frame decoder (bytes -> message or None) given by the bridge (`use_mavlink_decoder`): with
+    # it a datagram of several frames is kept as its bytes only (see `on_mavlink_frames`).
+    _mav_decode: Any = None
+
+    def use_mavlink_decoder(self, decode: Any) -> None:
+        """`decode(raw)`: the message of a whole frame, or None (the bridge's pymavlink)."""
+        self._mav_decode = decode
 
     def on_mavlink_frames(
         self,
         time_us: int,
         direction: str,
         peer: tuple[str, int],
-        frames: list[tuple[bytes, Any]],
+        frames: Sequence[tuple[bytes, Any]],
+        data: bytes | None = None,
     ) -> None:
-        """The frames of one datagram ((raw, msg) pairs, in order), each with its own sequence
-        number. They are kept and encoded in batches (`_mav_catch_up`, at every flush and when
-        many wait): the loop pays an append here. A new type's codec (~0.6 ms) is made at the
-        next on_tick, not between two datagrams of a publish."""
+        """The frames of one datagram ((raw bytes, msg) pairs, in order; `data` their bytes end
+        to end, if the caller has them), each with its own sequence number. The loop pays one
+        append here, nothing per frame: the datagram is kept (its bytes only where there are
+        several frames and a decoder, else its frames too: they must not change afterwards)
+        and its frames become records, and a STATUSTEXT a /log record, in batches
+        (`_mav_catch_up`, at every flush and when _MAV_LATER_MAX frames wait)."""
         if not self._live:
             return
         try:
-            pub = time.time_ns()
-            seq = first = self._mav_seq
+            first = self._mav_seq
+            n = len(frames)
+            seq = self._mav_seq = first + n
+            keep = frames if n == 1 or data is None or self._mav_decode is None else None
             later = self._mav_later
-            known, new = self._mavlink, self._new_types
-            for raw, msg in frames:
-                seq += 1
-                try:
-                    name = msg.get_type()
-                except AttributeError:
-                    name = "BAD_DATA"
-                if (direction, name) not in known:
-                    new[(direction, name)] = msg
-                later.append(
-                    (
-                        direction,
-                        name,
-                        time_us,
-                        peer,
-                        raw if type(raw) is bytes else bytes(raw),
-                        msg,
-                        pub,
-                        seq,
-                    )
-                )
-                if name == "STATUSTEXT":
-                    self._write_log(
-                        time_us,
-                        int(getattr(msg, "severity", 6)),
-                        str(getattr(msg, "text", "")),
-                        f"STATUSTEXT {direction}",
-                    )
-            self._mav_seq = seq
-            if len(later) >= _MAV_LATER_MAX:
+            later.append((time_us, direction, peer, data, n, keep, time.time_ns(), first))
+            if seq - later[0][7] >= _MAV_LATER_MAX:
                 self._mav_catch_up()
             if (
                 seq >> 6 != first >> 6
@@ -691,84 +706,227 @@ class McapRecorder:
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
+    def _mav_text(self, time_us: int, publish_ns: int, direction: str, msg: Any) -> None:
+        """A STATUSTEXT's /log record: `_write_log`'s, with its datagram's publish time."""
+        m = self._log_msg
+        m.timestamp.seconds, m.timestamp.nanos = divmod(time_us * 1000, 1_000_000_000)
+        m.level = _LOG_LEVEL.get(int(getattr(msg, "severity", 6)), Log.INFO)
+        m.message = str(getattr(msg, "text", ""))
+        m.name = f"STATUSTEXT {direction}"
+        self._add(self._log_cid, time_us * 1000, m.SerializeToString(), publish_ns, 0)
+
     def _make_codecs(self) -> None:
-        """The channels and codecs of the MAVLink types seen since the last call."""
+        """The channels and codecs of the MAVLink types in `_new_types` (on_tick calls it;
+        nothing queues types there now: `_mav_catch_up` makes a new type's codec)."""
         new, self._new_types = self._new_types, {}
         for key, msg in new.items():
             self._mav_entry(key, msg)
 
-    def _mav_entry(self, key: tuple[str, str], msg: Any) -> tuple[int, MavlinkProto]:
-        """The (channel id, codec) of a direction and message type, made on first use."""
+    def _mav_entry(
+        self, key: tuple[str, str], msg: Any, codec: MavlinkProto | None = None
+    ) -> tuple[int, MavlinkProto]:
+        """The (channel id, codec) of a direction and message type, made on first use (from
+        `codec`, else from `msg`)."""
         entry = self._mavlink.get(key)
         if entry is None:
             direction, name = key
-            codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
+            if codec is None:
+                codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
             topic = f"/mavlink/{direction}/{name}"
             entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
             self._mavlink[key] = entry
         return entry
 
     def _mav_catch_up(self) -> None:
-        """Write the MAVLink messages kept (see `on_mavlink`), each with its own log time,
-        publish time and sequence: the messages of one channel that share a frame shape as one
-        block of records made by numpy (`MavlinkProto.encode_many`), the others one by one.
-        Each channel's records stay in log-time order; records of different channels may
-        interleave out of it inside a chunk, which MCAP allows (its message indexes order them)."""
+        """Write the MAVLink frames kept (see `on_mavlink_frames`), each with its own log time,
+        publish time and sequence, and each STATUSTEXT's /log record.
+
+        The datagrams' bytes are laid end to end and split into frames (`split_datagrams`), the
+        frames' headers read at once (`FrameBatch`). A frame's channel is its direction and
+        type: for a whole frame, its message id's (`mavlink_codec_of_id`, else the type of its
+        message), else its message's (BAD_DATA if it has none). Whole frames are sorted by
+        channel, peer and shape (magic, length, payload length); each such group of a
+        `blockable` type, of _MAV_BLOCK_MIN frames or more, is a block of records (MCAP message
+        headers included), all made in one compiled pass by their shapes' programs
+        (`MavlinkProto.block_program`, `write_records`), written in runs of consecutive frames
+        of its channel; the other frames are encoded one by one,
+        with their message (a kept one, or decoded). Each channel's records stay in log-time
+        order; records of different channels may interleave out of it inside a chunk, which
+        MCAP allows (its message indexes order them)."""
         later = self._mav_later
         if not later:
             return
         self._mav_later = []
-        channels: dict[tuple[str, str], list[tuple[Any, ...]]] = {}
-        for item in later:
-            key = (item[0], item[1])
-            group = channels.get(key)
-            if group is None:
-                channels[key] = [item]
-            else:
-                group.append(item)
-        add = self._add
-        for key, items in channels.items():
-            cid, codec = self._mav_entry(key, items[0][5])
-            # runs of one peer and frame shape (length, magic, payload length), in order
-            start = 0
-            n = len(items)
-            while start < n:
-                first = items[start]
-                peer, length = first[3], len(first[4])
-                end = start + 1
-                while end < n and len(items[end][4]) == length and items[end][3] == peer:
-                    end += 1  # encode_many checks the rest of the shape (magic, payload length)
-                run = items[start:end]
-                if end - start < 3 or not self._mav_block(cid, codec, run):
-                    for direction, _, time_us, peer, raw, msg, publish_ns, seq in run:
-                        data = codec.encode(direction, peer, raw, msg)
-                        add(cid, time_us * 1000, data, publish_ns, seq)
-                start = end
-
-    def _mav_block(self, cid: int, codec: MavlinkProto, items: list[tuple[Any, ...]]) -> bool:
-        """Write `items` (one channel's messages of one peer and frame shape, in order) as one
-        block of records; False (nothing written) if the codec cannot."""
-        peer = items[0][3]
-        data = codec.encode_many(items[0][0], peer, [it[4] for it in items])
-        if data is None:
-            return False
         import numpy as np
 
-        n, size = data.shape
-        log_ns = [it[2] * 1000 for it in items]
-        pack = _MAV_HEAD.pack
-        head = b"".join([pack(it[7], t, it[6]) for it, t in zip(items, log_ns, strict=True)])
-        fixed = np.frombuffer(struct.pack("<BQH", 5, 22 + size, cid), dtype=np.uint8)
-        block = np.concatenate(
-            (
-                np.broadcast_to(fixed, (n, 11)),
-                np.frombuffer(head, dtype=np.uint8).reshape(n, 20),
-                data,
-            ),
-            axis=1,
+        from .logcodec_numba import split_datagrams
+
+        times, dirs, peers, datas, ns, keeps, pubs, firsts = zip(*later, strict=True)
+        nd = len(later)
+        counts = np.array(ns, dtype=np.int64)
+        blobs = list(datas)
+        if None in blobs:  # kept without their bytes: their frames end to end
+            for d in [d for d, b in enumerate(blobs) if b is None]:
+                blobs[d] = b"".join([raw for raw, _ in keeps[d]])
+        size = np.fromiter(map(len, blobs), dtype=np.int64, count=nd)
+        buf = np.frombuffer(b"".join([*blobs, bytes(10)]), dtype=np.uint8)
+        dgram_at = np.cumsum(counts) - counts  # each datagram's first frame
+        n = int(dgram_at[-1] + counts[-1])
+        if not n:
+            return
+        starts, lengths = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        at = np.cumsum(size) - size
+        split = split_datagrams(buf, at, size, counts, dgram_at, starts, lengths)
+        for d in np.flatnonzero(split == 0).tolist():  # few: not whole frames end to end
+            k, frames = int(dgram_at[d]), keeps[d]
+            sizes = [len(raw) for raw, _ in frames] if frames is not None else [int(size[d])]
+            starts[k : k + len(sizes)] = int(at[d]) + np.cumsum(sizes) - sizes
+            lengths[k : k + len(sizes)] = sizes
+            lengths[k + len(sizes) : k + ns[d]] = 0  # (bytes the bridge did not send)
+        batch = FrameBatch(buf, starts, lengths)
+        dgram = np.repeat(np.arange(nd), counts)  # each frame's datagram
+        peer_ids: dict[tuple[str, tuple[str, int]], int] = {}  # (direction, peer) -> id
+        keys = zip(dirs, peers, strict=True)
+        peer_of_dgram = [peer_ids.setdefault(dp, len(peer_ids)) for dp in keys]
+        peer_of = np.array(peer_of_dgram)[dgram]
+        dir_ids: dict[str, int] = {}
+        dir_of_peer = np.array([dir_ids.setdefault(d, len(dir_ids)) for d, _ in peer_ids])
+        directions = list(dir_ids)
+        decode = self._mav_decode
+
+        def raw_of(k: int) -> bytes:
+            d = int(dgram[k])
+            if keeps[d] is not None and ns[d] == len(keeps[d]):
+                return bytes(keeps[d][k - int(dgram_at[d])][0])
+            return batch.buf[starts[k] : starts[k] + lengths[k]].tobytes()
+
+        def msg_of(k: int) -> Any:
+            d = int(dgram[k])
+            if keeps[d] is not None:
+                return keeps[d][k - int(dgram_at[d])][1]
+            return decode(raw_of(k)) if decode is not None else None
+
+        chans: list[tuple[int, MavlinkProto]] = []  # this batch's channels (id, codec)
+        chan_of_key: dict[tuple[str, str], int] = {}
+
+        def chan(key: tuple[str, str], msg: Any, codec: MavlinkProto | None = None) -> int:
+            c = chan_of_key.get(key)
+            if c is None:
+                c = chan_of_key[key] = len(chans)
+                chans.append(self._mav_entry(key, msg, codec))
+            return c
+
+        # whole frames, sorted by channel (direction, message id), peer and shape
+        slot = np.full(n, -1, dtype=np.int64)  # each frame's channel
+        whole = np.flatnonzero(batch.ok)
+        head = batch.head[whole].astype(np.int64)
+        key = (dir_of_peer[peer_of[whole]] << 24 | batch.msgid[whole]) << 34
+        key |= peer_of[whole] << 17 | (head[:, 0] & 1) << 16 | lengths[whole] << 8 | head[:, 1]
+        by_key = np.argsort(key, kind="stable")
+        whole, key = whole[by_key], key[by_key]
+        bounds = [0, *(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), len(whole)]
+        sizes = np.diff(bounds)
+        group_first = whole[bounds[:-1]].tolist()
+        group_chan = []
+        of_id: dict[int, int] = {}  # (direction, message id) -> channel
+        for k, code in zip(group_first, (key[bounds[:-1]] >> 34).tolist(), strict=True):
+            c = of_id.get(code)
+            if c is None:
+                direction = directions[code >> 24]
+                codec = mavlink_codec_of_id(code & 0xFFFFFF)
+                msg = msg_of(k) if codec is None else None
+                if codec is not None:
+                    c = chan((direction, codec.msg_name), None, codec)
+                elif callable(getattr(msg, "get_type", None)):
+                    c = chan((direction, msg.get_type()), msg)
+                else:  # no message or no type: each frame of this id by its own
+                    c = -1
+                of_id[code] = c
+            group_chan.append(c)
+        slot[whole] = np.repeat(group_chan, sizes)
+        for k in np.flatnonzero(slot < 0).tolist():  # few: not whole frames, untyped messages
+            msg = msg_of(k)
+            try:
+                name = msg.get_type()
+            except AttributeError:
+                name = "BAD_DATA"
+            slot[k] = chan((directions[dir_of_peer[peer_of[k]]], name), msg)
+        texts = [c for key, c in chan_of_key.items() if key[1] == "STATUSTEXT"]
+        for k in np.flatnonzero(np.isin(slot, texts)).tolist() if texts else ():
+            d = int(dgram[k])  # to /log, in the order they came
+            self._mav_text(times[d], pubs[d], dirs[d], msg_of(k))
+
+        # the groups of a blockable type with enough frames: a block of records each
+        log_ns = np.repeat(np.array(times, dtype=np.int64) * 1000, counts)
+        seq = np.arange(1, n + 1) + np.repeat(np.array(firsts, dtype=np.int64) - dgram_at, counts)
+        blockable = [c >= 0 and chans[c][1].blockable for c in group_chan]
+        big = (sizes >= _MAV_BLOCK_MIN) & np.array(blockable, dtype=bool)
+        group = np.full(n, -1, dtype=np.int64)  # each frame's block (-1: encoded one by one)
+        group[whole] = np.repeat(np.where(big, np.cumsum(big) - 1, -1), sizes)
+        row = np.zeros(n, dtype=np.int64)  # its row in its block
+        row[whole] = np.arange(len(whole)) - np.repeat(bounds[:-1], sizes)
+        blocks: list[Any] = []  # each block's records, a (frames x record size) array
+        if big.any():
+            in_block = whole[np.repeat(big, sizes)]
+            peer_bytes = [peer_fields(d, p) for d, p in peer_ids]
+            made = []  # (program, frames, peer) of each block
+            for g in np.flatnonzero(big).tolist():
+                k0 = group_first[g]
+                peer = peer_of_dgram[int(dgram[k0])]
+                h = batch.head[k0]
+                prog = chans[group_chan[g]][1].block_program(
+                    int(lengths[k0]), int(h[0]), int(h[1]), len(peer_bytes[peer])
+                )
+                made.append((prog, bounds[g + 1] - bounds[g], peer))
+            block_rows = sizes[big]
+            size = np.array([len(prog.template) for prog, _, _ in made], dtype=np.int64)
+            heads = _mcap_heads(len(in_block))
+            heads["op"] = 5
+            heads["length"] = np.repeat(size + 22, block_rows)
+            heads["channel"] = np.repeat(
+                [chans[c][0] for c in np.array(group_chan)[big]], block_rows
+            )
+            heads["sequence"] = seq[in_block]
+            heads["log_time"] = log_ns[in_block]
+            heads["publish_time"] = np.repeat(np.array(pubs, dtype=np.int64), counts)[in_block]
+            hw = heads.dtype.itemsize
+            out = write_blocks(
+                batch, in_block, made, peer_bytes, heads.view(np.uint8).reshape(len(in_block), hw)
+            )
+            at = 0
+            for rows, width in zip(block_rows.tolist(), (size + hw).tolist(), strict=True):
+                blocks.append(out[at : at + rows * width].reshape(rows, width))
+                at += rows * width
+
+        # each channel's frames in order: runs of one block as blocks, the rest one by one
+        order = np.argsort(slot, kind="stable")
+        by, gr = slot[order], group[order]
+        cuts = np.flatnonzero((by[1:] != by[:-1]) | (gr[1:] != gr[:-1]) | (gr[1:] < 0)) + 1
+        run_at = [0, *cuts.tolist()]
+        run_end = [*run_at[1:], n]
+        log_times = array("Q", log_ns[order].astype(np.uint64).tobytes())
+        add, add_block = self._add, self._writer.add_record_block
+        first_of = order[run_at]
+        runs = zip(
+            run_at,
+            run_end,
+            by[run_at].tolist(),
+            gr[run_at].tolist(),
+            row[first_of].tolist(),
+            first_of.tolist(),
+            strict=True,
         )
-        self._writer.add_record_block(cid, log_ns, block.tobytes())
-        return True
+        for a, b, c, g, r, k in runs:
+            cid, codec = chans[c]
+            if g >= 0:
+                recs = blocks[g][r : r + b - a]
+                add_block(cid, log_times[a:b], memoryview(recs.reshape(-1)))
+                continue
+            d = int(dgram[k])
+            whole_frame = codec.blockable and batch.ok[k]
+            msg = None if whole_frame and keeps[d] is None else msg_of(k)  # fields: its payload
+            data = codec.encode(dirs[d], peers[d], raw_of(k), msg)
+            add(cid, log_times[a], data, pubs[d], int(seq[k]))
 
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
         """A datagram or frame the bridge rejected (bad CRC, truncated, unknown id, refused by
