@@ -723,15 +723,17 @@ class MavlinkProto:
 
         batch = FrameBatch.of(raws)
         n, n_raw = batch.n, len(raws[0])
+        magic, plen = int(batch.magic[0]), int(batch.plen[0])
         if not (
             batch.ok.all()
             and (batch.lengths == n_raw).all()
-            and (batch.head[:, :2] == batch.head[0, :2]).all()
+            and (batch.magic == magic).all()
+            and (batch.plen == plen).all()
         ):
             return None
         fields = peer_fields(direction, peer)
-        prog = self.block_program(n_raw, int(batch.head[0, 0]), int(batch.head[0, 1]), len(fields))
-        out = write_blocks(batch, np.arange(n), [(prog, n, 0)], [fields])
+        prog = self.block_program(n_raw, magic, plen, len(fields))
+        out = write_blocks(batch, np.arange(n), [(prog, n, 0, b"")], [fields])
         size = len(prog.template)
         return out.reshape(n, size)
 
@@ -942,8 +944,9 @@ def mavlink_codec(msg: Any) -> MavlinkProto:
     codec = _CODECS.get(key)
     if codec is None:
         codec = _CODECS[key] = MavlinkProto(msg)
-        msgid = getattr(msg, "id", None)  # pymavlink's message classes carry their id
-        if type(msgid) is int:
+        get_id = getattr(msg, "get_msgId", None)  # (not `msg.id`: a field of some types)
+        msgid = get_id() if callable(get_id) else None
+        if type(msgid) is int and msgid >= 0:
             _CODECS_BY_ID.setdefault(msgid, codec)
     return codec
 
@@ -986,31 +989,25 @@ def _tail_program(plan: Any) -> list[int] | None:
 
 
 class FrameBatch:
-    """Frames laid end to end, what their headers say read at once (numpy).
+    """Frames laid end to end, what their headers say read at once (`read_headers`).
 
     Frame k is `lengths[k]` bytes of `buf` (uint8) from `starts[k]`; `buf` goes on at least 10
-    bytes past its last frame. `head[k]` is frame k's first 10 bytes (and what follows it, past
-    its end). `ok[k]`: it is one whole MAVLink 2 frame (magic 0xFD; 12 bytes, or 25 signed,
-    around the payload length of byte 1) or MAVLink 1 frame (magic 0xFE; 8 bytes around it);
-    there `msgid[k]` is its message id (bytes 7..9 little-endian, or byte 5).
+    bytes past its last frame. `magic[k]` and `plen[k]` are its first two bytes; `ok[k]`: it is
+    one whole MAVLink 2 frame (magic 0xFD; 12 bytes, or 25 signed, around the payload length of
+    byte 1) or MAVLink 1 frame (magic 0xFE; 8 bytes around it); there `msgid[k]` is its message
+    id (bytes 7..9 little-endian, or byte 5).
     """
 
     def __init__(self, buf: Any, starts: Any, lengths: Any) -> None:
         import numpy as np
 
-        self.n = len(starts)
+        from .logcodec_numba import read_headers
+
+        n = self.n = len(starts)
         self.buf, self.starts, self.lengths = buf, starts, lengths
-        head = self.head = self.rows(10)[starts]
-        v2 = head[:, 0] == 0xFD
-        signed = v2 & (head[:, 2] & 1 == 1)
-        self.ok = (v2 | (head[:, 0] == 0xFE)) & (
-            lengths == np.where(v2, 12 + 13 * signed, 8) + head[:, 1]
-        )
-        self.msgid = np.where(
-            v2,
-            head[:, 7] | head[:, 8].astype(np.int64) << 8 | head[:, 9].astype(np.int64) << 16,
-            head[:, 5],
-        )
+        self.magic, self.plen = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+        self.msgid = np.empty(n, dtype=np.int64)
+        self.ok = read_headers(buf, starts, lengths, self.magic, self.plen, self.msgid).view(bool)
 
     @classmethod
     def of(cls, raws: list[bytes]) -> FrameBatch:
@@ -1021,26 +1018,22 @@ class FrameBatch:
         lengths = np.fromiter(map(len, raws), dtype=np.int64, count=len(raws))
         return cls(buf, np.cumsum(lengths) - lengths, lengths)
 
-    def rows(self, length: int) -> Any:
-        """Every `length` bytes of `buf` from each offset, as the rows of a read-only view (no
-        copy): `rows(n)[starts[ks]]` are the frames `ks` of `n` bytes, one a row."""
-        import numpy as np
-
-        return np.ndarray((len(self.buf) - length + 1, length), np.uint8, self.buf, 0, (1, 1))
-
 
 def write_blocks(
     batch: FrameBatch,
     frames: Any,
-    blocks: list[tuple[BlockProgram, int, int]],
+    blocks: list[tuple[BlockProgram, int, int, bytes]],
     peers: list[bytes],
-    head: Any = None,
+    record_head: Any = None,
+    head_widths: tuple[int, ...] = (),
 ) -> Any:
-    """The records of frames `frames` of `batch` (whole frames), block after block: a block is
-    (program, number of frames, index of its peer's fields in `peers`), its frames the next ones
-    of `frames`, its records its program's (`MavlinkProto.block_program`), each after its row
-    of `head` (records x any uint8, or None), end to end in one uint8 array. One compiled pass
-    (`logcodec_numba.write_records`)."""
+    """The records of frames `frames` of `batch` (whole frames), block after block, end to end in
+    one uint8 array. A block is (program, number of frames, index of its peer's fields in
+    `peers`, head): its frames are the next ones of `frames`, its records its program's
+    (`MavlinkProto.block_program`), each after a head, the caller's own framing (MCAP's message
+    header): the block's head bytes (of one length in all blocks), then the record's integers
+    (a row of `record_head`, records x len(head_widths)), little-endian, of `head_widths`
+    bytes. One compiled pass (`logcodec_numba.write_records`)."""
     import numpy as np
 
     from .logcodec_numba import write_records
@@ -1048,17 +1041,23 @@ def write_blocks(
     programs: dict[int, int] = {}  # id of a program -> its index in `made`
     made: list[BlockProgram] = []
     of_block = []
-    for prog, _, _ in blocks:
+    for prog, _, _, _ in blocks:
         p = programs.get(id(prog))
         if p is None:
             p = programs[id(prog)] = len(made)
             made.append(prog)
         of_block.append(p)
-    rows = np.array([n for _, n, _ in blocks], dtype=np.int64)
+    rows = np.array([n for _, n, _, _ in blocks], dtype=np.int64)
+    n_records = int(rows.sum())
+    if record_head is None:
+        record_head = np.empty((n_records, 0), dtype=np.int64)
+    heads = b"".join([h for _, _, _, h in blocks])
+    block_head = np.frombuffer(heads, dtype=np.uint8).reshape(
+        len(blocks), len(heads) // len(blocks)
+    )
     size = np.array([len(prog.template) for prog in made], dtype=np.int64)
-    if head is None:
-        head = np.empty((int(rows.sum()), 0), dtype=np.uint8)
-    out = np.empty(int(((size[of_block] + head.shape[1]) * rows).sum()), dtype=np.uint8)
+    head_size = block_head.shape[1] + sum(head_widths)
+    out = np.empty(int(((size[of_block] + head_size) * rows).sum()), dtype=np.uint8)
     var_len = [len(prog.var_pos) for prog in made]
     peer_len = [len(b) for b in peers]
     write_records(
@@ -1067,7 +1066,10 @@ def write_blocks(
         frames,
         rows,
         np.array(of_block, dtype=np.int64),
-        np.array([peer for _, _, peer in blocks], dtype=np.int64),
+        np.array([peer for _, _, peer, _ in blocks], dtype=np.int64),
+        block_head,
+        record_head,
+        np.array(head_widths, dtype=np.int64),
         np.frombuffer(b"".join([prog.template for prog in made]), dtype=np.uint8),
         np.cumsum([0, *size.tolist()]),
         np.array([prog.layout for prog in made], dtype=np.int64),
@@ -1076,7 +1078,6 @@ def write_blocks(
         np.concatenate([prog.var_src for prog in made]),
         np.frombuffer(b"".join(peers), dtype=np.uint8),
         np.cumsum([0, *peer_len]),
-        head,
         out,
     )
     return out

@@ -11,9 +11,11 @@ constants, where the frame's bytes and the peer's fields are copied, then the va
 header fields and decoded fields from the frame's bytes, sign bytes, the signing flag) after a
 head of the caller's (the MCAP message header).
 
-Both run once per batch, over all its frames (~10 ns a frame to split, ~0.1 us a record). They
-compile at the first batch on a machine (about a second each), then load from numba's cache in
-milliseconds.
+`read_headers`: what each frame's header says (magic, payload length, message id, whole or not).
+
+They run once per batch, over all its frames (~10 ns a frame to split or read, ~0.07 us a
+record). They compile at the first batch on a machine (about a second in all), then load from
+numba's cache in milliseconds.
 """
 
 from __future__ import annotations
@@ -67,6 +69,29 @@ def split_datagrams(
 
 
 @njit(cache=True, nogil=True)
+def read_headers(buf: Any, start: Any, length: Any, magic: Any, plen: Any, msgid: Any) -> Any:
+    """Frame k is `length[k]` bytes of `buf` from `start[k]` (`buf` goes on 10 bytes past the
+    last): writes its first byte, its second (the payload length of a MAVLink frame) and its
+    message id into `magic[k]`, `plen[k]`, `msgid[k]`; returns, per frame, 1 where it is one
+    whole MAVLink 2 or 1 frame (its length is what its header says), else 0."""
+    n = start.shape[0]
+    ok = np.zeros(n, dtype=np.uint8)
+    for k in range(n):
+        p = start[k]
+        m, pl = buf[p], np.int64(buf[p + 1])
+        magic[k], plen[k] = m, pl
+        if m == 0xFD:
+            msgid[k] = buf[p + 7] | np.int64(buf[p + 8]) << 8 | np.int64(buf[p + 9]) << 16
+            ok[k] = length[k] == 12 + pl + (13 if buf[p + 2] & 1 else 0)
+        elif m == 0xFE:
+            msgid[k] = buf[p + 5]
+            ok[k] = length[k] == 8 + pl
+        else:
+            msgid[k] = -1
+    return ok
+
+
+@njit(cache=True, nogil=True)
 def write_records(
     buf: Any,
     start: Any,
@@ -74,6 +99,9 @@ def write_records(
     block_rows: Any,
     block_program: Any,
     block_peer: Any,
+    block_head: Any,
+    record_head: Any,
+    head_widths: Any,
     template: Any,
     template_at: Any,
     layout: Any,
@@ -82,7 +110,6 @@ def write_records(
     var_src: Any,
     peers: Any,
     peer_at: Any,
-    head: Any,
     out: Any,
 ) -> None:
     """Block b is the next `block_rows[b]` frames of `frames` (indexes into `start`: each a
@@ -91,11 +118,12 @@ def write_records(
     copied in, `layout[p, 1]` of them at `layout[p, 0]`; peer q = block_peer[b]'s fields
     `peers[peer_at[q]:peer_at[q + 1]]` at `layout[p, 2]`; the variable bytes `var_at[p]` to
     `var_at[p + 1]`, each at `var_pos` from `var_src` (a frame byte, FLAG or a SIGN). Record i
-    (of all blocks, in order) is row i of `head` then that, written one after the other into
-    `out`."""
+    (of all blocks, in order) is written after its head, the caller's framing (MCAP's message
+    header): its block's `block_head[b]` bytes, then its integers `record_head[i]`, each
+    little-endian in `head_widths` bytes; the records one after the other into `out`."""
     # unsigned offsets throughout: numba checks a signed index for wraparound, byte by byte
     u = np.uint64
-    hw = u(head.shape[1])
+    hb, n_ints = u(block_head.shape[1]), record_head.shape[1]
     i = 0
     o = u(0)
     for b in range(block_rows.shape[0]):
@@ -106,9 +134,14 @@ def write_records(
         a0, n_peer = u(peer_at[q]), u(peer_at[q + 1] - peer_at[q])
         for _ in range(block_rows[b]):
             f = u(start[frames[i]])
-            for j in range(hw):
-                out[o + j] = head[i, j]
-            o += hw
+            for j in range(hb):
+                out[o + j] = block_head[b, j]
+            o += hb
+            for c in range(n_ints):
+                v = u(record_head[i, c])
+                for j in range(u(head_widths[c])):
+                    out[o + j] = (v >> (u(8) * j)) & u(0xFF)
+                o += u(head_widths[c])
             for j in range(size):
                 out[o + j] = template[t0 + j]
             for j in range(n_raw):

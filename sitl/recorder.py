@@ -205,29 +205,9 @@ _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one
 # MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, it runs
 _MAV_LATER_MAX = 4096
 _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded one by one
-_MCAP_MESSAGE: Any = None  # numpy dtype of an MCAP message record's header: see _mcap_heads
-
-
-def _mcap_heads(n: int) -> Any:
-    """`n` MCAP message record headers (opcode, record length, channel id, sequence, log time,
-    publish time: 31 bytes, little-endian, no padding) as a numpy structured array."""
-    global _MCAP_MESSAGE
-    import numpy as np
-
-    if _MCAP_MESSAGE is None:
-        _MCAP_MESSAGE = np.dtype(
-            [
-                ("op", "u1"),
-                ("length", "<u8"),
-                ("channel", "<u2"),
-                ("sequence", "<u4"),
-                ("log_time", "<u8"),
-                ("publish_time", "<u8"),
-            ]
-        )
-    return np.empty(n, dtype=_MCAP_MESSAGE)
-
-
+# an MCAP message record's header: opcode 5, record length, channel id (then its sequence, log
+# time and publish time, little-endian: 4, 8 and 8 bytes)
+_MCAP_HEAD = struct.Struct("<BQH")
 _LOG_LEVEL = {
     0: Log.FATAL,
     1: Log.FATAL,
@@ -786,8 +766,14 @@ class McapRecorder:
         batch = FrameBatch(buf, starts, lengths)
         dgram = np.repeat(np.arange(nd), counts)  # each frame's datagram
         peer_ids: dict[tuple[str, tuple[str, int]], int] = {}  # (direction, peer) -> id
-        keys = zip(dirs, peers, strict=True)
-        peer_of_dgram = [peer_ids.setdefault(dp, len(peer_ids)) for dp in keys]
+        peer_of_dgram = []
+        last_dir = last_peer = None
+        last = -1
+        for d, p in zip(dirs, peers, strict=True):  # mostly the same, one datagram after another
+            if d is not last_dir or p != last_peer:
+                last = peer_ids.setdefault((d, p), len(peer_ids))
+                last_dir, last_peer = d, p
+            peer_of_dgram.append(last)
         peer_of = np.array(peer_of_dgram)[dgram]
         dir_ids: dict[str, int] = {}
         dir_of_peer = np.array([dir_ids.setdefault(d, len(dir_ids)) for d, _ in peer_ids])
@@ -819,9 +805,9 @@ class McapRecorder:
         # whole frames, sorted by channel (direction, message id), peer and shape
         slot = np.full(n, -1, dtype=np.int64)  # each frame's channel
         whole = np.flatnonzero(batch.ok)
-        head = batch.head[whole].astype(np.int64)
         key = (dir_of_peer[peer_of[whole]] << 24 | batch.msgid[whole]) << 34
-        key |= peer_of[whole] << 17 | (head[:, 0] & 1) << 16 | lengths[whole] << 8 | head[:, 1]
+        key |= peer_of[whole] << 17 | (batch.magic[whole] & 1) << 16
+        key |= lengths[whole] << 8 | batch.plen[whole]
         by_key = np.argsort(key, kind="stable")
         whole, key = whole[by_key], key[by_key]
         bounds = [0, *(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), len(whole)]
@@ -869,37 +855,28 @@ class McapRecorder:
         if big.any():
             in_block = whole[np.repeat(big, sizes)]
             peer_bytes = [peer_fields(d, p) for d, p in peer_ids]
-            made = []  # (program, frames, peer) of each block
+            made = []  # (program, frames, peer, head) of each block
             for g in np.flatnonzero(big).tolist():
                 k0 = group_first[g]
                 peer = peer_of_dgram[int(dgram[k0])]
-                h = batch.head[k0]
-                prog = chans[group_chan[g]][1].block_program(
-                    int(lengths[k0]), int(h[0]), int(h[1]), len(peer_bytes[peer])
-                )
-                made.append((prog, bounds[g + 1] - bounds[g], peer))
+                shape = (int(lengths[k0]), int(batch.magic[k0]), int(batch.plen[k0]))
+                cid, codec = chans[group_chan[g]]
+                prog = codec.block_program(*shape, len(peer_bytes[peer]))
+                head = _MCAP_HEAD.pack(5, 22 + len(prog.template), cid)
+                made.append((prog, bounds[g + 1] - bounds[g], peer, head))
             block_rows = sizes[big]
-            size = np.array([len(prog.template) for prog, _, _ in made], dtype=np.int64)
-            heads = _mcap_heads(len(in_block))
-            heads["op"] = 5
-            heads["length"] = np.repeat(size + 22, block_rows)
-            heads["channel"] = np.repeat(
-                [chans[c][0] for c in np.array(group_chan)[big]], block_rows
-            )
-            heads["sequence"] = seq[in_block]
-            heads["log_time"] = log_ns[in_block]
-            heads["publish_time"] = np.repeat(np.array(pubs, dtype=np.int64), counts)[in_block]
-            hw = heads.dtype.itemsize
-            out = write_blocks(
-                batch, in_block, made, peer_bytes, heads.view(np.uint8).reshape(len(in_block), hw)
-            )
+            pub_ns = np.repeat(np.array(pubs, dtype=np.int64), counts)
+            record_head = np.stack((seq[in_block], log_ns[in_block], pub_ns[in_block]), axis=1)
+            out = write_blocks(batch, in_block, made, peer_bytes, record_head, (4, 8, 8))
+            size = np.array([len(prog.template) for prog, _, _, _ in made], dtype=np.int64)
+            hw = _MCAP_HEAD.size + 20
             at = 0
             for rows, width in zip(block_rows.tolist(), (size + hw).tolist(), strict=True):
                 blocks.append(out[at : at + rows * width].reshape(rows, width))
                 at += rows * width
 
         # each channel's frames in order: runs of one block as blocks, the rest one by one
-        order = np.argsort(slot, kind="stable")
+        order = np.argsort(slot.astype(np.int16 if len(chans) < 2**15 else np.int64), kind="stable")
         by, gr = slot[order], group[order]
         cuts = np.flatnonzero((by[1:] != by[:-1]) | (gr[1:] != gr[:-1]) | (gr[1:] < 0)) + 1
         run_at = [0, *cuts.tolist()]

@@ -200,6 +200,28 @@ def test_frames_that_are_not_whole_are_recorded_by_their_message(tmp_path, param
     assert bytes(r["raw"]) == raw[:-3] and r["fields"]["roll"] == 0.5
 
 
+def test_a_type_is_named_by_its_message_id_not_by_a_field_called_id(tmp_path, params):
+    """BATTERY_STATUS has a field `id` (the battery's): its codec is known by message id 147,
+    and a HEARTBEAT (id 0) seen after it in a batch of bytes is still a HEARTBEAT."""
+    from sitl.logcodec import mavlink_codec, mavlink_codec_of_id
+
+    enc = make_encoder(1, 1)
+    battery = enc.battery_status_encode(0, 1, 2, 3, [4] * 10, 5, 6, 7, 8)
+    assert battery.id == 0 and mavlink_codec_of_id(147) in (None, mavlink_codec(battery))
+    mavlink_codec(battery)
+    assert mavlink_codec_of_id(147).msg_name == "BATTERY_STATUS"
+    assert mavlink_codec_of_id(0) is None or mavlink_codec_of_id(0).msg_name == "HEARTBEAT"
+    vehicle = Vehicle(params, seed=1)
+    rec = McapRecorder(tmp_path / "ids.mcap")
+    rec.use_mavlink_decoder(decode_frame)
+    rec.on_start(vehicle, [], 1)
+    pairs = [(bytes(m.pack(enc)), m) for m in (battery, enc.heartbeat_encode(2, 3, 0, 0, 4))]
+    rec.on_mavlink_frames(0, "out", PEERS[0], pairs, b"".join(r for r, _ in pairs))
+    rec.on_close()
+    log = read_log(tmp_path / "ids.mcap")
+    assert log.count("/mavlink/out/BATTERY_STATUS") == log.count("/mavlink/out/HEARTBEAT") == 1
+
+
 def test_datagrams_split_into_their_frames():
     enc = make_encoder(1, 1)
     signed = make_encoder(1, 1)
