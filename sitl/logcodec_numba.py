@@ -159,3 +159,34 @@ def write_records(
                     out[at] = 0xFF if buf[f + u(SIGN - src)] & 0x80 else 0
             o += size
             i += 1
+
+
+def warm_up() -> None:
+    """Load (or compile) the functions above, on tiny arguments of the types their callers
+    pass (the bytes read-only, as `np.frombuffer` makes them: another type, another
+    compilation)."""
+    buf = np.frombuffer(bytes(16), dtype=np.uint8)
+    zero, one = np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
+    split_datagrams(buf, zero, one, one, zero, zero.copy(), zero.copy())
+    read_headers(buf, zero, one, zero.copy(), zero.copy(), zero.copy())
+    two = np.zeros(2, dtype=np.int64)
+    write_records(
+        buf,
+        zero,
+        zero,
+        zero,
+        zero,
+        zero,
+        buf[:0].reshape(1, 0),
+        np.zeros((1, 0), dtype=np.int64),
+        zero[:0],
+        buf,
+        two,
+        np.zeros((1, 3), dtype=np.int64),
+        two,
+        zero,
+        zero,
+        buf,
+        two,
+        np.zeros(1, dtype=np.uint8),
+    )

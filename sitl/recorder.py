@@ -650,8 +650,13 @@ class McapRecorder:
     _mav_decode: Any = None
 
     def use_mavlink_decoder(self, decode: Any) -> None:
-        """`decode(raw)`: the message of a whole frame, or None (the bridge's pymavlink)."""
+        """`decode(raw)`: the message of a whole frame, or None (the bridge's pymavlink). The
+        bridge calls this before the run: the batches' compiled functions are loaded now
+        (compiled, the first time on a machine: ~2 s), not at the first batch, inside the loop."""
         self._mav_decode = decode
+        from .logcodec_numba import warm_up
+
+        warm_up()
 
     def on_mavlink_frames(
         self,
