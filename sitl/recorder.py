@@ -41,7 +41,6 @@ import struct
 import sys
 import time
 import zlib
-from array import array
 from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
@@ -760,14 +759,14 @@ class McapRecorder:
         if not n:
             return
         starts, lengths = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        at = np.cumsum(size) - size
-        split = split_datagrams(buf, at, size, counts, dgram_at, starts, lengths)
+        byte_at = np.cumsum(size) - size  # each datagram's first byte
+        split = split_datagrams(buf, byte_at, size, counts, dgram_at, starts, lengths)
         for d in np.flatnonzero(split == 0).tolist():  # few: not whole frames end to end
             k, frames = int(dgram_at[d]), keeps[d]
-            sizes = [len(raw) for raw, _ in frames] if frames is not None else [int(size[d])]
-            starts[k : k + len(sizes)] = int(at[d]) + np.cumsum(sizes) - sizes
-            lengths[k : k + len(sizes)] = sizes
-            lengths[k + len(sizes) : k + ns[d]] = 0  # (bytes the bridge did not send)
+            each = [len(raw) for raw, _ in frames] if frames is not None else [int(size[d])]
+            starts[k : k + len(each)] = int(byte_at[d]) + np.cumsum(each) - each
+            lengths[k : k + len(each)] = each
+            lengths[k + len(each) : k + ns[d]] = 0  # (bytes the bridge did not send)
         batch = FrameBatch(buf, starts, lengths)
         dgram = np.repeat(np.arange(nd), counts)  # each frame's datagram
         peer_ids: dict[tuple[str, tuple[str, int]], int] = {}  # (direction, peer) -> id
@@ -826,10 +825,11 @@ class McapRecorder:
                 direction = directions[code >> 24]
                 codec = mavlink_codec_of_id(code & 0xFFFFFF)
                 msg = msg_of(k) if codec is None else None
+                get_type = getattr(msg, "get_type", None)
                 if codec is not None:
                     c = chan((direction, codec.msg_name), None, codec)
-                elif callable(getattr(msg, "get_type", None)):
-                    c = chan((direction, msg.get_type()), msg)
+                elif callable(get_type):
+                    c = chan((direction, get_type()), msg)
                 else:  # no message or no type: each frame of this id by its own
                     c = -1
                 of_id[code] = c
@@ -850,7 +850,7 @@ class McapRecorder:
         # the groups of a blockable type with enough frames: a block of records each
         log_ns = np.repeat(np.array(times, dtype=np.int64) * 1000, counts)
         seq = np.arange(1, n + 1) + np.repeat(np.array(firsts, dtype=np.int64) - dgram_at, counts)
-        blockable = [c >= 0 and chans[c][1].blockable for c in group_chan]
+        blockable = [ch >= 0 and chans[ch][1].blockable for ch in group_chan]
         big = (sizes >= _MAV_BLOCK_MIN) & np.array(blockable, dtype=bool)
         group = np.full(n, -1, dtype=np.int64)  # each frame's block (-1: encoded one by one)
         group[whole] = np.repeat(np.where(big, np.cumsum(big) - 1, -1), sizes)
@@ -886,7 +886,7 @@ class McapRecorder:
         cuts = np.flatnonzero((by[1:] != by[:-1]) | (gr[1:] != gr[:-1]) | (gr[1:] < 0)) + 1
         run_at = [0, *cuts.tolist()]
         run_end = [*run_at[1:], n]
-        log_times = array("Q", log_ns[order].astype(np.uint64).tobytes())
+        log_times = log_ns[order].tolist()
         add, add_block = self._add, self._writer.add_record_block
         first_of = order[run_at]
         runs = zip(
@@ -902,7 +902,7 @@ class McapRecorder:
             cid, codec = chans[c]
             if g >= 0:
                 recs = blocks[g][r : r + b - a]
-                add_block(cid, log_times[a:b], memoryview(recs.reshape(-1)))
+                add_block(cid, log_times[a:b], recs.tobytes())
                 continue
             d = int(dgram[k])
             whole_frame = codec.blockable and batch.ok[k]
