@@ -723,80 +723,42 @@ class McapRecorder:
 
     def _mav_catch_up(self) -> None:
         """Write the MAVLink frames kept (see `on_mavlink_frames`), each with its own log time,
-        publish time and sequence, and each STATUSTEXT's /log record.
+        publish time and sequence, and each STATUSTEXT's /log record, in the order they came.
 
-        The datagrams' bytes are laid end to end and split into frames (`split_datagrams`), the
-        frames' headers read at once (`FrameBatch`). A frame's channel is its direction and
-        type: for a whole frame, its message id's (`mavlink_codec_of_id`, else the type of its
-        message), else its message's (BAD_DATA if it has none). Whole frames are sorted by
-        channel, peer and shape (magic, length, payload length); each such group of a
-        `blockable` type, of _MAV_BLOCK_MIN frames or more, is a block of records (MCAP message
-        headers included), all made in one compiled pass by their shapes' programs
-        (`MavlinkProto.block_program`, `write_records`), written in runs of consecutive frames
-        of its channel; the other frames are encoded one by one,
-        with their message (a kept one, or decoded). Each channel's records stay in log-time
-        order; records of different channels may interleave out of it inside a chunk, which
-        MCAP allows (its message indexes order them)."""
+        The datagrams are split into frames at once (`_MavFrames`). A frame's channel is its
+        direction and type: for a whole frame, its message id's (`mavlink_codec_of_id`, else
+        the type of its message), else its message's (BAD_DATA if it has none). Whole frames of
+        a `blockable` type are grouped by channel, peer and shape (magic, length, payload
+        length); a group of _MAV_BLOCK_MIN frames or more is a block of records (MCAP message
+        headers included), all blocks made in one compiled pass (`write_blocks`), written in
+        runs of consecutive frames of a channel; the other frames are encoded one by one, with
+        their message. Each channel's records stay in log-time order; records of different
+        channels may interleave out of it inside a chunk, which MCAP allows (its message
+        indexes order them)."""
         later = self._mav_later
         if not later:
             return
         self._mav_later = []
+        f = _MavFrames(later, self._mav_decode)
+        if not f.n:
+            return
+        chans, slot, groups = self._mav_channels(f)
+        texts = [c for c, (cid, codec) in enumerate(chans) if codec.msg_name == "STATUSTEXT"]
+        if texts:
+            import numpy as np
+
+            for k in np.flatnonzero(np.isin(slot, texts)).tolist():
+                d = int(f.dgram[k])
+                self._mav_text(f.times[d], f.pubs[d], f.dirs[d], f.msg(k))
+        self._mav_write(f, chans, slot, *self._mav_blocks(f, chans, groups))
+
+    def _mav_channels(self, f: _MavFrames) -> tuple[list[tuple[int, MavlinkProto]], Any, Any]:
+        """The batch's channels ((channel id, codec) each), each frame's channel (an index
+        into them), and the groups of whole frames: (frames sorted by channel, peer and shape,
+        where each group starts in that order, each group's channel)."""
         import numpy as np
 
-        from .logcodec_numba import split_datagrams
-
-        times, dirs, peers, datas, ns, keeps, pubs, firsts = zip(*later, strict=True)
-        nd = len(later)
-        counts = np.array(ns, dtype=np.int64)
-        blobs = list(datas)
-        if None in blobs:  # kept without their bytes: their frames end to end
-            for d in [d for d, b in enumerate(blobs) if b is None]:
-                blobs[d] = b"".join([raw for raw, _ in keeps[d]])
-        size = np.fromiter(map(len, blobs), dtype=np.int64, count=nd)
-        buf = np.frombuffer(b"".join([*blobs, bytes(10)]), dtype=np.uint8)
-        dgram_at = np.cumsum(counts) - counts  # each datagram's first frame
-        n = int(dgram_at[-1] + counts[-1])
-        if not n:
-            return
-        starts, lengths = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-        byte_at = np.cumsum(size) - size  # each datagram's first byte
-        split = split_datagrams(buf, byte_at, size, counts, dgram_at, starts, lengths)
-        for d in np.flatnonzero(split == 0).tolist():  # few: not whole frames end to end
-            k, frames = int(dgram_at[d]), keeps[d]
-            each = [len(raw) for raw, _ in frames] if frames is not None else [int(size[d])]
-            starts[k : k + len(each)] = int(byte_at[d]) + np.cumsum(each) - each
-            lengths[k : k + len(each)] = each
-            lengths[k + len(each) : k + ns[d]] = 0  # (bytes the bridge did not send)
-        batch = FrameBatch(buf, starts, lengths)
-        dgram = np.repeat(np.arange(nd), counts)  # each frame's datagram
-        peer_ids: dict[tuple[str, tuple[str, int]], int] = {}  # (direction, peer) -> id
-        peer_of_dgram = []
-        last_dir = last_peer = None
-        last = -1
-        for d, p in zip(dirs, peers, strict=True):  # mostly the same, one datagram after another
-            if d is not last_dir or p != last_peer:
-                last = peer_ids.setdefault((d, p), len(peer_ids))
-                last_dir, last_peer = d, p
-            peer_of_dgram.append(last)
-        peer_of = np.array(peer_of_dgram)[dgram]
-        dir_ids: dict[str, int] = {}
-        dir_of_peer = np.array([dir_ids.setdefault(d, len(dir_ids)) for d, _ in peer_ids])
-        directions = list(dir_ids)
-        decode = self._mav_decode
-
-        def raw_of(k: int) -> bytes:
-            d = int(dgram[k])
-            if keeps[d] is not None and ns[d] == len(keeps[d]):
-                return bytes(keeps[d][k - int(dgram_at[d])][0])
-            return batch.buf[starts[k] : starts[k] + lengths[k]].tobytes()
-
-        def msg_of(k: int) -> Any:
-            d = int(dgram[k])
-            if keeps[d] is not None:
-                return keeps[d][k - int(dgram_at[d])][1]
-            return decode(raw_of(k)) if decode is not None else None
-
-        chans: list[tuple[int, MavlinkProto]] = []  # this batch's channels (id, codec)
+        chans: list[tuple[int, MavlinkProto]] = []
         chan_of_key: dict[tuple[str, str], int] = {}
 
         def chan(key: tuple[str, str], msg: Any, codec: MavlinkProto | None = None) -> int:
@@ -806,25 +768,23 @@ class McapRecorder:
                 chans.append(self._mav_entry(key, msg, codec))
             return c
 
-        # whole frames, sorted by channel (direction, message id), peer and shape
-        slot = np.full(n, -1, dtype=np.int64)  # each frame's channel
-        whole = np.flatnonzero(batch.ok)
-        key = (dir_of_peer[peer_of[whole]] << 24 | batch.msgid[whole]) << 34
-        key |= peer_of[whole] << 17 | (batch.magic[whole] & 1) << 16
-        key |= lengths[whole] << 8 | batch.plen[whole]
+        b = f.batch
+        whole = np.flatnonzero(b.ok)
+        key = (f.dir_of_peer[f.peer_of[whole]] << 24 | b.msgid[whole]) << 34
+        key |= f.peer_of[whole] << 17 | (b.magic[whole] & 1) << 16
+        key |= b.lengths[whole] << 8 | b.plen[whole]  # (a frame is at most 280 bytes)
         by_key = np.argsort(key, kind="stable")
         whole, key = whole[by_key], key[by_key]
-        bounds = [0, *(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), len(whole)]
-        sizes = np.diff(bounds)
-        group_first = whole[bounds[:-1]].tolist()
+        bounds = np.array([0, *(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), len(whole)])
         group_chan = []
         of_id: dict[int, int] = {}  # (direction, message id) -> channel
-        for k, code in zip(group_first, (key[bounds[:-1]] >> 34).tolist(), strict=True):
+        firsts, codes = whole[bounds[:-1]].tolist(), (key[bounds[:-1]] >> 34).tolist()
+        for k, code in zip(firsts, codes, strict=True):
             c = of_id.get(code)
             if c is None:
-                direction = directions[code >> 24]
+                direction = f.directions[code >> 24]
                 codec = mavlink_codec_of_id(code & 0xFFFFFF)
-                msg = msg_of(k) if codec is None else None
+                msg = f.msg(k) if codec is None else None
                 get_type = getattr(msg, "get_type", None)
                 if codec is not None:
                     c = chan((direction, codec.msg_name), None, codec)
@@ -834,81 +794,93 @@ class McapRecorder:
                     c = -1
                 of_id[code] = c
             group_chan.append(c)
-        slot[whole] = np.repeat(group_chan, sizes)
+        slot = np.full(f.n, -1, dtype=np.int64)
+        slot[whole] = np.repeat(group_chan, np.diff(bounds))
         for k in np.flatnonzero(slot < 0).tolist():  # few: not whole frames, untyped messages
-            msg = msg_of(k)
+            msg = f.msg(k)
             try:
                 name = msg.get_type()
             except AttributeError:
                 name = "BAD_DATA"
-            slot[k] = chan((directions[dir_of_peer[peer_of[k]]], name), msg)
-        texts = [c for key, c in chan_of_key.items() if key[1] == "STATUSTEXT"]
-        for k in np.flatnonzero(np.isin(slot, texts)).tolist() if texts else ():
-            d = int(dgram[k])  # to /log, in the order they came
-            self._mav_text(times[d], pubs[d], dirs[d], msg_of(k))
+            slot[k] = chan((f.directions[f.dir_of_peer[f.peer_of[k]]], name), msg)
+        return chans, slot, (whole, bounds, group_chan)
 
-        # the groups of a blockable type with enough frames: a block of records each
-        log_ns = np.repeat(np.array(times, dtype=np.int64) * 1000, counts)
-        seq = np.arange(1, n + 1) + np.repeat(np.array(firsts, dtype=np.int64) - dgram_at, counts)
-        blockable = [ch >= 0 and chans[ch][1].blockable for ch in group_chan]
+    def _mav_blocks(
+        self, f: _MavFrames, chans: list[tuple[int, MavlinkProto]], groups: Any
+    ) -> tuple[Any, Any, list[Any]]:
+        """The blocks of records: each frame's block (-1: none) and row in it, and each block's
+        records (a frames x record size uint8 array, MCAP message headers included)."""
+        import numpy as np
+
+        whole, bounds, group_chan = groups
+        sizes = np.diff(bounds)
+        blockable = [c >= 0 and chans[c][1].blockable for c in group_chan]
         big = (sizes >= _MAV_BLOCK_MIN) & np.array(blockable, dtype=bool)
-        group = np.full(n, -1, dtype=np.int64)  # each frame's block (-1: encoded one by one)
-        group[whole] = np.repeat(np.where(big, np.cumsum(big) - 1, -1), sizes)
-        row = np.zeros(n, dtype=np.int64)  # its row in its block
+        block = np.full(f.n, -1, dtype=np.int64)
+        block[whole] = np.repeat(np.where(big, np.cumsum(big) - 1, -1), sizes)
+        row = np.zeros(f.n, dtype=np.int64)
         row[whole] = np.arange(len(whole)) - np.repeat(bounds[:-1], sizes)
-        blocks: list[Any] = []  # each block's records, a (frames x record size) array
-        if big.any():
-            in_block = whole[np.repeat(big, sizes)]
-            peer_bytes = [peer_fields(d, p) for d, p in peer_ids]
-            made = []  # (program, frames, peer, head) of each block
-            for g in np.flatnonzero(big).tolist():
-                k0 = group_first[g]
-                peer = peer_of_dgram[int(dgram[k0])]
-                shape = (int(lengths[k0]), int(batch.magic[k0]), int(batch.plen[k0]))
-                cid, codec = chans[group_chan[g]]
-                prog = codec.block_program(*shape, len(peer_bytes[peer]))
-                head = _MCAP_HEAD.pack(5, 22 + len(prog.template), cid)
-                made.append((prog, bounds[g + 1] - bounds[g], peer, head))
-            block_rows = sizes[big]
-            pub_ns = np.repeat(np.array(pubs, dtype=np.int64), counts)
-            record_head = np.stack((seq[in_block], log_ns[in_block], pub_ns[in_block]), axis=1)
-            out = write_blocks(batch, in_block, made, peer_bytes, record_head, (4, 8, 8))
-            size = np.array([len(prog.template) for prog, _, _, _ in made], dtype=np.int64)
-            hw = _MCAP_HEAD.size + 20
-            at = 0
-            for rows, width in zip(block_rows.tolist(), (size + hw).tolist(), strict=True):
-                blocks.append(out[at : at + rows * width].reshape(rows, width))
-                at += rows * width
+        if not big.any():
+            return block, row, []
+        b = f.batch
+        made = []  # (program, frames, peer, head) of each block
+        for g in np.flatnonzero(big).tolist():
+            k0 = int(whole[bounds[g]])
+            peer = int(f.peer_of[k0])
+            cid, codec = chans[group_chan[g]]
+            shape = (int(b.lengths[k0]), int(b.magic[k0]), int(b.plen[k0]))
+            prog = codec.block_program(*shape, len(f.peer_fields[peer]))
+            head = _MCAP_HEAD.pack(5, 22 + len(prog.template), cid)
+            made.append((prog, int(sizes[g]), peer, head))
+        in_block = whole[np.repeat(big, sizes)]
+        heads = np.stack((f.seq[in_block], f.log_ns[in_block], f.pub_ns[in_block]), axis=1)
+        out = write_blocks(b, in_block, made, f.peer_fields, heads, (4, 8, 8))
+        blocks = []
+        at = 0
+        for prog, rows, _, head in made:
+            width = len(head) + 20 + len(prog.template)
+            blocks.append(out[at : at + rows * width].reshape(rows, width))
+            at += rows * width
+        return block, row, blocks
 
-        # each channel's frames in order: runs of one block as blocks, the rest one by one
+    def _mav_write(
+        self,
+        f: _MavFrames,
+        chans: list[tuple[int, MavlinkProto]],
+        slot: Any,
+        block: Any,
+        row: Any,
+        blocks: list[Any],
+    ) -> None:
+        """Each channel's frames in order: runs of one block as record blocks, the others one by
+        one (a whole frame of a blockable type without its message: fields from its payload)."""
+        import numpy as np
+
         order = np.argsort(slot.astype(np.int16 if len(chans) < 2**15 else np.int64), kind="stable")
-        by, gr = slot[order], group[order]
-        cuts = np.flatnonzero((by[1:] != by[:-1]) | (gr[1:] != gr[:-1]) | (gr[1:] < 0)) + 1
+        by, bl = slot[order], block[order]
+        cuts = np.flatnonzero((by[1:] != by[:-1]) | (bl[1:] != bl[:-1]) | (bl[1:] < 0)) + 1
         run_at = [0, *cuts.tolist()]
-        run_end = [*run_at[1:], n]
-        log_times = log_ns[order].tolist()
+        first = order[run_at]
+        log_times = f.log_ns[order].tolist()
         add, add_block = self._add, self._writer.add_record_block
-        first_of = order[run_at]
         runs = zip(
             run_at,
-            run_end,
+            [*run_at[1:], f.n],
             by[run_at].tolist(),
-            gr[run_at].tolist(),
-            row[first_of].tolist(),
-            first_of.tolist(),
+            bl[run_at].tolist(),
+            row[first].tolist(),
+            first.tolist(),
             strict=True,
         )
-        for a, b, c, g, r, k in runs:
+        for a, end, c, g, r, k in runs:
             cid, codec = chans[c]
             if g >= 0:
-                recs = blocks[g][r : r + b - a]
-                add_block(cid, log_times[a:b], recs.tobytes())
+                add_block(cid, log_times[a:end], blocks[g][r : r + end - a].tobytes())
                 continue
-            d = int(dgram[k])
-            whole_frame = codec.blockable and batch.ok[k]
-            msg = None if whole_frame and keeps[d] is None else msg_of(k)  # fields: its payload
-            data = codec.encode(dirs[d], peers[d], raw_of(k), msg)
-            add(cid, log_times[a], data, pubs[d], int(seq[k]))
+            d = int(f.dgram[k])
+            payload_only = codec.blockable and f.batch.ok[k] and f.keeps[d] is None
+            data = codec.encode(f.dirs[d], f.peers[d], f.raw(k), None if payload_only else f.msg(k))
+            add(cid, log_times[a], data, f.pubs[d], int(f.seq[k]))
 
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
         """A datagram or frame the bridge rejected (bad CRC, truncated, unknown id, refused by
@@ -1651,6 +1623,83 @@ class _StateBatch:
             for dst, at, length in runs:
                 block[:, dst : dst + length] = src[:, at : at + length]
             add(cid, log_ns, block.tobytes())
+
+
+class _MavFrames:
+    """The datagrams a batch of `McapRecorder._mav_catch_up` kept, split into their frames.
+
+    Per datagram (tuples, in order): `times` (us), `dirs`, `peers`, `keeps` (its frames when
+    kept, else None), `pubs` (publish time, ns). Per frame (numpy, in order): `dgram` (its
+    datagram), `peer_of` (an index into `peer_keys`, (direction, peer) pairs, and their
+    `peer_fields`), `seq`, `log_ns`, `pub_ns`; `batch` (`FrameBatch`) has their bytes and
+    headers. `raw(k)`, `msg(k)`: frame k's bytes, and its message (the one kept, else decoded
+    by `decode`, else None).
+    """
+
+    def __init__(self, later: list[tuple[Any, ...]], decode: Any) -> None:
+        import numpy as np
+
+        from .logcodec_numba import split_datagrams
+
+        self.times, self.dirs, self.peers, datas, ns, self.keeps, self.pubs, firsts = zip(
+            *later, strict=True
+        )
+        self.decode = decode
+        nd = len(later)
+        counts = np.array(ns, dtype=np.int64)
+        blobs = list(datas)
+        if None in blobs:  # kept without their bytes: their frames end to end
+            for d in [d for d, b in enumerate(blobs) if b is None]:
+                blobs[d] = b"".join([raw for raw, _ in self.keeps[d]])
+        size = np.fromiter(map(len, blobs), dtype=np.int64, count=nd)
+        buf = np.frombuffer(b"".join([*blobs, bytes(10)]), dtype=np.uint8)
+        self.dgram_at = np.cumsum(counts) - counts  # each datagram's first frame
+        n = self.n = int(self.dgram_at[-1] + counts[-1])
+        starts, lengths = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        byte_at = np.cumsum(size) - size  # each datagram's first byte
+        split = split_datagrams(buf, byte_at, size, counts, self.dgram_at, starts, lengths)
+        for d in np.flatnonzero(split == 0).tolist():  # few: not whole frames end to end
+            k, frames = int(self.dgram_at[d]), self.keeps[d]
+            each = [len(raw) for raw, _ in frames] if frames is not None else [int(size[d])]
+            starts[k : k + len(each)] = int(byte_at[d]) + np.cumsum(each) - each
+            lengths[k : k + len(each)] = each
+            lengths[k + len(each) : k + ns[d]] = 0  # (bytes the bridge did not send)
+        self.batch = FrameBatch(buf, starts, lengths)
+        self.dgram = np.repeat(np.arange(nd), counts)
+        # the (direction, peer) of each datagram: mostly the same one after another
+        ids: dict[tuple[str, tuple[str, int]], int] = {}
+        of_dgram = []
+        last_dir = last_peer = None
+        last = -1
+        for d, p in zip(self.dirs, self.peers, strict=True):
+            if d is not last_dir or p != last_peer:
+                last = ids.setdefault((d, p), len(ids))
+                last_dir, last_peer = d, p
+            of_dgram.append(last)
+        self.peer_keys = list(ids)
+        self.peer_fields = [peer_fields(d, p) for d, p in self.peer_keys]
+        self.peer_of = np.array(of_dgram)[self.dgram]
+        directions: dict[str, int] = {}
+        self.dir_of_peer = np.array([directions.setdefault(d, len(directions)) for d, _ in ids])
+        self.directions = list(directions)
+        self.seq = np.arange(1, n + 1) + np.repeat(np.array(firsts) - self.dgram_at, counts)
+        self.log_ns = np.repeat(np.array(self.times, dtype=np.int64) * 1000, counts)
+        self.pub_ns = np.repeat(np.array(self.pubs, dtype=np.int64), counts)
+
+    def raw(self, k: int) -> bytes:
+        d = int(self.dgram[k])
+        frames = self.keeps[d]
+        if frames is not None:
+            return bytes(frames[k - int(self.dgram_at[d])][0])
+        b = self.batch
+        return b.buf[b.starts[k] : b.starts[k] + b.lengths[k]].tobytes()
+
+    def msg(self, k: int) -> Any:
+        d = int(self.dgram[k])
+        frames = self.keeps[d]
+        if frames is not None:
+            return frames[k - int(self.dgram_at[d])][1]
+        return self.decode(self.raw(k)) if self.decode is not None else None
 
 
 class _Bad:
