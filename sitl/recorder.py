@@ -43,6 +43,7 @@ import struct
 import sys
 import time
 import zlib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -54,10 +55,14 @@ from .errors import SitlError
 from .inputs import FlightMode, Severity
 from .logcodec import (
     DataclassProto,
+    FrameBatch,
     MavlinkProto,
     file_descriptor_set,
     input_to_dict,
     mavlink_codec,
+    mavlink_codec_of_id,
+    peer_fields,
+    write_blocks,
 )
 from .mcapfile import McapFileWriter
 
@@ -200,7 +205,10 @@ _DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
 _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
 # MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, it runs
 _MAV_LATER_MAX = 4096
-_MAV_HEAD = struct.Struct("<IQQ")  # an MCAP message record's sequence, log time, publish time
+_MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded one by one
+# an MCAP message record's header: opcode 5, record length, channel id (then its sequence, log
+# time and publish time, little-endian: 4, 8 and 8 bytes)
+_MCAP_HEAD = struct.Struct("<BQH")
 _LOG_LEVEL = {
     0: Log.FATAL,
     1: Log.FATAL,
@@ -642,55 +650,46 @@ class McapRecorder:
     ) -> None:
         """One MAVLink message in or out (see `on_mavlink_frames`, which the bridge calls with
         a datagram's frames at once)."""
-        self.on_mavlink_frames(time_us, direction, peer, [(raw, msg)])
+        raw = raw if type(raw) is bytes else bytes(raw)
+        self.on_mavlink_frames(time_us, direction, peer, ((raw, msg),), raw)
+
+    # A frame decoder (bytes -> message or None) given by the bridge (`use_mavlink_decoder`): with
+    # it a datagram of several frames is kept as its bytes only (see `on_mavlink_frames`).
+    _mav_decode: Any = None
+
+    def use_mavlink_decoder(self, decode: Any) -> None:
+        """`decode(raw)`: the message of a whole frame, or None (the bridge's pymavlink). The
+        bridge calls this before the run: the batches' compiled functions are loaded now
+        (compiled, the first time on a machine: ~2 s), not at the first batch, inside the loop."""
+        self._mav_decode = decode
+        from .logcodec_numba import warm_up
+
+        warm_up()
 
     def on_mavlink_frames(
         self,
         time_us: int,
         direction: str,
         peer: tuple[str, int],
-        frames: list[tuple[bytes, Any]],
+        frames: Sequence[tuple[bytes, Any]],
+        data: bytes | None = None,
     ) -> None:
-        """The frames of one datagram ((raw, msg) pairs, in order), each with its own sequence
-        number. They are kept and encoded in batches (`_mav_catch_up`, at every flush and when
-        many wait): the loop pays an append here. A new type's codec (~0.6 ms) is made at the
-        next on_tick, not between two datagrams of a publish."""
+        """The frames of one datagram ((raw bytes, msg) pairs, in order; `data` their bytes end
+        to end, if the caller has them), each with its own sequence number. The loop pays one
+        append here, nothing per frame: the datagram is kept (its bytes only where there are
+        several frames and a decoder, else its frames too: they must not change afterwards)
+        and its frames become records, and a STATUSTEXT a /log record, in batches
+        (`_mav_catch_up`, at every flush and when _MAV_LATER_MAX frames wait)."""
         if not self._live:
             return
         try:
-            pub = time.time_ns()
-            seq = first = self._mav_seq
+            first = self._mav_seq
+            n = len(frames)
+            seq = self._mav_seq = first + n
+            keep = frames if n == 1 or data is None or self._mav_decode is None else None
             later = self._mav_later
-            known, new = self._mavlink, self._new_types
-            for raw, msg in frames:
-                seq += 1
-                try:
-                    name = msg.get_type()
-                except AttributeError:
-                    name = "BAD_DATA"
-                if (direction, name) not in known:
-                    new[(direction, name)] = msg
-                later.append(
-                    (
-                        direction,
-                        name,
-                        time_us,
-                        peer,
-                        raw if type(raw) is bytes else bytes(raw),
-                        msg,
-                        pub,
-                        seq,
-                    )
-                )
-                if name == "STATUSTEXT":
-                    self._write_log(
-                        time_us,
-                        int(getattr(msg, "severity", 6)),
-                        str(getattr(msg, "text", "")),
-                        f"STATUSTEXT {direction}",
-                    )
-            self._mav_seq = seq
-            if len(later) >= _MAV_LATER_MAX:
+            later.append((time_us, direction, peer, data, n, keep, time.time_ns(), first))
+            if seq - later[0][7] >= _MAV_LATER_MAX:
                 self._mav_catch_up()
             if (
                 seq >> 6 != first >> 6
@@ -700,84 +699,197 @@ class McapRecorder:
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
+    def _mav_text(self, time_us: int, publish_ns: int, direction: str, msg: Any) -> None:
+        """A STATUSTEXT's /log record: `_write_log`'s, with its datagram's publish time."""
+        m = self._log_msg
+        m.timestamp.seconds, m.timestamp.nanos = divmod(time_us * 1000, 1_000_000_000)
+        m.level = _LOG_LEVEL.get(int(getattr(msg, "severity", 6)), Log.INFO)
+        m.message = str(getattr(msg, "text", ""))
+        m.name = f"STATUSTEXT {direction}"
+        self._add(self._log_cid, time_us * 1000, m.SerializeToString(), publish_ns, 0)
+
     def _make_codecs(self) -> None:
-        """The channels and codecs of the MAVLink types seen since the last call."""
+        """The channels and codecs of the MAVLink types in `_new_types` (on_tick calls it;
+        nothing queues types there now: `_mav_catch_up` makes a new type's codec)."""
         new, self._new_types = self._new_types, {}
         for key, msg in new.items():
             self._mav_entry(key, msg)
 
-    def _mav_entry(self, key: tuple[str, str], msg: Any) -> tuple[int, MavlinkProto]:
-        """The (channel id, codec) of a direction and message type, made on first use."""
+    def _mav_entry(
+        self, key: tuple[str, str], msg: Any, codec: MavlinkProto | None = None
+    ) -> tuple[int, MavlinkProto]:
+        """The (channel id, codec) of a direction and message type, made on first use (from
+        `codec`, else from `msg`)."""
         entry = self._mavlink.get(key)
         if entry is None:
             direction, name = key
-            codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
+            if codec is None:
+                codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
             topic = f"/mavlink/{direction}/{name}"
             entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
             self._mavlink[key] = entry
         return entry
 
     def _mav_catch_up(self) -> None:
-        """Write the MAVLink messages kept (see `on_mavlink`), each with its own log time,
-        publish time and sequence: the messages of one channel that share a frame shape as one
-        block of records made by numpy (`MavlinkProto.encode_many`), the others one by one.
-        Each channel's records stay in log-time order; records of different channels may
-        interleave out of it inside a chunk, which MCAP allows (its message indexes order them)."""
+        """Write the MAVLink frames kept (see `on_mavlink_frames`), each with its own log time,
+        publish time and sequence, and each STATUSTEXT's /log record, in the order they came.
+
+        The datagrams are split into frames at once (`_MavFrames`). A frame's channel is its
+        direction and type: for a whole frame, its message id's (`mavlink_codec_of_id`, else
+        the type of its message), else its message's (BAD_DATA if it has none). Whole frames of
+        a `blockable` type are grouped by channel, peer and shape (magic, length, payload
+        length); a group of _MAV_BLOCK_MIN frames or more is a block of records (MCAP message
+        headers included), all blocks made in one compiled pass (`write_blocks`), written in
+        runs of consecutive frames of a channel; the other frames are encoded one by one, with
+        their message. Each channel's records stay in log-time order; records of different
+        channels may interleave out of it inside a chunk, which MCAP allows (its message
+        indexes order them)."""
         later = self._mav_later
         if not later:
             return
         self._mav_later = []
-        channels: dict[tuple[str, str], list[tuple[Any, ...]]] = {}
-        for item in later:
-            key = (item[0], item[1])
-            group = channels.get(key)
-            if group is None:
-                channels[key] = [item]
-            else:
-                group.append(item)
-        add = self._add
-        for key, items in channels.items():
-            cid, codec = self._mav_entry(key, items[0][5])
-            # runs of one peer and frame shape (length, magic, payload length), in order
-            start = 0
-            n = len(items)
-            while start < n:
-                first = items[start]
-                peer, length = first[3], len(first[4])
-                end = start + 1
-                while end < n and len(items[end][4]) == length and items[end][3] == peer:
-                    end += 1  # encode_many checks the rest of the shape (magic, payload length)
-                run = items[start:end]
-                if end - start < 3 or not self._mav_block(cid, codec, run):
-                    for direction, _, time_us, peer, raw, msg, publish_ns, seq in run:
-                        data = codec.encode(direction, peer, raw, msg)
-                        add(cid, time_us * 1000, data, publish_ns, seq)
-                start = end
+        f = _MavFrames(later, self._mav_decode)
+        if not f.n:
+            return
+        chans, slot, groups = self._mav_channels(f)
+        texts = [c for c, (cid, codec) in enumerate(chans) if codec.msg_name == "STATUSTEXT"]
+        if texts:
+            import numpy as np
 
-    def _mav_block(self, cid: int, codec: MavlinkProto, items: list[tuple[Any, ...]]) -> bool:
-        """Write `items` (one channel's messages of one peer and frame shape, in order) as one
-        block of records; False (nothing written) if the codec cannot."""
-        peer = items[0][3]
-        data = codec.encode_many(items[0][0], peer, [it[4] for it in items])
-        if data is None:
-            return False
+            for k in np.flatnonzero(np.isin(slot, texts)).tolist():
+                d = int(f.dgram[k])
+                self._mav_text(f.times[d], f.pubs[d], f.dirs[d], f.msg(k))
+        self._mav_write(f, chans, slot, *self._mav_blocks(f, chans, groups))
+
+    def _mav_channels(self, f: _MavFrames) -> tuple[list[tuple[int, MavlinkProto]], Any, Any]:
+        """The batch's channels ((channel id, codec) each), each frame's channel (an index
+        into them), and the groups of whole frames: (frames sorted by channel, peer and shape,
+        where each group starts in that order, each group's channel)."""
         import numpy as np
 
-        n, size = data.shape
-        log_ns = [it[2] * 1000 for it in items]
-        pack = _MAV_HEAD.pack
-        head = b"".join([pack(it[7], t, it[6]) for it, t in zip(items, log_ns, strict=True)])
-        fixed = np.frombuffer(struct.pack("<BQH", 5, 22 + size, cid), dtype=np.uint8)
-        block = np.concatenate(
-            (
-                np.broadcast_to(fixed, (n, 11)),
-                np.frombuffer(head, dtype=np.uint8).reshape(n, 20),
-                data,
-            ),
-            axis=1,
+        chans: list[tuple[int, MavlinkProto]] = []
+        chan_of_key: dict[tuple[str, str], int] = {}
+
+        def chan(key: tuple[str, str], msg: Any, codec: MavlinkProto | None = None) -> int:
+            c = chan_of_key.get(key)
+            if c is None:
+                c = chan_of_key[key] = len(chans)
+                chans.append(self._mav_entry(key, msg, codec))
+            return c
+
+        b = f.batch
+        whole = np.flatnonzero(b.ok)
+        key = (f.dir_of_peer[f.peer_of[whole]] << 24 | b.msgid[whole]) << 34
+        key |= f.peer_of[whole] << 17 | (b.magic[whole] & 1) << 16
+        key |= b.lengths[whole] << 8 | b.plen[whole]  # (a frame is at most 280 bytes)
+        by_key = np.argsort(key, kind="stable")
+        whole, key = whole[by_key], key[by_key]
+        bounds = np.array([0, *(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), len(whole)])
+        group_chan = []
+        of_id: dict[int, int] = {}  # (direction, message id) -> channel
+        firsts, codes = whole[bounds[:-1]].tolist(), (key[bounds[:-1]] >> 34).tolist()
+        for k, code in zip(firsts, codes, strict=True):
+            c = of_id.get(code)
+            if c is None:
+                direction = f.directions[code >> 24]
+                codec = mavlink_codec_of_id(code & 0xFFFFFF)
+                msg = f.msg(k) if codec is None else None
+                get_type = getattr(msg, "get_type", None)
+                if codec is not None:
+                    c = chan((direction, codec.msg_name), None, codec)
+                elif callable(get_type):
+                    c = chan((direction, get_type()), msg)
+                else:  # no message or no type: each frame of this id by its own
+                    c = -1
+                of_id[code] = c
+            group_chan.append(c)
+        slot = np.full(f.n, -1, dtype=np.int64)
+        slot[whole] = np.repeat(group_chan, np.diff(bounds))
+        for k in np.flatnonzero(slot < 0).tolist():  # few: not whole frames, untyped messages
+            msg = f.msg(k)
+            try:
+                name = msg.get_type()
+            except AttributeError:
+                name = "BAD_DATA"
+            slot[k] = chan((f.directions[f.dir_of_peer[f.peer_of[k]]], name), msg)
+        return chans, slot, (whole, bounds, group_chan)
+
+    def _mav_blocks(
+        self, f: _MavFrames, chans: list[tuple[int, MavlinkProto]], groups: Any
+    ) -> tuple[Any, Any, list[Any]]:
+        """The blocks of records: each frame's block (-1: none) and row in it, and each block's
+        records (a frames x record size uint8 array, MCAP message headers included)."""
+        import numpy as np
+
+        whole, bounds, group_chan = groups
+        sizes = np.diff(bounds)
+        blockable = [c >= 0 and chans[c][1].blockable for c in group_chan]
+        big = (sizes >= _MAV_BLOCK_MIN) & np.array(blockable, dtype=bool)
+        block = np.full(f.n, -1, dtype=np.int64)
+        block[whole] = np.repeat(np.where(big, np.cumsum(big) - 1, -1), sizes)
+        row = np.zeros(f.n, dtype=np.int64)
+        row[whole] = np.arange(len(whole)) - np.repeat(bounds[:-1], sizes)
+        if not big.any():
+            return block, row, []
+        b = f.batch
+        made = []  # (program, frames, peer, head) of each block
+        for g in np.flatnonzero(big).tolist():
+            k0 = int(whole[bounds[g]])
+            peer = int(f.peer_of[k0])
+            cid, codec = chans[group_chan[g]]
+            shape = (int(b.lengths[k0]), int(b.magic[k0]), int(b.plen[k0]))
+            prog = codec.block_program(*shape, len(f.peer_fields[peer]))
+            head = _MCAP_HEAD.pack(5, 22 + len(prog.template), cid)
+            made.append((prog, int(sizes[g]), peer, head))
+        in_block = whole[np.repeat(big, sizes)]
+        heads = np.stack((f.seq[in_block], f.log_ns[in_block], f.pub_ns[in_block]), axis=1)
+        out = write_blocks(b, in_block, made, f.peer_fields, heads, (4, 8, 8))
+        blocks = []
+        at = 0
+        for prog, rows, _, head in made:
+            width = len(head) + 20 + len(prog.template)
+            blocks.append(out[at : at + rows * width].reshape(rows, width))
+            at += rows * width
+        return block, row, blocks
+
+    def _mav_write(
+        self,
+        f: _MavFrames,
+        chans: list[tuple[int, MavlinkProto]],
+        slot: Any,
+        block: Any,
+        row: Any,
+        blocks: list[Any],
+    ) -> None:
+        """Each channel's frames in order: runs of one block as record blocks, the others one by
+        one (a whole frame of a blockable type without its message: fields from its payload)."""
+        import numpy as np
+
+        order = np.argsort(slot.astype(np.int16 if len(chans) < 2**15 else np.int64), kind="stable")
+        by, bl = slot[order], block[order]
+        cuts = np.flatnonzero((by[1:] != by[:-1]) | (bl[1:] != bl[:-1]) | (bl[1:] < 0)) + 1
+        run_at = [0, *cuts.tolist()]
+        first = order[run_at]
+        log_times = f.log_ns[order].tolist()
+        add, add_block = self._add, self._writer.add_record_block
+        runs = zip(
+            run_at,
+            [*run_at[1:], f.n],
+            by[run_at].tolist(),
+            bl[run_at].tolist(),
+            row[first].tolist(),
+            first.tolist(),
+            strict=True,
         )
-        self._writer.add_record_block(cid, log_ns, block.tobytes())
-        return True
+        for a, end, c, g, r, k in runs:
+            cid, codec = chans[c]
+            if g >= 0:
+                add_block(cid, log_times[a:end], blocks[g][r : r + end - a].tobytes())
+                continue
+            d = int(f.dgram[k])
+            payload_only = codec.blockable and f.batch.ok[k] and f.keeps[d] is None
+            data = codec.encode(f.dirs[d], f.peers[d], f.raw(k), None if payload_only else f.msg(k))
+            add(cid, log_times[a], data, f.pubs[d], int(f.seq[k]))
 
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
         """A datagram or frame the bridge rejected (bad CRC, truncated, unknown id, refused by
@@ -1718,6 +1830,83 @@ class _StateBatch:
             add(cid, log_ns, block.reshape(-1))  # its bytes, without a copy
         if self.tap is not None:
             self.tap[0] = 0.0  # emptied: the plant writes from the first row again
+
+
+class _MavFrames:
+    """The datagrams a batch of `McapRecorder._mav_catch_up` kept, split into their frames.
+
+    Per datagram (tuples, in order): `times` (us), `dirs`, `peers`, `keeps` (its frames when
+    kept, else None), `pubs` (publish time, ns). Per frame (numpy, in order): `dgram` (its
+    datagram), `peer_of` (an index into `peer_keys`, (direction, peer) pairs, and their
+    `peer_fields`), `seq`, `log_ns`, `pub_ns`; `batch` (`FrameBatch`) has their bytes and
+    headers. `raw(k)`, `msg(k)`: frame k's bytes, and its message (the one kept, else decoded
+    by `decode`, else None).
+    """
+
+    def __init__(self, later: list[tuple[Any, ...]], decode: Any) -> None:
+        import numpy as np
+
+        from .logcodec_numba import split_datagrams
+
+        self.times, self.dirs, self.peers, datas, ns, self.keeps, self.pubs, firsts = zip(
+            *later, strict=True
+        )
+        self.decode = decode
+        nd = len(later)
+        counts = np.array(ns, dtype=np.int64)
+        blobs = list(datas)
+        if None in blobs:  # kept without their bytes: their frames end to end
+            for d in [d for d, b in enumerate(blobs) if b is None]:
+                blobs[d] = b"".join([raw for raw, _ in self.keeps[d]])
+        size = np.fromiter(map(len, blobs), dtype=np.int64, count=nd)
+        buf = np.frombuffer(b"".join([*blobs, bytes(10)]), dtype=np.uint8)
+        self.dgram_at = np.cumsum(counts) - counts  # each datagram's first frame
+        n = self.n = int(self.dgram_at[-1] + counts[-1])
+        starts, lengths = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        byte_at = np.cumsum(size) - size  # each datagram's first byte
+        split = split_datagrams(buf, byte_at, size, counts, self.dgram_at, starts, lengths)
+        for d in np.flatnonzero(split == 0).tolist():  # few: not whole frames end to end
+            k, frames = int(self.dgram_at[d]), self.keeps[d]
+            each = [len(raw) for raw, _ in frames] if frames is not None else [int(size[d])]
+            starts[k : k + len(each)] = int(byte_at[d]) + np.cumsum(each) - each
+            lengths[k : k + len(each)] = each
+            lengths[k + len(each) : k + ns[d]] = 0  # (bytes the bridge did not send)
+        self.batch = FrameBatch(buf, starts, lengths)
+        self.dgram = np.repeat(np.arange(nd), counts)
+        # the (direction, peer) of each datagram: mostly the same one after another
+        ids: dict[tuple[str, tuple[str, int]], int] = {}
+        of_dgram = []
+        last_dir = last_peer = None
+        last = -1
+        for d, p in zip(self.dirs, self.peers, strict=True):
+            if d is not last_dir or p != last_peer:
+                last = ids.setdefault((d, p), len(ids))
+                last_dir, last_peer = d, p
+            of_dgram.append(last)
+        self.peer_keys = list(ids)
+        self.peer_fields = [peer_fields(d, p) for d, p in self.peer_keys]
+        self.peer_of = np.array(of_dgram)[self.dgram]
+        directions: dict[str, int] = {}
+        self.dir_of_peer = np.array([directions.setdefault(d, len(directions)) for d, _ in ids])
+        self.directions = list(directions)
+        self.seq = np.arange(1, n + 1) + np.repeat(np.array(firsts) - self.dgram_at, counts)
+        self.log_ns = np.repeat(np.array(self.times, dtype=np.int64) * 1000, counts)
+        self.pub_ns = np.repeat(np.array(self.pubs, dtype=np.int64), counts)
+
+    def raw(self, k: int) -> bytes:
+        d = int(self.dgram[k])
+        frames = self.keeps[d]
+        if frames is not None:
+            return bytes(frames[k - int(self.dgram_at[d])][0])
+        b = self.batch
+        return b.buf[b.starts[k] : b.starts[k] + b.lengths[k]].tobytes()
+
+    def msg(self, k: int) -> Any:
+        d = int(self.dgram[k])
+        frames = self.keeps[d]
+        if frames is not None:
+            return frames[k - int(self.dgram_at[d])][1]
+        return self.decode(self.raw(k)) if self.decode is not None else None
 
 
 class _Bad:
