@@ -417,7 +417,6 @@ class McapRecorder:
         self._schemas: dict[str, int] = {}
         self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
         self._mav_later: list[tuple[Any, ...]] = []  # messages kept for the next batch
-        self._new_types: dict[tuple[str, str], Any] = {}  # types waiting for their codec
         self._last_flush = time.monotonic()
         self._crcs: list[int] = []
         self._digest_first = 0
@@ -708,13 +707,6 @@ class McapRecorder:
         m.name = f"STATUSTEXT {direction}"
         self._add(self._log_cid, time_us * 1000, m.SerializeToString(), publish_ns, 0)
 
-    def _make_codecs(self) -> None:
-        """The channels and codecs of the MAVLink types in `_new_types` (on_tick calls it;
-        nothing queues types there now: `_mav_catch_up` makes a new type's codec)."""
-        new, self._new_types = self._new_types, {}
-        for key, msg in new.items():
-            self._mav_entry(key, msg)
-
     def _mav_entry(
         self, key: tuple[str, str], msg: Any, codec: MavlinkProto | None = None
     ) -> tuple[int, MavlinkProto]:
@@ -884,7 +876,7 @@ class McapRecorder:
         for a, end, c, g, r, k in runs:
             cid, codec = chans[c]
             if g >= 0:
-                add_block(cid, log_times[a:end], blocks[g][r : r + end - a].tobytes())
+                add_block(cid, log_times[a:end], blocks[g][r : r + end - a].reshape(-1))
                 continue
             d = int(f.dgram[k])
             payload_only = codec.blockable and f.batch.ok[k] and f.keeps[d] is None
@@ -960,8 +952,6 @@ class McapRecorder:
         if tick % self.tick_stride or not self._live:
             return
         try:
-            if self._new_types:
-                self._make_codecs()
             samples = self._crcs
             samples.append(self._digest_fn())
             if len(samples) * self.tick_stride >= self.digest_interval_ticks:
@@ -1031,8 +1021,6 @@ class McapRecorder:
             if tick % full or not self._live:
                 return
             try:
-                if self._new_types:
-                    self._make_codecs()
                 ctrl[tick] = control()
                 self._ctrl_upto = tick
                 k = int(tap[0])
