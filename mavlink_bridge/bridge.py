@@ -92,10 +92,15 @@ class Bridge:
         self._out_hooks = [
             (getattr(h, "on_mavlink_frames", None), h.on_mavlink) for h in self.hooks
         ]
-        for h in self.hooks:  # a hook that keeps a datagram's bytes may decode a frame later
+        # a hook that keeps a datagram's bytes may decode a frame later: with only such hooks,
+        # telemetry packed straight from its fields goes to them without a message object
+        self._hooks_want_messages = False
+        for h in self.hooks:
             use = getattr(h, "use_mavlink_decoder", None)
             if callable(use):
                 use(decode_frame)
+            else:
+                self._hooks_want_messages = True
         self._bad_packet_hooks = [
             f for h in self.hooks if callable(f := getattr(h, "on_bad_packet", None))
         ]
@@ -232,7 +237,7 @@ class Bridge:
         self, data: bytes, addr: tuple[str, int], frames: Sequence[tuple[bytes, Any]]
     ) -> None:
         """One datagram to `addr`: `data`, the concatenation of `frames` ((frame bytes, message)
-        pairs, in order; a telemetry frame's message is None when there are no hooks); then, once
+        pairs, in order; a telemetry frame's message is None unless a hook wants one); then, once
         sent, the datagram to the hooks' `on_mavlink_frames` (its frames and `data`), or each
         frame to their `on_mavlink`."""
         if self.link_loss_pct and self._lost():
@@ -536,14 +541,14 @@ class Bridge:
         if prepared.home_msg is not None:
             sends = [(prepared.home_msg, [lk.peer.addr for lk in self.peers.values()]), *sends]
         out: dict[tuple[str, int], list[tuple[bytes, Any]]] = {}
-        mav, hooks = self.mav, self.hooks
+        mav, want_msgs = self.mav, self._hooks_want_messages
         for b, addrs in sends:
             if b is None:
                 continue
             name, msg_id, crc_extra, pl, msg = b
             if pl is not None:
                 raw = frame_v2(mav, msg_id, crc_extra, pl)
-                if msg is None and hooks:  # only an observer needs a message object
+                if msg is None and want_msgs:  # only an observer needs a message object
                     msg = FrameMessage(name, raw)
             else:
                 try:

@@ -1893,7 +1893,9 @@ class _MavFrames:
         d = int(self.dgram[k])
         frames = self.keeps[d]
         if frames is not None:
-            return frames[k - int(self.dgram_at[d])][1]
+            msg = frames[k - int(self.dgram_at[d])][1]
+            if msg is not None:  # else a frame the bridge sent without one
+                return msg
         return self.decode(self.raw(k)) if self.decode is not None else None
 
 
