@@ -37,8 +37,13 @@ class RunHooks(Protocol):
 
     # Optional: on_bad_packet(time_us, peer, raw, reason), for each datagram or frame the bridge
     # rejects (bad CRC, truncated, unknown message id, refused by signing, ...).
-    # Optional: on_mavlink_frames(time_us, direction, peer, frames), the frames of one datagram
-    # ((raw, msg) pairs, in order) in one call; a hook that has it gets no on_mavlink for them.
+    # Optional: on_mavlink_frames(time_us, direction, peer, frames, data), the frames of one
+    # datagram ((raw, msg) pairs, in order) and its bytes in one call; a hook that has it gets no
+    # on_mavlink for them.
+    # Optional: use_mavlink_decoder(decode), called once by the bridge with a function that
+    # decodes one whole frame (bytes -> pymavlink message or None). A hook that has it may get
+    # telemetry frames whose msg is None (packed straight from their fields), and decodes them
+    # itself when it needs a message.
 
     def on_close(self) -> None:
         """The run ends (normal exit, SIGINT or SIGTERM): flush and close."""

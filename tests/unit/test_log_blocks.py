@@ -1,8 +1,9 @@
-"""Records made in blocks by numpy are the records made one by one.
+"""Records made in blocks are the records made one by one.
 
 The recorder writes the MAVLink messages of a channel that share a frame shape as one block
-(`MavlinkProto.encode_many`) and its state samples in batches (`_StateBatch`): the bytes must be
-those of the one-by-one encoders, and the protobuf runtime must read them back.
+(`MavlinkProto.encode_many`, compiled in `sitl.logcodec_numba`) and its state samples in
+batches made by numpy (`_StateBatch`): the bytes must be those of the one-by-one encoders, and
+the protobuf runtime must read them back.
 """
 
 from __future__ import annotations
