@@ -441,6 +441,7 @@ class Plant:
         self._core_step_n = self._core.step_n
         self._core_log_row = getattr(self._core, "log_row", None)  # the compiled core's only
         self._tap_full: Any = None  # with a log tap attached: called when it is full
+        self._tap_period = 0  # ... and its rows' period (ticks); 0 without one
         if track_digest is not None:
             self._core.track_digest = bool(track_digest)
         self.tick = 0
@@ -575,7 +576,7 @@ class Plant:
 
     def step_unchecked(self, cmd: list[float]) -> None:
         """`step` for commands already known to be 12 finite values in 0..max (the fast path)."""
-        if self._tap_full is not None:
+        if self._tap_full is not None and (self.tick + 1) % self._tap_period == 0:
             self._step_n_tap(cmd, 1)
             return
         events = self._core_step(*cmd)
@@ -594,7 +595,8 @@ class Plant:
                 raise InputError(f"{n!r} ticks: expected a whole number >= 0") from None
         if n < 0:
             raise InputError(f"{n!r} ticks: expected a whole number >= 0")
-        if self._tap_full is not None:
+        tap = self._tap_period
+        if tap and (self.tick + n) // tap != self.tick // tap:  # a row is due in these ticks
             self._step_n_tap(cmd, n)
             return
         step_n = self._core_step_n
@@ -612,8 +614,9 @@ class Plant:
 
     def _step_n_tap(self, cmd: list[float], n: int) -> None:
         """`step_n_unchecked` with the log tap: the core stops also after the row that fills
-        the tap, and the tap's owner empties it before the next tick."""
-        step_n = self._core_step_n
+        the tap, and the tap's owner empties it before the next tick. (Batches in which no
+        row is due take the core's plain step: a tap call unboxes two more arrays.)"""
+        step_n = self._core_step_n_tap
         while n > 0:
             r = step_n(n if n < _MAX_BATCH_TAP else _MAX_BATCH_TAP, *cmd)
             done = r >> 3
@@ -645,7 +648,8 @@ class Plant:
             return False
         attach(tap, src)
         self._tap_full = on_full
-        self._core_step_n = self._core.step_n_tap
+        self._tap_period = int(tap[2])  # kernel_numba.T_PERIOD
+        self._core_step_n_tap = self._core.step_n_tap
         return True
 
     def detach_tap(self) -> None:
@@ -653,7 +657,7 @@ class Plant:
             return
         self._core.attach_tap(None)
         self._tap_full = None
-        self._core_step_n = self._core.step_n
+        self._tap_period = 0
 
     @property
     def track_digest(self) -> bool:

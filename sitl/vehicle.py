@@ -760,8 +760,13 @@ class Vehicle:
         ta, tp = self._ticks_att, self._ticks_pos
         autopilot = self._autopilot
         turb = self._sim["SIM_WIND_TURB"] > 0.0
-        # the next tick at which an `every` function is due (never, without any)
-        due = min((plant.tick // s + 1) * s for s, _ in every) if every else -1
+        # the next tick at which an `every` function is due (never, without any); one function
+        # (a recorder, the usual case) without a generator: this runs at every runner batch
+        one = every[0][0] if len(every) == 1 else 0
+        if one:
+            due = (plant.tick // one + 1) * one
+        else:
+            due = min((plant.tick // s + 1) * s for s, _ in every) if every else -1
         while n > 0:
             if self._pending:
                 self._apply_pending()
@@ -784,6 +789,10 @@ class Vehicle:
                 self._plant_events()
             n -= k
             if tick + k == due:
+                if one:
+                    every[0][1](self)
+                    due += one
+                    continue
                 for stride, fn in every:
                     if due % stride == 0:
                         fn(self)
