@@ -6,7 +6,8 @@ when they are first imported, about 8 s of CPU each, and are cached on disk by n
 first run would take the sum. `load_kernels()` takes the maximum instead: when the autopilot
 kernel's cache is cold, a child interpreter compiles it (and writes numba's cache) while this
 process compiles the plant kernel; then this process imports the autopilot kernel from the cache
-the child wrote. With a warm cache nothing is started.
+the child wrote. The child compiles the recorder's MAVLink functions (`sitl.logcodec_numba`,
+~2 s) too when their cache is cold. With a warm cache nothing is started.
 
 "Cold" means: numba's cache directory for the module (the one numba itself would use:
 NUMBA_CACHE_DIR, else `__pycache__` beside the source, else the user-wide cache) holds no index
@@ -30,6 +31,7 @@ from typing import Any
 
 PLANT_KERNEL = "sitl.kernel_numba"
 AUTOPILOT_KERNEL = "sitl.autopilot.kernel"
+LOG_KERNEL = "sitl.logcodec_numba"  # the recorder's MAVLink batches (compiled with the autopilot)
 _CHILD_ENV = "DODECA_JIT_CHILD"  # set in the child: it compiles, it starts nothing
 _loaded = False
 
@@ -79,8 +81,17 @@ def cache_is_cold(module: str) -> bool:
     return True
 
 
-def _compile_in_child(module: str) -> subprocess.Popen[bytes] | None:
-    """Start a child interpreter that imports (so compiles and caches) `module`."""
+# the child: each module imported, then its warm_up() called if it has one (a module whose
+# functions compile at their first call, not at import)
+_CHILD_CODE = """import importlib
+for name in {modules}:
+    getattr(importlib.import_module(name), "warm_up", lambda: None)()
+"""
+
+
+def _compile_in_child(*modules: str) -> subprocess.Popen[bytes] | None:
+    """Start a child interpreter that imports (so compiles and caches) `modules`, in order."""
+    module = modules[0]
     src = _source(module)
     if src is None:
         return None
@@ -90,7 +101,7 @@ def _compile_in_child(module: str) -> subprocess.Popen[bytes] | None:
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(root), env.get("PYTHONPATH", "")) if p)
     try:
         return subprocess.Popen(
-            [sys.executable, "-c", f"import {module}"],
+            [sys.executable, "-c", _CHILD_CODE.format(modules=list(modules))],
             env=env,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
@@ -111,8 +122,10 @@ def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
             importlib.import_module(AUTOPILOT_KERNEL)
         return
     child = None
-    if AUTOPILOT_KERNEL not in sys.modules and cache_is_cold(AUTOPILOT_KERNEL):
-        child = _compile_in_child(AUTOPILOT_KERNEL)
+    # the recorder's kernel too (its first run would compile it later, alone, ~2 s)
+    cold = [m for m in (AUTOPILOT_KERNEL, LOG_KERNEL) if m not in sys.modules and cache_is_cold(m)]
+    if cold:
+        child = _compile_in_child(*cold)
     try:
         importlib.import_module(PLANT_KERNEL)
     finally:
