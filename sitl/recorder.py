@@ -862,7 +862,8 @@ class McapRecorder:
         cuts = np.flatnonzero((by[1:] != by[:-1]) | (bl[1:] != bl[:-1]) | (bl[1:] < 0)) + 1
         run_at = [0, *cuts.tolist()]
         first = order[run_at]
-        log_times = f.log_ns[order].tolist()
+        log_ns = f.log_ns[order]  # numpy: a block's index entries are packed from it at once
+        log_times = log_ns.tolist()
         add, add_block = self._add, self._writer.add_record_block
         runs = zip(
             run_at,
@@ -876,7 +877,7 @@ class McapRecorder:
         for a, end, c, g, r, k in runs:
             cid, codec = chans[c]
             if g >= 0:
-                add_block(cid, log_times[a:end], blocks[g][r : r + end - a].reshape(-1))
+                add_block(cid, log_ns[a:end], blocks[g][r : r + end - a].reshape(-1))
                 continue
             d = int(f.dgram[k])
             payload_only = codec.blockable and f.batch.ok[k] and f.keeps[d] is None
