@@ -686,15 +686,16 @@ def tick_n(
     c11: float,
 ) -> int:
     """Up to n ticks of `tick` with the same commands, stopping after the first tick that has
-    events (so that each event is reported at its own tick); returns ticks_done << 2 | flags."""
+    events (so that each event is reported at its own tick); returns ticks_done << 3 | flags
+    (bit 2, TAP_FULL, is `tick_n_tap`'s only)."""
     c = w[W_SIZE:]
     cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
     for i in range(n):
         events = _tick_once(w, c, cmd)
         _fold_digest(w)
         if events:
-            return ((i + 1) << 2) | events
-    return n << 2
+            return ((i + 1) << 3) | events
+    return n << 3
 
 
 # --- the log tap: a recorder's state samples, written by the compiled tick loop ----------------

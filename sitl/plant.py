@@ -193,8 +193,7 @@ def default_kernel() -> Kernel:
 LIFTOFF = 1
 TOUCHDOWN = 2
 
-_MAX_BATCH = 1 << 60  # ticks per core call (the compiled one counts them in an int64)
-_MAX_BATCH_TAP = 1 << 56  # ... and with a log tap (whose result has one more flag bit)
+_MAX_BATCH = 1 << 56  # ticks per core call (the compiled one counts them in an int64, << 3)
 TAP_FULL = 4  # kernel_numba.TAP_FULL
 
 # The state digest (module docstring). kernel_numba has its own copy of these constants (a
@@ -225,7 +224,7 @@ class Core(Protocol):
     """The plant's state and its tick. `step(*cmd)` takes the 12 checked speed commands and
     returns LIFTOFF | TOUCHDOWN flags; after a touchdown `v_down` is the contact speed.
     `step_n(n, *cmd)` runs up to n such ticks, stopping after the first with events, and
-    returns ticks_done << 2 | flags. `digest` is the running state digest (while
+    returns ticks_done << 3 | flags. `digest` is the running state digest (while
     `track_digest`), restarted by `restart_digest(tick)`."""
 
     x: list[float]
@@ -293,8 +292,8 @@ class PythonCore:
         for i in range(n):
             events = step(*cmd)
             if events:
-                return ((i + 1) << 2) | events
-        return n << 2
+                return ((i + 1) << 3) | events
+        return n << 3
 
     def restart_digest(self, tick: int) -> None:
         self.digest = DIGEST_SEED
@@ -442,6 +441,7 @@ class Plant:
         self._core_log_row = getattr(self._core, "log_row", None)  # the compiled core's only
         self._tap_full: Any = None  # with a log tap attached: called when it is full
         self._tap_period = 0  # ... and its rows' period (ticks); 0 without one
+        self._core_step_n_tap: Any = None  # ... and the core call that writes them
         if track_digest is not None:
             self._core.track_digest = bool(track_digest)
         self.tick = 0
@@ -577,7 +577,7 @@ class Plant:
     def step_unchecked(self, cmd: list[float]) -> None:
         """`step` for commands already known to be 12 finite values in 0..max (the fast path)."""
         if self._tap_full is not None and (self.tick + 1) % self._tap_period == 0:
-            self._step_n_tap(cmd, 1)
+            self.step_n_unchecked(cmd, 1)  # a tap row is due
             return
         events = self._core_step(*cmd)
         if events:
@@ -596,29 +596,13 @@ class Plant:
         if n < 0:
             raise InputError(f"{n!r} ticks: expected a whole number >= 0")
         tap = self._tap_period
-        if tap and (self.tick + n) // tap != self.tick // tap:  # a row is due in these ticks
-            self._step_n_tap(cmd, n)
-            return
-        step_n = self._core_step_n
+        step_n = (
+            self._core_step_n_tap  # a row is due in these ticks
+            if tap and (self.tick + n) // tap != self.tick // tap
+            else self._core_step_n  # (the tap's call unboxes two more arrays)
+        )
         while n > 0:
-            done_events = step_n(n if n < _MAX_BATCH else _MAX_BATCH, *cmd)
-            done = done_events >> 2
-            events = done_events & 3
-            if events:
-                self.tick += done - 1
-                self._report(events)
-                self.tick += 1
-            else:
-                self.tick += done
-            n -= done
-
-    def _step_n_tap(self, cmd: list[float], n: int) -> None:
-        """`step_n_unchecked` with the log tap: the core stops also after the row that fills
-        the tap, and the tap's owner empties it before the next tick. (Batches in which no
-        row is due take the core's plain step: a tap call unboxes two more arrays.)"""
-        step_n = self._core_step_n_tap
-        while n > 0:
-            r = step_n(n if n < _MAX_BATCH_TAP else _MAX_BATCH_TAP, *cmd)
+            r = step_n(n if n < _MAX_BATCH else _MAX_BATCH, *cmd)
             done = r >> 3
             events = r & 3
             if events:
@@ -628,11 +612,10 @@ class Plant:
             else:
                 self.tick += done
             n -= done
-            if r & TAP_FULL:
+            if r & TAP_FULL:  # the tap's owner empties it before the next tick
                 self._tap_full()
-                if self._tap_full is None:  # its owner let go of it: the rest without
-                    self.step_n_unchecked(cmd, n)
-                    return
+                if self._tap_full is None:  # it let go of the tap: the rest without
+                    step_n = self._core_step_n
 
     # --- the log tap -----------------------------------------------------------------------
 

@@ -9,7 +9,6 @@ sequence number; each STATUSTEXT also as a /log record, in the order they came.
 
 from __future__ import annotations
 
-import math
 import random
 import time
 
@@ -17,6 +16,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v10 import common as dialect_v1
 from pymavlink.dialects.v20 import all as dialect
+from test_log_blocks import _has_nan  # tests/unit is on sys.path under pytest
 
 from mavlink_bridge.bridge import decode_frame
 from mavlink_bridge.wire import FrameMessage, frame_v2, make_encoder, make_parser
@@ -38,16 +38,6 @@ TYPES = (
     dialect.MAVLink_statustext_message,
     dialect.MAVLink_param_value_message,
 )
-
-
-def _finite(msg) -> bool:
-    """No NaN among its fields (a NaN's bits: a block copies them, struct may not)."""
-    for name in msg.fieldnames:
-        v = getattr(msg, name)
-        for x in v if isinstance(v, list) else [v]:
-            if isinstance(x, float) and math.isnan(x):
-                return False
-    return True
 
 
 class _Frames:
@@ -93,7 +83,7 @@ class _Frames:
                 enc = self.signed if kind < 0.3 else self.enc
                 raw = frame_v2(enc, cls.id, cls.crc_extra, bytes(payload))
                 msg = FrameMessage(cls.msgname, raw)  # the bridge's lazy message
-            if _finite(self.dec.decode(bytearray(raw))):
+            if not _has_nan(self.dec.decode(bytearray(raw))):  # a block keeps a NaN's bits
                 return raw, msg
 
     def v1_frame(self, msg) -> bytes | None:
