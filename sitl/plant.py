@@ -576,7 +576,8 @@ class Plant:
 
     def step_unchecked(self, cmd: list[float]) -> None:
         """`step` for commands already known to be 12 finite values in 0..max (the fast path)."""
-        if self._tap_full is not None and (self.tick + 1) % self._tap_period == 0:
+        tap = self._tap_period
+        if tap and (self.tick + 1) % tap == 0:
             self.step_n_unchecked(cmd, 1)  # a tap row is due
             return
         events = self._core_step(*cmd)

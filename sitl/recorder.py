@@ -1008,7 +1008,6 @@ class McapRecorder:
             batch.tap = None
             return None
         self._tap = tap
-        self._plant = plant
         self.tick_stride = full
         self._row_mode = float(vehicle.mode.value)
         ctrl, dt_us = self._ctrl, self._dt_us
@@ -1125,7 +1124,7 @@ class McapRecorder:
                 crcs.extend(vals[:take].tolist())
                 vals = vals[take:]
                 if len(crcs) >= per:
-                    self._write_digest(self._digest_first + (len(crcs) - 1) * stride)
+                    self._write_digest()
                     crcs = self._crcs
             while len(vals) >= per:  # whole records straight from the array
                 self._write_digest_values(vals[:per])
@@ -1137,14 +1136,14 @@ class McapRecorder:
                     c = ctrl.pop(tick, None)
                     if c is None:  # never taken: a gap
                         if crcs:
-                            self._write_digest(self._digest_first + (len(crcs) - 1) * stride)
+                            self._write_digest()
                             crcs = self._crcs
                         self._digest_first = tick + stride
                         continue
                     d ^= c
                 if tick != self._digest_first + len(crcs) * stride:
                     if crcs:
-                        self._write_digest(self._digest_first + (len(crcs) - 1) * stride)
+                        self._write_digest()
                         crcs = self._crcs
                     self._digest_first = tick
                 crcs.append(d)
@@ -1169,9 +1168,7 @@ class McapRecorder:
         if self._tap is None:
             return
         self._tap = None
-        plant = getattr(self, "_plant", None)
-        if plant is not None:
-            plant.detach_tap()
+        self._vehicle.plant.detach_tap()
 
     def _emit_state(self) -> None:
         """Write out the state samples kept (the batch's, or the tap's rows)."""
@@ -1395,28 +1392,32 @@ class McapRecorder:
         m.name = name
         self._write(self._log_cid, "/log", time_us, m.SerializeToString())
 
-    def _write_digest(self, end_tick: int) -> None:
+    def _write_digest(self, end_tick: int | None = None) -> None:
+        """A /digest record of the samples in `_crcs` (logged at `end_tick`, else at the last
+        sample's tick)."""
         n = len(self._crcs)
-        if self._digest.kind == "fold":
-            rec = DigestRecord(
-                self._digest_first, b"", self._digest_stride, struct.pack(f"<{n}Q", *self._crcs)
-            )
-        else:
-            rec = DigestRecord(self._digest_first, struct.pack(f"<{n}I", *self._crcs))
-        self._write(
-            self._digest_cid, "/digest", end_tick * self._dt_us, self._digest_codec.encode(rec)
-        )
-        self._digest_first += n * self._digest_stride
+        kind = "Q" if self._digest.kind == "fold" else "I"
+        self._put_digest(struct.pack(f"<{n}{kind}", *self._crcs), n, end_tick)
         self._crcs = []
 
     def _write_digest_values(self, values: Any) -> None:
-        """A /digest record of `values` (a numpy uint64 array) from `_digest_first` on, with
-        nothing kept in `_crcs` (the "fold" kind)."""
+        """A /digest record of `values` (a numpy uint64 array, the "fold" kind) from
+        `_digest_first` on, with nothing kept in `_crcs`."""
+        self._put_digest(values.astype("<u8").tobytes(), len(values))
+
+    def _put_digest(self, data: bytes, n: int, end_tick: int | None = None) -> None:
         first, stride = self._digest_first, self._digest_stride
-        end = first + (len(values) - 1) * stride
-        rec = DigestRecord(first, b"", stride, values.astype("<u8").tobytes())
-        self._write(self._digest_cid, "/digest", end * self._dt_us, self._digest_codec.encode(rec))
-        self._digest_first = end + stride
+        if end_tick is None:
+            end_tick = first + (n - 1) * stride
+        rec = (
+            DigestRecord(first, b"", stride, data)
+            if self._digest.kind == "fold"
+            else DigestRecord(first, data)
+        )
+        self._write(
+            self._digest_cid, "/digest", end_tick * self._dt_us, self._digest_codec.encode(rec)
+        )
+        self._digest_first = first + n * stride
 
     def _flush(self) -> None:
         self._mav_catch_up()

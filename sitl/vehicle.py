@@ -217,7 +217,6 @@ class Vehicle:
             self._fast = ap_kernel
             self.cascade: Cascade = compiled.CompiledCascade(params, self.ap)
             self._ap_s = self.cascade.s  # type: ignore[attr-defined]  # the state array, kept
-            self._status = self._ap_s  # mode and arming mirrored into it (see `mode`)
             self._cmd_view = self._ap_s[ap_kernel.S_CMD : ap_kernel.S_CMD + 12]
             self.truth = compiled.TruthView(self.cascade.s)  # type: ignore[attr-defined]
             self._autopilot = self._autopilot_compiled  # type: ignore[method-assign]
@@ -290,7 +289,7 @@ class Vehicle:
 
     # --- mode and arming -------------------------------------------------------------------
 
-    _status: Any = None  # the compiled autopilot's state array, which mirrors the two below
+    _ap_s: Any = None  # the compiled autopilot's state array: it mirrors the two below
 
     @property
     def mode(self) -> FlightMode:
@@ -299,8 +298,8 @@ class Vehicle:
     @mode.setter
     def mode(self, mode: FlightMode) -> None:
         self._mode = mode
-        if self._status is not None:  # for compiled readers (a recorder's log tap)
-            self._status[self._fast.S_MODE] = float(mode.value)
+        if self._ap_s is not None:  # for compiled readers (a recorder's log tap)
+            self._ap_s[self._fast.S_MODE] = float(mode.value)
 
     @property
     def armed(self) -> bool:
@@ -309,14 +308,14 @@ class Vehicle:
     @armed.setter
     def armed(self, armed: bool) -> None:
         self._armed = armed
-        if self._status is not None:
-            self._status[self._fast.S_ARMED] = 1.0 if armed else 0.0
+        if self._ap_s is not None:
+            self._ap_s[self._fast.S_ARMED] = 1.0 if armed else 0.0
 
     def status_slots(self) -> tuple[Any, int] | None:
         """(array, i): the compiled autopilot's state array, which holds the mode's number at
         i and the arming (1.0 / 0.0) at i + 1, kept current by every change; None with the
         Python autopilot."""
-        return None if self._status is None else (self._status, self._fast.S_MODE)
+        return None if self._ap_s is None else (self._ap_s, self._fast.S_MODE)
 
     # --- clock -----------------------------------------------------------------------------
 
@@ -1442,7 +1441,7 @@ class Vehicle:
         inputs waiting. With the compiled autopilot its whole state array is read as it lies
         (~0.3 us), so the value depends on the autopilot in use (`self.autopilot`), not only on
         the state: compare it between runs of the same one (rerun does)."""
-        s = self._status  # the compiled autopilot's state array
+        s = self._ap_s  # the compiled autopilot's state array
         if s is not None:
             crc = zlib.crc32(s)
         else:

@@ -17,6 +17,7 @@ import struct
 from typing import Any
 
 import pytest
+from test_wire_frames import flight_phases  # tests/unit is on sys.path under pytest
 
 from mavlink_bridge.bridge import DATAGRAM_MAX, Bridge
 from mavlink_bridge.streams import STREAMS, StreamView
@@ -30,7 +31,7 @@ from mavlink_bridge.wire import (
     payload,
 )
 from sitl.commands.fuzz import _INT_RANGES
-from sitl.inputs import FlightMode, GuidedTarget
+from sitl.inputs import FlightMode
 from sitl.params import load_params
 from sitl.vehicle import Vehicle
 
@@ -49,7 +50,9 @@ def _limit_fields(cls: type, k: int) -> list[Any]:
     for i, (name, ftype) in enumerate(zip(cls.fieldnames, cls.fieldtypes, strict=True)):  # type: ignore[attr-defined]
         j = k + i
         if ftype in ("float", "double"):
-            vals: list[Any] = [_FLOATS[(j + n) % len(_FLOATS)] for n in range(max(1, lengths[name]))]
+            vals: list[Any] = [
+                _FLOATS[(j + n) % len(_FLOATS)] for n in range(max(1, lengths[name]))
+            ]
         else:
             lo, hi = _INT_LIMITS[ftype]
             vals = [(lo, hi)[(j + n) % 2] for n in range(max(1, lengths[name]))]
@@ -106,28 +109,21 @@ def test_streams_packed_over_a_flight_equal_pymavlink_frames() -> None:
     b = Bridge(vehicle, listen=("127.0.0.1", 0), outs=[])
     try:
         checked = 0
-        for phase in ("landed", "hover", "moving"):
-            if phase == "hover":
-                vehicle.start_hover(10.0, FlightMode.GUIDED)
-            elif phase == "moving":
-                vehicle.handle(GuidedTarget(pos_ned_m=(30.0, -20.0, -15.0)))
-            for _ in range(3):
-                for _ in range(411):
-                    vehicle.step()
-                for t in (StreamView(b), b.telemetry()):
-                    for s in STREAMS:
-                        msg = s.build(b, t)
-                        ours = s.payload(b, t)
-                        assert ours == payload(msg)[2], (phase, s.name)  # type: ignore[index]
-                        ref = make_encoder(1, 1)
-                        built = b._build(s, t)
-                        assert built is not None and built[0] == s.name
-                        b.mav.seq = ref.seq = 17
-                        name, msg_id, crc_extra, pl, _ = built
-                        assert pl is not None
-                        frame = frame_v2(b.mav, msg_id, crc_extra, pl)
-                        assert frame == bytes(msg.pack(ref)), s.name
-                        checked += 1
+        for phase in flight_phases(vehicle, 411):
+            for t in (StreamView(b), b.telemetry()):
+                for s in STREAMS:
+                    msg = s.build(b, t)
+                    ours = s.payload(b, t)
+                    assert ours == payload(msg)[2], (phase, s.name)  # type: ignore[index]
+                    ref = make_encoder(1, 1)
+                    built = b._build(s, t)
+                    assert built is not None and built[0] == s.name
+                    b.mav.seq = ref.seq = 17
+                    name, msg_id, crc_extra, pl, _ = built
+                    assert pl is not None
+                    frame = frame_v2(b.mav, msg_id, crc_extra, pl)
+                    assert frame == bytes(msg.pack(ref)), s.name
+                    checked += 1
         assert checked == 9 * 2 * len(STREAMS)
     finally:
         b.close()
@@ -186,9 +182,7 @@ def test_frames_beyond_the_datagram_size_start_a_new_datagram() -> None:
     b = Bridge(vehicle, listen=("127.0.0.1", 0), outs=[])
     try:
         enc = make_encoder(1, 1)
-        frames = [
-            (bytes(enc.statustext_encode(6, b"x" * 50).pack(enc)), None) for _ in range(40)
-        ]
+        frames = [(bytes(enc.statustext_encode(6, b"x" * 50).pack(enc)), None) for _ in range(40)]
         size = len(frames[0][0])
         b._send_frames(sink.getsockname()[:2], frames)  # type: ignore[arg-type]
         per = DATAGRAM_MAX // size
@@ -221,7 +215,20 @@ def test_servo_pwm_is_clamp_int_of_the_duty_in_ardupilot_motor_order() -> None:
     from mavlink_bridge.streams import ROTOR_OF_AP_MOTOR, _pwm
     from mavlink_bridge.wire import clamp_int
 
-    volts = [0.0, 10.0, 49.9996, 50.0004, 99.9, 100.0, 150.0, -5.0, math.nan, math.inf, 0.0004, 75.5]
+    volts = [
+        0.0,
+        10.0,
+        49.9996,
+        50.0004,
+        99.9,
+        100.0,
+        150.0,
+        -5.0,
+        math.nan,
+        math.inf,
+        0.0004,
+        75.5,
+    ]
     for armed in (True, False):
         for vbus in (100.0, 0.0, -1.0, math.nan, 1e-300):
             got = _pwm(_Tel(armed, vbus, volts))  # type: ignore[arg-type]
@@ -230,4 +237,3 @@ def test_servo_pwm_is_clamp_int_of_the_duty_in_ardupilot_motor_order() -> None:
                 duty = volts[rotor - 1] / vbus if vbus > 0 else 0.0
                 want.append(clamp_int(1000.0 + 1000.0 * duty, 1000, 2000, 1000) if armed else 1000)
             assert got == want, (armed, vbus)
-

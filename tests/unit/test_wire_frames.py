@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import random
 import socket
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -168,24 +169,31 @@ def test_every_rejected_datagram_is_counted_and_told_to_on_bad_packet() -> None:
         b.close()
 
 
+def flight_phases(vehicle: Vehicle, ticks: int) -> Iterator[str]:
+    """Landed, hovering at 10 m, then flying to a target: each phase three times, `ticks`
+    steps apart; yields the phase's name after each."""
+    for phase in ("landed", "hover", "moving"):
+        if phase == "hover":
+            vehicle.start_hover(10.0, FlightMode.GUIDED)
+        elif phase == "moving":
+            vehicle.handle(GuidedTarget(pos_ned_m=(30.0, -20.0, -15.0)))
+        for _ in range(3):
+            for _ in range(ticks):
+                vehicle.step()
+            yield phase
+
+
 def test_streams_built_from_the_stream_view_equal_those_from_the_full_telemetry() -> None:
     vehicle = Vehicle(load_params(None), seed=0)
     b = Bridge(vehicle, listen=("127.0.0.1", 0), outs=[])
     try:
         checked = 0
-        for phase in ("landed", "hover", "moving"):
-            if phase == "hover":
-                vehicle.start_hover(10.0, FlightMode.GUIDED)
-            elif phase == "moving":
-                vehicle.handle(GuidedTarget(pos_ned_m=(30.0, -20.0, -15.0)))
-            for _ in range(3):
-                for _ in range(377):
-                    vehicle.step()
-                view, full = StreamView(b), b.telemetry()
-                for s in STREAMS:
-                    a, c = make_encoder(1, 1), make_encoder(1, 1)
-                    assert pack(s.build(b, view), a) == pack(s.build(b, full), c), (phase, s.name)
-                    checked += 1
+        for phase in flight_phases(vehicle, 377):
+            view, full = StreamView(b), b.telemetry()
+            for s in STREAMS:
+                a, c = make_encoder(1, 1), make_encoder(1, 1)
+                assert pack(s.build(b, view), a) == pack(s.build(b, full), c), (phase, s.name)
+                checked += 1
         assert max(abs(v) for v in vehicle.plant.state().vel_ned_m_s) > 1.0  # it was moving
         assert checked == 9 * len(STREAMS)
     finally:
