@@ -32,7 +32,16 @@ from .geo import Home
 from .handlers import Peer
 from .parameters import ParamServer
 from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream, StreamView
-from .wire import FrameMessage, frame_v2, make_encoder, make_parser, mavlink, pack, payload
+from .wire import (
+    FrameMessage,
+    decode_frame,
+    frame_v2,
+    make_encoder,
+    make_parser,
+    mavlink,
+    pack,
+    payload,
+)
 
 log = logging.getLogger(__name__)
 
@@ -599,22 +608,6 @@ class Bridge:
             log.warning("building %s failed: %s", stream.name, exc)
             return None
 
-
-_DECODER: Any = None
-
-
-def decode_frame(raw: bytes) -> Any:
-    """The pymavlink message of one whole frame, or None if it does not decode (the decoder a
-    hook's `use_mavlink_decoder` gets: the recorder decodes the few frames it needs a message
-    of, of a datagram it kept as bytes)."""
-    global _DECODER
-    if _DECODER is None:
-        _DECODER = make_parser()
-    try:
-        msg = _DECODER.decode(bytearray(raw))
-    except Exception:  # noqa: BLE001 - pymavlink raises its own errors for a bad frame
-        return None
-    return None if msg is None or msg.get_type() == "BAD_DATA" else msg
 
 
 # A stream's message built, not yet framed: (message name, id, CRC extra, payload, pymavlink

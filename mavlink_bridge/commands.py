@@ -36,7 +36,7 @@ from .identity import (
     available_modes,
     flight_mode_of,
 )
-from .streams import MAX_STREAM_HZ, STREAM_BY_ID, home_position
+from .streams import MAX_STREAM_HZ, STREAM_BY_ID
 from .wire import is_finite, mavlink, to_int
 
 if TYPE_CHECKING:
@@ -218,7 +218,8 @@ def _set_home(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
 
 @on_command(C.MAV_CMD_GET_HOME_POSITION)
 def _get_home(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
-    ctx.send_after_ack(home_position(ctx, ctx.telemetry()), peer)
+    home = STREAM_BY_ID[C.MAVLINK_MSG_ID_HOME_POSITION]  # the stream's own message
+    ctx.send_after_ack(home.build(ctx, ctx.telemetry()), peer)
     return CommandResult(Result.ACCEPTED)
 
 

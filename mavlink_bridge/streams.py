@@ -392,11 +392,6 @@ def _home_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     )
 
 
-def home_position(b: Bridge, t: VehicleTelemetry) -> Any:
-    """HOME_POSITION as a pymavlink message (MAV_CMD_GET_HOME_POSITION's answer)."""
-    return b.mav.home_position_encode(*_home_position(b, t))
-
-
 def _extended_sys_state(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     return (mavlink.MAV_VTOL_STATE_UNDEFINED, int(t.landed_state))
 
@@ -487,11 +482,6 @@ def _current_mode(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     from .identity import standard_mode_of
 
     return (standard_mode_of(t.mode), int(t.mode), int(t.mode))
-
-
-def current_mode(b: Bridge, t: VehicleTelemetry) -> Any:
-    """CURRENT_MODE as a pymavlink message (sent on a mode change too)."""
-    return b.mav.current_mode_encode(*_current_mode(b, t))
 
 
 def _modes_monitor(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:

@@ -208,7 +208,25 @@ def args_packer(cls: type) -> Callable[..., bytes] | None:
     return fn
 
 
-_DECODER: Any = None
+_DECODER: Any = None  # one parser for every frame decoded after the fact (`_decoder`)
+
+
+def _decoder() -> Any:
+    global _DECODER
+    if _DECODER is None:
+        _DECODER = make_parser()
+    return _DECODER
+
+
+def decode_frame(raw: bytes) -> Any:
+    """The pymavlink message of one whole frame, or None if it does not decode (the decoder a
+    hook's `use_mavlink_decoder` gets: the recorder decodes the few frames it needs a message
+    of, of a datagram it kept as bytes)."""
+    try:
+        msg = _decoder().decode(bytearray(raw))
+    except Exception:  # noqa: BLE001 - pymavlink raises its own errors for a bad frame
+        return None
+    return None if msg is None or msg.get_type() == "BAD_DATA" else msg
 
 
 class FrameMessage:
@@ -232,10 +250,7 @@ class FrameMessage:
     def decoded(self) -> Any:
         """The pymavlink message of the frame (decoded once)."""
         if self._msg is None:
-            global _DECODER
-            if _DECODER is None:
-                _DECODER = make_parser()
-            self._msg = _DECODER.decode(bytearray(self._raw))
+            self._msg = _decoder().decode(bytearray(self._raw))
         return self._msg
 
     def __getattr__(self, name: str) -> Any:

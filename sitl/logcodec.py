@@ -603,11 +603,7 @@ class MavlinkProto:
         src = ["def fields(m):", "    parts = []"]
         ns: dict[str, Any] = {"_varint": _varint, "struct": struct}
         fixed_fmt, fixed_args = ["<"], []
-        for number, (fname, ftype) in enumerate(zip(names, ftypes, strict=False), start=1):
-            spec = _MAV_TYPES.get(ftype)
-            if spec is None:
-                continue
-            ptype, wire, code, size = spec
+        for number, fname, ftype, (ptype, wire, code, size) in _record_fields(names, ftypes):
             is_array = ftype != "char" and lengths.get(fname, 0) > 0
             label = _T.LABEL_REPEATED if is_array else _T.LABEL_OPTIONAL
             fields_msg.field.add(name=fname, number=number, type=ptype, label=label)
@@ -640,11 +636,11 @@ class MavlinkProto:
         exec(compile("\n".join(src) + "\n", "<logcodec mavlink encoder>", "exec"), ns)  # noqa: S102
         self._fast_fields = ns["fields"]
         self._payload_fields = _payload_fields(msg, names, ftypes, lengths, ns)
-        self._fields_plan = (
-            _fields_plan(msg, names, ftypes, lengths) if self._payload_fields is not None else None
-        )
+        plan = None
+        if self._payload_fields is not None:
+            plan = _fields_plan(msg, names, ftypes, lengths)
         # `encode`'s decoded fields as a program over the payload; the block plans made from it
-        self._tail = _tail_program(self._fields_plan) if self._plan else None
+        self._tail = _tail_program(plan) if self._plan else None
         self.blockable = self._tail is not None  # `block_program` can make this type's records
         self._blocks: dict[tuple[int, ...], BlockProgram] = {}
         self._peers: dict[tuple[str, tuple[str, int]], bytes] = {}
@@ -672,13 +668,12 @@ class MavlinkProto:
         The decoded fields come from the frame's own payload where the message has no character
         fields (`msg`'s attributes are not read: it may decode lazily), else from `msg`."""
         try:
-            from_payload = self._payload_fields
-            if from_payload is not None and self._plan:
-                fields = from_payload(raw)
+            fields: Any = b""
+            if self._plan:
+                from_payload = self._payload_fields
+                fields = from_payload(raw) if from_payload is not None else None
                 if fields is None:
                     fields = self._fast_fields(msg) if msg is not None else b""
-            else:
-                fields = self._fast_fields(msg) if msg is not None and self._plan else b""
         except (struct.error, TypeError, ValueError, AttributeError, OverflowError):
             return self.encode_reference(direction, peer, raw, msg)
         dp = self._peers.get((direction, peer))
@@ -859,11 +854,7 @@ def _fields_plan(
         at_of[fname] = at
         at += sized[0] * max(lengths.get(fname, 0), 1)
     scalars, arrays = [], []
-    for number, (fname, ftype) in enumerate(zip(names, ftypes, strict=False), start=1):
-        spec = _MAV_TYPES.get(ftype)
-        if spec is None:
-            continue
-        _, wire, _, width = spec
+    for number, fname, ftype, (_, wire, _, width) in _record_fields(names, ftypes):
         size, signed = _MAV_SIZES[ftype]
         n = lengths.get(fname, 0)
         if n > 0:
@@ -872,6 +863,15 @@ def _fields_plan(
         else:
             scalars.append((_key(number, wire), fname, [(at_of[fname], size, width, signed)]))
     return scalars + arrays
+
+
+def _record_fields(names: list[str], ftypes: list[str]) -> Any:
+    """(field number, name, type, _MAV_TYPES spec) of each field a MAVLink record keeps: the
+    numbers every encoder of the record (message, payload, block program) must agree on."""
+    for number, (fname, ftype) in enumerate(zip(names, ftypes, strict=False), start=1):
+        spec = _MAV_TYPES.get(ftype)
+        if spec is not None:
+            yield number, fname, ftype, spec
 
 
 def _payload_fields(
@@ -895,11 +895,7 @@ def _payload_fields(
         return None
     size = unpacker.size
     fixed_fmt, fixed_args, tail = ["<"], [], []
-    for number, (fname, ftype) in enumerate(zip(names, ftypes, strict=False), start=1):
-        spec = _MAV_TYPES.get(ftype)
-        if spec is None:
-            continue
-        _, wire, code, width = spec
+    for number, fname, _, (_, wire, code, width) in _record_fields(names, ftypes):
         at, n = where[fname]
         if n > 0:
             tail.append(

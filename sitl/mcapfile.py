@@ -293,8 +293,6 @@ class McapFileWriter:
         if not self._chunk:
             return
         raw = self._chunk
-        for cid, entries in self._index.items():
-            self._counts[cid] += _count(entries)
         if self._start_time is None or self._chunk_start < self._start_time:
             self._start_time = self._chunk_start
         self._end_time = max(self._end_time, self._chunk_end)
@@ -303,11 +301,10 @@ class McapFileWriter:
         at = 0
         for cid, entries in self._index.items():
             rel[cid] = at
-            n = _count(entries)
             # MessageIndex: channel id, records length, (log time, offset) pairs, packed at once
-            rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n) + _pack_pairs(
-                entries
-            )
+            pairs = _pack_pairs(entries)
+            self._counts[cid] += len(pairs) // 16
+            rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + len(pairs), cid, len(pairs)) + pairs
             parts.append(rec)
             at += len(rec)
         self._chunk_count += 1
@@ -480,14 +477,17 @@ def _pack_pairs(entries: list[Any]) -> bytes:
     """A channel's index entries, in order, as little-endian uint64 pairs."""
     parts: list[bytes] = []
     pending: list[tuple[int, int]] = []
+
+    def pack_pending() -> None:
+        if pending:
+            parts.append(struct.pack(f"<{2 * len(pending)}Q", *chain.from_iterable(pending)))
+            pending.clear()
+
     for e in entries:
         if type(e) is _IndexRun:
-            if pending:
-                parts.append(struct.pack(f"<{2 * len(pending)}Q", *chain.from_iterable(pending)))
-                pending = []
+            pack_pending()
             parts.append(e.data)
         else:
             pending.append(e)
-    if pending:
-        parts.append(struct.pack(f"<{2 * len(pending)}Q", *chain.from_iterable(pending)))
+    pack_pending()
     return b"".join(parts)

@@ -627,19 +627,20 @@ class Plant:
         tap's period); `on_full()` is called once a row fills it, and must empty it. False
         (nothing attached) for a core without a tap (the Python one), or one whose digest
         does not count the plant's ticks (track_digest off)."""
-        attach = getattr(self._core, "attach_tap", None)
-        if attach is None or not self.track_digest or self._core.tick_float != float(self.tick):
+        core: Any = self._core  # the compiled one (`NumbaCore`) has a tap
+        attach = getattr(core, "attach_tap", None)
+        if attach is None or not self.track_digest or core.tick_float != float(self.tick):
             return False
         attach(tap, src)
         self._tap_full = on_full
         self._tap_period = int(tap[2])  # kernel_numba.T_PERIOD
-        self._core_step_n_tap = self._core.step_n_tap
+        self._core_step_n_tap = core.step_n_tap
         return True
 
     def detach_tap(self) -> None:
         if self._tap_full is None:
             return
-        self._core.attach_tap(None)
+        self._core.attach_tap(None)  # type: ignore[attr-defined]
         self._tap_full = None
         self._tap_period = 0
 

@@ -880,8 +880,10 @@ class McapRecorder:
                 add_block(cid, log_ns[a:end], blocks[g][r : r + end - a].reshape(-1))
                 continue
             d = int(f.dgram[k])
-            payload_only = codec.blockable and f.batch.ok[k] and f.keeps[d] is None
-            data = codec.encode(f.dirs[d], f.peers[d], f.raw(k), None if payload_only else f.msg(k))
+            # a whole frame of a blockable type: its fields come from its payload, so a message
+            # is passed only if one was kept (none is decoded for it)
+            msg = f.kept_msg(k) if codec.blockable and f.batch.ok[k] else f.msg(k)
+            data = codec.encode(f.dirs[d], f.peers[d], f.raw(k), msg)
             add(cid, log_times[a], data, f.pubs[d], int(f.seq[k]))
 
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
@@ -1891,13 +1893,16 @@ class _MavFrames:
         b = self.batch
         return b.buf[b.starts[k] : b.starts[k] + b.lengths[k]].tobytes()
 
-    def msg(self, k: int) -> Any:
+    def kept_msg(self, k: int) -> Any:
+        """Frame k's message as the bridge handed it over, or None (none kept, or none made)."""
         d = int(self.dgram[k])
         frames = self.keeps[d]
-        if frames is not None:
-            msg = frames[k - int(self.dgram_at[d])][1]
-            if msg is not None:  # else a frame the bridge sent without one
-                return msg
+        return frames[k - int(self.dgram_at[d])][1] if frames is not None else None
+
+    def msg(self, k: int) -> Any:
+        msg = self.kept_msg(k)
+        if msg is not None:  # else a frame kept as bytes, or sent without one
+            return msg
         return self.decode(self.raw(k)) if self.decode is not None else None
 
 
