@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 import queue
 import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -55,6 +56,18 @@ def make_client(port: int = 0, source_system: int = 255) -> Any:
     )
     conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     return conn
+
+
+def client_program(name: str) -> str:
+    """The path of a client program (`mavproxy.py`, ...) installed with the test extras: beside
+    `sys.executable` first (a venv's bin, used without activating it), then on PATH. Fails the
+    test with the install command when it is in neither."""
+    beside = Path(sys.executable).parent / name
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    found = shutil.which(name)
+    assert found, f"{name} is neither beside {sys.executable} nor on PATH (pip install '.[test]')"
+    return found
 
 
 def client_port(conn: Any) -> int:

@@ -6,12 +6,12 @@ understood. Runs at --speed 4: MAVProxy's own timers (parameter fetch, FTP retri
 
 from __future__ import annotations
 
-import shutil
 import socket
 import sys
 
 import pexpect
 import pytest
+from conftest import client_program
 from pymavlink import mavutil
 
 pytestmark = pytest.mark.integration
@@ -25,8 +25,7 @@ def _free_udp_port() -> int:
 
 
 def _mavproxy_cmd() -> list[str]:
-    exe = shutil.which("mavproxy.py")
-    assert exe, "mavproxy.py is not installed (pip install '.[test]')"
+    exe = client_program("mavproxy.py")
     return [sys.executable, exe]
 
 

@@ -8,12 +8,12 @@ client sees in the HEARTBEAT.
 
 from __future__ import annotations
 
-import shutil
 import socket
 import sys
 
 import pexpect
 import pytest
+from conftest import client_program
 from pymavlink import mavutil
 
 pytestmark = pytest.mark.integration
@@ -31,8 +31,7 @@ def test_mavproxy_signing_key(start_sim, tmp_path):
     keyfile.write_text(PASSPHRASE + "\n")
     port = _free_udp_port()
     sim = start_sim("--signing-key", str(keyfile), "--out", f"udp:127.0.0.1:{port}", speed="4")
-    exe = shutil.which("mavproxy.py")
-    assert exe, "mavproxy.py is not installed (pip install '.[test]')"
+    exe = client_program("mavproxy.py")
     cmd = [
         sys.executable,
         exe,
