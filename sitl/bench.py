@@ -1,7 +1,12 @@
 """`dodeca-sitl bench`: timings of the simulator, medians over repeats, with the machine named.
 
 Figures (keys of the JSON object; a figure that cannot be measured is null, with the reason
-under "notes"):
+under "notes"). Each figure measured more than once has its spread under "spread": half the
+range of its repeats (max - min) / 2, in the figure's unit (points for a percentage). A figure
+whose spread is larger than the figure itself is not printed: it is null, and its note says
+that the run was too short (use a larger --seconds or --repeats). The defaults (60 simulated s
+per run, 5 repeats) were chosen so that two benches in a row on a quiet machine agree within
+5 % on the real-time factors and within 2 points on the percentages (README, Performance).
 
 - plant_us_per_step: the plant alone with its default kernel, one `step_unchecked` call per
   physics tick as the runner steps it, hovering on trim (median microseconds per tick).
@@ -32,6 +37,31 @@ from .plant import Kernel, Plant, PythonKernel, default_kernel
 from .trim import hover_trim
 
 ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_SECONDS = 60.0  # simulated seconds per full-loop run (README: two benches agree)
+DEFAULT_REPEATS = 5
+PLANT_SECONDS_MAX = 10.0  # the plant-alone figures need no more (the reference: ~1 s a run)
+
+
+def spread(samples: list[float]) -> float:
+    """Half the range of a figure's repeats (0 for one sample)."""
+    return (max(samples) - min(samples)) / 2.0 if samples else 0.0
+
+
+def settle(result: dict[str, Any], key: str, samples: list[float], notes: dict[str, str]) -> None:
+    """Put a repeated figure's median in result[key] and its spread in result["spread"][key];
+    a figure whose spread exceeds its own size is withheld (None) with a note instead."""
+    if not samples:
+        return
+    median, half = statistics.median(samples), spread(samples)
+    result.setdefault("spread", {})[key] = half
+    if len(samples) > 1 and half > abs(median):
+        result[key] = None
+        notes[key] = (
+            f"the run was too short: the spread over {len(samples)} repeats ({half:.3g}) is "
+            f"larger than the figure ({median:.3g}); use a larger --seconds or --repeats"
+        )
+    else:
+        result[key] = median
 
 
 def cpu_name() -> str:
@@ -45,8 +75,10 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine()
 
 
-def plant_us_per_step(params: Params, kernel: Kernel, seconds: float, repeats: int = 5) -> float:
-    """Median wall microseconds per physics step, hovering on trim, over `repeats` runs."""
+def plant_us_per_step(
+    params: Params, kernel: Kernel, seconds: float, repeats: int = 5
+) -> list[float]:
+    """Wall microseconds per physics step, hovering on trim, one figure per run of `repeats`."""
     trim = hover_trim(params)
     steps = max(1, int(seconds * params.rates.physics_hz))
     cmd = list(trim.speed_rad_s)
@@ -62,7 +94,7 @@ def plant_us_per_step(params: Params, kernel: Kernel, seconds: float, repeats: i
         for _ in range(steps):
             step(cmd)
         times.append((time.perf_counter() - t0) / steps * 1e6)
-    return statistics.median(times)
+    return times
 
 
 def kernel_import_s(cold: bool) -> tuple[float, float] | None:
@@ -126,8 +158,11 @@ def run_bench(
     result["seconds"] = seconds
     result["kernel"] = kernel.name
     notes: dict[str, str] = {}
-    result["plant_us_per_step"] = plant_us_per_step(params, kernel, seconds, repeats)
-    result["plant_ref_us_per_step"] = plant_us_per_step(params, PythonKernel(), seconds, repeats)
+    result["spread"] = {}
+    plant_s = min(seconds, PLANT_SECONDS_MAX)
+    result["plant_sim_s"] = plant_s
+    for key, k in (("plant_us_per_step", kernel), ("plant_ref_us_per_step", PythonKernel())):
+        settle(result, key, plant_us_per_step(params, k, plant_s, repeats), notes)
     keys = ("kernel_compile_s", "kernel_compile_cpu_s", "kernel_load_s")
     result.update({k: None for k in keys})
     if not compile_times:
@@ -148,9 +183,11 @@ def run_bench(
     if loop:
         from .bench_loop import loop_figures
 
-        figures, loop_notes = loop_figures(params, seconds, repeats)
+        figures, loop_notes, samples = loop_figures(params, seconds, repeats)
         result.update(figures)
         notes.update(loop_notes)
+        for key, values in samples.items():
+            settle(result, key, values, notes)
     result["load_avg_1m_end"] = round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
     result["notes"] = notes
     return result

@@ -9,7 +9,8 @@ reason in the notes; none is ever estimated.
   UDP sink that reads nothing, the recorder on at its default rates (simulated s per wall s).
 - full_loop_rtf_no_io: the same with no peer and no log.
 - full_loop_rtf_manoeuvres: as full_loop_rtf, flying GUIDED position targets 20 m apart.
-- recorder_cost_pct: the wall time the recorder adds to the full loop.
+- recorder_cost_pct: the wall time the recorder adds to the full loop, per repeat from two
+  adjacent runs (with and without the log), then the median over repeats.
 - log_mb_per_min: the recorder's file size per simulated minute (a run of max(S, 30) s).
 - realtime_error_pct, telemetry_jitter_p99_ms, ack_latency_p99_ms (and ack_latency_max_ticks,
   in physics ticks of sim time): --speed 1, a pymavlink client in a subprocess (a ground station
@@ -56,6 +57,7 @@ LOOP_KEYS = (
     "rss_mb",
 )
 HOVER_ALT_M = 10.0
+REALTIME_S_MAX = 10.0  # the --speed 1 run's length: max(S, 5) s of wall time, at most this
 
 
 def _p99(values: list[float]) -> float:
@@ -488,14 +490,19 @@ def _rss_mb(params: Params, seconds: float) -> float:
 
 def loop_figures(
     params: Params, seconds: float, repeats: int, rss_seconds: float | None = None
-) -> tuple[dict[str, Any], dict[str, str]]:
-    """The full-loop figures and the notes on any that could not be measured."""
+) -> tuple[dict[str, Any], dict[str, str], dict[str, list[float]]]:
+    """The full-loop figures, the notes on any that could not be measured, and the samples of
+    the figures measured more than once (their median and spread are `bench.settle`'s)."""
     figures: dict[str, Any] = {k: None for k in LOOP_KEYS}
     notes: dict[str, str] = {}
     try:
         import mavlink_bridge.runner  # noqa: F401
     except ImportError as exc:
-        return figures, {k: f"the MAVLink runner is not available ({exc})" for k in LOOP_KEYS}
+        return (
+            figures,
+            {k: f"the MAVLink runner is not available ({exc})" for k in LOOP_KEYS},
+            {},
+        )
     try:
         import sitl.recorder  # noqa: F401
 
@@ -511,21 +518,38 @@ def loop_figures(
     from mavlink_bridge.runner import freeze_startup_objects
 
     freeze_startup_objects()  # as `dodeca-sitl run` does before its loop
-    rtf, mb = _median_loop(params, seconds, repeats, peer=True, log=have_log)
-    figures["full_loop_rtf"] = rtf
-    figures["full_loop_rtf_no_io"] = _median_loop(params, seconds, repeats, peer=False, log=False)[
-        0
-    ]
-    figures["full_loop_rtf_manoeuvres"] = _median_loop(
-        params, seconds, repeats, peer=True, log=have_log, manoeuvres=True
-    )[0]
+    # The four full-loop runs of a repeat one after the other (interleaved, not in blocks), so
+    # that a change in the machine's load between blocks does not show up as a figure: the
+    # recorder's cost is taken per repeat from its two adjacent runs, with and without the log.
+    samples: dict[str, list[float]] = {
+        "full_loop_rtf": [],
+        "full_loop_rtf_no_io": [],
+        "full_loop_rtf_manoeuvres": [],
+    }
     if have_log:
-        rtf_no_log = _median_loop(params, seconds, repeats, peer=True, log=False)[0]
-        figures["recorder_cost_pct"] = (rtf_no_log / rtf - 1.0) * 100.0
+        samples["recorder_cost_pct"] = []
+    mbs: list[float] = []
+    for _ in range(repeats):
+        rtf, mb = _full_loop(params, seconds, peer=True, log=have_log)
+        samples["full_loop_rtf"].append(rtf)
+        mbs.append(mb)
+        if have_log:
+            rtf_no_log = _full_loop(params, seconds, peer=True, log=False)[0]
+            samples["recorder_cost_pct"].append((rtf_no_log / rtf - 1.0) * 100.0)
+        samples["full_loop_rtf_no_io"].append(_full_loop(params, seconds, peer=False, log=False)[0])
+        samples["full_loop_rtf_manoeuvres"].append(
+            _full_loop(params, seconds, peer=True, log=have_log, manoeuvres=True)[0]
+        )
+    rtf = statistics.median(samples["full_loop_rtf"])
+    figures["full_loop_rtf"] = rtf
+    figures["full_loop_rtf_no_io"] = statistics.median(samples["full_loop_rtf_no_io"])
+    if have_log:
         # a file's fixed part (schemas, metadata, summary) would dominate a short run's rate
         log_s = max(seconds, 30.0)
         figures["log_mb_per_min"] = (
-            mb if log_s == seconds else _full_loop(params, log_s, peer=True, log=True)[1]
+            statistics.median(mbs)
+            if log_s == seconds
+            else _full_loop(params, log_s, peer=True, log=True)[1]
         )
         figures["log_sim_s"] = log_s
     # Where a full-loop tick goes: wall microseconds per physics tick, and the autopilot's own
@@ -537,10 +561,12 @@ def loop_figures(
     try:
         from .autopilot.bench import tick_cost_us
 
-        figures["autopilot_us_per_tick"] = tick_cost_us(params, max(seconds, 2.0))["median_us"]
+        figures["autopilot_us_per_tick"] = tick_cost_us(params, min(max(seconds, 2.0), 20.0))[
+            "median_us"
+        ]
     except ImportError as exc:
         notes["autopilot_us_per_tick"] = f"sitl.autopilot.bench is not available ({exc})"
-    rt_s = max(seconds, 5.0)
+    rt_s = min(max(seconds, 5.0), REALTIME_S_MAX)
     rt_keys = (
         "realtime_error_pct",
         "telemetry_jitter_p99_ms",
@@ -563,13 +589,13 @@ def loop_figures(
         if figures.get(k) is None and k not in notes:
             notes[k] = "no samples in the real-time run"
     try:
-        floods = [_flood(params, log=have_log) for _ in range(max(1, min(repeats, 3)))]
-        for k in ("flood_realtime_error_pct", "flood_messages_in"):
-            figures[k] = statistics.median(f[k] for f in floods)
+        floods = [_flood(params, log=have_log) for _ in range(repeats)]
+        figures["flood_messages_in"] = statistics.median(f["flood_messages_in"] for f in floods)
+        samples["flood_realtime_error_pct"] = [f["flood_realtime_error_pct"] for f in floods]
     except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
         notes["flood_realtime_error_pct"] = f"the flood run failed: {exc}"
     try:
-        figures["ready_s"] = statistics.median(_ready_s() for _ in range(repeats))
+        samples["ready_s"] = [_ready_s() for _ in range(repeats)]
     except (RuntimeError, OSError) as exc:
         notes["ready_s"] = str(exc)
     rss_s = rss_seconds if rss_seconds is not None else max(60.0, 10 * seconds)
@@ -578,4 +604,4 @@ def loop_figures(
         figures["rss_sim_s"] = rss_s
     except (subprocess.SubprocessError, ValueError, IndexError) as exc:
         notes["rss_mb"] = f"the memory run failed: {exc}"
-    return figures, notes
+    return figures, notes, samples

@@ -6,10 +6,11 @@ import argparse
 import json
 import math
 
+from ..bench import DEFAULT_REPEATS, DEFAULT_SECONDS
 from ..errors import SitlError
 from ..params import load_params
 
-HELP = "time the simulator (medians over repeats); --json for one JSON object"
+HELP = "time the simulator (medians and spreads over repeats); --json for one JSON object"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -20,12 +21,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seconds",
         type=float,
-        default=2.0,
+        default=DEFAULT_SECONDS,
         metavar="S",
-        help="simulated seconds per figure (default 2)",
+        help=f"simulated seconds per full-loop run (default {DEFAULT_SECONDS:g}; the plant "
+        "alone runs at most 10 s)",
     )
     p.add_argument(
-        "--repeats", type=int, default=5, metavar="N", help="repeats per figure (default 5)"
+        "--repeats",
+        type=int,
+        default=DEFAULT_REPEATS,
+        metavar="N",
+        help=f"repeats per figure (default {DEFAULT_REPEATS})",
     )
     p.add_argument(
         "--plant-only", action="store_true", help="time the plant alone (no runner, sockets or log)"
@@ -62,18 +68,19 @@ def run(args: argparse.Namespace) -> int:
     v = result["versions"]
     print(
         f"CPU {result['cpu']} ({result['cpus']} cores, load {result['load_avg_1m']}), "
-        f"Python {result['python']}, "
-        + ", ".join(f"{k} {val}" for k, val in v.items() if val)
+        f"Python {result['python']}, " + ", ".join(f"{k} {val}" for k, val in v.items() if val)
     )
     print(
         f"kernel {result['kernel']}; medians of {result['repeats']} runs "
         f"of {result['seconds']:g} simulated s"
     )
+    spreads = result.get("spread", {})
     for key, value in result.items():
         if key in ("seconds", "repeats", "cpus", "load_avg_1m", "load_avg_1m_end"):
             continue
         if isinstance(value, float):
-            print(f"  {key:28s} {value:12.3f}")
+            half = spreads.get(key)
+            print(f"  {key:28s} {value:12.3f}" + (f"  +- {half:.3f}" if half is not None else ""))
         elif value is None:
             print(f"  {key:28s} {'n/a':>12s}  ({result['notes'].get(key, '')})")
     return 0
