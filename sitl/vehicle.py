@@ -86,6 +86,7 @@ from .params import AutopilotParams, Params
 from .plant import FailureKind, Kernel, Plant, PlantState, RotorFailure
 from .rotations import euler_to_quat, quat_to_euler
 from .trim import hover_trim
+from .turbulence import DrydenTurbulence
 
 
 class SystemStatus(enum.IntEnum):
@@ -148,7 +149,14 @@ SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
         360.0,
         "direction the wind comes from (deg, clockwise from north)",
     ),
-    ("SIM_WIND_TURB", False, 0.0, 20.0, "turbulence: gust standard deviation per axis (m/s)"),
+    (
+        "SIM_WIND_TURB",
+        False,
+        0.0,
+        30.0,
+        "Dryden turbulence: W20, the wind at 20 ft setting its intensity (m/s; sigma_w = 0.1 W20;"
+        " light 7.7, moderate 15.4, severe 23.2; 0: off)",
+    ),
     (
         "SIM_BATT_SOC",
         False,
@@ -182,6 +190,7 @@ def _autopilot_choice(name: str | None) -> str:
 _PACKERS: dict[int, struct.Struct] = {}
 _NAN4 = (math.nan, math.nan, math.nan, math.nan)  # no pilot input
 _EARTH_R = 6378137.0
+_TURB_TICKS = 20  # physics ticks per turbulence update (50 Hz at 1 kHz)
 
 
 class Vehicle:
@@ -278,11 +287,13 @@ class Vehicle:
         self._pending: dict[str, float] = {}
         ss = np.random.SeedSequence(seed)
         (self._turb_seq,) = ss.spawn(1)
-        self._turb_rng = np.random.default_rng(self._turb_seq)
-        self._turb_buf: list[float] = []
-        self._turb_draws = 0
-        self._gust = [0.0, 0.0, 0.0]
+        #: Dryden gusts (sitl.turbulence), on their own stream, updated every _TURB_TICKS ticks
+        self._turb = DrydenTurbulence(
+            np.random.default_rng(self._turb_seq), _TURB_TICKS / params.rates.physics_hz
+        )
+        self._gust = [0.0, 0.0, 0.0]  # NED (m/s): the turbulence's latest gust
         self._mean_wind = (0.0, 0.0, 0.0)
+        self._wind_axes = (1.0, 0.0)  # north, east of the gusts' u axis: along the mean wind
         #: True: the flight mode does not write the cascade's setpoints; the caller does (the
         #: step-response test stand drives `cascade.roll_cmd`, `alt_cmd`, ... directly).
         self.hold_setpoints = False
@@ -736,7 +747,7 @@ class Vehicle:
         tick = self.plant.tick
         if tick % self._ticks_att == 0:
             self._autopilot(tick % self._ticks_pos == 0)
-        if self._sim["SIM_WIND_TURB"] > 0.0 and tick % 20 == 0:
+        if self._sim["SIM_WIND_TURB"] > 0.0 and tick % _TURB_TICKS == 0:
             self._update_gust()
         self.plant.step_unchecked(self._cmd)
         if self.plant.events:
@@ -776,9 +787,9 @@ class Vehicle:
                 autopilot(tick % tp == 0)
             k = ta - phase
             if turb:
-                if tick % 20 == 0:
+                if tick % _TURB_TICKS == 0:
                     self._update_gust()
-                k = min(k, 20 - tick % 20)
+                k = min(k, _TURB_TICKS - tick % _TURB_TICKS)
             if k > n:
                 k = n
             if tick + k > due >= 0:
@@ -1210,6 +1221,14 @@ class Vehicle:
     def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
         """Mean wind in NED (m/s, the direction the air moves to); turbulence adds to it."""
         self._mean_wind = (float(wind_ned_m_s[0]), float(wind_ned_m_s[1]), float(wind_ned_m_s[2]))
+        self._mean_wind_changed()
+
+    def _mean_wind_changed(self) -> None:
+        """The gusts' axes follow the mean wind (u along its horizontal direction, north when
+        there is none); the plant gets the new total wind."""
+        n, e = self._mean_wind[0], self._mean_wind[1]
+        horiz = math.hypot(n, e)
+        self._wind_axes = (n / horiz, e / horiz) if horiz > 1e-9 else (1.0, 0.0)
         self._push_wind()
 
     def _push_wind(self) -> None:
@@ -1218,19 +1237,24 @@ class Vehicle:
         self.plant.set_wind((m[0] + g[0], m[1] + g[1], m[2] + g[2]))
 
     def _update_gust(self) -> None:
-        """First-order Gauss-Markov gusts (the u-filter of airframe.md 4.4 on each axis), 50 Hz."""
-        sigma = self._sim["SIM_WIND_TURB"]
-        speed = max(1.0, math.hypot(self._mean_wind[0], self._mean_wind[1]))
-        length = 60.0  # m, about L_u at 10 m height
-        dt = 0.02
-        a = math.exp(-speed * dt / length)
-        s = sigma * math.sqrt(1.0 - a * a)
-        if len(self._turb_buf) < 3:
-            self._turb_buf = [float(v) for v in self._turb_rng.standard_normal(3000)]
+        """One update of the Dryden turbulence (sitl.turbulence; SIM_WIND_TURB is W20, the 20 ft
+        wind in m/s), every _TURB_TICKS physics ticks: scales from the height of the CG above
+        the ground (-down, held at 10 ft at least), V = max(|airspeed|, |mean wind|, 1 m/s)
+        with the airspeed taken against the mean wind (not the gust, which would feed back on
+        itself), both from the truth the autopilot read at its last tick. The gust (u along the
+        horizontal mean wind, v to its right, w down) goes to the plant in NED."""
+        t = self.truth
+        m = self._mean_wind
+        an, ae, ad = t.vn - m[0], t.ve - m[1], t.vd - m[2]
+        air = math.sqrt(an * an + ae * ae + ad * ad)
+        # the 1 m/s floor is the model's (sitl.turbulence.V_MIN_M_S)
+        speed = max(air, math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2]))
+        u, v, w = self._turb.step(-t.d, speed, self._sim["SIM_WIND_TURB"])
+        cn, ce = self._wind_axes
         g = self._gust
-        for k in range(3):
-            self._turb_draws += 1
-            g[k] = a * g[k] + s * self._turb_buf.pop() * (0.5 if k == 2 else 1.0)
+        g[0] = cn * u - ce * v
+        g[1] = ce * u + cn * v
+        g[2] = w
         self._push_wind()
 
     # --- parameters ------------------------------------------------------------------------
@@ -1330,7 +1354,8 @@ class Vehicle:
             self._mean_wind = (-spd * math.cos(frm), -spd * math.sin(frm), 0.0)
             if self._sim["SIM_WIND_TURB"] == 0.0:
                 self._gust = [0.0, 0.0, 0.0]
-            self._push_wind()
+                self._turb.stop()
+            self._mean_wind_changed()
 
     # --- outputs ---------------------------------------------------------------------------
 
@@ -1482,7 +1507,7 @@ class Vehicle:
             *self._fs.values(),
             *self._gust,
             *self._mean_wind,
-            self._turb_draws,
+            *self._turb.state(),
             *self._sim.values(),
             *((p.roll, p.pitch, p.yaw, p.throttle) if p is not None else _NAN4),
             *self.mission.state(),
