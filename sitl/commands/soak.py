@@ -40,7 +40,7 @@ SOAK_PARAMS: tuple[tuple[str, float, float, bool], ...] = (
     ("WPNAV_SPEED", 2.0, 10.0, False),
     ("SIM_WIND_SPD", 0.0, 8.0, False),
     ("SIM_WIND_DIR", 0.0, 359.0, False),
-    ("SIM_WIND_TURB", 0.0, 2.0, False),
+    ("SIM_WIND_TURB", 0.0, 10.0, False),  # W20 (m/s): up to light-to-moderate turbulence
 )
 _MODES = (2, 4, 5, 6, 9)  # ALT_HOLD, GUIDED, LOITER, RTL, LAND
 

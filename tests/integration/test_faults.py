@@ -50,9 +50,10 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
     sim = _hovering(start_sim)
     hold = _after(sim, "LOCAL_POSITION_NED", 2000)
 
-    # wind from the north at 8 m/s with 1 m/s gusts: it leans into it (thrust northwards) and holds
+    # wind from the north at 8 m/s with ~1 m/s gusts (Dryden, W20 = 5 m/s: sigma_u 0.95 m/s at
+    # 10 m): it leans into it (thrust northwards) and holds
     _set(sim, "SIM_WIND_DIR", 0.0)
-    _set(sim, "SIM_WIND_TURB", 1.0)
+    _set(sim, "SIM_WIND_TURB", 5.0)
     _set(sim, "SIM_WIND_SPD", 8.0)
     att = _after(sim, "ATTITUDE", 15_000)
     pos = sim.recv("LOCAL_POSITION_NED")

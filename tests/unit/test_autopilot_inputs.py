@@ -98,7 +98,7 @@ def test_bad_commands_are_refused_with_a_reason(params, cmd):
 def test_same_inputs_same_digests_and_the_seed_matters(params):
     def run(seed):
         sc = Scenario(params, seed=seed).hover(10.0)
-        sc.at(0.0, SetParam("SIM_WIND_SPD", 5.0), SetParam("SIM_WIND_TURB", 2.0))
+        sc.at(0.0, SetParam("SIM_WIND_SPD", 5.0), SetParam("SIM_WIND_TURB", 10.0))
         sc.at(0.5, GuidedTarget(pos_ned_m=(5.0, 2.0, -11.0)), PilotInput(throttle=0.5))
         sc.at(1.0, Failures.stopped(4))
         sc.run(2.0)

@@ -85,7 +85,7 @@ def _schedule(name):
         return (
             lambda v: (
                 v.handle(SetParam("SIM_WIND_SPD", 8.0)),
-                v.handle(SetParam("SIM_WIND_TURB", 2.0)),
+                v.handle(SetParam("SIM_WIND_TURB", 10.0)),
                 v.start_hover(10.0),
             ),
             {3000: lambda v: v.handle(GuidedTarget(pos_ned_m=(5.0, 5.0, -12.0)))},
@@ -206,7 +206,7 @@ def test_advance_is_n_steps(params):
         b = Vehicle(params, seed=1, autopilot=autopilot)
         for v in (a, b):
             v.handle(SetParam("SIM_WIND_SPD", 4.0))
-            v.handle(SetParam("SIM_WIND_TURB", 1.5))
+            v.handle(SetParam("SIM_WIND_TURB", 8.0))
             _takeoff(v)
         total = 0
         land_at = 9000 if autopilot == "compiled" else None

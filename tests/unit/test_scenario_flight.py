@@ -121,9 +121,10 @@ def test_loiter_holds_position_in_wind_with_gusts(params):
         MID,
         SetParam("SIM_WIND_SPD", 10.0),
         SetParam("SIM_WIND_DIR", 270.0),
-        SetParam("SIM_WIND_TURB", 3.0),
+        SetParam("SIM_WIND_TURB", 15.0),
     )
-    # moderate turbulence at 10 m: Dryden sigma_u = 0.1 W20 / 0.204^0.4 = 2.9 m/s, W20 = 15 m/s
+    # moderate turbulence (W20 = 15 m/s) at 10 m: Dryden sigma_u = sigma_v = 0.1 W20 / 0.204^0.4
+    # = 2.8 m/s, sigma_w = 1.5 m/s
     tr = sc.run(30.0, sample_hz=10)
     err = np.hypot(tr.pos_ned_m[:, 0], tr.pos_ned_m[:, 1])
     assert np.max(err) < 3.0
