@@ -84,7 +84,11 @@ BLOCK_STEPS = 1024  # updates per block of normals drawn from the stream at once
 SQRT2 = math.sqrt(2.0)
 SQRT3 = math.sqrt(3.0)
 _PHI_SERIES_Y = 0.25  # y below which phi3 is summed as a series (11 terms: exact to rounding)
-_PHI3_TERMS = tuple(1.0 / math.factorial(n + 3) for n in range(11))
+# phi3's series coefficients 1/(n+3)!, n = 0..10 (the first term left out, 0.25^11 / 14!, is
+# 2e-17 of phi3)
+_F0, _F1, _F2, _F3, _F4, _F5, _F6, _F7, _F8, _F9, _F10 = (
+    1.0 / math.factorial(n + 3) for n in range(11)
+)
 
 
 @register_jitable
@@ -100,14 +104,14 @@ def dryden_scales(h_m: float, w20_m_s: float) -> tuple[float, float, float, floa
 @register_jitable
 def first_order_coefficients(x: float) -> tuple[float, float]:
     """(a, b) of the u-filter's exact step z' = a z + b eps (eps ~ N(0, 1)) for a step of x
-    time constants (x = V dt / L_u >= 0): a = e^{-x}, b = sqrt(1 - a^2)."""
+    time constants (x = V dt / L_u > 0): a = e^{-x}, b = sqrt(1 - a^2)."""
     return (math.exp(-x), math.sqrt(-math.expm1(-2.0 * x)))
 
 
 @register_jitable
 def second_order_coefficients(x: float) -> tuple[float, float, float, float, float]:
     """(e, xe, l11, l21, l22) of the v/w-filter's exact step for a step of x time constants
-    (x = V dt / L >= 0), with eps1, eps2 ~ N(0, 1):
+    (x = V dt / L > 0), with eps1, eps2 ~ N(0, 1):
 
         z1' = e z1 + l11 eps1
         z2' = xe z1 + e z2 + l21 eps1 + l22 eps2
@@ -115,10 +119,9 @@ def second_order_coefficients(x: float) -> tuple[float, float, float, float, flo
     (Phi = e^{-x} [[1, 0], [x, 1]]; [[l11, 0], [l21, l22]] is the Cholesky factor of Qd)."""
     y = 2.0 * x
     if y < _PHI_SERIES_Y:
-        t = _PHI3_TERMS
-        phi3 = t[10]
-        for k in range(9, -1, -1):
-            phi3 = phi3 * y + t[k]
+        # Horner, unrolled: the vehicle runs this as Python, twice per update
+        phi3 = _F0 + y * (_F1 + y * (_F2 + y * (_F3 + y * (_F4 + y * (
+            _F5 + y * (_F6 + y * (_F7 + y * (_F8 + y * (_F9 + y * _F10)))))))))  # fmt: skip
         phi2 = 0.5 + y * phi3
         phi1 = 1.0 + y * phi2
     else:
@@ -251,18 +254,20 @@ class DrydenTurbulence:
         self.dt_s = float(dt_s)
         self._rng = rng
         self._normals = np.empty(0)
-        self._list: list[float] | None = []
+        self._list: list[float] | None = None  # `_normals` as a list, made when `step` reads it
         self._next = 0  # index of the next unused normal in the block
+        self._end = 0  # `_next` at which `step` must take its slow path (a refill, a start)
         #: standard normals taken from the stream so far (the rerun digest counts them)
         self.draws = 0
         self.running = False
         #: the filter state (dimensionless, see the module docstring): zu, zv1, zv2, zw1, zw2
-        self.z = [0.0] * N_Z
+        self.z: tuple[float, ...] = (0.0,) * N_Z
 
     def stop(self) -> None:
         """Turbulence off: the state is cleared; the next update starts it afresh."""
         self.running = False
-        self.z = [0.0] * N_Z
+        self.z = (0.0,) * N_Z
+        self._end = 0
 
     def state(self) -> tuple[float, ...]:
         """running, the five state values and the draws so far, as numbers (for digests)."""
@@ -282,28 +287,34 @@ class DrydenTurbulence:
 
     def _refill(self) -> None:
         self._normals = self._rng.standard_normal(DRAWS_PER_STEP * BLOCK_STEPS)
-        self._list = None  # made from the block when `step` first reads it
+        self._list = None
         self._next = 0
 
     def _start(self) -> None:
         i = self._take()
-        self.z = list(stationary_state(*self._list[i : i + DRAWS_PER_STEP]))  # type: ignore[index]
+        self.z = stationary_state(*self._list[i : i + DRAWS_PER_STEP])  # type: ignore[index]
         self.running = True
 
     def step(self, h_m: float, v_m_s: float, w20_m_s: float) -> tuple[float, float, float]:
         """One update: the gust (u, v, w) in m/s at height `h_m` (m above the ground), speed
         through the air `v_m_s` (m/s) and 20 ft wind speed `w20_m_s` (m/s)."""
-        if not self.running:
-            self._start()
-        i = self._take()
+        i = self._next
+        if i >= self._end:  # a start, a refill or a list to make: then the common path
+            if not self.running:
+                self._start()
+            i = self._take()
+            self._end = self._normals.size - DRAWS_PER_STEP + 1
+        else:
+            self._next = i + DRAWS_PER_STEP
+            self.draws += DRAWS_PER_STEP
         b: Any = self._list
         z = self.z
-        zu, zv1, zv2, zw1, zw2, u, v, w = dryden_step(
+        r = dryden_step(
             z[0], z[1], z[2], z[3], z[4], b[i], b[i + 1], b[i + 2], b[i + 3], b[i + 4],
             h_m, v_m_s, w20_m_s, self.dt_s,
         )  # fmt: skip
-        self.z = [zu, zv1, zv2, zw1, zw2]
-        return (u, v, w)
+        self.z = r[:5]
+        return r[5:]
 
     def run(self, n: int, h_m: float, v_m_s: float, w20_m_s: float) -> np.ndarray:
         """n updates at fixed height, speed and 20 ft wind, as n `step` calls: the gusts as an
@@ -315,6 +326,7 @@ class DrydenTurbulence:
             return out
         if not self.running:
             self._start()
+        self._end = 0  # `step` rechecks the block after a run
         z = np.array(self.z)
         row = 0
         while row < n:
@@ -328,7 +340,7 @@ class DrydenTurbulence:
             self._next += k * DRAWS_PER_STEP
             self.draws += k * DRAWS_PER_STEP
             row += k
-        self.z = z.tolist()
+        self.z = tuple(z.tolist())
         return out
 
 

@@ -193,8 +193,37 @@ def _estimator_rel_std(spec, re_k, t_over_total: float) -> float:
     return math.sqrt(t_over_total * integral / math.pi)
 
 
-def _sinc_c(c: float):
-    return lambda nu: np.where(nu > 0.0, np.sin(c * nu) / np.where(nu > 0.0, nu, 1.0), c)
+def _spec_u(nu: np.ndarray) -> np.ndarray:
+    """The u spectrum over sigma^2 T, in nu = T w."""
+    return 2.0 / (1.0 + nu**2)
+
+
+def _spec_vw(nu: np.ndarray) -> np.ndarray:
+    """The v and w spectrum over sigma^2 T, in nu = T w."""
+    return (1.0 + 3.0 * nu**2) / (1.0 + nu**2) ** 2
+
+
+def _k_variance(nu: np.ndarray) -> np.ndarray:
+    """Re K of mean(x^2): the kernel is a delta at lag 0."""
+    return np.ones_like(nu)
+
+
+def _k_integral(c: float, t_c: float):
+    """Re K of the integral of the sample autocorrelation over lags 0..cT (in units of T),
+    normalised by the sample variance: sin(c nu)/nu - t_c, t_c = its expected value / T."""
+    def re_k(nu: np.ndarray) -> np.ndarray:
+        safe = np.where(nu > 0.0, nu, 1.0)
+        return np.where(nu > 0.0, np.sin(c * nu) / safe, c) - t_c
+
+    return re_k
+
+
+def _k_lag(c: float, r: float):
+    """Re K of the sample autocorrelation at lag cT whose expected value is r: cos(c nu) - r."""
+    def re_k(nu: np.ndarray) -> np.ndarray:
+        return np.cos(c * nu) - r
+
+    return re_k
 
 
 def test_a_1e5_second_run_has_each_axis_variance_and_correlation_time_of_the_formulas():
@@ -218,19 +247,16 @@ def test_a_1e5_second_run_has_each_axis_variance_and_correlation_time_of_the_for
     gen = DrydenTurbulence(np.random.default_rng(np.random.SeedSequence(2024)), DT)
     gusts = gen.run(n, h, v, w20)
     l_u, l_w, s_u, s_w = dryden_scales(h, w20)
-    spec_u = lambda nu: 2.0 / (1.0 + nu**2)  # noqa: E731  S / (sigma^2 T), in nu = T w
-    spec_vw = lambda nu: (1.0 + 3.0 * nu**2) / (1.0 + nu**2) ** 2  # noqa: E731
     report = []
     for axis, (length, sigma, first) in enumerate(
         ((l_u, s_u, True), (l_u, s_u, False), (l_w, s_w, False))
     ):
         x = gusts[:, axis]
         t_s = length / v
-        spec = spec_u if first else spec_vw
-        rho = (lambda s: np.exp(-s)) if first else (lambda s: (1.0 - s / 2.0) * np.exp(-s))
+        spec = _spec_u if first else _spec_vw
         # variance
         var = float(np.mean(x * x))
-        tol_var = 4.0 * _estimator_rel_std(spec, lambda nu: np.ones_like(nu), t_s / total_s)
+        tol_var = 4.0 * _estimator_rel_std(spec, _k_variance, t_s / total_s)
         closed = math.sqrt((2.0 if first else 1.25) * t_s / total_s)
         assert tol_var / 4.0 == pytest.approx(closed, rel=1e-3)
         # integral of the sample autocorrelation over lags 0..M (trapezoid), M dt ~ 3T
@@ -246,14 +272,13 @@ def test_a_1e5_second_run_has_each_axis_variance_and_correlation_time_of_the_for
         else:
             want = t_s * (0.5 + math.exp(-c) * (c - 1.0) / 2.0)
         t_c = want / t_s
-        tol_tau = 4.0 * _estimator_rel_std(spec, lambda nu: _sinc_c(c)(nu) - t_c, t_s / total_s)
+        tol_tau = 4.0 * _estimator_rel_std(spec, _k_integral(c, t_c), t_s / total_s)
         # the sample autocorrelation at lag T
         j = int(round(t_s / DT))
-        r1 = float(rho(j * DT / t_s))
+        c1 = j * DT / t_s
+        r1 = math.exp(-c1) * (1.0 if first else 1.0 - c1 / 2.0)
         rho_hat = float(np.mean(x[: n - j] * x[j:])) / float(np.mean(x[: n - j] ** 2))
-        tol_rho = 4.0 * _estimator_rel_std(
-            spec, lambda nu: np.cos(j * DT / t_s * nu) - r1, t_s / total_s
-        )
+        tol_rho = 4.0 * _estimator_rel_std(spec, _k_lag(c1, r1), t_s / total_s)
         report.append(
             f"{'uvw'[axis]}: var {var:.4f} vs {sigma**2:.4f} m2/s2 ({var / sigma**2 - 1:+.2%},"
             f" tol {tol_var:.2%}); tau_int(0..{c:.2f}T) {tau_int:.3f} vs {want:.3f} s"
