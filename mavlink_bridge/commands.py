@@ -20,7 +20,9 @@ from sitl.inputs import (
     CommandResult,
     Disarm,
     FlightMode,
+    InjectMotorFailure,
     Land,
+    MotorFailureType,
     Result,
     ReturnToLaunch,
     SetHome,
@@ -36,7 +38,7 @@ from .identity import (
     available_modes,
     flight_mode_of,
 )
-from .streams import MAX_STREAM_HZ, STREAM_BY_ID
+from .streams import MAX_STREAM_HZ, ROTOR_OF_AP_MOTOR, STREAM_BY_ID
 from .wire import is_finite, mavlink, to_int
 
 if TYPE_CHECKING:
@@ -211,6 +213,30 @@ def _set_home(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
     if not -1000.0 <= alt <= 10000.0:
         return denied(f"Set home: altitude {alt:g} m out of range")
     return _now_not_possible(ctx.apply(SetHome(ctx.origin.to_ned(lat, lon, alt))))
+
+
+# --- failure injection ---------------------------------------------------------------------------
+
+
+@on_command(C.MAV_CMD_INJECT_FAILURE)
+def _inject_failure(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+    """MAV_CMD_INJECT_FAILURE (MAVSDK's failure plugin; PX4 acts on it, ArduCopter ignores it):
+    param1 the unit (only FAILURE_UNIT_SYSTEM_MOTOR is simulated), param2 the FAILURE_TYPE (OK,
+    OFF, STUCK, SLOW; the others UNSUPPORTED), param3 the ArduPilot motor number 1..12 as in the
+    ESC telemetry slots (0: all). It writes the vehicle's one per-rotor failure state."""
+    unit, ftype, instance = args.params[0], args.params[1], args.params[2]
+    if not is_finite(unit, ftype, instance):
+        return denied(f"Inject failure: {unit!r}, {ftype!r}, {instance!r} not numbers")
+    if unit != C.FAILURE_UNIT_SYSTEM_MOTOR:
+        return CommandResult(Result.UNSUPPORTED, f"Inject failure: unit {unit:g} not simulated")
+    kind = to_int(ftype, 0, 255)
+    if kind not in MotorFailureType._value2member_map_:
+        return CommandResult(Result.UNSUPPORTED, f"Inject failure: type {ftype:g} not simulated")
+    motor = to_int(instance, 0, len(ROTOR_OF_AP_MOTOR))
+    if motor is None:
+        return denied(f"Inject failure: motor {instance:g}: expected 0 (all) or 1..12")
+    rotors = ROTOR_OF_AP_MOTOR if motor == 0 else (ROTOR_OF_AP_MOTOR[motor - 1],)
+    return _now_not_possible(ctx.apply(InjectMotorFailure(MotorFailureType(kind), rotors)))
 
 
 # --- messages on request -----------------------------------------------------------------------

@@ -224,6 +224,39 @@ class SetParam:
     value: float
 
 
+class MotorFailureType(enum.IntEnum):
+    """The rotor failures a client can inject (MAVLink FAILURE_TYPE numbers, the param2 of
+    MAV_CMD_INJECT_FAILURE): OK clears, OFF stops the rotor (no drive: it spins down), STUCK holds
+    it at the speed it has, SLOW is a thrust loss of `SLOW_THRUST_LOSS`."""
+
+    OK = 0
+    OFF = 1
+    STUCK = 2
+    SLOW = 5
+
+
+#: the thrust a SLOW rotor loses (fraction): a damaged propeller that still turns [E]
+SLOW_THRUST_LOSS = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class InjectMotorFailure:
+    """A rotor failure from outside (MAV_CMD_INJECT_FAILURE, FAILURE_UNIT_SYSTEM_MOTOR), in the
+    plant only (the autopilot is not told). `rotors`: paper numbers 1..12 (the bridge maps
+    ArduPilot's motor numbers); it replaces whatever failure those rotors had."""
+
+    failure: MotorFailureType
+    rotors: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.failure, MotorFailureType):
+            raise ValueError(f"failure {self.failure!r}: expected a MotorFailureType")
+        if not self.rotors or not all(
+            type(r) is int and 1 <= r <= 12 for r in self.rotors
+        ):
+            raise ValueError(f"rotors {self.rotors!r}: expected paper rotor numbers 1..12")
+
+
 @dataclass(frozen=True, slots=True)
 class GcsHeartbeat:
     """A ground station was heard from (feeds the GCS-heartbeat failsafe, which is off by default)."""
@@ -234,6 +267,7 @@ class GcsHeartbeat:
 Command = (
     Arm | Disarm | SetMode | Takeoff | GuidedTarget | AttitudeTarget | Land | ReturnToLaunch | ChangeSpeed | SetHome
     | UploadMission | ClearMission | StartMission | SetMissionCurrent | SetParam | GcsHeartbeat
+    | InjectMotorFailure
 )
 
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from . import dynamics
 from .airframe import N_ARMS, N_ROTORS
-from .battery import terminal_voltage_v
+from .battery import cutoff_ticks, terminal_voltage_v
 from .dynamics import N_STATE, Model, StepInputs
 from .jitcache import entry_point
 from .params import Params
@@ -57,7 +57,13 @@ W_OUT = W_NEW + N_STATE  # outputs of the last `outputs_into`, O_* layout
 W_DIGEST = W_OUT + 52  # the running digest: a uint64 bit pattern in a float64 slot
 W_TICK = W_DIGEST + 1  # the plant's tick after the last step, as a float (for the digest)
 W_SAMPLE = W_TICK + 1  # the last `sample`: PlantState's floats in field order, S_* layout
-W_SIZE = W_SAMPLE + 77
+# battery helper: the pack's cutoff (battery.py) and the ESCs' command factors
+W_CUTOFF = W_SAMPLE + 77  # 1.0 once the pack has disconnected (latched until `reset`)
+W_UNDER = W_CUTOFF + 1  # consecutive ticks the terminal voltage has been under the cutoff
+W_CUTOFF_AT_V = W_UNDER + 1  # the terminal voltage of the tick it disconnected at (V)
+W_MODE_REQ = W_CUTOFF_AT_V + 1  # the modes asked for (W_MODE: all FREEWHEEL once cut off)
+W_CMD_SCALE = W_MODE_REQ + N_ROTORS  # ESC speed command factor per rotor (1 = healthy)
+W_SIZE = W_CMD_SCALE + N_ROTORS
 
 # --- the digest's constants (splitmix64's increment and finaliser multipliers) -----------------
 DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
@@ -114,14 +120,18 @@ C_CAP = C_CELLS + 1
 C_RINT = C_CELLS + 2
 C_SOC0 = C_CELLS + 3
 C_UNLIMITED = C_CELLS + 4
-C_N_OCV = C_CELLS + 5  # number of OCV table rows, then the SoCs, then the cell voltages
-C_OCV = C_CELLS + 6
+C_CUTOFF_V = C_CELLS + 5  # the cutoff voltage (V) and the ticks under it that disconnect
+C_CUTOFF_TICKS = C_CELLS + 6
+C_N_OCV = C_CELLS + 7  # number of OCV table rows, then the SoCs, then the cell voltages
+C_OCV = C_CELLS + 8
 
 DRIVE = float(dynamics.DRIVE)
 FREEWHEEL = float(dynamics.FREEWHEEL)
 STUCK = float(dynamics.STUCK)
-LIFTOFF = 1  # event flags, the same as plant.LIFTOFF / plant.TOUCHDOWN
+LIFTOFF = 1  # event flags, the same as plant.LIFTOFF / plant.TOUCHDOWN / plant.CUTOFF
 TOUCHDOWN = 2
+CUTOFF = 8
+DONE_SHIFT = 4  # tick_n returns ticks_done << DONE_SHIFT | flags (plant.DONE_SHIFT)
 
 _F64 = numba.float64
 _ARR = numba.float64[::1]
@@ -184,6 +194,8 @@ def plant_const(params: Params, m: Model) -> np.ndarray:
         b.initial_soc,
     )
     c[C_UNLIMITED] = 1.0 if b.unlimited else 0.0
+    c[C_CUTOFF_V] = b.cutoff_v
+    c[C_CUTOFF_TICKS] = cutoff_ticks(b, dt_s)
     c[C_N_OCV] = n
     c[C_OCV : C_OCV + n] = b.ocv_soc
     c[C_OCV + n : C_OCV + 2 * n] = b.ocv_cell_v
@@ -520,8 +532,8 @@ def terminal_voltage(c: np.ndarray, charge_used_ah: float, current_a: float) -> 
     n = int(c[C_N_OCV])
     xs = c[C_OCV : C_OCV + n]
     ys = c[C_OCV + n : C_OCV + 2 * n]
-    if soc <= xs[0]:
-        ocv = ys[0]
+    if soc < xs[0]:  # below the table: linear to 0 V at SoC 0
+        ocv = ys[0] * soc / xs[0] if soc > 0.0 else 0.0
     elif soc >= xs[n - 1]:
         ocv = ys[n - 1]
     else:
@@ -536,19 +548,42 @@ def terminal_voltage(c: np.ndarray, charge_used_ah: float, current_a: float) -> 
 @_jit_inner
 def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
     """One physics tick of the plant held in `w` with the 12 speed commands (rad/s, already
-    checked); returns LIFTOFF | TOUCHDOWN flags. plant.PythonCore.step, step for step."""
+    checked); returns LIFTOFF | TOUCHDOWN | CUTOFF flags. plant.PythonCore.step, step for step."""
     x = w[W_X : W_X + N_STATE]
     new = w[W_NEW : W_NEW + N_STATE]
-    bus_v = terminal_voltage(c, x[25], w[W_BUS_A])
+    events = 0
+    dt = c[C_DT]
+
+    # The battery and its cutoff (plant.PythonCore.step).
+    if w[W_CUTOFF] != 0.0:
+        bus_v = 0.0
+    else:
+        bus_v = terminal_voltage(c, x[25], w[W_BUS_A])
+        if bus_v < c[C_CUTOFF_V]:
+            w[W_UNDER] += 1.0
+            if w[W_UNDER] >= c[C_CUTOFF_TICKS]:
+                w[W_CUTOFF] = 1.0
+                w[W_CUTOFF_AT_V] = bus_v
+                for i in range(N_ROTORS):
+                    w[W_MODE + i] = FREEWHEEL
+                bus_v = 0.0
+                events = CUTOFF
+        else:
+            w[W_UNDER] = 0.0
     w[W_BUS_V] = bus_v
 
-    # ESC speed loops (esc.EscBank.update).
-    kp, ki, kd_dt, dt = c[C_KP], c[C_KI], c[C_KD_DT], c[C_DT]
+    # ESC speed loops (esc.EscBank.update), nothing to drive with once cut off.
+    kp, ki, kd_dt = c[C_KP], c[C_KI], c[C_KD_DT]
     mk, ri = c[C_MK], c[C_MR] * c[C_ILIM]
+    cut = w[W_CUTOFF] != 0.0
     for i in range(N_ROTORS):
         wi = x[13 + i]
+        if cut:
+            w[W_VOLTS + i] = 0.0
+            w[W_LAST_W + i] = wi
+            continue
         acc = w[W_INTEG + i]
-        e = cmd[i] - wi
+        e = cmd[i] * w[W_CMD_SCALE + i] - wi
         v = kp * e + ki * acc - kd_dt * (wi - w[W_LAST_W + i])
         kw = mk * wi
         hi = kw + ri
@@ -569,7 +604,6 @@ def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
         w[W_LAST_W + i] = wi
 
     # RK4 and the ground (plant.PythonCore.step).
-    events = 0
     lift = True
     if w[W_LANDED] != 0.0:
         d = w[W_K1 : W_K1 + N_STATE]
@@ -588,7 +622,7 @@ def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
     else:
         if w[W_LANDED] != 0.0:
             w[W_LANDED] = 0.0
-            events = LIFTOFF
+            events |= LIFTOFF
         rk4_into(w, c, dt)
         if new[2] > 0.0:
             qw, qx, qy, qz = new[6], new[7], new[8], new[9]
@@ -624,7 +658,8 @@ def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
 def _fold_digest(w: np.ndarray) -> None:
     """Count the tick and fold the plant's state into the running digest (module docstring):
     the 50 words x, ESC integrators and last speeds (contiguous from W_X), the battery
-    current, the landed flag and the tick, each as its float64 bit pattern."""
+    current, the landed flag, the tick, the cutoff latch and the ticks under the cutoff
+    voltage, each as its float64 bit pattern."""
     w[W_TICK] += 1.0
     u = w.view(np.uint64)
     acc = np.uint64(0)
@@ -637,6 +672,10 @@ def _fold_digest(w: np.ndarray) -> None:
     acc += u[W_LANDED] * k
     k += _GOLDEN_2
     acc += u[W_TICK] * k
+    k += _GOLDEN_2
+    acc += u[W_CUTOFF] * k
+    k += _GOLDEN_2
+    acc += u[W_UNDER] * k
     z = u[W_DIGEST] ^ acc
     z = (z ^ (z >> np.uint64(30))) * _MIX_1
     z = (z ^ (z >> np.uint64(27))) * _MIX_2
@@ -660,7 +699,7 @@ def tick(
     c11: float,
 ) -> int:
     """One physics tick with the 12 speed commands (rad/s, already checked), digest folded;
-    returns LIFTOFF | TOUCHDOWN flags. The constants are the tail of `w` (from W_SIZE): one
+    returns LIFTOFF | TOUCHDOWN | CUTOFF flags. The constants are the tail of `w` (from W_SIZE): one
     array argument less to unbox a call (60 ns of a 1.8 us step)."""
     c = w[W_SIZE:]
     events = _tick_once(w, c, (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11))
@@ -686,16 +725,16 @@ def tick_n(
     c11: float,
 ) -> int:
     """Up to n ticks of `tick` with the same commands, stopping after the first tick that has
-    events (so that each event is reported at its own tick); returns ticks_done << 3 | flags
-    (bit 2, TAP_FULL, is `tick_n_tap`'s only)."""
+    events (so that each event is reported at its own tick); returns ticks_done << DONE_SHIFT |
+    flags (bit 2, TAP_FULL, is `tick_n_tap`'s only)."""
     c = w[W_SIZE:]
     cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
     for i in range(n):
         events = _tick_once(w, c, cmd)
         _fold_digest(w)
         if events:
-            return ((i + 1) << 3) | events
-    return n << 3
+            return ((i + 1) << DONE_SHIFT) | events
+    return n << DONE_SHIFT
 
 
 # --- the log tap: a recorder's state samples, written by the compiled tick loop ----------------
@@ -769,7 +808,7 @@ def tick_n_tap(
     c11: float,
 ) -> int:
     """`tick_n` that also writes the tap's rows where due; it stops after a tick with events
-    or after the row that fills the tap. Returns ticks_done << 3 | TAP_FULL | flags."""
+    or after the row that fills the tap. Returns ticks_done << DONE_SHIFT | TAP_FULL | flags."""
     c = w[W_SIZE:]
     cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
     period = tap[T_PERIOD]
@@ -779,8 +818,8 @@ def tick_n_tap(
         if w[W_TICK] % period == 0.0 and _tap_write(w, tap, src):
             events |= TAP_FULL
         if events:
-            return ((i + 1) << 3) | events
-    return n << 3
+            return ((i + 1) << DONE_SHIFT) | events
+    return n << DONE_SHIFT
 
 
 class NumbaCore:
@@ -793,6 +832,7 @@ class NumbaCore:
         self.const = self.work[W_SIZE:]
         self.work[W_X + dynamics.X_QUAT] = 1.0
         self.work[W_SCALE : W_SCALE + N_ROTORS] = 1.0
+        self.work[W_CMD_SCALE : W_CMD_SCALE + N_ROTORS] = 1.0
         self.work[W_LANDED] = 1.0
         b = params.battery
         self.work[W_BUS_V] = terminal_voltage_v(b, b.initial_soc, 0.0)
@@ -867,12 +907,28 @@ class NumbaCore:
     def v_down(self) -> float:
         return float(self.work[W_V_DOWN])
 
+    @property
+    def cut_off(self) -> bool:
+        return bool(self.work[W_CUTOFF])
+
+    @property
+    def cutoff_at_v(self) -> float:
+        return float(self.work[W_CUTOFF_AT_V])
+
     def set_failures(
-        self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]
+        self,
+        modes: tuple[int, ...],
+        scales: tuple[float, ...],
+        stuck_speed: list[float],
+        cmd_scales: tuple[float, ...],
     ) -> None:
-        self.work[W_MODE : W_MODE + N_ROTORS] = modes
-        self.work[W_SCALE : W_SCALE + N_ROTORS] = scales
-        self.work[W_STUCK : W_STUCK + N_ROTORS] = stuck_speed
+        w = self.work
+        w[W_MODE_REQ : W_MODE_REQ + N_ROTORS] = modes
+        if not w[W_CUTOFF]:  # unpowered: every motor freewheels whatever failed
+            w[W_MODE : W_MODE + N_ROTORS] = modes
+        w[W_SCALE : W_SCALE + N_ROTORS] = scales
+        w[W_STUCK : W_STUCK + N_ROTORS] = stuck_speed
+        w[W_CMD_SCALE : W_CMD_SCALE + N_ROTORS] = cmd_scales
 
     def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
         self.work[W_WIND : W_WIND + 3] = wind_ned_m_s
@@ -884,6 +940,10 @@ class NumbaCore:
         w[W_LAST_W : W_LAST_W + N_ROTORS] = speeds
         w[W_INTEG : W_INTEG + N_ROTORS] = [v / self._ki if self._ki > 0 else 0.0 for v in volts]
         w[W_BUS_A] = 0.0
+        w[W_UNDER] = 0.0
+        if w[W_CUTOFF]:  # a fresh pack (the charge used restarts at 0): connected again
+            w[W_CUTOFF] = 0.0
+            w[W_MODE : W_MODE + N_ROTORS] = w[W_MODE_REQ : W_MODE_REQ + N_ROTORS]
 
     def esc_state(self) -> tuple[list[float], list[float]]:
         w = self.work

@@ -119,6 +119,8 @@ class BatteryParams:
     unlimited: bool
     ocv_soc: tuple[float, ...] = _num(0.0, 1.0)
     ocv_cell_v: tuple[float, ...] = _num(0.0, 10.0, lo_open=True)
+    cutoff_v: float = _num(0.0, 10000.0)  # terminal voltage under which the pack disconnects
+    cutoff_time_s: float = _num(0.0, 60.0, lo_open=True)  # ... once it stays under for this long
 
 
 @dataclass(frozen=True, slots=True)

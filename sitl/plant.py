@@ -17,9 +17,11 @@ reported with its own time (tests/unit/test_plant_batch.py).
 
 The state digest (`Plant.digest`, an int in [0, 2^64)) is a running fold of the plant's full
 state after every physics tick, for checking that a re-run is bit-exact. After each tick the
-53 words x (26, `dynamics.X_*` layout), the ESC integrators (12), the ESC's last measured
+55 words x (26, `dynamics.X_*` layout), the ESC integrators (12), the ESC's last measured
 speeds (12), the battery current of the tick (it sets the next tick's voltage), the landed flag
-(1.0 / 0.0) and the tick (as a float) are taken as float64 bit patterns b_i; then
+(1.0 / 0.0), the tick (as a float), the battery cutoff latch (1.0 / 0.0) and the ticks the
+terminal voltage has been under the cutoff (as a float) are taken as float64 bit patterns b_i;
+then
   acc = sum_i b_i (2 i + 1) G mod 2^64,  G = 0x9E3779B97F4A7C15,
   digest = splitmix64_finaliser(digest XOR acc)
 (the finaliser: z ^= z >> 30; z *= 0xBF58476D1CE4E5B9; z ^= z >> 27; z *= 0x94D049BB133111EB;
@@ -46,7 +48,7 @@ from typing import Any, Protocol
 
 from . import dynamics
 from .airframe import N_ROTORS
-from .battery import state_of_charge, terminal_voltage_v
+from .battery import cutoff_ticks, state_of_charge, terminal_voltage_v
 from .dynamics import (
     N_STATE,
     X_CHARGE,
@@ -73,6 +75,9 @@ class FailureKind(enum.Enum):
     STOPPED = "stopped"  # no drive: spins down on its own drag and friction
     STUCK = "stuck"  # keeps the speed it had when it failed (or `value` rad/s)
     THRUST_LOSS = "thrust_loss"  # produces (1 - value) of its thrust, value in 0..1
+    # its ESC sees `value` (0..1) times the speed command (ArduPilot's SIM_ENGINE_FAIL with
+    # SIM_ENGINE_MUL, which scales a motor's output command above its minimum)
+    COMMAND_SCALE = "command_scale"
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,6 +94,10 @@ class RotorFailure:
             raise InputError(f"thrust loss {self.value!r}: expected a fraction in [0, 1]")
         if self.kind is FailureKind.STUCK and self.value is not None and self.value < 0.0:
             raise InputError(f"stuck speed {self.value!r}: expected >= 0 rad/s")
+        if self.kind is FailureKind.COMMAND_SCALE and not (
+            self.value is not None and 0.0 <= self.value <= 1.0
+        ):
+            raise InputError(f"command scale {self.value!r}: expected a fraction in [0, 1]")
 
 
 HEALTHY = RotorFailure()
@@ -99,8 +108,9 @@ class PlantEvent:
     """Something the plant did that the rest of the simulator should hear about."""
 
     time_us: int
-    kind: str  # "touchdown", "hard_landing", "liftoff"
-    value: float = 0.0  # touchdown: the vertical speed at contact (m/s, down positive)
+    kind: str  # "touchdown", "hard_landing", "liftoff", "battery_cutoff"
+    value: float = 0.0  # touchdown: the vertical speed at contact (m/s, down positive);
+    # battery_cutoff: the terminal voltage (V) of the tick the pack disconnected at
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,14 +202,18 @@ def default_kernel() -> Kernel:
 # Events a core's step reports, as bit flags (the plant turns them into PlantEvents).
 LIFTOFF = 1
 TOUCHDOWN = 2
+CUTOFF = 8  # the battery disconnected (under its cutoff voltage for its cutoff time)
+EVENTS = LIFTOFF | TOUCHDOWN | CUTOFF
+DONE_SHIFT = 4  # step_n returns ticks_done << DONE_SHIFT | flags
 
-_MAX_BATCH = 1 << 56  # ticks per core call (the compiled one counts them in an int64, << 3)
+_MAX_BATCH = 1 << 56  # ticks per core call (the compiled one counts them in an int64, << 4)
 TAP_FULL = 4  # kernel_numba.TAP_FULL
 
 # The state digest (module docstring). kernel_numba has its own copy of these constants (a
 # numba cache is keyed on its own file only); tests/unit/test_plant_batch.py checks they agree.
 DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
-DIGEST_WORDS = N_STATE + 2 * N_ROTORS + 3  # x, ESC integrators and last speeds, A, landed, tick
+DIGEST_WORDS = N_STATE + 2 * N_ROTORS + 5  # x, ESCs' integrators, last speeds, A, landed, tick,
+# the cutoff latch and the ticks under the cutoff voltage
 _M64 = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
 _WEIGHTS = tuple(((2 * i + 1) * _GOLDEN) & _M64 for i in range(DIGEST_WORDS))
@@ -222,9 +236,10 @@ def fold_digest(digest: int, words: list[float]) -> int:
 
 class Core(Protocol):
     """The plant's state and its tick. `step(*cmd)` takes the 12 checked speed commands and
-    returns LIFTOFF | TOUCHDOWN flags; after a touchdown `v_down` is the contact speed.
-    `step_n(n, *cmd)` runs up to n such ticks, stopping after the first with events, and
-    returns ticks_done << 3 | flags. `digest` is the running state digest (while
+    returns LIFTOFF | TOUCHDOWN | CUTOFF flags; after a touchdown `v_down` is the contact
+    speed. `step_n(n, *cmd)` runs up to n such ticks, stopping after the first with events, and
+    returns ticks_done << DONE_SHIFT | flags. `cut_off` is the battery's cutoff latch (with
+    `cutoff_at_v` the voltage it tripped at). `digest` is the running state digest (while
     `track_digest`), restarted by `restart_digest(tick)`."""
 
     x: list[float]
@@ -234,6 +249,8 @@ class Core(Protocol):
     last_volts: list[float]
     v_down: float
     track_digest: bool
+    cut_off: bool
+    cutoff_at_v: float
 
     @property
     def digest(self) -> int: ...
@@ -245,7 +262,11 @@ class Core(Protocol):
     def restart_digest(self, tick: int) -> None: ...
 
     def set_failures(
-        self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]
+        self,
+        modes: tuple[int, ...],
+        scales: tuple[float, ...],
+        stuck_speed: list[float],
+        cmd_scales: tuple[float, ...],
     ) -> None: ...
 
     def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None: ...
@@ -271,6 +292,10 @@ class PythonCore:
         self.model = model
         self.battery = params.battery
         self.dt_s = params.rates.dt_us * 1e-6
+        self.cutoff_v = params.battery.cutoff_v
+        self.cutoff_ticks = cutoff_ticks(params.battery, self.dt_s)
+        self.cut_off = False  # the pack has disconnected (latched until `reset`)
+        self.under_ticks = 0  # consecutive ticks the terminal voltage has been under cutoff_v
         self.esc = EscBank(params.esc.active(), self.dt_s, params.motor)
         self.x: list[float] = [0.0] * N_STATE
         self.x[X_QUAT] = 1.0
@@ -281,6 +306,8 @@ class PythonCore:
         self.v_down = 0.0
         self.modes: tuple[int, ...] = (dynamics.DRIVE,) * N_ROTORS
         self.scales: tuple[float, ...] = (1.0,) * N_ROTORS
+        self.cmd_scales: tuple[float, ...] | None = None  # per-rotor ESC command factors
+        self._failures: tuple[Any, ...] = (self.modes, self.scales, [0.0] * N_ROTORS, self.scales)
         self.wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.stuck: tuple[tuple[int, float], ...] = ()  # (rotor index, held speed)
         self.track_digest = False  # off by default: folding costs about 16 us a tick here
@@ -292,8 +319,8 @@ class PythonCore:
         for i in range(n):
             events = step(*cmd)
             if events:
-                return ((i + 1) << 3) | events
-        return n << 3
+                return ((i + 1) << DONE_SHIFT) | events
+        return n << DONE_SHIFT
 
     def restart_digest(self, tick: int) -> None:
         self.digest = DIGEST_SEED
@@ -316,11 +343,30 @@ class PythonCore:
     def step(self, *cmd: float) -> int:
         x = self.x
         b = self.battery
-        bus_v = terminal_voltage_v(b, state_of_charge(b, x[X_CHARGE]), self.bus_current_a)
-        self.bus_v = bus_v
-        volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
-        self.last_volts = volts
         events = 0
+        if self.cut_off:
+            bus_v = 0.0
+        else:
+            bus_v = terminal_voltage_v(b, state_of_charge(b, x[X_CHARGE]), self.bus_current_a)
+            if bus_v < self.cutoff_v:
+                self.under_ticks += 1
+                if self.under_ticks >= self.cutoff_ticks:
+                    self._cut_off()
+                    self.cutoff_at_v = bus_v
+                    bus_v = 0.0
+                    events = CUTOFF
+            else:
+                self.under_ticks = 0
+        self.bus_v = bus_v
+        if self.cut_off:  # nothing to drive with: the ESCs output nothing
+            volts = [0.0] * N_ROTORS
+            self.esc.last_w = list(x[X_MOTOR : X_MOTOR + N_ROTORS])
+        else:
+            cs = self.cmd_scales
+            if cs is not None:
+                cmd = tuple([c * s for c, s in zip(cmd, cs, strict=True)])
+            volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
+        self.last_volts = volts
         if self.landed:
             u = StepInputs(tuple(volts), self.modes, self.scales, self.wind, bus_v)
             if not self._would_lift(u):
@@ -358,9 +404,19 @@ class PythonCore:
                     self.bus_current_a,
                     1.0 if self.landed else 0.0,
                     float(self.ticks),
+                    1.0 if self.cut_off else 0.0,
+                    float(self.under_ticks),
                 ],
             )
         return events
+
+    cutoff_at_v = 0.0  # the terminal voltage at the tick the pack disconnected (V)
+
+    def _cut_off(self) -> None:
+        """The pack disconnects: every motor freewheels (no drive, no current) from now on."""
+        self.cut_off = True
+        self.modes = (dynamics.FREEWHEEL,) * N_ROTORS
+        self.stuck = ()
 
     def _would_lift(self, u: StepInputs) -> bool:
         d = dynamics.derivative(self.x, u, self.model)
@@ -380,10 +436,18 @@ class PythonCore:
         self.landed = True
 
     def set_failures(
-        self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]
+        self,
+        modes: tuple[int, ...],
+        scales: tuple[float, ...],
+        stuck_speed: list[float],
+        cmd_scales: tuple[float, ...],
     ) -> None:
-        self.modes = modes
+        self._failures = (modes, scales, stuck_speed, cmd_scales)
         self.scales = scales
+        self.cmd_scales = None if all(s == 1.0 for s in cmd_scales) else cmd_scales
+        if self.cut_off:
+            return  # unpowered: every motor freewheels whatever failed
+        self.modes = modes
         self.stuck = tuple(
             (i, stuck_speed[i]) for i in range(N_ROTORS) if modes[i] == dynamics.STUCK
         )
@@ -396,6 +460,10 @@ class PythonCore:
         self.landed = landed
         self.esc.preset(speeds, volts)
         self.bus_current_a = 0.0
+        self.under_ticks = 0
+        if self.cut_off:  # a fresh pack (the charge used restarts at 0): connected again
+            self.cut_off = False
+            self.set_failures(*self._failures)
 
     def esc_state(self) -> tuple[list[float], list[float]]:
         return list(self.esc.integ), list(self.esc.last_w)
@@ -454,6 +522,7 @@ class Plant:
         self._held = _Held()
         self._modes = [dynamics.DRIVE] * N_ROTORS
         self._scales = [1.0] * N_ROTORS
+        self._cmd_scales = [1.0] * N_ROTORS
 
     # --- the state the core keeps --------------------------------------------------------------
 
@@ -483,6 +552,12 @@ class Plant:
     def bus_current_a(self) -> float:
         """Battery current drawn over the last tick (A)."""
         return self._core.bus_current_a
+
+    @property
+    def battery_cut_off(self) -> bool:
+        """True once the pack has disconnected under its cutoff voltage (`battery.py`): the bus
+        is at 0 V and every motor freewheels. Latched until `reset` (which also refills it)."""
+        return self._core.cut_off
 
     @property
     def last_volts(self) -> list[float]:
@@ -523,9 +598,15 @@ class Plant:
             self._scales[i] = (
                 1.0 - f.value if f.kind is FailureKind.THRUST_LOSS and f.value is not None else 1.0
             )
+            self._cmd_scales[i] = (
+                f.value if f.kind is FailureKind.COMMAND_SCALE and f.value is not None else 1.0
+            )
         self._held.failures = tuple(failures)
         self._core.set_failures(
-            tuple(self._modes), tuple(self._scales), list(self._held.stuck_speed)
+            tuple(self._modes),
+            tuple(self._scales),
+            list(self._held.stuck_speed),
+            tuple(self._cmd_scales),
         )
         self._cache_tick = -1
 
@@ -604,8 +685,8 @@ class Plant:
         )
         while n > 0:
             r = step_n(n if n < _MAX_BATCH else _MAX_BATCH, *cmd)
-            done = r >> 3
-            events = r & 3
+            done = r >> DONE_SHIFT
+            events = r & EVENTS
             if events:
                 self.tick += done - 1
                 self._report(events)
@@ -679,6 +760,8 @@ class Plant:
             self.events.append(PlantEvent(t, "touchdown", v_down))
             if v_down > self.params.vehicle.hard_landing_speed_m_s:
                 self.events.append(PlantEvent(t, "hard_landing", v_down))
+        if events & CUTOFF:  # decided at the start of its tick, from the voltage held over it
+            self.events.append(PlantEvent(self.time_us, "battery_cutoff", self._core.cutoff_at_v))
 
     def drain_events(self) -> list[PlantEvent]:
         out, self.events = self.events, []

@@ -52,10 +52,12 @@ from .autopilot.mission import MissionExecutor
 from .autopilot.motors import MotorMonitor
 from .autopilot.paramtable import autopilot_param_infos, numeric_fields
 from .autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
+from .airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from .autopilot.truth import Truth, read_truth
 from .dynamics import X_MOTOR
 from .inputs import (
     ACCEPTED,
+    SLOW_THRUST_LOSS,
     Arm,
     AttitudeTarget,
     ChangeSpeed,
@@ -66,8 +68,10 @@ from .inputs import (
     FlightMode,
     GcsHeartbeat,
     GuidedTarget,
+    InjectMotorFailure,
     Land,
     MissionCommand,
+    MotorFailureType,
     ParamInfo,
     PilotInput,
     Result,
@@ -83,7 +87,7 @@ from .inputs import (
     VehicleEvent,
 )
 from .params import AutopilotParams, Params
-from .plant import FailureKind, Kernel, Plant, PlantState, RotorFailure
+from .plant import HEALTHY, FailureKind, Kernel, Plant, PlantState, RotorFailure
 from .rotations import euler_to_quat, quat_to_euler
 from .trim import hover_trim
 
@@ -139,7 +143,21 @@ class VehicleTelemetry:
 
 #: SIM_* parameters: (name, is_int, min, max, description)
 SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
-    ("SIM_MOT_FAIL", True, 0.0, 4095.0, "bitmask: bit k-1 stops rotor k (paper numbering)"),
+    (
+        "SIM_MOT_FAIL",
+        True,
+        0.0,
+        4095.0,
+        "bitmask: bit k-1 stops rotor k (paper numbering); reads back the rotors stopped now",
+    ),
+    (
+        "SIM_ENGINE_FAIL",
+        True,
+        0.0,
+        4095.0,
+        "bitmask: bit k-1 scales ArduPilot motor k's command by SIM_ENGINE_MUL (reads back the state)",
+    ),
+    ("SIM_ENGINE_MUL", False, 0.0, 1.0, "command factor of the SIM_ENGINE_FAIL motors (0..1)"),
     ("SIM_WIND_SPD", False, 0.0, 60.0, "mean wind speed (m/s)"),
     (
         "SIM_WIND_DIR",
@@ -269,7 +287,9 @@ class Vehicle:
         self._gcs_last_us: int | None = None
         # simulation parameters
         self._sim = {
-            "SIM_MOT_FAIL": 0.0,
+            "SIM_MOT_FAIL": 0.0,  # these three mirror the plant's rotor failures (_sync_failures)
+            "SIM_ENGINE_FAIL": 0.0,
+            "SIM_ENGINE_MUL": 1.0,
             "SIM_WIND_SPD": 0.0,
             "SIM_WIND_DIR": 0.0,
             "SIM_WIND_TURB": 0.0,
@@ -434,6 +454,8 @@ class Vehicle:
                 self._mission_start_item()
             self._event("mission_current", f"Mission: item {cmd.seq}", value=cmd.seq)
             return ACCEPTED
+        if isinstance(cmd, InjectMotorFailure):
+            return self._inject_failure(cmd)
         if isinstance(cmd, GcsHeartbeat):
             # SYSID_MYGCS at its default 255 takes any ground station (as the bridge does)
             if cmd.sysid == self.ap.sysid_mygcs or self.ap.sysid_mygcs == 255:
@@ -818,6 +840,14 @@ class Vehicle:
             elif e.kind == "liftoff":  # stamped at the start of its tick
                 self._landed_us = None
                 self._event_at(e.time_us + dt, "liftoff", "Liftoff")
+            elif e.kind == "battery_cutoff":
+                self._event_at(
+                    e.time_us,
+                    "battery_cutoff",
+                    "Battery cutoff: motors unpowered",
+                    Severity.CRITICAL,
+                    e.value,
+                )
 
     def run(self, seconds: float) -> None:
         self.advance(int(round(seconds * self.params.rates.physics_hz)))
@@ -1203,9 +1233,79 @@ class Vehicle:
 
     # --- simulation inputs -----------------------------------------------------------------
 
+    # Rotor failures: one per-rotor state (the plant's), written four ways (the scenario API's
+    # `set_failures`, SIM_MOT_FAIL, SIM_ENGINE_FAIL / SIM_ENGINE_MUL, MAV_CMD_INJECT_FAILURE as
+    # `InjectMotorFailure`); each write replaces the state of the rotors it names, so the last
+    # write wins, and SIM_MOT_FAIL / SIM_ENGINE_FAIL read back what the state is now.
+
     def set_failures(self, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
-        """Rotor failures in the plant (the autopilot is not told)."""
+        """Rotor failures in the plant (12, paper order; the autopilot is not told)."""
         self.plant.set_failures(failures)
+        self._sync_failures()
+
+    def _sync_failures(self) -> None:
+        """SIM_MOT_FAIL and SIM_ENGINE_FAIL as the rotors are now: the paper rotors stopped, the
+        ArduPilot motors whose command is scaled."""
+        f = self.plant.failures
+        self._sim["SIM_MOT_FAIL"] = float(
+            sum(1 << i for i in range(12) if f[i].kind is FailureKind.STOPPED)
+        )
+        self._sim["SIM_ENGINE_FAIL"] = float(
+            sum(
+                1 << (ARDUPILOT_MOTOR_OF_ROTOR[i] - 1)
+                for i in range(12)
+                if f[i].kind is FailureKind.COMMAND_SCALE
+            )
+        )
+
+    def _set_failure_param(self, name: str, value: float) -> None:
+        """SIM_MOT_FAIL / SIM_ENGINE_FAIL / SIM_ENGINE_MUL (checked), applied now: a set bit
+        gives that rotor the parameter's failure, a clear bit heals a rotor that had it (other
+        failures stay); SIM_ENGINE_MUL sets the factor of the motors SIM_ENGINE_FAIL scales."""
+        old = self.plant.failures
+        if name == "SIM_ENGINE_MUL":
+            self._sim[name] = value
+            fails = tuple(
+                RotorFailure(FailureKind.COMMAND_SCALE, value)
+                if f.kind is FailureKind.COMMAND_SCALE
+                else f
+                for f in old
+            )
+        else:
+            mask = int(value)
+            if name == "SIM_MOT_FAIL":
+                kind, new, bits = FailureKind.STOPPED, RotorFailure(FailureKind.STOPPED), range(12)
+            else:
+                kind = FailureKind.COMMAND_SCALE
+                new = RotorFailure(kind, self._sim["SIM_ENGINE_MUL"])
+                bits = (m - 1 for m in ARDUPILOT_MOTOR_OF_ROTOR)  # type: ignore[assignment]
+            fails = tuple(
+                new if mask >> bit & 1 else (HEALTHY if f.kind is kind else f)
+                for bit, f in zip(bits, old, strict=True)
+            )
+        self.set_failures(fails)
+
+    def _inject_failure(self, cmd: InjectMotorFailure) -> CommandResult:
+        new = {
+            MotorFailureType.OK: HEALTHY,
+            MotorFailureType.OFF: RotorFailure(FailureKind.STOPPED),
+            MotorFailureType.STUCK: RotorFailure(FailureKind.STUCK),
+            MotorFailureType.SLOW: RotorFailure(FailureKind.THRUST_LOSS, SLOW_THRUST_LOSS),
+        }[cmd.failure]
+        fails = list(self.plant.failures)
+        for r in cmd.rotors:
+            fails[r - 1] = new
+        self.set_failures(fails)
+        what = {
+            MotorFailureType.OK: "healthy",
+            MotorFailureType.OFF: "off",
+            MotorFailureType.STUCK: "stuck",
+            MotorFailureType.SLOW: f"thrust -{SLOW_THRUST_LOSS:.0%}",
+        }[cmd.failure]
+        rotors = sorted(set(cmd.rotors))
+        who = "all rotors" if len(rotors) == 12 else "rotor " + ",".join(map(str, rotors))
+        self._event("fault_motor", f"Fault: {who} {what}", Severity.WARNING, len(rotors))
+        return ACCEPTED
 
     def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
         """Mean wind in NED (m/s, the direction the air moves to); turbulence adds to it."""
@@ -1289,6 +1389,10 @@ class Vehicle:
             return CommandResult(Result.DENIED, f"{name} {value:g}: expected {lo:g}..{hi:g}"[:50])
         if is_int and value != int(value):
             return CommandResult(Result.DENIED, f"{name} {value:g}: expected an integer")
+        if name in ("SIM_MOT_FAIL", "SIM_ENGINE_FAIL", "SIM_ENGINE_MUL"):
+            # now, not at the next tick: the writes to the rotors' one state keep their order
+            self._set_failure_param(name, float(value))
+            return ACCEPTED
         self._pending[name] = float(value)
         return ACCEPTED
 
@@ -1315,17 +1419,6 @@ class Vehicle:
             self._ap_crc = zlib.crc32(self._ap_digest)
             self.monitor.err_frac, self.monitor.hold_s = self.ap.mot_fail_err, self.ap.mot_fail_time
         if sim_changed:
-            mask = int(self._sim["SIM_MOT_FAIL"])
-            stopped = RotorFailure(FailureKind.STOPPED)
-            fails = tuple(
-                stopped
-                if mask >> i & 1
-                else self.plant.failures[i]
-                if self.plant.failures[i].kind is not FailureKind.STOPPED
-                else RotorFailure()
-                for i in range(12)
-            )
-            self.plant.set_failures(fails)
             spd, frm = self._sim["SIM_WIND_SPD"], self._sim["SIM_WIND_DIR"] * DEG
             self._mean_wind = (-spd * math.cos(frm), -spd * math.sin(frm), 0.0)
             if self._sim["SIM_WIND_TURB"] == 0.0:

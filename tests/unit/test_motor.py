@@ -91,7 +91,9 @@ def test_available_thrust_falls_as_the_battery_drains(params):
 
     tops = []
     for soc in (1.0, 0.15):
-        p = replace(params, battery=replace(params.battery, initial_soc=soc))
+        # (cutoff off: at full power the sag at 15 % takes the pack under 72 V, which would
+        # disconnect it; here the question is what the voltage left can drive)
+        p = replace(params, battery=replace(params.battery, initial_soc=soc, cutoff_v=0.0))
         plant = Plant(p)
         plant.reset((0, 0, -500))
         for _ in range(1500):

@@ -172,5 +172,5 @@ def test_both_kernels_fold_with_the_same_constants():
     assert int(kernel_numba._GOLDEN) == plant_mod._GOLDEN
     assert int(kernel_numba._MIX_1) == plant_mod._MIX_1
     assert int(kernel_numba._MIX_2) == plant_mod._MIX_2
-    words = kernel_numba.W_LAST_W + 12 - kernel_numba.W_X + 3  # x, ESCs, A, landed, tick
+    words = kernel_numba.W_LAST_W + 12 - kernel_numba.W_X + 5  # x, ESCs, A, landed, tick, cutoff
     assert words == plant_mod.DIGEST_WORDS
