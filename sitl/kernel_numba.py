@@ -561,7 +561,7 @@ def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
         bus_v = terminal_voltage(c, x[25], w[W_BUS_A])
         if bus_v < c[C_CUTOFF_V]:
             w[W_UNDER] += 1.0
-            if w[W_UNDER] >= c[C_CUTOFF_TICKS]:
+            if w[W_UNDER] > c[C_CUTOFF_TICKS]:  # held under for C_CUTOFF_TICKS ticks
                 w[W_CUTOFF] = 1.0
                 w[W_CUTOFF_AT_V] = bus_v
                 for i in range(N_ROTORS):

@@ -350,7 +350,7 @@ class PythonCore:
             bus_v = terminal_voltage_v(b, state_of_charge(b, x[X_CHARGE]), self.bus_current_a)
             if bus_v < self.cutoff_v:
                 self.under_ticks += 1
-                if self.under_ticks >= self.cutoff_ticks:
+                if self.under_ticks > self.cutoff_ticks:  # held under for cutoff_ticks ticks
                     self._cut_off()
                     self.cutoff_at_v = bus_v
                     bus_v = 0.0

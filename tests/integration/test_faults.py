@@ -101,25 +101,25 @@ def test_battery_drained_by_sim_batt_soc_goes_low_then_critical_in_flight(start_
     full = sim.recv("SYS_STATUS")
     assert full.battery_remaining >= 99
     full_mv = sum(v for v in sim.recv("BATTERY_STATUS").voltages if v != 65535)
-    # 15 % left: below BATT_LOW_MAH (20 % of 162 Ah by default), above BATT_CRT_MAH (10 %)
-    _set(sim, "SIM_BATT_SOC", 15.0)
-    sim.recv("STATUSTEXT", lambda m: m.text == "SIM_BATT_SOC: battery at 15 %", timeout=30)
+    # 30 % left: below BATT_LOW_MAH (55 Ah, 34 % of 162 Ah by default), above BATT_CRT_MAH (40 Ah)
+    _set(sim, "SIM_BATT_SOC", 30.0)
+    sim.recv("STATUSTEXT", lambda m: m.text == "SIM_BATT_SOC: battery at 30 %", timeout=30)
     sim.recv("STATUSTEXT", lambda m: "battery low" in m.text, timeout=30)
     sim.recv("HEARTBEAT", lambda m: m.custom_mode == 6, timeout=30)  # RTL
-    low = sim.recv("SYS_STATUS", lambda m: m.battery_remaining <= 15, timeout=30)
-    assert low.battery_remaining >= 14
+    low = sim.recv("SYS_STATUS", lambda m: m.battery_remaining <= 30, timeout=30)
+    assert low.battery_remaining >= 29
     low_mv = sum(v for v in sim.recv("BATTERY_STATUS").voltages if v != 65535)
     assert low_mv < full_mv - 5_000, (low_mv, full_mv)  # the open-circuit voltage fell with it
-    # 5 % left: critical, it lands where it is
-    _set(sim, "SIM_BATT_SOC", 5.0)
+    # 20 % left: critical, it lands where it is (above the cutoff, which 5 % under hover load is)
+    _set(sim, "SIM_BATT_SOC", 20.0)
     sim.recv("STATUSTEXT", lambda m: "battery critical" in m.text, timeout=30)
     sim.recv("HEARTBEAT", lambda m: m.custom_mode == 9, timeout=30)  # LAND
-    crit = sim.recv("SYS_STATUS", lambda m: m.battery_remaining <= 5, timeout=30)
-    assert crit.battery_remaining >= 4
+    crit = sim.recv("SYS_STATUS", lambda m: m.battery_remaining <= 20, timeout=30)
+    assert crit.battery_remaining >= 19
     # out of range: refused on the wire, the value stays
     sim.send(sim.mav.mav.param_set_encode(1, 1, b"SIM_BATT_SOC", 150.0, 9))
     echo = sim.recv("PARAM_VALUE", lambda m: m.param_id == "SIM_BATT_SOC", timeout=20)
-    assert echo.param_value == pytest.approx(5.0)
+    assert echo.param_value == pytest.approx(20.0)
     text = sim.recv("STATUSTEXT", lambda m: m.text.startswith("SIM_BATT_SOC: 150"), timeout=20)
     assert text.text == "SIM_BATT_SOC: 150 not in -1..100"
 

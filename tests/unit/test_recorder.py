@@ -439,7 +439,7 @@ def test_each_mode_change_is_one_mode_record_at_its_tick(tmp_path, params):
     every = ((rec.tick_stride, rec.on_tick),)
     script = {
         100: [SetMode(FlightMode.GUIDED), Arm(), Takeoff(5.0)],
-        1500: [SetParam("SIM_BATT_SOC", 15.0)],  # below BATT_LOW_MAH: RTL
+        1500: [SetParam("SIM_BATT_SOC", 30.0)],  # below BATT_LOW_MAH, above BATT_CRT_MAH: RTL
         1700: [SetMode(FlightMode.GUIDED)],
         3000: [SetMode(FlightMode.LAND)],
     }
