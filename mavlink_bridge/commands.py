@@ -234,7 +234,7 @@ def _inject_failure(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult
         return CommandResult(Result.UNSUPPORTED, f"Inject failure: type {ftype:g} not simulated")
     motor = to_int(instance, 0, len(ROTOR_OF_AP_MOTOR))
     if motor is None:
-        return denied(f"Inject failure: motor {instance:g}: expected 0 (all) or 1..12")
+        return denied(f"Inject failure: motor {instance:g} not in 0 (all)..12")
     rotors = ROTOR_OF_AP_MOTOR if motor == 0 else (ROTOR_OF_AP_MOTOR[motor - 1],)
     return _now_not_possible(ctx.apply(InjectMotorFailure(MotorFailureType(kind), rotors)))
 
