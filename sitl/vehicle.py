@@ -47,12 +47,12 @@ from typing import Any
 
 import numpy as np
 
+from .airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from .autopilot.control import DEG, Cascade, XyMode, YawMode, ZMode, wrap_pi
 from .autopilot.mission import MissionExecutor
 from .autopilot.motors import MotorMonitor
 from .autopilot.paramtable import autopilot_param_infos, numeric_fields
 from .autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
-from .airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from .autopilot.truth import Truth, read_truth
 from .dynamics import X_MOTOR
 from .inputs import (
@@ -155,7 +155,8 @@ SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
         True,
         0.0,
         4095.0,
-        "bitmask: bit k-1 scales ArduPilot motor k's command by SIM_ENGINE_MUL (reads back the state)",
+        "bitmask: bit k-1 scales ArduPilot motor k's command by SIM_ENGINE_MUL; reads back the "
+        "motors scaled now",
     ),
     ("SIM_ENGINE_MUL", False, 0.0, 1.0, "command factor of the SIM_ENGINE_FAIL motors (0..1)"),
     ("SIM_WIND_SPD", False, 0.0, 60.0, "mean wind speed (m/s)"),

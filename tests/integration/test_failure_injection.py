@@ -22,12 +22,11 @@ import time
 import pytest
 from mavsdk_grpc.failure import FailureError, FailureType, FailureUnit
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from test_mavsdk import SERVER, connected, free_tcp_port, free_udp_port  # (tests/integration)
 
 from mavlink_bridge.bridge import Bridge
 from sitl import load_params
 from sitl.vehicle import Vehicle
-
-from test_mavsdk import SERVER, connected, free_tcp_port, free_udp_port  # (tests/integration)
 
 pytestmark = pytest.mark.integration
 M = mavlink
@@ -128,7 +127,8 @@ def test_sim_engine_fail_with_mul_0_stops_ardupilot_motor_1_which_is_paper_rotor
     assert result == M.MAV_RESULT_ACCEPTED
     assert rig.read_param("SIM_ENGINE_FAIL") == 0.0
     # OFF on motor 1 reads back through SIM_MOT_FAIL, in the paper's numbering (bit 6)
-    assert rig.inject(M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_OFF, 1)[0] == M.MAV_RESULT_ACCEPTED
+    result, _ = rig.inject(M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_OFF, 1)
+    assert result == M.MAV_RESULT_ACCEPTED
     assert rig.read_param("SIM_MOT_FAIL") == 64.0
 
 
@@ -203,7 +203,8 @@ def test_mavsdk_failure_plugin_stops_and_restores_a_motor(mavsdk_sim_fast):
         # hover at 10 m (pymavlink); the autopilot's motor monitor given 10 s, so that what is
         # seen here is the plant's rotor only (detection and recovery have their own tests)
         set_param("MOT_FAIL_TIME", 10.0)
-        assert sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4).result == 0
+        guided = sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4)
+        assert guided.result == 0
         assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
         assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == 0
         sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 9_500, timeout=60)

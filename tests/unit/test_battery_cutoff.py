@@ -94,7 +94,8 @@ def test_hover_2_km_from_home_gets_low_then_critical_and_lands_before_the_cutoff
     assert "battery_cutoff" not in [k for k, _ in kinds]
     assert down.value < 1.0  # a normal landing, not a fall
     assert not v.armed and v.plant.landed and not v.plant.battery_cut_off
-    home_m = math.hypot(*(a - b for a, b in zip(v.plant.state().pos_ned_m[:2], v.home[:2])))
+    (n, e, _), (hn, he, _) = v.plant.state().pos_ned_m, v.home
+    home_m = math.hypot(n - hn, e - he)
     assert home_m > 500.0  # the critical failsafe caught it on the way home: it landed there
     # the margin: charge left at touchdown over what the cutoff leaves at hover power (the
     # terminal voltage at 72 V with the hover power drawn: I = P / 72 V)
@@ -131,7 +132,7 @@ def test_hover_endurance_is_the_usable_energy_over_hover_power(params):
     (ev,) = [e for e in v.drain_events() if e.kind == "battery_cutoff"]
     endurance_s = ev.time_us * 1e-6
     predicted_s = REF_USABLE * REF_PACK_KWH * 3.6e6 / p_hover
-    print(f"hover {p_hover / 1e3:.1f} kW: endurance {endurance_s:.0f} s, predicted {predicted_s:.0f} s")
+    print(f"hover {p_hover / 1e3:.1f} kW: {endurance_s:.0f} s, {predicted_s:.0f} s predicted")
     assert endurance_s == pytest.approx(predicted_s, rel=0.10)
     assert ev.text == "Battery cutoff: motors unpowered" and ev.severity == 2  # CRITICAL
 

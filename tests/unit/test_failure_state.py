@@ -21,8 +21,8 @@ def _kinds(v: Vehicle) -> list[tuple[FailureKind, float | None]]:
     return [(f.kind, f.value) for f in v.plant.failures]
 
 
-def _params(v: Vehicle) -> tuple[float | None, float | None, float | None]:
-    return v.get_param("SIM_MOT_FAIL"), v.get_param("SIM_ENGINE_FAIL"), v.get_param("SIM_ENGINE_MUL")
+def _params(v: Vehicle) -> tuple[float | None, ...]:
+    return tuple(v.get_param(n) for n in ("SIM_MOT_FAIL", "SIM_ENGINE_FAIL", "SIM_ENGINE_MUL"))
 
 
 def test_the_ardupilot_numbering_is_the_reference_table():
@@ -44,12 +44,13 @@ def test_every_way_writes_the_same_state_and_the_last_write_wins(params):
     assert _kinds(v)[6] == (FailureKind.COMMAND_SCALE, 0.25)
     # SIM_MOT_FAIL bit 6 = paper rotor 7: it now stops, and SIM_ENGINE_FAIL shows it no longer
     assert v.handle(SetParam("SIM_MOT_FAIL", 64.0 + 1.0)).ok
-    assert _kinds(v)[6] == (FailureKind.STOPPED, None) and _kinds(v)[0] == (FailureKind.STOPPED, None)
+    assert _kinds(v)[6] == _kinds(v)[0] == (FailureKind.STOPPED, None)
     assert _params(v) == (65.0, 0.0, 0.25)
     # MAV_CMD_INJECT_FAILURE's record: rotor 1 to a 50 % thrust loss, rotor 7 healthy
     assert v.handle(InjectMotorFailure(MotorFailureType.SLOW, (1,))).ok
     assert v.handle(InjectMotorFailure(MotorFailureType.OK, (7,))).ok
-    assert _kinds(v)[0] == (FailureKind.THRUST_LOSS, 0.5) and _kinds(v)[6] == (FailureKind.NONE, None)
+    assert _kinds(v)[0] == (FailureKind.THRUST_LOSS, 0.5)
+    assert _kinds(v)[6] == (FailureKind.NONE, None)
     assert _params(v) == (0.0, 0.0, 0.25)  # neither parameter covers a thrust loss
     # clearing SIM_MOT_FAIL heals only the rotors it had stopped: the thrust loss stays
     assert v.handle(SetParam("SIM_MOT_FAIL", 0.0)).ok
@@ -79,7 +80,8 @@ def test_the_scenario_api_writes_it_too_and_the_parameters_show_it(params):
 
 def test_bad_writes_are_refused_and_change_nothing(params):
     v = Vehicle(params)
-    for name, value in (("SIM_ENGINE_MUL", 1.5), ("SIM_ENGINE_FAIL", 4096.0), ("SIM_ENGINE_FAIL", 0.5)):
+    bad = (("SIM_ENGINE_MUL", 1.5), ("SIM_ENGINE_FAIL", 4096.0), ("SIM_ENGINE_FAIL", 0.5))
+    for name, value in bad:
         assert v.handle(SetParam(name, value)).result is Result.DENIED
     with pytest.raises(ValueError):
         InjectMotorFailure(MotorFailureType.OFF, (13,))
