@@ -852,7 +852,7 @@ class NumbaCore:
             None if tap is None else functools.partial(entry_point(tick_n_tap), self.work, tap, src)
         )
 
-    step_n_tap: Any = None  # (n, *cmd) -> ticks_done << 3 | TAP_FULL | flags, with a tap
+    step_n_tap: Any = None  # (n, *cmd) -> ticks_done << DONE_SHIFT | TAP_FULL | flags (a tap)
 
     @property
     def tick_float(self) -> float:

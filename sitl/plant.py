@@ -4,6 +4,10 @@
 commands, optionally rotor failures and the wind. It knows nothing of wall time, sockets or
 files. The ESC loops and the battery voltage are sampled at the start of each tick and held
 over it (zero-order hold); the continuous part is one RK4 step of `dynamics.derivative`.
+When that voltage has been under `battery.cutoff_v` for `battery.cutoff_time_s` the pack
+disconnects (`battery.py`; latched until `reset`): a "battery_cutoff" event, the bus at 0 V,
+every motor freewheeling. A `FailureKind.COMMAND_SCALE` rotor's ESC sees that share of its
+speed command (ArduPilot's SIM_ENGINE_MUL).
 
 Ground contact is a constraint, not a spring: flat ground at z_ned = 0 under the CG reference.
 On the ground the vehicle is held (no sinking, bouncing or sliding) until the forces would lift

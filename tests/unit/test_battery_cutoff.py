@@ -41,6 +41,15 @@ def test_below_the_table_the_cell_voltage_falls_linearly_to_zero(params):
     assert terminal_voltage_v(b, state_of_charge(b, 1000.0), 500.0) == 0.0
 
 
+def test_both_kernels_flag_the_cutoff_alike():
+    from sitl import kernel_numba
+    from sitl import plant as plant_mod
+
+    assert kernel_numba.CUTOFF == plant_mod.CUTOFF
+    assert kernel_numba.DONE_SHIFT == plant_mod.DONE_SHIFT
+    assert kernel_numba.TAP_FULL == plant_mod.TAP_FULL and not plant_mod.EVENTS & plant_mod.TAP_FULL
+
+
 @pytest.mark.parametrize("kernel", [PythonKernel(), NumbaKernel()], ids=["python", "numba"])
 def test_the_pack_disconnects_after_half_a_second_under_72_v_and_stays_off(params, kernel):
     b = params.battery
