@@ -292,7 +292,8 @@ class VehicleEvent:
     """Something worth telling the pilot and the log: arming, failsafes, faults, mission progress.
 
     `kind` is a stable machine name ("armed", "disarmed", "mode", "failsafe_input", "failsafe_battery",
-    "failsafe_fence", "motor_failure_detected", "hard_landing", "mission_item_reached", ...);
+    "failsafe_fence", "motor_failure_detected", "hard_landing", "battery_cutoff", "fault_motor",
+    "mission_item_reached", ...);
     `text` the STATUSTEXT (<= 50 characters); `value` a number that goes with it (a mission
     item's seq, a touchdown speed).
     """
