@@ -173,3 +173,30 @@ def test_sim_batt_soc_0_in_flight_ends_in_the_cutoff_and_a_fall_logged(tmp_path,
     assert hard["time_us"] > cut["time_us"] and hard["value"] > 8.0
     texts = [r["message"] for _, r in log.decoded("/log")]
     assert "Battery cutoff: motors unpowered" in texts
+
+
+def test_both_kernels_agree_through_a_command_factor_and_a_cutoff(params):
+    # the compiled kernel is the reference's twin (tests/unit/test_kernels.py): here through the
+    # new paths, a rotor at 30 % of its command, then the pack cut off and every rotor freewheeling
+    from sitl.plant import FailureKind, RotorFailure
+
+    plants = [Plant(params, kernel=k) for k in (PythonKernel(), NumbaKernel())]
+    fails = [RotorFailure()] * 12
+    fails[3] = RotorFailure(FailureKind.COMMAND_SCALE, 0.3)
+    for p in plants:
+        p.reset((0.0, 0.0, -200.0), motor_speed_rad_s=(134.0,) * 12)
+        p.set_failures(fails)
+    for k in range(1500):
+        if k == 700:
+            for p in plants:
+                p.set_charge_used(0.97 * params.battery.capacity_ah)
+        for p in plants:
+            p.step([134.0] * 12)
+    a, b = (p.state() for p in plants)
+    assert all(p.battery_cut_off for p in plants)
+    assert [e.time_us for e in plants[0].drain_events()] == [
+        e.time_us for e in plants[1].drain_events()
+    ]
+    for name in ("pos_ned_m", "vel_ned_m_s", "motor_speed_rad_s", "euler_rad"):
+        assert getattr(a, name) == pytest.approx(getattr(b, name), rel=1e-9, abs=1e-9), name
+    assert a.charge_used_ah == pytest.approx(b.charge_used_ah, rel=1e-12)
