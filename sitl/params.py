@@ -454,6 +454,11 @@ def _check_cross(p: Params, file: str) -> None:
         raise ParamError(file, "battery.ocv_soc", list(b.ocv_soc), "strictly ascending states of charge")
     if any(v2 < v1 for v1, v2 in zip(b.ocv_cell_v, b.ocv_cell_v[1:], strict=False)):
         raise ParamError(file, "battery.ocv_cell_v", list(b.ocv_cell_v), "voltages that do not fall as charge rises")
+    full_v = b.cells_series * b.ocv_cell_v[-1]
+    if b.cutoff_v >= full_v:
+        raise ParamError(
+            file, "battery.cutoff_v", b.cutoff_v, f"a voltage below the full pack's {full_v:g} V"
+        )
     if p.esc.gain_set not in p.esc.gains:
         raise ParamError(file, "esc.gain_set", p.esc.gain_set, f"one of the gain sets {sorted(p.esc.gains)}")
 

@@ -41,6 +41,19 @@ def test_below_the_table_the_cell_voltage_falls_linearly_to_zero(params):
     assert terminal_voltage_v(b, state_of_charge(b, 1000.0), 500.0) == 0.0
 
 
+def test_a_cutoff_at_or_above_the_full_pack_is_refused_at_load(params):
+    from sitl.errors import ParamError
+    from sitl.params import params_from_dict, params_to_dict
+
+    table = params_to_dict(params)
+    table["battery"]["cutoff_v"] = 101.0  # 24 x 4.173 V = 100.2 V full
+    with pytest.raises(ParamError, match=r"cutoff_v.*101.*below the full pack's 100.152 V"):
+        params_from_dict(table, "bad.toml")
+    table["battery"]["cutoff_time_s"] = 0.0
+    with pytest.raises(ParamError, match="battery.cutoff_time_s"):
+        params_from_dict(table, "bad.toml")
+
+
 def test_both_kernels_flag_the_cutoff_alike():
     from sitl import kernel_numba
     from sitl import plant as plant_mod
