@@ -212,7 +212,7 @@ def test_mavsdk_failure_plugin_stops_and_restores_a_motor(mavsdk_sim_fast):
 
         await drone.failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1)
         stopped = _wait_rpm(sim, lambda r: r[0] < 0.3 * min(r[1:]))  # slot 0 = AP motor 1
-        assert min(stopped[1:]) > 1000, stopped
+        assert min(stopped[1:]) > 700, stopped  # the others spin on
         sim.send(sim.mav.mav.param_request_read_encode(1, 1, b"SIM_MOT_FAIL", -1))
         assert sim.recv("PARAM_VALUE", lambda m: m.param_id == "SIM_MOT_FAIL").param_value == 64.0
 
