@@ -41,7 +41,9 @@ class Wind:
 
 @dataclass(frozen=True, slots=True)
 class Failures:
-    """The 12 rotor failures (paper order) from this time on."""
+    """The 12 rotor failures (paper order) from this time on: the vehicle's one failure state,
+    which SIM_MOT_FAIL, SIM_ENGINE_FAIL and MAV_CMD_INJECT_FAILURE also write (the last write
+    wins) and the two parameters read back (`Vehicle.set_failures`)."""
 
     rotors: tuple[RotorFailure, ...]
 
