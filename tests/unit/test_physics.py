@@ -132,7 +132,9 @@ def test_rk4_error_shrinks_16x_when_dt_halves(params):
 
 def test_rk4_agrees_with_solve_ivp_over_10_s(params):
     model, u, x0 = _smooth_case(params)
-    sol = solve_ivp(lambda t, x: dynamics.derivative(list(x), u, model), (0.0, 10.0), x0, rtol=1e-10, atol=1e-10,
+    # The oracle's own error must sit well under the tolerances below: at rtol = atol = 1e-10
+    # DOP853 (scipy 1.17) is itself 1.9e-6 m off at 489 m after 10 s; at 1e-12 it is 2e-9 m off.
+    sol = solve_ivp(lambda t, x: dynamics.derivative(list(x), u, model), (0.0, 10.0), x0, rtol=1e-12, atol=1e-12,
                     method="DOP853")
     ref = sol.y[:, -1]
     ours = _integrate(model, u, x0, 0.001, 10.0)
