@@ -231,6 +231,7 @@ class Vehicle:
         self.refresh_truth()
         self.cascade.reset_to(self.truth)
         self.monitor: Any = self._new_monitor()
+        self._deficit = False  # a thrust-deficit episode is on (said once, until it ends)
         self.mission = MissionExecutor()
         self.mode = FlightMode.STABILIZE
         self.armed = False
@@ -477,6 +478,7 @@ class Vehicle:
             # a forced arm on the ground is the pilot's word that the motors were checked
             self.monitor = self._new_monitor()
             self.cascade.alloc.set_failed(frozenset())
+            self._deficit = False
         self.armed = True
         self._landed_us = self.time_us if self.plant.landed else None
         self._touched_down = False
@@ -833,7 +835,7 @@ class Vehicle:
             return
         w = self.plant.x[X_MOTOR : X_MOTOR + 12]
         self._motors_found_failed(
-            self.monitor.update(self._cmd, w, self._dt_att, not self.plant.landed)
+            *self.monitor.update(self._cmd, w, self._dt_att, not self.plant.landed)
         )
         if not self.hold_setpoints:
             self._run_mode(now, t)
@@ -898,7 +900,7 @@ class Vehicle:
             self._cmd = c.stop()
             return
         if r & 255:
-            self._motors_found_failed(self.monitor.take_new())
+            self._motors_found_failed(*self.monitor.take_new())
         if not self.hold_setpoints:
             self._run_mode(now, t)
         landed = plant.landed
@@ -953,16 +955,32 @@ class Vehicle:
             self._xview = work[W_X : W_X + N_STATE]
         return self._xview
 
-    def _motors_found_failed(self, rotors: Iterable[int]) -> None:
-        """The monitor found these rotors (0-based) failed: the allocator flies without them."""
+    def _motors_found_failed(self, rotors: Iterable[int], recovered: Iterable[int] = ()) -> None:
+        """The monitor found these rotors (0-based) failed, and those healthy again: the
+        allocator flies with the ones it trusts. When those cannot hover with zero moments
+        (the allocator's `deficit`), the vehicle says so once and lands (LAND, as ArduCopter's
+        failsafes do: the pilot may take another mode)."""
+        rotors, recovered = list(rotors), list(recovered)
+        if not rotors and not recovered:
+            return
+        alloc = self.cascade.alloc
+        alloc.set_failed(frozenset(self.monitor.failed))
         for i in rotors:
-            self.cascade.alloc.set_failed(frozenset(self.monitor.failed))
             self._event(
                 "motor_failure_detected",
                 f"Motor {i + 1} failure detected",
                 Severity.CRITICAL,
                 i + 1,
             )
+        for i in recovered:
+            self._event("motor_recovered", f"Motor {i + 1} recovered", Severity.NOTICE, i + 1)
+        if alloc.deficit and not self._deficit:
+            self._event(
+                "thrust_deficit", "Thrust deficit: descending", Severity.CRITICAL, alloc.hover_util
+            )
+            if self.armed and not self.plant.landed:
+                self._failsafe_action(3, "thrust deficit")
+        self._deficit = alloc.deficit
 
     def _idle_on_ground(self, now: int, t: Any) -> None:
         """Armed on the ground with nothing asking to fly: spin at MOT_SPIN_ARM, and disarm after

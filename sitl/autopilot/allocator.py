@@ -3,7 +3,18 @@
 The 4x12 effectiveness matrix B (`sitl.airframe.effectiveness_matrix`, coaxial factors
 included) maps rotor thrusts T to [U1, L, M, N]. The allocator uses its pseudo-inverse
 P = B^T (B B^T)^-1 over the rotors it believes alive, split into the columns for thrust, roll,
-pitch and yaw, and handles saturation in priority order:
+pitch and yaw (the roll, pitch and yaw columns give pure moments: no thrust, no other moment).
+
+The thrust column is the pseudo-inverse's while it needs at most UTIL_PINV_MAX of any rotor's
+limit to hover (every healthy, single and most double failures). The pseudo-inverse spreads the
+thrust by least squares, not by the rotors' limits: with rotors 1, 2 and 7 stopped it asks 110 %
+of rotor 8's limit while rotor 10 idles at 4 %, although a hover needs only 95 % of the plant's
+maximum from the most loaded rotor. Beyond UTIL_PINV_MAX the column moves (the least distance)
+towards the linear program's one that minimises the largest utilisation with zero moments
+(`margin.min_max_allocation`); when that needs more than UTIL_HOVER_MAX the hover is called a
+thrust deficit (`deficit`: the vehicle says so and lands) and the column gives up the yaw
+balance, least first: the smallest yaw moment with zero roll and pitch moments within
+UTIL_HOVER_MAX, else the no-yaw minimum (then the collective is what gives way).
 
 1. thrust + roll + pitch: if a rotor leaves [T_min, T_max], the collective is shifted (as far as
    the other rotors allow) and then the roll/pitch part is scaled down until all fit;
@@ -12,7 +23,9 @@ pitch and yaw, and handles saturation in priority order:
 Speeds are w_i = sqrt(T_i / k_i) with k_i = k_T (upper) or eta_T k_T (lower). When a rotor is
 marked failed its column is removed, and a lower rotor whose upper rotor has failed works in
 free air: its thrust gain goes back to k_T and its torque ratio to k_D / k_T.
-Failed rotors are commanded 0. The per-tick work is scalar Python over 12 rotors.
+Failed rotors are commanded MOT_SPIN_MIN (the monitor's probe: a rotor that tracks it is healthy
+again). The per-tick work is scalar Python over 12 rotors; `set_failed` (the reconfiguration on
+a detected failure or recovery) does the linear algebra and programs.
 """
 
 from __future__ import annotations
@@ -23,6 +36,16 @@ import numpy as np
 
 from ..airframe import N_ARMS, N_ROTORS, effectiveness_matrix, rotor_layout
 from ..params import Params
+
+#: the pseudo-inverse's thrust column is kept while a hover needs at most this fraction of every
+#: rotor's limit (T_max at MOT_SPIN_MAX)
+UTIL_PINV_MAX = 0.85
+#: a hover that needs more than this fraction of some rotor's limit with zero moments is a
+#: thrust deficit (the rest is left to roll and pitch control)
+UTIL_HOVER_MAX = 0.97
+#: the allocation programs keep each rotor this fraction of its limit above zero where they can
+#: (the first that fits), so that roll and pitch control can take thrust off it
+FLOORS = (0.15, 0.10, 0.05, 0.0)
 
 
 class Allocator:
@@ -46,6 +69,8 @@ class Allocator:
         "rp_scale",
         "thrust_out",
         "t_total_max",
+        "hover_util",
+        "deficit",
         "_rows",
         "_dead",
         "_base",
@@ -89,7 +114,7 @@ class Allocator:
         self.t_total_max = sum(
             k[i] * p.rotor.max_speed_rad_s**2 for i in range(N_ROTORS) if i not in self.failed
         )
-        self.pu = [float(v) for v in pinv[:, 0]]
+        self.pu = self._thrust_column(b, [float(v) for v in pinv[:, 0]])
         self.pl = [float(v) for v in pinv[:, 1]]
         self.pm = [float(v) for v in pinv[:, 2]]
         self.pn = [float(v) for v in pinv[:, 3]]
@@ -111,6 +136,73 @@ class Allocator:
         self._base = [0.0] * N_ROTORS
         self._rp = [0.0] * N_ROTORS
         self._t = [0.0] * N_ROTORS
+
+    def _thrust_column(self, b: np.ndarray, pu: list[float]) -> list[float]:
+        """The thrust column (rotor thrust per N of collective) for the effectiveness matrix `b`
+        (dead rotors' columns zero), starting from the pseudo-inverse's `pu`; sets hover_util
+        (the largest fraction of a rotor's limit a hover at m g needs with it) and deficit.
+
+        The programs keep every rotor at least FLOOR of its limit above zero where they can
+        (the first of FLOORS that fits): a rotor left at its minimum could not go down, and any
+        roll or pitch demand that needs it to would be refused whole."""
+        p = self.params
+        w = p.vehicle.mass_kg * p.environment.gravity_m_s2
+        alive = [i for i in range(N_ROTORS) if i not in self.failed]
+        t_max, t_min = self.t_max, self.t_min
+
+        def util(col: list[float] | np.ndarray) -> float:
+            return max(col[i] * w / t_max[i] for i in alive)
+
+        self.deficit = False
+        u0 = util(pu)
+        self.hover_util = u0
+        if u0 <= UTIL_PINV_MAX and min(pu[i] * w - t_min[i] for i in alive) >= 0.0:
+            return pu
+        from .margin import min_max_allocation, min_yaw_allocation
+
+        hi = np.array(t_max)
+
+        def floor(f: float) -> np.ndarray:
+            return np.array(
+                [max(t_min[i], f * t_max[i]) if i in alive else 0.0 for i in range(N_ROTORS)]
+            )
+
+        for f in FLOORS:
+            lo = floor(f)
+            u_lp, t_lp = min_max_allocation(b, hi, np.array([w, 0.0, 0.0, 0.0]), lo)
+            if u_lp > UTIL_HOVER_MAX:
+                continue
+            lp = t_lp / w
+            # the least step from the pseudo-inverse towards the program's column that brings
+            # every rotor within UTIL_PINV_MAX and above the floor (both columns give the same
+            # wrench, and so does every mixture)
+            lam = 0.0
+            for i in alive:
+                a_i, b_i = pu[i] * w / t_max[i], lp[i] * w / t_max[i]
+                if a_i > UTIL_PINV_MAX:
+                    lam = max(lam, (a_i - UTIL_PINV_MAX) / (a_i - b_i) if a_i > b_i else 1.0)
+                if pu[i] * w < lo[i]:
+                    d = lp[i] * w - pu[i] * w
+                    lam = max(lam, (lo[i] - pu[i] * w) / d if d > 0.0 else 1.0)
+            lam = min(lam, 1.0)
+            col = [(1.0 - lam) * pu[i] + lam * float(lp[i]) for i in range(N_ROTORS)]
+            self.hover_util = util(col)
+            return col
+        # thrust deficit: no hover with zero moments within UTIL_HOVER_MAX; yaw gives way (the
+        # least yaw moment with zero roll and pitch moments), then the collective
+        self.deficit = True
+        for f in FLOORS:
+            t_yaw = min_yaw_allocation(b, UTIL_HOVER_MAX * hi, w, floor(f))
+            if t_yaw is not None:
+                col = [float(v) / w for v in t_yaw]
+                self.hover_util = util(col)
+                return col
+        u_ny, t_ny = min_max_allocation(b[:3], hi, np.array([w, 0.0, 0.0]), floor(FLOORS[0]))
+        if not math.isfinite(u_ny):
+            return pu
+        col = [float(v) / w for v in t_ny]
+        self.hover_util = util(col)
+        return col
 
     def allocate(
         self, thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float, out: list[float]
@@ -194,7 +286,7 @@ class Allocator:
         wmax, wmin = self.w_max, self.w_min
         sqrt = math.sqrt
         for i in self._dead:
-            out[i] = 0.0
+            out[i] = wmin  # the monitor's probe
         ys = sy * yaw_nm
         for i, _u, _l, _m, n, _lo, _hi, inv_k in rows:
             ti = t[i] + ys * n

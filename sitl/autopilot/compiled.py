@@ -243,13 +243,16 @@ class CompiledMonitor:
     def flags(self) -> list[float]:
         return self._s[k.S_MON_FLAGS : k.S_MON_FLAGS + k.N].tolist()  # type: ignore[no-any-return]
 
-    def take_new(self) -> list[int]:
-        """The rotors (0-based) the last check found failed, in order; records them."""
+    def take_new(self) -> tuple[list[int], list[int]]:
+        """(The rotors (0-based) the last check found failed, those it found healthy again), in
+        order; records them."""
         s = self._s
-        new = [i for i in range(k.N) if s[k.S_MON_NEW + i] != 0.0]
+        new = [i for i in range(k.N) if s[k.S_MON_NEW + i] > 0.0]
+        back = [i for i in range(k.N) if s[k.S_MON_NEW + i] < 0.0]
         s[k.S_MON_NEW : k.S_MON_NEW + k.N] = 0.0
         self.failed.update(new)
-        return new
+        self.failed.difference_update(back)
+        return new, back
 
     def state(self) -> tuple[float, ...]:
         return (*self.timer, *self.last_w, *self.flags)

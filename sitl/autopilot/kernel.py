@@ -111,7 +111,7 @@ _o = S_A_T + N
 S_MON_TIMER = _o
 S_MON_LAST = S_MON_TIMER + N
 S_MON_FLAGS = S_MON_LAST + N
-S_MON_NEW = S_MON_FLAGS + N  # 1.0 for a rotor found failed by the last ap_pre
+S_MON_NEW = S_MON_FLAGS + N  # 1.0 / -1.0 for a rotor found failed / recovered by the last ap_pre
 S_MON_PRIMED = S_MON_NEW + N
 S_MON_ERR, S_MON_HOLD = S_MON_PRIMED + 1, S_MON_PRIMED + 2
 # geofence: home (NED, m), FENCE_ALT_MAX, FENCE_RADIUS (the vehicle's failsafe check reads the
@@ -127,7 +127,8 @@ S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
 # readers (a recorder's log tap, sitl.kernel_numba.tick_n_tap); no function here reads them
 S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
 S_SIZE = S_ARMED + 1
-#: ap_pre's result: the number of rotors newly found failed, plus FENCE_OUT when outside the fence
+#: ap_pre's result: the number of rotors newly found failed or recovered, plus FENCE_OUT when
+#: outside the fence
 FENCE_OUT = 256
 
 _F64 = numba.float64
@@ -365,7 +366,7 @@ def _read_truth(s: np.ndarray, x: np.ndarray) -> None:
 def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
     """Truth from the plant state and the geofence test (FENCE_OUT); when armed, the motor
     monitor (motors.MotorMonitor.update with the last commands): adds how many rotors it newly
-    found failed (flagged in S_MON_NEW)."""
+    found failed or recovered (flagged 1.0 / -1.0 in S_MON_NEW)."""
     _read_truth(s, x)
     t = S_TRUTH
     # Vehicle._check_other_failsafes' test, to the bit
@@ -379,14 +380,28 @@ def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
     if active and s[S_MON_PRIMED] != 0.0:
         ef, hold = s[S_MON_ERR], s[S_MON_HOLD]
         for i in range(N):
-            if s[S_MON_FLAGS + i] != 0.0:
-                continue
             c, wi = s[S_CMD + i], x[_X_MOTOR + i]
             short = c - wi
-            if short > 5.0 and short > ef * c and (wi - s[S_MON_LAST + i]) < 20.0 * dt:
+            dw = wi - s[S_MON_LAST + i]
+            if s[S_MON_FLAGS + i] != 0.0:
+                # a failed rotor is watched on its probe command: healthy again once it holds
+                # it for the hold time
+                band = _pmax(5.0, ef * c)
+                if c > 0.0 and -band <= short <= band and -2.0 * dt < dw < 2.0 * dt:
+                    s[S_MON_TIMER + i] += dt
+                    if s[S_MON_TIMER + i] >= hold:
+                        s[S_MON_FLAGS + i] = 0.0
+                        s[S_MON_TIMER + i] = 0.0
+                        s[S_MON_NEW + i] = -1.0
+                        new += 1
+                else:
+                    s[S_MON_TIMER + i] = 0.0
+                continue
+            if short > 5.0 and short > ef * c and dw < 20.0 * dt:
                 s[S_MON_TIMER + i] += dt
                 if s[S_MON_TIMER + i] >= hold:
                     s[S_MON_FLAGS + i] = 1.0
+                    s[S_MON_TIMER + i] = 0.0
                     s[S_MON_NEW + i] = 1.0
                     new += 1
             else:
@@ -526,7 +541,7 @@ def _allocate(
     ys = sy * yaw_nm
     for i in range(N):
         if s[S_A_ALIVE + i] == 0.0:
-            s[S_CMD + i] = 0.0
+            s[S_CMD + i] = wmin  # the monitor's probe
             continue
         ti = s[tt + i] + ys * s[S_A_N + i]
         w = math.sqrt(ti * s[S_A_INVK + i]) if ti > 0.0 else 0.0
@@ -608,7 +623,7 @@ def _attitude(s: np.ndarray) -> None:
 
 
 # what `step` does (one compiled function, so that a warm start loads one entry from the cache)
-OP_PRE = 0  # truth, then the monitor when armed: returns the number of rotors newly failed
+OP_PRE = 0  # truth, then the monitor when armed: returns the number of rotors newly failed or recovered
 OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
 OP_POSITION = 2  # the position loop alone
 OP_HYPOT = 3  # s[0] = py_hypot(x[0], x[1]) (for tests: CPython's hypot to the bit)
