@@ -14,11 +14,16 @@ towards the linear program's one that minimises the largest utilisation with zer
 (`margin.min_max_allocation`); when that needs more than UTIL_HOVER_MAX the hover is called a
 thrust deficit (`deficit`: the vehicle says so and lands) and the column gives up the yaw
 balance, least first: the smallest yaw moment with zero roll and pitch moments within
-UTIL_HOVER_MAX, else the no-yaw minimum (then the collective is what gives way).
+UTIL_HOVER_MAX, else the no-yaw minimum (then the collective is what gives way). The programs
+keep each rotor off its minimum (FLOORS), or roll and pitch could not take thrust off it.
 
-1. thrust + roll + pitch: if a rotor leaves [T_min, T_max], the collective is shifted (as far as
-   the other rotors allow) and then the roll/pitch part is scaled down until all fit;
-2. yaw gives way first: its part is added scaled by the largest factor in [0, 1] that fits.
+Saturation is handled in priority order (issue 13: roll and pitch, then collective, yaw last):
+
+1. roll and pitch first: if a rotor leaves [T_min, T_max], their part is scaled by the largest
+   factor in [0, 1] for which some collective fits every rotor;
+2. then the collective: the nearest to the demand within that range (sat_hi / sat_lo when it is
+   not the demand: the vertical loop's integrator stops);
+3. yaw last: its part is added scaled by the largest factor in [0, 1] that fits.
 
 Speeds are w_i = sqrt(T_i / k_i) with k_i = k_T (upper) or eta_T k_T (lower). When a rotor is
 marked failed its column is removed, and a lower rotor whose upper rotor has failed works in
@@ -76,6 +81,9 @@ class Allocator:
         "_base",
         "_rp",
         "_t",
+        "_q_r",
+        "_q_lo",
+        "_q_hi",
     )
 
     def __init__(self, params: Params, spin_min: float, spin_max: float) -> None:
@@ -136,6 +144,9 @@ class Allocator:
         self._base = [0.0] * N_ROTORS
         self._rp = [0.0] * N_ROTORS
         self._t = [0.0] * N_ROTORS
+        self._q_r = [0.0] * N_ROTORS
+        self._q_lo = [0.0] * N_ROTORS
+        self._q_hi = [0.0] * N_ROTORS
 
     def _thrust_column(self, b: np.ndarray, pu: list[float]) -> list[float]:
         """The thrust column (rotor thrust per N of collective) for the effectiveness matrix `b`
@@ -167,36 +178,38 @@ class Allocator:
                 [max(t_min[i], f * t_max[i]) if i in alive else 0.0 for i in range(N_ROTORS)]
             )
 
+        # can the rotors hover with zero moments at all (the thrust deficit test)?
+        u_any, _ = min_max_allocation(b, hi, np.array([w, 0.0, 0.0, 0.0]), floor(0.0))
+        self.deficit = u_any > UTIL_HOVER_MAX
         for f in FLOORS:
             lo = floor(f)
             u_lp, t_lp = min_max_allocation(b, hi, np.array([w, 0.0, 0.0, 0.0]), lo)
-            if u_lp > UTIL_HOVER_MAX:
-                continue
-            lp = t_lp / w
-            # the least step from the pseudo-inverse towards the program's column that brings
-            # every rotor within UTIL_PINV_MAX and above the floor (both columns give the same
-            # wrench, and so does every mixture)
-            lam = 0.0
-            for i in alive:
-                a_i, b_i = pu[i] * w / t_max[i], lp[i] * w / t_max[i]
-                if a_i > UTIL_PINV_MAX:
-                    lam = max(lam, (a_i - UTIL_PINV_MAX) / (a_i - b_i) if a_i > b_i else 1.0)
-                if pu[i] * w < lo[i]:
-                    d = lp[i] * w - pu[i] * w
-                    lam = max(lam, (lo[i] - pu[i] * w) / d if d > 0.0 else 1.0)
-            lam = min(lam, 1.0)
-            col = [(1.0 - lam) * pu[i] + lam * float(lp[i]) for i in range(N_ROTORS)]
-            self.hover_util = util(col)
-            return col
-        # thrust deficit: no hover with zero moments within UTIL_HOVER_MAX; yaw gives way (the
-        # least yaw moment with zero roll and pitch moments), then the collective
-        self.deficit = True
-        for f in FLOORS:
-            t_yaw = min_yaw_allocation(b, UTIL_HOVER_MAX * hi, w, floor(f))
+            if u_lp <= UTIL_HOVER_MAX:
+                lp = t_lp / w
+                # the least step from the pseudo-inverse towards the program's column that
+                # brings every rotor within UTIL_PINV_MAX and above the floor (both columns
+                # give the same wrench, and so does every mixture)
+                lam = 0.0
+                for i in alive:
+                    a_i, b_i = pu[i] * w / t_max[i], lp[i] * w / t_max[i]
+                    if a_i > UTIL_PINV_MAX:
+                        lam = max(lam, (a_i - UTIL_PINV_MAX) / (a_i - b_i) if a_i > b_i else 1.0)
+                    if pu[i] * w < lo[i]:
+                        d = lp[i] * w - pu[i] * w
+                        lam = max(lam, (lo[i] - pu[i] * w) / d if d > 0.0 else 1.0)
+                lam = min(lam, 1.0)
+                col = [(1.0 - lam) * pu[i] + lam * float(lp[i]) for i in range(N_ROTORS)]
+                self.hover_util = util(col)
+                return col
+            # no yaw balance with this much room: yaw gives way to roll and pitch (the least
+            # yaw moment with zero roll and pitch moments and the rotors within the room)
+            t_yaw = min_yaw_allocation(b, UTIL_HOVER_MAX * hi, w, lo)
             if t_yaw is not None:
                 col = [float(v) / w for v in t_yaw]
                 self.hover_util = util(col)
                 return col
+        # no hover with zero roll and pitch moments: the collective gives way
+        self.deficit = True
         u_ny, t_ny = min_max_allocation(b[:3], hi, np.array([w, 0.0, 0.0]), floor(FLOORS[0]))
         if not math.isfinite(u_ny):
             return pu
@@ -227,43 +240,45 @@ class Allocator:
         thrust = thrust_n
         s = 1.0
         if bad:
-            # collective shift: down if a rotor is above T_max (as far as the others allow),
-            # up if one is below T_min
-            over = under = -math.inf
-            room_dn = room_up = math.inf
+            # roll and pitch first: the largest scale s in [0, 1] of their part for which some
+            # collective puts every rotor in [T_min, T_max]: rotor i fits for collectives in
+            # [(lo_i - s r_i) / u_i, (hi_i - s r_i) / u_i], so every pair (i, j) needs
+            # s (r_j / u_j - r_i / u_i) <= hi_j / u_j - lo_i / u_i
+            q_r, q_lo, q_hi = self._q_r, self._q_lo, self._q_hi
             for i, u, _l, _m, _n, lo, hi, _k in rows:
+                if u > 0.0:
+                    q_r[i] = rp[i] / u
+                    q_lo[i] = lo / u
+                    q_hi[i] = hi / u
+            for i, u, *_ in rows:
                 if u <= 0.0:
                     continue
-                v = t[i]
-                o = (v - hi) / u
-                d = (v - lo) / u
-                over = o if o > over else over
-                room_up = -o if -o < room_up else room_up
-                under = -d if -d > under else under
-                room_dn = d if d < room_dn else room_dn
-            shift = 0.0
-            if over > 0.0:
-                shift = -min(over, max(room_dn, 0.0))
-                self.sat_hi = True
-            elif under > 0.0:
-                shift = min(under, max(room_up, 0.0))
-                self.sat_lo = True
-            thrust = thrust_n + shift
-            # scale roll/pitch until every rotor fits
-            for i, u, _l, _m, _n, lo, hi, _k in rows:
-                b = u * thrust
-                base[i] = b
-                r = rp[i]
-                if b + r > hi and r > 0.0:
-                    q = (hi - b) / r
-                    s = q if q < s else s
-                elif b + r < lo and r < 0.0:
-                    q = (lo - b) / r
-                    s = q if q < s else s
+                ri, li = q_r[i], q_lo[i]
+                for j, uj, *_ in rows:
+                    if uj <= 0.0:
+                        continue
+                    coef = q_r[j] - ri
+                    if coef > 0.0:
+                        q = (q_hi[j] - li) / coef
+                        s = q if q < s else s
             if s < 0.0:
                 s = 0.0
-            for i, *_ in rows:
-                t[i] = base[i] + s * rp[i]
+            # then the collective: as near the demand as that range allows
+            u_lo, u_hi = -math.inf, math.inf
+            for i, u, *_ in rows:
+                if u > 0.0:
+                    a = q_lo[i] - s * q_r[i]
+                    b = q_hi[i] - s * q_r[i]
+                    u_lo = a if a > u_lo else u_lo
+                    u_hi = b if b < u_hi else u_hi
+            if thrust > u_hi:
+                thrust = u_hi
+                self.sat_hi = True
+            elif thrust < u_lo:
+                thrust = u_lo
+                self.sat_lo = True
+            for i, u, *_ in rows:
+                t[i] = u * thrust + s * rp[i]
             self.sat_rp = s < 1.0
         self.rp_scale = s
         # 2. yaw gives way

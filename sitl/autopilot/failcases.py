@@ -104,3 +104,123 @@ def run_case(
         and touchdown <= LIMITS["touchdown_m_s"]
     )
     return FailureCase(tuple(rotors), att, alt, pos, det, touchdown, ok)
+
+
+# --- three rotors at once (issue 13): holds, lands or crashes ---------------------------------
+
+#: The outcome thresholds, in one place (other cases and docs use these):
+#: `holds`: airborne through the whole hold, altitude within HOLD_ALTITUDE_M of the target and
+#: tilt under MAX_TILT_DEG all the time; `lands`: came down upright (tilt under MAX_TILT_DEG all
+#: the way) and touched down slower than MAX_TOUCHDOWN_M_S; `crashes`: anything else.
+OUTCOME_LIMITS = {"hold_altitude_m": 1.0, "max_tilt_deg": 30.0, "max_touchdown_m_s": 3.0}
+
+
+def outcome(
+    max_altitude_err_m: float, max_tilt_deg: float, touchdown_m_s: float | None
+) -> str:
+    """`holds`, `lands` or `crashes` (OUTCOME_LIMITS); touchdown_m_s None: still airborne."""
+    lim = OUTCOME_LIMITS
+    if not max_tilt_deg < lim["max_tilt_deg"]:
+        return "crashes"
+    if touchdown_m_s is None:
+        return "holds" if max_altitude_err_m <= lim["hold_altitude_m"] else "crashes"
+    return "lands" if touchdown_m_s < lim["max_touchdown_m_s"] else "crashes"
+
+
+@dataclass(frozen=True, slots=True)
+class TripleCase:
+    rotors: tuple[int, ...]  # paper numbers
+    static_margin_yaw: float  # margin.hover_margin with the yaw row (inf: no hover at all)
+    static_margin_no_yaw: float  # ... with the yaw moment free
+    outcome: str  # holds, lands, crashes
+    max_tilt_deg: float  # largest tilt from vertical, from the failure to the end
+    altitude_lost_m: float  # the most the vehicle came below its hover altitude (m)
+    touchdown_m_s: float | None  # None: did not come down
+    detection_s: float  # failure to the last of its rotors detected (inf: never)
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "rotors": list(self.rotors),
+            "static_margin_yaw": _fin(self.static_margin_yaw),
+            "static_margin_no_yaw": _fin(self.static_margin_no_yaw),
+            "outcome": self.outcome,
+            "max_tilt_deg": _fin(self.max_tilt_deg),
+            "altitude_lost_m": _fin(self.altitude_lost_m),
+            "touchdown_m_s": None if self.touchdown_m_s is None else _fin(self.touchdown_m_s),
+            "detection_s": _fin(self.detection_s),
+        }
+
+
+def triple_cases() -> list[tuple[int, ...]]:
+    """The 220 sets of three rotors (paper numbers)."""
+    return list(combinations(range(1, 13), 3))
+
+
+def run_triple(
+    params: Params,
+    rotors: tuple[int, ...],
+    alt_m: float = 10.0,
+    settle_s: float = 0.5,
+    hold_s: float = 8.0,
+    land_limit_s: float = 30.0,
+    sample_s: float = 0.02,
+) -> TripleCase:
+    """Hover at alt_m (MTOW, GUIDED, full battery, still air), the rotors stop at settle_s; the
+    vehicle is flown for hold_s after that, and, if it has come down or is landing by then,
+    until it touches down (at most land_limit_s more). Tilt and altitude are sampled every
+    sample_s of sim time."""
+    from ..plant import FailureKind, RotorFailure
+    from ..vehicle import Vehicle
+    from .margin import hover_margin
+
+    dead = [r - 1 for r in rotors]
+    m_yaw = hover_margin(params, dead, yaw=True)
+    m_free = hover_margin(params, dead, yaw=False)
+    v = Vehicle(params, seed=0)
+    v.start_hover(alt_m)
+    hz = params.rates.physics_hz
+    chunk = max(1, int(round(sample_s * hz)))
+    v.advance(int(round(settle_s * hz)))
+    t_fail_us = v.time_us
+    v.set_failures(
+        tuple(
+            RotorFailure(FailureKind.STOPPED) if i + 1 in rotors else RotorFailure()
+            for i in range(12)
+        )
+    )
+    tilt = 0.0
+    low = 0.0
+    err = 0.0
+    touchdown: float | None = None
+    found: dict[int, int] = {}
+    end_hold_us = t_fail_us + int(hold_s * 1e6)
+    end_us = end_hold_us + int(land_limit_s * 1e6)
+    from ..inputs import FlightMode
+
+    while True:
+        v.advance(chunk)
+        t = v.refresh_truth()
+        c = t.cos_tilt
+        tilt = max(tilt, math.degrees(math.acos(max(-1.0, min(1.0, c)))))
+        up = -t.d
+        low = max(low, alt_m - up)
+        err = max(err, abs(up - alt_m))
+        for e in v.drain_events():
+            if e.kind == "motor_failure_detected":
+                found.setdefault(int(e.value), e.time_us)
+            elif e.kind == "touchdown" and touchdown is None:
+                touchdown = e.value
+        now = v.time_us
+        if touchdown is not None or now >= end_us or tilt >= 90.0:
+            break
+        if now >= end_hold_us and v.mode is not FlightMode.LAND and err < alt_m * 0.5:
+            break  # held (or failed to) through the hold, and not coming down
+    det = (
+        max((found[r] - t_fail_us) * 1e-6 for r in rotors)
+        if all(r in found for r in rotors)
+        else math.inf
+    )
+    res = outcome(err, tilt, touchdown)
+    if touchdown is None and v.time_us >= end_us:
+        res = "crashes"  # neither held nor came down in time
+    return TripleCase(tuple(rotors), m_yaw, m_free, res, tilt, low, touchdown, det)

@@ -474,48 +474,54 @@ def _allocate(
     thrust = thrust_n
     sc = 1.0
     if bad:
-        over = under = -math.inf
-        room_dn = room_up = math.inf
+        # allocator.Allocator.allocate: roll and pitch first (the largest scale for which some
+        # collective fits every rotor), then the collective within that range; r_i / u_i in
+        # the base scratch
+        for i in range(N):
+            if s[S_A_ALIVE + i] == 0.0:
+                continue
+            u = s[S_A_U + i]
+            if u > 0.0:
+                s[base + i] = s[rp + i] / u
         for i in range(N):
             if s[S_A_ALIVE + i] == 0.0:
                 continue
             u = s[S_A_U + i]
             if u <= 0.0:
                 continue
-            v = s[tt + i]
-            o = (v - s[S_A_TMAX + i]) / u
-            d = (v - s[S_A_TMIN + i]) / u
-            over = o if o > over else over
-            room_up = -o if -o < room_up else room_up
-            under = -d if -d > under else under
-            room_dn = d if d < room_dn else room_dn
-        shift = 0.0
-        if over > 0.0:
-            shift = -_pmin(over, _pmax(room_dn, 0.0))
-            s[S_SAT_HI] = 1.0
-        elif under > 0.0:
-            shift = _pmin(under, _pmax(room_up, 0.0))
-            s[S_SAT_LO] = 1.0
-        thrust = thrust_n + shift
-        for i in range(N):
-            if s[S_A_ALIVE + i] == 0.0:
-                continue
-            b = s[S_A_U + i] * thrust
-            s[base + i] = b
-            r = s[rp + i]
-            hi, lo = s[S_A_TMAX + i], s[S_A_TMIN + i]
-            if b + r > hi and r > 0.0:
-                q = (hi - b) / r
-                sc = q if q < sc else sc
-            elif b + r < lo and r < 0.0:
-                q = (lo - b) / r
-                sc = q if q < sc else sc
+            ri, li = s[base + i], s[S_A_TMIN + i] / u
+            for j in range(N):
+                if s[S_A_ALIVE + j] == 0.0:
+                    continue
+                uj = s[S_A_U + j]
+                if uj <= 0.0:
+                    continue
+                coef = s[base + j] - ri
+                if coef > 0.0:
+                    q = (s[S_A_TMAX + j] / uj - li) / coef
+                    sc = q if q < sc else sc
         if sc < 0.0:
             sc = 0.0
+        u_lo, u_hi = -math.inf, math.inf
         for i in range(N):
             if s[S_A_ALIVE + i] == 0.0:
                 continue
-            s[tt + i] = s[base + i] + sc * s[rp + i]
+            u = s[S_A_U + i]
+            if u > 0.0:
+                a = s[S_A_TMIN + i] / u - sc * s[base + i]
+                b = s[S_A_TMAX + i] / u - sc * s[base + i]
+                u_lo = a if a > u_lo else u_lo
+                u_hi = b if b < u_hi else u_hi
+        if thrust > u_hi:
+            thrust = u_hi
+            s[S_SAT_HI] = 1.0
+        elif thrust < u_lo:
+            thrust = u_lo
+            s[S_SAT_LO] = 1.0
+        for i in range(N):
+            if s[S_A_ALIVE + i] == 0.0:
+                continue
+            s[tt + i] = s[S_A_U + i] * thrust + sc * s[rp + i]
         s[S_SAT_RP] = 1.0 if sc < 1.0 else 0.0
     s[S_RP_SCALE] = sc
     sy = 1.0
