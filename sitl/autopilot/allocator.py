@@ -51,6 +51,7 @@ UTIL_HOVER_MAX = 0.97
 #: the allocation programs keep each rotor this fraction of its limit above zero where they can
 #: (the first that fits), so that roll and pitch control can take thrust off it
 FLOORS = (0.15, 0.10, 0.05, 0.0)
+DEFICIT_FLOOR = 0.10
 
 
 class Allocator:
@@ -210,7 +211,7 @@ class Allocator:
                 return col
         # no hover with zero roll and pitch moments: the collective gives way
         self.deficit = True
-        u_ny, t_ny = min_max_allocation(b[:3], hi, np.array([w, 0.0, 0.0]), floor(FLOORS[0]))
+        u_ny, t_ny = min_max_allocation(b[:3], hi, np.array([w, 0.0, 0.0]), floor(DEFICIT_FLOOR))
         if not math.isfinite(u_ny):
             return pu
         col = [float(v) / w for v in t_ny]
