@@ -42,12 +42,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _parse_set(text: str) -> tuple[int, ...]:
+    from ..errors import InputError
+
     try:
         rotors = tuple(sorted(int(x) for x in text.split(",")))
     except ValueError:
-        raise SystemExit(f"--rotors {text!r}: expected three rotor numbers like 1,2,7") from None
+        raise InputError(f"--rotors {text!r}: expected three rotor numbers like 1,2,7") from None
     if len(rotors) != 3 or len(set(rotors)) != 3 or not all(1 <= r <= 12 for r in rotors):
-        raise SystemExit(f"--rotors {text!r}: expected three different rotors in 1..12")
+        raise InputError(f"--rotors {text!r}: expected three different rotors in 1..12")
     return rotors
 
 
@@ -55,7 +57,9 @@ def run(args: argparse.Namespace) -> int:
     from ..autopilot.failcases import LIMITS, pair_cases, run_case, single_cases
 
     if args.rotors and not args.triples:
-        raise SystemExit("--rotors: only with --triples")
+        from ..errors import InputError
+
+        raise InputError("--rotors: only with --triples")
     params = load_params(args.params)
     if args.triples:
         return _run_triples(params, args)

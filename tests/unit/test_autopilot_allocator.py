@@ -25,6 +25,7 @@ def wrench(params, speeds, failed=()):
             # the lower (CCW, spin -1) rotor in free air: yaw factor -spin k_D / k_T
             r = params.rotor
             b[3, i + 6] = r.torque_coeff_nm_per_rad_s2 / r.thrust_coeff_n_per_rad_s2
+        b[:, i] = 0.0  # a failed rotor gives nothing, whatever it is commanded (the probe)
     return b @ thrusts(params, speeds, failed)
 
 
@@ -71,6 +72,6 @@ def test_reconfigured_for_a_failed_upper_rotor(params):
     out = [0.0] * 12
     mg = params.vehicle.mass_kg * params.environment.gravity_m_s2
     a.allocate(mg, 0.0, 0.0, 0.0, out)
-    assert out[1] == 0.0
+    assert out[1] == 0.15 * params.rotor.max_speed_rad_s  # the monitor's probe (MOT_SPIN_MIN)
     np.testing.assert_allclose(wrench(params, out, failed=(1,)), (mg, 0.0, 0.0, 0.0), atol=1e-6)
     assert all(math.isfinite(w) and w > 0.0 for i, w in enumerate(out) if i != 1)

@@ -63,6 +63,25 @@ def _schedule(name):
             },
             30000,
         )
+    if name == "recovery_and_deficit":
+        # rotor 1 stops and spins again (found failed, probed, recovered), then 1, 2 and 7
+        # together: a thrust deficit (LAND) with the allocator saturated
+        return (
+            lambda v: v.start_hover(10.0),
+            {
+                1000: lambda v: v.set_failures(_stopped(1)),
+                2500: lambda v: v.set_failures(_stopped()),
+                3500: lambda v: v.set_failures(_stopped(1, 2, 7)),
+            },
+            9000,
+        )
+    if name == "triple_yaw_gives_way":
+        # rotors 1, 2 and 3: the yaw balance gives way to roll and pitch room
+        return (
+            lambda v: v.start_hover(10.0),
+            {500: lambda v: v.set_failures(_stopped(1, 2, 3))},
+            5000,
+        )
     if name == "modes_and_landing":
         return (
             lambda v: (
@@ -148,6 +167,8 @@ def _vehicle(params, autopilot, name):
     [
         "takeoff_manoeuvres",
         "motor_failure",
+        "recovery_and_deficit",
+        "triple_yaw_gives_way",
         "modes_and_landing",
         "paper_gains_gusts",
         "failsafes",
@@ -179,6 +200,8 @@ def test_compiled_autopilot_flies_bit_for_bit_as_the_reference(params, name):
     want = {
         "takeoff_manoeuvres": {"liftoff"},
         "motor_failure": {"motor_failure_detected", "touchdown"},
+        "recovery_and_deficit": {"motor_failure_detected", "motor_recovered", "thrust_deficit"},
+        "triple_yaw_gives_way": {"motor_failure_detected"},
         "modes_and_landing": {"mode", "touchdown", "disarmed"},
         "paper_gains_gusts": set(),
         "failsafes": {
