@@ -2,6 +2,9 @@
 rotors stop (the plant's spin-down; the autopilot is not told and must detect it); hold for 20 s;
 then LAND. Pass: attitude within 10 deg, altitude within 2 m, position within 5 m while holding,
 touchdown at most 1.5 m/s, no crash.
+
+Three rotors at once (issue 13, `run_triple`, `dodeca-sitl failures --triples`): the static
+margin (`margin.hover_margin`) and the outcome `holds`, `lands` or `crashes` by OUTCOME_LIMITS.
 """
 
 from __future__ import annotations
@@ -115,9 +118,7 @@ def run_case(
 OUTCOME_LIMITS = {"hold_altitude_m": 1.0, "max_tilt_deg": 30.0, "max_touchdown_m_s": 3.0}
 
 
-def outcome(
-    max_altitude_err_m: float, max_tilt_deg: float, touchdown_m_s: float | None
-) -> str:
+def outcome(max_altitude_err_m: float, max_tilt_deg: float, touchdown_m_s: float | None) -> str:
     """`holds`, `lands` or `crashes` (OUTCOME_LIMITS); touchdown_m_s None: still airborne."""
     lim = OUTCOME_LIMITS
     if not max_tilt_deg < lim["max_tilt_deg"]:

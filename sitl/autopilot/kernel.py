@@ -629,7 +629,7 @@ def _attitude(s: np.ndarray) -> None:
 
 
 # what `step` does (one compiled function, so that a warm start loads one entry from the cache)
-OP_PRE = 0  # truth, then the monitor when armed: returns the number of rotors newly failed or recovered
+OP_PRE = 0  # truth, then the monitor when armed: returns how many rotors failed or recovered
 OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
 OP_POSITION = 2  # the position loop alone
 OP_HYPOT = 3  # s[0] = py_hypot(x[0], x[1]) (for tests: CPython's hypot to the bit)
