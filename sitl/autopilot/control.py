@@ -31,6 +31,9 @@ from .shaping import Reference1, Reference2
 from .truth import Truth
 
 DEG = math.pi / 180.0
+#: the largest heading error the attitude loop acts on (rad); the yaw reference is dragged along
+#: beyond it
+YAW_ERR_MAX = 45.0 * DEG
 
 #: The paper's Table 1 (p. 11), used as the angle loop of the cascade (see docs/autopilot.md):
 #: rate demand (rad/s) = Kp e + Ki integral(e) dt - Kd d(angle)/dt, e in rad.
@@ -287,6 +290,16 @@ class Cascade:
         e_r = rr.x - t.roll
         e_p = rp.x - t.pitch
         e_y = wrap_pi(ry.x - t.yaw)
+        # the heading error is held within YAW_ERR_MAX by dragging the reference along (as
+        # ArduCopter limits its yaw error): when the rotors cannot hold the heading (a yaw
+        # balance given up) the error would otherwise grow past 180 deg, flip sign and ask for
+        # yaw moment with the spin instead of against it
+        if e_y > YAW_ERR_MAX:
+            ry.x -= e_y - YAW_ERR_MAX
+            e_y = YAW_ERR_MAX
+        elif e_y < -YAW_ERR_MAX:
+            ry.x -= e_y + YAW_ERR_MAX
+            e_y = -YAW_ERR_MAX
         if self.paper:
             i = self.ang_i
             kr, kp_, ky = PAPER_TABLE1["roll"], PAPER_TABLE1["pitch"], PAPER_TABLE1["yaw"]

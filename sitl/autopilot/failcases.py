@@ -162,7 +162,7 @@ def run_triple(
     rotors: tuple[int, ...],
     alt_m: float = 10.0,
     settle_s: float = 0.5,
-    hold_s: float = 8.0,
+    hold_s: float = 20.0,
     land_limit_s: float = 30.0,
     sample_s: float = 0.02,
 ) -> TripleCase:

@@ -139,6 +139,7 @@ _jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="n
 # charge), repeated here as literals for the compiled code.
 _X_MOTOR = 13
 _DEG = math.pi / 180.0  # control.DEG
+_YAW_ERR_MAX = 45.0 * _DEG  # control.YAW_ERR_MAX
 _X_CHARGE = 25
 
 
@@ -593,6 +594,12 @@ def _attitude(s: np.ndarray) -> None:
     e_r = s[rr + R1_X] - roll
     e_p = s[rp + R1_X] - pitch
     e_y = _wrap_pi(s[ry + R1_X] - s[t + T_YAW])
+    if e_y > _YAW_ERR_MAX:  # control.YAW_ERR_MAX: the reference dragged along
+        s[ry + R1_X] -= e_y - _YAW_ERR_MAX
+        e_y = _YAW_ERR_MAX
+    elif e_y < -_YAW_ERR_MAX:
+        s[ry + R1_X] -= e_y + _YAW_ERR_MAX
+        e_y = -_YAW_ERR_MAX
     if s[S_PAPER] != 0.0:
         k = S_PAPER_K
         s[S_ANG_I] += e_r * dt
