@@ -76,11 +76,12 @@ def _schedule(name):
             9000,
         )
     if name == "triple_yaw_gives_way":
-        # rotors 1, 2 and 3: the yaw balance gives way to roll and pitch room
+        # rotors 1, 2 and 3: the yaw balance gives way to roll and pitch room; the heading
+        # error reaches YAW_ERR_MAX (45 deg) after about 6.5 s and the reference is dragged
         return (
             lambda v: v.start_hover(10.0),
             {500: lambda v: v.set_failures(_stopped(1, 2, 3))},
-            5000,
+            8000,
         )
     if name == "modes_and_landing":
         return (

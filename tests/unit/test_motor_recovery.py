@@ -134,3 +134,17 @@ def test_triples_command_on_the_hardest_and_random_sets(params, capsys):
 def test_triples_command_refuses_a_bad_set(capsys):
     assert main(["failures", "--triples", "--rotors", "1,2"]) == 2
     assert "expected three different rotors" in capsys.readouterr().err
+
+
+def test_three_adjacent_uppers_hold_while_the_heading_gives_way(params):
+    # margin 0.86 with yaw: a hover with zero moments exists, but only with the lower rotors at
+    # their floor; roll and pitch keep their room and the yaw balance gives way, so the vehicle
+    # turns slowly. It must keep holding after the heading error would have passed 180 deg.
+    sc = Scenario(params).hover(10.0)
+    sc.at(1.0, Failures.stopped(2, 3, 4))
+    tr = sc.run(36.0, sample_hz=50)
+    assert np.max(np.abs(tr.altitude_m - 10.0)) < 1.0
+    assert np.degrees(np.max(np.abs(tr.euler_rad[:, :2]))) < 10.0
+    turned = np.sum(np.abs(np.diff(np.unwrap(tr.euler_rad[:, 2]))))
+    assert turned > math.pi  # it did turn through half a revolution and more
+    assert not [e for e in tr.events if e.kind == "thrust_deficit"]
