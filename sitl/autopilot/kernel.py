@@ -111,7 +111,7 @@ _o = S_A_T + N
 S_MON_TIMER = _o
 S_MON_LAST = S_MON_TIMER + N
 S_MON_FLAGS = S_MON_LAST + N
-S_MON_NEW = S_MON_FLAGS + N  # 1.0 for a rotor found failed by the last ap_pre
+S_MON_NEW = S_MON_FLAGS + N  # 1.0 / -1.0 for a rotor found failed / recovered by the last ap_pre
 S_MON_PRIMED = S_MON_NEW + N
 S_MON_ERR, S_MON_HOLD = S_MON_PRIMED + 1, S_MON_PRIMED + 2
 # geofence: home (NED, m), FENCE_ALT_MAX, FENCE_RADIUS (the vehicle's failsafe check reads the
@@ -127,7 +127,8 @@ S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
 # readers (a recorder's log tap, sitl.kernel_numba.tick_n_tap); no function here reads them
 S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
 S_SIZE = S_ARMED + 1
-#: ap_pre's result: the number of rotors newly found failed, plus FENCE_OUT when outside the fence
+#: ap_pre's result: the number of rotors newly found failed or recovered, plus FENCE_OUT when
+#: outside the fence
 FENCE_OUT = 256
 
 _F64 = numba.float64
@@ -138,6 +139,7 @@ _jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="n
 # charge), repeated here as literals for the compiled code.
 _X_MOTOR = 13
 _DEG = math.pi / 180.0  # control.DEG
+_YAW_ERR_MAX = 45.0 * _DEG  # control.YAW_ERR_MAX
 _X_CHARGE = 25
 
 
@@ -365,7 +367,7 @@ def _read_truth(s: np.ndarray, x: np.ndarray) -> None:
 def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
     """Truth from the plant state and the geofence test (FENCE_OUT); when armed, the motor
     monitor (motors.MotorMonitor.update with the last commands): adds how many rotors it newly
-    found failed (flagged in S_MON_NEW)."""
+    found failed or recovered (flagged 1.0 / -1.0 in S_MON_NEW)."""
     _read_truth(s, x)
     t = S_TRUTH
     # Vehicle._check_other_failsafes' test, to the bit
@@ -379,14 +381,28 @@ def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
     if active and s[S_MON_PRIMED] != 0.0:
         ef, hold = s[S_MON_ERR], s[S_MON_HOLD]
         for i in range(N):
-            if s[S_MON_FLAGS + i] != 0.0:
-                continue
             c, wi = s[S_CMD + i], x[_X_MOTOR + i]
             short = c - wi
-            if short > 5.0 and short > ef * c and (wi - s[S_MON_LAST + i]) < 20.0 * dt:
+            dw = wi - s[S_MON_LAST + i]
+            if s[S_MON_FLAGS + i] != 0.0:
+                # a failed rotor is watched on its probe command: healthy again once it holds
+                # it for the hold time
+                band = _pmax(5.0, ef * c)
+                if c > 0.0 and -band <= short <= band and -2.0 * dt < dw < 2.0 * dt:
+                    s[S_MON_TIMER + i] += dt
+                    if s[S_MON_TIMER + i] >= hold:
+                        s[S_MON_FLAGS + i] = 0.0
+                        s[S_MON_TIMER + i] = 0.0
+                        s[S_MON_NEW + i] = -1.0
+                        new += 1
+                else:
+                    s[S_MON_TIMER + i] = 0.0
+                continue
+            if short > 5.0 and short > ef * c and dw < 20.0 * dt:
                 s[S_MON_TIMER + i] += dt
                 if s[S_MON_TIMER + i] >= hold:
                     s[S_MON_FLAGS + i] = 1.0
+                    s[S_MON_TIMER + i] = 0.0
                     s[S_MON_NEW + i] = 1.0
                     new += 1
             else:
@@ -459,48 +475,54 @@ def _allocate(
     thrust = thrust_n
     sc = 1.0
     if bad:
-        over = under = -math.inf
-        room_dn = room_up = math.inf
+        # allocator.Allocator.allocate: roll and pitch first (the largest scale for which some
+        # collective fits every rotor), then the collective within that range; r_i / u_i in
+        # the base scratch
+        for i in range(N):
+            if s[S_A_ALIVE + i] == 0.0:
+                continue
+            u = s[S_A_U + i]
+            if u > 0.0:
+                s[base + i] = s[rp + i] / u
         for i in range(N):
             if s[S_A_ALIVE + i] == 0.0:
                 continue
             u = s[S_A_U + i]
             if u <= 0.0:
                 continue
-            v = s[tt + i]
-            o = (v - s[S_A_TMAX + i]) / u
-            d = (v - s[S_A_TMIN + i]) / u
-            over = o if o > over else over
-            room_up = -o if -o < room_up else room_up
-            under = -d if -d > under else under
-            room_dn = d if d < room_dn else room_dn
-        shift = 0.0
-        if over > 0.0:
-            shift = -_pmin(over, _pmax(room_dn, 0.0))
-            s[S_SAT_HI] = 1.0
-        elif under > 0.0:
-            shift = _pmin(under, _pmax(room_up, 0.0))
-            s[S_SAT_LO] = 1.0
-        thrust = thrust_n + shift
-        for i in range(N):
-            if s[S_A_ALIVE + i] == 0.0:
-                continue
-            b = s[S_A_U + i] * thrust
-            s[base + i] = b
-            r = s[rp + i]
-            hi, lo = s[S_A_TMAX + i], s[S_A_TMIN + i]
-            if b + r > hi and r > 0.0:
-                q = (hi - b) / r
-                sc = q if q < sc else sc
-            elif b + r < lo and r < 0.0:
-                q = (lo - b) / r
-                sc = q if q < sc else sc
+            ri, li = s[base + i], s[S_A_TMIN + i] / u
+            for j in range(N):
+                if s[S_A_ALIVE + j] == 0.0:
+                    continue
+                uj = s[S_A_U + j]
+                if uj <= 0.0:
+                    continue
+                coef = s[base + j] - ri
+                if coef > 0.0:
+                    q = (s[S_A_TMAX + j] / uj - li) / coef
+                    sc = q if q < sc else sc
         if sc < 0.0:
             sc = 0.0
+        u_lo, u_hi = -math.inf, math.inf
         for i in range(N):
             if s[S_A_ALIVE + i] == 0.0:
                 continue
-            s[tt + i] = s[base + i] + sc * s[rp + i]
+            u = s[S_A_U + i]
+            if u > 0.0:
+                a = s[S_A_TMIN + i] / u - sc * s[base + i]
+                b = s[S_A_TMAX + i] / u - sc * s[base + i]
+                u_lo = a if a > u_lo else u_lo
+                u_hi = b if b < u_hi else u_hi
+        if thrust > u_hi:
+            thrust = u_hi
+            s[S_SAT_HI] = 1.0
+        elif thrust < u_lo:
+            thrust = u_lo
+            s[S_SAT_LO] = 1.0
+        for i in range(N):
+            if s[S_A_ALIVE + i] == 0.0:
+                continue
+            s[tt + i] = s[S_A_U + i] * thrust + sc * s[rp + i]
         s[S_SAT_RP] = 1.0 if sc < 1.0 else 0.0
     s[S_RP_SCALE] = sc
     sy = 1.0
@@ -526,7 +548,7 @@ def _allocate(
     ys = sy * yaw_nm
     for i in range(N):
         if s[S_A_ALIVE + i] == 0.0:
-            s[S_CMD + i] = 0.0
+            s[S_CMD + i] = wmin  # the monitor's probe
             continue
         ti = s[tt + i] + ys * s[S_A_N + i]
         w = math.sqrt(ti * s[S_A_INVK + i]) if ti > 0.0 else 0.0
@@ -572,6 +594,12 @@ def _attitude(s: np.ndarray) -> None:
     e_r = s[rr + R1_X] - roll
     e_p = s[rp + R1_X] - pitch
     e_y = _wrap_pi(s[ry + R1_X] - s[t + T_YAW])
+    if e_y > _YAW_ERR_MAX:  # control.YAW_ERR_MAX: the reference dragged along
+        s[ry + R1_X] -= e_y - _YAW_ERR_MAX
+        e_y = _YAW_ERR_MAX
+    elif e_y < -_YAW_ERR_MAX:
+        s[ry + R1_X] -= e_y + _YAW_ERR_MAX
+        e_y = -_YAW_ERR_MAX
     if s[S_PAPER] != 0.0:
         k = S_PAPER_K
         s[S_ANG_I] += e_r * dt
@@ -608,7 +636,7 @@ def _attitude(s: np.ndarray) -> None:
 
 
 # what `step` does (one compiled function, so that a warm start loads one entry from the cache)
-OP_PRE = 0  # truth, then the monitor when armed: returns the number of rotors newly failed
+OP_PRE = 0  # truth, then the monitor when armed: returns how many rotors failed or recovered
 OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
 OP_POSITION = 2  # the position loop alone
 OP_HYPOT = 3  # s[0] = py_hypot(x[0], x[1]) (for tests: CPython's hypot to the bit)
