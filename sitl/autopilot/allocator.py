@@ -165,6 +165,10 @@ class Allocator:
         def util(col: list[float] | np.ndarray) -> float:
             return max(col[i] * w / t_max[i] for i in alive)
 
+        if not alive:  # every rotor found failed (an unpowered bus): nothing to allocate
+            self.deficit = True
+            self.hover_util = math.inf
+            return pu
         self.deficit = False
         u0 = util(pu)
         self.hover_util = u0
