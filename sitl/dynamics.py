@@ -24,15 +24,26 @@ Models (paper equation numbers; corrections in paper-notes.md and airframe.md se
   shorter than two 1 ms steps, so the current is quasi-static, i = (V - K w)/R, clipped to
   +-current_limit (regenerative braking allowed). FREEWHEEL: i = 0 (spin-down on drag and
   friction). STUCK: w' = 0, the motor supplies whatever torque that takes.
-- Rotor: T = eta_T (k_T w^2 - k_z w V_in), Q = eta_Q k_D w^2, with eta = 1 for an upper rotor;
-  a lower rotor's eta fade to 1 when its upper rotor slows below `wake_full_speed_ratio` of it.
-  In-plane (H) drag -k_d w v_perp at the hub, from the hub's air-relative velocity.
+- Rotor: T = k_GE eta_T s (k_T w^2 - k_z w V_in), Q = eta_Q s k_D w^2, with eta = 1 for an upper
+  rotor; a lower rotor's eta fade to 1 when its upper rotor slows below `wake_full_speed_ratio` of
+  it. s is the thrust scale of a THRUST_LOSS failure: a damaged propeller loses thrust and drag
+  torque alike. In-plane (H) drag -k_d w v_perp at the hub, from the hub's air-relative velocity.
+- Ground effect (airframe.md 4.3, Cheeseman & Bennett 1955), per rotor from its own hub height z
+  above the ground: k_GE = 1/(1 - (R/4z)^2), at z/R < 0.5 its value there, capped at
+  `rotor.ground_effect_max`. It multiplies the thrust at the same speed and the same drag torque,
+  i.e. at the same shaft power: the formula's own statement (T_IGE/T_OGE at constant power) holds
+  at every operating point. A speed-controlled rotor hovering in ground effect so turns
+  k_GE^-1/2 slower and draws k_GE^-3/2 of the power. The ground is the plane z_ned = gear_height
+  (the NED origin is the CG of the vehicle standing on its gear at home), so a hub's height is
+  gear_height - z_cg - (R r_hub)_z.
 - Rigid body (eq. 2), body axes: m (v' + w x v) = F, I w' + w x (I w + h_r) + h_r' = M, with the
   rotors' angular momentum h_r = J sum(s_i w_i) z_b (gyroscopic and spin-up reaction terms that
   the paper leaves out). F: gravity (eq. 12), thrust along -z_b (eq. 6 corrected), body drag
   -1/2 rho CdA |v_a| v_a per axis, rotor H drag. Wind enters through the air-relative velocity.
 - Kinematics: p_ned' = R(q) v, q' = 1/2 q (x) (0, w).
-- Battery: charge_used' = I_bus / 3600, I_bus = sum(V_i i_i) / V_bus (an ideal ESC).
+- Battery: charge_used' = I_bus / 3600, I_bus = sum(P_i / eta_ESC if P_i > 0 else P_i eta_ESC) / V_bus
+  with P_i = V_i i_i each motor's electrical power and eta_ESC `motor.esc_efficiency` (the ESC's
+  loss shows in the current the battery gives; regeneration returns eta_ESC of the motor's).
 """
 
 from __future__ import annotations
@@ -89,6 +100,13 @@ class Model:
     rotor_j: float
     current_limit_a: float
     unlimited_battery: bool
+    esc_efficiency: float
+    gear_height_m: float  # the ground is at z_ned = gear_height_m (the landed CG is at z = 0)
+    gear_half_length_m: float
+    gear_half_track_m: float
+    rotor_quarter_radius_m: float  # R/4 of the ground-effect formula
+    ge_knee_m: float  # below this hub height the ground effect is held at ge_low
+    ge_low: float  # min(cap, the formula at z/R = 0.5)
     # The scalars one evaluation reads, in `_evaluate`'s order (one unpacking instead of 21
     # attribute reads per evaluation); derived in __post_init__.
     scalars: tuple[float, ...] = field(init=False, repr=False, compare=False)
@@ -125,6 +143,11 @@ class Model:
                 self.inertia_inv[0][0],
                 self.inertia_inv[1][1],
                 self.inertia_inv[2][2],
+                self.esc_efficiency,
+                self.gear_height_m,
+                self.rotor_quarter_radius_m,
+                self.ge_knee_m,
+                self.ge_low,
             ),
         )
 
@@ -134,6 +157,9 @@ class Model:
         inertia = p.inertia.matrix()
         d = p.drag
         half_rho = 0.5 * p.environment.air_density_kg_m3
+        r4, knee, low = _ground_effect_constants(
+            0.5 * p.geometry.rotor_diameter_m, p.rotor.ground_effect_max
+        )
         return Model(
             mass_kg=p.vehicle.mass_kg,
             gravity_m_s2=p.environment.gravity_m_s2,
@@ -168,6 +194,13 @@ class Model:
             rotor_j=p.motor.rotor_inertia_kg_m2,
             current_limit_a=p.motor.current_limit_a,
             unlimited_battery=p.battery.unlimited,
+            esc_efficiency=p.motor.esc_efficiency,
+            gear_height_m=p.geometry.gear_height_m,
+            gear_half_length_m=0.5 * p.geometry.gear_length_m,
+            gear_half_track_m=0.5 * p.geometry.gear_track_m,
+            rotor_quarter_radius_m=r4,
+            ge_knee_m=knee,
+            ge_low=low,
         )
 
 
@@ -284,9 +317,18 @@ def _slope(
         j00,
         j11,
         j22,
+        eta_esc,
+        gear_h,
+        r4,
+        ge_knee,
+        ge_low,
     ) = m.scalars
     nlim = -ilim
     wdot = [0.0] * N_ROTORS
+    # Hub heights above the ground: h = gear_h - z_cg - (R r)_z, (R r)_z = r20 x + r21 y + r22 z.
+    g0 = gear_h - x[2]
+    g0u = g0 - r22 * zu
+    g0l = g0 - r22 * zl
 
     # One arm (a coaxial pair: upper rotor j, CW, spin +1; lower k = j+6, CCW, spin -1) at a
     # time: both hubs of an arm share x, y and so the axial inflow. The H (in-plane) drag
@@ -304,6 +346,19 @@ def _slope(
             wu = w_rot[j]
             wl = w_rot[k]
             hw = aw + p * yj - q * xj
+            tilt = r20 * xj + r21 * yj
+            h = g0u - tilt
+            if h <= ge_knee:
+                geu = ge_low
+            else:
+                h = r4 / h
+                geu = 1.0 / (1.0 - h * h)
+            h = g0l - tilt
+            if h <= ge_knee:
+                gel = ge_low
+            else:
+                h = r4 / h
+                gel = 1.0 / (1.0 - h * h)
             tu = wu * (k_t * wu + k_z * hw)
             qu = k_d * wu * wu
             tl = wl * (k_t * wl + k_z * hw)
@@ -316,10 +371,8 @@ def _slope(
                 s = (wu / ref) ** 2
                 tl *= 1.0 - (1.0 - eta_t_l) * s
                 ql *= 1.0 - (1.0 - eta_q_l) * s
-            if tu < 0.0:
-                tu = 0.0
-            if tl < 0.0:
-                tl = 0.0
+            tu = 0.0 if tu < 0.0 else tu * geu
+            tl = 0.0 if tl < 0.0 else tl * gel
             vi = volts[j]
             cu = (vi - mk * wu) / mr
             if cu > ilim:
@@ -327,7 +380,8 @@ def _slope(
             elif cu < nlim:
                 cu = nlim
             tau_u = mk * cu - mb * wu
-            power_w += vi * cu
+            pw = vi * cu
+            power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
             vi = volts[k]
             cl = (vi - mk * wl) / mr
             if cl > ilim:
@@ -335,7 +389,8 @@ def _slope(
             elif cl < nlim:
                 cl = nlim
             tau_l = mk * cl - mb * wl
-            power_w += vi * cl
+            pw = vi * cl
+            power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
             wdot[j] = (tau_u - qu) / jr
             wdot[k] = (tau_l - ql) / jr
             mz += tau_l - tau_u
@@ -358,6 +413,20 @@ def _slope(
             wu = w_rot[j]
             wl = w_rot[k]
             hw = aw + p * yj - q * xj  # hub axial air speed, V_in = -hw (climbing: from above)
+            # ground effect from each hub's height above the ground
+            tilt = r20 * xj + r21 * yj
+            h = g0u - tilt
+            if h <= ge_knee:
+                geu = ge_low
+            else:
+                h = r4 / h
+                geu = 1.0 / (1.0 - h * h)
+            h = g0l - tilt
+            if h <= ge_knee:
+                gel = ge_low
+            else:
+                h = r4 / h
+                gel = 1.0 / (1.0 - h * h)
             tu = wu * (k_t * wu + k_z * hw)
             qu = k_d * wu * wu
             tl = wl * (k_t * wl + k_z * hw)
@@ -372,8 +441,13 @@ def _slope(
                 s = (wu / ref) ** 2
                 tl *= 1.0 - (1.0 - eta_t_l) * s
                 ql *= 1.0 - (1.0 - eta_q_l) * s
-            tu = 0.0 if tu < 0.0 else tu * scales[j]
-            tl = 0.0 if tl < 0.0 else tl * scales[k]
+            # a damaged propeller (THRUST_LOSS) loses its drag torque with its thrust
+            su_j = scales[j]
+            sl_k = scales[k]
+            tu = 0.0 if tu < 0.0 else tu * geu * su_j
+            tl = 0.0 if tl < 0.0 else tl * gel * sl_k
+            qu *= su_j
+            ql *= sl_k
 
             # Motors (eq. 25, quasi-static current): J w' = tau - Q with the drive torque tau;
             # its reaction -s tau acts on the body about z.
@@ -382,19 +456,19 @@ def _slope(
                 cu = (vi - mk * wu) / mr
                 cu = ilim if cu > ilim else (nlim if cu < nlim else cu)
                 tau_u = mk * cu - mb * wu
-                power_w += vi * cu
+                pw = vi * cu
             else:
                 cu, tau_u, pw = _undriven(modes[j], wu, qu, m)
-                power_w += pw
+            power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
             if modes[k] == DRIVE:
                 vi = volts[k]
                 cl = (vi - mk * wl) / mr
                 cl = ilim if cl > ilim else (nlim if cl < nlim else cl)
                 tau_l = mk * cl - mb * wl
-                power_w += vi * cl
+                pw = vi * cl
             else:
                 cl, tau_l, pw = _undriven(modes[k], wl, ql, m)
-                power_w += pw
+            power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
             wdot[j] = (tau_u - qu) / jr
             wdot[k] = (tau_l - ql) / jr
             mz += tau_l - tau_u
@@ -511,6 +585,55 @@ def _undriven(mode: int, w: float, torque: float, m: Model) -> tuple[float, floa
         return 0.0, -m.motor_b * w, 0.0
     cur = (torque + m.motor_b * w) / m.motor_k
     return cur, torque, (m.motor_k * w + m.motor_r * cur) * cur
+
+
+def _ground_effect_constants(radius_m: float, cap: float) -> tuple[float, float, float]:
+    """(R/4, knee height, value below the knee) of the ground-effect multiplier.
+
+    k(z) = 1/(1 - (R/4z)^2) above the knee; at and below it k = min(cap, k(R/2)) (the formula is
+    used from z/R = 0.5, airframe.md 4.3). The knee is where the formula reaches the cap, or
+    z = R/2 if it reaches it lower, so k is continuous in z; cap = 1 turns ground effect off."""
+    r4 = 0.25 * radius_m
+    at_half = 1.0 / (1.0 - (r4 / (0.5 * radius_m)) ** 2)  # 4/3
+    low = min(cap, at_half)
+    if cap <= 1.0:
+        return r4, math.inf, 1.0
+    knee = max(0.5 * radius_m, r4 / math.sqrt(1.0 - 1.0 / cap))
+    return r4, knee, low
+
+
+def ground_effect(height_m: float, m: Model) -> float:
+    """T_IGE / T_OGE of a rotor whose hub is `height_m` above the ground (the model's formula)."""
+    if height_m <= m.ge_knee_m:
+        return m.ge_low
+    a = m.rotor_quarter_radius_m / height_m
+    return 1.0 / (1.0 - a * a)
+
+
+def rotor_heights_m(x: list[float], m: Model) -> tuple[float, ...]:
+    """Each rotor hub's height above the ground (m, paper order) at state x."""
+    qw, qx, qy, qz = x[X_QUAT : X_QUAT + 4]
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    g0 = m.gear_height_m - x[X_POS + 2]
+    return tuple(
+        g0 - (r20 * m.rx[i] + r21 * m.ry[i] + r22 * m.rz[i]) for i in range(N_ROTORS)
+    )
+
+
+def gear_drop_m(q: tuple[float, float, float, float] | list[float], m: Model) -> float:
+    """How far the lowest skid end lies below the level-landed gear plane, at attitude q (m):
+    the gear touches the ground when z_cg + gear_drop_m > 0 (0 when level)."""
+    qw, qx, qy, qz = q
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    return (
+        abs(r20) * m.gear_half_length_m
+        + abs(r21) * m.gear_half_track_m
+        - (1.0 - r22) * m.gear_height_m
+    )
 
 
 _ALL_DRIVE = (DRIVE,) * N_ROTORS

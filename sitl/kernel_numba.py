@@ -57,7 +57,12 @@ W_OUT = W_NEW + N_STATE  # outputs of the last `outputs_into`, O_* layout
 W_DIGEST = W_OUT + 52  # the running digest: a uint64 bit pattern in a float64 slot
 W_TICK = W_DIGEST + 1  # the plant's tick after the last step, as a float (for the digest)
 W_SAMPLE = W_TICK + 1  # the last `sample`: PlantState's floats in field order, S_* layout
-W_SIZE = W_SAMPLE + 77
+# plant helper: the last touchdown's contact (plant.Core.contact)
+W_TIPPED = W_SAMPLE + 77  # 1.0 if it tipped over (a crash)
+W_ROLL = W_TIPPED + 1  # roll and pitch at contact (rad)
+W_PITCH = W_ROLL + 1
+W_SIDE = W_PITCH + 1  # speed across the skids at contact (m/s)
+W_SIZE = W_SIDE + 1
 
 # --- the digest's constants (splitmix64's increment and finaliser multipliers) -----------------
 DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
@@ -105,7 +110,18 @@ C_KT, C_KD, C_ETA_T, C_ETA_Q, C_WAKE, C_KH, C_KZ = 24, 25, 26, 27, 28, 29, 30
 C_MK, C_MR, C_MB, C_JR, C_ILIM, C_ZU, C_ZL = 31, 32, 33, 34, 35, 36, 37
 C_R2 = 38  # x^2 + y^2 of every hub
 C_ARMS = 39  # per arm: x, y (2 * N_ARMS values)
-C_KP = C_ARMS + 2 * N_ARMS  # ESC gains: Kp, Ki, Kd/dt, and dt
+# plant helper: ESC efficiency, gear and ground effect (dynamics.Model), tip-over limits
+C_ESC_EFF = C_ARMS + 2 * N_ARMS
+C_GEAR_H = C_ESC_EFF + 1  # gear height, half length, half track (m)
+C_GEAR_A = C_ESC_EFF + 2
+C_GEAR_B = C_ESC_EFF + 3
+C_R4 = C_ESC_EFF + 4  # ground effect: R/4, knee height (m), value below the knee
+C_GE_KNEE = C_ESC_EFF + 5
+C_GE_LOW = C_ESC_EFF + 6
+C_TIP_BANK = C_ESC_EFF + 7  # tip-over limits: bank, pitch (rad), sideways speed (m/s)
+C_TIP_PITCH = C_ESC_EFF + 8
+C_TIP_SIDE = C_ESC_EFF + 9
+C_KP = C_ESC_EFF + 10  # ESC gains: Kp, Ki, Kd/dt, and dt
 C_KI = C_KP + 1
 C_KD_DT = C_KP + 2
 C_DT = C_KP + 3
@@ -160,6 +176,13 @@ def model_const(m: Model) -> np.ndarray:
         if k != j + N_ARMS:
             raise ValueError(f"arm {j + 1}: lower rotor index {k}, expected {j + N_ARMS}")
         c[C_ARMS + 2 * j : C_ARMS + 2 * j + 2] = (xj, yj)
+    c[C_ESC_EFF] = m.esc_efficiency
+    c[C_GEAR_H], c[C_GEAR_A], c[C_GEAR_B] = (
+        m.gear_height_m,
+        m.gear_half_length_m,
+        m.gear_half_track_m,
+    )
+    c[C_R4], c[C_GE_KNEE], c[C_GE_LOW] = m.rotor_quarter_radius_m, m.ge_knee_m, m.ge_low
     return c
 
 
@@ -183,6 +206,10 @@ def plant_const(params: Params, m: Model) -> np.ndarray:
         b.internal_resistance_ohm,
         b.initial_soc,
     )
+    v = params.vehicle
+    c[C_TIP_BANK] = math.radians(v.tipover_bank_deg)
+    c[C_TIP_PITCH] = math.radians(v.tipover_pitch_deg)
+    c[C_TIP_SIDE] = v.tipover_side_speed_m_s
     c[C_UNLIMITED] = 1.0 if b.unlimited else 0.0
     c[C_N_OCV] = n
     c[C_OCV : C_OCV + n] = b.ocv_soc
@@ -227,6 +254,12 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
     eta_t_l, eta_q_l, wake_ratio = c[C_ETA_T], c[C_ETA_Q], c[C_WAKE]
     mk, mr, mb, jr, ilim = c[C_MK], c[C_MR], c[C_MB], c[C_JR], c[C_ILIM]
     nlim = -ilim
+    eta_esc = c[C_ESC_EFF]
+    r4, ge_knee, ge_low = c[C_R4], c[C_GE_KNEE], c[C_GE_LOW]
+    zu, zl = c[C_ZU], c[C_ZL]
+    g0 = c[C_GEAR_H] - w[xo + 2]  # hub height = gear_h - z_cg - (R r_hub)_z
+    g0u = g0 - r22 * zu
+    g0l = g0 - r22 * zl
 
     fz = 0.0
     mx = 0.0
@@ -240,6 +273,19 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
         wu = w[xo + 13 + j]
         wl = w[xo + 13 + k]
         hw = aw + p * yj - q * xj
+        tilt = r20 * xj + r21 * yj
+        h = g0u - tilt
+        if h <= ge_knee:
+            geu = ge_low
+        else:
+            h = r4 / h
+            geu = 1.0 / (1.0 - h * h)
+        h = g0l - tilt
+        if h <= ge_knee:
+            gel = ge_low
+        else:
+            h = r4 / h
+            gel = 1.0 / (1.0 - h * h)
         tu = wu * (k_t * wu + k_z * hw)
         qu = k_d * wu * wu
         tl = wl * (k_t * wl + k_z * hw)
@@ -252,8 +298,12 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
             s = (wu / ref) * (wu / ref)
             tl *= 1.0 - (1.0 - eta_t_l) * s
             ql *= 1.0 - (1.0 - eta_q_l) * s
-        tu = 0.0 if tu < 0.0 else tu * w[W_SCALE + j]
-        tl = 0.0 if tl < 0.0 else tl * w[W_SCALE + k]
+        su_j = w[W_SCALE + j]
+        sl_k = w[W_SCALE + k]
+        tu = 0.0 if tu < 0.0 else tu * geu * su_j
+        tl = 0.0 if tl < 0.0 else tl * gel * sl_k
+        qu *= su_j
+        ql *= sl_k
 
         mode = w[W_MODE + j]
         if mode == DRIVE:
@@ -261,28 +311,32 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
             cu = (vi - mk * wu) / mr
             cu = ilim if cu > ilim else (nlim if cu < nlim else cu)
             tau_u = mk * cu - mb * wu
-            power_w += vi * cu
+            pw = vi * cu
         elif mode == FREEWHEEL:
             cu = 0.0
             tau_u = -mb * wu
+            pw = 0.0
         else:
             cu = (qu + mb * wu) / mk
             tau_u = qu
-            power_w += (mk * wu + mr * cu) * cu
+            pw = (mk * wu + mr * cu) * cu
+        power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
         mode = w[W_MODE + k]
         if mode == DRIVE:
             vi = w[W_VOLTS + k]
             cl = (vi - mk * wl) / mr
             cl = ilim if cl > ilim else (nlim if cl < nlim else cl)
             tau_l = mk * cl - mb * wl
-            power_w += vi * cl
+            pw = vi * cl
         elif mode == FREEWHEEL:
             cl = 0.0
             tau_l = -mb * wl
+            pw = 0.0
         else:
             cl = (ql + mb * wl) / mk
             tau_l = ql
-            power_w += (mk * wl + mr * cl) * cl
+            pw = (mk * wl + mr * cl) * cl
+        power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
         w[oo + 13 + j] = (tau_u - qu) / jr
         w[oo + 13 + k] = (tau_l - ql) / jr
         mz += tau_l - tau_u
@@ -303,7 +357,6 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
             w[W_OUT + O_CURRENT + j], w[W_OUT + O_CURRENT + k] = cu, cl
     h_r = jr * (su - sl)
 
-    zu, zl = c[C_ZU], c[C_ZL]
     s_w = su + sl
     s_wx = sxu + sxl
     s_wy = syu + syl
@@ -590,24 +643,14 @@ def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
             w[W_LANDED] = 0.0
             events = LIFTOFF
         rk4_into(w, c, dt)
-        if new[2] > 0.0:
-            qw, qx, qy, qz = new[6], new[7], new[8], new[9]
-            w[W_V_DOWN] = (
-                2 * (qx * qz - qw * qy) * new[3]
-                + 2 * (qy * qz + qw * qx) * new[4]
-                + (1 - 2 * (qx * qx + qy * qy)) * new[5]
-            )
-            yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-            new[2] = 0.0
-            for i in range(3, 6):
-                new[i] = 0.0
-            for i in range(10, 13):
-                new[i] = 0.0
-            new[6] = math.cos(yaw / 2)
-            new[7] = 0.0
-            new[8] = 0.0
-            new[9] = math.sin(yaw / 2)
-            w[W_LANDED] = 1.0
+        qw, qx, qy, qz = new[6], new[7], new[8], new[9]
+        r20 = 2.0 * (qx * qz - qw * qy)
+        r21 = 2.0 * (qy * qz + qw * qx)
+        r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        # dynamics.gear_drop_m: the lowest skid end below the level-landed gear plane
+        drop = abs(r20) * c[C_GEAR_A] + abs(r21) * c[C_GEAR_B] - (1.0 - r22) * c[C_GEAR_H]
+        if new[2] + drop > 0.0:
+            _touch_down(w, c, new, drop)
             events |= TOUCHDOWN
     for i in range(N_ROTORS):
         if w[W_MODE + i] == STUCK:
@@ -618,6 +661,53 @@ def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
     for i in range(N_STATE):
         x[i] = new[i]
     return events
+
+
+@_jit_inner
+def _touch_down(w: np.ndarray, c: np.ndarray, new: np.ndarray, drop: float) -> None:
+    """plant.PythonCore._touch_down: stop the vehicle on its gear, settled level about its
+    heading or, beyond a tip-over limit, held tipped at the attitude it hit with."""
+    vu, vv, vw = new[3], new[4], new[5]
+    qw, qx, qy, qz = new[6], new[7], new[8], new[9]
+    # rotations.quat_to_dcm, rows 0..2
+    r00 = 1 - 2 * (qy * qy + qz * qz)
+    r01 = 2 * (qx * qy - qw * qz)
+    r02 = 2 * (qx * qz + qw * qy)
+    r10 = 2 * (qx * qy + qw * qz)
+    r11 = 1 - 2 * (qx * qx + qz * qz)
+    r12 = 2 * (qy * qz - qw * qx)
+    r20 = 2 * (qx * qz - qw * qy)
+    r21 = 2 * (qy * qz + qw * qx)
+    r22 = 1 - 2 * (qx * qx + qy * qy)
+    w[W_V_DOWN] = r20 * vu + r21 * vv + r22 * vw
+    v_n = r00 * vu + r01 * vv + r02 * vw
+    v_e = r10 * vu + r11 * vv + r12 * vw
+    # rotations.quat_to_euler
+    roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+    sp = 2 * (qw * qy - qz * qx)
+    sp = sp if sp < 1.0 else 1.0
+    sp = sp if sp > -1.0 else -1.0
+    pitch = math.asin(sp)
+    yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    side = math.cos(yaw) * v_e - math.sin(yaw) * v_n
+    tipped = abs(roll) > c[C_TIP_BANK] or abs(pitch) > c[C_TIP_PITCH] or abs(side) > c[C_TIP_SIDE]
+    w[W_TIPPED] = 1.0 if tipped else 0.0
+    w[W_ROLL] = roll
+    w[W_PITCH] = pitch
+    w[W_SIDE] = side
+    for i in range(3, 6):
+        new[i] = 0.0
+    for i in range(10, 13):
+        new[i] = 0.0
+    if tipped:
+        new[2] = -drop
+    else:
+        new[2] = 0.0
+        new[6] = math.cos(yaw / 2)
+        new[7] = 0.0
+        new[8] = 0.0
+        new[9] = math.sin(yaw / 2)
+    w[W_LANDED] = 1.0
 
 
 @_jit_inner
@@ -866,6 +956,11 @@ class NumbaCore:
     @property
     def v_down(self) -> float:
         return float(self.work[W_V_DOWN])
+
+    @property
+    def contact(self) -> tuple[bool, float, float, float]:
+        w = self.work
+        return bool(w[W_TIPPED]), float(w[W_ROLL]), float(w[W_PITCH]), float(w[W_SIDE])
 
     def set_failures(
         self, modes: tuple[int, ...], scales: tuple[float, ...], stuck_speed: list[float]

@@ -35,6 +35,10 @@ class VehicleParams:
     name: str
     mass_kg: float = _num(0.0, 1e5, lo_open=True)
     hard_landing_speed_m_s: float = _num(0.0, 100.0, lo_open=True)
+    # A touchdown beyond any of these (at the instant the gear touches) is a crash, "tipped over"
+    tipover_bank_deg: float = _num(0.0, 90.0, lo_open=True)  # |roll| at contact
+    tipover_pitch_deg: float = _num(0.0, 90.0, lo_open=True)  # |pitch| at contact
+    tipover_side_speed_m_s: float = _num(0.0, 100.0, lo_open=True)  # across the skids
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +67,11 @@ class GeometryParams:
     upper_rotor_z_m: float = _num(-10.0, 10.0)
     lower_rotor_z_m: float = _num(-10.0, 10.0)
     rotor_diameter_m: float = _num(0.0, 20.0, lo_open=True)
+    # Landing gear: two skids, their contact lines `gear_height_m` below the CG (body z), at
+    # y = +-gear_track_m / 2, from x = -gear_length_m / 2 to +gear_length_m / 2
+    gear_height_m: float = _num(0.0, 20.0, lo_open=True)
+    gear_track_m: float = _num(0.0, 50.0)
+    gear_length_m: float = _num(0.0, 50.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,6 +81,7 @@ class RotorParams:
     max_speed_rad_s: float = _num(0.0, 1e4, lo_open=True)
     inplane_drag_n_per_m_s_rad_s: float = _num(0.0, 100.0)
     inflow_n_per_m_s_rad_s: float = _num(0.0, 100.0)
+    ground_effect_max: float = _num(1.0, 2.0)  # cap on T_IGE / T_OGE (1 turns ground effect off)
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,6 +99,9 @@ class MotorParams:
     rotor_inertia_kg_m2: float = _num(0.0, 1e3, lo_open=True)
     viscous_nm_s_per_rad: float = _num(0.0, 100.0)
     current_limit_a: float = _num(0.0, 1e5, lo_open=True)
+    # The ESC's power efficiency: the bus draws motor power / esc_efficiency (regeneration
+    # returns motor power x esc_efficiency)
+    esc_efficiency: float = _num(0.0, 1.0, lo_open=True)
     spin_down: str = _choice("freewheel")
 
 
@@ -445,6 +458,13 @@ def _check_cross(p: Params, file: str) -> None:
         )
     if 1_000_000 % rates.physics_hz:
         raise ParamError(file, "rates.physics_hz", rates.physics_hz, "a rate that divides 1 s into whole microseconds")
+    g = p.geometry
+    low_rotor_z = max(g.upper_rotor_z_m, g.lower_rotor_z_m)
+    if g.gear_height_m <= low_rotor_z:
+        raise ParamError(
+            file, "geometry.gear_height_m", g.gear_height_m,
+            f"a gear taller than the lowest rotor's {low_rotor_z:g} m below the CG (rotors clear of the ground)",
+        )
     b = p.battery
     if len(b.ocv_soc) != len(b.ocv_cell_v) or len(b.ocv_soc) < 2:
         raise ParamError(file, "battery.ocv_cell_v", list(b.ocv_cell_v), f"{len(b.ocv_soc)} voltages, one per ocv_soc entry")

@@ -5,10 +5,19 @@ commands, optionally rotor failures and the wind. It knows nothing of wall time,
 files. The ESC loops and the battery voltage are sampled at the start of each tick and held
 over it (zero-order hold); the continuous part is one RK4 step of `dynamics.derivative`.
 
-Ground contact is a constraint, not a spring: flat ground at z_ned = 0 under the CG reference.
-On the ground the vehicle is held (no sinking, bouncing or sliding) until the forces would lift
-it; touching down (crossing z = 0 downwards) stops it, levels it about its heading and reports
-the touchdown speed; above `vehicle.hard_landing_speed_m_s` that is a hard landing.
+Ground contact is a constraint, not a spring, at the landing gear. The NED origin is the CG of
+the vehicle standing level on its gear at home, so a landed vehicle reads z = 0 (altitude 0), and
+the flat ground is the plane z_ned = `geometry.gear_height_m` below it. The gear is two skids
+(`gear_track_m` apart, `gear_length_m` long); it touches when its lowest skid end reaches the
+ground, z_cg + dynamics.gear_drop_m(q) > 0 (z_cg > 0 when level). On the ground the vehicle is held
+(no sinking, bouncing or sliding) until the forces would lift it. A touchdown stops it and reports
+the vertical speed (above `vehicle.hard_landing_speed_m_s` also a hard landing); then either
+- it settles on both skids: levelled about its heading, z = 0; or
+- beyond `vehicle.tipover_bank_deg` of roll, `tipover_pitch_deg` of pitch or
+  `tipover_side_speed_m_s` across the skids at contact, it tips over: a "crash" event. The roll
+  over itself is not modelled: the vehicle is held where its gear hit, at the attitude it hit with
+  (its lowest skid end on the ground).
+The rotors see the ground through their ground effect (dynamics module docstring).
 
 `Plant.step_n_unchecked(cmd, n)` is n `step_unchecked(cmd)` calls, bit for bit (state, tick,
 ESCs, battery, digest, events with their times), with the loop inside the compiled kernel: one
@@ -49,6 +58,7 @@ from .airframe import N_ROTORS
 from .battery import state_of_charge, terminal_voltage_v
 from .dynamics import (
     N_STATE,
+    gear_drop_m,
     X_CHARGE,
     X_MOTOR,
     X_POS,
@@ -99,8 +109,10 @@ class PlantEvent:
     """Something the plant did that the rest of the simulator should hear about."""
 
     time_us: int
-    kind: str  # "touchdown", "hard_landing", "liftoff"
-    value: float = 0.0  # touchdown: the vertical speed at contact (m/s, down positive)
+    kind: str  # "touchdown", "hard_landing", "crash", "liftoff"
+    value: float = 0.0  # touchdown, hard_landing: vertical speed at contact (m/s, down positive);
+    # crash: the tilt at contact (deg, from level)
+    detail: str = ""  # crash: what tipped it ("bank 45.0 deg > 37 deg", ...)
 
 
 @dataclass(frozen=True, slots=True)
@@ -234,6 +246,7 @@ class Core(Protocol):
     last_volts: list[float]
     v_down: float
     track_digest: bool
+    contact: tuple[bool, float, float, float]  # the last touchdown: tipped, roll, pitch (rad), side (m/s)
 
     @property
     def digest(self) -> int: ...
@@ -279,6 +292,13 @@ class PythonCore:
         self.bus_v = terminal_voltage_v(params.battery, params.battery.initial_soc, 0.0)
         self.last_volts: list[float] = [0.0] * N_ROTORS
         self.v_down = 0.0
+        self.contact: tuple[bool, float, float, float] = (False, 0.0, 0.0, 0.0)
+        v = params.vehicle
+        self.tip_limits = (
+            math.radians(v.tipover_bank_deg),
+            math.radians(v.tipover_pitch_deg),
+            v.tipover_side_speed_m_s,
+        )
         self.modes: tuple[int, ...] = (dynamics.DRIVE,) * N_ROTORS
         self.scales: tuple[float, ...] = (1.0,) * N_ROTORS
         self.wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -335,8 +355,9 @@ class PythonCore:
             new = self._rk4_with(
                 x, volts, self.modes, self.scales, self.wind, bus_v, self.model, self.dt_s
             )
-            if new[X_POS + 2] > 0.0:
-                self._touch_down(new)
+            drop = gear_drop_m(new[X_QUAT : X_QUAT + 4], self.model)
+            if new[X_POS + 2] + drop > 0.0:  # the lowest skid end reached the ground
+                self._touch_down(new, drop)
                 events |= TOUCHDOWN
         if min(new[X_MOTOR : X_MOTOR + N_ROTORS]) < 0.0:
             for i in range(X_MOTOR, X_MOTOR + N_ROTORS):
@@ -368,15 +389,26 @@ class PythonCore:
         a_down = r[2][0] * d[X_VEL] + r[2][1] * d[X_VEL + 1] + r[2][2] * d[X_VEL + 2]
         return a_down < 0.0
 
-    def _touch_down(self, new: list[float]) -> None:
-        r = quat_to_dcm(tuple(new[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
+    def _touch_down(self, new: list[float], drop_m: float) -> None:
+        """Stop the vehicle on its gear (module docstring): settled level, or tipped over."""
+        q = tuple(new[X_QUAT : X_QUAT + 4])
+        r = quat_to_dcm(q)  # type: ignore[arg-type]
         v = new[X_VEL : X_VEL + 3]
         self.v_down = r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2]
-        _, _, yaw = quat_to_euler(tuple(new[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
-        new[X_POS + 2] = 0.0
+        v_n = r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2]
+        v_e = r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2]
+        roll, pitch, yaw = quat_to_euler(q)  # type: ignore[arg-type]
+        side = math.cos(yaw) * v_e - math.sin(yaw) * v_n  # across the skids
+        bank_max, pitch_max, side_max = self.tip_limits
+        tipped = abs(roll) > bank_max or abs(pitch) > pitch_max or abs(side) > side_max
+        self.contact = (tipped, roll, pitch, side)
         new[X_VEL : X_VEL + 3] = [0.0, 0.0, 0.0]
         new[X_RATES : X_RATES + 3] = [0.0, 0.0, 0.0]
-        new[X_QUAT : X_QUAT + 4] = list(euler_to_quat(0.0, 0.0, yaw))
+        if tipped:
+            new[X_POS + 2] = -drop_m  # held where its lowest skid end hit
+        else:
+            new[X_POS + 2] = 0.0
+            new[X_QUAT : X_QUAT + 4] = list(euler_to_quat(0.0, 0.0, yaw))
         self.landed = True
 
     def set_failures(
@@ -679,6 +711,29 @@ class Plant:
             self.events.append(PlantEvent(t, "touchdown", v_down))
             if v_down > self.params.vehicle.hard_landing_speed_m_s:
                 self.events.append(PlantEvent(t, "hard_landing", v_down))
+            tipped, roll, pitch, side = self._core.contact
+            if tipped:
+                self.events.append(
+                    PlantEvent(t, "crash", self._tilt_deg(roll, pitch), self._tip_detail(roll, pitch, side))
+                )
+
+    @staticmethod
+    def _tilt_deg(roll_rad: float, pitch_rad: float) -> float:
+        """The angle between the body z axis and the vertical (deg), from ZYX roll and pitch."""
+        c = math.cos(roll_rad) * math.cos(pitch_rad)
+        return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+    def _tip_detail(self, roll_rad: float, pitch_rad: float, side_m_s: float) -> str:
+        v = self.params.vehicle
+        roll, pitch = math.degrees(roll_rad), math.degrees(pitch_rad)
+        why = []
+        if abs(roll) > v.tipover_bank_deg:
+            why.append(f"bank {roll:.1f} deg > {v.tipover_bank_deg:g}")
+        if abs(pitch) > v.tipover_pitch_deg:
+            why.append(f"pitch {pitch:.1f} deg > {v.tipover_pitch_deg:g}")
+        if abs(side_m_s) > v.tipover_side_speed_m_s:
+            why.append(f"sideways {side_m_s:.2f} m/s > {v.tipover_side_speed_m_s:g}")
+        return "tipped over: " + ", ".join(why)
 
     def drain_events(self) -> list[PlantEvent]:
         out, self.events = self.events, []
@@ -699,7 +754,8 @@ class Plant:
         motor_speed_rad_s: tuple[float, ...] | None = None,
         motor_voltage_v: tuple[float, ...] | None = None,
     ) -> None:
-        """Put the plant in a given state (landed if at or below z = 0 and at rest)."""
+        """Put the plant in a given state: landed (held on its gear, at z = 0 and the given
+        attitude) if pos_ned_m's z is at or below 0, the CG's landed height."""
         vals = [*pos_ned_m, *euler_rad, *vel_frd_m_s, *rates_frd_rad_s]
         if not all(math.isfinite(v) for v in vals):
             raise InputError(f"reset state {vals!r}: expected finite values")

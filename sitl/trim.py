@@ -4,6 +4,9 @@ Thrust = m g and zero roll, pitch and yaw moments, level, in still air. The four
 equations are linear in the squared speeds u_i = w_i^2 (with the coaxial factors fixed), so the
 trim is the minimum-norm u that meets them exactly, within 0 <= u <= w_max^2; failed rotors are
 held at zero, and a lower rotor whose upper rotor has failed gets its isolated thrust back.
+The trim is for a height (`alt_m` above the landed CG, i.e. the altitude the vehicle reports):
+each rotor's thrust carries its ground effect there (dynamics.ground_effect, about +0.03 % at the
+default 10 m, +2.6 % for a lower rotor standing on the gear).
 `hover_wrench` evaluates the plant's own dynamics at the trim, so tests can check it.
 """
 
@@ -17,7 +20,7 @@ import numpy as np
 
 from . import dynamics
 from .airframe import N_ARMS, N_ROTORS, rotor_layout
-from .dynamics import N_STATE, X_MOTOR, X_QUAT, Model, StepInputs
+from .dynamics import N_STATE, X_MOTOR, X_POS, X_QUAT, Model, StepInputs
 from .errors import SitlError
 from .params import Params
 
@@ -27,13 +30,22 @@ class Trim:
     speed_rad_s: tuple[float, ...]  # 12, paper order
     voltage_v: tuple[float, ...]  # motor terminal voltage holding each speed
     current_a: tuple[float, ...]
+    alt_m: float = 10.0  # the height it is for: -z_ned of the CG (m, 0 = standing on the gear)
 
 
-def hover_trim(params: Params, failed: Iterable[int] = ()) -> Trim:
-    """Trim speeds for hover; `failed` holds paper rotor numbers (1..12) that give no thrust."""
+def hover_trim(params: Params, failed: Iterable[int] = (), alt_m: float = 10.0) -> Trim:
+    """Trim speeds for a level hover at `alt_m` (m above the landed CG height, >= 0); `failed`
+    holds paper rotor numbers (1..12) that give no thrust."""
     dead = {int(k) - 1 for k in failed}
     if any(not 0 <= k < N_ROTORS for k in dead):
         raise SitlError(f"failed rotors {sorted(k + 1 for k in dead)}: expected numbers 1..12")
+    if not (math.isfinite(alt_m) and alt_m >= 0.0):
+        raise SitlError(f"trim altitude {alt_m!r}: expected a finite height >= 0 m")
+    model = Model.from_params(params)
+    level = [0.0] * N_STATE
+    level[X_QUAT] = 1.0
+    level[X_POS + 2] = -float(alt_m)
+    ground = [dynamics.ground_effect(h, model) for h in dynamics.rotor_heights_m(level, model)]
     lay = rotor_layout(params)
     r, c = params.rotor, params.coax
     a = np.zeros((4, N_ROTORS))
@@ -42,7 +54,7 @@ def hover_trim(params: Params, failed: Iterable[int] = ()) -> Trim:
             continue
         lower = i >= N_ARMS
         wake = lower and (i - N_ARMS) not in dead
-        kt = r.thrust_coeff_n_per_rad_s2 * (c.thrust_factor if wake else 1.0)
+        kt = r.thrust_coeff_n_per_rad_s2 * (c.thrust_factor if wake else 1.0) * ground[i]
         kd = r.torque_coeff_nm_per_rad_s2 * (c.torque_factor if wake else 1.0)
         a[:, i] = (kt, -lay.y_m[i] * kt, lay.x_m[i] * kt, -lay.spin[i] * kd)
     b = np.array([params.vehicle.mass_kg * params.environment.gravity_m_s2, 0.0, 0.0, 0.0])
@@ -69,19 +81,21 @@ def hover_trim(params: Params, failed: Iterable[int] = ()) -> Trim:
         cur = (kd * w * w + m.viscous_nm_s_per_rad * w) / m.torque_constant_nm_per_a
         currents.append(cur)
         volts.append(m.torque_constant_nm_per_a * w + m.resistance_ohm * cur)
-    return Trim(tuple(speeds), tuple(volts), tuple(currents))
+    return Trim(tuple(speeds), tuple(volts), tuple(currents), float(alt_m))
 
 
 def hover_wrench(params: Params, trim: Trim, bus_v: float = 100.0) -> tuple[float, ...]:
     """(thrust N, L, M, N N m, rotor accelerations...) of the plant's dynamics at the trim.
 
-    Evaluated level, at rest, in still air, with the trim voltages applied: thrust is the sum of
+    Evaluated level at the trim's height, at rest, in still air, with the trim voltages
+    applied: thrust is the sum of
     the rotor thrusts, the moments are the body moments about the CG (including the rotors' drive
     reaction), so a perfect trim gives (m g, 0, 0, 0) and zero rotor accelerations.
     """
     model = Model.from_params(params)
     x = [0.0] * N_STATE
     x[X_QUAT] = 1.0
+    x[X_POS + 2] = -trim.alt_m
     x[X_MOTOR : X_MOTOR + N_ROTORS] = list(trim.speed_rad_s)
     u = StepInputs(trim.voltage_v, (dynamics.DRIVE,) * N_ROTORS, (1.0,) * N_ROTORS, (0.0, 0.0, 0.0), bus_v)
     out = dynamics.outputs(x, u, model)
