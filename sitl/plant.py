@@ -868,6 +868,15 @@ class Plant:
             landed=self.landed,
         )
 
+    def outputs(self) -> dynamics.Outputs:
+        """Thrusts, drag torques, currents, forces and accelerations at the current state with the
+        inputs held over the last tick (computed by this plant's own kernel)."""
+        return self._core.outputs()
+
+    def rotor_heights_m(self) -> tuple[float, ...]:
+        """Each rotor hub's height above the ground (m, paper order), as its ground effect sees it."""
+        return dynamics.rotor_heights_m(self.x, self.model)
+
     def step_inputs_now(self) -> StepInputs:
         """The inputs the dynamics would see for the current held state (for analysis)."""
         return StepInputs(

@@ -815,6 +815,13 @@ class Vehicle:
                     Severity.WARNING,
                     e.value,
                 )
+            elif e.kind == "crash":  # tipped over at touchdown: stop the motors, disarm
+                self._event_at(
+                    e.time_us, "crash", "Crash: tipped over", Severity.CRITICAL, e.value
+                )
+                if self.armed:
+                    self._disarm("Disarming: crash")
+                self._cmd = self.cascade.stop()
             elif e.kind == "liftoff":  # stamped at the start of its tick
                 self._landed_us = None
                 self._event_at(e.time_us + dt, "liftoff", "Liftoff")
