@@ -4,8 +4,8 @@
 integrator `rk4_step` is separate. This module is the pure-Python reference kernel; a compiled
 kernel must agree with it (tests/unit/test_kernels.py).
 
-Speed (the reference runs about 100 us a physics tick, 4 evaluations of ~16 us): `rk4_step`
-evaluates through `_slope` with every rotor driven at full thrust through a loop that reads no
+Speed (the reference ran about 100 us a physics tick before ground effect and the ESC loss
+were added, which cost it a few us more; its 100 us target is withdrawn): `rk4_step` evaluates through `_slope` with every rotor driven at full thrust through a loop that reads no
 modes or scales, and the model's scalars come unpacked from one tuple (`Model.scalars`). The
 arithmetic is the general loop's, operation for operation, so the results are the same to the
 bit (tests/unit/test_reference_fast_path.py: rk4_step == the textbook RK4 of `derivative`).
@@ -622,18 +622,26 @@ def rotor_heights_m(x: list[float], m: Model) -> tuple[float, ...]:
     )
 
 
-def gear_drop_m(q: tuple[float, float, float, float] | list[float], m: Model) -> float:
-    """How far the lowest skid end lies below the level-landed gear plane, at attitude q (m):
-    the gear touches the ground when z_cg + gear_drop_m > 0 (0 when level)."""
-    qw, qx, qy, qz = q
+def gear_drop_m(x: list[float], m: Model) -> float:
+    """How far the lowest skid end lies below the level-landed gear plane at state x's attitude
+    (m; 0 when level), or NaN while the gear is not touching down: it touches when
+    z_cg + drop > 0 and either the CG is below its landed height (z_cg > 0) or the CG is
+    moving down (a vehicle tilting as it lifts off does not bounce back on a skid edge)."""
+    qw, qx, qy, qz = x[X_QUAT : X_QUAT + 4]
     r20 = 2.0 * (qx * qz - qw * qy)
     r21 = 2.0 * (qy * qz + qw * qx)
     r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-    return (
+    drop = (
         abs(r20) * m.gear_half_length_m
         + abs(r21) * m.gear_half_track_m
         - (1.0 - r22) * m.gear_height_m
     )
+    z = x[X_POS + 2]
+    if z + drop > 0.0 and (
+        z > 0.0 or r20 * x[X_VEL] + r21 * x[X_VEL + 1] + r22 * x[X_VEL + 2] > 0.0
+    ):
+        return drop
+    return math.nan
 
 
 _ALL_DRIVE = (DRIVE,) * N_ROTORS

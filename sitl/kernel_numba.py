@@ -649,7 +649,9 @@ def _tick_once(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...]) -> int:
         r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
         # dynamics.gear_drop_m: the lowest skid end below the level-landed gear plane
         drop = abs(r20) * c[C_GEAR_A] + abs(r21) * c[C_GEAR_B] - (1.0 - r22) * c[C_GEAR_H]
-        if new[2] + drop > 0.0:
+        if new[2] + drop > 0.0 and (
+            new[2] > 0.0 or r20 * new[3] + r21 * new[4] + r22 * new[5] > 0.0
+        ):
             _touch_down(w, c, new, drop)
             events |= TOUCHDOWN
     for i in range(N_ROTORS):

@@ -9,7 +9,8 @@ Ground contact is a constraint, not a spring, at the landing gear. The NED origi
 the vehicle standing level on its gear at home, so a landed vehicle reads z = 0 (altitude 0), and
 the flat ground is the plane z_ned = `geometry.gear_height_m` below it. The gear is two skids
 (`gear_track_m` apart, `gear_length_m` long); it touches when its lowest skid end reaches the
-ground, z_cg + dynamics.gear_drop_m(q) > 0 (z_cg > 0 when level). On the ground the vehicle is held
+ground, z_cg + d(q) > 0 (z_cg > 0 when level; while z_cg <= 0 only if the CG is moving down,
+see dynamics.gear_drop_m). On the ground the vehicle is held
 (no sinking, bouncing or sliding) until the forces would lift it. A touchdown stops it and reports
 the vertical speed (above `vehicle.hard_landing_speed_m_s` also a hard landing); then either
 - it settles on both skids: levelled about its heading, z = 0; or
@@ -355,8 +356,8 @@ class PythonCore:
             new = self._rk4_with(
                 x, volts, self.modes, self.scales, self.wind, bus_v, self.model, self.dt_s
             )
-            drop = gear_drop_m(new[X_QUAT : X_QUAT + 4], self.model)
-            if new[X_POS + 2] + drop > 0.0:  # the lowest skid end reached the ground
+            drop = gear_drop_m(new, self.model)
+            if drop == drop:  # not NaN: the lowest skid end reached the ground
                 self._touch_down(new, drop)
                 events |= TOUCHDOWN
         if min(new[X_MOTOR : X_MOTOR + N_ROTORS]) < 0.0:
