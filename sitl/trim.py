@@ -4,9 +4,10 @@ Thrust = m g and zero roll, pitch and yaw moments, level, in still air. The four
 equations are linear in the squared speeds u_i = w_i^2 (with the coaxial factors fixed), so the
 trim is the minimum-norm u that meets them exactly, within 0 <= u <= w_max^2; failed rotors are
 held at zero, and a lower rotor whose upper rotor has failed gets its isolated thrust back.
-The trim is for a height (`alt_m` above the landed CG, i.e. the altitude the vehicle reports):
-each rotor's thrust carries its ground effect there (dynamics.ground_effect, about +0.03 % at the
-default 10 m, +2.6 % for a lower rotor standing on the gear).
+The trim is for a height (`alt_m` above the landed CG, i.e. the altitude the vehicle reports;
+by default infinite: out of ground effect, the allocator's model): each rotor's thrust carries its
+ground effect there (dynamics.ground_effect: +0.03 % at 10 m, +2.6 % for a lower rotor standing
+on the gear).
 `hover_wrench` evaluates the plant's own dynamics at the trim, so tests can check it.
 """
 
@@ -30,17 +31,18 @@ class Trim:
     speed_rad_s: tuple[float, ...]  # 12, paper order
     voltage_v: tuple[float, ...]  # motor terminal voltage holding each speed
     current_a: tuple[float, ...]
-    alt_m: float = 10.0  # the height it is for: -z_ned of the CG (m, 0 = standing on the gear)
+    alt_m: float = math.inf  # the height it is for: -z_ned of the CG (m, 0 = on the gear; inf = OGE)
 
 
-def hover_trim(params: Params, failed: Iterable[int] = (), alt_m: float = 10.0) -> Trim:
-    """Trim speeds for a level hover at `alt_m` (m above the landed CG height, >= 0); `failed`
-    holds paper rotor numbers (1..12) that give no thrust."""
+def hover_trim(params: Params, failed: Iterable[int] = (), alt_m: float = math.inf) -> Trim:
+    """Trim speeds for a level hover at `alt_m` (m above the landed CG height, >= 0; the default,
+    infinity, is out of ground effect); `failed` holds paper rotor numbers (1..12) that give no
+    thrust."""
     dead = {int(k) - 1 for k in failed}
     if any(not 0 <= k < N_ROTORS for k in dead):
         raise SitlError(f"failed rotors {sorted(k + 1 for k in dead)}: expected numbers 1..12")
-    if not (math.isfinite(alt_m) and alt_m >= 0.0):
-        raise SitlError(f"trim altitude {alt_m!r}: expected a finite height >= 0 m")
+    if not alt_m >= 0.0:  # (NaN fails too)
+        raise SitlError(f"trim altitude {alt_m!r}: expected a height >= 0 m (inf: out of ground effect)")
     model = Model.from_params(params)
     level = [0.0] * N_STATE
     level[X_QUAT] = 1.0

@@ -16,7 +16,7 @@ from sitl.trim import hover_wrench
 
 
 def hovering(params, alt=10.0):
-    trim = hover_trim(params)
+    trim = hover_trim(params, alt_m=alt)  # the trim for that height (its ground effect)
     plant = Plant(params)
     plant.reset((0.0, 0.0, -alt), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v)
     return plant, trim
@@ -132,7 +132,8 @@ def test_rk4_error_shrinks_16x_when_dt_halves(params):
 
 def test_rk4_agrees_with_solve_ivp_over_10_s(params):
     model, u, x0 = _smooth_case(params)
-    sol = solve_ivp(lambda t, x: dynamics.derivative(list(x), u, model), (0.0, 10.0), x0, rtol=1e-10, atol=1e-10,
+    # (rtol 1e-12: at 1e-10 DOP853's own error at |z| = 490 m reaches 2e-6 m, above the bound)
+    sol = solve_ivp(lambda t, x: dynamics.derivative(list(x), u, model), (0.0, 10.0), x0, rtol=1e-12, atol=1e-12,
                     method="DOP853")
     ref = sol.y[:, -1]
     ours = _integrate(model, u, x0, 0.001, 10.0)
