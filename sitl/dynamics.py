@@ -4,9 +4,10 @@
 integrator `rk4_step` is separate. This module is the pure-Python reference kernel; a compiled
 kernel must agree with it (tests/unit/test_kernels.py).
 
-Speed (the reference ran about 100 us a physics tick before ground effect and the ESC loss
-were added, which cost it a few us more; its 100 us target is withdrawn): `rk4_step` evaluates through `_slope` with every rotor driven at full thrust through a loop that reads no
-modes or scales, and the model's scalars come unpacked from one tuple (`Model.scalars`). The
+Speed (the reference ran about 100 us a physics tick before ground effect and the ESC loss were
+added, which cost it a few us more; its 100 us target is withdrawn): `rk4_step` evaluates
+through `_slope` with every rotor driven at full thrust through a loop that reads no modes or
+scales, and the model's scalars come unpacked from one tuple (`Model.scalars`). The
 arithmetic is the general loop's, operation for operation, so the results are the same to the
 bit (tests/unit/test_reference_fast_path.py: rk4_step == the textbook RK4 of `derivative`).
 
@@ -41,9 +42,10 @@ Models (paper equation numbers; corrections in paper-notes.md and airframe.md se
   the paper leaves out). F: gravity (eq. 12), thrust along -z_b (eq. 6 corrected), body drag
   -1/2 rho CdA |v_a| v_a per axis, rotor H drag. Wind enters through the air-relative velocity.
 - Kinematics: p_ned' = R(q) v, q' = 1/2 q (x) (0, w).
-- Battery: charge_used' = I_bus / 3600, I_bus = sum(P_i / eta_ESC if P_i > 0 else P_i eta_ESC) / V_bus
-  with P_i = V_i i_i each motor's electrical power and eta_ESC `motor.esc_efficiency` (the ESC's
-  loss shows in the current the battery gives; regeneration returns eta_ESC of the motor's).
+- Battery: charge_used' = I_bus / 3600,
+  I_bus = sum(P_i / eta_ESC if P_i > 0 else P_i eta_ESC) / V_bus, with P_i = V_i i_i each
+  motor's electrical power and eta_ESC `motor.esc_efficiency` (the ESC's loss shows in the
+  current the battery gives; regeneration returns eta_ESC of the motor's).
 """
 
 from __future__ import annotations

@@ -462,8 +462,10 @@ def _check_cross(p: Params, file: str) -> None:
     low_rotor_z = max(g.upper_rotor_z_m, g.lower_rotor_z_m)
     if g.gear_height_m <= low_rotor_z:
         raise ParamError(
-            file, "geometry.gear_height_m", g.gear_height_m,
-            f"a gear taller than the lowest rotor's {low_rotor_z:g} m below the CG (rotors clear of the ground)",
+            file,
+            "geometry.gear_height_m",
+            g.gear_height_m,
+            f"more than the lowest rotor's {low_rotor_z:g} m below the CG (rotors off the ground)",
         )
     b = p.battery
     if len(b.ocv_soc) != len(b.ocv_cell_v) or len(b.ocv_soc) < 2:

@@ -59,7 +59,6 @@ from .airframe import N_ROTORS
 from .battery import state_of_charge, terminal_voltage_v
 from .dynamics import (
     N_STATE,
-    gear_drop_m,
     X_CHARGE,
     X_MOTOR,
     X_POS,
@@ -68,6 +67,7 @@ from .dynamics import (
     X_VEL,
     Model,
     StepInputs,
+    gear_drop_m,
 )
 from .errors import InputError
 from .esc import EscBank
@@ -247,7 +247,7 @@ class Core(Protocol):
     last_volts: list[float]
     v_down: float
     track_digest: bool
-    contact: tuple[bool, float, float, float]  # the last touchdown: tipped, roll, pitch (rad), side (m/s)
+    contact: tuple[bool, float, float, float]  # last touchdown: tipped, roll, pitch rad, side m/s
 
     @property
     def digest(self) -> int: ...
@@ -714,9 +714,9 @@ class Plant:
                 self.events.append(PlantEvent(t, "hard_landing", v_down))
             tipped, roll, pitch, side = self._core.contact
             if tipped:
-                self.events.append(
-                    PlantEvent(t, "crash", self._tilt_deg(roll, pitch), self._tip_detail(roll, pitch, side))
-                )
+                tilt = self._tilt_deg(roll, pitch)
+                detail = self._tip_detail(roll, pitch, side)
+                self.events.append(PlantEvent(t, "crash", tilt, detail))
 
     @staticmethod
     def _tilt_deg(roll_rad: float, pitch_rad: float) -> float:
@@ -728,9 +728,10 @@ class Plant:
         v = self.params.vehicle
         roll, pitch = math.degrees(roll_rad), math.degrees(pitch_rad)
         why = []
-        if abs(roll) > v.tipover_bank_deg:
+        # (the kernels' tests, on radians)
+        if abs(roll_rad) > math.radians(v.tipover_bank_deg):
             why.append(f"bank {roll:.1f} deg > {v.tipover_bank_deg:g}")
-        if abs(pitch) > v.tipover_pitch_deg:
+        if abs(pitch_rad) > math.radians(v.tipover_pitch_deg):
             why.append(f"pitch {pitch:.1f} deg > {v.tipover_pitch_deg:g}")
         if abs(side_m_s) > v.tipover_side_speed_m_s:
             why.append(f"sideways {side_m_s:.2f} m/s > {v.tipover_side_speed_m_s:g}")
@@ -875,7 +876,7 @@ class Plant:
         return self._core.outputs()
 
     def rotor_heights_m(self) -> tuple[float, ...]:
-        """Each rotor hub's height above the ground (m, paper order), as its ground effect sees it."""
+        """Each rotor hub's height above the ground (m, paper order): its ground effect's z."""
         return dynamics.rotor_heights_m(self.x, self.model)
 
     def step_inputs_now(self) -> StepInputs:

@@ -31,7 +31,7 @@ class Trim:
     speed_rad_s: tuple[float, ...]  # 12, paper order
     voltage_v: tuple[float, ...]  # motor terminal voltage holding each speed
     current_a: tuple[float, ...]
-    alt_m: float = math.inf  # the height it is for: -z_ned of the CG (m, 0 = on the gear; inf = OGE)
+    alt_m: float = math.inf  # its height, -z_ned of the CG (m; 0: on the gear, inf: no ground)
 
 
 def hover_trim(params: Params, failed: Iterable[int] = (), alt_m: float = math.inf) -> Trim:
@@ -42,7 +42,7 @@ def hover_trim(params: Params, failed: Iterable[int] = (), alt_m: float = math.i
     if any(not 0 <= k < N_ROTORS for k in dead):
         raise SitlError(f"failed rotors {sorted(k + 1 for k in dead)}: expected numbers 1..12")
     if not alt_m >= 0.0:  # (NaN fails too)
-        raise SitlError(f"trim altitude {alt_m!r}: expected a height >= 0 m (inf: out of ground effect)")
+        raise SitlError(f"trim altitude {alt_m!r}: expected a height >= 0 m (or inf)")
     model = Model.from_params(params)
     level = [0.0] * N_STATE
     level[X_QUAT] = 1.0

@@ -20,7 +20,8 @@ STOPPED = [RotorFailure(FailureKind.STOPPED)] * 12
 
 
 def cheeseman_bennett(z_m, radius_m, cap=1.3):
-    """T_IGE / T_OGE at hub height z: the formula from z/R = 0.5 (below: its value there), capped."""
+    """T_IGE / T_OGE at hub height z: the formula from z/R = 0.5 (below: its value there),
+    capped."""
     z = max(z_m, 0.5 * radius_m)
     return min(cap, 1.0 / (1.0 - (radius_m / (4.0 * z)) ** 2))
 
@@ -53,13 +54,18 @@ def test_the_landed_vehicle_stands_on_its_gear(params, kernel):
     high = _plant(params, kernel, 1.0e6, slow).state().rotor_thrust_n
     r = 0.5 * params.geometry.rotor_diameter_m
     for i in range(12):
-        assert on_ground[i] / high[i] == pytest.approx(cheeseman_bennett(up if i < 6 else low, r), rel=1e-9)
+        k = cheeseman_bennett(up if i < 6 else low, r)
+        assert on_ground[i] / high[i] == pytest.approx(k, rel=1e-9)
     assert plant.state().landed
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-@pytest.mark.parametrize("gear_m, alt_m", [(1.05, 0.0), (1.05, 0.5), (1.05, 3.0), (0.3, 0.0), (0.1, 0.05)])
-def test_ground_effect_per_rotor_is_cheeseman_bennett_at_constant_power(params, kernel, gear_m, alt_m):
+@pytest.mark.parametrize(
+    "gear_m, alt_m", [(1.05, 0.0), (1.05, 0.5), (1.05, 3.0), (0.3, 0.0), (0.1, 0.05)]
+)
+def test_ground_effect_per_rotor_is_cheeseman_bennett_at_constant_power(
+    params, kernel, gear_m, alt_m
+):
     # The same rotor speed and drag torque (the same shaft power) in and out of ground effect:
     # the thrust ratio is the formula of the hub's own height. The short gears reach z/R < 0.5
     # (held at the z/R = 0.5 value) and the 1.3 cap.
@@ -113,7 +119,8 @@ def test_hover_speed_near_the_ground_matches_the_formula(params, kernel):
         plant.step(trim_near.speed_rad_s)
     st = plant.state()
     assert abs(st.pos_ned_m[2] + alt_m) < 1e-3 and not st.landed
-    mean_ratio = sum(a / b for a, b in zip(trim_near.speed_rad_s, oge.speed_rad_s, strict=True)) / 12
+    ratios = [a / b for a, b in zip(trim_near.speed_rad_s, oge.speed_rad_s, strict=True)]
+    mean_ratio = sum(ratios) / 12
     assert mean_ratio == pytest.approx(s_formula, rel=2e-3)
 
 
@@ -135,7 +142,8 @@ def _gear_drop(params, roll_rad):
     """How far the low skid hangs below the level gear plane at a bank (m): track / 2 sin phi
     - h (1 - cos phi)."""
     g = params.geometry
-    return 0.5 * g.gear_track_m * math.sin(abs(roll_rad)) - g.gear_height_m * (1 - math.cos(roll_rad))
+    half_track = 0.5 * g.gear_track_m
+    return half_track * math.sin(abs(roll_rad)) - g.gear_height_m * (1 - math.cos(roll_rad))
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
@@ -169,7 +177,8 @@ def test_a_tipped_touchdown_is_a_crash_held_at_its_attitude(params, kernel):
     assert s.pos_ned_m[2] == pytest.approx(-_gear_drop(params, roll), abs=1e-9)  # on its low skid
     for _ in range(500):  # and it stays there
         plant.step([0.0] * 12)
-    assert plant.state().euler_rad[0] == pytest.approx(roll, abs=1e-3) and plant.drain_events() == []
+    assert plant.state().euler_rad[0] == pytest.approx(roll, abs=1e-3)
+    assert plant.drain_events() == []
 
 
 @pytest.mark.parametrize("kernel", KERNELS)

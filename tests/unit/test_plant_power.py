@@ -41,7 +41,8 @@ def test_hover_power_at_the_battery_terminals_is_the_reference_budget(params, ke
     motors_w = sum(v * i for v, i in zip(s.motor_voltage_v, s.motor_current_a, strict=True))
     assert terminal_w == pytest.approx(motors_w / params.motor.esc_efficiency, rel=1e-6)
     # ... and the motors' own loss stays the winding's: shaft power = electrical - R i^2 - b w^2
-    shaft_w = sum(q * w for q, w in zip(plant.outputs().torque_nm, s.motor_speed_rad_s, strict=True))
+    torques = plant.outputs().torque_nm
+    shaft_w = sum(q * w for q, w in zip(torques, s.motor_speed_rad_s, strict=True))
     m = params.motor
     copper_w = sum(m.resistance_ohm * i * i for i in s.motor_current_a)
     friction_w = sum(m.viscous_nm_s_per_rad * w * w for w in s.motor_speed_rad_s)
@@ -61,7 +62,8 @@ def test_braking_motors_return_eta_esc_of_their_power(params, kernel):
     # the outputs are at the state after the tick; the battery current is the tick's mean, so
     # compare the dynamics' own bus current at this state
     out = plant.outputs()
-    assert out.bus_current_a * s.battery_v == pytest.approx(motors_w * params.motor.esc_efficiency, rel=1e-9)
+    bus_w = out.bus_current_a * s.battery_v
+    assert bus_w == pytest.approx(motors_w * params.motor.esc_efficiency, rel=1e-9)
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
