@@ -221,3 +221,5 @@ def test_a_vehicle_that_tips_over_at_touchdown_stops_its_motors_and_disarms(para
     assert not v.armed and v.motor_cmd_rad_s == [0.0] * 12
     assert max(v.plant.state().motor_speed_rad_s) < 5.0  # spun down in the 2 s
     assert v.plant.landed
+    v.refresh_truth()
+    assert v.prearm_failure() == "Arm: not level"  # it lies tipped: no arming without force
