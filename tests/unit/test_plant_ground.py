@@ -223,3 +223,30 @@ def test_a_vehicle_that_tips_over_at_touchdown_stops_its_motors_and_disarms(para
     assert v.plant.landed
     v.refresh_truth()
     assert v.prearm_failure() == "Arm: not level"  # it lies tipped: no arming without force
+
+
+@pytest.mark.parametrize(
+    "body, key, expected",
+    [
+        ("[motor]\nesc_efficiency = 0.0\n", "motor.esc_efficiency", "(0, 1]"),
+        ("[motor]\nesc_efficiency = 1.2\n", "motor.esc_efficiency", "(0, 1]"),
+        ("[geometry]\ngear_height_m = 0.0\n", "geometry.gear_height_m", "(0, 20]"),
+        (
+            "[geometry]\ngear_height_m = 0.1\nlower_rotor_z_m = 0.3\n",
+            "geometry.gear_height_m",
+            "lowest rotor",
+        ),
+        ("[vehicle]\ntipover_bank_deg = 95.0\n", "vehicle.tipover_bank_deg", "(0, 90]"),
+        ("[rotor]\nground_effect_max = 0.9\n", "rotor.ground_effect_max", "[1, 2]"),
+    ],
+)
+def test_bad_gear_and_power_parameters_are_refused_by_name(tmp_path, body, key, expected):
+    from sitl import load_params
+    from sitl.errors import ParamError
+    from sitl.params import default_params_path
+
+    f = tmp_path / "bad.toml"
+    f.write_text(f'extends = "{default_params_path()}"\n' + body)
+    with pytest.raises(ParamError) as err:
+        load_params(f)
+    assert err.value.key == key and expected in str(err.value) and str(f) in str(err.value)
