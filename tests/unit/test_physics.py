@@ -16,7 +16,7 @@ from sitl.trim import hover_wrench
 
 
 def hovering(params, alt=10.0):
-    trim = hover_trim(params)
+    trim = hover_trim(params, alt_m=alt)  # the trim for that height (its ground effect)
     plant = Plant(params)
     plant.reset((0.0, 0.0, -alt), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v)
     return plant, trim
