@@ -360,7 +360,7 @@ def _battery_status(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
         -1,
         clamp_int(t.battery_remaining_pct, 0, 100, -1),
         0,
-        mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+        int(getattr(t, "battery_state", mavlink.MAV_BATTERY_CHARGE_STATE_OK)),
     )
 
 

@@ -103,6 +103,15 @@ class SystemStatus(enum.IntEnum):
     EMERGENCY = 6
 
 
+class BatteryState(enum.IntEnum):
+    """MAV_BATTERY_CHARGE_STATE numbers: the battery failsafes' state, and the cutoff."""
+
+    OK = 1
+    LOW = 2  # below BATT_LOW_MAH
+    CRITICAL = 3  # below BATT_CRT_MAH
+    FAILED = 5  # the pack has cut off: the motors are unpowered
+
+
 class LandedState(enum.IntEnum):
     """MAV_LANDED_STATE numbers."""
 
@@ -135,6 +144,7 @@ class VehicleTelemetry:
     failsafe: str  # "" or the active failsafe's name
     home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # home about the local origin
     motors_failed: tuple[int, ...] = ()  # rotors (1..12) the autopilot has found failed
+    battery_state: BatteryState = BatteryState.OK
     attitude_target_rad: tuple[float, float, float] = (
         0.0,
         0.0,
@@ -1559,6 +1569,15 @@ class Vehicle:
             home_ned_m=self.home,
             motors_failed=tuple(sorted(i + 1 for i in self.monitor.failed)),
             attitude_target_rad=att_target,
+            battery_state=(
+                BatteryState.FAILED
+                if self.plant.battery_cut_off
+                else BatteryState.CRITICAL
+                if self._fs["battery_critical"]
+                else BatteryState.LOW
+                if self._fs["battery_low"]
+                else BatteryState.OK
+            ),
         )
 
     def state_digest(self) -> bytes:

@@ -224,3 +224,32 @@ def test_mavsdk_failure_plugin_stops_and_restores_a_motor(mavsdk_sim_fast):
         assert "UNSUPPORTED" in str(err.value._result.result)
 
     asyncio.run(fly())
+
+
+def test_battery_status_charge_state_follows_the_failsafes_and_the_cutoff():
+    """BATTERY_STATUS.charge_state: OK, LOW below BATT_LOW_MAH, CRITICAL below BATT_CRT_MAH,
+    FAILED once the pack has cut off (SIM_BATT_SOC 0 in flight: 0.5 s under 72 V)."""
+    rig = Rig()
+    try:
+        rig.vehicle.start_hover(10.0)
+
+        def charge_state() -> int:
+            battery_status = M.MAVLINK_MSG_ID_BATTERY_STATUS
+            msg = rig.mav.command_long_encode(
+                1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, battery_status, 0, 0, 0, 0, 0, 0
+            )
+            return rig.ask(msg, lambda m: m.get_type() == "BATTERY_STATUS").charge_state
+
+        assert charge_state() == M.MAV_BATTERY_CHARGE_STATE_OK
+        assert rig.set_param("SIM_BATT_SOC", 30.0) == 30.0  # 48.6 Ah left < BATT_LOW_MAH 55 Ah
+        rig.step(20)
+        assert charge_state() == M.MAV_BATTERY_CHARGE_STATE_LOW
+        assert rig.set_param("SIM_BATT_SOC", 20.0) == 20.0  # 32.4 Ah left < BATT_CRT_MAH 40 Ah
+        rig.step(20)
+        assert charge_state() == M.MAV_BATTERY_CHARGE_STATE_CRITICAL
+        assert rig.set_param("SIM_BATT_SOC", 0.0) == 0.0
+        rig.step(600)  # the cutoff takes 0.5 s under the cutoff voltage
+        assert rig.vehicle.plant.battery_cut_off
+        assert charge_state() == M.MAV_BATTERY_CHARGE_STATE_FAILED
+    finally:
+        rig.close()
