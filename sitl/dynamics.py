@@ -349,18 +349,8 @@ def _slope(
             wl = w_rot[k]
             hw = aw + p * yj - q * xj
             tilt = r20 * xj + r21 * yj
-            h = g0u - tilt
-            if h <= ge_knee:
-                geu = ge_low
-            else:
-                h = r4 / h
-                geu = 1.0 / (1.0 - h * h)
-            h = g0l - tilt
-            if h <= ge_knee:
-                gel = ge_low
-            else:
-                h = r4 / h
-                gel = 1.0 / (1.0 - h * h)
+            geu = _ge_ratio(g0u - tilt, r4, ge_knee, ge_low)
+            gel = _ge_ratio(g0l - tilt, r4, ge_knee, ge_low)
             tu = wu * (k_t * wu + k_z * hw)
             qu = k_d * wu * wu
             tl = wl * (k_t * wl + k_z * hw)
@@ -417,18 +407,8 @@ def _slope(
             hw = aw + p * yj - q * xj  # hub axial air speed, V_in = -hw (climbing: from above)
             # ground effect from each hub's height above the ground
             tilt = r20 * xj + r21 * yj
-            h = g0u - tilt
-            if h <= ge_knee:
-                geu = ge_low
-            else:
-                h = r4 / h
-                geu = 1.0 / (1.0 - h * h)
-            h = g0l - tilt
-            if h <= ge_knee:
-                gel = ge_low
-            else:
-                h = r4 / h
-                gel = 1.0 / (1.0 - h * h)
+            geu = _ge_ratio(g0u - tilt, r4, ge_knee, ge_low)
+            gel = _ge_ratio(g0l - tilt, r4, ge_knee, ge_low)
             tu = wu * (k_t * wu + k_z * hw)
             qu = k_d * wu * wu
             tl = wl * (k_t * wl + k_z * hw)
@@ -606,9 +586,15 @@ def _ground_effect_constants(radius_m: float, cap: float) -> tuple[float, float,
 
 def ground_effect(height_m: float, m: Model) -> float:
     """T_IGE / T_OGE of a rotor whose hub is `height_m` above the ground (the model's formula)."""
-    if height_m <= m.ge_knee_m:
-        return m.ge_low
-    a = m.rotor_quarter_radius_m / height_m
+    return _ge_ratio(height_m, m.rotor_quarter_radius_m, m.ge_knee_m, m.ge_low)
+
+
+def _ge_ratio(height_m: float, r4: float, knee_m: float, low: float) -> float:
+    """Cheeseman and Bennett's 1 / (1 - (R / 4z)^2) at hub height z, held at `low` (its value
+    at the knee, the cap or z/R = 0.5) at and below `knee_m`; r4 = R / 4."""
+    if height_m <= knee_m:
+        return low
+    a = r4 / height_m
     return 1.0 / (1.0 - a * a)
 
 

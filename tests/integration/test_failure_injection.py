@@ -14,15 +14,13 @@ from __future__ import annotations
 
 import asyncio
 import math
-import os
 import socket
-import subprocess
 import time
 
 import pytest
 from mavsdk_grpc.failure import FailureError, FailureType, FailureUnit
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from test_mavsdk import SERVER, connected, free_tcp_port, free_udp_port  # (tests/integration)
+from test_mavsdk import connected, sim_and_mavsdk_server  # (tests/integration)
 
 from mavlink_bridge.bridge import Bridge
 from sitl import load_params
@@ -171,23 +169,8 @@ def _wait_rpm(sim, cond, timeout: float = 60.0) -> list[int]:
 @pytest.fixture
 def mavsdk_sim_fast(start_sim):
     """(sim, mavsdk_server's gRPC port): the simulator at --speed 4, also sending to the server."""
-    udp, grpc_port = free_udp_port(), free_tcp_port()
-    sim = start_sim("--out", f"udp:127.0.0.1:{udp}", speed="4")
-    server = subprocess.Popen(
-        [str(SERVER), "-p", str(grpc_port), f"udpin://127.0.0.1:{udp}"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        env=dict(os.environ),
-    )
-    try:
-        yield sim, grpc_port
-    finally:
-        server.terminate()
-        try:
-            server.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            server.wait(timeout=10)
+    with sim_and_mavsdk_server(start_sim, "4") as pair:
+        yield pair
 
 
 def test_mavsdk_failure_plugin_stops_and_restores_a_motor(mavsdk_sim_fast):

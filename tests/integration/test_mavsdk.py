@@ -9,10 +9,12 @@ runs at --speed 2.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import os
 import socket
 import subprocess
+from collections.abc import Iterator
 from pathlib import Path
 
 import mavsdk_grpc as mavsdk
@@ -39,11 +41,12 @@ def free_tcp_port() -> int:
         return int(s.getsockname()[1])
 
 
-@pytest.fixture
-def mavsdk_sim(start_sim):
-    """(sim, mavsdk_server's gRPC port): the simulator at --speed 2, also sending to the server."""
+@contextlib.contextmanager
+def sim_and_mavsdk_server(start_sim, speed: str) -> Iterator[tuple[object, int]]:
+    """(sim, mavsdk_server's gRPC port): the simulator at `speed`, also sending to a
+    mavsdk_server of our own (its PID terminated, then killed, on the way out)."""
     udp, grpc_port = free_udp_port(), free_tcp_port()
-    sim = start_sim("--out", f"udp:127.0.0.1:{udp}", speed="2")
+    sim = start_sim("--out", f"udp:127.0.0.1:{udp}", speed=speed)
     server = subprocess.Popen(
         [str(SERVER), "-p", str(grpc_port), f"udpin://127.0.0.1:{udp}"],
         stdout=subprocess.DEVNULL,
@@ -59,6 +62,13 @@ def mavsdk_sim(start_sim):
         except subprocess.TimeoutExpired:
             server.kill()
             server.wait(timeout=10)
+
+
+@pytest.fixture
+def mavsdk_sim(start_sim):
+    """(sim, mavsdk_server's gRPC port): the simulator at --speed 2, also sending to the server."""
+    with sim_and_mavsdk_server(start_sim, "2") as pair:
+        yield pair
 
 
 async def first(stream, cond, timeout):
