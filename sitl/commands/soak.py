@@ -64,8 +64,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--rotor-failures",
         action="store_true",
-        help="also fail a rotor now and then (SIM_MOT_FAIL, cleared 10 s later); the autopilot then "
-        "refuses to arm again, so the rest of the run stays on the ground",
+        help="also fail a rotor now and then (SIM_MOT_FAIL, cleared 10 s later); the autopilot "
+        "takes it back once it tracks again in flight",
     )
     p.add_argument(
         "--battery",
@@ -104,8 +104,8 @@ class ScriptedClient:
         self.landed = True
         self.mode = 0
         self.fail_until_ms = 0
-        # off by default: the autopilot latches a detected rotor failure and refuses to arm
-        # again ("Arm: motor failure") until restarted, which would ground the rest of the soak
+        # off by default: a rotor still marked failed on landing keeps the vehicle from arming
+        # ("Arm: motor failure"; it recovers only where it can be probed, in flight)
         self.rotor_failures = rotor_failures
         self.actions = 0
         self.refused = 0
