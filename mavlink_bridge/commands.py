@@ -230,7 +230,7 @@ def _inject_failure(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult
     if unit != C.FAILURE_UNIT_SYSTEM_MOTOR:
         return CommandResult(Result.UNSUPPORTED, f"Inject failure: unit {unit:g} not simulated")
     kind = to_int(ftype, 0, 255)
-    if kind not in MotorFailureType._value2member_map_:
+    if kind is None or kind not in MotorFailureType._value2member_map_:
         return CommandResult(Result.UNSUPPORTED, f"Inject failure: type {ftype:g} not simulated")
     motor = to_int(instance, 0, len(ROTOR_OF_AP_MOTOR))
     if motor is None:

@@ -68,9 +68,9 @@ try:  # numba compiles the batch loop; without it the same functions run as Pyth
     from numba import njit
     from numba.extending import register_jitable
 except ImportError:  # pragma: no cover - numba is a dependency; this keeps a bare install working
-    njit = None
+    njit = None  # type: ignore[assignment]
 
-    def register_jitable(fn: Callable[..., Any]) -> Callable[..., Any]:
+    def register_jitable(fn: Callable[..., Any]) -> Callable[..., Any]:  # type: ignore[no-redef]
         return fn
 
 
