@@ -16,6 +16,12 @@ thread only appends message records and, once a chunk is full or flushed, hands 
 its packed message indexes over. A failed write on that thread is kept and raised by the next
 `flush`, `sync` or `finish` on the caller's thread; `sync()` waits until everything handed over
 is in the operating system's hands (a SIGKILL loses only what is still queued).
+
+`TimeOrder` stands in front of a writer for callers whose sources produce records in batches
+(the recorder's state rows, MAVLink blocks, events): it holds what they add and writes it out
+merged, in log-time order across channels, up to a time the caller knows is safe (`release`),
+so that the file read front to back never goes back in time (what a streaming reader, `mcap
+cat` or a killed run's file shows).
 """
 
 from __future__ import annotations
@@ -232,6 +238,45 @@ class McapFileWriter:
         chunk += block if type(block) is bytes else memoryview(block)
         if len(chunk) >= self._chunk_size:
             self._finish_chunk()
+
+    def add_sorted_records(self, log_times: Any, channel_ids: Any, sizes: Any, data: Any) -> None:
+        """Message records of any channels, already framed, in log-time order: `data` (a 1-D
+        uint8 array) their bytes end to end, `log_times`, `channel_ids` and `sizes` (numpy
+        integer arrays) theirs. Each channel's index entries are packed at once; the records
+        are cut into chunks of about `chunk_size` at record boundaries."""
+        import numpy as np
+
+        n = len(log_times)
+        if not n:
+            return
+        ends = np.cumsum(sizes)
+        a = 0
+        while a < n:
+            base = int(ends[a - 1]) if a else 0
+            room = max(self._chunk_size - len(self._chunk), 1)
+            b = max(int(np.searchsorted(ends, base + room, side="right")), a + 1)
+            self._append_sorted(log_times[a:b], channel_ids[a:b], ends[a:b] - base, data[base : int(ends[b - 1])])
+            if b < n or len(self._chunk) >= self._chunk_size:
+                self._finish_chunk()
+            a = b
+
+    def _append_sorted(self, log_times: Any, channel_ids: Any, ends: Any, data: Any) -> None:
+        """`add_sorted_records` into the chunk in progress (`ends`: each record's end in
+        `data`)."""
+        import numpy as np
+
+        chunk = self._chunk
+        at = len(chunk)
+        self._span(int(log_times[0]), int(log_times[-1]))
+        pairs = np.empty((len(log_times), 2), dtype="<u8")
+        by = np.argsort(channel_ids, kind="stable")  # each channel's records, in order
+        pairs[:, 0] = log_times[by]
+        pairs[:, 1] = (at + np.concatenate(([0], ends[:-1])))[by]
+        cids = channel_ids[by]
+        cuts = [0, *(np.flatnonzero(cids[1:] != cids[:-1]) + 1).tolist(), len(cids)]
+        for a, b, cid in zip(cuts[:-1], cuts[1:], cids[cuts[:-1]].tolist(), strict=True):
+            self._entries(cid).append(_IndexRun(b - a, pairs[a:b].tobytes()))
+        chunk += memoryview(data)
 
     def _entries(self, channel_id: int) -> list[Any]:
         """The chunk in progress's index entries of a channel."""
@@ -491,3 +536,156 @@ def _pack_pairs(entries: list[Any]) -> bytes:
             pending.append(e)
     pack_pending()
     return b"".join(parts)
+
+
+class TimeOrder:
+    """Message records held, then written to a `McapFileWriter` merged in log-time order.
+
+    `add_message` and `add_record_block` take what the writer's methods of those names take;
+    `release(upto)` writes every record held whose log time is at most `upto` (ns), in
+    log-time order, records of equal times in the order they were added; the rest wait for the
+    next release. The caller promises that nothing it adds after a release is earlier than the
+    `upto` it gave (its watermark): the file then never goes back in time. A release costs a
+    sort of the records held and one copy of their bytes (`gather_records`, compiled), ~0.1 us
+    a record.
+    """
+
+    def __init__(self, writer: McapFileWriter) -> None:
+        self._writer = writer
+        # segments, in the order they were added: (log times, channel id(s), size(s), bytes);
+        # a channel id and size are ints for a block of one channel's equal-sized records
+        self._segments: list[tuple[Any, Any, Any, Any]] = []
+        self._held_n = 0
+        self._held_bytes = 0
+        self._earliest: int | None = None  # the smallest log time held (None: none held)
+        self._new_singles()
+
+    def _new_singles(self) -> None:
+        self._buf = bytearray()
+        self._times: list[int] = []
+        self._cids: list[int] = []
+        self._ends: list[int] = []
+
+    @property
+    def held(self) -> int:
+        """Records held."""
+        return self._held_n + len(self._times)
+
+    @property
+    def held_bytes(self) -> int:
+        return self._held_bytes + len(self._buf)
+
+    @property
+    def earliest(self) -> int | None:
+        """The smallest log time (ns) held, or None."""
+        e = self._earliest
+        if self._times:
+            t = min(self._times)
+            e = t if e is None or t < e else e
+        return e
+
+    def add_message(
+        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
+    ) -> None:
+        buf = self._buf
+        buf += _MESSAGE_HEAD.pack(
+            _OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time
+        )
+        buf += data
+        self._times.append(log_time)
+        self._cids.append(channel_id)
+        self._ends.append(len(buf))
+
+    def add_record_block(self, channel_id: int, log_times: Any, block: Any) -> None:
+        """`McapFileWriter.add_record_block`'s records (one channel, one size, in log-time
+        order), held as they are (`block` must not change afterwards)."""
+        import numpy as np
+
+        n = len(log_times)
+        if not n:
+            return
+        size, rest = divmod(len(block), n)
+        if rest:
+            raise ValueError(f"a block of {len(block)} bytes is not {n} records of one size")
+        self._close_singles()
+        times = np.asarray(log_times, dtype=np.int64)
+        data = np.frombuffer(block, dtype=np.uint8) if type(block) is bytes else block
+        self._hold(times, channel_id, size, data, int(times[0]))
+
+    def _hold(self, times: Any, cids: Any, sizes: Any, data: Any, earliest: int) -> None:
+        self._segments.append((times, cids, sizes, data))
+        self._held_n += len(times)
+        self._held_bytes += len(data)
+        if self._earliest is None or earliest < self._earliest:
+            self._earliest = earliest
+
+    def _close_singles(self) -> None:
+        """The single records added since the last block, as one segment."""
+        if not self._times:
+            return
+        import numpy as np
+
+        times = np.array(self._times, dtype=np.int64)
+        ends = np.array(self._ends, dtype=np.int64)
+        sizes = np.diff(ends, prepend=0)
+        data = np.frombuffer(bytes(self._buf), dtype=np.uint8)
+        cids = np.array(self._cids, dtype=np.int64)
+        self._new_singles()
+        self._hold(times, cids, sizes, data, int(times.min()))
+
+    def counts(self) -> dict[int, int]:
+        """Records held, by channel id."""
+        out: dict[int, int] = {}
+        for cid in self._cids:
+            out[cid] = out.get(cid, 0) + 1
+        for times, cids, _, _ in self._segments:
+            if isinstance(cids, int):
+                out[cids] = out.get(cids, 0) + len(times)
+            else:
+                for c in cids.tolist():
+                    out[c] = out.get(c, 0) + 1
+        return out
+
+    def release(self, upto: int | None = None) -> int:
+        """Write every record held up to log time `upto` (ns; None: all) in log-time order;
+        returns how many."""
+        self._close_singles()
+        if not self._segments or (upto is not None and self._earliest is not None and self._earliest > upto):
+            return 0
+        import numpy as np
+
+        from .logcodec_numba import gather_records
+
+        segs = self._segments
+        times = np.concatenate([t for t, _, _, _ in segs])
+        cids = np.concatenate(
+            [np.full(len(t), c, dtype=np.int64) if isinstance(c, int) else c for t, c, _, _ in segs]
+        )
+        sizes = np.concatenate(
+            [np.full(len(t), z, dtype=np.int64) if isinstance(z, int) else z for t, _, z, _ in segs]
+        )
+        data = np.concatenate([d for _, _, _, d in segs])  # a writable copy, one type
+        starts = np.cumsum(sizes) - sizes
+        order = np.argsort(times, kind="stable")  # equal times: in the order added
+        times = times[order]
+        n = len(times) if upto is None else int(np.searchsorted(times, upto, side="right"))
+        self._segments = []
+        self._held_n = self._held_bytes = 0
+        self._earliest = None
+        out_sizes = sizes[order]
+        out_starts = starts[order]
+        out = np.empty(int(out_sizes[:n].sum()), dtype=np.uint8)
+        gather_records(data, out_starts[:n], out_sizes[:n], out)
+        self._writer.add_sorted_records(times[:n], cids[order[:n]], out_sizes[:n], out)
+        if n < len(times):  # the rest waits, as one segment (in order already)
+            rest = np.empty(int(out_sizes[n:].sum()), dtype=np.uint8)
+            gather_records(data, out_starts[n:], out_sizes[n:], rest)
+            self._hold(times[n:], cids[order[n:]], out_sizes[n:], rest, int(times[n]))
+        return n
+
+    def discard(self) -> None:
+        """Forget everything held (the recording stopped)."""
+        self._segments = []
+        self._held_n = self._held_bytes = 0
+        self._earliest = None
+        self._new_singles()

@@ -64,7 +64,7 @@ from .logcodec import (
     peer_fields,
     write_blocks,
 )
-from .mcapfile import McapFileWriter
+from .mcapfile import McapFileWriter, TimeOrder
 
 log = logging.getLogger(__name__)
 
@@ -206,6 +206,9 @@ _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one
 # MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, it runs
 _MAV_LATER_MAX = 4096
 _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded one by one
+# records held for the log-time merge beyond which a flush no longer waits for the digest in
+# progress (a caller that never calls on_tick: 32 MB is about 8 simulated minutes)
+_HOLD_MAX_BYTES = 32 << 20
 # an MCAP message record's header: opcode 5, record length, channel id (then its sequence, log
 # time and publish time, little-endian: 4, 8 and 8 bytes)
 _MCAP_HEAD = struct.Struct("<BQH")
@@ -404,7 +407,9 @@ class McapRecorder:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in on_close
             self._writer = McapFileWriter(self._file, chunk_size=chunk_size, background=True)
-            self._add = self._writer.add_message
+            # every message waits here and reaches the file in log-time order (see _flush)
+            self._order = TimeOrder(self._writer)
+            self._add = self._order.add_message
             self._writer.start(profile="", library=f"dodeca-sitl {_version()}")
             self._writer.flush()
             self._writer.sync()
@@ -442,6 +447,8 @@ class McapRecorder:
         self._bad_last_us = 0
         self._bad_reasons: dict[str, int] = {}
         self._period = 1
+        self._take_vehicle_events: Any = None  # the vehicle's own drain_events, once teed
+        self._events_held: list[Any] = []  # taken by a flush, for the vehicle's caller
         self._batch: _StateBatch | None = None
         self._sample_state: Any = self._write_state  # the batch's own sample once started
 
@@ -486,6 +493,8 @@ class McapRecorder:
             self._mav_catch_up()
             self._emit_state()
         by_id = self._writer.counts_so_far()
+        for cid, n in self._order.counts().items():
+            by_id[cid] = by_id.get(cid, 0) + n
         return {topic: by_id.get(cid, 0) for topic, cid in self._channels.items()}
 
     def _write(self, cid: int, topic: str, time_us: int, data: bytes, sequence: int = 0) -> None:
@@ -514,6 +523,7 @@ class McapRecorder:
                 if notify is not None:  # an event: the bridge sends it as STATUSTEXT
                     notify("log_failed", "Log write failed: recording stopped", Severity.ERROR)
             self._stop_writer()
+            self._order.discard()
             try:
                 self._file.close()
             except OSError:
@@ -581,6 +591,8 @@ class McapRecorder:
             tapped = self._tap_tick(vehicle)
             if tapped is not None:  # the usual case: the compiled plant writes the samples
                 self.on_tick = tapped  # type: ignore[method-assign]
+            self._emit_state()
+            self._order.release(self._watermark_ns())
             self._writer.flush()
             self._writer.sync()  # a file that cannot take the start is an error now, not later
         except OSError as exc:
@@ -864,7 +876,7 @@ class McapRecorder:
         first = order[run_at]
         log_ns = f.log_ns[order]  # numpy: a block's index entries are packed from it at once
         log_times = log_ns.tolist()
-        add, add_block = self._add, self._writer.add_record_block
+        add, add_block = self._add, self._order.add_record_block
         runs = zip(
             run_at,
             [*run_at[1:], f.n],
@@ -894,7 +906,7 @@ class McapRecorder:
         try:
             sec = time_us // 1_000_000
             if sec != self._bad_sec:
-                self._write_bad_count()
+                self._write_bad_count(time_us)
                 self._bad_sec = sec
             self.bad_packets += 1
             self._bad_n += 1
@@ -927,13 +939,16 @@ class McapRecorder:
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
-    def _write_bad_count(self) -> None:
+    def _write_bad_count(self, now_us: int) -> None:
+        """The count of the second in progress, logged at the end of that second (or `now_us`,
+        sim time now, if sooner: the run ends): no later record is earlier, which keeps the
+        log in time order without holding the others back for it."""
         if not self._bad_n:
             return
         self._write_json(
             "/mavlink/bad_count",
             "dodeca.BadPacketCount",
-            self._bad_last_us,
+            min((self._bad_sec + 1) * 1_000_000, now_us),
             {
                 "time_us": self._bad_last_us,
                 "second": self._bad_sec,
@@ -966,7 +981,7 @@ class McapRecorder:
                 self._mode = mode
                 self._write_mode(tick, mode)
             if self._bad_n and tick * self._dt_us // 1_000_000 != self._bad_sec:
-                self._write_bad_count()  # the second is over
+                self._write_bad_count(tick * self._dt_us)  # the second is over
             if (
                 self.tick_stride > 1 or tick & 15 == 0
             ) and time.monotonic() - self._last_flush >= self.flush_interval_s:
@@ -1031,7 +1046,7 @@ class McapRecorder:
                 if k >= drain_at:
                     self._tap_drain()
                 if self._bad_n and tick * dt_us // 1_000_000 != self._bad_sec:
-                    self._write_bad_count()  # the second is over
+                    self._write_bad_count(tick * dt_us)  # the second is over
                 if monotonic() - self._last_flush >= self.flush_interval_s:
                     self._flush()
             except Exception as exc:  # noqa: BLE001
@@ -1072,6 +1087,8 @@ class McapRecorder:
             return
         try:
             self._tap_drain()
+            if self._order.held_bytes > _HOLD_MAX_BYTES:  # on_tick has not come for minutes
+                self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
             if self._tap is not None:
@@ -1138,14 +1155,14 @@ class McapRecorder:
                     c = ctrl.pop(tick, None)
                     if c is None:  # never taken: a gap
                         if crcs:
-                            self._write_digest()
+                            self._write_digest(tick)
                             crcs = self._crcs
                         self._digest_first = tick + stride
                         continue
                     d ^= c
                 if tick != self._digest_first + len(crcs) * stride:
                     if crcs:
-                        self._write_digest()
+                        self._write_digest(tick)
                         crcs = self._crcs
                     self._digest_first = tick
                 crcs.append(d)
@@ -1210,13 +1227,14 @@ class McapRecorder:
     def on_close(self) -> None:
         if self._closed:
             return
+        self._take_events()  # those the vehicle's caller has not drained yet are logged too
         self._closed = True
         self._live = False
         try:
             if self._started and self._vehicle is not None and self.error is None:
                 self._mav_catch_up()
-                self._write_bad_count()
                 tick = self._vehicle.tick
+                self._write_bad_count(tick * self._dt_us)
                 if self._tap is not None:
                     self._tap_close(tick)
                 if len(self._crcs) > 0:
@@ -1238,6 +1256,7 @@ class McapRecorder:
                     )
                     self._crcs = []
             self._emit_state()
+            self._order.release()  # all of it: nothing comes after
             self._writer.finish()
             self._file.flush()
             self._file.close()
@@ -1355,12 +1374,18 @@ class McapRecorder:
             events = original()
             for e in events:
                 self.on_event(e)
+            held = self._events_held
+            if held:  # taken from the vehicle by a flush (recorded then): theirs, first
+                self._events_held = []
+                events = held + events
             return events
 
         try:
             vehicle.drain_events = drain_events
         except AttributeError:  # a slotted vehicle: events reach the log as STATUSTEXT only
             log.info("dodeca-sitl: vehicle events are not teed into the log")
+            return
+        self._take_vehicle_events = original
 
     def _write_state(self, vehicle: Any) -> None:
         """The state sample (/vehicle/state, /vehicle/pose, /tf, /autopilot), into the batch."""
@@ -1371,7 +1396,7 @@ class McapRecorder:
             self._autopilot_cid = self._proto_channel("/autopilot", ap.schema_name, ap.schema_data)
             batch = self._batch = _StateBatch(
                 vehicle,
-                self._writer,
+                self._order,
                 self._state_codec,
                 ap,
                 (self._state_cid, self._pose_cid, self._tf_cid, self._autopilot_cid),
@@ -1422,10 +1447,44 @@ class McapRecorder:
         self._digest_first = first + n * stride
 
     def _flush(self) -> None:
+        """Everything held up to the watermark to the writer in log-time order, the chunk to
+        the writer thread."""
+        self._take_events()
         self._mav_catch_up()
         self._emit_state()
+        self._order.release(self._watermark_ns())
         self._writer.flush()
         self._last_flush = time.monotonic()
+
+    def _watermark_ns(self) -> int:
+        """The earliest log time (ns) of any record still to come: nothing that is added to
+        the log after now is earlier (see `_flush`, which has just written out what every
+        source holds).
+
+        Sim time now bounds them all: inputs, MAVLink in and out, bad packets and events are
+        stamped with the vehicle's time when they come (the events waiting in the vehicle were
+        taken by `_take_events`), state samples are read up to now, a bad-packet count is
+        logged at the end of its second. The exception is the /digest record in progress with
+        the log tap: it is logged at its last sample's tick, and samples wait for the control
+        digest of their tick (taken at on_tick), so the next sample's tick bounds it."""
+        plant_tick = self._vehicle.plant.tick
+        tick = plant_tick
+        if self._tap is not None:
+            tick = min(tick, self._digest_first + len(self._crcs) * self._digest_stride)
+            if self._order.held_bytes > _HOLD_MAX_BYTES:  # on_tick never comes (a misuse)
+                tick = plant_tick
+        return tick * self._dt_us * 1000
+
+    def _take_events(self) -> None:
+        """The vehicle's events not yet drained, recorded now (at their own times) and kept for
+        its caller's next `drain_events` (see `_tee_events`)."""
+        take = self._take_vehicle_events
+        if take is not None and self._live:
+            events = take()
+            if events:
+                self._events_held.extend(events)
+                for e in events:
+                    self.on_event(e)
 
     def _stop_writer(self) -> None:
         writer = getattr(self, "_writer", None)
@@ -1449,9 +1508,7 @@ class McapRecorder:
         if not self._live:
             return
         try:
-            self._mav_catch_up()
-            self._emit_state()
-            self._writer.flush()
+            self._flush()
             self._writer.sync()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
@@ -1549,7 +1606,7 @@ class _StateBatch:
     def __init__(
         self,
         vehicle: Any,
-        writer: McapFileWriter,
+        writer: TimeOrder,
         state_codec: DataclassProto,
         ap_codec: DataclassProto,
         channels: tuple[int, int, int, int],
