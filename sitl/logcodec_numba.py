@@ -13,8 +13,9 @@ head of the caller's (the MCAP message header).
 
 `read_headers`: what each frame's header says (magic, payload length, message id, whole or not).
 
-`gather_records`: records of any sizes copied end to end in a given order (the log's merge of
-its sources into log-time order, `sitl.mcapfile.TimeOrder`: a memcpy a record).
+`scatter_records`, `scatter_rows`: records of any sizes, or of one size, each copied to its
+place in the output (the log's merge of its sources into log-time order,
+`sitl.mcapfile.TimeOrder`: a memcpy a record).
 
 They run once per batch, over all its frames (~10 ns a frame to split or read, ~0.07 us a
 record). They compile at the first batch on a machine (about a second in all), then load from
@@ -165,27 +166,42 @@ def write_records(
 
 
 @njit(cache=True, nogil=True)
-def gather_records(src: Any, starts: Any, sizes: Any, out: Any) -> None:
-    """Record i is `sizes[i]` bytes of `src` from `starts[i]`: copies them one after the other
-    into `out` (which holds their sum)."""
-    o = 0
-    for i in range(starts.shape[0]):
-        s, n = starts[i], sizes[i]
-        out[o : o + n] = src[s : s + n]
-        o += n
+def scatter_records(src: Any, sizes: Any, dst: Any, out: Any) -> None:
+    """`src` holds records end to end, record i `sizes[i]` bytes: copies record i to
+    `out[dst[i]:]`."""
+    # unsigned offsets and a plain loop: LLVM makes it a vector copy (slices would cost ~10x)
+    u = np.uint64
+    s = u(0)
+    for i in range(sizes.shape[0]):
+        n, d = u(sizes[i]), u(dst[i])
+        for j in range(n):
+            out[d + j] = src[s + j]
+        s += n
+
+
+@njit(cache=True, nogil=True)
+def scatter_rows(src: Any, width: int, dst: Any, out: Any) -> None:
+    """`src` holds records of `width` bytes end to end: copies record i to `out[dst[i]:]`."""
+    u = np.uint64
+    w = u(width)
+    for i in range(dst.shape[0]):
+        d, s = u(dst[i]), u(i) * w
+        for j in range(w):
+            out[d + j] = src[s + j]
 
 
 def warm_up() -> None:
     """Load (or compile) the functions above, on tiny arguments of the types their callers
     pass (a frame batch's bytes read-only, as `np.frombuffer` makes them, the records that
-    `gather_records` copies writable, as `np.concatenate` makes them: another type, another
+    the scatters copy writable, as numpy computes them: another type, another
     compilation)."""
     buf = np.frombuffer(bytes(16), dtype=np.uint8)
     zero, one = np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64)
     split_datagrams(buf, zero, one, one, zero, zero.copy(), zero.copy())
     read_headers(buf, zero, one, zero.copy(), zero.copy(), zero.copy())
     two = np.zeros(2, dtype=np.int64)
-    gather_records(np.zeros(1, dtype=np.uint8), zero, one, np.zeros(1, dtype=np.uint8))
+    scatter_records(np.zeros(1, dtype=np.uint8), one, zero, np.zeros(1, dtype=np.uint8))
+    scatter_rows(np.zeros(1, dtype=np.uint8), 1, zero, np.zeros(1, dtype=np.uint8))
     write_records(
         buf,
         zero,

@@ -125,6 +125,9 @@ class McapFileWriter:
         kind = op[0]
         if kind == "chunk":
             self._write_chunk(*op[1:])
+        elif kind == "chunks":
+            for chunk in op[1]:
+                self._write_chunk(*chunk)
         elif kind == "record":
             self._write_record(op[1], op[2])
         elif kind == "flush":
@@ -239,44 +242,49 @@ class McapFileWriter:
         if len(chunk) >= self._chunk_size:
             self._finish_chunk()
 
-    def add_sorted_records(self, log_times: Any, channel_ids: Any, sizes: Any, data: Any) -> None:
-        """Message records of any channels, already framed, in log-time order: `data` (a 1-D
-        uint8 array) their bytes end to end, `log_times`, `channel_ids` and `sizes` (numpy
-        integer arrays) theirs. Each channel's index entries are packed at once; the records
-        are cut into chunks of about `chunk_size` at record boundaries."""
+    def add_sorted_chunks(self, log_times: Any, channel_ids: Any, sizes: Any, data: Any) -> None:
+        """Message records of any channels, already framed, in log-time order, as whole chunks:
+        `data` (a 1-D uint8 numpy array, which must not change afterwards: the chunks are its
+        slices, handed to the writer thread as they are) their bytes end to end, `log_times`,
+        `channel_ids` and `sizes` (numpy integer arrays) theirs. The chunk in progress is ended
+        first; the records are cut into chunks of about `chunk_size` at record boundaries, and
+        all their index entries are packed at once."""
         import numpy as np
 
         n = len(log_times)
         if not n:
             return
+        self._finish_chunk()
         ends = np.cumsum(sizes)
-        a = 0
-        while a < n:
-            base = int(ends[a - 1]) if a else 0
-            room = max(self._chunk_size - len(self._chunk), 1)
-            b = max(int(np.searchsorted(ends, base + room, side="right")), a + 1)
-            self._append_sorted(log_times[a:b], channel_ids[a:b], ends[a:b] - base, data[base : int(ends[b - 1])])
-            if b < n or len(self._chunk) >= self._chunk_size:
-                self._finish_chunk()
-            a = b
-
-    def _append_sorted(self, log_times: Any, channel_ids: Any, ends: Any, data: Any) -> None:
-        """`add_sorted_records` into the chunk in progress (`ends`: each record's end in
-        `data`)."""
-        import numpy as np
-
-        chunk = self._chunk
-        at = len(chunk)
-        self._span(int(log_times[0]), int(log_times[-1]))
-        pairs = np.empty((len(log_times), 2), dtype="<u8")
-        by = np.argsort(channel_ids, kind="stable")  # each channel's records, in order
+        starts = ends - sizes
+        piece = starts // max(self._chunk_size, 1)  # a chunk's records start within its size
+        cuts = [0, *(np.flatnonzero(piece[1:] != piece[:-1]) + 1).tolist(), n]
+        # (log time, offset in its chunk) of every record, grouped by chunk, then channel, in
+        # order within each (two stable radix sorts of 16-bit keys); chunk p's entries are at
+        # positions cuts[p] to cuts[p + 1] in that order, as its records are
+        base = np.repeat(starts[cuts[:-1]], np.diff(cuts))
+        by = np.argsort(channel_ids.astype(np.uint16), kind="stable")
+        by = by[np.argsort(piece[by].astype(np.uint16), kind="stable")]
+        pairs = np.empty((n, 2), dtype="<u8")
         pairs[:, 0] = log_times[by]
-        pairs[:, 1] = (at + np.concatenate(([0], ends[:-1])))[by]
-        cids = channel_ids[by]
-        cuts = [0, *(np.flatnonzero(cids[1:] != cids[:-1]) + 1).tolist(), len(cids)]
-        for a, b, cid in zip(cuts[:-1], cuts[1:], cids[cuts[:-1]].tolist(), strict=True):
-            self._entries(cid).append(_IndexRun(b - a, pairs[a:b].tobytes()))
-        chunk += memoryview(data)
+        pairs[:, 1] = (starts - base)[by]
+        key = piece[by] << 16 | channel_ids[by]
+        groups = [*(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), n]
+        group_cid = channel_ids[by[[0, *groups[:-1]]]].tolist()
+        packed = memoryview(pairs.tobytes())
+        chunks = []
+        g, lo = 0, 0
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            index: dict[int, list[Any]] = {}
+            while lo < b:
+                hi = groups[g]
+                index[group_cid[g]] = [_IndexRun(hi - lo, packed[16 * lo : 16 * hi])]
+                g, lo = g + 1, hi
+            at = int(starts[a])
+            chunks.append(
+                (data[at : int(ends[b - 1])], int(log_times[a]), int(log_times[b - 1]), index)
+            )
+        self._submit_chunks(chunks)
 
     def _entries(self, channel_id: int) -> list[Any]:
         """The chunk in progress's index entries of a channel."""
@@ -338,27 +346,38 @@ class McapFileWriter:
         if not self._chunk:
             return
         raw = self._chunk
-        if self._start_time is None or self._chunk_start < self._start_time:
-            self._start_time = self._chunk_start
-        self._end_time = max(self._end_time, self._chunk_end)
-        rel: dict[int, int] = {}
-        parts: list[bytes] = []
-        at = 0
-        for cid, entries in self._index.items():
-            rel[cid] = at
-            # MessageIndex: channel id, records length, (log time, offset) pairs, packed at once
-            pairs = _pack_pairs(entries)
-            self._counts[cid] += len(pairs) // 16
-            rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + len(pairs), cid, len(pairs)) + pairs
-            parts.append(rec)
-            at += len(rec)
-        self._chunk_count += 1
-        self._submit("chunk", raw, self._chunk_start, self._chunk_end, b"".join(parts), rel)
         self._chunk = bytearray()
-        self._index = {}
+        index, self._index = self._index, {}
+        self._submit_chunks([(raw, self._chunk_start, self._chunk_end, index)])
+
+    def _submit_chunks(self, chunks: list[tuple[Any, int, int, dict[int, list[Any]]]]) -> None:
+        """Hand chunks over, in one go: each its bytes (a bytes-like object that must not change
+        afterwards), log-time span and message index entries by channel."""
+        ops = []
+        for raw, start, end, index in chunks:
+            if self._start_time is None or start < self._start_time:
+                self._start_time = start
+            self._end_time = max(self._end_time, end)
+            rel: dict[int, int] = {}
+            parts: list[bytes] = []
+            at = 0
+            for cid, entries in index.items():
+                rel[cid] = at
+                # MessageIndex: channel id, records length, (log time, offset) pairs at once
+                pairs = _pack_pairs(entries)
+                self._counts[cid] += len(pairs) // 16
+                rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + len(pairs), cid, len(pairs)) + pairs
+                parts.append(rec)
+                at += len(rec)
+            self._chunk_count += 1
+            ops.append((raw, start, end, b"".join(parts), rel))
+        if len(ops) == 1:
+            self._submit("chunk", *ops[0])
+        elif ops:
+            self._submit("chunks", ops)  # the writer thread woken once
 
     def _write_chunk(
-        self, raw: bytearray, start: int, end: int, index_data: bytes, rel: dict[int, int]
+        self, raw: Any, start: int, end: int, index_data: bytes, rel: dict[int, int]
     ) -> None:
         """Compress and write one chunk and its message indexes (the writer thread's part)."""
         compressed = self._zstd.compress(raw)
@@ -546,8 +565,8 @@ class TimeOrder:
     log-time order, records of equal times in the order they were added; the rest wait for the
     next release. The caller promises that nothing it adds after a release is earlier than the
     `upto` it gave (its watermark): the file then never goes back in time. A release costs a
-    sort of the records held and one copy of their bytes (`gather_records`, compiled), ~0.1 us
-    a record.
+    sort of the records held and one copy of their bytes to their places (`scatter_rows`,
+    `scatter_records`, compiled), whose result the chunks are made of.
     """
 
     def __init__(self, writer: McapFileWriter) -> None:
@@ -558,6 +577,8 @@ class TimeOrder:
         self._held_n = 0
         self._held_bytes = 0
         self._earliest: int | None = None  # the smallest log time held (None: none held)
+        self._floor = -1  # the last release's watermark: nothing added may be earlier
+        self.late = 0  # records added earlier than that (a caller's broken promise): out of order
         self._new_singles()
 
     def _new_singles(self) -> None:
@@ -592,6 +613,8 @@ class TimeOrder:
             _OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time
         )
         buf += data
+        if log_time < self._floor:
+            self.late += 1
         self._times.append(log_time)
         self._cids.append(channel_id)
         self._ends.append(len(buf))
@@ -609,7 +632,12 @@ class TimeOrder:
             raise ValueError(f"a block of {len(block)} bytes is not {n} records of one size")
         self._close_singles()
         times = np.asarray(log_times, dtype=np.int64)
+        if times[0] < self._floor:
+            self.late += int(np.count_nonzero(times < self._floor))
+        # one array type for the compiled copies: contiguous, writable uint8
         data = np.frombuffer(block, dtype=np.uint8) if type(block) is bytes else block
+        if not data.flags.writeable or not data.flags.c_contiguous:
+            data = np.array(data, dtype=np.uint8)
         self._hold(times, channel_id, size, data, int(times[0]))
 
     def _hold(self, times: Any, cids: Any, sizes: Any, data: Any, earliest: int) -> None:
@@ -628,7 +656,7 @@ class TimeOrder:
         times = np.array(self._times, dtype=np.int64)
         ends = np.array(self._ends, dtype=np.int64)
         sizes = np.diff(ends, prepend=0)
-        data = np.frombuffer(bytes(self._buf), dtype=np.uint8)
+        data = np.frombuffer(self._buf, dtype=np.uint8)  # (a new bytearray takes its place)
         cids = np.array(self._cids, dtype=np.int64)
         self._new_singles()
         self._hold(times, cids, sizes, data, int(times.min()))
@@ -647,40 +675,50 @@ class TimeOrder:
         return out
 
     def release(self, upto: int | None = None) -> int:
-        """Write every record held up to log time `upto` (ns; None: all) in log-time order;
-        returns how many."""
+        """Write every record held up to log time `upto` (ns; None: all) in log-time order, as
+        whole chunks (`McapFileWriter.add_sorted_chunks`); returns how many."""
         self._close_singles()
-        if not self._segments or (upto is not None and self._earliest is not None and self._earliest > upto):
+        if upto is not None and upto > self._floor:
+            self._floor = upto
+        segs = self._segments
+        if not segs or (upto is not None and self._earliest is not None and self._earliest > upto):
             return 0
         import numpy as np
 
-        from .logcodec_numba import gather_records
+        from .logcodec_numba import scatter_records, scatter_rows
 
-        segs = self._segments
         times = np.concatenate([t for t, _, _, _ in segs])
-        cids = np.concatenate(
-            [np.full(len(t), c, dtype=np.int64) if isinstance(c, int) else c for t, c, _, _ in segs]
-        )
         sizes = np.concatenate(
             [np.full(len(t), z, dtype=np.int64) if isinstance(z, int) else z for t, _, z, _ in segs]
         )
-        data = np.concatenate([d for _, _, _, d in segs])  # a writable copy, one type
-        starts = np.cumsum(sizes) - sizes
         order = np.argsort(times, kind="stable")  # equal times: in the order added
         times = times[order]
+        sizes_out = sizes[order]
         n = len(times) if upto is None else int(np.searchsorted(times, upto, side="right"))
+        at = np.cumsum(sizes_out)
+        # each record's place in the output, the released ones first (they sort first)
+        dst = np.empty(len(times), dtype=np.int64)
+        dst[order] = at - sizes_out
+        out = np.empty(int(at[-1]), dtype=np.uint8)
+        cids = np.empty(len(times), dtype=np.int64)
+        k = 0
+        for seg_times, c, z, data in segs:  # each source's records to their places, one pass
+            m = len(seg_times)
+            if isinstance(z, int):
+                scatter_rows(data, z, dst[k : k + m], out)
+                cids[k : k + m] = c
+            else:
+                scatter_records(data, z, dst[k : k + m], out)
+                cids[k : k + m] = c
+            k += m
+        cids = cids[order]
         self._segments = []
         self._held_n = self._held_bytes = 0
         self._earliest = None
-        out_sizes = sizes[order]
-        out_starts = starts[order]
-        out = np.empty(int(out_sizes[:n].sum()), dtype=np.uint8)
-        gather_records(data, out_starts[:n], out_sizes[:n], out)
-        self._writer.add_sorted_records(times[:n], cids[order[:n]], out_sizes[:n], out)
+        split = int(at[n - 1]) if n else 0
+        self._writer.add_sorted_chunks(times[:n], cids[:n], sizes_out[:n], out[:split])
         if n < len(times):  # the rest waits, as one segment (in order already)
-            rest = np.empty(int(out_sizes[n:].sum()), dtype=np.uint8)
-            gather_records(data, out_starts[n:], out_sizes[n:], rest)
-            self._hold(times[n:], cids[order[n:]], out_sizes[n:], rest, int(times[n]))
+            self._hold(times[n:], cids[n:], sizes_out[n:], out[split:], int(times[n]))
         return n
 
     def discard(self) -> None:

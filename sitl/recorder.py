@@ -512,6 +512,13 @@ class McapRecorder:
     def active(self) -> bool:
         return self._live
 
+    @property
+    def late_records(self) -> int:
+        """Records that came after the log had been written past their time (written out of
+        log-time order; 0 unless a caller stamps a record with an earlier time than the sim
+        time it was told before)."""
+        return self._order.late
+
     def _fail(self, exc: BaseException) -> None:
         if isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc)):
             self._live = False

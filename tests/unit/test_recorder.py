@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
-from mcap.records import Message
+from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
 from sitl.inputs import Arm, FlightMode, PilotInput, SetMode, SetParam, Takeoff
@@ -91,6 +91,31 @@ def test_log_times_are_sim_time_in_order_and_publish_times_are_wall_time(flown):
     assert all(
         m.publish_time_ns > 1.6e18 for m in states
     )  # nanoseconds since the epoch, after 2020
+
+
+def file_order(path):
+    """(topic, log time ns) of every message, in file order, read with the non-seeking reader
+    (what `mcap cat`, a streaming player or a killed run's reader sees); EndOfFile ends a file
+    cut short."""
+    topics, out = {}, []
+    with open(path, "rb") as fh:
+        try:
+            for r in StreamReader(fh).records:
+                if isinstance(r, Channel):
+                    topics[r.id] = r.topic
+                elif isinstance(r, Message):
+                    out.append((topics[r.channel_id], r.log_time))
+        except EndOfFile:
+            pass
+    return out
+
+
+def test_the_file_read_front_to_back_never_goes_back_in_log_time(flown):
+    path, _, _, rec = flown
+    records = file_order(path)
+    times = [t for _, t in records]
+    assert times == sorted(times) and len(records) == sum(rec.counts.values())
+    assert rec.late_records == 0
 
 
 def test_states_read_back_equal_the_ones_the_api_reported(flown):
@@ -486,6 +511,8 @@ def test_a_caller_that_skips_on_tick_loses_no_sample_and_still_reruns(tmp_path, 
     states = list(log.decoded("/vehicle/state"))
     assert [m.log_time_ns // 20_000_000 for m, _ in states] == list(range(1501))
     assert states[-1][1]["pos_ned_m"] == list(final.pos_ned_m)
+    times = [t for _, t in file_order(path)]
+    assert times == sorted(times) and rec.late_records == 0
     ticks = sorted(log.digests())
     assert 0 in ticks and 30_000 in ticks  # taken at start and at close
     assert [t for t in ticks if 0 < t < 30_000] == [t for t in range(20, 30_000, 20) if t % 100]
