@@ -1459,6 +1459,8 @@ class McapRecorder:
         self._take_events()
         self._mav_catch_up()
         self._emit_state()
+        if self._crcs:  # the digest samples so far as a record: a kill loses no more of them
+            self._write_digest()
         self._order.release(self._watermark_ns())
         self._writer.flush()
         self._last_flush = time.monotonic()
@@ -1471,9 +1473,10 @@ class McapRecorder:
         Sim time now bounds them all: inputs, MAVLink in and out, bad packets and events are
         stamped with the vehicle's time when they come (the events waiting in the vehicle were
         taken by `_take_events`), state samples are read up to now, a bad-packet count is
-        logged at the end of its second. The exception is the /digest record in progress with
-        the log tap: it is logged at its last sample's tick, and samples wait for the control
-        digest of their tick (taken at on_tick), so the next sample's tick bounds it."""
+        logged at the end of its second. The exception is the next /digest record with the log
+        tap: it is logged at its last sample's tick, and samples wait for the control digest
+        of their tick (taken at on_tick, every `full_digest_ticks`), so the next sample's tick
+        bounds it (a flush writes the samples taken so far as a record first)."""
         plant_tick = self._vehicle.plant.tick
         tick = plant_tick
         if self._tap is not None:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 from mcap.exceptions import EndOfFile
-from mcap.records import Message
+from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 from pymavlink.dialects.v20 import all as mavlink
 
@@ -254,12 +254,24 @@ def test_sigkill_leaves_a_log_that_opens_and_reruns_up_to_its_last_chunk(runs, t
     assert not run_log.complete
     last_state_s = run_log.messages("/vehicle/state")[-1].time_s
     assert last_state_s >= seen_s - 1.0  # a kill loses at most the last second
-    n = 0
-    with open(log, "rb") as fh:  # the mcap library reads it up to its last complete chunk
+    # the mcap library reads it front to back up to its last complete chunk, in log-time
+    # order per channel and as a whole, every channel up to about a second before the kill
+    topics: dict[int, str] = {}
+    last: dict[str, int] = {}
+    times = []
+    with open(log, "rb") as fh:
         with pytest.raises(EndOfFile):
             for record in StreamReader(fh).records:
-                n += isinstance(record, Message)
-    assert n > 0
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message):
+                    topic = topics[record.channel_id]
+                    assert record.log_time >= last.get(topic, 0), topic
+                    last[topic] = record.log_time
+                    times.append(record.log_time)
+    assert len(times) > 0 and times == sorted(times)
+    for topic in ("/vehicle/state", "/autopilot", "/digest", "/mavlink/out/ATTITUDE"):
+        assert last[topic] / 1e9 >= seen_s - 1.0, topic
     result = rerun_log(run_log)
     assert result.identical, result
     assert "interrupted run" in result.note
