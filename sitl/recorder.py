@@ -23,10 +23,14 @@ plant writes the state samples itself (a log tap, `_tap_tick`), and `tick_stride
 digest's interval (100 ticks). Chunks are compressed and written on a writer thread
 (`McapFileWriter(background=True)`), off the loop.
 
-Interruption: the chunk in progress is written out at least every `flush_interval_s` of wall
-time, so a killed run loses at most that much and the file reads back up to its last complete
-chunk. A write that fails in flight stops the recording (logged once, kept in `error`) and
-never the vehicle; a file that cannot be written at all is a `RecorderError` at construction.
+Time order: every record waits in a merge stage (`sitl.mcapfile.TimeOrder`) and a flush writes
+out those up to the watermark (`_watermark_ns`: the earliest time a source may still produce)
+merged in log-time order, so that the file read front to back never goes back in time, across
+channels and within each. Interruption: a flush comes at least every `flush_interval_s` of wall
+time (and once _RELEASE_BYTES wait), so a killed run loses at most that much, plus the ~0.1 s
+of sim time behind the watermark, and the file reads back up to its last complete chunk. A
+write that fails in flight stops the recording (logged once, kept in `error`) and never the
+vehicle; a file that cannot be written at all is a `RecorderError` at construction.
 """
 
 from __future__ import annotations
@@ -206,8 +210,11 @@ _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one
 # MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, it runs
 _MAV_LATER_MAX = 4096
 _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded one by one
-# records held for the log-time merge beyond which a flush no longer waits for the digest in
-# progress (a caller that never calls on_tick: 32 MB is about 8 simulated minutes)
+# records held for the log-time merge beyond which on_tick flushes before flush_interval_s (a
+# run flat out: ~30 simulated s; the memory held stays ~2 MB and the chunks go to the writer
+# thread as they are made, not all at once), and beyond which a flush no longer waits for the
+# digest in progress (a caller that never calls on_tick: 32 MB is about 8 simulated minutes)
+_RELEASE_BYTES = 2 << 20
 _HOLD_MAX_BYTES = 32 << 20
 # an MCAP message record's header: opcode 5, record length, channel id (then its sequence, log
 # time and publish time, little-endian: 4, 8 and 8 bytes)
@@ -752,9 +759,8 @@ class McapRecorder:
         length); a group of _MAV_BLOCK_MIN frames or more is a block of records (MCAP message
         headers included), all blocks made in one compiled pass (`write_blocks`), written in
         runs of consecutive frames of a channel; the other frames are encoded one by one, with
-        their message. Each channel's records stay in log-time order; records of different
-        channels may interleave out of it inside a chunk, which MCAP allows (its message
-        indexes order them)."""
+        their message. All go to the merge stage, which puts them in log-time order with the
+        other sources' records at the next flush."""
         later = self._mav_later
         if not later:
             return
@@ -989,9 +995,10 @@ class McapRecorder:
                 self._write_mode(tick, mode)
             if self._bad_n and tick * self._dt_us // 1_000_000 != self._bad_sec:
                 self._write_bad_count(tick * self._dt_us)  # the second is over
-            if (
-                self.tick_stride > 1 or tick & 15 == 0
-            ) and time.monotonic() - self._last_flush >= self.flush_interval_s:
+            if (self.tick_stride > 1 or tick & 15 == 0) and (
+                time.monotonic() - self._last_flush >= self.flush_interval_s
+                or self._order.held_bytes > _RELEASE_BYTES
+            ):
                 self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
@@ -1039,6 +1046,7 @@ class McapRecorder:
 
         drain_at = batch.ROWS - full // self._period - 1  # so that one more stride cannot fill it
         monotonic = time.monotonic
+        order = self._order
 
         def on_tick(v: Any) -> None:
             tick = plant.tick
@@ -1054,7 +1062,10 @@ class McapRecorder:
                     self._tap_drain()
                 if self._bad_n and tick * dt_us // 1_000_000 != self._bad_sec:
                     self._write_bad_count(tick * dt_us)  # the second is over
-                if monotonic() - self._last_flush >= self.flush_interval_s:
+                if (
+                    monotonic() - self._last_flush >= self.flush_interval_s
+                    or order.held_bytes > _RELEASE_BYTES
+                ):
                     self._flush()
             except Exception as exc:  # noqa: BLE001
                 self._fail(exc)
@@ -1502,8 +1513,8 @@ class McapRecorder:
             writer.stop_thread()
 
     def flush(self) -> None:
-        """Write out the batches held (state samples, MAVLink messages) and hand the chunk in
-        progress to the writer thread, without waiting for it."""
+        """Write out the batches held (state samples, MAVLink messages) and every record up to
+        the watermark, in log-time order, to the writer thread, without waiting for it."""
         if not self._live:
             return
         try:
@@ -1512,9 +1523,10 @@ class McapRecorder:
             self._fail(exc)
 
     def sync(self) -> None:
-        """Write out the chunk in progress and wait until the writer thread has handed everything
-        to the operating system (what a SIGKILL after this would leave); a failed write stops the
-        recording as in flight."""
+        """`flush`, then wait until the writer thread has handed everything to the operating
+        system (what a SIGKILL after this would leave: every record up to the watermark, ~0.1 s
+        of sim time behind the vehicle at most); a failed write stops the recording as in
+        flight."""
         if not self._live:
             return
         try:

@@ -5,6 +5,7 @@ a whole, never goes back in log time, and every record the summary counts is the
 from __future__ import annotations
 
 import socket
+
 import pytest
 from mcap.records import Channel, Message, Statistics
 from mcap.stream_reader import StreamReader
@@ -69,9 +70,7 @@ class Client:
     def upload(self, items) -> None:
         self.send(self.mav.mission_count_encode(1, 1, len(items), 0))
         while True:
-            r = self.until(
-                lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK"), 2.0
-            )
+            r = self.until(lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_ACK"), 2.0)
             if r.get_type() == "MISSION_ACK":
                 assert r.type == 0, r
                 return
@@ -121,8 +120,9 @@ def mission_log(tmp_path_factory, params):
         c.command(M.MAV_CMD_MISSION_START, 0, 0)  # AUTO
         c.until(lambda m: m.get_type() == "MISSION_ITEM_REACHED" and m.seq == 2, 40.0)
         c.until(
-            lambda m: m.get_type() == "HEARTBEAT"
-            and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED,
+            lambda m: (
+                m.get_type() == "HEARTBEAT" and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+            ),
             40.0,
         )  # landed and disarmed
     finally:
@@ -144,7 +144,9 @@ def test_a_flown_missions_log_never_goes_back_in_time_per_channel_nor_in_file_or
         last[topic] = t
     assert behind == [], behind[:5]  # per channel
     times = [t for _, t in records]
-    back = [(i, records[i - 1], records[i]) for i in range(1, len(times)) if times[i] < times[i - 1]]
+    back = [
+        (i, records[i - 1], records[i]) for i in range(1, len(times)) if times[i] < times[i - 1]
+    ]
     assert back == [], back[:5]  # the whole file
     topics = {topic for topic, _ in records}
     for want in (
