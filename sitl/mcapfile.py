@@ -247,8 +247,9 @@ class McapFileWriter:
         `data` (a 1-D uint8 numpy array, which must not change afterwards: the chunks are its
         slices, handed to the writer thread as they are) their bytes end to end, `log_times`,
         `channel_ids` and `sizes` (numpy integer arrays) theirs. The chunk in progress is ended
-        first; the records are cut into chunks of about `chunk_size` at record boundaries, and
-        all their index entries are packed at once."""
+        first; the records are cut into chunks of about `chunk_size` (between 2/3 and 3/2 of
+        it, or fewer bytes in all) at record boundaries, and all their index entries are packed
+        at once."""
         import numpy as np
 
         n = len(log_times)
@@ -257,7 +258,11 @@ class McapFileWriter:
         self._finish_chunk()
         ends = np.cumsum(sizes)
         starts = ends - sizes
-        piece = starts // max(self._chunk_size, 1)  # a chunk's records start within its size
+        # k chunks of about equal size, k the whole number of chunk sizes nearest the total (so
+        # a little more than one chunk's worth is one chunk, not a full one and a crumb)
+        total = int(ends[-1])
+        k = max(1, round(total / max(self._chunk_size, 1)))
+        piece = starts * k // total  # a record belongs to the chunk its first byte falls in
         cuts = [0, *(np.flatnonzero(piece[1:] != piece[:-1]) + 1).tolist(), n]
         # (log time, offset in its chunk) of every record, grouped by chunk, then channel, in
         # order within each (two stable radix sorts of 16-bit keys); chunk p's entries are at
@@ -717,8 +722,9 @@ class TimeOrder:
         self._earliest = None
         split = int(at[n - 1]) if n else 0
         self._writer.add_sorted_chunks(times[:n], cids[:n], sizes_out[:n], out[:split])
-        if n < len(times):  # the rest waits, as one segment (in order already)
-            self._hold(times[n:], cids[n:], sizes_out[n:], out[split:], int(times[n]))
+        if n < len(times):  # the rest waits, as one segment in order (a copy: the few records
+            # behind the watermark, without pinning the released chunks' buffer)
+            self._hold(times[n:], cids[n:], sizes_out[n:], out[split:].copy(), int(times[n]))
         return n
 
     def discard(self) -> None:

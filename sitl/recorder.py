@@ -211,10 +211,10 @@ _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one
 _MAV_LATER_MAX = 4096
 _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded one by one
 # records held for the log-time merge beyond which on_tick flushes before flush_interval_s (a
-# run flat out: ~30 simulated s; the memory held stays ~2 MB and the chunks go to the writer
+# run flat out: ~15 simulated s; the memory held stays ~1 MB and the chunks go to the writer
 # thread as they are made, not all at once), and beyond which a flush no longer waits for the
 # digest in progress (a caller that never calls on_tick: 32 MB is about 8 simulated minutes)
-_RELEASE_BYTES = 2 << 20
+_RELEASE_BYTES = 1 << 20
 _HOLD_MAX_BYTES = 32 << 20
 # an MCAP message record's header: opcode 5, record length, channel id (then its sequence, log
 # time and publish time, little-endian: 4, 8 and 8 bytes)
