@@ -132,6 +132,8 @@ class McapFileWriter:
             self._write_record(op[1], op[2])
         elif kind == "flush":
             self._stream.flush()
+        elif kind == "call":
+            op[1]()
         elif kind == "sync":
             self._stream.flush()
             op[1].set()
@@ -146,6 +148,11 @@ class McapFileWriter:
     def _raise_error(self) -> None:
         if self.error is not None:
             raise self.error
+
+    def when_written(self, fn: Any) -> None:
+        """Call `fn()` once everything asked for so far is written (on the writer thread, or
+        now without one); never after a failed write."""
+        self._submit("call", fn)
 
     def sync(self) -> None:
         """Wait until everything asked for so far is written and flushed to the operating system;
@@ -583,6 +590,9 @@ class TimeOrder:
         self._held_bytes = 0
         self._earliest: int | None = None  # the smallest log time held (None: none held)
         self._floor = -1  # the last release's watermark: nothing added may be earlier
+        # buffers of released chunks the writer has written: reused, since touching fresh
+        # memory (page faults) cost more than the merge itself (~1 ms a MB here)
+        self._spares: list[Any] = []
         self.late = 0  # records added earlier than that (a caller's broken promise): out of order
         self._new_singles()
 
@@ -704,7 +714,8 @@ class TimeOrder:
         # each record's place in the output, the released ones first (they sort first)
         dst = np.empty(len(times), dtype=np.int64)
         dst[order] = at - sizes_out
-        out = np.empty(int(at[-1]), dtype=np.uint8)
+        buf = self._buffer(int(at[-1]))
+        out = buf[: int(at[-1])]
         cids = np.empty(len(times), dtype=np.int64)
         k = 0
         for seg_times, c, z, data in segs:  # each source's records to their places, one pass
@@ -722,10 +733,22 @@ class TimeOrder:
         self._earliest = None
         split = int(at[n - 1]) if n else 0
         self._writer.add_sorted_chunks(times[:n], cids[:n], sizes_out[:n], out[:split])
+        self._writer.when_written(lambda: self._spares.append(buf))  # (list.append: atomic)
         if n < len(times):  # the rest waits, as one segment in order (a copy: the few records
             # behind the watermark, without pinning the released chunks' buffer)
             self._hold(times[n:], cids[n:], sizes_out[n:], out[split:].copy(), int(times[n]))
         return n
+
+    def _buffer(self, size: int) -> Any:
+        """A uint8 buffer of at least `size` bytes: a spare one if it is big enough."""
+        import numpy as np
+
+        spares = self._spares
+        while spares:
+            buf = spares.pop()
+            if len(buf) >= size:
+                return buf
+        return np.empty(size + size // 4 + 4096, dtype=np.uint8)  # room to grow a little
 
     def discard(self) -> None:
         """Forget everything held (the recording stopped)."""

@@ -207,14 +207,15 @@ BAD_RAW_MAX_BYTES = 300
 _BAD_REASONS_MAX = 32  # distinct reasons kept per count record; more are counted as "other"
 _DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
 _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
-# MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, it runs
+# MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, a flush
 _MAV_LATER_MAX = 4096
 _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded one by one
-# records held for the log-time merge beyond which on_tick flushes before flush_interval_s (a
-# run flat out: ~15 simulated s; the memory held stays ~1 MB and the chunks go to the writer
-# thread as they are made, not all at once), and beyond which a flush no longer waits for the
-# digest in progress (a caller that never calls on_tick: 32 MB is about 8 simulated minutes)
-_RELEASE_BYTES = 1 << 20
+# Records held for the log-time merge beyond which on_tick flushes before flush_interval_s
+# when no MAVLink frames wait (with them, the flush at _MAV_LATER_MAX frames comes first: ~40
+# simulated s with one peer; a flush catches the frames up, and small MAVLink batches cost
+# more), and beyond which a flush no longer waits for the digest in progress (a caller that
+# never calls on_tick: 32 MB is about 8 simulated minutes).
+_RELEASE_BYTES = 4 << 20
 _HOLD_MAX_BYTES = 32 << 20
 # an MCAP message record's header: opcode 5, record length, channel id (then its sequence, log
 # time and publish time, little-endian: 4, 8 and 8 bytes)
@@ -704,7 +705,7 @@ class McapRecorder:
         append here, nothing per frame: the datagram is kept (its bytes only where there are
         several frames and a decoder, else its frames too: they must not change afterwards)
         and its frames become records, and a STATUSTEXT a /log record, in batches
-        (`_mav_catch_up`, at every flush and when _MAV_LATER_MAX frames wait)."""
+        (`_mav_catch_up`, at every flush; once _MAV_LATER_MAX frames wait, a flush comes)."""
         if not self._live:
             return
         try:
@@ -715,8 +716,8 @@ class McapRecorder:
             later = self._mav_later
             later.append((time_us, direction, peer, data, n, keep, time.time_ns(), first))
             if seq - later[0][7] >= _MAV_LATER_MAX:
-                self._mav_catch_up()
-            if (
+                self._flush()  # their batch, and what it lets the merge write out
+            elif (
                 seq >> 6 != first >> 6
                 and time.monotonic() - self._last_flush >= self.flush_interval_s
             ):
@@ -997,7 +998,7 @@ class McapRecorder:
                 self._write_bad_count(tick * self._dt_us)  # the second is over
             if (self.tick_stride > 1 or tick & 15 == 0) and (
                 time.monotonic() - self._last_flush >= self.flush_interval_s
-                or self._order.held_bytes > _RELEASE_BYTES
+                or (not self._mav_later and self._order.held_bytes > _RELEASE_BYTES)
             ):
                 self._flush()
         except Exception as exc:  # noqa: BLE001
@@ -1062,9 +1063,8 @@ class McapRecorder:
                     self._tap_drain()
                 if self._bad_n and tick * dt_us // 1_000_000 != self._bad_sec:
                     self._write_bad_count(tick * dt_us)  # the second is over
-                if (
-                    monotonic() - self._last_flush >= self.flush_interval_s
-                    or order.held_bytes > _RELEASE_BYTES
+                if monotonic() - self._last_flush >= self.flush_interval_s or (
+                    not self._mav_later and order.held_bytes > _RELEASE_BYTES
                 ):
                     self._flush()
             except Exception as exc:  # noqa: BLE001
