@@ -58,6 +58,7 @@ MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 _OP_MESSAGE = int(Opcode.MESSAGE)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, records length
+_INDEX_HEAD_DTYPE = [("op", "u1"), ("length", "<u8"), ("channel", "<u2"), ("records", "<u4")]
 _OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
 # Chunk: opcode, record length, start and end time, uncompressed size and CRC, "zstd", records
 # length
@@ -262,6 +263,8 @@ class McapFileWriter:
         n = len(log_times)
         if not n:
             return
+        from .logcodec_numba import scatter_rows
+
         self._finish_chunk()
         ends = np.cumsum(sizes)
         starts = ends - sizes
@@ -271,32 +274,46 @@ class McapFileWriter:
         k = max(1, round(total / max(self._chunk_size, 1)))
         piece = starts * k // total  # a record belongs to the chunk its first byte falls in
         cuts = [0, *(np.flatnonzero(piece[1:] != piece[:-1]) + 1).tolist(), n]
-        # (log time, offset in its chunk) of every record, grouped by chunk, then channel, in
-        # order within each (two stable radix sorts of 16-bit keys); chunk p's entries are at
-        # positions cuts[p] to cuts[p + 1] in that order, as its records are
+        # The message indexes of all the chunks at once: records grouped by chunk, then
+        # channel, in order within each (two stable radix sorts of 16-bit keys); group g is one
+        # MessageIndex record, its 15-byte head then its (log time, offset in the chunk) pairs,
+        # all end to end: group g's head at 15 g + 16 (its first record), record i's pair at
+        # 15 (g + 1) + 16 i. Chunk p's records are at positions cuts[p] to cuts[p + 1] in that
+        # order, as they are in the file.
         base = np.repeat(starts[cuts[:-1]], np.diff(cuts))
         by = np.argsort(channel_ids.astype(np.uint16), kind="stable")
         by = by[np.argsort(piece[by].astype(np.uint16), kind="stable")]
+        key = piece[by] << 16 | channel_ids[by]
+        first = np.flatnonzero(np.concatenate(([True], key[1:] != key[:-1])))  # of each group
+        count = np.diff(np.append(first, n))
+        group = np.repeat(np.arange(len(first)), count)
         pairs = np.empty((n, 2), dtype="<u8")
         pairs[:, 0] = log_times[by]
         pairs[:, 1] = (starts - base)[by]
-        key = piece[by] << 16 | channel_ids[by]
-        groups = [*(np.flatnonzero(key[1:] != key[:-1]) + 1).tolist(), n]
-        group_cid = channel_ids[by[[0, *groups[:-1]]]].tolist()
-        packed = memoryview(pairs.tobytes())
-        chunks = []
-        g, lo = 0, 0
-        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
-            index: dict[int, list[Any]] = {}
-            while lo < b:
-                hi = groups[g]
-                index[group_cid[g]] = [_IndexRun(hi - lo, packed[16 * lo : 16 * hi])]
-                g, lo = g + 1, hi
-            at = int(starts[a])
-            chunks.append(
-                (data[at : int(ends[b - 1])], int(log_times[a]), int(log_times[b - 1]), index)
-            )
-        self._submit_chunks(chunks)
+        heads = np.zeros(len(first), dtype=_INDEX_HEAD_DTYPE)
+        heads["op"] = _OP_MESSAGE_INDEX
+        heads["length"] = 6 + 16 * count
+        heads["channel"] = key[first] & 0xFFFF
+        heads["records"] = 16 * count
+        head_at = 15 * np.arange(len(first)) + 16 * first
+        index = np.empty(15 * len(first) + 16 * n, dtype=np.uint8)
+        scatter_rows(heads.view(np.uint8), 15, head_at, index)
+        scatter_rows(
+            pairs.reshape(-1).view(np.uint8), 16, 15 * (group + 1) + 16 * np.arange(n), index
+        )
+        g_cuts = np.searchsorted(first, cuts).tolist()  # each chunk's first group
+        g_cids, g_at = heads["channel"].tolist(), head_at.tolist()
+        for cid, c in zip(g_cids, count.tolist(), strict=True):
+            self._counts[cid] += c
+        ops = []
+        for p in range(len(cuts) - 1):
+            a, b, g0, g1 = cuts[p], cuts[p + 1], g_cuts[p], g_cuts[p + 1]
+            at = g_at[g0]
+            end = g_at[g1] if g1 < len(g_at) else len(index)
+            rel = {g_cids[g]: g_at[g] - at for g in range(g0, g1)}
+            raw = data[int(starts[a]) : int(ends[b - 1])]
+            ops.append((raw, int(log_times[a]), int(log_times[b - 1]), index[at:end], rel))
+        self._submit_ops(ops)
 
     def _entries(self, channel_id: int) -> list[Any]:
         """The chunk in progress's index entries of a channel."""
@@ -367,9 +384,6 @@ class McapFileWriter:
         afterwards), log-time span and message index entries by channel."""
         ops = []
         for raw, start, end, index in chunks:
-            if self._start_time is None or start < self._start_time:
-                self._start_time = start
-            self._end_time = max(self._end_time, end)
             rel: dict[int, int] = {}
             parts: list[bytes] = []
             at = 0
@@ -381,8 +395,17 @@ class McapFileWriter:
                 rec = _INDEX_HEAD.pack(_OP_MESSAGE_INDEX, 6 + len(pairs), cid, len(pairs)) + pairs
                 parts.append(rec)
                 at += len(rec)
-            self._chunk_count += 1
             ops.append((raw, start, end, b"".join(parts), rel))
+        self._submit_ops(ops)
+
+    def _submit_ops(self, ops: list[tuple[Any, int, int, Any, dict[int, int]]]) -> None:
+        """Hand chunks over in one go: (bytes, log-time span, message index records, where each
+        channel's is in them)."""
+        for _, start, end, _, _ in ops:
+            if self._start_time is None or start < self._start_time:
+                self._start_time = start
+            self._end_time = max(self._end_time, end)
+        self._chunk_count += len(ops)
         if len(ops) == 1:
             self._submit("chunk", *ops[0])
         elif ops:
@@ -733,11 +756,26 @@ class TimeOrder:
         self._earliest = None
         split = int(at[n - 1]) if n else 0
         self._writer.add_sorted_chunks(times[:n], cids[:n], sizes_out[:n], out[:split])
-        self._writer.when_written(lambda: self._spares.append(buf))  # (list.append: atomic)
+        self._writer.when_written(lambda: self._spare(buf))
         if n < len(times):  # the rest waits, as one segment in order (a copy: the few records
             # behind the watermark, without pinning the released chunks' buffer)
             self._hold(times[n:], cids[n:], sizes_out[n:], out[split:].copy(), int(times[n]))
         return n
+
+    def reserve(self, size: int) -> None:
+        """A buffer of `size` bytes for the releases, touched now (before the loop) rather
+        than at the first release."""
+        import numpy as np
+
+        buf = np.empty(size, dtype=np.uint8)
+        buf.fill(0)
+        self._spare(buf)
+
+    def _spare(self, buf: Any) -> None:
+        """Keep `buf` for reuse (at most two; the writer thread calls this: list operations
+        are atomic)."""
+        if len(self._spares) < 2:
+            self._spares.append(buf)
 
     def _buffer(self, size: int) -> Any:
         """A uint8 buffer of at least `size` bytes: a spare one if it is big enough."""
