@@ -216,7 +216,7 @@ _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded on
 # more), and beyond which a flush no longer waits for the digest in progress (a caller that
 # never calls on_tick: 32 MB is about 8 simulated minutes).
 _RELEASE_BYTES = 4 << 20
-_MERGE_BUFFER_BYTES = 5 << 20  # made at start for the merge (more is made if needed)
+_MERGE_BUFFER_BYTES = 3 << 20  # made at start for the merge (more is made if needed)
 _HOLD_MAX_BYTES = 32 << 20
 # an MCAP message record's header: opcode 5, record length, channel id (then its sequence, log
 # time and publish time, little-endian: 4, 8 and 8 bytes)
