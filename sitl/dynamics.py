@@ -326,6 +326,7 @@ def _slope(
         ge_low,
     ) = m.scalars
     nlim = -ilim
+    inv_eta = 1.0 / eta_esc
     wdot = [0.0] * N_ROTORS
     # Hub heights above the ground: h = gear_h - z_cg - (R r)_z, (R r)_z = r20 x + r21 y + r22 z.
     g0 = gear_h - x[2]
@@ -373,7 +374,7 @@ def _slope(
                 cu = nlim
             tau_u = mk * cu - mb * wu
             pw = vi * cu
-            power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
+            power_w += pw * inv_eta if pw > 0.0 else pw * eta_esc
             vi = volts[k]
             cl = (vi - mk * wl) / mr
             if cl > ilim:
@@ -382,7 +383,7 @@ def _slope(
                 cl = nlim
             tau_l = mk * cl - mb * wl
             pw = vi * cl
-            power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
+            power_w += pw * inv_eta if pw > 0.0 else pw * eta_esc
             wdot[j] = (tau_u - qu) / jr
             wdot[k] = (tau_l - ql) / jr
             mz += tau_l - tau_u
@@ -441,7 +442,7 @@ def _slope(
                 pw = vi * cu
             else:
                 cu, tau_u, pw = _undriven(modes[j], wu, qu, m)
-            power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
+            power_w += pw * inv_eta if pw > 0.0 else pw * eta_esc
             if modes[k] == DRIVE:
                 vi = volts[k]
                 cl = (vi - mk * wl) / mr
@@ -450,7 +451,7 @@ def _slope(
                 pw = vi * cl
             else:
                 cl, tau_l, pw = _undriven(modes[k], wl, ql, m)
-            power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
+            power_w += pw * inv_eta if pw > 0.0 else pw * eta_esc
             wdot[j] = (tau_u - qu) / jr
             wdot[k] = (tau_l - ql) / jr
             mz += tau_l - tau_u
@@ -594,8 +595,10 @@ def _ge_ratio(height_m: float, r4: float, knee_m: float, low: float) -> float:
     at the knee, the cap or z/R = 0.5) at and below `knee_m`; r4 = R / 4."""
     if height_m <= knee_m:
         return low
-    a = r4 / height_m
-    return 1.0 / (1.0 - a * a)
+    if height_m == math.inf:  # (the out-of-ground-effect trim's hub)
+        return 1.0
+    h2 = height_m * height_m  # z^2 / (z^2 - (R/4)^2): the ratio with one division (the kernel's)
+    return h2 / (h2 - r4 * r4)
 
 
 def rotor_heights_m(x: list[float], m: Model) -> tuple[float, ...]:

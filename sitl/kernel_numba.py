@@ -267,7 +267,9 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
     mk, mr, mb, jr, ilim = c[C_MK], c[C_MR], c[C_MB], c[C_JR], c[C_ILIM]
     nlim = -ilim
     eta_esc = c[C_ESC_EFF]
+    inv_eta = 1.0 / eta_esc  # (one division an evaluation, not one a rotor)
     r4, ge_knee, ge_low = c[C_R4], c[C_GE_KNEE], c[C_GE_LOW]
+    r4_sq = r4 * r4
     zu, zl = c[C_ZU], c[C_ZL]
     g0 = c[C_GEAR_H] - w[xo + 2]  # hub height = gear_h - z_cg - (R r_hub)_z
     g0u = g0 - r22 * zu
@@ -290,14 +292,14 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
         if h <= ge_knee:
             geu = ge_low
         else:
-            h = r4 / h
-            geu = 1.0 / (1.0 - h * h)
+            h *= h
+            geu = h / (h - r4_sq)
         h = g0l - tilt
         if h <= ge_knee:
             gel = ge_low
         else:
-            h = r4 / h
-            gel = 1.0 / (1.0 - h * h)
+            h *= h
+            gel = h / (h - r4_sq)
         tu = wu * (k_t * wu + k_z * hw)
         qu = k_d * wu * wu
         tl = wl * (k_t * wl + k_z * hw)
@@ -332,7 +334,7 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
             cu = (qu + mb * wu) / mk
             tau_u = qu
             pw = (mk * wu + mr * cu) * cu
-        power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
+        power_w += pw * inv_eta if pw > 0.0 else pw * eta_esc
         mode = w[W_MODE + k]
         if mode == DRIVE:
             vi = w[W_VOLTS + k]
@@ -348,7 +350,7 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
             cl = (ql + mb * wl) / mk
             tau_l = ql
             pw = (mk * wl + mr * cl) * cl
-        power_w += pw / eta_esc if pw > 0.0 else pw * eta_esc
+        power_w += pw * inv_eta if pw > 0.0 else pw * eta_esc
         w[oo + 13 + j] = (tau_u - qu) / jr
         w[oo + 13 + k] = (tau_l - ql) / jr
         mz += tau_l - tau_u
