@@ -70,6 +70,30 @@ def client_program(name: str) -> str:
     return found
 
 
+class InProcessRig:
+    """The real bridge in this process, its socket on loopback (no --out), and one client socket
+    bound to 127.0.0.1; `step(n)` polls the bridge and steps the vehicle n physics ticks."""
+
+    def __init__(self, hooks: tuple[Any, ...] = ()) -> None:
+        from mavlink_bridge.bridge import Bridge
+        from sitl import load_params
+        from sitl.vehicle import Vehicle
+
+        self.vehicle = Vehicle(load_params())
+        self.bridge = Bridge(self.vehicle, listen=("127.0.0.1", 0), outs=(), hooks=list(hooks))
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.bridge.poll()
+            self.vehicle.step()
+
+    def close(self) -> None:
+        self.sock.close()
+        self.bridge.close()
+
+
 def client_port(conn: Any) -> int:
     return int(conn.port.getsockname()[1])
 

@@ -14,39 +14,27 @@ from __future__ import annotations
 
 import asyncio
 import math
-import socket
 import time
 
 import pytest
+from conftest import InProcessRig
 from mavsdk_grpc.failure import FailureError, FailureType, FailureUnit
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_mavsdk import connected, sim_and_mavsdk_server  # (tests/integration)
-
-from mavlink_bridge.bridge import Bridge
-from sitl import load_params
-from sitl.vehicle import Vehicle
 
 pytestmark = pytest.mark.integration
 M = mavlink
 UNSUPPORTED, DENIED = M.MAV_RESULT_UNSUPPORTED, M.MAV_RESULT_DENIED
 
 
-class Rig:
+class Rig(InProcessRig):
     """The bridge in process on loopback, one pymavlink-encoding client socket."""
 
     def __init__(self) -> None:
-        self.vehicle = Vehicle(load_params())
-        self.bridge = Bridge(self.vehicle, listen=("127.0.0.1", 0), outs=(), hooks=[])
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
+        super().__init__()
         self.sock.setblocking(False)
         self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
         self.rx = mavlink.MAVLink(None)
-
-    def step(self, n: int = 1) -> None:
-        for _ in range(n):
-            self.bridge.poll()
-            self.vehicle.step()
 
     def received(self) -> list:
         out = []
@@ -97,11 +85,6 @@ class Rig:
                 texts += [t.text for t in self.received() if t.get_type() == "STATUSTEXT"]
                 return ack.result, texts
         raise AssertionError("no COMMAND_ACK")
-
-    def close(self) -> None:
-        self.sock.close()
-        self.bridge.close()
-
 
 @pytest.fixture
 def rig():

@@ -3,15 +3,11 @@ what reaches the vehicle, and when, is read from the run hooks (what the recorde
 
 from __future__ import annotations
 
-import socket
-
 import pytest
+from conftest import InProcessRig
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavlink_bridge.bridge import Bridge
-from sitl import load_params
 from sitl.inputs import PilotInput, SetParam
-from sitl.vehicle import Vehicle
 
 pytestmark = pytest.mark.integration
 
@@ -39,13 +35,10 @@ class Inputs:
         pass
 
 
-class Rig:
+class Rig(InProcessRig):
     def __init__(self) -> None:
-        self.vehicle = Vehicle(load_params())
         self.inputs = Inputs()
-        self.bridge = Bridge(self.vehicle, listen=("127.0.0.1", 0), outs=(), hooks=[self.inputs])
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
+        super().__init__(hooks=(self.inputs,))
 
     def send(self, msg, sysid=255) -> None:
         mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=190)
@@ -56,16 +49,6 @@ class Rig:
             if self.bridge.messages_in > before:
                 return
         raise AssertionError("the datagram never arrived")
-
-    def step(self, n: int = 1) -> None:
-        for _ in range(n):
-            self.bridge.poll()
-            self.vehicle.step()
-
-    def close(self) -> None:
-        self.sock.close()
-        self.bridge.close()
-
 
 @pytest.fixture
 def rig():
