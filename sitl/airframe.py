@@ -95,6 +95,25 @@ def effectiveness_matrix(params: Params) -> np.ndarray:
     return b
 
 
+def effectiveness_with_stopped(
+    params: Params, stopped: frozenset[int] | set[int] = frozenset()
+) -> tuple[np.ndarray, list[float]]:
+    """(B, k): the effectiveness matrix and each rotor's thrust per (rad/s)^2 with the rotors
+    `stopped` (0-based) out: their columns zero (k kept), and a lower rotor whose upper rotor is
+    stopped in clean air (the plant's wake fade: k = k_T, Q/T = k_D/k_T)."""
+    b = effectiveness_matrix(params)
+    lay = rotor_layout(params)
+    k_t, k_d = params.rotor.thrust_coeff_n_per_rad_s2, params.rotor.torque_coeff_nm_per_rad_s2
+    k = list(thrust_gain_per_speed2(params))
+    for i in range(N_ARMS, N_ROTORS):
+        if (i - N_ARMS) in stopped:  # the lower rotor is in free air now
+            k[i] = k_t
+            b[3, i] = -lay.spin[i] * k_d / k_t
+    for i in stopped:
+        b[:, i] = 0.0
+    return b, k
+
+
 def thrust_gain_per_speed2(params: Params) -> tuple[float, ...]:
     """Nominal thrust per (rad/s)^2 of each rotor (N s^2): k_T for uppers, eta_T k_T for lowers."""
     k_t = params.rotor.thrust_coeff_n_per_rad_s2

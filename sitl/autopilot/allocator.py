@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from ..airframe import N_ARMS, N_ROTORS, effectiveness_matrix, rotor_layout
+from ..airframe import N_ROTORS, effectiveness_with_stopped
 from ..params import Params
 
 #: the pseudo-inverse's thrust column is kept while a hover needs at most this fraction of every
@@ -106,16 +106,7 @@ class Allocator:
         """Reconfigure for the rotors (0-based indices) believed failed."""
         p = self.params
         self.failed = frozenset(failed)
-        b = effectiveness_matrix(p)
-        lay = rotor_layout(p)
-        k_t, k_d = p.rotor.thrust_coeff_n_per_rad_s2, p.rotor.torque_coeff_nm_per_rad_s2
-        k = [k_t if i < N_ARMS else p.coax.thrust_factor * k_t for i in range(N_ROTORS)]
-        for i in range(N_ARMS, N_ROTORS):
-            if (i - N_ARMS) in self.failed:  # the lower rotor is in free air now
-                k[i] = k_t
-                b[3, i] = -lay.spin[i] * k_d / k_t
-        for i in self.failed:
-            b[:, i] = 0.0
+        b, k = effectiveness_with_stopped(p, self.failed)
         pinv = np.linalg.pinv(b)  # 12 x 4
         self.k = k
         self.t_max = [0.0 if i in self.failed else k[i] * self.w_max**2 for i in range(N_ROTORS)]

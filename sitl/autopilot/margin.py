@@ -22,28 +22,17 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..airframe import N_ARMS, N_ROTORS, rotor_layout
+from ..airframe import N_ROTORS, effectiveness_with_stopped
 from ..params import Params
 
 
 def plant_limits(params: Params, stopped: Iterable[int]) -> tuple[np.ndarray, np.ndarray]:
     """(B (4 x 12: thrust, roll, pitch, yaw per N of each rotor's thrust), T_max (N) per rotor)
     for the rotors `stopped` (0-based) at zero; the lower rotors of stopped uppers in clean air."""
-    dead = set(stopped)
-    lay = rotor_layout(params)
-    r, c = params.rotor, params.coax
-    k_t = r.thrust_coeff_n_per_rad_s2
-    ratio_clean = r.torque_coeff_nm_per_rad_s2 / k_t
-    b = np.zeros((4, N_ROTORS))
-    t_max = np.zeros(N_ROTORS)
-    for i in range(N_ROTORS):
-        if i in dead:
-            continue
-        wake = i >= N_ARMS and (i - N_ARMS) not in dead
-        k = c.thrust_factor * k_t if wake else k_t
-        ratio = ratio_clean * (c.torque_factor / c.thrust_factor if wake else 1.0)
-        t_max[i] = k * r.max_speed_rad_s**2
-        b[:, i] = (1.0, -lay.y_m[i], lay.x_m[i], -lay.spin[i] * ratio)
+    dead = frozenset(stopped)
+    b, k = effectiveness_with_stopped(params, dead)
+    w_max2 = params.rotor.max_speed_rad_s**2
+    t_max = np.array([0.0 if i in dead else k[i] * w_max2 for i in range(N_ROTORS)])
     return b, t_max
 
 
