@@ -472,6 +472,22 @@ def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
     w[W_NEW + 9] = qz / n
 
 
+@_jit_inner
+def _dcm(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
+    """rotations.quat_to_dcm, row-major: the body-to-NED rotation of a w-first unit quaternion."""
+    return (
+        1 - 2 * (qy * qy + qz * qz),
+        2 * (qx * qy - qw * qz),
+        2 * (qx * qz + qw * qy),
+        2 * (qx * qy + qw * qz),
+        1 - 2 * (qx * qx + qz * qz),
+        2 * (qy * qz - qw * qx),
+        2 * (qx * qz - qw * qy),
+        2 * (qy * qz + qw * qx),
+        1 - 2 * (qx * qx + qy * qy),
+    )
+
+
 @_jit(numba.int64(_ARR, _F64))
 def sample(w: np.ndarray, landed: float) -> int:
     """Every float of a plant.PlantState into W_SAMPLE (S_* layout), with `landed` (1.0 / 0.0)
@@ -484,16 +500,7 @@ def sample(w: np.ndarray, landed: float) -> int:
     vu, vv, vw = w[W_X + 3], w[W_X + 4], w[W_X + 5]
     qw, qx, qy, qz = w[W_X + 6], w[W_X + 7], w[W_X + 8], w[W_X + 9]
     p, q, r = w[W_X + 10], w[W_X + 11], w[W_X + 12]
-    # rotations.quat_to_dcm
-    r00 = 1 - 2 * (qy * qy + qz * qz)
-    r01 = 2 * (qx * qy - qw * qz)
-    r02 = 2 * (qx * qz + qw * qy)
-    r10 = 2 * (qx * qy + qw * qz)
-    r11 = 1 - 2 * (qx * qx + qz * qz)
-    r12 = 2 * (qy * qz - qw * qx)
-    r20 = 2 * (qx * qz - qw * qy)
-    r21 = 2 * (qy * qz + qw * qx)
-    r22 = 1 - 2 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(qw, qx, qy, qz)
     for i in range(3):
         w[s + S_POS + i] = w[W_X + i]
         w[s + S_VEL_FRD + i] = w[W_X + 3 + i]
@@ -707,16 +714,7 @@ def _touch_down(w: np.ndarray, c: np.ndarray, new: np.ndarray, drop: float) -> N
     heading or, beyond a tip-over limit, held tipped at the attitude it hit with."""
     vu, vv, vw = new[3], new[4], new[5]
     qw, qx, qy, qz = new[6], new[7], new[8], new[9]
-    # rotations.quat_to_dcm, rows 0..2
-    r00 = 1 - 2 * (qy * qy + qz * qz)
-    r01 = 2 * (qx * qy - qw * qz)
-    r02 = 2 * (qx * qz + qw * qy)
-    r10 = 2 * (qx * qy + qw * qz)
-    r11 = 1 - 2 * (qx * qx + qz * qz)
-    r12 = 2 * (qy * qz - qw * qx)
-    r20 = 2 * (qx * qz - qw * qy)
-    r21 = 2 * (qy * qz + qw * qx)
-    r22 = 1 - 2 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _dcm(qw, qx, qy, qz)
     w[W_V_DOWN] = r20 * vu + r21 * vv + r22 * vw
     v_n = r00 * vu + r01 * vv + r02 * vw
     v_e = r10 * vu + r11 * vv + r12 * vw
