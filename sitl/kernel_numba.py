@@ -229,6 +229,15 @@ def plant_const(params: Params, m: Model) -> np.ndarray:
     return c
 
 
+@_jit_inner
+def _ge_ratio(h: float, r4_sq: float, knee: float, low: float) -> float:
+    """dynamics._ge_ratio: the ground-effect thrust ratio at hub height h (m), r4_sq = (R/4)^2."""
+    if h <= knee:
+        return low
+    h *= h
+    return h / (h - r4_sq)
+
+
 @_jit(_F64(_ARR, _ARR, numba.int64, numba.int64, numba.boolean))
 def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) -> float:
     """dx/dt of the state at w[xo:xo+26] into w[oo:oo+26], with the inputs held in w (W_*
@@ -288,18 +297,8 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
         wl = w[xo + 13 + k]
         hw = aw + p * yj - q * xj
         tilt = r20 * xj + r21 * yj
-        h = g0u - tilt
-        if h <= ge_knee:
-            geu = ge_low
-        else:
-            h *= h
-            geu = h / (h - r4_sq)
-        h = g0l - tilt
-        if h <= ge_knee:
-            gel = ge_low
-        else:
-            h *= h
-            gel = h / (h - r4_sq)
+        geu = _ge_ratio(g0u - tilt, r4_sq, ge_knee, ge_low)
+        gel = _ge_ratio(g0l - tilt, r4_sq, ge_knee, ge_low)
         tu = wu * (k_t * wu + k_z * hw)
         qu = k_d * wu * wu
         tl = wl * (k_t * wl + k_z * hw)
