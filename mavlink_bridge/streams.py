@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from sitl.airframe import N_ROTORS
+from sitl.airframe import ARDUPILOT_MOTOR_OF_ROTOR, N_ROTORS
 from sitl.dynamics import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.inputs import FlightMode
 from sitl.rotations import quat_to_dcm, quat_to_euler
@@ -33,8 +33,11 @@ if TYPE_CHECKING:
 
     from .bridge import Bridge
 
-# ArduPilot's motor n is paper rotor ROTOR_OF_AP_MOTOR[n-1] (1-based), README's table.
-ROTOR_OF_AP_MOTOR = (7, 1, 2, 8, 9, 3, 4, 10, 11, 5, 6, 12)
+# ArduPilot's motor n is paper rotor ROTOR_OF_AP_MOTOR[n-1] (1-based), README's table: the
+# inverse of sitl.airframe's ARDUPILOT_MOTOR_OF_ROTOR, (7, 1, 2, 8, 9, 3, 4, 10, 11, 5, 6, 12).
+ROTOR_OF_AP_MOTOR = tuple(
+    ARDUPILOT_MOTOR_OF_ROTOR.index(n) + 1 for n in range(1, len(ARDUPILOT_MOTOR_OF_ROTOR) + 1)
+)
 
 # ArduCopter modes that run the position controller: base_mode GUIDED_ENABLED (8).
 _GUIDED_FLAG_MODES = frozenset(
