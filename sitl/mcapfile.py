@@ -236,12 +236,9 @@ class McapFileWriter:
         bytes end to end and `log_times` their log times (a list of ints or a numpy integer
         array; `block` bytes or a 1-D uint8 array). MCAP does not ask the messages of a chunk
         to be in log-time order across channels (the message indexes order each one)."""
-        n = len(log_times)
+        n, size = _block_shape(log_times, block)
         if not n:
             return
-        size, rest = divmod(len(block), n)
-        if rest:
-            raise ValueError(f"a block of {len(block)} bytes is not {n} records of one size")
         chunk = self._chunk
         # the block's index entries as one packed run (log time, offset), not n tuples
         self._entries(channel_id).append(_IndexRun(n, _pairs(log_times, len(chunk), size)))
@@ -548,6 +545,15 @@ class _IndexRun:
         self.data = data
 
 
+def _block_shape(log_times: Any, block: Any) -> tuple[int, int]:
+    """(records, record size) of an `add_record_block` block: (0, 0) for none."""
+    n = len(log_times)
+    size, rest = divmod(len(block), n) if n else (0, 0)
+    if rest:
+        raise ValueError(f"a block of {len(block)} bytes is not {n} records of one size")
+    return n, size
+
+
 def _pairs(log_times: Any, at: int, size: int) -> bytes:
     """(log time, offset) pairs of records of `size` bytes from offset `at`, as uint64s;
     `log_times` a list of ints or a numpy integer array."""
@@ -662,12 +668,9 @@ class TimeOrder:
         order), held as they are (`block` must not change afterwards)."""
         import numpy as np
 
-        n = len(log_times)
+        n, size = _block_shape(log_times, block)
         if not n:
             return
-        size, rest = divmod(len(block), n)
-        if rest:
-            raise ValueError(f"a block of {len(block)} bytes is not {n} records of one size")
         self._close_singles()
         times = np.asarray(log_times, dtype=np.int64)
         if times[0] < self._floor:
