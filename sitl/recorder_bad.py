@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import re
 
+from .recorder_base import _RecorderBase
+
 # Bad packets (datagrams and frames the bridge rejected): every one is counted, in one
 # /mavlink/bad_count record per second of sim time that had any; the raw bytes of the first
 # BAD_RAW_PER_S of each second go to /mavlink/bad, cut to BAD_RAW_MAX_BYTES (a MAVLink 2 frame
@@ -15,7 +17,7 @@ _BAD_REASONS_MAX = 32  # distinct reasons kept per count record; more are counte
 _DIGITS = re.compile(r"0x[0-9a-fA-F]+|\d+")
 
 
-class _BadPackets:
+class _BadPackets(_RecorderBase):
     """McapRecorder's /mavlink/bad_count and /mavlink/bad records."""
 
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:

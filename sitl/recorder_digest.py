@@ -9,6 +9,7 @@ import struct
 import zlib
 from typing import Any
 
+from .recorder_base import _RecorderBase
 from .recorder_schema import RecorderError
 
 
@@ -152,7 +153,7 @@ def default_full_digest_ticks(params: Any) -> int:
     return max(period, (FULL_DIGEST_TICKS // period) * period)
 
 
-class _DigestRecords:
+class _DigestRecords(_RecorderBase):
     """McapRecorder's /digest records of the samples taken (`_crcs`)."""
 
     def _write_digest(self, end_tick: int | None = None) -> None:

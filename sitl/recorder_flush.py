@@ -10,6 +10,7 @@ import time
 from typing import Any
 
 from .inputs import Severity
+from .recorder_base import _RecorderBase
 
 log = logging.getLogger("sitl.recorder")  # the recorder's logger, as before the split
 
@@ -23,7 +24,7 @@ _MERGE_BUFFER_BYTES = 3 << 20  # made at start for the merge (more is made if ne
 _HOLD_MAX_BYTES = 32 << 20
 
 
-class _Interruption:
+class _Interruption(_RecorderBase):
     """McapRecorder's flushes, sync and write failures."""
 
     def _fail(self, exc: BaseException) -> None:

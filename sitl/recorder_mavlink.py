@@ -20,6 +20,7 @@ from .logcodec import (
     peer_fields,
     write_blocks,
 )
+from .recorder_base import _RecorderBase
 from .recorder_schema import _LOG_LEVEL
 
 # MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, a flush
@@ -30,7 +31,7 @@ _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded on
 _MCAP_HEAD = struct.Struct("<BQH")
 
 
-class _MavlinkRecording:
+class _MavlinkRecording(_RecorderBase):
     """McapRecorder's MAVLink hooks and the batches of frames they keep."""
 
     def on_mavlink(

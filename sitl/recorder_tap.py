@@ -7,10 +7,11 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from .recorder_base import _RecorderBase
 from .recorder_flush import _HOLD_MAX_BYTES, _RELEASE_BYTES
 
 
-class _LogTap:
+class _LogTap(_RecorderBase):
     """McapRecorder's reading of the log tap."""
 
     def _tap_tick(self, vehicle: Any) -> Any:
