@@ -19,6 +19,14 @@ _PACKERS: dict[int, struct.Struct] = {}
 _NAN4 = (math.nan, math.nan, math.nan, math.nan)  # no pilot input
 
 
+def _packer(n: int) -> struct.Struct:
+    """The struct that packs n doubles (little-endian), made once per n."""
+    packer = _PACKERS.get(n)
+    if packer is None:
+        packer = _PACKERS[n] = struct.Struct(f"<{n}d")
+    return packer
+
+
 def state_digest(self) -> bytes:
     """blake2b (16 bytes) of the full state: plant, ESCs, autopilot, timers, mode, mission."""
     vals: list[float] = list(self.plant.x)
@@ -27,10 +35,7 @@ def state_digest(self) -> bytes:
     vals += self.cascade.state()
     vals += self.monitor.state()
     vals += self._control_values()
-    n = len(vals)
-    packer = _PACKERS.get(n)
-    if packer is None:
-        packer = _PACKERS[n] = struct.Struct(f"<{n}d")
+    packer = _packer(len(vals))
     h = hashlib.blake2b(packer.pack(*vals), digest_size=16)
     h.update(self._ap_digest)
     h.update(repr(sorted(self._pending.items())).encode())
@@ -51,10 +56,7 @@ def control_digest(self) -> int:
         loops = (*self.cascade.state(), *self.monitor.state())
         crc = zlib.crc32(struct.pack(f"<{len(loops)}d", *loops))
     vals = self._control_values()
-    n = len(vals)
-    packer = _PACKERS.get(n)
-    if packer is None:
-        packer = _PACKERS[n] = struct.Struct(f"<{n}d")
+    packer = _packer(len(vals))
     crc = zlib.crc32(packer.pack(*vals), crc) ^ self._ap_crc  # the tunables' CRC, kept
     if self._pending:
         crc = zlib.crc32(repr(sorted(self._pending.items())).encode(), crc)

@@ -79,8 +79,6 @@ def enter_mode(self, mode: FlightMode) -> None:
     self._guided_att_until_us = 0
     if mode is FlightMode.AUTO and self.armed:
         self._mission_start_item()
-    if mode is FlightMode.RTL:
-        self._rtl_phase = 0
 
 
 # --- GUIDED ----------------------------------------------------------------------------
