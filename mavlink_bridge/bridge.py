@@ -24,15 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from sitl.inputs import Command, CommandResult, GcsHeartbeat, PilotInput, Severity, VehicleEvent
-from sitl.runhooks import RunHooks
-
-from . import commands, ftp, handlers, identity  # noqa: F401  (commands, ftp, identity register handlers)
-from .geo import Home
-from .handlers import Peer
-from .parameters import ParamServer
-from .streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream, StreamView
-from .wire import (
+from mavlink_bridge import commands, ftp, handlers, identity  # noqa: F401  (commands, ftp, identity register handlers)
+from mavlink_bridge.geo import Home
+from mavlink_bridge.handlers import Peer
+from mavlink_bridge.parameters import ParamServer
+from mavlink_bridge.streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream, StreamView
+from mavlink_bridge.wire import (
     FrameMessage,
     decode_frame,
     frame_v2,
@@ -42,6 +39,8 @@ from .wire import (
     pack,
     payload,
 )
+from sitl.inputs import Command, CommandResult, GcsHeartbeat, PilotInput, Severity, VehicleEvent
+from sitl.vehicle.runhooks import RunHooks
 
 log = logging.getLogger(__name__)
 

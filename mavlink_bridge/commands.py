@@ -15,6 +15,16 @@ from __future__ import annotations
 import logging
 from typing import TYPE_CHECKING, Any
 
+from mavlink_bridge.handlers import COMMAND_HANDLERS, CommandArgs, Peer, on_command, on_message
+from mavlink_bridge.identity import (
+    MODE_OF_STANDARD,
+    ProtocolVersionMessage,
+    autopilot_version,
+    available_modes,
+    flight_mode_of,
+)
+from mavlink_bridge.streams import MAX_STREAM_HZ, ROTOR_OF_AP_MOTOR, STREAM_BY_ID
+from mavlink_bridge.wire import is_finite, mavlink, to_int
 from sitl.inputs import (
     Arm,
     CommandResult,
@@ -30,19 +40,8 @@ from sitl.inputs import (
     Takeoff,
 )
 
-from .handlers import COMMAND_HANDLERS, CommandArgs, Peer, on_command, on_message
-from .identity import (
-    MODE_OF_STANDARD,
-    ProtocolVersionMessage,
-    autopilot_version,
-    available_modes,
-    flight_mode_of,
-)
-from .streams import MAX_STREAM_HZ, ROTOR_OF_AP_MOTOR, STREAM_BY_ID
-from .wire import is_finite, mavlink, to_int
-
 if TYPE_CHECKING:
-    from .bridge import Bridge
+    from mavlink_bridge.bridge import Bridge
 
 C = mavlink
 log = logging.getLogger(__name__)

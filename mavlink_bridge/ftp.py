@@ -14,10 +14,10 @@ from __future__ import annotations
 import struct
 from typing import TYPE_CHECKING, Any
 
-from .handlers import Peer, on_message
+from mavlink_bridge.handlers import Peer, on_message
 
 if TYPE_CHECKING:
-    from .bridge import Bridge
+    from mavlink_bridge.bridge import Bridge
 
 OP_TERMINATE_SESSION = 1
 OP_RESET_SESSIONS = 2

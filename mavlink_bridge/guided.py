@@ -39,6 +39,8 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from mavlink_bridge import geo
+from mavlink_bridge.handlers import CommandArgs, Context, Peer, on_command, on_message
 from sitl.inputs import (
     AttitudeTarget,
     ChangeSpeed,
@@ -49,9 +51,6 @@ from sitl.inputs import (
     SetMode,
     VehicleEvent,
 )
-
-from . import geo
-from .handlers import CommandArgs, Context, Peer, on_command, on_message
 
 # --- the local tangent plane ----------------------------------------------------------------------
 

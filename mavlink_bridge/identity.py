@@ -12,13 +12,12 @@ from __future__ import annotations
 import struct
 from typing import TYPE_CHECKING, Any
 
+from mavlink_bridge.handlers import Peer, on_message
+from mavlink_bridge.wire import frame_v2, mavlink, to_int
 from sitl.inputs import FlightMode, SetMode
 
-from .handlers import Peer, on_message
-from .wire import frame_v2, mavlink, to_int
-
 if TYPE_CHECKING:
-    from .bridge import Bridge
+    from mavlink_bridge.bridge import Bridge
 
 _STD = mavlink
 # (mode, standard mode, properties): every mode the vehicle flies, in ArduCopter's order.

@@ -41,20 +41,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sitl.inputs import (
-    ClearMission,
-    CommandResult,
-    FlightMode,
-    MissionCommand,
-    MissionItem,
-    Result,
-    SetMissionCurrent,
-    StartMission,
-    UploadMission,
-    VehicleEvent,
-)
-
-from .guided import (
+from mavlink_bridge.guided import (
     GLOBAL_FRAMES,
     MAX_ALT_M,
     Home,
@@ -67,7 +54,26 @@ from .guided import (
     home_of,
     telemetry,
 )
-from .handlers import COMMAND_HANDLERS, CommandArgs, Context, Peer, on_command, on_message
+from mavlink_bridge.handlers import (
+    COMMAND_HANDLERS,
+    CommandArgs,
+    Context,
+    Peer,
+    on_command,
+    on_message,
+)
+from sitl.inputs import (
+    ClearMission,
+    CommandResult,
+    FlightMode,
+    MissionCommand,
+    MissionItem,
+    Result,
+    SetMissionCurrent,
+    StartMission,
+    UploadMission,
+    VehicleEvent,
+)
 
 
 class MissionType(enum.IntEnum):

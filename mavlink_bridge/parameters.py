@@ -17,15 +17,14 @@ import logging
 import math
 from typing import TYPE_CHECKING, Any
 
+from mavlink_bridge.handlers import Peer, on_message
+from mavlink_bridge.pilot import MODE_SWITCH_DEFAULTS, set_switch_param, switch_param
+from mavlink_bridge.streams import DEFAULT_HZ, MAX_STREAM_HZ, STREAMS
+from mavlink_bridge.wire import mavlink
 from sitl.inputs import ParamInfo, SetParam
 
-from .handlers import Peer, on_message
-from .pilot import MODE_SWITCH_DEFAULTS, set_switch_param, switch_param
-from .streams import DEFAULT_HZ, MAX_STREAM_HZ, STREAMS
-from .wire import mavlink
-
 if TYPE_CHECKING:
-    from .bridge import Bridge, PeerLink
+    from mavlink_bridge.bridge import Bridge, PeerLink
 
 log = logging.getLogger(__name__)
 _FLOAT32_MAX = 3.4028234663852886e38

@@ -34,10 +34,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from mavlink_bridge.handlers import Context, Peer, on_message
+from mavlink_bridge.identity import flight_mode_of
 from sitl.inputs import PilotInput, SetMode, VehicleEvent
-
-from .handlers import Context, Peer, on_message
-from .identity import flight_mode_of
 
 INT16_MAX = 32767
 UINT16_MAX = 65535

@@ -20,21 +20,27 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from sitl.airframe import ARDUPILOT_MOTOR_OF_ROTOR, N_ROTORS
-from sitl.dynamics import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
+from mavlink_bridge.pilot import rc_channels_pwm
+from mavlink_bridge.wire import (
+    INT16_MAX,
+    UINT16_MAX,
+    args_packer,
+    clamp_int,
+    fits_or,
+    mavlink,
+    payload,
+)
 from sitl.inputs import FlightMode
+from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR, N_ROTORS
+from sitl.physics.dynamics import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.rotations import quat_to_dcm, quat_to_euler
 
-from .pilot import rc_channels_pwm
-from .wire import INT16_MAX, UINT16_MAX, args_packer, clamp_int, fits_or, mavlink, payload
-
 if TYPE_CHECKING:
-    from sitl.vehicle import VehicleTelemetry
-
-    from .bridge import Bridge
+    from mavlink_bridge.bridge import Bridge
+    from sitl.vehicle.facade import VehicleTelemetry
 
 # ArduPilot's motor n is paper rotor ROTOR_OF_AP_MOTOR[n-1] (1-based), README's table: the
-# inverse of sitl.airframe's ARDUPILOT_MOTOR_OF_ROTOR, (7, 1, 2, 8, 9, 3, 4, 10, 11, 5, 6, 12).
+# inverse of sitl.physics.airframe's ARDUPILOT_MOTOR_OF_ROTOR, (7, 1, 2, 8, 9, 3, 4, 10, 11, 5, 6, 12).
 ROTOR_OF_AP_MOTOR = tuple(
     ARDUPILOT_MOTOR_OF_ROTOR.index(n) + 1 for n in range(1, len(ARDUPILOT_MOTOR_OF_ROTOR) + 1)
 )
@@ -474,7 +480,7 @@ def _system_time(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
 
 
 def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
-    from .missions import (
+    from mavlink_bridge.missions import (
         mission_current_message,
     )  # one builder for the stream and the on-change sends
 
@@ -482,7 +488,7 @@ def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
 
 
 def _current_mode(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
-    from .identity import standard_mode_of
+    from mavlink_bridge.identity import standard_mode_of
 
     return (standard_mode_of(t.mode), int(t.mode), int(t.mode))
 

@@ -13,11 +13,11 @@ The public Python API (see the README):
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .airframe import ARDUPILOT_MOTOR_OF_ROTOR, effectiveness_matrix, rotor_layout
-from .errors import InputError, ParamError, SitlError
-from .params import Params, load_params
-from .plant import FailureKind, Plant, PlantState, RotorFailure
-from .trim import Trim, hover_trim
+from sitl.errors import InputError, ParamError, SitlError
+from sitl.params import Params, load_params
+from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR, effectiveness_matrix, rotor_layout
+from sitl.physics.plant import FailureKind, Plant, PlantState, RotorFailure
+from sitl.physics.trim import Trim, hover_trim
 
 try:
     __version__ = version("dodeca-sitl")

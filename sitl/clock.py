@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from .errors import SitlError
+from sitl.errors import SitlError
 
 
 @dataclass(slots=True)

@@ -1,12 +1,12 @@
 """The compiled kernels' first run: both compiled at once, on two cores.
 
-The plant kernel (`sitl.kernel_numba`) and the autopilot kernel (`sitl.autopilot.kernel`) compile
+The plant kernel (`sitl.physics.kernel`) and the autopilot kernel (`sitl.autopilot.kernel`) compile
 when they are first imported, about 8 s of CPU each, and are cached on disk by numba
 (`cache=True`), so that later runs load them in about a second. Compiled one after the other, a
 first run would take the sum. `load_kernels()` takes the maximum instead: when the autopilot
 kernel's cache is cold, a child interpreter compiles it (and writes numba's cache) while this
 process compiles the plant kernel; then this process imports the autopilot kernel from the cache
-the child wrote. The child compiles the recorder's MAVLink functions (`sitl.logcodec_numba`,
+the child wrote. The child compiles the recorder's MAVLink functions (`sitl.log.codec_numba`,
 ~2 s) too when their cache is cold. With a warm cache nothing is started.
 
 "Cold" means: numba's cache directory for the module (the one numba itself would use:
@@ -29,9 +29,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-PLANT_KERNEL = "sitl.kernel_numba"
+PLANT_KERNEL = "sitl.physics.kernel"
 AUTOPILOT_KERNEL = "sitl.autopilot.kernel"
-LOG_KERNEL = "sitl.logcodec_numba"  # the recorder's MAVLink batches (compiled with the autopilot)
+LOG_KERNEL = "sitl.log.codec_numba"  # the recorder's MAVLink batches (compiled with the autopilot)
 _CHILD_ENV = "DODECA_JIT_CHILD"  # set in the child: it compiles, it starts nothing
 _loaded = False
 

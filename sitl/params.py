@@ -16,7 +16,7 @@ from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import ParamError
+from sitl.errors import ParamError
 
 _INF = math.inf
 

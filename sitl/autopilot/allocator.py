@@ -1,6 +1,6 @@
 """Control allocation: collective thrust and roll, pitch, yaw moments -> 12 rotor speeds.
 
-The 4x12 effectiveness matrix B (`sitl.airframe.effectiveness_matrix`, coaxial factors
+The 4x12 effectiveness matrix B (`sitl.physics.airframe.effectiveness_matrix`, coaxial factors
 included) maps rotor thrusts T to [U1, L, M, N]. The allocator uses its pseudo-inverse
 P = B^T (B B^T)^-1 over the rotors it believes alive, split into the columns for thrust, roll,
 pitch and yaw (the roll, pitch and yaw columns give pure moments: no thrust, no other moment).
@@ -39,8 +39,8 @@ import math
 
 import numpy as np
 
-from ..airframe import N_ROTORS, effectiveness_with_stopped
-from ..params import Params
+from sitl.params import Params
+from sitl.physics.airframe import N_ROTORS, effectiveness_with_stopped
 
 #: the pseudo-inverse's thrust column is kept while a hover needs at most this fraction of every
 #: rotor's limit (T_max at MOT_SPIN_MAX)
@@ -165,7 +165,7 @@ class Allocator:
         self.hover_util = u0
         if u0 <= UTIL_PINV_MAX and min(pu[i] * w - t_min[i] for i in alive) >= 0.0:
             return pu
-        from .margin import min_max_allocation, min_yaw_allocation
+        from sitl.autopilot.margin import min_max_allocation, min_yaw_allocation
 
         hi = np.array(t_max)
 

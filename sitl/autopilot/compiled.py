@@ -21,13 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from ..params import AutopilotParams, Params
-from . import kernel as k
-from .allocator import Allocator
-from .control import _MODE_CODE, PAPER_TABLE1, Cascade, XyMode, YawMode, ZMode
-from .pid import Pid
-from .shaping import Reference1, Reference2
-from .truth import Truth
+from sitl.autopilot import kernel as k
+from sitl.autopilot.allocator import Allocator
+from sitl.autopilot.control import _MODE_CODE, PAPER_TABLE1, Cascade, XyMode, YawMode, ZMode
+from sitl.autopilot.pid import Pid
+from sitl.autopilot.shaping import Reference1, Reference2
+from sitl.autopilot.truth import Truth
+from sitl.params import AutopilotParams, Params
 
 _NO_X = np.zeros(1)  # the plant-state argument of a compiled call that does not read it
 _XY = {0.0: XyMode.ANGLE, 1.0: XyMode.POSITION}

@@ -24,11 +24,11 @@ from __future__ import annotations
 import enum
 import math
 
-from ..params import AutopilotParams, Params
-from .allocator import Allocator
-from .pid import Pid
-from .shaping import Reference1, Reference2
-from .truth import Truth
+from sitl.autopilot.allocator import Allocator
+from sitl.autopilot.pid import Pid
+from sitl.autopilot.shaping import Reference1, Reference2
+from sitl.autopilot.truth import Truth
+from sitl.params import AutopilotParams, Params
 
 DEG = math.pi / 180.0
 #: the largest heading error the attitude loop acts on (rad); the yaw reference is dragged along

@@ -30,7 +30,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from ..jitcache import entry_point
+from sitl.jitcache import entry_point
 
 N = 12
 
@@ -124,7 +124,7 @@ S_FENCE_ON = S_BATT_QUIET + 1  # FENCE_ENABLE
 S_FENCE_FS = S_FENCE_ON + 1  # 1.0 while the fence failsafe is active
 S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
 # the vehicle's flight mode number and arming (1.0 / 0.0), kept here by the vehicle for compiled
-# readers (a recorder's log tap, sitl.kernel_numba.tick_n_tap); no function here reads them
+# readers (a recorder's log tap, sitl.physics.kernel.tick_n_tap); no function here reads them
 S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
 S_SIZE = S_ARMED + 1
 #: ap_pre's result: the number of rotors newly found failed or recovered, plus FENCE_OUT when
@@ -135,7 +135,7 @@ _F64 = numba.float64
 _ARR = numba.float64[::1]
 _jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 
-# The plant state layout of sitl.dynamics (position, body velocity, quaternion, rates, motors,
+# The plant state layout of sitl.physics.dynamics (position, body velocity, quaternion, rates, motors,
 # charge), repeated here as literals for the compiled code.
 _X_MOTOR = 13
 _DEG = math.pi / 180.0  # control.DEG

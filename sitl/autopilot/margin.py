@@ -22,8 +22,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..airframe import N_ROTORS, effectiveness_with_stopped
-from ..params import Params
+from sitl.params import Params
+from sitl.physics.airframe import N_ROTORS, effectiveness_with_stopped
 
 
 def plant_limits(params: Params, stopped: Iterable[int]) -> tuple[np.ndarray, np.ndarray]:

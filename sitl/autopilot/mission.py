@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ..inputs import MissionCommand, MissionItem
+from sitl.inputs import MissionCommand, MissionItem
 
 
 class MissionExecutor:

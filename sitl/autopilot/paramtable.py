@@ -10,8 +10,8 @@ import dataclasses
 import math
 import typing
 
-from ..inputs import ParamInfo
-from ..params import AutopilotParams
+from sitl.inputs import ParamInfo
+from sitl.params import AutopilotParams
 
 UNITS: dict[str, str] = {
     "atc_input_tc": "s",

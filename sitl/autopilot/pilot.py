@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from ..inputs import PilotInput
+from sitl.inputs import PilotInput
 
 
 def _clip(v: float, lo: float, hi: float) -> float:

@@ -9,7 +9,7 @@
         a = start_sim("--mav-type", "hexarotor", speed="2")
         b_client = a.client()                   # a second client on its own port (also an --out)
 
-Each `Sim` runs `python3 -m sitl.cli run --no-log --listen 127.0.0.1:0 --out udp:127.0.0.1:<client port>`
+Each `Sim` runs `python3 -m sitl.app.cli run --no-log --listen 127.0.0.1:0 --out udp:127.0.0.1:<client port>`
 plus the extra arguments; it waits (bounded) for the start-up line and reads the real listening
 port from it. `sim.mav` is a pymavlink connection bound to the --out port (udpin), so it hears
 telemetry from the first tick and its replies go to the simulator's listening socket.
@@ -77,7 +77,7 @@ class InProcessRig:
     def __init__(self, hooks: tuple[Any, ...] = ()) -> None:
         from mavlink_bridge.bridge import Bridge
         from sitl import load_params
-        from sitl.vehicle import Vehicle
+        from sitl.vehicle.facade import Vehicle
 
         self.vehicle = Vehicle(load_params())
         self.bridge = Bridge(self.vehicle, listen=("127.0.0.1", 0), outs=(), hooks=list(hooks))
@@ -110,7 +110,7 @@ class Sim:
         cmd = [
             sys.executable,
             "-m",
-            "sitl.cli",
+            "sitl.app.cli",
             "run",
             "--no-log",
             "--listen",

@@ -16,7 +16,7 @@ import pytest
 from pymavlink import mavutil
 
 from mavlink_bridge.streams import ROTOR_OF_AP_MOTOR
-from sitl.commands.fuzz import drain
+from sitl.app.commands.fuzz import drain
 
 pytestmark = pytest.mark.integration
 M = mavutil.mavlink

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from sitl.commands.fuzz import drain, udp_client
+from sitl.app.commands.fuzz import drain, udp_client
 
 pytestmark = pytest.mark.integration
 M = mavutil.mavlink

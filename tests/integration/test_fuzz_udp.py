@@ -13,7 +13,7 @@ import math
 import pytest
 from pymavlink import mavutil
 
-from sitl.commands.fuzz import (
+from sitl.app.commands.fuzz import (
     HostilePackets,
     ParamSpec,
     drain,

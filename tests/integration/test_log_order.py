@@ -11,9 +11,9 @@ from mcap.records import Channel, Message, Statistics
 from mcap.stream_reader import StreamReader
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavlink_bridge.runner import Runner
-from sitl.logread import read_log
-from sitl.recorder import McapRecorder
+from sitl.app.runner import Runner
+from sitl.log.reader import read_log
+from sitl.log.recorder import McapRecorder
 
 pytestmark = pytest.mark.integration
 

@@ -126,7 +126,7 @@ def test_save_params_round_trip(start_sim, tmp_path):
     ],
 )
 def test_bad_options_are_one_line_errors(args, needle, capsys):
-    from sitl.cli import main
+    from sitl.app.cli import main
 
     assert main(["run", "--no-log", *args]) == 2
     err = capsys.readouterr().err
@@ -137,7 +137,7 @@ def test_no_subcommand_runs_the_simulator_with_home(capsys):
     """`dodeca-sitl` alone is `dodeca-sitl run`; --home sets where GLOBAL_POSITION_INT and HOME_POSITION are.
 
     (Its heading reaches the vehicle as params.home.heading_deg; the vehicle does not use it yet.)"""
-    from sitl.cli import main
+    from sitl.app.cli import main
 
     client = make_client()
     try:

@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mavlink_bridge.bridge import Bridge
 from sitl import load_params
 from sitl.inputs import Arm, FlightMode, SetMode, Takeoff
-from sitl.vehicle import Vehicle
+from sitl.vehicle.facade import Vehicle
 
 pytestmark = pytest.mark.integration
 

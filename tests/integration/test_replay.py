@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
-from sitl.recorder import McapRecorder
-from sitl.vehicle import Vehicle
+from sitl.log.recorder import McapRecorder
+from sitl.vehicle.facade import Vehicle
 
 REPO = Path(__file__).resolve().parents[2]
 PEER = ("127.0.0.1", 14550)
@@ -99,7 +99,7 @@ def run_replay(path: Path, speed: str, *extra: str):
         [
             sys.executable,
             "-m",
-            "sitl.cli",
+            "sitl.app.cli",
             "replay",
             str(path),
             "--out",
@@ -172,7 +172,7 @@ def test_a_log_without_outgoing_mavlink_is_a_clear_error(tmp_path, params):
         [
             sys.executable,
             "-m",
-            "sitl.cli",
+            "sitl.app.cli",
             "replay",
             str(tmp_path / "quiet.mcap"),
             "--out",
@@ -191,7 +191,7 @@ def test_a_real_runs_telemetry_replays_frame_for_frame(tmp_path):
     """`dodeca-sitl run --log` for 2 simulated seconds, then its outgoing MAVLink replayed."""
     import socket
 
-    from sitl.logread import read_log
+    from sitl.log.reader import read_log
 
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the run's --out: nobody reads it
     sink.bind(("127.0.0.1", 0))
@@ -201,7 +201,7 @@ def test_a_real_runs_telemetry_replays_frame_for_frame(tmp_path):
             [
                 sys.executable,
                 "-m",
-                "sitl.cli",
+                "sitl.app.cli",
                 "run",
                 "--speed",
                 "max",

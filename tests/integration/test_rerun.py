@@ -21,8 +21,8 @@ from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 from pymavlink.dialects.v20 import all as mavlink
 
-from sitl.commands.rerun import rerun_log
-from sitl.logread import read_log
+from sitl.app.commands.rerun import rerun_log
+from sitl.log.reader import read_log
 
 REPO = Path(__file__).resolve().parents[2]
 _LINE = re.compile(r"listening on udp:([\d.]+):(\d+)")
@@ -41,7 +41,7 @@ class Run:
         cmd = [
             sys.executable,
             "-m",
-            "sitl.cli",
+            "sitl.app.cli",
             "run",
             "--log",
             str(log),

@@ -16,8 +16,8 @@ from typing import Any
 
 import pytest
 
-from mavlink_bridge.runner import Runner
 from mavlink_bridge.wire import make_encoder, make_parser, mavlink
+from sitl.app.runner import Runner
 from sitl.inputs import FlightMode
 from sitl.params import load_params
 

@@ -14,7 +14,7 @@ import pytest
 from pymavlink import mavutil
 
 from mavlink_bridge.signing import EPOCH_2015_S, load_key, parse_key
-from sitl.commands.fuzz import drain
+from sitl.app.commands.fuzz import drain
 from sitl.errors import SitlError
 
 pytestmark = pytest.mark.integration

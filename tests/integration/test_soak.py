@@ -10,7 +10,7 @@ import dataclasses
 
 import pytest
 
-from sitl.commands.soak import MAX_GROWTH_MB, soak
+from sitl.app.commands.soak import MAX_GROWTH_MB, soak
 from sitl.params import load_params
 
 pytestmark = pytest.mark.integration

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from sitl.airframe import effectiveness_matrix, thrust_gain_per_speed2
 from sitl.autopilot.allocator import Allocator
-from sitl.trim import hover_trim
+from sitl.physics.airframe import effectiveness_matrix, thrust_gain_per_speed2
+from sitl.physics.trim import hover_trim
 
 
 def thrusts(params, speeds, failed=()):

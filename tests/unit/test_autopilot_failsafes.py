@@ -13,7 +13,7 @@ from sitl.inputs import (
     SetMode,
     SetParam,
 )
-from sitl.scenario import NoPilot, Scenario
+from sitl.vehicle.scenario import NoPilot, Scenario
 
 MID = PilotInput(throttle=0.5)
 

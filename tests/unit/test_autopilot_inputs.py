@@ -27,8 +27,8 @@ from sitl.inputs import (
     StartMission,
     UploadMission,
 )
-from sitl.scenario import Failures, Scenario
-from sitl.vehicle import Vehicle
+from sitl.vehicle.facade import Vehicle
+from sitl.vehicle.scenario import Failures, Scenario
 
 
 def test_manual_control_signs_follow_the_joystick():

@@ -23,8 +23,8 @@ from sitl.inputs import (
     Takeoff,
     UploadMission,
 )
-from sitl.plant import FailureKind, RotorFailure
-from sitl.vehicle import Vehicle
+from sitl.physics.plant import FailureKind, RotorFailure
+from sitl.vehicle.facade import Vehicle
 
 
 def _stopped(*rotors):
@@ -284,7 +284,7 @@ def test_the_reference_can_be_forced(params, monkeypatch):
 def test_scenario_runs_agree_between_the_autopilots(params):
     """The scenario API (which advances between samples and scheduled items) gives the same
     trajectory with the compiled autopilot as with the reference, to the bit."""
-    from sitl.scenario import Failures, Scenario, Wind
+    from sitl.vehicle.scenario import Failures, Scenario, Wind
 
     trajs = []
     for autopilot in ("python", "compiled"):
@@ -324,7 +324,7 @@ def test_compiled_cascade_reads_as_the_reference_does(params):
 def test_compiled_autopilot_on_the_reference_plant(params):
     """The compiled autopilot also flies the pure-Python plant (it reads the state list), to the
     bit as the reference autopilot does."""
-    from sitl.plant import PythonKernel
+    from sitl.physics.plant import PythonKernel
 
     a = Vehicle(params, kernel=PythonKernel(), autopilot="python")
     b = Vehicle(params, kernel=PythonKernel(), autopilot="compiled")

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from sitl.teststand import axis_step, with_gain_set
+from sitl.vehicle.teststand import axis_step, with_gain_set
 
 
 @pytest.mark.parametrize(
@@ -40,7 +40,7 @@ def test_paper_gain_set_is_selectable_and_differs(params):
 
 def test_step_response_cli_json_shape_and_plots(tmp_path):
     out = subprocess.run(
-        [sys.executable, "-m", "sitl.cli", "step-response", "--json", "--plot", str(tmp_path)],
+        [sys.executable, "-m", "sitl.app.cli", "step-response", "--json", "--plot", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=300,

@@ -17,7 +17,7 @@ from sitl.inputs import (
     SetParam,
     Takeoff,
 )
-from sitl.vehicle import LandedState, SystemStatus, Vehicle
+from sitl.vehicle.facade import LandedState, SystemStatus, Vehicle
 
 
 def run_until(v, cond, limit_s):
@@ -146,7 +146,7 @@ def test_takeoff_bad_altitude_refused(params, bad):
 
 
 def test_guided_velocity_target_is_flown_then_times_out(params):
-    from sitl.scenario import Scenario
+    from sitl.vehicle.scenario import Scenario
 
     sc = Scenario(params).hover(10.0)
     sc.at(0.5, GuidedTarget(vel_ned_m_s=(0.0, 3.0, 0.0)))  # 3 m/s east, refreshed once

@@ -13,14 +13,14 @@ import math
 
 import pytest
 
-from sitl.battery import cell_ocv_v, state_of_charge, terminal_voltage_v
 from sitl.inputs import SetHome, SetParam
-from sitl.kernel_numba import NumbaKernel
-from sitl.logread import read_log
-from sitl.plant import Plant, PythonKernel
-from sitl.recorder import McapRecorder
-from sitl.scenario import Scenario
-from sitl.vehicle import Vehicle
+from sitl.log.reader import read_log
+from sitl.log.recorder import McapRecorder
+from sitl.physics.battery import cell_ocv_v, state_of_charge, terminal_voltage_v
+from sitl.physics.kernel import NumbaKernel
+from sitl.physics.plant import Plant, PythonKernel
+from sitl.vehicle.facade import Vehicle
+from sitl.vehicle.scenario import Scenario
 
 REF_PACK_KWH = 14.4  # airframe.md 2.4: EHang 184's 14.4 kWh
 REF_USABLE = 0.85  # airframe.md 2.4: "Hover endurance (85 % usable)"
@@ -55,8 +55,8 @@ def test_a_cutoff_at_or_above_the_full_pack_is_refused_at_load(params):
 
 
 def test_both_kernels_flag_the_cutoff_alike():
-    from sitl import kernel_numba
-    from sitl import plant as plant_mod
+    from sitl.physics import kernel as kernel_numba
+    from sitl.physics import plant as plant_mod
 
     assert kernel_numba.CUTOFF == plant_mod.CUTOFF
     assert kernel_numba.DONE_SHIFT == plant_mod.DONE_SHIFT
@@ -191,7 +191,7 @@ def test_sim_batt_soc_0_in_flight_ends_in_the_cutoff_and_a_fall_logged(tmp_path,
 def test_both_kernels_agree_through_a_command_factor_and_a_cutoff(params):
     # the compiled kernel is the reference's twin (tests/unit/test_kernels.py): here through the
     # new paths, a rotor at 30 % of its command, then the pack cut off and every rotor freewheeling
-    from sitl.plant import FailureKind, RotorFailure
+    from sitl.physics.plant import FailureKind, RotorFailure
 
     plants = [Plant(params, kernel=k) for k in (PythonKernel(), NumbaKernel())]
     fails = [RotorFailure()] * 12

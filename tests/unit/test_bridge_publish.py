@@ -13,7 +13,7 @@ from mavlink_bridge.bridge import Bridge
 from mavlink_bridge.wire import make_parser
 from sitl.inputs import FlightMode, SetMode
 from sitl.params import load_params
-from sitl.vehicle import Vehicle
+from sitl.vehicle.facade import Vehicle
 
 
 @pytest.fixture()

@@ -7,12 +7,12 @@ from __future__ import annotations
 
 import pytest
 
-from sitl.airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from sitl.inputs import InjectMotorFailure, MotorFailureType, Result, SetParam
-from sitl.kernel_numba import NumbaKernel
-from sitl.plant import FailureKind, Plant, PythonKernel, RotorFailure
-from sitl.scenario import Failures, Scenario
-from sitl.vehicle import Vehicle
+from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR
+from sitl.physics.kernel import NumbaKernel
+from sitl.physics.plant import FailureKind, Plant, PythonKernel, RotorFailure
+from sitl.vehicle.facade import Vehicle
+from sitl.vehicle.scenario import Failures, Scenario
 
 HEALTHY = RotorFailure()
 

@@ -1,5 +1,5 @@
 """Hostile packets through the bridge's parser and validators, in process (the bridge's own socket
-only sends; nothing is read from the network): 10^5 datagrams of `sitl.commands.fuzz.HostilePackets`
+only sends; nothing is read from the network): 10^5 datagrams of `sitl.app.commands.fuzz.HostilePackets`
 over hypothesis-chosen seeds, and hypothesis-built COMMAND_LONG / COMMAND_INT / MANUAL_CONTROL /
 SET_POSITION_TARGET_LOCAL_NED with arbitrary floats.
 
@@ -25,10 +25,10 @@ from hypothesis import strategies as st
 
 from mavlink_bridge.bridge import Bridge
 from mavlink_bridge.handlers import COMMAND_HANDLERS
-from sitl.commands.fuzz import HostilePackets, param_specs
+from sitl.app.commands.fuzz import HostilePackets, param_specs
 from sitl.inputs import AttitudeTarget, FlightMode, SetMode, SetParam, Takeoff
 from sitl.params import load_params
-from sitl.vehicle import Vehicle
+from sitl.vehicle.facade import Vehicle
 
 PACKETS_PER_SEED = 5000
 SEEDS = 20  # 10^5 datagrams in all

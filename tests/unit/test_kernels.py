@@ -16,10 +16,11 @@ from pathlib import Path
 
 import pytest
 
-from sitl import FailureKind, Plant, RotorFailure, dynamics, hover_trim
-from sitl.dynamics import Model, StepInputs
-from sitl.kernel_numba import NumbaKernel
-from sitl.plant import PythonKernel, default_kernel
+from sitl import FailureKind, Plant, RotorFailure, hover_trim
+from sitl.physics import dynamics
+from sitl.physics.dynamics import Model, StepInputs
+from sitl.physics.kernel import NumbaKernel
+from sitl.physics.plant import PythonKernel, default_kernel
 
 TOL = 1e-9
 
@@ -163,8 +164,8 @@ def test_one_rk4_step_and_derivative_match_the_reference(params):
 
 
 def test_without_numba_the_plant_falls_back_to_the_reference_with_a_warning(monkeypatch, caplog):
-    monkeypatch.setitem(sys.modules, "sitl.kernel_numba", None)  # "import sitl.kernel_numba" fails
-    with caplog.at_level(logging.WARNING, logger="sitl.plant"):
+    monkeypatch.setitem(sys.modules, "sitl.physics.kernel", None)  # "import sitl.physics.kernel" fails
+    with caplog.at_level(logging.WARNING, logger="sitl.physics.plant"):
         kernel = default_kernel()
     assert kernel.name == "python"
     assert any("numba" in r.getMessage() for r in caplog.records)
@@ -174,9 +175,9 @@ def test_the_compiled_kernel_is_cached_on_disk():
     # This process has compiled (or loaded) the kernel; a fresh process must load the two
     # functions the plant calls from the on-disk cache and compile nothing (the helpers that
     # only `tick` calls come inside it and are not even loaded).
-    kernel_numba = importlib.import_module("sitl.kernel_numba")
+    kernel_numba = importlib.import_module("sitl.physics.kernel")
     code = (
-        "import sitl.kernel_numba as k\n"
+        "import sitl.physics.kernel as k\n"
         "for f in (k.tick, k.derivative_into, k.rk4_into, k.terminal_voltage):\n"
         "    print(sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()))\n"
     )
@@ -224,7 +225,7 @@ def test_bench_prints_one_json_object_with_the_plant_figures():
     cmd = [
         sys.executable,
         "-m",
-        "sitl.cli",
+        "sitl.app.cli",
         "bench",
         "--plant-only",
         "--no-compile",
@@ -249,7 +250,7 @@ def test_bench_prints_one_json_object_with_the_plant_figures():
 def test_bench_refuses_bad_options_with_one_line(args):
     root = Path(__file__).resolve().parents[2]
     out = subprocess.run(
-        [sys.executable, "-m", "sitl.cli", "bench", *args],
+        [sys.executable, "-m", "sitl.app.cli", "bench", *args],
         capture_output=True,
         text=True,
         timeout=120,

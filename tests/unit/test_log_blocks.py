@@ -1,7 +1,7 @@
 """Records made in blocks are the records made one by one.
 
 The recorder writes the MAVLink messages of a channel that share a frame shape as one block
-(`MavlinkProto.encode_many`, compiled in `sitl.logcodec_numba`) and its state samples in
+(`MavlinkProto.encode_many`, compiled in `sitl.log.codec_numba`) and its state samples in
 batches made by numpy (`_StateBatch`): the bytes must be those of the one-by-one encoders, and
 the protobuf runtime must read them back.
 """
@@ -16,7 +16,7 @@ from google.protobuf.message import DecodeError
 from pymavlink.dialects.v20 import all as dialect
 
 from mavlink_bridge.wire import frame_v2, make_encoder, make_parser
-from sitl.logcodec import decode_proto, mavlink_codec
+from sitl.log.codec import decode_proto, mavlink_codec
 
 PEER = ("127.0.0.1", 14550)
 

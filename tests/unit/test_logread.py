@@ -10,18 +10,18 @@ import pytest
 from test_recorder import fly  # tests/unit is on sys.path under pytest
 
 from sitl import inputs as I
-from sitl.cli import main
-from sitl.logcodec import (
+from sitl.app.cli import main
+from sitl.log.codec import (
     DataclassProto,
     LogFormatError,
     decode_proto,
     input_from_dict,
     input_to_dict,
 )
-from sitl.logread import LogReadError, read_log
-from sitl.plant import FailureKind, PlantState, RotorFailure
-from sitl.recorder import McapRecorder
-from sitl.vehicle import Vehicle
+from sitl.log.reader import LogReadError, read_log
+from sitl.log.recorder import McapRecorder
+from sitl.physics.plant import FailureKind, PlantState, RotorFailure
+from sitl.vehicle.facade import Vehicle
 
 EVERY_INPUT = [
     None,
@@ -190,7 +190,7 @@ def test_bad_command_options_are_one_line_errors(log_path, tmp_path, capsys):
 def test_mavlink_records_hold_raw_frame_header_peer_and_decoded_fields():
     from pymavlink.dialects.v20 import all as mavlink
 
-    from sitl.logcodec import MavlinkProto
+    from sitl.log.codec import MavlinkProto
 
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     for msg in (
@@ -229,7 +229,7 @@ def test_mavlink_records_hold_raw_frame_header_peer_and_decoded_fields():
 
 def test_fast_encoders_write_the_protobuf_runtimes_bytes(params):
     from sitl.inputs import PilotInput
-    from sitl.vehicle import Vehicle
+    from sitl.vehicle.facade import Vehicle
 
     vehicle = Vehicle(params, seed=1)
     vehicle.set_pilot(PilotInput(roll=0.3, throttle=0.5))

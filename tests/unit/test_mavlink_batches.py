@@ -20,10 +20,10 @@ from test_log_blocks import _has_nan  # tests/unit is on sys.path under pytest
 
 from mavlink_bridge.bridge import decode_frame
 from mavlink_bridge.wire import FrameMessage, frame_v2, make_encoder, make_parser
-from sitl.logcodec_numba import split_datagrams
-from sitl.logread import read_log
-from sitl.recorder import McapRecorder
-from sitl.vehicle import Vehicle
+from sitl.log.codec_numba import split_datagrams
+from sitl.log.reader import read_log
+from sitl.log.recorder import McapRecorder
+from sitl.vehicle.facade import Vehicle
 
 PEERS = (("127.0.0.1", 14550), ("10.1.2.3", 14551))
 # types of every kind: payload fields (float, signed 8/16-bit, arrays), character fields, a frame
@@ -193,7 +193,7 @@ def test_frames_that_are_not_whole_are_recorded_by_their_message(tmp_path, param
 def test_a_type_is_named_by_its_message_id_not_by_a_field_called_id(tmp_path, params):
     """BATTERY_STATUS has a field `id` (the battery's): its codec is known by message id 147,
     and a HEARTBEAT (id 0) seen after it in a batch of bytes is still a HEARTBEAT."""
-    from sitl.logcodec import mavlink_codec, mavlink_codec_of_id
+    from sitl.log.codec import mavlink_codec, mavlink_codec_of_id
 
     enc = make_encoder(1, 1)
     battery = enc.battery_status_encode(0, 1, 2, 3, [4] * 10, 5, 6, 7, 8)

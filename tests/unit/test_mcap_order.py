@@ -1,4 +1,4 @@
-"""The log's merge stage (`sitl.mcapfile.TimeOrder`): batches from several sources, each in
+"""The log's merge stage (`sitl.log.mcapfile.TimeOrder`): batches from several sources, each in
 order, come out of the file in log-time order, equal times in the order they were added, up to
 the watermark of each release; the mcap library reads every record back with its index."""
 
@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
-from sitl.mcapfile import _MESSAGE_HEAD, McapFileWriter, TimeOrder
+from sitl.log.mcapfile import _MESSAGE_HEAD, McapFileWriter, TimeOrder
 
 
 def _block(cid: int, times: list[int], size: int, tag: int) -> np.ndarray:

@@ -5,8 +5,8 @@ import math
 import pytest
 
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
-from sitl.battery import terminal_voltage_v
-from sitl.teststand import motor_step, with_esc_gains
+from sitl.physics.battery import terminal_voltage_v
+from sitl.vehicle.teststand import motor_step, with_esc_gains
 
 
 @pytest.mark.parametrize("rotor", [1, 7])
@@ -20,7 +20,7 @@ def test_default_gains_settle_a_10_percent_step_within_0_3_s(params, rotor):
 def test_default_gains_meet_the_papers_motor_requirement_from_rest(params):
     # The paper's criterion (settling < 2 s, overshoot <= 1 %, steady-state error < 1 %), on a
     # spin-up from rest to hover speed: the large step runs into the current limit.
-    from sitl.stepinfo import step_figures
+    from sitl.vehicle.stepinfo import step_figures
 
     trim = hover_trim(params)
     plant = Plant(params)

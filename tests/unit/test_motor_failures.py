@@ -5,7 +5,7 @@ landing (touchdown <= 1.5 m/s)."""
 
 import pytest
 
-from sitl.autopilot.failcases import run_case, single_cases
+from sitl.app.failcases import run_case, single_cases
 
 
 @pytest.mark.parametrize("rotors", single_cases(), ids=lambda r: "+".join(map(str, r)))

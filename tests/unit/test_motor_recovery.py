@@ -10,11 +10,11 @@ import random
 import numpy as np
 import pytest
 
-from sitl.autopilot.failcases import OUTCOME_LIMITS, outcome, triple_cases
+from sitl.app.cli import main
+from sitl.app.failcases import OUTCOME_LIMITS, outcome, triple_cases
 from sitl.autopilot.margin import hover_margin
-from sitl.cli import main
 from sitl.inputs import FlightMode
-from sitl.scenario import Failures, Scenario
+from sitl.vehicle.scenario import Failures, Scenario
 
 #: issue 13's sequence: (time s, rotors stopped from then on)
 SEQUENCE = ((15.0, (1,)), (35.0, ()), (43.0, (7,)), (63.0, ()), (71.0, (2,)))

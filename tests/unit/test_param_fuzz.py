@@ -129,7 +129,7 @@ def test_huge_numbers_are_refused_not_crashing(tmp_path):
 def test_cli_on_a_garbage_file_prints_one_line_and_exits_2(tmp_path):
     f = tmp_path / "g.toml"
     f.write_bytes(b"\xff\xfe[[[\x00")
-    proc = subprocess.run([sys.executable, "-m", "sitl.cli", "demo", "--params", str(f)],
+    proc = subprocess.run([sys.executable, "-m", "sitl.app.cli", "demo", "--params", str(f)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and str(f) in proc.stderr

@@ -96,7 +96,7 @@ def test_values_are_frozen(params):
 def test_command_line_prints_one_line_and_exits_2(tmp_path):
     f = _variant(tmp_path, "[vehicle]\nmass_kg = -3.0\n")
     proc = subprocess.run(
-        [sys.executable, "-m", "sitl.cli", "demo", "--params", str(f)], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "sitl.app.cli", "demo", "--params", str(f)], capture_output=True, text=True, timeout=60
     )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()

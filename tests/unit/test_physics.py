@@ -8,11 +8,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
-from sitl import dynamics
-from sitl.airframe import rotor_layout
-from sitl.dynamics import Model, StepInputs
+from sitl.physics import dynamics
+from sitl.physics.airframe import rotor_layout
+from sitl.physics.dynamics import Model, StepInputs
+from sitl.physics.trim import hover_wrench
 from sitl.rotations import quat_to_dcm
-from sitl.trim import hover_wrench
 
 
 def hovering(params, alt=10.0):

@@ -10,10 +10,11 @@ import math
 
 import pytest
 
-from sitl import FailureKind, InputError, Plant, RotorFailure, hover_trim, kernel_numba
-from sitl import plant as plant_mod
-from sitl.kernel_numba import NumbaKernel
-from sitl.plant import PythonKernel
+from sitl import FailureKind, InputError, Plant, RotorFailure, hover_trim
+from sitl.physics import kernel as kernel_numba
+from sitl.physics import plant as plant_mod
+from sitl.physics.kernel import NumbaKernel
+from sitl.physics.plant import PythonKernel
 
 KERNELS = [PythonKernel, NumbaKernel]
 

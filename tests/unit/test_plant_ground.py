@@ -11,9 +11,9 @@ import pytest
 
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
 from sitl.inputs import Severity
-from sitl.kernel_numba import NumbaKernel
-from sitl.plant import PythonKernel
-from sitl.vehicle import Vehicle
+from sitl.physics.kernel import NumbaKernel
+from sitl.physics.plant import PythonKernel
+from sitl.vehicle.facade import Vehicle
 
 KERNELS = {"python": PythonKernel, "numba": NumbaKernel}
 STOPPED = [RotorFailure(FailureKind.STOPPED)] * 12

@@ -10,8 +10,8 @@ import math
 import pytest
 
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
-from sitl.kernel_numba import NumbaKernel
-from sitl.plant import PythonKernel
+from sitl.physics.kernel import NumbaKernel
+from sitl.physics.plant import PythonKernel
 
 KERNELS = {"python": PythonKernel, "numba": NumbaKernel}
 REFERENCE_HOVER_W = 45.6e3  # airframe.md 2.2, battery terminals

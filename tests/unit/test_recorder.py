@@ -13,9 +13,9 @@ from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
 from sitl.inputs import Arm, FlightMode, PilotInput, SetMode, SetParam, Takeoff
-from sitl.logread import read_log
-from sitl.recorder import McapRecorder, RecorderError, default_log_path
-from sitl.vehicle import Vehicle
+from sitl.log.reader import read_log
+from sitl.log.recorder import McapRecorder, RecorderError, default_log_path
+from sitl.vehicle.facade import Vehicle
 
 SCRIPT = {
     5: [SetMode(FlightMode.GUIDED)],
@@ -293,8 +293,8 @@ def test_default_log_path_is_utc_time_and_airframe(tmp_path):
 _FAILING_DISK = r"""
 import resource, signal, sys
 from sitl import load_params
-from sitl.recorder import McapRecorder
-from sitl.vehicle import Vehicle
+from sitl.log.recorder import McapRecorder
+from sitl.vehicle.facade import Vehicle
 sys.path.insert(0, sys.argv[2])
 from test_recorder import fly
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a full disk: writes fail with EFBIG, no signal
@@ -387,7 +387,7 @@ def np_f32(x):
 def test_the_writer_thread_writes_the_same_file_as_the_caller_would(tmp_path):
     import io
 
-    from sitl.mcapfile import McapFileWriter
+    from sitl.log.mcapfile import McapFileWriter
 
     def write(background):
         buf = io.BytesIO()
@@ -422,7 +422,7 @@ def test_the_reference_autopilot_and_plant_record_the_same_records(
 ):
     """The recorder's other path (a sample packed in Python, no compiled sample or autopilot
     array) writes the same /vehicle/state and /autopilot values as the API reports."""
-    from sitl.plant import PythonKernel
+    from sitl.physics.plant import PythonKernel
 
     vehicle = Vehicle(
         params, seed=7, autopilot=autopilot, kernel=PythonKernel() if kernel else None
@@ -495,7 +495,7 @@ def test_a_caller_that_skips_on_tick_loses_no_sample_and_still_reruns(tmp_path, 
     # The plant writes the samples into the recorder's tap by itself; 30 s without one on_tick
     # fill it three times over. Every sample is there; the digests of the ticks at which the
     # control digest was never taken are left out, the others still rerun as identical.
-    from sitl.commands.rerun import rerun_log
+    from sitl.app.commands.rerun import rerun_log
 
     vehicle = Vehicle(params, seed=2)
     path = tmp_path / "skipped.mcap"

@@ -8,10 +8,10 @@ import socket
 
 import pytest
 
-from mavlink_bridge.runner import Runner
 from mavlink_bridge.wire import make_encoder
-from sitl.logread import read_log
-from sitl.recorder import BAD_RAW_MAX_BYTES, BAD_RAW_PER_S, McapRecorder
+from sitl.app.runner import Runner
+from sitl.log.reader import read_log
+from sitl.log.recorder import BAD_RAW_MAX_BYTES, BAD_RAW_PER_S, McapRecorder
 
 
 def _send_all(target, datagrams):
@@ -80,7 +80,7 @@ def test_raw_bytes_are_kept_for_only_a_few_a_second_and_cut_short(flooded):
 
 
 def test_info_shows_the_bad_packet_count(flooded, capsys):
-    from sitl.cli import main
+    from sitl.app.cli import main
 
     path, rec, counted = flooded
     assert main(["info", str(path)]) == 0

@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from sitl.commands.rerun import rerun_log
+from sitl.app.commands.rerun import rerun_log
 from sitl.inputs import (
     Arm,
     FlightMode,
@@ -20,9 +20,9 @@ from sitl.inputs import (
     Takeoff,
     UploadMission,
 )
-from sitl.logread import read_log
-from sitl.recorder import McapRecorder
-from sitl.vehicle import Vehicle
+from sitl.log.reader import read_log
+from sitl.log.recorder import McapRecorder
+from sitl.vehicle.facade import Vehicle
 
 MISSION = UploadMission(
     (
@@ -113,7 +113,7 @@ def test_a_different_seed_shows_where_the_gusts_start(flight, tmp_path):
 
 
 def test_rerun_command_prints_identical_and_exits_0_or_the_difference_and_1(flight, capsys):
-    from sitl.cli import main
+    from sitl.app.cli import main
 
     path, *_ = flight
     assert main(["rerun", str(path)]) == 0

@@ -12,8 +12,9 @@ import random
 
 import pytest
 
-from sitl import dynamics, hover_trim
-from sitl.dynamics import Model, StepInputs
+from sitl import hover_trim
+from sitl.physics import dynamics
+from sitl.physics.dynamics import Model, StepInputs
 
 
 def _textbook_rk4(x, u, m, dt):

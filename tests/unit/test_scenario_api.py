@@ -7,7 +7,7 @@ import pytest
 
 from sitl.errors import InputError
 from sitl.inputs import Arm, FlightMode, PilotInput, Result, SetMode, Takeoff
-from sitl.scenario import Failures, NoPilot, Scenario, Wind, run_scenario
+from sitl.vehicle.scenario import Failures, NoPilot, Scenario, Wind, run_scenario
 
 
 def test_items_apply_at_their_tick_in_order_and_answers_are_kept(params):

@@ -18,7 +18,7 @@ from sitl.inputs import (
     UploadMission,
 )
 from sitl.params import default_params_path
-from sitl.scenario import Scenario
+from sitl.vehicle.scenario import Scenario
 
 MID = PilotInput(throttle=0.5)
 

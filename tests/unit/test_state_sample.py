@@ -12,8 +12,8 @@ import math
 import struct
 
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
-from sitl.kernel_numba import NumbaKernel
-from sitl.plant import PlantState
+from sitl.physics.kernel import NumbaKernel
+from sitl.physics.plant import PlantState
 
 
 def _bits(state: PlantState) -> list[tuple[str, object]]:

@@ -30,10 +30,10 @@ from mavlink_bridge.wire import (
     mavlink,
     payload,
 )
-from sitl.commands.fuzz import _INT_RANGES
+from sitl.app.commands.fuzz import _INT_RANGES
 from sitl.inputs import FlightMode
 from sitl.params import load_params
-from sitl.vehicle import Vehicle
+from sitl.vehicle.facade import Vehicle
 
 _INT_LIMITS = _INT_RANGES  # each MAVLink integer type's range (the fuzzer's own table)
 _FLOATS = (3.4028234e38, -3.4028234e38, 1e-45, -0.0, math.inf, -math.inf, 0.1, 1 / 3)

@@ -1,4 +1,4 @@
-"""Dryden turbulence (sitl/turbulence.py, airframe.md §4.4): the scales of MIL-F-8785C, the exact
+"""Dryden turbulence (sitl/physics/turbulence.py, airframe.md §4.4): the scales of MIL-F-8785C, the exact
 discretisation against scipy's matrix exponential (Van Loan), the filters against the Dryden
 spectra realised independently (scipy.signal.tf2ss), a 10^5 s run's variance and correlation
 time per axis against the formulas, and the vehicle's gusts as the generator's."""
@@ -12,7 +12,7 @@ import pytest
 from scipy import integrate, linalg, signal
 
 from sitl.inputs import FlightMode, SetParam
-from sitl.turbulence import (
+from sitl.physics.turbulence import (
     BLOCK_STEPS,
     DrydenTurbulence,
     dryden_scales,
@@ -20,7 +20,7 @@ from sitl.turbulence import (
     first_order_coefficients,
     second_order_coefficients,
 )
-from sitl.vehicle import Vehicle
+from sitl.vehicle.facade import Vehicle
 
 FT = 0.3048
 DT = 0.02  # s: the vehicle's update interval (20 ticks at 1 kHz)

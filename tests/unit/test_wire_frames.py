@@ -24,7 +24,7 @@ from mavlink_bridge.streams import STREAMS, StreamView
 from mavlink_bridge.wire import _crc_hqx_reflected, make_encoder, make_parser, mavlink, pack, x25crc
 from sitl.inputs import FlightMode, GuidedTarget
 from sitl.params import load_params
-from sitl.vehicle import Vehicle
+from sitl.vehicle.facade import Vehicle
 
 KEY = bytes(range(32))
 

@@ -1,0 +1,193 @@
+"""`dodeca-sitl bench`: timings of the simulator, medians over repeats, with the machine named.
+
+Figures (keys of the JSON object; a figure that cannot be measured is null, with the reason
+under "notes"). Each figure measured more than once has its spread under "spread": half the
+range of its repeats (max - min) / 2, in the figure's unit (points for a percentage). A figure
+whose spread is larger than the figure itself is not printed: it is null, and its note says
+that the run was too short (use a larger --seconds or --repeats). The defaults (60 simulated s
+per run, 5 repeats) were chosen so that two benches in a row on a quiet machine agree within
+5 % on the real-time factors and within 2 points on the percentages (README, Performance).
+
+- plant_us_per_step: the plant alone with its default kernel, one `step_unchecked` call per
+  physics tick as the runner steps it, hovering on trim (median microseconds per tick).
+- plant_ref_us_per_step: the same with the pure-Python reference kernel.
+- kernel_compile_s (and its CPU seconds, kernel_compile_cpu_s, less sensitive to a loaded
+  machine) / kernel_load_s: loading both compiled kernels (plant and autopilot) in a fresh
+  interpreter with an empty numba cache (the first run on a machine: the two compile in
+  parallel, `sitl.jitcache`) and with the warm one.
+- full_loop_* and the real-time, latency, memory and log figures: `sitl.app.bench_loop`.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from sitl.params import Params
+from sitl.physics.plant import Kernel, Plant, PythonKernel, default_kernel
+from sitl.physics.trim import hover_trim
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_SECONDS = 60.0  # simulated seconds per full-loop run (README: two benches agree)
+DEFAULT_REPEATS = 5
+PLANT_SECONDS_MAX = 10.0  # the plant-alone figures need no more (the reference: ~1 s a run)
+
+
+def spread(samples: list[float]) -> float:
+    """Half the range of a figure's repeats (0 for one sample)."""
+    return (max(samples) - min(samples)) / 2.0 if samples else 0.0
+
+
+def settle(result: dict[str, Any], key: str, samples: list[float], notes: dict[str, str]) -> None:
+    """Put a repeated figure's median in result[key] and its spread in result["spread"][key];
+    a figure whose spread exceeds its own size is withheld (None) with a note instead."""
+    if not samples:
+        return
+    median, half = statistics.median(samples), spread(samples)
+    result.setdefault("spread", {})[key] = half
+    if len(samples) > 1 and half > abs(median):
+        result[key] = None
+        notes[key] = (
+            f"the run was too short: the spread over {len(samples)} repeats ({half:.3g}) is "
+            f"larger than the figure ({median:.3g}); use a larger --seconds or --repeats"
+        )
+    else:
+        result[key] = median
+
+
+def cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def plant_us_per_step(
+    params: Params, kernel: Kernel, seconds: float, repeats: int = 5
+) -> list[float]:
+    """Wall microseconds per physics step, hovering on trim, one figure per run of `repeats`."""
+    trim = hover_trim(params)
+    steps = max(1, int(seconds * params.rates.physics_hz))
+    cmd = list(trim.speed_rad_s)
+    times = []
+    for _ in range(repeats):
+        plant = Plant(params, kernel=kernel)
+        plant.reset(
+            (0.0, 0.0, -10.0), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v
+        )
+        plant.step_unchecked(cmd)  # warm-up (and compilation, for a compiled kernel)
+        step = plant.step_unchecked
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            step(cmd)
+        times.append((time.perf_counter() - t0) / steps * 1e6)
+    return times
+
+
+def kernel_import_s(cold: bool) -> tuple[float, float] | None:
+    """(wall, CPU) seconds to load both compiled kernels (plant and autopilot, as a first run does:
+    `sitl.jitcache.load_kernels`) in a fresh interpreter: with an empty numba cache (cold: the
+    first run's compilation, CPU counting both processes) or with the normal, warm one."""
+    code = (
+        "import time; t = time.perf_counter(); from sitl.jitcache import load_kernels; "
+        "load_kernels(); print(time.perf_counter() - t)"
+    )
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory(prefix="dodeca-numba-cache-") as cache:
+        if cold:
+            env["NUMBA_CACHE_DIR"] = cache
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        out = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=ROOT,
+            timeout=300,
+            check=False,
+        )
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if out.returncode != 0:
+        return None
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return float(out.stdout.split()[-1]), cpu
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def machine_info() -> dict[str, Any]:
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    return {
+        "cpu": cpu_name(),
+        "cpus": os.cpu_count(),
+        "load_avg_1m": round(load[0], 2),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "versions": {
+            d: _version(d) for d in ("numpy", "scipy", "numba", "llvmlite", "pymavlink", "mcap")
+        },
+    }
+
+
+def run_bench(
+    params: Params, seconds: float, repeats: int = 5, loop: bool = True, compile_times: bool = True
+) -> dict[str, Any]:
+    """Every figure, as one JSON-ready dict; `loop=False` times the plant alone, and
+    `compile_times=False` skips the kernel's compile and load times (fresh interpreters)."""
+    kernel = default_kernel()
+    result: dict[str, Any] = dict(machine_info())
+    result["repeats"] = repeats
+    result["seconds"] = seconds
+    result["kernel"] = kernel.name
+    notes: dict[str, str] = {}
+    result["spread"] = {}
+    plant_s = min(seconds, PLANT_SECONDS_MAX)
+    result["plant_sim_s"] = plant_s
+    for key, k in (("plant_us_per_step", kernel), ("plant_ref_us_per_step", PythonKernel())):
+        settle(result, key, plant_us_per_step(params, k, plant_s, repeats), notes)
+    keys = ("kernel_compile_s", "kernel_compile_cpu_s", "kernel_load_s")
+    result.update({k: None for k in keys})
+    if not compile_times:
+        notes.update({k: "not measured (--no-compile)" for k in keys})
+    elif kernel.name == "numba":
+        cold, warm = kernel_import_s(cold=True), kernel_import_s(cold=False)
+        if cold is not None and warm is not None:
+            result["kernel_compile_s"], result["kernel_compile_cpu_s"] = cold
+            result["kernel_load_s"] = warm[0]
+        else:
+            notes.update(
+                {k: "loading the compiled kernels failed in a fresh interpreter" for k in keys}
+            )
+    else:
+        notes.update(
+            {k: "numba is not available: the plant runs the Python reference" for k in keys}
+        )
+    if loop:
+        from sitl.app.bench_loop import loop_figures
+
+        figures, loop_notes, samples = loop_figures(params, seconds, repeats)
+        result.update(figures)
+        notes.update(loop_notes)
+        for key, values in samples.items():
+            settle(result, key, values, notes)
+    result["load_avg_1m_end"] = round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
+    result["notes"] = notes
+    return result

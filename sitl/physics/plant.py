@@ -1,0 +1,978 @@
+"""The plant: 12 ESC speed loops, motors, rotors, battery, rigid body and ground, on one tick.
+
+`Plant.step()` advances one physics tick (`rates.physics_hz`) with explicit inputs: 12 speed
+commands, optionally rotor failures and the wind. It knows nothing of wall time, sockets or
+files. The ESC loops and the battery voltage are sampled at the start of each tick and held
+over it (zero-order hold); the continuous part is one RK4 step of `dynamics.derivative`.
+When that voltage has been under `battery.cutoff_v` for `battery.cutoff_time_s` the pack
+disconnects (`battery.py`; latched until `reset`): a "battery_cutoff" event, the bus at 0 V,
+every motor freewheeling. A `FailureKind.COMMAND_SCALE` rotor's ESC sees that share of its
+speed command (ArduPilot's SIM_ENGINE_MUL).
+
+Ground contact is a constraint, not a spring, at the landing gear. The NED origin is the CG of
+the vehicle standing level on its gear at home, so a landed vehicle reads z = 0 (altitude 0), and
+the flat ground is the plane z_ned = `geometry.gear_height_m` below it. The gear is two skids
+(`gear_track_m` apart, `gear_length_m` long); it touches when its lowest skid end reaches the
+ground, z_cg + d(q) > 0 (z_cg > 0 when level; while z_cg <= 0 only if the CG is moving down,
+see dynamics.gear_drop_m). On the ground the vehicle is held
+(no sinking, bouncing or sliding) until the forces would lift it. A touchdown stops it and reports
+the vertical speed (above `vehicle.hard_landing_speed_m_s` also a hard landing); then either
+- it settles on both skids: levelled about its heading, z = 0; or
+- beyond `vehicle.tipover_bank_deg` of roll, `tipover_pitch_deg` of pitch or
+  `tipover_side_speed_m_s` across the skids at contact, it tips over: a "crash" event. The roll
+  over itself is not modelled: the vehicle is held where its gear hit, at the attitude it hit with
+  (its lowest skid end on the ground).
+The rotors see the ground through their ground effect (dynamics module docstring).
+
+`Plant.step_n_unchecked(cmd, n)` is n `step_unchecked(cmd)` calls, bit for bit (state, tick,
+ESCs, battery, digest, events with their times), with the loop inside the compiled kernel: one
+call for the batch, which returns early only at a tick with an event, so that the event is
+reported with its own time (tests/unit/test_plant_batch.py).
+
+The state digest (`Plant.digest`, an int in [0, 2^64)) is a running fold of the plant's full
+state after every physics tick, for checking that a re-run is bit-exact. After each tick the
+55 words x (26, `dynamics.X_*` layout), the ESC integrators (12), the ESC's last measured
+speeds (12), the battery current of the tick (it sets the next tick's voltage), the landed flag
+(1.0 / 0.0), the tick (as a float), the battery cutoff latch (1.0 / 0.0) and the ticks the
+terminal voltage has been under the cutoff (as a float) are taken as float64 bit patterns b_i;
+then
+  acc = sum_i b_i (2 i + 1) G mod 2^64,  G = 0x9E3779B97F4A7C15,
+  digest = splitmix64_finaliser(digest XOR acc)
+(the finaliser: z ^= z >> 30; z *= 0xBF58476D1CE4E5B9; z ^= z >> 27; z *= 0x94D049BB133111EB;
+z ^= z >> 31, all mod 2^64). Every step is a bijection of each word, so a one-ulp change of any
+word at a tick changes that tick's digest and, the state then differing, every later one (with
+probability 1 - 2^-64 per tick). It starts at `DIGEST_SEED` and `reset()` restarts it there.
+The compiled kernel folds it inside its tick (about 30 ns of its ~1 us, always on); the
+reference kernel folds it in Python (about 16 us a tick: 64-bit products as Python ints), so
+only when asked: `Plant(params, kernel, track_digest=True)` or `plant.track_digest = True`
+(which restarts it); otherwise `digest` is None. The two kernels use the same fold but need
+not agree (their rounding may differ; on this machine a 6 s flight with wind, a touchdown,
+a lift-off and rotor failures gives the same digest on both, tick for tick).
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import operator
+import struct
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from sitl.errors import InputError
+from sitl.params import Params
+from sitl.physics import dynamics
+from sitl.physics.airframe import N_ROTORS
+from sitl.physics.battery import cutoff_ticks, state_of_charge, terminal_voltage_v
+from sitl.physics.dynamics import (
+    N_STATE,
+    X_CHARGE,
+    X_MOTOR,
+    X_POS,
+    X_QUAT,
+    X_RATES,
+    X_VEL,
+    Model,
+    StepInputs,
+    gear_drop_m,
+)
+from sitl.physics.esc import EscBank
+from sitl.rotations import euler_to_quat, quat_to_dcm, quat_to_euler
+
+_log = logging.getLogger(__name__)
+
+
+class FailureKind(enum.Enum):
+    """How a rotor has failed (a plant input; the autopilot is not told)."""
+
+    NONE = "none"
+    STOPPED = "stopped"  # no drive: spins down on its own drag and friction
+    STUCK = "stuck"  # keeps the speed it had when it failed (or `value` rad/s)
+    THRUST_LOSS = "thrust_loss"  # produces (1 - value) of its thrust, value in 0..1
+    # its ESC sees `value` (0..1) times the speed command (ArduPilot's SIM_ENGINE_FAIL with
+    # SIM_ENGINE_MUL, which scales a motor's output command above its minimum)
+    COMMAND_SCALE = "command_scale"
+
+
+@dataclass(frozen=True, slots=True)
+class RotorFailure:
+    kind: FailureKind = FailureKind.NONE
+    value: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.value is not None and not math.isfinite(self.value):
+            raise InputError(f"rotor failure value {self.value!r}: expected a finite number")
+        if self.kind is FailureKind.THRUST_LOSS and not (
+            self.value is not None and 0.0 <= self.value <= 1.0
+        ):
+            raise InputError(f"thrust loss {self.value!r}: expected a fraction in [0, 1]")
+        if self.kind is FailureKind.STUCK and self.value is not None and self.value < 0.0:
+            raise InputError(f"stuck speed {self.value!r}: expected >= 0 rad/s")
+        if self.kind is FailureKind.COMMAND_SCALE and not (
+            self.value is not None and 0.0 <= self.value <= 1.0
+        ):
+            raise InputError(f"command scale {self.value!r}: expected a fraction in [0, 1]")
+
+
+HEALTHY = RotorFailure()
+
+
+@dataclass(frozen=True, slots=True)
+class PlantEvent:
+    """Something the plant did that the rest of the simulator should hear about."""
+
+    time_us: int
+    kind: str  # "touchdown", "hard_landing", "crash", "liftoff", "battery_cutoff"
+    value: float = 0.0  # touchdown, hard_landing: vertical speed at contact (m/s, down positive);
+    # crash: the tilt at contact (deg, from level); battery_cutoff: the terminal voltage (V) of
+    # the tick the pack disconnected at
+    detail: str = ""  # crash: what tipped it ("bank 45.0 deg > 37 deg", ...)
+
+
+@dataclass(frozen=True, slots=True)
+class PlantState:
+    """A snapshot of the plant. Frames: NED world, FRD body; q is w-first, body to NED."""
+
+    time_us: int
+    pos_ned_m: tuple[float, float, float]
+    vel_ned_m_s: tuple[float, float, float]
+    vel_frd_m_s: tuple[float, float, float]
+    q_body_to_ned: tuple[float, float, float, float]
+    euler_rad: tuple[float, float, float]  # ZYX: roll, pitch, yaw
+    rates_frd_rad_s: tuple[float, float, float]
+    accel_ned_m_s2: tuple[float, float, float]  # kinematic acceleration of the CG
+    specific_force_frd_m_s2: tuple[float, float, float]  # what an accelerometer reads
+    motor_speed_rad_s: tuple[float, ...]
+    motor_current_a: tuple[float, ...]
+    motor_voltage_v: tuple[float, ...]
+    rotor_thrust_n: tuple[float, ...]
+    battery_v: float
+    battery_a: float
+    battery_soc: float
+    charge_used_ah: float
+    landed: bool
+
+
+# PlantState's slots, set directly: a frozen dataclass's __init__ sets each field through
+# object.__setattr__, which is half the cost of a compiled snapshot (4.4 us of 8).
+_SLOT = {name: getattr(PlantState, name).__set__ for name in PlantState.__slots__}
+_NEW = object.__new__
+
+
+def _state_from_sample(time_us: int, s: list[float], landed: bool) -> PlantState:
+    """The PlantState of a compiled core's sample (kernel_numba S_* layout): the same object
+    `PlantState(...)` would make (equal, frozen, hashable), without its per-field setattr."""
+    st = _NEW(PlantState)
+    _SLOT["time_us"](st, time_us)
+    _SLOT["pos_ned_m"](st, (s[0], s[1], s[2]))
+    _SLOT["vel_ned_m_s"](st, (s[3], s[4], s[5]))
+    _SLOT["vel_frd_m_s"](st, (s[6], s[7], s[8]))
+    _SLOT["q_body_to_ned"](st, (s[9], s[10], s[11], s[12]))
+    _SLOT["euler_rad"](st, (s[13], s[14], s[15]))
+    _SLOT["rates_frd_rad_s"](st, (s[16], s[17], s[18]))
+    _SLOT["accel_ned_m_s2"](st, (s[19], s[20], s[21]))
+    _SLOT["specific_force_frd_m_s2"](st, (s[22], s[23], s[24]))
+    _SLOT["motor_speed_rad_s"](st, tuple(s[25:37]))
+    _SLOT["motor_current_a"](st, tuple(s[37:49]))
+    _SLOT["motor_voltage_v"](st, tuple(s[49:61]))
+    _SLOT["rotor_thrust_n"](st, tuple(s[61:73]))
+    _SLOT["battery_v"](st, s[73])
+    _SLOT["battery_a"](st, s[74])
+    _SLOT["battery_soc"](st, s[75])
+    _SLOT["charge_used_ah"](st, s[76])
+    _SLOT["landed"](st, landed)
+    return st
+
+
+class Kernel(Protocol):
+    """How a plant tick is computed. A kernel has a `name` and `rk4_step` (one RK4 step of the
+    dynamics on a flat state list); a compiled kernel also has `make_core(params, model)`, which
+    returns a `Core` that runs the whole tick (ESC, battery, RK4, ground) in one call."""
+
+    name: str
+
+    def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]: ...
+
+
+class PythonKernel:
+    """The pure-Python reference kernel (dynamics.rk4_step)."""
+
+    name = "python"
+
+    def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]:
+        return dynamics.rk4_step(x, u, m, dt_s)
+
+
+def default_kernel() -> Kernel:
+    """The compiled kernel (sitl.physics.kernel) if numba imports, else the Python reference."""
+    try:
+        from sitl.physics.kernel import NumbaKernel
+    except ImportError as exc:
+        _log.warning(
+            "numba is not available (%s): the plant uses the pure-Python reference kernel", exc
+        )
+        return PythonKernel()
+    return NumbaKernel()
+
+
+# Events a core's step reports, as bit flags (the plant turns them into PlantEvents).
+LIFTOFF = 1
+TOUCHDOWN = 2
+CUTOFF = 8  # the battery disconnected (under its cutoff voltage for its cutoff time)
+EVENTS = LIFTOFF | TOUCHDOWN | CUTOFF
+DONE_SHIFT = 4  # step_n returns ticks_done << DONE_SHIFT | flags
+
+_MAX_BATCH = 1 << 56  # ticks per core call (the compiled one counts them in an int64, << 4)
+TAP_FULL = 4  # kernel_numba.TAP_FULL
+
+# The state digest (module docstring). kernel_numba has its own copy of these constants (a
+# numba cache is keyed on its own file only); tests/unit/test_plant_batch.py checks they agree.
+DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
+DIGEST_WORDS = N_STATE + 2 * N_ROTORS + 5  # x, ESCs' integrators, last speeds, A, landed, tick,
+# the cutoff latch and the ticks under the cutoff voltage
+_M64 = (1 << 64) - 1
+_GOLDEN = 0x9E3779B97F4A7C15
+_WEIGHTS = tuple(((2 * i + 1) * _GOLDEN) & _M64 for i in range(DIGEST_WORDS))
+_MIX_1 = 0xBF58476D1CE4E5B9
+_MIX_2 = 0x94D049BB133111EB
+_AS_FLOATS = struct.Struct(f"<{DIGEST_WORDS}d")
+_AS_WORDS = struct.Struct(f"<{DIGEST_WORDS}Q")
+
+
+def fold_digest(digest: int, words: list[float]) -> int:
+    """The digest after one more tick whose state is `words` (DIGEST_WORDS floats, in the
+    order of the module docstring): each word's float64 bit pattern weighted by an odd
+    constant, summed mod 2^64, xored into the digest and mixed by splitmix64's finaliser."""
+    bits = _AS_WORDS.unpack(_AS_FLOATS.pack(*words))
+    z = digest ^ (sum(map(operator.mul, bits, _WEIGHTS)) & _M64)  # (struct checked the count)
+    z = ((z ^ (z >> 30)) * _MIX_1) & _M64
+    z = ((z ^ (z >> 27)) * _MIX_2) & _M64
+    return z ^ (z >> 31)
+
+
+class Core(Protocol):
+    """The plant's state and its tick. `step(*cmd)` takes the 12 checked speed commands and
+    returns LIFTOFF | TOUCHDOWN | CUTOFF flags; after a touchdown `v_down` is the contact
+    speed. `step_n(n, *cmd)` runs up to n such ticks, stopping after the first with events, and
+    returns ticks_done << DONE_SHIFT | flags. `cut_off` is the battery's cutoff latch (with
+    `cutoff_at_v` the voltage it tripped at). `digest` is the running state digest (while
+    `track_digest`), restarted by `restart_digest(tick)`."""
+
+    x: list[float]
+    landed: bool
+    bus_v: float
+    bus_current_a: float
+    last_volts: list[float]
+    v_down: float
+    track_digest: bool
+    cut_off: bool
+    cutoff_at_v: float
+    contact: tuple[bool, float, float, float]  # last touchdown: tipped, roll, pitch rad, side m/s
+
+    @property
+    def digest(self) -> int: ...
+
+    def step(self, *cmd: float) -> int: ...
+
+    def step_n(self, n: int, *cmd: float) -> int: ...
+
+    def restart_digest(self, tick: int) -> None: ...
+
+    def set_failures(
+        self,
+        modes: tuple[int, ...],
+        scales: tuple[float, ...],
+        stuck_speed: list[float],
+        cmd_scales: tuple[float, ...],
+    ) -> None: ...
+
+    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None: ...
+
+    def reset(
+        self, x: list[float], landed: bool, speeds: list[float], volts: list[float]
+    ) -> None: ...
+
+    def esc_state(self) -> tuple[list[float], list[float]]: ...
+
+    def outputs(self) -> dynamics.Outputs: ...
+
+
+class PythonCore:
+    """The reference tick: ESC loops, battery voltage, one RK4 step of `kernel`, ground contact."""
+
+    def __init__(self, params: Params, model: Model, kernel: Kernel) -> None:
+        self.kernel = kernel
+        # the reference's own function, with the inputs as arguments (no StepInputs built)
+        self._rk4_with = (
+            dynamics.rk4_step_with if type(kernel) is PythonKernel else self._kernel_rk4
+        )
+        self.model = model
+        self.battery = params.battery
+        self.dt_s = params.rates.dt_us * 1e-6
+        self.cutoff_v = params.battery.cutoff_v
+        self.cutoff_ticks = cutoff_ticks(params.battery, self.dt_s)
+        self.cut_off = False  # the pack has disconnected (latched until `reset`)
+        self.under_ticks = 0  # consecutive ticks the terminal voltage has been under cutoff_v
+        self.esc = EscBank(params.esc.active(), self.dt_s, params.motor)
+        self.x: list[float] = [0.0] * N_STATE
+        self.x[X_QUAT] = 1.0
+        self.landed = True
+        self.bus_current_a = 0.0
+        self.bus_v = terminal_voltage_v(params.battery, params.battery.initial_soc, 0.0)
+        self.last_volts: list[float] = [0.0] * N_ROTORS
+        self.v_down = 0.0
+        self.contact: tuple[bool, float, float, float] = (False, 0.0, 0.0, 0.0)
+        v = params.vehicle
+        self.tip_limits = (
+            math.radians(v.tipover_bank_deg),
+            math.radians(v.tipover_pitch_deg),
+            v.tipover_side_speed_m_s,
+        )
+        self.modes: tuple[int, ...] = (dynamics.DRIVE,) * N_ROTORS
+        self.scales: tuple[float, ...] = (1.0,) * N_ROTORS
+        self.cmd_scales: tuple[float, ...] | None = None  # per-rotor ESC command factors
+        self._failures: tuple[Any, ...] = (self.modes, self.scales, [0.0] * N_ROTORS, self.scales)
+        self.wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.stuck: tuple[tuple[int, float], ...] = ()  # (rotor index, held speed)
+        self.track_digest = False  # off by default: folding costs about 16 us a tick here
+        self.digest = DIGEST_SEED
+        self.ticks = 0  # the plant's tick, counted for the digest
+
+    def step_n(self, n: int, *cmd: float) -> int:
+        step = self.step
+        for i in range(n):
+            events = step(*cmd)
+            if events:
+                return ((i + 1) << DONE_SHIFT) | events
+        return n << DONE_SHIFT
+
+    def restart_digest(self, tick: int) -> None:
+        self.digest = DIGEST_SEED
+        self.ticks = tick
+
+    def _kernel_rk4(
+        self,
+        x: list[float],
+        volts: list[float],
+        modes: tuple[int, ...],
+        scales: tuple[float, ...],
+        wind: tuple[float, float, float],
+        bus_v: float,
+        m: Model,
+        dt_s: float,
+    ) -> list[float]:
+        u = StepInputs(tuple(volts), modes, scales, wind, bus_v)
+        return self.kernel.rk4_step(x, u, m, dt_s)
+
+    def step(self, *cmd: float) -> int:
+        x = self.x
+        b = self.battery
+        events = 0
+        if self.cut_off:
+            bus_v = 0.0
+        else:
+            bus_v = terminal_voltage_v(b, state_of_charge(b, x[X_CHARGE]), self.bus_current_a)
+            if bus_v < self.cutoff_v:
+                self.under_ticks += 1
+                if self.under_ticks > self.cutoff_ticks:  # held under for cutoff_ticks ticks
+                    self._cut_off()
+                    self.cutoff_at_v = bus_v
+                    bus_v = 0.0
+                    events = CUTOFF
+            else:
+                self.under_ticks = 0
+        self.bus_v = bus_v
+        if self.cut_off:  # nothing to drive with: the ESCs output nothing
+            volts = [0.0] * N_ROTORS
+            self.esc.last_w = list(x[X_MOTOR : X_MOTOR + N_ROTORS])
+        else:
+            cs = self.cmd_scales
+            if cs is not None:
+                cmd = tuple([c * s for c, s in zip(cmd, cs, strict=True)])
+            volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
+        self.last_volts = volts
+        if self.landed:
+            u = StepInputs(tuple(volts), self.modes, self.scales, self.wind, bus_v)
+            if not self._would_lift(u):
+                new = self._rk4_with(
+                    x, volts, self.modes, self.scales, self.wind, bus_v, self.model, self.dt_s
+                )
+                new[0:13] = x[0:13]  # held by the ground: only motors and battery move
+            else:
+                self.landed = False
+                events = LIFTOFF
+        if not self.landed:
+            new = self._rk4_with(
+                x, volts, self.modes, self.scales, self.wind, bus_v, self.model, self.dt_s
+            )
+            drop = gear_drop_m(new, self.model)
+            if drop == drop:  # not NaN: the lowest skid end reached the ground
+                self._touch_down(new, drop)
+                events |= TOUCHDOWN
+        if min(new[X_MOTOR : X_MOTOR + N_ROTORS]) < 0.0:
+            for i in range(X_MOTOR, X_MOTOR + N_ROTORS):
+                if new[i] < 0.0:
+                    new[i] = 0.0
+        for i, speed in self.stuck:
+            new[X_MOTOR + i] = speed
+        self.bus_current_a = (new[X_CHARGE] - x[X_CHARGE]) * 3600.0 / self.dt_s
+        self.x = new
+        if self.track_digest:
+            self.ticks += 1
+            esc = self.esc
+            self.digest = fold_digest(
+                self.digest,
+                [
+                    *new,
+                    *esc.integ,
+                    *esc.last_w,
+                    self.bus_current_a,
+                    1.0 if self.landed else 0.0,
+                    float(self.ticks),
+                    1.0 if self.cut_off else 0.0,
+                    float(self.under_ticks),
+                ],
+            )
+        return events
+
+    cutoff_at_v = 0.0  # the terminal voltage at the tick the pack disconnected (V)
+
+    def _cut_off(self) -> None:
+        """The pack disconnects: every motor freewheels (no drive, no current) from now on."""
+        self.cut_off = True
+        self.modes = (dynamics.FREEWHEEL,) * N_ROTORS
+        self.stuck = ()
+
+    def _would_lift(self, u: StepInputs) -> bool:
+        d = dynamics.derivative(self.x, u, self.model)
+        r = quat_to_dcm(tuple(self.x[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
+        a_down = r[2][0] * d[X_VEL] + r[2][1] * d[X_VEL + 1] + r[2][2] * d[X_VEL + 2]
+        return a_down < 0.0
+
+    def _touch_down(self, new: list[float], drop_m: float) -> None:
+        """Stop the vehicle on its gear (module docstring): settled level, or tipped over."""
+        q = tuple(new[X_QUAT : X_QUAT + 4])
+        r = quat_to_dcm(q)  # type: ignore[arg-type]
+        v = new[X_VEL : X_VEL + 3]
+        self.v_down = r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2]
+        v_n = r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2]
+        v_e = r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2]
+        roll, pitch, yaw = quat_to_euler(q)  # type: ignore[arg-type]
+        side = math.cos(yaw) * v_e - math.sin(yaw) * v_n  # across the skids
+        bank_max, pitch_max, side_max = self.tip_limits
+        tipped = abs(roll) > bank_max or abs(pitch) > pitch_max or abs(side) > side_max
+        self.contact = (tipped, roll, pitch, side)
+        new[X_VEL : X_VEL + 3] = [0.0, 0.0, 0.0]
+        new[X_RATES : X_RATES + 3] = [0.0, 0.0, 0.0]
+        if tipped:
+            new[X_POS + 2] = -drop_m  # held where its lowest skid end hit
+        else:
+            new[X_POS + 2] = 0.0
+            new[X_QUAT : X_QUAT + 4] = list(euler_to_quat(0.0, 0.0, yaw))
+        self.landed = True
+
+    def set_failures(
+        self,
+        modes: tuple[int, ...],
+        scales: tuple[float, ...],
+        stuck_speed: list[float],
+        cmd_scales: tuple[float, ...],
+    ) -> None:
+        self._failures = (modes, scales, stuck_speed, cmd_scales)
+        self.scales = scales
+        self.cmd_scales = None if all(s == 1.0 for s in cmd_scales) else cmd_scales
+        if self.cut_off:
+            return  # unpowered: every motor freewheels whatever failed
+        self.modes = modes
+        self.stuck = tuple(
+            (i, stuck_speed[i]) for i in range(N_ROTORS) if modes[i] == dynamics.STUCK
+        )
+
+    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
+        self.wind = wind_ned_m_s
+
+    def reset(self, x: list[float], landed: bool, speeds: list[float], volts: list[float]) -> None:
+        self.x = x
+        self.landed = landed
+        self.esc.preset(speeds, volts)
+        self.bus_current_a = 0.0
+        self.under_ticks = 0
+        if self.cut_off:  # a fresh pack (the charge used restarts at 0): connected again
+            self.cut_off = False
+            self.set_failures(*self._failures)
+
+    def esc_state(self) -> tuple[list[float], list[float]]:
+        return list(self.esc.integ), list(self.esc.last_w)
+
+    def outputs(self) -> dynamics.Outputs:
+        u = StepInputs(tuple(self.last_volts), self.modes, self.scales, self.wind, self.bus_v)
+        return dynamics.outputs(self.x, u, self.model)
+
+
+@dataclass(slots=True)
+class _Held:
+    failures: tuple[RotorFailure, ...] = (HEALTHY,) * N_ROTORS
+    wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    stuck_speed: list[float] = field(default_factory=lambda: [0.0] * N_ROTORS)
+
+
+class Plant:
+    """The vehicle's physics. Create with `Plant(params)`; it starts landed at home, motors still.
+
+    `kernel` chooses how a tick is computed: None for the default (the compiled numba kernel,
+    or the Python reference if numba is missing), `PythonKernel()` for the reference.
+    `track_digest` (see `digest`): None for the kernel's default (on for the compiled kernel,
+    which folds it in ~30 ns, off for the reference, where it costs ~16 %).
+    """
+
+    def __init__(
+        self, params: Params, kernel: Kernel | None = None, track_digest: bool | None = None
+    ) -> None:
+        self.params = params
+        self.model = Model.from_params(params)
+        self.kernel: Kernel = kernel if kernel is not None else default_kernel()
+        self.dt_us = params.rates.dt_us
+        self.dt_s = self.dt_us * 1e-6
+        self.max_speed = params.rotor.max_speed_rad_s
+        make_core = getattr(self.kernel, "make_core", None)
+        self._core: Core = (
+            make_core(params, self.model)
+            if make_core
+            else PythonCore(params, self.model, self.kernel)
+        )
+        self._core_step = self._core.step
+        self._core_step_n = self._core.step_n
+        self._core_log_row = getattr(self._core, "log_row", None)  # the compiled core's only
+        self._tap_full: Any = None  # with a log tap attached: called when it is full
+        self._tap_period = 0  # ... and its rows' period (ticks); 0 without one
+        self._core_step_n_tap: Any = None  # ... and the core call that writes them
+        if track_digest is not None:
+            self._core.track_digest = bool(track_digest)
+        self.tick = 0
+        self.landed = True  # mirrored from the core's events (read every tick by the autopilot)
+        self._cache_tick = -1  # x, esc and state() are cached for the tick they were read at
+        self._x: list[float] | None = None
+        self._esc: EscBank | None = None
+        self._state: PlantState | None = None
+        self.events: list[PlantEvent] = []
+        self._held = _Held()
+        self._modes = [dynamics.DRIVE] * N_ROTORS
+        self._scales = [1.0] * N_ROTORS
+        self._cmd_scales = [1.0] * N_ROTORS
+
+    # --- the state the core keeps --------------------------------------------------------------
+
+    def _fresh(self) -> None:
+        if self._cache_tick != self.tick:
+            self._cache_tick = self.tick
+            self._x = None  # read from the core when asked (`x`)
+            self._esc = None
+            self._state = None
+
+    @property
+    def x(self) -> list[float]:
+        """The state vector (a list in the `dynamics.X_*` layout): a snapshot, do not modify it."""
+        if self._cache_tick != self.tick:
+            self._fresh()
+        x = self._x
+        if x is None:
+            x = self._x = self._core.x
+        return x
+
+    @property
+    def bus_v(self) -> float:
+        """Battery terminal voltage held over the last tick (V)."""
+        return self._core.bus_v
+
+    @property
+    def bus_current_a(self) -> float:
+        """Battery current drawn over the last tick (A)."""
+        return self._core.bus_current_a
+
+    @property
+    def battery_cut_off(self) -> bool:
+        """True once the pack has disconnected under its cutoff voltage (`battery.py`): the bus
+        is at 0 V and every motor freewheels. Latched until `reset` (which also refills it)."""
+        return self._core.cut_off
+
+    @property
+    def last_volts(self) -> list[float]:
+        """The 12 ESC output voltages of the last tick (V)."""
+        return self._core.last_volts
+
+    @property
+    def esc(self) -> EscBank:
+        """A copy of the 12 ESC speed loops' state (a snapshot, do not modify it)."""
+        self._fresh()
+        if self._esc is None:
+            bank = EscBank(self.params.esc.active(), self.dt_s, self.params.motor)
+            bank.integ, bank.last_w = self._core.esc_state()
+            self._esc = bank
+        return self._esc
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    def set_failures(self, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
+        """Set the failure of each rotor (12 entries, paper order); takes effect next tick."""
+        if len(failures) != N_ROTORS:
+            raise InputError(f"{len(failures)} rotor failures: expected {N_ROTORS}")
+        x = self.x
+        for i, f in enumerate(failures):
+            if not isinstance(f, RotorFailure):
+                raise InputError(f"rotor failure {i + 1} = {f!r}: expected a RotorFailure")
+            old = self._held.failures[i]
+            if f.kind is FailureKind.STUCK and (
+                old.kind is not FailureKind.STUCK or old.value != f.value
+            ):
+                self._held.stuck_speed[i] = (
+                    x[X_MOTOR + i] if f.value is None else min(f.value, self.max_speed)
+                )
+            self._modes[i] = {
+                FailureKind.STOPPED: dynamics.FREEWHEEL,
+                FailureKind.STUCK: dynamics.STUCK,
+            }.get(f.kind, dynamics.DRIVE)
+            self._scales[i] = (
+                1.0 - f.value if f.kind is FailureKind.THRUST_LOSS and f.value is not None else 1.0
+            )
+            self._cmd_scales[i] = (
+                f.value if f.kind is FailureKind.COMMAND_SCALE and f.value is not None else 1.0
+            )
+        self._held.failures = tuple(failures)
+        self._core.set_failures(
+            tuple(self._modes),
+            tuple(self._scales),
+            list(self._held.stuck_speed),
+            tuple(self._cmd_scales),
+        )
+        self._cache_tick = -1
+
+    @property
+    def failures(self) -> tuple[RotorFailure, ...]:
+        return self._held.failures
+
+    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
+        """Set the air's velocity in NED (m/s; the direction the air moves to)."""
+        if len(wind_ned_m_s) != 3 or not all(math.isfinite(v) for v in wind_ned_m_s):
+            raise InputError(f"wind {wind_ned_m_s!r}: expected 3 finite NED components in m/s")
+        self._held.wind_ned_m_s = (
+            float(wind_ned_m_s[0]),
+            float(wind_ned_m_s[1]),
+            float(wind_ned_m_s[2]),
+        )
+        self._core.set_wind(self._held.wind_ned_m_s)
+        self._cache_tick = -1
+
+    def set_charge_used(self, charge_used_ah: float) -> None:
+        """Set the charge drawn from the battery so far (Ah): a fault injection (SIM_BATT_SOC).
+        The state of charge, the open-circuit voltage and so the thrust available follow from the
+        next tick; the battery goes on draining from there."""
+        if (
+            isinstance(charge_used_ah, bool)
+            or not isinstance(charge_used_ah, (int, float))
+            or not math.isfinite(charge_used_ah)
+        ):
+            raise InputError(f"charge used {charge_used_ah!r}: expected a finite number of Ah")
+        x = list(self._core.x)
+        x[X_CHARGE] = float(charge_used_ah)
+        self._core.x = x
+        self._cache_tick = -1
+
+    # --- stepping --------------------------------------------------------------------------
+
+    def step(self, speed_cmd_rad_s: list[float] | tuple[float, ...]) -> None:
+        """Advance one physics tick with the 12 ESC speed commands (rad/s, clipped to 0..max)."""
+        if len(speed_cmd_rad_s) != N_ROTORS:
+            raise InputError(f"{len(speed_cmd_rad_s)} speed commands: expected {N_ROTORS}")
+        wmax = self.max_speed
+        cmd = [0.0] * N_ROTORS
+        for i, c in enumerate(speed_cmd_rad_s):
+            if not (c == c) or c in (math.inf, -math.inf):
+                raise InputError(f"speed command {i + 1} = {c!r}: expected a finite number")
+            cmd[i] = 0.0 if c < 0.0 else (wmax if c > wmax else float(c))
+        self.step_unchecked(cmd)
+
+    def step_unchecked(self, cmd: list[float]) -> None:
+        """`step` for commands already known to be 12 finite values in 0..max (the fast path)."""
+        tap = self._tap_period
+        if tap and (self.tick + 1) % tap == 0:
+            self.step_n_unchecked(cmd, 1)  # a tap row is due
+            return
+        events = self._core_step(*cmd)
+        if events:
+            self._report(events)
+        self.tick += 1
+
+    def step_n_unchecked(self, cmd: list[float], n: int) -> None:
+        """n ticks of `step_unchecked(cmd)`, bit for bit (state, tick, ESCs, battery, digest,
+        events with their times), in one compiled call for the numba kernel (a batch stops
+        early only to report an event at its own tick). n = 0 does nothing."""
+        if type(n) is not int:
+            try:
+                n = operator.index(n)
+            except TypeError:
+                raise InputError(f"{n!r} ticks: expected a whole number >= 0") from None
+        if n < 0:
+            raise InputError(f"{n!r} ticks: expected a whole number >= 0")
+        tap = self._tap_period
+        step_n = (
+            self._core_step_n_tap  # a row is due in these ticks
+            if tap and (self.tick + n) // tap != self.tick // tap
+            else self._core_step_n  # (the tap's call unboxes two more arrays)
+        )
+        while n > 0:
+            r = step_n(n if n < _MAX_BATCH else _MAX_BATCH, *cmd)
+            done = r >> DONE_SHIFT
+            events = r & EVENTS
+            if events:
+                self.tick += done - 1
+                self._report(events)
+                self.tick += 1
+            else:
+                self.tick += done
+            n -= done
+            if r & TAP_FULL:  # the tap's owner empties it before the next tick
+                self._tap_full()
+                if self._tap_full is None:  # it let go of the tap: the rest without
+                    step_n = self._core_step_n
+
+    # --- the log tap -----------------------------------------------------------------------
+
+    def attach_tap(self, tap: Any, src: Any, on_full: Any) -> bool:
+        """Have the compiled core write a recorder's state rows itself, in its tick loop (see
+        kernel_numba's T_* layout: the S_* sample, src[:n] and the vehicle's mode and arming
+        from `src`, time, landed flag and digest, at every tick that is a multiple of the
+        tap's period); `on_full()` is called once a row fills it, and must empty it. False
+        (nothing attached) for a core without a tap (the Python one), or one whose digest
+        does not count the plant's ticks (track_digest off)."""
+        core: Any = self._core  # the compiled one (`NumbaCore`) has a tap
+        attach = getattr(core, "attach_tap", None)
+        if attach is None or not self.track_digest or core.tick_float != float(self.tick):
+            return False
+        attach(tap, src)
+        self._tap_full = on_full
+        self._tap_period = int(tap[2])  # kernel_numba.T_PERIOD
+        self._core_step_n_tap = core.step_n_tap
+        return True
+
+    def detach_tap(self) -> None:
+        if self._tap_full is None:
+            return
+        self._core.attach_tap(None)  # type: ignore[attr-defined]
+        self._tap_full = None
+        self._tap_period = 0
+
+    @property
+    def track_digest(self) -> bool:
+        """Whether `digest` is kept. Turning it on restarts the digest (as `reset` does)."""
+        return self._core.track_digest
+
+    @track_digest.setter
+    def track_digest(self, on: bool) -> None:
+        if on and not self._core.track_digest:
+            self._core.restart_digest(self.tick)
+        self._core.track_digest = bool(on)
+
+    @property
+    def digest(self) -> int | None:
+        """The running 64-bit digest of the plant's state after every tick since the last
+        `reset` (module docstring); None while `track_digest` is off."""
+        return self._core.digest if self._core.track_digest else None
+
+    def digest_reader(self) -> Any:
+        """A function of no arguments that returns `digest`, cheaper to call than the property
+        where the core allows (the compiled one); valid while `track_digest` stays as it is."""
+        reader = getattr(self._core, "digest_reader", None)
+        if reader is not None and self._core.track_digest:
+            return reader()
+        return lambda: self.digest
+
+    def _report(self, events: int) -> None:
+        self.landed = self._core.landed
+        if events & LIFTOFF:
+            self.events.append(PlantEvent(self.time_us, "liftoff"))
+        if events & TOUCHDOWN:
+            t = self.time_us + self.dt_us
+            v_down = self._core.v_down
+            self.events.append(PlantEvent(t, "touchdown", v_down))
+            if v_down > self.params.vehicle.hard_landing_speed_m_s:
+                self.events.append(PlantEvent(t, "hard_landing", v_down))
+            tipped, roll, pitch, side = self._core.contact
+            if tipped:
+                tilt = self._tilt_deg(roll, pitch)
+                detail = self._tip_detail(roll, pitch, side)
+                self.events.append(PlantEvent(t, "crash", tilt, detail))
+
+        if events & CUTOFF:  # decided at the start of its tick, from the voltage held over it
+            self.events.append(PlantEvent(self.time_us, "battery_cutoff", self._core.cutoff_at_v))
+
+    @staticmethod
+    def _tilt_deg(roll_rad: float, pitch_rad: float) -> float:
+        """The angle between the body z axis and the vertical (deg), from ZYX roll and pitch."""
+        c = math.cos(roll_rad) * math.cos(pitch_rad)
+        return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+    def _tip_detail(self, roll_rad: float, pitch_rad: float, side_m_s: float) -> str:
+        v = self.params.vehicle
+        roll, pitch = math.degrees(roll_rad), math.degrees(pitch_rad)
+        why = []
+        # (the kernels' tests, on radians)
+        if abs(roll_rad) > math.radians(v.tipover_bank_deg):
+            why.append(f"bank {roll:.1f} deg > {v.tipover_bank_deg:g}")
+        if abs(pitch_rad) > math.radians(v.tipover_pitch_deg):
+            why.append(f"pitch {pitch:.1f} deg > {v.tipover_pitch_deg:g}")
+        if abs(side_m_s) > v.tipover_side_speed_m_s:
+            why.append(f"sideways {side_m_s:.2f} m/s > {v.tipover_side_speed_m_s:g}")
+        return "tipped over: " + ", ".join(why)
+
+    def drain_events(self) -> list[PlantEvent]:
+        out, self.events = self.events, []
+        return out
+
+    # --- state -----------------------------------------------------------------------------
+
+    @property
+    def time_us(self) -> int:
+        return self.tick * self.dt_us
+
+    def reset(
+        self,
+        pos_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        euler_rad: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        vel_frd_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        rates_frd_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        motor_speed_rad_s: tuple[float, ...] | None = None,
+        motor_voltage_v: tuple[float, ...] | None = None,
+    ) -> None:
+        """Put the plant in a given state: landed (held on its gear, at z = 0 and the given
+        attitude) if pos_ned_m's z is at or below 0, the CG's landed height."""
+        vals = [*pos_ned_m, *euler_rad, *vel_frd_m_s, *rates_frd_rad_s]
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(f"reset state {vals!r}: expected finite values")
+        x = [0.0] * N_STATE
+        x[X_POS : X_POS + 3] = [float(v) for v in pos_ned_m]
+        x[X_VEL : X_VEL + 3] = [float(v) for v in vel_frd_m_s]
+        x[X_QUAT : X_QUAT + 4] = list(euler_to_quat(*euler_rad))
+        x[X_RATES : X_RATES + 3] = [float(v) for v in rates_frd_rad_s]
+        speeds = (
+            [0.0] * N_ROTORS if motor_speed_rad_s is None else [float(w) for w in motor_speed_rad_s]
+        )
+        x[X_MOTOR : X_MOTOR + N_ROTORS] = speeds
+        landed = pos_ned_m[2] >= 0.0
+        if landed:
+            x[X_POS + 2] = 0.0
+        volts = [0.0] * N_ROTORS if motor_voltage_v is None else [float(v) for v in motor_voltage_v]
+        if (
+            len(speeds) != N_ROTORS
+            or len(volts) != N_ROTORS
+            or not all(map(math.isfinite, speeds + volts))
+        ):
+            raise InputError(
+                f"reset motors {speeds!r} / {volts!r}: expected 12 finite speeds and voltages"
+            )
+        self._core.reset(x, landed, speeds, volts)
+        self._core.restart_digest(self.tick)
+        self.landed = landed
+        self._cache_tick = -1
+        self.events = []
+
+    def state(self) -> PlantState:
+        """The full snapshot (one derivative evaluation, cached for the tick)."""
+        self._fresh()
+        if self._state is None:
+            self._state = self._snapshot()
+        return self._state
+
+    def sample_into(
+        self,
+        out: Any,
+        k: int,
+        src: Any = None,
+        n_src: int = 0,
+        a: float = 0.0,
+        b: float = 0.0,
+        c: float = 0.0,
+    ) -> bool:
+        """PlantState's float fields in field order (the kernel_numba S_* layout: every field
+        but `time_us` and `landed`, the floats `state()` holds, bit for bit) into row k of `out`
+        (a C-contiguous float64 array of rows), then src[:n_src] (another float64 array), a, b,
+        c and the landed flag (1.0 / 0.0) after it, in one compiled call; False (nothing
+        written) for a core without one (the Python one)."""
+        fn = self._core_log_row
+        if fn is None:
+            return False
+        fn(1.0 if self.landed else 0.0, out[0] if src is None else src, n_src, out, k, a, b, c)
+        return True
+
+    def _snapshot(self) -> PlantState:
+        """The snapshot: from the core's compiled `sample` (every float in one call) if it has
+        one, else `_snapshot_reference`; the two are the same bit for bit."""
+        sample = getattr(self._core, "sample", None)
+        if sample is None:
+            return self._snapshot_reference()
+        landed = self.landed
+        return _state_from_sample(self.time_us, sample(1.0 if landed else 0.0), landed)
+
+    def _snapshot_reference(self) -> PlantState:
+        """The snapshot's formulas in Python, on the core's `outputs()` (the reference of the
+        compiled `sample`, and the path of the Python core)."""
+        x = self.x
+        q = (x[6], x[7], x[8], x[9])
+        out = self._core.outputs()
+        r = quat_to_dcm(q)
+        vb = (x[3], x[4], x[5])
+        vel_ned = tuple(r[k][0] * vb[0] + r[k][1] * vb[1] + r[k][2] * vb[2] for k in range(3))
+        if self.landed:
+            acc_ned = (0.0, 0.0, 0.0)
+            g = self.model.gravity_m_s2
+            sf = (-g * r[2][0], -g * r[2][1], -g * r[2][2])
+        else:
+            # d/dt(R v) = R (v' + omega x v)
+            p, qq, rr = x[10], x[11], x[12]
+            a = out.accel_frd_m_s2
+            ab = (
+                a[0] + qq * vb[2] - rr * vb[1],
+                a[1] + rr * vb[0] - p * vb[2],
+                a[2] + p * vb[1] - qq * vb[0],
+            )
+            acc_ned = tuple(r[k][0] * ab[0] + r[k][1] * ab[1] + r[k][2] * ab[2] for k in range(3))  # type: ignore[assignment]
+            sf = out.specific_force_frd_m_s2
+        return PlantState(
+            time_us=self.time_us,
+            pos_ned_m=(x[0], x[1], x[2]),
+            vel_ned_m_s=vel_ned,  # type: ignore[arg-type]
+            vel_frd_m_s=vb,
+            q_body_to_ned=q,
+            euler_rad=quat_to_euler(q),
+            rates_frd_rad_s=(x[10], x[11], x[12]),
+            accel_ned_m_s2=acc_ned,  # type: ignore[arg-type]
+            specific_force_frd_m_s2=sf,
+            motor_speed_rad_s=tuple(x[X_MOTOR : X_MOTOR + N_ROTORS]),
+            motor_current_a=out.current_a,
+            motor_voltage_v=tuple(self.last_volts),
+            rotor_thrust_n=out.thrust_n,
+            battery_v=self.bus_v,
+            battery_a=self.bus_current_a,
+            battery_soc=state_of_charge(self.params.battery, x[X_CHARGE]),
+            charge_used_ah=x[X_CHARGE],
+            landed=self.landed,
+        )
+
+    def outputs(self) -> dynamics.Outputs:
+        """Thrusts, drag torques, currents, forces and accelerations at the current state with the
+        inputs held over the last tick (computed by this plant's own kernel)."""
+        return self._core.outputs()
+
+    def rotor_heights_m(self) -> tuple[float, ...]:
+        """Each rotor hub's height above the ground (m, paper order): its ground effect's z."""
+        return dynamics.rotor_heights_m(self.x, self.model)
+
+    def step_inputs_now(self) -> StepInputs:
+        """The inputs the dynamics would see for the current held state (for analysis)."""
+        return StepInputs(
+            tuple(self.last_volts),
+            tuple(self._modes),
+            tuple(self._scales),
+            self._held.wind_ned_m_s,
+            self.bus_v,
+        )

@@ -1,0 +1,179 @@
+"""The vehicle's failsafes and its reaction to failed motors: pilot input lost, ground-station
+heartbeat lost, battery low / critical (latched), geofence breached, each with its action (RTL or
+LAND, or a disarm on the ground); the compiled autopilot's test for a tick on which none of them
+can act (`failsafes_quiet`); and the thrust-deficit landing when the motor monitor finds rotors
+failed (`motors_found_failed`).
+
+Vehicle binds each function here as its method of the same name (with a leading underscore
+where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+from sitl.autopilot.truth import Truth
+from sitl.inputs import FlightMode, Severity
+from sitl.vehicle.flightmodes import MANUAL
+
+
+def active_failsafe(self) -> str:
+    for name, on in self._fs.items():
+        if on:
+            return name
+    return ""
+
+
+def remaining_mah(self, charge_ah: float | None = None) -> float:
+    b = self.params.battery
+    if b.unlimited:
+        return b.capacity_ah * 1000.0
+    if charge_ah is None:
+        charge_ah = self.plant.x[25]
+    return (b.capacity_ah * b.initial_soc - charge_ah) * 1000.0
+
+
+def check_failsafes(self, now: int, t: Truth) -> None:
+    self._check_input_failsafe(now)
+    self._check_other_failsafes(now, t, self.plant.x[25])
+
+
+def check_input_failsafe(self, now: int) -> None:
+    """Pilot input lost (the only failsafe that can disarm: on the ground in a manual mode)."""
+    if self._pilot_stopped_us is None:
+        return
+    ap = self.ap
+    lost = self._pilot_seen and now - self._pilot_last_us >= ap.rc_override_time * 1e6
+    if lost:
+        self._pilot = None  # the sticks are released
+    if lost and not self._fs["input"]:
+        flying = self.armed and not self.plant.landed
+        self._fs["input"] = True
+        self._event("failsafe_input", "Failsafe: pilot input lost", Severity.CRITICAL)
+        if self.mode in MANUAL:
+            if flying and ap.fs_thr_enable:
+                self._failsafe_action(ap.fs_thr_enable, "input")
+            elif self.armed and self.plant.landed:
+                self._disarm("Disarming: pilot input lost")
+
+
+def check_other_failsafes(self, now: int, t: Truth, charge_ah: float) -> None:
+    """Ground-station heartbeat, battery, geofence (`charge_ah`: the charge used so far)."""
+    ap = self.ap
+    flying = self.armed and not self.plant.landed
+    # ground station heartbeat
+    if ap.fs_gcs_enable and self._gcs_last_us is not None:
+        gone = now - self._gcs_last_us >= ap.fs_gcs_timeout * 1e6
+        if gone and not self._fs["gcs"]:
+            self._fs["gcs"] = True
+            self._event("failsafe_gcs", "Failsafe: GCS heartbeat lost", Severity.CRITICAL)
+            if flying:
+                self._failsafe_action(ap.fs_gcs_enable, "gcs")
+        elif not gone and self._fs["gcs"]:
+            self._fs["gcs"] = False
+            self._event("failsafe_gcs_cleared", "GCS heartbeat restored")
+    # battery (latched, as ArduCopter's)
+    rem = self._remaining_mah(charge_ah)
+    if ap.batt_crt_mah > 0.0 and rem <= ap.batt_crt_mah and not self._fs["battery_critical"]:
+        self._fs["battery_critical"] = True
+        self._event("failsafe_battery", "Failsafe: battery critical", Severity.CRITICAL, rem)
+        if flying:
+            self._failsafe_action(
+                {1: 3, 2: 1}.get(ap.batt_fs_crt_act, ap.batt_fs_crt_act), "battery"
+            )
+    elif ap.batt_low_mah > 0.0 and rem <= ap.batt_low_mah and not self._fs["battery_low"]:
+        self._fs["battery_low"] = True
+        self._event("failsafe_battery", "Failsafe: battery low", Severity.WARNING, rem)
+        if flying:
+            self._failsafe_action(
+                {1: 3, 2: 1}.get(ap.batt_fs_low_act, ap.batt_fs_low_act), "battery"
+            )
+    # geofence
+    if ap.fence_enable:
+        hn, he, hd = self.home
+        out = (-(t.d - hd) > ap.fence_alt_max) or math.hypot(
+            t.n - hn, t.e - he
+        ) > ap.fence_radius
+        if out and not self._fs["fence"] and flying:
+            self._fs["fence"] = True
+            self._event("failsafe_fence", "Fence breached", Severity.CRITICAL)
+            if ap.fence_action:
+                self._failsafe_action(ap.fence_action, "fence")
+        elif not out and self._fs["fence"]:
+            self._fs["fence"] = False
+            self._event("failsafe_fence_cleared", "Fence breach cleared")
+
+
+def failsafe_action(self, action: int, why: str) -> None:
+    """action: 1 RTL, 3 LAND (ArduCopter's FS_THR_ENABLE numbers)."""
+    target = FlightMode.RTL if action == 1 else FlightMode.LAND
+    if self.mode in (target, FlightMode.LAND):
+        return
+    self.mode = target
+    self._enter_mode(target)
+    self._event(
+        "mode", f"Mode {target.name} ({why} failsafe)", Severity.WARNING, float(target.value)
+    )
+
+
+def failsafes_quiet(self, fence_out: bool, charge_ah: float, flying: bool) -> bool:
+    """True when `_check_other_failsafes` would do nothing this tick (so it is skipped):
+    no ground-station timeout armed, the charge used too small for either battery threshold
+    (with a margin far above rounding), the fence test unchanged."""
+    ap = self.ap
+    if ap.fs_gcs_enable and self._gcs_last_us is not None:
+        return False
+    if self._batt_quiet_ap is not ap:
+        self._batt_quiet_below = self._battery_quiet_charge()
+        self._batt_quiet_ap = ap
+    if not charge_ah < self._batt_quiet_below:
+        return False
+    if ap.fence_enable:
+        on = self._fs["fence"]
+        if (fence_out and not on and flying) or (not fence_out and on):
+            return False
+    return True
+
+
+def battery_quiet_charge(self) -> float:
+    """The charge used (Ah) below which neither battery threshold can be reached."""
+    ap = self.ap
+    b = self.params.battery
+    on = [v for v in (ap.batt_crt_mah, ap.batt_low_mah) if v > 0.0]
+    if not on:
+        return math.inf
+    m = max(on)
+    if b.unlimited:
+        return math.inf if b.capacity_ah * 1000.0 > m else -math.inf
+    full = b.capacity_ah * b.initial_soc
+    return full - m / 1000.0 - 1e-9 * max(1.0, abs(full))
+
+
+def motors_found_failed(self, rotors: Iterable[int], recovered: Iterable[int] = ()) -> None:
+    """The monitor found these rotors (0-based) failed, and those healthy again: the
+    allocator flies with the ones it trusts. When those cannot hover with zero moments
+    (the allocator's `deficit`), the vehicle says so once and lands (LAND, as ArduCopter's
+    failsafes do: the pilot may take another mode)."""
+    rotors, recovered = list(rotors), list(recovered)
+    if not rotors and not recovered:
+        return
+    alloc = self.cascade.alloc
+    alloc.set_failed(frozenset(self.monitor.failed))
+    for i in rotors:
+        self._event(
+            "motor_failure_detected",
+            f"Motor {i + 1} failure detected",
+            Severity.CRITICAL,
+            i + 1,
+        )
+    for i in recovered:
+        self._event("motor_recovered", f"Motor {i + 1} recovered", Severity.NOTICE, i + 1)
+    if alloc.deficit and not self._deficit:
+        self._event(
+            "thrust_deficit", "Thrust deficit: descending", Severity.CRITICAL, alloc.hover_util
+        )
+        if self.armed and not self.plant.landed:
+            self._failsafe_action(3, "thrust deficit")
+    self._deficit = alloc.deficit

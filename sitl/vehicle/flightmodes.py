@@ -1,0 +1,406 @@
+"""The flight modes: switching mode, the GUIDED commands (takeoff, position / velocity and attitude
+targets, home), missions (upload, an item's start), the pilot's input and sticks, and each mode's
+setpoints for the cascade at an autopilot tick (`run_mode`) with the navigation primitives the
+mission executor and RTL use (`goto`, `arrived`, `land_update`, `rtl_update`).
+
+Vehicle binds each function here as its method of the same name (with a leading underscore
+where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode, wrap_pi
+from sitl.autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
+from sitl.autopilot.truth import Truth
+from sitl.inputs import (
+    ACCEPTED,
+    AttitudeTarget,
+    CommandResult,
+    FlightMode,
+    GuidedTarget,
+    MissionCommand,
+    PilotInput,
+    Result,
+    SetHome,
+    UploadMission,
+)
+from sitl.rotations import quat_to_euler
+
+#: the modes the pilot flies (the sticks set the cascade's targets)
+MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
+
+
+# --- modes -----------------------------------------------------------------------------
+
+
+def set_mode(self, mode: FlightMode, start: int | None = None) -> CommandResult:
+    try:
+        mode = FlightMode(mode)
+    except ValueError:
+        return CommandResult(Result.UNSUPPORTED, f"Mode {mode!r}: unknown")
+    flying = self.armed and not self.plant.landed
+    if mode in MANUAL and flying:
+        if self._fs["input"]:
+            return CommandResult(Result.DENIED, f"Mode {mode.name}: pilot input lost")
+        if self._pilot is None:
+            return CommandResult(Result.DENIED, f"Mode {mode.name}: no pilot input")
+    if mode is FlightMode.AUTO and not self.mission.items:
+        return CommandResult(Result.DENIED, "Mode AUTO: no mission")
+    if start is not None:
+        self.mission.set_current(start)
+    if mode is not self.mode or start is not None:
+        self.mode = mode
+        self._enter_mode(mode)
+        self._event("mode", f"Mode {mode.name}", value=float(mode.value))
+    return ACCEPTED
+
+
+def enter_mode(self, mode: FlightMode) -> None:
+    c = self.cascade
+    t = self.refresh_truth()
+    c.reset_xy(t)
+    c.reset_z(t)
+    c.pos_target = (t.n, t.e)
+    c.vel_ff = (0.0, 0.0)
+    c.alt_cmd = -t.d
+    c.yaw_cmd = t.yaw
+    c.set_xy_speed(self.ap.wpnav_speed)
+    if mode not in MANUAL:  # hold here until told otherwise
+        c.xy_mode, c.z_mode, c.yaw_mode = XyMode.POSITION, ZMode.ALTITUDE, YawMode.ANGLE
+        c.ref_z.vmax_up, c.ref_z.vmax_dn = self.ap.wpnav_speed_up, self.ap.wpnav_speed_dn
+    self._takeoff = False
+    self._yaw_face_target = False
+    self._rtl_phase = 0
+    self._land_phase = False
+    self._guided_vel_until_us = 0
+    self._guided_att_until_us = 0
+    if mode is FlightMode.AUTO and self.armed:
+        self._mission_start_item()
+
+
+# --- GUIDED ----------------------------------------------------------------------------
+
+
+def takeoff_cmd(self, alt_m: float) -> CommandResult:
+    if self.mode not in (FlightMode.GUIDED, FlightMode.AUTO):
+        return CommandResult(Result.FAILED, f"Takeoff: not in mode {self.mode.name}")
+    if not self.armed:
+        return CommandResult(Result.FAILED, "Takeoff: not armed")
+    if not self.plant.landed:
+        return CommandResult(Result.FAILED, "Takeoff: already flying")
+    if not 0.5 <= alt_m <= self.ap.fence_alt_max:
+        return CommandResult(Result.FAILED, f"Takeoff: altitude {alt_m:g} m out of range")
+    self._start_takeoff(alt_m)
+    return ACCEPTED
+
+
+def start_takeoff(self, alt_m: float) -> None:
+    c = self.cascade
+    t = self.refresh_truth()
+    c.reset_to(t)
+    c.xy_mode = XyMode.POSITION
+    c.z_mode = ZMode.ALTITUDE
+    c.yaw_mode = YawMode.ANGLE
+    c.alt_cmd = alt_m - self.home[2]  # up from the origin: home altitude + alt_m
+    c.ref_z.vmax_up = self.ap.wpnav_speed_up
+    self._takeoff = True
+
+
+def guided_target(self, g: GuidedTarget) -> CommandResult:
+    if self.mode is not FlightMode.GUIDED:
+        return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
+    if not self.armed:
+        return CommandResult(Result.DENIED, "Guided: not armed")
+    c = self.cascade
+    c.xy_mode = XyMode.POSITION
+    self._guided_att_until_us = 0
+    if g.pos_ned_m is not None:
+        n, e, d = g.pos_ned_m
+        if -d > self.ap.fence_alt_max * 2 or math.hypot(n, e) > 1e6:
+            return CommandResult(Result.DENIED, "Guided: target out of range")
+        c.pos_target = (n, e)
+        c.vel_ff = (0.0, 0.0)
+        c.z_mode = ZMode.ALTITUDE
+        c.alt_cmd = -d
+        c.ref_z.vmax_up, c.ref_z.vmax_dn = self.ap.wpnav_speed_up, self.ap.wpnav_speed_dn
+        self._guided_vel_until_us = 0
+        if self.plant.landed and -d > 0.5:
+            self._takeoff = True
+    elif g.vel_ned_m_s is not None:
+        vn, ve, vd = g.vel_ned_m_s
+        if max(abs(vn), abs(ve), abs(vd)) > 50.0:
+            return CommandResult(Result.DENIED, "Guided: velocity out of range")
+        c.pos_target = None
+        c.vel_ff = (vn, ve)
+        c.z_mode = ZMode.CLIMB
+        c.climb_cmd = -vd
+        self._guided_vel = (vn, ve, vd)
+        self._guided_vel_until_us = self.time_us + int(self.ap.guid_timeout * 1e6)
+    if g.yaw_rad is not None:
+        c.yaw_mode = YawMode.ANGLE
+        c.yaw_cmd = wrap_pi(g.yaw_rad)
+        self._yaw_face_target = False
+    elif g.yaw_rate_rad_s is not None:
+        c.yaw_mode = YawMode.RATE
+        c.yaw_rate_cmd = max(
+            -self.ap.pilot_y_rate * DEG, min(self.ap.pilot_y_rate * DEG, g.yaw_rate_rad_s)
+        )
+        self._yaw_face_target = False
+    else:
+        c.yaw_mode = YawMode.ANGLE
+        self._yaw_face_target = g.pos_ned_m is not None
+    return ACCEPTED
+
+
+def attitude_target(self, a: AttitudeTarget) -> CommandResult:
+    if self.mode is not FlightMode.GUIDED:
+        return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
+    if not self.armed:
+        return CommandResult(Result.DENIED, "Guided: not armed")
+    if not (
+        isinstance(a.thrust, (int, float))
+        and math.isfinite(a.thrust)
+        and 0.0 <= a.thrust <= 1.0
+    ):
+        return CommandResult(Result.DENIED, "Guided: thrust expected 0..1")
+    c = self.cascade
+    if a.q_body_to_ned is not None:
+        q = a.q_body_to_ned
+        n = math.sqrt(sum(v * v for v in q)) if all(math.isfinite(v) for v in q) else 0.0
+        if n < 1e-6:
+            return CommandResult(Result.DENIED, "Guided: bad attitude quaternion")
+        roll, pitch, yaw = quat_to_euler(tuple(v / n for v in q))  # type: ignore[arg-type]
+        lim = self.ap.angle_max * DEG
+        c.roll_cmd = max(-lim, min(lim, roll))
+        c.pitch_cmd = max(-lim, min(lim, pitch))
+        c.yaw_mode = YawMode.ANGLE
+        c.yaw_cmd = yaw
+    elif a.rates_frd_rad_s is not None:
+        if not all(math.isfinite(v) for v in a.rates_frd_rad_s):
+            return CommandResult(Result.DENIED, "Guided: rates not finite")
+        c.yaw_mode = YawMode.RATE
+        c.yaw_rate_cmd = max(-1.0, min(1.0, a.rates_frd_rad_s[2]))
+    c.xy_mode = XyMode.ANGLE
+    c.z_mode = ZMode.THROTTLE
+    c.throttle_cmd = throttle_to_thrust(a.thrust, self.ap.mot_thst_hover)
+    self._guided_att_until_us = self.time_us + int(self.ap.guid_timeout * 1e6)
+    self._takeoff = self.plant.landed and a.thrust > 0.5
+    return ACCEPTED
+
+
+def set_home(self, cmd: SetHome) -> CommandResult:
+    if cmd.pos_ned_m is None:
+        t = self.truth
+        self.home = (t.n, t.e, 0.0 if self.plant.landed else t.d)
+    else:
+        if (
+            not all(math.isfinite(v) for v in cmd.pos_ned_m)
+            or max(abs(v) for v in cmd.pos_ned_m) > 1e6
+        ):
+            return CommandResult(Result.DENIED, "Home: position out of range")
+        self.home = tuple(float(v) for v in cmd.pos_ned_m)  # type: ignore[assignment]
+    return ACCEPTED
+
+
+# --- missions --------------------------------------------------------------------------
+
+
+def upload(self, cmd: UploadMission) -> CommandResult:
+    items = tuple(cmd.items)
+    for k, it in enumerate(items, start=1):
+        if it.seq != k:
+            return CommandResult(Result.DENIED, f"Mission: item {k} has seq {it.seq}")
+        if not isinstance(it.command, MissionCommand):
+            return CommandResult(
+                Result.UNSUPPORTED, f"Mission: item {k} command {it.command!r} unknown"[:50]
+            )
+        vals = (*it.pos_ned_m, it.param1, it.param2, it.param3, it.param4)
+        if len(it.pos_ned_m) != 3 or not all(
+            isinstance(v, (int, float)) and math.isfinite(v) for v in vals
+        ):
+            return CommandResult(Result.DENIED, f"Mission: item {k} not finite")
+        if max(abs(v) for v in it.pos_ned_m) > 1e6:
+            return CommandResult(Result.DENIED, f"Mission: item {k} out of range")
+    if self.mode is FlightMode.AUTO and self.armed and not self.plant.landed:
+        return CommandResult(Result.DENIED, "Mission: cannot replace while flying it")
+    self.mission.load(items)
+    return ACCEPTED
+
+
+def mission_start_item(self) -> None:
+    it = self.mission.current_item()
+    if it is None:
+        return
+    self._event("mission_current", f"Mission: {it.seq} {it.command.name}", value=it.seq)
+    self.mission.begin(self, it)
+
+
+# --- pilot -----------------------------------------------------------------------------
+
+
+def set_pilot(self, pilot: PilotInput | None) -> None:
+    """Pilot input arrived (in effect from this tick until the next call); None: it stopped."""
+    if pilot is not None:
+        self._pilot = pilot
+        self._pilot_seen = True
+        self._pilot_stopped_us = None
+        self._pilot_last_us = self.time_us
+        if self._fs["input"]:
+            self._fs["input"] = False
+            self._event("failsafe_input_cleared", "Pilot input restored")
+    elif self._pilot_stopped_us is None and self._pilot is not None:
+        self._pilot_stopped_us = self.time_us
+
+
+def sticks(self) -> tuple[float, float, float, float]:
+    """roll, pitch, yaw (shaped, -1..1) and throttle (0..1); released: centred, mid throttle."""
+    p = self._pilot
+    if p is None:
+        return (0.0, 0.0, 0.0, 0.5)
+    ap = self.ap
+    if self._sticks_for[0] is p and self._sticks_for[1] is ap:
+        return self._sticks_now  # the same input and parameters as last tick
+    sticks = (
+        shape_stick(p.roll, ap.pilot_dz, ap.pilot_expo),
+        shape_stick(p.pitch, ap.pilot_dz, ap.pilot_expo),
+        shape_stick(p.yaw, ap.pilot_dz, ap.pilot_expo),
+        p.throttle,
+    )
+    self._sticks_for, self._sticks_now = (p, ap), sticks
+    return sticks
+
+
+# --- the modes' setpoints --------------------------------------------------------------
+
+
+def run_mode(self, now: int, t: Truth) -> None:
+    """Write the cascade's setpoints for the current mode."""
+    c = self.cascade
+    ap = self.ap
+    m = self.mode
+    if m in MANUAL:
+        roll, pitch, yaw, thr = self._sticks()
+        c.yaw_mode = YawMode.RATE
+        c.yaw_rate_cmd = yaw * ap.pilot_y_rate * DEG
+        if m is FlightMode.LOITER:
+            c.xy_mode = XyMode.POSITION
+            c.pos_target = None
+            cy, sy = math.cos(t.yaw), math.sin(t.yaw)
+            fwd, right = -pitch * ap.loit_speed, roll * ap.loit_speed
+            c.vel_ff = (fwd * cy - right * sy, fwd * sy + right * cy)
+            c.set_xy_speed(ap.loit_speed)
+        else:
+            c.xy_mode = XyMode.ANGLE
+            c.roll_cmd = roll * ap.angle_max * DEG
+            c.pitch_cmd = pitch * ap.angle_max * DEG
+        if m is FlightMode.STABILIZE:
+            c.z_mode = ZMode.THROTTLE
+            c.throttle_cmd = throttle_to_thrust(thr, ap.mot_thst_hover)
+        else:
+            if c.z_mode is not ZMode.CLIMB:
+                c.reset_z(t)
+            c.z_mode = ZMode.CLIMB
+            c.climb_cmd = throttle_to_climb(
+                thr, ap.pilot_thr_dz, ap.pilot_speed_up, ap.pilot_speed_dn
+            )
+        return
+    if m is FlightMode.GUIDED:
+        if self._guided_vel_until_us and now >= self._guided_vel_until_us:
+            c.vel_ff = (0.0, 0.0)  # the velocity target timed out: hold
+            c.climb_cmd = 0.0
+            self._guided_vel_until_us = 0
+        if self._guided_att_until_us and now >= self._guided_att_until_us:
+            self._guided_att_until_us = 0
+            c.reset_xy(t)
+            c.reset_z(t)
+            c.xy_mode, c.z_mode, c.yaw_mode = XyMode.POSITION, ZMode.ALTITUDE, YawMode.ANGLE
+            c.pos_target, c.alt_cmd, c.yaw_cmd = (t.n, t.e), -t.d, t.yaw
+        if c.z_mode is not ZMode.THROTTLE:
+            c.xy_mode = XyMode.POSITION
+        if self._takeoff and abs(-t.d - c.alt_cmd) < 0.5 and not self.plant.landed:
+            self._takeoff = False
+        self._face_target(t)
+        return
+    if m is FlightMode.AUTO:
+        if self.mission.update(self, now, t):
+            self._mission_start_item()
+        self._face_target(t)
+        return
+    if m is FlightMode.RTL:
+        self.rtl_update(t)
+        return
+    if m is FlightMode.LAND:
+        self.land_update(t)
+
+
+def face_target(self, t: Truth) -> None:
+    if self._yaw_face_target:
+        c = self.cascade
+        tgt = c.pos_target
+        if tgt is not None:
+            dn, de = tgt[0] - t.n, tgt[1] - t.e
+            if math.hypot(dn, de) > 2.0 * self.ap.wpnav_radius:
+                c.yaw_cmd = math.atan2(de, dn)
+
+
+# Navigation primitives (the mission executor and RTL use these) ---------------------
+
+
+def goto(self, n: float, e: float, alt_m: float, face: bool = True) -> None:
+    c = self.cascade
+    c.xy_mode, c.z_mode, c.yaw_mode = XyMode.POSITION, ZMode.ALTITUDE, YawMode.ANGLE
+    c.pos_target = (n, e)
+    c.vel_ff = (0.0, 0.0)
+    c.alt_cmd = alt_m
+    c.ref_z.vmax_up, c.ref_z.vmax_dn = self.ap.wpnav_speed_up, self.ap.wpnav_speed_dn
+    self._yaw_face_target = face
+    self._land_phase = False
+
+
+def arrived(self, n: float, e: float, alt_m: float, radius_m: float) -> bool:
+    t = self.truth
+    return math.hypot(t.n - n, t.e - e) <= radius_m and abs(-t.d - alt_m) <= max(
+        0.5, 0.25 * radius_m
+    )
+
+
+def land_update(self, t: Truth) -> None:
+    """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position."""
+    c = self.cascade
+    ap = self.ap
+    if not self._land_phase:
+        self._land_phase = True
+        c.reset_z(t)
+        c.xy_mode = XyMode.POSITION
+        if c.pos_target is None:
+            c.pos_target = (t.n, t.e)
+        c.vel_ff = (0.0, 0.0)
+        c.yaw_mode = YawMode.ANGLE
+        self._yaw_face_target = False
+        self._takeoff = False
+    c.z_mode = ZMode.CLIMB
+    height = -t.d - (-self.home[2])
+    c.climb_cmd = -(ap.land_speed if height < ap.land_alt_low else ap.land_speed_high)
+    c.ref_z.vmax_dn = max(ap.land_speed_high, ap.land_speed)
+
+
+def rtl_update(self, t: Truth) -> None:
+    """Climb to RTL_ALT (or stay higher), fly home, land."""
+    ap = self.ap
+    hn, he, hd = self.home
+    if self._rtl_phase == 0:
+        alt = max(ap.rtl_alt + (-hd), -t.d)
+        if self.cascade.z_mode is not ZMode.ALTITUDE or self.cascade.alt_cmd != alt:
+            self.goto(t.n, t.e, alt, face=False)
+            self._rtl_alt = alt
+        if abs(-t.d - self._rtl_alt) < 0.5:
+            self._rtl_phase = 1
+            self.goto(hn, he, self._rtl_alt)
+    elif self._rtl_phase == 1:
+        if self.arrived(hn, he, self._rtl_alt, ap.wpnav_radius):
+            self._rtl_phase = 2
+    else:
+        self.land_update(t)
