@@ -608,7 +608,6 @@ class Bridge:
             return None
 
 
-
 # A stream's message built, not yet framed: (message name, id, CRC extra, payload, pymavlink
 # message). The payload is None where pymavlink's own pack frames the message; the message is
 # None where the payload was packed straight from the stream's fields (the hooks then get a

@@ -71,8 +71,12 @@ class PilotInput:
 
     def __post_init__(self) -> None:
         _finite("pilot input", self.roll, self.pitch, self.yaw, self.throttle)
-        for name, v, lo in (("roll", self.roll, -1.0), ("pitch", self.pitch, -1.0), ("yaw", self.yaw, -1.0),
-                            ("throttle", self.throttle, 0.0)):
+        for name, v, lo in (
+            ("roll", self.roll, -1.0),
+            ("pitch", self.pitch, -1.0),
+            ("yaw", self.yaw, -1.0),
+            ("throttle", self.throttle, 0.0),
+        ):
             if not lo <= v <= 1.0:
                 raise ValueError(f"pilot {name} = {v!r}: expected {lo:g}..1")
 
@@ -251,9 +255,7 @@ class InjectMotorFailure:
     def __post_init__(self) -> None:
         if not isinstance(self.failure, MotorFailureType):
             raise ValueError(f"failure {self.failure!r}: expected a MotorFailureType")
-        if not self.rotors or not all(
-            type(r) is int and 1 <= r <= 12 for r in self.rotors
-        ):
+        if not self.rotors or not all(type(r) is int and 1 <= r <= 12 for r in self.rotors):
             raise ValueError(f"rotors {self.rotors!r}: expected paper rotor numbers 1..12")
 
 
@@ -265,8 +267,22 @@ class GcsHeartbeat:
 
 
 Command = (
-    Arm | Disarm | SetMode | Takeoff | GuidedTarget | AttitudeTarget | Land | ReturnToLaunch | ChangeSpeed | SetHome
-    | UploadMission | ClearMission | StartMission | SetMissionCurrent | SetParam | GcsHeartbeat
+    Arm
+    | Disarm
+    | SetMode
+    | Takeoff
+    | GuidedTarget
+    | AttitudeTarget
+    | Land
+    | ReturnToLaunch
+    | ChangeSpeed
+    | SetHome
+    | UploadMission
+    | ClearMission
+    | StartMission
+    | SetMissionCurrent
+    | SetParam
+    | GcsHeartbeat
     | InjectMotorFailure
 )
 

@@ -364,7 +364,9 @@ def _replace_source(params: Params, source: str) -> Params:
     return Params(**values)
 
 
-def _build(cls: type, table: Any, file: str, prefix: str, skip: frozenset[str] | set[str] = frozenset()) -> Any:
+def _build(
+    cls: type, table: Any, file: str, prefix: str, skip: frozenset[str] | set[str] = frozenset()
+) -> Any:
     where = prefix.rstrip(".") or "<top level>"
     if not isinstance(table, dict):
         raise ParamError(file, where, table, f"a table of {cls.__name__} keys")
@@ -394,7 +396,9 @@ def _convert(typ: Any, value: Any, meta: Any, file: str, key: str) -> Any:
         _, inner = typing.get_args(typ)
         if not isinstance(value, dict) or not value:
             raise ParamError(file, key, value, "a table of named sub-tables")
-        return {name: _convert(inner, sub, {}, file, f"{key}.{name}") for name, sub in value.items()}
+        return {
+            name: _convert(inner, sub, {}, file, f"{key}.{name}") for name, sub in value.items()
+        }
     if origin is tuple:
         (inner, _) = typing.get_args(typ)
         if not isinstance(value, list) or not value:
@@ -452,14 +456,25 @@ def _check_cross(p: Params, file: str) -> None:
         hz = getattr(rates, name)
         if hz > rates.physics_hz or rates.physics_hz % hz:
             raise ParamError(
-                file, f"rates.{name}", hz, f"a rate that divides physics_hz = {rates.physics_hz} into whole ticks"
+                file,
+                f"rates.{name}",
+                hz,
+                f"a rate that divides physics_hz = {rates.physics_hz} into whole ticks",
             )
     if rates.autopilot_hz % rates.position_hz:
         raise ParamError(
-            file, "rates.position_hz", rates.position_hz, f"a rate that divides autopilot_hz = {rates.autopilot_hz}"
+            file,
+            "rates.position_hz",
+            rates.position_hz,
+            f"a rate that divides autopilot_hz = {rates.autopilot_hz}",
         )
     if 1_000_000 % rates.physics_hz:
-        raise ParamError(file, "rates.physics_hz", rates.physics_hz, "a rate that divides 1 s into whole microseconds")
+        raise ParamError(
+            file,
+            "rates.physics_hz",
+            rates.physics_hz,
+            "a rate that divides 1 s into whole microseconds",
+        )
     g = p.geometry
     low_rotor_z = max(g.upper_rotor_z_m, g.lower_rotor_z_m)
     if g.gear_height_m <= low_rotor_z:
@@ -471,18 +486,32 @@ def _check_cross(p: Params, file: str) -> None:
         )
     b = p.battery
     if len(b.ocv_soc) != len(b.ocv_cell_v) or len(b.ocv_soc) < 2:
-        raise ParamError(file, "battery.ocv_cell_v", list(b.ocv_cell_v), f"{len(b.ocv_soc)} voltages, one per ocv_soc entry")
+        raise ParamError(
+            file,
+            "battery.ocv_cell_v",
+            list(b.ocv_cell_v),
+            f"{len(b.ocv_soc)} voltages, one per ocv_soc entry",
+        )
     if any(b2 <= b1 for b1, b2 in zip(b.ocv_soc, b.ocv_soc[1:], strict=False)):
-        raise ParamError(file, "battery.ocv_soc", list(b.ocv_soc), "strictly ascending states of charge")
+        raise ParamError(
+            file, "battery.ocv_soc", list(b.ocv_soc), "strictly ascending states of charge"
+        )
     if any(v2 < v1 for v1, v2 in zip(b.ocv_cell_v, b.ocv_cell_v[1:], strict=False)):
-        raise ParamError(file, "battery.ocv_cell_v", list(b.ocv_cell_v), "voltages that do not fall as charge rises")
+        raise ParamError(
+            file,
+            "battery.ocv_cell_v",
+            list(b.ocv_cell_v),
+            "voltages that do not fall as charge rises",
+        )
     full_v = b.cells_series * b.ocv_cell_v[-1]
     if b.cutoff_v >= full_v:
         raise ParamError(
             file, "battery.cutoff_v", b.cutoff_v, f"a voltage below the full pack's {full_v:g} V"
         )
     if p.esc.gain_set not in p.esc.gains:
-        raise ParamError(file, "esc.gain_set", p.esc.gain_set, f"one of the gain sets {sorted(p.esc.gains)}")
+        raise ParamError(
+            file, "esc.gain_set", p.esc.gain_set, f"one of the gain sets {sorted(p.esc.gains)}"
+        )
 
 
 def _positive_definite(m: tuple[tuple[float, float, float], ...]) -> bool:

@@ -54,8 +54,10 @@ def hop(params: Params, report: Callable[[str], None] | None = None) -> DemoResu
             s = plant.state()
             samples.append((t, -s.pos_ned_m[2], -s.vel_ned_m_s[2]))
             if report is not None:
-                report(f"t={t:5.1f} s  altitude {-s.pos_ned_m[2]:6.2f} m  climb {-s.vel_ned_m_s[2]:+5.2f} m/s  "
-                       f"battery {s.battery_v:5.1f} V {s.battery_a:6.0f} A")
+                report(
+                    f"t={t:5.1f} s  altitude {-s.pos_ned_m[2]:6.2f} m  climb {-s.vel_ned_m_s[2]:+5.2f} m/s  "
+                    f"battery {s.battery_v:5.1f} V {s.battery_a:6.0f} A"
+                )
         if t_touch is not None:
             break
     flight = (t_touch - t_liftoff) if (t_touch is not None and t_liftoff is not None) else 0.0

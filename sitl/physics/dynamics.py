@@ -608,9 +608,7 @@ def rotor_heights_m(x: list[float], m: Model) -> tuple[float, ...]:
     r21 = 2.0 * (qy * qz + qw * qx)
     r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
     g0 = m.gear_height_m - x[X_POS + 2]
-    return tuple(
-        g0 - (r20 * m.rx[i] + r21 * m.ry[i] + r22 * m.rz[i]) for i in range(N_ROTORS)
-    )
+    return tuple(g0 - (r20 * m.rx[i] + r21 * m.ry[i] + r22 * m.rz[i]) for i in range(N_ROTORS))
 
 
 def gear_drop_m(x: list[float], m: Model) -> float:

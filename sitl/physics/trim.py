@@ -99,7 +99,9 @@ def hover_wrench(params: Params, trim: Trim, bus_v: float = 100.0) -> tuple[floa
     x[X_QUAT] = 1.0
     x[X_POS + 2] = -trim.alt_m
     x[X_MOTOR : X_MOTOR + N_ROTORS] = list(trim.speed_rad_s)
-    u = StepInputs(trim.voltage_v, (dynamics.DRIVE,) * N_ROTORS, (1.0,) * N_ROTORS, (0.0, 0.0, 0.0), bus_v)
+    u = StepInputs(
+        trim.voltage_v, (dynamics.DRIVE,) * N_ROTORS, (1.0,) * N_ROTORS, (0.0, 0.0, 0.0), bus_v
+    )
     out = dynamics.outputs(x, u, model)
     d = dynamics.derivative(x, u, model)
     return (sum(out.thrust_n), *out.moment_frd_nm, *d[X_MOTOR : X_MOTOR + N_ROTORS])

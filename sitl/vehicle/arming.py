@@ -112,9 +112,7 @@ def plant_events(self) -> None:
         if e.kind == "touchdown":
             self._landed_us = e.time_us
             self._touched_down = True
-            self._event_at(
-                e.time_us, "touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value
-            )
+            self._event_at(e.time_us, "touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value)
         elif e.kind == "hard_landing":
             self._event_at(
                 e.time_us,
@@ -124,9 +122,7 @@ def plant_events(self) -> None:
                 e.value,
             )
         elif e.kind == "crash":  # tipped over at touchdown: stop the motors, disarm
-            self._event_at(
-                e.time_us, "crash", "Crash: tipped over", Severity.CRITICAL, e.value
-            )
+            self._event_at(e.time_us, "crash", "Crash: tipped over", Severity.CRITICAL, e.value)
             if self.armed:
                 self._disarm("Disarming: crash")
             self._cmd = self.cascade.stop()

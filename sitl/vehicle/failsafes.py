@@ -93,9 +93,7 @@ def check_other_failsafes(self, now: int, t: Truth, charge_ah: float) -> None:
     # geofence
     if ap.fence_enable:
         hn, he, hd = self.home
-        out = (-(t.d - hd) > ap.fence_alt_max) or math.hypot(
-            t.n - hn, t.e - he
-        ) > ap.fence_radius
+        out = (-(t.d - hd) > ap.fence_alt_max) or math.hypot(t.n - hn, t.e - he) > ap.fence_radius
         if out and not self._fs["fence"] and flying:
             self._fs["fence"] = True
             self._event("failsafe_fence", "Fence breached", Severity.CRITICAL)

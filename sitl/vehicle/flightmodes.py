@@ -161,9 +161,7 @@ def attitude_target(self, a: AttitudeTarget) -> CommandResult:
     if not self.armed:
         return CommandResult(Result.DENIED, "Guided: not armed")
     if not (
-        isinstance(a.thrust, (int, float))
-        and math.isfinite(a.thrust)
-        and 0.0 <= a.thrust <= 1.0
+        isinstance(a.thrust, (int, float)) and math.isfinite(a.thrust) and 0.0 <= a.thrust <= 1.0
     ):
         return CommandResult(Result.DENIED, "Guided: thrust expected 0..1")
     c = self.cascade

@@ -67,11 +67,7 @@ def set_param(self, name: str, value: float) -> CommandResult:
         limits[n] = (is_int, lo, hi)
     if not isinstance(name, str) or name not in limits:
         return CommandResult(Result.UNSUPPORTED, f"unknown parameter {name}"[:50])
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, float))
-        or not math.isfinite(value)
-    ):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         return CommandResult(Result.DENIED, f"{name}: not a finite number")
     is_int, lo, hi = limits[name]
     if not lo <= value <= hi:

@@ -24,12 +24,21 @@ class StepFigures:
         return asdict(self)
 
     def meets(self, settling_s: float, overshoot_pct: float, sse_pct: float = 1.0) -> bool:
-        return self.settling_s < settling_s and self.overshoot_pct <= overshoot_pct and abs(self.steady_state_error_pct) < sse_pct
+        return (
+            self.settling_s < settling_s
+            and self.overshoot_pct <= overshoot_pct
+            and abs(self.steady_state_error_pct) < sse_pct
+        )
 
 
 def step_figures(
-    t_s: Sequence[float], y: Sequence[float], y0: float, y1: float, t_step_s: float = 0.0,
-    band: float = 0.02, sse_window_s: float = 1.0,
+    t_s: Sequence[float],
+    y: Sequence[float],
+    y0: float,
+    y1: float,
+    t_step_s: float = 0.0,
+    band: float = 0.02,
+    sse_window_s: float = 1.0,
 ) -> StepFigures:
     """Figures of a response y(t) to a setpoint step from y0 to y1 commanded at t_step_s."""
     size = y1 - y0

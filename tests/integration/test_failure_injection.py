@@ -86,6 +86,7 @@ class Rig(InProcessRig):
                 return ack.result, texts
         raise AssertionError("no COMMAND_ACK")
 
+
 @pytest.fixture
 def rig():
     r = Rig()

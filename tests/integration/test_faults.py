@@ -96,7 +96,6 @@ def test_wind_motor_failure_and_battery_failsafes_in_flight(start_sim):
     assert sim.recv("EXTENDED_SYS_STATE").landed_state == M.MAV_LANDED_STATE_ON_GROUND
 
 
-
 def test_battery_drained_by_sim_batt_soc_goes_low_then_critical_in_flight(start_sim):
     sim = _hovering(start_sim)
     full = sim.recv("SYS_STATUS")
@@ -130,7 +129,9 @@ def _set_link_loss(sim, pct):
     for _ in range(40):
         sim.send(sim.mav.mav.param_set_encode(1, 1, b"SIM_LINK_LOSS", pct, 9))  # 9: REAL32
         echo = sim.poll(
-            "PARAM_VALUE", lambda m: m.param_id == "SIM_LINK_LOSS" and m.param_value == pct, timeout=1.0
+            "PARAM_VALUE",
+            lambda m: m.param_id == "SIM_LINK_LOSS" and m.param_value == pct,
+            timeout=1.0,
         )
         if echo is not None:
             return

@@ -48,9 +48,9 @@ def _value(rng: random.Random, ftype: str, name: str):
 def _random_message(rng: random.Random, cls):
     args = []
     lengths = dict(
-        zip(cls.ordered_fieldnames, cls.array_lengths)
+        zip(cls.ordered_fieldnames, cls.array_lengths, strict=True)
     )  # pymavlink keeps these in wire order
-    for name, ftype in zip(cls.fieldnames, cls.fieldtypes):
+    for name, ftype in zip(cls.fieldnames, cls.fieldtypes, strict=True):
         n = lengths[name]
         if n and ftype == "char":
             args.append(_value(rng, "char", name).encode("latin-1")[:n])

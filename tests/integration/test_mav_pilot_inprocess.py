@@ -50,6 +50,7 @@ class Rig(InProcessRig):
                 return
         raise AssertionError("the datagram never arrived")
 
+
 @pytest.fixture
 def rig():
     r = Rig()

@@ -164,7 +164,9 @@ def test_one_rk4_step_and_derivative_match_the_reference(params):
 
 
 def test_without_numba_the_plant_falls_back_to_the_reference_with_a_warning(monkeypatch, caplog):
-    monkeypatch.setitem(sys.modules, "sitl.physics.kernel", None)  # "import sitl.physics.kernel" fails
+    monkeypatch.setitem(
+        sys.modules, "sitl.physics.kernel", None
+    )  # "import sitl.physics.kernel" fails
     with caplog.at_level(logging.WARNING, logger="sitl.physics.plant"):
         kernel = default_kernel()
     assert kernel.name == "python"

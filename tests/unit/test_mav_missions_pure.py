@@ -182,6 +182,8 @@ def test_nav_land_at_home_coordinates_is_home_not_here():
     )
     out = to_mission_items(items, HOME)
     assert not out[2].here and out[2].pos_ned_m[:2] == pytest.approx((0.0, 0.0), abs=0.01)
-    assert not out[3].here and out[3].pos_ned_m[:2] == pytest.approx(out[2].pos_ned_m[:2])  # item 3 (home)
+    assert not out[3].here and out[3].pos_ned_m[:2] == pytest.approx(
+        out[2].pos_ned_m[:2]
+    )  # item 3 (home)
     (first,) = to_mission_items((WireItem(1, REL, MissionCommand.NAV_LAND, z=0.0),), HOME)
     assert first.here

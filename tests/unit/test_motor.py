@@ -82,7 +82,9 @@ def test_battery_sags_with_current_and_drains_with_use(params):
     b = params.battery
     full_open = terminal_voltage_v(b, 1.0, 0.0)
     assert full_open == pytest.approx(24 * 4.173)
-    assert terminal_voltage_v(b, 1.0, 500.0) == pytest.approx(full_open - 500.0 * b.internal_resistance_ohm)
+    assert terminal_voltage_v(b, 1.0, 500.0) == pytest.approx(
+        full_open - 500.0 * b.internal_resistance_ohm
+    )
     assert terminal_voltage_v(b, 0.2, 0.0) < terminal_voltage_v(b, 0.5, 0.0) < full_open
 
 
@@ -115,4 +117,6 @@ def test_hover_current_and_charge_counted(params):
     assert 350 < s.battery_a < 600
     assert s.charge_used_ah == pytest.approx(s.battery_a * 2.0 / 3600.0, rel=0.01)
     assert s.battery_soc < 1.0
-    assert math.isclose(s.battery_v, terminal_voltage_v(params.battery, s.battery_soc, s.battery_a), rel_tol=1e-3)
+    assert math.isclose(
+        s.battery_v, terminal_voltage_v(params.battery, s.battery_soc, s.battery_a), rel_tol=1e-3
+    )

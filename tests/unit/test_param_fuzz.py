@@ -79,7 +79,11 @@ mutations = st.lists(
 )
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=300,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 @given(mutations)
 def test_mutated_files_load_or_raise_param_error(tmp_path_factory, muts):
     table = {k: (dict(v) if isinstance(v, dict) else v) for k, v in BASE.items()}
@@ -101,7 +105,11 @@ def test_mutated_files_load_or_raise_param_error(tmp_path_factory, muts):
         assert str(f) in str(exc)
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=200,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 @given(st.binary(max_size=200) | st.text(max_size=200))
 def test_garbage_files_raise_param_error(tmp_path_factory, data):
     f = tmp_path_factory.mktemp("garbage") / "g.toml"
@@ -129,7 +137,11 @@ def test_huge_numbers_are_refused_not_crashing(tmp_path):
 def test_cli_on_a_garbage_file_prints_one_line_and_exits_2(tmp_path):
     f = tmp_path / "g.toml"
     f.write_bytes(b"\xff\xfe[[[\x00")
-    proc = subprocess.run([sys.executable, "-m", "sitl.app.cli", "demo", "--params", str(f)],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "sitl.app.cli", "demo", "--params", str(f)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and str(f) in proc.stderr

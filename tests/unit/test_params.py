@@ -37,15 +37,19 @@ def _variant(tmp_path: Path, body: str) -> Path:
         ("[rotor]\nthrust_coeff_n_per_rad_s2 = 0.0\n", "rotor.thrust_coeff_n_per_rad_s2", "(0, "),
         ("[vehicle]\nmass_kg = nan\n", "vehicle.mass_kg", "finite"),
         ("[vehicle]\nmass_kg = inf\n", "vehicle.mass_kg", "finite"),
-        ("[vehicle]\nmass_kg = \"heavy\"\n", "vehicle.mass_kg", "a number"),
+        ('[vehicle]\nmass_kg = "heavy"\n', "vehicle.mass_kg", "a number"),
         ("[vehicle]\nmass_kg = true\n", "vehicle.mass_kg", "a number"),
         ("[vehicle]\nwings = 2\n", "vehicle.wings", "known keys"),
         ("[tail]\nx = 1\n", "tail", "known keys"),
         ("[rates]\nautopilot_hz = 300\n", "rates.autopilot_hz", "whole ticks"),
         ("[rates]\nphysics_hz = 1000.0\n", "rates.physics_hz", "an integer"),
         ("[inertia]\nixy_kg_m2 = 200.0\n", "inertia", "positive definite"),
-        ("[esc]\ngain_set = \"fast\"\n", "esc.gain_set", "gain sets"),
-        ("[battery]\nocv_soc = [0.5, 0.2]\nocv_cell_v = [3.5, 3.6]\n", "battery.ocv_soc", "ascending"),
+        ('[esc]\ngain_set = "fast"\n', "esc.gain_set", "gain sets"),
+        (
+            "[battery]\nocv_soc = [0.5, 0.2]\nocv_cell_v = [3.5, 3.6]\n",
+            "battery.ocv_soc",
+            "ascending",
+        ),
     ],
 )
 def test_bad_values_name_file_key_value_and_expectation(tmp_path, body, key, expected):
@@ -96,7 +100,10 @@ def test_values_are_frozen(params):
 def test_command_line_prints_one_line_and_exits_2(tmp_path):
     f = _variant(tmp_path, "[vehicle]\nmass_kg = -3.0\n")
     proc = subprocess.run(
-        [sys.executable, "-m", "sitl.app.cli", "demo", "--params", str(f)], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "sitl.app.cli", "demo", "--params", str(f)],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()

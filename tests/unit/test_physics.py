@@ -18,7 +18,9 @@ from sitl.rotations import quat_to_dcm
 def hovering(params, alt=10.0):
     trim = hover_trim(params, alt_m=alt)  # the trim for that height (its ground effect)
     plant = Plant(params)
-    plant.reset((0.0, 0.0, -alt), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v)
+    plant.reset(
+        (0.0, 0.0, -alt), motor_speed_rad_s=trim.speed_rad_s, motor_voltage_v=trim.voltage_v
+    )
     return plant, trim
 
 
@@ -38,7 +40,9 @@ def test_trim_gives_weight_and_zero_moments(params):
     for acc in w[4:]:
         assert abs(acc) <= 1e-9 * 100.0  # rotor accelerations, rad/s^2
     # lower rotors turn faster than uppers to balance yaw (eta_Q < 1 with eta_T < 1)
-    assert trim.speed_rad_s[6] == pytest.approx(trim.speed_rad_s[0] / math.sqrt(params.coax.torque_factor))
+    assert trim.speed_rad_s[6] == pytest.approx(
+        trim.speed_rad_s[0] / math.sqrt(params.coax.torque_factor)
+    )
 
 
 def test_trim_held_for_10_s_stays_within_1_mm_and_0_01_deg(params):
@@ -71,7 +75,9 @@ def test_free_fall_starts_at_g_and_reaches_the_drag_terminal_speed(params):
 
 def _bare(params):
     """No gravity, no air: only the rigid body's own dynamics remain."""
-    return replace(params, environment=replace(params.environment, gravity_m_s2=0.0, air_density_kg_m3=0.0))
+    return replace(
+        params, environment=replace(params.environment, gravity_m_s2=0.0, air_density_kg_m3=0.0)
+    )
 
 
 def test_torque_free_spin_conserves_momentum_and_energy(params):
@@ -124,7 +130,9 @@ def test_rk4_error_shrinks_16x_when_dt_halves(params):
     model, u, x0 = _smooth_case(params)
     t = 2.0
     ref = _integrate(model, u, x0, 0.005 / 16, t)
-    errs = [np.max(np.abs((_integrate(model, u, x0, dt, t) - ref)[:13])) for dt in (0.02, 0.01, 0.005)]
+    errs = [
+        np.max(np.abs((_integrate(model, u, x0, dt, t) - ref)[:13])) for dt in (0.02, 0.01, 0.005)
+    ]
     ratios = [errs[0] / errs[1], errs[1] / errs[2]]
     for r in ratios:
         assert 12.0 < r < 20.0, (errs, ratios)
@@ -134,14 +142,25 @@ def test_rk4_agrees_with_solve_ivp_over_10_s(params):
     model, u, x0 = _smooth_case(params)
     # The oracle's own error must sit well under the tolerances below: at rtol = atol = 1e-10
     # DOP853 (scipy 1.17) is itself 1.9e-6 m off at 489 m after 10 s; at 1e-12 it is 2e-9 m off.
-    sol = solve_ivp(lambda t, x: dynamics.derivative(list(x), u, model), (0.0, 10.0), x0, rtol=1e-12, atol=1e-12,
-                    method="DOP853")
+    sol = solve_ivp(
+        lambda t, x: dynamics.derivative(list(x), u, model),
+        (0.0, 10.0),
+        x0,
+        rtol=1e-12,
+        atol=1e-12,
+        method="DOP853",
+    )
     ref = sol.y[:, -1]
     ours = _integrate(model, u, x0, 0.001, 10.0)
     # Stated tolerance: 1e-6 m in position, 1e-7 m/s, 1e-8 in the quaternion, 1e-6 rad/s in speed.
     assert np.max(np.abs(ours[0:3] - ref[0:3])) < 1e-6
     assert np.max(np.abs(ours[3:6] - ref[3:6])) < 1e-7
-    assert np.max(np.abs(ours[6:10] / np.linalg.norm(ours[6:10]) - ref[6:10] / np.linalg.norm(ref[6:10]))) < 1e-8
+    assert (
+        np.max(
+            np.abs(ours[6:10] / np.linalg.norm(ours[6:10]) - ref[6:10] / np.linalg.norm(ref[6:10]))
+        )
+        < 1e-8
+    )
     assert np.max(np.abs(ours[13:25] - ref[13:25])) < 1e-6
     assert math.dist(ours[0:3], x0[0:3]) > 5.0  # it went somewhere
 
@@ -182,7 +201,7 @@ def test_one_stopped_rotor_gives_the_moment_its_place_and_spin_predict(params, r
     modes = [dynamics.DRIVE] * 12
     modes[i] = dynamics.FREEWHEEL
     after = dynamics.outputs(x, replace(healthy, mode=tuple(modes)), model)
-    d = [a - b for a, b in zip(after.moment_frd_nm, before.moment_frd_nm)]
+    d = [a - b for a, b in zip(after.moment_frd_nm, before.moment_frd_nm, strict=True)]
     # The stopped rotor's thrust is lost at (x_i, y_i) and its drag reaction -s Q is gone. An
     # upper rotor's stop also frees the lower rotor of its arm from the wake: it gets its
     # isolated thrust and torque back (factors eta_T, eta_Q -> 1).

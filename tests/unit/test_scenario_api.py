@@ -44,17 +44,20 @@ def test_failures_and_pilot_items(params):
     assert tr.events_of("motor_failure_detected")[0].value == 5.0
 
 
-@pytest.mark.parametrize("bad", [
-    lambda sc: sc.at(-1.0, Arm()),
-    lambda sc: sc.at(math.nan, Arm()),
-    lambda sc: sc.at(0.0, "arm"),
-    lambda sc: sc.at(0.0, 42),
-    lambda sc: sc.run(0.0),
-    lambda sc: sc.run(math.inf),
-    lambda sc: sc.run(1.0, sample_hz=1e9),
-    lambda sc: Failures.stopped(13),
-    lambda sc: sc.hover(-5.0),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        lambda sc: sc.at(-1.0, Arm()),
+        lambda sc: sc.at(math.nan, Arm()),
+        lambda sc: sc.at(0.0, "arm"),
+        lambda sc: sc.at(0.0, 42),
+        lambda sc: sc.run(0.0),
+        lambda sc: sc.run(math.inf),
+        lambda sc: sc.run(1.0, sample_hz=1e9),
+        lambda sc: Failures.stopped(13),
+        lambda sc: sc.hover(-5.0),
+    ],
+)
 def test_bad_scenario_input_is_an_error_that_says_why(params, bad):
     sc = Scenario(params)
     with pytest.raises((InputError, ValueError)) as exc:

@@ -69,6 +69,7 @@ def _qd_by_quadrature(a: np.ndarray, b: np.ndarray, dt: float) -> np.ndarray:
     """Qd = int_0^dt e^{At} B B^T e^{A^T t} dt entry by entry, e^{At} from scipy's expm: good
     to rounding relative to each entry at any dt, where Van Loan's block exponential loses
     the small entries (~dt^3) in the rounding of its O(1) ones."""
+
     def entry(i: int, j: int) -> float:
         def f(t: float) -> float:
             g = linalg.expm(a * t) @ b
@@ -107,6 +108,7 @@ def test_coefficients_are_the_matrix_exponential_and_van_loan_covariance(x):
 def _probe(h_m: float, v_m_s: float, w20_m_s: float):
     """dryden_step is linear in (state, noise): read its Phi, noise gain and output rows by
     unit probes, per axis: (Phi, G, C) with z' = Phi z + G n, out = C z'."""
+
     def run(z, n):
         r = dryden_step(*z, *n, h_m, v_m_s, w20_m_s, DT)
         return np.array(r[:5]), np.array(r[5:])
@@ -211,6 +213,7 @@ def _k_variance(nu: np.ndarray) -> np.ndarray:
 def _k_integral(c: float, t_c: float):
     """Re K of the integral of the sample autocorrelation over lags 0..cT (in units of T),
     normalised by the sample variance: sin(c nu)/nu - t_c, t_c = its expected value / T."""
+
     def re_k(nu: np.ndarray) -> np.ndarray:
         safe = np.where(nu > 0.0, nu, 1.0)
         return np.where(nu > 0.0, np.sin(c * nu) / safe, c) - t_c
@@ -220,6 +223,7 @@ def _k_integral(c: float, t_c: float):
 
 def _k_lag(c: float, r: float):
     """Re K of the sample autocorrelation at lag cT whose expected value is r: cos(c nu) - r."""
+
     def re_k(nu: np.ndarray) -> np.ndarray:
         return np.cos(c * nu) - r
 

@@ -10,14 +10,18 @@ HELP = "fly a short headless open-loop hop and print what happened"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--params", metavar="FILE", help="airframe parameter file (default: params/dodeca_pav.toml)")
+    p.add_argument(
+        "--params", metavar="FILE", help="airframe parameter file (default: params/dodeca_pav.toml)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from sitl.app.demo import hop
 
     params = load_params(args.params)
-    print(f"dodeca-sitl: airframe {params.vehicle.name} ({params.source}), {params.vehicle.mass_kg:g} kg")
+    print(
+        f"dodeca-sitl: airframe {params.vehicle.name} ({params.source}), {params.vehicle.mass_kg:g} kg"
+    )
     print("open-loop hop: 4 s at 104 % of hover trim, 3 s at trim, then 96 % until touchdown")
     result = hop(params, report=print)
     print(
