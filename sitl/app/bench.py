@@ -36,7 +36,7 @@ from sitl.params import Params
 from sitl.physics.plant import Kernel, Plant, PythonKernel, default_kernel
 from sitl.physics.trim import hover_trim
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the project root
 DEFAULT_SECONDS = 60.0  # simulated seconds per full-loop run (README: two benches agree)
 DEFAULT_REPEATS = 5
 PLANT_SECONDS_MAX = 10.0  # the plant-alone figures need no more (the reference: ~1 s a run)

@@ -41,7 +41,7 @@ from typing import Any
 from sitl.inputs import FlightMode, GuidedTarget
 from sitl.params import Params
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the project root
 LOOP_KEYS = (
     "full_loop_rtf",
     "full_loop_rtf_no_io",

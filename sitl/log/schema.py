@@ -146,7 +146,7 @@ def build_id() -> str:
     """
     import hashlib
 
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]  # the tree holding sitl/ and mavlink_bridge/
     h = hashlib.sha256()
     for pkg in ("sitl", "mavlink_bridge"):
         for f in sorted((root / pkg).rglob("*.py")):
