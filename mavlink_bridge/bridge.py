@@ -17,16 +17,15 @@ import logging
 import select
 import socket
 import time
-from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from mavlink_bridge import commands, ftp, handlers, identity  # noqa: F401  (commands, ftp, identity register handlers)
 from mavlink_bridge.geo import Home
-from mavlink_bridge.handlers import Peer
+from mavlink_bridge.handlers import Peer, PeerLink
 from mavlink_bridge.parameters import ParamServer
 from mavlink_bridge.streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream, StreamView
 from mavlink_bridge.wire import (
@@ -53,22 +52,6 @@ _PARAMS_PER_POLL = 25  # PARAM_VALUE messages of a list download per poll (one a
 # telemetry frames due at one tick for one peer share datagrams of at most this many bytes (a
 # frame longer than that goes alone): below a 1500-byte Ethernet MTU with IP and UDP headers
 DATAGRAM_MAX = 1400
-
-
-@dataclass(slots=True)
-class PeerLink:
-    """One link: where it is, its parser, its stream schedule (sim ticks), its parameter download queue."""
-
-    peer: Peer
-    permanent: bool
-    parser: Any
-    last_heard_s: float = 0.0
-    heard: bool = False
-    overrides: dict[int, int] = field(default_factory=dict)  # msg id -> interval ticks (0: off)
-    next_due: dict[int, int] = field(default_factory=dict)  # msg id -> tick
-    intervals: dict[int, int] = field(default_factory=dict)  # msg id -> interval ticks, cached
-    param_queue: deque[int] = field(default_factory=deque)
-    last_command: tuple[Any, CommandResult] | None = None  # (key, answer), for retransmissions
 
 
 class Bridge:
@@ -422,6 +405,9 @@ class Bridge:
             self.handler_errors += 1
             self.errors_comm += 1
             log.exception("handler for %s failed", mtype)
+
+    def discard_deferred(self) -> None:
+        self._deferred.clear()
 
     def flush_deferred(self) -> None:
         deferred, self._deferred = self._deferred, []

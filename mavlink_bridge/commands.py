@@ -13,9 +13,16 @@ Helper C registers MISSION_START, DO_REPOSITION and DO_CHANGE_SPEED in its own m
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from mavlink_bridge.handlers import COMMAND_HANDLERS, CommandArgs, Peer, on_command, on_message
+from mavlink_bridge.handlers import (
+    COMMAND_HANDLERS,
+    CommandArgs,
+    Context,
+    Peer,
+    on_command,
+    on_message,
+)
 from mavlink_bridge.identity import (
     MODE_OF_STANDARD,
     ProtocolVersionMessage,
@@ -39,9 +46,6 @@ from sitl.inputs import (
     SetMode,
     Takeoff,
 )
-
-if TYPE_CHECKING:
-    from mavlink_bridge.bridge import Bridge
 
 C = mavlink
 log = logging.getLogger(__name__)
@@ -67,14 +71,14 @@ def _now_not_possible(result: CommandResult) -> CommandResult:
 
 
 @on_message("COMMAND_LONG")
-def _command_long(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _command_long(ctx: Context, msg: Any, peer: Peer) -> None:
     params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
     args = CommandArgs(msg.command, params, confirmation=msg.confirmation)
     dispatch(ctx, args, peer, msg.target_component)
 
 
 @on_message("COMMAND_INT")
-def _command_int(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _command_int(ctx: Context, msg: Any, peer: Peer) -> None:
     params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
     args = CommandArgs(msg.command, params, frame=msg.frame, x_int=msg.x, y_int=msg.y, is_int=True)
     dispatch(ctx, args, peer, msg.target_component)
@@ -84,7 +88,7 @@ def _key(args: CommandArgs) -> tuple[Any, ...]:
     return (args.command, repr(args.params), args.frame, args.x_int, args.y_int)
 
 
-def dispatch(ctx: Bridge, args: CommandArgs, peer: Peer, target_component: int) -> None:
+def dispatch(ctx: Context, args: CommandArgs, peer: Peer, target_component: int) -> None:
     if target_component not in (0, ctx.compid):
         return  # for another component of this system (a camera, a gimbal): not ours to answer
     link = ctx.link_of(peer)
@@ -103,7 +107,7 @@ def dispatch(ctx: Bridge, args: CommandArgs, peer: Peer, target_component: int) 
             except Exception:  # a handler bug: answered FAILED and counted, the loop goes on
                 log.exception("command %d failed", args.command)
                 ctx.handler_errors += 1
-                ctx._deferred.clear()  # nothing half-built follows the ACK
+                ctx.discard_deferred()  # nothing half-built follows the ACK
                 result = CommandResult(Result.FAILED, f"command {args.command}: internal error")
         if result.result is Result.DENIED:
             ctx.errors_comm += 1
@@ -124,7 +128,7 @@ def dispatch(ctx: Bridge, args: CommandArgs, peer: Peer, target_component: int) 
 
 
 @on_command(C.MAV_CMD_COMPONENT_ARM_DISARM)
-def _arm(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _arm(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     p1, p2 = args.params[0], args.params[1]
     force = p2 in (ARM_FORCE_MAGIC, DISARM_FORCE_MAGIC)
     if p1 == 1.0:
@@ -134,7 +138,7 @@ def _arm(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
     return denied(f"Arm: param1 {p1!r}: expected 0 or 1")
 
 
-def _relative_alt(ctx: Bridge, args: CommandArgs, z: float) -> float:
+def _relative_alt(ctx: Context, args: CommandArgs, z: float) -> float:
     """An altitude parameter as metres above home, from the COMMAND_INT frame (COMMAND_LONG: relative)."""
     if args.is_int and args.frame in _GLOBAL_AMSL_FRAMES:
         return z - ctx.telemetry().home_alt_m
@@ -142,7 +146,7 @@ def _relative_alt(ctx: Bridge, args: CommandArgs, z: float) -> float:
 
 
 @on_command(C.MAV_CMD_NAV_TAKEOFF)
-def _takeoff(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _takeoff(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     z = args.params[6]
     if not is_finite(z):
         return denied(f"Takeoff: altitude {z!r}: expected a number")
@@ -153,28 +157,28 @@ def _takeoff(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
 
 
 @on_command(C.MAV_CMD_NAV_LAND)
-def _land(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _land(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     return _now_not_possible(ctx.apply(Land()))
 
 
 @on_command(C.MAV_CMD_DO_LAND_START)
-def _land_start(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _land_start(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     """MAVProxy's `land`. ArduCopter jumps to a mission's landing sequence; we have none: land here."""
     return _now_not_possible(ctx.apply(Land()))
 
 
 @on_command(C.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-def _rtl(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _rtl(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     return _now_not_possible(ctx.apply(ReturnToLaunch()))
 
 
 @on_command(C.MAV_CMD_NAV_LOITER_UNLIM)
-def _loiter(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _loiter(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     return _now_not_possible(ctx.apply(SetMode(FlightMode.LOITER)))
 
 
 @on_command(C.MAV_CMD_DO_SET_MODE)
-def _do_set_mode(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _do_set_mode(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     base = to_int(args.params[0], 0, 255)
     if base is None or not base & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return denied(f"Mode change: base mode {args.params[0]!r} without custom mode")
@@ -185,7 +189,7 @@ def _do_set_mode(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
 
 
 @on_command(C.MAV_CMD_DO_SET_STANDARD_MODE)
-def _do_set_standard_mode(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _do_set_standard_mode(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     std = to_int(args.params[0], 0, 255)
     mode = MODE_OF_STANDARD.get(std) if std is not None else None
     if mode is None:
@@ -194,7 +198,7 @@ def _do_set_standard_mode(ctx: Bridge, args: CommandArgs, peer: Peer) -> Command
 
 
 @on_command(C.MAV_CMD_DO_SET_HOME)
-def _set_home(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _set_home(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     p = args.params
     if p[0] == 1.0:
         return _now_not_possible(ctx.apply(SetHome(None)))
@@ -218,7 +222,7 @@ def _set_home(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
 
 
 @on_command(C.MAV_CMD_INJECT_FAILURE)
-def _inject_failure(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _inject_failure(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     """MAV_CMD_INJECT_FAILURE (MAVSDK's failure plugin; PX4 acts on it, ArduCopter ignores it):
     param1 the unit (only FAILURE_UNIT_SYSTEM_MOTOR is simulated), param2 the FAILURE_TYPE (OK,
     OFF, STUCK, SLOW; the others UNSUPPORTED), param3 the ArduPilot motor number 1..12 as in the
@@ -242,14 +246,14 @@ def _inject_failure(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult
 
 
 @on_command(C.MAV_CMD_GET_HOME_POSITION)
-def _get_home(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _get_home(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     home = STREAM_BY_ID[C.MAVLINK_MSG_ID_HOME_POSITION]  # the stream's own message
     ctx.send_after_ack(home.build(ctx, ctx.telemetry()), peer)
     return CommandResult(Result.ACCEPTED)
 
 
 @on_command(C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
-def _capabilities(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _capabilities(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     ctx.send_after_ack(autopilot_version(ctx), peer)
     return CommandResult(Result.ACCEPTED)
 
@@ -259,7 +263,7 @@ def _msg_id(value: float) -> int | None:
 
 
 @on_command(C.MAV_CMD_REQUEST_MESSAGE)
-def _request_message(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _request_message(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     msg_id = _msg_id(args.params[0])
     if msg_id is None:
         return denied(f"Request message: id {args.params[0]!r}: expected a message id")
@@ -286,13 +290,13 @@ def _request_message(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResul
 
 
 @on_command(C.MAV_CMD_REQUEST_PROTOCOL_VERSION)
-def _protocol_version(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _protocol_version(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     ctx.send_after_ack(ProtocolVersionMessage(), peer)
     return CommandResult(Result.ACCEPTED)
 
 
 @on_command(C.MAV_CMD_SET_MESSAGE_INTERVAL)
-def _set_interval(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _set_interval(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     msg_id = _msg_id(args.params[0])
     if msg_id is None or msg_id not in STREAM_BY_ID:
         return denied(f"Message interval: message {args.params[0]!r} is not a stream")
@@ -316,7 +320,7 @@ def _set_interval(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
 
 
 @on_command(C.MAV_CMD_GET_MESSAGE_INTERVAL)
-def _get_interval(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
+def _get_interval(ctx: Context, args: CommandArgs, peer: Peer) -> CommandResult:
     msg_id = to_int(args.params[0], 0, 65535)  # MESSAGE_INTERVAL.message_id is a uint16
     if msg_id is None:
         return denied(f"Message interval: message {args.params[0]!r}: expected a message id")
@@ -331,7 +335,7 @@ def _get_interval(ctx: Bridge, args: CommandArgs, peer: Peer) -> CommandResult:
 
 
 @on_message("REQUEST_DATA_STREAM")
-def _request_data_stream(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _request_data_stream(ctx: Context, msg: Any, peer: Peer) -> None:
     """ArduPilot's stream groups (MAVProxy asks ALL at 4 Hz): the peer's rate for each message in the group."""
     link = ctx.link_of(peer)
     if link is None:

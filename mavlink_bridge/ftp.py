@@ -12,12 +12,9 @@ burst_complete u8, padding u8, offset u32, data[239].
 from __future__ import annotations
 
 import struct
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from mavlink_bridge.handlers import Peer, on_message
-
-if TYPE_CHECKING:
-    from mavlink_bridge.bridge import Bridge
+from mavlink_bridge.handlers import Context, Peer, on_message
 
 OP_TERMINATE_SESSION = 1
 OP_RESET_SESSIONS = 2
@@ -64,7 +61,7 @@ def reply(payload: bytes) -> bytes | None:
 
 
 @on_message("FILE_TRANSFER_PROTOCOL")
-def _ftp(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _ftp(ctx: Context, msg: Any, peer: Peer) -> None:
     if msg.target_component not in (0, ctx.compid):
         return
     out = reply(bytes(msg.payload))

@@ -14,15 +14,21 @@ A message handler answers on the wire itself (through `ctx`); a command handler 
 the STATUSTEXT with its reason). Handlers never raise on bad input: they refuse it with
 `ctx.refuse(...)`, which answers and counts it. Typed inputs reach the vehicle only through
 `ctx.apply(...)`, so that every input is recorded with its tick (for re-simulation).
+
+This module is the bottom of the package: the bridge (`bridge.Bridge`) implements `Context`, and
+the protocol modules (commands, parameters, streams, ...) type against `Context` and `PeerLink`
+here, never against the bridge, so that imports go one way (bridge -> protocol modules -> here).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from sitl.inputs import Command, CommandResult, PilotInput, Severity
+from mavlink_bridge.geo import Home
+from sitl.inputs import Command, CommandResult, ParamInfo, PilotInput, Severity
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,18 +62,88 @@ class CommandArgs:
     is_int: bool = False
 
 
+@dataclass(slots=True)
+class PeerLink:
+    """One link: where it is, its parser, its stream schedule (sim ticks), its parameter download queue."""
+
+    peer: Peer
+    permanent: bool
+    parser: Any  # a pymavlink MAVLink parser of this peer's datagrams
+    last_heard_s: float = 0.0  # time.monotonic() of the last valid frame (wall clock)
+    heard: bool = False
+    overrides: dict[int, int] = field(default_factory=dict)  # msg id -> interval ticks (0: off)
+    next_due: dict[int, int] = field(default_factory=dict)  # msg id -> tick
+    intervals: dict[int, int] = field(default_factory=dict)  # msg id -> interval ticks, cached
+    param_queue: deque[int] = field(default_factory=deque)
+    last_command: tuple[Any, CommandResult] | None = None  # (key, answer), for retransmissions
+
+
+class ParamTable(Protocol):
+    """The parameter table the handlers see (`parameters.ParamServer` implements it)."""
+
+    names: list[str]  # sorted: a name's index is its MAVLink param_index
+    info: dict[str, ParamInfo]
+
+    def value(self, name: str) -> float: ...
+
+    def param_value(self, name: str) -> Any:
+        """The PARAM_VALUE message of one parameter."""
+        ...
+
+    def serve_queue(self, link: PeerLink, n: int) -> None:
+        """Send up to `n` PARAM_VALUE messages of the link's list download."""
+        ...
+
+    def set(self, name: str, value: float, peer: Peer | None) -> bool:
+        """Validate and apply a PARAM_SET; True if accepted."""
+        ...
+
+
 class Context(Protocol):
-    """What a handler may use. The bridge implements it."""
+    """What a handler, a stream builder or the parameter server may use. The bridge implements it."""
 
     vehicle: Any  # sitl.Vehicle
     mav: Any  # a pymavlink MAVLink encoder (ardupilotmega, MAVLink 2): ctx.mav.<name>_encode(...)
+    sysid: int  # our MAVLink system id
+    compid: int  # our component id (MAV_COMP_ID_AUTOPILOT1)
+    mav_type: int  # HEARTBEAT.type (MAV_TYPE_DODECAROTOR by default)
+    epoch_us: int  # UNIX time of sim time 0 (us): SYSTEM_TIME.time_unix_usec
+    origin: Home  # the local NED frame's origin
+    dt_us: int  # physics tick (us)
+    physics_hz: int  # physics ticks a second
+    stream_hz: dict[str, float]  # SR_* parameter -> default rate of its streams (Hz, 0 off)
+    link_loss_pct: float  # SIM_LINK_LOSS: datagrams dropped each way (%)
+    errors_comm: int  # bad frames and refused inputs (SYS_STATUS errors_comm)
+    handler_errors: int  # handlers that raised (SYS_STATUS errors_count1: expected 0)
+    encode_errors: int  # messages that could not be encoded (SYS_STATUS errors_count2)
+
+    @property
+    def params(self) -> ParamTable:
+        """The parameter table (the vehicle's and the bridge's own)."""
+        ...
 
     def now_us(self) -> int:
         """Sim time of the current tick (microseconds)."""
         ...
 
+    def telemetry(self) -> Any:
+        """The vehicle's `VehicleTelemetry` at this tick (built once per tick)."""
+        ...
+
     def send(self, msg: Any, peer: Peer | None = None) -> None:
         """Send an encoded message to one peer (None: every peer and --out address)."""
+        ...
+
+    def send_after_ack(self, msg: Any, peer: Peer | None) -> None:
+        """Send `msg` right after the COMMAND_ACK of the command being handled."""
+        ...
+
+    def discard_deferred(self) -> None:
+        """Forget what `send_after_ack` queued (a command handler failed half-way)."""
+        ...
+
+    def flush_deferred(self) -> None:
+        """Send what `send_after_ack` queued, in order."""
         ...
 
     def statustext(
@@ -88,6 +164,26 @@ class Context(Protocol):
 
     def set_pilot(self, pilot: PilotInput | None, source: str) -> None:
         """Hand the pilot input in effect to the vehicle (recorded); source "manual_control" or "rc"."""
+        ...
+
+    def link_of(self, peer: Peer) -> PeerLink | None:
+        """The link of a peer we know (None: not a peer)."""
+        ...
+
+    def interval_ticks(self, link: PeerLink, msg_id: int) -> int:
+        """The peer's interval for a stream in ticks (0: off)."""
+        ...
+
+    def set_interval(self, link: PeerLink, msg_id: int, ticks: int | None) -> None:
+        """Override one stream for one peer (None: back to the default rate)."""
+        ...
+
+    def restart_streams(self, param: str) -> None:
+        """A default rate (SR_* parameter) changed: the peers that follow it pick it up."""
+        ...
+
+    def set_link_loss(self, pct: float) -> None:
+        """SIM_LINK_LOSS: drop `pct` % of the datagrams each way from now on."""
         ...
 
 

@@ -10,14 +10,11 @@ ArduCopter plugin instead.
 from __future__ import annotations
 
 import struct
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from mavlink_bridge.handlers import Peer, on_message
+from mavlink_bridge.handlers import Context, Peer, on_message
 from mavlink_bridge.wire import frame_v2, mavlink, to_int
 from sitl.inputs import FlightMode, SetMode
-
-if TYPE_CHECKING:
-    from mavlink_bridge.bridge import Bridge
 
 _STD = mavlink
 # (mode, standard mode, properties): every mode the vehicle flies, in ArduCopter's order.
@@ -76,7 +73,7 @@ def sw_version() -> int:
     return (parts[0] << 24) | (parts[1] << 16) | (parts[2] << 8) | kind
 
 
-def autopilot_version(b: Bridge) -> Any:
+def autopilot_version(b: Context) -> Any:
     return b.mav.autopilot_version_encode(
         CAPABILITIES,
         sw_version(),
@@ -92,7 +89,7 @@ def autopilot_version(b: Bridge) -> Any:
     )
 
 
-def available_modes(b: Bridge, index: int) -> list[Any]:
+def available_modes(b: Context, index: int) -> list[Any]:
     """AVAILABLE_MODES for one mode (index 1..N) or all of them (index 0)."""
     out = []
     for i, (mode, std, props) in enumerate(MODES, start=1):
@@ -106,7 +103,7 @@ def available_modes(b: Bridge, index: int) -> list[Any]:
 
 
 @on_message("SET_MODE")
-def _set_mode(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _set_mode(ctx: Context, msg: Any, peer: Peer) -> None:
     """The SET_MODE message (QGroundControl's generic plugin): answered with COMMAND_ACK for id 11, as ArduPilot does."""
     if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         ctx.refuse(f"SET_MODE: base_mode {msg.base_mode} without custom mode", peer)
@@ -130,7 +127,7 @@ def _set_mode(ctx: Bridge, msg: Any, peer: Peer) -> None:
 
 
 @on_message("TIMESYNC")
-def _timesync(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _timesync(ctx: Context, msg: Any, peer: Peer) -> None:
     """A request (tc1 == 0) is answered with our sim time in nanoseconds and the requester's ts1."""
     if msg.tc1 == 0:
         ctx.send(ctx.mav.timesync_encode(ctx.now_us() * 1000, msg.ts1), peer)

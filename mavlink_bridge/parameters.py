@@ -15,16 +15,13 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from mavlink_bridge.handlers import Peer, on_message
+from mavlink_bridge.handlers import Context, Peer, PeerLink, on_message
 from mavlink_bridge.pilot import MODE_SWITCH_DEFAULTS, set_switch_param, switch_param
 from mavlink_bridge.streams import DEFAULT_HZ, MAX_STREAM_HZ, STREAMS
 from mavlink_bridge.wire import mavlink
 from sitl.inputs import ParamInfo, SetParam
-
-if TYPE_CHECKING:
-    from mavlink_bridge.bridge import Bridge, PeerLink
 
 log = logging.getLogger(__name__)
 _FLOAT32_MAX = 3.4028234663852886e38
@@ -40,7 +37,7 @@ def _name_of(raw: Any) -> str:
 
 
 class ParamServer:
-    def __init__(self, bridge: Bridge) -> None:
+    def __init__(self, bridge: Context) -> None:
         self.bridge = bridge
         infos: dict[str, ParamInfo] = {}
         for info in bridge.vehicle.param_table():
@@ -147,7 +144,7 @@ class ParamServer:
 
 
 @on_message("PARAM_REQUEST_LIST")
-def _request_list(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _request_list(ctx: Context, msg: Any, peer: Peer) -> None:
     link = ctx.link_of(peer)
     if link is not None:
         link.param_queue.clear()
@@ -155,7 +152,7 @@ def _request_list(ctx: Bridge, msg: Any, peer: Peer) -> None:
 
 
 @on_message("PARAM_REQUEST_READ")
-def _request_read(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _request_read(ctx: Context, msg: Any, peer: Peer) -> None:
     ps = ctx.params
     if msg.param_index >= 0:
         if msg.param_index < len(ps.names):
@@ -167,7 +164,7 @@ def _request_read(ctx: Bridge, msg: Any, peer: Peer) -> None:
 
 
 @on_message("PARAM_SET")
-def _param_set(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _param_set(ctx: Context, msg: Any, peer: Peer) -> None:
     if msg.target_component not in (0, ctx.compid):
         return
     ctx.params.set(_name_of(msg.param_id), float(msg.param_value), peer)

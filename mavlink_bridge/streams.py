@@ -18,8 +18,9 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from mavlink_bridge.handlers import Context
 from mavlink_bridge.pilot import rc_channels_pwm
 from mavlink_bridge.wire import (
     INT16_MAX,
@@ -31,13 +32,9 @@ from mavlink_bridge.wire import (
     payload,
 )
 from sitl.inputs import FlightMode
-from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR, N_ROTORS
-from sitl.physics.dynamics import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
-from sitl.rotations import quat_to_dcm, quat_to_euler
-
-if TYPE_CHECKING:
-    from mavlink_bridge.bridge import Bridge
-    from sitl.vehicle.facade import VehicleTelemetry
+from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR
+from sitl.vehicle.plant_sample import PlantSample
+from sitl.vehicle.telemetry import VehicleTelemetry
 
 # ArduPilot's motor n is paper rotor ROTOR_OF_AP_MOTOR[n-1] (1-based), README's table: the
 # inverse of sitl.physics.airframe's ARDUPILOT_MOTOR_OF_ROTOR, (7, 1, 2, 8, 9, 3, 4, 10, 11, 5, 6, 12).
@@ -61,96 +58,26 @@ _SENSORS = (
 )
 _PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
 
-Builder = Callable[["Bridge", "VehicleTelemetry"], Any]
-
-
-class PlantView:
-    """The plant state fields the fast streams read, straight from the state vector and computed
-    as `Plant.state()` computes them (same functions, same order: the same floats); any other
-    field from the full `Plant.state()` snapshot."""
-
-    __slots__ = ("_plant", "_x", "_vel_ned", "_euler")
-
-    def __init__(self, plant: Any) -> None:
-        self._plant = plant
-        self._x = plant.x
-        self._vel_ned: tuple[float, float, float] | None = None
-        self._euler: tuple[float, float, float] | None = None
-
-    @property
-    def pos_ned_m(self) -> tuple[float, float, float]:
-        x = self._x
-        return (x[X_POS], x[X_POS + 1], x[X_POS + 2])
-
-    @property
-    def q_body_to_ned(self) -> tuple[float, float, float, float]:
-        x = self._x
-        return (x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
-
-    @property
-    def rates_frd_rad_s(self) -> tuple[float, float, float]:
-        x = self._x
-        return (x[X_RATES], x[X_RATES + 1], x[X_RATES + 2])
-
-    @property
-    def euler_rad(self) -> tuple[float, float, float]:
-        e = self._euler
-        if e is None:
-            x = self._x
-            e = self._euler = quat_to_euler(x[X_QUAT : X_QUAT + 4])
-        return e
-
-    @property
-    def vel_ned_m_s(self) -> tuple[float, float, float]:
-        v = self._vel_ned
-        if v is None:
-            x = self._x
-            r0, r1, r2 = quat_to_dcm(self.q_body_to_ned)
-            u, w, z = x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
-            # R v_body, row by row in Plant.state()'s order of operations (the same floats)
-            v = self._vel_ned = (
-                r0[0] * u + r0[1] * w + r0[2] * z,
-                r1[0] * u + r1[1] * w + r1[2] * z,
-                r2[0] * u + r2[1] * w + r2[2] * z,
-            )
-        return v
-
-    @property
-    def motor_speed_rad_s(self) -> tuple[float, ...]:
-        return tuple(self._x[X_MOTOR : X_MOTOR + N_ROTORS])
-
-    @property
-    def motor_voltage_v(self) -> tuple[float, ...]:
-        return tuple(self._plant.last_volts)
-
-    @property
-    def battery_v(self) -> float:
-        return float(self._plant.bus_v)
-
-    @property
-    def battery_a(self) -> float:
-        return float(self._plant.bus_current_a)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._plant.state(), name)
+Builder = Callable[[Context, "VehicleTelemetry"], Any]
 
 
 class StreamView:
-    """What the stream builders read at one tick: time, mode, arming, home and the plant's
-    position, velocity and attitude cheaply (most publish ticks carry only ATTITUDE, positions
-    and GPS); any other field from the vehicle's full telemetry, built at most once per tick.
+    """What the stream builders read at one tick: time, mode, arming, home and the vehicle's
+    `PlantSample` (position, velocity and attitude read cheaply: most publish ticks carry only
+    ATTITUDE, positions and GPS); any other field from the vehicle's full telemetry, built at
+    most once per tick. The builders only format: every number comes from the vehicle.
     Every field has the value `Vehicle.telemetry()` gives it (a test compares every stream)."""
 
     __slots__ = ("_bridge", "time_us", "mode", "armed", "home_ned_m", "plant", "_geodetic", "_esc")
 
-    def __init__(self, bridge: Bridge) -> None:
+    def __init__(self, bridge: Context) -> None:
         v = bridge.vehicle
         self._bridge = bridge
         self.time_us = v.time_us
         self.mode = v.mode
         self.armed = v.armed
         self.home_ned_m = v.home
-        self.plant = PlantView(v.plant)
+        self.plant = PlantSample(v.plant)
         self._geodetic: tuple[float, float, float] | None = None
         self._esc: tuple[list[int], list[int], list[int]] | None = None
 
@@ -164,14 +91,14 @@ class StreamView:
         return getattr(self._bridge.telemetry(), name)
 
 
-def _geodetic(b: Bridge, t: Any) -> tuple[float, float, float]:
+def _geodetic(b: Context, t: Any) -> tuple[float, float, float]:
     if isinstance(t, StreamView):
         return t.geodetic()
     x, y, z = t.plant.pos_ned_m
     return b.origin.to_geodetic(x, y, z)  # type: ignore[no-any-return]
 
 
-Fields = Callable[["Bridge", "VehicleTelemetry"], tuple[Any, ...]]
+Fields = Callable[[Context, "VehicleTelemetry"], tuple[Any, ...]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,7 +119,7 @@ class Stream:
     packer: Callable[..., bytes] | None = None  # wire.args_packer of the message class
     crc_extra: int = 0
 
-    def payload(self, b: Bridge, t: Any) -> bytes | None:
+    def payload(self, b: Context, t: Any) -> bytes | None:
         """The payload this stream sends at `t` (for `wire.frame_v2`; None: pymavlink packs it)."""
         if self.packer is not None:
             return self.packer(*self.fields(b, t))  # type: ignore[misc]
@@ -206,7 +133,7 @@ def _stream(name: str, hz: float, param: str, group: int, fields: Fields) -> Str
     cls = mavlink.mavlink_map[msg_id]
     encode = f"{name.lower()}_encode"
 
-    def build(b: Bridge, t: Any) -> Any:
+    def build(b: Context, t: Any) -> Any:
         return getattr(b.mav, encode)(*fields(b, t))
 
     return Stream(name, msg_id, hz, param, group, build, fields, args_packer(cls), cls.crc_extra)
@@ -230,7 +157,7 @@ def _ms(t: VehicleTelemetry) -> int:
     return (t.time_us // 1000) & 0xFFFFFFFF
 
 
-def _heartbeat(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _heartbeat(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     return (
         b.mav_type,
         mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
@@ -240,17 +167,17 @@ def _heartbeat(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     )
 
 
-def _attitude(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _attitude(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     p = t.plant
     return (_ms(t), *p.euler_rad, *p.rates_frd_rad_s)
 
 
-def _attitude_quaternion(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _attitude_quaternion(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     p = t.plant
     return (_ms(t), *p.q_body_to_ned, *p.rates_frd_rad_s)
 
 
-def _local_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _local_position(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     p = t.plant
     return (_ms(t), *p.pos_ned_m, *p.vel_ned_m_s)
 
@@ -265,7 +192,7 @@ def _cm_s(v: float) -> int:
     return clamp_int(v * 100.0, -INT16_MAX, INT16_MAX, 0)
 
 
-def _global_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _global_position(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     z = t.plant.pos_ned_m[2]
     lat, lon, alt = _geodetic(b, t)
     vx, vy, vz = t.plant.vel_ned_m_s
@@ -284,7 +211,7 @@ def _global_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     )
 
 
-def _gps_raw(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _gps_raw(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     lat, lon, alt = _geodetic(b, t)
     vx, vy, _ = t.plant.vel_ned_m_s
     gs = math.hypot(vx, vy)
@@ -311,7 +238,7 @@ def _throttle_pct(t: VehicleTelemetry) -> float:
     return 100.0 * sum(volts) / (len(volts) * vbus)
 
 
-def _vfr_hud(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _vfr_hud(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     vx, vy, vz = t.plant.vel_ned_m_s
     gs = math.hypot(vx, vy)
     heading = clamp_int(math.degrees(t.plant.euler_rad[2]) % 360.0, 0, 359, 0) % 360
@@ -323,7 +250,7 @@ def _current_ca(amps: float) -> int:
     return fits_or(amps * 100.0, -INT16_MAX, INT16_MAX, -1)
 
 
-def _sys_status(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _sys_status(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     health = _SENSORS | (_PREARM if t.armable else 0)
     return (
         _SENSORS | _PREARM,
@@ -356,7 +283,7 @@ def battery_cells_mv(volts: float) -> list[int]:
     return cells
 
 
-def _battery_status(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _battery_status(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     consumed_mah = clamp_int(t.plant.charge_used_ah * 1000.0, -1, 2**31 - 1, -1)
     return (
         0,
@@ -374,7 +301,7 @@ def _battery_status(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
 
 
 def home_geodetic(
-    b: Bridge, t: VehicleTelemetry
+    b: Context, t: VehicleTelemetry
 ) -> tuple[float, float, float, tuple[float, float, float]]:
     """Home as (lat_deg, lon_deg, alt_m AMSL, local NED m), through the same tangent plane as every position."""
     ned = getattr(t, "home_ned_m", None)
@@ -384,7 +311,7 @@ def home_geodetic(
     return lat, lon, alt, tuple(ned)  # type: ignore[return-value]
 
 
-def _home_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _home_position(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     lat, lon, alt, (hx, hy, hz) = home_geodetic(b, t)
     return (
         round(lat * 1e7),
@@ -401,7 +328,7 @@ def _home_position(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
     )
 
 
-def _extended_sys_state(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _extended_sys_state(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     return (mavlink.MAV_VTOL_STATE_UNDEFINED, int(t.landed_state))
 
 
@@ -423,12 +350,12 @@ def _pwm(t: VehicleTelemetry) -> list[int]:
     return out
 
 
-def _servo_output(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _servo_output(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     pwm = _pwm(t)
     return (t.time_us & 0xFFFFFFFF, 0, *pwm[:8], *pwm[8:12], 0, 0, 0, 0)
 
 
-def _rc_channels(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _rc_channels(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     """The 18 channels as the overrides hold them now (MANUAL_CONTROL's sticks as PWM on 1-4,
     RC_CHANNELS_OVERRIDE's values; UINT16_MAX where nothing does); chancount: the highest channel
     with a value. A pilot input set on the vehicle directly shows on 1-4."""
@@ -469,17 +396,17 @@ def _esc_compute(t: Any) -> tuple[list[int], list[int], list[int]]:
 _ZEROS = (0, 0, 0, 0)
 
 
-def _esc(b: Bridge, t: VehicleTelemetry, first: int) -> tuple[Any, ...]:
+def _esc(b: Context, t: VehicleTelemetry, first: int) -> tuple[Any, ...]:
     rpm, volt, cur = _esc_values(t)
     k = slice(first, first + 4)
     return (_ZEROS, volt[k], cur[k], _ZEROS, rpm[k], _ZEROS)
 
 
-def _system_time(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _system_time(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     return (b.epoch_us + t.time_us, _ms(t))
 
 
-def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
+def _mission_current(b: Context, t: VehicleTelemetry) -> Any:
     from mavlink_bridge.missions import (
         mission_current_message,
     )  # one builder for the stream and the on-change sends
@@ -487,13 +414,13 @@ def _mission_current(b: Bridge, t: VehicleTelemetry) -> Any:
     return mission_current_message(b, t)
 
 
-def _current_mode(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _current_mode(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     from mavlink_bridge.identity import standard_mode_of
 
     return (standard_mode_of(t.mode), int(t.mode), int(t.mode))
 
 
-def _modes_monitor(b: Bridge, t: VehicleTelemetry) -> tuple[Any, ...]:
+def _modes_monitor(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     return (0,)
 
 

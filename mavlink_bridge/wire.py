@@ -189,7 +189,7 @@ def args_packer(cls: type) -> Callable[..., bytes] | None:
         for n, k in zip(names, lengths, strict=True):
             items += [f"{arg[n]}[{j}]" for j in range(k)] if k else [arg[n]]
         # the defaults of the encoder's method (extension fields, HEARTBEAT's mavlink_version)
-        encode = getattr(dialect.MAVLink, f"{cls.msgname.lower()}_encode", cls.__init__)  # type: ignore[attr-defined,misc]
+        encode: Any = getattr(dialect.MAVLink, f"{cls.msgname.lower()}_encode", cls.__init__)  # type: ignore[attr-defined,misc]
         sig = inspect.signature(encode)
         ns: dict[str, Any] = {"P": unpacker.pack}
         params = []
