@@ -15,6 +15,7 @@ from typing import Any
 from mavlink_bridge.handlers import Context, Peer, on_message
 from mavlink_bridge.wire import frame_v2, mavlink, to_int
 from sitl.inputs import FlightMode, SetMode
+from sitl.machine import package_version
 
 _STD = mavlink
 # (mode, standard mode, properties): every mode the vehicle flies, in ArduCopter's order.
@@ -60,15 +61,14 @@ def flight_mode_of(custom_mode: float) -> FlightMode | None:
 
 def sw_version() -> int:
     """flight_sw_version from the package version: major, minor, patch, type (bytes 3..0)."""
-    import sitl
-
+    ver = package_version()
     parts = []
-    for piece in str(sitl.__version__).split("+")[0].split(".")[:3]:
+    for piece in ver.split("+")[0].split(".")[:3]:
         digits = "".join(ch for ch in piece if ch.isdigit())
         parts.append(min(int(digits or 0), 255))
     while len(parts) < 3:
         parts.append(0)
-    dev = "dev" in str(sitl.__version__) or "+" in str(sitl.__version__)
+    dev = "dev" in ver or "+" in ver
     kind = mavlink.FIRMWARE_VERSION_TYPE_DEV if dev else mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
     return (parts[0] << 24) | (parts[1] << 16) | (parts[2] << 8) | kind
 

@@ -11,18 +11,14 @@ The public Python API (see the README):
     print(plant.state().pos_ned_m)
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
 from sitl.errors import InputError, ParamError, SitlError
+from sitl.machine import package_version
 from sitl.params import Params, load_params
 from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR, effectiveness_matrix, rotor_layout
 from sitl.physics.plant import FailureKind, Plant, PlantState, RotorFailure
 from sitl.physics.trim import Trim, hover_trim
 
-try:
-    __version__ = version("dodeca-sitl")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+source"
+__version__ = package_version()
 
 __all__ = [
     "ARDUPILOT_MOTOR_OF_ROTOR",

@@ -129,7 +129,8 @@ class BatteryParams:
     capacity_ah: float = _num(0.0, 1e5, lo_open=True)
     internal_resistance_ohm: float = _num(0.0, 10.0)
     initial_soc: float = _num(0.0, 1.0)
-    unlimited: bool
+    # no default (the file must say), though mypy reads the _num() fields above as defaults
+    unlimited: bool  # type: ignore[misc]
     ocv_soc: tuple[float, ...] = _num(0.0, 1.0)
     ocv_cell_v: tuple[float, ...] = _num(0.0, 10.0, lo_open=True)
     cutoff_v: float = _num(0.0, 10000.0)  # terminal voltage under which the pack disconnects
@@ -391,7 +392,7 @@ def _build(
 def _convert(typ: Any, value: Any, meta: Any, file: str, key: str) -> Any:
     origin = typing.get_origin(typ)
     if is_dataclass(typ):
-        return _build(typ, value, file, key + ".")
+        return _build(typing.cast(type, typ), value, file, key + ".")
     if origin is dict:
         _, inner = typing.get_args(typ)
         if not isinstance(value, dict) or not value:

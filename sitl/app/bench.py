@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from sitl.machine import cpu_name
 from sitl.params import Params
 from sitl.physics.plant import Kernel, Plant, PythonKernel, default_kernel
 from sitl.physics.trim import hover_trim
@@ -62,17 +63,6 @@ def settle(result: dict[str, Any], key: str, samples: list[float], notes: dict[s
         )
     else:
         result[key] = median
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def plant_us_per_step(

@@ -276,8 +276,8 @@ def _realtime(params: Params, seconds: float, log: bool = True) -> dict[str, flo
             runner.close()
             sink.close()
     jitter: list[float] = []
-    for name, times in sends.items():
-        if name not in stream_names:
+    for msg_name, times in sends.items():
+        if msg_name not in stream_names:
             continue  # acks, status texts: not periodic
         gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
         if len(gaps) >= 10:

@@ -515,7 +515,7 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
     def _write_metadata(self, vehicle: Any, argv: list[str], seed: int) -> None:
         import numpy
 
-        from sitl.app.bench import cpu_name
+        from sitl.machine import cpu_name
         from sitl.params import params_to_dict
 
         params = vehicle.params

@@ -13,6 +13,7 @@ from typing import Any
 from foxglove_schemas_protobuf.Log_pb2 import Log
 
 from sitl.errors import SitlError
+from sitl.machine import package_version
 
 FORMAT = "dodeca-sitl-log/1"
 METADATA_NAME = "dodeca-sitl"
@@ -159,6 +160,4 @@ def build_id() -> str:
 
 
 def _version() -> str:
-    from sitl import __version__
-
-    return str(__version__)
+    return package_version()

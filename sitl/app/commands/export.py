@@ -10,8 +10,12 @@ from __future__ import annotations
 import argparse
 import csv
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sitl.errors import SitlError
+
+if TYPE_CHECKING:
+    from sitl.log.reader import RunLog
 
 HELP = "write one CSV file per channel of a log"
 
@@ -31,7 +35,7 @@ def csv_name(topic: str) -> str:
     return topic.strip("/").replace("/", ".") + ".csv"
 
 
-def export_csv(run_log, out_dir: Path) -> dict[str, int]:
+def export_csv(run_log: RunLog, out_dir: Path) -> dict[str, int]:
     from sitl.log.reader import flatten
 
     try:
