@@ -5,13 +5,19 @@ attribute or method exists here at run time: `McapRecorder.__init__` makes the a
 from __future__ import annotations
 
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 if TYPE_CHECKING:
     from sitl.log.codec import DataclassProto, MavlinkProto
-    from sitl.log.digest import TickDigest
     from sitl.log.mcapfile import McapFileWriter, TimeOrder
     from sitl.log.state_samples import _StateBatch
+
+
+class _Digest(Protocol):
+    """What the parts read of the recorder's `sitl.log.digest.TickDigest`: declared here, not
+    imported, because digest.py builds on this module (an import back would be a cycle)."""
+
+    kind: str  # "fold", "work" or "x" (see TickDigest)
 
 
 class _RecorderBase:
@@ -40,7 +46,7 @@ class _RecorderBase:
     _crcs: list[int]
     _digest_first: int
     _digest_stride: int
-    _digest: TickDigest
+    _digest: _Digest
     _digest_cid: int
     _digest_codec: DataclassProto
     _log_cid: int
