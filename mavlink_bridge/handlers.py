@@ -15,9 +15,10 @@ the STATUSTEXT with its reason). Handlers never raise on bad input: they refuse 
 `ctx.refuse(...)`, which answers and counts it. Typed inputs reach the vehicle only through
 `ctx.apply(...)`, so that every input is recorded with its tick (for re-simulation).
 
-This module is the bottom of the package: the bridge (`bridge.Bridge`) implements `Context`, and
-the protocol modules (commands, parameters, streams, ...) type against `Context` and `PeerLink`
-here, never against the bridge, so that imports go one way (bridge -> protocol modules -> here).
+This module lies below every protocol module (only `geo` is lower): the bridge (`bridge.Bridge`)
+implements `Context`, and the protocol modules (commands, parameters, streams, ...) type against
+`Context` and `PeerLink` here, never against the bridge, so that imports go one way
+(bridge -> protocol modules -> handlers).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Every stream has a default rate, a MAVLink parameter (`SR_*`, Hz, 0 = off) that a ground station
 may change, and a builder that turns one `VehicleTelemetry` snapshot into one message. Each peer
-keeps its own schedule (see `bridge.PeerLink`): SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM from
+keeps its own schedule (see `handlers.PeerLink`): SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM from
 one client do not change what another receives. Intervals run in sim time, in whole physics ticks.
 
 Field limits (MAVLink spec): a 24S pack (79-100.8 V) does not fit the uint16 millivolt fields, so

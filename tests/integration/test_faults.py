@@ -18,7 +18,7 @@ from pymavlink import mavutil
 from mavlink_bridge.streams import ROTOR_OF_AP_MOTOR
 from sitl.app.commands.fuzz import drain
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 M = mavutil.mavlink
 
 

@@ -17,7 +17,7 @@ from pymavlink import mavutil
 
 from sitl.app.commands.fuzz import drain, udp_client
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 M = mavutil.mavlink
 MESSAGES = 20_000
 PEERS = 3

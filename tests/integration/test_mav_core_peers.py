@@ -10,7 +10,7 @@ import pytest
 from conftest import make_client
 from pymavlink import mavutil
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 M = mavutil.mavlink
 
 

@@ -11,7 +11,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 M = mavutil.mavlink
 STREAM_PERIOD_S = 0.04  # QGroundControl's joystick rate, 25 Hz

@@ -14,7 +14,7 @@ import pytest
 from conftest import client_program
 from pymavlink import mavutil
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 M = mavutil.mavlink
 
 

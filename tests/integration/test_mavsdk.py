@@ -23,7 +23,7 @@ from mavsdk_grpc import System
 from mavsdk_grpc.mission_raw import MissionItem
 from mavsdk_grpc.telemetry import LandedState
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 SERVER = Path(mavsdk.__file__).parent / "bin" / "mavsdk_server"
 M_PER_DEG_LAT = 111_190.0

@@ -13,7 +13,7 @@ import re
 import pytest
 from pymavlink import mavutil
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 M = mavutil.mavlink
 SPEED = "20"  # fast, yet a PARAM_SET lands within a fraction of a sim second of its time
 

@@ -16,6 +16,8 @@ from pymavlink.dialects.v20 import all as mavlink
 from sitl.log.recorder import McapRecorder
 from sitl.vehicle.facade import Vehicle
 
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[2]
 PEER = ("127.0.0.1", 14550)
 KEY_OLD = hashlib.sha256(b"the key of the recorded run").digest()

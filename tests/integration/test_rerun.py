@@ -24,6 +24,8 @@ from pymavlink.dialects.v20 import all as mavlink
 from sitl.app.commands.rerun import rerun_log
 from sitl.log.reader import read_log
 
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[2]
 _LINE = re.compile(r"listening on udp:([\d.]+):(\d+)")
 GUIDED, AUTO = 4, 3

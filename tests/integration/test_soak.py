@@ -13,7 +13,7 @@ import pytest
 from sitl.app.commands.soak import MAX_GROWTH_MB, soak
 from sitl.params import load_params
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
 def test_ten_simulated_minutes_of_random_commands(tmp_path):
