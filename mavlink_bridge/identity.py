@@ -10,14 +10,12 @@ ArduCopter plugin instead.
 from __future__ import annotations
 
 import struct
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from mavlink_bridge.handlers import Peer, on_message
+from mavlink_bridge.handlers import Context, Peer, on_message
 from mavlink_bridge.wire import frame_v2, mavlink, to_int
 from sitl.inputs import FlightMode, SetMode
-
-if TYPE_CHECKING:
-    from mavlink_bridge.bridge import Bridge
+from sitl.machine import package_version
 
 _STD = mavlink
 # (mode, standard mode, properties): every mode the vehicle flies, in ArduCopter's order.
@@ -63,20 +61,19 @@ def flight_mode_of(custom_mode: float) -> FlightMode | None:
 
 def sw_version() -> int:
     """flight_sw_version from the package version: major, minor, patch, type (bytes 3..0)."""
-    import sitl
-
+    ver = package_version()
     parts = []
-    for piece in str(sitl.__version__).split("+")[0].split(".")[:3]:
+    for piece in ver.split("+")[0].split(".")[:3]:
         digits = "".join(ch for ch in piece if ch.isdigit())
         parts.append(min(int(digits or 0), 255))
     while len(parts) < 3:
         parts.append(0)
-    dev = "dev" in str(sitl.__version__) or "+" in str(sitl.__version__)
+    dev = "dev" in ver or "+" in ver
     kind = mavlink.FIRMWARE_VERSION_TYPE_DEV if dev else mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL
     return (parts[0] << 24) | (parts[1] << 16) | (parts[2] << 8) | kind
 
 
-def autopilot_version(b: Bridge) -> Any:
+def autopilot_version(b: Context) -> Any:
     return b.mav.autopilot_version_encode(
         CAPABILITIES,
         sw_version(),
@@ -92,7 +89,7 @@ def autopilot_version(b: Bridge) -> Any:
     )
 
 
-def available_modes(b: Bridge, index: int) -> list[Any]:
+def available_modes(b: Context, index: int) -> list[Any]:
     """AVAILABLE_MODES for one mode (index 1..N) or all of them (index 0)."""
     out = []
     for i, (mode, std, props) in enumerate(MODES, start=1):
@@ -106,7 +103,7 @@ def available_modes(b: Bridge, index: int) -> list[Any]:
 
 
 @on_message("SET_MODE")
-def _set_mode(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _set_mode(ctx: Context, msg: Any, peer: Peer) -> None:
     """The SET_MODE message (QGroundControl's generic plugin): answered with COMMAND_ACK for id 11, as ArduPilot does."""
     if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         ctx.refuse(f"SET_MODE: base_mode {msg.base_mode} without custom mode", peer)
@@ -130,7 +127,7 @@ def _set_mode(ctx: Bridge, msg: Any, peer: Peer) -> None:
 
 
 @on_message("TIMESYNC")
-def _timesync(ctx: Bridge, msg: Any, peer: Peer) -> None:
+def _timesync(ctx: Context, msg: Any, peer: Peer) -> None:
     """A request (tc1 == 0) is answered with our sim time in nanoseconds and the requester's ts1."""
     if msg.tc1 == 0:
         ctx.send(ctx.mav.timesync_encode(ctx.now_us() * 1000, msg.ts1), peer)
