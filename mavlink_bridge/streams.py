@@ -32,7 +32,7 @@ from mavlink_bridge.wire import (
 )
 from sitl.inputs import FlightMode
 from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR, N_ROTORS
-from sitl.physics.dynamics import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
+from sitl.physics.layout import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.rotations import quat_to_dcm, quat_to_euler
 
 if TYPE_CHECKING:

@@ -1,6 +1,6 @@
 """The compiled kernels' first run: both compiled at once, on two cores.
 
-The plant kernel (`sitl.physics.kernel`) and the autopilot kernel (`sitl.autopilot.kernel`) compile
+The plant kernel (`sitl.physics.step`) and the autopilot kernel (`sitl.autopilot.kernel`) compile
 when they are first imported, about 8 s of CPU each, and are cached on disk by numba
 (`cache=True`), so that later runs load them in about a second. Compiled one after the other, a
 first run would take the sum. `load_kernels()` takes the maximum instead: when the autopilot
@@ -16,10 +16,18 @@ now (numba's index records a stamp of the source; this check compares it as numb
 verdict costs only time: a needless child on a warm cache, or a compilation in this process on a
 cold one. If the child fails (no numba, a cache that cannot be written) this process compiles
 the kernel itself, as it would have without this module.
+
+numba keys a function's cache on its own source file only, so a compiled function that calls
+functions of other files (the plant's step calls its rotors, motors, rigid body...) would load
+stale code after an edit of one of those. `share_source_stamp(group)` makes every file of a
+group stamp its functions' caches with one hash of all of the group's sources: an edit of any
+of them recompiles them all (sitl/physics/__init__.py declares the plant's group).
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import importlib
 import importlib.util
 import os
@@ -29,11 +37,67 @@ import sys
 from pathlib import Path
 from typing import Any
 
-PLANT_KERNEL = "sitl.physics.kernel"
+PLANT_KERNEL = "sitl.physics.step"
 AUTOPILOT_KERNEL = "sitl.autopilot.kernel"
 LOG_KERNEL = "sitl.log.codec_numba"  # the recorder's MAVLink batches (compiled with the autopilot)
 _CHILD_ENV = "DODECA_JIT_CHILD"  # set in the child: it compiles, it starts nothing
 _loaded = False
+_groups: dict[str, tuple[str, ...]] = {}  # source file -> every file of its group
+
+
+@functools.lru_cache(maxsize=64)
+def _group_hash(files: tuple[str, ...], stamps: tuple[tuple[float, int], ...]) -> bytes:
+    """sha256 of the group's sources (numba's own stamp is the sha256 of one file); keyed on
+    the files' mtimes and sizes, so an edit while the process runs is seen."""
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.encode())
+        h.update(Path(f).read_bytes())
+    return h.digest()
+
+
+def _stamp_of(py_file: str) -> bytes | None:
+    files = _groups.get(os.path.realpath(py_file))
+    if files is None:
+        return None
+    stamps = tuple((os.stat(f).st_mtime, os.stat(f).st_size) for f in files)
+    return _group_hash(files, stamps)
+
+
+def share_source_stamp(files: list[Path], also: tuple[Path, ...] = ()) -> None:
+    """Stamp numba's caches of the functions defined in `files` with one hash of `files` and
+    `also` (module docstring). Call it before those files define their compiled functions (a
+    function's cache picks its locator when it is decorated)."""
+    from numba.core import caching
+
+    group = tuple(sorted({os.path.realpath(p) for p in [*files, *also]}))
+    for f in files:
+        _groups[os.path.realpath(f)] = group
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    classes = getattr(impl, "_locator_classes", None)
+    if classes is None or any(getattr(c, "_dodeca_group", False) for c in classes):
+        return
+    grouped = []
+    for base in list(classes):
+        if not issubclass(base, caching._SourceFileBackedLocatorMixin):
+            continue
+
+        class _Grouped(base):  # type: ignore[misc, valid-type]
+            _dodeca_group = True
+
+            def get_source_stamp(self) -> Any:
+                stamp = _stamp_of(self._py_file)
+                return super().get_source_stamp() if stamp is None else stamp
+
+            @classmethod
+            def from_function(cls, py_func: Any, py_file: str) -> Any:
+                if os.path.realpath(py_file) not in _groups:
+                    return None  # not ours: numba's own locators follow
+                return super().from_function(py_func, py_file)
+
+        _Grouped.__name__ = _Grouped.__qualname__ = f"Grouped{base.__name__}"
+        grouped.append(_Grouped)
+    classes[:0] = grouped  # numba's list, read when each cached function is decorated
 
 
 def _source(module: str) -> Path | None:

@@ -6,25 +6,67 @@ scalar first, which rotates body vectors into NED: v_ned = R(q) v_frd. Euler ang
 (yaw psi, then pitch theta, then roll phi), in radians, as in the paper's eq. 1 read correctly
 (paper-notes error 1: the printed matrix is R_ned_to_body, the transpose of R(q) here).
 Yaw is positive nose-right (clockwise seen from above).
+
+The scalar forms the compiled kernels call (and Python code may call: a numba function is
+callable from Python) are `dcm_of`, `euler_of` and `wrap_pi`; `quat_to_dcm` and `quat_to_euler`
+are their tuple-shaped Python faces, so every caller runs the one implementation.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from typing import Any
+
+import numba
+
+_F64 = numba.float64
+_jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 
 Quat = tuple[float, float, float, float]
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
 
 
-def quat_to_dcm(q: Quat) -> Mat3:
-    """R_body_to_ned from q_body_to_ned (w first)."""
-    w, x, y, z = q
+@_jit(numba.types.UniTuple(_F64, 9)(_F64, _F64, _F64, _F64))
+def dcm_of(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
+    """R_body_to_ned of the unit quaternion (qw, qx, qy, qz), row-major: (r00, r01, ..., r22).
+    Row 2 (r20, r21, r22) is the body axes' down components: z_ned of a body vector."""
     return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+        1 - 2 * (qy * qy + qz * qz),
+        2 * (qx * qy - qw * qz),
+        2 * (qx * qz + qw * qy),
+        2 * (qx * qy + qw * qz),
+        1 - 2 * (qx * qx + qz * qz),
+        2 * (qy * qz - qw * qx),
+        2 * (qx * qz - qw * qy),
+        2 * (qy * qz + qw * qx),
+        1 - 2 * (qx * qx + qy * qy),
     )
+
+
+@_jit(numba.types.UniTuple(_F64, 3)(_F64, _F64, _F64, _F64))
+def euler_of(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
+    """ZYX Euler angles (roll, pitch, yaw; rad, yaw in (-pi, pi]) of a unit quaternion; the
+    pitch's sine is clamped to [-1, 1] against rounding."""
+    roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+    sp = 2 * (qw * qy - qz * qx)
+    sp = sp if sp < 1.0 else 1.0
+    sp = sp if sp > -1.0 else -1.0
+    yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    return (roll, math.asin(sp), yaw)
+
+
+@_jit(_F64(_F64))
+def wrap_pi(angle_rad: float) -> float:
+    """Angle wrapped into [-pi, pi) (rad)."""
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+def quat_to_dcm(q: Quat) -> Mat3:
+    """R_body_to_ned from q_body_to_ned (w first), as three rows (`dcm_of`)."""
+    r = dcm_of(q[0], q[1], q[2], q[3])
+    return ((r[0], r[1], r[2]), (r[3], r[4], r[5]), (r[6], r[7], r[8]))
 
 
 def euler_to_dcm(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Mat3:
@@ -53,13 +95,8 @@ def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
 
 
 def quat_to_euler(q: Quat) -> Vec3:
-    """ZYX Euler angles (roll, pitch, yaw) in radians; yaw in (-pi, pi]."""
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    s = 2 * (w * y - z * x)
-    pitch = math.asin(max(-1.0, min(1.0, s)))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return (roll, pitch, yaw)
+    """ZYX Euler angles (roll, pitch, yaw) in radians; yaw in (-pi, pi] (`euler_of`)."""
+    return euler_of(q[0], q[1], q[2], q[3])  # type: ignore[no-any-return]
 
 
 def quat_multiply(a: Quat, b: Quat) -> Quat:
@@ -111,8 +148,3 @@ def euler_rates_to_body_rates(roll_rad: float, pitch_rad: float, euler_rates: Ve
     sf, cf = math.sin(roll_rad), math.cos(roll_rad)
     st, ct = math.sin(pitch_rad), math.cos(pitch_rad)
     return (dphi - dpsi * st, dtheta * cf + dpsi * sf * ct, -dtheta * sf + dpsi * cf * ct)
-
-
-def wrap_pi(angle_rad: float) -> float:
-    """Angle wrapped into [-pi, pi)."""
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi

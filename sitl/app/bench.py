@@ -8,9 +8,11 @@ that the run was too short (use a larger --seconds or --repeats). The defaults (
 per run, 5 repeats) were chosen so that two benches in a row on a quiet machine agree within
 5 % on the real-time factors and within 2 points on the percentages (README, Performance).
 
-- plant_us_per_step: the plant alone with its default kernel, one `step_unchecked` call per
+- plant_us_per_step: the plant alone (its compiled model), one `step_unchecked` call per
   physics tick as the runner steps it, hovering on trim (median microseconds per tick).
-- plant_ref_us_per_step: the same with the pure-Python reference kernel.
+- plant_ref_us_per_step: the same model uncompiled (numba's NUMBA_DISABLE_JIT=1, in a child
+  interpreter, over at most `UNCOMPILED_STEPS` ticks a run): the cost of the debugging and
+  coverage path, reported without a target.
 - kernel_compile_s (and its CPU seconds, kernel_compile_cpu_s, less sensitive to a loaded
   machine) / kernel_load_s: loading both compiled kernels (plant and autopilot) in a fresh
   interpreter with an empty numba cache (the first run on a machine: the two compile in
@@ -21,6 +23,7 @@ per run, 5 repeats) were chosen so that two benches in a row on a quiet machine 
 from __future__ import annotations
 
 import importlib.metadata
+import json
 import os
 import platform
 import resource
@@ -32,14 +35,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sitl.params import Params
-from sitl.physics.plant import Kernel, Plant, PythonKernel, default_kernel
+from sitl.params import Params, params_to_dict
+from sitl.physics.plant import Kernel, Plant, default_kernel
 from sitl.physics.trim import hover_trim
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SECONDS = 60.0  # simulated seconds per full-loop run (README: two benches agree)
 DEFAULT_REPEATS = 5
-PLANT_SECONDS_MAX = 10.0  # the plant-alone figures need no more (the reference: ~1 s a run)
+PLANT_SECONDS_MAX = 10.0  # the plant-alone figures need no more
+UNCOMPILED_STEPS = 300  # ticks a run of the uncompiled plant (~0.3 ms a tick)
 
 
 def spread(samples: list[float]) -> float:
@@ -95,6 +99,39 @@ def plant_us_per_step(
             step(cmd)
         times.append((time.perf_counter() - t0) / steps * 1e6)
     return times
+
+
+_UNCOMPILED_CHILD = """import json, sys
+from sitl.app.bench import plant_us_per_step
+from sitl.params import params_from_dict
+from sitl.physics.plant import default_kernel
+a = json.loads(sys.stdin.read())
+print(json.dumps(plant_us_per_step(params_from_dict(a["params"]), default_kernel(),
+                                   a["seconds"], a["repeats"])))
+"""
+
+
+def plant_uncompiled_us_per_step(
+    params: Params, seconds: float, repeats: int
+) -> list[float] | None:
+    """`plant_us_per_step` of the same model run uncompiled (NUMBA_DISABLE_JIT=1) in a child
+    interpreter, over at most UNCOMPILED_STEPS ticks a run; None if the child fails."""
+    seconds = min(seconds, UNCOMPILED_STEPS / params.rates.physics_hz)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    arg = {"params": params_to_dict(params), "seconds": seconds, "repeats": repeats}
+    out = subprocess.run(
+        [sys.executable, "-c", _UNCOMPILED_CHILD],
+        input=json.dumps(arg),
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=600,
+        check=False,
+    )
+    if out.returncode != 0:
+        return None
+    return [float(v) for v in json.loads(out.stdout.strip().splitlines()[-1])]
 
 
 def kernel_import_s(cold: bool) -> tuple[float, float] | None:
@@ -161,8 +198,13 @@ def run_bench(
     result["spread"] = {}
     plant_s = min(seconds, PLANT_SECONDS_MAX)
     result["plant_sim_s"] = plant_s
-    for key, k in (("plant_us_per_step", kernel), ("plant_ref_us_per_step", PythonKernel())):
-        settle(result, key, plant_us_per_step(params, k, plant_s, repeats), notes)
+    settle(result, "plant_us_per_step", plant_us_per_step(params, kernel, plant_s, repeats), notes)
+    uncompiled = plant_uncompiled_us_per_step(params, plant_s, repeats)
+    if uncompiled is None:
+        result["plant_ref_us_per_step"] = None
+        notes["plant_ref_us_per_step"] = "the uncompiled plant failed in a child interpreter"
+    else:
+        settle(result, "plant_ref_us_per_step", uncompiled, notes)
     keys = ("kernel_compile_s", "kernel_compile_cpu_s", "kernel_load_s")
     result.update({k: None for k in keys})
     if not compile_times:

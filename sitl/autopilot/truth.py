@@ -2,7 +2,7 @@
 
 `plant.state()` evaluates the dynamics; at 250 Hz the autopilot needs only positions, velocities,
 attitude and rates, which are read straight from `plant.x` with the index map of
-`sitl.physics.dynamics`. Frames: NED world, FRD body; Euler angles ZYX in radians.
+`sitl.physics.layout`. Frames: NED world, FRD body; Euler angles ZYX in radians.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sitl.physics.dynamics import X_MOTOR
+from sitl.physics.layout import X_MOTOR
 
 
 @dataclass(slots=True)

@@ -131,16 +131,12 @@ FULL_DIGEST_TICKS = 100
 
 
 def _plant_work_state(plant: Any) -> Any:
-    """The state part of the compiled kernel's work array (a view, without its scratch space,
-    which `plant.state()` overwrites), or None for another kernel."""
-    work = getattr(getattr(plant, "_core", None), "work", None)
-    if work is None or getattr(work, "dtype", None) is None:
+    """The plant's persistent state words (`Plant.state_words`: a live view, without the
+    scratch space `plant.state()` overwrites), or None for a plant without them."""
+    words = getattr(plant, "state_words", None)
+    if words is None:
         return None
-    try:
-        from sitl.physics.kernel import W_V_DOWN
-    except ImportError:
-        return None
-    view = work[: W_V_DOWN + 1]
+    view = words()
     return view if view.flags.c_contiguous else None
 
 

@@ -229,11 +229,11 @@ class _StateBatch:
             self._moves.append((np.frombuffer(bytes(rec.template), dtype=np.uint8), sorted(runs)))
 
     def use_tap(self, mode_at: int, mode: float, period: int, dt_us: int) -> Any:
-        """Keep the rows in a log tap (kernel_numba's T_* layout) from now on, for the compiled
+        """Keep the rows in a log tap (the TAP layout of sitl.physics.layout) from now on, for the compiled
         plant to write (Plant.attach_tap), reading the mode and arming at src[mode_at] and
         src[mode_at + 1] (the mode's number is `mode` now); `emit` reads the tap's rows.
         Returns the tap. Rows kept so far are written out first."""
-        from sitl.physics import kernel as kn
+        from sitl.physics import layout as kn
 
         self.emit()
         width = self._rows.shape[1]

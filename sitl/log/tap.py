@@ -51,7 +51,7 @@ class _LogTap(_RecorderBase):
         self.tick_stride = full
         self._row_mode = float(vehicle.mode.value)
         ctrl, dt_us = self._ctrl, self._dt_us
-        from sitl.physics.kernel import T_MODE_ROW as mode_row
+        from sitl.physics.layout import T_MODE_ROW as mode_row
 
         drain_at = batch.ROWS - full // self._period - 1  # so that one more stride cannot fill it
         monotonic = time.monotonic
@@ -84,7 +84,7 @@ class _LogTap(_RecorderBase):
         """/mode records for the mode changes in the tap's first k rows, from the first row the
         plant marked (T_MODE_ROW), each at the tick of the first row that shows it, unless
         on_event has written it already."""
-        from sitl.physics.kernel import T_MODE_ROW
+        from sitl.physics.layout import T_MODE_ROW
 
         tap, batch = self._tap, self._batch
         assert batch is not None

@@ -3,7 +3,7 @@
 `Plant.step()` advances one physics tick (`rates.physics_hz`) with explicit inputs: 12 speed
 commands, optionally rotor failures and the wind. It knows nothing of wall time, sockets or
 files. The ESC loops and the battery voltage are sampled at the start of each tick and held
-over it (zero-order hold); the continuous part is one RK4 step of `dynamics.derivative`.
+over it (zero-order hold); the continuous part is one RK4 step of the dynamics.
 When that voltage has been under `battery.cutoff_v` for `battery.cutoff_time_s` the pack
 disconnects (`battery.py`; latched until `reset`): a "battery_cutoff" event, the bus at 0 V,
 every motor freewheeling. A `FailureKind.COMMAND_SCALE` rotor's ESC sees that share of its
@@ -14,7 +14,7 @@ the vehicle standing level on its gear at home, so a landed vehicle reads z = 0 
 the flat ground is the plane z_ned = `geometry.gear_height_m` below it. The gear is two skids
 (`gear_track_m` apart, `gear_length_m` long); it touches when its lowest skid end reaches the
 ground, z_cg + d(q) > 0 (z_cg > 0 when level; while z_cg <= 0 only if the CG is moving down,
-see dynamics.gear_drop_m). On the ground the vehicle is held
+see ground.contact_drop). On the ground the vehicle is held
 (no sinking, bouncing or sliding) until the forces would lift it. A touchdown stops it and reports
 the vertical speed (above `vehicle.hard_landing_speed_m_s` also a hard landing); then either
 - it settles on both skids: levelled about its heading, z = 0; or
@@ -22,7 +22,7 @@ the vertical speed (above `vehicle.hard_landing_speed_m_s` also a hard landing);
   `tipover_side_speed_m_s` across the skids at contact, it tips over: a "crash" event. The roll
   over itself is not modelled: the vehicle is held where its gear hit, at the attitude it hit with
   (its lowest skid end on the ground).
-The rotors see the ground through their ground effect (dynamics module docstring).
+The rotors see the ground through their ground effect (rotors module docstring).
 
 `Plant.step_n_unchecked(cmd, n)` is n `step_unchecked(cmd)` calls, bit for bit (state, tick,
 ESCs, battery, digest, events with their times), with the loop inside the compiled kernel: one
@@ -30,57 +30,56 @@ call for the batch, which returns early only at a tick with an event, so that th
 reported with its own time (tests/unit/test_plant_batch.py).
 
 The state digest (`Plant.digest`, an int in [0, 2^64)) is a running fold of the plant's full
-state after every physics tick, for checking that a re-run is bit-exact. After each tick the
-55 words x (26, `dynamics.X_*` layout), the ESC integrators (12), the ESC's last measured
-speeds (12), the battery current of the tick (it sets the next tick's voltage), the landed flag
-(1.0 / 0.0), the tick (as a float), the battery cutoff latch (1.0 / 0.0) and the ticks the
-terminal voltage has been under the cutoff (as a float) are taken as float64 bit patterns b_i;
-then
-  acc = sum_i b_i (2 i + 1) G mod 2^64,  G = 0x9E3779B97F4A7C15,
-  digest = splitmix64_finaliser(digest XOR acc)
-(the finaliser: z ^= z >> 30; z *= 0xBF58476D1CE4E5B9; z ^= z >> 27; z *= 0x94D049BB133111EB;
-z ^= z >> 31, all mod 2^64). Every step is a bijection of each word, so a one-ulp change of any
-word at a tick changes that tick's digest and, the state then differing, every later one (with
-probability 1 - 2^-64 per tick). It starts at `DIGEST_SEED` and `reset()` restarts it there.
-The compiled kernel folds it inside its tick (about 30 ns of its ~1 us, always on); the
-reference kernel folds it in Python (about 16 us a tick: 64-bit products as Python ints), so
-only when asked: `Plant(params, kernel, track_digest=True)` or `plant.track_digest = True`
-(which restarts it); otherwise `digest` is None. The two kernels use the same fold but need
-not agree (their rounding may differ; on this machine a 6 s flight with wind, a touchdown,
-a lift-off and rotor failures gives the same digest on both, tick for tick).
+state after every physics tick, for checking that a re-run is bit-exact (`digest.py` states
+the fold). It starts at `DIGEST_SEED` and `reset()` restarts it there.
+
+The model itself is compiled (numba) and lives in its own modules (docs/plant.md): `step` (the
+tick), `battery`, `motors` (motors and ESCs), `integrator` (RK4 of `dynamics`: `rotors`,
+`rigid_body`), `ground`, `sample`, `digest`, over the layouts of `layout.py`; `core.Core` holds a
+plant's work array. Under NUMBA_DISABLE_JIT=1 the same functions run as plain Python.
 """
 
 from __future__ import annotations
 
 import enum
-import logging
 import math
 import operator
-import struct
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
 
 from sitl.errors import InputError
 from sitl.params import Params
-from sitl.physics import dynamics
 from sitl.physics.airframe import N_ROTORS
-from sitl.physics.battery import cutoff_ticks, state_of_charge, terminal_voltage_v
-from sitl.physics.dynamics import (
+from sitl.physics.digest import DIGEST_SEED
+from sitl.physics.layout import (
+    CUTOFF,
+    DONE_SHIFT,
+    DRIVE,
+    EVENTS,
+    FREEWHEEL,
+    LIFTOFF,
     N_STATE,
+    S_SIZE,
+    STUCK,
+    T_PERIOD,
+    TAP_FULL,
+    TOUCHDOWN,
     X_CHARGE,
     X_MOTOR,
     X_POS,
     X_QUAT,
     X_RATES,
     X_VEL,
-    Model,
-    StepInputs,
-    gear_drop_m,
 )
-from sitl.physics.esc import EscBank
-from sitl.rotations import euler_to_quat, quat_to_dcm, quat_to_euler
+from sitl.physics.model import Model, Outputs, StepInputs
+from sitl.rotations import euler_to_quat
 
-_log = logging.getLogger(__name__)
+if TYPE_CHECKING:
+    from sitl.physics.core import Core
+
+__all__ = ["DIGEST_SEED", "S_SIZE"]
 
 
 class FailureKind(enum.Enum):
@@ -161,7 +160,7 @@ _NEW = object.__new__
 
 
 def _state_from_sample(time_us: int, s: list[float], landed: bool) -> PlantState:
-    """The PlantState of a compiled core's sample (kernel_numba S_* layout): the same object
+    """The PlantState of a compiled core's sample (SAMPLE layout): the same object
     `PlantState(...)` would make (equal, frozen, hashable), without its per-field setattr."""
     st = _NEW(PlantState)
     _SLOT["time_us"](st, time_us)
@@ -186,328 +185,36 @@ def _state_from_sample(time_us: int, s: list[float], landed: bool) -> PlantState
 
 
 class Kernel(Protocol):
-    """How a plant tick is computed. A kernel has a `name` and `rk4_step` (one RK4 step of the
-    dynamics on a flat state list); a compiled kernel also has `make_core(params, model)`, which
-    returns a `Core` that runs the whole tick (ESC, battery, RK4, ground) in one call."""
+    """The plant's model, as `Plant(params, kernel=...)` takes it: `core.NumbaKernel`, the one
+    (compiled) model; its `name` goes into the logs."""
 
     name: str
 
-    def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]: ...
-
-
-class PythonKernel:
-    """The pure-Python reference kernel (dynamics.rk4_step)."""
-
-    name = "python"
-
-    def rk4_step(self, x: list[float], u: StepInputs, m: Model, dt_s: float) -> list[float]:
-        return dynamics.rk4_step(x, u, m, dt_s)
+    def make_core(self, params: Params, model: Model) -> Core: ...
 
 
 def default_kernel() -> Kernel:
-    """The compiled kernel (sitl.physics.kernel) if numba imports, else the Python reference."""
-    try:
-        from sitl.physics.kernel import NumbaKernel
-    except ImportError as exc:
-        _log.warning(
-            "numba is not available (%s): the plant uses the pure-Python reference kernel", exc
-        )
-        return PythonKernel()
+    """The plant's model: the compiled kernel (numba is a hard requirement). Imported here, at
+    the first plant, not with this module: `sitl.jitcache.load_kernels` decides when the
+    compiled modules load (on a cold cache, in parallel with the autopilot's)."""
+    from sitl.physics.core import NumbaKernel
+
     return NumbaKernel()
 
 
-# Events a core's step reports, as bit flags (the plant turns them into PlantEvents).
-LIFTOFF = 1
-TOUCHDOWN = 2
-CUTOFF = 8  # the battery disconnected (under its cutoff voltage for its cutoff time)
-EVENTS = LIFTOFF | TOUCHDOWN | CUTOFF
-DONE_SHIFT = 4  # step_n returns ticks_done << DONE_SHIFT | flags
-
 _MAX_BATCH = 1 << 56  # ticks per core call (the compiled one counts them in an int64, << 4)
-TAP_FULL = 4  # kernel_numba.TAP_FULL
-
-# The state digest (module docstring). kernel_numba has its own copy of these constants (a
-# numba cache is keyed on its own file only); tests/unit/test_plant_batch.py checks they agree.
-DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
-DIGEST_WORDS = N_STATE + 2 * N_ROTORS + 5  # x, ESCs' integrators, last speeds, A, landed, tick,
-# the cutoff latch and the ticks under the cutoff voltage
-_M64 = (1 << 64) - 1
-_GOLDEN = 0x9E3779B97F4A7C15
-_WEIGHTS = tuple(((2 * i + 1) * _GOLDEN) & _M64 for i in range(DIGEST_WORDS))
-_MIX_1 = 0xBF58476D1CE4E5B9
-_MIX_2 = 0x94D049BB133111EB
-_AS_FLOATS = struct.Struct(f"<{DIGEST_WORDS}d")
-_AS_WORDS = struct.Struct(f"<{DIGEST_WORDS}Q")
 
 
-def fold_digest(digest: int, words: list[float]) -> int:
-    """The digest after one more tick whose state is `words` (DIGEST_WORDS floats, in the
-    order of the module docstring): each word's float64 bit pattern weighted by an odd
-    constant, summed mod 2^64, xored into the digest and mixed by splitmix64's finaliser."""
-    bits = _AS_WORDS.unpack(_AS_FLOATS.pack(*words))
-    z = digest ^ (sum(map(operator.mul, bits, _WEIGHTS)) & _M64)  # (struct checked the count)
-    z = ((z ^ (z >> 30)) * _MIX_1) & _M64
-    z = ((z ^ (z >> 27)) * _MIX_2) & _M64
-    return z ^ (z >> 31)
+@dataclass(frozen=True, slots=True)
+class EscState:
+    """The 12 ESC speed loops' state (motors.esc_loops): integrators (rad) and last measured
+    speeds (rad/s), paper order."""
 
+    integ: tuple[float, ...]
+    last_w: tuple[float, ...]
 
-class Core(Protocol):
-    """The plant's state and its tick. `step(*cmd)` takes the 12 checked speed commands and
-    returns LIFTOFF | TOUCHDOWN | CUTOFF flags; after a touchdown `v_down` is the contact
-    speed. `step_n(n, *cmd)` runs up to n such ticks, stopping after the first with events, and
-    returns ticks_done << DONE_SHIFT | flags. `cut_off` is the battery's cutoff latch (with
-    `cutoff_at_v` the voltage it tripped at). `digest` is the running state digest (while
-    `track_digest`), restarted by `restart_digest(tick)`."""
-
-    x: list[float]
-    landed: bool
-    bus_v: float
-    bus_current_a: float
-    last_volts: list[float]
-    v_down: float
-    track_digest: bool
-    cut_off: bool
-    cutoff_at_v: float
-    contact: tuple[bool, float, float, float]  # last touchdown: tipped, roll, pitch rad, side m/s
-
-    @property
-    def digest(self) -> int: ...
-
-    def step(self, *cmd: float) -> int: ...
-
-    def step_n(self, n: int, *cmd: float) -> int: ...
-
-    def restart_digest(self, tick: int) -> None: ...
-
-    def set_failures(
-        self,
-        modes: tuple[int, ...],
-        scales: tuple[float, ...],
-        stuck_speed: list[float],
-        cmd_scales: tuple[float, ...],
-    ) -> None: ...
-
-    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None: ...
-
-    def reset(
-        self, x: list[float], landed: bool, speeds: list[float], volts: list[float]
-    ) -> None: ...
-
-    def esc_state(self) -> tuple[list[float], list[float]]: ...
-
-    def outputs(self) -> dynamics.Outputs: ...
-
-
-class PythonCore:
-    """The reference tick: ESC loops, battery voltage, one RK4 step of `kernel`, ground contact."""
-
-    def __init__(self, params: Params, model: Model, kernel: Kernel) -> None:
-        self.kernel = kernel
-        # the reference's own function, with the inputs as arguments (no StepInputs built)
-        self._rk4_with = (
-            dynamics.rk4_step_with if type(kernel) is PythonKernel else self._kernel_rk4
-        )
-        self.model = model
-        self.battery = params.battery
-        self.dt_s = params.rates.dt_us * 1e-6
-        self.cutoff_v = params.battery.cutoff_v
-        self.cutoff_ticks = cutoff_ticks(params.battery, self.dt_s)
-        self.cut_off = False  # the pack has disconnected (latched until `reset`)
-        self.under_ticks = 0  # consecutive ticks the terminal voltage has been under cutoff_v
-        self.esc = EscBank(params.esc.active(), self.dt_s, params.motor)
-        self.x: list[float] = [0.0] * N_STATE
-        self.x[X_QUAT] = 1.0
-        self.landed = True
-        self.bus_current_a = 0.0
-        self.bus_v = terminal_voltage_v(params.battery, params.battery.initial_soc, 0.0)
-        self.last_volts: list[float] = [0.0] * N_ROTORS
-        self.v_down = 0.0
-        self.contact: tuple[bool, float, float, float] = (False, 0.0, 0.0, 0.0)
-        v = params.vehicle
-        self.tip_limits = (
-            math.radians(v.tipover_bank_deg),
-            math.radians(v.tipover_pitch_deg),
-            v.tipover_side_speed_m_s,
-        )
-        self.modes: tuple[int, ...] = (dynamics.DRIVE,) * N_ROTORS
-        self.scales: tuple[float, ...] = (1.0,) * N_ROTORS
-        self.cmd_scales: tuple[float, ...] | None = None  # per-rotor ESC command factors
-        self._failures: tuple[Any, ...] = (self.modes, self.scales, [0.0] * N_ROTORS, self.scales)
-        self.wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self.stuck: tuple[tuple[int, float], ...] = ()  # (rotor index, held speed)
-        self.track_digest = False  # off by default: folding costs about 16 us a tick here
-        self.digest = DIGEST_SEED
-        self.ticks = 0  # the plant's tick, counted for the digest
-
-    def step_n(self, n: int, *cmd: float) -> int:
-        step = self.step
-        for i in range(n):
-            events = step(*cmd)
-            if events:
-                return ((i + 1) << DONE_SHIFT) | events
-        return n << DONE_SHIFT
-
-    def restart_digest(self, tick: int) -> None:
-        self.digest = DIGEST_SEED
-        self.ticks = tick
-
-    def _kernel_rk4(
-        self,
-        x: list[float],
-        volts: list[float],
-        modes: tuple[int, ...],
-        scales: tuple[float, ...],
-        wind: tuple[float, float, float],
-        bus_v: float,
-        m: Model,
-        dt_s: float,
-    ) -> list[float]:
-        u = StepInputs(tuple(volts), modes, scales, wind, bus_v)
-        return self.kernel.rk4_step(x, u, m, dt_s)
-
-    def step(self, *cmd: float) -> int:
-        x = self.x
-        b = self.battery
-        events = 0
-        if self.cut_off:
-            bus_v = 0.0
-        else:
-            bus_v = terminal_voltage_v(b, state_of_charge(b, x[X_CHARGE]), self.bus_current_a)
-            if bus_v < self.cutoff_v:
-                self.under_ticks += 1
-                if self.under_ticks > self.cutoff_ticks:  # held under for cutoff_ticks ticks
-                    self._cut_off()
-                    self.cutoff_at_v = bus_v
-                    bus_v = 0.0
-                    events = CUTOFF
-            else:
-                self.under_ticks = 0
-        self.bus_v = bus_v
-        if self.cut_off:  # nothing to drive with: the ESCs output nothing
-            volts = [0.0] * N_ROTORS
-            self.esc.last_w = list(x[X_MOTOR : X_MOTOR + N_ROTORS])
-        else:
-            cs = self.cmd_scales
-            if cs is not None:
-                cmd = tuple([c * s for c, s in zip(cmd, cs, strict=True)])
-            volts = self.esc.update(cmd, x[X_MOTOR : X_MOTOR + N_ROTORS], bus_v)
-        self.last_volts = volts
-        if self.landed:
-            u = StepInputs(tuple(volts), self.modes, self.scales, self.wind, bus_v)
-            if not self._would_lift(u):
-                new = self._rk4_with(
-                    x, volts, self.modes, self.scales, self.wind, bus_v, self.model, self.dt_s
-                )
-                new[0:13] = x[0:13]  # held by the ground: only motors and battery move
-            else:
-                self.landed = False
-                events = LIFTOFF
-        if not self.landed:
-            new = self._rk4_with(
-                x, volts, self.modes, self.scales, self.wind, bus_v, self.model, self.dt_s
-            )
-            drop = gear_drop_m(new, self.model)
-            if drop == drop:  # not NaN: the lowest skid end reached the ground
-                self._touch_down(new, drop)
-                events |= TOUCHDOWN
-        if min(new[X_MOTOR : X_MOTOR + N_ROTORS]) < 0.0:
-            for i in range(X_MOTOR, X_MOTOR + N_ROTORS):
-                if new[i] < 0.0:
-                    new[i] = 0.0
-        for i, speed in self.stuck:
-            new[X_MOTOR + i] = speed
-        self.bus_current_a = (new[X_CHARGE] - x[X_CHARGE]) * 3600.0 / self.dt_s
-        self.x = new
-        if self.track_digest:
-            self.ticks += 1
-            esc = self.esc
-            self.digest = fold_digest(
-                self.digest,
-                [
-                    *new,
-                    *esc.integ,
-                    *esc.last_w,
-                    self.bus_current_a,
-                    1.0 if self.landed else 0.0,
-                    float(self.ticks),
-                    1.0 if self.cut_off else 0.0,
-                    float(self.under_ticks),
-                ],
-            )
-        return events
-
-    cutoff_at_v = 0.0  # the terminal voltage at the tick the pack disconnected (V)
-
-    def _cut_off(self) -> None:
-        """The pack disconnects: every motor freewheels (no drive, no current) from now on."""
-        self.cut_off = True
-        self.modes = (dynamics.FREEWHEEL,) * N_ROTORS
-        self.stuck = ()
-
-    def _would_lift(self, u: StepInputs) -> bool:
-        d = dynamics.derivative(self.x, u, self.model)
-        r = quat_to_dcm(tuple(self.x[X_QUAT : X_QUAT + 4]))  # type: ignore[arg-type]
-        a_down = r[2][0] * d[X_VEL] + r[2][1] * d[X_VEL + 1] + r[2][2] * d[X_VEL + 2]
-        return a_down < 0.0
-
-    def _touch_down(self, new: list[float], drop_m: float) -> None:
-        """Stop the vehicle on its gear (module docstring): settled level, or tipped over."""
-        q = tuple(new[X_QUAT : X_QUAT + 4])
-        r = quat_to_dcm(q)  # type: ignore[arg-type]
-        v = new[X_VEL : X_VEL + 3]
-        self.v_down = r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2]
-        v_n = r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2]
-        v_e = r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2]
-        roll, pitch, yaw = quat_to_euler(q)  # type: ignore[arg-type]
-        side = math.cos(yaw) * v_e - math.sin(yaw) * v_n  # across the skids
-        bank_max, pitch_max, side_max = self.tip_limits
-        tipped = abs(roll) > bank_max or abs(pitch) > pitch_max or abs(side) > side_max
-        self.contact = (tipped, roll, pitch, side)
-        new[X_VEL : X_VEL + 3] = [0.0, 0.0, 0.0]
-        new[X_RATES : X_RATES + 3] = [0.0, 0.0, 0.0]
-        if tipped:
-            new[X_POS + 2] = -drop_m  # held where its lowest skid end hit
-        else:
-            new[X_POS + 2] = 0.0
-            new[X_QUAT : X_QUAT + 4] = list(euler_to_quat(0.0, 0.0, yaw))
-        self.landed = True
-
-    def set_failures(
-        self,
-        modes: tuple[int, ...],
-        scales: tuple[float, ...],
-        stuck_speed: list[float],
-        cmd_scales: tuple[float, ...],
-    ) -> None:
-        self._failures = (modes, scales, stuck_speed, cmd_scales)
-        self.scales = scales
-        self.cmd_scales = None if all(s == 1.0 for s in cmd_scales) else cmd_scales
-        if self.cut_off:
-            return  # unpowered: every motor freewheels whatever failed
-        self.modes = modes
-        self.stuck = tuple(
-            (i, stuck_speed[i]) for i in range(N_ROTORS) if modes[i] == dynamics.STUCK
-        )
-
-    def set_wind(self, wind_ned_m_s: tuple[float, float, float]) -> None:
-        self.wind = wind_ned_m_s
-
-    def reset(self, x: list[float], landed: bool, speeds: list[float], volts: list[float]) -> None:
-        self.x = x
-        self.landed = landed
-        self.esc.preset(speeds, volts)
-        self.bus_current_a = 0.0
-        self.under_ticks = 0
-        if self.cut_off:  # a fresh pack (the charge used restarts at 0): connected again
-            self.cut_off = False
-            self.set_failures(*self._failures)
-
-    def esc_state(self) -> tuple[list[float], list[float]]:
-        return list(self.esc.integ), list(self.esc.last_w)
-
-    def outputs(self) -> dynamics.Outputs:
-        u = StepInputs(tuple(self.last_volts), self.modes, self.scales, self.wind, self.bus_v)
-        return dynamics.outputs(self.x, u, self.model)
+    def state(self) -> tuple[float, ...]:
+        return (*self.integ, *self.last_w)
 
 
 @dataclass(slots=True)
@@ -520,10 +227,8 @@ class _Held:
 class Plant:
     """The vehicle's physics. Create with `Plant(params)`; it starts landed at home, motors still.
 
-    `kernel` chooses how a tick is computed: None for the default (the compiled numba kernel,
-    or the Python reference if numba is missing), `PythonKernel()` for the reference.
-    `track_digest` (see `digest`): None for the kernel's default (on for the compiled kernel,
-    which folds it in ~30 ns, off for the reference, where it costs ~16 %).
+    `kernel`: None or `NumbaKernel()`, the one (compiled) model. `track_digest` (see
+    `digest`): None or True to report it (it is folded in every tick, ~30 ns), False for None.
     """
 
     def __init__(
@@ -535,15 +240,10 @@ class Plant:
         self.dt_us = params.rates.dt_us
         self.dt_s = self.dt_us * 1e-6
         self.max_speed = params.rotor.max_speed_rad_s
-        make_core = getattr(self.kernel, "make_core", None)
-        self._core: Core = (
-            make_core(params, self.model)
-            if make_core
-            else PythonCore(params, self.model, self.kernel)
-        )
+        self._core: Core = self.kernel.make_core(params, self.model)
         self._core_step = self._core.step
         self._core_step_n = self._core.step_n
-        self._core_log_row = getattr(self._core, "log_row", None)  # the compiled core's only
+        self._core_log_row = self._core.log_row
         self._tap_full: Any = None  # with a log tap attached: called when it is full
         self._tap_period = 0  # ... and its rows' period (ticks); 0 without one
         self._core_step_n_tap: Any = None  # ... and the core call that writes them
@@ -553,11 +253,11 @@ class Plant:
         self.landed = True  # mirrored from the core's events (read every tick by the autopilot)
         self._cache_tick = -1  # x, esc and state() are cached for the tick they were read at
         self._x: list[float] | None = None
-        self._esc: EscBank | None = None
+        self._esc: EscState | None = None
         self._state: PlantState | None = None
         self.events: list[PlantEvent] = []
         self._held = _Held()
-        self._modes = [dynamics.DRIVE] * N_ROTORS
+        self._modes = [DRIVE] * N_ROTORS
         self._scales = [1.0] * N_ROTORS
         self._cmd_scales = [1.0] * N_ROTORS
 
@@ -572,7 +272,7 @@ class Plant:
 
     @property
     def x(self) -> list[float]:
-        """The state vector (a list in the `dynamics.X_*` layout): a snapshot, do not modify it."""
+        """The state vector (a list in the STATE layout, `layout.py`): a snapshot, do not modify it."""
         if self._cache_tick != self.tick:
             self._fresh()
         x = self._x
@@ -602,14 +302,25 @@ class Plant:
         return self._core.last_volts
 
     @property
-    def esc(self) -> EscBank:
-        """A copy of the 12 ESC speed loops' state (a snapshot, do not modify it)."""
+    def esc(self) -> EscState:
+        """The 12 ESC speed loops' state (a snapshot)."""
         self._fresh()
         if self._esc is None:
-            bank = EscBank(self.params.esc.active(), self.dt_s, self.params.motor)
-            bank.integ, bank.last_w = self._core.esc_state()
-            self._esc = bank
+            integ, last_w = self._core.esc_state()
+            self._esc = EscState(tuple(integ), tuple(last_w))
         return self._esc
+
+    @property
+    def x_view(self) -> np.ndarray:
+        """A live float64 view of the state vector (STATE layout, `layout.py`): it changes as
+        the plant steps; read it, never write it (`reset`, `set_charge_used` do)."""
+        return self._core.state_vector()
+
+    def state_words(self) -> np.ndarray:
+        """A live float64 view of everything the plant carries from tick to tick (state, ESCs,
+        held inputs, battery, ground contact: the WORK layout up to `v_down`), for a digest of
+        the full state (sitl/log/digest.py); read it, never write it."""
+        return self._core.state_words()
 
     # --- inputs ----------------------------------------------------------------------------
 
@@ -629,9 +340,9 @@ class Plant:
                     x[X_MOTOR + i] if f.value is None else min(f.value, self.max_speed)
                 )
             self._modes[i] = {
-                FailureKind.STOPPED: dynamics.FREEWHEEL,
-                FailureKind.STUCK: dynamics.STUCK,
-            }.get(f.kind, dynamics.DRIVE)
+                FailureKind.STOPPED: FREEWHEEL,
+                FailureKind.STUCK: STUCK,
+            }.get(f.kind, DRIVE)
             self._scales[i] = (
                 1.0 - f.value if f.kind is FailureKind.THRUST_LOSS and f.value is not None else 1.0
             )
@@ -740,25 +451,24 @@ class Plant:
 
     def attach_tap(self, tap: Any, src: Any, on_full: Any) -> bool:
         """Have the compiled core write a recorder's state rows itself, in its tick loop (see
-        kernel_numba's T_* layout: the S_* sample, src[:n] and the vehicle's mode and arming
+        the TAP layout of `layout.py`: the SAMPLE floats, src[:n] and the vehicle's mode and arming
         from `src`, time, landed flag and digest, at every tick that is a multiple of the
         tap's period); `on_full()` is called once a row fills it, and must empty it. False
-        (nothing attached) for a core without a tap (the Python one), or one whose digest
-        does not count the plant's ticks (track_digest off)."""
-        core: Any = self._core  # the compiled one (`NumbaCore`) has a tap
-        attach = getattr(core, "attach_tap", None)
-        if attach is None or not self.track_digest or core.tick_float != float(self.tick):
+        (nothing attached) while the digest does not count the plant's ticks (track_digest
+        off)."""
+        core = self._core
+        if not self.track_digest or core.tick_float != float(self.tick):
             return False
-        attach(tap, src)
+        core.attach_tap(tap, src)
         self._tap_full = on_full
-        self._tap_period = int(tap[2])  # kernel_numba.T_PERIOD
+        self._tap_period = int(tap[T_PERIOD])
         self._core_step_n_tap = core.step_n_tap
         return True
 
     def detach_tap(self) -> None:
         if self._tap_full is None:
             return
-        self._core.attach_tap(None)  # type: ignore[attr-defined]
+        self._core.attach_tap(None)
         self._tap_full = None
         self._tap_period = 0
 
@@ -781,10 +491,9 @@ class Plant:
 
     def digest_reader(self) -> Any:
         """A function of no arguments that returns `digest`, cheaper to call than the property
-        where the core allows (the compiled one); valid while `track_digest` stays as it is."""
-        reader = getattr(self._core, "digest_reader", None)
-        if reader is not None and self._core.track_digest:
-            return reader()
+        (~0.1 us a call); valid while `track_digest` stays as it is."""
+        if self._core.track_digest:
+            return self._core.digest_reader()
         return lambda: self.digest
 
     def _report(self, events: int) -> None:
@@ -893,79 +602,30 @@ class Plant:
         b: float = 0.0,
         c: float = 0.0,
     ) -> bool:
-        """PlantState's float fields in field order (the kernel_numba S_* layout: every field
+        """PlantState's float fields in field order (the SAMPLE layout: every field
         but `time_us` and `landed`, the floats `state()` holds, bit for bit) into row k of `out`
         (a C-contiguous float64 array of rows), then src[:n_src] (another float64 array), a, b,
-        c and the landed flag (1.0 / 0.0) after it, in one compiled call; False (nothing
-        written) for a core without one (the Python one)."""
+        c and the landed flag (1.0 / 0.0) after it, in one compiled call. Returns True (it
+        always writes)."""
         fn = self._core_log_row
-        if fn is None:
-            return False
         fn(1.0 if self.landed else 0.0, out[0] if src is None else src, n_src, out, k, a, b, c)
         return True
 
     def _snapshot(self) -> PlantState:
-        """The snapshot: from the core's compiled `sample` (every float in one call) if it has
-        one, else `_snapshot_reference`; the two are the same bit for bit."""
-        sample = getattr(self._core, "sample", None)
-        if sample is None:
-            return self._snapshot_reference()
+        """The snapshot, from the core's compiled `sample` (every float in one call)."""
         landed = self.landed
-        return _state_from_sample(self.time_us, sample(1.0 if landed else 0.0), landed)
+        return _state_from_sample(self.time_us, self._core.sample(1.0 if landed else 0.0), landed)
 
-    def _snapshot_reference(self) -> PlantState:
-        """The snapshot's formulas in Python, on the core's `outputs()` (the reference of the
-        compiled `sample`, and the path of the Python core)."""
-        x = self.x
-        q = (x[6], x[7], x[8], x[9])
-        out = self._core.outputs()
-        r = quat_to_dcm(q)
-        vb = (x[3], x[4], x[5])
-        vel_ned = tuple(r[k][0] * vb[0] + r[k][1] * vb[1] + r[k][2] * vb[2] for k in range(3))
-        if self.landed:
-            acc_ned = (0.0, 0.0, 0.0)
-            g = self.model.gravity_m_s2
-            sf = (-g * r[2][0], -g * r[2][1], -g * r[2][2])
-        else:
-            # d/dt(R v) = R (v' + omega x v)
-            p, qq, rr = x[10], x[11], x[12]
-            a = out.accel_frd_m_s2
-            ab = (
-                a[0] + qq * vb[2] - rr * vb[1],
-                a[1] + rr * vb[0] - p * vb[2],
-                a[2] + p * vb[1] - qq * vb[0],
-            )
-            acc_ned = tuple(r[k][0] * ab[0] + r[k][1] * ab[1] + r[k][2] * ab[2] for k in range(3))  # type: ignore[assignment]
-            sf = out.specific_force_frd_m_s2
-        return PlantState(
-            time_us=self.time_us,
-            pos_ned_m=(x[0], x[1], x[2]),
-            vel_ned_m_s=vel_ned,  # type: ignore[arg-type]
-            vel_frd_m_s=vb,
-            q_body_to_ned=q,
-            euler_rad=quat_to_euler(q),
-            rates_frd_rad_s=(x[10], x[11], x[12]),
-            accel_ned_m_s2=acc_ned,  # type: ignore[arg-type]
-            specific_force_frd_m_s2=sf,
-            motor_speed_rad_s=tuple(x[X_MOTOR : X_MOTOR + N_ROTORS]),
-            motor_current_a=out.current_a,
-            motor_voltage_v=tuple(self.last_volts),
-            rotor_thrust_n=out.thrust_n,
-            battery_v=self.bus_v,
-            battery_a=self.bus_current_a,
-            battery_soc=state_of_charge(self.params.battery, x[X_CHARGE]),
-            charge_used_ah=x[X_CHARGE],
-            landed=self.landed,
-        )
-
-    def outputs(self) -> dynamics.Outputs:
+    def outputs(self) -> Outputs:
         """Thrusts, drag torques, currents, forces and accelerations at the current state with the
         inputs held over the last tick (computed by this plant's own kernel)."""
         return self._core.outputs()
 
     def rotor_heights_m(self) -> tuple[float, ...]:
         """Each rotor hub's height above the ground (m, paper order): its ground effect's z."""
-        return dynamics.rotor_heights_m(self.x, self.model)
+        from sitl.physics.dynamics import rotor_heights_m
+
+        return rotor_heights_m(self.x, self.model)
 
     def step_inputs_now(self) -> StepInputs:
         """The inputs the dynamics would see for the current held state (for analysis)."""

@@ -6,9 +6,9 @@ trim is the minimum-norm u that meets them exactly, within 0 <= u <= w_max^2; fa
 held at zero, and a lower rotor whose upper rotor has failed gets its isolated thrust back.
 The trim is for a height (`alt_m` above the landed CG, i.e. the altitude the vehicle reports;
 by default infinite: out of ground effect, the allocator's model): each rotor's thrust carries its
-ground effect there (dynamics.ground_effect: +0.03 % at 10 m, +2.6 % for a lower rotor standing
+ground effect there (rotors.ge_ratio: +0.03 % at 10 m, +2.6 % for a lower rotor standing
 on the gear).
-`hover_wrench` evaluates the plant's own dynamics at the trim, so tests can check it.
+`hover_wrench` evaluates the plant's own (compiled) dynamics at the trim, so tests can check it.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ import numpy as np
 
 from sitl.errors import SitlError
 from sitl.params import Params
-from sitl.physics import dynamics
 from sitl.physics.airframe import N_ARMS, N_ROTORS, rotor_layout
-from sitl.physics.dynamics import N_STATE, X_MOTOR, X_POS, X_QUAT, Model, StepInputs
+from sitl.physics.layout import DRIVE, N_STATE, X_MOTOR, X_POS, X_QUAT
+from sitl.physics.model import Model, StepInputs
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +43,8 @@ def hover_trim(params: Params, failed: Iterable[int] = (), alt_m: float = math.i
         raise SitlError(f"failed rotors {sorted(k + 1 for k in dead)}: expected numbers 1..12")
     if not alt_m >= 0.0:  # (NaN fails too)
         raise SitlError(f"trim altitude {alt_m!r}: expected a height >= 0 m (or inf)")
+    from sitl.physics import dynamics  # (compiled modules load at the first use, jitcache)
+
     model = Model.from_params(params)
     level = [0.0] * N_STATE
     level[X_QUAT] = 1.0
@@ -94,14 +96,14 @@ def hover_wrench(params: Params, trim: Trim, bus_v: float = 100.0) -> tuple[floa
     the rotor thrusts, the moments are the body moments about the CG (including the rotors' drive
     reaction), so a perfect trim gives (m g, 0, 0, 0) and zero rotor accelerations.
     """
+    from sitl.physics import dynamics
+
     model = Model.from_params(params)
     x = [0.0] * N_STATE
     x[X_QUAT] = 1.0
     x[X_POS + 2] = -trim.alt_m
     x[X_MOTOR : X_MOTOR + N_ROTORS] = list(trim.speed_rad_s)
-    u = StepInputs(
-        trim.voltage_v, (dynamics.DRIVE,) * N_ROTORS, (1.0,) * N_ROTORS, (0.0, 0.0, 0.0), bus_v
-    )
+    u = StepInputs(trim.voltage_v, (DRIVE,) * N_ROTORS, (1.0,) * N_ROTORS, (0.0, 0.0, 0.0), bus_v)
     out = dynamics.outputs(x, u, model)
     d = dynamics.derivative(x, u, model)
     return (sum(out.thrust_n), *out.moment_frd_nm, *d[X_MOTOR : X_MOTOR + N_ROTORS])

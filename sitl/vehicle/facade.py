@@ -80,7 +80,7 @@ from sitl.inputs import (
     VehicleEvent,
 )
 from sitl.params import AutopilotParams, Params
-from sitl.physics.dynamics import X_MOTOR
+from sitl.physics.layout import X_MOTOR
 from sitl.physics.plant import Kernel, Plant
 from sitl.physics.trim import hover_trim
 from sitl.physics.turbulence import DrydenTurbulence
@@ -570,18 +570,8 @@ class Vehicle:
         self._cmd = self._cmd_view.tolist()
 
     def _x_view(self) -> Any:
-        """The plant state as a float64 array: a view of the compiled plant's work array, or a
-        copy of the reference plant's list."""
-        work = getattr(self.plant._core, "work", None)
-        if work is None:
-            return np.array(self.plant.x)
-        if work is not self._xwork:
-            from sitl.physics.dynamics import N_STATE
-            from sitl.physics.kernel import W_X
-
-            self._xwork = work
-            self._xview = work[W_X : W_X + N_STATE]
-        return self._xview
+        """The plant state as a float64 array: a live view (Plant.x_view)."""
+        return self.plant.x_view
 
     # --- failsafes, failed motors (sitl.vehicle.failsafes) -----------------------------------------
 

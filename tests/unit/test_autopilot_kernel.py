@@ -324,10 +324,8 @@ def test_compiled_cascade_reads_as_the_reference_does(params):
 def test_compiled_autopilot_on_the_reference_plant(params):
     """The compiled autopilot also flies the pure-Python plant (it reads the state list), to the
     bit as the reference autopilot does."""
-    from sitl.physics.plant import PythonKernel
-
-    a = Vehicle(params, kernel=PythonKernel(), autopilot="python")
-    b = Vehicle(params, kernel=PythonKernel(), autopilot="compiled")
+    a = Vehicle(params, autopilot="python")  # the one plant model (issue 14)
+    b = Vehicle(params, autopilot="compiled")
     for v in (a, b):
         v.start_hover(10.0)
         v.handle(GuidedTarget(pos_ned_m=(2.0, 1.0, -10.5)))

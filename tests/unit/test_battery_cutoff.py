@@ -17,8 +17,8 @@ from sitl.inputs import SetHome, SetParam
 from sitl.log.reader import read_log
 from sitl.log.recorder import McapRecorder
 from sitl.physics.battery import cell_ocv_v, state_of_charge, terminal_voltage_v
-from sitl.physics.kernel import NumbaKernel
-from sitl.physics.plant import Plant, PythonKernel
+from sitl.physics.core import NumbaKernel
+from sitl.physics.plant import Plant
 from sitl.vehicle.facade import Vehicle
 from sitl.vehicle.scenario import Scenario
 
@@ -54,16 +54,15 @@ def test_a_cutoff_at_or_above_the_full_pack_is_refused_at_load(params):
         params_from_dict(table, "bad.toml")
 
 
-def test_both_kernels_flag_the_cutoff_alike():
-    from sitl.physics import kernel as kernel_numba
-    from sitl.physics import plant as plant_mod
+def test_the_event_flags_are_distinct_bits_below_the_done_count():
+    from sitl.physics import layout
 
-    assert kernel_numba.CUTOFF == plant_mod.CUTOFF
-    assert kernel_numba.DONE_SHIFT == plant_mod.DONE_SHIFT
-    assert kernel_numba.TAP_FULL == plant_mod.TAP_FULL and not plant_mod.EVENTS & plant_mod.TAP_FULL
+    flags = (layout.LIFTOFF, layout.TOUCHDOWN, layout.TAP_FULL, layout.CUTOFF)
+    assert sum(flags) == layout.LIFTOFF | layout.TOUCHDOWN | layout.TAP_FULL | layout.CUTOFF
+    assert max(flags) < 1 << layout.DONE_SHIFT and not layout.EVENTS & layout.TAP_FULL
 
 
-@pytest.mark.parametrize("kernel", [PythonKernel(), NumbaKernel()], ids=["python", "numba"])
+@pytest.mark.parametrize("kernel", [NumbaKernel()], ids=["numba"])
 def test_the_pack_disconnects_after_half_a_second_under_72_v_and_stays_off(params, kernel):
     b = params.battery
     assert (b.cutoff_v, b.cutoff_time_s) == (72.0, 0.5)  # airframe.md 2.4; the 0.5 s
@@ -188,28 +187,15 @@ def test_sim_batt_soc_0_in_flight_ends_in_the_cutoff_and_a_fall_logged(tmp_path,
     assert "Battery cutoff: motors unpowered" in texts
 
 
-def test_both_kernels_agree_through_a_command_factor_and_a_cutoff(params):
-    # the compiled kernel is the reference's twin (tests/unit/test_kernels.py): here through the
-    # new paths, a rotor at 30 % of its command, then the pack cut off and every rotor freewheeling
-    from sitl.physics.plant import FailureKind, RotorFailure
+@pytest.mark.physics
+def test_compiled_and_uncompiled_agree_through_a_command_factor_and_a_cutoff():
+    # the new paths, a rotor at 30 % of its command, then the pack cut off and every rotor
+    # freewheeling: the same functions compiled here and uncompiled in a child
+    import flights
 
-    plants = [Plant(params, kernel=k) for k in (PythonKernel(), NumbaKernel())]
-    fails = [RotorFailure()] * 12
-    fails[3] = RotorFailure(FailureKind.COMMAND_SCALE, 0.3)
-    for p in plants:
-        p.reset((0.0, 0.0, -200.0), motor_speed_rad_s=(134.0,) * 12)
-        p.set_failures(fails)
-    for k in range(1500):
-        if k == 700:
-            for p in plants:
-                p.set_charge_used(0.97 * params.battery.capacity_ah)
-        for p in plants:
-            p.step([134.0] * 12)
-    a, b = (p.state() for p in plants)
-    assert all(p.battery_cut_off for p in plants)
-    assert [e.time_us for e in plants[0].drain_events()] == [
-        e.time_us for e in plants[1].drain_events()
-    ]
+    a, b = flights.run_here_and_uncompiled("command_factor_and_cutoff")
+    assert a["cut_off"] and b["cut_off"]
+    assert [e[0] for e in a["events"]] == [e[0] for e in b["events"]]
     for name in ("pos_ned_m", "vel_ned_m_s", "motor_speed_rad_s", "euler_rad"):
-        assert getattr(a, name) == pytest.approx(getattr(b, name), rel=1e-9, abs=1e-9), name
-    assert a.charge_used_ah == pytest.approx(b.charge_used_ah, rel=1e-12)
+        assert a[name] == pytest.approx(b[name], rel=1e-9, abs=1e-9), name
+    assert a["charge_used_ah"] == pytest.approx(b["charge_used_ah"], rel=1e-12)

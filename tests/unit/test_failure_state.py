@@ -9,8 +9,8 @@ import pytest
 
 from sitl.inputs import InjectMotorFailure, MotorFailureType, Result, SetParam
 from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR
-from sitl.physics.kernel import NumbaKernel
-from sitl.physics.plant import FailureKind, Plant, PythonKernel, RotorFailure
+from sitl.physics.core import NumbaKernel
+from sitl.physics.plant import FailureKind, Plant, RotorFailure
 from sitl.vehicle.facade import Vehicle
 from sitl.vehicle.scenario import Failures, Scenario
 
@@ -90,7 +90,7 @@ def test_bad_writes_are_refused_and_change_nothing(params):
     assert v.plant.failures == (HEALTHY,) * 12 and _params(v) == (0.0, 0.0, 1.0)
 
 
-@pytest.mark.parametrize("kernel", [PythonKernel(), NumbaKernel()], ids=["python", "numba"])
+@pytest.mark.parametrize("kernel", [NumbaKernel()], ids=["numba"])
 def test_a_command_factor_makes_the_esc_track_that_share_of_its_command(params, kernel):
     # the plant alone (no autopilot to notice): rotor 7's ESC sees half of the 120 rad/s asked
     plant = Plant(params, kernel=kernel)

@@ -15,7 +15,7 @@ import json
 from sitl.jitcache import AUTOPILOT_KERNEL, PLANT_KERNEL, cache_is_cold, load_kernels
 before = [cache_is_cold(AUTOPILOT_KERNEL), cache_is_cold(PLANT_KERNEL)]
 load_kernels()
-import sitl.autopilot.kernel, sitl.physics.kernel
+import sitl.autopilot.kernel, sitl.physics.step
 after = [cache_is_cold(AUTOPILOT_KERNEL), cache_is_cold(PLANT_KERNEL)]
 print(json.dumps({"before": before, "after": after}))
 """

@@ -1,4 +1,7 @@
-"""Physics of the plant: equilibrium, free fall, conservation, integration order, signs, ground."""
+"""Physics of the plant: equilibrium, free fall, conservation, integration order, signs, ground.
+
+The model is the compiled one; `-m physics` under NUMBA_DISABLE_JIT=1 runs it uncompiled.
+"""
 
 import math
 from dataclasses import replace
@@ -10,9 +13,12 @@ from scipy.integrate import solve_ivp
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
 from sitl.physics import dynamics
 from sitl.physics.airframe import rotor_layout
-from sitl.physics.dynamics import Model, StepInputs
+from sitl.physics.integrator import rk4_step
+from sitl.physics.model import Model, StepInputs
 from sitl.physics.trim import hover_wrench
 from sitl.rotations import quat_to_dcm
+
+pytestmark = pytest.mark.physics
 
 
 def hovering(params, alt=10.0):
@@ -122,7 +128,7 @@ def _smooth_case(params):
 def _integrate(model, u, x0, dt, seconds):
     x = list(x0)
     for _ in range(int(round(seconds / dt))):
-        x = dynamics.rk4_step(x, u, model, dt)
+        x = rk4_step(x, u, model, dt)
     return np.array(x)
 
 

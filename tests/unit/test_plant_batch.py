@@ -1,4 +1,4 @@
-"""Batched ticks and the state digest, for both kernels.
+"""Batched ticks and the state digest.
 
 `Plant.step_n_unchecked(cmd, n)` must be n `step_unchecked(cmd)` calls bit for bit (==, not
 approx): state, tick, ESC state, battery, events with their times and values, digest. The digest
@@ -11,12 +11,12 @@ import math
 import pytest
 
 from sitl import FailureKind, InputError, Plant, RotorFailure, hover_trim
-from sitl.physics import kernel as kernel_numba
+from sitl.physics import digest as digest_mod
+from sitl.physics import layout
 from sitl.physics import plant as plant_mod
-from sitl.physics.kernel import NumbaKernel
-from sitl.physics.plant import PythonKernel
+from sitl.physics.core import NumbaKernel
 
-KERNELS = [PythonKernel, NumbaKernel]
+KERNELS = [NumbaKernel]  # the one (compiled) model
 
 
 def _plant(params, kernel, alt_m=1.0):
@@ -132,13 +132,10 @@ def test_one_ulp_in_the_start_state_changes_every_later_digest(params, kernel):
 
 def _nudge_esc_integrator(p, i):
     """One ulp more in ESC integrator i, in place (no public setter: reset would restart the
-    digest)."""
-    core = p._core
-    if isinstance(core, kernel_numba.NumbaCore):
-        k = kernel_numba.W_INTEG + i
-        core.work[k] = math.nextafter(core.work[k], math.inf)
-    else:
-        core.esc.integ[i] = math.nextafter(core.esc.integ[i], math.inf)
+    digest), through the live view of the plant's state words."""
+    words = p.state_words()
+    k = layout.W_INTEG + i
+    words[k] = math.nextafter(words[k], math.inf)
 
 
 @pytest.mark.parametrize("kernel", KERNELS, ids=lambda k: k.name)
@@ -156,9 +153,9 @@ def test_one_ulp_in_an_esc_integrator_mid_flight_changes_every_later_digest(para
         assert a.digest != b.digest
 
 
-def test_the_reference_keeps_no_digest_unless_asked(params):
+def test_a_plant_without_its_digest_reports_none_until_asked(params):
     trim = hover_trim(params)
-    p = Plant(params, kernel=PythonKernel())
+    p = Plant(params, track_digest=False)
     assert p.track_digest is False and p.digest is None
     p.step_n_unchecked(list(trim.speed_rad_s), 3)
     p.track_digest = True  # restarts it, from this tick
@@ -168,10 +165,10 @@ def test_the_reference_keeps_no_digest_unless_asked(params):
     assert Plant(params, kernel=NumbaKernel()).track_digest is True
 
 
-def test_both_kernels_fold_with_the_same_constants():
-    assert int(kernel_numba.DIGEST_SEED) == plant_mod.DIGEST_SEED
-    assert int(kernel_numba._GOLDEN) == plant_mod._GOLDEN
-    assert int(kernel_numba._MIX_1) == plant_mod._MIX_1
-    assert int(kernel_numba._MIX_2) == plant_mod._MIX_2
-    words = kernel_numba.W_LAST_W + 12 - kernel_numba.W_X + 5  # x, ESCs, A, landed, tick, cutoff
-    assert words == plant_mod.DIGEST_WORDS
+def test_the_digest_folds_the_words_its_docstring_names():
+    assert plant_mod.DIGEST_SEED == digest_mod.DIGEST_SEED == 0xCBF29CE484222325
+    assert int(digest_mod.GOLDEN) == 0x9E3779B97F4A7C15
+    assert int(digest_mod.MIX_1) == 0xBF58476D1CE4E5B9
+    assert int(digest_mod.MIX_2) == 0x94D049BB133111EB
+    words = layout.W_LAST_W + 12 - layout.W_X + 5  # x, ESCs, A, landed, tick, cutoff
+    assert words == digest_mod.DIGEST_WORDS == 55

@@ -11,11 +11,10 @@ import pytest
 
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
 from sitl.inputs import Severity
-from sitl.physics.kernel import NumbaKernel
-from sitl.physics.plant import PythonKernel
+from sitl.physics.core import NumbaKernel
 from sitl.vehicle.facade import Vehicle
 
-KERNELS = {"python": PythonKernel, "numba": NumbaKernel}
+KERNELS = {"numba": NumbaKernel}  # the one (compiled) model; uncompiled: -m physics
 STOPPED = [RotorFailure(FailureKind.STOPPED)] * 12
 
 

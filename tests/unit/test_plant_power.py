@@ -10,10 +10,9 @@ import math
 import pytest
 
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
-from sitl.physics.kernel import NumbaKernel
-from sitl.physics.plant import PythonKernel
+from sitl.physics.core import NumbaKernel
 
-KERNELS = {"python": PythonKernel, "numba": NumbaKernel}
+KERNELS = {"numba": NumbaKernel}  # the one (compiled) model; uncompiled: -m physics
 REFERENCE_HOVER_W = 45.6e3  # airframe.md 2.2, battery terminals
 
 

@@ -422,11 +422,7 @@ def test_the_reference_autopilot_and_plant_record_the_same_records(
 ):
     """The recorder's other path (a sample packed in Python, no compiled sample or autopilot
     array) writes the same /vehicle/state and /autopilot values as the API reports."""
-    from sitl.physics.plant import PythonKernel
-
-    vehicle = Vehicle(
-        params, seed=7, autopilot=autopilot, kernel=PythonKernel() if kernel else None
-    )
+    vehicle = Vehicle(params, seed=7, autopilot=autopilot)  # one plant model (issue 14)
     rec = McapRecorder(tmp_path / "ref.mcap")
     rec.on_start(vehicle, ["dodeca-sitl"], 7)
     seen = {0: vehicle.telemetry()}

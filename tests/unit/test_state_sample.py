@@ -1,10 +1,12 @@
-"""The compiled state sample against its Python formulas: the same PlantState, bit for bit.
+"""The compiled state sample against its formulas written out here: the same PlantState, bit
+for bit.
 
-`Plant.state()` on the compiled kernel fills every derived quantity (velocity and acceleration
-NED, specific force, Euler angles, currents, thrusts, state of charge...) in one numba call;
-`Plant._snapshot_reference()` is the Python formulas on the same core. Every float of the two
-must have the same bit pattern (negative zeros included) over a flight with manoeuvres, wind,
-a touchdown, ticks on the ground, a lift-off and rotor failures.
+`Plant.state()` fills every derived quantity (velocity and acceleration NED, specific force,
+Euler angles, currents, thrusts, state of charge...) in one numba call; `_formulas` below
+assembles the same quantities from the state vector, the plant's `outputs()` (one evaluation of
+the dynamics) and `sitl.rotations`. Every float of the two must have the same bit pattern
+(negative zeros included) over a flight with manoeuvres, wind, a touchdown, ticks on the
+ground, a lift-off and rotor failures.
 """
 
 import dataclasses
@@ -12,8 +14,54 @@ import math
 import struct
 
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
-from sitl.physics.kernel import NumbaKernel
+from sitl.physics.battery import state_of_charge
+from sitl.physics.core import NumbaKernel
 from sitl.physics.plant import PlantState
+from sitl.rotations import quat_to_dcm, quat_to_euler
+
+
+def _formulas(plant: Plant) -> PlantState:
+    """The snapshot's formulas on the plant's state and outputs (the test's own assembly)."""
+    x = plant.x
+    q = (x[6], x[7], x[8], x[9])
+    out = plant.outputs()
+    r = quat_to_dcm(q)
+    vb = (x[3], x[4], x[5])
+    vel_ned = tuple(r[k][0] * vb[0] + r[k][1] * vb[1] + r[k][2] * vb[2] for k in range(3))
+    if plant.landed:
+        acc_ned = (0.0, 0.0, 0.0)
+        g = plant.model.gravity_m_s2
+        sf = (-g * r[2][0], -g * r[2][1], -g * r[2][2])
+    else:  # d/dt(R v) = R (v' + omega x v)
+        p, qq, rr = x[10], x[11], x[12]
+        a = out.accel_frd_m_s2
+        ab = (
+            a[0] + qq * vb[2] - rr * vb[1],
+            a[1] + rr * vb[0] - p * vb[2],
+            a[2] + p * vb[1] - qq * vb[0],
+        )
+        acc_ned = tuple(r[k][0] * ab[0] + r[k][1] * ab[1] + r[k][2] * ab[2] for k in range(3))
+        sf = out.specific_force_frd_m_s2
+    return PlantState(
+        time_us=plant.time_us,
+        pos_ned_m=(x[0], x[1], x[2]),
+        vel_ned_m_s=vel_ned,
+        vel_frd_m_s=vb,
+        q_body_to_ned=q,
+        euler_rad=quat_to_euler(q),
+        rates_frd_rad_s=(x[10], x[11], x[12]),
+        accel_ned_m_s2=acc_ned,
+        specific_force_frd_m_s2=sf,
+        motor_speed_rad_s=tuple(x[13:25]),
+        motor_current_a=out.current_a,
+        motor_voltage_v=tuple(plant.last_volts),
+        rotor_thrust_n=out.thrust_n,
+        battery_v=plant.bus_v,
+        battery_a=plant.bus_current_a,
+        battery_soc=state_of_charge(plant.params.battery, x[25]),
+        charge_used_ah=x[25],
+        landed=plant.landed,
+    )
 
 
 def _bits(state: PlantState) -> list[tuple[str, object]]:
@@ -32,7 +80,7 @@ def _bits(state: PlantState) -> list[tuple[str, object]]:
 
 def _check(plant: Plant) -> PlantState:
     fast = plant.state()
-    ref = plant._snapshot_reference()
+    ref = _formulas(plant)
     assert type(fast) is PlantState
     assert _bits(fast) == _bits(ref)
     assert fast == ref and hash(fast) == hash(ref)

@@ -266,12 +266,9 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
 
 
 def _kernel_like(name: str) -> Any:
-    """The kernel the log was recorded with: the Python reference by name, else this build's
-    default."""
-    from sitl.physics.plant import PythonKernel, default_kernel
+    """The plant's one (compiled) kernel; a log that names another gets a note."""
+    from sitl.physics.plant import default_kernel
 
-    if name == PythonKernel.name:
-        return PythonKernel()
     return default_kernel()
 
 
