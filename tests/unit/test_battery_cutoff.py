@@ -26,6 +26,7 @@ REF_PACK_KWH = 14.4  # airframe.md 2.4: EHang 184's 14.4 kWh
 REF_USABLE = 0.85  # airframe.md 2.4: "Hover endurance (85 % usable)"
 
 
+@pytest.mark.physics
 def test_below_the_table_the_cell_voltage_falls_linearly_to_zero(params):
     b = params.battery
     x0, y0 = b.ocv_soc[0], b.ocv_cell_v[0]  # 2 %, 2.977 V
@@ -62,6 +63,7 @@ def test_the_event_flags_are_distinct_bits_below_the_done_count():
     assert max(flags) < 1 << layout.DONE_SHIFT and not layout.EVENTS & layout.TAP_FULL
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", [NumbaKernel()], ids=["numba"])
 def test_the_pack_disconnects_after_half_a_second_under_72_v_and_stays_off(params, kernel):
     b = params.battery

@@ -90,6 +90,7 @@ def test_bad_writes_are_refused_and_change_nothing(params):
     assert v.plant.failures == (HEALTHY,) * 12 and _params(v) == (0.0, 0.0, 1.0)
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", [NumbaKernel()], ids=["numba"])
 def test_a_command_factor_makes_the_esc_track_that_share_of_its_command(params, kernel):
     # the plant alone (no autopilot to notice): rotor 7's ESC sees half of the 120 rad/s asked

@@ -9,6 +9,7 @@ from sitl.physics.battery import terminal_voltage_v
 from sitl.vehicle.teststand import motor_step, with_esc_gains
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("rotor", [1, 7])
 def test_default_gains_settle_a_10_percent_step_within_0_3_s(params, rotor):
     f = motor_step(params, rotor=rotor, step_fraction=0.10).figures
@@ -17,6 +18,7 @@ def test_default_gains_settle_a_10_percent_step_within_0_3_s(params, rotor):
     assert abs(f.steady_state_error_pct) < 1.0
 
 
+@pytest.mark.physics
 def test_default_gains_meet_the_papers_motor_requirement_from_rest(params):
     # The paper's criterion (settling < 2 s, overshoot <= 1 %, steady-state error < 1 %), on a
     # spin-up from rest to hover speed: the large step runs into the current limit.
@@ -41,6 +43,7 @@ def test_paper_gains_are_a_selectable_set_and_are_too_slow_here(params):
     assert f.steady_state_error_pct > 10.0  # far from the setpoint after 6 s
 
 
+@pytest.mark.physics
 def test_stopped_rotor_spins_down_on_its_own_drag(params):
     trim = hover_trim(params)
     plant = Plant(params)
@@ -58,6 +61,7 @@ def test_stopped_rotor_spins_down_on_its_own_drag(params):
     assert plant.state().motor_current_a[2] == 0.0
 
 
+@pytest.mark.physics
 def test_stuck_and_thrust_loss(params):
     trim = hover_trim(params)
     plant = Plant(params)
@@ -78,6 +82,7 @@ def test_stuck_and_thrust_loss(params):
     assert before.rotor_thrust_n[1] > 0
 
 
+@pytest.mark.physics
 def test_battery_sags_with_current_and_drains_with_use(params):
     b = params.battery
     full_open = terminal_voltage_v(b, 1.0, 0.0)
@@ -88,6 +93,7 @@ def test_battery_sags_with_current_and_drains_with_use(params):
     assert terminal_voltage_v(b, 0.2, 0.0) < terminal_voltage_v(b, 0.5, 0.0) < full_open
 
 
+@pytest.mark.physics
 def test_available_thrust_falls_as_the_battery_drains(params):
     from dataclasses import replace
 
@@ -106,6 +112,7 @@ def test_available_thrust_falls_as_the_battery_drains(params):
     assert tops[0] > 1.6 * weight  # healthy T/W close to 2 at full charge
 
 
+@pytest.mark.physics
 def test_hover_current_and_charge_counted(params):
     trim = hover_trim(params)
     plant = Plant(params)

@@ -16,6 +16,8 @@ from sitl.physics import layout
 from sitl.physics import plant as plant_mod
 from sitl.physics.core import NumbaKernel
 
+pytestmark = pytest.mark.physics
+
 KERNELS = [NumbaKernel]  # the one (compiled) model
 
 

@@ -37,6 +37,7 @@ def _plant(params, kernel, alt_m, speeds, volts=None):
     return plant
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_the_landed_vehicle_stands_on_its_gear(params, kernel):
     plant = Plant(params, kernel=KERNELS[kernel]())
@@ -58,6 +59,7 @@ def test_the_landed_vehicle_stands_on_its_gear(params, kernel):
     assert plant.state().landed
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize(
     "gear_m, alt_m", [(1.05, 0.0), (1.05, 0.5), (1.05, 3.0), (0.3, 0.0), (0.1, 0.05)]
@@ -83,6 +85,7 @@ def test_ground_effect_per_rotor_is_cheeseman_bennett_at_constant_power(
         assert a.thrust_n[6] / b.thrust_n[6] == pytest.approx(1.3, rel=1e-9)
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_hover_speed_near_the_ground_matches_the_formula(params, kernel):
     # Out of ground effect the vehicle hangs on the OGE trim speeds w_i. Near the ground, the
@@ -145,6 +148,7 @@ def _gear_drop(params, roll_rad):
     return half_track * math.sin(abs(roll_rad)) - g.gear_height_m * (1 - math.cos(roll_rad))
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_a_banked_touchdown_lands_on_its_low_skid_and_settles_level(params, kernel):
     roll = math.radians(20.0)  # below the tip-over limit
@@ -162,6 +166,7 @@ def test_a_banked_touchdown_lands_on_its_low_skid_and_settles_level(params, kern
     assert s.euler_rad[2] == pytest.approx(0.3, abs=1e-9)  # levelled about its heading
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_a_tipped_touchdown_is_a_crash_held_at_its_attitude(params, kernel):
     roll = math.radians(50.0)  # beyond tipover_bank_deg = 37
@@ -180,6 +185,7 @@ def test_a_tipped_touchdown_is_a_crash_held_at_its_attitude(params, kernel):
     assert plant.drain_events() == []
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_a_fast_sideways_touchdown_is_a_crash(params, kernel):
     # level, 4 m/s across the skids (body y, at yaw 0.3 rad), above tipover_side_speed_m_s = 3.2

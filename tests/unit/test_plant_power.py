@@ -25,6 +25,7 @@ def _hovering(params, kernel, alt_m=10.0):
     return plant, trim
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_hover_power_at_the_battery_terminals_is_the_reference_budget(params, kernel):
     # MTOW (the default file), full charge, 10 m, still air: 1 s on trim to settle the battery.
@@ -49,6 +50,7 @@ def test_hover_power_at_the_battery_terminals_is_the_reference_budget(params, ke
     assert shaft_w == pytest.approx(38.8e3, rel=0.02)  # the reference's hover shaft power
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_braking_motors_return_eta_esc_of_their_power(params, kernel):
     # Commanding all rotors to 0 from hover: the ESCs brake (regenerate) at their current limit.
@@ -65,6 +67,7 @@ def test_braking_motors_return_eta_esc_of_their_power(params, kernel):
     assert bus_w == pytest.approx(motors_w * params.motor.esc_efficiency, rel=1e-9)
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("rotor", [3, 9])  # an upper and a lower rotor
 def test_thrust_loss_takes_the_drag_torque_with_the_thrust(params, kernel, rotor):

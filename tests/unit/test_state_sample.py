@@ -13,11 +13,15 @@ import dataclasses
 import math
 import struct
 
+import pytest
+
 from sitl import FailureKind, Plant, RotorFailure, hover_trim
 from sitl.physics.battery import state_of_charge
 from sitl.physics.core import NumbaKernel
 from sitl.physics.plant import PlantState
 from sitl.rotations import quat_to_dcm, quat_to_euler
+
+pytestmark = pytest.mark.physics
 
 
 def _formulas(plant: Plant) -> PlantState:

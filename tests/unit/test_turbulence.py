@@ -41,6 +41,7 @@ def _van_loan(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.n
 # --- the scales ---------------------------------------------------------------------------------
 
 
+@pytest.mark.physics
 def test_scales_are_mil_f_8785c_low_altitude_held_below_10_ft_and_above_1000_ft():
     # at 1000 ft the low-altitude model meets the high-altitude one: L_u = L_w = 1000 ft,
     # sigma_u = sigma_w (the standard's figs. 10-11)
@@ -82,6 +83,7 @@ def _qd_by_quadrature(a: np.ndarray, b: np.ndarray, dt: float) -> np.ndarray:
     return q + np.tril(q, -1).T
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("x", [1e-6, 3e-5, 1e-3, 0.0625, 0.124, 0.126, 0.4, 1.0, 3.0])
 def test_coefficients_are_the_matrix_exponential_and_van_loan_covariance(x):
     """x = V dt / L, the update in time constants: 1e-6 (1 m/s through L = 300 m in 0.3 ms) to
@@ -122,6 +124,7 @@ def _probe(h_m: float, v_m_s: float, w20_m_s: float):
     return [(phi[np.ix_(s, s)], gain[np.ix_(s, s)], c[np.ix_([k], s)]) for k, s in enumerate(axes)]
 
 
+@pytest.mark.physics
 @pytest.mark.parametrize("h_m, v_m_s", [(10.0, 10.0), (1.0, 1.0), (150.0, 0.2), (3.5, 40.0)])
 def test_each_axis_samples_the_dryden_filter_exactly(h_m, v_m_s):
     """The output's autocovariance at lags 0..6 updates is the continuous Dryden filter's,
@@ -157,6 +160,7 @@ def test_each_axis_samples_the_dryden_filter_exactly(h_m, v_m_s):
         np.testing.assert_allclose(mine, analytic, rtol=1e-9)
 
 
+@pytest.mark.physics
 def test_run_is_n_steps_and_a_restart_begins_in_steady_state():
     """run(n) (compiled) gives the gusts of n step() calls (the vehicle's path) bit for bit,
     across blocks of the stream; stop() clears the state."""
