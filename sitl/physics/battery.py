@@ -30,7 +30,7 @@ import numpy as np
 
 from sitl.params import BatteryParams
 from sitl.physics.airframe import N_ROTORS
-from sitl.physics.jit import inner
+from sitl.physics.jit import hot, inner
 from sitl.physics.layout import (
     C_CAP,
     C_CELLS,
@@ -89,7 +89,7 @@ def pack_v(c: np.ndarray, soc: float, current_a: float) -> float:
     return v if v > 0.0 else 0.0  # type: ignore[no-any-return]
 
 
-@inner
+@hot
 def supply(w: np.ndarray, c: np.ndarray) -> tuple[float, int]:
     """The bus voltage held over this tick (V) from the charge drawn and the last tick's current,
     and the pack's cutoff: returns (bus_v, CUTOFF or 0); on the tick it disconnects every

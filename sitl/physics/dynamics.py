@@ -66,7 +66,7 @@ from sitl.physics.layout import (
     X_MOTOR,
 )
 from sitl.physics.model import Model, Outputs, StepInputs, model_const
-from sitl.physics.motors import motor
+from sitl.physics.motors import motor, motor_constants
 from sitl.physics.rigid_body import body_drag, kinematics_into, newton_euler
 from sitl.rotations import dcm_of
 
@@ -97,6 +97,8 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
         au, av, aw = vu, vv, vw
 
     jr = c[C_JR]
+    kr = rotors.rotor_constants(c)
+    km = motor_constants(c)
     eta_esc = c[C_ESC_EFF]
     inv_eta = 1.0 / eta_esc  # (one division an evaluation, not one a rotor)
     r4 = c[C_R4]
@@ -118,11 +120,11 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
         hw = aw + p * yj - q * xj  # hub axial air speed, V_in = -hw
         geu = rotors.ge_ratio(rotors.hub_height(g0u, r20, r21, xj, yj), r4_sq, ge_knee, ge_low)
         gel = rotors.ge_ratio(rotors.hub_height(g0l, r20, r21, xj, yj), r4_sq, ge_knee, ge_low)
-        tu, qu, tl, ql = rotors.coax_pair(c, wu, wl, hw, geu, gel, w[W_SCALE + j], w[W_SCALE + k])
+        tu, qu, tl, ql = rotors.coax_pair(kr, wu, wl, hw, geu, gel, w[W_SCALE + j], w[W_SCALE + k])
         # motors (eq. 25): J w' = tau - Q; the drive torque's reaction -s tau acts on the body
-        cu, tau_u, pw = motor(c, w[W_MODE + j], w[W_VOLTS + j], wu, qu)
+        cu, tau_u, pw = motor(km, w[W_MODE + j], w[W_VOLTS + j], wu, qu)
         power_w += pw * inv_eta if pw > 0.0 else pw * eta_esc
-        cl, tau_l, pw = motor(c, w[W_MODE + k], w[W_VOLTS + k], wl, ql)
+        cl, tau_l, pw = motor(km, w[W_MODE + k], w[W_VOLTS + k], wl, ql)
         power_w += pw * inv_eta if pw > 0.0 else pw * eta_esc
         w[oo + X_MOTOR + j] = (tau_u - qu) / jr
         w[oo + X_MOTOR + k] = (tau_l - ql) / jr

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from sitl.physics.jit import inner
+from sitl.physics.jit import hot, inner
 from sitl.physics.layout import (
     C_GEAR_A,
     C_GEAR_B,
@@ -39,7 +39,7 @@ from sitl.physics.layout import (
 from sitl.rotations import dcm_of, euler_of
 
 
-@inner
+@hot
 def contact_drop(x: np.ndarray, xo: int, c: np.ndarray) -> float:
     """How far the lowest skid end lies below the level-landed gear plane at the attitude of the
     state at x[xo:] (m; 0 when level) if the gear touches down there (module docstring), else
@@ -53,7 +53,7 @@ def contact_drop(x: np.ndarray, xo: int, c: np.ndarray) -> float:
     return math.nan
 
 
-@inner
+@hot
 def lifts(w: np.ndarray) -> bool:
     """Whether the forces would lift a landed vehicle: the slope at W_K1 (the state's derivative)
     accelerates its CG upwards (NED down component of R v' < 0)."""

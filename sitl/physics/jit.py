@@ -18,3 +18,10 @@ F64 = numba.float64
 ARR = numba.float64[::1]  # a C-contiguous float64 array (the work array, the tap)
 jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 inner: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+# `hot`: an `inner` function inlined into its callers by numba itself (inline="always"), for the
+# small functions of the tick's inner loops; LLVM does not inline across the modules' separately
+# compiled functions, and the calls cost 5 % of a tick. Only for functions with few call sites:
+# each inlined copy is compiled again (cold compilation time).
+hot: Any = functools.partial(
+    numba.njit, cache=True, nogil=True, error_model="numpy", inline="always"
+)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from sitl.physics.airframe import N_ROTORS
-from sitl.physics.jit import inner
+from sitl.physics.jit import hot
 from sitl.physics.layout import (
     C_DT,
     C_ILIM,
@@ -41,25 +41,31 @@ from sitl.physics.layout import (
 )
 
 
-@inner
+@hot
+def motor_constants(c: np.ndarray) -> tuple[float, float, float, float]:
+    """(K, R, b, I_lim) for `motor`, read once an evaluation (see rotors.rotor_constants)."""
+    return c[C_MK], c[C_MR], c[C_MB], c[C_ILIM]
+
+
+@hot
 def motor(
-    c: np.ndarray, mode: float, v: float, w: float, q_load: float
+    k: tuple[float, float, float, float], mode: float, v: float, w: float, q_load: float
 ) -> tuple[float, float, float]:
     """(current A, drive torque N m, electrical power W) of a motor at speed w (rad/s) with
-    terminal voltage v (V) and propeller drag torque q_load (N m), in rotor `mode`."""
-    mk, mb = c[C_MK], c[C_MB]
+    terminal voltage v (V) and propeller drag torque q_load (N m), in rotor `mode`; k from
+    `motor_constants`."""
+    mk, mr, mb, ilim = k
     if mode == DRIVE:
-        ilim = c[C_ILIM]
-        i = (v - mk * w) / c[C_MR]
+        i = (v - mk * w) / mr
         i = ilim if i > ilim else (-ilim if i < -ilim else i)
         return i, mk * i - mb * w, v * i
     if mode == FREEWHEEL:
         return 0.0, -mb * w, 0.0
     i = (q_load + mb * w) / mk  # STUCK: tau = Q, w' = 0
-    return i, q_load, (mk * w + c[C_MR] * i) * i
+    return i, q_load, (mk * w + mr * i) * i
 
 
-@inner
+@hot
 def esc_loops(w: np.ndarray, c: np.ndarray, cmd: tuple[float, ...], bus_v: float) -> None:
     """The 12 speed loops for commands `cmd` (rad/s) at the measured speeds of the state in w:
     their output voltages into W_VOLTS (nothing once the pack is cut off), integrators into

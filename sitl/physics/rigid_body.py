@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from sitl.physics.jit import inner
+from sitl.physics.jit import hot
 from sitl.physics.layout import C_CDA, C_DIAG, C_G, C_I, C_IINV, C_MASS
 
 
-@inner
+@hot
 def body_drag(c: np.ndarray, au: float, av: float, aw: float) -> tuple[float, float, float]:
     """Quadratic body drag (N, FRD) at the body-axis air speed (au, av, aw) (m/s)."""
     return (
@@ -27,7 +27,7 @@ def body_drag(c: np.ndarray, au: float, av: float, aw: float) -> tuple[float, fl
     )
 
 
-@inner
+@hot
 def newton_euler(
     c: np.ndarray,
     fx: float,
@@ -79,7 +79,7 @@ def newton_euler(
     return du, dv, dw, dp, dq, dr
 
 
-@inner
+@hot
 def kinematics_into(
     w: np.ndarray,
     oo: int,

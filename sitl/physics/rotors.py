@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from sitl.physics.airframe import N_ROTORS
-from sitl.physics.jit import inner
+from sitl.physics.jit import hot, inner
 from sitl.physics.layout import (
     C_ETA_Q,
     C_ETA_T,
@@ -45,10 +45,11 @@ from sitl.physics.layout import (
 from sitl.rotations import dcm_of
 
 
-@inner
+@hot
 def ge_ratio(h: float, r4_sq: float, knee: float, low: float) -> float:
     """T_IGE / T_OGE at hub height h (m): z^2 / (z^2 - (R/4)^2) (one division), held at `low` at
-    and below `knee`; 1 at h = inf (out of ground effect); r4_sq = (R/4)^2."""
+    and below `knee`; 1 at h = inf (out of ground effect: the hover trim's default height);
+    r4_sq = (R/4)^2."""
     if h <= knee:
         return low
     if h == math.inf:
@@ -57,16 +58,24 @@ def ge_ratio(h: float, r4_sq: float, knee: float, low: float) -> float:
     return h / (h - r4_sq)
 
 
-@inner
+@hot
 def hub_height(g0_level: float, r20: float, r21: float, x: float, y: float) -> float:
     """A hub's height above the ground (m): g0_level = gear_h - z_cg - r22 z_hub, less the tilt's
     share r20 x + r21 y of (R r_hub)_z."""
     return g0_level - (r20 * x + r21 * y)
 
 
-@inner
+@hot
+def rotor_constants(c: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """(k_T, k_D, k_z, eta_T, eta_Q, wake ratio) for `coax_pair`, read once an evaluation: the
+    constants share the work array's memory, so the compiler cannot hoist their loads out of
+    a loop that writes it."""
+    return c[C_KT], c[C_KD], c[C_KZ], c[C_ETA_T], c[C_ETA_Q], c[C_WAKE]
+
+
+@hot
 def coax_pair(
-    c: np.ndarray,
+    k: tuple[float, float, float, float, float, float],
     wu: float,
     wl: float,
     hw: float,
@@ -77,14 +86,13 @@ def coax_pair(
 ) -> tuple[float, float, float, float]:
     """(T_upper, Q_upper, T_lower, Q_lower) (N, N m) of one arm's pair at speeds wu, wl (rad/s),
     hub axial air speed hw (m/s, down positive: V_in = -hw), ground-effect ratios geu, gel and
-    thrust scales su, sl (module docstring)."""
-    k_t, k_d, k_z = c[C_KT], c[C_KD], c[C_KZ]
+    thrust scales su, sl (module docstring); k from `rotor_constants`."""
+    k_t, k_d, k_z, eta_t_l, eta_q_l, wake = k
     tu = wu * (k_t * wu + k_z * hw)
     qu = k_d * wu * wu
     tl = wl * (k_t * wl + k_z * hw)
     ql = k_d * wl * wl
-    eta_t_l, eta_q_l = c[C_ETA_T], c[C_ETA_Q]
-    ref = c[C_WAKE] * wl
+    ref = wake * wl
     if wu >= ref:  # the lower rotor fully in the upper's wake
         tl *= eta_t_l
         ql *= eta_q_l
@@ -97,7 +105,7 @@ def coax_pair(
     return tu, qu * su, tl, ql * sl
 
 
-@inner
+@hot
 def h_drag(
     c: np.ndarray,
     au: float,
