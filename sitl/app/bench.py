@@ -209,7 +209,7 @@ def run_bench(
     result.update({k: None for k in keys})
     if not compile_times:
         notes.update({k: "not measured (--no-compile)" for k in keys})
-    elif kernel.name == "numba":
+    else:
         cold, warm = kernel_import_s(cold=True), kernel_import_s(cold=False)
         if cold is not None and warm is not None:
             result["kernel_compile_s"], result["kernel_compile_cpu_s"] = cold
@@ -218,10 +218,6 @@ def run_bench(
             notes.update(
                 {k: "loading the compiled kernels failed in a fresh interpreter" for k in keys}
             )
-    else:
-        notes.update(
-            {k: "numba is not available: the plant runs the Python reference" for k in keys}
-        )
     if loop:
         from sitl.app.bench_loop import loop_figures
 

@@ -570,8 +570,9 @@ class Vehicle:
         self._cmd = self._cmd_view.tolist()
 
     def _x_view(self) -> Any:
-        """The plant state as a float64 array: a live view (Plant.x_view)."""
-        return self.plant.x_view
+        """The plant state as a float64 array: a live view (Plant.x_view), kept once taken."""
+        self._xwork = self._xview = self.plant.x_view
+        return self._xview
 
     # --- failsafes, failed motors (sitl.vehicle.failsafes) -----------------------------------------
 
