@@ -61,7 +61,6 @@ from sitl.physics.layout import (
     FREEWHEEL,
     LIFTOFF,
     N_STATE,
-    S_SIZE,
     STUCK,
     T_PERIOD,
     TAP_FULL,
@@ -79,7 +78,18 @@ from sitl.rotations import euler_to_quat
 if TYPE_CHECKING:
     from sitl.physics.core import Core
 
-__all__ = ["DIGEST_SEED", "S_SIZE"]
+__all__ = [
+    "DIGEST_SEED",
+    "HEALTHY",
+    "EscState",
+    "FailureKind",
+    "Kernel",
+    "Plant",
+    "PlantEvent",
+    "PlantState",
+    "RotorFailure",
+    "default_kernel",
+]
 
 
 class FailureKind(enum.Enum):
