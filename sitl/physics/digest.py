@@ -17,6 +17,7 @@ folded inside the compiled tick (about 30 ns of its ~1 us, always on).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from sitl.physics.airframe import N_ROTORS
@@ -46,8 +47,7 @@ MIX_2 = np.uint64(0x94D049BB133111EB)
 def fold_digest(w: np.ndarray) -> None:
     """Count the tick and fold the plant's state into the running digest (module docstring):
     the words from W_X through the ESC's last speeds (contiguous), then the battery current, the
-    landed flag, the tick, the cutoff latch and the ticks under the cutoff voltage. (Uncompiled,
-    numpy warns of the products' wrap-around mod 2^64, which is the intent.)"""
+    landed flag, the tick, the cutoff latch and the ticks under the cutoff voltage."""
     w[W_TICK] += 1.0
     u = w.view(np.uint64)
     acc = np.uint64(0)
@@ -68,3 +68,13 @@ def fold_digest(w: np.ndarray) -> None:
     z = (z ^ (z >> np.uint64(30))) * MIX_1
     z = (z ^ (z >> np.uint64(27))) * MIX_2
     u[W_DIGEST] = z ^ (z >> np.uint64(31))
+
+
+if numba.config.DISABLE_JIT:  # uncompiled: the same function, numpy's overflow warnings off
+    _fold_python = fold_digest
+
+    def fold_digest(w: np.ndarray) -> None:  # type: ignore[no-redef]
+        """`fold_digest` run as plain Python: its uint64 products wrap mod 2^64 as intended,
+        which numpy would warn of at every product (four fifths of the fold's time)."""
+        with np.errstate(over="ignore"):
+            _fold_python(w)

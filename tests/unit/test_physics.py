@@ -110,6 +110,44 @@ def test_torque_free_spin_conserves_momentum_and_energy(params):
     assert np.linalg.norm(np.array(plant.x[10:13]) - [0.3, -0.5, 0.7]) > 1e-3  # it did tumble
 
 
+def test_with_rotors_stopped_the_derivative_is_newton_euler_written_out(params):
+    """An independent oracle of the rigid body (eq. 2) and the kinematics: rotors stopped (no
+    thrust, torque or in-plane drag), a full inertia tensor, wind; the derivative against
+    numpy's v' = F/m + R^T g - w x v, I w' = -w x I w, p' = R v, q' = q (x) (0, w) / 2."""
+    p = replace(
+        params, inertia=replace(params.inertia, ixy_kg_m2=5.0, ixz_kg_m2=-3.0, iyz_kg_m2=2.0)
+    )
+    model = Model.from_params(p)
+    q = np.array([0.99, 0.05, -0.1, 0.07])
+    q /= np.linalg.norm(q)
+    v, w, wind = np.array([3.0, -1.0, 0.5]), np.array([0.1, -0.2, 0.3]), np.array([2.0, 1.0, -0.5])
+    x = [0.0, 0.0, -100.0, *v, *q, *w] + [0.0] * 13
+    u = StepInputs((0.0,) * 12, (dynamics.FREEWHEEL,) * 12, (1.0,) * 12, tuple(wind), 90.0)
+    d = np.array(dynamics.derivative(x, u, model))
+    r = np.array(quat_to_dcm(tuple(q)))
+    va = v - r.T @ wind
+    half_rho = 0.5 * p.environment.air_density_kg_m3
+    cda = half_rho * np.array([p.drag.cda_x_m2, p.drag.cda_y_m2, p.drag.cda_z_m2])
+    g = np.array([0.0, 0.0, p.environment.gravity_m_s2])
+    v_dot = -cda * np.abs(va) * va / p.vehicle.mass_kg + r.T @ g - np.cross(w, v)
+    inertia = np.array(p.inertia.matrix())
+    w_dot = np.linalg.solve(inertia, -np.cross(w, inertia @ w))
+    q_dot = 0.5 * np.array(
+        [
+            -q[1] * w[0] - q[2] * w[1] - q[3] * w[2],
+            q[0] * w[0] + q[2] * w[2] - q[3] * w[1],
+            q[0] * w[1] - q[1] * w[2] + q[3] * w[0],
+            q[0] * w[2] + q[1] * w[1] - q[2] * w[0],
+        ]
+    )
+    assert d[0:3] == pytest.approx(r @ v, rel=1e-12, abs=1e-12)
+    assert d[3:6] == pytest.approx(v_dot, rel=1e-12, abs=1e-12)
+    assert d[6:10] == pytest.approx(q_dot, rel=1e-12, abs=1e-12)
+    assert d[10:13] == pytest.approx(w_dot, rel=1e-9, abs=1e-12)
+    assert np.all(d[13:26] == 0.0)  # stopped rotors stay stopped, nothing drawn
+    assert np.max(np.abs(w_dot)) > 1e-4  # the products of inertia did couple the axes
+
+
 def _smooth_case(params):
     """Airborne, voltages held a little off trim (no saturation, no ground), light wind."""
     trim = hover_trim(params)
