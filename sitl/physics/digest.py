@@ -70,7 +70,9 @@ def fold_digest(w: np.ndarray) -> None:
     u[W_DIGEST] = z ^ (z >> np.uint64(31))
 
 
-if numba.config.DISABLE_JIT:  # uncompiled: the same function, numpy's overflow warnings off
+if getattr(
+    numba.config, "DISABLE_JIT", False
+):  # uncompiled: the same function, numpy's overflow warnings off
     _fold_python = fold_digest
 
     def fold_digest(w: np.ndarray) -> None:  # type: ignore[no-redef]
