@@ -17,7 +17,7 @@ from __future__ import annotations
 from typing import Any
 
 from sitl.physics.airframe import N_ROTORS
-from sitl.physics.dynamics import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
+from sitl.physics.layout import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.physics.plant import Plant, PlantState
 from sitl.rotations import quat_to_dcm, quat_to_euler
 
