@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from sitl.autopilot.events import EventKind, LandItemPhase, RtlPhase
 from sitl.inputs import MissionCommand, MissionItem
 
 
@@ -24,7 +25,7 @@ class MissionExecutor:
         self.finished = False
         self._hold_until_us: int | None = None
         self._target = (0.0, 0.0, 0.0)  # n, e, altitude up (m)
-        self._phase = 0
+        self._phase = LandItemPhase.APPROACH
 
     def load(self, items: tuple[MissionItem, ...]) -> None:
         self.items = items
@@ -49,7 +50,7 @@ class MissionExecutor:
         hd = v.home[2]
         n, e, d = it.pos_ned_m
         self._hold_until_us = None
-        self._phase = 0
+        self._phase = LandItemPhase.APPROACH
         cmd = it.command
         if cmd is MissionCommand.NAV_TAKEOFF:
             alt = -d  # up, local frame (the bridge converts the item's altitude above home)
@@ -71,7 +72,7 @@ class MissionExecutor:
             self._target = (n, e, -t.d)
             v.goto(n, e, -t.d)
         elif cmd is MissionCommand.NAV_RETURN_TO_LAUNCH:
-            v._rtl_phase = 0
+            v._rtl_phase = RtlPhase.CLIMB
             v._land_phase = False
 
     def update(self, v: Any, now_us: int, t: Any) -> bool:
@@ -110,15 +111,15 @@ class MissionExecutor:
             ):
                 done = True
         elif cmd is MissionCommand.NAV_LAND:
-            if self._phase == 0 and v.arrived(n, e, -t.d, v.ap.wpnav_radius):
-                self._phase = 1
-            if self._phase == 1:
+            if self._phase is LandItemPhase.APPROACH and v.arrived(n, e, -t.d, v.ap.wpnav_radius):
+                self._phase = LandItemPhase.DESCEND
+            if self._phase is LandItemPhase.DESCEND:
                 v.land_update(t)
-            if v.plant.landed and self._phase == 1:
+            if v.plant.landed and self._phase is LandItemPhase.DESCEND:
                 done = True
         elif cmd is MissionCommand.NAV_RETURN_TO_LAUNCH:
             v.rtl_update(t)
-            if v.plant.landed and v._rtl_phase == 2:
+            if v.plant.landed and v._rtl_phase is RtlPhase.LAND:
                 done = True
         elif cmd is MissionCommand.DO_CHANGE_SPEED:
             if it.param2 > 0.0:
@@ -126,10 +127,10 @@ class MissionExecutor:
             done = True
         if not done:
             return False
-        v._event("mission_item_reached", f"Reached command #{it.seq}", value=it.seq)
+        v._event(EventKind.MISSION_ITEM_REACHED, f"Reached command #{it.seq}", value=it.seq)
         if self.current >= len(self.items):
             self.finished = True
-            v._event("mission_complete", "Mission complete", value=it.seq)
+            v._event(EventKind.MISSION_COMPLETE, "Mission complete", value=it.seq)
             if not v.plant.landed and cmd is not MissionCommand.NAV_LOITER_UNLIM:
                 v.goto(t.n, t.e, -t.d, face=False)  # hold where the mission ended
             return False

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from sitl.autopilot.control import DEG, ZMode
+from sitl.autopilot.events import EventKind
 from sitl.inputs import ACCEPTED, CommandResult, FlightMode, Result, Severity
 from sitl.vehicle.flightmodes import MANUAL
 
@@ -57,7 +58,7 @@ def arm(self, force: bool) -> CommandResult:
     self._touched_down = False
     self.cascade.reset_to(self.truth)
     self._takeoff = False
-    self._event("armed", "Arming motors")
+    self._event(EventKind.ARMED, "Arming motors")
     if self.mode is FlightMode.AUTO:
         self._mission_start_item()
     return ACCEPTED
@@ -75,7 +76,7 @@ def disarm_cmd(self, force: bool) -> CommandResult:
 def disarm(self, text: str) -> None:
     self.armed = False
     self._takeoff = False
-    self._event("disarmed", text)
+    self._event(EventKind.DISARMED, text)
 
 
 def idle_on_ground(self, now: int, t: Any) -> None:
@@ -112,27 +113,31 @@ def plant_events(self) -> None:
         if e.kind == "touchdown":
             self._landed_us = e.time_us
             self._touched_down = True
-            self._event_at(e.time_us, "touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value)
+            self._event_at(
+                e.time_us, EventKind.TOUCHDOWN, f"Touchdown at {e.value:.2f} m/s", value=e.value
+            )
         elif e.kind == "hard_landing":
             self._event_at(
                 e.time_us,
-                "hard_landing",
+                EventKind.HARD_LANDING,
                 f"Hard landing: {e.value:.2f} m/s",
                 Severity.WARNING,
                 e.value,
             )
         elif e.kind == "crash":  # tipped over at touchdown: stop the motors, disarm
-            self._event_at(e.time_us, "crash", "Crash: tipped over", Severity.CRITICAL, e.value)
+            self._event_at(
+                e.time_us, EventKind.CRASH, "Crash: tipped over", Severity.CRITICAL, e.value
+            )
             if self.armed:
                 self._disarm("Disarming: crash")
             self._cmd = self.cascade.stop()
         elif e.kind == "liftoff":  # stamped at the start of its tick
             self._landed_us = None
-            self._event_at(e.time_us + dt, "liftoff", "Liftoff")
+            self._event_at(e.time_us + dt, EventKind.LIFTOFF, "Liftoff")
         elif e.kind == "battery_cutoff":
             self._event_at(
                 e.time_us,
-                "battery_cutoff",
+                EventKind.BATTERY_CUTOFF,
                 "Battery cutoff: motors unpowered",
                 Severity.CRITICAL,
                 e.value,

@@ -49,34 +49,14 @@ from typing import Any
 import numpy as np
 
 from sitl.autopilot.control import Cascade
+from sitl.autopilot.events import Failsafe, RtlPhase
 from sitl.autopilot.mission import MissionExecutor
 from sitl.autopilot.motors import MotorMonitor
 from sitl.autopilot.truth import Truth, read_truth
 from sitl.inputs import (
     ACCEPTED,
-    Arm,
-    AttitudeTarget,
-    ChangeSpeed,
-    ClearMission,
-    Command,
-    CommandResult,
-    Disarm,
     FlightMode,
-    GcsHeartbeat,
-    GuidedTarget,
-    InjectMotorFailure,
-    Land,
     PilotInput,
-    Result,
-    ReturnToLaunch,
-    SetHome,
-    SetMissionCurrent,
-    SetMode,
-    SetParam,
-    Severity,
-    StartMission,
-    Takeoff,
-    UploadMission,
     VehicleEvent,
 )
 from sitl.params import AutopilotParams, Params
@@ -85,7 +65,7 @@ from sitl.physics.plant import Kernel, Plant
 from sitl.physics.trim import hover_trim
 from sitl.physics.turbulence import DrydenTurbulence
 from sitl.rotations import euler_to_quat
-from sitl.vehicle import arming, digests, failsafes, flightmodes, simparams, wind
+from sitl.vehicle import arming, commands, digests, events, failsafes, flightmodes, simparams, wind
 from sitl.vehicle import parameters as vehicle_params
 from sitl.vehicle.simparams import SIM_PARAMS as SIM_PARAMS  # re-exported: the import path stays
 from sitl.vehicle.telemetry import BatteryState as BatteryState
@@ -184,17 +164,11 @@ class Vehicle:
         self._guided_att_until_us = 0
         self._guided_vel = (0.0, 0.0, 0.0)
         self._yaw_face_target = False
-        self._rtl_phase = 0  # 0 climb, 1 return, 2 land
+        self._rtl_phase = RtlPhase.CLIMB
         self._rtl_alt = 0.0  # m up: the altitude of the return leg
         self._land_phase = False  # AUTO / RTL: descending to land
         # failsafes
-        self._fs: dict[str, bool] = {
-            "input": False,
-            "gcs": False,
-            "battery_low": False,
-            "battery_critical": False,
-            "fence": False,
-        }
+        self._fs: dict[Failsafe, bool] = dict.fromkeys(Failsafe, False)  # in Failsafe's order
         self._gcs_last_us: int | None = None
         # simulation parameters
         self._sim = {
@@ -310,71 +284,7 @@ class Vehicle:
 
     # --- commands --------------------------------------------------------------------------
 
-    def handle(self, cmd: Command) -> CommandResult:
-        """Apply one typed command at the current tick; the answer says what happened and why."""
-        try:
-            return self._handle(cmd)
-        except (ValueError, TypeError, AttributeError, OverflowError) as exc:
-            return CommandResult(Result.DENIED, str(exc)[:50])
-
-    def _handle(self, cmd: Command) -> CommandResult:
-        if isinstance(cmd, SetParam):
-            return self._set_param(cmd.name, cmd.value)
-        if isinstance(cmd, Arm):
-            return self._arm(cmd.force)
-        if isinstance(cmd, Disarm):
-            return self._disarm_cmd(cmd.force)
-        if isinstance(cmd, SetMode):
-            return self._set_mode(cmd.mode)
-        if isinstance(cmd, Takeoff):
-            return self._takeoff_cmd(cmd.alt_m)
-        if isinstance(cmd, GuidedTarget):
-            return self._guided_target(cmd)
-        if isinstance(cmd, AttitudeTarget):
-            return self._attitude_target(cmd)
-        if isinstance(cmd, Land):
-            return self._set_mode(FlightMode.LAND)
-        if isinstance(cmd, ReturnToLaunch):
-            return self._set_mode(FlightMode.RTL)
-        if isinstance(cmd, ChangeSpeed):
-            if not 0.1 <= cmd.speed_m_s <= 50.0:
-                return CommandResult(
-                    Result.DENIED, f"Speed {cmd.speed_m_s:g} m/s: expected 0.1..50"
-                )
-            self.cascade.set_xy_speed(cmd.speed_m_s)
-            return ACCEPTED
-        if isinstance(cmd, SetHome):
-            return self._set_home(cmd)
-        if isinstance(cmd, UploadMission):
-            return self._upload(cmd)
-        if isinstance(cmd, ClearMission):
-            if self.mode is FlightMode.AUTO and self.armed and not self.plant.landed:
-                return CommandResult(Result.DENIED, "Mission: cannot clear while flying it")
-            self.mission.clear()
-            return ACCEPTED
-        if isinstance(cmd, StartMission):
-            if not self.mission.items:
-                return CommandResult(Result.DENIED, "Mission: no mission")
-            if not 1 <= cmd.first <= len(self.mission.items):
-                return CommandResult(Result.DENIED, f"Mission: no item {cmd.first}")
-            res = self._set_mode(FlightMode.AUTO, start=cmd.first)
-            return res
-        if isinstance(cmd, SetMissionCurrent):
-            if not 1 <= cmd.seq <= len(self.mission.items):
-                return CommandResult(Result.DENIED, f"Mission: no item {cmd.seq}")
-            self.mission.set_current(cmd.seq)
-            if self.mode is FlightMode.AUTO:
-                self._mission_start_item()
-            self._event("mission_current", f"Mission: item {cmd.seq}", value=cmd.seq)
-            return ACCEPTED
-        if isinstance(cmd, InjectMotorFailure):
-            return self._inject_failure(cmd)
-        if isinstance(cmd, GcsHeartbeat):
-            # SYSID_MYGCS at its default 255 takes any ground station (as the bridge does)
-            if cmd.sysid == self.ap.sysid_mygcs or self.ap.sysid_mygcs == 255:
-                self._gcs_last_us = self.time_us
-            return ACCEPTED
-        return CommandResult(Result.UNSUPPORTED, f"{type(cmd).__name__}: not supported")
+    handle = commands.handle
 
     # --- arming and the ground (sitl.vehicle.arming) -----------------------------------------------
 
@@ -553,7 +463,7 @@ class Vehicle:
         charge = s.item(fast.S_CHARGE)
         if not self._failsafes_quiet(r >= fast.FENCE_OUT, charge, armed and not landed):
             self._check_other_failsafes(now, t, charge)
-            s[fast.S_FENCE_FS] = 1.0 if self._fs["fence"] else 0.0
+            s[fast.S_FENCE_FS] = 1.0 if self._fs[Failsafe.FENCE] else 0.0
         if not self.armed:
             c.reset_to(t)
             self._cmd = c.stop()
@@ -619,29 +529,10 @@ class Vehicle:
 
     # --- outputs (sitl.vehicle.telemetry, sitl.vehicle.digests) --------------------------------------------
 
-    def drain_events(self) -> list[VehicleEvent]:
-        out, self._events = self._events, []
-        return out
-
-    def notify(self, kind: str, text: str, severity: Severity = Severity.INFO) -> None:
-        """Report something from outside the vehicle (the recorder's disk trouble) as an event,
-        which the bridge sends as STATUSTEXT and the log records."""
-        self._event(kind, text, severity)
-
-    def _event(
-        self, kind: str, text: str, severity: Severity = Severity.INFO, value: float = 0.0
-    ) -> None:
-        self._events.append(VehicleEvent(self.time_us, kind, text[:50], severity, float(value)))
-
-    def _event_at(
-        self,
-        time_us: int,
-        kind: str,
-        text: str,
-        severity: Severity = Severity.INFO,
-        value: float = 0.0,
-    ) -> None:
-        self._events.append(VehicleEvent(time_us, kind, text[:50], severity, float(value)))
+    drain_events = events.drain_events
+    notify = events.notify
+    _event = events.event
+    _event_at = events.event_at
 
     @property
     def motor_cmd_rad_s(self) -> list[float]:

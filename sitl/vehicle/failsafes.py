@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
+from sitl.autopilot.events import EventKind, Failsafe
 from sitl.autopilot.truth import Truth
 from sitl.inputs import FlightMode, Severity
 from sitl.vehicle.flightmodes import MANUAL
@@ -48,13 +49,13 @@ def check_input_failsafe(self, now: int) -> None:
     lost = self._pilot_seen and now - self._pilot_last_us >= ap.rc_override_time * 1e6
     if lost:
         self._pilot = None  # the sticks are released
-    if lost and not self._fs["input"]:
+    if lost and not self._fs[Failsafe.INPUT]:
         flying = self.armed and not self.plant.landed
-        self._fs["input"] = True
-        self._event("failsafe_input", "Failsafe: pilot input lost", Severity.CRITICAL)
+        self._fs[Failsafe.INPUT] = True
+        self._event(EventKind.FAILSAFE_INPUT, "Failsafe: pilot input lost", Severity.CRITICAL)
         if self.mode in MANUAL:
             if flying and ap.fs_thr_enable:
-                self._failsafe_action(ap.fs_thr_enable, "input")
+                self._failsafe_action(ap.fs_thr_enable, Failsafe.INPUT)
             elif self.armed and self.plant.landed:
                 self._disarm("Disarming: pilot input lost")
 
@@ -66,26 +67,28 @@ def check_other_failsafes(self, now: int, t: Truth, charge_ah: float) -> None:
     # ground station heartbeat
     if ap.fs_gcs_enable and self._gcs_last_us is not None:
         gone = now - self._gcs_last_us >= ap.fs_gcs_timeout * 1e6
-        if gone and not self._fs["gcs"]:
-            self._fs["gcs"] = True
-            self._event("failsafe_gcs", "Failsafe: GCS heartbeat lost", Severity.CRITICAL)
+        if gone and not self._fs[Failsafe.GCS]:
+            self._fs[Failsafe.GCS] = True
+            self._event(EventKind.FAILSAFE_GCS, "Failsafe: GCS heartbeat lost", Severity.CRITICAL)
             if flying:
-                self._failsafe_action(ap.fs_gcs_enable, "gcs")
-        elif not gone and self._fs["gcs"]:
-            self._fs["gcs"] = False
-            self._event("failsafe_gcs_cleared", "GCS heartbeat restored")
+                self._failsafe_action(ap.fs_gcs_enable, Failsafe.GCS)
+        elif not gone and self._fs[Failsafe.GCS]:
+            self._fs[Failsafe.GCS] = False
+            self._event(EventKind.FAILSAFE_GCS_CLEARED, "GCS heartbeat restored")
     # battery (latched, as ArduCopter's)
     rem = self._remaining_mah(charge_ah)
-    if ap.batt_crt_mah > 0.0 and rem <= ap.batt_crt_mah and not self._fs["battery_critical"]:
-        self._fs["battery_critical"] = True
-        self._event("failsafe_battery", "Failsafe: battery critical", Severity.CRITICAL, rem)
+    if ap.batt_crt_mah > 0.0 and rem <= ap.batt_crt_mah and not self._fs[Failsafe.BATTERY_CRITICAL]:
+        self._fs[Failsafe.BATTERY_CRITICAL] = True
+        self._event(
+            EventKind.FAILSAFE_BATTERY, "Failsafe: battery critical", Severity.CRITICAL, rem
+        )
         if flying:
             self._failsafe_action(
                 {1: 3, 2: 1}.get(ap.batt_fs_crt_act, ap.batt_fs_crt_act), "battery"
             )
-    elif ap.batt_low_mah > 0.0 and rem <= ap.batt_low_mah and not self._fs["battery_low"]:
-        self._fs["battery_low"] = True
-        self._event("failsafe_battery", "Failsafe: battery low", Severity.WARNING, rem)
+    elif ap.batt_low_mah > 0.0 and rem <= ap.batt_low_mah and not self._fs[Failsafe.BATTERY_LOW]:
+        self._fs[Failsafe.BATTERY_LOW] = True
+        self._event(EventKind.FAILSAFE_BATTERY, "Failsafe: battery low", Severity.WARNING, rem)
         if flying:
             self._failsafe_action(
                 {1: 3, 2: 1}.get(ap.batt_fs_low_act, ap.batt_fs_low_act), "battery"
@@ -94,14 +97,14 @@ def check_other_failsafes(self, now: int, t: Truth, charge_ah: float) -> None:
     if ap.fence_enable:
         hn, he, hd = self.home
         out = (-(t.d - hd) > ap.fence_alt_max) or math.hypot(t.n - hn, t.e - he) > ap.fence_radius
-        if out and not self._fs["fence"] and flying:
-            self._fs["fence"] = True
-            self._event("failsafe_fence", "Fence breached", Severity.CRITICAL)
+        if out and not self._fs[Failsafe.FENCE] and flying:
+            self._fs[Failsafe.FENCE] = True
+            self._event(EventKind.FAILSAFE_FENCE, "Fence breached", Severity.CRITICAL)
             if ap.fence_action:
-                self._failsafe_action(ap.fence_action, "fence")
-        elif not out and self._fs["fence"]:
-            self._fs["fence"] = False
-            self._event("failsafe_fence_cleared", "Fence breach cleared")
+                self._failsafe_action(ap.fence_action, Failsafe.FENCE)
+        elif not out and self._fs[Failsafe.FENCE]:
+            self._fs[Failsafe.FENCE] = False
+            self._event(EventKind.FAILSAFE_FENCE_CLEARED, "Fence breach cleared")
 
 
 def failsafe_action(self, action: int, why: str) -> None:
@@ -112,7 +115,10 @@ def failsafe_action(self, action: int, why: str) -> None:
     self.mode = target
     self._enter_mode(target)
     self._event(
-        "mode", f"Mode {target.name} ({why} failsafe)", Severity.WARNING, float(target.value)
+        EventKind.MODE,
+        f"Mode {target.name} ({why} failsafe)",
+        Severity.WARNING,
+        float(target.value),
     )
 
 
@@ -129,7 +135,7 @@ def failsafes_quiet(self, fence_out: bool, charge_ah: float, flying: bool) -> bo
     if not charge_ah < self._batt_quiet_below:
         return False
     if ap.fence_enable:
-        on = self._fs["fence"]
+        on = self._fs[Failsafe.FENCE]
         if (fence_out and not on and flying) or (not fence_out and on):
             return False
     return True
@@ -161,16 +167,19 @@ def motors_found_failed(self, rotors: Iterable[int], recovered: Iterable[int] = 
     alloc.set_failed(frozenset(self.monitor.failed))
     for i in rotors:
         self._event(
-            "motor_failure_detected",
+            EventKind.MOTOR_FAILURE_DETECTED,
             f"Motor {i + 1} failure detected",
             Severity.CRITICAL,
             i + 1,
         )
     for i in recovered:
-        self._event("motor_recovered", f"Motor {i + 1} recovered", Severity.NOTICE, i + 1)
+        self._event(EventKind.MOTOR_RECOVERED, f"Motor {i + 1} recovered", Severity.NOTICE, i + 1)
     if alloc.deficit and not self._deficit:
         self._event(
-            "thrust_deficit", "Thrust deficit: descending", Severity.CRITICAL, alloc.hover_util
+            EventKind.THRUST_DEFICIT,
+            "Thrust deficit: descending",
+            Severity.CRITICAL,
+            alloc.hover_util,
         )
         if self.armed and not self.plant.landed:
             self._failsafe_action(3, "thrust deficit")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode, wrap_pi
+from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
 from sitl.autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
 from sitl.autopilot.truth import Truth
 from sitl.inputs import (
@@ -43,7 +44,7 @@ def set_mode(self, mode: FlightMode, start: int | None = None) -> CommandResult:
         return CommandResult(Result.UNSUPPORTED, f"Mode {mode!r}: unknown")
     flying = self.armed and not self.plant.landed
     if mode in MANUAL and flying:
-        if self._fs["input"]:
+        if self._fs[Failsafe.INPUT]:
             return CommandResult(Result.DENIED, f"Mode {mode.name}: pilot input lost")
         if self._pilot is None:
             return CommandResult(Result.DENIED, f"Mode {mode.name}: no pilot input")
@@ -54,7 +55,7 @@ def set_mode(self, mode: FlightMode, start: int | None = None) -> CommandResult:
     if mode is not self.mode or start is not None:
         self.mode = mode
         self._enter_mode(mode)
-        self._event("mode", f"Mode {mode.name}", value=float(mode.value))
+        self._event(EventKind.MODE, f"Mode {mode.name}", value=float(mode.value))
     return ACCEPTED
 
 
@@ -73,7 +74,7 @@ def enter_mode(self, mode: FlightMode) -> None:
         c.ref_z.vmax_up, c.ref_z.vmax_dn = self.ap.wpnav_speed_up, self.ap.wpnav_speed_dn
     self._takeoff = False
     self._yaw_face_target = False
-    self._rtl_phase = 0
+    self._rtl_phase = RtlPhase.CLIMB
     self._land_phase = False
     self._guided_vel_until_us = 0
     self._guided_att_until_us = 0
@@ -232,7 +233,7 @@ def mission_start_item(self) -> None:
     it = self.mission.current_item()
     if it is None:
         return
-    self._event("mission_current", f"Mission: {it.seq} {it.command.name}", value=it.seq)
+    self._event(EventKind.MISSION_CURRENT, f"Mission: {it.seq} {it.command.name}", value=it.seq)
     self.mission.begin(self, it)
 
 
@@ -246,9 +247,9 @@ def set_pilot(self, pilot: PilotInput | None) -> None:
         self._pilot_seen = True
         self._pilot_stopped_us = None
         self._pilot_last_us = self.time_us
-        if self._fs["input"]:
-            self._fs["input"] = False
-            self._event("failsafe_input_cleared", "Pilot input restored")
+        if self._fs[Failsafe.INPUT]:
+            self._fs[Failsafe.INPUT] = False
+            self._event(EventKind.FAILSAFE_INPUT_CLEARED, "Pilot input restored")
     elif self._pilot_stopped_us is None and self._pilot is not None:
         self._pilot_stopped_us = self.time_us
 
@@ -389,16 +390,16 @@ def rtl_update(self, t: Truth) -> None:
     """Climb to RTL_ALT (or stay higher), fly home, land."""
     ap = self.ap
     hn, he, hd = self.home
-    if self._rtl_phase == 0:
+    if self._rtl_phase is RtlPhase.CLIMB:
         alt = max(ap.rtl_alt + (-hd), -t.d)
         if self.cascade.z_mode is not ZMode.ALTITUDE or self.cascade.alt_cmd != alt:
             self.goto(t.n, t.e, alt, face=False)
             self._rtl_alt = alt
         if abs(-t.d - self._rtl_alt) < 0.5:
-            self._rtl_phase = 1
+            self._rtl_phase = RtlPhase.RETURN
             self.goto(hn, he, self._rtl_alt)
-    elif self._rtl_phase == 1:
+    elif self._rtl_phase is RtlPhase.RETURN:
         if self.arrived(hn, he, self._rtl_alt, ap.wpnav_radius):
-            self._rtl_phase = 2
+            self._rtl_phase = RtlPhase.LAND
     else:
         self.land_update(t)

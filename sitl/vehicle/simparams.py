@@ -11,6 +11,7 @@ Vehicle. `apply_sim_pending` is the SIM_* part of what was `_apply_pending`
 
 from __future__ import annotations
 
+from sitl.autopilot.events import EventKind
 from sitl.inputs import (
     ACCEPTED,
     SLOW_THRUST_LOSS,
@@ -77,11 +78,16 @@ def apply_sim_pending(self, pending: dict[str, float]) -> None:
     if soc is not None and soc >= 0.0:
         b = self.params.battery
         if b.unlimited:
-            self._event("fault_battery", "SIM_BATT_SOC: unlimited battery", Severity.WARNING)
+            self._event(
+                EventKind.FAULT_BATTERY, "SIM_BATT_SOC: unlimited battery", Severity.WARNING
+            )
         else:
             self.plant.set_charge_used((b.initial_soc - soc / 100.0) * b.capacity_ah)
             self._event(
-                "fault_battery", f"SIM_BATT_SOC: battery at {soc:g} %", Severity.WARNING, soc
+                EventKind.FAULT_BATTERY,
+                f"SIM_BATT_SOC: battery at {soc:g} %",
+                Severity.WARNING,
+                soc,
             )
     if sim_changed:
         self._sim_wind_changed()
@@ -162,5 +168,5 @@ def inject_failure(self, cmd: InjectMotorFailure) -> CommandResult:
     }[cmd.failure]
     rotors = sorted(set(cmd.rotors))
     who = "all rotors" if len(rotors) == 12 else "rotor " + ",".join(map(str, rotors))
-    self._event("fault_motor", f"Fault: {who} {what}", Severity.WARNING, len(rotors))
+    self._event(EventKind.FAULT_MOTOR, f"Fault: {who} {what}", Severity.WARNING, len(rotors))
     return ACCEPTED

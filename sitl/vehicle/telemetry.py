@@ -11,6 +11,7 @@ import enum
 import math
 from dataclasses import dataclass
 
+from sitl.autopilot.events import Failsafe
 from sitl.inputs import FlightMode, PilotInput
 from sitl.physics.plant import PlantState
 
@@ -127,9 +128,9 @@ def snapshot(self) -> VehicleTelemetry:
             BatteryState.FAILED
             if self.plant.battery_cut_off
             else BatteryState.CRITICAL
-            if self._fs["battery_critical"]
+            if self._fs[Failsafe.BATTERY_CRITICAL]
             else BatteryState.LOW
-            if self._fs["battery_low"]
+            if self._fs[Failsafe.BATTERY_LOW]
             else BatteryState.OK
         ),
     )
