@@ -1,12 +1,10 @@
 """What one autopilot tick costs: the figure the performance issue tracks.
 
     python3 -c "from sitl.app.autopilot_bench import tick_cost_us; print(tick_cost_us())"
-    python3 -c "from sitl.app.autopilot_bench import *; print(tick_cost_us(autopilot='python'))"
 
 Flies a GUIDED move from hover (position, velocity, attitude, rate loops and the allocator all
 working) and times only the autopilot's part of each 250 Hz tick (the plant is stepped outside
-the timing), with the vehicle's default autopilot (compiled when numba imports) or the one
-named. Returns the median and the mean in microseconds.
+the timing). Returns the median and the mean in microseconds.
 """
 
 from __future__ import annotations
@@ -18,13 +16,11 @@ from sitl.inputs import GuidedTarget
 from sitl.params import Params, load_params
 
 
-def tick_cost_us(
-    params: Params | None = None, seconds: float = 20.0, autopilot: str | None = None
-) -> dict[str, float]:
+def tick_cost_us(params: Params | None = None, seconds: float = 20.0) -> dict[str, float]:
     from sitl.vehicle.facade import Vehicle
 
     p = params if params is not None else load_params()
-    v = Vehicle(p, autopilot=autopilot)
+    v = Vehicle(p)
     v.start_hover(10.0)
     v.handle(GuidedTarget(pos_ned_m=(30.0, 10.0, -12.0)))
     ticks_att = p.rates.ticks(p.rates.autopilot_hz)

@@ -29,8 +29,9 @@ Speeds are w_i = sqrt(T_i / k_i) with k_i = k_T (upper) or eta_T k_T (lower). Wh
 marked failed its column is removed, and a lower rotor whose upper rotor has failed works in
 free air: its thrust gain goes back to k_T and its torque ratio to k_D / k_T.
 Failed rotors are commanded MOT_SPIN_MIN (the monitor's probe: a rotor that tracks it is healthy
-again). The per-tick work is scalar Python over 12 rotors; `set_failed` (the reconfiguration on
-a detected failure or recovery) does the linear algebra and programs.
+again). The per-tick allocation is the kernel's (`sitl.autopilot.kernel.allocate`, over the rows
+this class writes into the kernel's state array); `Allocator.set_failed` (the reconfiguration on
+a detected failure or recovery) does the linear algebra and programs, in Python.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ import math
 
 import numpy as np
 
+from sitl.autopilot import kernel as k
+from sitl.autopilot.views import flag, scalar
 from sitl.params import Params
 from sitl.physics.airframe import N_ROTORS, effectiveness_with_stopped
 
@@ -55,40 +58,14 @@ DEFICIT_FLOOR = 0.10
 
 
 class Allocator:
-    __slots__ = (
-        "params",
-        "failed",
-        "k",
-        "t_min",
-        "t_max",
-        "pu",
-        "pl",
-        "pm",
-        "pn",
-        "w_min",
-        "w_max",
-        "sat_rp",
-        "sat_yaw",
-        "sat_hi",
-        "sat_lo",
-        "yaw_scale",
-        "rp_scale",
-        "thrust_out",
-        "t_total_max",
-        "hover_util",
-        "deficit",
-        "_rows",
-        "_dead",
-        "_base",
-        "_rp",
-        "_t",
-        "_q_r",
-        "_q_lo",
-        "_q_hi",
-    )
+    """The allocator's configuration (rows per rotor, limits, hover utilisation, deficit) and its
+    outputs, over the kernel's state array `s` (an array of its own when None)."""
 
-    def __init__(self, params: Params, spin_min: float, spin_max: float) -> None:
+    def __init__(
+        self, params: Params, spin_min: float, spin_max: float, s: np.ndarray | None = None
+    ) -> None:
         self.params = params
+        self._s = np.zeros(k.S_SIZE) if s is None else s
         self.failed: frozenset[int] = frozenset()
         self.w_max = spin_max * params.rotor.max_speed_rad_s
         self.w_min = spin_min * params.rotor.max_speed_rad_s
@@ -97,48 +74,50 @@ class Allocator:
         self.thrust_out = 0.0
         self.set_failed(frozenset())
 
+    #: roll and pitch were scaled down (their integrators stop)
+    sat_rp = flag(k.S_SAT_RP)
+    #: yaw was scaled down
+    sat_yaw = flag(k.S_SAT_YAW)
+    #: the collective was clipped high / low (the vertical integrator stops that way)
+    sat_hi = flag(k.S_SAT_HI)
+    sat_lo = flag(k.S_SAT_LO)
+    yaw_scale = scalar(k.S_YAW_SCALE, "the factor (0..1) the yaw moment was scaled by")
+    rp_scale = scalar(k.S_RP_SCALE, "the factor (0..1) the roll and pitch moments were scaled by")
+    thrust_out = scalar(k.S_THRUST_OUT, "the collective (N) allocated")
+
     def set_limits(self, spin_min: float, spin_max: float) -> None:
         self.w_max = spin_max * self.params.rotor.max_speed_rad_s
         self.w_min = spin_min * self.params.rotor.max_speed_rad_s
         self.set_failed(self.failed)
 
     def set_failed(self, failed: frozenset[int]) -> None:
-        """Reconfigure for the rotors (0-based indices) believed failed."""
+        """Reconfigure for the rotors (0-based indices) believed failed: the rows the kernel
+        allocates with."""
         p = self.params
         self.failed = frozenset(failed)
-        b, k = effectiveness_with_stopped(p, self.failed)
+        b, kk = effectiveness_with_stopped(p, self.failed)
         pinv = np.linalg.pinv(b)  # 12 x 4
-        self.k = k
-        self.t_max = [0.0 if i in self.failed else k[i] * self.w_max**2 for i in range(N_ROTORS)]
-        self.t_min = [0.0 if i in self.failed else k[i] * self.w_min**2 for i in range(N_ROTORS)]
+        self.k = kk
+        self.t_max = [0.0 if i in self.failed else kk[i] * self.w_max**2 for i in range(N_ROTORS)]
+        self.t_min = [0.0 if i in self.failed else kk[i] * self.w_min**2 for i in range(N_ROTORS)]
         self.t_total_max = sum(
-            k[i] * p.rotor.max_speed_rad_s**2 for i in range(N_ROTORS) if i not in self.failed
+            kk[i] * p.rotor.max_speed_rad_s**2 for i in range(N_ROTORS) if i not in self.failed
         )
         self.pu = self._thrust_column(b, [float(v) for v in pinv[:, 0]])
         self.pl = [float(v) for v in pinv[:, 1]]
         self.pm = [float(v) for v in pinv[:, 2]]
         self.pn = [float(v) for v in pinv[:, 3]]
-        self._rows = tuple(
-            (
-                i,
-                self.pu[i],
-                self.pl[i],
-                self.pm[i],
-                self.pn[i],
-                self.t_min[i],
-                self.t_max[i],
-                1.0 / k[i],
-            )
-            for i in range(N_ROTORS)
-            if i not in self.failed
-        )
-        self._dead = tuple(sorted(self.failed))
-        self._base = [0.0] * N_ROTORS
-        self._rp = [0.0] * N_ROTORS
-        self._t = [0.0] * N_ROTORS
-        self._q_r = [0.0] * N_ROTORS
-        self._q_lo = [0.0] * N_ROTORS
-        self._q_hi = [0.0] * N_ROTORS
+        s, n = self._s, k.N
+        s[k.S_A_U : k.S_A_U + n] = self.pu
+        s[k.S_A_L : k.S_A_L + n] = self.pl
+        s[k.S_A_M : k.S_A_M + n] = self.pm
+        s[k.S_A_N : k.S_A_N + n] = self.pn
+        s[k.S_A_TMIN : k.S_A_TMIN + n] = self.t_min
+        s[k.S_A_TMAX : k.S_A_TMAX + n] = self.t_max
+        s[k.S_A_INVK : k.S_A_INVK + n] = [1.0 / v for v in kk]
+        s[k.S_A_ALIVE : k.S_A_ALIVE + n] = [0.0 if i in self.failed else 1.0 for i in range(n)]
+        s[k.S_A_WMIN] = self.w_min
+        s[k.S_A_WMAX] = self.w_max
 
     def _thrust_column(self, b: np.ndarray, pu: list[float]) -> list[float]:
         """The thrust column (rotor thrust per N of collective) for the effectiveness matrix `b`
@@ -216,90 +195,8 @@ class Allocator:
     def allocate(
         self, thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float, out: list[float]
     ) -> None:
-        """Fill `out` with the 12 speed commands (rad/s) for the demanded wrench."""
-        rows = self._rows
-        base = self._base
-        rp = self._rp
-        t = self._t
-        # 1. thrust + roll + pitch; note whether anything leaves its range
-        bad = False
-        for i, u, c_roll, c_pitch, _n, lo, hi, _k in rows:
-            b = u * thrust_n
-            r = c_roll * roll_nm + c_pitch * pitch_nm
-            base[i] = b
-            rp[i] = r
-            v = b + r
-            t[i] = v
-            if v > hi or v < lo:
-                bad = True
-        self.sat_hi = self.sat_lo = self.sat_rp = False
-        thrust = thrust_n
-        s = 1.0
-        if bad:
-            # roll and pitch first: the largest scale s in [0, 1] of their part for which some
-            # collective puts every rotor in [T_min, T_max]: rotor i fits for collectives in
-            # [(lo_i - s r_i) / u_i, (hi_i - s r_i) / u_i], so every pair (i, j) needs
-            # s (r_j / u_j - r_i / u_i) <= hi_j / u_j - lo_i / u_i
-            q_r, q_lo, q_hi = self._q_r, self._q_lo, self._q_hi
-            for i, u, _l, _m, _n, lo, hi, _k in rows:
-                if u > 0.0:
-                    q_r[i] = rp[i] / u
-                    q_lo[i] = lo / u
-                    q_hi[i] = hi / u
-            for i, u, *_ in rows:
-                if u <= 0.0:
-                    continue
-                ri, li = q_r[i], q_lo[i]
-                for j, uj, *_ in rows:
-                    if uj <= 0.0:
-                        continue
-                    coef = q_r[j] - ri
-                    if coef > 0.0:
-                        q = (q_hi[j] - li) / coef
-                        s = q if q < s else s
-            if s < 0.0:
-                s = 0.0
-            # then the collective: as near the demand as that range allows
-            u_lo, u_hi = -math.inf, math.inf
-            for i, u, *_ in rows:
-                if u > 0.0:
-                    a = q_lo[i] - s * q_r[i]
-                    b = q_hi[i] - s * q_r[i]
-                    u_lo = a if a > u_lo else u_lo
-                    u_hi = b if b < u_hi else u_hi
-            if thrust > u_hi:
-                thrust = u_hi
-                self.sat_hi = True
-            elif thrust < u_lo:
-                thrust = u_lo
-                self.sat_lo = True
-            for i, u, *_ in rows:
-                t[i] = u * thrust + s * rp[i]
-            self.sat_rp = s < 1.0
-        self.rp_scale = s
-        # 2. yaw gives way
-        sy = 1.0
-        if yaw_nm != 0.0:
-            for i, _u, _l, _m, n, lo, hi, _k in rows:
-                y = n * yaw_nm
-                v = t[i] + y
-                if y > 0.0 and v > hi:
-                    q = (hi - t[i]) / y
-                    sy = q if q < sy else sy
-                elif y < 0.0 and v < lo:
-                    q = (lo - t[i]) / y
-                    sy = q if q < sy else sy
-            if sy < 0.0:
-                sy = 0.0
-        self.yaw_scale = sy
-        self.sat_yaw = sy < 1.0
-        self.thrust_out = thrust
-        wmax, wmin = self.w_max, self.w_min
-        sqrt = math.sqrt
-        for i in self._dead:
-            out[i] = wmin  # the monitor's probe
-        ys = sy * yaw_nm
-        for i, _u, _l, _m, n, _lo, _hi, inv_k in rows:
-            ti = t[i] + ys * n
-            w = sqrt(ti * inv_k) if ti > 0.0 else 0.0
-            out[i] = wmax if w > wmax else (wmin if w < wmin else w)
+        """Fill `out` with the 12 speed commands (rad/s) for the demanded wrench (N, N m):
+        kernel.allocate, which also sets the saturation flags and scales above."""
+        s = self._s
+        k.allocate(s, thrust_n, roll_nm, pitch_nm, yaw_nm)
+        out[:] = s[k.S_CMD : k.S_CMD + k.N].tolist()

@@ -17,23 +17,37 @@ What each loop does (ArduCopter's structure, on the true state):
   on measurement, ATC_RAT_*), times the autopilot's inertia = moment demand (N m).
 - Allocator (`allocator.py`): wrench -> 12 speeds, yaw gives way first.
 Integrators stop while the allocator saturates their axis, and are clamped (IMAX).
+
+The loops are computed once, in the compiled kernel (`sitl.autopilot.kernel`); `Cascade` is their
+typed interface: its setpoints (`roll_cmd`, `xy_mode`, `pos_target`, ...) and loop outputs are
+properties over the kernel's state array `s`, its references and PIDs (`ref_z`, `pid_p`, ...)
+views of their blocks, so that the flight modes, the telemetry, the state digest and the
+step-response stand read and write the kernel's state by name. The vehicle calls the kernel
+(`kernel.STEP`) on `cascade.s` once or twice per autopilot tick; `update_position` /
+`update_attitude` run its loops for other users.
 """
 
 from __future__ import annotations
 
 import enum
 import math
+from typing import Any
 
+import numpy as np
+
+from sitl.autopilot import kernel as k
 from sitl.autopilot.allocator import Allocator
 from sitl.autopilot.pid import Pid
 from sitl.autopilot.shaping import Reference1, Reference2
 from sitl.autopilot.truth import Truth
+from sitl.autopilot.views import flag, pair, scalar
 from sitl.params import AutopilotParams, Params
 
 DEG = math.pi / 180.0
 #: the largest heading error the attitude loop acts on (rad); the yaw reference is dragged along
-#: beyond it
-YAW_ERR_MAX = 45.0 * DEG
+#: beyond it (as ArduCopter limits its yaw error: when the rotors cannot hold the heading the
+#: error would otherwise grow past 180 deg, flip sign and ask for yaw moment with the spin)
+YAW_ERR_MAX = k._YAW_ERR_MAX
 
 #: The paper's Table 1 (p. 11), used as the angle loop of the cascade (see docs/autopilot.md):
 #: rate demand (rad/s) = Kp e + Ki integral(e) dt - Kd d(angle)/dt, e in rad.
@@ -43,43 +57,54 @@ PAPER_TABLE1: dict[str, tuple[float, float, float]] = {
     "yaw": (0.99, 0.001, 0.01),
 }
 
-
-class XyMode(enum.Enum):
-    ANGLE = "angle"  # roll/pitch targets given directly (pilot, or the horizontal loop open)
-    POSITION = "position"  # position target and/or velocity feed-forward
+_NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
 
 
-class ZMode(enum.Enum):
-    THROTTLE = "throttle"  # collective fraction given directly
-    CLIMB = "climb"  # climb rate given (the reference integrates it)
-    ALTITUDE = "altitude"  # altitude target
+class XyMode(enum.IntEnum):
+    """The horizontal loop's input (the value is the kernel's code at S_XY_MODE)."""
+
+    ANGLE = 0  # roll/pitch targets given directly (pilot, or the horizontal loop open)
+    POSITION = 1  # position target and/or velocity feed-forward
 
 
-class YawMode(enum.Enum):
-    ANGLE = "angle"
-    RATE = "rate"
+class ZMode(enum.IntEnum):
+    """The vertical loop's input (the kernel's code at S_Z_MODE)."""
+
+    THROTTLE = 0  # collective fraction given directly
+    CLIMB = 1  # climb rate given (the reference integrates it)
+    ALTITUDE = 2  # altitude target
 
 
-_MODE_CODE: dict[enum.Enum, float] = {
-    XyMode.ANGLE: 0.0,
-    XyMode.POSITION: 1.0,
-    ZMode.THROTTLE: 0.0,
-    ZMode.CLIMB: 1.0,
-    ZMode.ALTITUDE: 2.0,
-    YawMode.ANGLE: 0.0,
-    YawMode.RATE: 1.0,
-}
+class YawMode(enum.IntEnum):
+    """The heading loop's input (the kernel's code at S_YAW_MODE)."""
+
+    ANGLE = 0
+    RATE = 1
 
 
-def wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+#: the angle `a` (rad) wrapped into [-pi, pi): the kernel's (for the flight modes)
+wrap_pi = k._wrap_pi
+
+
+def _mode(i: int, kind: type[enum.IntEnum]) -> property:
+    """A mode attribute (an IntEnum) stored at s[i] as its code."""
+
+    def get(self: Any) -> Any:
+        return kind(int(self._s.item(i)))
+
+    def put(self: Any, v: enum.IntEnum) -> None:
+        self._s[i] = float(v)
+
+    return property(get, put)
 
 
 class Cascade:
-    """All the loops between a setpoint and the 12 speed commands."""
+    """All the loops between a setpoint and the 12 speed commands, over the kernel's state
+    array `s`."""
 
     def __init__(self, params: Params, ap: AutopilotParams) -> None:
         self.params = params
+        s = self._s = np.zeros(k.S_SIZE)
         self.dt = 1.0 / params.rates.autopilot_hz
         self.dt_pos = 1.0 / params.rates.position_hz
         self.g = params.environment.gravity_m_s2
@@ -88,48 +113,43 @@ class Cascade:
             params.inertia.iyy_kg_m2,
             params.inertia.izz_kg_m2,
         )
-        self.alloc = Allocator(params, ap.mot_spin_min, ap.mot_spin_max)
+        self.alloc = Allocator(params, ap.mot_spin_min, ap.mot_spin_max, s)
         self.t_max_nominal = self.alloc.t_total_max
         # setpoints (the mode logic writes these)
         self.xy_mode = XyMode.ANGLE
         self.z_mode = ZMode.THROTTLE
         self.yaw_mode = YawMode.RATE
-        self.roll_cmd = 0.0  # rad
-        self.pitch_cmd = 0.0
-        self.yaw_cmd = 0.0  # rad (ANGLE)
-        self.yaw_rate_cmd = 0.0  # rad/s (RATE)
-        self.throttle_cmd = 0.0  # 0..1 of the maximum total thrust (THROTTLE)
-        self.climb_cmd = 0.0  # m/s up (CLIMB)
-        self.alt_cmd = 0.0  # m up (ALTITUDE)
-        self.pos_target: tuple[float, float] | None = None  # north, east (POSITION)
-        self.vel_ff = (0.0, 0.0)  # north, east m/s (POSITION)
+        self.pos_target = None
         self.xy_speed = ap.wpnav_speed
-        # internal state
-        self.ref_xy = Reference2(ap.psc_posxy_p, ap.wpnav_accel, ap.wpnav_speed)
+        # the loops' blocks
+        self.ref_xy = Reference2(ap.psc_posxy_p, ap.wpnav_accel, ap.wpnav_speed, s=s, o=k.S_REF_XY)
         self.ref_z = Reference1(
-            ap.psc_posz_p, ap.psc_accz_max, ap.pilot_speed_up, ap.pilot_speed_dn
+            ap.psc_posz_p,
+            ap.psc_accz_max,
+            ap.pilot_speed_up,
+            ap.pilot_speed_dn,
+            s=s,
+            o=k.S_REF_Z,
         )
-        self.ref_roll = Reference1(1.0, 1.0)
-        self.ref_pitch = Reference1(1.0, 1.0)
-        self.ref_yaw = Reference1(1.0, 1.0)
-        self.pid_vn = Pid(0, 0, 0, 0)
-        self.pid_ve = Pid(0, 0, 0, 0)
-        self.pid_vz = Pid(0, 0, 0, 0)
-        self.pid_p = Pid(0, 0, 0, 0)
-        self.pid_q = Pid(0, 0, 0, 0)
-        self.pid_r = Pid(0, 0, 0, 0)
-        self.ang_i = [0.0, 0.0, 0.0]  # paper gain set: angle-loop integrators
-        self.vz_target = 0.0
-        self.accel_ne = (0.0, 0.0)
-        self.lean = (0.0, 0.0)  # roll, pitch targets from the horizontal loop
-        self.thrust_n = 0.0
-        self.moments = (0.0, 0.0, 0.0)
-        self.cmd = [0.0] * 12
-        self.paper = False
+        self.ref_roll = Reference1(1.0, 1.0, s=s, o=k.S_REF_ROLL)
+        self.ref_pitch = Reference1(1.0, 1.0, s=s, o=k.S_REF_PITCH)
+        self.ref_yaw = Reference1(1.0, 1.0, s=s, o=k.S_REF_YAW)
+        self.pid_vn = Pid(0, 0, 0, 0, s=s, o=k.S_PID_VN)
+        self.pid_ve = Pid(0, 0, 0, 0, s=s, o=k.S_PID_VE)
+        self.pid_vz = Pid(0, 0, 0, 0, s=s, o=k.S_PID_VZ)
+        self.pid_p = Pid(0, 0, 0, 0, s=s, o=k.S_PID_P)
+        self.pid_q = Pid(0, 0, 0, 0, s=s, o=k.S_PID_Q)
+        self.pid_r = Pid(0, 0, 0, 0, s=s, o=k.S_PID_R)
+        for i, axis in enumerate(("roll", "pitch", "yaw")):
+            s[k.S_PAPER_K + 3 * i : k.S_PAPER_K + 3 * i + 3] = PAPER_TABLE1[axis]
         self.configure(ap)
 
-    # --- configuration -------------------------------------------------------------------
+    @property
+    def s(self) -> np.ndarray:
+        """The state array the kernel's functions work on."""
+        return self._s
 
+    # --- configuration -------------------------------------------------------------------
     def configure(self, ap: AutopilotParams) -> None:
         """(Re)read every gain and limit; keeps the loops' state."""
         self.ap = ap
@@ -184,6 +204,22 @@ class Cascade:
             ),
         ):
             pid.kp, pid.ki, pid.kd, pid.imax = kp, ki, kd, imax
+        s = self._s
+        s[k.S_DT], s[k.S_DT_POS], s[k.S_G] = self.dt, self.dt_pos, self.g
+        s[k.S_IXX], s[k.S_IYY], s[k.S_IZZ] = self.ixx, self.iyy, self.izz
+        s[k.S_POSXY_P], s[k.S_ANGLE_MAX], s[k.S_POSZ_P] = (
+            ap.psc_posxy_p,
+            ap.angle_max,
+            ap.psc_posz_p,
+        )
+        s[k.S_PILOT_DN], s[k.S_PILOT_UP] = ap.pilot_speed_dn, ap.pilot_speed_up
+        s[k.S_ANG_RLL_P], s[k.S_ANG_PIT_P], s[k.S_ANG_YAW_P] = (
+            ap.atc_ang_rll_p,
+            ap.atc_ang_pit_p,
+            ap.atc_ang_yaw_p,
+        )
+        s[k.S_FENCE_ALT], s[k.S_FENCE_R] = ap.fence_alt_max, ap.fence_radius
+        s[k.S_FENCE_ON], s[k.S_WP_RADIUS] = ap.fence_enable, ap.wpnav_radius
 
     def set_xy_speed(self, speed_m_s: float) -> None:
         self.xy_speed = speed_m_s
@@ -191,20 +227,8 @@ class Cascade:
 
     # --- resets ----------------------------------------------------------------------------
 
-    def reset_to(self, t: Truth) -> None:
-        """Start every reference at the current state (on arming, mode changes, at the ground)."""
-        self.ref_xy.reset(t.n, t.e)
-        self.ref_z.reset(-t.d)
-        self.ref_roll.reset(t.roll)
-        self.ref_pitch.reset(t.pitch)
-        self.ref_yaw.reset(t.yaw)
-        self.reset_integrators()
-        self.pos_target = (t.n, t.e)
-        self.alt_cmd = -t.d
-        self.yaw_cmd = t.yaw
-        self.lean = (0.0, 0.0)
-
     def reset_integrators(self) -> None:
+        """Zero every integrator (on the ground)."""
         for pid in (self.pid_vn, self.pid_ve, self.pid_vz, self.pid_p, self.pid_q, self.pid_r):
             pid.reset()
         self.ang_i = [0.0, 0.0, 0.0]
@@ -218,177 +242,189 @@ class Cascade:
             self.pid_ve.reset()
 
     def reset_z(self, t: Truth) -> None:
+        """Restart the altitude reference at the vehicle's altitude and climb rate."""
         self.ref_z.reset(-t.d, -t.vd)
 
-    # --- loops -----------------------------------------------------------------------------
+    # the setpoints and loop outputs, over `s`
+    dt = scalar(k.S_DT)
+    dt_pos = scalar(k.S_DT_POS)
+    g = scalar(k.S_G)
+    ixx = scalar(k.S_IXX)
+    iyy = scalar(k.S_IYY)
+    izz = scalar(k.S_IZZ)
+    roll_cmd = scalar(k.S_ROLL_CMD)
+    pitch_cmd = scalar(k.S_PITCH_CMD)
+    yaw_cmd = scalar(k.S_YAW_CMD)
+    yaw_rate_cmd = scalar(k.S_YAW_RATE_CMD)
+    throttle_cmd = scalar(k.S_THROTTLE_CMD)
+    climb_cmd = scalar(k.S_CLIMB_CMD)
+    alt_cmd = scalar(k.S_ALT_CMD)
+    xy_speed = scalar(k.S_XY_SPEED)
+    vz_target = scalar(k.S_VZ_TARGET)
+    thrust_n = scalar(k.S_THRUST)
+    hover_n = scalar(k.S_HOVER_N)
+    t_max_nominal = scalar(k.S_T_MAX_NOMINAL)
+    paper = flag(k.S_PAPER)
+    accel_ne = pair(k.S_ACCEL_NE)
+    lean = pair(k.S_LEAN)
+    moments = pair(k.S_MOMENTS, 3)
+    vel_ff = pair(k.S_VEL_FF)
+    xy_mode = _mode(k.S_XY_MODE, XyMode)
+    z_mode = _mode(k.S_Z_MODE, ZMode)
+    yaw_mode = _mode(k.S_YAW_MODE, YawMode)
 
-    def update_position(self, t: Truth) -> None:
-        """The 50 Hz part: horizontal position/velocity and the altitude reference."""
-        dt = self.dt_pos
-        ap = self.ap
-        if self.xy_mode is XyMode.POSITION:
-            r = self.ref_xy
-            tgt = self.pos_target
-            r.update(
-                tgt[0] if tgt else None, tgt[1] if tgt else None, dt, self.vel_ff[0], self.vel_ff[1]
-            )
-            kp = ap.psc_posxy_p
-            vtn = r.vn + kp * (r.n - t.n)
-            vte = r.ve + kp * (r.e - t.e)
-            amax = self.g * math.tan(ap.angle_max * DEG)
-            sat = math.hypot(*self.accel_ne) >= amax * 0.999
-            an = self.pid_vn.update(vtn, t.vn, dt, r.an, sat, sat)
-            ae = self.pid_ve.update(vte, t.ve, dt, r.ae, sat, sat)
-            a = math.hypot(an, ae)
-            if a > amax:
-                an *= amax / a
-                ae *= amax / a
-            self.accel_ne = (an, ae)
-            cy, sy = math.cos(t.yaw), math.sin(t.yaw)
-            af = an * cy + ae * sy
-            ar = -an * sy + ae * cy
-            pitch = -math.atan2(af, self.g)
-            roll = math.atan2(ar * math.cos(pitch), self.g)
-            self.lean = (roll, pitch)
-        if self.z_mode is ZMode.ALTITUDE:
-            self.ref_z.update(self.alt_cmd, dt)
-        elif self.z_mode is ZMode.CLIMB:
-            self.ref_z.update(self.ref_z.x, dt, self.climb_cmd)
-        if self.z_mode is not ZMode.THROTTLE:
-            rz = self.ref_z
-            vz = rz.v + ap.psc_posz_p * (rz.x - (-t.d))
-            self.vz_target = max(-ap.pilot_speed_dn * 1.5, min(ap.pilot_speed_up * 1.5, vz))
+    @property
+    def pos_target(self) -> tuple[float, float] | None:
+        s = self._s
+        if s.item(k.S_HAS_POS_T) == 0.0:
+            return None
+        return (s.item(k.S_POS_T), s.item(k.S_POS_T + 1))
 
-    def update_attitude(self, t: Truth) -> list[float]:
-        """The 250 Hz part: vertical velocity, attitude, rates, allocation -> the 12 commands."""
-        dt = self.dt
-        ap = self.ap
-        alloc = self.alloc
-        # collective
-        cos_tilt = t.cos_tilt if t.cos_tilt > 0.5 else 0.5
-        if self.z_mode is ZMode.THROTTLE:
-            thrust = self.throttle_cmd * self.t_max_nominal / cos_tilt
-            self.pid_vz.reset()
+    @pos_target.setter
+    def pos_target(self, v: tuple[float, float] | None) -> None:
+        s = self._s
+        if v is None:
+            s[k.S_HAS_POS_T] = 0.0
+            s[k.S_POS_T : k.S_POS_T + 2] = 0.0
         else:
-            a_up = self.pid_vz.update(
-                self.vz_target, -t.vd, dt, self.ref_z.a, alloc.sat_hi, alloc.sat_lo
-            )
-            thrust = self.hover_n * (1.0 + a_up / self.g) / cos_tilt
-        self.thrust_n = thrust
-        # attitude targets
-        if self.xy_mode is XyMode.POSITION:
-            roll_t, pitch_t = self.lean
-        else:
-            roll_t, pitch_t = self.roll_cmd, self.pitch_cmd
-        rr, rp, ry = self.ref_roll, self.ref_pitch, self.ref_yaw
-        rr.update(roll_t, dt)
-        rp.update(pitch_t, dt)
-        if self.yaw_mode is YawMode.ANGLE:
-            ry.update(ry.x + wrap_pi(self.yaw_cmd - ry.x), dt)
-        else:
-            ry.update(ry.x, dt, self.yaw_rate_cmd)
-        e_r = rr.x - t.roll
-        e_p = rp.x - t.pitch
-        e_y = wrap_pi(ry.x - t.yaw)
-        # the heading error is held within YAW_ERR_MAX by dragging the reference along (as
-        # ArduCopter limits its yaw error): when the rotors cannot hold the heading (a yaw
-        # balance given up) the error would otherwise grow past 180 deg, flip sign and ask for
-        # yaw moment with the spin instead of against it
-        if e_y > YAW_ERR_MAX:
-            ry.x -= e_y - YAW_ERR_MAX
-            e_y = YAW_ERR_MAX
-        elif e_y < -YAW_ERR_MAX:
-            ry.x -= e_y + YAW_ERR_MAX
-            e_y = -YAW_ERR_MAX
-        if self.paper:
-            i = self.ang_i
-            kr, kp_, ky = PAPER_TABLE1["roll"], PAPER_TABLE1["pitch"], PAPER_TABLE1["yaw"]
-            i[0] += e_r * dt
-            i[1] += e_p * dt
-            i[2] += e_y * dt
-            sr, cr = math.sin(t.roll), math.cos(t.roll)
-            st, ct = math.sin(t.pitch), math.cos(t.pitch)
-            # Euler rates of the vehicle, for the derivative term on measurement
-            dr_m = t.p + (t.q * sr + t.r * cr) * st / ct
-            dp_m = t.q * cr - t.r * sr
-            dy_m = (t.q * sr + t.r * cr) / ct
-            der = rr.v + kr[0] * e_r + kr[1] * i[0] - kr[2] * dr_m
-            dep = rp.v + kp_[0] * e_p + kp_[1] * i[1] - kp_[2] * dp_m
-            dey = ry.v + ky[0] * e_y + ky[1] * i[2] - ky[2] * dy_m
-        else:
-            der = rr.v + ap.atc_ang_rll_p * e_r
-            dep = rp.v + ap.atc_ang_pit_p * e_p
-            dey = ry.v + ap.atc_ang_yaw_p * e_y
-        sr, cr = math.sin(t.roll), math.cos(t.roll)
-        st, ct = math.sin(t.pitch), math.cos(t.pitch)
-        p_d = der - st * dey
-        q_d = cr * dep + sr * ct * dey
-        r_d = -sr * dep + cr * ct * dey
-        pa = rr.a - st * ry.a
-        qa = cr * rp.a + sr * ct * ry.a
-        ra = -sr * rp.a + cr * ct * ry.a
-        sat_rp, sat_y = alloc.sat_rp, alloc.sat_yaw
-        ap_ = self.pid_p.update(p_d, t.p, dt, pa, sat_rp, sat_rp)
-        aq = self.pid_q.update(q_d, t.q, dt, qa, sat_rp, sat_rp)
-        ar = self.pid_r.update(r_d, t.r, dt, ra, sat_y, sat_y)
-        mx, my, mz = self.ixx * ap_, self.iyy * aq, self.izz * ar
-        self.moments = (mx, my, mz)
-        alloc.allocate(thrust, mx, my, mz, self.cmd)
-        return self.cmd
+            s[k.S_HAS_POS_T] = 1.0
+            s[k.S_POS_T], s[k.S_POS_T + 1] = v
 
-    def idle(self, spin: float) -> list[float]:
-        """Every live rotor at `spin` x maximum speed (armed on the ground), failed ones at 0."""
-        w = spin * self.params.rotor.max_speed_rad_s
-        f = self.alloc.failed
-        for i in range(12):
-            self.cmd[i] = 0.0 if i in f else w
-        return self.cmd
+    @property
+    def ang_i(self) -> list[float]:
+        return self._s[k.S_ANG_I : k.S_ANG_I + 3].tolist()  # type: ignore[no-any-return]
 
-    def stop(self) -> list[float]:
-        for i in range(12):
-            self.cmd[i] = 0.0
-        return self.cmd
+    @ang_i.setter
+    def ang_i(self, v: list[float]) -> None:
+        self._s[k.S_ANG_I : k.S_ANG_I + 3] = v
+
+    @property
+    def cmd(self) -> list[float]:
+        """The 12 commands of the last update (a copy: set them with `set_cmd`)."""
+        return self._s[k.S_CMD : k.S_CMD + k.N].tolist()  # type: ignore[no-any-return]
+
+    @cmd.setter
+    def cmd(self, v: list[float]) -> None:
+        self._s[k.S_CMD : k.S_CMD + k.N] = v
+
+    def reset_to(self, t: Truth) -> None:
+        """Start every reference at the current state (on arming, mode changes, at the ground;
+        direct writes: it runs every tick on the ground)."""
+        s = self._s
+        n, e, up, roll, pitch, yaw = t.n, t.e, -t.d, t.roll, t.pitch, t.yaw
+        o = k.S_REF_XY
+        s[o + k.R2_N], s[o + k.R2_E] = n, e
+        s[o + k.R2_VN : o + k.R2_AE + 1] = 0.0
+        for o, x in (
+            (k.S_REF_Z, up),
+            (k.S_REF_ROLL, roll),
+            (k.S_REF_PITCH, pitch),
+            (k.S_REF_YAW, yaw),
+        ):
+            s[o + k.R1_X], s[o + k.R1_V], s[o + k.R1_A] = x, 0.0, 0.0
+        for o in (k.S_PID_VN, k.S_PID_VE, k.S_PID_VZ, k.S_PID_P, k.S_PID_Q, k.S_PID_R):
+            s[o + k.P_INTEG] = 0.0
+            s[o + k.P_PRIMED] = 0.0
+        s[k.S_ANG_I : k.S_ANG_I + 3] = 0.0
+        s[k.S_HAS_POS_T], s[k.S_POS_T], s[k.S_POS_T + 1] = 1.0, n, e
+        s[k.S_ALT_CMD], s[k.S_YAW_CMD] = up, yaw
+        s[k.S_LEAN], s[k.S_LEAN + 1] = 0.0, 0.0
 
     def telemetry_targets(
         self,
     ) -> tuple[tuple[float, float, float] | None, tuple[float, float, float]]:
         """(the position controller's target (north, east, down; None while the horizontal loop
         is off), the shaped roll, pitch and yaw targets)."""
+        s = self._s
         target = None
-        if self.xy_mode is XyMode.POSITION:
-            tn, te = (
-                self.pos_target if self.pos_target is not None else (self.ref_xy.n, self.ref_xy.e)
-            )
-            target = (tn, te, -(self.alt_cmd if self.z_mode is ZMode.ALTITUDE else self.ref_z.x))
-        return target, (self.ref_roll.x, self.ref_pitch.x, self.ref_yaw.x)
+        if s.item(k.S_XY_MODE) == 1.0:
+            if s.item(k.S_HAS_POS_T) != 0.0:
+                tn, te = s.item(k.S_POS_T), s.item(k.S_POS_T + 1)
+            else:
+                tn, te = s.item(k.S_REF_XY + k.R2_N), s.item(k.S_REF_XY + k.R2_E)
+            up = s.item(k.S_ALT_CMD) if s.item(k.S_Z_MODE) == 2.0 else s.item(k.S_REF_Z + k.R1_X)
+            target = (tn, te, -up)
+        att = (
+            s.item(k.S_REF_ROLL + k.R1_X),
+            s.item(k.S_REF_PITCH + k.R1_X),
+            s.item(k.S_REF_YAW + k.R1_X),
+        )
+        return target, att
+
+    #: the floats at the start of the state array that `telemetry_rows` reads
+    TELEMETRY_FLOATS = k.S_YAW_MODE + 1
+
+    @staticmethod
+    def telemetry_rows(rows: np.ndarray, armed: np.ndarray) -> tuple[Any, Any, Any]:
+        """`telemetry_targets` and the motor commands of many samples at once: `rows` holds
+        the first TELEMETRY_FLOATS floats of the state array, one sample a row; `armed` says
+        for each whether the vehicle was armed. (position targets, NaN where none or disarmed;
+        attitude targets; the 12 commands), each one row a sample: the same floats."""
+        has_xy = (rows[:, k.S_XY_MODE] == 1.0) & armed
+        has_pos = rows[:, k.S_HAS_POS_T] != 0.0
+        tn = np.where(has_pos, rows[:, k.S_POS_T], rows[:, k.S_REF_XY + k.R2_N])
+        te = np.where(has_pos, rows[:, k.S_POS_T + 1], rows[:, k.S_REF_XY + k.R2_E])
+        up = np.where(rows[:, k.S_Z_MODE] == 2.0, rows[:, k.S_ALT_CMD], rows[:, k.S_REF_Z + k.R1_X])
+        target = np.where(has_xy[:, None], np.stack((tn, te, -up), axis=1), math.nan)
+        att = rows[:, [k.S_REF_ROLL + k.R1_X, k.S_REF_PITCH + k.R1_X, k.S_REF_YAW + k.R1_X]]
+        return target, att, rows[:, k.S_CMD : k.S_CMD + k.N]
 
     def state(self) -> tuple[float, ...]:
-        """Every float of the loops' state (for the state digest)."""
+        """Every float of the loops' state (for the state digest), read from the array at once."""
+        v = self._s[: k.S_YAW_MODE + 1].tolist()  # the loops and setpoints come first
         out: list[float] = []
-        for r in (self.ref_z, self.ref_roll, self.ref_pitch, self.ref_yaw):
-            out += (r.x, r.v, r.a)
-        x = self.ref_xy
-        out += (x.n, x.e, x.vn, x.ve, x.an, x.ae)
-        for pid in (self.pid_vn, self.pid_ve, self.pid_vz, self.pid_p, self.pid_q, self.pid_r):
-            out += (pid.integ, pid.last_meas, float(pid.primed))
-        out += self.ang_i
-        out += (self.vz_target, *self.accel_ne, *self.lean, self.thrust_n, *self.moments, *self.cmd)
+        for o in (k.S_REF_Z, k.S_REF_ROLL, k.S_REF_PITCH, k.S_REF_YAW):
+            out += v[o : o + 3]  # x, v, a
+        out += v[k.S_REF_XY : k.S_REF_XY + 6]  # n, e, vn, ve, an, ae
+        for o in (k.S_PID_VN, k.S_PID_VE, k.S_PID_VZ, k.S_PID_P, k.S_PID_Q, k.S_PID_R):
+            out += (v[o + k.P_INTEG], v[o + k.P_LAST], v[o + k.P_PRIMED])
+        out += v[k.S_ANG_I : k.S_CMD + k.N]  # ang_i, vz_target, accel, lean, thrust, moments, cmd
+        out += v[k.S_ROLL_CMD : k.S_ALT_CMD + 1]
+        out += v[k.S_POS_T : k.S_POS_T + 2] if v[k.S_HAS_POS_T] != 0.0 else (math.nan, math.nan)
+        out += v[k.S_VEL_FF : k.S_VEL_FF + 2]
         out += (
-            self.roll_cmd,
-            self.pitch_cmd,
-            self.yaw_cmd,
-            self.yaw_rate_cmd,
-            self.throttle_cmd,
-            self.climb_cmd,
-            self.alt_cmd,
-            *(self.pos_target or (math.nan, math.nan)),
-            *self.vel_ff,
-            self.xy_speed,
-            self.ref_xy.speed,
-            self.ref_z.vmax_up,
-            self.ref_z.vmax_dn,
-            _MODE_CODE[self.xy_mode],
-            _MODE_CODE[self.z_mode],
-            _MODE_CODE[self.yaw_mode],
+            v[k.S_XY_SPEED],
+            v[k.S_REF_XY + k.R2_SPEED],
+            v[k.S_REF_Z + k.R1_VUP],
+            v[k.S_REF_Z + k.R1_VDN],
+            v[k.S_XY_MODE],
+            v[k.S_Z_MODE],
+            v[k.S_YAW_MODE],
         )
         return tuple(out)
+
+    def set_cmd(self, cmd: list[float]) -> None:
+        self._s[k.S_CMD : k.S_CMD + k.N] = cmd
+
+    # --- loops -------------------------------------------------------------------------------
+
+    def _load_truth(self, t: Truth) -> None:
+        if t._s is not self._s:  # another cascade's reading
+            self._s[k.S_TRUTH : k.S_TRUTH + Truth.SIZE] = t.values()
+
+    def update_position(self, t: Truth) -> None:
+        """The 50 Hz part (kernel.position_loop) on the reading `t`."""
+        self._load_truth(t)
+        k.STEP(self._s, _NO_X, k.OP_POSITION, False, False)
+
+    def update_attitude(self, t: Truth) -> list[float]:
+        """The 250 Hz part (kernel.attitude_loop, the allocator) on the reading `t`: the 12
+        commands (rad/s)."""
+        self._load_truth(t)
+        k.STEP(self._s, _NO_X, k.OP_POST, False, False)
+        return self._s[k.S_CMD : k.S_CMD + k.N].tolist()  # type: ignore[no-any-return]
+
+    def idle(self, spin: float) -> list[float]:
+        """Every live rotor at `spin` x maximum speed (armed on the ground), failed ones at 0."""
+        w = spin * self.params.rotor.max_speed_rad_s
+        f = self.alloc.failed
+        cmd = [0.0 if i in f else w for i in range(k.N)]
+        self._s[k.S_CMD : k.S_CMD + k.N] = cmd
+        return cmd
+
+    def stop(self) -> list[float]:
+        self._s[k.S_CMD : k.S_CMD + k.N] = 0.0
+        return [0.0] * k.N
+
+
+__all__ = ["DEG", "PAPER_TABLE1", "YAW_ERR_MAX", "Cascade", "XyMode", "YawMode", "ZMode", "wrap_pi"]

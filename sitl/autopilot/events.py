@@ -11,7 +11,15 @@ from __future__ import annotations
 import enum
 
 
-class EventKind(enum.StrEnum):
+class _WireText(enum.StrEnum):
+    """A StrEnum that also prints (repr) as the bare string it replaces: printed events and
+    telemetry (a VehicleEvent's repr, the command line's lists) read as before."""
+
+    def __repr__(self) -> str:
+        return str.__repr__(self.value)
+
+
+class EventKind(_WireText):
     """The kind of a `sitl.inputs.VehicleEvent` (its `kind`)."""
 
     ARMED = "armed"
@@ -41,7 +49,7 @@ class EventKind(enum.StrEnum):
     MISSION_COMPLETE = "mission_complete"
 
 
-class Failsafe(enum.StrEnum):
+class Failsafe(_WireText):
     """A failsafe the vehicle keeps (on / off); the value is the name telemetry shows."""
 
     INPUT = "input"  # pilot input lost

@@ -1,24 +1,22 @@
-"""The compiled autopilot tick: the truth read, the motor monitor, the geofence test, the 50 Hz
-position loop, the 250 Hz vertical, attitude and rate loops and the allocator, in numba.
+"""The autopilot, compiled (numba): the truth read, the motor monitor, the geofence test, the
+50 Hz position loop, the 250 Hz vertical, attitude and rate loops and the allocator.
 
-The same computation as the Python reference (`control.py`, `shaping.py`, `pid.py`,
-`allocator.py`, `truth.py`, `motors.py` and the fence test of `Vehicle._check_other_failsafes`),
-operation for operation, so that the results are the same to the last bit: numba without
-fastmath gives IEEE-identical arithmetic and calls the same libm for sin, cos, tan, atan2, asin
-and exp; `math.hypot`, which CPython computes with its own algorithm (`vector_norm`:
-power-of-two scaling, compensated sums, then a correction step), is rebuilt here as `py_hypot`;
-`min`/`max` keep Python's tie rules. tests/unit/test_autopilot_kernel.py flies the same
-scenarios with both and compares the full state digest tick by tick (equality, not a tolerance).
+This is the autopilot's one implementation. Its functions are plain Python under numba's
+`NUMBA_DISABLE_JIT=1` (for debugging and coverage; tests/unit/test_autopilot_kernel.py runs them
+that way in a subprocess and finds the same flight within 1e-9).
 
 Everything one tick reads or writes lives in one float64 array (`s`, layout `S_*` below): the
 loops' state, the setpoints the flight modes write, the gains, the allocator's rows and the
-monitor's timers. `CompiledCascade` (in `compiled.py`) puts the reference's interface over it.
-There is one compiled entry, `step(s, x, op, a, b)` (`STEP`: its compiled function without the
+monitor's timers. The typed interface over it is `sitl.autopilot.control.Cascade` (setpoints and
+loop outputs as properties; `shaping.Reference1` / `Reference2`, `pid.Pid`, `truth.Truth`,
+`motors.MotorMonitor` and `allocator.Allocator` are views of its blocks). There is one compiled
+entry for the vehicle, `step(s, x, op, a, b)` (`STEP`: its compiled function without the
 dispatcher), with an explicit signature and cached on disk (`cache=True`), so that a warm start
 loads one function. Per autopilot tick the vehicle calls OP_PRE (truth from the plant state `x`,
 the fence test, the monitor) and, after its flight-mode logic, OP_POST (position loop when due,
 the 250 Hz loops, the allocator: the 12 commands in S_CMD); in steady GUIDED flight OP_STEADY
-does the whole tick in one call.
+does the whole tick in one call. The loop functions (`sqrt_controller`, `ref1_update`,
+`ref2_update`, `pid_update`, `allocate`) are also called directly by the views' methods.
 """
 
 from __future__ import annotations
@@ -71,7 +69,7 @@ S_POS_T = _o + 7  # 2
 S_HAS_POS_T = _o + 9  # 1.0: pos_target set
 S_VEL_FF = _o + 10  # 2
 S_XY_SPEED = _o + 12
-S_XY_MODE, S_Z_MODE, S_YAW_MODE = _o + 13, _o + 14, _o + 15  # control._MODE_CODE values
+S_XY_MODE, S_Z_MODE, S_YAW_MODE = _o + 13, _o + 14, _o + 15  # control.XyMode, ZMode, YawMode values
 S_PAPER = _o + 16
 S_HOVER_N = _o + 17
 S_T_MAX_NOMINAL = _o + 18
@@ -138,99 +136,19 @@ _jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="n
 # The plant state layout of sitl.physics.dynamics (position, body velocity, quaternion, rates, motors,
 # charge), repeated here as literals for the compiled code.
 _X_MOTOR = 13
-_DEG = math.pi / 180.0  # control.DEG
-_YAW_ERR_MAX = 45.0 * _DEG  # control.YAW_ERR_MAX
+_DEG = math.pi / 180.0
+_YAW_ERR_MAX = 45.0 * _DEG  # YAW_ERR_MAX
 _X_CHARGE = 25
 
 
 @_jit
-def _pmin(a: float, b: float) -> float:
-    """Python's min(a, b): the first unless the second is smaller."""
-    return b if b < a else a
-
-
-@_jit
-def _pmax(a: float, b: float) -> float:
-    """Python's max(a, b): the first unless the second is larger."""
-    return b if b > a else a
-
-
-@_jit
-def py_hypot(a: float, b: float) -> float:
-    """CPython 3.11's math.hypot of two values (Modules/mathmodule.c, vector_norm), bit for bit:
-    power-of-two scaling, Veltkamp's split, compensated sums and a correction step."""
-    x0 = abs(a)
-    x1 = abs(b)
-    found_nan = x0 != x0 or x1 != x1
-    mx = 0.0
-    if x0 > mx:
-        mx = x0
-    if x1 > mx:
-        mx = x1
-    if math.isinf(mx):
-        return mx
-    if found_nan:
-        return math.nan
-    if mx == 0.0:
-        return mx
-    _, max_e = math.frexp(mx)
-    csum = 1.0
-    frac1 = 0.0
-    if max_e < -1023:
-        # ldexp(1.0, -max_e) would overflow: divide by the largest instead
-        for k in range(2):
-            x = (x0 if k == 0 else x1) / mx
-            x = x * x
-            oldcsum = csum
-            csum += x
-            frac1 += (oldcsum - csum) + x
-        return mx * math.sqrt(csum - 1.0 + frac1)
-    t27 = 134217729.0  # 2^27 + 1
-    frac2 = 0.0
-    frac3 = 0.0
-    scale = math.ldexp(1.0, -max_e)
-    for k in range(2):
-        x = (x0 if k == 0 else x1) * scale
-        t = x * t27
-        hi = t - (t - x)
-        lo = x - hi
-        x = hi * hi
-        oldcsum = csum
-        csum += x
-        frac1 += (oldcsum - csum) + x
-        x = 2.0 * hi * lo
-        oldcsum = csum
-        csum += x
-        frac2 += (oldcsum - csum) + x
-        frac3 += lo * lo
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
-    x = h
-    t = x * t27
-    hi = t - (t - x)
-    lo = x - hi
-    x = -hi * hi
-    oldcsum = csum
-    csum += x
-    frac1 += (oldcsum - csum) + x
-    x = -2.0 * hi * lo
-    oldcsum = csum
-    csum += x
-    frac2 += (oldcsum - csum) + x
-    x = -lo * lo
-    oldcsum = csum
-    csum += x
-    frac3 += (oldcsum - csum) + x
-    x = csum - 1.0 + (frac1 + frac2 + frac3)
-    return (h + x / (2.0 * h)) / scale
-
-
-@_jit
 def _wrap_pi(a: float) -> float:
+    """The angle `a` (rad) wrapped into [-pi, pi). (To become sitl.rotations.wrap_pi.)"""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @_jit
-def _sqrt_controller(err: float, p: float, accel: float, dt: float) -> float:
+def sqrt_controller(err: float, p: float, accel: float, dt: float) -> float:
     if accel <= 0.0:
         v = p * err
     elif p <= 0.0:
@@ -248,9 +166,12 @@ def _sqrt_controller(err: float, p: float, accel: float, dt: float) -> float:
 
 
 @_jit
-def _ref1(r: np.ndarray, target: float, dt: float, v_ff: float) -> None:
-    """shaping.Reference1.update on the block `r` (a slice of `s`)."""
-    vd = v_ff + _sqrt_controller(target - r[R1_X], r[R1_P], r[R1_ACCEL], dt)
+def ref1_update(r: np.ndarray, target: float, dt: float, v_ff: float) -> None:
+    """Move the shaped 1-D setpoint block `r` (R1_*: position x, rate v, acceleration a for
+    feed-forward) towards `target` with the target rate `v_ff` (a pilot's rate command): the
+    closing speed of `sqrt_controller`, limited to [-vmax_dn, vmax_up], reached with at most
+    `accel`; it never overshoots the target."""
+    vd = v_ff + sqrt_controller(target - r[R1_X], r[R1_P], r[R1_ACCEL], dt)
     if vd > r[R1_VUP]:
         vd = r[R1_VUP]
     elif vd < -r[R1_VDN]:
@@ -267,7 +188,7 @@ def _ref1(r: np.ndarray, target: float, dt: float, v_ff: float) -> None:
 
 
 @_jit
-def _pid(
+def pid_update(
     c: np.ndarray,
     target: float,
     meas: float,
@@ -276,7 +197,10 @@ def _pid(
     hold_hi: bool,
     hold_lo: bool,
 ) -> float:
-    """pid.Pid.update on the block `c` (a slice of `s`)."""
+    """A scalar PID on the block `c` (P_*): output = ff + kp e + integ - kd d(meas)/dt
+    (derivative on measurement, none on the first call after a reset), clamped to +-out_max;
+    the integrator is clamped to +-imax and does not grow in a direction its actuator is
+    saturated (hold_hi / hold_lo: anti-windup)."""
     err = target - meas
     d = 0.0
     kd = c[P_KD]
@@ -297,48 +221,56 @@ def _pid(
 
 
 @_jit
-def _ref2(
-    s: np.ndarray, has_t: bool, tn: float, te: float, dt: float, vn_ff: float, ve_ff: float
+def ref2_update(
+    r: np.ndarray, has_t: bool, tn: float, te: float, dt: float, vn_ff: float, ve_ff: float
 ) -> None:
-    """shaping.Reference2.update on the horizontal reference."""
-    o = S_REF_XY
+    """Move the horizontal reference block `r` (R2_* layout; m, m/s, m/s^2 north and east)
+    towards the target (tn, te) when `has_t`, else at the velocity (vn_ff, ve_ff): speed,
+    acceleration and jerk limited as vectors. The acceleration follows kv x the velocity
+    shortfall (a first-order velocity response, time constant 1/kv) within `accel` and changes
+    at most `jerk` per second, so that the lean angle it becomes can be flown (ArduCopter limits
+    the jerk the same way: PSC_JERK_XY)."""
     if has_t:
-        en, ee = tn - s[o + R2_N], te - s[o + R2_E]
-        dist = py_hypot(en, ee)
-        sc = _sqrt_controller(dist, s[o + R2_P], 0.5 * s[o + R2_ACCEL], dt) if dist > 1e-9 else 0.0
+        en, ee = tn - r[R2_N], te - r[R2_E]
+        dist = math.hypot(en, ee)
+        # decelerate early enough for the jerk-limited acceleration to follow
+        sc = sqrt_controller(dist, r[R2_P], 0.5 * r[R2_ACCEL], dt) if dist > 1e-9 else 0.0
         vdn = vn_ff + (sc * en / dist if dist > 1e-9 else 0.0)
         vde = ve_ff + (sc * ee / dist if dist > 1e-9 else 0.0)
     else:
         vdn, vde = vn_ff, ve_ff
-    sp = py_hypot(vdn, vde)
-    speed = s[o + R2_SPEED]
+    sp = math.hypot(vdn, vde)
+    speed = r[R2_SPEED]
     if sp > speed:
         vdn *= speed / sp
         vde *= speed / sp
-    kv = s[o + R2_KV]
-    adn, ade = kv * (vdn - s[o + R2_VN]), kv * (vde - s[o + R2_VE])
-    a = py_hypot(adn, ade)
-    accel = s[o + R2_ACCEL]
+    kv = r[R2_KV]
+    adn, ade = kv * (vdn - r[R2_VN]), kv * (vde - r[R2_VE])
+    a = math.hypot(adn, ade)
+    accel = r[R2_ACCEL]
     if a > accel:
         adn *= accel / a
         ade *= accel / a
-    jn, je = adn - s[o + R2_AN], ade - s[o + R2_AE]
-    j = py_hypot(jn, je)
-    jmax = s[o + R2_JERK] * dt
+    jn, je = adn - r[R2_AN], ade - r[R2_AE]
+    j = math.hypot(jn, je)
+    jmax = r[R2_JERK] * dt
     if j > jmax:
         jn *= jmax / j
         je *= jmax / j
-    s[o + R2_AN] += jn
-    s[o + R2_AE] += je
-    s[o + R2_VN] += s[o + R2_AN] * dt
-    s[o + R2_VE] += s[o + R2_AE] * dt
-    s[o + R2_N] += s[o + R2_VN] * dt
-    s[o + R2_E] += s[o + R2_VE] * dt
+    r[R2_AN] += jn
+    r[R2_AE] += je
+    r[R2_VN] += r[R2_AN] * dt
+    r[R2_VE] += r[R2_AE] * dt
+    r[R2_N] += r[R2_VN] * dt
+    r[R2_E] += r[R2_VE] * dt
 
 
 @_jit
-def _read_truth(s: np.ndarray, x: np.ndarray) -> None:
-    """truth.read_truth into S_TRUTH, and the charge used."""
+def read_truth(s: np.ndarray, x: np.ndarray) -> None:
+    """The autopilot's view of the vehicle from the plant state `x` (sitl.physics.dynamics'
+    layout) into S_TRUTH: NED position (m) and velocity (m/s, the body velocity rotated by the
+    attitude), ZYX Euler angles (rad), FRD body rates (rad/s), cos_tilt = R[2][2]; and the
+    charge used (Ah) into S_CHARGE."""
     vu, vv, vw, qw, qx, qy, qz = x[3], x[4], x[5], x[6], x[7], x[8], x[9]
     xx, yy, zz = qx * qx, qy * qy, qz * qz
     r00 = 1.0 - 2.0 * (yy + zz)
@@ -364,14 +296,22 @@ def _read_truth(s: np.ndarray, x: np.ndarray) -> None:
 
 
 @_jit
-def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
+def monitor_and_truth(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
     """Truth from the plant state and the geofence test (FENCE_OUT); when armed, the motor
-    monitor (motors.MotorMonitor.update with the last commands): adds how many rotors it newly
-    found failed or recovered (flagged 1.0 / -1.0 in S_MON_NEW)."""
-    _read_truth(s, x)
+    monitor on the last commands (S_CMD) against the speeds in `x`: adds how many rotors it
+    newly found failed or recovered (flagged 1.0 / -1.0 in S_MON_NEW).
+
+    A rotor counts as failed when its speed is more than MOT_FAIL_ERR below its command (and at
+    least 5 rad/s) and it is not spinning up (less than 20 rad/s^2; a healthy motor at its
+    current limit accelerates at 100 rad/s^2 or more on this airframe), continuously for
+    MOT_FAIL_TIME. A rotor found failed is still watched on its probe command (MOT_SPIN_MIN):
+    healthy again once it holds it within the same band and steady (less than 2 rad/s^2: a
+    stopped rotor coasting through the band decelerates at 6 rad/s^2 or more) for
+    MOT_FAIL_TIME. No latch: any sequence of failures and recoveries is followed."""
+    read_truth(s, x)
     t = S_TRUTH
-    # Vehicle._check_other_failsafes' test, to the bit
-    out = (-(s[t + T_D] - s[S_HOME + 2]) > s[S_FENCE_ALT]) or py_hypot(
+    # the geofence: above FENCE_ALT_MAX or beyond FENCE_RADIUS of home
+    out = (-(s[t + T_D] - s[S_HOME + 2]) > s[S_FENCE_ALT]) or math.hypot(
         s[t + T_N] - s[S_HOME], s[t + T_E] - s[S_HOME + 1]
     ) > s[S_FENCE_R]
     new = FENCE_OUT if out else 0
@@ -387,7 +327,7 @@ def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
             if s[S_MON_FLAGS + i] != 0.0:
                 # a failed rotor is watched on its probe command: healthy again once it holds
                 # it for the hold time
-                band = _pmax(5.0, ef * c)
+                band = max(5.0, ef * c)
                 if c > 0.0 and -band <= short <= band and -2.0 * dt < dw < 2.0 * dt:
                     s[S_MON_TIMER + i] += dt
                     if s[S_MON_TIMER + i] >= hold:
@@ -414,23 +354,34 @@ def ap_pre(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
 
 
 @_jit
-def _position(s: np.ndarray) -> None:
-    """control.Cascade.update_position."""
+def position_loop(s: np.ndarray) -> None:
+    """The 50 Hz part of the cascade. Horizontal (POSITION): the shaped reference moves towards
+    the target; velocity target = reference velocity + PSC_POSXY_P x position error;
+    acceleration = reference acceleration + PID of the velocity error (PSC_VELXY_*, held while
+    the acceleration is at its ANGLE_MAX limit), turned into lean angles about the current
+    heading. Vertical (CLIMB / ALTITUDE): the shaped altitude reference; climb-rate target =
+    reference rate + PSC_POSZ_P x altitude error, within 1.5 x PILOT_SPEED_UP/DN."""
     dt = s[S_DT_POS]
     t = S_TRUTH
     g = s[S_G]
     if s[S_XY_MODE] == 1.0:
         r = S_REF_XY
         has_t = s[S_HAS_POS_T] != 0.0
-        _ref2(s, has_t, s[S_POS_T], s[S_POS_T + 1], dt, s[S_VEL_FF], s[S_VEL_FF + 1])
+        ref2_update(
+            s[r : r + R2_SIZE], has_t, s[S_POS_T], s[S_POS_T + 1], dt, s[S_VEL_FF], s[S_VEL_FF + 1]
+        )
         kp = s[S_POSXY_P]
         vtn = s[r + R2_VN] + kp * (s[r + R2_N] - s[t + T_N])
         vte = s[r + R2_VE] + kp * (s[r + R2_E] - s[t + T_E])
         amax = g * math.tan(s[S_ANGLE_MAX] * _DEG)
-        sat = py_hypot(s[S_ACCEL_NE], s[S_ACCEL_NE + 1]) >= amax * 0.999
-        an = _pid(s[S_PID_VN : S_PID_VN + P_SIZE], vtn, s[t + T_VN], dt, s[r + R2_AN], sat, sat)
-        ae = _pid(s[S_PID_VE : S_PID_VE + P_SIZE], vte, s[t + T_VE], dt, s[r + R2_AE], sat, sat)
-        a = py_hypot(an, ae)
+        sat = math.hypot(s[S_ACCEL_NE], s[S_ACCEL_NE + 1]) >= amax * 0.999
+        an = pid_update(
+            s[S_PID_VN : S_PID_VN + P_SIZE], vtn, s[t + T_VN], dt, s[r + R2_AN], sat, sat
+        )
+        ae = pid_update(
+            s[S_PID_VE : S_PID_VE + P_SIZE], vte, s[t + T_VE], dt, s[r + R2_AE], sat, sat
+        )
+        a = math.hypot(an, ae)
         if a > amax:
             an *= amax / a
             ae *= amax / a
@@ -445,19 +396,25 @@ def _position(s: np.ndarray) -> None:
     zm = s[S_Z_MODE]
     rz = S_REF_Z
     if zm == 2.0:
-        _ref1(s[rz : rz + R1_SIZE], s[S_ALT_CMD], dt, 0.0)
+        ref1_update(s[rz : rz + R1_SIZE], s[S_ALT_CMD], dt, 0.0)
     elif zm == 1.0:
-        _ref1(s[rz : rz + R1_SIZE], s[rz + R1_X], dt, s[S_CLIMB_CMD])
+        ref1_update(s[rz : rz + R1_SIZE], s[rz + R1_X], dt, s[S_CLIMB_CMD])
     if zm != 0.0:
         vz = s[rz + R1_V] + s[S_POSZ_P] * (s[rz + R1_X] - (-s[t + T_D]))
-        s[S_VZ_TARGET] = _pmax(-s[S_PILOT_DN] * 1.5, _pmin(s[S_PILOT_UP] * 1.5, vz))
+        s[S_VZ_TARGET] = max(-s[S_PILOT_DN] * 1.5, min(s[S_PILOT_UP] * 1.5, vz))
 
 
 @_jit
-def _allocate(
+def allocate(
     s: np.ndarray, thrust_n: float, roll_nm: float, pitch_nm: float, yaw_nm: float
 ) -> None:
-    """allocator.Allocator.allocate into S_CMD."""
+    """Collective thrust (N) and roll, pitch, yaw moments (N m) -> the 12 speed commands (rad/s)
+    into S_CMD, over the allocator rows S_A_* (sitl.autopilot.allocator writes them), in
+    priority order: roll and pitch scaled by the largest factor in [0, 1] for which some
+    collective fits every rotor in [T_min, T_max]; the collective the nearest to the demand in
+    that range (S_SAT_HI / S_SAT_LO when clipped); yaw added scaled by the largest factor in
+    [0, 1] that fits (S_SAT_YAW). w_i = sqrt(T_i / k_i) within [w_min, w_max]; rotors believed
+    failed get w_min (the monitor's probe)."""
     base, rp, tt = S_A_BASE, S_A_RP, S_A_T
     bad = False
     for i in range(N):
@@ -556,8 +513,14 @@ def _allocate(
 
 
 @_jit
-def _attitude(s: np.ndarray) -> None:
-    """control.Cascade.update_attitude (commands into S_CMD)."""
+def attitude_loop(s: np.ndarray) -> None:
+    """The 250 Hz part of the cascade (commands into S_CMD). Collective: THROTTLE x the nominal
+    maximum, or hover thrust x (1 + a_up / g) with a_up the vertical PID (PSC_VELZ_*), over
+    cos(tilt). Attitude: each Euler target shaped (ATC_INPUT_TC, ATC_ACCEL_*_MAX); Euler-rate
+    demand = shaped rate + ATC_ANG_*_P x error (or the paper's Table 1 PID), into body rates by
+    the ZYX kinematics; the heading error held within YAW_ERR_MAX by dragging the reference.
+    Body rates: angular acceleration = feed-forward + PID (ATC_RAT_*), times the inertia = the
+    moment demand, then `allocate`."""
     dt = s[S_DT]
     t = S_TRUTH
     ct_ = s[t + T_COS]
@@ -567,7 +530,7 @@ def _attitude(s: np.ndarray) -> None:
         s[S_PID_VZ + P_INTEG] = 0.0
         s[S_PID_VZ + P_PRIMED] = 0.0
     else:
-        a_up = _pid(
+        a_up = pid_update(
             s[S_PID_VZ : S_PID_VZ + P_SIZE],
             s[S_VZ_TARGET],
             -s[t + T_VD],
@@ -583,18 +546,20 @@ def _attitude(s: np.ndarray) -> None:
     else:
         roll_t, pitch_t = s[S_ROLL_CMD], s[S_PITCH_CMD]
     rr, rp, ry = S_REF_ROLL, S_REF_PITCH, S_REF_YAW
-    _ref1(s[rr : rr + R1_SIZE], roll_t, dt, 0.0)
-    _ref1(s[rp : rp + R1_SIZE], pitch_t, dt, 0.0)
+    ref1_update(s[rr : rr + R1_SIZE], roll_t, dt, 0.0)
+    ref1_update(s[rp : rp + R1_SIZE], pitch_t, dt, 0.0)
     if s[S_YAW_MODE] == 0.0:
-        _ref1(s[ry : ry + R1_SIZE], s[ry + R1_X] + _wrap_pi(s[S_YAW_CMD] - s[ry + R1_X]), dt, 0.0)
+        ref1_update(
+            s[ry : ry + R1_SIZE], s[ry + R1_X] + _wrap_pi(s[S_YAW_CMD] - s[ry + R1_X]), dt, 0.0
+        )
     else:
-        _ref1(s[ry : ry + R1_SIZE], s[ry + R1_X], dt, s[S_YAW_RATE_CMD])
+        ref1_update(s[ry : ry + R1_SIZE], s[ry + R1_X], dt, s[S_YAW_RATE_CMD])
     roll, pitch = s[t + T_ROLL], s[t + T_PITCH]
     p, q, r = s[t + T_P], s[t + T_Q], s[t + T_R]
     e_r = s[rr + R1_X] - roll
     e_p = s[rp + R1_X] - pitch
     e_y = _wrap_pi(s[ry + R1_X] - s[t + T_YAW])
-    if e_y > _YAW_ERR_MAX:  # control.YAW_ERR_MAX: the reference dragged along
+    if e_y > _YAW_ERR_MAX:  # YAW_ERR_MAX: the reference dragged along
         s[ry + R1_X] -= e_y - _YAW_ERR_MAX
         e_y = _YAW_ERR_MAX
     elif e_y < -_YAW_ERR_MAX:
@@ -627,19 +592,18 @@ def _attitude(s: np.ndarray) -> None:
     qa = cr * pa_ + sr * ct * ya_
     ra = -sr * pa_ + cr * ct * ya_
     sat_rp, sat_y = s[S_SAT_RP] != 0.0, s[S_SAT_YAW] != 0.0
-    a_p = _pid(s[S_PID_P : S_PID_P + P_SIZE], p_d, p, dt, pa, sat_rp, sat_rp)
-    a_q = _pid(s[S_PID_Q : S_PID_Q + P_SIZE], q_d, q, dt, qa, sat_rp, sat_rp)
-    a_r = _pid(s[S_PID_R : S_PID_R + P_SIZE], r_d, r, dt, ra, sat_y, sat_y)
+    a_p = pid_update(s[S_PID_P : S_PID_P + P_SIZE], p_d, p, dt, pa, sat_rp, sat_rp)
+    a_q = pid_update(s[S_PID_Q : S_PID_Q + P_SIZE], q_d, q, dt, qa, sat_rp, sat_rp)
+    a_r = pid_update(s[S_PID_R : S_PID_R + P_SIZE], r_d, r, dt, ra, sat_y, sat_y)
     mx, my, mz = s[S_IXX] * a_p, s[S_IYY] * a_q, s[S_IZZ] * a_r
     s[S_MOMENTS], s[S_MOMENTS + 1], s[S_MOMENTS + 2] = mx, my, mz
-    _allocate(s, thrust, mx, my, mz)
+    allocate(s, thrust, mx, my, mz)
 
 
 # what `step` does (one compiled function, so that a warm start loads one entry from the cache)
 OP_PRE = 0  # truth, then the monitor when armed: returns how many rotors failed or recovered
 OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
 OP_POSITION = 2  # the position loop alone
-OP_HYPOT = 3  # s[0] = py_hypot(x[0], x[1]) (for tests: CPython's hypot to the bit)
 OP_STEADY = 4  # a whole GUIDED tick when the vehicle's logic has nothing to do (below)
 #: OP_STEADY's result when the tick needs the vehicle's Python (only OP_PRE's part was done)
 NEEDS_PYTHON = 1 << 16
@@ -651,23 +615,20 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     OP_STEADY: a = position due, b = face the target.
 
     OP_STEADY is one autopilot tick of steady GUIDED flight (armed, flying, no timers, takeoff
-    or pilot input pending: see Vehicle._autopilot_compiled) in one call: OP_PRE, then, unless a
+    or pilot input pending: see sitl.vehicle.stepping) in one call: OP_PRE, then, unless a
     rotor was found failed, a battery threshold may be near or the fence test changed
     (NEEDS_PYTHON: the vehicle goes on from OP_PRE's result), GUIDED's setpoint logic
     (Vehicle._run_mode: the horizontal loop on unless the collective is direct; facing the
     target) and OP_POST. (One function with one call of each part: numba compiles each part
     once.)"""
-    if op == OP_HYPOT:
-        s[0] = py_hypot(x[0], x[1])
-        return 0
     if op == OP_POSITION:
-        _position(s)
+        position_loop(s)
         return 0
     r = 0
     pos_due, landed = a, b
     if op != OP_POST:
         steady = op == OP_STEADY
-        r = ap_pre(s, x, a or steady, b or steady)
+        r = monitor_and_truth(s, x, a or steady, b or steady)
         if not steady:
             return r
         if r & 255 or not s[S_CHARGE] < s[S_BATT_QUIET]:
@@ -679,7 +640,7 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
         if b and s[S_HAS_POS_T] != 0.0:  # face the target
             t = S_TRUTH
             dn, de = s[S_POS_T] - s[t + T_N], s[S_POS_T + 1] - s[t + T_E]
-            if py_hypot(dn, de) > 2.0 * s[S_WP_RADIUS]:
+            if math.hypot(dn, de) > 2.0 * s[S_WP_RADIUS]:
                 s[S_YAW_CMD] = math.atan2(de, dn)
         landed = not steady  # False
     # the cascade after the flight-mode logic (Vehicle._autopilot's last lines): integrators
@@ -690,8 +651,8 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
             s[o + P_PRIMED] = 0.0
         s[S_ANG_I] = s[S_ANG_I + 1] = s[S_ANG_I + 2] = 0.0
     if pos_due:
-        _position(s)
-    _attitude(s)
+        position_loop(s)
+    attitude_loop(s)
     return r
 
 

@@ -1,18 +1,47 @@
 """A scalar PID for the cascade: derivative on measurement, clamped integrator that stops while
-the output it drives is saturated in the direction of the error (anti-windup), output limit."""
+the output it drives is saturated in the direction of the error (anti-windup), output limit.
+
+The computation is the kernel's (`sitl.autopilot.kernel.pid_update`); `Pid` is a typed view of a
+PID block of its state array (or of a block of its own).
+"""
 
 from __future__ import annotations
 
+import numpy as np
 
-class Pid:
-    __slots__ = ("kp", "ki", "kd", "imax", "out_max", "integ", "last_meas", "primed")
+from sitl.autopilot import kernel as k
+from sitl.autopilot.views import BlockView, bool_field, field
+
+
+class Pid(BlockView):
+    """Gains kp, ki, kd; integrator limit imax; output limit out_max; state integ, last_meas,
+    primed (False: no derivative on the next update)."""
+
+    FIELDS = ("kp", "ki", "kd", "imax", "out_max", "integ", "last_meas", "primed")
+    SIZE = k.P_SIZE
+    kp = field(k.P_KP)
+    ki = field(k.P_KI)
+    kd = field(k.P_KD)
+    imax = field(k.P_IMAX)
+    out_max = field(k.P_OUT)
+    integ = field(k.P_INTEG)
+    last_meas = field(k.P_LAST)
+    primed = bool_field(k.P_PRIMED)
 
     def __init__(
-        self, kp: float, ki: float, kd: float, imax: float, out_max: float = float("inf")
+        self,
+        kp: float,
+        ki: float,
+        kd: float,
+        imax: float,
+        out_max: float = float("inf"),
+        *,
+        s: np.ndarray | None = None,
+        o: int = 0,
     ) -> None:
+        super().__init__(s, o)
         self.kp, self.ki, self.kd, self.imax, self.out_max = kp, ki, kd, imax, out_max
-        self.integ = 0.0
-        self.last_meas = 0.0
+        self.integ = self.last_meas = 0.0
         self.primed = False
 
     def reset(self, integ: float = 0.0) -> None:
@@ -30,18 +59,4 @@ class Pid:
     ) -> float:
         """Output = ff + kp e + integ - kd d(meas)/dt. hold_hi/hold_lo: the actuator is saturated
         high/low, so the integrator may not grow in that direction."""
-        err = target - meas
-        d = 0.0
-        if self.primed and self.kd != 0.0:
-            d = -self.kd * (meas - self.last_meas) / dt
-        self.last_meas = meas
-        self.primed = True
-        if self.ki != 0.0:
-            step = self.ki * err * dt
-            if not ((step > 0.0 and hold_hi) or (step < 0.0 and hold_lo)):
-                i = self.integ + step
-                lim = self.imax
-                self.integ = lim if i > lim else (-lim if i < -lim else i)
-        out = ff + self.kp * err + self.integ + d
-        lim = self.out_max
-        return lim if out > lim else (-lim if out < -lim else out)
+        return k.pid_update(self.block, target, meas, dt, ff, hold_hi, hold_lo)  # type: ignore[no-any-return]

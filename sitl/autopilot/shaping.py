@@ -1,84 +1,93 @@
-"""Setpoint shaping: ArduPilot's square-root controller and a kinematic reference that follows a
-target with limited speed and acceleration and never overshoots it.
+"""Setpoint shaping: ArduPilot's square-root controller and kinematic references that follow a
+target with limited speed and acceleration and never overshoot it.
 
-sqrt_controller(err, p, a): the speed that closes `err` (linear, p err, near zero; sqrt(2 a |err|)
-beyond, so that decelerating at `a` ends exactly at the target).
+sqrt_controller(err, p, a, dt): the speed that closes `err` (linear, p err, near zero;
+sqrt(2 a |err|) beyond, so that decelerating at `a` ends exactly at the target), never more than
+err / dt. The computation is the kernel's (sitl.autopilot.kernel); `Reference1` and `Reference2`
+are typed views of a reference block of its state array.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 
-def sqrt_controller(err: float, p: float, accel: float, dt: float) -> float:
-    """Closing speed for an error (units/s); never more than err/dt (no overshoot in one step)."""
-    if accel <= 0.0:
-        v = p * err
-    elif p <= 0.0:
-        v = math.copysign(math.sqrt(2.0 * accel * abs(err)), err)
-    else:
-        lin = accel / (p * p)
-        if err > lin:
-            v = math.sqrt(2.0 * accel * (err - 0.5 * lin))
-        elif err < -lin:
-            v = -math.sqrt(2.0 * accel * (-err - 0.5 * lin))
-        else:
-            v = p * err
-    lim = abs(err) / dt
-    return lim if v > lim else (-lim if v < -lim else v)
+from sitl.autopilot import kernel as k
+from sitl.autopilot.views import BlockView, field
+
+#: the closing speed for an error (units/s): kernel.sqrt_controller(err, p, accel, dt)
+sqrt_controller = k.sqrt_controller
 
 
-class Reference1:
-    """A shaped 1-D setpoint: position `x`, rate `v` and acceleration `a` (for feed-forward)."""
+class Reference1(BlockView):
+    """A shaped 1-D setpoint: position `x`, rate `v` and acceleration `a` (for feed-forward),
+    with its gain `p` (1/s), acceleration limit `accel` and rate limits `vmax_up` (on +v) and
+    `vmax_dn` (on -v)."""
 
-    __slots__ = ("x", "v", "a", "p", "accel", "vmax_up", "vmax_dn")
+    FIELDS = ("x", "v", "a", "p", "accel", "vmax_up", "vmax_dn")
+    SIZE = k.R1_SIZE
+    x = field(k.R1_X)
+    v = field(k.R1_V)
+    a = field(k.R1_A)
+    p = field(k.R1_P)
+    accel = field(k.R1_ACCEL)
+    vmax_up = field(k.R1_VUP)
+    vmax_dn = field(k.R1_VDN)
 
     def __init__(
-        self, p: float, accel: float, vmax_up: float = math.inf, vmax_dn: float = math.inf
+        self,
+        p: float,
+        accel: float,
+        vmax_up: float = math.inf,
+        vmax_dn: float = math.inf,
+        *,
+        s: np.ndarray | None = None,
+        o: int = 0,
     ) -> None:
-        self.x = 0.0
-        self.v = 0.0
-        self.a = 0.0
-        self.p = p
-        self.accel = accel
-        self.vmax_up = vmax_up  # limit on +v
-        self.vmax_dn = vmax_dn  # limit on -v
+        super().__init__(s, o)
+        self.x = self.v = self.a = 0.0
+        self.p, self.accel, self.vmax_up, self.vmax_dn = p, accel, vmax_up, vmax_dn
 
     def reset(self, x: float, v: float = 0.0) -> None:
         self.x, self.v, self.a = x, v, 0.0
 
     def update(self, target: float, dt: float, v_ff: float = 0.0) -> None:
         """Move towards `target` (with a target rate `v_ff`, e.g. a pilot's rate command)."""
-        vd = v_ff + sqrt_controller(target - self.x, self.p, self.accel, dt)
-        if vd > self.vmax_up:
-            vd = self.vmax_up
-        elif vd < -self.vmax_dn:
-            vd = -self.vmax_dn
-        dv_max = self.accel * dt
-        dv = vd - self.v
-        if dv > dv_max:
-            dv = dv_max
-        elif dv < -dv_max:
-            dv = -dv_max
-        self.a = dv / dt
-        self.v += dv
-        self.x += self.v * dt
+        k.ref1_update(self.block, target, dt, v_ff)
 
 
-class Reference2:
-    """A shaped horizontal setpoint (north, east): speed, acceleration and jerk limited as vectors.
+class Reference2(BlockView):
+    """A shaped horizontal setpoint (north, east; m, m/s, m/s^2): speed, acceleration and jerk
+    limited as vectors (kernel.ref2_update)."""
 
-    The acceleration follows `kv` x the velocity shortfall (a first-order velocity response,
-    time constant 1/kv) within `accel`, and changes at most `jerk` per second, so that the lean
-    angle it becomes can be flown (ArduCopter limits the jerk the same way: PSC_JERK_XY).
-    """
-
-    __slots__ = ("n", "e", "vn", "ve", "an", "ae", "p", "accel", "speed", "jerk", "kv")
+    FIELDS = ("n", "e", "vn", "ve", "an", "ae", "p", "accel", "speed", "jerk", "kv")
+    SIZE = k.R2_SIZE
+    n = field(k.R2_N)
+    e = field(k.R2_E)
+    vn = field(k.R2_VN)
+    ve = field(k.R2_VE)
+    an = field(k.R2_AN)
+    ae = field(k.R2_AE)
+    p = field(k.R2_P)
+    accel = field(k.R2_ACCEL)
+    speed = field(k.R2_SPEED)
+    jerk = field(k.R2_JERK)
+    kv = field(k.R2_KV)
 
     def __init__(
-        self, p: float, accel: float, speed: float, jerk: float = 5.0, kv: float = 3.0
+        self,
+        p: float,
+        accel: float,
+        speed: float,
+        jerk: float = 5.0,
+        kv: float = 3.0,
+        *,
+        s: np.ndarray | None = None,
+        o: int = 0,
     ) -> None:
-        self.n = self.e = self.vn = self.ve = self.an = self.ae = 0.0
+        super().__init__(s, o)
+        self.reset(0.0, 0.0)
         self.p, self.accel, self.speed, self.jerk, self.kv = p, accel, speed, jerk, kv
 
     def reset(self, n: float, e: float, vn: float = 0.0, ve: float = 0.0) -> None:
@@ -88,34 +97,5 @@ class Reference2:
         self, tn: float | None, te: float | None, dt: float, vn_ff: float = 0.0, ve_ff: float = 0.0
     ) -> None:
         """Towards the target (tn, te), or at the velocity (vn_ff, ve_ff) with no target (None)."""
-        if tn is not None and te is not None:
-            en, ee = tn - self.n, te - self.e
-            dist = math.hypot(en, ee)
-            # decelerate early enough for the jerk-limited acceleration to follow
-            s = sqrt_controller(dist, self.p, 0.5 * self.accel, dt) if dist > 1e-9 else 0.0
-            vdn = vn_ff + (s * en / dist if dist > 1e-9 else 0.0)
-            vde = ve_ff + (s * ee / dist if dist > 1e-9 else 0.0)
-        else:
-            vdn, vde = vn_ff, ve_ff
-        sp = math.hypot(vdn, vde)
-        if sp > self.speed:
-            vdn *= self.speed / sp
-            vde *= self.speed / sp
-        kv = self.kv
-        adn, ade = kv * (vdn - self.vn), kv * (vde - self.ve)
-        a = math.hypot(adn, ade)
-        if a > self.accel:
-            adn *= self.accel / a
-            ade *= self.accel / a
-        jn, je = adn - self.an, ade - self.ae
-        j = math.hypot(jn, je)
-        jmax = self.jerk * dt
-        if j > jmax:
-            jn *= jmax / j
-            je *= jmax / j
-        self.an += jn
-        self.ae += je
-        self.vn += self.an * dt
-        self.ve += self.ae * dt
-        self.n += self.vn * dt
-        self.e += self.ve * dt
+        has_t = tn is not None and te is not None
+        k.ref2_update(self.block, has_t, tn or 0.0, te or 0.0, dt, vn_ff, ve_ff)

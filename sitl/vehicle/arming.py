@@ -17,7 +17,7 @@ from sitl.inputs import ACCEPTED, CommandResult, FlightMode, Result, Severity
 from sitl.vehicle.flightmodes import MANUAL
 
 
-def prearm_failure(self) -> str:
+def prearm_failure(self: Any) -> str:
     """The first failing pre-arm check as its STATUSTEXT, or "" when the vehicle may arm."""
     if self.mode in (FlightMode.RTL, FlightMode.LAND):
         return f"Arm: mode {self.mode.name} not armable"
@@ -40,7 +40,7 @@ def prearm_failure(self) -> str:
     return ""
 
 
-def arm(self, force: bool) -> CommandResult:
+def arm(self: Any, force: bool) -> CommandResult:
     if self.armed:
         return ACCEPTED
     self.refresh_truth()
@@ -64,7 +64,7 @@ def arm(self, force: bool) -> CommandResult:
     return ACCEPTED
 
 
-def disarm_cmd(self, force: bool) -> CommandResult:
+def disarm_cmd(self: Any, force: bool) -> CommandResult:
     if not self.armed:
         return ACCEPTED
     if not force and not self.plant.landed:
@@ -73,13 +73,13 @@ def disarm_cmd(self, force: bool) -> CommandResult:
     return ACCEPTED
 
 
-def disarm(self, text: str) -> None:
+def disarm(self: Any, text: str) -> None:
     self.armed = False
     self._takeoff = False
     self._event(EventKind.DISARMED, text)
 
 
-def idle_on_ground(self, now: int, t: Any) -> None:
+def idle_on_ground(self: Any, now: int, t: Any) -> None:
     """Armed on the ground with nothing asking to fly: spin at MOT_SPIN_ARM, and disarm after
     DISARM_DELAY (after a touchdown) or the idle delay."""
     self.cascade.reset_to(t)
@@ -91,7 +91,7 @@ def idle_on_ground(self, now: int, t: Any) -> None:
             self.mission.finished = True
 
 
-def wants_to_fly(self) -> bool:
+def wants_to_fly(self: Any) -> bool:
     """On the ground: does the current mode ask to leave it?"""
     m = self.mode
     c = self.cascade
@@ -106,7 +106,7 @@ def wants_to_fly(self) -> bool:
     return self._takeoff and not self._land_phase
 
 
-def plant_events(self) -> None:
+def plant_events(self: Any) -> None:
     """The plant's events as vehicle events, at the end of the tick each happened in."""
     dt = self.plant.dt_us
     for e in self.plant.drain_events():

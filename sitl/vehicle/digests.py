@@ -14,6 +14,7 @@ import hashlib
 import math
 import struct
 import zlib
+from typing import Any
 
 _PACKERS: dict[int, struct.Struct] = {}
 _NAN4 = (math.nan, math.nan, math.nan, math.nan)  # no pilot input
@@ -27,7 +28,7 @@ def _packer(n: int) -> struct.Struct:
     return packer
 
 
-def state_digest(self) -> bytes:
+def state_digest(self: Any) -> bytes:
     """blake2b (16 bytes) of the full state: plant, ESCs, autopilot, timers, mode, mission."""
     vals: list[float] = list(self.plant.x)
     vals += self.plant.esc.state()
@@ -42,19 +43,12 @@ def state_digest(self) -> bytes:
     return h.digest()
 
 
-def control_digest(self) -> int:
+def control_digest(self: Any) -> int:
     """CRC-32 of the state beyond the plant's (which `Plant.digest` folds in every tick):
     the autopilot's loops, filters, setpoints and failure monitor, the mode, phases and
     timers, failsafes, wind and gusts, the pilot input, the mission, the tunables and the
-    inputs waiting. With the compiled autopilot its whole state array is read as it lies
-    (~0.3 us), so the value depends on the autopilot in use (`self.autopilot`), not only on
-    the state: compare it between runs of the same one (rerun does)."""
-    s = self._ap_s  # the compiled autopilot's state array
-    if s is not None:
-        crc = zlib.crc32(s)
-    else:
-        loops = (*self.cascade.state(), *self.monitor.state())
-        crc = zlib.crc32(struct.pack(f"<{len(loops)}d", *loops))
+    inputs waiting. The autopilot kernel's whole state array is read as it lies (~0.3 us)."""
+    crc = zlib.crc32(self._ap_s)  # the autopilot kernel's state array
     vals = self._control_values()
     packer = _packer(len(vals))
     crc = zlib.crc32(packer.pack(*vals), crc) ^ self._ap_crc  # the tunables' CRC, kept
@@ -63,7 +57,7 @@ def control_digest(self) -> int:
     return crc
 
 
-def control_values(self) -> tuple[float, ...]:
+def control_values(self: Any) -> tuple[float, ...]:
     """The vehicle's own state (not the plant's nor the autopilot cascade's) as numbers that
     pack as doubles (bools and ints among them: struct's "d" takes them as float() would)."""
     p = self._pilot

@@ -13,21 +13,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import Any
 
 from sitl.autopilot.events import EventKind, Failsafe
-from sitl.autopilot.truth import Truth
 from sitl.inputs import FlightMode, Severity
 from sitl.vehicle.flightmodes import MANUAL
 
 
-def active_failsafe(self) -> str:
+def active_failsafe(self: Any) -> str:
     for name, on in self._fs.items():
         if on:
             return name
     return ""
 
 
-def remaining_mah(self, charge_ah: float | None = None) -> float:
+def remaining_mah(self: Any, charge_ah: float | None = None) -> float:
     b = self.params.battery
     if b.unlimited:
         return b.capacity_ah * 1000.0
@@ -36,12 +36,7 @@ def remaining_mah(self, charge_ah: float | None = None) -> float:
     return (b.capacity_ah * b.initial_soc - charge_ah) * 1000.0
 
 
-def check_failsafes(self, now: int, t: Truth) -> None:
-    self._check_input_failsafe(now)
-    self._check_other_failsafes(now, t, self.plant.x[25])
-
-
-def check_input_failsafe(self, now: int) -> None:
+def check_input_failsafe(self: Any, now: int) -> None:
     """Pilot input lost (the only failsafe that can disarm: on the ground in a manual mode)."""
     if self._pilot_stopped_us is None:
         return
@@ -60,8 +55,9 @@ def check_input_failsafe(self, now: int) -> None:
                 self._disarm("Disarming: pilot input lost")
 
 
-def check_other_failsafes(self, now: int, t: Truth, charge_ah: float) -> None:
-    """Ground-station heartbeat, battery, geofence (`charge_ah`: the charge used so far)."""
+def check_other_failsafes(self: Any, now: int, fence_out: bool, charge_ah: float) -> None:
+    """Ground-station heartbeat, battery, geofence (`fence_out`: the kernel's fence test at this
+    tick, above FENCE_ALT_MAX or beyond FENCE_RADIUS of home; `charge_ah`: the charge used)."""
     ap = self.ap
     flying = self.armed and not self.plant.landed
     # ground station heartbeat
@@ -95,8 +91,7 @@ def check_other_failsafes(self, now: int, t: Truth, charge_ah: float) -> None:
             )
     # geofence
     if ap.fence_enable:
-        hn, he, hd = self.home
-        out = (-(t.d - hd) > ap.fence_alt_max) or math.hypot(t.n - hn, t.e - he) > ap.fence_radius
+        out = fence_out
         if out and not self._fs[Failsafe.FENCE] and flying:
             self._fs[Failsafe.FENCE] = True
             self._event(EventKind.FAILSAFE_FENCE, "Fence breached", Severity.CRITICAL)
@@ -107,7 +102,7 @@ def check_other_failsafes(self, now: int, t: Truth, charge_ah: float) -> None:
             self._event(EventKind.FAILSAFE_FENCE_CLEARED, "Fence breach cleared")
 
 
-def failsafe_action(self, action: int, why: str) -> None:
+def failsafe_action(self: Any, action: int, why: str) -> None:
     """action: 1 RTL, 3 LAND (ArduCopter's FS_THR_ENABLE numbers)."""
     target = FlightMode.RTL if action == 1 else FlightMode.LAND
     if self.mode in (target, FlightMode.LAND):
@@ -122,7 +117,7 @@ def failsafe_action(self, action: int, why: str) -> None:
     )
 
 
-def failsafes_quiet(self, fence_out: bool, charge_ah: float, flying: bool) -> bool:
+def failsafes_quiet(self: Any, fence_out: bool, charge_ah: float, flying: bool) -> bool:
     """True when `_check_other_failsafes` would do nothing this tick (so it is skipped):
     no ground-station timeout armed, the charge used too small for either battery threshold
     (with a margin far above rounding), the fence test unchanged."""
@@ -141,7 +136,7 @@ def failsafes_quiet(self, fence_out: bool, charge_ah: float, flying: bool) -> bo
     return True
 
 
-def battery_quiet_charge(self) -> float:
+def battery_quiet_charge(self: Any) -> float:
     """The charge used (Ah) below which neither battery threshold can be reached."""
     ap = self.ap
     b = self.params.battery
@@ -155,7 +150,7 @@ def battery_quiet_charge(self) -> float:
     return full - m / 1000.0 - 1e-9 * max(1.0, abs(full))
 
 
-def motors_found_failed(self, rotors: Iterable[int], recovered: Iterable[int] = ()) -> None:
+def motors_found_failed(self: Any, rotors: Iterable[int], recovered: Iterable[int] = ()) -> None:
     """The monitor found these rotors (0-based) failed, and those healthy again: the
     allocator flies with the ones it trusts. When those cannot hover with zero moments
     (the allocator's `deficit`), the vehicle says so once and lands (LAND, as ArduCopter's
@@ -184,3 +179,12 @@ def motors_found_failed(self, rotors: Iterable[int], recovered: Iterable[int] = 
         if self.armed and not self.plant.landed:
             self._failsafe_action(3, "thrust deficit")
     self._deficit = alloc.deficit
+
+
+def init_state(self: Any) -> None:
+    """No failsafe on, no ground station heard, no thrust deficit."""
+    self._fs = dict.fromkeys(Failsafe, False)  # in Failsafe's order (the digest's)
+    self._gcs_last_us = None
+    self._deficit = False  # a thrust-deficit episode is on (said once, until it ends)
+    self._batt_quiet_ap = None  # the parameters `_batt_quiet_below` was computed for
+    self._batt_quiet_below = -math.inf

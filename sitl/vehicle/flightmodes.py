@@ -11,6 +11,7 @@ Vehicle.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode, wrap_pi
 from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
@@ -37,7 +38,7 @@ MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
 # --- modes -----------------------------------------------------------------------------
 
 
-def set_mode(self, mode: FlightMode, start: int | None = None) -> CommandResult:
+def set_mode(self: Any, mode: FlightMode, start: int | None = None) -> CommandResult:
     try:
         mode = FlightMode(mode)
     except ValueError:
@@ -59,7 +60,7 @@ def set_mode(self, mode: FlightMode, start: int | None = None) -> CommandResult:
     return ACCEPTED
 
 
-def enter_mode(self, mode: FlightMode) -> None:
+def enter_mode(self: Any, mode: FlightMode) -> None:
     c = self.cascade
     t = self.refresh_truth()
     c.reset_xy(t)
@@ -85,7 +86,7 @@ def enter_mode(self, mode: FlightMode) -> None:
 # --- GUIDED ----------------------------------------------------------------------------
 
 
-def takeoff_cmd(self, alt_m: float) -> CommandResult:
+def takeoff_cmd(self: Any, alt_m: float) -> CommandResult:
     if self.mode not in (FlightMode.GUIDED, FlightMode.AUTO):
         return CommandResult(Result.FAILED, f"Takeoff: not in mode {self.mode.name}")
     if not self.armed:
@@ -98,7 +99,7 @@ def takeoff_cmd(self, alt_m: float) -> CommandResult:
     return ACCEPTED
 
 
-def start_takeoff(self, alt_m: float) -> None:
+def start_takeoff(self: Any, alt_m: float) -> None:
     c = self.cascade
     t = self.refresh_truth()
     c.reset_to(t)
@@ -110,7 +111,7 @@ def start_takeoff(self, alt_m: float) -> None:
     self._takeoff = True
 
 
-def guided_target(self, g: GuidedTarget) -> CommandResult:
+def guided_target(self: Any, g: GuidedTarget) -> CommandResult:
     if self.mode is not FlightMode.GUIDED:
         return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
     if not self.armed:
@@ -156,7 +157,7 @@ def guided_target(self, g: GuidedTarget) -> CommandResult:
     return ACCEPTED
 
 
-def attitude_target(self, a: AttitudeTarget) -> CommandResult:
+def attitude_target(self: Any, a: AttitudeTarget) -> CommandResult:
     if self.mode is not FlightMode.GUIDED:
         return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
     if not self.armed:
@@ -190,7 +191,7 @@ def attitude_target(self, a: AttitudeTarget) -> CommandResult:
     return ACCEPTED
 
 
-def set_home(self, cmd: SetHome) -> CommandResult:
+def set_home(self: Any, cmd: SetHome) -> CommandResult:
     if cmd.pos_ned_m is None:
         t = self.truth
         self.home = (t.n, t.e, 0.0 if self.plant.landed else t.d)
@@ -207,7 +208,7 @@ def set_home(self, cmd: SetHome) -> CommandResult:
 # --- missions --------------------------------------------------------------------------
 
 
-def upload(self, cmd: UploadMission) -> CommandResult:
+def upload(self: Any, cmd: UploadMission) -> CommandResult:
     items = tuple(cmd.items)
     for k, it in enumerate(items, start=1):
         if it.seq != k:
@@ -229,7 +230,7 @@ def upload(self, cmd: UploadMission) -> CommandResult:
     return ACCEPTED
 
 
-def mission_start_item(self) -> None:
+def mission_start_item(self: Any) -> None:
     it = self.mission.current_item()
     if it is None:
         return
@@ -240,7 +241,7 @@ def mission_start_item(self) -> None:
 # --- pilot -----------------------------------------------------------------------------
 
 
-def set_pilot(self, pilot: PilotInput | None) -> None:
+def set_pilot(self: Any, pilot: PilotInput | None) -> None:
     """Pilot input arrived (in effect from this tick until the next call); None: it stopped."""
     if pilot is not None:
         self._pilot = pilot
@@ -254,7 +255,7 @@ def set_pilot(self, pilot: PilotInput | None) -> None:
         self._pilot_stopped_us = self.time_us
 
 
-def sticks(self) -> tuple[float, float, float, float]:
+def sticks(self: Any) -> tuple[float, float, float, float]:
     """roll, pitch, yaw (shaped, -1..1) and throttle (0..1); released: centred, mid throttle."""
     p = self._pilot
     if p is None:
@@ -275,7 +276,7 @@ def sticks(self) -> tuple[float, float, float, float]:
 # --- the modes' setpoints --------------------------------------------------------------
 
 
-def run_mode(self, now: int, t: Truth) -> None:
+def run_mode(self: Any, now: int, t: Truth) -> None:
     """Write the cascade's setpoints for the current mode."""
     c = self.cascade
     ap = self.ap
@@ -335,7 +336,7 @@ def run_mode(self, now: int, t: Truth) -> None:
         self.land_update(t)
 
 
-def face_target(self, t: Truth) -> None:
+def face_target(self: Any, t: Truth) -> None:
     if self._yaw_face_target:
         c = self.cascade
         tgt = c.pos_target
@@ -348,7 +349,7 @@ def face_target(self, t: Truth) -> None:
 # Navigation primitives (the mission executor and RTL use these) ---------------------
 
 
-def goto(self, n: float, e: float, alt_m: float, face: bool = True) -> None:
+def goto(self: Any, n: float, e: float, alt_m: float, face: bool = True) -> None:
     c = self.cascade
     c.xy_mode, c.z_mode, c.yaw_mode = XyMode.POSITION, ZMode.ALTITUDE, YawMode.ANGLE
     c.pos_target = (n, e)
@@ -359,14 +360,14 @@ def goto(self, n: float, e: float, alt_m: float, face: bool = True) -> None:
     self._land_phase = False
 
 
-def arrived(self, n: float, e: float, alt_m: float, radius_m: float) -> bool:
+def arrived(self: Any, n: float, e: float, alt_m: float, radius_m: float) -> bool:
     t = self.truth
     return math.hypot(t.n - n, t.e - e) <= radius_m and abs(-t.d - alt_m) <= max(
         0.5, 0.25 * radius_m
     )
 
 
-def land_update(self, t: Truth) -> None:
+def land_update(self: Any, t: Truth) -> None:
     """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position."""
     c = self.cascade
     ap = self.ap
@@ -386,7 +387,7 @@ def land_update(self, t: Truth) -> None:
     c.ref_z.vmax_dn = max(ap.land_speed_high, ap.land_speed)
 
 
-def rtl_update(self, t: Truth) -> None:
+def rtl_update(self: Any, t: Truth) -> None:
     """Climb to RTL_ALT (or stay higher), fly home, land."""
     ap = self.ap
     hn, he, hd = self.home
@@ -403,3 +404,27 @@ def rtl_update(self, t: Truth) -> None:
             self._rtl_phase = RtlPhase.LAND
     else:
         self.land_update(t)
+
+
+def init_state(self: Any) -> None:
+    """The flight state of a new vehicle: STABILIZE, disarmed, on the ground, no pilot input."""
+    self.mode = FlightMode.STABILIZE
+    self.armed = False
+    # pilot input
+    self._pilot = None  # what is in effect
+    self._pilot_seen = False
+    self._pilot_stopped_us = None  # set_pilot(None) given (and no input since)
+    self._pilot_last_us = 0  # when the last input arrived
+    self._sticks_for = (None, None)  # (input, parameters) shaped last
+    self._sticks_now = (0.0, 0.0, 0.0, 0.5)
+    # flight state
+    self._takeoff = False  # a takeoff is under way (GUIDED / AUTO)
+    self._landed_us = self.time_us  # since when on the ground
+    self._touched_down = False  # on the ground after a flight (not just armed there)
+    self._guided_vel_until_us = 0
+    self._guided_att_until_us = 0
+    self._guided_vel = (0.0, 0.0, 0.0)
+    self._yaw_face_target = False
+    self._rtl_phase = RtlPhase.CLIMB
+    self._rtl_alt = 0.0  # m up: the altitude of the return leg
+    self._land_phase = False  # AUTO / RTL: descending to land

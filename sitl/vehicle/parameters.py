@@ -20,7 +20,7 @@ from sitl.params import AutopilotParams
 from sitl.vehicle.simparams import SIM_PARAMS
 
 
-def param_table(self) -> list[ParamInfo]:
+def param_table(self: Any) -> list[ParamInfo]:
     ap = self._pending_ap()
     infos = autopilot_param_infos(ap)
     for name, is_int, lo, hi, desc in SIM_PARAMS:
@@ -30,14 +30,14 @@ def param_table(self) -> list[ParamInfo]:
     return infos
 
 
-def pending_ap(self) -> AutopilotParams:
+def pending_ap(self: Any) -> AutopilotParams:
     changes = {k.lower(): v for k, v in self._pending.items() if not k.startswith("SIM_")}
     if not changes:
         return self.ap
     return self._replace_ap(changes)
 
 
-def replace_ap(self, changes: dict[str, float]) -> AutopilotParams:
+def replace_ap(self: Any, changes: dict[str, float]) -> AutopilotParams:
     kinds = {name: is_int for name, is_int, _, _ in numeric_fields(self.ap)}
     conv: dict[str, Any] = {
         k: (int(round(v)) if kinds[k] else float(v)) for k, v in changes.items()
@@ -45,7 +45,7 @@ def replace_ap(self, changes: dict[str, float]) -> AutopilotParams:
     return dataclasses.replace(self.ap, **conv)
 
 
-def get_param(self, name: str) -> float | None:
+def get_param(self: Any, name: str) -> float | None:
     if name in self._pending:
         return self._pending[name]
     if name in self._sim:
@@ -61,7 +61,7 @@ def get_param(self, name: str) -> float | None:
     return None
 
 
-def set_param(self, name: str, value: float) -> CommandResult:
+def set_param(self: Any, name: str, value: float) -> CommandResult:
     limits = {n.upper(): (is_int, lo, hi) for n, is_int, lo, hi in numeric_fields(self.ap)}
     for n, is_int, lo, hi, _ in SIM_PARAMS:
         limits[n] = (is_int, lo, hi)
@@ -82,7 +82,7 @@ def set_param(self, name: str, value: float) -> CommandResult:
     return ACCEPTED
 
 
-def apply_pending(self) -> None:
+def apply_pending(self: Any) -> None:
     pending, self._pending = self._pending, {}
     self._apply_sim_pending(pending)  # takes the SIM_* changes out of `pending`
     if pending:

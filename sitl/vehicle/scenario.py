@@ -156,7 +156,6 @@ class Scenario:
         events: list[VehicleEvent] = []
         results: list[tuple[float, Any, CommandResult]] = []
         sched = self._schedule
-        tr = v.truth
         plant = v.plant
         dt_us = plant.dt_us
         k = 0
@@ -168,32 +167,20 @@ class Scenario:
                 if res is not None:
                     results.append(((now - self._t0_us) * 1e-6, item, res))
             if k % every == 0:
-                v.refresh_truth()
-                x = plant.x
-                c = v.cascade
+                x = v.sample()
                 rows.append(
                     [
                         (now - self._t0_us) * 1e-6,
-                        tr.n,
-                        tr.e,
-                        tr.d,
-                        tr.vn,
-                        tr.ve,
-                        tr.vd,
-                        tr.roll,
-                        tr.pitch,
-                        tr.yaw,
-                        tr.p,
-                        tr.q,
-                        tr.r,
-                        *x[13:25],
-                        *v._cmd,
-                        c.ref_roll.x,
-                        c.ref_pitch.x,
-                        c.ref_yaw.x,
-                        float(v.mode.value),
-                        float(v.armed),
-                        float(plant.landed),
+                        *x.pos_ned_m,
+                        *x.vel_ned_m_s,
+                        *x.euler_rad,
+                        *x.rates_frd_rad_s,
+                        *x.motor_speed_rad_s,
+                        *x.motor_cmd_rad_s,
+                        *x.attitude_target_rad,
+                        float(x.mode.value),
+                        float(x.armed),
+                        float(x.landed),
                     ]
                 )
             if k == n:

@@ -11,6 +11,8 @@ Vehicle. `apply_sim_pending` is the SIM_* part of what was `_apply_pending`
 
 from __future__ import annotations
 
+from typing import Any
+
 from sitl.autopilot.events import EventKind
 from sitl.inputs import (
     ACCEPTED,
@@ -67,7 +69,7 @@ SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
 )
 
 
-def apply_sim_pending(self, pending: dict[str, float]) -> None:
+def apply_sim_pending(self: Any, pending: dict[str, float]) -> None:
     """The SIM_* changes among `pending` (taken out of it) into effect: the battery's charge
     (SIM_BATT_SOC), the wind and turbulence."""
     sim_changed = False
@@ -99,13 +101,13 @@ def apply_sim_pending(self, pending: dict[str, float]) -> None:
 # write wins, and SIM_MOT_FAIL / SIM_ENGINE_FAIL read back what the state is now.
 
 
-def set_failures(self, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
+def set_failures(self: Any, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
     """Rotor failures in the plant (12, paper order; the autopilot is not told)."""
     self.plant.set_failures(failures)
     self._sync_failures()
 
 
-def sync_failures(self) -> None:
+def sync_failures(self: Any) -> None:
     """SIM_MOT_FAIL and SIM_ENGINE_FAIL as the rotors are now: the paper rotors stopped, the
     ArduPilot motors whose command is scaled."""
     f = self.plant.failures
@@ -121,7 +123,7 @@ def sync_failures(self) -> None:
     )
 
 
-def set_failure_param(self, name: str, value: float) -> None:
+def set_failure_param(self: Any, name: str, value: float) -> None:
     """SIM_MOT_FAIL / SIM_ENGINE_FAIL / SIM_ENGINE_MUL (checked), applied now: a set bit
     gives that rotor the parameter's failure, a clear bit heals a rotor that had it (other
     failures stay); SIM_ENGINE_MUL sets the factor of the motors SIM_ENGINE_FAIL scales."""
@@ -149,7 +151,7 @@ def set_failure_param(self, name: str, value: float) -> None:
     self.set_failures(fails)
 
 
-def inject_failure(self, cmd: InjectMotorFailure) -> CommandResult:
+def inject_failure(self: Any, cmd: InjectMotorFailure) -> CommandResult:
     new = {
         MotorFailureType.OK: HEALTHY,
         MotorFailureType.OFF: RotorFailure(FailureKind.STOPPED),
@@ -170,3 +172,17 @@ def inject_failure(self, cmd: InjectMotorFailure) -> CommandResult:
     who = "all rotors" if len(rotors) == 12 else "rotor " + ",".join(map(str, rotors))
     self._event(EventKind.FAULT_MOTOR, f"Fault: {who} {what}", Severity.WARNING, len(rotors))
     return ACCEPTED
+
+
+def init_state(self: Any) -> None:
+    """The SIM_* parameters at their defaults, no parameter change pending."""
+    self._sim = {
+        "SIM_MOT_FAIL": 0.0,  # these three mirror the plant's rotor failures (_sync_failures)
+        "SIM_ENGINE_FAIL": 0.0,
+        "SIM_ENGINE_MUL": 1.0,
+        "SIM_WIND_SPD": 0.0,
+        "SIM_WIND_DIR": 0.0,
+        "SIM_WIND_TURB": 0.0,
+        "SIM_BATT_SOC": -1.0,
+    }
+    self._pending = {}

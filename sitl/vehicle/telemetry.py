@@ -10,6 +10,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from sitl.autopilot.events import Failsafe
 from sitl.inputs import FlightMode, PilotInput
@@ -78,7 +79,7 @@ class VehicleTelemetry:
 _EARTH_R = 6378137.0
 
 
-def snapshot(self) -> VehicleTelemetry:
+def snapshot(self: Any) -> VehicleTelemetry:
     home = self.params.home
     hn, he, hd = self.home
     lat = home.lat_deg + math.degrees(hn / _EARTH_R)

@@ -107,7 +107,6 @@ def axis_step(params: Params, axis: str, alt_m: float = 10.0) -> AxisStep:
     altitude); times run from the step command.
     """
     from sitl.autopilot.control import XyMode, YawMode, ZMode
-    from sitl.autopilot.truth import read_truth
     from sitl.vehicle.facade import Vehicle
 
     if axis not in AXIS_STEPS:
@@ -136,7 +135,7 @@ def axis_step(params: Params, axis: str, alt_m: float = 10.0) -> AxisStep:
     ts, ys, ss = [], [], []
     for k in range(n):
         v.step()
-        read_truth(v.plant.x, tr)
+        v.refresh_truth()
         ts.append((k + 1) / params.rates.physics_hz)
         if axis == "altitude":
             ys.append(-tr.d)

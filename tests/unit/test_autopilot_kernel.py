@@ -1,9 +1,20 @@
-"""The compiled autopilot (sitl.autopilot.kernel) against the Python reference cascade, and
-Vehicle.advance against Vehicle.step: the same flights, compared by the full state digest tick
-by tick (equality, not a tolerance)."""
+"""The autopilot kernel (sitl.autopilot.kernel), the one implementation of the cascade, the
+allocator and the motor monitor: its functions against independent oracles (analytic PID
+outputs, the square-root controller's formula, the effectiveness matrix, the monitor's rule
+counted out), the same flights run uncompiled (NUMBA_DISABLE_JIT=1, in a subprocess) within
+1e-9, and Vehicle.advance against Vehicle.step (the full state digest, tick by tick).
 
+Run as a script (`python test_autopilot_kernel.py NAME TICKS`) it flies one schedule and prints
+its trajectory as JSON: the uncompiled half of the comparison.
+"""
+
+import json
 import math
+import os
 import random
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -152,15 +163,70 @@ def _schedule(name):
     raise KeyError(name)
 
 
-def _vehicle(params, autopilot, name):
+def _vehicle(params, name):
     if name == "paper_gains_gusts":
         import dataclasses
 
         params = dataclasses.replace(
             params, autopilot=dataclasses.replace(params.autopilot, gain_set="paper")
         )
-    v = Vehicle(params, seed=3, autopilot=autopilot)
-    return v
+    return Vehicle(params, seed=3)
+
+
+def fly(params, name, ticks=None):
+    """Fly schedule `name` for `ticks` ticks (its own length when None): (the kernel's state
+    array and the plant's position, velocity and attitude every 10 ticks, the events' kinds)."""
+    setup, actions, n = _schedule(name)
+    n = n if ticks is None else ticks
+    v = _vehicle(params, name)
+    setup(v)
+    rows, kinds = [], []
+    for tick in range(n):
+        act = actions.get(tick)
+        if act:
+            act(v)
+        v.step()
+        if tick % 10 == 0:
+            x = v.sample()
+            rows.append([*x.pos_ned_m, *x.vel_ned_m_s, *x.q_body_to_ned, *x.motor_cmd_rad_s])
+        kinds += [str(e.kind) for e in v.drain_events()]
+    return {"s": v.cascade.s.tolist(), "rows": rows, "kinds": kinds, "v": v}
+
+
+#: (schedule, ticks) flown both compiled and uncompiled: long enough to go through what each
+#: exercises (a detection and the reconfiguration, a mode change, the paper gains with gusts)
+UNCOMPILED = [
+    ("takeoff_manoeuvres", 2500),
+    ("motor_failure", 1800),
+    ("recovery_and_deficit", 3000),
+    ("modes_and_landing", 3200),
+    ("paper_gains_gusts", 3400),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, ticks", UNCOMPILED)
+def test_uncompiled_kernel_flies_as_the_compiled_one(params, name, ticks):
+    """The same functions run as plain Python (NUMBA_DISABLE_JIT=1) give the same flight within
+    1e-9 (relative to the size of each value, or absolute below 1): numba compiles the same
+    arithmetic, only libm and rounding of fused operations may differ in the last bits."""
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run(
+        [sys.executable, "-W", "ignore", str(Path(__file__)), name, str(ticks)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+        check=True,
+    )
+    slow = json.loads(out.stdout)
+    fast = fly(params, name, ticks)
+    assert slow["kinds"] == fast["kinds"]
+    for a, b in ((slow["s"], fast["s"]), *zip(slow["rows"], fast["rows"], strict=True)):
+        a, b = np.array(a), np.array(b)
+        fin = np.isfinite(b)
+        assert np.array_equal(fin, np.isfinite(a)), name
+        np.testing.assert_allclose(a[fin], b[fin], rtol=1e-9, atol=1e-9, err_msg=name)
 
 
 @pytest.mark.parametrize(
@@ -176,28 +242,11 @@ def _vehicle(params, autopilot, name):
         "mission",
     ],
 )
-def test_compiled_autopilot_flies_bit_for_bit_as_the_reference(params, name):
-    setup, actions, ticks = _schedule(name)
-    ref, fast = _vehicle(params, "python", name), _vehicle(params, "compiled", name)
-    assert (ref.autopilot, fast.autopilot) == ("python", "compiled")
-    for v in (ref, fast):
-        setup(v)
-    events = []
-    for tick in range(ticks):
-        act = actions.get(tick)
-        answers = [act(v) for v in (ref, fast)] if act else None
-        if answers:
-            assert answers[0] == answers[1]
-        ref.step()
-        fast.step()
-        if tick % 10 == 0 or ref._events or fast._events:
-            assert ref.state_digest() == fast.state_digest(), f"{name}: tick {tick}"
-        got = ref.drain_events(), fast.drain_events()
-        assert got[0] == got[1]
-        events += got[0]
-    assert ref.telemetry() == fast.telemetry()
-    kinds = {e.kind for e in events}
-    # each flight did what it was meant to exercise
+def test_each_flight_does_what_it_exercises(params, name):
+    """Each schedule flies to its end and goes through what it is meant to exercise (the events
+    of detection, recovery, thrust deficit, failsafes, mission progress)."""
+    got = fly(params, name)
+    v, kinds = got["v"], set(got["kinds"])
     want = {
         "takeoff_manoeuvres": {"liftoff"},
         "motor_failure": {"motor_failure_detected", "touchdown"},
@@ -215,42 +264,43 @@ def test_compiled_autopilot_flies_bit_for_bit_as_the_reference(params, name):
         "mission": {"mission_item_reached", "mission_complete", "touchdown", "disarmed"},
     }[name]
     assert want <= kinds, kinds
+    assert all(math.isfinite(w) for w in v.motor_cmd_rad_s)
     if name == "motor_failure":
-        assert fast.telemetry().motors_failed == (3, 9)
+        assert v.telemetry().motors_failed == (3, 9)
     if name == "paper_gains_gusts":
-        assert fast.cascade.paper and abs(fast.truth.n - 5.0) < 2.0
+        assert v.cascade.paper and abs(v.truth.n - 5.0) < 2.0
+    if name == "takeoff_manoeuvres":  # the velocity target of tick 17000 is being flown
+        assert v.truth.vn == pytest.approx(3.0, abs=0.3) and v.truth.ve == pytest.approx(
+            2.0, abs=0.3
+        )
 
 
 def test_advance_is_n_steps(params):
     """Vehicle.advance(n) == n Vehicle.step() calls: takeoff (liftoff), gusts, a landing
-    (touchdown, disarm), batches of every size, with both autopilots."""
+    (touchdown, disarm), batches of every size."""
     rng = random.Random(7)
-    for autopilot in ("compiled", "python"):
-        a = Vehicle(params, seed=1, autopilot=autopilot)
-        b = Vehicle(params, seed=1, autopilot=autopilot)
-        for v in (a, b):
-            v.handle(SetParam("SIM_WIND_SPD", 4.0))
-            v.handle(SetParam("SIM_WIND_TURB", 8.0))
-            _takeoff(v)
-        total = 0
-        land_at = 9000 if autopilot == "compiled" else None
-        while total < 34000:
-            k = rng.choice((1, 2, 3, 4, 5, 7, 19, 20, 33, 250))
-            if land_at is not None and total < land_at < total + k:
-                k = land_at - total
-            a.advance(k)
-            for _ in range(k):
-                b.step()
-            total += k
-            if total == land_at:
-                assert a.handle(Land()) == b.handle(Land())
-            assert a.tick == b.tick == total
-            assert a.state_digest() == b.state_digest(), (autopilot, total)
-            assert a.drain_events() == b.drain_events()
-            if autopilot == "python" and total > 6000:
-                break
-        if autopilot == "compiled":
-            assert not a.armed and a.plant.landed  # landed and disarmed
+    a = Vehicle(params, seed=1)
+    b = Vehicle(params, seed=1)
+    for v in (a, b):
+        v.handle(SetParam("SIM_WIND_SPD", 4.0))
+        v.handle(SetParam("SIM_WIND_TURB", 8.0))
+        _takeoff(v)
+    total = 0
+    land_at = 9000
+    while total < 34000:
+        k = rng.choice((1, 2, 3, 4, 5, 7, 19, 20, 33, 250))
+        if total < land_at < total + k:
+            k = land_at - total
+        a.advance(k)
+        for _ in range(k):
+            b.step()
+        total += k
+        if total == land_at:
+            assert a.handle(Land()) == b.handle(Land())
+        assert a.tick == b.tick == total
+        assert a.state_digest() == b.state_digest(), total
+        assert a.drain_events() == b.drain_events()
+    assert not a.armed and a.plant.landed  # landed and disarmed
     for bad in (-1, 2.5, "4", None):
         with pytest.raises(ValueError, match="expected a whole number"):
             a.advance(bad)
@@ -258,56 +308,132 @@ def test_advance_is_n_steps(params):
     assert a.tick == total + 3
 
 
-def test_hypot_is_cpythons_to_the_bit():
-    rng = np.random.default_rng(5)
-    mags = rng.choice([1e-310, 1e-200, 1e-8, 0.01, 1.0, 3.0, 100.0, 1e8, 1e307], size=(30000, 2))
-    vals = rng.standard_normal((30000, 2)) * mags
-    specials = [(0.0, 0.0), (-0.0, 3.0), (math.inf, 1.0), (1.0, -math.inf), (math.nan, 1.0),
-                (3.0, 4.0), (5e-324, 5e-324), (1.7e308, 1.7e308)]  # fmt: skip
-    s = np.zeros(kernel.S_SIZE)
-    for x, y in [*map(tuple, vals.tolist()), *specials]:
-        kernel.STEP(s, np.array([x, y]), kernel.OP_HYPOT, False, False)
-        want = math.hypot(x, y)
-        assert s[0] == want or (math.isnan(want) and math.isnan(s[0])), (x, y)
+def test_pid_gives_the_analytic_outputs():
+    """kernel.pid_update on a block: P, I (rectangular, clamped, held while saturated), D on
+    measurement (none on the first call), feed-forward and the output limit, by hand."""
+    c = np.zeros(kernel.P_SIZE)
+    c[kernel.P_KP], c[kernel.P_KI], c[kernel.P_KD] = 2.0, 10.0, 0.5
+    c[kernel.P_IMAX], c[kernel.P_OUT] = 0.3, 100.0
+    dt = 0.004
+    # first call: 2 e + 10 e dt, no derivative
+    assert kernel.pid_update(c, 1.0, 0.0, dt, 0.0, False, False) == pytest.approx(2.0 + 0.04)
+    # second: the measurement moved by 0.1 -> D = -0.5 * 0.1 / dt; integral 0.08
+    out = kernel.pid_update(c, 1.0, 0.1, dt, 0.25, False, False)
+    assert out == pytest.approx(0.25 + 2.0 * 0.9 + 0.04 + 0.036 - 0.5 * 0.1 / dt)
+    # held high: a positive error does not grow the integrator
+    integ = c[kernel.P_INTEG]
+    kernel.pid_update(c, 1.0, 0.1, dt, 0.0, True, False)
+    assert c[kernel.P_INTEG] == integ
+    for _ in range(1000):  # clamped at IMAX
+        kernel.pid_update(c, 1.0, 0.1, dt, 0.0, False, False)
+    assert c[kernel.P_INTEG] == 0.3
+    c[kernel.P_KP] = 1e6  # the output limit
+    assert kernel.pid_update(c, 1.0, 0.1, dt, 0.0, False, False) == 100.0
 
 
-def test_the_reference_can_be_forced(params, monkeypatch):
-    assert Vehicle(params).autopilot == "compiled"  # numba is a core dependency
-    assert Vehicle(params, autopilot="python").autopilot == "python"
-    monkeypatch.setenv("DODECA_AUTOPILOT", "python")
-    assert Vehicle(params).autopilot == "python"
-    monkeypatch.setenv("DODECA_AUTOPILOT", "fast")
-    with pytest.raises(ValueError, match="compiled, python"):
-        Vehicle(params)
+def test_sqrt_controller_formula():
+    """p e within accel / p^2 of the target, sqrt(2 a (|e| - a / 2p^2)) beyond, at most |e|/dt."""
+    p, a, dt = 2.0, 4.0, 0.02
+    for err in (-5.0, -1.0, -0.5, 0.0, 0.3, 1.0, 7.5):
+        lin = a / p**2
+        want = (
+            p * err
+            if abs(err) <= lin
+            else math.copysign(math.sqrt(2 * a * (abs(err) - lin / 2)), err)
+        )
+        want = max(-abs(err) / dt, min(abs(err) / dt, want))
+        assert kernel.sqrt_controller(err, p, a, dt) == pytest.approx(want, rel=1e-12, abs=1e-15)
 
 
-def test_scenario_runs_agree_between_the_autopilots(params):
-    """The scenario API (which advances between samples and scheduled items) gives the same
-    trajectory with the compiled autopilot as with the reference, to the bit."""
-    from sitl.vehicle.scenario import Failures, Scenario, Wind
+def test_allocation_reproduces_the_asked_wrench(params):
+    """kernel.allocate: with no rotor at a limit the commanded speeds give back the asked thrust
+    and moments through the effectiveness matrix, with and without a failed rotor."""
+    from sitl.autopilot.allocator import Allocator
+    from sitl.physics.airframe import effectiveness_with_stopped
 
-    trajs = []
-    for autopilot in ("python", "compiled"):
-        sc = Scenario(params, vehicle=Vehicle(params, seed=2, autopilot=autopilot)).hover(10.0)
-        sc.at(0.5, GuidedTarget(pos_ned_m=(8.0, 3.0, -11.0)))
-        sc.at(2.013, Failures.stopped(5))
-        sc.at(3.0, Wind((2.0, -1.0, 0.0)))
-        trajs.append(sc.run(6.0, sample_hz=100.0))
-    a, b = trajs
-    for name in ("t_s", "pos_ned_m", "euler_rad", "motor_cmd_rad_s", "attitude_target_rad"):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
-    assert a.events == b.events and a.events_of("motor_failure_detected")
-    assert abs(a.pos_ned_m[-1, 0] - 8.0) < 1.0
+    mg = params.vehicle.mass_kg * params.environment.gravity_m_s2
+    for failed in (frozenset(), frozenset({4})):
+        alloc = Allocator(params, 0.15, 0.98)
+        alloc.set_failed(failed)
+        s = alloc._s
+        b, k = effectiveness_with_stopped(params, failed)
+        for demand in ((mg, 300.0, -200.0, 50.0), (0.9 * mg, -150.0, 0.0, -40.0)):
+            kernel.allocate(s, *demand)
+            w = s[kernel.S_CMD : kernel.S_CMD + 12]
+            t = np.array([0.0 if i in failed else k[i] * w[i] ** 2 for i in range(12)])
+            assert not (alloc.sat_rp or alloc.sat_yaw or alloc.sat_hi or alloc.sat_lo)
+            np.testing.assert_allclose(b @ t, demand, rtol=1e-9, atol=1e-6)
+            for i in failed:
+                assert w[i] == alloc.w_min  # the probe
 
 
-def test_compiled_cascade_reads_as_the_reference_does(params):
-    """What others read of the cascade (state for the digest, telemetry targets) is the same
-    whether read through the reference's attribute code or the compiled cascade's own."""
-    import struct
-
+def _monitor(params):
     from sitl.autopilot.control import Cascade
+    from sitl.autopilot.motors import MotorMonitor
 
-    v = Vehicle(params, autopilot="compiled")
+    c = Cascade(params, params.autopilot)
+    return c, MotorMonitor(c.s, params.autopilot.mot_fail_err, params.autopilot.mot_fail_time)
+
+
+def _checks_to_hold(hold_s, dt):
+    """How many checks a condition must hold: the timer adds dt per check from the second."""
+    timer, n = 0.0, 0
+    while timer < hold_s:
+        timer += dt
+        n += 1
+    return n
+
+
+def test_monitor_detects_a_shortfall_and_a_recovery(params):
+    """The monitor's rule, counted out: a rotor far below its command and not spinning up is
+    found failed after MOT_FAIL_TIME of checks (the first check only primes it); a rotor just
+    short, or spinning up, is not; a failed rotor that holds its probe steady is healthy again
+    after MOT_FAIL_TIME."""
+    c, mon = _monitor(params)
+    dt, hold = c.dt, params.autopilot.mot_fail_time
+    s = c.s
+    x = np.zeros(26)
+    x[6] = 1.0  # level
+    s[kernel.S_CMD : kernel.S_CMD + 12] = 400.0
+    x[kernel._X_MOTOR : kernel._X_MOTOR + 12] = 400.0
+    x[kernel._X_MOTOR + 3] = 300.0  # rotor 4 short by 100 rad/s, steady
+    x[kernel._X_MOTOR + 5] = 400.0 - 0.5 * params.autopilot.mot_fail_err * 400.0  # just short
+    n = _checks_to_hold(hold, dt)
+    assert mon.check(x) == ([], [])  # primes
+    for _ in range(n - 1):
+        assert mon.check(x) == ([], [])
+    assert mon.check(x) == ([3], [])
+    assert mon.failed == {3}
+    # spinning up (more than 20 rad/s^2) is not a failure
+    c2, mon2 = _monitor(params)
+    c2.s[kernel.S_CMD : kernel.S_CMD + 12] = 400.0
+    y = x.copy()
+    y[kernel._X_MOTOR + 3] = 100.0
+    for _ in range(3 * n):
+        y[kernel._X_MOTOR + 3] += 30.0 * dt * 2.0
+        assert mon2.check(y) == ([], [])
+    # the failed rotor holds its probe command: healthy again after the hold time
+    probe = 0.15 * params.rotor.max_speed_rad_s
+    s[kernel.S_CMD + 3] = probe
+    x[kernel._X_MOTOR + 3] = probe
+    assert mon.check(x) == ([], [])  # the speed jumped to the probe: not steady yet
+    for _ in range(n - 1):
+        assert mon.check(x) == ([], [])
+    assert mon.check(x) == ([], [3])
+    assert mon.failed == set()
+    # disarmed or on the ground (not active): no check
+    s[kernel.S_CMD + 3] = 400.0
+    x[kernel._X_MOTOR + 3] = 0.0
+    for _ in range(3 * n):
+        assert mon.check(x, active=False) == ([], [])
+
+
+def test_telemetry_targets_read_the_setpoints(params):
+    """The cascade's telemetry targets and state, read from the kernel's array at once, are
+    what its named attributes hold (the flight modes write those)."""
+    from sitl.autopilot.control import XyMode, ZMode
+
+    v = Vehicle(params)
     _takeoff(v)
     c = v.cascade
     for step in range(6):
@@ -316,21 +442,35 @@ def test_compiled_cascade_reads_as_the_reference_does(params):
             v.handle(GuidedTarget(vel_ned_m_s=(2.0, -1.0, 0.0)))  # no position target
         if step == 4:
             v.handle(SetMode(FlightMode.LAND))
-        a, b = Cascade.state(c), c.state()
-        assert struct.pack(f"{len(a)}d", *a) == struct.pack(f"{len(b)}d", *b)
-        assert Cascade.telemetry_targets(c) == c.telemetry_targets()
+        target, att = c.telemetry_targets()
+        assert att == (c.ref_roll.x, c.ref_pitch.x, c.ref_yaw.x)
+        if c.xy_mode is XyMode.POSITION:
+            tn, te = c.pos_target if c.pos_target is not None else (c.ref_xy.n, c.ref_xy.e)
+            up = c.alt_cmd if c.z_mode is ZMode.ALTITUDE else c.ref_z.x
+            assert target == (tn, te, -up)
+        else:
+            assert target is None
+        st = c.state()
+        assert st[:3] == (c.ref_z.x, c.ref_z.v, c.ref_z.a)
+        assert st[-3:] == (float(c.xy_mode), float(c.z_mode), float(c.yaw_mode))
 
 
-def test_compiled_autopilot_on_the_reference_plant(params):
-    """The compiled autopilot also flies the pure-Python plant (it reads the state list), to the
-    bit as the reference autopilot does."""
-    from sitl.physics.plant import PythonKernel
-
-    a = Vehicle(params, kernel=PythonKernel(), autopilot="python")
-    b = Vehicle(params, kernel=PythonKernel(), autopilot="compiled")
+def test_the_environment_picks_no_autopilot(params, monkeypatch):
+    """There is one autopilot: DODECA_AUTOPILOT is gone and changes nothing."""
+    a = Vehicle(params, seed=1)
+    monkeypatch.setenv("DODECA_AUTOPILOT", "python")
+    b = Vehicle(params, seed=1)
     for v in (a, b):
         v.start_hover(10.0)
-        v.handle(GuidedTarget(pos_ned_m=(2.0, 1.0, -10.5)))
-        v.advance(1500)
-    assert a.state_digest() == b.state_digest()
-    assert b.truth.n > 0.05  # it moved towards the target
+        v.advance(500)
+    assert a.state_digest() == b.state_digest() and b.autopilot == "compiled"
+    with pytest.raises(TypeError):
+        Vehicle(params, autopilot="python")
+
+
+if __name__ == "__main__":
+    from sitl import load_params
+
+    got = fly(load_params(), sys.argv[1], int(sys.argv[2]))
+    del got["v"]
+    print(json.dumps(got))

@@ -416,17 +416,13 @@ def test_the_writer_thread_writes_the_same_file_as_the_caller_would(tmp_path):
         assert sum(1 for _ in reader.iter_messages()) == 2002
 
 
-@pytest.mark.parametrize("autopilot, kernel", [("python", None), ("compiled", "python")])
-def test_the_reference_autopilot_and_plant_record_the_same_records(
-    tmp_path, params, autopilot, kernel
-):
+@pytest.mark.parametrize("kernel", ["python"])
+def test_the_reference_autopilot_and_plant_record_the_same_records(tmp_path, params, kernel):
     """The recorder's other path (a sample packed in Python, no compiled sample or autopilot
     array) writes the same /vehicle/state and /autopilot values as the API reports."""
     from sitl.physics.plant import PythonKernel
 
-    vehicle = Vehicle(
-        params, seed=7, autopilot=autopilot, kernel=PythonKernel() if kernel else None
-    )
+    vehicle = Vehicle(params, seed=7, kernel=PythonKernel() if kernel else None)
     rec = McapRecorder(tmp_path / "ref.mcap")
     rec.on_start(vehicle, ["dodeca-sitl"], 7)
     seen = {0: vehicle.telemetry()}

@@ -116,7 +116,7 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     from sitl.log.codec import DataclassProto, decode_proto
     from sitl.log.recorder import TickDigest, autopilot_sample, build_id
     from sitl.params import params_from_dict
-    from sitl.vehicle.facade import AUTOPILOTS, Vehicle
+    from sitl.vehicle.facade import Vehicle
 
     meta = run_log.meta
     table = json.loads(meta["params"])
@@ -126,11 +126,13 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     if int(meta.get("start_tick", "0")) != 0:
         raise SitlError(f"{run_log.path}: the run started at tick {meta['start_tick']}: expected 0")
     kernel = _kernel_like(meta.get("kernel", "python"))
-    # the autopilot the run used (its control digest reads that implementation's own state)
-    autopilot = meta.get("autopilot") or None
-    if autopilot is not None and autopilot not in AUTOPILOTS:
-        raise SitlError(f"{run_log.path}: autopilot {autopilot!r}: this build has {AUTOPILOTS}")
-    vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel, autopilot=autopilot)
+    # the autopilot the run used: this build has one (the compiled kernel)
+    autopilot = meta.get("autopilot") or Vehicle.autopilot
+    if autopilot != Vehicle.autopilot:
+        raise SitlError(
+            f"{run_log.path}: autopilot {autopilot!r}: this build has only {Vehicle.autopilot!r}"
+        )
+    vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel)
     try:
         digest = TickDigest(
             vehicle, int(meta.get("full_digest_ticks", "1")), meta.get("tick_digest", "x")

@@ -1,0 +1,172 @@
+"""The vehicle's clock: physics ticks, the autopilot tick when due, gusts, plant events.
+
+One physics tick (`step`) runs the autopilot first when its tick is due (every
+`rates.ticks(autopilot_hz)` ticks; the position loop every `rates.ticks(position_hz)`), the gust
+update every TURB_TICKS ticks while SIM_WIND_TURB is on, then the plant with the commands in
+effect, then the vehicle's reaction to the plant's events (touchdown, liftoff, ...).
+`advance(n)` is n `step()` calls, with the plant ticks between autopilot ticks in one plant call.
+
+An autopilot tick (`autopilot_tick`) is the kernel (sitl.autopilot.kernel) around the vehicle's
+Python logic: OP_PRE (truth, fence test, motor monitor), the failsafes, the flight mode's
+setpoints, then OP_POST (the cascade and the allocator). In steady GUIDED flight, when the Python
+logic has nothing to do (`steady_guided`), OP_STEADY does the whole tick in one kernel call and
+hands back to Python only when it finds work (a rotor found failed or healthy, a battery threshold
+near, the fence test changed).
+
+Vehicle binds each function here as its method of the same name (with a leading underscore
+where the method is private); their `self` is the Vehicle.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from sitl.autopilot import kernel as ap_kernel
+from sitl.autopilot.events import Failsafe
+from sitl.inputs import FlightMode
+from sitl.vehicle.wind import TURB_TICKS
+
+_NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
+
+#: `advance`'s `every`: (stride in ticks, fn(vehicle)) pairs
+Every = tuple[tuple[int, Callable[[Any], None]], ...]
+
+
+def step(self: Any) -> None:
+    """One physics tick; the autopilot runs first when its tick is due."""
+    if self._pending:
+        self._apply_pending()
+    tick = self.plant.tick
+    if tick % self._ticks_att == 0:
+        self._autopilot(tick % self._ticks_pos == 0)
+    if self._sim["SIM_WIND_TURB"] > 0.0 and tick % TURB_TICKS == 0:
+        self._update_gust()
+    self.plant.step_unchecked(self._cmd)
+    if self.plant.events:
+        self._plant_events()
+
+
+def _ticks(n: Any) -> int:
+    try:
+        n = operator.index(n)
+    except TypeError:
+        raise ValueError(f"{n!r} ticks: expected a whole number >= 0") from None
+    if n < 0:
+        raise ValueError(f"{n!r} ticks: expected a whole number >= 0")
+    return int(n)
+
+
+def _next_due(tick: int, every: Every) -> int:
+    """The first tick after `tick` at which an `every` function is due; -1 without any."""
+    return min((tick // stride + 1) * stride for stride, _ in every) if every else -1
+
+
+def _run_due(self: Any, due: int, every: Every) -> None:
+    for stride, fn in every:
+        if due % stride == 0:
+            fn(self)
+
+
+def advance(self: Any, n: int, every: Every = ()) -> None:
+    """n physics ticks, exactly as n `step()` calls (autopilot ticks where due, gusts, events
+    with their own times), with the ticks between autopilot ticks in one plant call.
+
+    `every`: (stride, fn) pairs; fn(vehicle) runs after each tick that is a multiple of its
+    stride (a run hook's `on_tick`, as the runner would call it there), without leaving."""
+    n = _ticks(n)
+    plant = self.plant
+    ta, tp = self._ticks_att, self._ticks_pos
+    due = _next_due(plant.tick, every)
+    while n > 0:
+        if self._pending:
+            self._apply_pending()
+        tick = plant.tick
+        phase = tick % ta
+        if phase == 0:
+            self._autopilot(tick % tp == 0)
+        k = min(ta - phase, n)  # up to the next autopilot tick
+        if self._sim["SIM_WIND_TURB"] > 0.0:
+            if tick % TURB_TICKS == 0:
+                self._update_gust()
+            k = min(k, TURB_TICKS - tick % TURB_TICKS)  # ... or the next gust update
+        if due >= 0:
+            k = min(k, due - tick)  # ... or the next `every` function
+        plant.step_n_unchecked(self._cmd, k)
+        if plant.events:
+            self._plant_events()
+        n -= k
+        if tick + k == due:
+            _run_due(self, due, every)
+            due = _next_due(due, every)
+
+
+def run(self: Any, seconds: float) -> None:
+    """`seconds` of sim time (rounded to whole physics ticks)."""
+    self.advance(int(round(seconds * self.params.rates.physics_hz)))
+
+
+def steady_guided(self: Any) -> bool:
+    """True when this autopilot tick needs none of the vehicle's Python before the kernel's
+    checks: armed GUIDED flight holding a position target, with no takeoff, velocity or attitude
+    target timer, pilot input stop, ground-station timeout or test-stand control in play."""
+    if self._mode is not FlightMode.GUIDED or not self._armed or self.plant.landed:
+        return False
+    timers = self._takeoff or self._guided_vel_until_us or self._guided_att_until_us
+    watched = self._pilot_stopped_us is not None or (
+        self.ap.fs_gcs_enable and self._gcs_last_us is not None
+    )
+    return not (timers or watched or self.hold_setpoints)
+
+
+def sync_kernel_inputs(self: Any) -> None:
+    """Write into the kernel's state what its checks read and the vehicle may have changed: the
+    home (fence test) and the charge below which no battery threshold is near."""
+    s = self._ap_s
+    if self.home is not self._home_in_s:
+        s[ap_kernel.S_HOME : ap_kernel.S_HOME + 3] = self.home
+        self._home_in_s = self.home
+    if self._batt_quiet_ap is not self.ap:
+        self._batt_quiet_below = s[ap_kernel.S_BATT_QUIET] = self._battery_quiet_charge()
+        self._batt_quiet_ap = self.ap
+
+
+def autopilot_tick(self: Any, pos_due: bool) -> None:
+    """One autopilot tick (the position loop too when `pos_due`): the kernel's checks, the
+    failsafes, the flight mode, the cascade; the new commands into `self._cmd`."""
+    k = ap_kernel
+    plant, c, s = self.plant, self.cascade, self._ap_s
+    sync_kernel_inputs(self)
+    now = plant.tick * plant.dt_us
+    if steady_guided(self):
+        r = k.STEP(s, self._x_view(), k.OP_STEADY, pos_due, self._yaw_face_target)
+        if r < k.NEEDS_PYTHON:  # the whole tick was done
+            self._cmd = self._cmd_view.tolist()
+            return
+        r -= k.NEEDS_PYTHON  # OP_PRE's part is done: go on from there
+    else:
+        if self._pilot_stopped_us is not None:
+            self._check_input_failsafe(now)
+        r = k.STEP(s, self._x_view(), k.OP_PRE, self.armed, not plant.landed)
+    fence_out = r >= k.FENCE_OUT
+    charge = s.item(k.S_CHARGE)
+    if not self._failsafes_quiet(fence_out, charge, self.armed and not plant.landed):
+        self._check_other_failsafes(now, fence_out, charge)
+        s[k.S_FENCE_FS] = 1.0 if self._fs[Failsafe.FENCE] else 0.0
+    if not self.armed:
+        c.reset_to(self.truth)
+        self._cmd = c.stop()
+        return
+    if r & 255:  # the monitor found rotors failed or healthy again
+        self._motors_found_failed(*self.monitor.take_new())
+    if not self.hold_setpoints:
+        self._run_mode(now, self.truth)
+    landed = plant.landed
+    if landed and not self._wants_to_fly():
+        self._idle_on_ground(now, self.truth)
+        return
+    k.STEP(s, _NO_X, k.OP_POST, pos_due, landed)
+    self._cmd = self._cmd_view.tolist()
