@@ -82,8 +82,9 @@ class YawMode(enum.IntEnum):
     RATE = 1
 
 
-#: the angle `a` (rad) wrapped into [-pi, pi): the kernel's (for the flight modes)
-wrap_pi = k._wrap_pi
+#: the angle `a` (rad) wrapped into [-pi, pi): the kernel's function, as plain Python for the
+#: flight modes (a call from Python would otherwise compile it a second time, on first use)
+wrap_pi = getattr(k._wrap_pi, "py_func", k._wrap_pi)
 
 
 def _mode(i: int, kind: type[enum.IntEnum]) -> property:

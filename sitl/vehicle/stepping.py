@@ -80,22 +80,25 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
     n = _ticks(n)
     plant = self.plant
     ta, tp = self._ticks_att, self._ticks_pos
+    autopilot, step_n = self._autopilot, plant.step_n_unchecked
     due = _next_due(plant.tick, every)
+    gusts = self._sim["SIM_WIND_TURB"] > 0.0  # only a parameter change turns them on or off
     while n > 0:
         if self._pending:
             self._apply_pending()
+            gusts = self._sim["SIM_WIND_TURB"] > 0.0
         tick = plant.tick
         phase = tick % ta
         if phase == 0:
-            self._autopilot(tick % tp == 0)
-        k = min(ta - phase, n)  # up to the next autopilot tick
-        if self._sim["SIM_WIND_TURB"] > 0.0:
+            autopilot(tick % tp == 0)
+        k = ta - phase if ta - phase < n else n  # up to the next autopilot tick
+        if gusts:
             if tick % TURB_TICKS == 0:
                 self._update_gust()
             k = min(k, TURB_TICKS - tick % TURB_TICKS)  # ... or the next gust update
-        if due >= 0:
-            k = min(k, due - tick)  # ... or the next `every` function
-        plant.step_n_unchecked(self._cmd, k)
+        if due >= 0 and due - tick < k:
+            k = due - tick  # ... or the next `every` function
+        step_n(self._cmd, k)
         if plant.events:
             self._plant_events()
         n -= k
@@ -111,15 +114,19 @@ def run(self: Any, seconds: float) -> None:
 
 def steady_guided(self: Any) -> bool:
     """True when this autopilot tick needs none of the vehicle's Python before the kernel's
-    checks: armed GUIDED flight holding a position target, with no takeoff, velocity or attitude
-    target timer, pilot input stop, ground-station timeout or test-stand control in play."""
-    if self._mode is not FlightMode.GUIDED or not self._armed or self.plant.landed:
-        return False
-    timers = self._takeoff or self._guided_vel_until_us or self._guided_att_until_us
-    watched = self._pilot_stopped_us is not None or (
-        self.ap.fs_gcs_enable and self._gcs_last_us is not None
+    checks: armed GUIDED flight holding its target, and nothing the flight mode or the
+    failsafes must time (one expression: it is read at every autopilot tick)."""
+    return (
+        self._mode is FlightMode.GUIDED
+        and self._armed
+        and not self.plant.landed
+        and not self._takeoff  # a takeoff's climb and its end
+        and not self._guided_vel_until_us  # a velocity target's timeout
+        and not self._guided_att_until_us  # an attitude target's timeout
+        and self._pilot_stopped_us is None  # pilot input stopped: the input failsafe's clock
+        and not (self.ap.fs_gcs_enable and self._gcs_last_us is not None)  # the GCS timeout
+        and not self.hold_setpoints  # the test stand writes the setpoints itself
     )
-    return not (timers or watched or self.hold_setpoints)
 
 
 def sync_kernel_inputs(self: Any) -> None:
@@ -138,16 +145,20 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
     """One autopilot tick (the position loop too when `pos_due`): the kernel's checks, the
     failsafes, the flight mode, the cascade; the new commands into `self._cmd`."""
     k = ap_kernel
-    plant, c, s = self.plant, self.cascade, self._ap_s
-    sync_kernel_inputs(self)
-    now = plant.tick * plant.dt_us
+    s, plant = self._ap_s, self.plant
+    if self.home is not self._home_in_s or self._batt_quiet_ap is not self.ap:
+        sync_kernel_inputs(self)
     if steady_guided(self):
-        r = k.STEP(s, self._x_view(), k.OP_STEADY, pos_due, self._yaw_face_target)
+        # the plant's state view, made once (the uncompiled plant's is a fresh copy each time)
+        x = self._xview if self._xwork is not None else self._x_view()
+        r = k.STEP(s, x, k.OP_STEADY, pos_due, self._yaw_face_target)
         if r < k.NEEDS_PYTHON:  # the whole tick was done
             self._cmd = self._cmd_view.tolist()
             return
         r -= k.NEEDS_PYTHON  # OP_PRE's part is done: go on from there
+        now = plant.tick * plant.dt_us
     else:
+        now = plant.tick * plant.dt_us
         if self._pilot_stopped_us is not None:
             self._check_input_failsafe(now)
         r = k.STEP(s, self._x_view(), k.OP_PRE, self.armed, not plant.landed)
@@ -156,6 +167,7 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
     if not self._failsafes_quiet(fence_out, charge, self.armed and not plant.landed):
         self._check_other_failsafes(now, fence_out, charge)
         s[k.S_FENCE_FS] = 1.0 if self._fs[Failsafe.FENCE] else 0.0
+    c = self.cascade
     if not self.armed:
         c.reset_to(self.truth)
         self._cmd = c.stop()
