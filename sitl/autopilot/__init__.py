@@ -5,11 +5,28 @@ The cascade, the allocator and the motor monitor are one compiled model (`sitl.a
 with a typed interface over its state (`Cascade`, `Allocator`, `Truth`, `MotorMonitor`). It is
 stepped by `sitl.vehicle.facade.Vehicle` on the physics clock and knows nothing of sockets. See
 docs/autopilot.md for the loops, the gains and their sources.
+
+The names below are imported on first use: importing the package (as `importlib.util.find_spec`
+does to locate the kernel's source for sitl.jitcache) must not compile the kernel.
 """
 
-from sitl.autopilot.allocator import Allocator
-from sitl.autopilot.control import Cascade
-from sitl.autopilot.motors import MotorMonitor
-from sitl.autopilot.truth import Truth
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_HOMES = {
+    "Allocator": "sitl.autopilot.allocator",
+    "Cascade": "sitl.autopilot.control",
+    "MotorMonitor": "sitl.autopilot.motors",
+    "Truth": "sitl.autopilot.truth",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _HOMES:
+        return getattr(importlib.import_module(_HOMES[name]), name)
+    raise AttributeError(f"module 'sitl.autopilot' has no attribute {name!r}")
+
 
 __all__ = ["Allocator", "Cascade", "MotorMonitor", "Truth"]

@@ -110,7 +110,6 @@ class Vehicle:
         self.mission = MissionExecutor()
         self._ticks_att = params.rates.ticks(params.rates.autopilot_hz)
         self._ticks_pos = params.rates.ticks(params.rates.position_hz)
-        self._dt_att = 1.0 / params.rates.autopilot_hz
         self.home = (0.0, 0.0, 0.0)
         self._cmd = [0.0] * 12
         self._events: list[VehicleEvent] = []
