@@ -169,3 +169,24 @@ def test_armed_idle_on_the_ground_disarms_after_disarm_idle(params):
     assert v.handle(Arm()).ok
     took = run_until(v, lambda v: not v.armed, 12.0)
     assert 9.9 < took < 10.1  # DISARM_IDLE, not the 3 s after a touchdown
+
+
+def test_the_per_tick_sample_is_the_telemetrys_state(params):
+    """Vehicle.sample(): the tick, the mode and arming, the commands and attitude targets in
+    effect and the plant's state (its PlantState attributes by name), as telemetry() has them."""
+    from sitl.physics.plant import PlantState
+
+    v = Vehicle(params)
+    v.handle(SetMode(FlightMode.GUIDED))
+    v.handle(Arm())
+    v.handle(Takeoff(5.0))
+    v.advance(3001)
+    s, t = v.sample(), v.telemetry()
+    assert (s.tick, s.time_us) == (3001, v.time_us)
+    assert s.mode is FlightMode.GUIDED and s.armed and not s.landed
+    assert s.plant == t.plant and isinstance(s.plant, PlantState)
+    for name in PlantState.__dataclass_fields__:
+        assert getattr(s, name) == getattr(s.plant, name), name
+    assert s.motor_cmd_rad_s == tuple(t.motor_cmd_rad_s)
+    assert s.attitude_target_rad == tuple(t.attitude_target_rad)
+    assert -s.pos_ned_m[2] > 1.0  # climbing
