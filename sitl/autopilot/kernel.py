@@ -600,11 +600,24 @@ def attitude_loop(s: np.ndarray) -> None:
     allocate(s, thrust, mx, my, mz)
 
 
+@_jit
+def face_target(s: np.ndarray) -> None:
+    """Head for the position target (GUIDED, AUTO): the heading target becomes the target's
+    bearing (rad from north) while it is more than 2 WPNAV_RADIUS away (nearer, the bearing
+    swings with every metre and the heading is left as it is)."""
+    if s[S_HAS_POS_T] != 0.0:
+        t = S_TRUTH
+        dn, de = s[S_POS_T] - s[t + T_N], s[S_POS_T + 1] - s[t + T_E]
+        if math.hypot(dn, de) > 2.0 * s[S_WP_RADIUS]:
+            s[S_YAW_CMD] = math.atan2(de, dn)
+
+
 # what `step` does (one compiled function, so that a warm start loads one entry from the cache)
 OP_PRE = 0  # truth, then the monitor when armed: returns how many rotors failed or recovered
 OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
 OP_POSITION = 2  # the position loop alone
 OP_STEADY = 4  # a whole GUIDED tick when the vehicle's logic has nothing to do (below)
+OP_FACE_TARGET = 5  # face_target alone (the flight modes' heading towards the target)
 #: OP_STEADY's result when the tick needs the vehicle's Python (only OP_PRE's part was done)
 NEEDS_PYTHON = 1 << 16
 
@@ -624,6 +637,9 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     if op == OP_POSITION:
         position_loop(s)
         return 0
+    if op == OP_FACE_TARGET:
+        face_target(s)
+        return 0
     r = 0
     pos_due, landed = a, b
     if op != OP_POST:
@@ -637,11 +653,8 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
             return r | NEEDS_PYTHON
         if s[S_Z_MODE] != 0.0:
             s[S_XY_MODE] = 1.0
-        if b and s[S_HAS_POS_T] != 0.0:  # face the target
-            t = S_TRUTH
-            dn, de = s[S_POS_T] - s[t + T_N], s[S_POS_T + 1] - s[t + T_E]
-            if math.hypot(dn, de) > 2.0 * s[S_WP_RADIUS]:
-                s[S_YAW_CMD] = math.atan2(de, dn)
+        if b:
+            face_target(s)
         landed = not steady  # False
     # the cascade after the flight-mode logic (Vehicle._autopilot's last lines): integrators
     # held on the ground, the position loop when due, the 250 Hz loops and the allocator

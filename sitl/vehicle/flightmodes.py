@@ -13,6 +13,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
+from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode, wrap_pi
 from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
 from sitl.autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
@@ -30,6 +33,8 @@ from sitl.inputs import (
     UploadMission,
 )
 from sitl.rotations import quat_to_euler
+
+_NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
 
 #: the modes the pilot flies (the sticks set the cascade's targets)
 MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
@@ -337,13 +342,10 @@ def run_mode(self: Any, now: int, t: Truth) -> None:
 
 
 def face_target(self: Any, t: Truth) -> None:
+    """When the mode faces its target: the kernel's face_target on the last truth reading (`t`
+    is the kernel's own, `self.truth`)."""
     if self._yaw_face_target:
-        c = self.cascade
-        tgt = c.pos_target
-        if tgt is not None:
-            dn, de = tgt[0] - t.n, tgt[1] - t.e
-            if math.hypot(dn, de) > 2.0 * self.ap.wpnav_radius:
-                c.yaw_cmd = math.atan2(de, dn)
+        ap_kernel.STEP(self._ap_s, _NO_X, ap_kernel.OP_FACE_TARGET, False, False)
 
 
 # Navigation primitives (the mission executor and RTL use these) ---------------------
