@@ -631,7 +631,7 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     or pilot input pending: see sitl.vehicle.stepping) in one call: OP_PRE, then, unless a
     rotor was found failed, a battery threshold may be near or the fence test changed
     (NEEDS_PYTHON: the vehicle goes on from OP_PRE's result), GUIDED's setpoint logic
-    (Vehicle._run_mode: the horizontal loop on unless the collective is direct; facing the
+    (sitl.vehicle.flightmodes.run_mode: the horizontal loop on unless the collective is direct; facing the
     target) and OP_POST. (One function with one call of each part: numba compiles each part
     once.)"""
     if op == OP_POSITION:
@@ -656,7 +656,7 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
         if b:
             face_target(s)
         landed = not steady  # False
-    # the cascade after the flight-mode logic (Vehicle._autopilot's last lines): integrators
+    # the cascade after the flight-mode logic (sitl.vehicle.stepping.autopilot_tick): integrators
     # held on the ground, the position loop when due, the 250 Hz loops and the allocator
     if landed:
         for o in (S_PID_VN, S_PID_VE, S_PID_VZ, S_PID_P, S_PID_Q, S_PID_R):

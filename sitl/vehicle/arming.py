@@ -2,8 +2,8 @@
 idling on the ground, on a crash), whether the mode asks to leave the ground, and the plant's
 ground events (touchdown, liftoff, hard landing, crash, battery cutoff) as vehicle events.
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle.
 """
 
@@ -14,6 +14,7 @@ from typing import Any
 from sitl.autopilot.control import DEG, ZMode
 from sitl.autopilot.events import EventKind
 from sitl.inputs import ACCEPTED, CommandResult, FlightMode, Result, Severity
+from sitl.vehicle import events, flightmodes
 from sitl.vehicle.flightmodes import MANUAL
 
 
@@ -60,7 +61,7 @@ def arm(self: Any, force: bool) -> CommandResult:
     self._takeoff = False
     self._event(EventKind.ARMED, "Arming motors")
     if self.mode is FlightMode.AUTO:
-        self._mission_start_item()
+        flightmodes.mission_start_item(self)
     return ACCEPTED
 
 
@@ -113,11 +114,16 @@ def plant_events(self: Any) -> None:
         if e.kind == "touchdown":
             self._landed_us = e.time_us
             self._touched_down = True
-            self._event_at(
-                e.time_us, EventKind.TOUCHDOWN, f"Touchdown at {e.value:.2f} m/s", value=e.value
+            events.event_at(
+                self,
+                e.time_us,
+                EventKind.TOUCHDOWN,
+                f"Touchdown at {e.value:.2f} m/s",
+                value=e.value,
             )
         elif e.kind == "hard_landing":
-            self._event_at(
+            events.event_at(
+                self,
                 e.time_us,
                 EventKind.HARD_LANDING,
                 f"Hard landing: {e.value:.2f} m/s",
@@ -125,17 +131,18 @@ def plant_events(self: Any) -> None:
                 e.value,
             )
         elif e.kind == "crash":  # tipped over at touchdown: stop the motors, disarm
-            self._event_at(
-                e.time_us, EventKind.CRASH, "Crash: tipped over", Severity.CRITICAL, e.value
+            events.event_at(
+                self, e.time_us, EventKind.CRASH, "Crash: tipped over", Severity.CRITICAL, e.value
             )
             if self.armed:
                 self._disarm("Disarming: crash")
             self._cmd = self.cascade.stop()
         elif e.kind == "liftoff":  # stamped at the start of its tick
             self._landed_us = None
-            self._event_at(e.time_us + dt, EventKind.LIFTOFF, "Liftoff")
+            events.event_at(self, e.time_us + dt, EventKind.LIFTOFF, "Liftoff")
         elif e.kind == "battery_cutoff":
-            self._event_at(
+            events.event_at(
+                self,
                 e.time_us,
                 EventKind.BATTERY_CUTOFF,
                 "Battery cutoff: motors unpowered",

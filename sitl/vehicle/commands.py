@@ -37,6 +37,7 @@ from sitl.inputs import (
     Takeoff,
     UploadMission,
 )
+from sitl.vehicle import arming, flightmodes, parameters, simparams
 
 
 def handle(v: Any, cmd: Command) -> CommandResult:
@@ -70,7 +71,7 @@ def _start_mission(v: Any, cmd: StartMission) -> CommandResult:
         return CommandResult(Result.DENIED, "Mission: no mission")
     if not 1 <= cmd.first <= len(v.mission.items):
         return CommandResult(Result.DENIED, f"Mission: no item {cmd.first}")
-    return v._set_mode(FlightMode.AUTO, start=cmd.first)  # type: ignore[no-any-return]
+    return flightmodes.set_mode(v, FlightMode.AUTO, start=cmd.first)  # type: ignore[no-any-return]
 
 
 def _set_mission_current(v: Any, cmd: SetMissionCurrent) -> CommandResult:
@@ -78,7 +79,7 @@ def _set_mission_current(v: Any, cmd: SetMissionCurrent) -> CommandResult:
         return CommandResult(Result.DENIED, f"Mission: no item {cmd.seq}")
     v.mission.set_current(cmd.seq)
     if v.mode is FlightMode.AUTO:
-        v._mission_start_item()
+        flightmodes.mission_start_item(v)
     v._event(EventKind.MISSION_CURRENT, f"Mission: item {cmd.seq}", value=cmd.seq)
     return ACCEPTED
 
@@ -92,21 +93,21 @@ def _gcs_heartbeat(v: Any, cmd: GcsHeartbeat) -> CommandResult:
 
 #: command type -> handler(vehicle, command)
 _HANDLERS: dict[type, Callable[[Any, Any], CommandResult]] = {
-    SetParam: lambda v, c: v._set_param(c.name, c.value),
-    Arm: lambda v, c: v._arm(c.force),
-    Disarm: lambda v, c: v._disarm_cmd(c.force),
-    SetMode: lambda v, c: v._set_mode(c.mode),
-    Takeoff: lambda v, c: v._takeoff_cmd(c.alt_m),
-    GuidedTarget: lambda v, c: v._guided_target(c),
-    AttitudeTarget: lambda v, c: v._attitude_target(c),
-    Land: lambda v, c: v._set_mode(FlightMode.LAND),
-    ReturnToLaunch: lambda v, c: v._set_mode(FlightMode.RTL),
+    SetParam: lambda v, c: parameters.set_param(v, c.name, c.value),
+    Arm: lambda v, c: arming.arm(v, c.force),
+    Disarm: lambda v, c: arming.disarm_cmd(v, c.force),
+    SetMode: lambda v, c: flightmodes.set_mode(v, c.mode),
+    Takeoff: lambda v, c: flightmodes.takeoff_cmd(v, c.alt_m),
+    GuidedTarget: lambda v, c: flightmodes.guided_target(v, c),
+    AttitudeTarget: lambda v, c: flightmodes.attitude_target(v, c),
+    Land: lambda v, c: flightmodes.set_mode(v, FlightMode.LAND),
+    ReturnToLaunch: lambda v, c: flightmodes.set_mode(v, FlightMode.RTL),
     ChangeSpeed: _change_speed,
-    SetHome: lambda v, c: v._set_home(c),
-    UploadMission: lambda v, c: v._upload(c),
+    SetHome: lambda v, c: flightmodes.set_home(v, c),
+    UploadMission: lambda v, c: flightmodes.upload(v, c),
     ClearMission: _clear_mission,
     StartMission: _start_mission,
     SetMissionCurrent: _set_mission_current,
-    InjectMotorFailure: lambda v, c: v._inject_failure(c),
+    InjectMotorFailure: lambda v, c: simparams.inject_failure(v, c),
     GcsHeartbeat: _gcs_heartbeat,
 }

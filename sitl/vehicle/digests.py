@@ -35,7 +35,7 @@ def state_digest(self: Any) -> bytes:
     vals += (float(self.plant.tick), float(self.plant.landed), self.plant.bus_current_a)
     vals += self.cascade.state()
     vals += self.monitor.state()
-    vals += self._control_values()
+    vals += control_values(self)
     packer = _packer(len(vals))
     h = hashlib.blake2b(packer.pack(*vals), digest_size=16)
     h.update(self._ap_digest)
@@ -49,7 +49,7 @@ def control_digest(self: Any) -> int:
     timers, failsafes, wind and gusts, the pilot input, the mission, the tunables and the
     inputs waiting. The autopilot kernel's whole state array is read as it lies (~0.3 us)."""
     crc = zlib.crc32(self._ap_s)  # the autopilot kernel's state array
-    vals = self._control_values()
+    vals = control_values(self)
     packer = _packer(len(vals))
     crc = zlib.crc32(packer.pack(*vals), crc) ^ self._ap_crc  # the tunables' CRC, kept
     if self._pending:

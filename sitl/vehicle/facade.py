@@ -30,7 +30,8 @@ The autopilot is the compiled kernel (`sitl.autopilot.kernel`) behind its typed 
 timers run in sim time, randomness (turbulence) comes from `numpy.random.SeedSequence(seed)`
 streams. `state_digest()` hashes the full state.
 
-Vehicle is the facade: it holds the state and binds its methods from the modules beside it:
+Vehicle is the facade: it holds the state and binds its public methods from the modules beside
+it (which call each other's functions directly, with the vehicle as their first argument):
 sitl.vehicle.commands (the typed commands' table), sitl.vehicle.stepping (the clock: `step`,
 `advance`, the autopilot tick), sitl.vehicle.arming (arming, the ground), sitl.vehicle.flightmodes
 (modes, GUIDED, missions, the pilot's sticks), sitl.vehicle.failsafes (failsafes, failed motors),
@@ -181,7 +182,7 @@ class Vehicle:
         self.mode = mode
         self._landed_us = None
         self.cascade.reset_to(self.truth)
-        self._enter_mode(mode)
+        flightmodes.enter_mode(self, mode)
         self._cmd = list(tr.speed_rad_s)
         self.cascade.cmd = list(self._cmd)
         self.monitor = self._new_monitor()
@@ -203,26 +204,11 @@ class Vehicle:
     # --- arming and the ground (sitl.vehicle.arming) -----------------------------------------------
 
     prearm_failure = arming.prearm_failure
-    _arm = arming.arm
-    _disarm_cmd = arming.disarm_cmd
     _disarm = arming.disarm
-    _idle_on_ground = arming.idle_on_ground
-    _wants_to_fly = arming.wants_to_fly
-    _plant_events = arming.plant_events
 
     # --- modes, GUIDED, missions, the modes' setpoints (sitl.vehicle.flightmodes) ------------------
 
-    _set_mode = flightmodes.set_mode
-    _enter_mode = flightmodes.enter_mode
-    _takeoff_cmd = flightmodes.takeoff_cmd
     _start_takeoff = flightmodes.start_takeoff
-    _guided_target = flightmodes.guided_target
-    _attitude_target = flightmodes.attitude_target
-    _set_home = flightmodes.set_home
-    _upload = flightmodes.upload
-    _mission_start_item = flightmodes.mission_start_item
-    _run_mode = flightmodes.run_mode
-    _face_target = flightmodes.face_target
     # navigation primitives (the mission executor and RTL use these)
     goto = flightmodes.goto
     arrived = flightmodes.arrived
@@ -232,7 +218,6 @@ class Vehicle:
     # --- pilot (sitl.vehicle.flightmodes) ----------------------------------------------------------
 
     set_pilot = flightmodes.set_pilot
-    _sticks = flightmodes.sticks
 
     def _x_view(self) -> Any:
         """The plant state as a float64 array: a view of the compiled plant's work array, or a
@@ -252,41 +237,22 @@ class Vehicle:
 
     active_failsafe = failsafes.active_failsafe
     _remaining_mah = failsafes.remaining_mah
-    _check_input_failsafe = failsafes.check_input_failsafe
-    _check_other_failsafes = failsafes.check_other_failsafes
-    _failsafe_action = failsafes.failsafe_action
-    _failsafes_quiet = failsafes.failsafes_quiet
-    _battery_quiet_charge = failsafes.battery_quiet_charge
-    _motors_found_failed = failsafes.motors_found_failed
 
     # --- simulation inputs (sitl.vehicle.simparams, sitl.vehicle.wind) -------------------------------------
 
-    _apply_sim_pending = simparams.apply_sim_pending
     set_failures = simparams.set_failures
-    _sync_failures = simparams.sync_failures
-    _set_failure_param = simparams.set_failure_param
-    _inject_failure = simparams.inject_failure
     set_wind = wind.set_wind
-    _mean_wind_changed = wind.mean_wind_changed
-    _push_wind = wind.push_wind
-    _update_gust = wind.update_gust
-    _sim_wind_changed = wind.sim_wind_changed
 
     # --- parameters (sitl.vehicle.parameters) --------------------------------------------------
 
     param_table = vehicle_params.param_table
-    _pending_ap = vehicle_params.pending_ap
-    _replace_ap = vehicle_params.replace_ap
     get_param = vehicle_params.get_param
-    _set_param = vehicle_params.set_param
-    _apply_pending = vehicle_params.apply_pending
 
     # --- events (sitl.vehicle.events) ------------------------------------------------------
 
     drain_events = events.drain_events
     notify = events.notify
     _event = events.event
-    _event_at = events.event_at
 
     # --- outputs (sitl.vehicle.sample, telemetry, digests) ----------------------------------
 
@@ -300,7 +266,6 @@ class Vehicle:
     telemetry = snapshot
     state_digest = digests.state_digest
     control_digest = digests.control_digest
-    _control_values = digests.control_values
 
 
 def euler_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:

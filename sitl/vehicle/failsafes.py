@@ -4,8 +4,8 @@ LAND, or a disarm on the ground); the compiled autopilot's test for a tick on wh
 can act (`failsafes_quiet`); and the thrust-deficit landing when the motor monitor finds rotors
 failed (`motors_found_failed`).
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle.
 """
 
@@ -17,6 +17,7 @@ from typing import Any
 
 from sitl.autopilot.events import EventKind, Failsafe
 from sitl.inputs import FlightMode, Severity
+from sitl.vehicle import flightmodes
 from sitl.vehicle.flightmodes import MANUAL
 
 
@@ -50,7 +51,7 @@ def check_input_failsafe(self: Any, now: int) -> None:
         self._event(EventKind.FAILSAFE_INPUT, "Failsafe: pilot input lost", Severity.CRITICAL)
         if self.mode in MANUAL:
             if flying and ap.fs_thr_enable:
-                self._failsafe_action(ap.fs_thr_enable, Failsafe.INPUT)
+                failsafe_action(self, ap.fs_thr_enable, Failsafe.INPUT)
             elif self.armed and self.plant.landed:
                 self._disarm("Disarming: pilot input lost")
 
@@ -67,7 +68,7 @@ def check_other_failsafes(self: Any, now: int, fence_out: bool, charge_ah: float
             self._fs[Failsafe.GCS] = True
             self._event(EventKind.FAILSAFE_GCS, "Failsafe: GCS heartbeat lost", Severity.CRITICAL)
             if flying:
-                self._failsafe_action(ap.fs_gcs_enable, Failsafe.GCS)
+                failsafe_action(self, ap.fs_gcs_enable, Failsafe.GCS)
         elif not gone and self._fs[Failsafe.GCS]:
             self._fs[Failsafe.GCS] = False
             self._event(EventKind.FAILSAFE_GCS_CLEARED, "GCS heartbeat restored")
@@ -79,15 +80,15 @@ def check_other_failsafes(self: Any, now: int, fence_out: bool, charge_ah: float
             EventKind.FAILSAFE_BATTERY, "Failsafe: battery critical", Severity.CRITICAL, rem
         )
         if flying:
-            self._failsafe_action(
-                {1: 3, 2: 1}.get(ap.batt_fs_crt_act, ap.batt_fs_crt_act), "battery"
+            failsafe_action(
+                self, {1: 3, 2: 1}.get(ap.batt_fs_crt_act, ap.batt_fs_crt_act), "battery"
             )
     elif ap.batt_low_mah > 0.0 and rem <= ap.batt_low_mah and not self._fs[Failsafe.BATTERY_LOW]:
         self._fs[Failsafe.BATTERY_LOW] = True
         self._event(EventKind.FAILSAFE_BATTERY, "Failsafe: battery low", Severity.WARNING, rem)
         if flying:
-            self._failsafe_action(
-                {1: 3, 2: 1}.get(ap.batt_fs_low_act, ap.batt_fs_low_act), "battery"
+            failsafe_action(
+                self, {1: 3, 2: 1}.get(ap.batt_fs_low_act, ap.batt_fs_low_act), "battery"
             )
     # geofence
     if ap.fence_enable:
@@ -96,7 +97,7 @@ def check_other_failsafes(self: Any, now: int, fence_out: bool, charge_ah: float
             self._fs[Failsafe.FENCE] = True
             self._event(EventKind.FAILSAFE_FENCE, "Fence breached", Severity.CRITICAL)
             if ap.fence_action:
-                self._failsafe_action(ap.fence_action, Failsafe.FENCE)
+                failsafe_action(self, ap.fence_action, Failsafe.FENCE)
         elif not out and self._fs[Failsafe.FENCE]:
             self._fs[Failsafe.FENCE] = False
             self._event(EventKind.FAILSAFE_FENCE_CLEARED, "Fence breach cleared")
@@ -108,7 +109,7 @@ def failsafe_action(self: Any, action: int, why: str) -> None:
     if self.mode in (target, FlightMode.LAND):
         return
     self.mode = target
-    self._enter_mode(target)
+    flightmodes.enter_mode(self, target)
     self._event(
         EventKind.MODE,
         f"Mode {target.name} ({why} failsafe)",
@@ -125,7 +126,7 @@ def failsafes_quiet(self: Any, fence_out: bool, charge_ah: float, flying: bool) 
     if ap.fs_gcs_enable and self._gcs_last_us is not None:
         return False
     if self._batt_quiet_ap is not ap:
-        self._batt_quiet_below = self._battery_quiet_charge()
+        self._batt_quiet_below = battery_quiet_charge(self)
         self._batt_quiet_ap = ap
     if not charge_ah < self._batt_quiet_below:
         return False
@@ -177,7 +178,7 @@ def motors_found_failed(self: Any, rotors: Iterable[int], recovered: Iterable[in
             alloc.hover_util,
         )
         if self.armed and not self.plant.landed:
-            self._failsafe_action(3, "thrust deficit")
+            failsafe_action(self, 3, "thrust deficit")
     self._deficit = alloc.deficit
 
 

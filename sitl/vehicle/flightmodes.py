@@ -3,8 +3,8 @@ targets, home), missions (upload, an item's start), the pilot's input and sticks
 setpoints for the cascade at an autopilot tick (`run_mode`) with the navigation primitives the
 mission executor and RTL use (`goto`, `arrived`, `land_update`, `rtl_update`).
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle.
 """
 
@@ -60,7 +60,7 @@ def set_mode(self: Any, mode: FlightMode, start: int | None = None) -> CommandRe
         self.mission.set_current(start)
     if mode is not self.mode or start is not None:
         self.mode = mode
-        self._enter_mode(mode)
+        enter_mode(self, mode)
         self._event(EventKind.MODE, f"Mode {mode.name}", value=float(mode.value))
     return ACCEPTED
 
@@ -85,7 +85,7 @@ def enter_mode(self: Any, mode: FlightMode) -> None:
     self._guided_vel_until_us = 0
     self._guided_att_until_us = 0
     if mode is FlightMode.AUTO and self.armed:
-        self._mission_start_item()
+        mission_start_item(self)
 
 
 # --- GUIDED ----------------------------------------------------------------------------
@@ -287,7 +287,7 @@ def run_mode(self: Any, now: int, t: Truth) -> None:
     ap = self.ap
     m = self.mode
     if m in MANUAL:
-        roll, pitch, yaw, thr = self._sticks()
+        roll, pitch, yaw, thr = sticks(self)
         c.yaw_mode = YawMode.RATE
         c.yaw_rate_cmd = yaw * ap.pilot_y_rate * DEG
         if m is FlightMode.LOITER:
@@ -327,12 +327,12 @@ def run_mode(self: Any, now: int, t: Truth) -> None:
             c.xy_mode = XyMode.POSITION
         if self._takeoff and abs(-t.d - c.alt_cmd) < 0.5 and not self.plant.landed:
             self._takeoff = False
-        self._face_target(t)
+        face_target(self, t)
         return
     if m is FlightMode.AUTO:
         if self.mission.update(self, now, t):
-            self._mission_start_item()
-        self._face_target(t)
+            mission_start_item(self)
+        face_target(self, t)
         return
     if m is FlightMode.RTL:
         self.rtl_update(t)

@@ -2,8 +2,8 @@
 autopilot's and the SIM_* ones), reads, checked writes, and the changes held until the next tick
 applies them (`apply_pending`).
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle.
 """
 
@@ -17,11 +17,12 @@ from typing import Any
 from sitl.autopilot.paramtable import autopilot_param_infos, numeric_fields
 from sitl.inputs import ACCEPTED, CommandResult, ParamInfo, Result
 from sitl.params import AutopilotParams
+from sitl.vehicle import simparams
 from sitl.vehicle.simparams import SIM_PARAMS
 
 
 def param_table(self: Any) -> list[ParamInfo]:
-    ap = self._pending_ap()
+    ap = pending_ap(self)
     infos = autopilot_param_infos(ap)
     for name, is_int, lo, hi, desc in SIM_PARAMS:
         infos.append(
@@ -34,7 +35,7 @@ def pending_ap(self: Any) -> AutopilotParams:
     changes = {k.lower(): v for k, v in self._pending.items() if not k.startswith("SIM_")}
     if not changes:
         return self.ap
-    return self._replace_ap(changes)
+    return replace_ap(self, changes)
 
 
 def replace_ap(self: Any, changes: dict[str, float]) -> AutopilotParams:
@@ -76,7 +77,7 @@ def set_param(self: Any, name: str, value: float) -> CommandResult:
         return CommandResult(Result.DENIED, f"{name} {value:g}: expected an integer")
     if name in ("SIM_MOT_FAIL", "SIM_ENGINE_FAIL", "SIM_ENGINE_MUL"):
         # now, not at the next tick: the writes to the rotors' one state keep their order
-        self._set_failure_param(name, float(value))
+        simparams.set_failure_param(self, name, float(value))
         return ACCEPTED
     self._pending[name] = float(value)
     return ACCEPTED
@@ -84,9 +85,9 @@ def set_param(self: Any, name: str, value: float) -> CommandResult:
 
 def apply_pending(self: Any) -> None:
     pending, self._pending = self._pending, {}
-    self._apply_sim_pending(pending)  # takes the SIM_* changes out of `pending`
+    simparams.apply_sim_pending(self, pending)  # takes the SIM_* changes out of `pending`
     if pending:
-        self.ap = self._replace_ap({k.lower(): v for k, v in pending.items()})
+        self.ap = replace_ap(self, {k.lower(): v for k, v in pending.items()})
         self.cascade.configure(self.ap)
         self._ap_digest = repr(self.ap).encode()
         self._ap_crc = zlib.crc32(self._ap_digest)

@@ -3,8 +3,8 @@ applied at a tick (`apply_sim_pending`: the battery's charge, wind and turbulenc
 faults, one per-rotor state written by `set_failures`, SIM_MOT_FAIL, SIM_ENGINE_FAIL /
 SIM_ENGINE_MUL and MAV_CMD_INJECT_FAILURE.
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle. `apply_sim_pending` is the SIM_* part of what was `_apply_pending`
 (sitl.vehicle.parameters), which calls it.
 """
@@ -24,6 +24,7 @@ from sitl.inputs import (
 )
 from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from sitl.physics.plant import HEALTHY, FailureKind, RotorFailure
+from sitl.vehicle import wind
 
 #: SIM_* parameters: (name, is_int, min, max, description)
 SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
@@ -92,7 +93,7 @@ def apply_sim_pending(self: Any, pending: dict[str, float]) -> None:
                 soc,
             )
     if sim_changed:
-        self._sim_wind_changed()
+        wind.sim_wind_changed(self)
 
 
 # Rotor failures: one per-rotor state (the plant's), written four ways (the scenario API's
@@ -104,7 +105,7 @@ def apply_sim_pending(self: Any, pending: dict[str, float]) -> None:
 def set_failures(self: Any, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
     """Rotor failures in the plant (12, paper order; the autopilot is not told)."""
     self.plant.set_failures(failures)
-    self._sync_failures()
+    sync_failures(self)
 
 
 def sync_failures(self: Any) -> None:

@@ -28,6 +28,7 @@ import numpy as np
 from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.events import Failsafe
 from sitl.inputs import FlightMode
+from sitl.vehicle import arming, failsafes, flightmodes, parameters, wind
 from sitl.vehicle.wind import TURB_TICKS
 
 _NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
@@ -39,15 +40,15 @@ Every = tuple[tuple[int, Callable[[Any], None]], ...]
 def step(self: Any) -> None:
     """One physics tick; the autopilot runs first when its tick is due."""
     if self._pending:
-        self._apply_pending()
+        parameters.apply_pending(self)
     tick = self.plant.tick
     if tick % self._ticks_att == 0:
         self._autopilot(tick % self._ticks_pos == 0)
     if self._sim["SIM_WIND_TURB"] > 0.0 and tick % TURB_TICKS == 0:
-        self._update_gust()
+        wind.update_gust(self)
     self.plant.step_unchecked(self._cmd)
     if self.plant.events:
-        self._plant_events()
+        arming.plant_events(self)
 
 
 def _ticks(n: Any) -> int:
@@ -85,7 +86,7 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
     gusts = self._sim["SIM_WIND_TURB"] > 0.0  # only a parameter change turns them on or off
     while n > 0:
         if self._pending:
-            self._apply_pending()
+            parameters.apply_pending(self)
             gusts = self._sim["SIM_WIND_TURB"] > 0.0
         tick = plant.tick
         phase = tick % ta
@@ -94,13 +95,13 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
         k = ta - phase if ta - phase < n else n  # up to the next autopilot tick
         if gusts:
             if tick % TURB_TICKS == 0:
-                self._update_gust()
+                wind.update_gust(self)
             k = min(k, TURB_TICKS - tick % TURB_TICKS)  # ... or the next gust update
         if due >= 0 and due - tick < k:
             k = due - tick  # ... or the next `every` function
         step_n(self._cmd, k)
         if plant.events:
-            self._plant_events()
+            arming.plant_events(self)
         n -= k
         if tick + k == due:
             _run_due(self, due, every)
@@ -137,7 +138,7 @@ def sync_kernel_inputs(self: Any) -> None:
         s[ap_kernel.S_HOME : ap_kernel.S_HOME + 3] = self.home
         self._home_in_s = self.home
     if self._batt_quiet_ap is not self.ap:
-        self._batt_quiet_below = s[ap_kernel.S_BATT_QUIET] = self._battery_quiet_charge()
+        self._batt_quiet_below = s[ap_kernel.S_BATT_QUIET] = failsafes.battery_quiet_charge(self)
         self._batt_quiet_ap = self.ap
 
 
@@ -160,12 +161,12 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
     else:
         now = plant.tick * plant.dt_us
         if self._pilot_stopped_us is not None:
-            self._check_input_failsafe(now)
+            failsafes.check_input_failsafe(self, now)
         r = k.STEP(s, self._x_view(), k.OP_PRE, self.armed, not plant.landed)
     fence_out = r >= k.FENCE_OUT
     charge = s.item(k.S_CHARGE)
-    if not self._failsafes_quiet(fence_out, charge, self.armed and not plant.landed):
-        self._check_other_failsafes(now, fence_out, charge)
+    if not failsafes.failsafes_quiet(self, fence_out, charge, self.armed and not plant.landed):
+        failsafes.check_other_failsafes(self, now, fence_out, charge)
         s[k.S_FENCE_FS] = 1.0 if self._fs[Failsafe.FENCE] else 0.0
     c = self.cascade
     if not self.armed:
@@ -173,12 +174,12 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
         self._cmd = c.stop()
         return
     if r & 255:  # the monitor found rotors failed or healthy again
-        self._motors_found_failed(*self.monitor.take_new())
+        failsafes.motors_found_failed(self, *self.monitor.take_new())
     if not self.hold_setpoints:
-        self._run_mode(now, self.truth)
+        flightmodes.run_mode(self, now, self.truth)
     landed = plant.landed
-    if landed and not self._wants_to_fly():
-        self._idle_on_ground(now, self.truth)
+    if landed and not arming.wants_to_fly(self):
+        arming.idle_on_ground(self, now, self.truth)
         return
     k.STEP(s, _NO_X, k.OP_POST, pos_due, landed)
     self._cmd = self._cmd_view.tolist()

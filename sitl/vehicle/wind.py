@@ -2,8 +2,8 @@
 (sitl.physics.turbulence, SIM_WIND_TURB), updated every TURB_TICKS physics ticks and handed to the plant
 as one total wind.
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle. `sim_wind_changed` is the wind part of what was `_apply_pending`.
 """
 
@@ -23,7 +23,7 @@ TURB_TICKS = 20  # physics ticks per turbulence update (50 Hz at 1 kHz)
 def set_wind(self: Any, wind_ned_m_s: tuple[float, float, float]) -> None:
     """Mean wind in NED (m/s, the direction the air moves to); turbulence adds to it."""
     self._mean_wind = (float(wind_ned_m_s[0]), float(wind_ned_m_s[1]), float(wind_ned_m_s[2]))
-    self._mean_wind_changed()
+    mean_wind_changed(self)
 
 
 def mean_wind_changed(self: Any) -> None:
@@ -32,7 +32,7 @@ def mean_wind_changed(self: Any) -> None:
     n, e = self._mean_wind[0], self._mean_wind[1]
     horiz = math.hypot(n, e)
     self._wind_axes = (n / horiz, e / horiz) if horiz > 1e-9 else (1.0, 0.0)
-    self._push_wind()
+    push_wind(self)
 
 
 def push_wind(self: Any) -> None:
@@ -60,7 +60,7 @@ def update_gust(self: Any) -> None:
     g[0] = cn * u - ce * v
     g[1] = ce * u + cn * v
     g[2] = w
-    self._push_wind()
+    push_wind(self)
 
 
 def sim_wind_changed(self: Any) -> None:
@@ -71,7 +71,7 @@ def sim_wind_changed(self: Any) -> None:
     if self._sim["SIM_WIND_TURB"] == 0.0:
         self._gust = [0.0, 0.0, 0.0]
         self._turb.stop()
-    self._mean_wind_changed()
+    mean_wind_changed(self)
 
 
 def init_state(self: Any, seed: int) -> None:

@@ -190,3 +190,16 @@ def test_the_per_tick_sample_is_the_telemetrys_state(params):
     assert s.motor_cmd_rad_s == tuple(t.motor_cmd_rad_s)
     assert s.attitude_target_rad == tuple(t.attitude_target_rad)
     assert -s.pos_ned_m[2] > 1.0  # climbing
+
+
+def test_the_vehicle_is_a_facade():
+    """Vehicle (sitl/vehicle/facade.py) stays a facade: at most 400 lines and 40 methods; the
+    concepts live in the modules beside it."""
+    import inspect
+    from pathlib import Path
+
+    import sitl.vehicle.facade as facade
+
+    assert len(Path(facade.__file__).read_text().splitlines()) <= 400
+    methods = [n for n, f in vars(Vehicle).items() if inspect.isfunction(f)]
+    assert len(methods) <= 40, methods
