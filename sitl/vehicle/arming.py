@@ -2,8 +2,8 @@
 idling on the ground, on a crash), whether the mode asks to leave the ground, and the plant's
 ground events (touchdown, liftoff, hard landing, crash, battery cutoff) as vehicle events.
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle.
 """
 
@@ -12,11 +12,13 @@ from __future__ import annotations
 from typing import Any
 
 from sitl.autopilot.control import DEG, ZMode
+from sitl.autopilot.events import EventKind
 from sitl.inputs import ACCEPTED, CommandResult, FlightMode, Result, Severity
+from sitl.vehicle import events, flightmodes
 from sitl.vehicle.flightmodes import MANUAL
 
 
-def prearm_failure(self) -> str:
+def prearm_failure(self: Any) -> str:
     """The first failing pre-arm check as its STATUSTEXT, or "" when the vehicle may arm."""
     if self.mode in (FlightMode.RTL, FlightMode.LAND):
         return f"Arm: mode {self.mode.name} not armable"
@@ -39,7 +41,7 @@ def prearm_failure(self) -> str:
     return ""
 
 
-def arm(self, force: bool) -> CommandResult:
+def arm(self: Any, force: bool) -> CommandResult:
     if self.armed:
         return ACCEPTED
     self.refresh_truth()
@@ -57,13 +59,13 @@ def arm(self, force: bool) -> CommandResult:
     self._touched_down = False
     self.cascade.reset_to(self.truth)
     self._takeoff = False
-    self._event("armed", "Arming motors")
+    self._event(EventKind.ARMED, "Arming motors")
     if self.mode is FlightMode.AUTO:
-        self._mission_start_item()
+        flightmodes.mission_start_item(self)
     return ACCEPTED
 
 
-def disarm_cmd(self, force: bool) -> CommandResult:
+def disarm_cmd(self: Any, force: bool) -> CommandResult:
     if not self.armed:
         return ACCEPTED
     if not force and not self.plant.landed:
@@ -72,13 +74,13 @@ def disarm_cmd(self, force: bool) -> CommandResult:
     return ACCEPTED
 
 
-def disarm(self, text: str) -> None:
+def disarm(self: Any, text: str) -> None:
     self.armed = False
     self._takeoff = False
-    self._event("disarmed", text)
+    self._event(EventKind.DISARMED, text)
 
 
-def idle_on_ground(self, now: int, t: Any) -> None:
+def idle_on_ground(self: Any, now: int, t: Any) -> None:
     """Armed on the ground with nothing asking to fly: spin at MOT_SPIN_ARM, and disarm after
     DISARM_DELAY (after a touchdown) or the idle delay."""
     self.cascade.reset_to(t)
@@ -90,7 +92,7 @@ def idle_on_ground(self, now: int, t: Any) -> None:
             self.mission.finished = True
 
 
-def wants_to_fly(self) -> bool:
+def wants_to_fly(self: Any) -> bool:
     """On the ground: does the current mode ask to leave it?"""
     m = self.mode
     c = self.cascade
@@ -105,34 +107,44 @@ def wants_to_fly(self) -> bool:
     return self._takeoff and not self._land_phase
 
 
-def plant_events(self) -> None:
+def plant_events(self: Any) -> None:
     """The plant's events as vehicle events, at the end of the tick each happened in."""
     dt = self.plant.dt_us
     for e in self.plant.drain_events():
         if e.kind == "touchdown":
             self._landed_us = e.time_us
             self._touched_down = True
-            self._event_at(e.time_us, "touchdown", f"Touchdown at {e.value:.2f} m/s", value=e.value)
-        elif e.kind == "hard_landing":
-            self._event_at(
+            events.event_at(
+                self,
                 e.time_us,
-                "hard_landing",
+                EventKind.TOUCHDOWN,
+                f"Touchdown at {e.value:.2f} m/s",
+                value=e.value,
+            )
+        elif e.kind == "hard_landing":
+            events.event_at(
+                self,
+                e.time_us,
+                EventKind.HARD_LANDING,
                 f"Hard landing: {e.value:.2f} m/s",
                 Severity.WARNING,
                 e.value,
             )
         elif e.kind == "crash":  # tipped over at touchdown: stop the motors, disarm
-            self._event_at(e.time_us, "crash", "Crash: tipped over", Severity.CRITICAL, e.value)
+            events.event_at(
+                self, e.time_us, EventKind.CRASH, "Crash: tipped over", Severity.CRITICAL, e.value
+            )
             if self.armed:
                 self._disarm("Disarming: crash")
             self._cmd = self.cascade.stop()
         elif e.kind == "liftoff":  # stamped at the start of its tick
             self._landed_us = None
-            self._event_at(e.time_us + dt, "liftoff", "Liftoff")
+            events.event_at(self, e.time_us + dt, EventKind.LIFTOFF, "Liftoff")
         elif e.kind == "battery_cutoff":
-            self._event_at(
+            events.event_at(
+                self,
                 e.time_us,
-                "battery_cutoff",
+                EventKind.BATTERY_CUTOFF,
                 "Battery cutoff: motors unpowered",
                 Severity.CRITICAL,
                 e.value,

@@ -3,16 +3,21 @@ targets, home), missions (upload, an item's start), the pilot's input and sticks
 setpoints for the cascade at an autopilot tick (`run_mode`) with the navigation primitives the
 mission executor and RTL use (`goto`, `arrived`, `land_update`, `rtl_update`).
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
+import numpy as np
+
+from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode, wrap_pi
+from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
 from sitl.autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
 from sitl.autopilot.truth import Truth
 from sitl.inputs import (
@@ -29,6 +34,8 @@ from sitl.inputs import (
 )
 from sitl.rotations import quat_to_euler
 
+_NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
+
 #: the modes the pilot flies (the sticks set the cascade's targets)
 MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
 
@@ -36,14 +43,14 @@ MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
 # --- modes -----------------------------------------------------------------------------
 
 
-def set_mode(self, mode: FlightMode, start: int | None = None) -> CommandResult:
+def set_mode(self: Any, mode: FlightMode, start: int | None = None) -> CommandResult:
     try:
         mode = FlightMode(mode)
     except ValueError:
         return CommandResult(Result.UNSUPPORTED, f"Mode {mode!r}: unknown")
     flying = self.armed and not self.plant.landed
     if mode in MANUAL and flying:
-        if self._fs["input"]:
+        if self._fs[Failsafe.INPUT]:
             return CommandResult(Result.DENIED, f"Mode {mode.name}: pilot input lost")
         if self._pilot is None:
             return CommandResult(Result.DENIED, f"Mode {mode.name}: no pilot input")
@@ -53,12 +60,12 @@ def set_mode(self, mode: FlightMode, start: int | None = None) -> CommandResult:
         self.mission.set_current(start)
     if mode is not self.mode or start is not None:
         self.mode = mode
-        self._enter_mode(mode)
-        self._event("mode", f"Mode {mode.name}", value=float(mode.value))
+        enter_mode(self, mode)
+        self._event(EventKind.MODE, f"Mode {mode.name}", value=float(mode.value))
     return ACCEPTED
 
 
-def enter_mode(self, mode: FlightMode) -> None:
+def enter_mode(self: Any, mode: FlightMode) -> None:
     c = self.cascade
     t = self.refresh_truth()
     c.reset_xy(t)
@@ -73,18 +80,18 @@ def enter_mode(self, mode: FlightMode) -> None:
         c.ref_z.vmax_up, c.ref_z.vmax_dn = self.ap.wpnav_speed_up, self.ap.wpnav_speed_dn
     self._takeoff = False
     self._yaw_face_target = False
-    self._rtl_phase = 0
+    self._rtl_phase = RtlPhase.CLIMB
     self._land_phase = False
     self._guided_vel_until_us = 0
     self._guided_att_until_us = 0
     if mode is FlightMode.AUTO and self.armed:
-        self._mission_start_item()
+        mission_start_item(self)
 
 
 # --- GUIDED ----------------------------------------------------------------------------
 
 
-def takeoff_cmd(self, alt_m: float) -> CommandResult:
+def takeoff_cmd(self: Any, alt_m: float) -> CommandResult:
     if self.mode not in (FlightMode.GUIDED, FlightMode.AUTO):
         return CommandResult(Result.FAILED, f"Takeoff: not in mode {self.mode.name}")
     if not self.armed:
@@ -97,7 +104,7 @@ def takeoff_cmd(self, alt_m: float) -> CommandResult:
     return ACCEPTED
 
 
-def start_takeoff(self, alt_m: float) -> None:
+def start_takeoff(self: Any, alt_m: float) -> None:
     c = self.cascade
     t = self.refresh_truth()
     c.reset_to(t)
@@ -109,7 +116,7 @@ def start_takeoff(self, alt_m: float) -> None:
     self._takeoff = True
 
 
-def guided_target(self, g: GuidedTarget) -> CommandResult:
+def guided_target(self: Any, g: GuidedTarget) -> CommandResult:
     if self.mode is not FlightMode.GUIDED:
         return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
     if not self.armed:
@@ -155,7 +162,7 @@ def guided_target(self, g: GuidedTarget) -> CommandResult:
     return ACCEPTED
 
 
-def attitude_target(self, a: AttitudeTarget) -> CommandResult:
+def attitude_target(self: Any, a: AttitudeTarget) -> CommandResult:
     if self.mode is not FlightMode.GUIDED:
         return CommandResult(Result.DENIED, f"Guided: not in GUIDED ({self.mode.name})")
     if not self.armed:
@@ -189,7 +196,7 @@ def attitude_target(self, a: AttitudeTarget) -> CommandResult:
     return ACCEPTED
 
 
-def set_home(self, cmd: SetHome) -> CommandResult:
+def set_home(self: Any, cmd: SetHome) -> CommandResult:
     if cmd.pos_ned_m is None:
         t = self.truth
         self.home = (t.n, t.e, 0.0 if self.plant.landed else t.d)
@@ -206,7 +213,7 @@ def set_home(self, cmd: SetHome) -> CommandResult:
 # --- missions --------------------------------------------------------------------------
 
 
-def upload(self, cmd: UploadMission) -> CommandResult:
+def upload(self: Any, cmd: UploadMission) -> CommandResult:
     items = tuple(cmd.items)
     for k, it in enumerate(items, start=1):
         if it.seq != k:
@@ -228,32 +235,32 @@ def upload(self, cmd: UploadMission) -> CommandResult:
     return ACCEPTED
 
 
-def mission_start_item(self) -> None:
+def mission_start_item(self: Any) -> None:
     it = self.mission.current_item()
     if it is None:
         return
-    self._event("mission_current", f"Mission: {it.seq} {it.command.name}", value=it.seq)
+    self._event(EventKind.MISSION_CURRENT, f"Mission: {it.seq} {it.command.name}", value=it.seq)
     self.mission.begin(self, it)
 
 
 # --- pilot -----------------------------------------------------------------------------
 
 
-def set_pilot(self, pilot: PilotInput | None) -> None:
+def set_pilot(self: Any, pilot: PilotInput | None) -> None:
     """Pilot input arrived (in effect from this tick until the next call); None: it stopped."""
     if pilot is not None:
         self._pilot = pilot
         self._pilot_seen = True
         self._pilot_stopped_us = None
         self._pilot_last_us = self.time_us
-        if self._fs["input"]:
-            self._fs["input"] = False
-            self._event("failsafe_input_cleared", "Pilot input restored")
+        if self._fs[Failsafe.INPUT]:
+            self._fs[Failsafe.INPUT] = False
+            self._event(EventKind.FAILSAFE_INPUT_CLEARED, "Pilot input restored")
     elif self._pilot_stopped_us is None and self._pilot is not None:
         self._pilot_stopped_us = self.time_us
 
 
-def sticks(self) -> tuple[float, float, float, float]:
+def sticks(self: Any) -> tuple[float, float, float, float]:
     """roll, pitch, yaw (shaped, -1..1) and throttle (0..1); released: centred, mid throttle."""
     p = self._pilot
     if p is None:
@@ -274,13 +281,13 @@ def sticks(self) -> tuple[float, float, float, float]:
 # --- the modes' setpoints --------------------------------------------------------------
 
 
-def run_mode(self, now: int, t: Truth) -> None:
+def run_mode(self: Any, now: int, t: Truth) -> None:
     """Write the cascade's setpoints for the current mode."""
     c = self.cascade
     ap = self.ap
     m = self.mode
     if m in MANUAL:
-        roll, pitch, yaw, thr = self._sticks()
+        roll, pitch, yaw, thr = sticks(self)
         c.yaw_mode = YawMode.RATE
         c.yaw_rate_cmd = yaw * ap.pilot_y_rate * DEG
         if m is FlightMode.LOITER:
@@ -320,12 +327,12 @@ def run_mode(self, now: int, t: Truth) -> None:
             c.xy_mode = XyMode.POSITION
         if self._takeoff and abs(-t.d - c.alt_cmd) < 0.5 and not self.plant.landed:
             self._takeoff = False
-        self._face_target(t)
+        face_target(self, t)
         return
     if m is FlightMode.AUTO:
         if self.mission.update(self, now, t):
-            self._mission_start_item()
-        self._face_target(t)
+            mission_start_item(self)
+        face_target(self, t)
         return
     if m is FlightMode.RTL:
         self.rtl_update(t)
@@ -334,20 +341,17 @@ def run_mode(self, now: int, t: Truth) -> None:
         self.land_update(t)
 
 
-def face_target(self, t: Truth) -> None:
+def face_target(self: Any, t: Truth) -> None:
+    """When the mode faces its target: the kernel's face_target on the last truth reading (`t`
+    is the kernel's own, `self.truth`)."""
     if self._yaw_face_target:
-        c = self.cascade
-        tgt = c.pos_target
-        if tgt is not None:
-            dn, de = tgt[0] - t.n, tgt[1] - t.e
-            if math.hypot(dn, de) > 2.0 * self.ap.wpnav_radius:
-                c.yaw_cmd = math.atan2(de, dn)
+        ap_kernel.STEP(self._ap_s, _NO_X, ap_kernel.OP_FACE_TARGET, False, False)
 
 
 # Navigation primitives (the mission executor and RTL use these) ---------------------
 
 
-def goto(self, n: float, e: float, alt_m: float, face: bool = True) -> None:
+def goto(self: Any, n: float, e: float, alt_m: float, face: bool = True) -> None:
     c = self.cascade
     c.xy_mode, c.z_mode, c.yaw_mode = XyMode.POSITION, ZMode.ALTITUDE, YawMode.ANGLE
     c.pos_target = (n, e)
@@ -358,14 +362,14 @@ def goto(self, n: float, e: float, alt_m: float, face: bool = True) -> None:
     self._land_phase = False
 
 
-def arrived(self, n: float, e: float, alt_m: float, radius_m: float) -> bool:
+def arrived(self: Any, n: float, e: float, alt_m: float, radius_m: float) -> bool:
     t = self.truth
     return math.hypot(t.n - n, t.e - e) <= radius_m and abs(-t.d - alt_m) <= max(
         0.5, 0.25 * radius_m
     )
 
 
-def land_update(self, t: Truth) -> None:
+def land_update(self: Any, t: Truth) -> None:
     """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position."""
     c = self.cascade
     ap = self.ap
@@ -385,20 +389,44 @@ def land_update(self, t: Truth) -> None:
     c.ref_z.vmax_dn = max(ap.land_speed_high, ap.land_speed)
 
 
-def rtl_update(self, t: Truth) -> None:
+def rtl_update(self: Any, t: Truth) -> None:
     """Climb to RTL_ALT (or stay higher), fly home, land."""
     ap = self.ap
     hn, he, hd = self.home
-    if self._rtl_phase == 0:
+    if self._rtl_phase is RtlPhase.CLIMB:
         alt = max(ap.rtl_alt + (-hd), -t.d)
         if self.cascade.z_mode is not ZMode.ALTITUDE or self.cascade.alt_cmd != alt:
             self.goto(t.n, t.e, alt, face=False)
             self._rtl_alt = alt
         if abs(-t.d - self._rtl_alt) < 0.5:
-            self._rtl_phase = 1
+            self._rtl_phase = RtlPhase.RETURN
             self.goto(hn, he, self._rtl_alt)
-    elif self._rtl_phase == 1:
+    elif self._rtl_phase is RtlPhase.RETURN:
         if self.arrived(hn, he, self._rtl_alt, ap.wpnav_radius):
-            self._rtl_phase = 2
+            self._rtl_phase = RtlPhase.LAND
     else:
         self.land_update(t)
+
+
+def init_state(self: Any) -> None:
+    """The flight state of a new vehicle: STABILIZE, disarmed, on the ground, no pilot input."""
+    self.mode = FlightMode.STABILIZE
+    self.armed = False
+    # pilot input
+    self._pilot = None  # what is in effect
+    self._pilot_seen = False
+    self._pilot_stopped_us = None  # set_pilot(None) given (and no input since)
+    self._pilot_last_us = 0  # when the last input arrived
+    self._sticks_for = (None, None)  # (input, parameters) shaped last
+    self._sticks_now = (0.0, 0.0, 0.0, 0.5)
+    # flight state
+    self._takeoff = False  # a takeoff is under way (GUIDED / AUTO)
+    self._landed_us = self.time_us  # since when on the ground
+    self._touched_down = False  # on the ground after a flight (not just armed there)
+    self._guided_vel_until_us = 0
+    self._guided_att_until_us = 0
+    self._guided_vel = (0.0, 0.0, 0.0)
+    self._yaw_face_target = False
+    self._rtl_phase = RtlPhase.CLIMB
+    self._rtl_alt = 0.0  # m up: the altitude of the return leg
+    self._land_phase = False  # AUTO / RTL: descending to land

@@ -3,14 +3,17 @@ applied at a tick (`apply_sim_pending`: the battery's charge, wind and turbulenc
 faults, one per-rotor state written by `set_failures`, SIM_MOT_FAIL, SIM_ENGINE_FAIL /
 SIM_ENGINE_MUL and MAV_CMD_INJECT_FAILURE.
 
-Vehicle binds each function here as its method of the same name (with a leading underscore
-where the method is private); moved from sitl/vehicle/facade.py as they were, their `self` is the
+Vehicle binds the public functions here as its methods of the same name; the others are called
+with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
 Vehicle. `apply_sim_pending` is the SIM_* part of what was `_apply_pending`
 (sitl.vehicle.parameters), which calls it.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
+from sitl.autopilot.events import EventKind
 from sitl.inputs import (
     ACCEPTED,
     SLOW_THRUST_LOSS,
@@ -21,6 +24,7 @@ from sitl.inputs import (
 )
 from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from sitl.physics.plant import HEALTHY, FailureKind, RotorFailure
+from sitl.vehicle import wind
 
 #: SIM_* parameters: (name, is_int, min, max, description)
 SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
@@ -66,7 +70,7 @@ SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
 )
 
 
-def apply_sim_pending(self, pending: dict[str, float]) -> None:
+def apply_sim_pending(self: Any, pending: dict[str, float]) -> None:
     """The SIM_* changes among `pending` (taken out of it) into effect: the battery's charge
     (SIM_BATT_SOC), the wind and turbulence."""
     sim_changed = False
@@ -77,14 +81,19 @@ def apply_sim_pending(self, pending: dict[str, float]) -> None:
     if soc is not None and soc >= 0.0:
         b = self.params.battery
         if b.unlimited:
-            self._event("fault_battery", "SIM_BATT_SOC: unlimited battery", Severity.WARNING)
+            self._event(
+                EventKind.FAULT_BATTERY, "SIM_BATT_SOC: unlimited battery", Severity.WARNING
+            )
         else:
             self.plant.set_charge_used((b.initial_soc - soc / 100.0) * b.capacity_ah)
             self._event(
-                "fault_battery", f"SIM_BATT_SOC: battery at {soc:g} %", Severity.WARNING, soc
+                EventKind.FAULT_BATTERY,
+                f"SIM_BATT_SOC: battery at {soc:g} %",
+                Severity.WARNING,
+                soc,
             )
     if sim_changed:
-        self._sim_wind_changed()
+        wind.sim_wind_changed(self)
 
 
 # Rotor failures: one per-rotor state (the plant's), written four ways (the scenario API's
@@ -93,13 +102,13 @@ def apply_sim_pending(self, pending: dict[str, float]) -> None:
 # write wins, and SIM_MOT_FAIL / SIM_ENGINE_FAIL read back what the state is now.
 
 
-def set_failures(self, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
+def set_failures(self: Any, failures: tuple[RotorFailure, ...] | list[RotorFailure]) -> None:
     """Rotor failures in the plant (12, paper order; the autopilot is not told)."""
     self.plant.set_failures(failures)
-    self._sync_failures()
+    sync_failures(self)
 
 
-def sync_failures(self) -> None:
+def sync_failures(self: Any) -> None:
     """SIM_MOT_FAIL and SIM_ENGINE_FAIL as the rotors are now: the paper rotors stopped, the
     ArduPilot motors whose command is scaled."""
     f = self.plant.failures
@@ -115,7 +124,7 @@ def sync_failures(self) -> None:
     )
 
 
-def set_failure_param(self, name: str, value: float) -> None:
+def set_failure_param(self: Any, name: str, value: float) -> None:
     """SIM_MOT_FAIL / SIM_ENGINE_FAIL / SIM_ENGINE_MUL (checked), applied now: a set bit
     gives that rotor the parameter's failure, a clear bit heals a rotor that had it (other
     failures stay); SIM_ENGINE_MUL sets the factor of the motors SIM_ENGINE_FAIL scales."""
@@ -143,7 +152,7 @@ def set_failure_param(self, name: str, value: float) -> None:
     self.set_failures(fails)
 
 
-def inject_failure(self, cmd: InjectMotorFailure) -> CommandResult:
+def inject_failure(self: Any, cmd: InjectMotorFailure) -> CommandResult:
     new = {
         MotorFailureType.OK: HEALTHY,
         MotorFailureType.OFF: RotorFailure(FailureKind.STOPPED),
@@ -162,5 +171,19 @@ def inject_failure(self, cmd: InjectMotorFailure) -> CommandResult:
     }[cmd.failure]
     rotors = sorted(set(cmd.rotors))
     who = "all rotors" if len(rotors) == 12 else "rotor " + ",".join(map(str, rotors))
-    self._event("fault_motor", f"Fault: {who} {what}", Severity.WARNING, len(rotors))
+    self._event(EventKind.FAULT_MOTOR, f"Fault: {who} {what}", Severity.WARNING, len(rotors))
     return ACCEPTED
+
+
+def init_state(self: Any) -> None:
+    """The SIM_* parameters at their defaults, no parameter change pending."""
+    self._sim = {
+        "SIM_MOT_FAIL": 0.0,  # these three mirror the plant's rotor failures (_sync_failures)
+        "SIM_ENGINE_FAIL": 0.0,
+        "SIM_ENGINE_MUL": 1.0,
+        "SIM_WIND_SPD": 0.0,
+        "SIM_WIND_DIR": 0.0,
+        "SIM_WIND_TURB": 0.0,
+        "SIM_BATT_SOC": -1.0,
+    }
+    self._pending = {}

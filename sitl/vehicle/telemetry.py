@@ -10,7 +10,9 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import Any
 
+from sitl.autopilot.events import Failsafe
 from sitl.inputs import FlightMode, PilotInput
 from sitl.physics.plant import PlantState
 
@@ -77,7 +79,7 @@ class VehicleTelemetry:
 _EARTH_R = 6378137.0
 
 
-def snapshot(self) -> VehicleTelemetry:
+def snapshot(self: Any) -> VehicleTelemetry:
     home = self.params.home
     hn, he, hd = self.home
     lat = home.lat_deg + math.degrees(hn / _EARTH_R)
@@ -127,9 +129,9 @@ def snapshot(self) -> VehicleTelemetry:
             BatteryState.FAILED
             if self.plant.battery_cut_off
             else BatteryState.CRITICAL
-            if self._fs["battery_critical"]
+            if self._fs[Failsafe.BATTERY_CRITICAL]
             else BatteryState.LOW
-            if self._fs["battery_low"]
+            if self._fs[Failsafe.BATTERY_LOW]
             else BatteryState.OK
         ),
     )

@@ -416,13 +416,9 @@ def test_the_writer_thread_writes_the_same_file_as_the_caller_would(tmp_path):
         assert sum(1 for _ in reader.iter_messages()) == 2002
 
 
-@pytest.mark.parametrize("autopilot, kernel", [("python", None), ("compiled", "python")])
-def test_the_reference_autopilot_and_plant_record_the_same_records(
-    tmp_path, params, autopilot, kernel
-):
-    """The recorder's other path (a sample packed in Python, no compiled sample or autopilot
-    array) writes the same /vehicle/state and /autopilot values as the API reports."""
-    vehicle = Vehicle(params, seed=7, autopilot=autopilot)  # one plant model (issue 14)
+def test_the_recorded_state_and_autopilot_records_are_what_the_api_reports(tmp_path, params):
+    """/vehicle/state and /autopilot hold, tick for tick, what the vehicle's API reports."""
+    vehicle = Vehicle(params, seed=7)
     rec = McapRecorder(tmp_path / "ref.mcap")
     rec.on_start(vehicle, ["dodeca-sitl"], 7)
     seen = {0: vehicle.telemetry()}
