@@ -21,7 +21,9 @@ numba keys a function's cache on its own source file only, so a compiled functio
 functions of other files (the plant's step calls its rotors, motors, rigid body...) would load
 stale code after an edit of one of those. `share_source_stamp(group)` makes every file of a
 group stamp its functions' caches with one hash of all of the group's sources: an edit of any
-of them recompiles them all (sitl/physics/__init__.py declares the plant's group).
+of them recompiles them all (sitl/physics/__init__.py declares the plant's group,
+sitl/autopilot/__init__.py the autopilot kernel's: kernel.py with rotations.py and the plant's
+layout.py).
 """
 
 from __future__ import annotations

@@ -13,7 +13,19 @@ does to locate the kernel's source for sitl.jitcache) must not compile the kerne
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import Any
+
+from sitl import jitcache
+
+_HERE = Path(__file__).resolve().parent
+# The compiled kernel calls sitl/rotations.py's functions and bakes in sitl/physics/layout.py's
+# plant-state indices: one source stamp for the three, so that an edit of either recompiles the
+# kernel (numba alone keys its cache on kernel.py's source).
+jitcache.share_source_stamp(
+    [_HERE / "kernel.py"],
+    also=(_HERE.parent / "rotations.py", _HERE.parent / "physics" / "layout.py"),
+)
 
 _HOMES = {
     "Allocator": "sitl.autopilot.allocator",

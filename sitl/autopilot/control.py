@@ -37,6 +37,7 @@ import numpy as np
 
 from sitl.autopilot import kernel as k
 from sitl.autopilot.allocator import Allocator
+from sitl.autopilot.kernel import XyMode, YawMode, ZMode
 from sitl.autopilot.pid import Pid
 from sitl.autopilot.shaping import Reference1, Reference2
 from sitl.autopilot.truth import Truth
@@ -58,33 +59,6 @@ PAPER_TABLE1: dict[str, tuple[float, float, float]] = {
 }
 
 _NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
-
-
-class XyMode(enum.IntEnum):
-    """The horizontal loop's input (the value is the kernel's code at S_XY_MODE)."""
-
-    ANGLE = 0  # roll/pitch targets given directly (pilot, or the horizontal loop open)
-    POSITION = 1  # position target and/or velocity feed-forward
-
-
-class ZMode(enum.IntEnum):
-    """The vertical loop's input (the kernel's code at S_Z_MODE)."""
-
-    THROTTLE = 0  # collective fraction given directly
-    CLIMB = 1  # climb rate given (the reference integrates it)
-    ALTITUDE = 2  # altitude target
-
-
-class YawMode(enum.IntEnum):
-    """The heading loop's input (the kernel's code at S_YAW_MODE)."""
-
-    ANGLE = 0
-    RATE = 1
-
-
-#: the angle `a` (rad) wrapped into [-pi, pi): the kernel's function, as plain Python for the
-#: flight modes (a call from Python would otherwise compile it a second time, on first use)
-wrap_pi = getattr(k._wrap_pi, "py_func", k._wrap_pi)
 
 
 def _mode(i: int, kind: type[enum.IntEnum]) -> property:
@@ -428,4 +402,4 @@ class Cascade:
         return [0.0] * k.N
 
 
-__all__ = ["DEG", "PAPER_TABLE1", "YAW_ERR_MAX", "Cascade", "XyMode", "YawMode", "ZMode", "wrap_pi"]
+__all__ = ["DEG", "PAPER_TABLE1", "YAW_ERR_MAX", "Cascade", "XyMode", "YawMode", "ZMode"]

@@ -11,16 +11,19 @@ monitor's timers. The typed interface over it is `sitl.autopilot.control.Cascade
 loop outputs as properties; `shaping.Reference1` / `Reference2`, `pid.Pid`, `truth.Truth`,
 `motors.MotorMonitor` and `allocator.Allocator` are views of its blocks). There is one compiled
 entry for the vehicle, `step(s, x, op, a, b)` (`STEP`: its compiled function without the
-dispatcher), with an explicit signature and cached on disk (`cache=True`), so that a warm start
+dispatcher; `op` an `Op`, its result a count plus `StepResult` flags), with an explicit signature and cached on disk (`cache=True`), so that a warm start
 loads one function. Per autopilot tick the vehicle calls OP_PRE (truth from the plant state `x`,
 the fence test, the monitor) and, after its flight-mode logic, OP_POST (position loop when due,
 the 250 Hz loops, the allocator: the 12 commands in S_CMD); in steady GUIDED flight OP_STEADY
-does the whole tick in one call. The loop functions (`sqrt_controller`, `ref1_update`,
+does the whole tick in one call. The plant state is read through sitl.physics.layout's names
+and rotated with sitl.rotations (`dcm_of`, `euler_of`, `wrap_pi`): sitl/autopilot/__init__.py
+gives this file, those two and numba's cache one source stamp. The loop functions (`sqrt_controller`, `ref1_update`,
 `ref2_update`, `pid_update`, `allocate`) are also called directly by the views' methods.
 """
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
 from typing import Any
@@ -29,6 +32,8 @@ import numba
 import numpy as np
 
 from sitl.jitcache import entry_point
+from sitl.physics.layout import X_CHARGE, X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
+from sitl.rotations import dcm_of, euler_of, wrap_pi
 
 N = 12
 
@@ -69,7 +74,7 @@ S_POS_T = _o + 7  # 2
 S_HAS_POS_T = _o + 9  # 1.0: pos_target set
 S_VEL_FF = _o + 10  # 2
 S_XY_SPEED = _o + 12
-S_XY_MODE, S_Z_MODE, S_YAW_MODE = _o + 13, _o + 14, _o + 15  # control.XyMode, ZMode, YawMode values
+S_XY_MODE, S_Z_MODE, S_YAW_MODE = _o + 13, _o + 14, _o + 15  # XyMode, ZMode, YawMode codes
 S_PAPER = _o + 16
 S_HOVER_N = _o + 17
 S_T_MAX_NOMINAL = _o + 18
@@ -125,26 +130,66 @@ S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
 # readers (a recorder's log tap, sitl.physics.kernel.tick_n_tap); no function here reads them
 S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
 S_SIZE = S_ARMED + 1
-#: ap_pre's result: the number of rotors newly found failed or recovered, plus FENCE_OUT when
-#: outside the fence
-FENCE_OUT = 256
+
+
+class XyMode(enum.IntEnum):
+    """The horizontal loop's input (its code at S_XY_MODE)."""
+
+    ANGLE = 0  # roll/pitch targets given directly (pilot, or the horizontal loop open)
+    POSITION = 1  # position target and/or velocity feed-forward
+
+
+class ZMode(enum.IntEnum):
+    """The vertical loop's input (its code at S_Z_MODE)."""
+
+    THROTTLE = 0  # collective fraction given directly
+    CLIMB = 1  # climb rate given (the reference integrates it)
+    ALTITUDE = 2  # altitude target
+
+
+class YawMode(enum.IntEnum):
+    """The heading loop's input (its code at S_YAW_MODE)."""
+
+    ANGLE = 0
+    RATE = 1
+
+
+# (The modes are stored in `s` as floats; compiled code compares `int(s[i])` with a member,
+# since numba has no float <-> IntEnum cast, and writes a member's `.value`.)
+
+
+class Op(enum.IntEnum):
+    """What `step` does (one compiled function, so that a warm start loads one entry from the
+    cache). numba reads a member inside compiled code as a compile-time constant."""
+
+    PRE = 0  # truth, then the monitor when armed: returns how many rotors failed or recovered
+    POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
+    POSITION = 2  # the position loop alone
+    STEADY = 4  # a whole GUIDED tick when the vehicle's logic has nothing to do (`step`)
+    FACE_TARGET = 5  # face_target alone (the flight modes' heading towards the target)
+
+
+class StepResult(enum.IntEnum):
+    """Flags added to `step`'s result (an int): below FENCE_OUT, the number of rotors OP_PRE
+    newly found failed or recovered."""
+
+    COUNT_MASK = 255  # the rotor count's bits
+    FENCE_OUT = 256  # the vehicle is outside the geofence
+    NEEDS_PYTHON = (
+        1 << 16
+    )  # OP_STEADY: the tick needs the vehicle's Python (only OP_PRE's part done)
+
+
+OP_PRE, OP_POST, OP_POSITION = Op.PRE, Op.POST, Op.POSITION
+OP_STEADY, OP_FACE_TARGET = Op.STEADY, Op.FACE_TARGET
+FENCE_OUT, NEEDS_PYTHON = StepResult.FENCE_OUT, StepResult.NEEDS_PYTHON
 
 _F64 = numba.float64
 _ARR = numba.float64[::1]
 _jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 
-# The plant state layout of sitl.physics.dynamics (position, body velocity, quaternion, rates, motors,
-# charge), repeated here as literals for the compiled code.
-_X_MOTOR = 13
 _DEG = math.pi / 180.0
 _YAW_ERR_MAX = 45.0 * _DEG  # YAW_ERR_MAX
-_X_CHARGE = 25
-
-
-@_jit
-def _wrap_pi(a: float) -> float:
-    """The angle `a` (rad) wrapped into [-pi, pi). (To become sitl.rotations.wrap_pi.)"""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @_jit
@@ -267,32 +312,23 @@ def ref2_update(
 
 @_jit
 def read_truth(s: np.ndarray, x: np.ndarray) -> None:
-    """The autopilot's view of the vehicle from the plant state `x` (sitl.physics.dynamics'
-    layout) into S_TRUTH: NED position (m) and velocity (m/s, the body velocity rotated by the
-    attitude), ZYX Euler angles (rad), FRD body rates (rad/s), cos_tilt = R[2][2]; and the
-    charge used (Ah) into S_CHARGE."""
-    vu, vv, vw, qw, qx, qy, qz = x[3], x[4], x[5], x[6], x[7], x[8], x[9]
-    xx, yy, zz = qx * qx, qy * qy, qz * qz
-    r00 = 1.0 - 2.0 * (yy + zz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (xx + zz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (xx + yy)
+    """The autopilot's view of the vehicle from the plant state `x` (sitl.physics.layout's
+    STATE) into S_TRUTH: NED position (m) and velocity (m/s, the body velocity rotated by the
+    attitude: `rotations.dcm_of`), ZYX Euler angles (rad, `rotations.euler_of`), FRD body rates
+    (rad/s), cos_tilt = R[2][2]; and the charge used (Ah) into S_CHARGE."""
+    vu, vv, vw = x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
+    qw, qx, qy, qz = x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_of(qw, qx, qy, qz)
+    roll, pitch, yaw = euler_of(qw, qx, qy, qz)
     t = S_TRUTH
-    s[t + T_N], s[t + T_E], s[t + T_D] = x[0], x[1], x[2]
+    s[t + T_N], s[t + T_E], s[t + T_D] = x[X_POS], x[X_POS + 1], x[X_POS + 2]
     s[t + T_VN] = r00 * vu + r01 * vv + r02 * vw
     s[t + T_VE] = r10 * vu + r11 * vv + r12 * vw
     s[t + T_VD] = r20 * vu + r21 * vv + r22 * vw
-    s[t + T_ROLL] = math.atan2(r21, r22)
-    s[t + T_PITCH] = math.asin(-r20 if -1.0 < -r20 < 1.0 else (1.0 if r20 < 0 else -1.0))
-    s[t + T_YAW] = math.atan2(r10, r00)
-    s[t + T_P], s[t + T_Q], s[t + T_R] = x[10], x[11], x[12]
+    s[t + T_ROLL], s[t + T_PITCH], s[t + T_YAW] = roll, pitch, yaw
+    s[t + T_P], s[t + T_Q], s[t + T_R] = x[X_RATES], x[X_RATES + 1], x[X_RATES + 2]
     s[t + T_COS] = r22
-    s[S_CHARGE] = x[_X_CHARGE]
+    s[S_CHARGE] = x[X_CHARGE]
 
 
 @_jit
@@ -314,14 +350,14 @@ def monitor_and_truth(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -
     out = (-(s[t + T_D] - s[S_HOME + 2]) > s[S_FENCE_ALT]) or math.hypot(
         s[t + T_N] - s[S_HOME], s[t + T_E] - s[S_HOME + 1]
     ) > s[S_FENCE_R]
-    new = FENCE_OUT if out else 0
+    new = StepResult.FENCE_OUT.value if out else 0
     if not armed:
         return new
     dt = s[S_DT]
     if active and s[S_MON_PRIMED] != 0.0:
         ef, hold = s[S_MON_ERR], s[S_MON_HOLD]
         for i in range(N):
-            c, wi = s[S_CMD + i], x[_X_MOTOR + i]
+            c, wi = s[S_CMD + i], x[X_MOTOR + i]
             short = c - wi
             dw = wi - s[S_MON_LAST + i]
             if s[S_MON_FLAGS + i] != 0.0:
@@ -348,7 +384,7 @@ def monitor_and_truth(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -
             else:
                 s[S_MON_TIMER + i] = 0.0
     for i in range(N):
-        s[S_MON_LAST + i] = x[_X_MOTOR + i]
+        s[S_MON_LAST + i] = x[X_MOTOR + i]
     s[S_MON_PRIMED] = 1.0
     return new
 
@@ -364,7 +400,7 @@ def position_loop(s: np.ndarray) -> None:
     dt = s[S_DT_POS]
     t = S_TRUTH
     g = s[S_G]
-    if s[S_XY_MODE] == 1.0:
+    if int(s[S_XY_MODE]) == XyMode.POSITION:
         r = S_REF_XY
         has_t = s[S_HAS_POS_T] != 0.0
         ref2_update(
@@ -393,13 +429,13 @@ def position_loop(s: np.ndarray) -> None:
         pitch = -math.atan2(af, g)
         roll = math.atan2(ar * math.cos(pitch), g)
         s[S_LEAN], s[S_LEAN + 1] = roll, pitch
-    zm = s[S_Z_MODE]
+    zm = int(s[S_Z_MODE])
     rz = S_REF_Z
-    if zm == 2.0:
+    if zm == ZMode.ALTITUDE:
         ref1_update(s[rz : rz + R1_SIZE], s[S_ALT_CMD], dt, 0.0)
-    elif zm == 1.0:
+    elif zm == ZMode.CLIMB:
         ref1_update(s[rz : rz + R1_SIZE], s[rz + R1_X], dt, s[S_CLIMB_CMD])
-    if zm != 0.0:
+    if zm != ZMode.THROTTLE:
         vz = s[rz + R1_V] + s[S_POSZ_P] * (s[rz + R1_X] - (-s[t + T_D]))
         s[S_VZ_TARGET] = max(-s[S_PILOT_DN] * 1.5, min(s[S_PILOT_UP] * 1.5, vz))
 
@@ -525,7 +561,7 @@ def attitude_loop(s: np.ndarray) -> None:
     t = S_TRUTH
     ct_ = s[t + T_COS]
     cos_tilt = ct_ if ct_ > 0.5 else 0.5
-    if s[S_Z_MODE] == 0.0:
+    if int(s[S_Z_MODE]) == ZMode.THROTTLE:
         thrust = s[S_THROTTLE_CMD] * s[S_T_MAX_NOMINAL] / cos_tilt
         s[S_PID_VZ + P_INTEG] = 0.0
         s[S_PID_VZ + P_PRIMED] = 0.0
@@ -541,16 +577,16 @@ def attitude_loop(s: np.ndarray) -> None:
         )
         thrust = s[S_HOVER_N] * (1.0 + a_up / s[S_G]) / cos_tilt
     s[S_THRUST] = thrust
-    if s[S_XY_MODE] == 1.0:
+    if int(s[S_XY_MODE]) == XyMode.POSITION:
         roll_t, pitch_t = s[S_LEAN], s[S_LEAN + 1]
     else:
         roll_t, pitch_t = s[S_ROLL_CMD], s[S_PITCH_CMD]
     rr, rp, ry = S_REF_ROLL, S_REF_PITCH, S_REF_YAW
     ref1_update(s[rr : rr + R1_SIZE], roll_t, dt, 0.0)
     ref1_update(s[rp : rp + R1_SIZE], pitch_t, dt, 0.0)
-    if s[S_YAW_MODE] == 0.0:
+    if int(s[S_YAW_MODE]) == YawMode.ANGLE:
         ref1_update(
-            s[ry : ry + R1_SIZE], s[ry + R1_X] + _wrap_pi(s[S_YAW_CMD] - s[ry + R1_X]), dt, 0.0
+            s[ry : ry + R1_SIZE], s[ry + R1_X] + wrap_pi(s[S_YAW_CMD] - s[ry + R1_X]), dt, 0.0
         )
     else:
         ref1_update(s[ry : ry + R1_SIZE], s[ry + R1_X], dt, s[S_YAW_RATE_CMD])
@@ -558,7 +594,7 @@ def attitude_loop(s: np.ndarray) -> None:
     p, q, r = s[t + T_P], s[t + T_Q], s[t + T_R]
     e_r = s[rr + R1_X] - roll
     e_p = s[rp + R1_X] - pitch
-    e_y = _wrap_pi(s[ry + R1_X] - s[t + T_YAW])
+    e_y = wrap_pi(s[ry + R1_X] - s[t + T_YAW])
     if e_y > _YAW_ERR_MAX:  # YAW_ERR_MAX: the reference dragged along
         s[ry + R1_X] -= e_y - _YAW_ERR_MAX
         e_y = _YAW_ERR_MAX
@@ -612,16 +648,6 @@ def face_target(s: np.ndarray) -> None:
             s[S_YAW_CMD] = math.atan2(de, dn)
 
 
-# what `step` does (one compiled function, so that a warm start loads one entry from the cache)
-OP_PRE = 0  # truth, then the monitor when armed: returns how many rotors failed or recovered
-OP_POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
-OP_POSITION = 2  # the position loop alone
-OP_STEADY = 4  # a whole GUIDED tick when the vehicle's logic has nothing to do (below)
-OP_FACE_TARGET = 5  # face_target alone (the flight modes' heading towards the target)
-#: OP_STEADY's result when the tick needs the vehicle's Python (only OP_PRE's part was done)
-NEEDS_PYTHON = 1 << 16
-
-
 @_jit(numba.int64(_ARR, _ARR, numba.int64, numba.boolean, numba.boolean))
 def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     """OP_PRE: a = armed, b = flying (monitor active); OP_POST: a = position due, b = landed;
@@ -634,25 +660,25 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     (sitl.vehicle.flightmodes.run_mode: the horizontal loop on unless the collective is direct; facing the
     target) and OP_POST. (One function with one call of each part: numba compiles each part
     once.)"""
-    if op == OP_POSITION:
+    if op == Op.POSITION:
         position_loop(s)
         return 0
-    if op == OP_FACE_TARGET:
+    if op == Op.FACE_TARGET:
         face_target(s)
         return 0
     r = 0
     pos_due, landed = a, b
-    if op != OP_POST:
-        steady = op == OP_STEADY
+    if op != Op.POST:
+        steady = op == Op.STEADY
         r = monitor_and_truth(s, x, a or steady, b or steady)
         if not steady:
             return r
-        if r & 255 or not s[S_CHARGE] < s[S_BATT_QUIET]:
-            return r | NEEDS_PYTHON
-        if s[S_FENCE_ON] != 0.0 and (r >= FENCE_OUT) != (s[S_FENCE_FS] != 0.0):
-            return r | NEEDS_PYTHON
-        if s[S_Z_MODE] != 0.0:
-            s[S_XY_MODE] = 1.0
+        if r & StepResult.COUNT_MASK or not s[S_CHARGE] < s[S_BATT_QUIET]:
+            return r | StepResult.NEEDS_PYTHON
+        if s[S_FENCE_ON] != 0.0 and (r >= StepResult.FENCE_OUT) != (s[S_FENCE_FS] != 0.0):
+            return r | StepResult.NEEDS_PYTHON
+        if int(s[S_Z_MODE]) != ZMode.THROTTLE:
+            s[S_XY_MODE] = XyMode.POSITION.value
         if b:
             face_target(s)
         landed = not steady  # False

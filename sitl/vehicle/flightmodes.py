@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from sitl.autopilot import kernel as ap_kernel
-from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode, wrap_pi
+from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode
 from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
 from sitl.autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
 from sitl.autopilot.truth import Truth
@@ -32,7 +32,7 @@ from sitl.inputs import (
     SetHome,
     UploadMission,
 )
-from sitl.rotations import quat_to_euler
+from sitl.rotations import quat_to_euler, wrap_pi
 
 _NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
 

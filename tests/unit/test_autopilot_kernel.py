@@ -34,6 +34,7 @@ from sitl.inputs import (
     Takeoff,
     UploadMission,
 )
+from sitl.physics.layout import X_MOTOR
 from sitl.physics.plant import FailureKind, RotorFailure
 from sitl.vehicle.facade import Vehicle
 
@@ -395,9 +396,9 @@ def test_monitor_detects_a_shortfall_and_a_recovery(params):
     x = np.zeros(26)
     x[6] = 1.0  # level
     s[kernel.S_CMD : kernel.S_CMD + 12] = 400.0
-    x[kernel._X_MOTOR : kernel._X_MOTOR + 12] = 400.0
-    x[kernel._X_MOTOR + 3] = 300.0  # rotor 4 short by 100 rad/s, steady
-    x[kernel._X_MOTOR + 5] = 400.0 - 0.5 * params.autopilot.mot_fail_err * 400.0  # just short
+    x[X_MOTOR : X_MOTOR + 12] = 400.0
+    x[X_MOTOR + 3] = 300.0  # rotor 4 short by 100 rad/s, steady
+    x[X_MOTOR + 5] = 400.0 - 0.5 * params.autopilot.mot_fail_err * 400.0  # just short
     n = _checks_to_hold(hold, dt)
     assert mon.check(x) == ([], [])  # primes
     for _ in range(n - 1):
@@ -408,14 +409,14 @@ def test_monitor_detects_a_shortfall_and_a_recovery(params):
     c2, mon2 = _monitor(params)
     c2.s[kernel.S_CMD : kernel.S_CMD + 12] = 400.0
     y = x.copy()
-    y[kernel._X_MOTOR + 3] = 100.0
+    y[X_MOTOR + 3] = 100.0
     for _ in range(3 * n):
-        y[kernel._X_MOTOR + 3] += 30.0 * dt * 2.0
+        y[X_MOTOR + 3] += 30.0 * dt * 2.0
         assert mon2.check(y) == ([], [])
     # the failed rotor holds its probe command: healthy again after the hold time
     probe = 0.15 * params.rotor.max_speed_rad_s
     s[kernel.S_CMD + 3] = probe
-    x[kernel._X_MOTOR + 3] = probe
+    x[X_MOTOR + 3] = probe
     assert mon.check(x) == ([], [])  # the speed jumped to the probe: not steady yet
     for _ in range(n - 1):
         assert mon.check(x) == ([], [])
@@ -423,7 +424,7 @@ def test_monitor_detects_a_shortfall_and_a_recovery(params):
     assert mon.failed == set()
     # disarmed or on the ground (not active): no check
     s[kernel.S_CMD + 3] = 400.0
-    x[kernel._X_MOTOR + 3] = 0.0
+    x[X_MOTOR + 3] = 0.0
     for _ in range(3 * n):
         assert mon.check(x, active=False) == ([], [])
 

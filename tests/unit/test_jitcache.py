@@ -44,3 +44,60 @@ def test_an_empty_cache_is_cold_and_one_first_run_fills_it_for_both_kernels(tmp_
     )
     second = _run(tmp_path)
     assert second == {"before": [False, False], "after": [False, False]}
+
+
+# In a copy of the tree (the editable install's finder set aside, so that the copy is imported):
+# is the autopilot kernel's cache cold, did importing it load or compile `step`, and the plant
+# step's group stamp (sitl/physics/__init__.py's group, which takes in rotations.py too).
+_STAMP_CHILD = """
+import json, sys
+sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
+sys.path.insert(0, {root!r})
+from sitl import jitcache
+import sitl.physics
+cold = jitcache.cache_is_cold(jitcache.AUTOPILOT_KERNEL)
+from sitl.autopilot import kernel
+assert kernel.__file__.startswith({root!r}), kernel.__file__
+stats = kernel.step.stats
+plant = jitcache._stamp_of(str(jitcache._source(jitcache.PLANT_KERNEL)))
+print(json.dumps([cold, sum(stats.cache_hits.values()), sum(stats.cache_misses.values()),
+                  plant.hex()]))
+"""
+
+
+def _run_copy(root: Path, cache: Path) -> list:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    env.pop("NUMBA_DISABLE_JIT", None)
+    out = subprocess.run(
+        [sys.executable, "-c", _STAMP_CHILD.format(root=str(root))],
+        env=env,
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_an_edit_of_rotations_or_the_plant_layout_recompiles_the_autopilot_kernel(tmp_path):
+    """numba keys a function's cache on its own file; the autopilot kernel calls
+    sitl/rotations.py and bakes in sitl/physics/layout.py's indices, so its cache is stamped
+    with the three files (sitl/autopilot/__init__.py): an edit of either must recompile it."""
+    import shutil
+
+    root = tmp_path / "src"
+    shutil.copytree(ROOT / "sitl", root / "sitl", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "cache"
+    first = _run_copy(root, cache)
+    assert first[:3] == [True, 0, 1]  # cold: compiled
+    again = _run_copy(root, cache)
+    assert again[:3] == [False, 1, 0]  # warm: loaded
+    for edited in ("rotations.py", "physics/layout.py"):
+        with open(root / "sitl" / edited, "a") as fh:
+            fh.write("\n# an edit\n")
+        after = _run_copy(root, cache)
+        assert after[:3] == [True, 0, 1], edited  # the kernel's own file is unchanged
+        if edited == "rotations.py":  # the plant's step shares rotations.py's stamp too
+            assert after[3] != again[3]
+    assert _run_copy(root, cache)[:3] == [False, 1, 0]
