@@ -9,6 +9,9 @@ from sitl.autopilot.allocator import Allocator
 from sitl.physics.airframe import effectiveness_matrix, thrust_gain_per_speed2
 from sitl.physics.trim import hover_trim
 
+# the autopilot kernel's allocator alone: also run uncompiled (NUMBA_DISABLE_JIT=1 -m physics)
+pytestmark = pytest.mark.physics
+
 
 def thrusts(params, speeds, failed=()):
     k = list(thrust_gain_per_speed2(params))

@@ -309,6 +309,7 @@ def test_advance_is_n_steps(params):
     assert a.tick == total + 3
 
 
+@pytest.mark.physics  # the kernel alone (no Vehicle): also run uncompiled
 def test_pid_gives_the_analytic_outputs():
     """kernel.pid_update on a block: P, I (rectangular, clamped, held while saturated), D on
     measurement (none on the first call), feed-forward and the output limit, by hand."""
@@ -332,6 +333,7 @@ def test_pid_gives_the_analytic_outputs():
     assert kernel.pid_update(c, 1.0, 0.1, dt, 0.0, False, False) == 100.0
 
 
+@pytest.mark.physics  # the kernel alone (no Vehicle): also run uncompiled
 def test_sqrt_controller_formula():
     """p e within accel / p^2 of the target, sqrt(2 a (|e| - a / 2p^2)) beyond, at most |e|/dt."""
     p, a, dt = 2.0, 4.0, 0.02
@@ -346,6 +348,7 @@ def test_sqrt_controller_formula():
         assert kernel.sqrt_controller(err, p, a, dt) == pytest.approx(want, rel=1e-12, abs=1e-15)
 
 
+@pytest.mark.physics  # the kernel alone (no Vehicle): also run uncompiled
 def test_allocation_reproduces_the_asked_wrench(params):
     """kernel.allocate: with no rotor at a limit the commanded speeds give back the asked thrust
     and moments through the effectiveness matrix, with and without a failed rotor."""
@@ -385,6 +388,7 @@ def _checks_to_hold(hold_s, dt):
     return n
 
 
+@pytest.mark.physics  # the kernel alone (no Vehicle): also run uncompiled
 def test_monitor_detects_a_shortfall_and_a_recovery(params):
     """The monitor's rule, counted out: a rotor far below its command and not spinning up is
     found failed after MOT_FAIL_TIME of checks (the first check only primes it); a rotor just

@@ -7,6 +7,9 @@ import pytest
 from sitl.autopilot.pid import Pid
 from sitl.autopilot.shaping import Reference1, Reference2, sqrt_controller
 
+# the autopilot kernel's functions alone: also run uncompiled (NUMBA_DISABLE_JIT=1 -m physics)
+pytestmark = pytest.mark.physics
+
 
 def test_derivative_on_measurement_does_not_kick_on_a_setpoint_step():
     pid = Pid(kp=1.0, ki=0.0, kd=5.0, imax=1.0)

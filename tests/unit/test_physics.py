@@ -6,6 +6,7 @@ The model is the compiled one; `-m physics` under NUMBA_DISABLE_JIT=1 runs it un
 import math
 from dataclasses import replace
 
+import numba
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -62,8 +63,11 @@ def test_trim_held_for_10_s_stays_within_1_mm_and_0_01_deg(params):
 
 
 def test_free_fall_starts_at_g_and_reaches_the_drag_terminal_speed(params):
-    # Terminal speed of the body drag alone (rotors stopped): v = sqrt(2 m g / (rho CdA_z)), about
-    # 40 m/s, so a 60 s fall covers about 2.3 km: start at 3000 m to stay clear of the ground.
+    # Body drag alone (rotors stopped), from rest: v(t) = v_t tanh(g t / v_t), terminal speed
+    # v_t = sqrt(2 m g / (rho CdA_z)), about 40 m/s. The speed is checked against that curve
+    # every 5 s (1e-9) and, at 35 s, against v_t (1e-6: the curve is 7e-8 short of it there,
+    # within 1e-6 from 30 s on, so a longer fall would check nothing more). The fall covers
+    # about 1.3 km: start at 3000 m to stay clear of the ground.
     plant = Plant(params)
     plant.reset((0.0, 0.0, -3000.0))
     plant.set_failures([RotorFailure(FailureKind.STOPPED)] * 12)
@@ -71,10 +75,15 @@ def test_free_fall_starts_at_g_and_reaches_the_drag_terminal_speed(params):
     plant.step(zero)
     g = params.environment.gravity_m_s2
     assert plant.state().accel_ned_m_s2[2] == pytest.approx(g, rel=1e-4)
-    run(plant, zero, 60.0 - 0.001)
-    s = plant.state()
     m, rho, cda = params.vehicle.mass_kg, params.environment.air_density_kg_m3, params.drag.cda_z_m2
     v_t = math.sqrt(2 * m * g / (rho * cda))
+    run(plant, zero, 5.0 - 0.001)
+    for k in range(1, 8):
+        t_s = 5.0 * k
+        s = plant.state()
+        assert s.vel_ned_m_s[2] == pytest.approx(v_t * math.tanh(g * t_s / v_t), rel=1e-9), t_s
+        if k < 7:
+            run(plant, zero, 5.0)
     assert s.vel_ned_m_s[2] == pytest.approx(v_t, rel=1e-6)
     assert abs(s.vel_ned_m_s[0]) < 1e-9 and abs(s.vel_ned_m_s[1]) < 1e-9
 
@@ -277,8 +286,18 @@ def test_one_stopped_rotor_gives_the_moment_its_place_and_spin_predict(params, r
 
 
 def test_on_the_ground_with_motors_off_nothing_moves(params):
+    # The tick is a function of the words the plant carries (`state_words`) and the commands
+    # alone (sitl.physics.step reads no clock): once those words repeat bit for bit, nothing
+    # moves for ever. So: every word the same at 1 s and at 2 s (a fixed point, stricter than
+    # the position and velocity at one time), then the 60 s flight when compiled (uncompiled,
+    # 60 s take half a minute and check nothing the fixed point has not).
     plant = Plant(params)
-    run(plant, [0.0] * 12, 60.0)
+    run(plant, [0.0] * 12, 1.0)
+    held = plant.state_words().copy()
+    run(plant, [0.0] * 12, 1.0)
+    assert np.array_equal(plant.state_words().view(np.uint64), held.view(np.uint64))
+    if not numba.config.DISABLE_JIT:
+        run(plant, [0.0] * 12, 58.0)
     s = plant.state()
     assert s.pos_ned_m == (0.0, 0.0, 0.0)
     assert s.vel_ned_m_s == (0.0, 0.0, 0.0)
