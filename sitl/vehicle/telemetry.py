@@ -8,11 +8,11 @@ Vehicle binds `snapshot` as its method `telemetry`; moved from sitl/vehicle/faca
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 from typing import Any
 
 from sitl.autopilot.events import Failsafe
+from sitl.geo import Home
 from sitl.inputs import FlightMode, PilotInput
 from sitl.physics.plant import PlantState
 
@@ -76,14 +76,10 @@ class VehicleTelemetry:
     )  # shaped roll, pitch, yaw targets
 
 
-_EARTH_R = 6378137.0
-
-
 def snapshot(self: Any) -> VehicleTelemetry:
     home = self.params.home
-    hn, he, hd = self.home
-    lat = home.lat_deg + math.degrees(hn / _EARTH_R)
-    lon = home.lon_deg + math.degrees(he / (_EARTH_R * math.cos(math.radians(home.lat_deg))))
+    # the home (NED about the boot position) in degrees, on the bridge's own tangent plane
+    lat, lon, home_alt_m = Home(home.lat_deg, home.lon_deg, home.alt_m).to_geodetic(*self.home)
     ps = self.plant.state()
     c = self.cascade
     landed = self.plant.landed
@@ -114,7 +110,7 @@ def snapshot(self: Any) -> VehicleTelemetry:
         armable=not self.armed and self.prearm_failure() == "",
         home_lat_deg=lat,
         home_lon_deg=lon,
-        home_alt_m=home.alt_m - hd,
+        home_alt_m=home_alt_m,
         battery_remaining_pct=100.0 * ps.battery_soc,
         mission_current=self.mission.current,
         mission_count=len(self.mission.items),

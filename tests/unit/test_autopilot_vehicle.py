@@ -14,9 +14,11 @@ from sitl.inputs import (
     PilotInput,
     Result,
     SetMode,
+    SetHome,
     SetParam,
     Takeoff,
 )
+from sitl.geo import Home
 from sitl.vehicle.facade import LandedState, SystemStatus, Vehicle
 
 
@@ -203,3 +205,16 @@ def test_the_vehicle_is_a_facade():
     assert len(Path(facade.__file__).read_text().splitlines()) <= 400
     methods = [n for n, f in vars(Vehicle).items() if inspect.isfunction(f)]
     assert len(methods) <= 40, methods
+
+
+def test_the_home_in_degrees_is_on_the_one_tangent_plane(params):
+    """The telemetry's home (lat, lon, alt) converts back to the home's local NED on the
+    tangent plane the bridge uses (sitl.geo, WGS-84 radii): one conversion, not two earths."""
+    v = Vehicle(params)
+    home = params.home
+    plane = Home(home.lat_deg, home.lon_deg, home.alt_m)
+    for ned in ((0.0, 0.0, 0.0), (250.0, -400.0, -30.0), (-1200.0, 900.0, 5.0)):
+        assert v.handle(SetHome(ned)).result is Result.ACCEPTED
+        t = v.telemetry()
+        back = plane.to_ned(t.home_lat_deg, t.home_lon_deg, t.home_alt_m)
+        assert math.dist(back, ned) < 1e-6, (ned, back)
