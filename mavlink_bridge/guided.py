@@ -51,6 +51,7 @@ from sitl.inputs import (
     SetMode,
     VehicleEvent,
 )
+from sitl.rotations import heading_to_ned
 
 # --- the local tangent plane ----------------------------------------------------------------------
 
@@ -198,8 +199,9 @@ def _here(pos: Sequence[float]) -> tuple[float, float, float]:
 
 
 def _rotate_yaw(v: tuple[float, float, float], yaw_rad: float) -> tuple[float, float, float]:
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]
+    """A body-heading vector (forward, right, down) in NED (`rotations.heading_to_ned`)."""
+    n, e = heading_to_ned(v[0], v[1], yaw_rad)
+    return n, e, v[2]
 
 
 def local_target(

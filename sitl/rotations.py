@@ -8,8 +8,10 @@ scalar first, which rotates body vectors into NED: v_ned = R(q) v_frd. Euler ang
 Yaw is positive nose-right (clockwise seen from above).
 
 The scalar forms the compiled kernels call (and Python code may call: a numba function is
-callable from Python) are `dcm_of`, `euler_of` and `wrap_pi`; `quat_to_dcm` and `quat_to_euler`
-are their tuple-shaped Python faces, so every caller runs the one implementation.
+callable from Python) are `dcm_of`, `euler_of`, `quat_of_euler`, `wrap_pi`, `ned_to_heading` /
+`heading_to_ned` (a horizontal vector turned by the heading) and the ZYX kinematics
+`body_rates_to_euler_rates` / `euler_rates_to_body_rates`; `quat_to_dcm`, `quat_to_euler` and
+`euler_to_quat` are tuple-shaped Python faces, so every caller runs the one implementation.
 """
 
 from __future__ import annotations
@@ -57,32 +59,9 @@ def euler_of(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, 
     return (roll, math.asin(sp), yaw)
 
 
-@_jit(_F64(_F64))
-def wrap_pi(angle_rad: float) -> float:
-    """Angle wrapped into [-pi, pi) (rad)."""
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
-
-
-def quat_to_dcm(q: Quat) -> Mat3:
-    """R_body_to_ned from q_body_to_ned (w first), as three rows (`dcm_of`)."""
-    r = dcm_of(q[0], q[1], q[2], q[3])
-    return ((r[0], r[1], r[2]), (r[3], r[4], r[5]), (r[6], r[7], r[8]))
-
-
-def euler_to_dcm(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Mat3:
-    """R_body_to_ned = Rz(psi) Ry(theta) Rx(phi) (airframe.md section 6 item 1)."""
-    cf, sf = math.cos(roll_rad), math.sin(roll_rad)
-    ct, st = math.cos(pitch_rad), math.sin(pitch_rad)
-    cp, sp = math.cos(yaw_rad), math.sin(yaw_rad)
-    return (
-        (ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp),
-        (ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp),
-        (-st, sf * ct, cf * ct),
-    )
-
-
-def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
-    """q_body_to_ned (w first) from ZYX Euler angles."""
+@_jit(numba.types.UniTuple(_F64, 4)(_F64, _F64, _F64))
+def quat_of_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
+    """q_body_to_ned (w first) of ZYX Euler angles (rad)."""
     cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
     cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
     cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
@@ -94,57 +73,79 @@ def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
     )
 
 
+@_jit(_F64(_F64))
+def wrap_pi(angle_rad: float) -> float:
+    """Angle wrapped into [-pi, pi) (rad)."""
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+@_jit(numba.types.UniTuple(_F64, 2)(_F64, _F64, _F64))
+def ned_to_heading(north: float, east: float, yaw_rad: float) -> tuple[float, float]:
+    """A horizontal NED vector (north, east) as (forward, right) along the heading `yaw_rad`
+    (rad from north, positive nose-right): turned by -yaw about the vertical."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return (north * c + east * s, -north * s + east * c)
+
+
+@_jit(numba.types.UniTuple(_F64, 2)(_F64, _F64, _F64))
+def heading_to_ned(forward: float, right: float, yaw_rad: float) -> tuple[float, float]:
+    """(north, east) of a horizontal vector given (forward, right) along the heading `yaw_rad`:
+    the inverse of `ned_to_heading`."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return (forward * c - right * s, forward * s + right * c)
+
+
+# The ZYX kinematics (airframe.md section 6 item 7) take the sines and cosines of roll and pitch,
+# which their caller (the attitude loop) has already computed for both directions.
+@_jit(numba.types.UniTuple(_F64, 3)(_F64, _F64, _F64, _F64, _F64, _F64, _F64))
+def body_rates_to_euler_rates(
+    sin_roll: float,
+    cos_roll: float,
+    sin_pitch: float,
+    cos_pitch: float,
+    p_rad_s: float,
+    q_rad_s: float,
+    r_rad_s: float,
+) -> Vec3:
+    """(roll', pitch', yaw') (rad/s) from the FRD body rates (p, q, r) at that roll and pitch."""
+    a = q_rad_s * sin_roll + r_rad_s * cos_roll
+    return (
+        p_rad_s + a * sin_pitch / cos_pitch,
+        q_rad_s * cos_roll - r_rad_s * sin_roll,
+        a / cos_pitch,
+    )
+
+
+@_jit(numba.types.UniTuple(_F64, 3)(_F64, _F64, _F64, _F64, _F64, _F64, _F64))
+def euler_rates_to_body_rates(
+    sin_roll: float,
+    cos_roll: float,
+    sin_pitch: float,
+    cos_pitch: float,
+    roll_rate: float,
+    pitch_rate: float,
+    yaw_rate: float,
+) -> Vec3:
+    """(p, q, r) from the Euler angle rates (or their derivatives: the map is linear) at that
+    roll and pitch: the inverse of `body_rates_to_euler_rates`."""
+    return (
+        roll_rate - sin_pitch * yaw_rate,
+        cos_roll * pitch_rate + sin_roll * cos_pitch * yaw_rate,
+        -sin_roll * pitch_rate + cos_roll * cos_pitch * yaw_rate,
+    )
+
+
+def quat_to_dcm(q: Quat) -> Mat3:
+    """R_body_to_ned from q_body_to_ned (w first), as three rows (`dcm_of`)."""
+    r = dcm_of(q[0], q[1], q[2], q[3])
+    return ((r[0], r[1], r[2]), (r[3], r[4], r[5]), (r[6], r[7], r[8]))
+
+
+def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
+    """q_body_to_ned (w first) from ZYX Euler angles (`quat_of_euler`)."""
+    return quat_of_euler(roll_rad, pitch_rad, yaw_rad)  # type: ignore[no-any-return]
+
+
 def quat_to_euler(q: Quat) -> Vec3:
     """ZYX Euler angles (roll, pitch, yaw) in radians; yaw in (-pi, pi] (`euler_of`)."""
     return euler_of(q[0], q[1], q[2], q[3])  # type: ignore[no-any-return]
-
-
-def quat_multiply(a: Quat, b: Quat) -> Quat:
-    """Hamilton product a * b (w first)."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
-
-
-def quat_normalize(q: Quat) -> Quat:
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
-
-
-def body_to_ned(q: Quat, v: Vec3) -> Vec3:
-    r = quat_to_dcm(q)
-    return (
-        r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
-        r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
-        r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
-    )
-
-
-def ned_to_body(q: Quat, v: Vec3) -> Vec3:
-    r = quat_to_dcm(q)
-    return (
-        r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
-        r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
-        r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
-    )
-
-
-def body_rates_to_euler_rates(roll_rad: float, pitch_rad: float, rates_frd_rad_s: Vec3) -> Vec3:
-    """(phi', theta', psi') from body rates (p, q, r) (airframe.md section 6 item 7)."""
-    p, q, r = rates_frd_rad_s
-    sf, cf = math.sin(roll_rad), math.cos(roll_rad)
-    ct, tt = math.cos(pitch_rad), math.tan(pitch_rad)
-    return (p + (q * sf + r * cf) * tt, q * cf - r * sf, (q * sf + r * cf) / ct)
-
-
-def euler_rates_to_body_rates(roll_rad: float, pitch_rad: float, euler_rates: Vec3) -> Vec3:
-    """(p, q, r) from (phi', theta', psi'): the inverse of `body_rates_to_euler_rates`."""
-    dphi, dtheta, dpsi = euler_rates
-    sf, cf = math.sin(roll_rad), math.cos(roll_rad)
-    st, ct = math.sin(pitch_rad), math.cos(pitch_rad)
-    return (dphi - dpsi * st, dtheta * cf + dpsi * sf * ct, -dtheta * sf + dpsi * cf * ct)

@@ -40,6 +40,7 @@ from typing import Any
 
 from sitl.inputs import FlightMode, GuidedTarget
 from sitl.params import Params
+from sitl.physics.layout import X_POS
 
 ROOT = Path(__file__).resolve().parents[2]  # the project root
 LOOP_KEYS = (
@@ -126,7 +127,7 @@ def _full_loop(
                 rtf = seconds / wall
             else:
                 rtf = seconds / (runner.run(seconds).wall_s + _drain(runner))
-            alt = -runner.vehicle.plant.x[2]
+            alt = -runner.vehicle.plant.x[X_POS + 2]
         finally:
             runner.close()
             if sink:
@@ -371,7 +372,7 @@ def _flood(params: Params, log: bool = True) -> dict[str, float]:
                 child.wait()
             runner.close()
             sink.close()
-    if runner.vehicle.plant.x[2] > -HOVER_ALT_M + 5.0:
+    if runner.vehicle.plant.x[X_POS + 2] > -HOVER_ALT_M + 5.0:
         raise RuntimeError("the vehicle did not hold its altitude under the flood")
     return {
         "flood_realtime_error_pct": abs(stats.sim_s - stats.wall_s) / stats.wall_s * 100.0,

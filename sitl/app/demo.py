@@ -10,6 +10,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from sitl.params import Params
+from sitl.physics.layout import X_CHARGE, X_POS
 from sitl.physics.plant import Plant
 from sitl.physics.trim import hover_trim
 
@@ -48,7 +49,7 @@ def hop(params: Params, report: Callable[[str], None] | None = None) -> DemoResu
                 touchdown = ev.value
             elif ev.kind == "hard_landing":
                 hard = True
-        alt = -plant.x[2]
+        alt = -plant.x[X_POS + 2]
         max_alt = max(max_alt, alt)
         if tick % (ticks_per_s // 2) == 0:
             s = plant.state()
@@ -61,4 +62,4 @@ def hop(params: Params, report: Callable[[str], None] | None = None) -> DemoResu
         if t_touch is not None:
             break
     flight = (t_touch - t_liftoff) if (t_touch is not None and t_liftoff is not None) else 0.0
-    return DemoResult(max_alt, flight, touchdown, hard, plant.x[25], tuple(samples))
+    return DemoResult(max_alt, flight, touchdown, hard, plant.x[X_CHARGE], tuple(samples))

@@ -33,7 +33,14 @@ import numpy as np
 
 from sitl.jitcache import entry_point
 from sitl.physics.layout import X_CHARGE, X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
-from sitl.rotations import dcm_of, euler_of, wrap_pi
+from sitl.rotations import (
+    body_rates_to_euler_rates,
+    dcm_of,
+    euler_of,
+    euler_rates_to_body_rates,
+    ned_to_heading,
+    wrap_pi,
+)
 
 N = 12
 
@@ -422,10 +429,7 @@ def position_loop(s: np.ndarray) -> None:
             an *= amax / a
             ae *= amax / a
         s[S_ACCEL_NE], s[S_ACCEL_NE + 1] = an, ae
-        yaw = s[t + T_YAW]
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        af = an * cy + ae * sy
-        ar = -an * sy + ae * cy
+        af, ar = ned_to_heading(an, ae, s[t + T_YAW])  # forward, right
         pitch = -math.atan2(af, g)
         roll = math.atan2(ar * math.cos(pitch), g)
         s[S_LEAN], s[S_LEAN + 1] = roll, pitch
@@ -601,16 +605,14 @@ def attitude_loop(s: np.ndarray) -> None:
     elif e_y < -_YAW_ERR_MAX:
         s[ry + R1_X] -= e_y + _YAW_ERR_MAX
         e_y = -_YAW_ERR_MAX
+    sr, cr = math.sin(roll), math.cos(roll)
+    st, ct = math.sin(pitch), math.cos(pitch)
     if s[S_PAPER] != 0.0:
         k = S_PAPER_K
         s[S_ANG_I] += e_r * dt
         s[S_ANG_I + 1] += e_p * dt
         s[S_ANG_I + 2] += e_y * dt
-        sr, cr = math.sin(roll), math.cos(roll)
-        st, ct = math.sin(pitch), math.cos(pitch)
-        dr_m = p + (q * sr + r * cr) * st / ct
-        dp_m = q * cr - r * sr
-        dy_m = (q * sr + r * cr) / ct
+        dr_m, dp_m, dy_m = body_rates_to_euler_rates(sr, cr, st, ct, p, q, r)
         der = s[rr + R1_V] + s[k] * e_r + s[k + 1] * s[S_ANG_I] - s[k + 2] * dr_m
         dep = s[rp + R1_V] + s[k + 3] * e_p + s[k + 4] * s[S_ANG_I + 1] - s[k + 5] * dp_m
         dey = s[ry + R1_V] + s[k + 6] * e_y + s[k + 7] * s[S_ANG_I + 2] - s[k + 8] * dy_m
@@ -618,15 +620,9 @@ def attitude_loop(s: np.ndarray) -> None:
         der = s[rr + R1_V] + s[S_ANG_RLL_P] * e_r
         dep = s[rp + R1_V] + s[S_ANG_PIT_P] * e_p
         dey = s[ry + R1_V] + s[S_ANG_YAW_P] * e_y
-    sr, cr = math.sin(roll), math.cos(roll)
-    st, ct = math.sin(pitch), math.cos(pitch)
-    p_d = der - st * dey
-    q_d = cr * dep + sr * ct * dey
-    r_d = -sr * dep + cr * ct * dey
-    ra_, pa_, ya_ = s[rr + R1_A], s[rp + R1_A], s[ry + R1_A]
-    pa = ra_ - st * ya_
-    qa = cr * pa_ + sr * ct * ya_
-    ra = -sr * pa_ + cr * ct * ya_
+    # the Euler-rate demand and the shaped accelerations (fed forward) as body rates
+    p_d, q_d, r_d = euler_rates_to_body_rates(sr, cr, st, ct, der, dep, dey)
+    pa, qa, ra = euler_rates_to_body_rates(sr, cr, st, ct, s[rr + R1_A], s[rp + R1_A], s[ry + R1_A])
     sat_rp, sat_y = s[S_SAT_RP] != 0.0, s[S_SAT_YAW] != 0.0
     a_p = pid_update(s[S_PID_P : S_PID_P + P_SIZE], p_d, p, dt, pa, sat_rp, sat_rp)
     a_q = pid_update(s[S_PID_Q : S_PID_Q + P_SIZE], q_d, q, dt, qa, sat_rp, sat_rp)

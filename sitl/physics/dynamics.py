@@ -64,6 +64,10 @@ from sitl.physics.layout import (
     W_X,
     X_CHARGE,
     X_MOTOR,
+    X_POS,
+    X_QUAT,
+    X_RATES,
+    X_VEL,
 )
 from sitl.physics.model import Model, Outputs, StepInputs, model_const
 from sitl.physics.motors import motor, motor_constants
@@ -81,9 +85,9 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
 
     Offsets into one array rather than array views: each array argument costs a reference
     count round trip, which is a tenth of the whole evaluation."""
-    vu, vv, vw = w[xo + 3], w[xo + 4], w[xo + 5]
-    qw, qx, qy, qz = w[xo + 6], w[xo + 7], w[xo + 8], w[xo + 9]
-    p, q, r = w[xo + 10], w[xo + 11], w[xo + 12]
+    vu, vv, vw = w[xo + X_VEL], w[xo + X_VEL + 1], w[xo + X_VEL + 2]
+    qw, qx, qy, qz = w[xo + X_QUAT], w[xo + X_QUAT + 1], w[xo + X_QUAT + 2], w[xo + X_QUAT + 3]
+    p, q, r = w[xo + X_RATES], w[xo + X_RATES + 1], w[xo + X_RATES + 2]
     rot = dcm_of(qw, qx, qy, qz)
     r20, r21, r22 = rot[6], rot[7], rot[8]
 
@@ -103,7 +107,7 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
     inv_eta = 1.0 / eta_esc  # (one division an evaluation, not one a rotor)
     r4 = c[C_R4]
     r4_sq, ge_knee, ge_low = r4 * r4, c[C_GE_KNEE], c[C_GE_LOW]
-    g0 = c[C_GEAR_H] - w[xo + 2]  # hub height = gear_h - z_cg - (R r_hub)_z
+    g0 = c[C_GEAR_H] - w[xo + X_POS + 2]  # hub height = gear_h - z_cg - (R r_hub)_z
     g0u = g0 - r22 * c[C_ZU]
     g0l = g0 - r22 * c[C_ZL]
 

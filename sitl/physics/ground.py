@@ -35,8 +35,12 @@ from sitl.physics.layout import (
     W_TIPPED,
     W_V_DOWN,
     W_X,
+    X_POS,
+    X_QUAT,
+    X_RATES,
+    X_VEL,
 )
-from sitl.rotations import dcm_of, euler_of
+from sitl.rotations import dcm_of, euler_of, ned_to_heading, quat_of_euler
 
 
 @hot
@@ -44,11 +48,13 @@ def contact_drop(x: np.ndarray, xo: int, c: np.ndarray) -> float:
     """How far the lowest skid end lies below the level-landed gear plane at the attitude of the
     state at x[xo:] (m; 0 when level) if the gear touches down there (module docstring), else
     NaN."""
-    r = dcm_of(x[xo + 6], x[xo + 7], x[xo + 8], x[xo + 9])
+    r = dcm_of(x[xo + X_QUAT], x[xo + X_QUAT + 1], x[xo + X_QUAT + 2], x[xo + X_QUAT + 3])
     r20, r21, r22 = r[6], r[7], r[8]
     drop = abs(r20) * c[C_GEAR_A] + abs(r21) * c[C_GEAR_B] - (1.0 - r22) * c[C_GEAR_H]
-    z = x[xo + 2]
-    if z + drop > 0.0 and (z > 0.0 or r20 * x[xo + 3] + r21 * x[xo + 4] + r22 * x[xo + 5] > 0.0):
+    z = x[xo + X_POS + 2]
+    if z + drop > 0.0 and (
+        z > 0.0 or r20 * x[xo + X_VEL] + r21 * x[xo + X_VEL + 1] + r22 * x[xo + X_VEL + 2] > 0.0
+    ):
         return drop  # type: ignore[no-any-return]
     return math.nan
 
@@ -57,8 +63,8 @@ def contact_drop(x: np.ndarray, xo: int, c: np.ndarray) -> float:
 def lifts(w: np.ndarray) -> bool:
     """Whether the forces would lift a landed vehicle: the slope at W_K1 (the state's derivative)
     accelerates its CG upwards (NED down component of R v' < 0)."""
-    r = dcm_of(w[W_X + 6], w[W_X + 7], w[W_X + 8], w[W_X + 9])
-    a_down = r[6] * w[W_K1 + 3] + r[7] * w[W_K1 + 4] + r[8] * w[W_K1 + 5]
+    r = dcm_of(w[W_X + X_QUAT], w[W_X + X_QUAT + 1], w[W_X + X_QUAT + 2], w[W_X + X_QUAT + 3])
+    a_down = r[6] * w[W_K1 + X_VEL] + r[7] * w[W_K1 + X_VEL + 1] + r[8] * w[W_K1 + X_VEL + 2]
     return a_down < 0.0  # type: ignore[no-any-return]
 
 
@@ -68,29 +74,28 @@ def touch_down(w: np.ndarray, c: np.ndarray, new: np.ndarray, drop: float) -> No
     a tip-over limit, held tipped at the attitude it hit with. Keeps the contact's vertical
     speed (m/s, down positive), roll, pitch (rad), speed across the skids (m/s) and whether it
     tipped in the work array; sets the landed flag."""
-    vu, vv, vw = new[3], new[4], new[5]
-    qw, qx, qy, qz = new[6], new[7], new[8], new[9]
+    vu, vv, vw = new[X_VEL], new[X_VEL + 1], new[X_VEL + 2]
+    qw, qx, qy, qz = new[X_QUAT], new[X_QUAT + 1], new[X_QUAT + 2], new[X_QUAT + 3]
     r = dcm_of(qw, qx, qy, qz)
     w[W_V_DOWN] = r[6] * vu + r[7] * vv + r[8] * vw
     v_n = r[0] * vu + r[1] * vv + r[2] * vw
     v_e = r[3] * vu + r[4] * vv + r[5] * vw
     roll, pitch, yaw = euler_of(qw, qx, qy, qz)
-    side = math.cos(yaw) * v_e - math.sin(yaw) * v_n  # across the skids
+    side = ned_to_heading(v_n, v_e, yaw)[1]  # across the skids (to the right)
     tipped = abs(roll) > c[C_TIP_BANK] or abs(pitch) > c[C_TIP_PITCH] or abs(side) > c[C_TIP_SIDE]
     w[W_TIPPED] = 1.0 if tipped else 0.0
     w[W_ROLL] = roll
     w[W_PITCH] = pitch
     w[W_SIDE] = side
-    for i in range(3, 6):
+    for i in range(X_VEL, X_VEL + 3):
         new[i] = 0.0
-    for i in range(10, 13):
+    for i in range(X_RATES, X_RATES + 3):
         new[i] = 0.0
     if tipped:
-        new[2] = -drop  # held where its lowest skid end hit
+        new[X_POS + 2] = -drop  # held where its lowest skid end hit
     else:
-        new[2] = 0.0
-        new[6] = math.cos(yaw / 2)
-        new[7] = 0.0
-        new[8] = 0.0
-        new[9] = math.sin(yaw / 2)
+        new[X_POS + 2] = 0.0
+        new[X_QUAT], new[X_QUAT + 1], new[X_QUAT + 2], new[X_QUAT + 3] = quat_of_euler(
+            0.0, 0.0, yaw
+        )
     w[W_LANDED] = 1.0

@@ -13,7 +13,17 @@ import numpy as np
 
 from sitl.physics.dynamics import derivative_into, work_for
 from sitl.physics.jit import inner
-from sitl.physics.layout import N_STATE, W_K1, W_K2, W_K3, W_K4, W_NEW, W_STAGE, W_X
+from sitl.physics.layout import (
+    N_STATE,
+    W_K1,
+    W_K2,
+    W_K3,
+    W_K4,
+    W_NEW,
+    W_STAGE,
+    W_X,
+    X_QUAT,
+)
 from sitl.physics.model import Model, StepInputs, model_const
 
 
@@ -37,12 +47,17 @@ def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
         w[W_NEW + i] = w[W_X + i] + s * (
             w[W_K1 + i] + 2.0 * (w[W_K2 + i] + w[W_K3 + i]) + w[W_K4 + i]
         )
-    qw, qx, qy, qz = w[W_NEW + 6], w[W_NEW + 7], w[W_NEW + 8], w[W_NEW + 9]
+    qw, qx, qy, qz = (
+        w[W_NEW + X_QUAT],
+        w[W_NEW + X_QUAT + 1],
+        w[W_NEW + X_QUAT + 2],
+        w[W_NEW + X_QUAT + 3],
+    )
     n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    w[W_NEW + 6] = qw / n
-    w[W_NEW + 7] = qx / n
-    w[W_NEW + 8] = qy / n
-    w[W_NEW + 9] = qz / n
+    w[W_NEW + X_QUAT] = qw / n
+    w[W_NEW + X_QUAT + 1] = qx / n
+    w[W_NEW + X_QUAT + 2] = qy / n
+    w[W_NEW + X_QUAT + 3] = qz / n
 
 
 def rk4_step(

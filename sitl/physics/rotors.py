@@ -41,6 +41,8 @@ from sitl.physics.layout import (
     C_WAKE,
     C_ZL,
     C_ZU,
+    X_POS,
+    X_QUAT,
 )
 from sitl.rotations import dcm_of
 
@@ -146,8 +148,8 @@ def h_drag(
 def hub_heights_into(x: np.ndarray, c: np.ndarray, hubs: np.ndarray, out: np.ndarray) -> None:
     """Each rotor hub's height above the ground (m, paper order) at state x into out;
     hubs holds each hub's x, y, z (FRD, m) row by row."""
-    r = dcm_of(x[6], x[7], x[8], x[9])
-    g0 = c[C_GEAR_H] - x[2]
+    r = dcm_of(x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3])
+    g0 = c[C_GEAR_H] - x[X_POS + 2]
     for i in range(N_ROTORS):
         out[i] = hub_height(g0 - r[8] * hubs[i, 2], r[6], r[7], hubs[i, 0], hubs[i, 1])
 

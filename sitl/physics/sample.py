@@ -60,6 +60,9 @@ from sitl.physics.layout import (
     W_VOLTS,
     W_X,
     X_CHARGE,
+    X_QUAT,
+    X_RATES,
+    X_VEL,
 )
 from sitl.rotations import dcm_of, euler_of
 
@@ -72,9 +75,9 @@ def sample(w: np.ndarray, landed: float) -> int:
     derivative_into(w, c, W_X, W_K1, True)
     s = W_SAMPLE
     o = W_OUT
-    vu, vv, vw = w[W_X + 3], w[W_X + 4], w[W_X + 5]
-    qw, qx, qy, qz = w[W_X + 6], w[W_X + 7], w[W_X + 8], w[W_X + 9]
-    p, q, r = w[W_X + 10], w[W_X + 11], w[W_X + 12]
+    vu, vv, vw = w[W_X + X_VEL], w[W_X + X_VEL + 1], w[W_X + X_VEL + 2]
+    qw, qx, qy, qz = w[W_X + X_QUAT], w[W_X + X_QUAT + 1], w[W_X + X_QUAT + 2], w[W_X + X_QUAT + 3]
+    p, q, r = w[W_X + X_RATES], w[W_X + X_RATES + 1], w[W_X + X_RATES + 2]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_of(qw, qx, qy, qz)
     for i in range(3):
         w[s + S_POS + i] = w[W_X + i]

@@ -17,6 +17,7 @@ from typing import Any
 
 from sitl.autopilot.events import EventKind, Failsafe
 from sitl.inputs import FlightMode, Severity
+from sitl.physics.layout import X_CHARGE
 from sitl.vehicle import flightmodes
 from sitl.vehicle.flightmodes import MANUAL
 
@@ -33,7 +34,7 @@ def remaining_mah(self: Any, charge_ah: float | None = None) -> float:
     if b.unlimited:
         return b.capacity_ah * 1000.0
     if charge_ah is None:
-        charge_ah = self.plant.x[25]
+        charge_ah = self.plant.x[X_CHARGE]
     return (b.capacity_ah * b.initial_soc - charge_ah) * 1000.0
 
 

@@ -32,7 +32,7 @@ from sitl.inputs import (
     SetHome,
     UploadMission,
 )
-from sitl.rotations import quat_to_euler, wrap_pi
+from sitl.rotations import heading_to_ned, quat_to_euler, wrap_pi
 
 _NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
 
@@ -293,9 +293,8 @@ def run_mode(self: Any, now: int, t: Truth) -> None:
         if m is FlightMode.LOITER:
             c.xy_mode = XyMode.POSITION
             c.pos_target = None
-            cy, sy = math.cos(t.yaw), math.sin(t.yaw)
             fwd, right = -pitch * ap.loit_speed, roll * ap.loit_speed
-            c.vel_ff = (fwd * cy - right * sy, fwd * sy + right * cy)
+            c.vel_ff = heading_to_ned(fwd, right, t.yaw)
             c.set_xy_speed(ap.loit_speed)
         else:
             c.xy_mode = XyMode.ANGLE

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 
 from sitl.params import EscGains, Params
 from sitl.physics.airframe import N_ROTORS
+from sitl.physics.layout import X_MOTOR
 from sitl.physics.plant import Plant
 from sitl.physics.trim import hover_trim
 from sitl.vehicle.stepinfo import StepFigures, step_figures
@@ -56,7 +57,7 @@ def motor_step(
     for k in range(n):
         plant.step_unchecked(cmd)
         ts.append((k + 1) * plant.dt_s)
-        ws.append(plant.x[13 + i])
+        ws.append(plant.x[X_MOTOR + i])
     return MotorStep(step_figures(ts, ws, w0, w1), tuple(ts), tuple(ws), w0, w1)
 
 

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from sitl.geo import Home
 from sitl.inputs import (
     Arm,
     Disarm,
@@ -13,12 +14,11 @@ from sitl.inputs import (
     Land,
     PilotInput,
     Result,
-    SetMode,
     SetHome,
+    SetMode,
     SetParam,
     Takeoff,
 )
-from sitl.geo import Home
 from sitl.vehicle.facade import LandedState, SystemStatus, Vehicle
 
 
