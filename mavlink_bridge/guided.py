@@ -51,7 +51,7 @@ from sitl.inputs import (
     SetMode,
     VehicleEvent,
 )
-from sitl.rotations import heading_to_ned
+from sitl.rotations import heading_to_ned, wrap_pi
 
 # --- the local tangent plane ----------------------------------------------------------------------
 
@@ -251,7 +251,7 @@ def local_target(
         pos_ned_m=p,
         vel_ned_m_s=v,
         accel_ned_m_s2=a,
-        yaw_rad=None if yaw is None else math.remainder(yaw, math.tau),
+        yaw_rad=None if yaw is None else wrap_pi(yaw),
         yaw_rate_rad_s=yaw_rate,
     )
 
@@ -302,7 +302,7 @@ def global_target(
     p = global_position(frame, lat_e7, lon_e7, alt_m, home) if use.pos else None
     v = _vec("velocity", vel, MAX_SPEED_M_S) if use.vel else None
     a = _vec("acceleration", acc, MAX_ACCEL_M_S2) if use.acc else None
-    yaw = math.remainder(_angle("yaw", yaw_rad), math.tau) if use.yaw else None
+    yaw = wrap_pi(_angle("yaw", yaw_rad)) if use.yaw else None
     yaw_rate = _angle("yaw rate", yaw_rate_rad_s) if use.yaw_rate else None
     if p is None and v is None and a is None:
         p = _here(current_pos_ned_m)
@@ -557,9 +557,7 @@ def _do_reposition(ctx: Context, cmd: CommandArgs, peer: Peer) -> CommandResult:
         r = ctx.apply(ChangeSpeed(float(speed)))
         if not r.ok:
             return r
-    target = GuidedTarget(
-        pos_ned_m=pos, yaw_rad=None if math.isnan(yaw) else math.remainder(yaw, math.tau)
-    )
+    target = GuidedTarget(pos_ned_m=pos, yaw_rad=None if math.isnan(yaw) else wrap_pi(yaw))
     return take_target(ctx, target, peer)
 
 
