@@ -11,14 +11,18 @@ monitor's timers. The typed interface over it is `sitl.autopilot.control.Cascade
 loop outputs as properties; `shaping.Reference1` / `Reference2`, `pid.Pid`, `truth.Truth`,
 `motors.MotorMonitor` and `allocator.Allocator` are views of its blocks). There is one compiled
 entry for the vehicle, `step(s, x, op, a, b)` (`STEP`: its compiled function without the
-dispatcher; `op` an `Op`, its result a count plus `StepResult` flags), with an explicit signature and cached on disk (`cache=True`), so that a warm start
-loads one function. Per autopilot tick the vehicle calls OP_PRE (truth from the plant state `x`,
-the fence test, the monitor) and, after its flight-mode logic, OP_POST (position loop when due,
-the 250 Hz loops, the allocator: the 12 commands in S_CMD); in steady GUIDED flight OP_STEADY
-does the whole tick in one call. The plant state is read through sitl.physics.layout's names
-and rotated with sitl.rotations (`dcm_of`, `euler_of`, `wrap_pi`): sitl/autopilot/__init__.py
-gives this file, those two and numba's cache one source stamp. The loop functions (`sqrt_controller`, `ref1_update`,
+dispatcher; `op` an `Op`, its result a count plus `StepResult` flags), with an explicit
+signature and cached on disk (`cache=True`), so that a warm start loads one function. Per
+autopilot tick the vehicle calls OP_PRE (truth from the plant state `x`, the fence test, the
+monitor) and, after its flight-mode logic, OP_POST (position loop when due, the 250 Hz loops,
+the allocator: the 12 commands in S_CMD); in steady GUIDED flight OP_STEADY does the whole
+tick in one call. The loop functions (`sqrt_controller`, `ref1_update`,
 `ref2_update`, `pid_update`, `allocate`) are also called directly by the views' methods.
+
+The plant state `x` is read through sitl.physics.layout's names (X_QUAT, ...); frames, angle
+wrapping and the ZYX kinematics are sitl.rotations' functions. sitl/autopilot/__init__.py
+stamps numba's cache of this file with those two files' sources as well, so that an edit of
+either recompiles the kernel.
 """
 
 from __future__ import annotations
@@ -182,9 +186,8 @@ class StepResult(enum.IntEnum):
 
     COUNT_MASK = 255  # the rotor count's bits
     FENCE_OUT = 256  # the vehicle is outside the geofence
-    NEEDS_PYTHON = (
-        1 << 16
-    )  # OP_STEADY: the tick needs the vehicle's Python (only OP_PRE's part done)
+    # OP_STEADY: the tick needs the vehicle's Python (only OP_PRE's part was done)
+    NEEDS_PYTHON = 1 << 16
 
 
 OP_PRE, OP_POST, OP_POSITION = Op.PRE, Op.POST, Op.POSITION
@@ -653,9 +656,9 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     or pilot input pending: see sitl.vehicle.stepping) in one call: OP_PRE, then, unless a
     rotor was found failed, a battery threshold may be near or the fence test changed
     (NEEDS_PYTHON: the vehicle goes on from OP_PRE's result), GUIDED's setpoint logic
-    (sitl.vehicle.flightmodes.run_mode: the horizontal loop on unless the collective is direct; facing the
-    target) and OP_POST. (One function with one call of each part: numba compiles each part
-    once.)"""
+    (sitl.vehicle.flightmodes.run_mode: the horizontal loop on unless the collective is
+    direct; facing the target) and OP_POST. (One function with one call of each part: numba
+    compiles each part once.)"""
     if op == Op.POSITION:
         position_loop(s)
         return 0
