@@ -34,6 +34,7 @@ from sitl.inputs import (
     Takeoff,
     UploadMission,
 )
+from sitl.physics.layout import X_MOTOR
 from sitl.physics.plant import FailureKind, RotorFailure
 from sitl.vehicle.facade import Vehicle
 
@@ -308,6 +309,7 @@ def test_advance_is_n_steps(params):
     assert a.tick == total + 3
 
 
+@pytest.mark.physics  # the kernel alone (no Vehicle): also run uncompiled
 def test_pid_gives_the_analytic_outputs():
     """kernel.pid_update on a block: P, I (rectangular, clamped, held while saturated), D on
     measurement (none on the first call), feed-forward and the output limit, by hand."""
@@ -331,6 +333,7 @@ def test_pid_gives_the_analytic_outputs():
     assert kernel.pid_update(c, 1.0, 0.1, dt, 0.0, False, False) == 100.0
 
 
+@pytest.mark.physics  # the kernel alone (no Vehicle): also run uncompiled
 def test_sqrt_controller_formula():
     """p e within accel / p^2 of the target, sqrt(2 a (|e| - a / 2p^2)) beyond, at most |e|/dt."""
     p, a, dt = 2.0, 4.0, 0.02
@@ -345,6 +348,7 @@ def test_sqrt_controller_formula():
         assert kernel.sqrt_controller(err, p, a, dt) == pytest.approx(want, rel=1e-12, abs=1e-15)
 
 
+@pytest.mark.physics  # the kernel alone (no Vehicle): also run uncompiled
 def test_allocation_reproduces_the_asked_wrench(params):
     """kernel.allocate: with no rotor at a limit the commanded speeds give back the asked thrust
     and moments through the effectiveness matrix, with and without a failed rotor."""
@@ -384,6 +388,7 @@ def _checks_to_hold(hold_s, dt):
     return n
 
 
+@pytest.mark.physics  # the kernel alone (no Vehicle): also run uncompiled
 def test_monitor_detects_a_shortfall_and_a_recovery(params):
     """The monitor's rule, counted out: a rotor far below its command and not spinning up is
     found failed after MOT_FAIL_TIME of checks (the first check only primes it); a rotor just
@@ -395,9 +400,9 @@ def test_monitor_detects_a_shortfall_and_a_recovery(params):
     x = np.zeros(26)
     x[6] = 1.0  # level
     s[kernel.S_CMD : kernel.S_CMD + 12] = 400.0
-    x[kernel._X_MOTOR : kernel._X_MOTOR + 12] = 400.0
-    x[kernel._X_MOTOR + 3] = 300.0  # rotor 4 short by 100 rad/s, steady
-    x[kernel._X_MOTOR + 5] = 400.0 - 0.5 * params.autopilot.mot_fail_err * 400.0  # just short
+    x[X_MOTOR : X_MOTOR + 12] = 400.0
+    x[X_MOTOR + 3] = 300.0  # rotor 4 short by 100 rad/s, steady
+    x[X_MOTOR + 5] = 400.0 - 0.5 * params.autopilot.mot_fail_err * 400.0  # just short
     n = _checks_to_hold(hold, dt)
     assert mon.check(x) == ([], [])  # primes
     for _ in range(n - 1):
@@ -408,14 +413,14 @@ def test_monitor_detects_a_shortfall_and_a_recovery(params):
     c2, mon2 = _monitor(params)
     c2.s[kernel.S_CMD : kernel.S_CMD + 12] = 400.0
     y = x.copy()
-    y[kernel._X_MOTOR + 3] = 100.0
+    y[X_MOTOR + 3] = 100.0
     for _ in range(3 * n):
-        y[kernel._X_MOTOR + 3] += 30.0 * dt * 2.0
+        y[X_MOTOR + 3] += 30.0 * dt * 2.0
         assert mon2.check(y) == ([], [])
     # the failed rotor holds its probe command: healthy again after the hold time
     probe = 0.15 * params.rotor.max_speed_rad_s
     s[kernel.S_CMD + 3] = probe
-    x[kernel._X_MOTOR + 3] = probe
+    x[X_MOTOR + 3] = probe
     assert mon.check(x) == ([], [])  # the speed jumped to the probe: not steady yet
     for _ in range(n - 1):
         assert mon.check(x) == ([], [])
@@ -423,7 +428,7 @@ def test_monitor_detects_a_shortfall_and_a_recovery(params):
     assert mon.failed == set()
     # disarmed or on the ground (not active): no check
     s[kernel.S_CMD + 3] = 400.0
-    x[kernel._X_MOTOR + 3] = 0.0
+    x[X_MOTOR + 3] = 0.0
     for _ in range(3 * n):
         assert mon.check(x, active=False) == ([], [])
 
