@@ -1,16 +1,14 @@
-"""The recorder's interruption handling (`_Interruption`, a base of `McapRecorder`): the
-flush that writes out what every source holds up to the watermark in log-time order, the
-sync that waits for the writer thread, the vehicle's events taken at a flush, and a write
-failure that stops the recording and never the vehicle."""
+"""The recorder's interruption handling: when a flush is due (`Interruption`), the watermark
+up to which a flush writes out what every source holds in log-time order (`watermark_ns`), the
+vehicle's events taken at a flush, and which failures are failed writes (`write_failure`:
+they stop the recording and never the vehicle)."""
 
 from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from typing import Any
-
-from sitl.inputs import Severity
-from sitl.log.recorder_base import _RecorderBase
 
 log = logging.getLogger("sitl.log.recorder")  # the recorder's logger, as before the split
 
@@ -24,76 +22,51 @@ _MERGE_BUFFER_BYTES = 3 << 20  # made at start for the merge (more is made if ne
 _HOLD_MAX_BYTES = 32 << 20
 
 
-class _Interruption(_RecorderBase):
-    """McapRecorder's flushes, sync and write failures."""
+def write_failure(exc: BaseException) -> bool:
+    """Whether `exc` is a failed write (the file or disk: the recording stops) rather than a
+    record that could not be encoded (dropped, the recording goes on)."""
+    return isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc))
 
-    def _fail(self, exc: BaseException) -> None:
-        if isinstance(exc, OSError) or (isinstance(exc, ValueError) and "closed file" in str(exc)):
-            self._live = False
-            if self.error is None:
-                why = getattr(exc, "strerror", None) or exc
-                self.error = f"log {self.path}: write failed ({why}); recording stopped"
-                log.error("dodeca-sitl: %s", self.error)
-                notify = getattr(self._vehicle, "notify", None)
-                if notify is not None:  # an event: the bridge sends it as STATUSTEXT
-                    notify("log_failed", "Log write failed: recording stopped", Severity.ERROR)
-            self._stop_writer()
-            self._order.discard()
-            try:
-                self._file.close()
-            except OSError:
-                pass
-            self._closed = True
-        else:
-            self.dropped += 1
-            if self.dropped == 1:
-                log.warning("dodeca-sitl: log record dropped: %s: %s", type(exc).__name__, exc)
 
-    def _flush(self) -> None:
-        """Everything held up to the watermark to the writer in log-time order, the chunk to
-        the writer thread."""
-        self._take_events()
-        self._mav_catch_up()
-        self._emit_state()
-        if self._crcs:  # the digest samples so far as a record: a kill loses no more of them
-            self._write_digest()
-        self._order.release(self._watermark_ns())
-        self._writer.flush()
-        self._last_flush = time.monotonic()
+class Interruption:
+    """When a flush is due (every `interval_s` of wall time, or once _RELEASE_BYTES wait), and
+    the vehicle's events taken at a flush (`tee`, `take`) so that each reaches the log at its
+    own time, before the watermark passes it."""
 
-    def _watermark_ns(self) -> int:
-        """The earliest log time (ns) of any record still to come: nothing that is added to
-        the log after now is earlier (see `_flush`, which has just written out what every
-        source holds).
+    def __init__(self, interval_s: float, on_event: Callable[[Any], None]) -> None:
+        self.interval_s = interval_s
+        self.last_s = time.monotonic()  # wall time (monotonic s) of the last flush
+        self._on_event = on_event
+        self._take_vehicle_events: Any = None  # the vehicle's own drain_events, once teed
+        self._held: list[Any] = []  # taken by a flush, for the vehicle's caller
 
-        Sim time now bounds them all: inputs, MAVLink in and out, bad packets and events are
-        stamped with the vehicle's time when they come (the events waiting in the vehicle were
-        taken by `_take_events`), state samples are read up to now, a bad-packet count is
-        logged at the end of its second. The exception is the next /digest record with the log
-        tap: it is logged at its last sample's tick, and samples wait for the control digest
-        of their tick (taken at on_tick, every `full_digest_ticks`), so the next sample's tick
-        bounds it (a flush writes the samples taken so far as a record first)."""
-        plant_tick = self._vehicle.plant.tick
-        tick = plant_tick
-        if self._tap is not None:
-            tick = min(tick, self._digest_first + len(self._crcs) * self._digest_stride)
-            if self._order.held_bytes > _HOLD_MAX_BYTES:  # on_tick never comes (a misuse)
-                tick = plant_tick
-        return tick * self._dt_us * 1000
+    def due(self, mav_waiting: bool, held_bytes: int) -> bool:
+        """Whether a flush is due now (MAVLink frames waiting: their batch comes at
+        _MAV_LATER_MAX frames, so the bytes held do not call for one)."""
+        return time.monotonic() - self.last_s >= self.interval_s or (
+            not mav_waiting and held_bytes > _RELEASE_BYTES
+        )
 
-    def _tee_events(self, vehicle: Any) -> None:
+    def interval_over(self) -> bool:
+        return time.monotonic() - self.last_s >= self.interval_s
+
+    def flushed(self) -> None:
+        self.last_s = time.monotonic()
+
+    def tee(self, vehicle: Any) -> None:
         """Record every event the runner drains from the vehicle, without taking them from it."""
         original = getattr(vehicle, "drain_events", None)
         if original is None:
             return
+        on_event = self._on_event
 
         def drain_events() -> list[Any]:
             events = original()
             for e in events:
-                self.on_event(e)
-            held = self._events_held
+                on_event(e)
+            held = self._held
             if held:  # taken from the vehicle by a flush (recorded then): theirs, first
-                self._events_held = []
+                self._held = []
                 events = held + events
             return events
 
@@ -104,41 +77,33 @@ class _Interruption(_RecorderBase):
             return
         self._take_vehicle_events = original
 
-    def _take_events(self) -> None:
+    def take(self) -> None:
         """The vehicle's events not yet drained, recorded now (at their own times) and kept for
-        its caller's next `drain_events` (see `_tee_events`)."""
+        its caller's next `drain_events` (see `tee`)."""
         take = self._take_vehicle_events
-        if take is not None and self._live:
+        if take is not None:
             events = take()
             if events:
-                self._events_held.extend(events)
+                self._held.extend(events)
                 for e in events:
-                    self.on_event(e)
+                    self._on_event(e)
 
-    def _stop_writer(self) -> None:
-        writer = getattr(self, "_writer", None)
-        if writer is not None:
-            writer.stop_thread()
 
-    def flush(self) -> None:
-        """Write out the batches held (state samples, MAVLink messages) and every record up to
-        the watermark, in log-time order, to the writer thread, without waiting for it."""
-        if not self._live:
-            return
-        try:
-            self._flush()
-        except Exception as exc:  # noqa: BLE001
-            self._fail(exc)
+def watermark_ns(plant_tick: int, dt_us: int, digest_next_tick: int | None, held_bytes: int) -> int:
+    """The earliest log time (ns) of any record still to come: nothing that is added to the
+    log after a flush is earlier (the flush has just written out what every source holds).
 
-    def sync(self) -> None:
-        """`flush`, then wait until the writer thread has handed everything to the operating
-        system (what a SIGKILL after this would leave: every record up to the watermark, ~0.1 s
-        of sim time behind the vehicle at most); a failed write stops the recording as in
-        flight."""
-        if not self._live:
-            return
-        try:
-            self._flush()
-            self._writer.sync()
-        except Exception as exc:  # noqa: BLE001
-            self._fail(exc)
+    Sim time now (`plant_tick`) bounds them all: inputs, MAVLink in and out, bad packets and
+    events are stamped with the vehicle's time when they come (the events waiting in the
+    vehicle were taken by `Interruption.take`), state samples are read up to now, a bad-packet
+    count is logged at the end of its second. The exception is the next /digest record with the
+    log tap (`digest_next_tick`, else None): it is logged at its last sample's tick, and samples
+    wait for the control digest of their tick (taken at on_tick, every `full_digest_ticks`), so
+    the next sample's tick bounds it (a flush writes the samples taken so far as a record
+    first)."""
+    tick = plant_tick
+    if digest_next_tick is not None:
+        tick = min(tick, digest_next_tick)
+        if held_bytes > _HOLD_MAX_BYTES:  # on_tick never comes (a misuse)
+            tick = plant_tick
+    return tick * dt_us * 1000

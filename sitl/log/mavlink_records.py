@@ -1,16 +1,15 @@
-"""The recorder's MAVLink channels: the datagrams kept by `on_mavlink_frames` and written
-in batches (`_MavlinkRecording`, a base of `McapRecorder`): split into frames at once
+"""The recorder's MAVLink channels: the datagrams kept by `MavlinkRecords.keep` and written
+in batches (`MavlinkRecords.catch_up`): split into frames at once
 (`_MavFrames`), grouped by channel, peer and shape, and written as compiled blocks of
 records or one by one."""
 
 from __future__ import annotations
 
+import enum
 import struct
 import time
 from collections.abc import Sequence
 from typing import Any
-
-from foxglove_schemas_protobuf.Log_pb2 import Log
 
 from sitl.log.codec import (
     FrameBatch,
@@ -20,10 +19,9 @@ from sitl.log.codec import (
     peer_fields,
     write_blocks,
 )
-from sitl.log.recorder_base import _RecorderBase
-from sitl.log.schema import _LOG_LEVEL
+from sitl.log.sink import RecordSink
 
-# MAVLink messages kept for the next batch (`McapRecorder._mav_catch_up`); with more, a flush
+# MAVLink messages kept for the next batch (`MavlinkRecords.catch_up`); with more, a flush
 _MAV_LATER_MAX = 4096
 _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded one by one
 # an MCAP message record's header: opcode 5, record length, channel id (then its sequence, log
@@ -31,89 +29,96 @@ _MAV_BLOCK_MIN = 4  # fewer frames of one channel, peer and shape are encoded on
 _MCAP_HEAD = struct.Struct("<BQH")
 
 
-class _MavlinkRecording(_RecorderBase):
-    """McapRecorder's MAVLink hooks and the batches of frames they keep."""
+class FlushDue(enum.Enum):
+    """What `MavlinkRecords.keep` says of a flush."""
 
-    def on_mavlink(
-        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
-    ) -> None:
-        """One MAVLink message in or out (see `on_mavlink_frames`, which the bridge calls with
-        a datagram's frames at once)."""
-        raw = raw if type(raw) is bytes else bytes(raw)
-        self.on_mavlink_frames(time_us, direction, peer, ((raw, msg),), raw)
+    NO = 0
+    IF_INTERVAL = 1  # if flush_interval_s has passed since the last
+    NOW = 2  # _MAV_LATER_MAX frames wait
 
-    # A frame decoder (bytes -> message or None) given by the bridge (`use_mavlink_decoder`): with
-    # it a datagram of several frames is kept as its bytes only (see `on_mavlink_frames`).
-    _mav_decode: Any = None
 
-    def use_mavlink_decoder(self, decode: Any) -> None:
+class MavlinkRecords:
+    """The MAVLink messages kept (`keep`) and written in batches (`catch_up`) on their
+    channels, /mavlink/in/NAME and /mavlink/out/NAME (each made on first use), and each
+    STATUSTEXT's /log record."""
+
+    def __init__(self, sink: RecordSink) -> None:
+        self._sink = sink
+        # (direction, message name) -> (channel id, codec)
+        self.channels: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
+        self._later: list[tuple[Any, ...]] = []  # datagrams kept for the next batch
+        self._seq = 0  # the last frame's sequence number
+        # A frame decoder (bytes -> message or None) given by the bridge (`use_decoder`): with
+        # it a datagram of several frames is kept as its bytes only (see `keep`).
+        self._decode: Any = None
+
+    @property
+    def waiting(self) -> bool:
+        """Whether frames wait for the next batch."""
+        return bool(self._later)
+
+    def use_decoder(self, decode: Any) -> None:
         """`decode(raw)`: the message of a whole frame, or None (the bridge's pymavlink). The
-        bridge calls this before the run: the batches' compiled functions are loaded now
-        (compiled, the first time on a machine: ~2 s), not at the first batch, inside the loop."""
-        self._mav_decode = decode
+        batches' compiled functions are loaded now (compiled, the first time on a machine:
+        ~2 s), not at the first batch, inside the loop."""
+        self._decode = decode
         from sitl.log.codec_numba import warm_up
 
         warm_up()
 
-    def on_mavlink_frames(
+    def keep(
         self,
         time_us: int,
         direction: str,
         peer: tuple[str, int],
         frames: Sequence[tuple[bytes, Any]],
-        data: bytes | None = None,
-    ) -> None:
-        """The frames of one datagram ((raw bytes, msg) pairs, in order; `data` their bytes end
-        to end, if the caller has them), each with its own sequence number. The loop pays one
-        append here, nothing per frame: the datagram is kept (its bytes only where there are
-        several frames and a decoder, else its frames too: they must not change afterwards)
-        and its frames become records, and a STATUSTEXT a /log record, in batches
-        (`_mav_catch_up`, at every flush; once _MAV_LATER_MAX frames wait, a flush comes)."""
-        if not self._live:
-            return
-        try:
-            first = self._mav_seq
-            n = len(frames)
-            seq = self._mav_seq = first + n
-            keep = frames if n == 1 or data is None or self._mav_decode is None else None
-            later = self._mav_later
-            later.append((time_us, direction, peer, data, n, keep, time.time_ns(), first))
-            if seq - later[0][7] >= _MAV_LATER_MAX:
-                self._flush()  # their batch, and what it lets the merge write out
-            elif (
-                seq >> 6 != first >> 6
-                and time.monotonic() - self._last_flush >= self.flush_interval_s
-            ):
-                self._flush()  # on_tick flushes too; this is for a run whose ticks are far apart
-        except Exception as exc:  # noqa: BLE001
-            self._fail(exc)
+        data: bytes | None,
+    ) -> FlushDue:
+        """Keep the frames of one datagram ((raw bytes, msg) pairs, in order; `data` their bytes
+        end to end, if the caller has them), each with its own sequence number: one append,
+        nothing per frame (its bytes only where there are several frames and a decoder, else
+        its frames too: they must not change afterwards). Says whether a flush is due:
+        NOW once _MAV_LATER_MAX frames wait, IF_INTERVAL every 64 frames (for a run whose
+        ticks are far apart; on_tick flushes too)."""
+        first = self._seq
+        n = len(frames)
+        seq = self._seq = first + n
+        keep = frames if n == 1 or data is None or self._decode is None else None
+        later = self._later
+        later.append((time_us, direction, peer, data, n, keep, time.time_ns(), first))
+        if seq - later[0][7] >= _MAV_LATER_MAX:
+            return FlushDue.NOW
+        if seq >> 6 != first >> 6:
+            return FlushDue.IF_INTERVAL
+        return FlushDue.NO
 
-    def _mav_text(self, time_us: int, publish_ns: int, direction: str, msg: Any) -> None:
-        """A STATUSTEXT's /log record: `_write_log`'s, with its datagram's publish time."""
-        m = self._log_msg
-        m.timestamp.seconds, m.timestamp.nanos = divmod(time_us * 1000, 1_000_000_000)
-        m.level = _LOG_LEVEL.get(int(getattr(msg, "severity", 6)), Log.INFO)
-        m.message = str(getattr(msg, "text", ""))
-        m.name = f"STATUSTEXT {direction}"
-        self._add(self._log_cid, time_us * 1000, m.SerializeToString(), publish_ns, 0)
+    def _text(self, time_us: int, publish_ns: int, direction: str, msg: Any) -> None:
+        """A STATUSTEXT's /log record, with its datagram's publish time."""
+        self._sink.write_log(
+            time_us,
+            int(getattr(msg, "severity", 6)),
+            str(getattr(msg, "text", "")),
+            f"STATUSTEXT {direction}",
+            publish_ns,
+        )
 
-    def _mav_entry(
+    def _entry(
         self, key: tuple[str, str], msg: Any, codec: MavlinkProto | None = None
     ) -> tuple[int, MavlinkProto]:
         """The (channel id, codec) of a direction and message type, made on first use (from
         `codec`, else from `msg`)."""
-        entry = self._mavlink.get(key)
+        entry = self.channels.get(key)
         if entry is None:
             direction, name = key
             if codec is None:
                 codec = mavlink_codec(msg if name != "BAD_DATA" else _Bad())
             topic = f"/mavlink/{direction}/{name}"
-            entry = (self._proto_channel(topic, codec.schema_name, codec.schema_data), codec)
-            self._mavlink[key] = entry
+            entry = (self._sink.proto_channel(topic, codec.schema_name, codec.schema_data), codec)
+            self.channels[key] = entry
         return entry
 
-    def _mav_catch_up(self) -> None:
-        """Write the MAVLink frames kept (see `on_mavlink_frames`), each with its own log time,
+    def catch_up(self) -> None:
+        """Write the MAVLink frames kept (see `keep`), each with its own log time,
         publish time and sequence, and each STATUSTEXT's /log record, in the order they came.
 
         The datagrams are split into frames at once (`_MavFrames`). A frame's channel is its
@@ -125,24 +130,24 @@ class _MavlinkRecording(_RecorderBase):
         runs of consecutive frames of a channel; the other frames are encoded one by one, with
         their message. All go to the merge stage, which puts them in log-time order with the
         other sources' records at the next flush."""
-        later = self._mav_later
+        later = self._later
         if not later:
             return
-        self._mav_later = []
-        f = _MavFrames(later, self._mav_decode)
+        self._later = []
+        f = _MavFrames(later, self._decode)
         if not f.n:
             return
-        chans, slot, groups = self._mav_channels(f)
+        chans, slot, groups = self._channels(f)
         texts = [c for c, (cid, codec) in enumerate(chans) if codec.msg_name == "STATUSTEXT"]
         if texts:
             import numpy as np
 
             for k in np.flatnonzero(np.isin(slot, texts)).tolist():
                 d = int(f.dgram[k])
-                self._mav_text(f.times[d], f.pubs[d], f.dirs[d], f.msg(k))
-        self._mav_write(f, chans, slot, *self._mav_blocks(f, chans, groups))
+                self._text(f.times[d], f.pubs[d], f.dirs[d], f.msg(k))
+        self._write(f, chans, slot, *self._blocks(f, chans, groups))
 
-    def _mav_channels(self, f: _MavFrames) -> tuple[list[tuple[int, MavlinkProto]], Any, Any]:
+    def _channels(self, f: _MavFrames) -> tuple[list[tuple[int, MavlinkProto]], Any, Any]:
         """The batch's channels ((channel id, codec) each), each frame's channel (an index
         into them), and the groups of whole frames: (frames sorted by channel, peer and shape,
         where each group starts in that order, each group's channel)."""
@@ -155,7 +160,7 @@ class _MavlinkRecording(_RecorderBase):
             c = chan_of_key.get(key)
             if c is None:
                 c = chan_of_key[key] = len(chans)
-                chans.append(self._mav_entry(key, msg, codec))
+                chans.append(self._entry(key, msg, codec))
             return c
 
         b = f.batch
@@ -195,7 +200,7 @@ class _MavlinkRecording(_RecorderBase):
             slot[k] = chan((f.directions[f.dir_of_peer[f.peer_of[k]]], name), msg)
         return chans, slot, (whole, bounds, group_chan)
 
-    def _mav_blocks(
+    def _blocks(
         self, f: _MavFrames, chans: list[tuple[int, MavlinkProto]], groups: Any
     ) -> tuple[Any, Any, list[Any]]:
         """The blocks of records: each frame's block (-1: none) and row in it, and each block's
@@ -233,7 +238,7 @@ class _MavlinkRecording(_RecorderBase):
             at += rows * width
         return block, row, blocks
 
-    def _mav_write(
+    def _write(
         self,
         f: _MavFrames,
         chans: list[tuple[int, MavlinkProto]],
@@ -253,7 +258,7 @@ class _MavlinkRecording(_RecorderBase):
         first = order[run_at]
         log_ns = f.log_ns[order]  # numpy: a block's index entries are packed from it at once
         log_times = log_ns.tolist()
-        add, add_block = self._add, self._order.add_record_block
+        add, add_block = self._sink.add, self._sink.order.add_record_block
         runs = zip(
             run_at,
             [*run_at[1:], f.n],
@@ -277,7 +282,7 @@ class _MavlinkRecording(_RecorderBase):
 
 
 class _MavFrames:
-    """The datagrams a batch of `McapRecorder._mav_catch_up` kept, split into their frames.
+    """The datagrams a batch of `MavlinkRecords.catch_up` kept, split into their frames.
 
     Per datagram (tuples, in order): `times` (us), `dirs`, `peers`, `keeps` (its frames when
     kept, else None), `pubs` (publish time, ns). Per frame (numpy, in order): `dgram` (its

@@ -18,13 +18,14 @@ decoded fields), and `/mavlink/bad_count`, `/mavlink/bad` (packets the bridge re
 one counted, once a second; the raw bytes of at most BAD_RAW_PER_S a second).
 
 The runner calls `on_tick` only at multiples of `tick_stride` (set by `on_start`): with the
-plant's running digest nothing is due in between. With the compiled plant and autopilot the
-plant writes the state samples itself (a log tap, `_tap_tick`), and `tick_stride` is the full
-digest's interval (100 ticks). Chunks are compressed and written on a writer thread
+plant's running digest nothing is due in between. The plant writes the state samples itself (a
+log tap, `sitl.log.tap.LogTap`), and `tick_stride` is the full digest's interval (100 ticks);
+where a tap does not apply (a log period that does not divide the full digest's interval, a
+start off a multiple of it) on_tick samples the state itself. Chunks are compressed and written on a writer thread
 (`McapFileWriter(background=True)`), off the loop.
 
 Time order: every record waits in a merge stage (`sitl.log.mcapfile.TimeOrder`) and a flush writes
-out those up to the watermark (`_watermark_ns`: the earliest time a source may still produce)
+out those up to the watermark (`sitl.log.flush.watermark_ns`: the earliest time a source may still produce)
 merged in log-time order, so that the file read front to back never goes back in time, across
 channels and within each. Interruption: a flush comes at least every `flush_interval_s` of wall
 time (and once _RELEASE_BYTES wait), so a killed run loses at most that much, plus the ~0.1 s
@@ -32,11 +33,13 @@ of sim time behind the watermark, and the file reads back up to its last complet
 write that fails in flight stops the recording (logged once, kept in `error`) and never the
 vehicle; a file that cannot be written at all is a `RecorderError` at construction.
 
-Here: `McapRecorder` (its hooks, channels and records), built on its parts: the log's format
-and schemas (`sitl.log.schema`), the digests (`sitl.log.digest`), the state batch
-(`sitl.log.state_samples`), the log tap (`sitl.log.tap`), the MAVLink batches
-(`sitl.log.mavlink_records`), the bad packets (`sitl.log.bad_packets`) and the flushes and write
-failures (`sitl.log.flush`). Its public names stay importable from here.
+Here: `McapRecorder`, its hooks and the start and end of a run, and the parts it owns and
+calls, one object a concern: the channels and records (`sitl.log.sink.RecordSink`, over the
+log's format and schemas in `sitl.log.schema`), the state samples (`sitl.log.state_samples.
+StateBatch`, read out of the plant's log tap by `sitl.log.tap.LogTap`), the MAVLink records
+(`sitl.log.mavlink_records.MavlinkRecords`), the digests (`sitl.log.digest.DigestRecords`),
+the bad packets (`sitl.log.bad_packets.BadPackets`) and the flushes and the vehicle's events
+(`sitl.log.flush.Interruption`). Its public names stay importable from here.
 """
 
 from __future__ import annotations
@@ -48,31 +51,35 @@ import logging
 import math
 import os
 import platform
-import struct
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
-from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 
-from sitl.log.bad_packets import BAD_RAW_MAX_BYTES, BAD_RAW_PER_S, _BadPackets
+from sitl.inputs import Severity
+from sitl.log.bad_packets import BAD_RAW_MAX_BYTES, BAD_RAW_PER_S, BadPackets
 from sitl.log.codec import DataclassProto, MavlinkProto, file_descriptor_set, input_to_dict
 from sitl.log.digest import (
     FULL_DIGEST_TICKS,
     DigestRecord,
+    DigestRecords,
     TickDigest,
-    _DigestRecords,
     default_full_digest_ticks,
 )
-from sitl.log.flush import _MERGE_BUFFER_BYTES, _RELEASE_BYTES, _Interruption
-from sitl.log.mavlink_records import _MavlinkRecording
-from sitl.log.mcapfile import McapFileWriter, TimeOrder
+from sitl.log.flush import (
+    _HOLD_MAX_BYTES,
+    _MERGE_BUFFER_BYTES,
+    Interruption,
+    watermark_ns,
+    write_failure,
+)
+from sitl.log.mavlink_records import FlushDue, MavlinkRecords
+from sitl.log.mcapfile import McapFileWriter
 from sitl.log.schema import (
-    _JSON_SCHEMAS,
-    _LOG_LEVEL,
     FORMAT,
     METADATA_NAME,
     RecorderError,
@@ -81,8 +88,9 @@ from sitl.log.schema import (
     build_id,
     default_log_path,
 )
-from sitl.log.state_samples import AutopilotSample, _StateBatch, autopilot_sample
-from sitl.log.tap import _LogTap
+from sitl.log.sink import ModeTrack, RecordSink
+from sitl.log.state_samples import AutopilotSample, StateBatch, autopilot_sample
+from sitl.log.tap import LogTap
 
 __all__ = [
     "BAD_RAW_MAX_BYTES",
@@ -104,8 +112,10 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 
-class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Interruption):
-    """Records a run to an MCAP file (see the module docstring for the channels)."""
+class McapRecorder:
+    """Records a run to an MCAP file (see the module docstring for the channels): the run's
+    hooks, which hand each record to the part that owns it (schemas and channels, state
+    samples, MAVLink records, digests, bad packets, flushes)."""
 
     def __init__(
         self,
@@ -147,9 +157,9 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in on_close
             self._writer = McapFileWriter(self._file, chunk_size=chunk_size, background=True)
-            # every message waits here and reaches the file in log-time order (see _flush)
-            self._order = TimeOrder(self._writer)
-            self._add = self._order.add_message
+            # every message waits in the sink's merge stage and reaches the file in log-time
+            # order (see _flush)
+            self._sink = RecordSink(self._writer)
             self._writer.start(profile="", library=f"dodeca-sitl {_version()}")
             self._writer.flush()
             self._writer.sync()
@@ -158,95 +168,32 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
             raise RecorderError(
                 f"log {self.path}: cannot be written ({exc.strerror or exc})"
             ) from None
-        self._channels: dict[str, int] = {}
-        self._schemas: dict[str, int] = {}
-        self._mavlink: dict[tuple[str, str], tuple[int, MavlinkProto]] = {}
-        self._mav_later: list[tuple[Any, ...]] = []  # messages kept for the next batch
-        self._last_flush = time.monotonic()
-        self._crcs: list[int] = []
-        self._digest_first = 0
+        self._mav = MavlinkRecords(self._sink)
+        self._bad = BadPackets(self._sink)
+        self._modes = ModeTrack(self._sink)
+        self._interrupt = Interruption(flush_interval_s, self.on_event)
         self._input_seq = 0
-        self._mav_seq = 0
-        self._mode: Any = None
         self._vehicle: Any = None
-        self._pending: list[tuple[int, Any, Any]] = []
+        self._pending: list[tuple[int, Any, Any]] = []  # inputs before on_start
         self._before_start = False
         self.tick_stride = 1  # set by on_start: the runner calls on_tick at multiples of it
-        self._digest_stride = 1  # ticks between digest samples (tick_stride but with a tap)
-        # the log tap (`_tap_tick`): the rows the compiled plant writes, what has been read of them
-        self._tap: Any = None
-        self._ctrl: dict[int, int] = {}  # control digests taken, by tick, not yet folded in
-        self._ctrl_upto = -1  # the last tick at which on_tick took one
-        self._row_mode: Any = None  # the mode of the last row scanned
-        self._tap_pend: list[tuple[Any, Any]] = []  # (ticks, fold digests) not yet in _crcs
-        self.bad_packets = 0  # bad packets told to on_bad_packet while recording
-        self._bad_sec = -1  # the second of sim time the count in progress is for
-        self._bad_n = 0
-        self._bad_raw = 0
-        self._bad_dropped = 0
-        self._bad_last_us = 0
-        self._bad_reasons: dict[str, int] = {}
-        self._period = 1
-        self._take_vehicle_events: Any = None  # the vehicle's own drain_events, once teed
-        self._events_held: list[Any] = []  # taken by a flush, for the vehicle's caller
-        self._batch: _StateBatch | None = None
-        self._sample_state: Any = self._write_state  # the batch's own sample once started
+        self._period = 1  # ticks between two state samples
+        self._dt_us = 1
+        # made by on_start: the digests, the state batch and (the usual case) the log tap
+        self._digests: DigestRecords
+        self._digest_fn: Any = None
+        self._batch: StateBatch
+        self._tap: LogTap | None = None
 
-    # --- channels ------------------------------------------------------------------------------
-
-    def _schema(self, name: str, encoding: str, data: bytes) -> int:
-        sid = self._schemas.get(name)
-        if sid is None:
-            sid = self._writer.register_schema(name=name, encoding=encoding, data=data)
-            self._schemas[name] = sid
-        return sid
-
-    def _channel(
-        self,
-        topic: str,
-        schema_name: str,
-        schema_encoding: str,
-        schema_data: bytes,
-        message_encoding: str,
-    ) -> int:
-        cid = self._channels.get(topic)
-        if cid is None:
-            sid = self._schema(schema_name, schema_encoding, schema_data)
-            cid = self._writer.register_channel(
-                topic=topic, message_encoding=message_encoding, schema_id=sid
-            )
-            self._channels[topic] = cid
-        return cid
-
-    def _json_channel(self, topic: str, schema: str) -> int:
-        return self._channel(
-            topic, schema, "jsonschema", json.dumps(_JSON_SCHEMAS[schema]).encode(), "json"
-        )
-
-    def _proto_channel(self, topic: str, schema_name: str, schema_data: bytes) -> int:
-        return self._channel(topic, schema_name, "protobuf", schema_data, "protobuf")
+    # --- what the recorder tells ---------------------------------------------------------------
 
     @property
     def counts(self) -> dict[str, int]:
         """Messages written so far, by topic."""
         if self._live:
-            self._mav_catch_up()
+            self._mav.catch_up()
             self._emit_state()
-        by_id = self._writer.counts_so_far()
-        for cid, n in self._order.counts().items():
-            by_id[cid] = by_id.get(cid, 0) + n
-        return {topic: by_id.get(cid, 0) for topic, cid in self._channels.items()}
-
-    def _write(self, cid: int, topic: str, time_us: int, data: bytes, sequence: int = 0) -> None:
-        self._add(cid, time_us * 1000, data, time.time_ns(), sequence)
-
-    def _write_json(
-        self, topic: str, schema: str, time_us: int, obj: dict[str, Any], sequence: int = 0
-    ) -> None:
-        cid = self._channels.get(topic) or self._json_channel(topic, schema)
-        self._write(cid, topic, time_us, json.dumps(obj, separators=(",", ":")).encode(), sequence)
-
-    # --- failure handling ----------------------------------------------------------------------
+        return self._sink.counts()
 
     @property
     def active(self) -> bool:
@@ -257,7 +204,17 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
         """Records that came after the log had been written past their time (written out of
         log-time order; 0 unless a caller stamps a record with an earlier time than the sim
         time it was told before)."""
-        return self._order.late
+        return self._sink.order.late
+
+    @property
+    def bad_packets(self) -> int:
+        """Bad packets told to on_bad_packet while recording."""
+        return self._bad.total
+
+    @property
+    def _mavlink(self) -> dict[tuple[str, str], tuple[int, MavlinkProto]]:
+        """The MAVLink channels made so far: (direction, name) -> (channel id, codec)."""
+        return self._mav.channels
 
     # --- hooks ---------------------------------------------------------------------------------
 
@@ -285,19 +242,17 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
         self._digest_fn = self._digest.fn
         # With the plant's running digest, nothing is due between multiples of the stride: the
         # runner calls on_tick only there (it reads tick_stride once on_start has returned).
-        stride = (
-            math.gcd(self._period, self.full_digest_ticks) if self._digest.kind == "fold" else 1
-        )
+        stride = math.gcd(self._period, self.full_digest_ticks)
         self.tick_stride = stride if vehicle.tick % stride == 0 else 1
-        self._digest_stride = self.tick_stride
-        self._dt_us = rates.dt_us
+        self._dt_us = self._sink.dt_us = rates.dt_us
         try:
             self._setup_channels()
+            self._digests.stride = self.tick_stride  # ticks between digest samples
             self._write_metadata(vehicle, argv, seed)
             self._attach_params(params)
             self._write_param_table(vehicle)
-            self._tee_events(vehicle)
-            self._order.reserve(_MERGE_BUFFER_BYTES)
+            self._interrupt.tee(vehicle)
+            self._sink.order.reserve(_MERGE_BUFFER_BYTES)
             self._started = True
             self._live = True
             self._before_start = True  # inputs the runner applied before calling on_start
@@ -305,20 +260,12 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
                 self.on_input(*pending)
             self._before_start = False
             self._pending = []
-            self._digest_first = vehicle.tick
-            self._crcs = [self._digest_fn()]
-            self._has_mode = hasattr(vehicle, "mode")
-            self._mode = getattr(vehicle, "mode", None)
-            if self._mode is not None:
-                self._write_mode(vehicle.tick, self._mode)
-            self._write_state(vehicle)
-            if self._batch is not None:
-                self._sample_state = self._batch.sample
-            tapped = self._tap_tick(vehicle)
-            if tapped is not None:  # the usual case: the compiled plant writes the samples
-                self.on_tick = tapped  # type: ignore[method-assign]
+            self._digests.first = vehicle.tick
+            self._digests.samples = [self._digest_fn()]
+            self._modes.seen(vehicle.tick, vehicle.mode)
+            self._start_state(vehicle)
             self._emit_state()
-            self._order.release(self._watermark_ns())
+            self._sink.order.release(self._watermark_ns())
             self._writer.flush()
             self._writer.sync()  # a file that cannot take the start is an error now, not later
         except OSError as exc:
@@ -331,12 +278,13 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
         if not self._started and not self._closed:
             self._pending.append((tick, item, result))  # recorded (flagged) once on_start comes
             return
-        if not self.active:
+        if not self._live:
             return
         try:
             self._input_seq += 1
             seq = self._input_seq
             time_us = tick * self._dt_us
+            write_json = self._sink.write_json
             if item is None or type(item).__name__ == "PilotInput":
                 rec: dict[str, Any] = {
                     "seq": seq,
@@ -350,7 +298,7 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
                     )
                 if self._before_start:
                     rec["before_start"] = True
-                self._write_json("/pilot", "dodeca.Pilot", time_us, rec, seq)
+                write_json("/pilot", "dodeca.Pilot", time_us, rec, seq)
                 return
             res = input_to_dict(result) if dataclasses.is_dataclass(result) else None
             rec = {
@@ -362,14 +310,13 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
             }
             if self._before_start:
                 rec["before_start"] = True
-            self._write_json("/inputs", "dodeca.Input", time_us, rec, seq)
+            write_json("/inputs", "dodeca.Input", time_us, rec, seq)
             if type(item).__name__ == "SetParam" and (
                 result is None or getattr(result, "ok", False)
             ):
-                getter = getattr(self._vehicle, "get_param", None)
-                value = getter(item.name) if getter is not None else None
+                value = self._vehicle.get_param(item.name)
                 value = item.value if value is None else value
-                self._write_json(
+                write_json(
                     "/parameters",
                     "dodeca.Parameters",
                     time_us,
@@ -385,44 +332,54 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
     def on_tick(self, vehicle: Any) -> None:
         """After a physics step: the digest, the state when due, the mode if it changed, a flush
         when due. Between multiples of `tick_stride` nothing is due (a runner that calls every
-        tick costs one test here)."""
+        tick costs one test here). With a log tap (the usual case) `_tapped_tick` stands in."""
         tick = vehicle.tick
         if tick % self.tick_stride or not self._live:
             return
         try:
-            samples = self._crcs
+            digests = self._digests
+            samples = digests.samples
             samples.append(self._digest_fn())
             if len(samples) * self.tick_stride >= self.digest_interval_ticks:
-                self._write_digest(tick)
+                digests.write(tick)
             if tick % self._period == 0:
-                self._sample_state(vehicle)
-            mode = vehicle.mode if self._has_mode else None
-            if mode is not self._mode and mode != self._mode:
-                self._mode = mode
-                self._write_mode(tick, mode)
-            if self._bad_n and tick * self._dt_us // 1_000_000 != self._bad_sec:
-                self._write_bad_count(tick * self._dt_us)  # the second is over
-            if (self.tick_stride > 1 or tick & 15 == 0) and (
-                time.monotonic() - self._last_flush >= self.flush_interval_s
-                or (not self._mav_later and self._order.held_bytes > _RELEASE_BYTES)
-            ):
+                self._batch.sample(vehicle)
+            self._modes.seen(tick, vehicle.mode)
+            self._bad_second(tick)
+            if (self.tick_stride > 1 or tick & 15 == 0) and self._flush_due():
+                self._flush()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def _tapped_tick(self, vehicle: Any) -> None:
+        """`on_tick` with a log tap: called every `full_digest_ticks`, for the control digest,
+        the rows' mode changes and the flush (the plant writes the state samples)."""
+        tap = self._tap
+        assert tap is not None
+        tick = vehicle.plant.tick
+        if tick % tap.full or not self._live:
+            return
+        try:
+            tap.tick(tick, vehicle.control_digest())
+            self._bad_second(tick)
+            if self._flush_due():
                 self._flush()
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
     def on_event(self, event: Any) -> None:
         """A VehicleEvent (arming, failsafe, fault, hard landing, mission progress)."""
-        if not self.active:
+        if not self._live:
             return
         try:
             time_us = int(event.time_us)
             sev = int(event.severity)
-            if event.kind == "mode" and self._mode is not None:  # the mode record at its own tick
-                mode = type(self._mode)(int(event.value))
-                if mode != self._mode:
-                    self._mode = mode
-                    self._write_mode(time_us // self._dt_us, mode)
-            self._write_json(
+            modes = self._modes
+            if event.kind == "mode" and modes.mode is not None:  # the mode at its own tick
+                mode = type(modes.mode)(int(event.value))
+                if mode != modes.mode:
+                    modes.seen(time_us // self._dt_us, mode)
+            self._sink.write_json(
                 "/events",
                 "dodeca.Event",
                 time_us,
@@ -434,43 +391,70 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
                     "value": _num(float(event.value)),
                 },
             )
-            self._write_log(time_us, sev, event.text, f"event {event.kind}")
+            self._sink.write_log(time_us, sev, event.text, f"event {event.kind}")
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def on_mavlink(
+        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
+    ) -> None:
+        """One MAVLink message in or out (see `on_mavlink_frames`, which the bridge calls with
+        a datagram's frames at once)."""
+        raw = raw if type(raw) is bytes else bytes(raw)
+        self.on_mavlink_frames(time_us, direction, peer, ((raw, msg),), raw)
+
+    def use_mavlink_decoder(self, decode: Any) -> None:
+        """`decode(raw)`: the message of a whole frame, or None (the bridge's pymavlink): with
+        it a datagram of several frames is kept as its bytes only. The bridge calls this before
+        the run (the batches' compiled functions are loaded now, not inside the loop)."""
+        self._mav.use_decoder(decode)
+
+    def on_mavlink_frames(
+        self,
+        time_us: int,
+        direction: str,
+        peer: tuple[str, int],
+        frames: Sequence[tuple[bytes, Any]],
+        data: bytes | None = None,
+    ) -> None:
+        """The frames of one datagram ((raw bytes, msg) pairs, in order; `data` their bytes end
+        to end, if the caller has them), each with its own sequence number. The loop pays one
+        append here, nothing per frame: they become records, and a STATUSTEXT a /log record, in
+        batches (`MavlinkRecords.catch_up`, at every flush; once _MAV_LATER_MAX frames wait, a
+        flush comes)."""
+        if not self._live:
+            return
+        try:
+            due = self._mav.keep(time_us, direction, peer, frames, data)
+            if due is FlushDue.NOW or (
+                due is FlushDue.IF_INTERVAL and self._interrupt.interval_over()
+            ):
+                self._flush()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
+        """A datagram or frame the bridge rejected (bad CRC, truncated, unknown id, refused by
+        signing...): counted; its bytes recorded if fewer than BAD_RAW_PER_S came this second."""
+        if not self._live:
+            return
+        try:
+            self._bad.add(time_us, peer, raw, reason)
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
     def on_close(self) -> None:
         if self._closed:
             return
-        self._take_events()  # those the vehicle's caller has not drained yet are logged too
+        if self._live:  # the events the vehicle's caller has not drained yet are logged too
+            self._interrupt.take()
         self._closed = True
         self._live = False
         try:
             if self._started and self._vehicle is not None and self.error is None:
-                self._mav_catch_up()
-                tick = self._vehicle.tick
-                self._write_bad_count(tick * self._dt_us)
-                if self._tap is not None:
-                    self._tap_close(tick)
-                if len(self._crcs) > 0:
-                    self._write_digest(tick)
-                if (
-                    tick > self._digest_first - self._digest_stride
-                ):  # the last ticks, short of a stride
-                    self._crcs = [self._digest_fn()]
-                    rec = (
-                        DigestRecord(tick, b"", 1, struct.pack("<Q", self._crcs[0]))
-                        if (self._digest.kind == "fold")
-                        else DigestRecord(tick, struct.pack("<I", self._crcs[0]))
-                    )
-                    self._write(
-                        self._digest_cid,
-                        "/digest",
-                        tick * self._dt_us,
-                        self._digest_codec.encode(rec),
-                    )
-                    self._crcs = []
+                self._close_records(self._vehicle.tick)
             self._emit_state()
-            self._order.release()  # all of it: nothing comes after
+            self._sink.order.release()  # all of it: nothing comes after
             self._writer.finish()
             self._file.flush()
             self._file.close()
@@ -487,30 +471,181 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
         finally:
             self._detach_tap()  # the plant steps on without it
 
-    # --- what is written -----------------------------------------------------------------------
+    def _close_records(self, tick: int) -> None:
+        """The records that end the run at `tick`: MAVLink, the bad-packet count, the tap's
+        rows, the digest samples and one of the last ticks, short of a stride."""
+        self._mav.catch_up()
+        self._bad.write_count(tick * self._dt_us)
+        if self._tap is not None:
+            self._tap.close(tick)
+        digests = self._digests
+        if digests.samples:
+            digests.write(tick)
+        if tick > digests.first - digests.stride:
+            digests.write_last(tick, self._digest_fn())
+
+    # --- flushes and failures ------------------------------------------------------------------
+
+    def flush(self) -> None:
+        """Write out the batches held (state samples, MAVLink messages) and every record up to
+        the watermark, in log-time order, to the writer thread, without waiting for it."""
+        if not self._live:
+            return
+        try:
+            self._flush()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def sync(self) -> None:
+        """`flush`, then wait until the writer thread has handed everything to the operating
+        system (what a SIGKILL after this would leave: every record up to the watermark, ~0.1 s
+        of sim time behind the vehicle at most); a failed write stops the recording as in
+        flight."""
+        if not self._live:
+            return
+        try:
+            self._flush()
+            self._writer.sync()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
+    def _flush_due(self) -> bool:
+        return self._interrupt.due(self._mav.waiting, self._sink.order.held_bytes)
+
+    def _bad_second(self, tick: int) -> None:
+        """The bad-packet count of a second of sim time that is over at `tick`."""
+        now_us = tick * self._dt_us
+        if self._bad.second_over(now_us):
+            self._bad.write_count(now_us)
+
+    def _flush(self) -> None:
+        """Everything held up to the watermark to the writer in log-time order, the chunk to
+        the writer thread."""
+        if self._live:
+            self._interrupt.take()
+        self._mav.catch_up()
+        self._emit_state()
+        if self._digests.samples:  # the samples so far as a record: a kill loses no more of them
+            self._digests.write()
+        self._sink.order.release(self._watermark_ns())
+        self._writer.flush()
+        self._interrupt.flushed()
+
+    def _watermark_ns(self) -> int:
+        """See `sitl.log.flush.watermark_ns`."""
+        tap_next = self._digests.next_tick if self._tap is not None else None
+        return watermark_ns(
+            self._vehicle.plant.tick, self._dt_us, tap_next, self._sink.order.held_bytes
+        )
+
+    def _fail(self, exc: BaseException) -> None:
+        """A failed write stops the recording (logged once, kept in `error`, told to the
+        vehicle as an event) and never the vehicle; a record that could not be encoded is
+        dropped (counted in `dropped`, the first logged)."""
+        if write_failure(exc):
+            self._live = False
+            if self.error is None:
+                why = getattr(exc, "strerror", None) or exc
+                self.error = f"log {self.path}: write failed ({why}); recording stopped"
+                log.error("dodeca-sitl: %s", self.error)
+                notify = getattr(self._vehicle, "notify", None)
+                if notify is not None:  # an event: the bridge sends it as STATUSTEXT
+                    notify("log_failed", "Log write failed: recording stopped", Severity.ERROR)
+            self._stop_writer()
+            self._sink.order.discard()
+            try:
+                self._file.close()
+            except OSError:
+                pass
+            self._closed = True
+        else:
+            self.dropped += 1
+            if self.dropped == 1:
+                log.warning("dodeca-sitl: log record dropped: %s: %s", type(exc).__name__, exc)
+
+    def _stop_writer(self) -> None:
+        writer = getattr(self, "_writer", None)
+        if writer is not None:
+            writer.stop_thread()
+
+    # --- the state samples and the log tap -----------------------------------------------------
+
+    def _start_state(self, vehicle: Any) -> None:
+        """The state batch and its first sample, then the log tap where it applies (the plant
+        writes the samples from now on, and `_tapped_tick` stands in for on_tick)."""
+        sink = self._sink
+        ap = DataclassProto(AutopilotSample)
+        ap_cid = sink.proto_channel("/autopilot", ap.schema_name, ap.schema_data)
+        self._batch = StateBatch(
+            vehicle,
+            sink.order,
+            self._state_codec,
+            ap,
+            (self._state_cid, self._pose_cid, self._tf_cid, ap_cid),
+        )
+        self._batch.sample(vehicle)
+        full = int(self.full_digest_ticks or 1)
+        self._tap = LogTap.attach(
+            vehicle,
+            self._batch,
+            self._digests,
+            self._modes,
+            full,
+            self.digest_interval_ticks,
+            self._period,
+            self._dt_us,
+            self._tap_full,
+        )
+        if self._tap is not None:
+            self.tick_stride = full
+            self.on_tick = self._tapped_tick  # type: ignore[method-assign]
+
+    def _tap_full(self) -> None:
+        """The plant filled the tap (on_tick was not called for a while): read it out."""
+        if not self._live:
+            self._detach_tap()
+            return
+        try:
+            if self._tap is not None:
+                self._tap.drain()
+            if self._sink.order.held_bytes > _HOLD_MAX_BYTES:  # on_tick has not come for minutes
+                self._flush()
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+            self._detach_tap()
+
+    def _detach_tap(self) -> None:
+        if self._tap is None:
+            return
+        tap, self._tap = self._tap, None
+        tap.detach()
+
+    def _emit_state(self) -> None:
+        """Write out the state samples kept (the tap's rows, or the batch's)."""
+        if self._tap is not None:
+            self._tap.drain()
+        elif getattr(self, "_batch", None) is not None:
+            self._batch.emit()
+
+    # --- what is written at the start ----------------------------------------------------------
 
     def _setup_channels(self) -> None:
+        """The channels of every log, in the order of their ids (the log's bytes depend on it)."""
         from sitl.physics.plant import PlantState
 
+        sink = self._sink
         self._state_codec = DataclassProto(PlantState, "VehicleState")
-        self._state_cid = self._proto_channel(
+        self._state_cid = sink.proto_channel(
             "/vehicle/state", self._state_codec.schema_name, self._state_codec.schema_data
         )
-        self._pose_cid = self._proto_channel(
+        self._pose_cid = sink.proto_channel(
             "/vehicle/pose", "foxglove.PoseInFrame", file_descriptor_set(PoseInFrame.DESCRIPTOR)
         )
-        self._tf_cid = self._proto_channel(
+        self._tf_cid = sink.proto_channel(
             "/tf", "foxglove.FrameTransforms", file_descriptor_set(FrameTransforms.DESCRIPTOR)
         )
-        self._log_msg = Log()
-        self._log_cid = self._proto_channel(
-            "/log", "foxglove.Log", file_descriptor_set(Log.DESCRIPTOR)
-        )
-        self._digest_codec = DataclassProto(DigestRecord)
-        self._digest_cid = self._proto_channel(
-            "/digest", self._digest_codec.schema_name, self._digest_codec.schema_data
-        )
-        self._autopilot_codec: DataclassProto | None = None
+        sink.open_log()
+        self._digests = DigestRecords(sink)
 
     def _write_metadata(self, vehicle: Any, argv: list[str], seed: int) -> None:
         import numpy
@@ -519,7 +654,7 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
         from sitl.params import params_to_dict
 
         params = vehicle.params
-        kernel = getattr(getattr(vehicle, "plant", None), "kernel", None)
+        kernel = vehicle.plant.kernel
         meta = {
             "format": FORMAT,
             "version": _version(),
@@ -527,7 +662,7 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
             "python": sys.version.split()[0],
             "numpy": numpy.__version__,
             "kernel": str(getattr(kernel, "name", type(kernel).__name__)),
-            "autopilot": str(getattr(vehicle, "autopilot", "")),
+            "autopilot": str(vehicle.autopilot),
             "cpu": cpu_name(),
             "machine": platform.machine(),
             "platform": platform.platform(),
@@ -542,7 +677,7 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
             "digest_interval_ticks": str(self.digest_interval_ticks),
             "full_digest_ticks": str(self.full_digest_ticks),
             "tick_digest": self._digest.kind,
-            "tick_stride": str(self._digest_stride),  # ticks between digest samples
+            "tick_stride": str(self._digests.stride),  # ticks between digest samples
             "start_tick": str(int(vehicle.tick)),
             "started_utc": _dt.datetime.now(_dt.UTC).isoformat(),
         }
@@ -560,7 +695,6 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
         )
 
     def _write_param_table(self, vehicle: Any) -> None:
-        table = vehicle.param_table() if hasattr(vehicle, "param_table") else []
         rows = [
             {
                 "name": p.name,
@@ -569,43 +703,11 @@ class McapRecorder(_MavlinkRecording, _BadPackets, _LogTap, _DigestRecords, _Int
                 "min": _num(float(p.min_value)),
                 "max": _num(float(p.max_value)),
             }
-            for p in table
+            for p in vehicle.param_table()
         ]
-        self._write_json(
+        self._sink.write_json(
             "/parameters",
             "dodeca.Parameters",
             vehicle.time_us,
             {"kind": "all", "tick": vehicle.tick, "params": rows},
         )
-
-    def _write_state(self, vehicle: Any) -> None:
-        """The state sample (/vehicle/state, /vehicle/pose, /tf, /autopilot), into the batch."""
-        batch = self._batch
-        if batch is None:
-            ap = DataclassProto(AutopilotSample)
-            self._autopilot_codec = ap
-            self._autopilot_cid = self._proto_channel("/autopilot", ap.schema_name, ap.schema_data)
-            batch = self._batch = _StateBatch(
-                vehicle,
-                self._order,
-                self._state_codec,
-                ap,
-                (self._state_cid, self._pose_cid, self._tf_cid, self._autopilot_cid),
-            )
-        batch.sample(vehicle)
-
-    def _write_mode(self, tick: int, mode: Any) -> None:
-        self._write_json(
-            "/mode",
-            "dodeca.Mode",
-            tick * self._dt_us,
-            {"tick": tick, "mode": int(mode), "name": getattr(mode, "name", str(mode))},
-        )
-
-    def _write_log(self, time_us: int, severity: int, text: str, name: str) -> None:
-        m = self._log_msg
-        m.timestamp.seconds, m.timestamp.nanos = divmod(time_us * 1000, 1_000_000_000)
-        m.level = _LOG_LEVEL.get(severity, Log.INFO)
-        m.message = text
-        m.name = name
-        self._write(self._log_cid, "/log", time_us, m.SerializeToString())

@@ -1,5 +1,5 @@
 """The recorder's state samples: the /autopilot record (`AutopilotSample`), and the batch
-(`_StateBatch`) that keeps the samples of up to 500 ticks as float rows (or a log tap's
+(`StateBatch`) that keeps the samples of up to 500 ticks as float rows (or a log tap's
 rows) and writes them as fixed-size records (/vehicle/state, /vehicle/pose, /tf,
 /autopilot), laid out once (`_Layout`) and made with numpy."""
 
@@ -20,7 +20,7 @@ _SQRT_HALF = math.sqrt(0.5)
 _SMALL = tuple(bytes((n,)) for n in range(128))  # a length below 128 as its one-byte varint
 
 # Hand-packed foxglove.PoseInFrame / FrameTransforms (their field numbers; proto3 wire format,
-# see _StateBatch). world (z-up ENU) -> ned: no translation, 180 degrees about the north-east
+# see StateBatch). world (z-up ENU) -> ned: no translation, 180 degrees about the north-east
 # diagonal.
 _WORLD_TO_NED = (
     b"\x12\x05world\x1a\x03ned\x22\x1b"
@@ -104,7 +104,7 @@ def _varint5(v: Any) -> Any:
     return out
 
 
-class _StateBatch:
+class StateBatch:
     """The state samples (/vehicle/state, /vehicle/pose, /tf, /autopilot) of up to ROWS ticks,
     kept as one float row each and written as four blocks of fixed-size records.
 
@@ -115,9 +115,9 @@ class _StateBatch:
     timestamps use 5-byte varints so that every record of a channel has one size."""
 
     ROWS = 500  # 10 s at the default 50 Hz; a flush (every flush_interval_s of wall time) is sooner
-    # after the plant's 77 floats: log time, publish time, time, target, attitude target, motor
-    # commands, mode, landed, armed (the timestamp varints are added at `emit`)
-    _PACK = struct.Struct("<qqq3d3d12di??").pack
+    # A sample's source row of bytes at `emit` (the offsets of `src` in __init__): the plant's
+    # 77 floats, then log time, publish time, time (int64), target, attitude target, motor
+    # commands (float64), mode (int32), landed, armed (one byte each), the timestamp varints.
 
     def __init__(
         self,
@@ -143,28 +143,19 @@ class _StateBatch:
         )
         if n_floats != 77:
             raise RecorderError(f"a plant state of {n_floats} floats: expected 77")
-        self._parts: list[bytes] = []
-        self._times: list[int] = []
-        # The compiled plant and autopilot: one compiled call copies the plant's sample and the
-        # autopilot's setpoints and commands into a row here; the targets come at `emit`.
-        cascade = vehicle.cascade
-        self._rows_of = getattr(cascade, "telemetry_rows", None)
-        self._ap_state = getattr(cascade, "s", None)
-        self._ap_n = int(getattr(cascade, "TELEMETRY_FLOATS", 0))
+        # One compiled call copies the plant's sample and the autopilot's setpoints and commands
+        # (the first TELEMETRY_FLOATS floats of its state array, `Vehicle.status_slots`) into a
+        # row here; the targets are made from them at `emit` (`Cascade.telemetry_rows`).
+        self._rows_of = vehicle.cascade.telemetry_rows
+        self.ap_state, self._mode_at = vehicle.status_slots()
+        self._ap_n = int(vehicle.cascade.TELEMETRY_FLOATS)
         # a row: the plant's 77 floats, the autopilot's first _ap_n, time, mode, armed, landed
         # and (written by a log tap only, see `use_tap`) the plant's running digest
         self._rows = np.zeros((self.ROWS, 77 + self._ap_n + 5))
         self._pubs: list[int] = []  # each row's publish time (wall ns)
         self.tap: Any = None  # with a log tap: the array whose rows the compiled plant writes
         self._tap_pub = 0  # ... and the wall time (ns) at which its rows were last read
-        self._compiled = (
-            self._rows_of is not None
-            and self._ap_state is not None
-            and getattr(vehicle, "autopilot", "") == "compiled"
-            and plant.sample_into(self._rows, 0, self._ap_state, self._ap_n)
-        )
         self._channels = channels
-        self._targets = vehicle.cascade.telemetry_targets
         # /vehicle/state: the codec's own record, its float fields copied from the row in order
         layout = state_codec.packed_layout(st)
         if layout is None:
@@ -228,23 +219,33 @@ class _StateBatch:
                     at += n
             self._moves.append((np.frombuffer(bytes(rec.template), dtype=np.uint8), sorted(runs)))
 
-    def use_tap(self, mode_at: int, mode: float, period: int, dt_us: int) -> Any:
-        """Keep the rows in a log tap (the TAP layout of sitl.physics.layout) from now on, for the compiled
-        plant to write (Plant.attach_tap), reading the mode and arming at src[mode_at] and
-        src[mode_at + 1] (the mode's number is `mode` now); `emit` reads the tap's rows.
-        Returns the tap. Rows kept so far are written out first."""
+    def use_tap(self, mode: float, period: int, dt_us: int) -> Any:
+        """Keep the rows in a log tap (the TAP layout of sitl.physics.layout) from now on, for
+        the compiled plant to write (Plant.attach_tap, with `ap_state` as its source), reading
+        the mode and arming where `Vehicle.status_slots` says (the mode's number is `mode`
+        now); `emit` reads the tap's rows. Returns the tap. Rows kept so far are written out
+        first."""
         from sitl.physics import layout as kn
 
         self.emit()
         width = self._rows.shape[1]
         tap = self._np.zeros(kn.T_ROWS + self.ROWS * width)
         tap[kn.T_CAP], tap[kn.T_PERIOD], tap[kn.T_WIDTH] = self.ROWS, period, width
-        tap[kn.T_NSRC], tap[kn.T_MODE], tap[kn.T_DT_US] = self._ap_n, mode_at, dt_us
+        tap[kn.T_NSRC], tap[kn.T_MODE], tap[kn.T_DT_US] = self._ap_n, self._mode_at, dt_us
         tap[kn.T_LAST_MODE], tap[kn.T_MODE_ROW] = mode, -1.0
         self._rows = tap[kn.T_ROWS :].reshape(self.ROWS, width)
         self.tap = tap
         self._tap_pub = time.time_ns()
         return tap
+
+    def drop_tap(self) -> None:
+        """No tap after all (the plant would not take it): rows are sampled by `sample`."""
+        self.tap = None
+
+    @property
+    def rows(self) -> Any:
+        """The rows kept (a ROWS x width float64 array; with a tap, a view of its rows)."""
+        return self._rows
 
     @property
     def column(self) -> int:
@@ -291,98 +292,57 @@ class _StateBatch:
     # --- the hot path --------------------------------------------------------------------------
 
     def sample(self, vehicle: Any) -> None:
-        """Keep this tick's sample: one compiled call and a tuple (~3 us) with the compiled
-        plant and autopilot, else the plant's snapshot and one pack; records at `emit`."""
+        """Keep this tick's sample: one compiled call and a tuple (~3 us); records at `emit`."""
         plant = self._plant
-        if self._compiled:
-            pubs = self._pubs
-            plant.sample_into(
-                self._rows,
-                len(pubs),
-                self._ap_state,
-                self._ap_n,
-                plant.time_us,
-                vehicle.mode,
-                1.0 if vehicle.armed else 0.0,
-            )
-            pubs.append(time.time_ns())
-            if len(pubs) >= self.ROWS:
-                self.emit()
-            return
-        st = plant.state()
-        flat: list[float] = []
-        for name in self._float_fields:
-            v = getattr(st, name)
-            flat.extend(v) if isinstance(v, tuple) else flat.append(v)
-        floats = struct.pack("<77d", *flat)
-        target, att = self._targets()
-        armed = vehicle.armed
-        if target is None or not armed:
-            target = _NAN3
-        t = plant.time_us
-        parts = self._parts
-        parts.append(floats)
-        parts.append(
-            self._PACK(
-                t * 1000,
-                time.time_ns(),
-                t,
-                *target,
-                *att,
-                *vehicle.motor_cmd_rad_s,
-                vehicle.mode,
-                plant.landed,
-                armed,
-            )
+        pubs = self._pubs
+        plant.sample_into(
+            self._rows,
+            len(pubs),
+            self.ap_state,
+            self._ap_n,
+            plant.time_us,
+            vehicle.mode,
+            1.0 if vehicle.armed else 0.0,
         )
-        self._times.append(t)
-        if len(self._times) >= self.ROWS:
+        pubs.append(time.time_ns())
+        if len(pubs) >= self.ROWS:
             self.emit()
 
     def emit(self) -> None:
         """Write the samples kept so far as four blocks of records (one per channel): each
         sample's values as one row of bytes, then each record's bytes gathered from it at once."""
         np = self._np
-        if self._compiled:
-            tap = self.tap
-            if tap is None:
-                pubs: Any = self._pubs
-                n = len(pubs)
-                if not n:
-                    return
-                self._pubs = []
-            else:  # the compiled plant wrote them: publish times spread over since the last read
-                n = int(tap[0])
-                if not n:
-                    return
-                now = time.time_ns()
-                pubs = self._tap_pub + ((now - self._tap_pub) * np.arange(1, n + 1)) // n
-                self._tap_pub = now
-            rows = self._rows[:n]
-            j = 77 + self._ap_n  # time, mode, armed, landed
-            time_us = rows[:, j].astype(np.int64)  # whole microseconds, exact in a double
-            times: Any = time_us
-            armed = rows[:, j + 2] != 0.0
-            target, att, cmd = self._rows_of(rows[:, 77:j], armed)  # type: ignore[misc]
-            ints = np.stack(
-                (time_us * 1000, np.array(pubs, dtype=np.int64), time_us), axis=1
-            ).astype("<i8")
-            floats = np.concatenate((target, att, cmd), axis=1).astype("<f8")
-            parts: tuple[Any, ...] = (
-                np.ascontiguousarray(rows[:, :77], dtype="<f8").view(np.uint8),
-                ints.view(np.uint8),
-                floats.view(np.uint8),
-                rows[:, j + 1 : j + 2].astype("<i4").view(np.uint8),
-                np.stack((rows[:, j + 3] != 0.0, armed), axis=1).astype(np.uint8),
-            )
-        else:
-            times = self._times
-            n = len(times)
+        tap = self.tap
+        if tap is None:
+            pubs: Any = self._pubs
+            n = len(pubs)
             if not n:
                 return
-            parts = (np.frombuffer(b"".join(self._parts), dtype=np.uint8).reshape(n, -1),)
-            self._parts, self._times = [], []
-        times_us = np.asarray(times, dtype=np.int64)
+            self._pubs = []
+        else:  # the compiled plant wrote them: publish times spread over since the last read
+            n = int(tap[0])
+            if not n:
+                return
+            now = time.time_ns()
+            pubs = self._tap_pub + ((now - self._tap_pub) * np.arange(1, n + 1)) // n
+            self._tap_pub = now
+        rows = self._rows[:n]
+        j = 77 + self._ap_n  # time, mode, armed, landed
+        time_us = rows[:, j].astype(np.int64)  # whole microseconds, exact in a double
+        armed = rows[:, j + 2] != 0.0
+        target, att, cmd = self._rows_of(rows[:, 77:j], armed)
+        ints = np.stack((time_us * 1000, np.array(pubs, dtype=np.int64), time_us), axis=1).astype(
+            "<i8"
+        )
+        floats = np.concatenate((target, att, cmd), axis=1).astype("<f8")
+        parts: tuple[Any, ...] = (
+            np.ascontiguousarray(rows[:, :77], dtype="<f8").view(np.uint8),
+            ints.view(np.uint8),
+            floats.view(np.uint8),
+            rows[:, j + 1 : j + 2].astype("<i4").view(np.uint8),
+            np.stack((rows[:, j + 3] != 0.0, armed), axis=1).astype(np.uint8),
+        )
+        times_us = time_us
         sec, usec = np.divmod(times_us, 1_000_000)
         src = np.concatenate((*parts, _varint5(sec), _varint5(usec * 1000)), axis=1)
         log_ns = times_us * 1000
