@@ -332,11 +332,15 @@ class Cascade:
         s[k.S_LEAN], s[k.S_LEAN + 1] = 0.0, 0.0
 
     def telemetry_targets(
-        self,
+        self, s: np.ndarray | None = None
     ) -> tuple[tuple[float, float, float] | None, tuple[float, float, float]]:
-        """(the position controller's target (north, east, down; None while the horizontal loop
-        is off), the shaped roll, pitch and yaw targets)."""
-        s = self._s
+        """(the position controller's target (north, east, down, m; None while the horizontal
+        loop is off), the shaped roll, pitch and yaw targets (rad)), read from the state array
+        `s` (default: this cascade's, now; `telemetry_rows` passes a recorded sample's). The
+        target is the last commanded position if any, else the shaped horizontal reference, at
+        the altitude target with ZMode.ALTITUDE, else at the shaped vertical reference."""
+        if s is None:
+            s = self._s
         target = None
         if s.item(k.S_XY_MODE) == 1.0:
             if s.item(k.S_HAS_POS_T) != 0.0:
@@ -355,19 +359,24 @@ class Cascade:
     #: the floats at the start of the state array that `telemetry_rows` reads
     TELEMETRY_FLOATS = k.S_YAW_MODE + 1
 
-    @staticmethod
-    def telemetry_rows(rows: np.ndarray, armed: np.ndarray) -> tuple[Any, Any, Any]:
-        """`telemetry_targets` and the motor commands of many samples at once: `rows` holds
-        the first TELEMETRY_FLOATS floats of the state array, one sample a row; `armed` says
-        for each whether the vehicle was armed. (position targets, NaN where none or disarmed;
-        attitude targets; the 12 commands), each one row a sample: the same floats."""
-        has_xy = (rows[:, k.S_XY_MODE] == 1.0) & armed
-        has_pos = rows[:, k.S_HAS_POS_T] != 0.0
-        tn = np.where(has_pos, rows[:, k.S_POS_T], rows[:, k.S_REF_XY + k.R2_N])
-        te = np.where(has_pos, rows[:, k.S_POS_T + 1], rows[:, k.S_REF_XY + k.R2_E])
-        up = np.where(rows[:, k.S_Z_MODE] == 2.0, rows[:, k.S_ALT_CMD], rows[:, k.S_REF_Z + k.R1_X])
-        target = np.where(has_xy[:, None], np.stack((tn, te, -up), axis=1), math.nan)
-        att = rows[:, [k.S_REF_ROLL + k.R1_X, k.S_REF_PITCH + k.R1_X, k.S_REF_YAW + k.R1_X]]
+    def telemetry_rows(self, rows: np.ndarray, armed: np.ndarray) -> tuple[Any, Any, Any]:
+        """`telemetry_targets` and the motor commands of many samples at once (the recorder's
+        /autopilot records): `rows` holds the first TELEMETRY_FLOATS floats of the state
+        array, one sample a row; `armed` says for each whether the vehicle was armed. Returns
+        (position targets, NaN where none or disarmed; attitude targets; the 12 commands), each
+        one row a sample: the floats `telemetry_targets` reads, each sample through it (~1.5 us
+        a row)."""
+        of = self.telemetry_targets
+        picked = [of(row) for row in rows]
+        nan3 = (math.nan, math.nan, math.nan)
+        target = np.array(
+            [
+                t if t is not None and on else nan3
+                for (t, _), on in zip(picked, armed.tolist(), strict=True)
+            ],
+            dtype=np.float64,
+        ).reshape(-1, 3)
+        att = np.array([a for _, a in picked], dtype=np.float64).reshape(-1, 3)
         return target, att, rows[:, k.S_CMD : k.S_CMD + k.N]
 
     def state(self) -> tuple[float, ...]:
