@@ -60,11 +60,6 @@ class TickDigest:
             raise RecorderError("tick digest 'fold': this plant keeps no running digest")
         self.fn = self._make_fn()
 
-    @staticmethod
-    def default_kind(vehicle: Any) -> str:
-        """The kind the recorder records: "fold" (the only one)."""
-        return "fold"
-
     def _make_fn(self) -> Any:
         """The digest as a closure over what it reads (~1 us a call): the plant's running
         digest, with the vehicle's control digest folded in every `full_every` ticks."""

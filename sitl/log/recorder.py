@@ -238,7 +238,7 @@ class McapRecorder:
         self._vehicle = vehicle
         if self.full_digest_ticks is None:
             self.full_digest_ticks = default_full_digest_ticks(params)
-        self._digest = TickDigest(vehicle, self.full_digest_ticks, TickDigest.default_kind(vehicle))
+        self._digest = TickDigest(vehicle, self.full_digest_ticks)
         self._digest_fn = self._digest.fn
         # With the plant's running digest, nothing is due between multiples of the stride: the
         # runner calls on_tick only there (it reads tick_stride once on_start has returned).
