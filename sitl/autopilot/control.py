@@ -364,19 +364,15 @@ class Cascade:
         /autopilot records): `rows` holds the first TELEMETRY_FLOATS floats of the state
         array, one sample a row; `armed` says for each whether the vehicle was armed. Returns
         (position targets, NaN where none or disarmed; attitude targets; the 12 commands), each
-        one row a sample: the floats `telemetry_targets` reads, each sample through it (~1.5 us
+        one row a sample: the floats `telemetry_targets` reads, each sample through it (~1 us
         a row)."""
-        of = self.telemetry_targets
-        picked = [of(row) for row in rows]
         nan3 = (math.nan, math.nan, math.nan)
-        target = np.array(
-            [
-                t if t is not None and on else nan3
-                for (t, _), on in zip(picked, armed.tolist(), strict=True)
-            ],
-            dtype=np.float64,
-        ).reshape(-1, 3)
-        att = np.array([a for _, a in picked], dtype=np.float64).reshape(-1, 3)
+        both = [  # a row's position target (NaN unless armed and set), then its attitude targets
+            (t if t is not None and on else nan3) + att
+            for (t, att), on in zip(map(self.telemetry_targets, rows), armed.tolist(), strict=True)
+        ]
+        picked = np.array(both, dtype=np.float64).reshape(-1, 6)
+        target, att = picked[:, :3], picked[:, 3:]
         return target, att, rows[:, k.S_CMD : k.S_CMD + k.N]
 
     def state(self) -> tuple[float, ...]:
