@@ -147,7 +147,6 @@ class McapRecorder:
                 f"full digest every {full_digest_ticks!r} ticks: expected a positive integer"
             )
         self.full_digest_ticks = full_digest_ticks
-        self.flush_interval_s = flush_interval_s
         self.error: str | None = None  # the write failure that stopped the recording, if any
         self.dropped = 0  # records that could not be encoded (logged, not fatal)
         self._closed = False
@@ -198,6 +197,15 @@ class McapRecorder:
     @property
     def active(self) -> bool:
         return self._live
+
+    @property
+    def flush_interval_s(self) -> float:
+        """Wall time (s) between two flushes at most (what a killed run can lose)."""
+        return self._interrupt.interval_s
+
+    @flush_interval_s.setter
+    def flush_interval_s(self, seconds: float) -> None:
+        self._interrupt.interval_s = seconds
 
     @property
     def late_records(self) -> int:
