@@ -80,6 +80,7 @@ class Cascade:
     def __init__(self, params: Params, ap: AutopilotParams) -> None:
         self.params = params
         s = self._s = np.zeros(k.S_SIZE)
+        self._targets_out = np.empty(6)  # telemetry_targets' scratch
         self.dt = 1.0 / params.rates.autopilot_hz
         self.dt_pos = 1.0 / params.rates.position_hz
         self.g = params.environment.gravity_m_s2
@@ -310,25 +311,11 @@ class Cascade:
     ) -> tuple[tuple[float, float, float] | None, tuple[float, float, float]]:
         """(the position controller's target (north, east, down, m; None while the horizontal
         loop is off), the shaped roll, pitch and yaw targets (rad)), read from the state array
-        `s` (default: this cascade's, now; `telemetry_rows` passes a recorded sample's). The
-        target is the last commanded position if any, else the shaped horizontal reference, at
-        the altitude target with ZMode.ALTITUDE, else at the shaped vertical reference."""
-        if s is None:
-            s = self._s
-        target = None
-        if s.item(k.S_XY_MODE) == 1.0:
-            if s.item(k.S_HAS_POS_T) != 0.0:
-                tn, te = s.item(k.S_POS_T), s.item(k.S_POS_T + 1)
-            else:
-                tn, te = s.item(k.S_REF_XY + k.R2_N), s.item(k.S_REF_XY + k.R2_E)
-            up = s.item(k.S_ALT_CMD) if s.item(k.S_Z_MODE) == 2.0 else s.item(k.S_REF_Z + k.R1_X)
-            target = (tn, te, -up)
-        att = (
-            s.item(k.S_REF_ROLL + k.R1_X),
-            s.item(k.S_REF_PITCH + k.R1_X),
-            s.item(k.S_REF_YAW + k.R1_X),
-        )
-        return target, att
+        `s` (default: this cascade's, now); the rule is `kernel.telemetry_targets_into`."""
+        out = self._targets_out
+        k.telemetry_targets_into(self._s if s is None else s, True, out)
+        n, e, d, roll, pitch, yaw = out.tolist()
+        return (None if n != n else (n, e, d)), (roll, pitch, yaw)
 
     #: the floats at the start of the state array that `telemetry_rows` reads
     TELEMETRY_FLOATS = k.S_YAW_MODE + 1
@@ -338,16 +325,10 @@ class Cascade:
         /autopilot records): `rows` holds the first TELEMETRY_FLOATS floats of the state
         array, one sample a row; `armed` says for each whether the vehicle was armed. Returns
         (position targets, NaN where none or disarmed; attitude targets; the 12 commands), each
-        one row a sample: the floats `telemetry_targets` reads, each sample through it (~1 us
-        a row)."""
-        nan3 = (math.nan, math.nan, math.nan)
-        both = [  # a row's position target (NaN unless armed and set), then its attitude targets
-            (t if t is not None and on else nan3) + att
-            for (t, att), on in zip(map(self.telemetry_targets, rows), armed.tolist(), strict=True)
-        ]
-        picked = np.array(both, dtype=np.float64).reshape(-1, 6)
-        target, att = picked[:, :3], picked[:, 3:]
-        return target, att, rows[:, k.S_CMD : k.S_CMD + k.N]
+        one row a sample, by the same compiled rule (`kernel.telemetry_rows_into`)."""
+        picked = np.empty((rows.shape[0], 6))
+        k.telemetry_rows_into(rows, np.ascontiguousarray(armed, dtype=np.bool_), picked)
+        return picked[:, :3], picked[:, 3:], rows[:, k.S_CMD : k.S_CMD + k.N]
 
     def state(self) -> tuple[float, ...]:
         """Every float of the loops' state (for the state digest), read from the array at once."""

@@ -647,6 +647,35 @@ def face_target(s: np.ndarray) -> None:
             s[S_YAW_CMD] = math.atan2(de, dn)
 
 
+@_jit
+def telemetry_targets_into(s: np.ndarray, armed: bool, out: np.ndarray) -> None:
+    """The targets shown to a ground station and the log, from the state array `s`:
+    out[0:3] the position controller's target, NED (m): the last commanded position if any,
+    else the shaped horizontal reference, at the altitude target in ZMode.ALTITUDE, else at the
+    shaped vertical reference; NaN while the horizontal loop is off or `armed` is False.
+    out[3:6] the shaped roll, pitch and yaw targets (rad)."""
+    if armed and int(s[S_XY_MODE]) == XyMode.POSITION:
+        if s[S_HAS_POS_T] != 0.0:
+            out[0], out[1] = s[S_POS_T], s[S_POS_T + 1]
+        else:
+            out[0], out[1] = s[S_REF_XY + R2_N], s[S_REF_XY + R2_E]
+        up = s[S_ALT_CMD] if int(s[S_Z_MODE]) == ZMode.ALTITUDE else s[S_REF_Z + R1_X]
+        out[2] = -up
+    else:
+        out[0] = out[1] = out[2] = math.nan
+    out[3] = s[S_REF_ROLL + R1_X]
+    out[4] = s[S_REF_PITCH + R1_X]
+    out[5] = s[S_REF_YAW + R1_X]
+
+
+@_jit
+def telemetry_rows_into(rows: np.ndarray, armed: np.ndarray, out: np.ndarray) -> None:
+    """`telemetry_targets_into` for many samples: row i of `rows` (the first floats of a state
+    array), armed[i], into row i of `out` (n x 6)."""
+    for i in range(rows.shape[0]):
+        telemetry_targets_into(rows[i], armed[i], out[i])
+
+
 @_jit(numba.int64(_ARR, _ARR, numba.int64, numba.boolean, numba.boolean))
 def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     """OP_PRE: a = armed, b = flying (monitor active); OP_POST: a = position due, b = landed;
