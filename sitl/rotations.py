@@ -47,6 +47,29 @@ def dcm_of(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
     )
 
 
+_DCM = numba.types.UniTuple(_F64, 9)
+
+
+@_jit(numba.types.UniTuple(_F64, 3)(_DCM, _F64, _F64, _F64))
+def body_to_ned(r: tuple[float, ...], x: float, y: float, z: float) -> Vec3:
+    """R v: the body (FRD) vector (x, y, z) in NED axes, with r = `dcm_of` (row-major)."""
+    return (
+        r[0] * x + r[1] * y + r[2] * z,
+        r[3] * x + r[4] * y + r[5] * z,
+        r[6] * x + r[7] * y + r[8] * z,
+    )
+
+
+@_jit(numba.types.UniTuple(_F64, 3)(_DCM, _F64, _F64, _F64))
+def ned_to_body(r: tuple[float, ...], n: float, e: float, d: float) -> Vec3:
+    """R^T v: the NED vector (n, e, d) in body (FRD) axes, with r = `dcm_of` (row-major)."""
+    return (
+        r[0] * n + r[3] * e + r[6] * d,
+        r[1] * n + r[4] * e + r[7] * d,
+        r[2] * n + r[5] * e + r[8] * d,
+    )
+
+
 @_jit(numba.types.UniTuple(_F64, 3)(_F64, _F64, _F64, _F64))
 def euler_of(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
     """ZYX Euler angles (roll, pitch, yaw; rad, yaw in (-pi, pi]) of a unit quaternion; the

@@ -39,6 +39,7 @@ from sitl.jitcache import entry_point
 from sitl.physics.layout import X_CHARGE, X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.rotations import (
     body_rates_to_euler_rates,
+    body_to_ned,
     dcm_of,
     euler_of,
     euler_rates_to_body_rates,
@@ -328,16 +329,14 @@ def read_truth(s: np.ndarray, x: np.ndarray) -> None:
     (rad/s), cos_tilt = R[2][2]; and the charge used (Ah) into S_CHARGE."""
     vu, vv, vw = x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
     qw, qx, qy, qz = x[X_QUAT], x[X_QUAT + 1], x[X_QUAT + 2], x[X_QUAT + 3]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_of(qw, qx, qy, qz)
+    rot = dcm_of(qw, qx, qy, qz)
     roll, pitch, yaw = euler_of(qw, qx, qy, qz)
     t = S_TRUTH
     s[t + T_N], s[t + T_E], s[t + T_D] = x[X_POS], x[X_POS + 1], x[X_POS + 2]
-    s[t + T_VN] = r00 * vu + r01 * vv + r02 * vw
-    s[t + T_VE] = r10 * vu + r11 * vv + r12 * vw
-    s[t + T_VD] = r20 * vu + r21 * vv + r22 * vw
+    s[t + T_VN], s[t + T_VE], s[t + T_VD] = body_to_ned(rot, vu, vv, vw)
     s[t + T_ROLL], s[t + T_PITCH], s[t + T_YAW] = roll, pitch, yaw
     s[t + T_P], s[t + T_Q], s[t + T_R] = x[X_RATES], x[X_RATES + 1], x[X_RATES + 2]
-    s[t + T_COS] = r22
+    s[t + T_COS] = rot[8]
     s[S_CHARGE] = x[X_CHARGE]
 
 

@@ -72,7 +72,7 @@ from sitl.physics.layout import (
 from sitl.physics.model import Model, Outputs, StepInputs, model_const
 from sitl.physics.motors import motor, motor_constants
 from sitl.physics.rigid_body import body_drag, kinematics_into, newton_euler
-from sitl.rotations import dcm_of
+from sitl.rotations import dcm_of, ned_to_body
 
 __all__ = ["DRIVE", "FREEWHEEL", "N_STATE", "STUCK", "Model", "Outputs", "StepInputs"]
 
@@ -94,9 +94,8 @@ def derivative_into(w: np.ndarray, c: np.ndarray, xo: int, oo: int, keep: bool) 
     # air-relative velocity in body axes: v - R^T wind
     wn, we, wd = w[W_WIND], w[W_WIND + 1], w[W_WIND + 2]
     if wn != 0.0 or we != 0.0 or wd != 0.0:
-        au = vu - (rot[0] * wn + rot[3] * we + r20 * wd)
-        av = vv - (rot[1] * wn + rot[4] * we + r21 * wd)
-        aw = vw - (rot[2] * wn + rot[5] * we + r22 * wd)
+        bu, bv, bw = ned_to_body(rot, wn, we, wd)
+        au, av, aw = vu - bu, vv - bv, vw - bw
     else:
         au, av, aw = vu, vv, vw
 

@@ -40,7 +40,7 @@ from sitl.physics.layout import (
     X_RATES,
     X_VEL,
 )
-from sitl.rotations import dcm_of, euler_of, ned_to_heading, quat_of_euler
+from sitl.rotations import body_to_ned, dcm_of, euler_of, ned_to_heading, quat_of_euler
 
 
 @hot
@@ -77,9 +77,7 @@ def touch_down(w: np.ndarray, c: np.ndarray, new: np.ndarray, drop: float) -> No
     vu, vv, vw = new[X_VEL], new[X_VEL + 1], new[X_VEL + 2]
     qw, qx, qy, qz = new[X_QUAT], new[X_QUAT + 1], new[X_QUAT + 2], new[X_QUAT + 3]
     r = dcm_of(qw, qx, qy, qz)
-    w[W_V_DOWN] = r[6] * vu + r[7] * vv + r[8] * vw
-    v_n = r[0] * vu + r[1] * vv + r[2] * vw
-    v_e = r[3] * vu + r[4] * vv + r[5] * vw
+    v_n, v_e, w[W_V_DOWN] = body_to_ned(r, vu, vv, vw)
     roll, pitch, yaw = euler_of(qw, qx, qy, qz)
     side = ned_to_heading(v_n, v_e, yaw)[1]  # across the skids (to the right)
     tipped = abs(roll) > c[C_TIP_BANK] or abs(pitch) > c[C_TIP_PITCH] or abs(side) > c[C_TIP_SIDE]

@@ -15,6 +15,7 @@ import numpy as np
 
 from sitl.physics.jit import hot
 from sitl.physics.layout import C_CDA, C_DIAG, C_G, C_I, C_IINV, C_MASS
+from sitl.rotations import body_to_ned
 
 
 @hot
@@ -97,9 +98,7 @@ def kinematics_into(
 ) -> None:
     """p_ned' = R v into w[oo:oo+3] and q' = 1/2 q (x) (0, w) into w[oo+6:oo+10]; r is R(q)
     row-major (`rotations.dcm_of`)."""
-    w[oo + 0] = r[0] * vu + r[1] * vv + r[2] * vw
-    w[oo + 1] = r[3] * vu + r[4] * vv + r[5] * vw
-    w[oo + 2] = r[6] * vu + r[7] * vv + r[8] * vw
+    w[oo + 0], w[oo + 1], w[oo + 2] = body_to_ned(r, vu, vv, vw)
     w[oo + 6] = 0.5 * (-qx * p - qy * q - qz * rr)
     w[oo + 7] = 0.5 * (qw * p + qy * rr - qz * q)
     w[oo + 8] = 0.5 * (qw * q - qx * rr + qz * p)

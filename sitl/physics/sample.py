@@ -64,7 +64,7 @@ from sitl.physics.layout import (
     X_RATES,
     X_VEL,
 )
-from sitl.rotations import dcm_of, euler_of
+from sitl.rotations import body_to_ned, dcm_of, euler_of
 
 
 @jit(numba.int64(ARR, F64))
@@ -78,16 +78,15 @@ def sample(w: np.ndarray, landed: float) -> int:
     vu, vv, vw = w[W_X + X_VEL], w[W_X + X_VEL + 1], w[W_X + X_VEL + 2]
     qw, qx, qy, qz = w[W_X + X_QUAT], w[W_X + X_QUAT + 1], w[W_X + X_QUAT + 2], w[W_X + X_QUAT + 3]
     p, q, r = w[W_X + X_RATES], w[W_X + X_RATES + 1], w[W_X + X_RATES + 2]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_of(qw, qx, qy, qz)
+    rot = dcm_of(qw, qx, qy, qz)
+    r20, r21, r22 = rot[6], rot[7], rot[8]
     for i in range(3):
         w[s + S_POS + i] = w[W_X + i]
         w[s + S_VEL_FRD + i] = w[W_X + 3 + i]
         w[s + S_RATES + i] = w[W_X + 10 + i]
     for i in range(4):
         w[s + S_QUAT + i] = w[W_X + 6 + i]
-    w[s + S_VEL_NED] = r00 * vu + r01 * vv + r02 * vw
-    w[s + S_VEL_NED + 1] = r10 * vu + r11 * vv + r12 * vw
-    w[s + S_VEL_NED + 2] = r20 * vu + r21 * vv + r22 * vw
+    w[s + S_VEL_NED], w[s + S_VEL_NED + 1], w[s + S_VEL_NED + 2] = body_to_ned(rot, vu, vv, vw)
     if landed != 0.0:
         g = c[C_G]
         w[s + S_ACCEL] = 0.0
@@ -100,9 +99,7 @@ def sample(w: np.ndarray, landed: float) -> int:
         a0 = w[o + O_ACCEL] + q * vw - r * vv
         a1 = w[o + O_ACCEL + 1] + r * vu - p * vw
         a2 = w[o + O_ACCEL + 2] + p * vv - q * vu
-        w[s + S_ACCEL] = r00 * a0 + r01 * a1 + r02 * a2
-        w[s + S_ACCEL + 1] = r10 * a0 + r11 * a1 + r12 * a2
-        w[s + S_ACCEL + 2] = r20 * a0 + r21 * a1 + r22 * a2
+        w[s + S_ACCEL], w[s + S_ACCEL + 1], w[s + S_ACCEL + 2] = body_to_ned(rot, a0, a1, a2)
         for i in range(3):
             w[s + S_SF + i] = w[o + O_SF + i]
     roll, pitch, yaw = euler_of(qw, qx, qy, qz)

@@ -19,7 +19,7 @@ from typing import Any
 from sitl.physics.airframe import N_ROTORS
 from sitl.physics.layout import X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.physics.plant import Plant, PlantState
-from sitl.rotations import quat_to_dcm, quat_to_euler
+from sitl.rotations import body_to_ned, dcm_of, quat_to_euler
 
 Vec3 = tuple[float, float, float]
 
@@ -77,13 +77,10 @@ class PlantSample:
         v = self._vel_ned
         if v is None:
             x = self._x
-            r0, r1, r2 = quat_to_dcm(self.q_body_to_ned)
-            u, w, z = x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
-            # R v_body, row by row in Plant.state()'s order of operations (the same floats)
-            v = self._vel_ned = (
-                r0[0] * u + r0[1] * w + r0[2] * z,
-                r1[0] * u + r1[1] * w + r1[2] * z,
-                r2[0] * u + r2[1] * w + r2[2] * z,
+            qw, qx, qy, qz = self.q_body_to_ned
+            # R v_body by the functions Plant.state() uses (the same floats)
+            v = self._vel_ned = body_to_ned(
+                dcm_of(qw, qx, qy, qz), x[X_VEL], x[X_VEL + 1], x[X_VEL + 2]
             )
         return v
 
