@@ -112,6 +112,22 @@ def test_a_different_seed_shows_where_the_gusts_start(flight, tmp_path):
     assert not result.identical and 1500 <= result.first_tick < 1600, result
 
 
+def test_a_log_of_another_version_is_refused_naming_both(flight, capsys):
+    """A log recorded by another version is refused, not compared: its differences would not be
+    the run's (issue 14)."""
+    from sitl import __version__
+    from sitl.errors import SitlError
+
+    path, *_ = flight
+    log = read_log(path)
+    assert log.meta["version"] == __version__
+    log.meta["version"] = "0.1.0"
+    with pytest.raises(SitlError) as err:
+        rerun_log(log)
+    msg = str(err.value)
+    assert f"recorded by dodeca-sitl 0.1.0, this is dodeca-sitl {__version__}" in msg, msg
+
+
 def test_rerun_command_prints_identical_and_exits_0_or_the_difference_and_1(flight, capsys):
     from sitl.app.cli import main
 

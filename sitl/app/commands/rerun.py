@@ -2,11 +2,10 @@
 
 The vehicle is rebuilt from the log's full parameter set and seed; the recorded inputs are fed
 at their recorded ticks, in their recorded order (a command's answer is compared too), and the
-vehicle's state digest is compared with the recorded one wherever the log has one: every tick
-(a CRC-32, tick digests "work" and "x"), or every `tick_stride` ticks (tick digest "fold": the
-plant's running digest, folded after every tick, so a difference at any tick shows in the next
-sample; the first difference is then named to within the stride, e.g. "between ticks 321 and
-340"). At the first sample that differs, the re-simulation runs on to the next recorded state
+vehicle's state digest is compared with the recorded one every `tick_stride` ticks (the plant's
+running digest, folded after every tick, so a difference at any tick shows in the next sample;
+the first difference is then named to within the stride, e.g. "between ticks 321 and 340"; a
+log with the per-tick CRC-32 digests of builds before issue 14 is refused by name). At the first sample that differs, the re-simulation runs on to the next recorded state
 sample and names the first quantity that differs there. Identical is promised on the same
 build and machine type (the log's metadata says which). `--set KEY=VALUE` changes a parameter
 of the airframe file (`vehicle.mass_kg=310`) to see where a change first shows.
@@ -115,17 +114,27 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     """Re-simulate `run_log` (a `sitl.log.reader.RunLog`); see the module docstring."""
     from sitl.log.codec import DataclassProto, decode_proto
     from sitl.log.recorder import TickDigest, autopilot_sample, build_id
+    from sitl.machine import package_version
     from sitl.params import params_from_dict
+    from sitl.physics.plant import default_kernel
     from sitl.vehicle.facade import Vehicle
 
     meta = run_log.meta
+    recorded, ours = meta.get("version", "unknown"), package_version()
+    if recorded != ours:
+        # another version may model, record or digest differently: comparing would report
+        # differences that are not the run's
+        raise SitlError(
+            f"{run_log.path}: recorded by dodeca-sitl {recorded}, this is dodeca-sitl {ours}: "
+            "a log is re-simulated by the version that recorded it (record the run again)"
+        )
     table = json.loads(meta["params"])
     for key, value in overrides or []:
         _apply_override(table, key, value)
     params = params_from_dict(table, source=meta.get("params_source", "<log>"))
     if int(meta.get("start_tick", "0")) != 0:
         raise SitlError(f"{run_log.path}: the run started at tick {meta['start_tick']}: expected 0")
-    kernel = _kernel_like(meta.get("kernel", "python"))
+    kernel = default_kernel()  # the one plant model, whatever kernel the log names
     # the autopilot the run used: this build has one (the compiled kernel)
     autopilot = meta.get("autopilot") or Vehicle.autopilot
     if autopilot != Vehicle.autopilot:
@@ -265,13 +274,6 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     return RerunResult(
         False, tick, n_fed, first_bad, reason[0], reason[1], reason[2], note, last_ok
     )
-
-
-def _kernel_like(name: str) -> Any:
-    """The plant's one (compiled) kernel; a log that names another gets a note."""
-    from sitl.physics.plant import default_kernel
-
-    return default_kernel()
 
 
 def _samples(run_log: Any) -> dict[int, dict[str, dict[str, Any]]]:
