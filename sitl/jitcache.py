@@ -40,6 +40,7 @@ from typing import Any
 PLANT_KERNEL = "sitl.physics.step"
 AUTOPILOT_KERNEL = "sitl.autopilot.kernel"
 LOG_KERNEL = "sitl.log.codec_numba"  # the recorder's MAVLink batches (compiled with the autopilot)
+FUSED_KERNEL = "sitl.vehicle.fused"  # steady flight: calls both kernels (~1 s cold, after them)
 _CHILD_ENV = "DODECA_JIT_CHILD"  # set in the child: it compiles, it starts nothing
 _loaded = False
 _groups: dict[str, tuple[str, ...]] = {}  # source file -> every file of its group
@@ -184,6 +185,8 @@ def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
             importlib.import_module(PLANT_KERNEL)
         if autopilot:
             importlib.import_module(AUTOPILOT_KERNEL)
+        if plant and autopilot:
+            importlib.import_module(FUSED_KERNEL)
         return
     child = None
     # the recorder's kernel too (its first run would compile it later, alone, ~2 s)
@@ -200,6 +203,7 @@ def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
                 child.kill()
                 child.wait()
     importlib.import_module(AUTOPILOT_KERNEL)
+    importlib.import_module(FUSED_KERNEL)  # it links both: compiled once they are loaded
     _loaded = True
 
 

@@ -45,7 +45,7 @@ import enum
 import math
 import operator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -212,6 +212,20 @@ def default_kernel() -> Kernel:
     return NumbaKernel()
 
 
+_NO_TAP = np.zeros(1)  # compiled_operands' tap and source without a tap (period 0)
+
+
+class CompiledOperands(NamedTuple):
+    """What a compiled caller needs to run the plant's tick loop itself (`compiled_operands`):
+    the work array (WORK layout, then the constants); the log tap and its source (1-element
+    arrays without a tap) and the tap's row period in ticks (0: no tap)."""
+
+    work: np.ndarray
+    tap: np.ndarray
+    src: np.ndarray
+    tap_period: int
+
+
 _MAX_BATCH = 1 << 56  # ticks per core call (the compiled one counts them in an int64, << 4)
 
 
@@ -255,6 +269,8 @@ class Plant:
         self._core_step_n = self._core.step_n
         self._core_log_row = self._core.log_row
         self._tap_full: Any = None  # with a log tap attached: called when it is full
+        self._tap: np.ndarray = _NO_TAP  # ... the tap and its source (compiled_operands)
+        self._tap_src: np.ndarray = _NO_TAP
         self._tap_period = 0  # ... and its rows' period (ticks); 0 without one
         self._core_step_n_tap: Any = None  # ... and the core call that writes them
         if track_digest is not None:
@@ -457,6 +473,32 @@ class Plant:
                 if self._tap_full is None:  # it let go of the tap: the rest without
                     step_n = self._core_step_n
 
+    def compiled_operands(self) -> CompiledOperands | None:
+        """The arrays a compiled caller in the vehicle layer passes to the core's own tick loop
+        (`sitl.physics.step.tick_n` / `tick_n_tap`) to run plant ticks inside its own loop
+        (sitl.vehicle.fused); it then reports each call's result with `ran_ticks`. None when the
+        plant's core is not the compiled one."""
+        work = getattr(self._core, "work", None)
+        if work is None:
+            return None
+        if self._tap_period:
+            return CompiledOperands(work, self._tap, self._tap_src, self._tap_period)
+        return CompiledOperands(work, _NO_TAP, _NO_TAP, 0)
+
+    def ran_ticks(self, ticks: int, events: int, tap_full: bool) -> None:
+        """Account `ticks` plant ticks that a compiled caller ran on `compiled_operands()`,
+        `events` the core's event flags of the last one and `tap_full` whether it filled the
+        log tap: the tick, the events at their own tick and the tap emptied, exactly as
+        `step_n_unchecked` does after its core call."""
+        if events:
+            self.tick += ticks - 1
+            self._report(events)
+            self.tick += 1
+        else:
+            self.tick += ticks
+        if tap_full:
+            self._tap_full()
+
     # --- the log tap -----------------------------------------------------------------------
 
     def attach_tap(self, tap: Any, src: Any, on_full: Any) -> bool:
@@ -470,6 +512,7 @@ class Plant:
         if not self.track_digest or core.tick_float != float(self.tick):
             return False
         core.attach_tap(tap, src)
+        self._tap, self._tap_src = tap, (_NO_TAP if src is None else src)
         self._tap_full = on_full
         self._tap_period = int(tap[T_PERIOD])
         self._core_step_n_tap = core.step_n_tap

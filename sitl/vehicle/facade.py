@@ -89,6 +89,8 @@ class Vehicle:
         from sitl.jitcache import load_kernels
 
         load_kernels(plant=kernel is None)  # a first run compiles both kernels at once
+        from sitl.vehicle import fused  # (after them: it calls both)
+
         self.params = params
         self.seed = seed
         self.plant = Plant(params, kernel=kernel)
@@ -104,6 +106,8 @@ class Vehicle:
         self._xwork: Any = None
         self._xview: Any = None
         self._home_in_s: Any = None  # the home the kernel's fence test has
+        # steady GUIDED runs in one compiled call on the compiled core (loaded by load_kernels)
+        self._fused = fused if self.plant.compiled_operands() is not None else None
         failsafes.init_state(self)
         self.refresh_truth()
         self.cascade.reset_to(self.truth)

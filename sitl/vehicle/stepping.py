@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import operator
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from sitl.autopilot.events import Failsafe
 from sitl.inputs import FlightMode
 from sitl.vehicle import arming, failsafes, flightmodes, parameters, wind
 from sitl.vehicle.wind import TURB_TICKS
+
+if TYPE_CHECKING:
+    from sitl.vehicle.fused import SteadyRun
 
 _NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
 
@@ -74,7 +77,8 @@ def _run_due(self: Any, due: int, every: Every) -> None:
 
 def advance(self: Any, n: int, every: Every = ()) -> None:
     """n physics ticks, exactly as n `step()` calls (autopilot ticks where due, gusts, events
-    with their own times), with the ticks between autopilot ticks in one plant call.
+    with their times), with the ticks between autopilot ticks in one plant call, and runs of
+    steady GUIDED flight in one compiled call (`steady_run`).
 
     `every`: (stride, fn) pairs; fn(vehicle) runs after each tick that is a multiple of its
     stride (a run hook's `on_tick`, as the runner would call it there), without leaving."""
@@ -84,6 +88,7 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
     autopilot, step_n = self._autopilot, plant.step_n_unchecked
     due = _next_due(plant.tick, every)
     gusts = self._sim["SIM_WIND_TURB"] > 0.0  # only a parameter change turns them on or off
+    fused = self._fused  # sitl.vehicle.fused (loaded with the kernels); None: no compiled plant
     while n > 0:
         if self._pending:
             parameters.apply_pending(self)
@@ -91,7 +96,25 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
         tick = plant.tick
         phase = tick % ta
         if phase == 0:
-            autopilot(tick % tp == 0)
+            if fused and steady_guided(self) and not (gusts and tick % TURB_TICKS == 0):
+                stop = steady_run(self, n, due, gusts)
+                n -= stop.ticks
+                if stop.reason is not fused.Stop.PYTHON:
+                    rest = stop.batch_end - plant.tick  # after an event: the batch's rest
+                    if rest:
+                        step_n(self._cmd, rest)
+                        n -= rest
+                    if plant.events:
+                        arming.plant_events(self)
+                    if plant.tick == due:
+                        _run_due(self, due, every)
+                        due = _next_due(due, every)
+                    continue
+                # the kernel needs the vehicle's logic at this tick: go on from OP_PRE's part
+                tick = plant.tick
+                python_tick(self, stop.ap_result - ap_kernel.NEEDS_PYTHON, tick % tp == 0)
+            else:
+                autopilot(tick % tp == 0)
         k = ta - phase if ta - phase < n else n  # up to the next autopilot tick
         if gusts:
             if tick % TURB_TICKS == 0:
@@ -106,6 +129,39 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
         if tick + k == due:
             _run_due(self, due, every)
             due = _next_due(due, every)
+
+
+def steady_run(self: Any, n: int, due: int, gusts: bool) -> SteadyRun:
+    """Steady GUIDED flight from this autopilot tick (`steady_guided` holds, no parameter
+    pending, no gust update due now) in one compiled call (sitl.vehicle.fused), up to n ticks,
+    the next run hook at `due` (-1: none); the plant's ticks accounted and the commands in
+    effect. The caller reacts to the reason it stopped (fused.Stop): after PLANT it runs the
+    batch's rest and the vehicle's reaction; after PYTHON it runs `python_tick`."""
+    if self.home is not self._home_in_s or self._batt_quiet_ap is not self.ap:
+        sync_kernel_inputs(self)
+    plant = self.plant
+    ops = plant.compiled_operands()
+    x = self._xview if self._xwork is not None else self._x_view()
+    fused = self._fused
+    stop = fused.run_steady(
+        ops.work,
+        ops.tap,
+        ops.src,
+        self._ap_s,
+        x,
+        ops.tap_period,
+        plant.tick,
+        n,
+        self._ticks_att,
+        self._ticks_pos,
+        TURB_TICKS if gusts else 0,
+        due,
+        self._yaw_face_target,
+    )
+    plant.ran_ticks(stop.ticks, stop.events, stop.tap_full)
+    if stop.reason is not fused.Stop.PYTHON:  # (PYTHON: the vehicle's tick writes them)
+        self._cmd = self._cmd_view.tolist()  # the commands of the last autopilot tick run
+    return stop
 
 
 def run(self: Any, seconds: float) -> None:
@@ -156,13 +212,20 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
         if r < k.NEEDS_PYTHON:  # the whole tick was done
             self._cmd = self._cmd_view.tolist()
             return
-        r -= k.NEEDS_PYTHON  # OP_PRE's part is done: go on from there
-        now = plant.tick * plant.dt_us
-    else:
-        now = plant.tick * plant.dt_us
-        if self._pilot_stopped_us is not None:
-            failsafes.check_input_failsafe(self, now)
-        r = k.STEP(s, self._x_view(), k.OP_PRE, self.armed, not plant.landed)
+        python_tick(self, r - k.NEEDS_PYTHON, pos_due)  # OP_PRE's part is done: go on
+        return
+    if self._pilot_stopped_us is not None:
+        failsafes.check_input_failsafe(self, plant.tick * plant.dt_us)
+    r = k.STEP(s, self._x_view(), k.OP_PRE, self.armed, not plant.landed)
+    python_tick(self, r, pos_due)
+
+
+def python_tick(self: Any, r: int, pos_due: bool) -> None:
+    """The rest of an autopilot tick after the kernel's OP_PRE (its result `r`: rotors found
+    failed or healthy, FENCE_OUT): the failsafes, the flight mode, then OP_POST."""
+    k = ap_kernel
+    s, plant = self._ap_s, self.plant
+    now = plant.tick * plant.dt_us
     fence_out = r >= k.FENCE_OUT
     charge = s.item(k.S_CHARGE)
     if not failsafes.failsafes_quiet(self, fence_out, charge, self.armed and not plant.landed):
