@@ -7,7 +7,9 @@ first run would take the sum. `load_kernels()` takes the maximum instead: when t
 kernel's cache is cold, a child interpreter compiles it (and writes numba's cache) while this
 process compiles the plant kernel; then this process imports the autopilot kernel from the cache
 the child wrote. The child compiles the recorder's MAVLink functions (`sitl.log.codec_numba`,
-~2 s) too when their cache is cold. With a warm cache nothing is started.
+~2 s) too when their cache is cold. With a warm cache nothing is started. The vehicle's fused
+steady-flight loop (`sitl.vehicle.fused`), which calls both kernels, is loaded (or compiled,
+~1.5 s) last, in this process.
 
 "Cold" means: numba's cache directory for the module (the one numba itself would use:
 NUMBA_CACHE_DIR, else `__pycache__` beside the source, else the user-wide cache) holds no index
