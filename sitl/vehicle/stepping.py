@@ -4,7 +4,9 @@ One physics tick (`step`) runs the autopilot first when its tick is due (every
 `rates.ticks(autopilot_hz)` ticks; the position loop every `rates.ticks(position_hz)`), the gust
 update every TURB_TICKS ticks while SIM_WIND_TURB is on, then the plant with the commands in
 effect, then the vehicle's reaction to the plant's events (touchdown, liftoff, ...).
-`advance(n)` is n `step()` calls, with the plant ticks between autopilot ticks in one plant call.
+`advance(n)` is n `step()` calls, with the plant ticks between autopilot ticks in one plant call;
+in steady GUIDED flight it runs many autopilot periods, plant ticks included, in one compiled
+call (`steady_run`, sitl.vehicle.fused) that hands back whenever Python is needed.
 
 An autopilot tick (`autopilot_tick`) is the kernel (sitl.autopilot.kernel) around the vehicle's
 Python logic: OP_PRE (truth, fence test, motor monitor), the failsafes, the flight mode's
@@ -77,8 +79,8 @@ def _run_due(self: Any, due: int, every: Every) -> None:
 
 def advance(self: Any, n: int, every: Every = ()) -> None:
     """n physics ticks, exactly as n `step()` calls (autopilot ticks where due, gusts, events
-    with their times), with the ticks between autopilot ticks in one plant call, and runs of
-    steady GUIDED flight in one compiled call (`steady_run`).
+    with their own times), with the ticks between autopilot ticks in one plant call, and runs
+    of steady GUIDED flight in one compiled call (`steady_run`).
 
     `every`: (stride, fn) pairs; fn(vehicle) runs after each tick that is a multiple of its
     stride (a run hook's `on_tick`, as the runner would call it there), without leaving."""
