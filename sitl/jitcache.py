@@ -7,7 +7,9 @@ first run would take the sum. `load_kernels()` takes the maximum instead: when t
 kernel's cache is cold, a child interpreter compiles it (and writes numba's cache) while this
 process compiles the plant kernel; then this process imports the autopilot kernel from the cache
 the child wrote. The child compiles the recorder's MAVLink functions (`sitl.log.codec_numba`,
-~2 s) too when their cache is cold. With a warm cache nothing is started.
+~2 s) too when their cache is cold. With a warm cache nothing is started. The vehicle's fused
+steady-flight loop (`sitl.vehicle.fused`), which calls both kernels, is loaded (or compiled,
+~1.5 s) last, in this process.
 
 "Cold" means: numba's cache directory for the module (the one numba itself would use:
 NUMBA_CACHE_DIR, else `__pycache__` beside the source, else the user-wide cache) holds no index
@@ -42,6 +44,7 @@ from typing import Any
 PLANT_KERNEL = "sitl.physics.step"
 AUTOPILOT_KERNEL = "sitl.autopilot.kernel"
 LOG_KERNEL = "sitl.log.codec_numba"  # the recorder's MAVLink batches (compiled with the autopilot)
+FUSED_KERNEL = "sitl.vehicle.fused"  # steady flight: calls both kernels (~1 s cold, after them)
 _CHILD_ENV = "DODECA_JIT_CHILD"  # set in the child: it compiles, it starts nothing
 _loaded = False
 _groups: dict[str, tuple[str, ...]] = {}  # source file -> every file of its group
@@ -186,6 +189,8 @@ def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
             importlib.import_module(PLANT_KERNEL)
         if autopilot:
             importlib.import_module(AUTOPILOT_KERNEL)
+        if plant and autopilot:
+            importlib.import_module(FUSED_KERNEL)
         return
     child = None
     # the recorder's kernel too (its first run would compile it later, alone, ~2 s)
@@ -202,6 +207,7 @@ def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
                 child.kill()
                 child.wait()
     importlib.import_module(AUTOPILOT_KERNEL)
+    importlib.import_module(FUSED_KERNEL)  # it links both: compiled once they are loaded
     _loaded = True
 
 
