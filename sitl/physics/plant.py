@@ -473,14 +473,11 @@ class Plant:
                 if self._tap_full is None:  # it let go of the tap: the rest without
                     step_n = self._core_step_n
 
-    def compiled_operands(self) -> CompiledOperands | None:
+    def compiled_operands(self) -> CompiledOperands:
         """The arrays a compiled caller in the vehicle layer passes to the core's own tick loop
         (`sitl.physics.step.tick_n` / `tick_n_tap`) to run plant ticks inside its own loop
-        (sitl.vehicle.fused); it then reports each call's result with `ran_ticks`. None when the
-        plant's core is not the compiled one."""
-        work = getattr(self._core, "work", None)
-        if work is None:
-            return None
+        (sitl.vehicle.fused); it then reports each call's result with `ran_ticks`."""
+        work = self._core.work
         if self._tap_period:
             return CompiledOperands(work, self._tap, self._tap_src, self._tap_period)
         return CompiledOperands(work, _NO_TAP, _NO_TAP, 0)

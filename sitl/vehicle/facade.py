@@ -103,11 +103,11 @@ class Vehicle:
         self._ap_s = self.cascade.s  # the kernel's state array
         self._cmd_view = self._ap_s[ap_kernel.S_CMD : ap_kernel.S_CMD + 12]
         self.truth = Truth(self._ap_s)
-        self._xwork: Any = None
-        self._xview: Any = None
+        # the plant's state vector: a live view, made once by the plant (read, never written)
+        self._x = self.plant.x_view
         self._home_in_s: Any = None  # the home the kernel's fence test has
-        # steady GUIDED runs in one compiled call on the compiled core (loaded by load_kernels)
-        self._fused = fused if self.plant.compiled_operands() is not None else None
+        # steady GUIDED runs in one compiled call (loaded by load_kernels)
+        self._fused = fused
         failsafes.init_state(self)
         self.refresh_truth()
         self.cascade.reset_to(self.truth)
@@ -194,7 +194,7 @@ class Vehicle:
     def refresh_truth(self) -> Truth:
         """Read the true state from the plant now into `self.truth` (the autopilot reads it at its
         own ticks) and return it."""
-        ap_kernel.STEP(self._ap_s, self._x_view(), ap_kernel.OP_PRE, False, False)
+        ap_kernel.STEP(self._ap_s, self._x, ap_kernel.OP_PRE, False, False)
         return self.truth
 
     def _new_monitor(self) -> MotorMonitor:
@@ -222,11 +222,6 @@ class Vehicle:
     # --- pilot (sitl.vehicle.flightmodes) ----------------------------------------------------------
 
     set_pilot = flightmodes.set_pilot
-
-    def _x_view(self) -> Any:
-        """The plant state as a float64 array: a live view (Plant.x_view), kept once taken."""
-        self._xwork = self._xview = self.plant.x_view
-        return self._xview
 
     # --- failsafes, failed motors (sitl.vehicle.failsafes) -----------------------------------------
 

@@ -90,7 +90,7 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
     autopilot, step_n = self._autopilot, plant.step_n_unchecked
     due = _next_due(plant.tick, every)
     gusts = self._sim["SIM_WIND_TURB"] > 0.0  # only a parameter change turns them on or off
-    fused = self._fused  # sitl.vehicle.fused (loaded with the kernels); None: no compiled plant
+    fused = self._fused  # sitl.vehicle.fused (loaded with the kernels)
     while n > 0:
         if self._pending:
             parameters.apply_pending(self)
@@ -98,7 +98,7 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
         tick = plant.tick
         phase = tick % ta
         if phase == 0:
-            if fused and steady_guided(self) and not (gusts and tick % TURB_TICKS == 0):
+            if steady_guided(self) and not (gusts and tick % TURB_TICKS == 0):
                 stop = steady_run(self, n, due, gusts)
                 n -= stop.ticks
                 if stop.reason is not fused.Stop.PYTHON:
@@ -143,7 +143,7 @@ def steady_run(self: Any, n: int, due: int, gusts: bool) -> SteadyRun:
         sync_kernel_inputs(self)
     plant = self.plant
     ops = plant.compiled_operands()
-    x = self._xview if self._xwork is not None else self._x_view()
+    x = self._x
     fused = self._fused
     stop = fused.run_steady(
         ops.work,
@@ -208,9 +208,7 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
     if self.home is not self._home_in_s or self._batt_quiet_ap is not self.ap:
         sync_kernel_inputs(self)
     if steady_guided(self):
-        # the plant's state view, made once (the uncompiled plant's is a fresh copy each time)
-        x = self._xview if self._xwork is not None else self._x_view()
-        r = k.STEP(s, x, k.OP_STEADY, pos_due, self._yaw_face_target)
+        r = k.STEP(s, self._x, k.OP_STEADY, pos_due, self._yaw_face_target)
         if r < k.NEEDS_PYTHON:  # the whole tick was done
             self._cmd = self._cmd_view.tolist()
             return
@@ -218,7 +216,7 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
         return
     if self._pilot_stopped_us is not None:
         failsafes.check_input_failsafe(self, plant.tick * plant.dt_us)
-    r = k.STEP(s, self._x_view(), k.OP_PRE, self.armed, not plant.landed)
+    r = k.STEP(s, self._x, k.OP_PRE, self.armed, not plant.landed)
     python_tick(self, r, pos_due)
 
 
