@@ -24,7 +24,6 @@ from typing import Any
 import numpy as np
 
 from mavlink_bridge import commands, ftp, handlers, identity  # noqa: F401  (commands, ftp, identity register handlers)
-from mavlink_bridge.geo import Home
 from mavlink_bridge.handlers import Peer, PeerLink
 from mavlink_bridge.parameters import ParamServer
 from mavlink_bridge.streams import DEFAULT_HZ, STREAM_BY_ID, STREAMS, Stream, StreamView
@@ -38,6 +37,7 @@ from mavlink_bridge.wire import (
     pack,
     payload,
 )
+from sitl.geo import Home
 from sitl.inputs import Command, CommandResult, GcsHeartbeat, PilotInput, Severity, VehicleEvent
 from sitl.vehicle.runhooks import RunHooks
 

@@ -21,7 +21,7 @@ Messages and commands handled here:
   target was taken, and once a second to everyone while the vehicle is in GUIDED.
 
 Global positions become local NED about the NED origin (the parameter file's home, where the
-vehicle boots) on the local tangent plane of `mavlink_bridge.geo`, the same one the bridge's
+vehicle boots) on the local tangent plane of `sitl.geo`, the same one the bridge's
 GLOBAL_POSITION_INT uses; relative altitudes are above the current home (DO_SET_HOME may move it).
 
 Every field is checked before anything reaches the vehicle: NaN or inf in a used field, an unknown
@@ -39,8 +39,8 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavlink_bridge import geo
 from mavlink_bridge.handlers import CommandArgs, Context, Peer, on_command, on_message
+from sitl import geo
 from sitl.inputs import (
     AttitudeTarget,
     ChangeSpeed,

@@ -28,7 +28,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from mavlink_bridge.geo import Home
+from sitl.geo import Home
 from sitl.inputs import Command, CommandResult, ParamInfo, PilotInput, Severity
 
 

@@ -1,8 +1,7 @@
 """Local tangent plane about home: geodetic (lat, lon, alt AMSL) <-> local NED metres.
 
 The one conversion of the project: the vehicle's telemetry (its home after re-homing) and the
-MAVLink bridge (`mavlink_bridge.geo` re-exports it) both use it, so that a position converted
-one way and back is the same point.
+MAVLink bridge both use it, so that a position converted one way and back is the same point.
 
 The local NED frame has its origin at home (on the ground, z = 0 at home altitude), north x, east
 y, down z. The conversion is the flat-earth (equirectangular) approximation on the WGS-84

@@ -7,9 +7,9 @@ import math
 import pytest
 
 from mavlink_bridge.ftp import reply
-from mavlink_bridge.geo import Home
 from mavlink_bridge.streams import battery_cells_mv
 from mavlink_bridge.wire import clamp_int, fits_or, to_int
+from sitl.geo import Home
 
 
 def test_tangent_plane_round_trip_and_scale():
