@@ -116,7 +116,6 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     from sitl.log.recorder import TickDigest, autopilot_sample, build_id
     from sitl.machine import package_version
     from sitl.params import params_from_dict
-    from sitl.physics.plant import default_kernel
     from sitl.vehicle.facade import Vehicle
 
     meta = run_log.meta
@@ -134,14 +133,8 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     params = params_from_dict(table, source=meta.get("params_source", "<log>"))
     if int(meta.get("start_tick", "0")) != 0:
         raise SitlError(f"{run_log.path}: the run started at tick {meta['start_tick']}: expected 0")
-    kernel = default_kernel()  # the one plant model, whatever kernel the log names
-    # the autopilot the run used: this build has one (the compiled kernel)
-    autopilot = meta.get("autopilot") or Vehicle.autopilot
-    if autopilot != Vehicle.autopilot:
-        raise SitlError(
-            f"{run_log.path}: autopilot {autopilot!r}: this build has only {Vehicle.autopilot!r}"
-        )
-    vehicle = Vehicle(params, seed=int(meta["seed"]), kernel=kernel)
+    # one plant and one autopilot model: a log of this version was recorded on them
+    vehicle = Vehicle(params, seed=int(meta["seed"]))
     try:
         digest = TickDigest(
             vehicle, int(meta.get("full_digest_ticks", "1")), meta.get("tick_digest", "x")
@@ -155,11 +148,6 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
         raise SitlError(f"{run_log.path}: no /digest records: nothing to compare")
     last = max(recorded)
     notes = []
-    if getattr(kernel, "name", "") != meta.get("kernel", "python"):
-        notes.append(
-            f"recorded with kernel {meta.get('kernel')!r}, "
-            f"re-simulated with {getattr(kernel, 'name', '?')!r}"
-        )
     if meta.get("build") and meta["build"] != build_id():
         notes.append(
             f"recorded by build {meta['build']}, re-simulated by build {build_id()}: "
