@@ -8,8 +8,12 @@ kernel's cache is cold, a child interpreter compiles it (and writes numba's cach
 process compiles the plant kernel; then this process imports the autopilot kernel from the cache
 the child wrote. The child compiles the recorder's MAVLink functions (`sitl.log.codec_numba`,
 ~2 s) too when their cache is cold. With a warm cache nothing is started. The vehicle's fused
-steady-flight loop (`sitl.vehicle.fused`), which calls both kernels, is loaded (or compiled,
-~1.5 s) last, in this process.
+steady-flight loop (`sitl.vehicle.fused_kernel`), which links both kernels' functions, can only
+compile after them (~1.5 s): on a cold cache a second child compiles it in the background
+(loading the two kernels from the cache just written) while this process starts flying on the
+step-by-step path, which gives the same state bit for bit; `fused_loop()` hands the loop over
+once that child is done. So the first run waits for the slower of the two kernels, not for the
+sum.
 
 "Cold" means: numba's cache directory for the module (the one numba itself would use:
 NUMBA_CACHE_DIR, else `__pycache__` beside the source, else the user-wide cache) holds no index
@@ -44,9 +48,10 @@ from typing import Any
 PLANT_KERNEL = "sitl.physics.step"
 AUTOPILOT_KERNEL = "sitl.autopilot.kernel"
 LOG_KERNEL = "sitl.log.codec_numba"  # the recorder's MAVLink batches (compiled with the autopilot)
-FUSED_KERNEL = "sitl.vehicle.fused"  # steady flight: calls both kernels (~1 s cold, after them)
+FUSED_KERNEL = "sitl.vehicle.fused_kernel"  # steady flight: links both kernels (~1.5 s, after them)
 _CHILD_ENV = "DODECA_JIT_CHILD"  # set in the child: it compiles, it starts nothing
 _loaded = False
+_fused_child: subprocess.Popen[bytes] | None = None  # compiling the fused loop, on a cold cache
 _groups: dict[str, tuple[str, ...]] = {}  # source file -> every file of its group
 
 
@@ -103,6 +108,22 @@ def share_source_stamp(files: list[Path], also: tuple[Path, ...] = ()) -> None:
         _Grouped.__name__ = _Grouped.__qualname__ = f"Grouped{base.__name__}"
         grouped.append(_Grouped)
     classes[:0] = grouped  # numba's list, read when each cached function is decorated
+
+
+def stamp_fused_loop() -> None:
+    """Declare the stamp group of the fused loop (`FUSED_KERNEL`): it compiles the plant's and
+    the autopilot's functions into its own library, so its cache is stamped with their sources
+    and sitl/rotations.py. Here, not in its module, so that `cache_is_cold` can judge its cache
+    before anything imports it (which would compile it)."""
+    sitl = Path(__file__).resolve().parent
+    share_source_stamp(
+        [sitl / "vehicle" / "fused_kernel.py"],
+        also=(
+            *sorted((sitl / "physics").glob("*.py")),
+            *sorted((sitl / "autopilot").glob("*.py")),
+            sitl / "rotations.py",
+        ),
+    )
 
 
 def _source(module: str) -> Path | None:
@@ -183,14 +204,12 @@ def _compile_in_child(*modules: str) -> subprocess.Popen[bytes] | None:
 def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
     """Import the compiled kernels asked for, compiling the two in parallel on a cold cache.
     Raises ImportError as the imports would (numba missing)."""
-    global _loaded
+    global _loaded, _fused_child
     if _loaded or not (plant and autopilot) or os.environ.get(_CHILD_ENV):
         if plant:
             importlib.import_module(PLANT_KERNEL)
         if autopilot:
             importlib.import_module(AUTOPILOT_KERNEL)
-        if plant and autopilot:
-            importlib.import_module(FUSED_KERNEL)
         return
     child = None
     # the recorder's kernel too (its first run would compile it later, alone, ~2 s)
@@ -207,8 +226,30 @@ def load_kernels(plant: bool = True, autopilot: bool = True) -> None:
                 child.kill()
                 child.wait()
     importlib.import_module(AUTOPILOT_KERNEL)
-    importlib.import_module(FUSED_KERNEL)  # it links both: compiled once they are loaded
+    if FUSED_KERNEL not in sys.modules and _fused_child is None:
+        stamp_fused_loop()
+        if cache_is_cold(FUSED_KERNEL):  # it links both: compiled once they are in the cache
+            _fused_child = _compile_in_child(PLANT_KERNEL, AUTOPILOT_KERNEL, FUSED_KERNEL)
+        if _fused_child is None:
+            importlib.import_module(FUSED_KERNEL)
     _loaded = True
+
+
+def fused_loop(wait: bool) -> Any:
+    """The fused steady-flight loop's module (`FUSED_KERNEL`), or None while the background
+    child still compiles it and `wait` is False. Imported here when no child runs (it then
+    compiles in this process if its cache is cold, as when the child failed)."""
+    global _fused_child
+    module = sys.modules.get(FUSED_KERNEL)
+    if module is not None:
+        return module
+    child = _fused_child
+    if child is not None:
+        if not wait and child.poll() is None:
+            return None
+        child.wait()
+        _fused_child = None
+    return importlib.import_module(FUSED_KERNEL)
 
 
 def entry_point(dispatcher: Any) -> Any:

@@ -13,10 +13,13 @@ per run, 5 repeats) were chosen so that two benches in a row on a quiet machine 
 - plant_ref_us_per_step: the same model uncompiled (numba's NUMBA_DISABLE_JIT=1, in a child
   interpreter, over at most `UNCOMPILED_STEPS` ticks a run): the cost of the debugging and
   coverage path, reported without a target.
-- kernel_compile_s (and its CPU seconds, kernel_compile_cpu_s, less sensitive to a loaded
-  machine) / kernel_load_s: loading both compiled kernels (plant and autopilot) in a fresh
-  interpreter with an empty numba cache (the first run on a machine: the two compile in
-  parallel, `sitl.jitcache`) and with the warm one.
+- kernel_compile_s / kernel_load_s: loading both compiled kernels (plant and autopilot) in a
+  fresh interpreter with an empty numba cache (the first run on a machine: the two compile in
+  parallel, `sitl.jitcache`) and with the warm one: how long a first run waits before it flies.
+  fused_loop_ready_s: on that first run, until the fused steady-flight loop, compiled in the
+  background after them, is loaded too (the vehicle flies step by step until then, with the
+  same result). kernel_compile_cpu_s: the CPU seconds of all of that first run's compilation
+  (every process; less sensitive to a loaded machine).
 - full_loop_* and the real-time, latency, memory and log figures: `sitl.app.bench_loop`.
 """
 
@@ -124,13 +127,15 @@ def plant_uncompiled_us_per_step(
     return [float(v) for v in json.loads(out.stdout.strip().splitlines()[-1])]
 
 
-def kernel_import_s(cold: bool) -> tuple[float, float] | None:
-    """(wall, CPU) seconds to load both compiled kernels (plant and autopilot, as a first run does:
-    `sitl.jitcache.load_kernels`) in a fresh interpreter: with an empty numba cache (cold: the
-    first run's compilation, CPU counting both processes) or with the normal, warm one."""
+def kernel_import_s(cold: bool) -> tuple[float, float, float] | None:
+    """(wall, wall until the fused loop is loaded too, CPU) seconds to load both compiled
+    kernels (plant and autopilot, as a first run does: `sitl.jitcache.load_kernels`) in a fresh
+    interpreter: with an empty numba cache (cold: the first run's compilation, CPU counting
+    every process) or with the normal, warm one."""
     code = (
-        "import time; t = time.perf_counter(); from sitl.jitcache import load_kernels; "
-        "load_kernels(); print(time.perf_counter() - t)"
+        "import time; t = time.perf_counter(); from sitl import jitcache; "
+        "jitcache.load_kernels(); print(time.perf_counter() - t); "
+        "jitcache.fused_loop(wait=True); print(time.perf_counter() - t)"
     )
     env = dict(os.environ)
     with tempfile.TemporaryDirectory(prefix="dodeca-numba-cache-") as cache:
@@ -150,7 +155,8 @@ def kernel_import_s(cold: bool) -> tuple[float, float] | None:
     if out.returncode != 0:
         return None
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return float(out.stdout.split()[-1]), cpu
+    wall, fused = (float(v) for v in out.stdout.split()[-2:])
+    return wall, fused, cpu
 
 
 def _version(dist: str) -> str | None:
@@ -195,14 +201,18 @@ def run_bench(
         notes["plant_ref_us_per_step"] = "the uncompiled plant failed in a child interpreter"
     else:
         settle(result, "plant_ref_us_per_step", uncompiled, notes)
-    keys = ("kernel_compile_s", "kernel_compile_cpu_s", "kernel_load_s")
+    keys = ("kernel_compile_s", "fused_loop_ready_s", "kernel_compile_cpu_s", "kernel_load_s")
     result.update({k: None for k in keys})
     if not compile_times:
         notes.update({k: "not measured (--no-compile)" for k in keys})
     else:
         cold, warm = kernel_import_s(cold=True), kernel_import_s(cold=False)
         if cold is not None and warm is not None:
-            result["kernel_compile_s"], result["kernel_compile_cpu_s"] = cold
+            (
+                result["kernel_compile_s"],
+                result["fused_loop_ready_s"],
+                result["kernel_compile_cpu_s"],
+            ) = cold
             result["kernel_load_s"] = warm[0]
         else:
             notes.update(

@@ -516,6 +516,10 @@ def loop_figures(
     params = dataclasses.replace(
         params, battery=dataclasses.replace(params.battery, unlimited=True)
     )
+    from sitl import jitcache
+
+    jitcache.load_kernels()
+    jitcache.fused_loop(wait=True)  # a first run's background compilation: not in the figures
     from sitl.app.runner import freeze_startup_objects
 
     freeze_startup_objects()  # as `dodeca-sitl run` does before its loop

@@ -89,7 +89,7 @@ class Vehicle:
         from sitl.jitcache import load_kernels
 
         load_kernels(plant=kernel is None)  # a first run compiles both kernels at once
-        from sitl.vehicle import fused  # (after them: it calls both)
+        from sitl.vehicle import fused  # its compiled loop: loaded (or compiling) by now
 
         self.params = params
         self.seed = seed

@@ -18,45 +18,22 @@ Python saved per autopilot tick). It returns as soon as anything needs Python, w
 - END: the ticks asked for are done.
 
 The caller gives it only ticks at which an autopilot tick is due and nothing else needs Python
-first (sitl.vehicle.stepping.advance). Its cache is stamped with the sources of the plant, the
-autopilot and sitl/rotations.py (`sitl.jitcache.share_source_stamp`): it compiles their
-functions into its own library, so an edit of any of them must recompile it.
+first (sitl.vehicle.stepping.advance), and only once `ready()`: the compiled loop is
+`sitl.vehicle.fused_kernel`, which a first run (a cold numba cache) compiles in the background
+(`sitl.jitcache.load_kernels`) while the vehicle flies on the step-by-step path.
 """
 
 from __future__ import annotations
 
-import enum
-from pathlib import Path
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
 
 from sitl import jitcache
+from sitl.vehicle.stop import Stop
 
-_SITL = Path(__file__).resolve().parent.parent
-jitcache.share_source_stamp(
-    [Path(__file__).resolve()],
-    also=(
-        *sorted((_SITL / "physics").glob("*.py")),
-        *sorted((_SITL / "autopilot").glob("*.py")),
-        _SITL / "rotations.py",
-    ),
-)
-
-import numba  # noqa: E402 - after the stamp (a cached function picks its locator when decorated)
-import numpy as np  # noqa: E402
-
-from sitl.autopilot import kernel as ap_kernel  # noqa: E402
-from sitl.physics import step as plant_step  # noqa: E402
-from sitl.physics.layout import DONE_SHIFT, EVENTS, TAP_FULL  # noqa: E402
-
-
-class Stop(enum.IntEnum):
-    """Why `run_steady` returned (module docstring)."""
-
-    END = 0
-    DUE = 1
-    GUST = 2
-    PLANT = 3
-    PYTHON = 4
+_run: Callable[..., tuple[int, int, int, int, int, int]] | None = None
 
 
 class SteadyRun(NamedTuple):
@@ -73,75 +50,26 @@ class SteadyRun(NamedTuple):
     ap_result: int
 
 
-_OP_STEADY = int(ap_kernel.OP_STEADY)
-_NEEDS_PYTHON = int(ap_kernel.NEEDS_PYTHON)
-_C = ap_kernel.S_CMD  # the 12 speed commands in the autopilot's state (rad/s)
-_END, _DUE, _GUST, _PLANT, _PYTHON = (int(r) for r in Stop)
-_ARR = numba.float64[::1]
-_I64 = numba.int64
-_RESULT = numba.types.UniTuple(_I64, 6)
+def ready() -> bool:
+    """True once the compiled loop is loaded (at once with a warm numba cache; on a first run,
+    when the background compilation is done). Until then the vehicle steps tick by tick."""
+    if _run is not None:
+        return True
+    module = jitcache.fused_loop(wait=False)
+    if module is None:
+        return False
+    _set(module)
+    return True
 
-_ap = ap_kernel.step
-_tick_n = plant_step.tick_n
-_tick_n_tap = plant_step.tick_n_tap
+
+def _load() -> Callable[..., Any]:
+    return _set(jitcache.fused_loop(wait=True))
 
 
-@numba.njit(
-    _RESULT(_ARR, _ARR, _ARR, _ARR, _ARR, _I64, _I64, _I64, _I64, _I64, _I64, _I64, numba.boolean),
-    cache=True,
-    nogil=True,
-    error_model="numpy",
-)
-def _run(
-    w: np.ndarray,
-    tap: np.ndarray,
-    src: np.ndarray,
-    s: np.ndarray,
-    x: np.ndarray,
-    tap_period: int,
-    tick: int,
-    n: int,
-    ticks_att: int,
-    ticks_pos: int,
-    turb_ticks: int,
-    due: int,
-    face: bool,
-) -> tuple[int, int, int, int, int, int]:
-    """The loop of `run_steady` (its arguments, in the same order, and its result as a tuple:
-    reason, ticks, event flags, tap full (1 / 0), batch end, autopilot result)."""
-    done = 0
-    while True:
-        # an autopilot tick (`tick` is a multiple of ticks_att)
-        r = _ap(s, x, _OP_STEADY, tick % ticks_pos == 0, face)
-        if r >= _NEEDS_PYTHON:
-            return (_PYTHON, done, 0, 0, tick, r)
-        k = ticks_att if ticks_att < n - done else n - done  # up to the next autopilot tick
-        if turb_ticks > 0 and turb_ticks - tick % turb_ticks < k:
-            k = turb_ticks - tick % turb_ticks  # ... or the next gust update
-        if due >= 0 and due - tick < k:
-            k = due - tick  # ... or the next run hook
-        end = tick + k
-        if tap_period > 0:
-            res = _tick_n_tap(
-                w, tap, src, k, s[_C], s[_C + 1], s[_C + 2], s[_C + 3], s[_C + 4], s[_C + 5],
-                s[_C + 6], s[_C + 7], s[_C + 8], s[_C + 9], s[_C + 10], s[_C + 11],
-            )  # fmt: skip
-        else:
-            res = _tick_n(
-                w, k, s[_C], s[_C + 1], s[_C + 2], s[_C + 3], s[_C + 4], s[_C + 5],
-                s[_C + 6], s[_C + 7], s[_C + 8], s[_C + 9], s[_C + 10], s[_C + 11],
-            )  # fmt: skip
-        ran = res >> DONE_SHIFT
-        done += ran
-        tick += ran
-        if res & (EVENTS | TAP_FULL):
-            return (_PLANT, done, res & EVENTS, 1 if res & TAP_FULL else 0, end, 0)
-        if done == n:
-            return (_END, done, 0, 0, end, 0)
-        if tick == due:
-            return (_DUE, done, 0, 0, end, 0)
-        if turb_ticks > 0 and tick % turb_ticks == 0:
-            return (_GUST, done, 0, 0, end, 0)
+def _set(module: Any) -> Callable[..., Any]:
+    global _run
+    _run = module.RUN
+    return module.RUN
 
 
 def run_steady(
@@ -166,10 +94,11 @@ def run_steady(
     `src` when `tap_period` > 0: `Plant.compiled_operands`). `turb_ticks`: the gust update
     period in ticks, 0 without gusts; `due`: the next run hook's tick, -1 without; `face`: the
     heading follows the target (OP_STEADY's b). Returns when Python is needed (`Stop`)."""
-    reason, ticks, events, full, batch_end, r = _RUN(
+    run = _run if _run is not None else _load()
+    reason, ticks, events, full, batch_end, r = run(
         work, tap, src, s, x, tap_period, tick, n, ticks_att, ticks_pos, turb_ticks, due, face
     )
     return SteadyRun(Stop(reason), ticks, events, full != 0, batch_end, r)
 
 
-_RUN = jitcache.entry_point(_run)
+__all__ = ["SteadyRun", "Stop", "ready", "run_steady"]

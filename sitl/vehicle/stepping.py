@@ -90,7 +90,7 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
     autopilot, step_n = self._autopilot, plant.step_n_unchecked
     due = _next_due(plant.tick, every)
     gusts = self._sim["SIM_WIND_TURB"] > 0.0  # only a parameter change turns them on or off
-    fused = self._fused  # sitl.vehicle.fused (loaded with the kernels)
+    fused = self._fused  # sitl.vehicle.fused (its loop compiled in the background on a first run)
     while n > 0:
         if self._pending:
             parameters.apply_pending(self)
@@ -98,7 +98,11 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
         tick = plant.tick
         phase = tick % ta
         if phase == 0:
-            if steady_guided(self) and not (gusts and tick % TURB_TICKS == 0):
+            if (
+                steady_guided(self)
+                and not (gusts and tick % TURB_TICKS == 0)
+                and fused.ready()  # until then, step by step: the same state bit for bit
+            ):
                 stop = steady_run(self, n, due, gusts)
                 n -= stop.ticks
                 if stop.reason is not fused.Stop.PYTHON:

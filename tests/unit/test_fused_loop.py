@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+from sitl import jitcache
 from sitl.autopilot import kernel
 from sitl.inputs import FlightMode, GuidedTarget, Land, SetMode, SetParam
 from sitl.params import Params
@@ -27,7 +28,9 @@ def _stopped(*rotors: int) -> list[RotorFailure]:
 
 @pytest.fixture
 def reasons(monkeypatch: pytest.MonkeyPatch) -> Counter[fused.Stop]:
-    """Why each fused call returned, counted."""
+    """Why each fused call returned, counted (the loop loaded first: on a cold numba cache it
+    compiles in the background, and the vehicle would step without it meanwhile)."""
+    jitcache.fused_loop(wait=True)
     seen: Counter[fused.Stop] = Counter()
     run = fused.run_steady
 
@@ -162,4 +165,28 @@ def test_fused_returns_at_a_plant_event(params: Params) -> None:
     a.plant.step_n_unchecked(a._cmd, stop.batch_end - a.tick)
     arming.plant_events(a)
     _twin_check(a, b)
+    assert a.drain_events() == b.drain_events()
+
+
+def test_before_the_fused_loop_is_loaded_the_vehicle_flies_the_same_step_by_step(
+    params: Params, reasons: Counter[fused.Stop], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A first run flies on the step-by-step path while the fused loop compiles in the
+    background (sitl.jitcache): the flight is bit for bit the same as with the loop loaded
+    throughout, and the loop is taken up the moment it is ready."""
+    a, b = Vehicle(params, seed=3), Vehicle(params, seed=3)
+    for v in (a, b):
+        v.start_hover(10.0)
+        v.handle(GuidedTarget(pos_ned_m=(8.0, -4.0, -6.0)))
+    loaded = {"now": False}
+    monkeypatch.setattr(fused, "ready", lambda: loaded["now"])
+    a.advance(6000)
+    assert not reasons  # not loaded: no fused call
+    loaded["now"] = True
+    a.advance(4000)
+    assert reasons[fused.Stop.END] >= 1  # taken up at once
+    for _ in range(10000):
+        b.step()
+    assert a.state_digest() == b.state_digest()
+    assert a.plant.digest == b.plant.digest
     assert a.drain_events() == b.drain_events()

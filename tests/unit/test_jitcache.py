@@ -11,13 +11,22 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 _CHILD = """
-import json
-from sitl.jitcache import AUTOPILOT_KERNEL, PLANT_KERNEL, cache_is_cold, load_kernels
-before = [cache_is_cold(AUTOPILOT_KERNEL), cache_is_cold(PLANT_KERNEL)]
-load_kernels()
+import json, sys
+from sitl import jitcache
+from sitl.jitcache import AUTOPILOT_KERNEL, FUSED_KERNEL, PLANT_KERNEL, cache_is_cold
+jitcache.stamp_fused_loop()
+kernels = (AUTOPILOT_KERNEL, PLANT_KERNEL, FUSED_KERNEL)
+before = [cache_is_cold(m) for m in kernels]
+jitcache.load_kernels()
 import sitl.autopilot.kernel, sitl.physics.step
-after = [cache_is_cold(AUTOPILOT_KERNEL), cache_is_cold(PLANT_KERNEL)]
-print(json.dumps({"before": before, "after": after}))
+from sitl.vehicle import fused
+background = FUSED_KERNEL not in sys.modules and jitcache._fused_child is not None
+module = jitcache.fused_loop(wait=True)
+run = module._run
+compiled_here = sum(run.stats.cache_misses.values())
+after = [cache_is_cold(m) for m in kernels]
+print(json.dumps({"before": before, "after": after, "background": background,
+                  "compiled_here": compiled_here, "ready": fused.ready()}))
 """
 
 
@@ -36,14 +45,28 @@ def _run(cache: Path) -> dict:
 
 
 def test_an_empty_cache_is_cold_and_one_first_run_fills_it_for_both_kernels(tmp_path):
+    """The first run compiles the two kernels at once and the fused loop in the background (a
+    child writes its cache, this process loads it); the second run loads all three."""
     first = _run(tmp_path)
-    assert first == {"before": [True, True], "after": [False, False]}
+    assert first == {
+        "before": [True, True, True],
+        "after": [False, False, False],
+        "background": True,
+        "compiled_here": 0,
+        "ready": True,
+    }
     # the autopilot kernel's cache was written (by the child the first run started)
     assert list(tmp_path.rglob("kernel.step-*.nbi")), sorted(
         p.name for p in tmp_path.rglob("*.nbi")
     )
     second = _run(tmp_path)
-    assert second == {"before": [False, False], "after": [False, False]}
+    assert second == {
+        "before": [False, False, False],
+        "after": [False, False, False],
+        "background": False,
+        "compiled_here": 0,
+        "ready": True,
+    }
 
 
 # In a copy of the tree (the editable install's finder set aside, so that the copy is imported):

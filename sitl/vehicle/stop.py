@@ -1,0 +1,16 @@
+"""Why the compiled steady-flight loop returned (`sitl.vehicle.fused`), on its own so that the
+loop's module and its Python face share it without either compiling the other."""
+
+from __future__ import annotations
+
+import enum
+
+
+class Stop(enum.IntEnum):
+    """Why `run_steady` returned (module docstring)."""
+
+    END = 0
+    DUE = 1
+    GUST = 2
+    PLANT = 3
+    PYTHON = 4
