@@ -253,6 +253,103 @@ class AutopilotParams:
     guid_timeout: float = _num(0.1, 60.0)  # s a GUIDED velocity target is held
 
 
+# --- sensors (docs/sensors.md) ----------------------------------------------------------------
+# Vectors are 3 numbers in body FRD axes unless the name says otherwise; densities are per
+# root hertz (rt_hz); every rate must divide the physics rate into whole ticks.
+
+
+@dataclass(frozen=True, slots=True)
+class ImuParams:
+    """Gyro and accelerometer sampled at the physics rate (sitl/physics/sensors/imu.py)."""
+
+    pos_frd_m: tuple[float, ...] = _num(-20.0, 20.0)  # IMU place relative to the CG (3)
+    gyro_noise_density_rad_s_rt_hz: float = _num(0.0, 1.0)  # white noise N
+    gyro_bias_walk_rad_s2_rt_hz: float = _num(0.0, 1.0)  # Gauss-Markov driving density
+    gyro_bias_tau_s: float = _num(0.0, 1e7, lo_open=True)  # its correlation time
+    gyro_turn_on_sigma_rad_s: float = _num(0.0, 1.0)  # bias drawn once at start, per axis
+    gyro_scale_error: tuple[float, ...] = _num(-0.5, 0.5)  # per axis, fraction (3)
+    gyro_range_rad_s: float = _num(0.0, 1000.0, lo_open=True)  # saturation, +-
+    gyro_lsb_rad_s: float = _num(0.0, 1.0)  # quantisation step (0: none)
+    gyro_bandwidth_hz: float = _num(0.0, 1e5)  # first-order sampling filter (0: none)
+    accel_noise_density_m_s2_rt_hz: float = _num(0.0, 10.0)
+    accel_bias_walk_m_s3_rt_hz: float = _num(0.0, 10.0)
+    accel_bias_tau_s: float = _num(0.0, 1e7, lo_open=True)
+    accel_turn_on_sigma_m_s2: float = _num(0.0, 10.0)
+    accel_scale_error: tuple[float, ...] = _num(-0.5, 0.5)  # (3)
+    accel_range_m_s2: float = _num(0.0, 10000.0, lo_open=True)
+    accel_lsb_m_s2: float = _num(0.0, 10.0)
+    accel_bandwidth_hz: float = _num(0.0, 1e5)
+    # rotor vibration: amplitude of rotor i = imbalance_i x k x thrust_i (docs/sensors.md)
+    vib_accel_m_s2_per_n: float = _num(0.0, 10.0)
+    vib_gyro_rad_s_per_n: float = _num(0.0, 1.0)
+    vib_axial_ratio: float = _num(0.0, 10.0)  # body-z amplitude / in-plane amplitude
+    rotor_imbalance: tuple[float, ...] = _num(0.0, 100.0)  # per rotor, paper order (12)
+
+
+@dataclass(frozen=True, slots=True)
+class GnssParams:
+    """GNSS receiver (sitl/physics/sensors/gnss.py)."""
+
+    rate_hz: int = _num(1, 100)
+    lag_ms: float = _num(0.0, 500.0)  # the output is the truth of lag_ms ago
+    lock_time_s: float = _num(0.0, 3600.0)  # no fix before this time after boot
+    numsats: int = _num(0, 64)
+    uere_m: float = _num(0.0, 100.0)  # 1-sigma user equivalent range error
+    hdop: float = _num(0.1, 50.0, lo_open=True)  # at `numsats` satellites
+    vdop: float = _num(0.1, 50.0, lo_open=True)
+    drift_tau_s: float = _num(0.0, 1e5, lo_open=True)  # first-order Gauss-Markov drift
+    pos_noise_density_xy_m_rt_hz: float = _num(0.0, 100.0)  # white, per horizontal axis
+    pos_noise_density_z_m_rt_hz: float = _num(0.0, 100.0)
+    vel_noise_xy_m_s: float = _num(0.0, 100.0)  # white, 1 sigma per sample and axis
+    vel_noise_z_m_s: float = _num(0.0, 100.0)
+
+
+@dataclass(frozen=True, slots=True)
+class BaroParams:
+    """Barometer on the ISA standard atmosphere (sitl/physics/sensors/baro.py)."""
+
+    rate_hz: int = _num(1, 10000)
+    noise_pa: float = _num(0.0, 1e4)  # white, 1 sigma per sample
+    drift_m_rt_s: float = _num(0.0, 100.0)  # random walk of the altitude it reads
+    temp_offset_k: float = _num(-100.0, 100.0)  # sensor temperature above ISA
+    temp_sigma_k: float = _num(0.0, 100.0)  # slow temperature wander (Gauss-Markov)
+    temp_tau_s: float = _num(0.0, 1e6, lo_open=True)
+
+
+@dataclass(frozen=True, slots=True)
+class MagParams:
+    """Magnetometer (sitl/physics/sensors/magnetometer.py)."""
+
+    rate_hz: int = _num(1, 10000)
+    declination_deg: float = _num(-180.0, 180.0)  # at home, east positive
+    inclination_deg: float = _num(-90.0, 90.0)  # at home, down positive
+    intensity_mgauss: float = _num(0.0, 1e4)  # total field at home
+    noise_mgauss: float = _num(0.0, 1e4)  # white, 1 sigma per sample and axis
+    hard_iron_mgauss: tuple[float, ...] = _num(-1e4, 1e4)  # offset (3)
+    soft_iron: tuple[float, ...] = _num(-10.0, 10.0)  # 3x3 row-major (9)
+    current_mgauss_per_a: tuple[float, ...] = _num(-100.0, 100.0)  # per A of total (3)
+
+
+@dataclass(frozen=True, slots=True)
+class RangefinderParams:
+    """Downward rangefinder (sitl/physics/sensors/rangefinder.py)."""
+
+    rate_hz: int = _num(1, 10000)
+    min_m: float = _num(0.0, 1000.0)
+    max_m: float = _num(0.0, 10000.0, lo_open=True)
+    noise_m: float = _num(0.0, 100.0)  # white, 1 sigma per sample
+    pos_frd_m: tuple[float, ...] = _num(-20.0, 20.0)  # its place relative to the CG (3)
+
+
+@dataclass(frozen=True, slots=True)
+class SensorsParams:
+    imu: ImuParams
+    gnss: GnssParams
+    baro: BaroParams
+    mag: MagParams
+    rangefinder: RangefinderParams
+
+
 @dataclass(frozen=True, slots=True)
 class Params:
     """All the parameters of one airframe; `source` is the file it was loaded from."""
@@ -270,6 +367,7 @@ class Params:
     home: HomeParams
     rates: RatesParams
     autopilot: AutopilotParams
+    sensors: SensorsParams
     source: str = ""
 
 
@@ -509,9 +607,46 @@ def _check_cross(p: Params, file: str) -> None:
         raise ParamError(
             file, "battery.cutoff_v", b.cutoff_v, f"a voltage below the full pack's {full_v:g} V"
         )
+    _check_sensors(p, file)
     if p.esc.gain_set not in p.esc.gains:
         raise ParamError(
             file, "esc.gain_set", p.esc.gain_set, f"one of the gain sets {sorted(p.esc.gains)}"
+        )
+
+
+def _check_sensors(p: Params, file: str) -> None:
+    """Sensor rates that divide the physics rate; vectors of the right length."""
+    s = p.sensors
+    for name in ("gnss", "baro", "mag", "rangefinder"):
+        hz = getattr(s, name).rate_hz
+        if hz > p.rates.physics_hz or p.rates.physics_hz % hz:
+            raise ParamError(
+                file,
+                f"sensors.{name}.rate_hz",
+                hz,
+                f"a rate that divides physics_hz = {p.rates.physics_hz} into whole ticks",
+            )
+    sizes = (
+        ("imu.pos_frd_m", s.imu.pos_frd_m, 3),
+        ("imu.gyro_scale_error", s.imu.gyro_scale_error, 3),
+        ("imu.accel_scale_error", s.imu.accel_scale_error, 3),
+        ("imu.rotor_imbalance", s.imu.rotor_imbalance, 12),
+        ("mag.hard_iron_mgauss", s.mag.hard_iron_mgauss, 3),
+        ("mag.soft_iron", s.mag.soft_iron, 9),
+        ("mag.current_mgauss_per_a", s.mag.current_mgauss_per_a, 3),
+        ("rangefinder.pos_frd_m", s.rangefinder.pos_frd_m, 3),
+    )
+    for key, value, n in sizes:
+        if len(value) != n:
+            raise ParamError(file, f"sensors.{key}", list(value), f"{n} numbers")
+    if s.rangefinder.min_m >= s.rangefinder.max_m:
+        raise ParamError(
+            file, "sensors.rangefinder.min_m", s.rangefinder.min_m, "less than max_m"
+        )
+    lag_ticks = round(s.gnss.lag_ms * 1e-3 * p.rates.physics_hz)
+    if lag_ticks >= 512:  # the GNSS ring buffer's length (sitl/physics/sensors/layout.py)
+        raise ParamError(
+            file, "sensors.gnss.lag_ms", s.gnss.lag_ms, "a lag of fewer than 512 physics ticks"
         )
 
 
