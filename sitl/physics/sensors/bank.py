@@ -255,10 +255,12 @@ class SensorBank:
     ) -> None:
         if len(generators) != L.N_SENSORS:
             raise ValueError(f"{len(generators)} generators: expected one per sensor (5)")
+        # the IMU's fault noise: a child of the IMU's stream (spawning draws nothing from it)
+        streams = [*generators, generators[L.Sensor.IMU].spawn(1)[0]]
         if block_samples < 1:
             raise ValueError(f"block_samples {block_samples!r}: expected a whole number >= 1")
         self.physics_hz = int(physics_hz)
-        self._rngs = list(generators)
+        self._rngs = streams
         #: the truth the plant writes before each tick (TRUTH layout)
         self.truth = np.zeros(L.U_SIZE)
         self.truth[L.U_QUAT] = 1.0
@@ -268,15 +270,15 @@ class SensorBank:
         self.z = np.zeros(L.Z_SIZE)
         self.y = np.zeros(L.Y_SIZE)
         #: random blocks, one row per sensor, and the next unread index of each
-        self.rnd = np.zeros((L.N_SENSORS, max(L.DRAWS) * block_samples))
-        self.at = np.zeros(L.N_SENSORS, dtype=np.int64)
-        self._drawn = np.zeros(L.N_SENSORS, dtype=np.int64)  # normals taken from each stream
+        self.rnd = np.zeros((L.N_STREAMS, max(L.DRAWS) * block_samples))
+        self.at = np.zeros(L.N_STREAMS, dtype=np.int64)
+        self._drawn = np.zeros(L.N_STREAMS, dtype=np.int64)  # normals taken from each stream
         imu = params.imu
         on = self._rngs[L.Sensor.IMU].standard_normal(6)
         self._drawn[L.Sensor.IMU] += 6
         self.z[L.Z_G_ON : L.Z_G_ON + 3] = on[:3] * imu.gyro_turn_on_sigma_rad_s
         self.z[L.Z_A_ON : L.Z_A_ON + 3] = on[3:] * imu.accel_turn_on_sigma_m_s2
-        for s in L.Sensor:
+        for s in range(L.N_STREAMS):
             self.at[s] = self._capacity(s)  # empty: the refill fills every row
         self.refill()
         self._faults: dict[Fault, float] = {}
@@ -305,7 +307,7 @@ class SensorBank:
         """(truth, p, z, y, rnd, at): `sensors_tick`'s arguments, in its order."""
         return self.truth, self.p, self.z, self.y, self.rnd, self.at
 
-    def _capacity(self, s: L.Sensor) -> int:
+    def _capacity(self, s: int) -> int:
         d = L.DRAWS[s]
         return (self.rnd.shape[1] // d) * d
 
@@ -315,7 +317,7 @@ class SensorBank:
 
     def refill(self) -> None:
         """Top every block up from its stream, keeping its unread normals first."""
-        for s in L.Sensor:
+        for s in range(L.N_STREAMS):
             cap = self._capacity(s)
             k = int(self.at[s])
             if k == 0:
@@ -328,8 +330,11 @@ class SensorBank:
             self.at[s] = 0
 
     def draws(self) -> tuple[int, ...]:
-        """Normals each sensor has used so far (turn-on biases included), in `Sensor` order."""
-        return tuple(int(self._drawn[s] - (self._capacity(s) - self.at[s])) for s in L.Sensor)
+        """Normals each stream has used so far: the five sensors in `Sensor` order (the IMU's
+        turn-on biases included), then the IMU's fault stream."""
+        return tuple(
+            int(self._drawn[s] - (self._capacity(s) - self.at[s])) for s in range(L.N_STREAMS)
+        )
 
     # --- running (for tests, tools and the plain-Python path) -----------------------------------
     def set_truth(

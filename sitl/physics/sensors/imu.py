@@ -15,15 +15,17 @@ start; b_fault is SIM_ACC1_BIAS_* / SIM_GYR1_BIAS_*. The fault noise a_rnd (SIM_
 SIM_GYR1_RND) is ArduPilot's: uniform in [-a, a] (e_i = `uniform_of` a normal), or, on an axis
 whose SIM_VIB_FREQ_* is set, a sine a sin(2 pi f t) instead, as ArduPilot's IMU does.
 
-Vibration: rotor j (angle phi_j integrated from its speed, spin sense d_j = +1 upper, -1 lower)
+Vibration: rotor j (angle phi_j integrated from its speed, started spread out, spin sense
+d_j = +1 upper, -1 lower)
 with amplitude A_j = imbalance_j k T_j (T_j its thrust) adds
 
     accel: A_j^a (cos phi_j, d_j sin phi_j, axial sin phi_j),  gyro: A_j^g (sin phi_j, d_j cos phi_j, 0)
 
 (a rotating imbalance force in the rotor plane, at the rotor's own frequency).
 
-Draws per sample (IMU_DRAWS = 18): gyro white 3, gyro bias 3, accel white 3, accel bias 3,
-gyro fault noise 3, accel fault noise 3, in that order.
+Draws per sample (IMU_DRAWS = 12): gyro white 3, gyro bias 3, accel white 3, accel bias 3, in
+that order; while SIM_ACC1_RND or SIM_GYR1_RND is set, 6 more (gyro 3, accel 3) from the IMU's
+fault stream (row IMU_FAULT_STREAM), so that the fault does not shift the IMU's own noise.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ from sitl.physics.airframe import N_ARMS, N_ROTORS
 from sitl.physics.jit import inner, jit
 from sitl.physics.sensors.layout import (
     IMU_DRAWS,
+    IMU_FAULT_DRAWS,
+    IMU_FAULT_STREAM,
     P_A_BIAS_X,
     P_A_DRIVE,
     P_A_LP,
@@ -81,41 +85,57 @@ from sitl.physics.sensors.layout import (
     Z_G_GM,
     Z_G_LP,
     Z_G_ON,
-    Z_PHASE,
+    Z_ROTOR_CS,
     Z_STARTED,
     Sensor,
 )  # fmt: skip
 from sitl.physics.sensors.noise import digitise, uniform_of
 
 TWO_PI = 2.0 * math.pi
+SPREAD_RAD = TWO_PI * 0.618034  # the rotors' starting angles: j x this
 _IMU = int(Sensor.IMU)
 
 
 @inner
 def _vibration(
-    u: np.ndarray, p: np.ndarray, z: np.ndarray, dt: float
+    u: np.ndarray, p: np.ndarray, z: np.ndarray, dt: float, start: bool
 ) -> tuple[float, float, float, float, float, float]:
-    """The twelve rotors' vibration (accel x, y, z in m/s^2, gyro x, y, z in rad/s); advances
-    the rotor angles in z by speed x dt."""
+    """The twelve rotors' vibration (accel x, y, z in m/s^2, gyro x, y, z in rad/s); turns
+    each rotor's (cos, sin) in z by its speed x dt. On `start` the rotors' angles are set to
+    j x 2 pi x 0.618 (spread, so that twelve rotors at one speed do not add up in phase)."""
     ka = p[P_VIB_A]
     kg = p[P_VIB_G]
     axial = p[P_VIB_AXIAL]
     ax = ay = az = gx = gy = gz = 0.0
     for j in range(N_ROTORS):
-        ph = z[Z_PHASE + j] + u[U_SPEED + j] * dt
-        ph -= TWO_PI * math.floor(ph / TWO_PI)
-        z[Z_PHASE + j] = ph
+        at = Z_ROTOR_CS + 2 * j
+        if start:
+            z[at] = math.cos(j * SPREAD_RAD)
+            z[at + 1] = math.sin(j * SPREAD_RAD)
+        # turn by d = w dt: cos d and sin d from their series (to d^8 and d^9: 1e-9 at 0.8
+        # rad), then (c, s) brought back to unit length to first order; no sin/cos per tick
+        d = u[U_SPEED + j] * dt
+        d2 = d * d
+        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 / 40320.0)))
+        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0 - d2 / 362880.0))))
+        c0 = z[at]
+        s0 = z[at + 1]
+        c = c0 * cd - s0 * sd
+        s = s0 * cd + c0 * sd
+        norm = 0.5 * (3.0 - (c * c + s * s))
+        c *= norm
+        s *= norm
+        z[at] = c
+        z[at + 1] = s
         amp = p[P_IMBALANCE + j] * u[U_THRUST + j]
         if amp == 0.0:
             continue
-        c = math.cos(ph)
-        s = math.sin(ph)
-        d = 1.0 if j < N_ARMS else -1.0
+        sense = 1.0 if j < N_ARMS else -1.0
         ax += ka * amp * c
-        ay += ka * amp * d * s
+        ay += ka * amp * sense * s
         az += ka * amp * axial * s
         gx += kg * amp * s
-        gy += kg * amp * d * c
+        gy += kg * amp * sense * c
     return ax, ay, az, gx, gy, gz
 
 
@@ -138,7 +158,7 @@ def imu_tick(
     fy = u[U_SF + 1] + (alz * rx - alx * rz) + (wz * cx - wx * cz)
     fz = u[U_SF + 2] + (alx * ry - aly * rx) + (wx * cy - wy * cx)
     if p[P_VIB_A] != 0.0 or p[P_VIB_G] != 0.0:
-        vax, vay, vaz, vgx, vgy, vgz = _vibration(u, p, z, dt)
+        vax, vay, vaz, vgx, vgy, vgz = _vibration(u, p, z, dt, z[Z_STARTED] == 0.0)
         fx += vax
         fy += vay
         fz += vaz
@@ -150,6 +170,13 @@ def imu_tick(
     row = rnd[_IMU]
     k = at[_IMU]
     at[_IMU] = k + IMU_DRAWS
+    g_rnd = p[P_G_RND]
+    a_rnd = p[P_A_RND]
+    faulty = g_rnd != 0.0 or a_rnd != 0.0
+    fault_row = rnd[IMU_FAULT_STREAM]
+    kf = at[IMU_FAULT_STREAM]
+    if faulty:
+        at[IMU_FAULT_STREAM] = kf + IMU_FAULT_DRAWS
     for i in range(3):
         g_true = wx if i == 0 else (wy if i == 1 else wz)
         a_true = fx if i == 0 else (fy if i == 1 else fz)
@@ -168,17 +195,15 @@ def imu_tick(
             + z[Z_A_ON + i] + ba + p[P_A_BIAS_X + i]
             + p[P_A_WHITE] * row[k + 6 + i]
         )  # fmt: skip
-        g_rnd = p[P_G_RND]
-        a_rnd = p[P_A_RND]
-        if g_rnd != 0.0 or a_rnd != 0.0:
+        if faulty:
             f_vib = p[P_VIB_FREQ + i]
             if f_vib > 0.0:
                 s = math.sin(TWO_PI * f_vib * t_s)
                 g += g_rnd * s
                 a += a_rnd * s
             else:
-                g += g_rnd * uniform_of(row[k + 12 + i])
-                a += a_rnd * uniform_of(row[k + 15 + i])
+                g += g_rnd * uniform_of(fault_row[kf + i])
+                a += a_rnd * uniform_of(fault_row[kf + 3 + i])
         # sampling filter (the first sample starts it in its steady state)
         if started:
             g = z[Z_G_LP + i] + p[P_G_LP] * (g - z[Z_G_LP + i])

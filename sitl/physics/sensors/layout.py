@@ -25,9 +25,14 @@ class Sensor(IntEnum):
 
 
 N_SENSORS = len(Sensor)
-# standard normals each sample takes from its sensor's stream (fixed: reruns are identical)
-DRAWS = (18, 9, 4, 3, 1)
-IMU_DRAWS, GNSS_DRAWS, BARO_DRAWS, MAG_DRAWS, RNG_DRAWS = DRAWS
+# The random streams: one per sensor (row s = Sensor s), then the IMU's fault noise
+# (SIM_ACC1_RND / SIM_GYR1_RND), a stream of its own, read only while that fault is set, so that
+# the fault never shifts the IMU's own noise.
+IMU_FAULT_STREAM = N_SENSORS
+N_STREAMS = N_SENSORS + 1
+# standard normals each sample takes from its stream (fixed: reruns are identical)
+DRAWS = (12, 9, 4, 3, 1, 6)
+IMU_DRAWS, GNSS_DRAWS, BARO_DRAWS, MAG_DRAWS, RNG_DRAWS, IMU_FAULT_DRAWS = DRAWS
 RING = 512  # GNSS ring buffer length in ticks: the lag must be fewer ticks than this
 
 
@@ -180,7 +185,7 @@ STATE = Layout(
         Field("accel_gm", 3, "m/s^2", "FRD", "Gauss-Markov bias"),
         Field("gyro_lp", 3, "rad/s", "FRD", "sampling filter state"),
         Field("accel_lp", 3, "m/s^2", "FRD", "sampling filter state"),
-        Field("phase", N_ROTORS, "rad", "-", "rotor angles for the vibration"),
+        Field("rotor_cs", 2 * N_ROTORS, "-", "-", "per rotor cos, sin of its angle (vibration)"),
         Field("gnss_drift", 3, "-", "NED", "GNSS drift, unit stationary variance"),
         Field("gnss_pos", 3, "m", "NED", "last position output (held without a fix)"),
         Field("gnss_vel", 3, "m/s", "NED", "last velocity output"),
@@ -192,7 +197,7 @@ STATE = Layout(
     ),
 )
 (
-    Z_STARTED, Z_G_ON, Z_A_ON, Z_G_GM, Z_A_GM, Z_G_LP, Z_A_LP, Z_PHASE, Z_GNSS_DRIFT, Z_GNSS_POS,
+    Z_STARTED, Z_G_ON, Z_A_ON, Z_G_GM, Z_A_GM, Z_G_LP, Z_A_LP, Z_ROTOR_CS, Z_GNSS_DRIFT, Z_GNSS_POS,
     Z_GNSS_VEL, Z_BARO_WALK, Z_BARO_DRIFT, Z_BARO_TEMP, Z_MAG_LAST, Z_RING,
 ) = STATE.starts  # fmt: skip
 Z_SIZE = STATE.size

@@ -2,8 +2,9 @@
 truth, and how many ticks the random blocks still cover.
 
 Arrays (sitl/physics/sensors/layout.py): u the truth (TRUTH), p the parameters (PARAMS), z the
-state (STATE), y the outputs (OUTPUT), rnd the random blocks (N_SENSORS rows of standard
-normals, row s read by sensor s from at[s] on), at (N_SENSORS int64) the next unread index of
+state (STATE), y the outputs (OUTPUT), rnd the random blocks (N_STREAMS rows of standard
+normals, row s read by sensor s from at[s] on, row IMU_FAULT_STREAM by the IMU's fault noise),
+at (N_STREAMS int64) the next unread index of
 each row. Sensor s samples on the ticks k = time_us / dt_us that its period (ticks) divides;
 the IMU on every tick. Nothing here allocates: `SensorBank` refills the blocks between calls.
 """
@@ -19,6 +20,7 @@ from sitl.physics.sensors.imu import imu_tick
 from sitl.physics.sensors.layout import (
     DRAWS,
     N_SENSORS,
+    N_STREAMS,
     P_BARO_PERIOD,
     P_DT_US,
     P_GNSS_PERIOD,
@@ -35,7 +37,7 @@ from sitl.physics.sensors.rangefinder import rangefinder_tick
 from sitl.rotations import dcm_of
 
 _SIG = "(float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1], int64[::1])"
-_D0, _D1, _D2, _D3, _D4 = DRAWS
+_D0, _D1, _D2, _D3, _D4, _D5 = DRAWS
 _BIT_GNSS, _BIT_BARO, _BIT_MAG, _BIT_RANGEFINDER = (
     1 << int(s) for s in (Sensor.GNSS, Sensor.BARO, Sensor.MAG, Sensor.RANGEFINDER)
 )
@@ -93,8 +95,10 @@ def ticks_until_refill(p: np.ndarray, rnd: np.ndarray, at: np.ndarray, next_time
     k1 = int(next_time_us / p[P_DT_US] + 0.5)
     width = rnd.shape[1]
     best = -1
-    for s in range(N_SENSORS):
+    for s in range(N_STREAMS):
         d = _D0 if s == 0 else (_D1 if s == 1 else (_D2 if s == 2 else (_D3 if s == 3 else _D4)))
+        if s == 5:
+            d = _D5  # the IMU's fault stream: taken as read every tick
         period = 1
         if s == 1:
             period = int(p[P_GNSS_PERIOD])
