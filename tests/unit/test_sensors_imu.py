@@ -80,7 +80,7 @@ def test_allan_deviation_gives_back_noise_density_and_bias_parameters() -> None:
         assert n_fit == pytest.approx(n_true, rel=0.10), (n_fit, n_true)
         assert k_fit == pytest.approx(k_true, rel=0.10), (k_fit, k_true)
         # and the short-tau slope alone: sigma(tau) = N / sqrt(tau)
-        short = tau <= 1.0
+        short = tau <= 0.2  # where the bias adds under 2 % (the accel's reaches 8 % at 1 s)
         n_short = np.sqrt(np.mean(avar[short] * tau[short]))
         assert n_short == pytest.approx(n_true, rel=0.10)
 
