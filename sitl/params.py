@@ -640,9 +640,7 @@ def _check_sensors(p: Params, file: str) -> None:
         if len(value) != n:
             raise ParamError(file, f"sensors.{key}", list(value), f"{n} numbers")
     if s.rangefinder.min_m >= s.rangefinder.max_m:
-        raise ParamError(
-            file, "sensors.rangefinder.min_m", s.rangefinder.min_m, "less than max_m"
-        )
+        raise ParamError(file, "sensors.rangefinder.min_m", s.rangefinder.min_m, "less than max_m")
     lag_ticks = round(s.gnss.lag_ms * 1e-3 * p.rates.physics_hz)
     if lag_ticks >= 512:  # the GNSS ring buffer's length (sitl/physics/sensors/layout.py)
         raise ParamError(

@@ -330,7 +330,9 @@ def test_same_seed_same_outputs_however_the_ticks_are_split() -> None:
             many.run(k)
         done += k
     assert np.array_equal(one.y, many.y) and np.array_equal(one.z, many.z)
-    assert one.draws() == many.draws() == (6 + 12 * 3000, 9 * 15, 4 * 150, 3 * 300, 1 * 60, 0)
+    assert (
+        one.draws() == many.draws() == (6 + 6 * 3000, 9 * 15, 4 * 150, 3 * 300, 1 * 60, 0, 6 * 300)
+    )
 
 
 def test_streams_are_independent() -> None:
@@ -378,3 +380,20 @@ def test_uncompiled_tick_equals_compiled() -> None:
             rows.append(np.concatenate((b.y.copy(), [mask])))
         runs.append(np.array(rows))
     assert np.allclose(runs[0], runs[1], rtol=0.0, atol=1e-9)
+
+
+def test_sensor_parameters_are_checked_at_load() -> None:
+    from sitl import ParamError
+    from sitl.params import default_params_path, load_params, params_from_dict, params_to_dict
+
+    table = params_to_dict(load_params(default_params_path()))
+    for section, key, value, words in (
+        ("gnss", "rate_hz", 7, "divides physics_hz"),
+        ("mag", "soft_iron", [1.0, 0.0, 0.0], "9 numbers"),
+        ("rangefinder", "min_m", 50.0, "less than max_m"),
+        ("gnss", "lag_ms", 600.0, "a value in"),
+    ):
+        bad = {**table, "sensors": {**table["sensors"]}}
+        bad["sensors"][section] = {**table["sensors"][section], key: value}
+        with pytest.raises(ParamError, match=words):
+            params_from_dict(bad, "bad.toml")

@@ -170,15 +170,18 @@ def params_array(params: SensorsParams, physics_hz: int, home_alt_m: float) -> n
     root_fs = math.sqrt(physics_hz)
     p[L.P_IMU_POS : L.P_IMU_POS + 3] = imu.pos_frd_m
     p[L.P_G_WHITE] = imu.gyro_noise_density_rad_s_rt_hz * root_fs
+    bias_period = max(1, physics_hz // L.IMU_BIAS_HZ)
+    dt_bias = bias_period * dt
+    p[L.P_BIAS_PERIOD] = bias_period
     p[L.P_G_PHI], p[L.P_G_DRIVE] = gm_coefficients(
-        dt, imu.gyro_bias_tau_s, imu.gyro_bias_walk_rad_s2_rt_hz
+        dt_bias, imu.gyro_bias_tau_s, imu.gyro_bias_walk_rad_s2_rt_hz
     )
     p[L.P_G_SCALE : L.P_G_SCALE + 3] = imu.gyro_scale_error
     p[L.P_G_RANGE] = imu.gyro_range_rad_s
     p[L.P_G_LSB] = imu.gyro_lsb_rad_s
     p[L.P_A_WHITE] = imu.accel_noise_density_m_s2_rt_hz * root_fs
     p[L.P_A_PHI], p[L.P_A_DRIVE] = gm_coefficients(
-        dt, imu.accel_bias_tau_s, imu.accel_bias_walk_m_s3_rt_hz
+        dt_bias, imu.accel_bias_tau_s, imu.accel_bias_walk_m_s3_rt_hz
     )
     p[L.P_A_SCALE : L.P_A_SCALE + 3] = imu.accel_scale_error
     p[L.P_A_RANGE] = imu.accel_range_m_s2
@@ -255,8 +258,8 @@ class SensorBank:
     ) -> None:
         if len(generators) != L.N_SENSORS:
             raise ValueError(f"{len(generators)} generators: expected one per sensor (5)")
-        # the IMU's fault noise: a child of the IMU's stream (spawning draws nothing from it)
-        streams = [*generators, generators[L.Sensor.IMU].spawn(1)[0]]
+        # the IMU's fault noise and bias streams: children of the IMU's (spawning draws nothing)
+        streams = [*generators, *generators[L.Sensor.IMU].spawn(2)]
         if block_samples < 1:
             raise ValueError(f"block_samples {block_samples!r}: expected a whole number >= 1")
         self.physics_hz = int(physics_hz)
@@ -331,7 +334,7 @@ class SensorBank:
 
     def draws(self) -> tuple[int, ...]:
         """Normals each stream has used so far: the five sensors in `Sensor` order (the IMU's
-        turn-on biases included), then the IMU's fault stream."""
+        turn-on biases included), then the IMU's fault and bias streams."""
         return tuple(
             int(self._drawn[s] - (self._capacity(s) - self.at[s])) for s in range(L.N_STREAMS)
         )

@@ -23,9 +23,11 @@ with amplitude A_j = imbalance_j k T_j (T_j its thrust) adds
 
 (a rotating imbalance force in the rotor plane, at the rotor's own frequency).
 
-Draws per sample (IMU_DRAWS = 12): gyro white 3, gyro bias 3, accel white 3, accel bias 3, in
-that order; while SIM_ACC1_RND or SIM_GYR1_RND is set, 6 more (gyro 3, accel 3) from the IMU's
-fault stream (row IMU_FAULT_STREAM), so that the fault does not shift the IMU's own noise.
+The biases step every `imu_bias_period` ticks (IMU_BIAS_HZ, 100 Hz: exact at those instants,
+held between; they change over minutes). Draws (fixed): IMU_DRAWS = 6 a sample (gyro white 3,
+accel white 3), IMU_BIAS_DRAWS = 6 a bias step (gyro 3, accel 3) from the bias stream (row
+IMU_BIAS_STREAM), and while SIM_ACC1_RND or SIM_GYR1_RND is set 6 a sample (gyro 3, accel 3)
+from the fault stream (row IMU_FAULT_STREAM), so that the fault does not shift the IMU's noise.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ import numpy as np
 from sitl.physics.airframe import N_ARMS, N_ROTORS
 from sitl.physics.jit import inner, jit
 from sitl.physics.sensors.layout import (
+    IMU_BIAS_DRAWS,
+    IMU_BIAS_STREAM,
     IMU_DRAWS,
     IMU_FAULT_DRAWS,
     IMU_FAULT_STREAM,
@@ -49,7 +53,9 @@ from sitl.physics.sensors.layout import (
     P_A_RND,
     P_A_SCALE,
     P_A_WHITE,
+    P_BIAS_PERIOD,
     P_DT,
+    P_DT_US,
     P_G_BIAS_X,
     P_G_DRIVE,
     P_G_LP,
@@ -141,11 +147,13 @@ def _vibration(
 
 @inner
 def imu_tick(
-    u: np.ndarray, p: np.ndarray, z: np.ndarray, y: np.ndarray, rnd: np.ndarray, at: np.ndarray
-) -> bool:
+    u: np.ndarray, p: np.ndarray, z: np.ndarray, y: np.ndarray, rnd: np.ndarray, at: np.ndarray,
+    k_tick: int,
+) -> bool:  # fmt: skip
     """One IMU sample from the truth `u` (TRUTH layout) into `y` (OUTPUT layout): latest
-    sample, the autopilot's sums, flags. Takes IMU_DRAWS normals from rnd[IMU] at at[IMU]
-    (the caller makes sure the block holds them). Returns True (the IMU samples every tick)."""
+    sample, the autopilot's sums, flags, on tick `k_tick`. Takes its normals from its rows of
+    `rnd` at `at` (the caller makes sure the blocks hold them). Returns True (the IMU samples
+    every tick)."""
     dt = p[P_DT]
     wx, wy, wz = u[U_RATES], u[U_RATES + 1], u[U_RATES + 2]
     rx, ry, rz = p[P_IMU_POS], p[P_IMU_POS + 1], p[P_IMU_POS + 2]
@@ -177,14 +185,21 @@ def imu_tick(
     kf = at[IMU_FAULT_STREAM]
     if faulty:
         at[IMU_FAULT_STREAM] = kf + IMU_FAULT_DRAWS
+    bias_step = k_tick % int(p[P_BIAS_PERIOD]) == 0
+    bias_row = rnd[IMU_BIAS_STREAM]
+    kb = at[IMU_BIAS_STREAM]
+    if bias_step:
+        at[IMU_BIAS_STREAM] = kb + IMU_BIAS_DRAWS
     for i in range(3):
         g_true = wx if i == 0 else (wy if i == 1 else wz)
         a_true = fx if i == 0 else (fy if i == 1 else fz)
-        # biases: Gauss-Markov step
-        bg = p[P_G_PHI] * z[Z_G_GM + i] + p[P_G_DRIVE] * row[k + 3 + i]
-        ba = p[P_A_PHI] * z[Z_A_GM + i] + p[P_A_DRIVE] * row[k + 9 + i]
-        z[Z_G_GM + i] = bg
-        z[Z_A_GM + i] = ba
+        bg = z[Z_G_GM + i]
+        ba = z[Z_A_GM + i]
+        if bias_step:  # Gauss-Markov step
+            bg = p[P_G_PHI] * bg + p[P_G_DRIVE] * bias_row[kb + i]
+            ba = p[P_A_PHI] * ba + p[P_A_DRIVE] * bias_row[kb + 3 + i]
+            z[Z_G_GM + i] = bg
+            z[Z_A_GM + i] = ba
         g = (
             (1.0 + p[P_G_SCALE + i]) * g_true
             + z[Z_G_ON + i] + bg + p[P_G_BIAS_X + i]
@@ -193,7 +208,7 @@ def imu_tick(
         a = (
             (1.0 + p[P_A_SCALE + i]) * a_true
             + z[Z_A_ON + i] + ba + p[P_A_BIAS_X + i]
-            + p[P_A_WHITE] * row[k + 6 + i]
+            + p[P_A_WHITE] * row[k + 3 + i]
         )  # fmt: skip
         if faulty:
             f_vib = p[P_VIB_FREQ + i]
@@ -276,7 +291,7 @@ def imu_run_binned(
         if r >= rows:
             return i
         u[U_TIME] += dt_us
-        imu_tick(u, p, z, y, rnd, at)
+        imu_tick(u, p, z, y, rnd, at, int(u[U_TIME] / p[P_DT_US] + 0.5))
         z[Z_STARTED] = 1.0
         for c in range(3):
             bins[r, c] += y[Y_GYRO + c]

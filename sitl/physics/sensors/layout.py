@@ -25,14 +25,16 @@ class Sensor(IntEnum):
 
 
 N_SENSORS = len(Sensor)
-# The random streams: one per sensor (row s = Sensor s), then the IMU's fault noise
-# (SIM_ACC1_RND / SIM_GYR1_RND), a stream of its own, read only while that fault is set, so that
-# the fault never shifts the IMU's own noise.
+# The random streams: one per sensor (row s = Sensor s), then two more of the IMU's: its fault
+# noise (SIM_ACC1_RND / SIM_GYR1_RND), read only while that fault is set, so that the fault never
+# shifts the IMU's own noise, and its biases' driving noise, read every `imu_bias_period` ticks.
 IMU_FAULT_STREAM = N_SENSORS
-N_STREAMS = N_SENSORS + 1
+IMU_BIAS_STREAM = N_SENSORS + 1
+N_STREAMS = N_SENSORS + 2
 # standard normals each sample takes from its stream (fixed: reruns are identical)
-DRAWS = (12, 9, 4, 3, 1, 6)
-IMU_DRAWS, GNSS_DRAWS, BARO_DRAWS, MAG_DRAWS, RNG_DRAWS, IMU_FAULT_DRAWS = DRAWS
+DRAWS = (6, 9, 4, 3, 1, 6, 6)
+IMU_DRAWS, GNSS_DRAWS, BARO_DRAWS, MAG_DRAWS, RNG_DRAWS, IMU_FAULT_DRAWS, IMU_BIAS_DRAWS = DRAWS
+IMU_BIAS_HZ = 100  # the biases' update rate (they change over minutes: 10 ms steps are exact)
 RING = 512  # GNSS ring buffer length in ticks: the lag must be fewer ticks than this
 
 
@@ -93,7 +95,8 @@ PARAMS = Layout(
         Field("dt_us", 1, "us", "-", "physics tick"),
         Field("imu_pos", 3, "m", "FRD", "IMU place from the CG"),
         Field("gyro_white", 1, "rad/s", "-", "white noise per sample: N sqrt(f_s)"),
-        Field("gyro_phi", 1, "-", "-", "bias Gauss-Markov factor exp(-dt/tau)"),
+        Field("imu_bias_period", 1, "ticks", "-", "ticks between bias updates"),
+        Field("gyro_phi", 1, "-", "-", "bias Gauss-Markov factor exp(-dt_b/tau)"),
         Field("gyro_drive", 1, "rad/s", "-", "bias Gauss-Markov step sigma"),
         Field("gyro_scale", 3, "-", "FRD", "scale factor error"),
         Field("gyro_range", 1, "rad/s", "-", "saturation"),
@@ -160,7 +163,7 @@ PARAMS = Layout(
 )
 (
     P_DT, P_DT_US, P_IMU_POS,
-    P_G_WHITE, P_G_PHI, P_G_DRIVE, P_G_SCALE, P_G_RANGE, P_G_LSB, P_G_LP,
+    P_G_WHITE, P_BIAS_PERIOD, P_G_PHI, P_G_DRIVE, P_G_SCALE, P_G_RANGE, P_G_LSB, P_G_LP,
     P_A_WHITE, P_A_PHI, P_A_DRIVE, P_A_SCALE, P_A_RANGE, P_A_LSB, P_A_LP,
     P_VIB_A, P_VIB_G, P_VIB_AXIAL, P_IMBALANCE,
     P_A_BIAS_X, P_G_BIAS_X, P_A_RND, P_G_RND, P_VIB_FREQ,

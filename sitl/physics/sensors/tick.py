@@ -3,7 +3,7 @@ truth, and how many ticks the random blocks still cover.
 
 Arrays (sitl/physics/sensors/layout.py): u the truth (TRUTH), p the parameters (PARAMS), z the
 state (STATE), y the outputs (OUTPUT), rnd the random blocks (N_STREAMS rows of standard
-normals, row s read by sensor s from at[s] on, row IMU_FAULT_STREAM by the IMU's fault noise),
+normals, row s read by sensor s from at[s] on, rows IMU_FAULT_STREAM and IMU_BIAS_STREAM by the IMU's fault noise and biases),
 at (N_STREAMS int64) the next unread index of
 each row. Sensor s samples on the ticks k = time_us / dt_us that its period (ticks) divides;
 the IMU on every tick. Nothing here allocates: `SensorBank` refills the blocks between calls.
@@ -22,6 +22,7 @@ from sitl.physics.sensors.layout import (
     N_SENSORS,
     N_STREAMS,
     P_BARO_PERIOD,
+    P_BIAS_PERIOD,
     P_DT_US,
     P_GNSS_PERIOD,
     P_MAG_PERIOD,
@@ -37,7 +38,7 @@ from sitl.physics.sensors.rangefinder import rangefinder_tick
 from sitl.rotations import dcm_of
 
 _SIG = "(float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1], int64[::1])"
-_D0, _D1, _D2, _D3, _D4, _D5 = DRAWS
+_D0, _D1, _D2, _D3, _D4, _D5, _D6 = DRAWS
 _BIT_GNSS, _BIT_BARO, _BIT_MAG, _BIT_RANGEFINDER = (
     1 << int(s) for s in (Sensor.GNSS, Sensor.BARO, Sensor.MAG, Sensor.RANGEFINDER)
 )
@@ -53,7 +54,7 @@ def sensors_tick(
     for s in range(N_SENSORS):
         y[Y_NEW + s] = 0.0
     gnss_record(u, z, k, z[Z_STARTED] == 0.0)
-    mask = 1 if imu_tick(u, p, z, y, rnd, at) else 0
+    mask = 1 if imu_tick(u, p, z, y, rnd, at, k) else 0
     z[Z_STARTED] = 1.0
     if gnss_tick(u, p, z, y, rnd, at, k):
         mask |= _BIT_GNSS
@@ -99,6 +100,8 @@ def ticks_until_refill(p: np.ndarray, rnd: np.ndarray, at: np.ndarray, next_time
         d = _D0 if s == 0 else (_D1 if s == 1 else (_D2 if s == 2 else (_D3 if s == 3 else _D4)))
         if s == 5:
             d = _D5  # the IMU's fault stream: taken as read every tick
+        elif s == 6:
+            d = _D6
         period = 1
         if s == 1:
             period = int(p[P_GNSS_PERIOD])
@@ -108,6 +111,8 @@ def ticks_until_refill(p: np.ndarray, rnd: np.ndarray, at: np.ndarray, next_time
             period = int(p[P_MAG_PERIOD])
         elif s == 4:
             period = int(p[P_RNG_PERIOD])
+        elif s == 6:
+            period = int(p[P_BIAS_PERIOD])
         left = ((width // d) * d - at[s]) // d  # whole samples left in the row
         m = ((k1 - 1) // period + left + 1) * period - k1
         if best < 0 or m < best:
