@@ -364,10 +364,12 @@ class SensorBank:
         u[L.U_RATES : L.U_RATES + 3] = rates_frd_rad_s
         u[L.U_SF : L.U_SF + 3] = sf_frd_m_s2
         u[L.U_ALPHA : L.U_ALPHA + 3] = rate_accel_frd_rad_s2
-        zeros = (0.0,) * N_ROTORS
-        u[L.U_SPEED : L.U_SPEED + N_ROTORS] = rotor_speed_rad_s or zeros
-        u[L.U_THRUST : L.U_THRUST + N_ROTORS] = rotor_thrust_n or zeros
-        u[L.U_CURRENT : L.U_CURRENT + N_ROTORS] = motor_current_a or zeros
+        for at, values in (
+            (L.U_SPEED, rotor_speed_rad_s),
+            (L.U_THRUST, rotor_thrust_n),
+            (L.U_CURRENT, motor_current_a),
+        ):
+            u[at : at + N_ROTORS] = 0.0 if values is None else values
         u[L.U_HAGL] = height_agl_m
 
     def tick(self) -> int:
