@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from sensor_setup import HOME_ALT_M, bank, default_sensors, sensors_with
 
+from sitl import ParamError
 from sitl.physics.sensors import layout as L
 from sitl.physics.sensors.bank import Fault, SensorBank
 from sitl.physics.sensors.baro import isa_altitude_m, isa_pressure_pa, isa_temperature_k
@@ -132,7 +133,7 @@ def test_gnss_faults() -> None:
     b.set_fault(Fault.GNSS_NUMSATS, 3.0)
     b.run(100)
     assert b.gnss().fix is FixType.NO_FIX
-    with pytest.raises(Exception, match="SIM_GPS1_HZ"):
+    with pytest.raises(ParamError, match="SIM_GPS1_HZ"):
         b.set_fault(Fault.GNSS_RATE_HZ, 7.0)
 
 
@@ -383,7 +384,6 @@ def test_uncompiled_tick_equals_compiled() -> None:
 
 
 def test_sensor_parameters_are_checked_at_load() -> None:
-    from sitl import ParamError
     from sitl.params import default_params_path, load_params, params_from_dict, params_to_dict
 
     table = params_to_dict(load_params(default_params_path()))
