@@ -27,6 +27,17 @@ jitcache.share_source_stamp(
     also=(_HERE.parent / "rotations.py", _HERE.parent / "physics" / "layout.py"),
 )
 
+# The estimator's compiled modules call each other and rotations.py's functions and bake in
+# estimator_layout.py's indices: one stamp for the group.
+jitcache.share_source_stamp(
+    [_HERE / "estimator.py", _HERE / "estimator_fuse.py"],
+    also=(
+        _HERE / "estimator_layout.py",
+        _HERE.parent / "rotations.py",
+        _HERE.parent / "physics" / "jit.py",
+    ),
+)
+
 _HOMES = {
     "Allocator": "sitl.autopilot.allocator",
     "Cascade": "sitl.autopilot.control",
