@@ -177,6 +177,31 @@ def fuse1(
 
 
 @hot
+def fuse_att(
+    est: np.ndarray, cov: np.ndarray, h0: float, h1: float, h2: float, nu: float, r: float
+) -> float:
+    """`fuse1` for a measurement of the attitude error alone, H = (h0, h1, h2) on dtheta;
+    returns its innovation variance S (the caller has gated it with the same S)."""
+    for i in range(N_ERR):
+        est[E_PHT + i] = h0 * cov[i, D_ATT] + h1 * cov[i, D_ATT + 1] + h2 * cov[i, D_ATT + 2]
+    s = h0 * est[E_PHT + D_ATT] + h1 * est[E_PHT + D_ATT + 1] + h2 * est[E_PHT + D_ATT + 2] + r
+    if not s > 0.0:
+        return s
+    dx = E_DX + D_ATT
+    nu = nu - h0 * est[dx] - h1 * est[dx + 1] - h2 * est[dx + 2]
+    inv = 1.0 / s
+    for i in range(N_ERR):
+        k = est[E_PHT + i] * inv
+        est[E_DX + i] += k * nu
+        for j in range(N_ERR):
+            cov[i, j] -= k * est[E_PHT + j]
+    for i in range(N_ERR):
+        if cov[i, i] < 1e-14:
+            cov[i, i] = 1e-14
+    return s
+
+
+@hot
 def inject(est: np.ndarray) -> None:
     """Add the accumulated error-state correction `dx` to the nominal state and clear it: the
     attitude by q <- Exp(dtheta) * q (global error), the rest by addition."""
@@ -273,14 +298,38 @@ def _align(est: np.ndarray, cov: np.ndarray) -> None:
     for i in range(N_ERR):
         for j in range(N_ERR):
             cov[i, j] = 0.0
-    cov[D_ATT, D_ATT] = est[K_P0_TILT]
-    cov[D_ATT + 1, D_ATT + 1] = est[K_P0_TILT]
-    cov[D_ATT + 2, D_ATT + 2] = est[K_P0_YAW]
+    # The levelling error is the accelerometer bias seen in NED: dtheta_n = (R dba)_e / g,
+    # dtheta_e = -(R dba)_n / g, and the magnetic heading taken at that tilt carries it on:
+    # dtheta_d = (B_d / B_h^2)(B_n dtheta_n + B_e dtheta_e) (B the field in NED). So the initial
+    # covariance is P = M P_ba M^T + (independent tilt and heading parts), with the
+    # correlations P_theta,ba = M P_ba that let the first yaw turn separate tilt from bias.
+    r = dcm_of(q[0], q[1], q[2], q[3])
+    bn, be, bd = body_to_ned(r, mx, my, mz)
+    bh2 = bn * bn + be * be
+    cn, ce = (bd * bn / bh2, bd * be / bh2) if bh2 > 0.0 else (0.0, 0.0)
+    g = GRAVITY_M_S2
+    pab = est[K_P0_AB]
+    for k in range(3):
+        m0 = r[3 + k] / g  # d dtheta_n / d dba_k
+        m1 = -r[k] / g  # d dtheta_e / d dba_k
+        m2 = cn * m0 + ce * m1
+        cov[D_ATT, D_AB + k] = cov[D_AB + k, D_ATT] = pab * m0
+        cov[D_ATT + 1, D_AB + k] = cov[D_AB + k, D_ATT + 1] = pab * m1
+        cov[D_ATT + 2, D_AB + k] = cov[D_AB + k, D_ATT + 2] = pab * m2
+    for i in range(3):
+        for j in range(3):
+            sij = 0.0
+            for k in range(3):
+                sij += cov[D_ATT + i, D_AB + k] * cov[D_ATT + j, D_AB + k] / pab
+            cov[D_ATT + i, D_ATT + j] = sij
+    cov[D_ATT, D_ATT] += est[K_P0_TILT]
+    cov[D_ATT + 1, D_ATT + 1] += est[K_P0_TILT]
+    cov[D_ATT + 2, D_ATT + 2] += est[K_P0_YAW]
     for i in range(3):
         cov[D_VEL + i, D_VEL + i] = est[K_P0_VEL]
         cov[D_POS + i, D_POS + i] = est[K_P0_POS]
         cov[D_GB + i, D_GB + i] = est[K_P0_GB]
-        cov[D_AB + i, D_AB + i] = est[K_P0_AB]
+        cov[D_AB + i, D_AB + i] = pab
     cov[D_BARO, D_BARO] = est[K_R_BARO]
     if est[E_BARO_INIT] > 0.5:  # the offset makes the height at alignment zero (home)
         cov[D_POS + 2, D_POS + 2] = est[K_R_BARO]

@@ -21,6 +21,7 @@ import numpy as np
 from sitl.autopilot.estimator import (
     MAT,
     fuse1,
+    fuse_att,
     has,
     inject,
     lag_sum,
@@ -301,20 +302,27 @@ def fuse_mag(est: np.ndarray, cov: np.ndarray, mag_x: float, mag_y: float, mag_z
         return
     norm = math.sqrt(mag_x * mag_x + mag_y * mag_y + mag_z * mag_z)
     r = dcm_of(est[E_QUAT], est[E_QUAT + 1], est[E_QUAT + 2], est[E_QUAT + 3])
-    mn, me, _ = body_to_ned(r, mag_x, mag_y, mag_z)
+    mn, me, md = body_to_ned(r, mag_x, mag_y, mag_z)
     ref = est[E_MAG_NORM]
-    bad = not abs(norm - ref) <= est[K_MAG_TOL] * ref or mn * mn + me * me < 1e-6 * ref * ref
-    if bad:
+    h2 = mn * mn + me * me
+    if not abs(norm - ref) <= est[K_MAG_TOL] * ref or h2 < 1e-6 * ref * ref:
         est[E_N_REJ + N_MAG] += 1.0
         set_bit(est, H_MAG_REJECTED, True)
         return
     nu = wrap_pi(math.atan2(me, mn) - est[K_DECL])
-    s = cov[D_ATT + 2, D_ATT + 2] + est[K_R_MAG]
+    hn, he = md * mn / h2, md * me / h2
+    c = cov
+    s = (
+        hn * (hn * c[0, 0] + he * c[0, 1] - c[0, 2])
+        + he * (hn * c[1, 0] + he * c[1, 1] - c[1, 2])
+        - (hn * c[2, 0] + he * c[2, 1] - c[2, 2])
+        + est[K_R_MAG]
+    )
     g = est[K_G_MAG]
     ratio = nu * nu / (g * g * s)
     est[E_IN_MAG], est[E_VAR_MAG], est[E_R_MAG] = nu, s, ratio
     if ratio < 1.0:
-        fuse1(est, cov, D_ATT + 2, -1.0, D_ATT + 2, 0.0, nu, est[K_R_MAG])
+        fuse_att(est, cov, hn, he, -1.0, nu, est[K_R_MAG])
         inject(est)
         est[E_T_LAST + T_MAG_OK] = est[E_TICK]
         est[E_N_FUSED + N_MAG] += 1.0

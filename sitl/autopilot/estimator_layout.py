@@ -374,7 +374,7 @@ class EstimatorParams:
 
     # process noise
     gyro_noise_rad_s_rt_hz: float = 1.0e-3  # 3x the 3.39e-4 of section 4.6 (vibration, coning)
-    accel_noise_m_s2_rt_hz: float = 0.04  # 10x the 4.0e-3 of section 4.6 (rotor vibration)
+    accel_noise_m_s2_rt_hz: float = 0.02  # 5x the 4.0e-3 of section 4.6 (rotor vibration)
     gyro_bias_rw_rad_s2_rt_hz: float = 1.0e-4  # 2.6x the 3.88e-5 of section 4.6
     accel_bias_rw_m_s3_rt_hz: float = 2.0e-3  # a third of section 4.6's 6.0e-3 (tau 300 s GM)
     baro_offset_rw_m_s_rt_hz: float = 0.02  # 0.5 m of drift over 10 min (section 4.6)
@@ -384,7 +384,9 @@ class EstimatorParams:
     gnss_vel_ne_noise_m_s: float = 0.2  # EK3_VELNE_M_NSE is 0.3; the GNSS model's 0.1-0.2
     gnss_vel_d_noise_m_s: float = 0.3  # EK3_VELD_M_NSE is 0.5
     baro_noise_m: float = 0.3  # section 4.6's 0.085 m plus drift and rotor wash (EK3: 2.0)
-    mag_heading_noise_rad: float = 0.05  # heading of a calibrated compass (EK3_YAW_M_NSE 0.5)
+    # heading sigma per 100 Hz sample: wide, so that the heading error the tilt error causes
+    # (tan(inclination) x tilt) does not pull the tilt (docs/estimator.md, "Tuning")
+    mag_heading_noise_rad: float = 0.2
     range_noise_m: float = 0.05  # rangefinder sigma at 0 m
     range_noise_per_m: float = 0.01  # and its growth per metre of range
     # innovation gates (sigmas; EK3_*_I_GATE / 100)
@@ -404,7 +406,7 @@ class EstimatorParams:
     mag_norm_tolerance: float = 0.5  # a field norm off by this fraction is a fault
     # alignment and the initial uncertainty
     align_s: float = 0.1  # accelerometer averaged for the levelling
-    init_tilt_sigma_rad: float = 0.03
+    init_tilt_sigma_rad: float = 0.01  # beyond what the accelerometer bias explains
     init_heading_sigma_rad: float = 0.1
     init_vel_sigma_m_s: float = 0.5
     init_pos_sigma_m: float = 1.0
