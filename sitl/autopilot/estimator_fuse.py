@@ -32,7 +32,6 @@ from sitl.autopilot.estimator import (
     status,
 )
 from sitl.autopilot.estimator_layout import (
-    D_ATT,
     D_BARO,
     D_POS,
     D_VEL,

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import dataclasses
 
+import estimator_sim as sim
 import numpy as np
 import pytest
 
-import estimator_sim as sim
 from sitl.autopilot.estimator_layout import E_GB, E_STATUS, EkfStatus, EstimatorParams
 from sitl.autopilot.estimator_view import Estimator
 
