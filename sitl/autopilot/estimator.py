@@ -118,6 +118,9 @@ from sitl.rotations import body_to_ned, dcm_of, euler_of, quat_of_euler
 
 MAT = numba.float64[:, ::1]  # the 16 x 16 covariance
 _MAX_BOOT_GYRO = 0.05  # rad/s: a larger mean rate at alignment is motion, not a bias
+# the largest variance of each error block: attitude (rad^2), velocity, position, gyro bias,
+# accelerometer bias, baro offset
+_VAR_CAP = (0.5, 1.0e4, 1.0e8, 0.01, 4.0, 1.0e4)
 
 
 @hot
@@ -139,7 +142,7 @@ def since(est: np.ndarray, timer: int) -> float:
     return est[E_TICK] - est[E_T_LAST + timer]
 
 
-@hot
+@inner
 def lag_sum(est: np.ndarray, lag: int, k: int) -> float:
     """Sum over the last `lag` ticks of the ring's increment `k` (0-2: position NED, 3-5:
     velocity NED): the nominal state now minus this sum is the state `lag` ticks ago."""
@@ -152,7 +155,7 @@ def lag_sum(est: np.ndarray, lag: int, k: int) -> float:
     return s
 
 
-@hot
+@inner
 def fuse1(
     est: np.ndarray, cov: np.ndarray, ia: int, ha: float, ib: int, hb: float, nu: float, r: float
 ) -> None:
@@ -176,7 +179,7 @@ def fuse1(
             cov[i, i] = 1e-14
 
 
-@hot
+@inner
 def fuse_att(
     est: np.ndarray, cov: np.ndarray, h0: float, h1: float, h2: float, nu: float, r: float
 ) -> float:
@@ -201,7 +204,7 @@ def fuse_att(
     return s
 
 
-@hot
+@inner
 def inject(est: np.ndarray) -> None:
     """Add the accumulated error-state correction `dx` to the nominal state and clear it: the
     attitude by q <- Exp(dtheta) * q (global error), the rest by addition."""
@@ -223,7 +226,7 @@ def inject(est: np.ndarray) -> None:
         est[E_DX + i] = 0.0
 
 
-@hot
+@inner
 def reset_block(cov: np.ndarray, at: int, size: int, var: float) -> None:
     """Forget the correlations of the error elements at..at+size-1 and set their variance (a
     reset of those states to a measurement)."""
@@ -394,6 +397,15 @@ def _cov_predict(est: np.ndarray, cov: np.ndarray) -> None:
             m = 0.5 * (cov[i, j] + cov[j, i])
             cov[i, j] = m
             cov[j, i] = m
+    # bounded variances (EKF3's ConstrainVariances) for hours of dead reckoning; a row and its
+    # column scaled together (D P D), so P stays positive semi-definite
+    for i in range(N_ERR):
+        cap = _VAR_CAP[i // 3] if i < D_BARO else _VAR_CAP[5]
+        if cov[i, i] > cap:
+            f = math.sqrt(cap / cov[i, i])
+            for j in range(N_ERR):
+                cov[i, j] *= f
+                cov[j, i] *= f
     for i in range(E_ACC_N, E_ACC_DV + 3):
         est[i] = 0.0
 
