@@ -21,6 +21,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from sitl.errors import ParamError
 from sitl.physics.layout import Field, Layout
 
 GRAVITY_M_S2 = 9.80665  # standard gravity, down (+z NED)
@@ -432,8 +433,6 @@ class EstimatorParams:
     gyro_lpf_hz: float = 40.0  # the filtered rates (rates_lpf)
 
     def __post_init__(self) -> None:
-        from sitl.errors import ParamError
-
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, float) and not (math.isfinite(v) and v >= 0.0):
@@ -444,8 +443,6 @@ class EstimatorParams:
 
 def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
     """The CONST block for `params` at the autopilot tick `dt_s` (s)."""
-    from sitl.errors import ParamError
-
     p = params
     lag = int(round(p.gnss_lag_s / dt_s))
     if lag >= RING:
