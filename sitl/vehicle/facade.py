@@ -162,6 +162,7 @@ class Vehicle:
 
     step = stepping.step
     advance = stepping.advance
+    advance_commanded = stepping.advance_commanded
     run = stepping.run
     _autopilot = stepping.autopilot_tick
 

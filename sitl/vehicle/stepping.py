@@ -137,6 +137,30 @@ def advance(self: Any, n: int, every: Every = ()) -> None:
             due = _next_due(due, every)
 
 
+def advance_commanded(self: Any, cmd: list[float], n: int) -> None:
+    """n physics ticks with the 12 speed commands `cmd` (rad/s, paper order, checked by the
+    caller) of an outside autopilot (ArduCopter through the JSON backend, sitl.app.ardupilot):
+    our autopilot does not run; parameters set (SIM_* faults, wind), gusts at their ticks and
+    the plant's events (touchdown, crash) as in `advance`."""
+    n = _ticks(n)
+    plant = self.plant
+    self._cmd = cmd
+    while n > 0:
+        if self._pending:
+            parameters.apply_pending(self)
+        k = n
+        if self._sim["SIM_WIND_TURB"] > 0.0:
+            tick = plant.tick
+            if tick % TURB_TICKS == 0:
+                self.refresh_truth()  # the gusts' height and airspeed (no autopilot tick reads it)
+                wind.update_gust(self)
+            k = min(k, TURB_TICKS - tick % TURB_TICKS)
+        plant.step_n_unchecked(cmd, k)
+        if plant.events:
+            arming.plant_events(self)
+        n -= k
+
+
 def steady_run(self: Any, n: int, due: int, gusts: bool) -> SteadyRun:
     """Steady GUIDED flight from this autopilot tick (`steady_guided` holds, no parameter
     pending, no gust update due now) in one compiled call (sitl.vehicle.fused), up to n ticks,

@@ -59,7 +59,55 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--seed", type=int, default=0, metavar="N", help="the run's random seed (default 0)"
     )
     p.add_argument(
-        "--sysid", type=int, default=1, metavar="N", help="MAVLink system id (1..255, default 1)"
+        "--sysid",
+        type=int,
+        default=None,
+        metavar="N",
+        help="MAVLink system id (1..255; default: the instance + 1)",
+    )
+    p.add_argument(
+        "-I",
+        "--instance",
+        type=int,
+        default=0,
+        metavar="N",
+        help="instance 0..99: our listening ports (MAVLink in, ArduPilot's JSON) move by 10 N and "
+        "the sysid is N + 1 unless --sysid is given, as ArduPilot's -I and --auto-sysid",
+    )
+    p.add_argument(
+        "--autopilot",
+        choices=("ours", "ardupilot"),
+        default="ours",
+        help="ours (the default: our autopilot, MAVLink on --listen) or ardupilot: our plant as the "
+        "physics of ArduPilot's SITL (ArduCopter --model JSON), on udp:127.0.0.1:9002 + 10 N",
+    )
+    p.add_argument(
+        "--ardupilot-params",
+        action="append",
+        default=None,
+        metavar="FILE",
+        help="with --autopilot ardupilot: the .parm files ArduCopter runs with, read for the MOT_* "
+        "PWM curve (default params/ardupilot/dodeca_pav.parm)",
+    )
+    p.add_argument(
+        "--fail",
+        action="append",
+        default=[],
+        metavar="T:R[,R...]",
+        help="with --autopilot ardupilot: at T simulated seconds stop rotors R (paper numbers 1..12)",
+    )
+    p.add_argument(
+        "--wind",
+        default=None,
+        metavar="SPEED,FROM_DEG",
+        help="with --autopilot ardupilot: mean wind (m/s, from the direction in degrees)",
+    )
+    p.add_argument(
+        "--turbulence",
+        type=float,
+        default=0.0,
+        metavar="W20",
+        help="with --autopilot ardupilot: Dryden turbulence, the 20 ft wind in m/s (SIM_WIND_TURB)",
     )
     p.add_argument(
         "--save-params",
@@ -182,9 +230,24 @@ def write_saved_params(path: Path, values: dict[str, float]) -> None:
 def run(args: argparse.Namespace) -> int:
     from sitl.app.runner import DEFAULT_OUTS, Runner, freeze_startup_objects
 
+    if not 0 <= args.instance <= 99:
+        raise SitlError(f"--instance {args.instance}: expected 0..99")
+    if args.sysid is None:
+        args.sysid = args.instance + 1
+    if args.autopilot == "ardupilot":
+        from sitl.app.ardupilot.cli import run_ardupilot
+
+        return run_ardupilot(args)
+    if args.fail or args.wind or args.turbulence:
+        raise SitlError(
+            "--fail, --wind and --turbulence go with --autopilot ardupilot (with ours: "
+            "the SIM_* parameters over MAVLink)"
+        )
     speed = parse_speed(args.speed)
     outs = [parse_hostport(o, "--out", True) for o in args.out] if args.out else list(DEFAULT_OUTS)
     listen = parse_hostport(args.listen, "--listen", False)
+    if args.instance and listen[1]:
+        listen = (listen[0], listen[1] + 10 * args.instance)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise SitlError(f"--duration {args.duration!r}: expected a positive number of seconds")
     if not (math.isfinite(args.peer_timeout) and args.peer_timeout > 0):

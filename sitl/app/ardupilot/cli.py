@@ -1,0 +1,74 @@
+"""`dodeca-sitl run --autopilot ardupilot`: the JSON backend from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import signal
+from pathlib import Path
+from typing import Any
+
+from sitl.app.ardupilot.backend import FailAt, JsonBackend
+from sitl.app.ardupilot.motors import PwmCurve
+from sitl.errors import SitlError
+from sitl.params import load_params
+
+ROOT = Path(__file__).resolve().parents[3]
+DEFAULT_PARM = ROOT / "params" / "ardupilot" / "dodeca_pav.parm"
+
+
+def _wind(text: str | None) -> tuple[tuple[str, float], ...]:
+    if text is None:
+        return ()
+    try:
+        speed, frm = (float(x) for x in text.split(","))
+    except ValueError:
+        speed = frm = math.nan
+    if not (math.isfinite(speed) and 0.0 <= speed <= 50.0 and math.isfinite(frm)):
+        raise SitlError(f"--wind {text!r}: expected SPEED,FROM_DEG with a speed of 0..50 m/s")
+    return (("SIM_WIND_SPD", speed), ("SIM_WIND_DIR", frm % 360.0))
+
+
+def run_ardupilot(args: argparse.Namespace) -> int:
+    from sitl.app.commands.run import parse_home
+
+    params = load_params(args.params)
+    if args.home:
+        params = dataclasses.replace(params, home=parse_home(args.home))
+    parm = [Path(f) for f in args.ardupilot_params] if args.ardupilot_params else [DEFAULT_PARM]
+    curve = PwmCurve.from_parm(parm)
+    fails = tuple(FailAt.parse(f) for f in args.fail)
+    turb = args.turbulence
+    if not (math.isfinite(turb) and 0.0 <= turb <= 50.0):
+        raise SitlError(f"--turbulence {turb!r}: expected a 20 ft wind of 0..50 m/s")
+    sim = _wind(args.wind) + ((("SIM_WIND_TURB", turb),) if turb else ())
+    backend = JsonBackend(
+        params, instance=args.instance, seed=args.seed, curve=curve, failures=fails, sim_params=sim
+    )
+
+    def _stop(signum: int, frame: Any) -> None:
+        backend.stop()
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    h = params.home
+    host, port = backend.addr
+    print(
+        f"dodeca-sitl: {params.vehicle.name} as ArduPilot's physics on udp:{host}:{port} "
+        f"(lockstep). Start ArduCopter with --model JSON:127.0.0.1 -I {args.instance} "
+        f"--home {h.lat_deg},{h.lon_deg},{h.alt_m},{h.heading_deg}",
+        flush=True,
+    )
+    try:
+        c = backend.serve(args.duration)
+    finally:
+        backend.close()
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    print(
+        f"dodeca-sitl: stopped after {backend.time_s:.3f} simulated s: {c.frames} frames, "
+        f"{c.replies} replies, {c.resent} resent, {c.lost} lost, {c.resets} restarts, "
+        f"{c.bad} bad datagrams",
+        flush=True,
+    )
+    return 0
