@@ -254,8 +254,8 @@ class JsonBackend:
             out = self.handle(data)
             if out is None:
                 continue
+            c.replies += 1  # (before the send: a peer that has the reply sees it counted)
             sock.sendto(out, peer)
-            c.replies += 1
             if duration_s is not None and self.time_s >= duration_s:
                 break
         return c

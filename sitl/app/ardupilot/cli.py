@@ -11,6 +11,7 @@ from typing import Any
 
 from sitl.app.ardupilot.backend import FailAt, JsonBackend
 from sitl.app.ardupilot.motors import PwmCurve
+from sitl.app.options import parse_home
 from sitl.errors import SitlError
 from sitl.params import load_params
 
@@ -31,8 +32,6 @@ def _wind(text: str | None) -> tuple[tuple[str, float], ...]:
 
 
 def run_ardupilot(args: argparse.Namespace) -> int:
-    from sitl.app.commands.run import parse_home
-
     params = load_params(args.params)
     if args.home:
         params = dataclasses.replace(params, home=parse_home(args.home))

@@ -12,8 +12,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from sitl.app.options import parse_home
 from sitl.errors import SitlError
-from sitl.params import HomeParams, load_params
+from sitl.params import load_params
 
 HELP = "run the simulator: MAVLink 2 over UDP, ArduCopter-compatible (the default command)"
 log = logging.getLogger(__name__)
@@ -175,21 +176,6 @@ def parse_hostport(text: str, option: str, scheme: bool) -> tuple[str, int]:
             f"{option} {text!r}: expected {'udp:' if scheme else ''}HOST:PORT with a port {lo}..65535"
         )
     return host, port
-
-
-def parse_home(text: str) -> HomeParams:
-    try:
-        lat, lon, alt, hdg = (float(x) for x in text.split(","))
-    except ValueError:
-        raise SitlError(f"--home {text!r}: expected LAT,LON,ALT_M,HEADING_DEG") from None
-    if not all(math.isfinite(v) for v in (lat, lon, alt, hdg)) or not (
-        -90 <= lat <= 90 and -180 <= lon <= 180 and -1000 <= alt <= 10000 and -360 <= hdg <= 360
-    ):
-        raise SitlError(
-            f"--home {text!r}: expected latitude -90..90, longitude -180..180, altitude -1000..10000 m, "
-            "heading -360..360"
-        )
-    return HomeParams(lat_deg=lat, lon_deg=lon, alt_m=alt, heading_deg=hdg)
 
 
 def _build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:

@@ -1,0 +1,23 @@
+"""Command-line values shared by subcommands: parsed with one clear error for a bad one."""
+
+from __future__ import annotations
+
+import math
+
+from sitl.errors import SitlError
+from sitl.params import HomeParams
+
+
+def parse_home(text: str) -> HomeParams:
+    try:
+        lat, lon, alt, hdg = (float(x) for x in text.split(","))
+    except ValueError:
+        raise SitlError(f"--home {text!r}: expected LAT,LON,ALT_M,HEADING_DEG") from None
+    if not all(math.isfinite(v) for v in (lat, lon, alt, hdg)) or not (
+        -90 <= lat <= 90 and -180 <= lon <= 180 and -1000 <= alt <= 10000 and -360 <= hdg <= 360
+    ):
+        raise SitlError(
+            f"--home {text!r}: expected latitude -90..90, longitude -180..180, altitude -1000..10000 m, "
+            "heading -360..360"
+        )
+    return HomeParams(lat_deg=lat, lon_deg=lon, alt_m=alt, heading_deg=hdg)
