@@ -11,6 +11,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -190,3 +191,42 @@ def test_parse_servo_reads_both_frame_sizes() -> None:
     f32 = parse_servo(servo_datagram(400, 8, tuple(range(1000, 1032))))
     assert (f16.frame_rate_hz, f16.frame_count, f16.pwm_us[15]) == (1000, 7, 1015)
     assert (f32.frame_rate_hz, f32.frame_count, len(f32.pwm_us)) == (400, 8, 32)
+
+
+def test_reply_is_the_json_arducopter_parses(params: Params) -> None:
+    """The formatted reply reads back as the same numbers json.dumps would write; a NaN goes out
+    as 0 (ArduPilot would drop an invalid reply and resend forever)."""
+    from sitl.app.ardupilot.protocol import reply
+
+    args = (
+        12.345,
+        (0.1, -0.2, 1e-17),
+        (0.0, -0.0, -9.80665),
+        (1.0, 2.0, -3.5),
+        (0.25, 0.5, -0.125),
+        (0.7071067811865476, 0.0, 0.0, 0.7071067811865475),
+    )
+    raw = reply(*args, range_m=1.05)
+    got = json.loads(raw)
+    assert raw.startswith(b"\n{") and raw.endswith(b"}\n") and b" " not in raw
+    assert got == {
+        "timestamp": 12.345,
+        "imu": {"gyro": [0.1, -0.2, 1e-17], "accel_body": [0.0, -0.0, -9.80665]},
+        "position": [1.0, 2.0, -3.5],
+        "velocity": [0.25, 0.5, -0.125],
+        "quaternion": [0.7071067811865476, 0.0, 0.0, 0.7071067811865475],
+        "rng_1": 1.05,
+    }
+    bad = json.loads(reply(1.0, (math.nan, 0.0, 0.0), *args[2:]))
+    assert bad["imu"]["gyro"] == [0.0, 0.0, 0.0] and "rng_1" not in bad
+
+
+def test_pwm_table_equals_the_curve(params: Params) -> None:
+    curve = PwmCurve.from_parm(
+        [Path(__file__).resolve().parents[2] / "params/ardupilot/dodeca_pav.parm"]
+    )
+    wmax = params.rotor.max_speed_rad_s
+    table = curve.table(wmax)
+    assert len(table) == 65536
+    for pwm in (0, 999, 1000, 1150, 1151, 1500, 1950, 2000, 2001, 65535):
+        assert table[pwm] == curve.speed_rad_s(float(pwm), wmax)

@@ -32,7 +32,7 @@ import socket
 from dataclasses import dataclass, field
 
 from sitl.app.ardupilot import protocol
-from sitl.app.ardupilot.motors import PwmCurve
+from sitl.app.ardupilot.motors import AP_MOTOR_OF_ROTOR, PwmCurve
 from sitl.errors import SitlError
 from sitl.inputs import SetParam
 from sitl.params import Params
@@ -111,6 +111,7 @@ class JsonBackend:
         self.sim_params = sim_params
         self.counts = Counts()
         self._max_speed = params.rotor.max_speed_rad_s
+        self._speed_of_pwm = self.curve.table(self._max_speed)  # rad/s by whole PWM us
         self._gear_m = params.geometry.gear_height_m
         self._physics_hz = params.rates.physics_hz
         self._rate_hz = 0
@@ -175,7 +176,8 @@ class JsonBackend:
         self._last_count = frame.frame_count
         self._fail_due()
         v = self.vehicle
-        v.advance_commanded(self.curve.commands(frame.pwm_us, self._max_speed), self._ticks)
+        table, pwm = self._speed_of_pwm, frame.pwm_us
+        v.advance_commanded([table[pwm[m - 1]] for m in AP_MOTOR_OF_ROTOR], self._ticks)
         c.stepped += 1
         self._last_reply = self._reply()
         return self._last_reply

@@ -72,6 +72,15 @@ class PwmCurve:
         """The 12 speed commands (rad/s, paper order) of a servo frame's channels."""
         return [self.speed_rad_s(pwm_us[m - 1], max_speed_rad_s) for m in AP_MOTOR_OF_ROTOR]
 
+    def table(self, max_speed_rad_s: float) -> list[float]:
+        """`speed_rad_s` of every PWM a frame can carry (0..65535 us, whole numbers), for a
+        per-frame lookup instead of the curve's arithmetic."""
+        top = self.speed_rad_s(self.pwm_max_us + 1.0, max_speed_rad_s)
+        hi = int(self.pwm_max_us) + 1
+        return [self.speed_rad_s(float(p), max_speed_rad_s) for p in range(hi)] + [top] * (
+            65536 - hi
+        )
+
     @classmethod
     def from_parm(cls, files: list[Path]) -> PwmCurve:
         """The curve of the MOT_* values in ArduPilot parameter files (NAME VALUE lines, `#`

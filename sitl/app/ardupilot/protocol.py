@@ -86,8 +86,20 @@ def reply(
     range_m: float | None = None,
 ) -> bytes:
     """The JSON reply to one frame, newline-framed, without spaces (as ArduPilot's examples
-    write it). A non-finite number (a plant gone wrong) goes out as 0, never as JSON's
-    invalid NaN, which would make ArduPilot drop the reply and resend the frame forever."""
+    write it; the numbers as Python's shortest repr, as `json.dumps` writes them). A non-finite
+    number (a plant gone wrong) goes out as 0, never as JSON's invalid NaN, which would make
+    ArduPilot drop the reply and resend the frame forever."""
+    nums = (*gyro_frd_rad_s, *accel_frd_m_s2, *pos_ned_m, *vel_ned_m_s, *q_body_to_ned)
+    if math.isfinite(math.fsum(nums)) and math.isfinite(time_s):  # the common case: formatted
+        g0, g1, g2, a0, a1, a2, p0, p1, p2, v0, v1, v2, q0, q1, q2, q3 = (float(v) for v in nums)
+        text = (
+            f'\n{{"timestamp":{time_s!r},"imu":{{"gyro":[{g0!r},{g1!r},{g2!r}],'
+            f'"accel_body":[{a0!r},{a1!r},{a2!r}]}},"position":[{p0!r},{p1!r},{p2!r}],'
+            f'"velocity":[{v0!r},{v1!r},{v2!r}],"quaternion":[{q0!r},{q1!r},{q2!r},{q3!r}]'
+        )
+        if range_m is not None and math.isfinite(range_m):
+            text += f',"rng_1":{float(range_m)!r}'
+        return (text + "}\n").encode()
     body: dict[str, object] = {
         "timestamp": time_s,
         "imu": {"gyro": _finite(gyro_frd_rad_s), "accel_body": _finite(accel_frd_m_s2)},
