@@ -176,6 +176,8 @@ class McapRecorder:
         self._pending: list[tuple[int, Any, Any]] = []  # inputs before on_start
         self._before_start = False
         self.tick_stride = 1  # set by on_start: the runner calls on_tick at multiples of it
+        #: more metadata for this run, set before on_start (the ArduPilot backend's)
+        self.extra_metadata: dict[str, str] = {}
         self._period = 1  # ticks between two state samples
         self._dt_us = 1
         # made by on_start: the digests, the state batch and (the usual case) the log tap
@@ -441,6 +443,17 @@ class McapRecorder:
         except Exception as exc:  # noqa: BLE001
             self._fail(exc)
 
+    def on_datagram(self, time_us: int, topic: str, data: bytes, encoding: str) -> None:
+        """A datagram of an outside peer as it was on the wire, on its own schema-less channel
+        (`encoding` its message encoding): the ArduPilot JSON backend's servo frames and
+        replies, which its re-simulation reads back."""
+        if not self._live:
+            return
+        try:
+            self._sink.write(self._sink.raw_channel(topic, encoding), time_us, bytes(data))
+        except Exception as exc:  # noqa: BLE001
+            self._fail(exc)
+
     def on_bad_packet(self, time_us: int, peer: tuple[str, int], raw: bytes, reason: str) -> None:
         """A datagram or frame the bridge rejected (bad CRC, truncated, unknown id, refused by
         signing...): counted; its bytes recorded if fewer than BAD_RAW_PER_S came this second."""
@@ -688,6 +701,7 @@ class McapRecorder:
             "tick_stride": str(self._digests.stride),  # ticks between digest samples
             "start_tick": str(int(vehicle.tick)),
             "started_utc": _dt.datetime.now(_dt.UTC).isoformat(),
+            **self.extra_metadata,
         }
         self._writer.add_metadata(METADATA_NAME, meta)
 

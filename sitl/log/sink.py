@@ -57,6 +57,16 @@ class RecordSink:
             self.channels[topic] = cid
         return cid
 
+    def raw_channel(self, topic: str, message_encoding: str) -> int:
+        """A channel without a schema (MCAP's schema id 0): bytes as they were on the wire."""
+        cid = self.channels.get(topic)
+        if cid is None:
+            cid = self.writer.register_channel(
+                topic=topic, message_encoding=message_encoding, schema_id=0
+            )
+            self.channels[topic] = cid
+        return cid
+
     def proto_channel(self, topic: str, schema_name: str, schema_data: bytes) -> int:
         """A protobuf channel (`schema_data`: the schema's FileDescriptorSet)."""
         return self.channel(topic, schema_name, "protobuf", schema_data, "protobuf")

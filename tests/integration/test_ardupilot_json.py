@@ -230,3 +230,50 @@ def test_pwm_table_equals_the_curve(params: Params) -> None:
     assert len(table) == 65536
     for pwm in (0, 999, 1000, 1150, 1151, 1500, 1950, 2000, 2001, 65535):
         assert table[pwm] == curve.speed_rad_s(float(pwm), wmax)
+
+
+def test_a_logged_json_run_reruns_identical(tmp_path) -> None:
+    """`run --autopilot ardupilot --log` keeps every servo frame and reply; `rerun` feeds the
+    frames again and prints identical; a changed mass shows as a difference."""
+    import re
+
+    log = tmp_path / "json.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl.app.cli", "run", "--autopilot", "ardupilot",
+         "-I", str(INSTANCE + 2), "--log", str(log), "--duration", "3", "--fail", "1.5:4",
+         "--wind", "6,90", "--turbulence", "5"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    try:
+        line = proc.stdout.readline() if proc.stdout else ""
+        assert "as ArduPilot's physics on udp:127.0.0.1:" in line, line
+        port = int(re.search(r"udp:127\.0\.0\.1:(\d+)", line).group(1))  # type: ignore[union-attr]
+        peer = Peer(port)
+        peer.sock.settimeout(60.0)  # the first frame waits for the kernels to load
+        n = 0
+        while True:
+            pwm = (2000 if n < 1200 else 1750,) * 12 + (1000,) * 4
+            reply = peer.send(servo_datagram(1000, n, pwm), wait=60.0 if n == 0 else 10.0)
+            if n == 500:
+                assert peer.send(servo_datagram(1000, n, pwm)) == reply  # resent
+                assert peer.send(b"junk", wait=0.3) is None  # bad, counted
+            if reply is None or reply["timestamp"] >= 3.0:
+                break
+            n += 1
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    # 3000 new frames and one resent: one reply each
+    assert "3001 frames, 3001 replies, 1 resent, 0 lost, 0 restarts, 1 bad" in out, out
+    again = subprocess.run(
+        [sys.executable, "-m", "sitl.app.cli", "rerun", str(log)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert again.returncode == 0 and again.stdout.startswith("identical (3000 ticks"), again.stdout
+    other = subprocess.run(
+        [sys.executable, "-m", "sitl.app.cli", "rerun", str(log), "--set", "vehicle.mass_kg=310"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert other.returncode == 1 and "first difference" in other.stdout, other.stdout

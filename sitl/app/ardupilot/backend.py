@@ -26,10 +26,14 @@ its own simulated battery (this build's JSON has no battery field), not our 24S 
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
 import math
 import socket
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from sitl.app.ardupilot import protocol
 from sitl.app.ardupilot.motors import AP_MOTOR_OF_ROTOR, PwmCurve
@@ -42,6 +46,9 @@ from sitl.vehicle.facade import Vehicle
 log = logging.getLogger(__name__)
 
 JSON_PORT = 9002  # ArduPilot's JSON physics port (+ 10 per instance)
+BACKEND = "ardupilot-json"  # the log metadata's "backend" of such a run
+SERVO_TOPIC = "/ardupilot/servo"  # every datagram from ArduPilot, as it came (log channel)
+REPLY_TOPIC = "/ardupilot/reply"  # every reply, as it went out
 BAD_LOGGED = 5  # bad datagrams whose reason is logged (all are counted)
 RATE_SETTLE_FRAMES = 100  # frames at one rate after which it must be a whole number of ticks
 
@@ -101,6 +108,10 @@ class JsonBackend:
         failures: tuple[FailAt, ...] = (),
         sim_params: tuple[tuple[str, float], ...] = (),
         host: str = "127.0.0.1",
+        listen: bool = True,
+        recorder: Any = None,
+        argv: tuple[str, ...] = (),
+        on_stride: tuple[int, Callable[[Vehicle], None]] | None = None,
     ) -> None:
         if not 0 <= instance <= 99:
             raise SitlError(f"--instance {instance}: expected 0..99")
@@ -121,6 +132,17 @@ class JsonBackend:
         self._stopped = False
         self._rate_frames = 0
         self.vehicle = self._new_vehicle()
+        #: (stride, fn): fn(vehicle) after each tick that is a multiple of stride (a recorder's
+        #: on_tick, rerun's digest check); the frames' steps stop there
+        self._every = on_stride
+        self.recorder = recorder
+        if recorder is not None:
+            recorder.extra_metadata = {"backend": BACKEND, "ardupilot": json.dumps(self.spec())}
+            recorder.on_start(self.vehicle, list(argv), seed)
+            self._every = (recorder.tick_stride, recorder.on_tick)
+        self.addr: tuple[str, int] = ("", 0)
+        if not listen:
+            return
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind((host, JSON_PORT + 10 * instance))
@@ -129,7 +151,15 @@ class JsonBackend:
             raise SitlError(
                 f"JSON port udp:{host}:{JSON_PORT + 10 * instance}: {exc.strerror or exc}"
             ) from None
-        self.addr: tuple[str, int] = self.sock.getsockname()
+        self.addr = self.sock.getsockname()
+
+    def spec(self) -> dict[str, Any]:
+        """What a re-simulation needs besides the parameters and the seed (the log keeps it)."""
+        return {
+            "curve": dataclasses.asdict(self.curve),
+            "failures": [[f.time_s, list(f.rotors)] for f in self.failures],
+            "sim_params": [list(kv) for kv in self.sim_params],
+        }
 
     def _new_vehicle(self) -> Vehicle:
         v = Vehicle(self.params, seed=self.seed)
@@ -147,7 +177,19 @@ class JsonBackend:
         """The reply to one datagram, or None for one that is not a servo frame (counted, the
         first reasons logged). RateError when ArduPilot settles on a frame rate that is not a
         whole number of physics ticks."""
+        rec = self.recorder
+        if rec is None:
+            return self._handle(data)
+        rec.on_datagram(self.vehicle.plant.time_us, SERVO_TOPIC, data, "ardupilot-servo")
+        out = self._handle(data)
+        rec = self.recorder  # (None after a restart: that log has ended)
+        if out is not None and rec is not None:
+            rec.on_datagram(self.vehicle.plant.time_us, REPLY_TOPIC, out, "json")
+        return out
+
+    def _handle(self, data: bytes) -> bytes | None:
         c = self.counts
+        rec = self.recorder
         try:
             frame = protocol.parse_servo(data)
         except protocol.BadDatagram as exc:
@@ -170,6 +212,9 @@ class JsonBackend:
                     frame.frame_count,
                     last,
                 )
+                if rec is not None:  # the log is of one run: it ends here
+                    rec.on_close()
+                    self.recorder = rec = None
                 self.vehicle = self._new_vehicle()
             elif frame.frame_count > last + 1:
                 c.lost += frame.frame_count - last - 1
@@ -177,7 +222,19 @@ class JsonBackend:
         self._fail_due()
         v = self.vehicle
         table, pwm = self._speed_of_pwm, frame.pwm_us
-        v.advance_commanded([table[pwm[m - 1]] for m in AP_MOTOR_OF_ROTOR], self._ticks)
+        cmd = [table[pwm[m - 1]] for m in AP_MOTOR_OF_ROTOR]
+        every = self._every
+        if every is None:
+            v.advance_commanded(cmd, self._ticks)
+        else:  # in pieces that end at the stride's multiples, where its function runs
+            stride, fn = every
+            left = self._ticks
+            while left:
+                k = min(left, stride - v.plant.tick % stride)
+                v.advance_commanded(cmd, k)
+                left -= k
+                if v.plant.tick % stride == 0:
+                    fn(v)
         c.stepped += 1
         self._last_reply = self._reply()
         return self._last_reply
@@ -267,4 +324,8 @@ class JsonBackend:
         self._stopped = True
 
     def close(self) -> None:
-        self.sock.close()
+        if self.recorder is not None:
+            self.recorder.on_close()
+            self.recorder = None
+        if hasattr(self, "sock"):
+            self.sock.close()

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import math
 import signal
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -42,8 +43,26 @@ def run_ardupilot(args: argparse.Namespace) -> int:
     if not (math.isfinite(turb) and 0.0 <= turb <= 50.0):
         raise SitlError(f"--turbulence {turb!r}: expected a 20 ft wind of 0..50 m/s")
     sim = _wind(args.wind) + ((("SIM_WIND_TURB", turb),) if turb else ())
+    recorder = None
+    if not args.no_log:
+        from sitl.log.recorder import McapRecorder, default_log_path
+
+        path = (
+            Path(args.log)
+            if args.log
+            else Path(default_log_path(args.log_dir, params.vehicle.name))
+        )
+        kwargs = {} if args.log_rate is None else {"log_rate_hz": args.log_rate}
+        recorder = McapRecorder(path, **kwargs)
     backend = JsonBackend(
-        params, instance=args.instance, seed=args.seed, curve=curve, failures=fails, sim_params=sim
+        params,
+        instance=args.instance,
+        seed=args.seed,
+        curve=curve,
+        failures=fails,
+        sim_params=sim,
+        recorder=recorder,
+        argv=tuple(sys.argv),
     )
 
     def _stop(signum: int, frame: Any) -> None:
@@ -58,6 +77,8 @@ def run_ardupilot(args: argparse.Namespace) -> int:
         f"--home {h.lat_deg},{h.lon_deg},{h.alt_m},{h.heading_deg}",
         flush=True,
     )
+    if recorder is not None:
+        print(f"dodeca-sitl: logging to {recorder.path}", flush=True)
     try:
         c = backend.serve(args.duration)
     finally:
@@ -67,7 +88,7 @@ def run_ardupilot(args: argparse.Namespace) -> int:
     print(
         f"dodeca-sitl: stopped after {backend.time_s:.3f} simulated s: {c.frames} frames, "
         f"{c.replies} replies, {c.resent} resent, {c.lost} lost, {c.resets} restarts, "
-        f"{c.bad} bad datagrams",
+        f"{c.bad} bad datagrams" + (f"; log {recorder.path}" if recorder is not None else ""),
         flush=True,
     )
     return 0

@@ -133,6 +133,10 @@ def rerun_log(run_log: Any, overrides: list[tuple[str, Any]] | None = None) -> R
     params = params_from_dict(table, source=meta.get("params_source", "<log>"))
     if int(meta.get("start_tick", "0")) != 0:
         raise SitlError(f"{run_log.path}: the run started at tick {meta['start_tick']}: expected 0")
+    if meta.get("backend") == "ardupilot-json":  # ArduCopter flew it: its servo frames again
+        from sitl.app.ardupilot.rerun import rerun_frames
+
+        return RerunResult(**rerun_frames(run_log, params))
     # one plant and one autopilot model: a log of this version was recorded on them
     vehicle = Vehicle(params, seed=int(meta["seed"]))
     try:
