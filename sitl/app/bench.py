@@ -10,6 +10,10 @@ per run, 5 repeats) were chosen so that two benches in a row on a quiet machine 
 
 - plant_us_per_step: the plant alone (its compiled model), one `step_unchecked` call per
   physics tick as the runner steps it, hovering on trim (median microseconds per tick).
+- sensors_us_per_tick: the five sensor models (IMU with vibration, GNSS, barometer,
+  magnetometer, rangefinder), compiled, per physics tick, on a hovering vehicle's truth.
+- estimator_us_per_tick: the error-state EKF, compiled, per autopilot tick (prediction every
+  tick, the fusions as samples arrive), on a hovering vehicle's samples.
 - plant_ref_us_per_step: the same model uncompiled (numba's NUMBA_DISABLE_JIT=1, in a child
   interpreter, over at most `UNCOMPILED_STEPS` ticks a run): the cost of the debugging and
   coverage path, reported without a target.
@@ -92,6 +96,49 @@ def plant_us_per_step(
             step(cmd)
         times.append((time.perf_counter() - t0) / steps * 1e6)
     return times
+
+
+def sensors_us_per_tick(params: Params, seconds: float, repeats: int = 5) -> list[float]:
+    """Wall microseconds per physics tick of all five sensor models (compiled, `SensorBank.run`
+    with its block refills), on a hovering vehicle's truth (rotors at hover speed and thrust,
+    so the vibration model runs), one figure per run of `repeats`."""
+    import numpy as np
+
+    from sitl.physics.sensors.bank import SensorBank
+
+    trim = hover_trim(params)
+    ticks = max(1, int(seconds * params.rates.physics_hz))
+    thrust = params.vehicle.mass_kg * 9.80665 / len(trim.speed_rad_s)
+    times = []
+    for k in range(repeats):
+        bank = SensorBank.from_seed(
+            params.sensors,
+            np.random.SeedSequence(k),
+            physics_hz=params.rates.physics_hz,
+            home_alt_m=params.home.alt_m,
+        )
+        bank.set_truth(
+            time_us=0,
+            pos_ned_m=(0.0, 0.0, -10.0),
+            rotor_speed_rad_s=trim.speed_rad_s,
+            rotor_thrust_n=[thrust] * len(trim.speed_rad_s),
+            motor_current_a=[20.0] * len(trim.speed_rad_s),
+            height_agl_m=11.05,
+        )
+        bank.run(10)  # warm-up (and compilation)
+        t0 = time.perf_counter()
+        bank.run(ticks)
+        times.append((time.perf_counter() - t0) / ticks * 1e6)
+    return times
+
+
+def estimator_us_per_tick(seconds: float, repeats: int = 5) -> list[float]:
+    """Wall microseconds per autopilot tick of the estimator (compiled: predict and the
+    fusions as they arrive, `sitl.autopilot.estimator_view.measure_us_per_tick`)."""
+    from sitl.autopilot.estimator_view import measure_us_per_tick
+
+    measure_us_per_tick(0.1, 1)  # warm-up (and compilation)
+    return [measure_us_per_tick(seconds, 1) for _ in range(repeats)]
 
 
 _UNCOMPILED_CHILD = """import json, sys
@@ -195,6 +242,8 @@ def run_bench(
     plant_s = min(seconds, PLANT_SECONDS_MAX)
     result["plant_sim_s"] = plant_s
     settle(result, "plant_us_per_step", plant_us_per_step(params, kernel, plant_s, repeats), notes)
+    settle(result, "sensors_us_per_tick", sensors_us_per_tick(params, plant_s, repeats), notes)
+    settle(result, "estimator_us_per_tick", estimator_us_per_tick(plant_s, repeats), notes)
     uncompiled = plant_uncompiled_us_per_step(params, plant_s, repeats)
     if uncompiled is None:
         result["plant_ref_us_per_step"] = None

@@ -139,7 +139,12 @@ def test_bench_prints_one_json_object_with_the_plant_figures():
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=True, cwd=ROOT)
     result = json.loads(out.stdout)
     assert result["kernel"] == "numba" and result["versions"]["numba"]
-    for key in ("plant_us_per_step", "plant_ref_us_per_step"):
+    for key in (
+        "plant_us_per_step",
+        "plant_ref_us_per_step",
+        "sensors_us_per_tick",
+        "estimator_us_per_tick",
+    ):
         assert math.isfinite(result[key]) and result[key] > 0, key
     # the uncompiled path is the slower one
     assert result["plant_ref_us_per_step"] > result["plant_us_per_step"]
