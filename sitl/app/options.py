@@ -21,3 +21,22 @@ def parse_home(text: str) -> HomeParams:
             "heading -360..360"
         )
     return HomeParams(lat_deg=lat, lon_deg=lon, alt_m=alt, heading_deg=hdg)
+
+
+def parse_hostport(text: str, option: str, scheme: bool) -> tuple[str, int]:
+    body = text
+    if scheme:
+        if not text.startswith("udp:"):
+            raise SitlError(f"{option} {text!r}: expected udp:HOST:PORT")
+        body = text[4:]
+    host, sep, port_s = body.rpartition(":")
+    try:
+        port = int(port_s)
+    except ValueError:
+        port = -1
+    lo = 0 if option == "--listen" else 1
+    if not sep or not host or not lo <= port <= 65535:
+        raise SitlError(
+            f"{option} {text!r}: expected {'udp:' if scheme else ''}HOST:PORT with a port {lo}..65535"
+        )
+    return host, port

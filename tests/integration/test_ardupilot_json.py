@@ -277,3 +277,65 @@ def test_a_logged_json_run_reruns_identical(tmp_path) -> None:
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert other.returncode == 1 and "first difference" in other.stdout, other.stdout
+
+
+def test_sim_parameters_on_the_physics_side_port_are_applied_logged_and_rerun(tmp_path) -> None:
+    """Our SIM_* parameters on the physics side's own MAVLink port (sysid 101 + N): read, set
+    (a rotor stopped in flight), refused out of range with the value unchanged; the set is an
+    input of the log, and rerun applies it at its tick: identical."""
+    import re
+
+    from tests.integration.conftest import make_client
+
+    inst = INSTANCE + 3
+    log = tmp_path / "sim.mcap"
+    gcs = make_client()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl.app.cli", "run", "--autopilot", "ardupilot", "-I", str(inst),
+         "--log", str(log), "--duration", "2.5", "--out", f"udp:127.0.0.1:{gcs.port.getsockname()[1]}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    try:
+        line = proc.stdout.readline() if proc.stdout else ""
+        ports = [int(p) for p in re.findall(r"udp:127\.0\.0\.1:(\d+)", line)]
+        assert ports[0] == 9002 + 10 * inst and ports[1] == 14555 + 10 * inst, line
+        assert f"(sysid {101 + inst})" in line, line
+        peer = Peer(ports[0])
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=60)
+        assert hb is not None and hb.get_srcSystem() == 101 + inst
+        assert hb.type == 18 and hb.autopilot == 8  # ONBOARD_CONTROLLER, AUTOPILOT_INVALID
+        gcs.target_system = 101 + inst
+        sim_port = ("127.0.0.1", ports[1])
+        gcs.port.sendto(
+            gcs.mav.param_set_encode(101 + inst, 1, b"SIM_WIND_SPD", 500.0, 9).pack(gcs.mav),
+            sim_port,
+        )
+        full = (2000,) * 12 + (1000,) * 4
+        answers = []
+        for n in range(2600):
+            reply = peer.frame(n, full if n < 1000 else (1700,) * 12 + (1000,) * 4)
+            if n == 1200:  # in flight: rotor 4 stops (SIM_MOT_FAIL bit 3, paper order)
+                gcs.port.sendto(
+                    gcs.mav.param_set_encode(101 + inst, 1, b"SIM_MOT_FAIL", 8.0, 6).pack(gcs.mav),
+                    sim_port,
+                )
+            while (msg := gcs.recv_match(blocking=False)) is not None:
+                if msg.get_type() in ("PARAM_VALUE", "STATUSTEXT"):
+                    answers.append(msg)
+            if reply["timestamp"] >= 2.5:
+                break
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        gcs.close()
+    assert proc.returncode == 0, out
+    values = {(a.param_id, a.param_value) for a in answers if a.get_type() == "PARAM_VALUE"}
+    assert ("SIM_WIND_SPD", 0.0) in values  # refused: unchanged
+    assert ("SIM_MOT_FAIL", 8.0) in values  # accepted
+    assert any("SIM_WIND_SPD" in a.text for a in answers if a.get_type() == "STATUSTEXT")
+    again = subprocess.run(
+        [sys.executable, "-m", "sitl.app.cli", "rerun", str(log)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert again.returncode == 0 and again.stdout.startswith("identical ("), again.stdout

@@ -31,6 +31,7 @@ import json
 import logging
 import math
 import socket
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -286,18 +287,28 @@ class JsonBackend:
             rng if 0.2 <= rng <= 40.0 else None,
         )
 
-    def serve(self, duration_s: float | None = None, quiet_s: float = 2.0) -> Counts:
+    def serve(
+        self,
+        duration_s: float | None = None,
+        quiet_s: float = 2.0,
+        poll: Callable[[], None] | None = None,
+        poll_frames: int = 16,
+    ) -> Counts:
         """Answer frames until `duration_s` simulated seconds (None: until `stop()`); a peer
-        quiet for `quiet_s` wall seconds is waited for (said once)."""
+        quiet for `quiet_s` wall seconds is waited for (said once). `poll()` (the SIM_* port)
+        runs after every `poll_frames` replies and while the peer is quiet."""
         sock = self.sock
-        sock.settimeout(quiet_s)
+        sock.settimeout(quiet_s if poll is None else min(quiet_s, 0.2))
         told = False
+        quiet_since = time.monotonic()
         c = self.counts
         while not self._stopped:
             try:
                 data, peer = sock.recvfrom(4096)
             except TimeoutError:
-                if not told:
+                if poll is not None:
+                    poll()
+                if not told and time.monotonic() - quiet_since >= quiet_s:
                     print(
                         f"dodeca-sitl: waiting for ArduPilot's servo frames on udp:{self.addr[0]}:"
                         f"{self.addr[1]}",
@@ -315,6 +326,9 @@ class JsonBackend:
                 continue
             c.replies += 1  # (before the send: a peer that has the reply sees it counted)
             sock.sendto(out, peer)
+            if poll is not None and c.replies % poll_frames == 0:
+                poll()
+                quiet_since = time.monotonic()
             if duration_s is not None and self.time_s >= duration_s:
                 break
         return c

@@ -12,7 +12,8 @@ from typing import Any
 
 from sitl.app.ardupilot.backend import FailAt, JsonBackend
 from sitl.app.ardupilot.motors import PwmCurve
-from sitl.app.options import parse_home
+from sitl.app.options import parse_home, parse_hostport
+from sitl.app.runner import DEFAULT_OUTS
 from sitl.errors import SitlError
 from sitl.params import load_params
 
@@ -65,23 +66,41 @@ def run_ardupilot(args: argparse.Namespace) -> int:
         argv=tuple(sys.argv),
     )
 
+    from sitl.app.ardupilot.simport import SimPort
+
+    def logged(tick: int, item: Any, result: Any) -> None:
+        if backend.recorder is not None:
+            backend.recorder.on_input(tick, item, result)
+
+    outs = [parse_hostport(o, "--out", True) for o in args.out] if args.out else list(DEFAULT_OUTS)
+    sysid = args.sysid if args.sysid_given else None
+    try:
+        port = SimPort(
+            lambda: backend.vehicle, args.instance, sysid=sysid, outs=tuple(outs), on_input=logged
+        )
+    except OSError as exc:
+        backend.close()
+        raise SitlError(f"SIM_* port: {exc.strerror or exc}") from None
+
     def _stop(signum: int, frame: Any) -> None:
         backend.stop()
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     h = params.home
-    host, port = backend.addr
+    host, json_port = backend.addr
     print(
-        f"dodeca-sitl: {params.vehicle.name} as ArduPilot's physics on udp:{host}:{port} "
+        f"dodeca-sitl: {params.vehicle.name} as ArduPilot's physics on udp:{host}:{json_port} "
         f"(lockstep). Start ArduCopter with --model JSON:127.0.0.1 -I {args.instance} "
-        f"--home {h.lat_deg},{h.lon_deg},{h.alt_m},{h.heading_deg}",
+        f"--home {h.lat_deg},{h.lon_deg},{h.alt_m},{h.heading_deg}; our SIM_* parameters on "
+        f"udp:{port.addr[0]}:{port.addr[1]} (sysid {port.sysid})",
         flush=True,
     )
     if recorder is not None:
         print(f"dodeca-sitl: logging to {recorder.path}", flush=True)
     try:
-        c = backend.serve(args.duration)
+        c = backend.serve(args.duration, poll=port.poll)
     finally:
+        port.close()
         backend.close()
         for s, handler in old.items():
             signal.signal(s, handler)

@@ -62,9 +62,13 @@ def rerun_frames(run_log: Any, params: Params) -> dict[str, Any]:
         check(be.vehicle)
     replies = [bytes(m.data) for m in run_log.messages(REPLY_TOPIC)]
     frames = run_log.messages(SERVO_TOPIC)
-    k = 0
-    out: dict[str, Any] = {"identical": True, "inputs": len(frames)}
+    inputs = [inp for inp in run_log.inputs() if inp.item is not None]
+    k = j = 0
+    out: dict[str, Any] = {"identical": True, "inputs": len(frames) + len(inputs)}
     for i, m in enumerate(frames):
+        while j < len(inputs) and inputs[j].tick <= be.vehicle.tick:  # SIM_* sets, at their tick
+            be.vehicle.handle(inputs[j].item)
+            j += 1
         mine = be.handle(bytes(m.data))
         if mine is not None:
             if k < len(replies) and mine != replies[k] and seen["first_bad"] is None:

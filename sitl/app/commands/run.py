@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from sitl.app.options import parse_home
+from sitl.app.options import parse_home, parse_hostport
 from sitl.errors import SitlError
 from sitl.params import load_params
 
@@ -159,25 +159,6 @@ def parse_speed(text: str) -> float | None:
     return speed
 
 
-def parse_hostport(text: str, option: str, scheme: bool) -> tuple[str, int]:
-    body = text
-    if scheme:
-        if not text.startswith("udp:"):
-            raise SitlError(f"{option} {text!r}: expected udp:HOST:PORT")
-        body = text[4:]
-    host, sep, port_s = body.rpartition(":")
-    try:
-        port = int(port_s)
-    except ValueError:
-        port = -1
-    lo = 0 if option == "--listen" else 1
-    if not sep or not host or not lo <= port <= 65535:
-        raise SitlError(
-            f"{option} {text!r}: expected {'udp:' if scheme else ''}HOST:PORT with a port {lo}..65535"
-        )
-    return host, port
-
-
 def _build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
     if args.no_log:
         return []
@@ -218,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 <= args.instance <= 99:
         raise SitlError(f"--instance {args.instance}: expected 0..99")
+    args.sysid_given = args.sysid is not None
     if args.sysid is None:
         args.sysid = args.instance + 1
     if args.autopilot == "ardupilot":
