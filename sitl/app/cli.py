@@ -28,6 +28,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("rerun", "rerun"),
     ("fuzz", "fuzz"),  # hostile packets over UDP (issue 6)
     ("soak", "soak"),  # a long run under a scripted client (issue 6)
+    ("swarm", "swarm"),  # K vehicles at once, one `run -I i` each (issue 16)
 )
 
 
