@@ -136,6 +136,12 @@ class Swarm:
             self.proc.kill()
             self.proc.wait(timeout=10)
 
+    def kill_children(self) -> None:
+        """Teardown after a failure: end by PID any vehicle the swarm left running."""
+        for row in self.rows:
+            if not _gone(pid := int(row[3])):
+                os.kill(pid, signal.SIGKILL)
+
 
 def _recv(conn: Any, mtype: str, cond: Any = None, timeout: float = 30.0) -> Any:
     deadline = time.monotonic() + timeout
@@ -165,6 +171,15 @@ def _command(conn: Any, addr: tuple[str, int], sysid: int, command: int, *params
     ack = _recv(conn, "COMMAND_ACK", lambda m: m.command == command)
     assert ack.get_srcSystem() == sysid
     return int(ack.result)
+
+
+def _gone(pid: int) -> bool:
+    """The process has exited (a zombie not yet reaped by its new parent counts as gone)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat.rsplit(")", 1)[1].split()[0] in ("Z", "X")
 
 
 def _armed(hb: Any) -> bool:
@@ -274,11 +289,10 @@ def test_three_vehicles_own_ports_and_sysids_fly_to_10_m_and_land(tmp_path):
         # stopped by its PID: every vehicle ended, every log closed and its own seed recorded
         code, out = swarm.stop()
         assert code == 0, out
-        for pid in pids:
-            with pytest.raises(ProcessLookupError):
-                os.kill(pid, 0)
+        assert all(_gone(pid) for pid in pids)
     finally:
         swarm.kill()
+        swarm.kill_children()
         for c in [gcs, *own]:
             c.close()
     from sitl.log.reader import read_log
@@ -286,3 +300,88 @@ def test_three_vehicles_own_ports_and_sysids_fly_to_10_m_and_land(tmp_path):
     for i, path in enumerate(log_paths):
         run_log = read_log(path)
         assert run_log.complete and run_log.meta["seed"] == str(SEED + i)
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.slow
+def test_one_mavproxy_on_the_shared_address_commands_each_sysid(tmp_path):
+    """MAVProxy on the shared --out address sees three vehicles; `vehicle N` picks the one that
+    its commands reach (pymavlink's udpin writes to every vehicle, the others ignore them)."""
+    import pexpect
+    from conftest import client_program
+
+    mp_port = _free_udp_port()
+    watch = make_client()  # a second --out: what each vehicle really did
+    swarm = Swarm(
+        [
+            "--count",
+            str(COUNT),
+            "--speed",
+            "4",  # MAVProxy's own timers are wall time
+            "--listen",
+            f"127.0.0.1:{_free_base_port()}",
+            "--out",
+            f"udp:127.0.0.1:{mp_port}",
+            "--out",
+            f"udp:127.0.0.1:{client_port(watch)}",
+            "--no-log",
+        ],
+        tmp_path,
+    )
+    mp = pexpect.spawn(
+        sys.executable,
+        [
+            client_program("mavproxy.py"),
+            f"--master=udpin:127.0.0.1:{mp_port}",
+            f"--state-basedir={tmp_path}",
+            "--default-modules=mode,arm,cmdlong,misc",
+            "--nowait",
+        ],
+        encoding="utf-8",
+        timeout=30,
+        cwd=str(tmp_path),
+        dimensions=(50, 200),
+    )
+    try:
+        seen: set[int] = set()
+        while len(seen) < COUNT:
+            mp.expect(r"Detected vehicle (\d+):1")
+            seen.add(int(mp.match.group(1)))
+        assert seen == {1, 2, 3}
+        for sysid in (2, 3):
+            mp.sendline(f"vehicle {sysid}")
+            mp.expect(f"Set vehicle {sysid}")
+            mp.sendline("mode GUIDED")
+            mp.expect("DO_SET_MODE: ACCEPTED")
+            mp.sendline("arm throttle")
+            mp.expect("COMPONENT_ARM_DISARM: ACCEPTED")
+            _recv(watch, "HEARTBEAT", lambda m, s=sysid: m.get_srcSystem() == s and _armed(m))
+        # every vehicle's next HEARTBEAT: 2 and 3 armed in GUIDED, 1 untouched
+        last: dict[int, Any] = {}
+        while len(last) < COUNT:
+            hb = _recv(watch, "HEARTBEAT")
+            last[hb.get_srcSystem()] = hb
+        assert [(_armed(last[s]), last[s].custom_mode) for s in (1, 2, 3)] == [
+            (False, 0),
+            (True, 4),
+            (True, 4),
+        ]
+        # the swarm killed outright: its vehicles go too (PR_SET_PDEATHSIG), none is orphaned
+        swarm.kill()
+        pids = [int(row[3]) for row in swarm.rows]
+        deadline = time.monotonic() + 30
+        while not all(_gone(pid) for pid in pids):
+            assert time.monotonic() < deadline, f"vehicles left running: {pids}"
+            time.sleep(0.1)
+    finally:
+        mp.sendline("exit")
+        if mp.isalive():
+            mp.terminate(force=True)
+        swarm.kill()
+        swarm.kill_children()
+        watch.close()
