@@ -59,6 +59,55 @@ def test_bad_count_or_spacing_is_one_clear_error(argv, why, capsys):
     assert err.count("\n") == 1 and why in err
 
 
+def test_plan_instances_seeds_logs_and_homes_east_along_a_line():
+    """Vehicle i: sysid i + 1, seed + i, its own log, home i * spacing east; the distance checked
+    against the haversine on the mean Earth radius (independent of sitl.geo; the ellipsoid
+    differs from the sphere by under 0.5 %)."""
+    import math
+
+    from sitl.app.commands.swarm import plan
+    from sitl.params import HomeParams
+
+    home = HomeParams(lat_deg=-35.363261, lon_deg=149.165230, alt_m=584.0, heading_deg=30.0)
+    members = plan(4, 25.0, home, 100, Path("logs/T_dodeca_pav"))
+    assert [(m.instance, m.sysid, m.seed) for m in members] == [
+        (i, i + 1, 100 + i) for i in range(4)
+    ]
+    assert [str(m.log) for m in members] == [
+        f"logs/T_dodeca_pav_I{i}_sysid{i + 1}.mcap" for i in range(4)
+    ]
+    for i, m in enumerate(members):
+        assert (m.home.lat_deg, m.home.alt_m, m.home.heading_deg) == (-35.363261, 584.0, 30.0)
+        phi = math.radians(home.lat_deg)
+        dlon = math.radians(m.home.lon_deg - home.lon_deg)
+        hav = math.cos(phi) ** 2 * math.sin(dlon / 2) ** 2
+        dist_m = 2 * 6_371_008.8 * math.asin(math.sqrt(hav))
+        assert dist_m == pytest.approx(25.0 * i, rel=5e-3) and m.home.lon_deg >= home.lon_deg
+    assert [m.log for m in plan(2, 1.0, home, 0, None)] == [None, None]
+
+
+@pytest.mark.slow
+def test_a_vehicle_that_fails_to_start_ends_the_swarm(tmp_path):
+    """Vehicle 1's port taken: it fails with its own message, the swarm ends the others, exit 2."""
+    base = _free_base_port()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", base + 10))
+        r = subprocess.run(
+            [sys.executable, "-m", "sitl.app.cli", "swarm", "--count", str(COUNT), "--no-log"]
+            + ["--listen", f"127.0.0.1:{base}", "--out", f"udp:127.0.0.1:{_free_udp_port()}"],
+            cwd=tmp_path,
+            env=dict(
+                os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")
+            ),
+            capture_output=True,
+            text=True,
+            timeout=2 * START_TIMEOUT_S,
+        )
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "[I1 sysid 2] dodeca-sitl: --listen" in r.stdout and "Address already in use" in r.stdout
+    assert "I1 sysid 2 ended before it started (exit status 2): stopping the others" in r.stderr
+
+
 def _free_base_port() -> int:
     """A port P with P, P + 10 and P + 20 free on loopback UDP, below Linux's ephemeral range
     (32768..) so that no port-0 socket of a parallel test takes one meanwhile."""
