@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import queue
 import signal
 import subprocess
@@ -205,20 +206,32 @@ def child_argv(member: Member, args: argparse.Namespace) -> list[str]:
     return argv
 
 
-def _die_with_parent() -> None:
-    """In the child before exec: SIGTERM when the swarm's process ends (Linux only)."""
+def die_with_parent() -> Callable[[], None] | None:
+    """A `preexec_fn` that makes the child get SIGTERM when this process ends (Linux's
+    PR_SET_PDEATHSIG), or None where there is no such call. libc is loaded here, in the parent:
+    between fork and exec the child must not import or load anything."""
+    if not sys.platform.startswith("linux"):
+        return None
     try:
         import ctypes
 
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
-        pass
+        return None
+    parent_pid = os.getpid()
+
+    def preexec() -> None:
+        prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+        if os.getppid() != parent_pid:  # the swarm died before the call: no signal will come
+            os._exit(1)
+
+    return preexec
 
 
 class Child:
     """One running member: its process, and the start-up line it printed."""
 
-    def __init__(self, member: Member, argv: list[str]) -> None:
+    def __init__(self, member: Member, argv: list[str], preexec: Callable[[], None] | None) -> None:
         self.member = member
         self.proc = subprocess.Popen(
             argv,
@@ -228,7 +241,7 @@ class Child:
             text=True,
             bufsize=1,
             process_group=0,  # Ctrl-C goes to the swarm, which ends us by PID
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+            preexec_fn=preexec,
         )
         self.listen: str | None = None  # "udp:HOST:PORT" once started
         self.done = False  # its output read to the end and its exit status known
@@ -241,9 +254,12 @@ class Child:
             if self.listen is None and _LISTENING in line:
                 self.listen = "udp:" + line.split(_LISTENING, 1)[1].split(",", 1)[0].strip()
                 events.put(self)
-            with lock:
-                out.write(f"{self.tag} {line}")
-                out.flush()
+            try:
+                with lock:
+                    out.write(f"{self.tag} {line}")
+                    out.flush()
+            except (OSError, ValueError):  # our stdout is gone: keep draining the child's pipe
+                pass
         self.proc.wait()
         self.done = True
         events.put(self)
@@ -304,7 +320,8 @@ def run(args: argparse.Namespace) -> int:
     children: list[Child] = []
     try:
         # all started before any reader thread: preexec_fn is unsafe once threads run
-        children = [Child(m, child_argv(m, args)) for m in members]
+        preexec = die_with_parent()
+        children = [Child(m, child_argv(m, args), preexec) for m in members]
         return _supervise(children, stop, params.vehicle.name, args, spacing_m)
     finally:
         stop_all(children)
