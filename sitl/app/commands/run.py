@@ -255,7 +255,8 @@ def run(args: argparse.Namespace) -> int:
             signing=signing,
         )
     except OSError as exc:
-        raise SitlError(f"--listen {args.listen}: {exc.strerror or exc}") from None
+        where = f"{listen[0]}:{listen[1]}"  # after -I moved it
+        raise SitlError(f"--listen {where}: {exc.strerror or exc}") from None
     bridge = runner.bridge
     for name, value in saved.items():
         bridge.params.set(name, value, None)
