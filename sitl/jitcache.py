@@ -120,6 +120,7 @@ def stamp_fused_loop() -> None:
         [sitl / "vehicle" / "fused_kernel.py"],
         also=(
             *sorted((sitl / "physics").glob("*.py")),
+            *sorted((sitl / "physics" / "sensors").glob("*.py")),
             *sorted((sitl / "autopilot").glob("*.py")),
             sitl / "rotations.py",
         ),

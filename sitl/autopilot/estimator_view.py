@@ -9,6 +9,7 @@ here, through properties with units in their names, and the EKF_STATUS_REPORT fi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -17,6 +18,8 @@ import numpy as np
 
 from sitl.autopilot import estimator as core
 from sitl.autopilot import estimator_fuse as fuse
+from sitl.params import Params
+from sitl.rotations import dcm_of
 from sitl.autopilot.estimator_layout import (
     CONST,
     D_ATT,
@@ -51,6 +54,7 @@ from sitl.autopilot.estimator_layout import (
     E_VAR_VEL,
     E_VEL,
     H_RNG_IN_USE,
+    K_ALIGN_N,
     MEAS,
     N_ERR,
     N_EST,
@@ -63,6 +67,7 @@ from sitl.autopilot.estimator_layout import (
     EstimatorParams,
     constants,
 )
+from sitl.autopilot.estimator_layout import GRAVITY_M_S2
 
 Vec3 = tuple[float, float, float]
 
@@ -131,6 +136,21 @@ class Innovations:
     gnss_vel_var_m2_s2: Vec3
 
 
+def estimator_params(params: Params) -> EstimatorParams:
+    """The tuning for this vehicle's sensors: `EstimatorParams`' defaults with the compass's
+    declination, the GNSS lag and the rangefinder's minimum range and landed reading taken from
+    the sensor models' parameters ([sensors.*]; the reading of a rangefinder `pos_frd_m[2]`
+    below the CG when standing level on the gear is gear_height_m - pos_frd_m[2])."""
+    sp = params.sensors
+    return dataclasses.replace(
+        EstimatorParams(),
+        mag_declination_rad=math.radians(sp.mag.declination_deg),
+        gnss_lag_s=sp.gnss.lag_ms * 1e-3,
+        range_min_m=sp.rangefinder.min_m,
+        range_offset_m=params.geometry.gear_height_m - sp.rangefinder.pos_frd_m[2],
+    )
+
+
 def new_arrays(params: EstimatorParams, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     """A fresh state array and covariance for `params` at the autopilot tick `dt_s` (s): not
     aligned, every timer at 'never', the constants written."""
@@ -171,6 +191,40 @@ class Estimator:
     def fuse_range(self, range_m: float) -> None:
         """A downward range (m) arrived this tick."""
         fuse.fuse_range(self.est, self.cov, range_m)
+
+    def reset_to(
+        self,
+        q_body_to_ned: tuple[float, float, float, float],
+        vel_ned_m_s: Vec3,
+        pos_ned_m: Vec3,
+        field_ned: Vec3,
+        gyro_bias_rad_s: Vec3 = (0.0, 0.0, 0.0),
+        accel_bias_m_s2: Vec3 = (0.0, 0.0, 0.0),
+    ) -> None:
+        """Start again, aligned to a given state (a scenario's teleport, `Vehicle.start_hover`):
+        in place (the compiled caller keeps its arrays), from fresh arrays, one compass sample
+        of the field `field_ned` (NED, any unit) seen at that attitude and `align_s` of IMU
+        samples at rest at it (exact: no noise), so that the alignment gives the attitude; then
+        the velocity, the position and the IMU biases (FRD; what a boot gyro calibration and an
+        accelerometer calibration would have found). The GNSS, baro and compass take over at
+        their next samples."""
+        est, cov = new_arrays(self.params, self.dt_s)
+        self.est[:] = est
+        self.cov[:] = cov
+        r = dcm_of(*q_body_to_ned)  # body -> NED, row-major
+        fn, fe, fd = field_ned
+        mag = tuple(r[i] * fn + r[3 + i] * fe + r[6 + i] * fd for i in range(3))
+        fuse.fuse_mag(self.est, self.cov, *mag)
+        g_dt = GRAVITY_M_S2 * self.dt_s
+        dvel = (-r[6] * g_dt, -r[7] * g_dt, -r[8] * g_dt)  # the specific force at rest, x dt
+        for _ in range(int(self.est[K_ALIGN_N]) + 1):
+            if self.health & EstimatorHealth.ALIGNED:
+                break
+            core.predict(self.est, self.cov, 0.0, 0.0, 0.0, *dvel)
+        self.est[E_VEL : E_VEL + 3] = vel_ned_m_s
+        self.est[E_POS : E_POS + 3] = pos_ned_m
+        self.est[E_GB : E_GB + 3] = gyro_bias_rad_s
+        self.est[E_AB : E_AB + 3] = accel_bias_m_s2
 
     def step(self, meas: np.ndarray) -> None:
         """One tick from a MEAS row (`estimator_layout.MEAS`)."""

@@ -40,6 +40,9 @@ from sitl.physics.layout import (
     W_ROLL,
     W_SAMPLE,
     W_SCALE,
+    W_SENS_AT,
+    W_SENS_LEFT,
+    W_SENS_WIDTH,
     W_SIDE,
     W_SIZE,
     W_STUCK,
@@ -53,17 +56,37 @@ from sitl.physics.layout import (
     X_QUAT,
 )
 from sitl.physics.model import Model, Outputs, plant_const
+from sitl.physics.sensors.bank import SensorBank
+from sitl.physics.sensors.layout import P_DT_US, Z_STARTED
+
+
+def default_sensor_seed() -> np.random.SeedSequence:
+    """The sensors' stream of a plant made without one: child 1 of SeedSequence(0), as a
+    vehicle of seed 0 gives its plant (child 0 is the turbulence's)."""
+    return np.random.SeedSequence(0).spawn(2)[1]
 
 
 class Core:
     """A plant's state in one work array (WORK layout, the constants after it), stepped by the
     compiled `step.tick`. `Plant` is its only user; its typed faces are Plant's."""
 
-    def __init__(self, params: Params, model: Model) -> None:
+    def __init__(
+        self, params: Params, model: Model, sensor_seed: np.random.SeedSequence | None = None
+    ) -> None:
         const = plant_const(params, model)
-        self.work = np.zeros(W_SIZE + const.size)  # the state, then the constants
-        self.work[W_SIZE:] = const
-        self.const = self.work[W_SIZE:]
+        seed = sensor_seed if sensor_seed is not None else default_sensor_seed()
+        #: the sensor models (their arrays moved into the work array's tail, `sense.py`)
+        self.sensors = SensorBank.from_seed(
+            params.sensors, seed, physics_hz=params.rates.physics_hz, home_alt_m=params.home.alt_m
+        )
+        sens_at = W_SIZE + const.size
+        # the state, then the constants, then the sensors' arrays
+        self.work = np.zeros(sens_at + self.sensors.buffer_size)
+        self.work[W_SIZE:sens_at] = const
+        self.const = self.work[W_SIZE:sens_at]
+        self.sensors.place(self.work[sens_at:])
+        self.work[W_SENS_AT] = sens_at
+        self.work[W_SENS_WIDTH] = self.sensors.block_width
         self.work[W_X + X_QUAT] = 1.0
         self.work[W_SCALE : W_SCALE + N_ROTORS] = 1.0
         self.work[W_CMD_SCALE : W_CMD_SCALE + N_ROTORS] = 1.0
@@ -80,6 +103,20 @@ class Core:
         self._sample_row = self.work[W_SAMPLE : W_SAMPLE + S_SIZE]  # a view, made once
         self._x_view = self.work[W_X : W_X + N_STATE]
         self._bits = self.work.view(np.uint64)  # the digest's slot as its bit pattern
+        self.refill_sensors()
+
+    def refill_sensors(self) -> None:
+        """Top the sensors' random blocks up and count the ticks they cover from the next one
+        (the compiled tick returns REFILL on the last of them)."""
+        self.sensors.refill()
+        next_us = (self.work[W_TICK] + 1.0) * self.sensors.p[P_DT_US]
+        self.work[W_SENS_LEFT] = float(self.sensors.ticks_until_refill(next_us))
+
+    def restart_sensors(self) -> None:
+        """After a teleport (`reset`): the sensors start again on the new truth (the GNSS's
+        history of past positions and the vibration phases are primed from it at the next
+        tick); their noise streams and biases go on."""
+        self.sensors.z[Z_STARTED] = 0.0
 
     def attach_tap(self, tap: np.ndarray | None, src: np.ndarray | None = None) -> None:
         """Step with `tick_n_tap` on `tap` and `src` from now on (see T_*); None: without."""
@@ -212,5 +249,7 @@ class NumbaKernel:
 
     name = "numba"
 
-    def make_core(self, params: Params, model: Model) -> Core:
-        return Core(params, model)
+    def make_core(
+        self, params: Params, model: Model, sensor_seed: np.random.SeedSequence | None = None
+    ) -> Core:
+        return Core(params, model, sensor_seed)

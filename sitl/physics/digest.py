@@ -29,10 +29,13 @@ from sitl.physics.layout import (
     W_DIGEST,
     W_LANDED,
     W_LAST_W,
+    W_SENS_AT,
     W_TICK,
     W_UNDER,
     W_X,
 )
+from sitl.physics.sense import Y_FROM
+from sitl.physics.sensors.layout import Y_SIZE
 
 DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
 DIGEST_WORDS = N_STATE + 2 * N_ROTORS + 5  # x, ESCs' integrators and last speeds, A, landed,
@@ -47,7 +50,8 @@ MIX_2 = np.uint64(0x94D049BB133111EB)
 def fold_digest(w: np.ndarray) -> None:
     """Count the tick and fold the plant's state into the running digest (module docstring):
     the words from W_X through the ESC's last speeds (contiguous), then the battery current, the
-    landed flag, the tick, the cutoff latch and the ticks under the cutoff voltage."""
+    landed flag, the tick, the cutoff latch, the ticks under the cutoff voltage and the sensors'
+    outputs."""
     w[W_TICK] += 1.0
     u = w.view(np.uint64)
     acc = np.uint64(0)
@@ -64,6 +68,10 @@ def fold_digest(w: np.ndarray) -> None:
     acc += u[W_CUTOFF] * k
     k += _GOLDEN_2
     acc += u[W_UNDER] * k
+    y = int(w[W_SENS_AT]) + Y_FROM  # the sensors' outputs, where `sense` finds them
+    for i in range(y, y + Y_SIZE):
+        k += _GOLDEN_2
+        acc += u[i] * k
     z = u[W_DIGEST] ^ acc
     z = (z ^ (z >> np.uint64(30))) * MIX_1
     z = (z ^ (z >> np.uint64(27))) * MIX_2

@@ -30,9 +30,9 @@ from sitl.physics.model import Model, StepInputs, model_const
 @inner
 def rk4_into(w: np.ndarray, c: np.ndarray, dt_s: float) -> None:
     """One RK4 step of dt_s (s) from the state at W_X into W_NEW, through the scratch rows
-    W_K1..W_K4 and W_STAGE."""
+    W_K1..W_K4 and W_STAGE; the first stage's outputs (OUTPUT layout) are kept in W_OUT."""
     h = 0.5 * dt_s
-    derivative_into(w, c, W_X, W_K1, False)
+    derivative_into(w, c, W_X, W_K1, True)  # its outputs kept: the sensors' truth (sense.py)
     for i in range(N_STATE):
         w[W_STAGE + i] = w[W_X + i] + h * w[W_K1 + i]
     derivative_into(w, c, W_STAGE, W_K2, False)

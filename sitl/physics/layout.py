@@ -183,6 +183,9 @@ WORK = Layout(
         Field("roll", 1, "rad", "-", "roll at the last touchdown"),
         Field("pitch", 1, "rad", "-", "pitch at the last touchdown"),
         Field("side", 1, "m/s", "-", "speed across the skids at the last touchdown"),
+        Field("sens_at", 1, "-", "-", "where the sensors' arrays start (SensorBank.place)"),
+        Field("sens_width", 1, "-", "-", "normals in each of the sensors' random block rows"),
+        Field("sens_left", 1, "ticks", "-", "ticks the sensors' blocks cover before a refill"),
     ),
 )
 (
@@ -217,6 +220,9 @@ WORK = Layout(
     W_ROLL,
     W_PITCH,
     W_SIDE,
+    W_SENS_AT,
+    W_SENS_WIDTH,
+    W_SENS_LEFT,
 ) = WORK.starts
 W_SIZE = WORK.size  # the constants (CONST layout) follow in the same array
 
@@ -351,5 +357,6 @@ LIFTOFF = 1  # event flags a tick returns
 TOUCHDOWN = 2
 TAP_FULL = 4  # tick_n_tap: the tap is full (the reader must empty it)
 CUTOFF = 8  # the battery disconnected
+REFILL = 16  # the sensors' random blocks are used up: the caller refills them (not an event)
 EVENTS = LIFTOFF | TOUCHDOWN | CUTOFF
-DONE_SHIFT = 4  # tick_n returns ticks_done << DONE_SHIFT | flags
+DONE_SHIFT = 5  # tick_n returns ticks_done << DONE_SHIFT | flags

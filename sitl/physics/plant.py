@@ -61,6 +61,7 @@ from sitl.physics.layout import (
     FREEWHEEL,
     LIFTOFF,
     N_STATE,
+    REFILL,
     STUCK,
     T_PERIOD,
     TAP_FULL,
@@ -77,6 +78,7 @@ from sitl.rotations import euler_to_quat
 
 if TYPE_CHECKING:
     from sitl.physics.core import Core
+    from sitl.physics.sensors.bank import SensorBank
 
 __all__ = [
     "DIGEST_SEED",
@@ -200,7 +202,9 @@ class Kernel(Protocol):
 
     name: str
 
-    def make_core(self, params: Params, model: Model) -> Core: ...
+    def make_core(
+        self, params: Params, model: Model, sensor_seed: np.random.SeedSequence | None = None
+    ) -> Core: ...
 
 
 def default_kernel() -> Kernel:
@@ -226,7 +230,7 @@ class CompiledOperands(NamedTuple):
     tap_period: int
 
 
-_MAX_BATCH = 1 << 56  # ticks per core call (the compiled one counts them in an int64, << 4)
+_MAX_BATCH = 1 << 56  # ticks per core call (the compiled one counts them in an int64, << 5)
 
 
 @dataclass(frozen=True, slots=True)
@@ -253,10 +257,16 @@ class Plant:
 
     `kernel`: None or `NumbaKernel()`, the one (compiled) model. `track_digest` (see
     `digest`): None or True to report it (it is folded in every tick, ~30 ns), False for None.
+    `sensor_seed`: the sensor models' random stream (a vehicle gives child 1 of its
+    SeedSequence; None: `core.default_sensor_seed()`); they tick with the plant (`sensors`).
     """
 
     def __init__(
-        self, params: Params, kernel: Kernel | None = None, track_digest: bool | None = None
+        self,
+        params: Params,
+        kernel: Kernel | None = None,
+        track_digest: bool | None = None,
+        sensor_seed: np.random.SeedSequence | None = None,
     ) -> None:
         self.params = params
         self.model = Model.from_params(params)
@@ -264,7 +274,9 @@ class Plant:
         self.dt_us = params.rates.dt_us
         self.dt_s = self.dt_us * 1e-6
         self.max_speed = params.rotor.max_speed_rad_s
-        self._core: Core = self.kernel.make_core(params, self.model)
+        self._core: Core = self.kernel.make_core(params, self.model, sensor_seed)
+        #: the sensor models, ticked inside every compiled plant tick (docs/sensors.md)
+        self.sensors: SensorBank = self._core.sensors
         self._core_step = self._core.step
         self._core_step_n = self._core.step_n
         self._core_log_row = self._core.log_row
@@ -439,6 +451,8 @@ class Plant:
         if events:
             self._report(events)
         self.tick += 1
+        if events & REFILL:
+            self._core.refill_sensors()
 
     def step_n_unchecked(self, cmd: list[float], n: int) -> None:
         """n ticks of `step_unchecked(cmd)`, bit for bit (state, tick, ESCs, battery, digest,
@@ -467,6 +481,8 @@ class Plant:
                 self.tick += 1
             else:
                 self.tick += done
+            if r & REFILL:
+                self._core.refill_sensors()
             n -= done
             if r & TAP_FULL:  # the tap's owner empties it before the next tick
                 self._tap_full()
@@ -487,12 +503,14 @@ class Plant:
         `events` the core's event flags of the last one and `tap_full` whether it filled the
         log tap: the tick, the events at their own tick and the tap emptied, exactly as
         `step_n_unchecked` does after its core call."""
-        if events:
+        if events & EVENTS:
             self.tick += ticks - 1
             self._report(events)
             self.tick += 1
         else:
             self.tick += ticks
+        if events & REFILL:
+            self._core.refill_sensors()
         if tap_full:
             self._tap_full()
 
@@ -631,6 +649,7 @@ class Plant:
             )
         self._core.reset(x, landed, speeds, volts)
         self._core.restart_digest(self.tick)
+        self._core.restart_sensors()
         self.landed = landed
         self._cache_tick = -1
         self.events = []

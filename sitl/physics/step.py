@@ -14,8 +14,10 @@ speed commands as scalars: unboxing a Python list into numba costs more than the
 The entry points (`tick`, `tick_n`, `tick_n_tap`) are compiled at import with explicit
 signatures and cached on disk (`sitl.jitcache`): only the first run on a machine pays the
 compilation. `tick_n` runs up to n ticks with the same commands, stopping after a tick with
-events so that each event is reported at its own tick; each tick folds the digest
-(`digest.fold_digest`).
+events so that each event is reported at its own tick; after the plant's part each tick runs
+the sensor models on its truth (`sense.sense`: REFILL when their random blocks are used up,
+which stops a batch too, so that the caller refills them before the next tick) and folds the
+digest (`digest.fold_digest`, the sensors' outputs with it).
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from sitl.physics.layout import (
     X_MOTOR,
 )
 from sitl.physics.sample import tap_write
+from sitl.physics.sense import sense
 
 
 @inner
@@ -106,11 +109,12 @@ def tick(
     c10: float,
     c11: float,
 ) -> int:
-    """One physics tick with the 12 speed commands (rad/s, already checked), digest folded;
-    returns LIFTOFF | TOUCHDOWN | CUTOFF flags. The constants are the tail of `w` (from W_SIZE):
+    """One physics tick with the 12 speed commands (rad/s, already checked), the sensors
+    ticked, digest folded; returns LIFTOFF | TOUCHDOWN | CUTOFF | REFILL flags. The constants are the tail of `w` (from W_SIZE):
     one array argument less to unbox a call (60 ns of a 1.8 us step)."""
     c = w[W_SIZE:]
     events = tick_once(w, c, (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11))
+    events |= sense(w, c)
     fold_digest(w)
     return events
 
@@ -133,12 +137,13 @@ def tick_n(
     c11: float,
 ) -> int:
     """Up to n ticks of `tick` with the same commands, stopping after the first tick that has
-    events (so that each event is reported at its own tick); returns ticks_done << DONE_SHIFT |
-    flags (TAP_FULL is `tick_n_tap`'s only)."""
+    events or REFILL (so that each event is reported at its own tick, and the sensors' blocks
+    are refilled in time); returns ticks_done << DONE_SHIFT | flags (TAP_FULL is
+    `tick_n_tap`'s only)."""
     c = w[W_SIZE:]
     cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
     for i in range(n):
-        events = tick_once(w, c, cmd)
+        events = tick_once(w, c, cmd) | sense(w, c)
         fold_digest(w)
         if events:
             return ((i + 1) << DONE_SHIFT) | events
@@ -171,7 +176,7 @@ def tick_n_tap(
     cmd = (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11)
     period = tap[T_PERIOD]
     for i in range(n):
-        events = tick_once(w, c, cmd)
+        events = tick_once(w, c, cmd) | sense(w, c)
         fold_digest(w)
         if w[W_TICK] % period == 0.0 and tap_write(w, tap, src):
             events |= TAP_FULL

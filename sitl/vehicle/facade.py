@@ -93,7 +93,9 @@ class Vehicle:
 
         self.params = params
         self.seed = seed
-        self.plant = Plant(params, kernel=kernel)
+        # one random stream per source: child 0 the turbulence (wind.py), child 1 the sensors
+        sensor_seed = np.random.SeedSequence(seed).spawn(2)[1]
+        self.plant = Plant(params, kernel=kernel, sensor_seed=sensor_seed)
         # on the ground at home, facing the home heading (--home LAT,LON,ALT,HEADING)
         self.plant.reset((0.0, 0.0, 0.0), (0.0, 0.0, math.radians(params.home.heading_deg)))
         self.ap: AutopilotParams = params.autopilot

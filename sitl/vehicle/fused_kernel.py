@@ -20,13 +20,14 @@ import numpy as np  # noqa: E402
 
 from sitl.autopilot import kernel as ap_kernel  # noqa: E402
 from sitl.physics import step as plant_step  # noqa: E402
-from sitl.physics.layout import DONE_SHIFT, EVENTS, TAP_FULL  # noqa: E402
+from sitl.physics.layout import DONE_SHIFT, EVENTS, REFILL, TAP_FULL, W_SENS_LEFT  # noqa: E402
 from sitl.vehicle.stop import Stop  # noqa: E402
 
 _OP_STEADY = int(ap_kernel.OP_STEADY)
 _NEEDS_PYTHON = int(ap_kernel.NEEDS_PYTHON)
 _C = ap_kernel.S_CMD  # the 12 speed commands in the autopilot's state (rad/s)
-_END, _DUE, _GUST, _PLANT, _PYTHON = (int(r) for r in Stop)
+_LEFT = W_SENS_LEFT  # ticks the sensors' random blocks cover (sitl.physics.sense)
+_END, _DUE, _GUST, _PLANT, _PYTHON, _REFILL = (int(r) for r in Stop)
 _ARR = numba.float64[::1]
 _I64 = numba.int64
 _RESULT = numba.types.UniTuple(_I64, 6)
@@ -61,6 +62,8 @@ def _run(
     reason, ticks, event flags, tap full (1 / 0), batch end, autopilot result)."""
     done = 0
     while True:
+        if w[_LEFT] <= ticks_att:  # the sensors' blocks may not last the period: refill first
+            return (_REFILL, done, REFILL, 0, tick, 0)
         # an autopilot tick (`tick` is a multiple of ticks_att)
         r = _ap(s, x, _OP_STEADY, tick % ticks_pos == 0, face)
         if r >= _NEEDS_PYTHON:
@@ -84,8 +87,8 @@ def _run(
         ran = res >> DONE_SHIFT
         done += ran
         tick += ran
-        if res & (EVENTS | TAP_FULL):
-            return (_PLANT, done, res & EVENTS, 1 if res & TAP_FULL else 0, end, 0)
+        if res & (EVENTS | TAP_FULL | REFILL):  # (REFILL: the sensors' blocks, Plant.ran_ticks)
+            return (_PLANT, done, res & (EVENTS | REFILL), 1 if res & TAP_FULL else 0, end, 0)
         if done == n:
             return (_END, done, 0, 0, end, 0)
         if tick == due:

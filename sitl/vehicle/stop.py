@@ -14,3 +14,4 @@ class Stop(enum.IntEnum):
     GUST = 2
     PLANT = 3
     PYTHON = 4
+    REFILL = 5  # the sensors' random blocks need a refill (`Plant.ran_ticks` does it)

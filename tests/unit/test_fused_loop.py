@@ -159,7 +159,8 @@ def test_fused_returns_at_a_plant_event(params: Params) -> None:
         stop = stepping.steady_run(a, 1000, -1, False)
         if stop.reason is fused.Stop.PLANT:
             break
-        assert stop.reason is fused.Stop.END
+        # (REFILL: at an autopilot tick, before it ran; the sensors' blocks refilled, go on)
+        assert stop.reason in (fused.Stop.END, fused.Stop.REFILL)
     assert stop is not None and stop.reason is fused.Stop.PLANT and stop.events
     assert a.plant.landed and stop.batch_end > a.tick - 1
     a.plant.step_n_unchecked(a._cmd, stop.batch_end - a.tick)

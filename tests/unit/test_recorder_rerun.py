@@ -104,12 +104,14 @@ def test_a_changed_parameter_is_reported_at_the_first_tick_that_differs(flight):
     )
 
 
-def test_a_different_seed_shows_where_the_gusts_start(flight, tmp_path):
+def test_a_different_seed_shows_where_its_streams_start(flight, tmp_path):
     path, *_ = flight
     log = read_log(path)
-    log.meta["seed"] = "12"  # the same run with another gust stream
+    log.meta["seed"] = "12"  # the same run with other gust and sensor streams
     result = rerun_log(log)
-    assert not result.identical and 1500 <= result.first_tick < 1600, result
+    # the sensors' noise (the seed's child 1) differs from the first tick, found at the log's
+    # first state row (its 20-tick stride); the gusts start at 1500
+    assert not result.identical and 0 < result.first_tick <= 20, result
 
 
 def test_a_log_of_another_version_is_refused_naming_both(flight, capsys):

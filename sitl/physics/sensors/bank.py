@@ -310,6 +310,37 @@ class SensorBank:
         """(truth, p, z, y, rnd, at): `sensors_tick`'s arguments, in its order."""
         return self.truth, self.p, self.z, self.y, self.rnd, self.at
 
+    @property
+    def buffer_size(self) -> int:
+        """Floats `place` needs: truth, p, z, y, at (int64 bit patterns), then the blocks."""
+        return L.U_SIZE + L.P_SIZE + L.Z_SIZE + L.Y_SIZE + L.N_STREAMS + self.rnd.size
+
+    @property
+    def block_width(self) -> int:
+        """Normals in each block row (`rnd.shape[1]`)."""
+        return int(self.rnd.shape[1])
+
+    def place(self, buf: np.ndarray) -> None:
+        """Move the arrays into `buf` (C-contiguous float64, `buffer_size` floats), in the order
+        truth, p, z, y, at (as int64 bit patterns), rnd (row-major), keeping their values: a
+        compiled caller holding one array (the plant's work array) then finds them there."""
+        if buf.dtype != np.float64 or buf.ndim != 1 or buf.size != self.buffer_size:
+            raise ValueError(f"buffer of {buf.size} floats: expected {self.buffer_size}")
+        at = 0
+        views = []
+        for a in (self.truth, self.p, self.z, self.y):
+            v = buf[at : at + a.size]
+            v[:] = a
+            views.append(v)
+            at += a.size
+        ints = buf[at : at + L.N_STREAMS].view(np.int64)
+        ints[:] = self.at
+        at += L.N_STREAMS
+        rnd = buf[at:].reshape(self.rnd.shape)
+        rnd[:] = self.rnd
+        self.truth, self.p, self.z, self.y = views
+        self.at, self.rnd = ints, rnd
+
     def _capacity(self, s: int) -> int:
         d = L.DRAWS[s]
         return (self.rnd.shape[1] // d) * d
@@ -436,6 +467,19 @@ class SensorBank:
         )  # fmt: skip
         imu_clear(y)
         return out
+
+    @property
+    def earth_field_ned(self) -> Vec3:
+        """The Earth's field at home (mgauss, NED) the compass model measures."""
+        return _vec(self.p, L.P_MAG_FIELD)
+
+    def imu_bias(self) -> tuple[Vec3, Vec3]:
+        """The IMU's true biases now (gyro rad/s, accelerometer m/s^2, FRD): turn-on plus
+        Gauss-Markov plus the SIM_*_BIAS faults (for a scenario's estimator reset)."""
+        z, p = self.z, self.p
+        g = tuple(float(z[L.Z_G_ON + i] + z[L.Z_G_GM + i] + p[L.P_G_BIAS_X + i]) for i in range(3))
+        a = tuple(float(z[L.Z_A_ON + i] + z[L.Z_A_GM + i] + p[L.P_A_BIAS_X + i]) for i in range(3))
+        return (g[0], g[1], g[2]), (a[0], a[1], a[2])
 
     def gnss(self) -> GnssSample:
         y = self.y
