@@ -251,6 +251,9 @@ class AutopilotParams:
     fence_radius: float = _num(1.0, 100000.0)  # m from home
     fence_action: int = _num(0, 3)  # 0 report only, 1 RTL, 3 LAND
     guid_timeout: float = _num(0.1, 60.0)  # s a GUIDED velocity target is held
+    # where the loops' attitude, rates, velocity and position come from (sitl.autopilot.kernel
+    # EkfType): 3 the estimator (EKF3's number), 10 the plant's true state (ArduPilot's SITL)
+    ahrs_ekf_type: int = _num(3, 10)
 
 
 # --- sensors (docs/sensors.md) ----------------------------------------------------------------

@@ -22,9 +22,19 @@ _HERE = Path(__file__).resolve().parent
 # The compiled kernel calls sitl/rotations.py's functions and bakes in sitl/physics/layout.py's
 # plant-state indices: one source stamp for the three, so that an edit of either recompiles the
 # kernel (numba alone keys its cache on kernel.py's source).
+# It also runs the estimator's tick (navigation.py: the estimator's functions and the sensors'
+# IMU read and output indices), so their sources are in its stamp too.
 jitcache.share_source_stamp(
-    [_HERE / "kernel.py"],
-    also=(_HERE.parent / "rotations.py", _HERE.parent / "physics" / "layout.py"),
+    [_HERE / "kernel.py", _HERE / "navigation.py"],
+    also=(
+        _HERE.parent / "rotations.py",
+        _HERE.parent / "physics" / "layout.py",
+        _HERE.parent / "physics" / "jit.py",
+        _HERE / "estimator.py",
+        _HERE / "estimator_fuse.py",
+        _HERE / "estimator_layout.py",
+        *sorted((_HERE.parent / "physics" / "sensors").glob("*.py")),
+    ),
 )
 
 # The estimator's compiled modules call each other and rotations.py's functions and bake in

@@ -37,6 +37,7 @@ import numpy as np
 
 from sitl.autopilot import kernel as k
 from sitl.autopilot.allocator import Allocator
+from sitl.autopilot.estimator_view import Estimator, estimator_params
 from sitl.autopilot.kernel import XyMode, YawMode, ZMode
 from sitl.autopilot.pid import Pid
 from sitl.autopilot.shaping import Reference1, Reference2
@@ -58,7 +59,7 @@ PAPER_TABLE1: dict[str, tuple[float, float, float]] = {
     "yaw": (0.99, 0.001, 0.01),
 }
 
-_NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
+_NO_X, _NO_COV = k.NO_ARR, k.NO_COV  # the array arguments of a kernel call that reads none
 
 
 def _mode(i: int, kind: type[enum.IntEnum]) -> property:
@@ -90,6 +91,8 @@ class Cascade:
             params.inertia.izz_kg_m2,
         )
         self.alloc = Allocator(params, ap.mot_spin_min, ap.mot_spin_max, s)
+        #: the error-state EKF; its arrays (`estimator.est`, `.cov`) are the kernel's est, cov
+        self.estimator = Estimator(estimator_params(params), dt_s=self.dt)
         self.t_max_nominal = self.alloc.t_total_max
         # setpoints (the mode logic writes these)
         self.xy_mode = XyMode.ANGLE
@@ -196,6 +199,7 @@ class Cascade:
         )
         s[k.S_FENCE_ALT], s[k.S_FENCE_R] = ap.fence_alt_max, ap.fence_radius
         s[k.S_FENCE_ON], s[k.S_WP_RADIUS] = ap.fence_enable, ap.wpnav_radius
+        s[k.S_EKF_TYPE] = ap.ahrs_ekf_type
 
     def set_xy_speed(self, speed_m_s: float) -> None:
         self.xy_speed = speed_m_s
@@ -366,13 +370,13 @@ class Cascade:
     def update_position(self, t: Truth) -> None:
         """The 50 Hz part (kernel.position_loop) on the reading `t`."""
         self._load_truth(t)
-        k.STEP(self._s, _NO_X, k.OP_POSITION, False, False)
+        k.STEP(self._s, _NO_X, _NO_X, _NO_X, _NO_COV, k.OP_POSITION, False, False)
 
     def update_attitude(self, t: Truth) -> list[float]:
         """The 250 Hz part (kernel.attitude_loop, the allocator) on the reading `t`: the 12
         commands (rad/s)."""
         self._load_truth(t)
-        k.STEP(self._s, _NO_X, k.OP_POST, False, False)
+        k.STEP(self._s, _NO_X, _NO_X, _NO_X, _NO_COV, k.OP_POST, False, False)
         return self._s[k.S_CMD : k.S_CMD + k.N].tolist()  # type: ignore[no-any-return]
 
     def idle(self, spin: float) -> list[float]:

@@ -18,8 +18,6 @@ import numpy as np
 
 from sitl.autopilot import estimator as core
 from sitl.autopilot import estimator_fuse as fuse
-from sitl.params import Params
-from sitl.rotations import dcm_of
 from sitl.autopilot.estimator_layout import (
     CONST,
     D_ATT,
@@ -53,6 +51,7 @@ from sitl.autopilot.estimator_layout import (
     E_VAR_POS,
     E_VAR_VEL,
     E_VEL,
+    GRAVITY_M_S2,
     H_RNG_IN_USE,
     K_ALIGN_N,
     MEAS,
@@ -67,7 +66,8 @@ from sitl.autopilot.estimator_layout import (
     EstimatorParams,
     constants,
 )
-from sitl.autopilot.estimator_layout import GRAVITY_M_S2
+from sitl.params import Params
+from sitl.rotations import dcm_of
 
 Vec3 = tuple[float, float, float]
 

@@ -10,11 +10,12 @@ loops' state, the setpoints the flight modes write, the gains, the allocator's r
 monitor's timers. The typed interface over it is `sitl.autopilot.control.Cascade` (setpoints and
 loop outputs as properties; `shaping.Reference1` / `Reference2`, `pid.Pid`, `truth.Truth`,
 `motors.MotorMonitor` and `allocator.Allocator` are views of its blocks). There is one compiled
-entry for the vehicle, `step(s, x, op, a, b)` (`STEP`: its compiled function without the
+entry for the vehicle, `step(s, x, y, est, cov, op, a, b)` (`STEP`: its compiled function without the
 dispatcher; `op` an `Op`, its result a count plus `StepResult` flags), with an explicit
 signature and cached on disk (`cache=True`), so that a warm start loads one function. Per
-autopilot tick the vehicle calls OP_PRE (truth from the plant state `x`, the fence test, the
-monitor) and, after its flight-mode logic, OP_POST (position loop when due, the 250 Hz loops,
+autopilot tick the vehicle calls OP_PRE (the estimator's tick on the sensors' outputs `y`,
+the loops' view of the vehicle from the estimate `est` or, with AHRS_EKF_TYPE 10, the plant
+state `x`; the fence test, the monitor) and, after its flight-mode logic, OP_POST (position loop when due, the 250 Hz loops,
 the allocator: the 12 commands in S_CMD); in steady GUIDED flight OP_STEADY does the whole
 tick in one call. The loop functions (`sqrt_controller`, `ref1_update`,
 `ref2_update`, `pid_update`, `allocate`) are also called directly by the views' methods.
@@ -35,6 +36,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from sitl.autopilot.estimator_layout import E_POS, E_QUAT, E_RATES_LPF, E_VEL
+from sitl.autopilot.navigation import estimator_tick
 from sitl.jitcache import entry_point
 from sitl.physics.layout import X_CHARGE, X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.rotations import (
@@ -141,7 +144,8 @@ S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
 # the vehicle's flight mode number and arming (1.0 / 0.0), kept here by the vehicle for compiled
 # readers (a recorder's log tap, sitl.physics.kernel.tick_n_tap); no function here reads them
 S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
-S_SIZE = S_ARMED + 1
+S_EKF_TYPE = S_ARMED + 1  # AHRS_EKF_TYPE (an EkfType): what S_TRUTH is read from
+S_SIZE = S_EKF_TYPE + 1
 
 
 class XyMode(enum.IntEnum):
@@ -170,6 +174,13 @@ class YawMode(enum.IntEnum):
 # since numba has no float <-> IntEnum cast, and writes a member's `.value`.)
 
 
+class EkfType(enum.IntEnum):
+    """AHRS_EKF_TYPE: where the loops' view of the vehicle (S_TRUTH) comes from."""
+
+    NAVEKF3 = 3  # the estimator (ArduPilot's EKF3 number; sitl/autopilot/estimator*.py)
+    SITL = 10  # the plant's true state (ArduPilot's SITL 'truth' type)
+
+
 class Op(enum.IntEnum):
     """What `step` does (one compiled function, so that a warm start loads one entry from the
     cache). numba reads a member inside compiled code as a compile-time constant."""
@@ -179,6 +190,7 @@ class Op(enum.IntEnum):
     POSITION = 2  # the position loop alone
     STEADY = 4  # a whole GUIDED tick when the vehicle's logic has nothing to do (`step`)
     FACE_TARGET = 5  # face_target alone (the flight modes' heading towards the target)
+    TRUTH = 6  # S_TRUTH read now (estimate or plant, by AHRS_EKF_TYPE), the estimator not stepped
 
 
 class StepResult(enum.IntEnum):
@@ -192,11 +204,14 @@ class StepResult(enum.IntEnum):
 
 
 OP_PRE, OP_POST, OP_POSITION = Op.PRE, Op.POST, Op.POSITION
-OP_STEADY, OP_FACE_TARGET = Op.STEADY, Op.FACE_TARGET
+OP_STEADY, OP_FACE_TARGET, OP_TRUTH = Op.STEADY, Op.FACE_TARGET, Op.TRUTH
 FENCE_OUT, NEEDS_PYTHON = StepResult.FENCE_OUT, StepResult.NEEDS_PYTHON
 
 _F64 = numba.float64
 _ARR = numba.float64[::1]
+_MAT = numba.float64[:, ::1]
+NO_ARR = np.zeros(1)  # the x, y or est argument of a call that does not read it
+NO_COV = np.zeros((1, 1))  # ... and the cov argument
 _jit: Any = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 
 _DEG = math.pi / 180.0
@@ -341,7 +356,47 @@ def read_truth(s: np.ndarray, x: np.ndarray) -> None:
 
 
 @_jit
-def monitor_and_truth(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -> int:
+def read_estimate(s: np.ndarray, x: np.ndarray, est: np.ndarray) -> None:
+    """`read_truth` from the estimate: position, velocity and attitude of the EKF, the rates
+    its filtered gyro minus the estimated bias (E_RATES_LPF, as ArduCopter's rate loop reads
+    its low-passed gyro); the charge used still from the plant (the battery monitor)."""
+    qw, qx, qy, qz = est[E_QUAT], est[E_QUAT + 1], est[E_QUAT + 2], est[E_QUAT + 3]
+    roll, pitch, yaw = euler_of(qw, qx, qy, qz)
+    t = S_TRUTH
+    for i in range(3):
+        s[t + T_N + i] = est[E_POS + i]
+        s[t + T_VN + i] = est[E_VEL + i]
+        s[t + T_P + i] = est[E_RATES_LPF + i]
+    s[t + T_ROLL], s[t + T_PITCH], s[t + T_YAW] = roll, pitch, yaw
+    s[t + T_COS] = dcm_of(qw, qx, qy, qz)[8]
+    s[S_CHARGE] = x[X_CHARGE]
+
+
+@_jit
+def navigate(
+    s: np.ndarray, x: np.ndarray, y: np.ndarray, est: np.ndarray, cov: np.ndarray, step: bool
+) -> None:
+    """S_TRUTH for this tick: with AHRS_EKF_TYPE SITL the plant's state (`read_truth`), else
+    the estimate (`read_estimate`), after the estimator's tick on the sensors' outputs `y`
+    when `step` (the estimator runs whatever the type, so that switching is seamless)."""
+    if step and y.size > 1:
+        estimator_tick(y, est, cov)
+    if int(s[S_EKF_TYPE]) == EkfType.SITL or y.size == 1:
+        read_truth(s, x)
+    else:
+        read_estimate(s, x, est)
+
+
+@_jit
+def monitor_and_truth(
+    s: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    est: np.ndarray,
+    cov: np.ndarray,
+    armed: bool,
+    active: bool,
+) -> int:
     """Truth from the plant state and the geofence test (FENCE_OUT); when armed, the motor
     monitor on the last commands (S_CMD) against the speeds in `x`: adds how many rotors it
     newly found failed or recovered (flagged 1.0 / -1.0 in S_MON_NEW).
@@ -353,7 +408,7 @@ def monitor_and_truth(s: np.ndarray, x: np.ndarray, armed: bool, active: bool) -
     healthy again once it holds it within the same band and steady (less than 2 rad/s^2: a
     stopped rotor coasting through the band decelerates at 6 rad/s^2 or more) for
     MOT_FAIL_TIME. No latch: any sequence of failures and recoveries is followed."""
-    read_truth(s, x)
+    navigate(s, x, y, est, cov, True)
     t = S_TRUTH
     # the geofence: above FENCE_ALT_MAX or beyond FENCE_RADIUS of home
     out = (-(s[t + T_D] - s[S_HOME + 2]) > s[S_FENCE_ALT]) or math.hypot(
@@ -675,10 +730,19 @@ def telemetry_rows_into(rows: np.ndarray, armed: np.ndarray, out: np.ndarray) ->
         telemetry_targets_into(rows[i], armed[i], out[i])
 
 
-@_jit(numba.int64(_ARR, _ARR, numba.int64, numba.boolean, numba.boolean))
-def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
+@_jit(numba.int64(_ARR, _ARR, _ARR, _ARR, _MAT, numba.int64, numba.boolean, numba.boolean))
+def step(
+    s: np.ndarray, x: np.ndarray, y: np.ndarray, est: np.ndarray, cov: np.ndarray, op: int,
+    a: bool, b: bool,
+) -> int:  # fmt: skip
     """OP_PRE: a = armed, b = flying (monitor active); OP_POST: a = position due, b = landed;
-    OP_STEADY: a = position due, b = face the target.
+    OP_STEADY: a = position due, b = face the target; OP_TRUTH: S_TRUTH now.
+
+    `x` is the plant's state vector, `y` the sensors' outputs (a view of the plant's work
+    array), `est` and `cov` the estimator's arrays: OP_PRE and OP_STEADY step the estimator on
+    what the sensors gave since the last tick (`navigation.estimator_tick`) and read S_TRUTH
+    from the estimate or the plant (`navigate`, by AHRS_EKF_TYPE). Calls that read none of them
+    pass `NO_ARR` (and `NO_COV`).
 
     OP_STEADY is one autopilot tick of steady GUIDED flight (armed, flying, no timers, takeoff
     or pilot input pending: see sitl.vehicle.stepping) in one call: OP_PRE, then, unless a
@@ -693,11 +757,14 @@ def step(s: np.ndarray, x: np.ndarray, op: int, a: bool, b: bool) -> int:
     if op == Op.FACE_TARGET:
         face_target(s)
         return 0
+    if op == Op.TRUTH:
+        navigate(s, x, y, est, cov, False)
+        return 0
     r = 0
     pos_due, landed = a, b
     if op != Op.POST:
         steady = op == Op.STEADY
-        r = monitor_and_truth(s, x, a or steady, b or steady)
+        r = monitor_and_truth(s, x, y, est, cov, a or steady, b or steady)
         if not steady:
             return r
         if r & StepResult.COUNT_MASK or not s[S_CHARGE] < s[S_BATT_QUIET]:

@@ -55,7 +55,7 @@ class MotorMonitor:
     def check(self, x: np.ndarray, active: bool = True) -> tuple[list[int], list[int]]:
         """Run one armed check on the plant state `x` (float64, the speeds at X_MOTOR) against
         the last commands in the state array (the truth is read too) and take its findings."""
-        k.STEP(self._s, x, k.OP_PRE, True, active)
+        k.STEP(self._s, x, k.NO_ARR, k.NO_ARR, k.NO_COV, k.OP_PRE, True, active)  # (truth from x)
         return self.take_new()
 
     def take_new(self) -> tuple[list[int], list[int]]:

@@ -12,8 +12,11 @@ from __future__ import annotations
 from typing import Any
 
 from sitl.autopilot.control import DEG, ZMode
+from sitl.autopilot.estimator_layout import EstimatorHealth
 from sitl.autopilot.events import EventKind
+from sitl.autopilot.kernel import EkfType
 from sitl.inputs import ACCEPTED, CommandResult, FlightMode, Result, Severity
+from sitl.physics.sensors.layout import FixType
 from sitl.vehicle import events, flightmodes
 from sitl.vehicle.flightmodes import MANUAL
 
@@ -28,6 +31,9 @@ def prearm_failure(self: Any) -> str:
         return "Arm: throttle not low"
     if not self.plant.landed:
         return "Arm: not on the ground"
+    why = navigation_failure(self)
+    if why:
+        return why
     t = self.truth
     if abs(t.roll) > 10.0 * DEG or abs(t.pitch) > 10.0 * DEG:
         return "Arm: not level"
@@ -38,6 +44,22 @@ def prearm_failure(self: Any) -> str:
             return f"Arm: failsafe {name} active"
     if self.monitor.failed:
         return "Arm: motor failure"
+    return ""
+
+
+def navigation_failure(self: Any) -> str:
+    """ArduCopter's navigation pre-arm checks, in its order, while the autopilot flies on the
+    estimate (AHRS_EKF_TYPE 3; none on the SITL truth, 10): the estimator aligned, a 3D GNSS
+    fix, then a good position estimate (attitude, horizontal and vertical position)."""
+    if self.ap.ahrs_ekf_type == EkfType.SITL:
+        return ""
+    est = self.estimator
+    if not est.health & EstimatorHealth.ALIGNED:
+        return "PreArm: AHRS: EKF3 not started"
+    if self.sensors.gnss().fix < FixType.FIX_3D:
+        return "PreArm: GPS 1: Bad fix"
+    if not est.ready:
+        return "PreArm: Need Position Estimate"
     return ""
 
 

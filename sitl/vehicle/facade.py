@@ -51,12 +51,15 @@ import numpy as np
 
 from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.control import Cascade
+from sitl.autopilot.estimator_view import Estimator
 from sitl.autopilot.mission import MissionExecutor
 from sitl.autopilot.motors import MotorMonitor
 from sitl.autopilot.truth import Truth
 from sitl.inputs import ACCEPTED, FlightMode, VehicleEvent
 from sitl.params import AutopilotParams, Params
 from sitl.physics.plant import Kernel, Plant
+from sitl.physics.sensors.bank import SensorBank
+from sitl.physics.sensors.layout import Sensor
 from sitl.physics.trim import hover_trim
 from sitl.rotations import euler_to_quat
 from sitl.vehicle import (
@@ -107,6 +110,8 @@ class Vehicle:
         self.truth = Truth(self._ap_s)
         # the plant's state vector: a live view, made once by the plant (read, never written)
         self._x = self.plant.x_view
+        self._y = self.plant.sensors.y  # the sensors' outputs (the autopilot's tick reads them)
+        self._est, self._cov = self.cascade.estimator.est, self.cascade.estimator.cov
         self._home_in_s: Any = None  # the home the kernel's fence test has
         # steady GUIDED runs in one compiled call (loaded by load_kernels)
         self._fused = fused
@@ -184,6 +189,7 @@ class Vehicle:
             motor_speed_rad_s=tr.speed_rad_s,
             motor_voltage_v=tr.voltage_v,
         )
+        self.reset_estimator()
         self.refresh_truth()
         self.armed = True
         self.mode = mode
@@ -194,10 +200,36 @@ class Vehicle:
         self.cascade.cmd = list(self._cmd)
         self.monitor = self._new_monitor()
 
+    @property
+    def sensors(self) -> SensorBank:
+        """The sensor models (IMU, GNSS, baro, compass, rangefinder), ticked with the plant:
+        their typed samples (`imu()`, `gnss()`, `baro()`, `mag()`, `rangefinder()`), faults."""
+        return self.plant.sensors
+
+    @property
+    def estimator(self) -> Estimator:
+        """The autopilot's error-state EKF (its estimate, flags, EKF_STATUS_REPORT fields)."""
+        return self.cascade.estimator
+
+    def reset_estimator(self) -> None:
+        """Align the estimator to the plant's true state now, with the IMU's true biases (a
+        scenario's teleport: `start_hover`), and drop the sensors' samples not yet read."""
+        st = self.plant.state()
+        bank = self.plant.sensors
+        gyro_bias, accel_bias = bank.imu_bias()
+        self.estimator.reset_to(
+            st.q_body_to_ned, st.vel_ned_m_s, st.pos_ned_m, bank.earth_field_ned,
+            gyro_bias, accel_bias,
+        )  # fmt: skip
+        bank.take_imu()
+        for s in Sensor:
+            bank.clear_count(s)
+
     def refresh_truth(self) -> Truth:
         """Read the true state from the plant now into `self.truth` (the autopilot reads it at its
         own ticks) and return it."""
-        ap_kernel.STEP(self._ap_s, self._x, ap_kernel.OP_PRE, False, False)
+        k = ap_kernel
+        k.STEP(self._ap_s, self._x, self._y, self._est, self._cov, k.OP_TRUTH, False, False)
         return self.truth
 
     def _new_monitor(self) -> MotorMonitor:

@@ -13,8 +13,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
 from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode
 from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
@@ -34,7 +32,7 @@ from sitl.inputs import (
 )
 from sitl.rotations import heading_to_ned, quat_to_euler, wrap_pi
 
-_NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
+_NO_X, _NO_COV = ap_kernel.NO_ARR, ap_kernel.NO_COV  # the arrays of a call that reads none
 
 #: the modes the pilot flies (the sticks set the cascade's targets)
 MANUAL = (FlightMode.STABILIZE, FlightMode.ALT_HOLD, FlightMode.LOITER)
@@ -344,7 +342,9 @@ def face_target(self: Any, t: Truth) -> None:
     """When the mode faces its target: the kernel's face_target on the last truth reading (`t`
     is the kernel's own, `self.truth`)."""
     if self._yaw_face_target:
-        ap_kernel.STEP(self._ap_s, _NO_X, ap_kernel.OP_FACE_TARGET, False, False)
+        ap_kernel.STEP(
+            self._ap_s, _NO_X, _NO_X, _NO_X, _NO_COV, ap_kernel.OP_FACE_TARGET, False, False
+        )
 
 
 # Navigation primitives (the mission executor and RTL use these) ---------------------

@@ -78,6 +78,9 @@ def run_steady(
     src: np.ndarray,
     s: np.ndarray,
     x: np.ndarray,
+    y: np.ndarray,
+    est: np.ndarray,
+    cov: np.ndarray,
     tap_period: int,
     tick: int,
     n: int,
@@ -89,14 +92,29 @@ def run_steady(
 ) -> SteadyRun:
     """Up to n (>= 1) physics ticks from `tick` (a multiple of `ticks_att`) of steady GUIDED
     flight, each autopilot tick (every `ticks_att` ticks, the position loop every `ticks_pos`)
-    the kernel's OP_STEADY on `s` (its state) and `x` (the plant's state vector, a view of
-    `work`), the ticks between them the plant's `tick_n` on `work` (`tick_n_tap` on `tap` and
+    the kernel's OP_STEADY on `s` (its state), `x` (the plant's state vector, a view of
+    `work`), `y` (the sensors' outputs, another) and `est`, `cov` (the estimator's arrays), the ticks between them the plant's `tick_n` on `work` (`tick_n_tap` on `tap` and
     `src` when `tap_period` > 0: `Plant.compiled_operands`). `turb_ticks`: the gust update
     period in ticks, 0 without gusts; `due`: the next run hook's tick, -1 without; `face`: the
     heading follows the target (OP_STEADY's b). Returns when Python is needed (`Stop`)."""
     run = _run if _run is not None else _load()
     reason, ticks, events, full, batch_end, r = run(
-        work, tap, src, s, x, tap_period, tick, n, ticks_att, ticks_pos, turb_ticks, due, face
+        work,
+        tap,
+        src,
+        s,
+        x,
+        y,
+        est,
+        cov,
+        tap_period,
+        tick,
+        n,
+        ticks_att,
+        ticks_pos,
+        turb_ticks,
+        due,
+        face,
     )
     return SteadyRun(Stop(reason), ticks, events, full != 0, batch_end, r)
 

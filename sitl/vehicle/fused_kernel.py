@@ -29,6 +29,7 @@ _C = ap_kernel.S_CMD  # the 12 speed commands in the autopilot's state (rad/s)
 _LEFT = W_SENS_LEFT  # ticks the sensors' random blocks cover (sitl.physics.sense)
 _END, _DUE, _GUST, _PLANT, _PYTHON, _REFILL = (int(r) for r in Stop)
 _ARR = numba.float64[::1]
+_MAT = numba.float64[:, ::1]
 _I64 = numba.int64
 _RESULT = numba.types.UniTuple(_I64, 6)
 
@@ -38,7 +39,24 @@ _tick_n_tap = plant_step.tick_n_tap
 
 
 @numba.njit(
-    _RESULT(_ARR, _ARR, _ARR, _ARR, _ARR, _I64, _I64, _I64, _I64, _I64, _I64, _I64, numba.boolean),
+    _RESULT(
+        _ARR,
+        _ARR,
+        _ARR,
+        _ARR,
+        _ARR,
+        _ARR,
+        _ARR,
+        _MAT,
+        _I64,
+        _I64,
+        _I64,
+        _I64,
+        _I64,
+        _I64,
+        _I64,
+        numba.boolean,
+    ),  # fmt: skip
     cache=True,
     nogil=True,
     error_model="numpy",
@@ -49,6 +67,9 @@ def _run(
     src: np.ndarray,
     s: np.ndarray,
     x: np.ndarray,
+    y: np.ndarray,
+    est: np.ndarray,
+    cov: np.ndarray,
     tap_period: int,
     tick: int,
     n: int,
@@ -65,7 +86,7 @@ def _run(
         if w[_LEFT] <= ticks_att:  # the sensors' blocks may not last the period: refill first
             return (_REFILL, done, REFILL, 0, tick, 0)
         # an autopilot tick (`tick` is a multiple of ticks_att)
-        r = _ap(s, x, _OP_STEADY, tick % ticks_pos == 0, face)
+        r = _ap(s, x, y, est, cov, _OP_STEADY, tick % ticks_pos == 0, face)
         if r >= _NEEDS_PYTHON:
             return (_PYTHON, done, 0, 0, tick, r)
         k = ticks_att if ticks_att < n - done else n - done  # up to the next autopilot tick

@@ -25,8 +25,6 @@ import operator
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.events import Failsafe
 from sitl.inputs import FlightMode
@@ -36,7 +34,7 @@ from sitl.vehicle.wind import TURB_TICKS
 if TYPE_CHECKING:
     from sitl.vehicle.fused import SteadyRun
 
-_NO_X = np.zeros(1)  # the plant-state argument of a kernel call that does not read it
+_NO_X, _NO_COV = ap_kernel.NO_ARR, ap_kernel.NO_COV  # the arrays of a call that reads none
 
 #: `advance`'s `every`: (stride in ticks, fn(vehicle)) pairs
 Every = tuple[tuple[int, Callable[[Any], None]], ...]
@@ -179,6 +177,9 @@ def steady_run(self: Any, n: int, due: int, gusts: bool) -> SteadyRun:
         ops.src,
         self._ap_s,
         x,
+        self._y,
+        self._est,
+        self._cov,
         ops.tap_period,
         plant.tick,
         n,
@@ -236,7 +237,10 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
     if self.home is not self._home_in_s or self._batt_quiet_ap is not self.ap:
         sync_kernel_inputs(self)
     if steady_guided(self):
-        r = k.STEP(s, self._x, k.OP_STEADY, pos_due, self._yaw_face_target)
+        r = k.STEP(
+            s, self._x, self._y, self._est, self._cov, k.OP_STEADY, pos_due,
+            self._yaw_face_target,
+        )  # fmt: skip
         if r < k.NEEDS_PYTHON:  # the whole tick was done
             self._cmd = self._cmd_view.tolist()
             return
@@ -244,7 +248,7 @@ def autopilot_tick(self: Any, pos_due: bool) -> None:
         return
     if self._pilot_stopped_us is not None:
         failsafes.check_input_failsafe(self, plant.tick * plant.dt_us)
-    r = k.STEP(s, self._x, k.OP_PRE, self.armed, not plant.landed)
+    r = k.STEP(s, self._x, self._y, self._est, self._cov, k.OP_PRE, self.armed, not plant.landed)
     python_tick(self, r, pos_due)
 
 
@@ -272,5 +276,5 @@ def python_tick(self: Any, r: int, pos_due: bool) -> None:
     if landed and not arming.wants_to_fly(self):
         arming.idle_on_ground(self, now, self.truth)
         return
-    k.STEP(s, _NO_X, k.OP_POST, pos_due, landed)
+    k.STEP(s, _NO_X, _NO_X, _NO_X, _NO_COV, k.OP_POST, pos_due, landed)
     self._cmd = self._cmd_view.tolist()

@@ -132,17 +132,18 @@ def axis_step(params: Params, axis: str, alt_m: float = 10.0) -> AxisStep:
     start = alt_m if axis == "altitude" else 0.0
     target = start + size
     n = int(duration * params.rates.physics_hz)
-    tr = v.truth
+    i_axis = ("roll", "pitch", "yaw").index(axis) if axis != "altitude" else -1
     ts, ys, ss = [], [], []
     for k in range(n):
         v.step()
-        v.refresh_truth()
+        # the response measured on the plant's true state (the autopilot may fly on the estimate)
+        st = v.plant.state()
         ts.append((k + 1) / params.rates.physics_hz)
         if axis == "altitude":
-            ys.append(-tr.d)
+            ys.append(-st.pos_ned_m[2])
             ss.append(c.ref_z.x)
         else:
-            ys.append(getattr(tr, axis) / rad)
+            ys.append(st.euler_rad[i_axis] / rad)
             ss.append({"roll": c.ref_roll, "pitch": c.ref_pitch, "yaw": c.ref_yaw}[axis].x / rad)
     fig = step_figures(ts, ys, start, target)
     ok = fig.meets(settle_lim, over_lim, SSE_LIMIT_PCT)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 from pymavlink import mavutil
@@ -17,7 +18,12 @@ DEG_E7_PER_M_NORTH = 1e7 / 111_190.0
 
 def takeoff(sim, alt=10.0):
     assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 4).result == M.MAV_RESULT_ACCEPTED
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    for _ in range(100):  # PreArm until the estimator is ready (0.21 s of sim time after boot)
+        if sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED:
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail("never armable")
     assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt).result == M.MAV_RESULT_ACCEPTED
     sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > (alt - 0.3) * 1000, timeout=60)
 

@@ -173,6 +173,7 @@ def messages(mav):
 @pytest.fixture(scope="module")
 def rig():
     vehicle = Vehicle(load_params())
+    vehicle.run(0.5)  # the estimator ready (0.21 s after boot): armable
     # flying in GUIDED, so that targets are taken and reach the autopilot, not only the checks
     for cmd in (SetMode(FlightMode.GUIDED), Arm(), Takeoff(5.0)):
         assert vehicle.handle(cmd).ok

@@ -3,6 +3,8 @@
 import math
 
 import numpy as np
+import pytest
+from pinned import on_truth
 
 from sitl.inputs import (
     FlightMode,
@@ -14,6 +16,13 @@ from sitl.inputs import (
     SetParam,
 )
 from sitl.vehicle.scenario import NoPilot, Scenario
+
+
+@pytest.fixture(scope="module")
+def params(params):
+    """AHRS_EKF_TYPE 10: these tests are about something else and fly from boot (pinned.py)."""
+    return on_truth(params)
+
 
 MID = PilotInput(throttle=0.5)
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pinned import on_truth
 
 from sitl.autopilot import kernel
 from sitl.inputs import (
@@ -165,6 +166,7 @@ def _schedule(name):
 
 
 def _vehicle(params, name):
+    params = on_truth(params)  # about the kernel compiled or not, flown from boot: the truth
     if name == "paper_gains_gusts":
         import dataclasses
 

@@ -5,8 +5,16 @@ import subprocess
 import sys
 
 import pytest
+from pinned import on_truth
 
+from sitl.params import default_params_path
 from sitl.vehicle.teststand import axis_step, with_gain_set
+
+
+@pytest.fixture(scope="module")
+def params(params):
+    """AHRS_EKF_TYPE 10: these tests are about something else and fly from boot (pinned.py)."""
+    return on_truth(params)
 
 
 @pytest.mark.parametrize(
@@ -39,8 +47,20 @@ def test_paper_gain_set_is_selectable_and_differs(params):
 
 
 def test_step_response_cli_json_shape_and_plots(tmp_path):
+    pinned = tmp_path / "truth.toml"  # AHRS_EKF_TYPE 10 (pinned.py)
+    pinned.write_text(f'extends = "{default_params_path()}"\n[autopilot]\nahrs_ekf_type = 10\n')
     out = subprocess.run(
-        [sys.executable, "-m", "sitl.app.cli", "step-response", "--json", "--plot", str(tmp_path)],
+        [
+            sys.executable,
+            "-m",
+            "sitl.app.cli",
+            "step-response",
+            "--json",
+            "--plot",
+            str(tmp_path),
+            "--params",
+            str(pinned),
+        ],  # fmt: skip
         capture_output=True,
         text=True,
         timeout=300,

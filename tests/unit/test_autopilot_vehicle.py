@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from pinned import on_truth
 
 from sitl.geo import Home
 from sitl.inputs import (
@@ -20,6 +21,12 @@ from sitl.inputs import (
     Takeoff,
 )
 from sitl.vehicle.facade import LandedState, SystemStatus, Vehicle
+
+
+@pytest.fixture(scope="module")
+def params(params):
+    """AHRS_EKF_TYPE 10: these tests are about something else and fly from boot (pinned.py)."""
+    return on_truth(params)
 
 
 def run_until(v, cond, limit_s):

@@ -8,11 +8,18 @@ import math
 
 import numpy as np
 import pytest
+from pinned import on_truth
 
 from sitl.inputs import Arm, FlightMode, SetMode, Takeoff
 from sitl.log.digest import TickDigest
 from sitl.log.schema import RecorderError
 from sitl.vehicle.facade import Vehicle
+
+
+@pytest.fixture(scope="module")
+def params(params):
+    """AHRS_EKF_TYPE 10: these tests are about something else and fly from boot (pinned.py)."""
+    return on_truth(params)
 
 
 @pytest.mark.parametrize("kind", ["x", "work"])

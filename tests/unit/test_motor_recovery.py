@@ -9,12 +9,20 @@ import random
 
 import numpy as np
 import pytest
+from pinned import on_truth
 
 from sitl.app.cli import main
 from sitl.app.failcases import OUTCOME_LIMITS, outcome, triple_cases
 from sitl.autopilot.margin import hover_margin
 from sitl.inputs import FlightMode
 from sitl.vehicle.scenario import Failures, Scenario
+
+
+@pytest.fixture(scope="module")
+def params(params):
+    """AHRS_EKF_TYPE 10: these tests are about something else and fly from boot (pinned.py)."""
+    return on_truth(params)
+
 
 #: issue 13's sequence: (time s, rotors stopped from then on)
 SEQUENCE = ((15.0, (1,)), (35.0, ()), (43.0, (7,)), (63.0, ()), (71.0, (2,)))

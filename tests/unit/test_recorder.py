@@ -11,6 +11,7 @@ from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
+from pinned import on_truth
 
 from sitl.inputs import Arm, FlightMode, PilotInput, SetMode, SetParam, Takeoff
 from sitl.log.reader import read_log
@@ -23,6 +24,12 @@ SCRIPT = {
     15: [Takeoff(5.0)],
     400: [SetParam("NO_SUCH_PARAM", 1.0)],
 }
+
+
+@pytest.fixture(scope="module")
+def params(params):
+    """AHRS_EKF_TYPE 10: these tests are about the log and fly from boot (pinned.py)."""
+    return on_truth(params)
 
 
 def fly(vehicle, rec, ticks, script=SCRIPT, pilot_every=50, seen=None):
@@ -296,10 +303,11 @@ from sitl import load_params
 from sitl.log.recorder import McapRecorder
 from sitl.vehicle.facade import Vehicle
 sys.path.insert(0, sys.argv[2])
+from pinned import on_truth
 from test_recorder import fly
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a full disk: writes fail with EFBIG, no signal
 rec = McapRecorder(sys.argv[1], flush_interval_s=0.0)
-vehicle = Vehicle(load_params(), seed=1)
+vehicle = Vehicle(on_truth(load_params()), seed=1)  # armed from boot: the truth (pinned.py)
 rec.on_start(vehicle, [], 1)
 seen = []
 drain = vehicle.drain_events

@@ -31,7 +31,7 @@ MISSION = UploadMission(
     )
 )
 SCRIPT = {
-    100: [SetMode(FlightMode.GUIDED), Arm(), Takeoff(6.0)],
+    300: [SetMode(FlightMode.GUIDED), Arm(), Takeoff(6.0)],  # the estimator ready at 0.21 s
     1500: [SetParam("SIM_WIND_SPD", 3.0), SetParam("SIM_WIND_TURB", 1.5)],  # seeded gusts from here
     2000: [MISSION],
     2500: [SetMode(FlightMode.AUTO)],
@@ -172,7 +172,7 @@ def test_a_difference_between_digest_samples_is_caught_and_placed_within_the_str
     # A takeoff at tick 333, between two samples of the plant's running digest (every 20 ticks):
     # the motors speed up from the next autopilot tick (336). Rerun without that input must
     # differ at the next sample and say where the difference appeared.
-    script = {100: [SetMode(FlightMode.GUIDED), Arm()], 333: [Takeoff(6.0)]}
+    script = {300: [SetMode(FlightMode.GUIDED), Arm()], 333: [Takeoff(6.0)]}  # (ready: 0.21 s)
     path = tmp_path / "wind.mcap"
     vehicle = Vehicle(params, seed=3)
     rec = McapRecorder(path)

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from pinned import on_truth
 
 from sitl import load_params
 from sitl.inputs import (
@@ -20,6 +21,13 @@ from sitl.inputs import (
 from sitl.params import default_params_path
 from sitl.vehicle.scenario import Scenario
 
+
+@pytest.fixture(scope="module")
+def params(params):
+    """AHRS_EKF_TYPE 10: these tests are about something else and fly from boot (pinned.py)."""
+    return on_truth(params)
+
+
 MID = PilotInput(throttle=0.5)
 
 
@@ -34,7 +42,7 @@ def test_stabilize_throttle_up_climbs(params):
 
 @pytest.fixture(scope="module")
 def empty():
-    return load_params(default_params_path().parent / "dodeca_pav_empty.toml")
+    return on_truth(load_params(default_params_path().parent / "dodeca_pav_empty.toml"))
 
 
 @pytest.mark.parametrize("airframe", ["full", "empty"])

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from pinned import on_truth
 from scipy import integrate, linalg, signal
 
 from sitl.inputs import FlightMode, SetParam
@@ -21,6 +22,13 @@ from sitl.physics.turbulence import (
     second_order_coefficients,
 )
 from sitl.vehicle.facade import Vehicle
+
+
+@pytest.fixture(scope="module")
+def params(params):
+    """AHRS_EKF_TYPE 10: these tests are about something else and fly from boot (pinned.py)."""
+    return on_truth(params)
+
 
 FT = 0.3048
 DT = 0.02  # s: the vehicle's update interval (20 ticks at 1 kHz)

@@ -1,0 +1,68 @@
+"""The estimator's part of the autopilot tick (compiled): what the sensors gave since the last
+tick, into the error-state EKF (`sitl.autopilot.estimator`, `estimator_fuse`).
+
+Each autopilot tick (250 Hz) `estimator_tick` takes the IMU's sums since its last read (delta
+angle and delta velocity, `sitl.physics.sensors.imu`; then zeroes them) for `predict`, then
+fuses the GNSS fix (with a 3D fix), the baro altitude, the compass field and the range (with
+a GOOD status) of each sensor that sampled since the last tick (their counts in the sensors'
+outputs `y`, zeroed as they are read). The arrays: `y` the sensors' outputs (their OUTPUT
+layout, a view of the plant's work array), `est` and `cov` the estimator's (the `Cascade`
+owns them). A tick with no IMU sample (the first, before any physics tick) does nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sitl.autopilot.estimator import predict
+from sitl.autopilot.estimator_fuse import fuse_baro, fuse_gnss, fuse_mag, fuse_range
+from sitl.physics.jit import inner
+from sitl.physics.sensors.imu import imu_clear
+from sitl.physics.sensors.layout import (
+    Y_BARO_ALT,
+    Y_COUNT,
+    Y_DANGLE,
+    Y_DVEL,
+    Y_FIX,
+    Y_GNSS_POS,
+    Y_GNSS_VEL,
+    Y_MAG,
+    Y_RNG_DIST,
+    Y_RNG_STATUS,
+    FixType,
+    RangefinderStatus,
+    Sensor,
+)
+
+_IMU, _GNSS, _BARO, _MAG, _RNG = (
+    int(s) for s in (Sensor.IMU, Sensor.GNSS, Sensor.BARO, Sensor.MAG, Sensor.RANGEFINDER)
+)
+_FIX_3D = int(FixType.FIX_3D)
+_RNG_GOOD = int(RangefinderStatus.GOOD)
+
+
+@inner
+def estimator_tick(y: np.ndarray, est: np.ndarray, cov: np.ndarray) -> None:
+    """One autopilot tick of the estimator on the sensors' outputs `y` (module docstring)."""
+    if y[Y_COUNT + _IMU] == 0.0:
+        return
+    predict(
+        est, cov, y[Y_DANGLE], y[Y_DANGLE + 1], y[Y_DANGLE + 2],
+        y[Y_DVEL], y[Y_DVEL + 1], y[Y_DVEL + 2],
+    )  # fmt: skip
+    imu_clear(y)
+    if y[Y_COUNT + _GNSS] != 0.0:
+        y[Y_COUNT + _GNSS] = 0.0
+        if y[Y_FIX] >= _FIX_3D:
+            g, v = Y_GNSS_POS, Y_GNSS_VEL
+            fuse_gnss(est, cov, y[g], y[g + 1], y[g + 2], y[v], y[v + 1], y[v + 2])
+    if y[Y_COUNT + _BARO] != 0.0:
+        y[Y_COUNT + _BARO] = 0.0
+        fuse_baro(est, cov, y[Y_BARO_ALT])
+    if y[Y_COUNT + _MAG] != 0.0:
+        y[Y_COUNT + _MAG] = 0.0
+        fuse_mag(est, cov, y[Y_MAG], y[Y_MAG + 1], y[Y_MAG + 2])
+    if y[Y_COUNT + _RNG] != 0.0:
+        y[Y_COUNT + _RNG] = 0.0
+        if int(y[Y_RNG_STATUS]) == _RNG_GOOD:
+            fuse_range(est, cov, y[Y_RNG_DIST])

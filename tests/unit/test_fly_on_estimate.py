@@ -1,0 +1,98 @@
+"""Issue 15, item 3: the autopilot flies on the estimate. The sensors tick with the plant, the
+estimator runs in the autopilot's tick, arming waits for it with ArduCopter's texts, and
+AHRS_EKF_TYPE 10 flies on the truth instead."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pinned import on_truth
+
+from sitl.autopilot.estimator_layout import EstimatorHealth
+from sitl.autopilot.kernel import EkfType
+from sitl.inputs import Arm, FlightMode, GuidedTarget, SetMode, SetParam, Takeoff
+from sitl.physics.sensors.layout import FixType, Sensor
+from sitl.vehicle.facade import Vehicle
+
+
+def test_arming_waits_for_the_estimator_with_arducopters_texts(params):
+    v = Vehicle(params, seed=1)
+    assert v.ap.ahrs_ekf_type == EkfType.NAVEKF3  # the default flies on the estimate
+    assert v.handle(SetMode(FlightMode.GUIDED)).ok
+    texts, ready_s = [], None
+    for _ in range(100):  # 0.5 s in 5 ms steps
+        why = v.prearm_failure()
+        if not texts or texts[-1] != why:
+            texts.append(why)
+        if not why:
+            ready_s = v.time_us * 1e-6
+            break
+        v.advance(5)
+    assert texts == [
+        "PreArm: AHRS: EKF3 not started",
+        "PreArm: GPS 1: Bad fix",
+        "",
+    ] or texts == ["PreArm: AHRS: EKF3 not started", "PreArm: GPS 1: Bad fix",
+                   "PreArm: Need Position Estimate", ""]  # fmt: skip
+    assert ready_s is not None and ready_s <= 0.5  # issue 15: ready within 0.5 s of boot
+    assert v.estimator.ready and v.sensors.gnss().fix is FixType.FIX_3D
+    assert v.handle(Arm()).ok
+
+
+def test_arming_before_the_estimator_is_refused_and_the_truth_skips_the_checks(params):
+    v = Vehicle(params, seed=1)
+    v.handle(SetMode(FlightMode.GUIDED))
+    r = v.handle(Arm())
+    assert not r.ok and r.reason == "PreArm: AHRS: EKF3 not started"
+    t = Vehicle(on_truth(params), seed=1)
+    t.handle(SetMode(FlightMode.GUIDED))
+    assert t.handle(Arm()).ok  # AHRS_EKF_TYPE 10: no navigation check
+
+
+def test_the_loops_read_the_estimate_or_with_type_10_the_plant(params):
+    v = Vehicle(params, seed=2)
+    v.run(1.0)
+    est, st = v.estimator, v.plant.state()
+    t = v.refresh_truth()
+    assert (t.n, t.e, t.d) == est.pos_ned_m
+    assert (t.roll, t.pitch, t.yaw) == est.euler_rad
+    assert (t.n, t.e, t.d) != st.pos_ned_m  # the estimate is not the truth
+    assert v.handle(SetParam("AHRS_EKF_TYPE", 10.0)).ok
+    v.step()
+    t = v.refresh_truth()
+    st = v.plant.state()
+    assert (t.n, t.e, t.d) == st.pos_ned_m
+    assert math.isclose(t.roll, st.euler_rad[0], abs_tol=1e-12)
+
+
+def test_start_hover_aligns_the_estimator_to_the_truth_and_it_holds(params):
+    v = Vehicle(params, seed=4)
+    v.start_hover(10.0)
+    st, est = v.plant.state(), v.estimator
+    assert est.health & EstimatorHealth.ALIGNED
+    assert np.allclose(est.pos_ned_m, st.pos_ned_m) and np.allclose(est.vel_ned_m_s, 0.0)
+    assert np.allclose(est.euler_rad, st.euler_rad, atol=1e-9)
+    assert v.sensors.count(Sensor.IMU) == 0
+    v.handle(GuidedTarget(pos_ned_m=(0.0, 0.0, -10.0)))
+    v.run(20.0)
+    st = v.plant.state()
+    assert math.dist(st.pos_ned_m, (0.0, 0.0, -10.0)) < 1.0  # flown on the estimate
+    assert v.estimator.ready
+
+
+def test_takeoff_and_goto_on_the_estimate_and_a_rerun_is_bit_identical(params):
+    def flight() -> tuple[int, tuple[float, ...]]:
+        v = Vehicle(params, seed=7)
+        v.run(0.5)
+        for cmd in (SetMode(FlightMode.GUIDED), Arm(), Takeoff(5.0)):
+            assert v.handle(cmd).ok, cmd
+        v.run(12.0)
+        v.handle(GuidedTarget(pos_ned_m=(10.0, 5.0, -5.0)))
+        v.run(15.0)
+        return v.plant.digest, v.plant.state().pos_ned_m
+
+    d1, pos = flight()
+    assert math.dist(pos, (10.0, 5.0, -5.0)) < 2.5  # README: within 2.5 m of each waypoint
+    d2, _ = flight()
+    assert d1 == d2
