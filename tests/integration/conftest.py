@@ -230,6 +230,17 @@ class Sim:
         self.send(conn.mav.command_long_encode(1, 1, command, confirmation, *p), conn)
         return self.recv("COMMAND_ACK", lambda m: m.command == command, timeout, conn)
 
+    def arm(self, timeout_s: float = 10.0, conn: Any = None) -> Any:
+        """MAV_CMD_COMPONENT_ARM_DISARM 1, repeated until accepted (the estimator is ready 0.21 s
+        of sim time after boot: "PreArm: ..." until then, as ArduPilot's wait_ready_to_arm
+        waits) or `timeout_s` wall seconds pass; its last COMMAND_ACK."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            ack = self.command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, conn=conn)
+            if ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED or time.monotonic() > deadline:
+                return ack
+            time.sleep(0.05)
+
     def command_int(
         self,
         command: int,

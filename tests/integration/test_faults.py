@@ -40,7 +40,7 @@ def _hovering(start_sim):
     """A simulator at --speed max, hovering in GUIDED at 10 m."""
     sim = start_sim()
     assert sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4).result == 0
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    assert sim.arm().result == 0
     assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == 0
     sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 9_500, timeout=60)
     return sim

@@ -38,7 +38,7 @@ def _set_mode(sim, mode: int):
 def test_flood_of_20000_messages_from_three_peers_while_flying(start_sim):
     sim = start_sim(speed="1")
     assert _set_mode(sim, 4).result == M.MAV_RESULT_ACCEPTED
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    assert sim.arm().result == M.MAV_RESULT_ACCEPTED
     assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5).result == M.MAV_RESULT_ACCEPTED
     sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 4_500, timeout=60)
     rss0 = _rss_kb(sim.proc.pid)

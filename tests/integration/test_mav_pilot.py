@@ -56,7 +56,7 @@ def test_manual_control_stabilize_alt_hold_then_input_loss_lands(start_sim):
     s = Sticks(sim, lambda: manual(sim, **state))
     # STABILIZE (the boot mode), throttle down, input flowing: arm
     s.until("HEARTBEAT", lambda m: m.custom_mode == 0, 20)
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    assert sim.arm().result == M.MAV_RESULT_ACCEPTED
     # STABILIZE: throttle up climbs; mid throttle and stick right (y +) banks right, flies east
     state["z"] = 750
     s.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 3500, 30)
@@ -81,7 +81,7 @@ def test_rc_override_stabilize_alt_hold_directions_and_release(start_sim):
     ch = {"roll": 1500, "pitch": 1500, "throttle": 1000, "yaw": 1500}
     s = Sticks(sim, lambda: rc(sim, **ch))
     s.until("HEARTBEAT", lambda m: m.custom_mode == 0, 20)
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    assert sim.arm().result == M.MAV_RESULT_ACCEPTED
     # STABILIZE: high throttle climbs; mid throttle and roll left (channel 1 low) flies west
     ch["throttle"] = 1800
     s.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 3500, 30)

@@ -25,7 +25,7 @@ def _set(sim, name: str, value: float) -> None:
 def _hover(start_sim):
     sim = start_sim(speed=SPEED)
     assert sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4).result == 0
-    assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    assert sim.arm().result == 0
     assert sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10).result == 0
     sim.recv("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 9_800, timeout=60)
     return sim

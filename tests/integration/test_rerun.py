@@ -115,6 +115,16 @@ class Run:
         self.send(self.mav.command_long_encode(1, 1, command, 0, *p))
         return self.recv("COMMAND_ACK", lambda m: m.command == command)
 
+    def arm(self, timeout_s: float = 10.0):
+        """Arm, repeated until accepted: "PreArm: ..." until the estimator is ready (0.21 s of
+        sim time after boot)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            ack = self.command(400, 1)
+            if ack.result == 0 or time.monotonic() > deadline:
+                return ack
+            time.sleep(0.05)
+
     def param_set(self, name: str, value: float):
         self.send(self.mav.param_set_encode(1, 1, name.encode(), value, 9))
         return self.recv("PARAM_VALUE", lambda m: m.param_id == name)
@@ -208,7 +218,7 @@ def test_a_flight_flown_over_mavlink_reruns_identical_and_a_changed_parameter_sh
     assert r.param_set("SIM_WIND_SPD", 3.0).param_value == 3.0
     assert r.param_set("SIM_WIND_TURB", 1.0).param_value == 1.0  # seeded gusts
     assert r.command(176, 1, GUIDED).result == 0  # DO_SET_MODE
-    assert r.command(400, 1).result == 0  # arm
+    assert r.arm().result == 0  # arm
     assert r.command(22, 0, 0, 0, 0, 0, 0, 8.0).result == 0  # takeoff to 8 m
     r.manual(520, roll=50)
     assert r.upload_mission(params.home, [(16, 10.0, 0.0, 8.0), (16, 10.0, 10.0, 8.0)]) == 0
@@ -246,7 +256,7 @@ def test_sigkill_leaves_a_log_that_opens_and_reruns_up_to_its_last_chunk(runs, t
     r = runs(log, "1", "--seed", "3")
     r.recv("HEARTBEAT")
     assert r.command(176, 1, GUIDED).result == 0
-    assert r.command(400, 1).result == 0
+    assert r.arm().result == 0
     assert r.command(22, 0, 0, 0, 0, 0, 0, 4.0).result == 0
     r.wait_sim_s(3.0)
     seen_s = r.last_boot_ms / 1000
