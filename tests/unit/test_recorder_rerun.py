@@ -31,7 +31,7 @@ MISSION = UploadMission(
     )
 )
 SCRIPT = {
-    100: [SetMode(FlightMode.GUIDED), Arm(), Takeoff(6.0)],
+    300: [SetMode(FlightMode.GUIDED), Arm(), Takeoff(6.0)],  # the estimator ready at 0.21 s
     1500: [SetParam("SIM_WIND_SPD", 3.0), SetParam("SIM_WIND_TURB", 1.5)],  # seeded gusts from here
     2000: [MISSION],
     2500: [SetMode(FlightMode.AUTO)],
@@ -104,12 +104,14 @@ def test_a_changed_parameter_is_reported_at_the_first_tick_that_differs(flight):
     )
 
 
-def test_a_different_seed_shows_where_the_gusts_start(flight, tmp_path):
+def test_a_different_seed_shows_where_its_streams_start(flight, tmp_path):
     path, *_ = flight
     log = read_log(path)
-    log.meta["seed"] = "12"  # the same run with another gust stream
+    log.meta["seed"] = "12"  # the same run with other gust and sensor streams
     result = rerun_log(log)
-    assert not result.identical and 1500 <= result.first_tick < 1600, result
+    # the sensors' noise (the seed's child 1) differs from the first tick, found at the log's
+    # first state row (its 20-tick stride); the gusts start at 1500
+    assert not result.identical and 0 < result.first_tick <= 20, result
 
 
 def test_a_log_of_another_version_is_refused_naming_both(flight, capsys):
@@ -170,7 +172,7 @@ def test_a_difference_between_digest_samples_is_caught_and_placed_within_the_str
     # A takeoff at tick 333, between two samples of the plant's running digest (every 20 ticks):
     # the motors speed up from the next autopilot tick (336). Rerun without that input must
     # differ at the next sample and say where the difference appeared.
-    script = {100: [SetMode(FlightMode.GUIDED), Arm()], 333: [Takeoff(6.0)]}
+    script = {300: [SetMode(FlightMode.GUIDED), Arm()], 333: [Takeoff(6.0)]}  # (ready: 0.21 s)
     path = tmp_path / "wind.mcap"
     vehicle = Vehicle(params, seed=3)
     rec = McapRecorder(path)
