@@ -34,8 +34,7 @@ from sitl.physics.layout import (
     W_UNDER,
     W_X,
 )
-from sitl.physics.sense import Y_FROM
-from sitl.physics.sensors.layout import Y_SIZE
+from sitl.physics.sensors.layout import Y_FROM, Y_SIZE
 
 DIGEST_SEED = 0xCBF29CE484222325  # FNV-1a's offset basis: the digest before the first tick
 DIGEST_WORDS = N_STATE + 2 * N_ROTORS + 5  # x, ESCs' integrators and last speeds, A, landed,

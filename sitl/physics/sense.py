@@ -39,9 +39,11 @@ from sitl.physics.layout import (
     X_VEL,
 )
 from sitl.physics.sensors.layout import (
+    AT_FROM,
     N_STREAMS,
     P_DT_US,
     P_SIZE,
+    RND_FROM,
     U_ALPHA,
     U_CURRENT,
     U_HAGL,
@@ -54,15 +56,10 @@ from sitl.physics.sensors.layout import (
     U_THRUST,
     U_TIME,
     U_VEL,
-    Y_SIZE,
-    Z_SIZE,
+    Y_FROM,
 )
 from sitl.physics.sensors.tick import sensors_tick
 from sitl.rotations import body_to_ned, dcm_of
-
-Y_FROM = U_SIZE + P_SIZE + Z_SIZE  # the outputs' offset from W_SENS_AT
-AT_FROM = Y_FROM + Y_SIZE  # the unread indices' offset
-RND_FROM = AT_FROM + N_STREAMS  # the blocks' offset
 
 
 @inner

@@ -17,3 +17,9 @@ def on_truth(params: Params) -> Params:
     """`params` with AHRS_EKF_TYPE 10."""
     ap = dataclasses.replace(params.autopilot, ahrs_ekf_type=int(EkfType.SITL))
     return dataclasses.replace(params, autopilot=ap)
+
+
+def on_estimate(params: Params) -> Params:
+    """`params` with AHRS_EKF_TYPE 3 (ArduPilot's EKF3 number: the loops fly on the estimate)."""
+    ap = dataclasses.replace(params.autopilot, ahrs_ekf_type=int(EkfType.NAVEKF3))
+    return dataclasses.replace(params, autopilot=ap)

@@ -1,24 +1,33 @@
 """Issue 15, item 3: the autopilot flies on the estimate. The sensors tick with the plant, the
 estimator runs in the autopilot's tick, arming waits for it with ArduCopter's texts, and
-AHRS_EKF_TYPE 10 flies on the truth instead."""
+AHRS_EKF_TYPE 10 flies on the truth instead. The shipped default is 10 until the estimate passes
+`step-response` (params/dodeca_pav.toml): these tests set 3 (`pinned.on_estimate`)."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from pinned import on_truth
+import pytest
+from pinned import on_estimate, on_truth
 
 from sitl.autopilot.estimator_layout import EstimatorHealth
 from sitl.autopilot.kernel import EkfType
 from sitl.inputs import Arm, FlightMode, GuidedTarget, SetMode, SetParam, Takeoff
+from sitl.params import Params
 from sitl.physics.sensors.layout import FixType, Sensor
 from sitl.vehicle.facade import Vehicle
 
 
+@pytest.fixture
+def params(params: Params) -> Params:
+    """The default airframe flying on the estimate (AHRS_EKF_TYPE 3)."""
+    return on_estimate(params)
+
+
 def test_arming_waits_for_the_estimator_with_arducopters_texts(params):
     v = Vehicle(params, seed=1)
-    assert v.ap.ahrs_ekf_type == EkfType.NAVEKF3  # the default flies on the estimate
+    assert v.ap.ahrs_ekf_type == EkfType.NAVEKF3  # on the estimate
     assert v.handle(SetMode(FlightMode.GUIDED)).ok
     texts, ready_s = [], None
     for _ in range(100):  # 0.5 s in 5 ms steps

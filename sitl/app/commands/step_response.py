@@ -119,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(
         f"step responses, {args.gains} gains, from hover at 10 m, "
-        f"{params.vehicle.mass_kg:g} kg, on truth"
+        f"{params.vehicle.mass_kg:g} kg, "
+        f"{'on truth' if params.autopilot.ahrs_ekf_type == 10 else 'on the estimate'}"
     )
     print(
         f"  {'axis':9s} {'rise s':>8s} {'settle s':>9s} {'overshoot %':>12s} {'sse %':>8s}  result"

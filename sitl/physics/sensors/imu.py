@@ -37,7 +37,7 @@ import math
 import numpy as np
 
 from sitl.physics.airframe import N_ARMS, N_ROTORS
-from sitl.physics.jit import inner, jit
+from sitl.physics.jit import inner
 from sitl.physics.sensors.layout import (
     IMU_BIAS_DRAWS,
     IMU_BIAS_STREAM,
@@ -264,10 +264,7 @@ def imu_clear(y: np.ndarray) -> None:
     y[Y_COUNT + _IMU] = 0.0
 
 
-@jit(
-    "int64(int64, int64, int64, float64[::1], float64[::1], float64[::1], float64[::1],"
-    " float64[:, ::1], int64[::1], float64[:, ::1])"
-)
+@inner  # compiled at its first call (the Allan test's), not whenever the module is imported
 def imu_run_binned(
     n: int,
     tick0: int,

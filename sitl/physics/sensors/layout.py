@@ -244,3 +244,9 @@ OUTPUT = Layout(
     Y_BARO_T, Y_PRESS, Y_BARO_TEMP, Y_BARO_ALT, Y_MAG_T, Y_MAG, Y_RNG_T, Y_RNG_DIST, Y_RNG_STATUS,
 ) = OUTPUT.starts  # fmt: skip
 Y_SIZE = OUTPUT.size
+
+# The sensors' arrays in the tail of the plant's work array (sitl.physics.sense), from its
+# W_SENS_AT: truth, parameters, state, then these
+Y_FROM = U_SIZE + P_SIZE + Z_SIZE  # the outputs' offset
+AT_FROM = Y_FROM + Y_SIZE  # the unread indices' offset
+RND_FROM = AT_FROM + N_STREAMS  # the random blocks' offset
