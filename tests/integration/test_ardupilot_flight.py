@@ -117,7 +117,7 @@ def test_arducopter_flies_our_plant(tmp_path: Path) -> None:
     home = ",".join(str(v) for v in HOME)
     backend = subprocess.Popen(
         [sys.executable, "-m", "sitl.app.cli", "run", "--autopilot", "ardupilot",
-         "-I", str(INSTANCE), "--no-log", f"--home={home}"],
+         "-I", str(INSTANCE), "--no-log", f"--home={home}", "--out", "udp:127.0.0.1:9"],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     scratch = tmp_path / "arducopter"

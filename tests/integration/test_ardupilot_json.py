@@ -241,7 +241,7 @@ def test_a_logged_json_run_reruns_identical(tmp_path) -> None:
     proc = subprocess.Popen(
         [sys.executable, "-m", "sitl.app.cli", "run", "--autopilot", "ardupilot",
          "-I", str(INSTANCE + 2), "--log", str(log), "--duration", "3", "--fail", "1.5:4",
-         "--wind", "6,90", "--turbulence", "5"],
+         "--wind", "6,90", "--turbulence", "5", "--out", "udp:127.0.0.1:9"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:

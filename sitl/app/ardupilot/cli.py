@@ -15,10 +15,10 @@ from sitl.app.ardupilot.motors import PwmCurve
 from sitl.app.options import parse_home, parse_hostport
 from sitl.app.runner import DEFAULT_OUTS
 from sitl.errors import SitlError
-from sitl.params import load_params
+from sitl.params import default_params_dir, load_params
 
-ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_PARM = ROOT / "params" / "ardupilot" / "dodeca_pav.parm"
+#: the shipped ArduCopter parameters (params/ardupilot/, packaged as sitl/_params/ardupilot/)
+DEFAULT_PARM = default_params_dir() / "ardupilot" / "dodeca_pav.parm"
 
 
 def _wind(text: str | None) -> tuple[tuple[str, float], ...]:

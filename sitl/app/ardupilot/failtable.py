@@ -19,9 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sitl.app.ardupilot.cli import DEFAULT_PARM
 from sitl.app.failcases import outcome
 
-ROOT = Path(__file__).resolve().parents[3]
 HOME = "-35.363261,149.165230,584,0"
 FAIL_AT_S = 70.0  # simulated s: armed at about 42 s, 10 m reached and settled by then
 HOLD_S = 20.0
@@ -46,14 +46,14 @@ def fly(arducopter: Path, rotors: tuple[int, ...], instance: int, speedup: int =
         for p in (
             ap_dir / "copter.parm",
             ap_dir / "copter-dodecahexa.parm",
-            ROOT / "params" / "ardupilot" / "dodeca_pav.parm",
+            DEFAULT_PARM,
         )
     )
     fail = f"{FAIL_AT_S}:{','.join(map(str, rotors))}"
     backend = subprocess.Popen(
         [sys.executable, "-m", "sitl.app.cli", "run", "--autopilot", "ardupilot",
-         "-I", str(instance), "--no-log", f"--home={HOME}", "--fail", fail],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+         "-I", str(instance), "--no-log", f"--home={HOME}", "--fail", fail, "--out", "udp:127.0.0.1:9"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     gcs: Any = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255)
     port = gcs.port.getsockname()[1]
