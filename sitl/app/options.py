@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
+import logging
 import math
+from pathlib import Path
+from typing import Any
 
 from sitl.errors import SitlError
 from sitl.params import HomeParams
+
+log = logging.getLogger(__name__)
 
 
 def parse_home(text: str) -> HomeParams:
@@ -40,3 +46,18 @@ def parse_hostport(text: str, option: str, scheme: bool) -> tuple[str, int]:
             f"{option} {text!r}: expected {'udp:' if scheme else ''}HOST:PORT with a port {lo}..65535"
         )
     return host, port
+
+
+def build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
+    """The run's recorder as its one hook (--log / --log-dir / --log-rate), none with --no-log
+    or without the recorder's dependencies (said once)."""
+    if args.no_log:
+        return []
+    try:
+        from sitl.log.recorder import McapRecorder, default_log_path
+    except ImportError:
+        log.warning("dodeca-sitl: the MCAP recorder is not available: no log")
+        return []
+    path = Path(args.log) if args.log else Path(default_log_path(args.log_dir, airframe))
+    kwargs = {} if args.log_rate is None else {"log_rate_hz": args.log_rate}
+    return [McapRecorder(path, **kwargs)]

@@ -12,7 +12,7 @@ from typing import Any
 
 from sitl.app.ardupilot.backend import FailAt, JsonBackend
 from sitl.app.ardupilot.motors import PwmCurve
-from sitl.app.options import parse_home, parse_hostport
+from sitl.app.options import build_hooks, parse_home, parse_hostport
 from sitl.app.runner import DEFAULT_OUTS
 from sitl.errors import SitlError
 from sitl.params import default_params_dir, load_params
@@ -44,17 +44,7 @@ def run_ardupilot(args: argparse.Namespace) -> int:
     if not (math.isfinite(turb) and 0.0 <= turb <= 50.0):
         raise SitlError(f"--turbulence {turb!r}: expected a 20 ft wind of 0..50 m/s")
     sim = _wind(args.wind) + ((("SIM_WIND_TURB", turb),) if turb else ())
-    recorder = None
-    if not args.no_log:
-        from sitl.log.recorder import McapRecorder, default_log_path
-
-        path = (
-            Path(args.log)
-            if args.log
-            else Path(default_log_path(args.log_dir, params.vehicle.name))
-        )
-        kwargs = {} if args.log_rate is None else {"log_rate_hz": args.log_rate}
-        recorder = McapRecorder(path, **kwargs)
+    recorder = next(iter(build_hooks(args, params.vehicle.name)), None)
     backend = JsonBackend(
         params,
         instance=args.instance,

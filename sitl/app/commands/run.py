@@ -12,7 +12,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from sitl.app.options import parse_home, parse_hostport
+from sitl.app.options import build_hooks, parse_home, parse_hostport
 from sitl.errors import SitlError
 from sitl.params import load_params
 
@@ -159,19 +159,6 @@ def parse_speed(text: str) -> float | None:
     return speed
 
 
-def _build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
-    if args.no_log:
-        return []
-    try:
-        from sitl.log.recorder import McapRecorder, default_log_path
-    except ImportError:
-        log.warning("dodeca-sitl: the MCAP recorder is not available: no log")
-        return []
-    path = Path(args.log) if args.log else Path(default_log_path(args.log_dir, airframe))
-    kwargs = {} if args.log_rate is None else {"log_rate_hz": args.log_rate}
-    return [McapRecorder(path, **kwargs)]
-
-
 def load_saved_params(path: Path) -> dict[str, float]:
     try:
         table = tomllib.loads(path.read_text())
@@ -249,7 +236,7 @@ def run(args: argparse.Namespace) -> int:
             mav_type=args.mav_type,
             seed=args.seed,
             speed=speed,
-            hooks=_build_hooks(args, params.vehicle.name),
+            hooks=build_hooks(args, params.vehicle.name),
             argv=sys.argv,
             peer_timeout_s=args.peer_timeout,
             signing=signing,
