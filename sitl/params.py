@@ -251,6 +251,8 @@ class AutopilotParams:
     fence_radius: float = _num(1.0, 100000.0)  # m from home
     fence_action: int = _num(0, 3)  # 0 report only, 1 RTL, 3 LAND
     guid_timeout: float = _num(0.1, 60.0)  # s a GUIDED velocity target is held
+    fs_ekf_action: int = _num(1, 3)  # 1 LAND, 2 ALT_HOLD, 3 LAND even in STABILIZE/ALT_HOLD
+    fs_ekf_thresh: float = _num(0.0, 1.0)  # EKF variance threshold (sqrt of a test ratio; 0 off)
     # where the loops' attitude, rates, velocity and position come from (sitl.autopilot.kernel
     # EkfType): 3 the estimator (EKF3's number), 10 the plant's true state (ArduPilot's SITL)
     ahrs_ekf_type: int = _num(3, 10)

@@ -200,6 +200,7 @@ class Cascade:
         s[k.S_FENCE_ALT], s[k.S_FENCE_R] = ap.fence_alt_max, ap.fence_radius
         s[k.S_FENCE_ON], s[k.S_WP_RADIUS] = ap.fence_enable, ap.wpnav_radius
         s[k.S_EKF_TYPE] = ap.ahrs_ekf_type
+        s[k.S_FS_EKF_R2] = ap.fs_ekf_thresh * ap.fs_ekf_thresh
 
     def set_xy_speed(self, speed_m_s: float) -> None:
         self.xy_speed = speed_m_s

@@ -90,6 +90,7 @@ from sitl.autopilot.estimator_layout import (
     K_T_GNSS,
     K_T_HGT_RESET,
     K_T_MAG,
+    K_T_POS_LOST,
     K_T_RNG,
     K_TILT_LIM2,
     K_VEL_LIM2,
@@ -259,7 +260,8 @@ def status(est: np.ndarray, cov: np.ndarray) -> None:
         st |= ST_VELOCITY_HORIZ
     if cov[D_VEL + 2, D_VEL + 2] < est[K_VEL_LIM2] and since(est, T_HGT_OK) <= est[K_T_HGT_RESET]:
         st |= ST_VELOCITY_VERT
-    if aiding and cov[D_POS, D_POS] + cov[D_POS + 1, D_POS + 1] < est[K_POS_LIM2]:
+    lost = has(est, H_DEAD_RECKONING) and since(est, T_GNSS_SEEN) > est[K_T_POS_LOST]
+    if aiding and not lost and cov[D_POS, D_POS] + cov[D_POS + 1, D_POS + 1] < est[K_POS_LIM2]:
         st |= ST_POS_HORIZ_REL | ST_POS_HORIZ_ABS | ST_PRED_POS_HORIZ_REL | ST_PRED_POS_HORIZ_ABS
     if cov[D_POS + 2, D_POS + 2] < est[K_HGT_LIM2] and since(est, T_HGT_OK) <= est[K_T_HGT_RESET]:
         st |= ST_POS_VERT_ABS | ST_POS_VERT_AGL  # flat ground at home height assumed

@@ -130,6 +130,7 @@ CONST = Layout(
         Field("hgt_gnss", 1, "-", "-", "1.0: GNSS is the height source (else baro)"),
         Field("r_const", 1, "m^2", "-", "constant-position pseudo-measurement variance"),
         Field("const_every", 1, "ticks", "-", "ticks between constant-position fusions"),
+        Field("t_pos_lost", 1, "ticks", "-", "dead reckoning this long: no horizontal position"),
     ),
 )
 
@@ -265,6 +266,7 @@ K_P0_POS = E_CONST + _C["p0_pos"]
 K_P0_GB = E_CONST + _C["p0_gb"]
 K_P0_AB = E_CONST + _C["p0_ab"]
 K_T_GNSS = E_CONST + _C["t_gnss"]
+K_T_POS_LOST = E_CONST + _C["t_pos_lost"]
 K_T_BARO = E_CONST + _C["t_baro"]
 K_T_MAG = E_CONST + _C["t_mag"]
 K_T_RNG = E_CONST + _C["t_rng"]
@@ -417,6 +419,9 @@ class EstimatorParams:
     const_pos_s: float = 0.1  # its fusion period
     # timeouts, resets and the limits of a usable estimate
     gnss_timeout_s: float = 1.0  # no fix this long: dead reckoning
+    # dead reckoning this long: the horizontal position is no longer claimed (EKF_STATUS_REPORT
+    # drops POS_HORIZ_ABS, so ArduCopter's EKF failsafe acts); EKF3's gpsRetryTimeNoTAS_ms
+    dead_reckoning_limit_s: float = 7.0
     baro_timeout_s: float = 1.0
     mag_timeout_s: float = 1.0
     range_timeout_s: float = 0.5
@@ -504,6 +509,7 @@ def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
         "hgt_gnss": 1.0 if p.height_source is HeightSource.GNSS else 0.0,
         "r_const": p.const_pos_noise_m**2,
         "const_every": ticks(p.const_pos_s),
+        "t_pos_lost": ticks(p.dead_reckoning_limit_s),
     }
     out = np.zeros(CONST.size)
     for f, at in zip(CONST.fields, CONST.starts, strict=True):

@@ -37,6 +37,11 @@ class EventKind(_WireText):
     FAILSAFE_BATTERY = "failsafe_battery"
     FAILSAFE_FENCE = "failsafe_fence"
     FAILSAFE_FENCE_CLEARED = "failsafe_fence_cleared"
+    FAILSAFE_EKF = "failsafe_ekf"  # ArduCopter's ekf_check: "EKF variance"
+    FAILSAFE_EKF_CLEARED = "failsafe_ekf_cleared"
+    GPS_GLITCH = "gps_glitch"  # the estimator rejects the GNSS position (gpsglitch_check)
+    GPS_GLITCH_CLEARED = "gps_glitch_cleared"
+    ESTIMATOR = "estimator"  # the estimator started or stopped using a sensor
     MOTOR_FAILURE_DETECTED = "motor_failure_detected"
     MOTOR_RECOVERED = "motor_recovered"
     THRUST_DEFICIT = "thrust_deficit"
@@ -57,6 +62,7 @@ class Failsafe(_WireText):
     BATTERY_LOW = "battery_low"  # latched
     BATTERY_CRITICAL = "battery_critical"  # latched
     FENCE = "fence"  # geofence breached
+    EKF = "ekf"  # the estimate's variances too large, or no position (FS_EKF_THRESH)
 
 
 class RtlPhase(enum.IntEnum):

@@ -37,7 +37,7 @@ import numba
 import numpy as np
 
 from sitl.autopilot.estimator_layout import E_POS, E_QUAT, E_RATES_LPF, E_VEL
-from sitl.autopilot.navigation import estimator_tick
+from sitl.autopilot.navigation import estimator_needs_python, estimator_tick
 from sitl.jitcache import entry_point
 from sitl.physics.layout import X_CHARGE, X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
 from sitl.rotations import (
@@ -145,7 +145,10 @@ S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
 # readers (a recorder's log tap, sitl.physics.kernel.tick_n_tap); no function here reads them
 S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
 S_EKF_TYPE = S_ARMED + 1  # AHRS_EKF_TYPE (an EkfType): what S_TRUTH is read from
-S_SIZE = S_EKF_TYPE + 1
+S_EST_SEEN = S_EKF_TYPE + 1  # the estimator's word as the vehicle's checks saw it (navigation.py)
+S_EKF_WATCH = S_EST_SEEN + 1  # 1.0 while ekf_check counts: the vehicle sees every tick
+S_FS_EKF_R2 = S_EKF_WATCH + 1  # FS_EKF_THRESH squared (a test ratio; 0 = off)
+S_SIZE = S_FS_EKF_R2 + 1
 
 
 class XyMode(enum.IntEnum):
@@ -770,6 +773,10 @@ def step(
         if r & StepResult.COUNT_MASK or not s[S_CHARGE] < s[S_BATT_QUIET]:
             return r | StepResult.NEEDS_PYTHON
         if s[S_FENCE_ON] != 0.0 and (r >= StepResult.FENCE_OUT) != (s[S_FENCE_FS] != 0.0):
+            return r | StepResult.NEEDS_PYTHON
+        if int(s[S_EKF_TYPE]) != EkfType.SITL and estimator_needs_python(
+            est, s[S_EST_SEEN], s[S_EKF_WATCH], s[S_FS_EKF_R2]
+        ):
             return r | StepResult.NEEDS_PYTHON
         if int(s[S_Z_MODE]) != ZMode.THROTTLE:
             s[S_XY_MODE] = XyMode.POSITION.value

@@ -16,6 +16,7 @@ import numpy as np
 
 from sitl.autopilot.estimator import predict
 from sitl.autopilot.estimator_fuse import fuse_baro, fuse_gnss, fuse_mag, fuse_range
+from sitl.autopilot.estimator_layout import E_HEALTH, E_R_MAG, E_R_POS, E_R_VEL, E_STATUS
 from sitl.physics.jit import inner
 from sitl.physics.sensors.imu import imu_clear
 from sitl.physics.sensors.layout import (
@@ -66,3 +67,24 @@ def estimator_tick(y: np.ndarray, est: np.ndarray, cov: np.ndarray) -> None:
         y[Y_COUNT + _RNG] = 0.0
         if int(y[Y_RNG_STATUS]) == _RNG_GOOD:
             fuse_range(est, cov, y[Y_RNG_DIST])
+
+
+@inner
+def estimator_word(est: np.ndarray) -> float:
+    """The estimator's health bits and EKF_STATUS_FLAGS in one exact float (health * 2^16 +
+    status): what the vehicle's estimator checks last saw is kept as one (the kernel's
+    S_EST_SEEN; sitl.vehicle.failsafes.check_estimator)."""
+    return est[E_HEALTH] * 65536.0 + est[E_STATUS]
+
+
+@inner
+def estimator_needs_python(est: np.ndarray, seen: float, watch: float, r2: float) -> bool:
+    """True when a steady tick flying on the estimate must hand over to the vehicle's estimator
+    checks: its health or status word changed since the vehicle saw `seen`, the EKF check is
+    counting (`watch` non-zero), or a GNSS velocity, position or compass test ratio reached
+    `r2` (FS_EKF_THRESH squared; 0: off), the check's inputs."""
+    if est.size == 1:
+        return False
+    if watch != 0.0 or estimator_word(est) != seen:
+        return True
+    return r2 > 0.0 and (est[E_R_VEL] >= r2 or est[E_R_POS] >= r2 or est[E_R_MAG] >= r2)

@@ -15,7 +15,9 @@ from typing import Any
 
 from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode
+from sitl.autopilot.estimator_layout import EkfStatus
 from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
+from sitl.autopilot.kernel import EkfType
 from sitl.autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
 from sitl.autopilot.truth import Truth
 from sitl.inputs import (
@@ -368,12 +370,26 @@ def arrived(self: Any, n: float, e: float, alt_m: float, radius_m: float) -> boo
     )
 
 
+def position_ok(self: Any) -> bool:
+    """ArduCopter's position_ok: the loops have a horizontal position to hold (always on the
+    SITL truth; on the estimate while it claims one and no EKF failsafe is on)."""
+    if self.ap.ahrs_ekf_type == EkfType.SITL:
+        return True
+    if self._fs[Failsafe.EKF]:
+        return False
+    flags = self.estimator.status
+    return bool(flags & EkfStatus.POS_HORIZ_ABS) and not flags & EkfStatus.CONST_POS_MODE
+
+
 def land_update(self: Any, t: Truth) -> None:
-    """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position."""
+    """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position; without
+    a position estimate (ArduCopter's land without GPS: decided when the descent starts, or by
+    the EKF failsafe) level, or at the pilot's stick angles, on the height estimate alone."""
     c = self.cascade
     ap = self.ap
     if not self._land_phase:
         self._land_phase = True
+        self._land_gps = position_ok(self)
         c.reset_z(t)
         c.xy_mode = XyMode.POSITION
         if c.pos_target is None:
@@ -382,6 +398,11 @@ def land_update(self: Any, t: Truth) -> None:
         c.yaw_mode = YawMode.ANGLE
         self._yaw_face_target = False
         self._takeoff = False
+    if not self._land_gps:
+        roll, pitch, _, _ = sticks(self)
+        c.xy_mode = XyMode.ANGLE
+        c.roll_cmd = roll * ap.angle_max * DEG
+        c.pitch_cmd = pitch * ap.angle_max * DEG
     c.z_mode = ZMode.CLIMB
     height = -t.d - (-self.home[2])
     c.climb_cmd = -(ap.land_speed if height < ap.land_alt_low else ap.land_speed_high)
@@ -429,3 +450,4 @@ def init_state(self: Any) -> None:
     self._rtl_phase = RtlPhase.CLIMB
     self._rtl_alt = 0.0  # m up: the altitude of the return leg
     self._land_phase = False  # AUTO / RTL: descending to land
+    self._land_gps = True  # the landing holds its position (False: level, without the estimate's)

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.events import Failsafe
+from sitl.autopilot.kernel import EkfType
 from sitl.inputs import FlightMode
 from sitl.vehicle import arming, failsafes, flightmodes, parameters, wind
 from sitl.vehicle.wind import TURB_TICKS
@@ -38,6 +39,8 @@ _NO_X, _NO_COV = ap_kernel.NO_ARR, ap_kernel.NO_COV  # the arrays of a call that
 
 #: `advance`'s `every`: (stride in ticks, fn(vehicle)) pairs
 Every = tuple[tuple[int, Callable[[Any], None]], ...]
+
+_SITL_TRUTH = float(EkfType.SITL)  # S_EKF_TYPE flying on the truth (no estimator checks)
 
 
 def step(self: Any) -> None:
@@ -263,6 +266,8 @@ def python_tick(self: Any, r: int, pos_due: bool) -> None:
     if not failsafes.failsafes_quiet(self, fence_out, charge, self.armed and not plant.landed):
         failsafes.check_other_failsafes(self, now, fence_out, charge)
         s[k.S_FENCE_FS] = 1.0 if self._fs[Failsafe.FENCE] else 0.0
+    if s[k.S_EKF_TYPE] != _SITL_TRUTH:
+        failsafes.check_estimator(self, now)
     c = self.cascade
     if not self.armed:
         c.reset_to(self.truth)
