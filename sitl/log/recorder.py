@@ -79,6 +79,7 @@ from sitl.log.flush import (
 )
 from sitl.log.mavlink_records import FlushDue, MavlinkRecords
 from sitl.log.mcapfile import McapFileWriter
+from sitl.log.nav_samples import NavSamples
 from sitl.log.schema import (
     FORMAT,
     METADATA_NAME,
@@ -185,6 +186,8 @@ class McapRecorder:
         self._digest_fn: Any = None
         self._batch: StateBatch
         self._tap: LogTap | None = None
+        self._nav: NavSamples | None = None  # /estimator and /sensors
+        self._nav_every = 1  # ticks between two of their samples (full_digest_ticks)
 
     # --- what the recorder tells ---------------------------------------------------------------
 
@@ -354,6 +357,8 @@ class McapRecorder:
                 digests.write(tick)
             if tick % self._period == 0:
                 self._batch.sample(vehicle)
+            if tick % self._nav_every == 0 and self._nav is not None:
+                self._nav.sample(vehicle)
             self._modes.seen(tick, vehicle.mode)
             self._bad_second(tick)
             if (self.tick_stride > 1 or tick & 15 == 0) and self._flush_due():
@@ -371,6 +376,8 @@ class McapRecorder:
             return
         try:
             tap.tick(tick, vehicle.control_digest())
+            if tick % self._nav_every == 0 and self._nav is not None:
+                self._nav.sample(vehicle)
             self._bad_second(tick)
             if self._flush_due():
                 self._flush()
@@ -606,6 +613,8 @@ class McapRecorder:
         )
         self._batch.sample(vehicle)
         full = int(self.full_digest_ticks or 1)
+        self._nav = NavSamples(self._sink, vehicle)  # then one sample every `full` ticks
+        self._nav_every = full
         self._tap = LogTap.attach(
             vehicle,
             self._batch,
@@ -642,11 +651,14 @@ class McapRecorder:
         tap.detach()
 
     def _emit_state(self) -> None:
-        """Write out the state samples kept (the tap's rows, or the batch's)."""
+        """Write out the state samples kept (the tap's rows, or the batch's), the estimate's and
+        the sensors'."""
         if self._tap is not None:
             self._tap.drain()
         elif getattr(self, "_batch", None) is not None:
             self._batch.emit()
+        if self._nav is not None:
+            self._nav.emit()
 
     # --- what is written at the start ----------------------------------------------------------
 

@@ -154,6 +154,8 @@ def test_a_flown_missions_log_never_goes_back_in_time_per_channel_nor_in_file_or
         "/vehicle/pose",
         "/tf",
         "/autopilot",
+        "/estimator",
+        "/sensors",
         "/digest",
         "/inputs",
         "/mode",
