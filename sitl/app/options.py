@@ -59,5 +59,7 @@ def build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
         log.warning("dodeca-sitl: the MCAP recorder is not available: no log")
         return []
     path = Path(args.log) if args.log else Path(default_log_path(args.log_dir, airframe))
-    kwargs = {} if args.log_rate is None else {"log_rate_hz": args.log_rate}
+    kwargs: dict[str, Any] = {} if args.log_rate is None else {"log_rate_hz": args.log_rate}
+    if getattr(args, "log_imu", False):
+        kwargs["log_imu"] = True
     return [McapRecorder(path, **kwargs)]

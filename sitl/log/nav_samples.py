@@ -68,6 +68,21 @@ class SensorsSample:
     range_status: int  # RangefinderStatus
 
 
+@dataclass(frozen=True, slots=True)
+class ImuRecord:
+    """A /sensors/imu record: one IMU sample (every physics tick, with `run --log-imu`)."""
+
+    time_us: int
+    gyro_frd_rad_s: Vec3
+    accel_frd_m_s2: Vec3  # specific force
+
+
+def imu_row(vehicle: Any) -> tuple[float, ...]:
+    """An ImuRecord of the vehicle's latest IMU sample, as a flat tuple in field order."""
+    imu = vehicle.sensors.imu()
+    return (imu.time_us, *imu.gyro_frd_rad_s, *imu.accel_frd_m_s2)
+
+
 def estimate_row(vehicle: Any) -> tuple[float, ...]:
     """An EstimateSample of the vehicle now, as a flat tuple in field order."""
     e = vehicle.estimator
@@ -202,26 +217,36 @@ def sample_from_row(cls: type, row: tuple[float, ...]) -> Any:
 
 class NavSamples:
     """The /estimator and /sensors channels of a log (registered here, after the state's) and
-    their samples: the first now, then one at each `sample` call."""
+    their samples: the first now, then one at each `sample` call; with `imu`, /sensors/imu too,
+    one record at each `sample_imu` call (every tick)."""
 
-    def __init__(self, sink: Any, vehicle: Any) -> None:
+    def __init__(self, sink: Any, vehicle: Any, imu: bool = False) -> None:
         batches = []
-        for topic, cls, row in (
+        kinds: list[tuple[str, type, Any]] = [
             ("/estimator", EstimateSample, estimate_row),
             ("/sensors", SensorsSample, sensors_row),
-        ):
+        ]
+        if imu:
+            kinds.append(("/sensors/imu", ImuRecord, imu_row))
+        for topic, cls, row in kinds:
             codec = DataclassProto(cls)
             cid = sink.proto_channel(topic, codec.schema_name, codec.schema_data)
             values = row(vehicle)
             batch = FixedBatch(sink.order, codec, sample_from_row(cls, values), cid)
             batch.add(values)
             batches.append(batch)
-        self._estimate, self._sensors = batches
+        self._estimate, self._sensors = batches[0], batches[1]
+        self._imu = batches[2] if imu else None
+        self._batches = batches
 
     def sample(self, vehicle: Any) -> None:
         self._estimate.add(estimate_row(vehicle))
         self._sensors.add(sensors_row(vehicle))
 
+    def sample_imu(self, vehicle: Any) -> None:
+        if self._imu is not None:
+            self._imu.add(imu_row(vehicle))
+
     def emit(self) -> None:
-        self._estimate.emit()
-        self._sensors.emit()
+        for batch in self._batches:
+            batch.emit()

@@ -127,6 +127,7 @@ class McapRecorder:
         full_digest_ticks: int | None = None,
         flush_interval_s: float = 0.5,
         chunk_size: int = 1 << 20,
+        log_imu: bool = False,
     ) -> None:
         if (
             not isinstance(log_rate_hz, (int, float))
@@ -148,6 +149,7 @@ class McapRecorder:
                 f"full digest every {full_digest_ticks!r} ticks: expected a positive integer"
             )
         self.full_digest_ticks = full_digest_ticks
+        self.log_imu = log_imu  # every IMU sample in /sensors/imu (no log tap: on_tick each tick)
         self.error: str | None = None  # the write failure that stopped the recording, if any
         self.dropped = 0  # records that could not be encoded (logged, not fatal)
         self._closed = False
@@ -255,7 +257,7 @@ class McapRecorder:
         self._digest_fn = self._digest.fn
         # With the plant's running digest, nothing is due between multiples of the stride: the
         # runner calls on_tick only there (it reads tick_stride once on_start has returned).
-        stride = math.gcd(self._period, self.full_digest_ticks)
+        stride = 1 if self.log_imu else math.gcd(self._period, self.full_digest_ticks)
         self.tick_stride = stride if vehicle.tick % stride == 0 else 1
         self._dt_us = self._sink.dt_us = rates.dt_us
         try:
@@ -357,8 +359,12 @@ class McapRecorder:
                 digests.write(tick)
             if tick % self._period == 0:
                 self._batch.sample(vehicle)
-            if tick % self._nav_every == 0 and self._nav is not None:
-                self._nav.sample(vehicle)
+            nav = self._nav
+            if nav is not None:
+                if self.log_imu:
+                    nav.sample_imu(vehicle)
+                if tick % self._nav_every == 0:
+                    nav.sample(vehicle)
             self._modes.seen(tick, vehicle.mode)
             self._bad_second(tick)
             if (self.tick_stride > 1 or tick & 15 == 0) and self._flush_due():
@@ -613,8 +619,10 @@ class McapRecorder:
         )
         self._batch.sample(vehicle)
         full = int(self.full_digest_ticks or 1)
-        self._nav = NavSamples(self._sink, vehicle)  # then one sample every `full` ticks
+        self._nav = NavSamples(self._sink, vehicle, self.log_imu)  # then every `full` ticks
         self._nav_every = full
+        if self.log_imu:  # every tick through on_tick: no tap
+            return
         self._tap = LogTap.attach(
             vehicle,
             self._batch,

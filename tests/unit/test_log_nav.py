@@ -86,3 +86,39 @@ def test_a_block_of_records_is_byte_for_byte_the_generic_encoders(flown):
         for m in log.messages(topic)[::7]:
             row = seen[m.log_time_ns // 1_000_000][i]
             assert m.data == codec.encode(sample_from_row(cls, row)), topic
+
+
+def test_every_imu_sample_on_request(tmp_path, params):
+    """`run --log-imu`: /sensors/imu holds one record a physics tick, each the IMU's sample."""
+    v = Vehicle(params, seed=12)
+    rec = McapRecorder(tmp_path / "imu.mcap", log_imu=True)
+    rec.on_start(v, ["dodeca-sitl", "run", "--log-imu"], 12)
+    assert rec.tick_stride == 1
+    seen = {}
+    for _ in range(300):
+        v.step()
+        rec.on_tick(v)
+        imu = v.sensors.imu()
+        seen[imu.time_us] = (imu.gyro_frd_rad_s, imu.accel_frd_m_s2)
+    rec.on_close()
+    log = read_log(tmp_path / "imu.mcap")
+    recs = list(log.decoded("/sensors/imu"))
+    assert len(recs) == 301  # tick 0 and every tick after
+    assert log.count("/estimator") == 300 // 100 + 1  # the 10 Hz channels as without it
+    for m, r in recs[1:]:
+        assert m.log_time_ns == r["time_us"] * 1000
+        gyro, accel = seen[r["time_us"]]
+        assert tuple(r["gyro_frd_rad_s"]) == gyro and tuple(r["accel_frd_m_s2"]) == accel
+    assert not any(t.startswith("/sensors/imu") for t in read_log_topics(tmp_path, params))
+
+
+def read_log_topics(tmp_path, params) -> list[str]:
+    """The topics of a log recorded without --log-imu."""
+    v = Vehicle(params, seed=12)
+    rec = McapRecorder(tmp_path / "plain.mcap")
+    rec.on_start(v, ["dodeca-sitl"], 12)
+    for _ in range(200):
+        v.step()
+        rec.on_tick(v)
+    rec.on_close()
+    return read_log(tmp_path / "plain.mcap").topics()

@@ -145,6 +145,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--log-rate", type=float, default=None, metavar="HZ", help="vehicle state rate in the log"
     )
+    p.add_argument(
+        "--log-imu",
+        action="store_true",
+        help="every IMU sample (the physics rate) in /sensors/imu: a larger log, a slower loop",
+    )
 
 
 def parse_speed(text: str) -> float | None:
