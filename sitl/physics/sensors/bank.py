@@ -113,6 +113,14 @@ class ImuDelta:
 
 
 @dataclass(frozen=True, slots=True)
+class VibrationSample:
+    """The accelerometer's vibration metric now (ArduPilot's, `sitl.physics.sensors.imu`)."""
+
+    vibe_frd_m_s2: Vec3  # RMS of the accel about its 5 Hz floor, low-passed at 2 Hz, per axis
+    clips: int  # samples with an axis at the accelerometer's range, since start
+
+
+@dataclass(frozen=True, slots=True)
 class GnssSample:
     time_us: int  # when it arrived (it describes the truth of lag ago)
     fix: L.FixType
@@ -231,6 +239,9 @@ def params_array(params: SensorsParams, physics_hz: int, home_alt_m: float) -> n
     p[L.P_RNG_MAX] = r.max_m
     p[L.P_RNG_NOISE] = r.noise_m
     p[L.P_RNG_POS : L.P_RNG_POS + 3] = r.pos_frd_m
+    # ArduPilot's LowPassFilter gain dt / (dt + 1 / (2 pi f_c)), for the vibration metric
+    for slot, hz in ((L.P_VIBE_FLOOR_GAIN, L.VIBE_FLOOR_HZ), (L.P_VIBE_GAIN, L.VIBE_HZ)):
+        p[slot] = dt / (dt + 1.0 / (2.0 * math.pi * hz))
     return p
 
 
@@ -455,6 +466,12 @@ class SensorBank:
         """The latest IMU sample."""
         y = self.y
         return ImuSample(int(y[L.Y_IMU_T]), _vec(y, L.Y_GYRO), _vec(y, L.Y_ACCEL))
+
+    def vibration(self) -> VibrationSample:
+        """The vibration metric and the clip count (what VIBRATION carries)."""
+        z = self.z
+        vibe = tuple(math.sqrt(max(float(z[L.Z_VIBE_SQ + i]), 0.0)) for i in range(3))
+        return VibrationSample((vibe[0], vibe[1], vibe[2]), int(self.y[L.Y_CLIPS]))
 
     def take_imu(self) -> ImuDelta:
         """The IMU's sums since the last call (what a slower autopilot takes as one sample);

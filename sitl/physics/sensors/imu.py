@@ -28,6 +28,16 @@ held between; they change over minutes). Draws (fixed): IMU_DRAWS = 6 a sample (
 accel white 3), IMU_BIAS_DRAWS = 6 a bias step (gyro 3, accel 3) from the bias stream (row
 IMU_BIAS_STREAM), and while SIM_ACC1_RND or SIM_GYR1_RND is set 6 a sample (gyro 3, accel 3)
 from the fault stream (row IMU_FAULT_STREAM), so that the fault does not shift the IMU's noise.
+
+Vibration metric and clipping (ArduPilot's AP_InertialSensor::calc_vibration_and_clipping), per
+axis on each output sample a (after saturation and quantisation):
+
+    f  = f + g_f (a - f)                    (the floor: a low-passed at VIBE_FLOOR_HZ, 5 Hz)
+    s2 = s2 + g_v ((a - f)^2 - s2)          (the square of the rest, low-passed at VIBE_HZ, 2 Hz)
+    vibe = sqrt(s2)                         (m/s^2: VIBRATION.vibration_x/y/z)
+
+with ArduPilot's filter gains g = dt / (dt + 1 / (2 pi f_c)); a sample with an axis at the
+range (before quantisation) counts one clip (VIBRATION.clipping_0).
 """
 
 from __future__ import annotations
@@ -71,6 +81,8 @@ from sitl.physics.sensors.layout import (
     P_VIB_AXIAL,
     P_VIB_FREQ,
     P_VIB_G,
+    P_VIBE_FLOOR_GAIN,
+    P_VIBE_GAIN,
     U_ALPHA,
     U_RATES,
     U_SF,
@@ -78,6 +90,7 @@ from sitl.physics.sensors.layout import (
     U_THRUST,
     U_TIME,
     Y_ACCEL,
+    Y_CLIPS,
     Y_COUNT,
     Y_DANGLE,
     Y_DVEL,
@@ -93,6 +106,8 @@ from sitl.physics.sensors.layout import (
     Z_G_ON,
     Z_ROTOR_CS,
     Z_STARTED,
+    Z_VIBE_FLOOR,
+    Z_VIBE_SQ,
     Sensor,
 )  # fmt: skip
 from sitl.physics.sensors.noise import digitise, uniform_of
@@ -185,6 +200,7 @@ def imu_tick(
     kf = at[IMU_FAULT_STREAM]
     if faulty:
         at[IMU_FAULT_STREAM] = kf + IMU_FAULT_DRAWS
+    clipped = False
     bias_step = k_tick % int(p[P_BIAS_PERIOD]) == 0
     bias_row = rnd[IMU_BIAS_STREAM]
     kb = at[IMU_BIAS_STREAM]
@@ -225,12 +241,26 @@ def imu_tick(
             a = z[Z_A_LP + i] + p[P_A_LP] * (a - z[Z_A_LP + i])
         z[Z_G_LP + i] = g
         z[Z_A_LP + i] = a
+        if a >= p[P_A_RANGE] or a <= -p[P_A_RANGE]:
+            clipped = True
         g = digitise(g, p[P_G_RANGE], p[P_G_LSB])
         a = digitise(a, p[P_A_RANGE], p[P_A_LSB])
+        # vibration metric on the sample the autopilot gets: the floor (accel low-passed),
+        # then the low-passed square of the sample's difference from it (sqrt: `SensorBank`)
+        if started:
+            floor = z[Z_VIBE_FLOOR + i] + p[P_VIBE_FLOOR_GAIN] * (a - z[Z_VIBE_FLOOR + i])
+            d = a - floor
+            z[Z_VIBE_SQ + i] += p[P_VIBE_GAIN] * (d * d - z[Z_VIBE_SQ + i])
+        else:  # the first sample is the floor: no start-up step reads as vibration
+            floor = a
+            z[Z_VIBE_SQ + i] = 0.0
+        z[Z_VIBE_FLOOR + i] = floor
         y[Y_GYRO + i] = g
         y[Y_ACCEL + i] = a
         y[Y_DANGLE + i] += g * dt
         y[Y_DVEL + i] += a * dt
+    if clipped:
+        y[Y_CLIPS] += 1.0
     y[Y_IMU_DT] += dt
     y[Y_IMU_T] = u[U_TIME]
     y[Y_NEW + _IMU] = 1.0

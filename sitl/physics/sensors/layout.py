@@ -36,6 +36,10 @@ DRAWS = (6, 9, 4, 3, 1, 6, 6)
 IMU_DRAWS, GNSS_DRAWS, BARO_DRAWS, MAG_DRAWS, RNG_DRAWS, IMU_FAULT_DRAWS, IMU_BIAS_DRAWS = DRAWS
 IMU_BIAS_HZ = 100  # the biases' update rate (they change over minutes: 10 ms steps are exact)
 RING = 512  # GNSS ring buffer length in ticks: the lag must be fewer ticks than this
+# The vibration metric's two low-pass corners (ArduPilot's AP_InertialSensor:
+# AP_INERTIAL_SENSOR_ACCEL_VIBE_FLOOR_FILT_HZ and AP_INERTIAL_SENSOR_ACCEL_VIBE_FILT_HZ)
+VIBE_FLOOR_HZ = 5.0
+VIBE_HZ = 2.0
 
 
 class FixType(IntEnum):
@@ -159,6 +163,8 @@ PARAMS = Layout(
         Field("rng_max", 1, "m", "-", "longest distance"),
         Field("rng_noise", 1, "m", "-", "white noise per sample"),
         Field("rng_pos", 3, "m", "FRD", "rangefinder place from the CG"),
+        Field("vibe_floor_gain", 1, "-", "-", "vibration floor low-pass gain (VIBE_FLOOR_HZ)"),
+        Field("vibe_gain", 1, "-", "-", "vibration low-pass gain of the squares (VIBE_HZ)"),
     ),
 )
 (
@@ -173,7 +179,7 @@ PARAMS = Layout(
     P_BARO_PERIOD, P_BARO_NOISE, P_BARO_WALK, P_BARO_RND, P_BARO_DRIFT_RATE, P_BARO_DISABLE,
     P_BARO_T_OFS, P_BARO_T_SIGMA, P_BARO_T_TAU, P_HOME_ALT,
     P_MAG_PERIOD, P_MAG_FIELD, P_MAG_NOISE, P_MAG_HARD, P_MAG_SOFT, P_MAG_PER_A, P_MAG_FAIL,
-    P_RNG_PERIOD, P_RNG_MIN, P_RNG_MAX, P_RNG_NOISE, P_RNG_POS,
+    P_RNG_PERIOD, P_RNG_MIN, P_RNG_MAX, P_RNG_NOISE, P_RNG_POS, P_VIBE_FLOOR_GAIN, P_VIBE_GAIN,
 ) = PARAMS.starts  # fmt: skip
 P_SIZE = PARAMS.size
 
@@ -197,11 +203,14 @@ STATE = Layout(
         Field("baro_temp", 1, "-", "-", "temperature wander, unit stationary variance"),
         Field("mag_last", 3, "mgauss", "FRD", "last good reading (MagFail.FROZEN holds it)"),
         Field("ring", 6 * RING, "-", "NED", "GNSS truth history: per tick pos (m), vel (m/s)"),
+        Field("vibe_floor", 3, "m/s^2", "FRD", "accelerometer low-passed at VIBE_FLOOR_HZ"),
+        Field("vibe_sq", 3, "m^2/s^4", "FRD", "(accel - floor)^2 low-passed at VIBE_HZ"),
     ),
 )
 (
     Z_STARTED, Z_G_ON, Z_A_ON, Z_G_GM, Z_A_GM, Z_G_LP, Z_A_LP, Z_ROTOR_CS, Z_GNSS_DRIFT, Z_GNSS_POS,
-    Z_GNSS_VEL, Z_BARO_WALK, Z_BARO_DRIFT, Z_BARO_TEMP, Z_MAG_LAST, Z_RING,
+    Z_GNSS_VEL, Z_BARO_WALK, Z_BARO_DRIFT, Z_BARO_TEMP, Z_MAG_LAST, Z_RING, Z_VIBE_FLOOR,
+    Z_VIBE_SQ,
 ) = STATE.starts  # fmt: skip
 Z_SIZE = STATE.size
 
@@ -236,12 +245,14 @@ OUTPUT = Layout(
         Field("rng_time_us", 1, "us", "-", "time of the latest rangefinder sample"),
         Field("rng_dist", 1, "m", "-", "distance along the body's down axis"),
         Field("rng_status", 1, "-", "-", "RangefinderStatus"),
+        Field("accel_clips", 1, "-", "-", "accelerometer samples with an axis at its range"),
     ),
 )
 (
     Y_NEW, Y_COUNT, Y_IMU_T, Y_GYRO, Y_ACCEL, Y_DANGLE, Y_DVEL, Y_IMU_DT,
     Y_GNSS_T, Y_FIX, Y_SATS, Y_GNSS_POS, Y_GNSS_VEL, Y_HDOP, Y_VDOP, Y_HACC, Y_VACC, Y_SACC,
     Y_BARO_T, Y_PRESS, Y_BARO_TEMP, Y_BARO_ALT, Y_MAG_T, Y_MAG, Y_RNG_T, Y_RNG_DIST, Y_RNG_STATUS,
+    Y_CLIPS,
 ) = OUTPUT.starts  # fmt: skip
 Y_SIZE = OUTPUT.size
 
