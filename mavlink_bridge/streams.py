@@ -20,8 +20,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from mavlink_bridge import sensor_fields as sf
 from mavlink_bridge.handlers import Context
 from mavlink_bridge.pilot import rc_channels_pwm
+from mavlink_bridge.sensor_status import sensor_bits
 from mavlink_bridge.wire import (
     INT16_MAX,
     UINT16_MAX,
@@ -31,6 +33,7 @@ from mavlink_bridge.wire import (
     mavlink,
     payload,
 )
+from sitl.autopilot.kernel import EkfType
 from sitl.inputs import FlightMode
 from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from sitl.vehicle.plant_sample import PlantSample
@@ -47,17 +50,6 @@ _GUIDED_FLAG_MODES = frozenset(
     {FlightMode.AUTO, FlightMode.GUIDED, FlightMode.LOITER, FlightMode.RTL, FlightMode.LAND}
 )
 
-_SENSORS = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-)
-_PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
-
 Builder = Callable[[Context, "VehicleTelemetry"], Any]
 
 
@@ -68,7 +60,9 @@ class StreamView:
     most once per tick. The builders only format: every number comes from the vehicle.
     Every field has the value `Vehicle.telemetry()` gives it (a test compares every stream)."""
 
-    __slots__ = ("_bridge", "time_us", "mode", "armed", "home_ned_m", "plant", "_geodetic", "_esc")
+    __slots__ = (
+        "_bridge", "time_us", "mode", "armed", "home_ned_m", "plant", "_geodetic", "_esc", "_nav",
+    )  # fmt: skip
 
     def __init__(self, bridge: Context) -> None:
         v = bridge.vehicle
@@ -80,21 +74,57 @@ class StreamView:
         self.plant = PlantSample(v.plant)
         self._geodetic: tuple[float, float, float] | None = None
         self._esc: tuple[list[int], list[int], list[int]] | None = None
+        self._nav: Any = None
+
+    def nav(self) -> Any:
+        """The vehicle as the streams report it (`nav_of`), once per tick."""
+        if self._nav is None:
+            self._nav = nav_of(self._bridge.vehicle, self.plant)
+        return self._nav
 
     def geodetic(self) -> tuple[float, float, float]:
-        """(lat_deg, lon_deg, alt_m AMSL) of the vehicle, once per tick (two streams need it)."""
+        """(lat_deg, lon_deg, alt_m AMSL) of the reported position, once per tick."""
         if self._geodetic is None:
-            self._geodetic = self._bridge.origin.to_geodetic(*self.plant.pos_ned_m)
+            self._geodetic = self._bridge.origin.to_geodetic(*self.nav().pos_ned_m)
         return self._geodetic
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._bridge.telemetry(), name)
 
 
+@dataclass(frozen=True, slots=True)
+class NavSample:
+    """The estimate at one tick, with the field names of `PlantSample` that the streams read
+    (frames and units as there: NED, FRD, w-first quaternion body to NED)."""
+
+    q_body_to_ned: tuple[float, float, float, float]
+    euler_rad: tuple[float, float, float]
+    rates_frd_rad_s: tuple[float, float, float]  # gyro minus the estimated bias
+    pos_ned_m: tuple[float, float, float]  # from home
+    vel_ned_m_s: tuple[float, float, float]
+
+
+def nav_of(vehicle: Any, plant: Any) -> Any:
+    """What ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, GLOBAL_POSITION_INT and VFR_HUD
+    report: the estimate with AHRS_EKF_TYPE 3 (what the loops fly on, as ArduCopter reports its
+    AHRS), the plant's truth `plant` with 10 (ArduPilot's SITL AHRS). The truth is always in
+    SIMSTATE and SIM_STATE."""
+    if vehicle.ekf_type is not EkfType.NAVEKF3:
+        return plant
+    e = vehicle.estimator
+    return NavSample(e.q_body_to_ned, e.euler_rad, e.rates_frd_rad_s, e.pos_ned_m, e.vel_ned_m_s)
+
+
+def _nav(b: Context, t: Any) -> Any:
+    if isinstance(t, StreamView):
+        return t.nav()
+    return nav_of(b.vehicle, t.plant)
+
+
 def _geodetic(b: Context, t: Any) -> tuple[float, float, float]:
     if isinstance(t, StreamView):
         return t.geodetic()
-    x, y, z = t.plant.pos_ned_m
+    x, y, z = _nav(b, t).pos_ned_m
     return b.origin.to_geodetic(x, y, z)  # type: ignore[no-any-return]
 
 
@@ -168,17 +198,17 @@ def _heartbeat(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
 
 
 def _attitude(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
-    p = t.plant
+    p = _nav(b, t)
     return (_ms(t), *p.euler_rad, *p.rates_frd_rad_s)
 
 
 def _attitude_quaternion(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
-    p = t.plant
+    p = _nav(b, t)
     return (_ms(t), *p.q_body_to_ned, *p.rates_frd_rad_s)
 
 
 def _local_position(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
-    p = t.plant
+    p = _nav(b, t)
     return (_ms(t), *p.pos_ned_m, *p.vel_ned_m_s)
 
 
@@ -193,9 +223,10 @@ def _cm_s(v: float) -> int:
 
 
 def _global_position(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
-    z = t.plant.pos_ned_m[2]
+    nav = _nav(b, t)
+    z = nav.pos_ned_m[2]
     lat, lon, alt = _geodetic(b, t)
-    vx, vy, vz = t.plant.vel_ned_m_s
+    vx, vy, vz = nav.vel_ned_m_s
     home_ned = getattr(t, "home_ned_m", None)
     rel_mm = (home_ned[2] - z if home_ned is not None else alt - t.home_alt_m) * 1000.0
     return (
@@ -207,27 +238,13 @@ def _global_position(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
         _cm_s(vx),
         _cm_s(vy),
         _cm_s(vz),
-        _cdeg_heading(t.plant.euler_rad[2]),
+        _cdeg_heading(nav.euler_rad[2]),
     )
 
 
 def _gps_raw(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
-    lat, lon, alt = _geodetic(b, t)
-    vx, vy, _ = t.plant.vel_ned_m_s
-    gs = math.hypot(vx, vy)
-    cog = _cdeg_heading(math.atan2(vy, vx)) if gs > 0.2 else UINT16_MAX
-    return (
-        t.time_us,
-        mavlink.GPS_FIX_TYPE_3D_FIX,
-        round(lat * 1e7),
-        round(lon * 1e7),
-        clamp_int(alt * 1000.0, -(2**31), 2**31 - 1, 0),
-        80,
-        120,
-        clamp_int(gs * 100.0, 0, UINT16_MAX - 1, 0),
-        cog,
-        14,
-    )
+    """GPS_RAW_INT from the GNSS model's last sample (fix, noise, dilutions, accuracies)."""
+    return sf.gps_raw_int(t.time_us, b.vehicle.sensors.gnss(), b.origin)
 
 
 def _throttle_pct(t: VehicleTelemetry) -> float:
@@ -239,10 +256,11 @@ def _throttle_pct(t: VehicleTelemetry) -> float:
 
 
 def _vfr_hud(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
-    vx, vy, vz = t.plant.vel_ned_m_s
+    nav = _nav(b, t)
+    vx, vy, vz = nav.vel_ned_m_s
     gs = math.hypot(vx, vy)
-    heading = clamp_int(math.degrees(t.plant.euler_rad[2]) % 360.0, 0, 359, 0) % 360
-    alt = b.origin.alt_m - t.plant.pos_ned_m[2]
+    heading = clamp_int(math.degrees(nav.euler_rad[2]) % 360.0, 0, 359, 0) % 360
+    alt = b.origin.alt_m - nav.pos_ned_m[2]
     return (gs, gs, heading, clamp_int(_throttle_pct(t), 0, 100, 0), alt, -vz)
 
 
@@ -251,10 +269,10 @@ def _current_ca(amps: float) -> int:
 
 
 def _sys_status(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
-    health = _SENSORS | (_PREARM if t.armable else 0)
+    present, enabled, health = sensor_bits(b.vehicle, t.armable)
     return (
-        _SENSORS | _PREARM,
-        _SENSORS | _PREARM,
+        present,
+        enabled,
         health,
         0,
         fits_or(t.plant.battery_v * 1000.0, 0, UINT16_MAX - 1, UINT16_MAX),
@@ -424,6 +442,47 @@ def _modes_monitor(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
     return (0,)
 
 
+def _raw_imu(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    bank = b.vehicle.sensors  # the latest samples (never take_imu: the autopilot's sums)
+    return sf.raw_imu(t.time_us, bank.imu(), bank.mag(), bank.baro().temperature_k)
+
+
+def _scaled_imu2(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    bank = b.vehicle.sensors
+    return sf.scaled_imu2(t.time_us, bank.imu(), bank.mag(), bank.baro().temperature_k)
+
+
+def _scaled_pressure(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return sf.scaled_pressure(t.time_us, b.vehicle.sensors.baro())
+
+
+def _ekf_status(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return sf.ekf_status_report(b.vehicle.estimator.status_report())
+
+
+def _vibration(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    v = b.vehicle.sensors.vibration()
+    return sf.vibration(t.time_us, v.vibe_frd_m_s2, (v.clips, 0, 0))  # one accelerometer
+
+
+def _distance_sensor(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    v = b.vehicle
+    r = v.params.sensors.rangefinder
+    return sf.distance_sensor(t.time_us, v.sensors.rangefinder(), r.min_m, r.max_m)
+
+
+def _rangefinder(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return sf.rangefinder(b.vehicle.sensors.rangefinder())
+
+
+def _simstate(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return sf.simstate(t.plant, b.origin)
+
+
+def _sim_state(b: Context, t: VehicleTelemetry) -> tuple[Any, ...]:
+    return sf.sim_state(t.plant, b.origin)
+
+
 _m = mavlink
 _G_RAW, _G_EXT, _G_RC, _G_POS = (
     _m.MAV_DATA_STREAM_RAW_SENSORS,
@@ -466,6 +525,16 @@ STREAMS: tuple[Stream, ...] = (
     ),
     _stream("CURRENT_MODE", 1.0, "SR_CURRENT_MODE", _NONE, _current_mode),
     _stream("AVAILABLE_MODES_MONITOR", 0.2, "SR_MODES_MON", _NONE, _modes_monitor),
+    # the sensors, the estimator and the truth (docs/mavlink.md, "Sensor streams")
+    _stream("RAW_IMU", 2.0, "SR_RAW_SENS", _G_RAW, _raw_imu),
+    _stream("SCALED_IMU2", 2.0, "SR_RAW_SENS", _G_RAW, _scaled_imu2),
+    _stream("SCALED_PRESSURE", 2.0, "SR_RAW_SENS", _G_RAW, _scaled_pressure),
+    _stream("EKF_STATUS_REPORT", 3.0, "SR_EKF_STATUS", _G_X3, _ekf_status),
+    _stream("VIBRATION", 3.0, "SR_VIBRATION", _G_X3, _vibration),
+    _stream("DISTANCE_SENSOR", 3.0, "SR_DIST_SENSOR", _G_X3, _distance_sensor),
+    _stream("RANGEFINDER", 3.0, "SR_DIST_SENSOR", _G_X3, _rangefinder),
+    _stream("SIMSTATE", 10.0, "SR_SIMSTATE", _G_X1, _simstate),
+    _stream("SIM_STATE", 10.0, "SR_SIMSTATE", _G_X1, _sim_state),
 )
 
 STREAM_BY_ID: dict[int, Stream] = {s.msg_id: s for s in STREAMS}
