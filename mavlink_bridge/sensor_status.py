@@ -51,6 +51,12 @@ _GNSS_REJECTED = EstimatorHealth.GNSS_POS_REJECTED | EstimatorHealth.GNSS_VEL_RE
 _MAG_REJECTED = EstimatorHealth.MAG_REJECTED | EstimatorHealth.MAG_TIMEOUT
 
 
+def ekf_type(vehicle: Any) -> EkfType:
+    """AHRS_EKF_TYPE in effect (the vehicle's autopilot parameters): where the loops' view of
+    the vehicle comes from, the estimate (NAVEKF3) or the plant's truth (SITL)."""
+    return EkfType(vehicle.ap.ahrs_ekf_type)
+
+
 def _ekf_thresh(vehicle: Any) -> float:
     """FS_EKF_THRESH where the autopilot has it, else ArduCopter's default 0.8."""
     return float(getattr(vehicle.ap, "fs_ekf_thresh", 0.8))
@@ -61,7 +67,7 @@ def sensor_bits(vehicle: Any, armable: bool) -> tuple[int, int, int]:
     now; `armable`: the prearm checks pass."""
     bank = vehicle.sensors
     now_us = vehicle.time_us
-    on_estimate = vehicle.ekf_type is EkfType.NAVEKF3
+    on_estimate = ekf_type(vehicle) is EkfType.NAVEKF3
     est = vehicle.estimator
     h = est.health if on_estimate else EstimatorHealth(0)
     gnss = bank.gnss()

@@ -23,7 +23,7 @@ from typing import Any
 from mavlink_bridge import sensor_fields as sf
 from mavlink_bridge.handlers import Context
 from mavlink_bridge.pilot import rc_channels_pwm
-from mavlink_bridge.sensor_status import sensor_bits
+from mavlink_bridge.sensor_status import ekf_type, sensor_bits
 from mavlink_bridge.wire import (
     INT16_MAX,
     UINT16_MAX,
@@ -109,7 +109,7 @@ def nav_of(vehicle: Any, plant: Any) -> Any:
     report: the estimate with AHRS_EKF_TYPE 3 (what the loops fly on, as ArduCopter reports its
     AHRS), the plant's truth `plant` with 10 (ArduPilot's SITL AHRS). The truth is always in
     SIMSTATE and SIM_STATE."""
-    if vehicle.ekf_type is not EkfType.NAVEKF3:
+    if ekf_type(vehicle) is not EkfType.NAVEKF3:
         return plant
     e = vehicle.estimator
     return NavSample(e.q_body_to_ned, e.euler_rad, e.rates_frd_rad_s, e.pos_ned_m, e.vel_ned_m_s)

@@ -207,13 +207,6 @@ class Vehicle:
         return self.plant.sensors
 
     @property
-    def ekf_type(self) -> ap_kernel.EkfType:
-        """AHRS_EKF_TYPE in effect: where the loops' view of the vehicle comes from (the
-        estimate, NAVEKF3, or the plant's truth, SITL), and so what ATTITUDE and the position
-        streams report."""
-        return ap_kernel.EkfType(self.ap.ahrs_ekf_type)
-
-    @property
     def estimator(self) -> Estimator:
         """The autopilot's error-state EKF (its estimate, flags, EKF_STATUS_REPORT fields)."""
         return self.cascade.estimator
