@@ -21,7 +21,8 @@ from mavlink_bridge.handlers import Context, Peer, PeerLink, on_message
 from mavlink_bridge.pilot import MODE_SWITCH_DEFAULTS, set_switch_param, switch_param
 from mavlink_bridge.streams import DEFAULT_HZ, MAX_STREAM_HZ, STREAMS
 from mavlink_bridge.wire import mavlink
-from sitl.inputs import ParamInfo, SetParam
+from sitl.inputs import ParamInfo, SetParam, Severity
+from sitl.vehicle.simparams import SENSOR_FAULT_BY_NAME, fault_text
 
 log = logging.getLogger(__name__)
 _FLOAT32_MAX = 3.4028234663852886e38
@@ -140,6 +141,8 @@ class ParamServer:
             return False
         self.changed[name] = self.value(name)
         b.send(self.param_value(name))
+        if name in SENSOR_FAULT_BY_NAME:  # a sensor fault: told to every peer, as events are
+            b.statustext(fault_text(name, float(value)), Severity.WARNING)
         return True
 
 

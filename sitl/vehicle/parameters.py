@@ -75,6 +75,9 @@ def set_param(self: Any, name: str, value: float) -> CommandResult:
         return CommandResult(Result.DENIED, f"{name} {value:g}: expected {lo:g}..{hi:g}"[:50])
     if is_int and value != int(value):
         return CommandResult(Result.DENIED, f"{name} {value:g}: expected an integer")
+    reason = simparams.check_sim_value(self, name, float(value))
+    if reason:
+        return CommandResult(Result.DENIED, reason[:50])
     if name in ("SIM_MOT_FAIL", "SIM_ENGINE_FAIL", "SIM_ENGINE_MUL"):
         # now, not at the next tick: the writes to the rotors' one state keep their order
         simparams.set_failure_param(self, name, float(value))

@@ -11,6 +11,8 @@ Vehicle. `apply_sim_pending` is the SIM_* part of what was `_apply_pending`
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import Any
 
 from sitl.autopilot.events import EventKind
@@ -24,6 +26,8 @@ from sitl.inputs import (
 )
 from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from sitl.physics.plant import HEALTHY, FailureKind, RotorFailure
+from sitl.physics.sensors.bank import Fault
+from sitl.physics.sensors.layout import RING
 from sitl.vehicle import wind
 
 #: SIM_* parameters: (name, is_int, min, max, description)
@@ -69,15 +73,180 @@ SIM_PARAMS: tuple[tuple[str, bool, float, float, str], ...] = (
     ),
 )
 
+# ArduPilot's LOCATION_SCALING_FACTOR: metres per degree of latitude (1e-7 deg: 0.011131884502 m)
+M_PER_DEG_LAT = 111318.84502145034
+
+
+@dataclass(frozen=True, slots=True)
+class SensorFault:
+    """A SIM_* parameter of ArduPilot SITL's that sets one sensor fault slot: its name, whether
+    it is whole, its range in ArduPilot's unit, what it does, the `Fault` it sets and the factor
+    from ArduPilot's unit to the slot's (the glitches' is worked out from home's latitude)."""
+
+    name: str
+    is_int: bool
+    lo: float
+    hi: float
+    text: str
+    fault: Fault
+    scale: float = 1.0
+
+
+SENSOR_FAULTS: tuple[SensorFault, ...] = (
+    SensorFault("SIM_GPS1_ENABLE", True, 0, 1, "GNSS on (1) or lost (0: no fix)", Fault.GNSS_ENABLE),
+    SensorFault(
+        "SIM_GPS_DISABLE", True, 0, 1, "older name: 1 = GNSS lost (SIM_GPS1_ENABLE 0)",
+        Fault.GNSS_ENABLE, -1.0,
+    ),
+    SensorFault(
+        "SIM_GPS1_GLTCH_X", False, -1, 1, "GNSS glitch: latitude offset (deg)",
+        Fault.GNSS_GLITCH_N_M, M_PER_DEG_LAT,
+    ),
+    SensorFault(
+        "SIM_GPS1_GLTCH_Y", False, -1, 1, "GNSS glitch: longitude offset (deg)",
+        Fault.GNSS_GLITCH_E_M, M_PER_DEG_LAT,
+    ),
+    SensorFault(
+        "SIM_GPS1_GLTCH_Z", False, -1000, 1000, "GNSS glitch: altitude offset (m, up)",
+        Fault.GNSS_GLITCH_D_M, -1.0,
+    ),
+    SensorFault(
+        "SIM_GPS1_NOISE", False, 0, 100, "GNSS position wander (m, circle radius)",
+        Fault.GNSS_WANDER_M,
+    ),
+    SensorFault(
+        "SIM_GPS1_LAG_MS", True, 0, 500, "GNSS latency (ms)", Fault.GNSS_LAG_MS
+    ),
+    SensorFault(
+        "SIM_GPS1_NUMSATS", True, 0, 64, "GNSS satellites (fewer than 4: no fix)",
+        Fault.GNSS_NUMSATS,
+    ),
+    SensorFault(
+        "SIM_GPS1_HZ", True, 1, 100, "GNSS rate (Hz; must divide the physics rate)",
+        Fault.GNSS_RATE_HZ,
+    ),
+    SensorFault(
+        "SIM_GPS1_LCKTIME", True, 0, 3600, "GNSS: no fix before this time after boot (s)",
+        Fault.GNSS_LOCK_TIME_S,
+    ),
+    SensorFault("SIM_ACC1_BIAS_X", False, -20, 20, "accel bias x (m/s^2)", Fault.ACCEL_BIAS_X_M_S2),
+    SensorFault("SIM_ACC1_BIAS_Y", False, -20, 20, "accel bias y (m/s^2)", Fault.ACCEL_BIAS_Y_M_S2),
+    SensorFault("SIM_ACC1_BIAS_Z", False, -20, 20, "accel bias z (m/s^2)", Fault.ACCEL_BIAS_Z_M_S2),
+    SensorFault("SIM_GYR1_BIAS_X", False, -1, 1, "gyro bias x (rad/s)", Fault.GYRO_BIAS_X_RAD_S),
+    SensorFault("SIM_GYR1_BIAS_Y", False, -1, 1, "gyro bias y (rad/s)", Fault.GYRO_BIAS_Y_RAD_S),
+    SensorFault("SIM_GYR1_BIAS_Z", False, -1, 1, "gyro bias z (rad/s)", Fault.GYRO_BIAS_Z_RAD_S),
+    SensorFault(
+        "SIM_ACC1_RND", False, 0, 100, "accel noise, uniform +-amplitude (m/s^2)",
+        Fault.ACCEL_RND_M_S2,
+    ),
+    SensorFault(
+        "SIM_GYR1_RND", False, 0, 100, "gyro noise, uniform +-amplitude (deg/s)",
+        Fault.GYRO_RND_RAD_S, math.pi / 180.0,
+    ),
+    SensorFault(
+        "SIM_VIB_FREQ_X", False, 0, 500, "x: the RND noises as a sine of this frequency (Hz)",
+        Fault.VIB_FREQ_X_HZ,
+    ),
+    SensorFault(
+        "SIM_VIB_FREQ_Y", False, 0, 500, "y: the RND noises as a sine of this frequency (Hz)",
+        Fault.VIB_FREQ_Y_HZ,
+    ),
+    SensorFault(
+        "SIM_VIB_FREQ_Z", False, 0, 500, "z: the RND noises as a sine of this frequency (Hz)",
+        Fault.VIB_FREQ_Z_HZ,
+    ),
+    SensorFault(
+        "SIM_BARO_RND", False, 0, 100, "baro altitude noise, uniform +-amplitude (m)",
+        Fault.BARO_RND_M,
+    ),
+    SensorFault("SIM_BARO_DRIFT", False, -10, 10, "baro altitude drift (m/s)", Fault.BARO_DRIFT_M_S),
+    SensorFault("SIM_BARO_DISABLE", True, 0, 1, "1: the baro gives no samples", Fault.BARO_DISABLE),
+    SensorFault(
+        "SIM_MAG1_FAIL", True, 0, 2, "compass: 1 no samples, 2 frozen reading", Fault.MAG_FAIL
+    ),
+)  # fmt: skip
+SENSOR_FAULT_BY_NAME: dict[str, SensorFault] = {f.name: f for f in SENSOR_FAULTS}
+SIM_PARAMS = SIM_PARAMS + tuple((f.name, f.is_int, f.lo, f.hi, f.text) for f in SENSOR_FAULTS)
+_GNSS_ENABLE_NAMES = ("SIM_GPS1_ENABLE", "SIM_GPS_DISABLE")
+
+
+def sensor_fault_defaults(params: Any) -> dict[str, float]:
+    """The sensor fault parameters' values at start: no fault; the GNSS's lag, satellites,
+    rate and lock time as the parameter file has them (ArduPilot's own defaults: 100 ms, 10,
+    5 Hz, 0 s)."""
+    g = params.sensors.gnss
+    out = {f.name: 0.0 for f in SENSOR_FAULTS}
+    out.update(
+        SIM_GPS1_ENABLE=1.0,
+        SIM_GPS1_LAG_MS=float(g.lag_ms),
+        SIM_GPS1_NUMSATS=float(g.numsats),
+        SIM_GPS1_HZ=float(g.rate_hz),
+        SIM_GPS1_LCKTIME=float(g.lock_time_s),
+    )
+    return out
+
+
+def check_sim_value(self: Any, name: str, value: float) -> str:
+    """Why `value` cannot be set for the SIM_* parameter `name` beyond its range ("" if it
+    can): a GNSS rate that does not divide the physics rate, a lag beyond the ring buffer."""
+    hz = self.params.rates.physics_hz
+    if name == "SIM_GPS1_HZ" and hz % int(value):
+        return f"{name} {value:g}: must divide {hz} Hz"
+    if name == "SIM_GPS1_LAG_MS" and round(value * 1e-3 * hz) >= RING:
+        return f"{name} {value:g}: expected under {RING * 1000 // hz} ms"
+    return ""
+
+
+def _fault_value(self: Any, f: SensorFault, value: float) -> float:
+    """`value` (ArduPilot's unit) in the unit of `f.fault`'s slot."""
+    if f.name == "SIM_GPS_DISABLE":
+        return 1.0 - value
+    if f.name == "SIM_GPS1_GLTCH_Y":  # degrees of longitude: shorter by cos(latitude)
+        return value * f.scale * math.cos(math.radians(self.params.home.lat_deg))
+    return value * f.scale
+
+
+def fault_text(name: str, value: float) -> str:
+    """What a STATUSTEXT says when the sensor fault parameter `name` is set to `value`."""
+    if name in _GNSS_ENABLE_NAMES:
+        lost = (value == 0.0) == (name == "SIM_GPS1_ENABLE")
+        return f"{name} {value:g}: GNSS {'lost' if lost else 'restored'}"
+    if name == "SIM_BARO_DISABLE":
+        return f"{name} {value:g}: baro {'disabled' if value else 'restored'}"
+    if name == "SIM_MAG1_FAIL":
+        what = ("restored", "failed (no data)", "frozen")[int(value)]
+        return f"{name} {value:g}: compass {what}"
+    return f"Fault: {name} {value:g}"
+
+
+def apply_sensor_faults(self: Any, changes: dict[str, float]) -> None:
+    """The sensor fault parameters among `changes` into the sensor models (at the next tick),
+    SIM_GPS1_ENABLE and SIM_GPS_DISABLE kept each other's inverse."""
+    bank = self.plant.sensors
+    for name, value in changes.items():
+        f = SENSOR_FAULT_BY_NAME.get(name)
+        if f is None:
+            continue
+        if name in _GNSS_ENABLE_NAMES:
+            other = _GNSS_ENABLE_NAMES[1 - _GNSS_ENABLE_NAMES.index(name)]
+            self._sim[other] = 1.0 - value
+        bank.set_fault(f.fault, _fault_value(self, f, value))
+
 
 def apply_sim_pending(self: Any, pending: dict[str, float]) -> None:
     """The SIM_* changes among `pending` (taken out of it) into effect: the battery's charge
     (SIM_BATT_SOC), the wind and turbulence."""
     sim_changed = False
     soc = pending.get("SIM_BATT_SOC")
+    faults: dict[str, float] = {}
     for k in [k for k in pending if k.startswith("SIM_")]:
         self._sim[k] = pending.pop(k)
-        sim_changed = True
+        if k in SENSOR_FAULT_BY_NAME:
+            faults[k] = self._sim[k]
+        else:
+            sim_changed = True
+    if faults:
+        apply_sensor_faults(self, faults)
     if soc is not None and soc >= 0.0:
         b = self.params.battery
         if b.unlimited:
@@ -185,5 +354,6 @@ def init_state(self: Any) -> None:
         "SIM_WIND_DIR": 0.0,
         "SIM_WIND_TURB": 0.0,
         "SIM_BATT_SOC": -1.0,
+        **sensor_fault_defaults(self.params),
     }
     self._pending = {}
