@@ -5,6 +5,13 @@ may change, and a builder that turns one `VehicleTelemetry` snapshot into one me
 keeps its own schedule (see `handlers.PeerLink`): SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM from
 one client do not change what another receives. Intervals run in sim time, in whole physics ticks.
 
+The sensor streams (RAW_IMU, SCALED_IMU2, SCALED_PRESSURE, GPS_RAW_INT, VIBRATION,
+DISTANCE_SENSOR, RANGEFINDER) read the sensor models' latest samples (`Vehicle.sensors`, never
+`take_imu`: those sums are the autopilot's), EKF_STATUS_REPORT the estimator, SIMSTATE and
+SIM_STATE the plant's truth; ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
+GLOBAL_POSITION_INT and VFR_HUD report the AHRS (`nav_of`: the estimate with AHRS_EKF_TYPE 3,
+the truth with 10); SYS_STATUS's sensor bits come from `sensor_status`.
+
 Field limits (MAVLink spec): a 24S pack (79-100.8 V) does not fit the uint16 millivolt fields, so
 SYS_STATUS.voltage_battery says "not sent" (UINT16_MAX) and BATTERY_STATUS carries cell 0 = 65534
 and cell 1 = the rest; a current that does not fit the int16 centiampere fields is sent as -1
