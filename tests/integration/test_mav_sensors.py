@@ -171,7 +171,7 @@ def test_attitude_and_positions_follow_ahrs_ekf_type(csim):
     set_param(s, "AHRS_EKF_TYPE", 3)
     s.recv("SYS_STATUS")
     att = s.recv("ATTITUDE")
-    err = [abs(a - b) for a, b in zip((att.roll, att.pitch), (truth.roll, truth.pitch))]
+    err = [abs(att.roll - truth.roll), abs(att.pitch - truth.pitch)]
     assert max(err) < math.radians(3.0) and max(err) > 0.0
     ekf = s.recv("EKF_STATUS_REPORT")
     assert ekf.flags & M.EKF_ATTITUDE and ekf.flags & M.EKF_POS_HORIZ_ABS
@@ -194,7 +194,11 @@ def test_intervals_and_data_streams_act_on_the_new_streams(csim):
 
 def test_out_of_range_sim_values_are_refused_and_the_simulator_runs_on(csim):
     s = csim
-    for name, bad, old in (("SIM_GPS1_HZ", 3, 5), ("SIM_BARO_DISABLE", 2, 0), ("SIM_GYR1_RND", -1, 0)):
+    for name, bad, old in (
+        ("SIM_GPS1_HZ", 3, 5),
+        ("SIM_BARO_DISABLE", 2, 0),
+        ("SIM_GYR1_RND", -1, 0),
+    ):
         echo = set_param(s, name, bad)
         assert echo.param_value == old, name  # the value in effect, unchanged
         text = s.recv("STATUSTEXT", lambda m, n=name: n in m.text, timeout=10)
