@@ -1,13 +1,19 @@
 """The sensor faults as ArduPilot SITL's SIM_* parameters, through the vehicle's parameter
 interface (`SetParam`, `get_param`, `param_table`): names, ranges, units and their effect on
-the sensor models at the next tick."""
+the sensor models at the next tick; and SYS_STATUS's GPS health when the estimator rejects a
+glitch (the wire test, tests/integration/test_mav_sensors.py, covers the sensors' own losses)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
+from mavlink_bridge.bridge import Bridge
+from mavlink_bridge.streams import STREAM_BY_ID, StreamView
+from mavlink_bridge.wire import mavlink
+from sitl.autopilot.estimator_layout import EstimatorHealth
 from sitl.inputs import Result, SetParam
 from sitl.params import load_params
 from sitl.physics.sensors.bank import Fault
@@ -103,3 +109,37 @@ def test_out_of_range_values_are_refused_with_a_reason(
     assert r.result is Result.DENIED and r.reason and name in r.reason
     vehicle.advance(1)
     assert vehicle.get_param(name) == before
+
+
+def _sys_status_bits(v: Vehicle) -> tuple[int, int]:
+    """(present, health) of the SYS_STATUS the bridge would send now."""
+    b = Bridge(v, listen=("127.0.0.1", 0), outs=[])
+    try:
+        m = STREAM_BY_ID[mavlink.MAVLINK_MSG_ID_SYS_STATUS].build(b, StreamView(b))
+    finally:
+        b.close()
+    return m.onboard_control_sensors_present, m.onboard_control_sensors_health
+
+
+@pytest.mark.parametrize("ekf_type", [3, 10])
+def test_a_glitch_the_estimator_rejects_clears_gps_health_on_the_estimate(ekf_type: int) -> None:
+    """A 1.1 km glitch (SIM_GPS1_GLTCH_X 0.01 deg) keeps the 3D fix: on the estimate the
+    estimator rejects it and SYS_STATUS's GPS health clears (present stays); on the truth
+    (AHRS_EKF_TYPE 10) nothing rejects it and the bit stays."""
+    gps = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    p = load_params(None)
+    p = dataclasses.replace(p, autopilot=dataclasses.replace(p.autopilot, ahrs_ekf_type=ekf_type))
+    v = Vehicle(p, seed=2)
+    v.advance(3000)
+    present, health = _sys_status_bits(v)
+    assert present & gps and health & gps
+    _set(v, "SIM_GPS1_GLTCH_X", 0.01)
+    v.advance(600)
+    assert v.sensors.gnss().fix is FixType.FIX_3D
+    present, health = _sys_status_bits(v)
+    assert present & gps
+    if ekf_type == 3:
+        assert v.estimator.health & EstimatorHealth.GNSS_POS_REJECTED
+        assert not health & gps
+    else:
+        assert health & gps
