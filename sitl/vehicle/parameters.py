@@ -18,13 +18,13 @@ from sitl.autopilot.paramtable import autopilot_param_infos, numeric_fields
 from sitl.inputs import ACCEPTED, CommandResult, ParamInfo, Result
 from sitl.params import AutopilotParams
 from sitl.vehicle import simparams
-from sitl.vehicle.simparams import SIM_PARAMS
+from sitl.vehicle.simparams import VEHICLE_SIM_PARAMS
 
 
 def param_table(self: Any) -> list[ParamInfo]:
     ap = pending_ap(self)
     infos = autopilot_param_infos(ap)
-    for name, is_int, lo, hi, desc in SIM_PARAMS:
+    for name, is_int, lo, hi, desc in VEHICLE_SIM_PARAMS:
         infos.append(
             ParamInfo(name, self._pending.get(name, self._sim[name]), is_int, lo, hi, desc)
         )
@@ -64,7 +64,7 @@ def get_param(self: Any, name: str) -> float | None:
 
 def set_param(self: Any, name: str, value: float) -> CommandResult:
     limits = {n.upper(): (is_int, lo, hi) for n, is_int, lo, hi in numeric_fields(self.ap)}
-    for n, is_int, lo, hi, _ in SIM_PARAMS:
+    for n, is_int, lo, hi, _ in VEHICLE_SIM_PARAMS:
         limits[n] = (is_int, lo, hi)
     if not isinstance(name, str) or name not in limits:
         return CommandResult(Result.UNSUPPORTED, f"unknown parameter {name}"[:50])

@@ -1,7 +1,10 @@
-"""The simulation's own inputs: the SIM_* parameter table (SIM_PARAMS), their part of the changes
-applied at a tick (`apply_sim_pending`: the battery's charge, wind and turbulence), and the rotor
-faults, one per-rotor state written by `set_failures`, SIM_MOT_FAIL, SIM_ENGINE_FAIL /
-SIM_ENGINE_MUL and MAV_CMD_INJECT_FAILURE.
+"""The simulation's own inputs: the SIM_* parameter table (SIM_PARAMS, and VEHICLE_SIM_PARAMS with
+the sensor faults of `SENSOR_FAULTS`: ArduPilot SITL's SIM_GPS1_*, SIM_ACC1_*, SIM_GYR1_*,
+SIM_BARO_*, SIM_MAG1_FAIL and SIM_VIB_FREQ_* in ArduPilot's units, docs/sensors.md "Faults"),
+their part of the changes applied at a tick (`apply_sim_pending`: the battery's charge, wind and
+turbulence, the sensor faults into `SensorBank.set_fault`), and the rotor faults, one per-rotor
+state written by `set_failures`, SIM_MOT_FAIL, SIM_ENGINE_FAIL / SIM_ENGINE_MUL and
+MAV_CMD_INJECT_FAILURE.
 
 Vehicle binds the public functions here as its methods of the same name; the others are called
 with the vehicle as their first argument (`self`): they were its methods. Their `self` is the
@@ -166,7 +169,11 @@ SENSOR_FAULTS: tuple[SensorFault, ...] = (
     ),
 )  # fmt: skip
 SENSOR_FAULT_BY_NAME: dict[str, SensorFault] = {f.name: f for f in SENSOR_FAULTS}
-SIM_PARAMS = SIM_PARAMS + tuple((f.name, f.is_int, f.lo, f.hi, f.text) for f in SENSOR_FAULTS)
+#: the vehicle's whole SIM_* table: SIM_PARAMS (the physics' own, which the JSON backend's SIM
+#: port serves too) and the sensor faults (our sensor models: ArduCopter has its own there)
+VEHICLE_SIM_PARAMS = SIM_PARAMS + tuple(
+    (f.name, f.is_int, f.lo, f.hi, f.text) for f in SENSOR_FAULTS
+)
 _GNSS_ENABLE_NAMES = ("SIM_GPS1_ENABLE", "SIM_GPS_DISABLE")
 
 
