@@ -254,6 +254,17 @@ class AutopilotParams:
     # where the loops' attitude, rates, velocity and position come from (sitl.autopilot.kernel
     # EkfType): 3 the estimator (EKF3's number), 10 the plant's true state (ArduPilot's SITL)
     ahrs_ekf_type: int = _num(3, 10)
+    # the compass calibration (ArduPilot's AP_Compass, applied before the estimator sees the
+    # field): field = raw + COMPASS_OFS + COMPASS_MOT x battery current (COMPASS_MOTCT 2)
+    compass_ofs_x: float = _num(-3000.0, 3000.0)  # mGauss, hard-iron offset (added)
+    compass_ofs_y: float = _num(-3000.0, 3000.0)
+    compass_ofs_z: float = _num(-3000.0, 3000.0)
+    compass_motct: int = _num(
+        0, 2
+    )  # 0 no motor compensation, 2 per battery amp (1 throttle: not modelled)
+    compass_mot_x: float = _num(-1000.0, 1000.0)  # mGauss per A of battery current (added)
+    compass_mot_y: float = _num(-1000.0, 1000.0)
+    compass_mot_z: float = _num(-1000.0, 1000.0)
 
 
 # --- sensors (docs/sensors.md) ----------------------------------------------------------------

@@ -200,6 +200,11 @@ class Cascade:
         s[k.S_FENCE_ALT], s[k.S_FENCE_R] = ap.fence_alt_max, ap.fence_radius
         s[k.S_FENCE_ON], s[k.S_WP_RADIUS] = ap.fence_enable, ap.wpnav_radius
         s[k.S_EKF_TYPE] = ap.ahrs_ekf_type
+        s[k.S_MOTCT] = ap.compass_motct
+        self.estimator.set_compass_calibration(
+            (ap.compass_ofs_x, ap.compass_ofs_y, ap.compass_ofs_z),
+            (ap.compass_mot_x, ap.compass_mot_y, ap.compass_mot_z),
+        )
 
     def set_xy_speed(self, speed_m_s: float) -> None:
         self.xy_speed = speed_m_s

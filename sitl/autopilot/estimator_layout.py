@@ -130,6 +130,8 @@ CONST = Layout(
         Field("hgt_gnss", 1, "-", "-", "1.0: GNSS is the height source (else baro)"),
         Field("r_const", 1, "m^2", "-", "constant-position pseudo-measurement variance"),
         Field("const_every", 1, "ticks", "-", "ticks between constant-position fusions"),
+        Field("mag_ofs", 3, "any", "FRD", "compass offset added to the raw field (COMPASS_OFS)"),
+        Field("mag_mot", 3, "any/A", "FRD", "added per battery amp (COMPASS_MOT)"),
     ),
 )
 
@@ -285,6 +287,8 @@ K_MAG_TOL = E_CONST + _C["mag_tol"]
 K_HGT_GNSS = E_CONST + _C["hgt_gnss"]
 K_R_CONST = E_CONST + _C["r_const"]
 K_CONST_EVERY = E_CONST + _C["const_every"]
+K_MAG_OFS = E_CONST + _C["mag_ofs"]
+K_MAG_MOT = E_CONST + _C["mag_mot"]
 
 # the rejection/fusion counters (offsets into n_rej, n_fused) and the reset counters
 N_GNSS_POS, N_GNSS_VEL, N_HGT, N_MAG, N_RNG = 0, 1, 2, 3, 4
@@ -374,8 +378,8 @@ class EstimatorParams:
     ArduCopter's EKF3 defaults unless said."""
 
     # process noise
-    gyro_noise_rad_s_rt_hz: float = 1.0e-3  # 3x the 3.39e-4 of section 4.6 (vibration, coning)
-    accel_noise_m_s2_rt_hz: float = 0.02  # 5x the 4.0e-3 of section 4.6 (rotor vibration)
+    gyro_noise_rad_s_rt_hz: float = 5.0e-4  # 1.5x the 3.39e-4 of section 4.6 (vibration, coning)
+    accel_noise_m_s2_rt_hz: float = 0.05  # 12x section 4.6's 4.0e-3 (vibration, lever arm)
     gyro_bias_rw_rad_s2_rt_hz: float = 1.0e-4  # 2.6x the 3.88e-5 of section 4.6
     accel_bias_rw_m_s3_rt_hz: float = 2.0e-3  # a third of section 4.6's 6.0e-3 (tau 300 s GM)
     baro_offset_rw_m_s_rt_hz: float = 0.02  # 0.5 m of drift over 10 min (section 4.6)
@@ -388,8 +392,8 @@ class EstimatorParams:
     # heading sigma per 100 Hz sample: wide, so that the heading error the tilt error causes
     # (tan(inclination) x tilt) does not pull the tilt (docs/estimator.md, "Tuning")
     mag_heading_noise_rad: float = 0.2
-    range_noise_m: float = 0.05  # rangefinder sigma at 0 m
-    range_noise_per_m: float = 0.01  # and its growth per metre of range
+    range_noise_m: float = 0.03  # rangefinder sigma (the LIDAR-Lite class's 2.5 cm)
+    range_noise_per_m: float = 0.0  # and its growth per metre of range
     # innovation gates (sigmas; EK3_*_I_GATE / 100)
     gnss_pos_gate: float = 5.0
     gnss_vel_gate: float = 5.0
@@ -405,6 +409,10 @@ class EstimatorParams:
     range_offset_m: float = 0.0  # its reading (along the vertical) when landed at home
     range_max_tilt_rad: float = 0.35  # not fused beyond this tilt (20 deg)
     mag_norm_tolerance: float = 0.5  # a field norm off by this fraction is a fault
+    # the compass calibration the autopilot applies before the fusion (`navigation`): field =
+    # raw + compass_ofs + compass_mot_per_a x battery current (COMPASS_OFS, COMPASS_MOT)
+    compass_ofs: tuple[float, float, float] = (0.0, 0.0, 0.0)  # FRD, the field's unit
+    compass_mot_per_a: tuple[float, float, float] = (0.0, 0.0, 0.0)  # FRD, unit per A
     # alignment and the initial uncertainty
     align_s: float = 0.1  # accelerometer averaged for the levelling
     init_tilt_sigma_rad: float = 0.01  # beyond what the accelerometer bias explains
@@ -453,7 +461,7 @@ def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
     def ticks(s: float) -> float:
         return float(max(1, int(round(s / dt_s))))
 
-    vals = {
+    vals: dict[str, float | tuple[float, float, float]] = {
         "dt": dt_s,
         "cov_every": float(p.cov_every_ticks),
         "q_gyro": p.gyro_noise_rad_s_rt_hz**2,
@@ -504,8 +512,10 @@ def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
         "hgt_gnss": 1.0 if p.height_source is HeightSource.GNSS else 0.0,
         "r_const": p.const_pos_noise_m**2,
         "const_every": ticks(p.const_pos_s),
+        "mag_ofs": p.compass_ofs,
+        "mag_mot": p.compass_mot_per_a,
     }
     out = np.zeros(CONST.size)
     for f, at in zip(CONST.fields, CONST.starts, strict=True):
-        out[at] = vals[f.name]
+        out[at : at + f.size] = vals[f.name]
     return out

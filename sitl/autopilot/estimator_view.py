@@ -54,6 +54,8 @@ from sitl.autopilot.estimator_layout import (
     GRAVITY_M_S2,
     H_RNG_IN_USE,
     K_ALIGN_N,
+    K_MAG_MOT,
+    K_MAG_OFS,
     MEAS,
     N_ERR,
     N_EST,
@@ -70,6 +72,15 @@ from sitl.params import Params
 from sitl.rotations import dcm_of
 
 Vec3 = tuple[float, float, float]
+
+#: The error-state sigmas after a teleport (`Estimator.reset_to`): a filter that knows the
+#: state it is put in, as one would after a flight with turns (biases separated from the tilt)
+#: and calibrated sensors: attitude (rad: tilt, tilt, heading), velocity (m/s), position (m),
+#: gyro bias (rad/s), accelerometer bias (m/s^2), baro offset (m).
+RESET_SIGMAS = (
+    (1.0e-3, 1.0e-3, 2.0e-3), (0.05, 0.05, 0.05), (0.3, 0.3, 0.1),
+    (1.0e-4, 1.0e-4, 1.0e-4), (0.01, 0.01, 0.01), (0.1,),
+)  # fmt: skip
 
 
 def _v3(a: np.ndarray, at: int) -> Vec3:
@@ -142,11 +153,15 @@ def estimator_params(params: Params) -> EstimatorParams:
     the sensor models' parameters ([sensors.*]; the reading of a rangefinder `pos_frd_m[2]`
     below the CG when standing level on the gear is gear_height_m - pos_frd_m[2])."""
     sp = params.sensors
+    ap = params.autopilot
     return dataclasses.replace(
         EstimatorParams(),
+        compass_ofs=(ap.compass_ofs_x, ap.compass_ofs_y, ap.compass_ofs_z),
+        compass_mot_per_a=(ap.compass_mot_x, ap.compass_mot_y, ap.compass_mot_z),
         mag_declination_rad=math.radians(sp.mag.declination_deg),
         gnss_lag_s=sp.gnss.lag_ms * 1e-3,
         range_min_m=sp.rangefinder.min_m,
+        range_use_below_m=0.7 * sp.rangefinder.max_m,  # EK3_RNG_USE_HGT 70 (% of the maximum)
         range_offset_m=params.geometry.gear_height_m - sp.rangefinder.pos_frd_m[2],
     )
 
@@ -192,6 +207,13 @@ class Estimator:
         """A downward range (m) arrived this tick."""
         fuse.fuse_range(self.est, self.cov, range_m)
 
+    def set_compass_calibration(self, ofs: Vec3, mot_per_a: Vec3) -> None:
+        """COMPASS_OFS (added to the raw field, its unit) and COMPASS_MOT (added per battery
+        amp), FRD: applied by the autopilot's tick (`navigation`) before the heading fusion."""
+        self.params = dataclasses.replace(self.params, compass_ofs=ofs, compass_mot_per_a=mot_per_a)
+        self.est[K_MAG_OFS : K_MAG_OFS + 3] = ofs
+        self.est[K_MAG_MOT : K_MAG_MOT + 3] = mot_per_a
+
     def reset_to(
         self,
         q_body_to_ned: tuple[float, float, float, float],
@@ -225,6 +247,9 @@ class Estimator:
         self.est[E_POS : E_POS + 3] = pos_ned_m
         self.est[E_GB : E_GB + 3] = gyro_bias_rad_s
         self.est[E_AB : E_AB + 3] = accel_bias_m_s2
+        # the alignment's covariance is that of a filter just levelled at boot (the tilt and the
+        # horizontal accelerometer bias entangled): this one knows its state (RESET_SIGMAS)
+        self.cov[:] = np.diag(np.concatenate([np.square(b) for b in RESET_SIGMAS]))
 
     def step(self, meas: np.ndarray) -> None:
         """One tick from a MEAS row (`estimator_layout.MEAS`)."""

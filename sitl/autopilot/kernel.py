@@ -145,7 +145,11 @@ S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
 # readers (a recorder's log tap, sitl.physics.kernel.tick_n_tap); no function here reads them
 S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
 S_EKF_TYPE = S_ARMED + 1  # AHRS_EKF_TYPE (an EkfType): what S_TRUTH is read from
-S_SIZE = S_EKF_TYPE + 1
+# the battery monitor's charge used (Ah) at the last estimator tick: its change over the tick is
+# the battery current the compass's motor compensation (COMPASS_MOT) scales
+S_BATT_AH = S_EKF_TYPE + 1
+S_MOTCT = S_BATT_AH + 1  # COMPASS_MOTCT
+S_SIZE = S_MOTCT + 1
 
 
 class XyMode(enum.IntEnum):
@@ -380,7 +384,11 @@ def navigate(
     the estimate (`read_estimate`), after the estimator's tick on the sensors' outputs `y`
     when `step` (the estimator runs whatever the type, so that switching is seamless)."""
     if step and y.size > 1:
-        estimator_tick(y, est, cov)
+        # (a charge set back by a scenario gives no negative current)
+        battery_a = max(0.0, (x[X_CHARGE] - s[S_BATT_AH]) * 3600.0 / s[S_DT])
+        s[S_BATT_AH] = x[X_CHARGE]
+        # COMPASS_MOTCT 2: per battery amp; 0 (and 1, throttle: not modelled) no compensation
+        estimator_tick(y, est, cov, battery_a if s[S_MOTCT] == 2.0 else 0.0)
     if int(s[S_EKF_TYPE]) == EkfType.SITL or y.size == 1:
         read_truth(s, x)
     else:

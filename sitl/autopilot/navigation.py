@@ -5,7 +5,9 @@ Each autopilot tick (250 Hz) `estimator_tick` takes the IMU's sums since its las
 angle and delta velocity, `sitl.physics.sensors.imu`; then zeroes them) for `predict`, then
 fuses the GNSS fix (with a 3D fix), the baro altitude, the compass field and the range (with
 a GOOD status) of each sensor that sampled since the last tick (their counts in the sensors'
-outputs `y`, zeroed as they are read). The arrays: `y` the sensors' outputs (their OUTPUT
+outputs `y`, zeroed as they are read). The compass field is calibrated first, as ArduPilot's
+AP_Compass does before its EKF sees it: raw + COMPASS_OFS + COMPASS_MOT x the battery current
+(`K_MAG_OFS`, `K_MAG_MOT`: the hard iron and the motors' interference removed). The arrays: `y` the sensors' outputs (their OUTPUT
 layout, a view of the plant's work array), `est` and `cov` the estimator's (the `Cascade`
 owns them). A tick with no IMU sample (the first, before any physics tick) does nothing.
 """
@@ -16,6 +18,7 @@ import numpy as np
 
 from sitl.autopilot.estimator import predict
 from sitl.autopilot.estimator_fuse import fuse_baro, fuse_gnss, fuse_mag, fuse_range
+from sitl.autopilot.estimator_layout import K_MAG_MOT, K_MAG_OFS
 from sitl.physics.jit import inner
 from sitl.physics.sensors.imu import imu_clear
 from sitl.physics.sensors.layout import (
@@ -42,8 +45,9 @@ _RNG_GOOD = int(RangefinderStatus.GOOD)
 
 
 @inner
-def estimator_tick(y: np.ndarray, est: np.ndarray, cov: np.ndarray) -> None:
-    """One autopilot tick of the estimator on the sensors' outputs `y` (module docstring)."""
+def estimator_tick(y: np.ndarray, est: np.ndarray, cov: np.ndarray, battery_a: float) -> None:
+    """One autopilot tick of the estimator on the sensors' outputs `y` (module docstring);
+    `battery_a` the battery current (A) for the compass's motor compensation."""
     if y[Y_COUNT + _IMU] == 0.0:
         return
     predict(
@@ -61,7 +65,12 @@ def estimator_tick(y: np.ndarray, est: np.ndarray, cov: np.ndarray) -> None:
         fuse_baro(est, cov, y[Y_BARO_ALT])
     if y[Y_COUNT + _MAG] != 0.0:
         y[Y_COUNT + _MAG] = 0.0
-        fuse_mag(est, cov, y[Y_MAG], y[Y_MAG + 1], y[Y_MAG + 2])
+        fuse_mag(
+            est, cov,
+            y[Y_MAG] + est[K_MAG_OFS] + est[K_MAG_MOT] * battery_a,
+            y[Y_MAG + 1] + est[K_MAG_OFS + 1] + est[K_MAG_MOT + 1] * battery_a,
+            y[Y_MAG + 2] + est[K_MAG_OFS + 2] + est[K_MAG_MOT + 2] * battery_a,
+        )  # fmt: skip
     if y[Y_COUNT + _RNG] != 0.0:
         y[Y_COUNT + _RNG] = 0.0
         if int(y[Y_RNG_STATUS]) == _RNG_GOOD:
