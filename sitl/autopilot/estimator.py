@@ -74,6 +74,7 @@ from sitl.autopilot.estimator_layout import (
     K_LPF_A,
     K_P0_AB,
     K_P0_GB,
+    K_P0_GB_CAL,
     K_P0_POS,
     K_P0_TILT,
     K_P0_VEL,
@@ -331,7 +332,7 @@ def _align(est: np.ndarray, cov: np.ndarray) -> None:
     for i in range(3):
         cov[D_VEL + i, D_VEL + i] = est[K_P0_VEL]
         cov[D_POS + i, D_POS + i] = est[K_P0_POS]
-        cov[D_GB + i, D_GB + i] = est[K_P0_GB]
+        cov[D_GB + i, D_GB + i] = est[K_P0_GB_CAL] if boot_cal else est[K_P0_GB]
         cov[D_AB + i, D_AB + i] = pab
     cov[D_BARO, D_BARO] = est[K_R_BARO]
     if est[E_BARO_INIT] > 0.5:  # the offset makes the height at alignment zero (home)

@@ -108,6 +108,7 @@ CONST = Layout(
         Field("p0_vel", 1, "m^2/s^2", "-", "initial velocity variance"),
         Field("p0_pos", 1, "m^2", "-", "initial position variance"),
         Field("p0_gb", 1, "rad^2/s^2", "-", "initial gyro bias variance"),
+        Field("p0_gb_cal", 1, "rad^2/s^2", "-", "the same after the boot gyro calibration"),
         Field("p0_ab", 1, "m^2/s^4", "-", "initial accelerometer bias variance"),
         Field("t_gnss", 1, "ticks", "-", "GNSS timeout: dead reckoning after it"),
         Field("t_baro", 1, "ticks", "-", "baro timeout: GNSS height after it"),
@@ -265,6 +266,7 @@ K_P0_YAW = E_CONST + _C["p0_yaw"]
 K_P0_VEL = E_CONST + _C["p0_vel"]
 K_P0_POS = E_CONST + _C["p0_pos"]
 K_P0_GB = E_CONST + _C["p0_gb"]
+K_P0_GB_CAL = E_CONST + _C["p0_gb_cal"]
 K_P0_AB = E_CONST + _C["p0_ab"]
 K_T_GNSS = E_CONST + _C["t_gnss"]
 K_T_BARO = E_CONST + _C["t_baro"]
@@ -420,6 +422,9 @@ class EstimatorParams:
     init_vel_sigma_m_s: float = 0.5
     init_pos_sigma_m: float = 1.0
     init_gyro_bias_sigma_rad_s: float = 0.01  # turn-on sigma 8.7e-3 (section 4.6)
+    # after the boot calibration (the mean rate over align_s at rest): the gyro noise averaged
+    # over 0.1 s is 1.1e-3 rad/s (3.39e-4 / sqrt(0.1), section 4.6), doubled
+    init_gyro_bias_cal_sigma_rad_s: float = 2.0e-3
     init_accel_bias_sigma_m_s2: float = 0.2  # turn-on sigma 0.196 (section 4.6)
     const_pos_noise_m: float = 0.5  # before the first fix: position held at home (EKF3 0.5)
     const_pos_s: float = 0.1  # its fusion period
@@ -490,6 +495,7 @@ def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
         "p0_vel": p.init_vel_sigma_m_s**2,
         "p0_pos": p.init_pos_sigma_m**2,
         "p0_gb": p.init_gyro_bias_sigma_rad_s**2,
+        "p0_gb_cal": p.init_gyro_bias_cal_sigma_rad_s**2,
         "p0_ab": p.init_accel_bias_sigma_m_s2**2,
         "t_gnss": ticks(p.gnss_timeout_s),
         "t_baro": ticks(p.baro_timeout_s),
