@@ -5,6 +5,9 @@ touchdown at most 1.5 m/s, no crash.
 
 Three rotors at once (issue 13, `run_triple`, `dodeca-sitl failures --triples`): the static
 margin (`margin.hover_margin`) and the outcome `holds`, `lands` or `crashes` by OUTCOME_LIMITS.
+
+Every figure is measured on the plant's true state (the scenario's trajectory, `plant.state()`),
+whatever the loops fly on (AHRS_EKF_TYPE 3: the estimate, which `refresh_truth` returns).
 """
 
 from __future__ import annotations
@@ -200,10 +203,13 @@ def run_triple(
 
     while True:
         v.advance(chunk)
-        t = v.refresh_truth()
-        c = t.cos_tilt
+        # the plant's true state (the loops' view, `refresh_truth`, is the estimate on
+        # AHRS_EKF_TYPE 3): cos tilt = R_22 = 1 - 2 (x^2 + y^2) of the attitude quaternion
+        st = v.plant.state()
+        _, qx, qy, _ = st.q_body_to_ned
+        c = 1.0 - 2.0 * (qx * qx + qy * qy)
         tilt = max(tilt, math.degrees(math.acos(max(-1.0, min(1.0, c)))))
-        up = -t.d
+        up = -st.pos_ned_m[2]
         low = max(low, alt_m - up)
         err = max(err, abs(up - alt_m))
         for e in v.drain_events():

@@ -1,20 +1,13 @@
-"""The paper's step requirements on the full nonlinear plant, default gains (issue 3 item 2)."""
+"""The paper's step requirements on the full nonlinear plant, default gains (issue 3 item 2),
+flown on the default AHRS_EKF_TYPE 3 (the estimate; the response is the plant's truth)."""
 
 import json
 import subprocess
 import sys
 
 import pytest
-from pinned import on_truth
 
-from sitl.params import default_params_path
 from sitl.vehicle.teststand import axis_step, with_gain_set
-
-
-@pytest.fixture(scope="module")
-def params(params):
-    """AHRS_EKF_TYPE 10: these tests are about something else and fly from boot (pinned.py)."""
-    return on_truth(params)
 
 
 @pytest.mark.parametrize(
@@ -47,8 +40,6 @@ def test_paper_gain_set_is_selectable_and_differs(params):
 
 
 def test_step_response_cli_json_shape_and_plots(tmp_path):
-    pinned = tmp_path / "truth.toml"  # AHRS_EKF_TYPE 10 (pinned.py)
-    pinned.write_text(f'extends = "{default_params_path()}"\n[autopilot]\nahrs_ekf_type = 10\n')
     out = subprocess.run(
         [
             sys.executable,
@@ -58,8 +49,6 @@ def test_step_response_cli_json_shape_and_plots(tmp_path):
             "--json",
             "--plot",
             str(tmp_path),
-            "--params",
-            str(pinned),
         ],  # fmt: skip
         capture_output=True,
         text=True,

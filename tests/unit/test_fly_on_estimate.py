@@ -1,7 +1,7 @@
 """Issue 15, item 3: the autopilot flies on the estimate. The sensors tick with the plant, the
 estimator runs in the autopilot's tick, arming waits for it with ArduCopter's texts, and
-AHRS_EKF_TYPE 10 flies on the truth instead. The shipped default is 10 until the estimate passes
-`step-response` (params/dodeca_pav.toml): these tests set 3 (`pinned.on_estimate`)."""
+AHRS_EKF_TYPE 10 flies on the truth instead. The shipped default is 3 (params/dodeca_pav.toml);
+these tests set it explicitly (`pinned.on_estimate`), so that they hold whatever the file says."""
 
 from __future__ import annotations
 

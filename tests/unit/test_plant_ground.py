@@ -212,6 +212,7 @@ def test_a_vehicle_that_tips_over_at_touchdown_stops_its_motors_and_disarms(para
         motor_speed_rad_s=trim.speed_rad_s,
         motor_voltage_v=trim.voltage_v,
     )
+    v.reset_estimator()  # the teleport: the estimate (AHRS_EKF_TYPE 3) starts at the new state
     v.refresh_truth()
     v.drain_events()
     v.run(2.0)
