@@ -41,8 +41,9 @@ def test_guided_targets_position_velocity_attitude_reposition_and_refusals(sim):
     takeoff(sim)
     # 20 m north of home, 10 m up, in LOCAL_NED: reported back, then reached
     local_target(sim, M.MAV_FRAME_LOCAL_NED, POS_ONLY, 20.0, 0.0, -10.0)
-    # (the 1 Hz report of the takeoff target may come first)
-    rep = sim.recv("POSITION_TARGET_LOCAL_NED", lambda m: m.x != 0.0)
+    # (the 1 Hz report of the takeoff target may come first: where the estimate was at the
+    # takeoff, within a metre of home)
+    rep = sim.recv("POSITION_TARGET_LOCAL_NED", lambda m: m.x > 1.0)
     assert (rep.x, rep.y, rep.z, rep.type_mask) == (20.0, 0.0, -10.0, POS_ONLY)
     sim.recv(
         "LOCAL_POSITION_NED",
