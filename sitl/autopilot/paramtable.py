@@ -34,6 +34,12 @@ UNITS: dict[str, str] = {
     "rtl_alt": "m",
     "land_alt_low": "m",
     "wpnav_radius": "m",
+    "compass_ofs_x": "mGauss",
+    "compass_ofs_y": "mGauss",
+    "compass_ofs_z": "mGauss",
+    "compass_mot_x": "mGauss/A",
+    "compass_mot_y": "mGauss/A",
+    "compass_mot_z": "mGauss/A",
 }
 
 

@@ -105,3 +105,32 @@ def test_takeoff_and_goto_on_the_estimate_and_a_rerun_is_bit_identical(params):
     assert math.dist(pos, (10.0, 5.0, -5.0)) < 2.5  # README: within 2.5 m of each waypoint
     d2, _ = flight()
     assert d1 == d2
+
+
+def test_the_compass_calibration_removes_the_hard_iron_and_the_motor_interference(params):
+    """COMPASS_OFS and COMPASS_MOT (params/dodeca_pav.toml: what calibrating the airframe
+    finds) before the heading fusion: in a hover from boot the heading is right; without them
+    the compass's hard iron and the motors' field at hover current turn it by degrees. (Seed 2:
+    its accelerometer's horizontal turn-on bias is 0.009 m/s^2, so the levelling at boot, which
+    carries b_h / g of tilt error into the heading through the inclination, adds nothing.)"""
+
+    def heading_error_deg(calibrated: bool) -> float:
+        v = Vehicle(params, seed=2)
+        if not calibrated:
+            for name in ("COMPASS_OFS_X", "COMPASS_OFS_Y", "COMPASS_OFS_Z", "COMPASS_MOTCT"):
+                assert v.handle(SetParam(name, 0.0)).ok
+        v.run(0.5)
+        for cmd in (SetMode(FlightMode.GUIDED), Arm(), Takeoff(10.0)):
+            assert v.handle(cmd).ok, cmd
+        v.run(20.0)
+        errs = []
+        for _ in range(50):  # 10 s at 5 Hz
+            v.advance(200)
+            d = v.estimator.euler_rad[2] - v.plant.state().euler_rad[2]
+            errs.append((d + math.pi) % (2.0 * math.pi) - math.pi)
+        return math.degrees(float(np.mean(errs)))
+
+    good, raw = heading_error_deg(True), heading_error_deg(False)
+    print(f"heading error: calibrated {good:.2f} deg, uncalibrated {raw:.2f} deg")
+    assert abs(good) < 1.0
+    assert abs(raw) > 3.0
