@@ -6,19 +6,18 @@ This is the autopilot's one implementation. Its functions are plain Python under
 that way in a subprocess and finds the same flight within 1e-9).
 
 Everything one tick reads or writes lives in one float64 array (`s`, layout `S_*` below): the
-loops' state, the setpoints the flight modes write, the gains, the allocator's rows and the
-monitor's timers. The typed interface over it is `sitl.autopilot.control.Cascade` (setpoints and
-loop outputs as properties; `shaping.Reference1` / `Reference2`, `pid.Pid`, `truth.Truth`,
-`motors.MotorMonitor` and `allocator.Allocator` are views of its blocks). There is one compiled
-entry for the vehicle, `step(s, x, y, est, cov, op, a, b)` (`STEP`: its compiled function without the
-dispatcher; `op` an `Op`, its result a count plus `StepResult` flags), with an explicit
-signature and cached on disk (`cache=True`), so that a warm start loads one function. Per
-autopilot tick the vehicle calls OP_PRE (the estimator's tick on the sensors' outputs `y`,
-the loops' view of the vehicle from the estimate `est` or, with AHRS_EKF_TYPE 10, the plant
-state `x`; the fence test, the monitor) and, after its flight-mode logic, OP_POST (position loop when due, the 250 Hz loops,
-the allocator: the 12 commands in S_CMD); in steady GUIDED flight OP_STEADY does the whole
-tick in one call. The loop functions (`sqrt_controller`, `ref1_update`,
-`ref2_update`, `pid_update`, `allocate`) are also called directly by the views' methods.
+loops' state, the flight modes' setpoints, the gains, the allocator's rows, the monitor's timers.
+The typed interface over it is `sitl.autopilot.control.Cascade` (setpoints and loop outputs as
+properties; `shaping.Reference1` / `Reference2`, `pid.Pid`, `truth.Truth`, `motors.MotorMonitor`
+and `allocator.Allocator` are views of its blocks). The vehicle's one compiled entry is
+`step(s, x, y, est, cov, op, a, b)` (`STEP`: without the dispatcher; `op` an `Op`, its result a
+count plus `StepResult` flags), with an explicit signature, cached on disk. Per autopilot tick
+the vehicle calls OP_PRE (the estimator's tick on the sensors' outputs `y`; the loops' view from
+the estimate `est` or, with AHRS_EKF_TYPE 10, the plant state `x`; the fence test, the monitor)
+and, after its flight-mode logic, OP_POST (the position loop when due, the 250 Hz loops, the
+allocator: the 12 commands in S_CMD); in steady GUIDED flight OP_STEADY does the whole tick. The
+loop functions (`sqrt_controller`, `ref*_update`, `pid_update`, `allocate`) are also called
+directly by the views' methods.
 
 The plant state `x` is read through sitl.physics.layout's names (X_QUAT, ...); frames, angle
 wrapping and the ZYX kinematics are sitl.rotations' functions. sitl/autopilot/__init__.py
@@ -145,7 +144,9 @@ S_WP_RADIUS = S_FENCE_FS + 1  # WPNAV_RADIUS (m), for facing the target
 # readers (a recorder's log tap, sitl.physics.kernel.tick_n_tap); no function here reads them
 S_MODE, S_ARMED = S_WP_RADIUS + 1, S_WP_RADIUS + 2
 S_EKF_TYPE = S_ARMED + 1  # AHRS_EKF_TYPE (an EkfType): what S_TRUTH is read from
-S_EST_SEEN = S_EKF_TYPE + 1  # the estimator's word as the vehicle's checks saw it (navigation.py)
+S_BATT_AH = S_EKF_TYPE + 1  # charge used (Ah) at the last tick: its change, COMPASS_MOT's current
+S_MOTCT = S_BATT_AH + 1  # COMPASS_MOTCT
+S_EST_SEEN = S_MOTCT + 1  # the estimator's word as the vehicle's checks saw it (navigation.py)
 S_EKF_WATCH = S_EST_SEEN + 1  # 1.0 while ekf_check counts: the vehicle sees every tick
 S_FS_EKF_R2 = S_EKF_WATCH + 1  # FS_EKF_THRESH squared (a test ratio; 0 = off)
 S_SIZE = S_FS_EKF_R2 + 1
@@ -185,8 +186,7 @@ class EkfType(enum.IntEnum):
 
 
 class Op(enum.IntEnum):
-    """What `step` does (one compiled function, so that a warm start loads one entry from the
-    cache). numba reads a member inside compiled code as a compile-time constant."""
+    """What `step` does (one function: a warm start loads one entry; a member is a constant)."""
 
     PRE = 0  # truth, then the monitor when armed: returns how many rotors failed or recovered
     POST = 1  # integrators held if landed, position loop if due, 250 Hz loops, allocator
@@ -197,8 +197,7 @@ class Op(enum.IntEnum):
 
 
 class StepResult(enum.IntEnum):
-    """Flags added to `step`'s result (an int): below FENCE_OUT, the number of rotors OP_PRE
-    newly found failed or recovered."""
+    """Flags added to `step`'s result: below FENCE_OUT, rotors OP_PRE found failed or healthy."""
 
     COUNT_MASK = 255  # the rotor count's bits
     FENCE_OUT = 256  # the vehicle is outside the geofence
@@ -383,7 +382,10 @@ def navigate(
     the estimate (`read_estimate`), after the estimator's tick on the sensors' outputs `y`
     when `step` (the estimator runs whatever the type, so that switching is seamless)."""
     if step and y.size > 1:
-        estimator_tick(y, est, cov)
+        battery_a = max(0.0, (x[X_CHARGE] - s[S_BATT_AH]) * 3600.0 / s[S_DT])  # set back: 0
+        s[S_BATT_AH] = x[X_CHARGE]
+        # COMPASS_MOTCT 2: per battery amp; 0 (and 1, throttle: not modelled) no compensation
+        estimator_tick(y, est, cov, battery_a if s[S_MOTCT] == 2.0 else 0.0)
     if int(s[S_EKF_TYPE]) == EkfType.SITL or y.size == 1:
         read_truth(s, x)
     else:
@@ -774,9 +776,8 @@ def step(
             return r | StepResult.NEEDS_PYTHON
         if s[S_FENCE_ON] != 0.0 and (r >= StepResult.FENCE_OUT) != (s[S_FENCE_FS] != 0.0):
             return r | StepResult.NEEDS_PYTHON
-        if int(s[S_EKF_TYPE]) != EkfType.SITL and estimator_needs_python(
-            est, s[S_EST_SEEN], s[S_EKF_WATCH], s[S_FS_EKF_R2]
-        ):
+        seen, watch, r2 = s[S_EST_SEEN], s[S_EKF_WATCH], s[S_FS_EKF_R2]
+        if int(s[S_EKF_TYPE]) != EkfType.SITL and estimator_needs_python(est, seen, watch, r2):
             return r | StepResult.NEEDS_PYTHON
         if int(s[S_Z_MODE]) != ZMode.THROTTLE:
             s[S_XY_MODE] = XyMode.POSITION.value
