@@ -78,8 +78,8 @@ def test_gnss_loss_dead_reckons_then_drops_the_position() -> None:
     print(f"position flag cleared {t_clear - 60.0:.1f} s after the loss")
     assert pos_ok[lost & (flight.t < t_clear)].all()
     assert not pos_ok[flight.t >= t_clear].any()
-    # it clears because the variance passed the limit, not before
-    assert est.sigmas["pos_horiz_m"] >= PARAMS.pos_horiz_limit_m
+    # it clears 7 s after the last fix (EKF3's retry time without airspeed: docs/estimator.md)
+    assert abs((t_clear - 60.0) - PARAMS.dead_reckoning_limit_s) <= 0.25
     assert has(out, EkfStatus.ATTITUDE)[lost].all()  # the attitude holds on the IMU
 
 
