@@ -241,6 +241,22 @@ class Sim:
                 return ack
             time.sleep(0.05)
 
+    def set_ekf_type(self, ekf_type: int, conn: Any = None) -> None:
+        """AHRS_EKF_TYPE over PARAM_SET, its echo awaited: 10 flies and reports the plant's
+        truth (as before issue 15's estimator), 3 the estimate (the default). The messages
+        after the echo are of the new source. For tests of fields and home, not of the
+        estimator's accuracy."""
+        conn = conn or self.mav
+        name = b"AHRS_EKF_TYPE"
+        self.send(
+            conn.mav.param_set_encode(
+                1, 1, name, float(ekf_type), mavutil.mavlink.MAV_PARAM_TYPE_REAL32
+            ),
+            conn,
+        )
+        echo = self.recv("PARAM_VALUE", lambda m: m.param_id == "AHRS_EKF_TYPE", 10.0, conn)
+        assert echo.param_value == ekf_type, echo
+
     def command_int(
         self,
         command: int,

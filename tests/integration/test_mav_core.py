@@ -98,6 +98,16 @@ def test_streams_at_their_rates_in_sim_time(csim):
 
 
 def test_sys_status_and_battery_field_limits(csim):
+    csim.set_ekf_type(
+        10
+    )  # "landed at home" within 20 degE7: the truth (the estimate is ~0.5 m off)
+    try:
+        _sys_status_and_battery_fields(csim)
+    finally:
+        csim.set_ekf_type(3)
+
+
+def _sys_status_and_battery_fields(csim) -> None:
     st = csim.recv("SYS_STATUS")
     sensors = (
         M.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -388,6 +398,7 @@ def test_protocol_version_on_request(csim):
 
 def test_home_option_sets_position_and_heading(start_sim):
     s = start_sim("--home", "47.397742,8.545594,488,90")
+    s.set_ekf_type(10)  # the heading to 1e-3 rad: the truth (the estimate's is within ~0.5 deg)
     home = s.recv("HOME_POSITION")
     assert (home.latitude, home.longitude) == (473977420, 85455940)
     assert home.altitude == 488000

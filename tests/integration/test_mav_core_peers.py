@@ -68,6 +68,14 @@ def test_retransmission_is_handled_once(msim):
 
 def test_set_home_moves_home_position(msim):
     sim = msim
+    sim.set_ekf_type(10)  # 5 m below the new home to 5 cm: the truth (the estimate: ~7 cm off)
+    try:
+        _set_home_moves_home_position(sim)
+    finally:
+        sim.set_ekf_type(3)
+
+
+def _set_home_moves_home_position(sim) -> None:
     home = sim.recv("HOME_POSITION")
     lat = home.latitude * 1e-7 + 0.001  # about 111 m north
     ack = sim.command(
