@@ -29,6 +29,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("fuzz", "fuzz"),  # hostile packets over UDP (issue 6)
     ("soak", "soak"),  # a long run under a scripted client (issue 6)
     ("swarm", "swarm"),  # K vehicles at once, one `run -I i` each (issue 16)
+    ("joystick", "joystick"),  # a USB joystick or gamepad as the sticks (issue 18)
 )
 
 
