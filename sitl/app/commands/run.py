@@ -232,24 +232,34 @@ def run(args: argparse.Namespace) -> int:
         )
     saved_path = Path(args.save_params) if args.save_params else None
     saved = load_saved_params(saved_path) if saved_path is not None and saved_path.exists() else {}
+    from sitl.app.status import FirstRun, StatusLine
+
+    hooks = build_hooks(args, params.vehicle.name)
+    log_path = next((str(h.path) for h in hooks if hasattr(h, "path")), "")
+    if log_path:
+        print(f"dodeca-sitl: logging to {log_path}", flush=True)
+    status = StatusLine(sys.stdout, log_path) if sys.stdout.isatty() else None
     try:
-        runner = Runner(
-            params,
-            listen=listen,
-            outs=outs,
-            sysid=args.sysid,
-            mav_type=args.mav_type,
-            seed=args.seed,
-            speed=speed,
-            hooks=build_hooks(args, params.vehicle.name),
-            argv=sys.argv,
-            peer_timeout_s=args.peer_timeout,
-            signing=signing,
-        )
+        with FirstRun(sys.stdout):  # on a cold cache: "compiling the kernels", then how long
+            runner = Runner(
+                params,
+                listen=listen,
+                outs=outs,
+                sysid=args.sysid,
+                mav_type=args.mav_type,
+                seed=args.seed,
+                speed=speed,
+                hooks=[*hooks, status] if status is not None else hooks,
+                argv=sys.argv,
+                peer_timeout_s=args.peer_timeout,
+                signing=signing,
+            )
     except OSError as exc:
         where = f"{listen[0]}:{listen[1]}"  # after -I moved it
         raise SitlError(f"--listen {where}: {exc.strerror or exc}") from None
     bridge = runner.bridge
+    if status is not None:
+        status.peers = lambda: len(bridge.peers)
     for name, value in saved.items():
         bridge.params.set(name, value, None)
     bridge.params.changed.update(
@@ -281,4 +291,6 @@ def run(args: argparse.Namespace) -> int:
         f"{stats.messages_in} messages in, {stats.messages_out} out, {stats.errors_comm} refused or bad",
         flush=True,
     )
+    if log_path:
+        print(f"dodeca-sitl: log {log_path}", flush=True)
     return 0
