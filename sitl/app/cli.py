@@ -30,6 +30,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("soak", "soak"),  # a long run under a scripted client (issue 6)
     ("swarm", "swarm"),  # K vehicles at once, one `run -I i` each (issue 16)
     ("joystick", "joystick"),  # a USB joystick or gamepad as the sticks (issue 18)
+    ("campaign", "campaign"),  # many headless flights on dask.distributed (issue 17)
 )
 
 

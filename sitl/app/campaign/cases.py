@@ -1,0 +1,148 @@
+"""One campaign case flown headless (no sockets), deterministic from its own seed
+(`fly_case`): hover at the scenario's height in GUIDED (trimmed, armed: `Vehicle.start_hover`),
+the wind and the battery set as the SIM_* parameters would, the rotors stopped at fail_at_s (the
+autopilot is not told), a hold of hold_s, then LAND.
+
+The outcome is the failures command's (`sitl.app.failcases.outcome`, OUTCOME_LIMITS): `holds`
+(airborne through the hold, within 1 m of its height, tilt under 30 deg), `lands` (came down
+upright during the hold, slower than 3 m/s) or `crashes`. Every figure is measured on the plant's
+true state, whatever the loops fly on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+from sitl.app.campaign.spec import Case, Scenario
+from sitl.app.failcases import outcome
+from sitl.inputs import FlightMode, Land, SetParam
+from sitl.params import Params
+
+SAMPLE_S = 0.02  # the figures' sampling period (sim time)
+
+
+def case_params(params: Params, case: Case) -> Params:
+    """The airframe with the case's mass, its inertia scaled with it (the same shape, the CG
+    where it was: a uniform change of the mass distribution)."""
+    if case.mass_kg is None:
+        return params
+    k = case.mass_kg / params.vehicle.mass_kg
+    i = params.inertia
+    inertia = dataclasses.replace(
+        i, **{f.name: getattr(i, f.name) * k for f in dataclasses.fields(i)}
+    )
+    vehicle = dataclasses.replace(params.vehicle, mass_kg=case.mass_kg)
+    return dataclasses.replace(params, vehicle=vehicle, inertia=inertia)
+
+
+def fly_case(params: Params, scenario: Scenario, case: Case) -> dict[str, Any]:
+    """Fly `case`; its inputs and figures as one results row (a flat dict)."""
+    from sitl.physics.plant import FailureKind, RotorFailure
+    from sitl.vehicle.facade import Vehicle
+
+    wall0 = time.perf_counter()
+    p = case_params(params, case)
+    v = Vehicle(p, seed=case.seed)
+    v.start_hover(scenario.alt_m)
+    for name, value in (
+        ("SIM_WIND_SPD", case.wind_speed_m_s),
+        ("SIM_WIND_DIR", case.wind_dir_deg % 360.0),
+        ("SIM_WIND_TURB", case.turbulence_m_s),
+    ):
+        if value:
+            r = v.handle(SetParam(name, float(value)))
+            if not r.ok:
+                raise ValueError(f"case {case.case_id}: {name} {value}: {r.reason}")
+    if case.battery_soc < 1.0:
+        r = v.handle(SetParam("SIM_BATT_SOC", 100.0 * case.battery_soc))
+        if not r.ok:
+            raise ValueError(f"case {case.case_id}: SIM_BATT_SOC: {r.reason}")
+    hz = p.rates.physics_hz
+    chunk = max(1, int(round(SAMPLE_S * hz)))
+    v.advance(int(round(scenario.fail_at_s * hz)))
+    t_fail_us = v.time_us
+    home = v.plant.state().pos_ned_m
+    charge0 = v.plant.state().charge_used_ah
+    if case.rotors:
+        v.set_failures(
+            tuple(
+                RotorFailure(FailureKind.STOPPED) if i + 1 in case.rotors else RotorFailure()
+                for i in range(12)
+            )
+        )
+    end_hold_us = t_fail_us + int(scenario.hold_s * 1e6)
+    end_us = end_hold_us + int(scenario.land_limit_s * 1e6)
+    tilt = low = err = pos = 0.0
+    energy_wh = 0.0
+    touchdown: float | None = None
+    touchdown_in_hold: float | None = None
+    found: dict[int, int] = {}
+    landing = False
+    while True:
+        v.advance(chunk)
+        st = v.plant.state()
+        _, qx, qy, _ = st.q_body_to_ned
+        c = 1.0 - 2.0 * (qx * qx + qy * qy)
+        up = -st.pos_ned_m[2]
+        now = v.time_us
+        energy_wh += st.battery_v * st.battery_a * SAMPLE_S / 3600.0
+        if not landing:
+            tilt = max(tilt, math.degrees(math.acos(max(-1.0, min(1.0, c)))))
+            low = max(low, scenario.alt_m - up)
+            err = max(err, abs(up - scenario.alt_m))
+            pos = max(pos, math.hypot(st.pos_ned_m[0] - home[0], st.pos_ned_m[1] - home[1]))
+        for e in v.drain_events():
+            if e.kind == "motor_failure_detected":
+                found.setdefault(int(e.value), e.time_us)
+            elif e.kind == "touchdown" and touchdown is None:
+                touchdown = e.value
+                if not landing:
+                    touchdown_in_hold = e.value
+        if touchdown is not None or now >= end_us or tilt >= 90.0:
+            break
+        if now >= end_hold_us and not landing:
+            if not scenario.land or v.mode is FlightMode.LAND:
+                if not scenario.land:
+                    break
+            landing = True
+            if v.mode is not FlightMode.LAND:
+                v.handle(Land())
+    det = (
+        max((found[r] - t_fail_us) * 1e-6 for r in case.rotors)
+        if case.rotors and all(r in found for r in case.rotors)
+        else (math.inf if case.rotors else 0.0)
+    )
+    result = outcome(err, tilt, touchdown_in_hold)
+    if touchdown_in_hold is None and v.time_us < end_hold_us:
+        result = "crashes"  # it stopped flying (tilted over) before the hold ended
+    st = v.plant.state()
+    return {
+        **case.inputs(),
+        "outcome": result,
+        "max_tilt_deg": tilt,
+        "altitude_lost_m": low,
+        "max_position_err_m": pos,
+        "touchdown_m_s": math.nan if touchdown is None else float(touchdown),
+        "energy_wh": energy_wh,
+        "charge_used_ah": st.charge_used_ah - charge0,
+        "detection_s": det,
+        "sim_s": (v.time_us - t_fail_us) * 1e-6 + scenario.fail_at_s,
+        "wall_s": time.perf_counter() - wall0,
+    }
+
+
+# the row's figures that must agree exactly between two flights of one case (not wall_s)
+FIGURES = (
+    "outcome",
+    "max_tilt_deg",
+    "altitude_lost_m",
+    "max_position_err_m",
+    "touchdown_m_s",
+    "energy_wh",
+    "charge_used_ah",
+    "detection_s",
+    "sim_s",
+)

@@ -1,0 +1,197 @@
+"""A campaign on dask.distributed (`run_campaign`): each case a task, flown headless by a worker
+(`sitl.app.campaign.cases.fly_case`) and written as its own part file, then the parts merged into
+`results.parquet`.
+
+- The cluster: a `LocalCluster` of `workers` processes with one thread each (a case is
+  single-threaded Python around compiled kernels; the GIL makes threads useless), or the
+  scheduler at `scheduler` (tcp://HOST:PORT: `dask scheduler` and `dask worker` started by you,
+  or a dask-jobqueue / dask-kubernetes deployment; docs/campaigns.md). Each worker process loads
+  the compiled kernels once, at its first case, and the airframe file once.
+- Resumable: a case's row is written to DIR/parts/<case id>.json through a temporary file and an
+  atomic rename, so a part is whole or absent; a run skips the cases whose part exists. DIR
+  remembers its spec's digest (DIR/campaign.json): a different spec in the same DIR is refused.
+- A worker that dies mid-case: the scheduler gives the case to another worker (`retries`); a
+  case flown twice writes the same part twice (the flight is a function of the case), so every
+  case is in the results exactly once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sitl.app.campaign.spec import Case, Scenario, Spec, load_spec
+from sitl.errors import SitlError
+
+PARTS = "parts"
+RESULTS = "results.parquet"
+
+_params_cache: dict[str, Any] = {}  # per worker process: the airframe file, loaded once
+
+
+def _params(path: str | None) -> Any:
+    key = path or ""
+    if key not in _params_cache:
+        from sitl.params import load_params
+
+        _params_cache[key] = load_params(path)
+    return _params_cache[key]
+
+
+def fly_and_write(
+    case: Case, scenario: Scenario, params_path: str | None, parts: str
+) -> dict[str, Any]:
+    """A worker's task: fly `case`, write its part atomically, return its row."""
+    from sitl.app.campaign.cases import fly_case
+
+    row = fly_case(_params(params_path), scenario, case)
+    row["worker_pid"] = os.getpid()
+    final = Path(parts) / f"{case.case_id}.json"
+    tmp = final.with_name(f".{case.case_id}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(row, allow_nan=True))
+    os.replace(tmp, final)
+    return row
+
+
+@dataclass(frozen=True, slots=True)
+class CampaignRun:
+    spec: Spec
+    out: Path
+    flown: int  # cases flown by this run
+    skipped: int  # cases whose part was already there
+    wall_s: float
+    results: Path
+
+
+def _prepare(spec: Spec, spec_path: Path, out: Path) -> Path:
+    parts = out / PARTS
+    parts.mkdir(parents=True, exist_ok=True)
+    meta = out / "campaign.json"
+    if meta.exists():
+        try:
+            old = json.loads(meta.read_text())
+        except (OSError, json.JSONDecodeError):
+            old = {}
+        if old.get("digest") != spec.digest:
+            raise SitlError(
+                f"{out}: holds another campaign ({old.get('name', '?')}, spec digest "
+                f"{str(old.get('digest', '?'))[:12]}): resume it with its own spec, or use another --out"
+            )
+    else:
+        meta.write_text(spec.to_json())
+        shutil.copyfile(spec_path, out / "spec.toml")
+    return parts
+
+
+def run_campaign(
+    spec_path: str | Path,
+    out: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    params_path: str | None = None,
+    dashboard: bool = True,
+    progress: Callable[[int, int, float], None] | None = None,
+    client_hook: Callable[[Any], None] | None = None,
+) -> CampaignRun:
+    """Fly every case of the spec not yet in `out`, then merge the parts into results.parquet.
+    `progress(done, total, eta_s)` after each case; `client_hook(client)` once the cluster is
+    up (the tests' way in)."""
+    import logging
+
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker"):
+        logging.getLogger(name).setLevel(logging.WARNING)  # not every worker's start and stop
+
+    spec_path = Path(spec_path)
+    spec = load_spec(spec_path)
+    out = Path(out)
+    parts = _prepare(spec, spec_path, out)
+    done = {p.stem for p in parts.glob("*.json")}
+    todo = [c for c in spec.cases if c.case_id not in done]
+    t0 = time.monotonic()
+    cluster = None
+    if todo:
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            n = workers or os.cpu_count() or 1
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0" if dashboard else None,
+            )
+            client = Client(cluster)
+        try:
+            if dashboard and client.dashboard_link:
+                print(f"campaign: Dask dashboard at {client.dashboard_link}", file=sys.stderr)
+            if client_hook is not None:
+                client_hook(client)
+            futures = client.map(
+                fly_and_write,
+                todo,
+                scenario=spec.scenario,
+                params_path=params_path,
+                parts=str(parts),
+                pure=False,
+                retries=3,
+                key=[f"case-{spec.digest[:8]}-{c.case_id}" for c in todo],
+            )
+            for k, _ in enumerate(as_completed(futures), start=1):
+                if progress is not None:
+                    el = time.monotonic() - t0
+                    progress(k, len(todo), el / k * (len(todo) - k))
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    results = merge_parts(spec, out)
+    return CampaignRun(spec, out, len(todo), len(done), time.monotonic() - t0, results)
+
+
+def merge_parts(spec: Spec, out: Path) -> Path:
+    """results.parquet: one row per case of the spec, in case order, from its part."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = []
+    missing = []
+    for c in spec.cases:
+        part = out / PARTS / f"{c.case_id}.json"
+        if not part.exists():
+            missing.append(c.case_id)
+            continue
+        rows.append(json.loads(part.read_text()))
+    if missing:
+        raise SitlError(f"{out}: {len(missing)} case(s) without a result (first {missing[0]})")
+    table = pa.Table.from_pylist(rows)
+    path = out / RESULTS
+    tmp = path.with_suffix(".parquet.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def progress_bar(stream: Any = sys.stderr) -> Callable[[int, int, float], None]:
+    """A one-line bar with the count and the ETA (rewritten in place on a terminal)."""
+    tty = hasattr(stream, "isatty") and stream.isatty()
+
+    def show(done: int, total: int, eta_s: float) -> None:
+        width = 30
+        fill = int(width * done / total) if total else width
+        line = f"campaign: [{'#' * fill}{'.' * (width - fill)}] {done}/{total} ETA {eta_s:5.0f} s"
+        if tty:
+            stream.write("\r" + line + ("\n" if done == total else ""))
+        elif done == total or done % max(1, total // 10) == 0:
+            stream.write(line + "\n")
+        stream.flush()
+
+    return show

@@ -1,0 +1,61 @@
+"""`dodeca-sitl campaign run SPEC.toml --out DIR`: a Monte Carlo campaign on Dask (sitl.app.campaign)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from sitl.errors import SitlError
+
+HELP = "campaigns of many headless flights on dask.distributed: run SPEC.toml --out DIR"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="campaign_command", metavar="ACTION", required=True)
+    r = sub.add_parser("run", help="fly the spec's cases not yet in DIR; merge DIR/results.parquet")
+    r.add_argument("spec", metavar="SPEC.toml")
+    r.add_argument("--out", required=True, metavar="DIR", help="results, part files, logs")
+    where = r.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="a LocalCluster of N processes (default: the cores)",
+    )
+    where.add_argument(
+        "--scheduler", default=None, metavar="tcp://HOST:PORT", help="an existing Dask scheduler"
+    )
+    r.add_argument(
+        "--params", default=None, metavar="FILE", help="airframe file (default: the shipped one)"
+    )
+    r.add_argument("--no-dashboard", action="store_true", help="no Dask dashboard")
+
+
+def run(args: argparse.Namespace) -> int:
+    from sitl.app.campaign.runner import progress_bar, run_campaign
+
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise SitlError(f"--workers {args.workers}: expected 1..256")
+    if args.scheduler is not None and not args.scheduler.startswith(
+        ("tcp://", "tls://", "inproc://")
+    ):
+        raise SitlError(f"--scheduler {args.scheduler!r}: expected tcp://HOST:PORT")
+    try:
+        res = run_campaign(
+            args.spec,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            params_path=args.params,
+            dashboard=not args.no_dashboard,
+            progress=progress_bar(sys.stderr),
+        )
+    except KeyboardInterrupt:
+        print(f"campaign: interrupted; run it again with --out {args.out} to resume", file=sys.stderr)
+        return 130
+    print(
+        f"campaign {res.spec.name}: {len(res.spec.cases)} cases ({res.flown} flown now, "
+        f"{res.skipped} already done) in {res.wall_s:.1f} s: {res.results}"
+    )
+    return 0
