@@ -1,5 +1,6 @@
 """Campaigns on dask.distributed (issue 17): the 20-case example on a 2-worker LocalCluster gives
-the same row for every case as the case flown alone in this process; a worker killed mid-campaign
+the same row for every case as the case flown alone in this process (and its report's figures
+and page, and `campaign case` flying one again); a worker killed mid-campaign
 and a client stopped and started again still give every case exactly once."""
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ def test_the_example_on_two_workers_matches_each_case_flown_alone(tmp_path):
     assert outcomes[""] == "holds" and outcomes["1"] == "holds"  # no failure; one rotor
     again = run_campaign(EXAMPLE, tmp_path / "out", workers=2, dashboard=False)
     assert (again.flown, again.skipped) == (0, 20)  # nothing flown twice
+    _report_and_one_case(tmp_path / "out")
 
 
 def test_a_worker_killed_mid_campaign_still_gives_every_case_once(tmp_path):
@@ -113,3 +115,29 @@ def test_a_stopped_client_resumes_where_it_stopped(tmp_path):
     assert f"({40 - done} flown now, {done} already done)" in again.stdout
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert [r["case_id"] for r in rows] == [f"{i:05d}" for i in range(40)]
+
+
+def _report_and_one_case(out: Path) -> None:
+    """`campaign report` writes its figures and page; `campaign case` flies a case alone."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    rep = subprocess.run(
+        [sys.executable, "-m", "sitl.app.cli", "campaign", "report", str(out)],
+        env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert rep.returncode == 0, rep.stderr
+    for name in ("survival.png", "envelope.png", "touchdown.png"):
+        png = (out / "report" / name).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000, name
+    page = (out / "report" / "index.html").read_text()
+    assert "20 cases" in page and "dodeca-sitl campaign case" in page
+    rows = {r["case_id"]: r for r in pq.read_table(out / "results.parquet").to_pylist()}
+    one = subprocess.run(
+        [sys.executable, "-m", "sitl.app.cli", "campaign", "case", str(out / "spec.toml"), "00007"],
+        env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert one.returncode == 0, one.stderr
+    import json
+
+    again = json.loads(one.stdout)
+    for key in FIGURES:
+        assert _same(again[key], rows["00007"][key]), key

@@ -7,7 +7,10 @@ import sys
 
 from sitl.errors import SitlError
 
-HELP = "campaigns of many headless flights on dask.distributed: run SPEC.toml --out DIR"
+HELP = (
+    "campaigns of many headless flights on dask.distributed: run SPEC.toml --out DIR, "
+    "report DIR, case SPEC.toml ID"
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -30,9 +33,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--params", default=None, metavar="FILE", help="airframe file (default: the shipped one)"
     )
     r.add_argument("--no-dashboard", action="store_true", help="no Dask dashboard")
+    rep = sub.add_parser("report", help="figures and an HTML page from DIR/results.parquet")
+    rep.add_argument("out", metavar="DIR")
+    one = sub.add_parser("case", help="fly one case of a spec alone, here; print its row (JSON)")
+    one.add_argument("spec", metavar="SPEC.toml")
+    one.add_argument("case_id", metavar="ID")
+    one.add_argument("--params", default=None, metavar="FILE", help="airframe file")
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.campaign_command == "report":
+        from sitl.app.campaign.report import write_report
+
+        print(f"campaign report: {write_report(args.out)}")
+        return 0
+    if args.campaign_command == "case":
+        return _case(args)
     from sitl.app.campaign.runner import progress_bar, run_campaign
 
     if args.workers is not None and not 1 <= args.workers <= 256:
@@ -52,10 +68,30 @@ def run(args: argparse.Namespace) -> int:
             progress=progress_bar(sys.stderr),
         )
     except KeyboardInterrupt:
-        print(f"campaign: interrupted; run it again with --out {args.out} to resume", file=sys.stderr)
+        print(
+            f"campaign: interrupted; run it again with --out {args.out} to resume", file=sys.stderr
+        )
         return 130
     print(
         f"campaign {res.spec.name}: {len(res.spec.cases)} cases ({res.flown} flown now, "
         f"{res.skipped} already done) in {res.wall_s:.1f} s: {res.results}"
     )
+    return 0
+
+
+def _case(args: argparse.Namespace) -> int:
+    import json
+
+    from sitl.app.campaign.cases import fly_case
+    from sitl.app.campaign.spec import load_spec
+    from sitl.params import load_params
+
+    spec = load_spec(args.spec)
+    found = [c for c in spec.cases if c.case_id == args.case_id]
+    if not found:
+        raise SitlError(
+            f"{args.spec}: no case {args.case_id!r} (ids 00000..{len(spec.cases) - 1:05d})"
+        )
+    row = fly_case(load_params(args.params), spec.scenario, found[0])
+    print(json.dumps(row, allow_nan=True))
     return 0
