@@ -34,6 +34,7 @@ import hashlib
 import itertools
 import json
 import tomllib
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -268,7 +269,9 @@ def _sampled(
         if kind == "sobol"
         else qmc.LatinHypercube(d, seed=seed)
     )
-    u = sampler.random(n)
+    with warnings.catch_warnings():  # Sobol's balance wants n = 2^k: docs/campaigns.md says so
+        warnings.simplefilter("ignore", UserWarning)
+        u = sampler.random(n)
     out = []
     for row in u:
         r = rotors[min(int(row[0] * len(rotors)), len(rotors) - 1)]
@@ -276,7 +279,7 @@ def _sampled(
         j = 1
         for key, a in axes.items():
             if isinstance(a, tuple):
-                vals.append(a[0] + row[j] * (a[1] - a[0]))
+                vals.append(float(a[0] + row[j] * (a[1] - a[0])))
                 j += 1
             elif isinstance(a, list):
                 raise SitlError(
