@@ -187,8 +187,6 @@ def write_saved_params(path: Path, values: dict[str, float]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sitl.app.runner import DEFAULT_OUTS, Runner, freeze_startup_objects
-
     if not 0 <= args.instance <= 99:
         raise SitlError(f"--instance {args.instance}: expected 0..99")
     args.sysid_given = args.sysid is not None
@@ -204,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
             "the SIM_* parameters over MAVLink)"
         )
     speed = parse_speed(args.speed)
-    outs = [parse_hostport(o, "--out", True) for o in args.out] if args.out else list(DEFAULT_OUTS)
+    outs = [parse_hostport(o, "--out", True) for o in args.out] if args.out else None
     listen = parse_hostport(args.listen, "--listen", False)
     if args.instance and listen[1]:
         listen = (listen[0], listen[1] + 10 * args.instance)
@@ -234,26 +232,36 @@ def run(args: argparse.Namespace) -> int:
     saved = load_saved_params(saved_path) if saved_path is not None and saved_path.exists() else {}
     from sitl.app.status import FirstRun, StatusLine
 
+    # The kernels first (on a cold cache the two compile at once, and the fused loop in the
+    # background), then the modules that import them (the runner, the vehicle, the bridge): an
+    # import before would compile the autopilot's here, alone, and the plant's after it.
+    with FirstRun(sys.stdout):  # on a cold cache: "compiling the kernels", then how long
+        from sitl import jitcache
+
+        jitcache.load_kernels()
+    from sitl.app.runner import DEFAULT_OUTS, Runner, freeze_startup_objects
+
+    if outs is None:
+        outs = list(DEFAULT_OUTS)
     hooks = build_hooks(args, params.vehicle.name)
     log_path = next((str(h.path) for h in hooks if hasattr(h, "path")), "")
     if log_path:
         print(f"dodeca-sitl: logging to {log_path}", flush=True)
     status = StatusLine(sys.stdout, log_path) if sys.stdout.isatty() else None
     try:
-        with FirstRun(sys.stdout):  # on a cold cache: "compiling the kernels", then how long
-            runner = Runner(
-                params,
-                listen=listen,
-                outs=outs,
-                sysid=args.sysid,
-                mav_type=args.mav_type,
-                seed=args.seed,
-                speed=speed,
-                hooks=[*hooks, status] if status is not None else hooks,
-                argv=sys.argv,
-                peer_timeout_s=args.peer_timeout,
-                signing=signing,
-            )
+        runner = Runner(
+            params,
+            listen=listen,
+            outs=outs,
+            sysid=args.sysid,
+            mav_type=args.mav_type,
+            seed=args.seed,
+            speed=speed,
+            hooks=[*hooks, status] if status is not None else hooks,
+            argv=sys.argv,
+            peer_timeout_s=args.peer_timeout,
+            signing=signing,
+        )
     except OSError as exc:
         where = f"{listen[0]}:{listen[1]}"  # after -I moved it
         raise SitlError(f"--listen {where}: {exc.strerror or exc}") from None
