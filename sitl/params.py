@@ -300,6 +300,9 @@ class ImuParams:
     vib_gyro_rad_s_per_n: float = _num(0.0, 1.0)
     vib_axial_ratio: float = _num(0.0, 10.0)  # body-z amplitude / in-plane amplitude
     rotor_imbalance: tuple[float, ...] = _num(0.0, 100.0)  # per rotor, paper order (12)
+    # the estimator's level-pad prior (EstimatorParams.boot_level_sigma_rad): the IMU's tilt,
+    # 1 sigma, when the vehicle boots standing on its gear (0: no prior); the model ignores it
+    level_sigma_deg: float = _num(0.0, 10.0)
 
 
 @dataclass(frozen=True, slots=True)

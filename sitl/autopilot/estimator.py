@@ -75,6 +75,7 @@ from sitl.autopilot.estimator_layout import (
     K_P0_AB,
     K_P0_GB,
     K_P0_GB_CAL,
+    K_P0_LEVEL,
     K_P0_POS,
     K_P0_TILT,
     K_P0_VEL,
@@ -283,6 +284,17 @@ def _align(est: np.ndarray, cov: np.ndarray) -> None:
     n = est[E_ALIGN]
     dt = est[K_DT]
     fx, fy, fz = est[E_ALIGN + 1] / n / dt, est[E_ALIGN + 2] / n / dt, est[E_ALIGN + 3] / n / dt
+    # On a level pad (tilt sigma s_l) the horizontal specific force f_h = g tilt + b_h is
+    # shared by the priors: the bias takes p_ab / (p_ab + g^2 s_l^2) of it, the rest is tilt;
+    # an f_h beyond 3 bias sigmas is a slope, not a bias (no pad: levelled on f alone)
+    pab = est[K_P0_AB]
+    g = GRAVITY_M_S2
+    pl = est[K_P0_LEVEL]
+    pad = pl > 0.0 and fx * fx + fy * fy < 9.0 * pab
+    kb = pab / (pab + g * g * pl) if pad else 0.0
+    bx, by = kb * fx, kb * fy
+    fx -= bx
+    fy -= by
     roll = math.atan2(-fy, -fz)
     pitch = math.atan2(fx, math.sqrt(fy * fy + fz * fz))
     q0 = quat_of_euler(roll, pitch, 0.0)
@@ -298,7 +310,7 @@ def _align(est: np.ndarray, cov: np.ndarray) -> None:
     for i in range(3):
         est[E_VEL + i] = 0.0
         est[E_POS + i] = 0.0
-        est[E_AB + i] = 0.0
+        est[E_AB + i] = bx if i == 0 else (by if i == 1 else 0.0)
         est[E_GB + i] = est[E_ALIGN + 4 + i] / n / dt if boot_cal else 0.0
     est[E_MAG_NORM] = math.sqrt(mx * mx + my * my + mz * mz)
     for i in range(N_ERR):
@@ -313,20 +325,22 @@ def _align(est: np.ndarray, cov: np.ndarray) -> None:
     bn, be, bd = body_to_ned(r, mx, my, mz)
     bh2 = bn * bn + be * be
     cn, ce = (bd * bn / bh2, bd * be / bh2) if bh2 > 0.0 else (0.0, 0.0)
-    g = GRAVITY_M_S2
-    pab = est[K_P0_AB]
+    # the level prior leaves the body-horizontal biases the variance p_ab (1 - kb)
+    pab_h = pab * (1.0 - kb)
     for k in range(3):
+        pk = pab_h if k < 2 else pab
         m0 = r[3 + k] / g  # d dtheta_n / d dba_k
         m1 = -r[k] / g  # d dtheta_e / d dba_k
         m2 = cn * m0 + ce * m1
-        cov[D_ATT, D_AB + k] = cov[D_AB + k, D_ATT] = pab * m0
-        cov[D_ATT + 1, D_AB + k] = cov[D_AB + k, D_ATT + 1] = pab * m1
-        cov[D_ATT + 2, D_AB + k] = cov[D_AB + k, D_ATT + 2] = pab * m2
+        cov[D_ATT, D_AB + k] = cov[D_AB + k, D_ATT] = pk * m0
+        cov[D_ATT + 1, D_AB + k] = cov[D_AB + k, D_ATT + 1] = pk * m1
+        cov[D_ATT + 2, D_AB + k] = cov[D_AB + k, D_ATT + 2] = pk * m2
     for i in range(3):
         for j in range(3):
             sij = 0.0
             for k in range(3):
-                sij += cov[D_ATT + i, D_AB + k] * cov[D_ATT + j, D_AB + k] / pab
+                pk = pab_h if k < 2 else pab
+                sij += cov[D_ATT + i, D_AB + k] * cov[D_ATT + j, D_AB + k] / pk
             cov[D_ATT + i, D_ATT + j] = sij
     cov[D_ATT, D_ATT] += est[K_P0_TILT]
     cov[D_ATT + 1, D_ATT + 1] += est[K_P0_TILT]
@@ -335,7 +349,7 @@ def _align(est: np.ndarray, cov: np.ndarray) -> None:
         cov[D_VEL + i, D_VEL + i] = est[K_P0_VEL]
         cov[D_POS + i, D_POS + i] = est[K_P0_POS]
         cov[D_GB + i, D_GB + i] = est[K_P0_GB_CAL] if boot_cal else est[K_P0_GB]
-        cov[D_AB + i, D_AB + i] = pab
+        cov[D_AB + i, D_AB + i] = pab_h if i < 2 else pab
     cov[D_BARO, D_BARO] = est[K_R_BARO]
     if est[E_BARO_INIT] > 0.5:  # the offset makes the height at alignment zero (home)
         cov[D_POS + 2, D_POS + 2] = est[K_R_BARO]

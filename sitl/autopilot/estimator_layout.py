@@ -110,6 +110,7 @@ CONST = Layout(
         Field("p0_gb", 1, "rad^2/s^2", "-", "initial gyro bias variance"),
         Field("p0_gb_cal", 1, "rad^2/s^2", "-", "the same after the boot gyro calibration"),
         Field("p0_ab", 1, "m^2/s^4", "-", "initial accelerometer bias variance"),
+        Field("p0_level", 1, "rad^2", "-", "level-ground prior on the boot tilt (0: none)"),
         Field("t_gnss", 1, "ticks", "-", "GNSS timeout: dead reckoning after it"),
         Field("t_baro", 1, "ticks", "-", "baro timeout: GNSS height after it"),
         Field("t_mag", 1, "ticks", "-", "magnetometer timeout"),
@@ -269,6 +270,7 @@ K_P0_POS = E_CONST + _C["p0_pos"]
 K_P0_GB = E_CONST + _C["p0_gb"]
 K_P0_GB_CAL = E_CONST + _C["p0_gb_cal"]
 K_P0_AB = E_CONST + _C["p0_ab"]
+K_P0_LEVEL = E_CONST + _C["p0_level"]
 K_T_GNSS = E_CONST + _C["t_gnss"]
 K_T_POS_LOST = E_CONST + _C["t_pos_lost"]
 K_T_BARO = E_CONST + _C["t_baro"]
@@ -428,6 +430,11 @@ class EstimatorParams:
     # over 0.1 s is 1.1e-3 rad/s (3.39e-4 / sqrt(0.1), section 4.6), doubled
     init_gyro_bias_cal_sigma_rad_s: float = 2.0e-3
     init_accel_bias_sigma_m_s2: float = 0.2  # turn-on sigma 0.196 (section 4.6)
+    # a level-pad prior: the vehicle boots standing on its gear with a tilt of this sigma, so
+    # the levelling shares the horizontal specific force between the tilt and the accelerometer
+    # bias (which a hover without yaw turns cannot separate; docs/estimator.md
+    # "Initialisation"); 0 (the default): levelled on the accelerometer alone, as EKF3
+    boot_level_sigma_rad: float = 0.0
     const_pos_noise_m: float = 0.5  # before the first fix: position held at home (EKF3 0.5)
     const_pos_s: float = 0.1  # its fusion period
     # timeouts, resets and the limits of a usable estimate
@@ -502,6 +509,7 @@ def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
         "p0_gb": p.init_gyro_bias_sigma_rad_s**2,
         "p0_gb_cal": p.init_gyro_bias_cal_sigma_rad_s**2,
         "p0_ab": p.init_accel_bias_sigma_m_s2**2,
+        "p0_level": p.boot_level_sigma_rad**2,
         "t_gnss": ticks(p.gnss_timeout_s),
         "t_baro": ticks(p.baro_timeout_s),
         "t_mag": ticks(p.mag_timeout_s),

@@ -56,6 +56,7 @@ from sitl.autopilot.estimator_layout import (
     K_ALIGN_N,
     K_MAG_MOT,
     K_MAG_OFS,
+    K_P0_LEVEL,
     MEAS,
     N_ERR,
     N_EST,
@@ -149,9 +150,10 @@ class Innovations:
 
 def estimator_params(params: Params) -> EstimatorParams:
     """The tuning for this vehicle's sensors: `EstimatorParams`' defaults with the compass's
-    declination, the GNSS lag and the rangefinder's minimum range and landed reading taken from
-    the sensor models' parameters ([sensors.*]; the reading of a rangefinder `pos_frd_m[2]`
-    below the CG when standing level on the gear is gear_height_m - pos_frd_m[2])."""
+    declination, the GNSS lag, the rangefinder's minimum range and landed reading and the
+    level-pad prior taken from the sensor models' parameters ([sensors.*]; the reading of a
+    rangefinder `pos_frd_m[2]` below the CG when standing level on the gear is
+    gear_height_m - pos_frd_m[2])."""
     sp = params.sensors
     ap = params.autopilot
     return dataclasses.replace(
@@ -163,6 +165,7 @@ def estimator_params(params: Params) -> EstimatorParams:
         range_min_m=sp.rangefinder.min_m,
         range_use_below_m=0.7 * sp.rangefinder.max_m,  # EK3_RNG_USE_HGT 70 (% of the maximum)
         range_offset_m=params.geometry.gear_height_m - sp.rangefinder.pos_frd_m[2],
+        boot_level_sigma_rad=math.radians(sp.imu.level_sigma_deg),
     )
 
 
@@ -239,10 +242,13 @@ class Estimator:
         fuse.fuse_mag(self.est, self.cov, *mag)
         g_dt = GRAVITY_M_S2 * self.dt_s
         dvel = (-r[6] * g_dt, -r[7] * g_dt, -r[8] * g_dt)  # the specific force at rest, x dt
+        level = self.est[K_P0_LEVEL]
+        self.est[K_P0_LEVEL] = 0.0  # the attitude is given: no level-pad prior
         for _ in range(int(self.est[K_ALIGN_N]) + 1):
             if self.health & EstimatorHealth.ALIGNED:
                 break
             core.predict(self.est, self.cov, 0.0, 0.0, 0.0, *dvel)
+        self.est[K_P0_LEVEL] = level
         self.est[E_VEL : E_VEL + 3] = vel_ned_m_s
         self.est[E_POS : E_POS + 3] = pos_ned_m
         self.est[E_GB : E_GB + 3] = gyro_bias_rad_s

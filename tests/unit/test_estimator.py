@@ -4,6 +4,7 @@ uncompiled lane runs it with NUMBA_DISABLE_JIT=1)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import estimator_sim as sim
@@ -86,6 +87,41 @@ def test_alignment_levels_and_heads_from_the_sensors() -> None:
     assert got == pytest.approx((roll, pitch, yaw), abs=1e-9)
     assert EkfStatus.ATTITUDE in est.status and EkfStatus.CONST_POS_MODE in est.status
     assert EkfStatus.POS_HORIZ_ABS not in est.status  # no GNSS yet
+
+
+def _boot(params: EstimatorParams, roll: float, pitch: float, bias: np.ndarray) -> Estimator:
+    """An estimator aligned at rest at (roll, pitch, heading 0) with the accelerometer bias
+    `bias` (FRD, m/s^2) and exact sensors otherwise."""
+    q = np.array(quat_of_euler(roll, pitch, 0.0))
+    r = sim.dcm_of_quats(q[None])[0]
+    f_b = r.T @ np.array([0.0, 0.0, -sim.G]) + bias
+    s = sim.Sensors()
+    b_ned = np.array([math.cos(s.inclination_rad), 0.0, math.sin(s.inclination_rad)])
+    est = Estimator(params)
+    for _ in range(40):
+        est.predict((0.0, 0.0, 0.0), tuple(f_b * 0.004))
+        est.fuse_mag(tuple(r.T @ b_ned))
+    return est
+
+
+def test_level_pad_prior_gives_the_bias_its_share_of_the_levelling() -> None:
+    """boot_level_sigma_rad 0.005 on a level pad with a 0.5 m/s^2 horizontal accelerometer bias
+    (2.5 sigma of section 4.6's turn-on): the bias takes k = 0.2^2 / (0.2^2 + g^2 0.005^2) =
+    94 % of it (the tilt error 0.17 deg, not 2.9 deg); a 5 deg slope (beyond 3 bias sigmas)
+    is levelled on the accelerometer alone; without the prior the tilt takes it all."""
+    bias = np.array([0.3, -0.4, 0.0])
+    k = 0.2**2 / (0.2**2 + sim.G**2 * 0.005**2)
+    pad = dataclasses.replace(PARAMS, boot_level_sigma_rad=0.005)
+    est = _boot(pad, 0.0, 0.0, bias)
+    assert est.accel_bias_m_s2[:2] == pytest.approx(tuple(k * bias[:2]), abs=1e-6)
+    roll, pitch, _ = est.euler_rad
+    assert math.hypot(roll, pitch) == pytest.approx((1 - k) * 0.5 / sim.G, rel=1e-3)
+    plain = _boot(PARAMS, 0.0, 0.0, bias)
+    assert plain.accel_bias_m_s2 == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    assert math.hypot(*plain.euler_rad[:2]) == pytest.approx(0.5 / sim.G, rel=1e-3)
+    slope = _boot(pad, math.radians(5.0), 0.0, np.zeros(3))
+    assert slope.euler_rad[:2] == pytest.approx((math.radians(5.0), 0.0), abs=1e-9)
+    assert slope.accel_bias_m_s2 == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
 
 
 def test_status_report_is_the_square_root_of_the_test_ratios() -> None:

@@ -134,3 +134,25 @@ def test_the_compass_calibration_removes_the_hard_iron_and_the_motor_interferenc
     print(f"heading error: calibrated {good:.2f} deg, uncalibrated {raw:.2f} deg")
     assert abs(good) < 1.0
     assert abs(raw) > 3.0
+
+
+def test_the_level_pad_prior_learns_a_large_accelerometer_bias_at_boot(params):
+    """Seed 4 draws a -0.53 m/s^2 body-y accelerometer turn-on bias (2.7 sigma of section 4.6):
+    levelled on the accelerometer alone the filter took it as 1.9 deg of roll, which a GUIDED
+    hover without yaw turns cannot separate (0.33 m/s^2 still wrong after 15 s), and a level
+    landing without GNSS flew it (43 m of drift). With [sensors.imu] level_sigma_deg (0.3 deg,
+    the vehicle booting on its gear on a level pad) the estimate is right from the boot."""
+    assert params.sensors.imu.level_sigma_deg == pytest.approx(0.3)
+    v = Vehicle(params, seed=4)
+    v.run(0.5)
+    for c in (SetMode(FlightMode.GUIDED), Arm(), Takeoff(10.0)):
+        assert v.handle(c).ok
+    v.run(15.0)
+    true_bias = v.sensors.imu_bias()[1]
+    assert true_bias[1] < -0.5
+    err = [e - t for e, t in zip(v.estimator.accel_bias_m_s2, true_bias, strict=True)]
+    assert math.hypot(err[0], err[1]) < 0.06
+    tilt_err = [
+        e - t for e, t in zip(v.estimator.euler_rad[:2], v.plant.state().euler_rad[:2], strict=True)
+    ]
+    assert math.degrees(math.hypot(*tilt_err)) < 0.6
