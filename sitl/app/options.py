@@ -49,8 +49,18 @@ def parse_hostport(text: str, option: str, scheme: bool) -> tuple[str, int]:
 
 
 def build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
-    """The run's recorder as its one hook (--log / --log-dir / --log-rate), none with --no-log
-    or without the recorder's dependencies (said once)."""
+    """The run's recorder (--log / --log-dir / --log-rate; none with --no-log or without the
+    recorder's dependencies, said once), then the live view with --foxglove
+    (`sitl.app.live`, imported only then)."""
+    hooks = _recorder_hooks(args, airframe)
+    if getattr(args, "foxglove", None) and getattr(args, "autopilot", "ours") == "ours":
+        from sitl.app.live import live_hooks
+
+        hooks += live_hooks(args.foxglove, str(getattr(args, "speed", "1")))
+    return hooks
+
+
+def _recorder_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
     if args.no_log:
         return []
     try:

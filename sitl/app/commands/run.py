@@ -134,6 +134,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="MAVLink 2 signing: FILE holds 64 hex characters or a passphrase (hashed with SHA-256 as "
         "MAVProxy's `signing setup` does); commanding messages must then be signed, ours are",
     )
+    p.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="127.0.0.1:8765",
+        default=None,
+        metavar="[HOST:]PORT",
+        help="serve the run live to Foxglove over its WebSocket protocol, in simulated time "
+        "(default 127.0.0.1:8765; docs/live.md)",
+    )
     p.add_argument("--log", metavar="PATH", help="write the MCAP log to PATH")
     p.add_argument(
         "--log-dir",

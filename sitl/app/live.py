@@ -1,0 +1,359 @@
+"""The live view: `dodeca-sitl run --foxglove [HOST:]PORT` serves the run over the Foxglove
+WebSocket protocol (the `foxglove` SDK's server), in simulated time, on the topics and schemas
+of the MCAP log, so that one Foxglove layout (docs/foxglove_layout.json) serves both
+(docs/live.md).
+
+`LiveView` is a run hook (as the recorder is: `on_start`, `on_tick` at multiples of its
+`tick_stride`, `on_close`). At most every 1/30 s of WALL time (`WallGate`), at an `on_tick`,
+it sends the latest sample on each channel a client has subscribed to: `/vehicle/pose`
+(`foxglove.PoseInFrame`), `/tf` (`foxglove.FrameTransforms`: world -> ned -> body),
+`/vehicle/state`, `/autopilot`, `/estimator`, `/sensors` (the log's protobuf records) and
+`/scene` (`foxglove.SceneUpdate`, `sitl.log.scene`: the airframe and its rotors coloured by
+speed, with the path flown, the target and home about once a second); `/tf/rotors` (the twelve
+hubs under `body`) once a second; `/log` (`foxglove.Log`) the vehicle's events. Every message's
+log time is simulated time (ns since tick 0) and the server's clock is broadcast with it
+(`broadcast_time`), so a client's clock is the simulator's. `--speed max` sends no more than
+at `--speed 1`: 30 messages a second a channel, each the newest.
+
+Off (no `--foxglove`), nothing here is imported: `sitl.app.options.build_hooks` imports this
+module only for the option. The `foxglove` package is imported by `FoxglovePublisher` alone;
+a `LiveView` takes any `Publisher` (the unit tests give it one that keeps what it is sent).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.Log_pb2 import Log
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+from sitl.errors import SitlError
+from sitl.log.codec import DataclassProto, file_descriptor_set
+from sitl.log.nav_samples import (
+    EstimateSample,
+    SensorsSample,
+    estimate_row,
+    sample_from_row,
+    sensors_row,
+)
+from sitl.log.scene import PathTrace, SceneModel, rotor_failed
+from sitl.log.schema import _LOG_LEVEL
+from sitl.log.state_samples import AutopilotSample, autopilot_sample
+
+log = logging.getLogger(__name__)
+
+DEFAULT_HOST, DEFAULT_PORT = "127.0.0.1", 8765
+LIVE_RATE_HZ = 30.0  # at most this many messages a wall second a channel
+SLOW_PERIOD_S = 1.0  # the path, target, home and hub transforms: about once a wall second
+_EVENTS_KEPT = 64  # events waiting for the next send (the oldest dropped beyond)
+_SQRT_HALF = 0.5**0.5
+
+
+class WallGate:
+    """Lets a send through at most `rate_hz` times a second of wall time (`clock`, seconds):
+    `due(now)` is True when at least 1/rate_hz has passed since the last True."""
+
+    def __init__(self, rate_hz: float) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"rate {rate_hz!r} Hz: expected > 0")
+        self.period_s = 1.0 / rate_hz
+        self._last = -float("inf")
+
+    def due(self, now_s: float) -> bool:
+        if now_s - self._last < self.period_s:
+            return False
+        self._last = now_s
+        return True
+
+
+class Publisher(Protocol):
+    """Where the live view's messages go (`FoxglovePublisher`: a Foxglove WebSocket server)."""
+
+    def channel(self, topic: str, schema_name: str, schema_data: bytes) -> Any:
+        """A protobuf channel (`schema_data`: a serialized FileDescriptorSet)."""
+        ...
+
+    def wanted(self, channel: Any) -> bool:
+        """A client has subscribed to it (nothing is encoded for a channel nobody reads)."""
+        ...
+
+    def send(self, channel: Any, data: bytes, time_ns: int) -> None: ...
+
+    def set_time(self, time_ns: int) -> None:
+        """The clients' clock: simulated time (ns)."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class FoxglovePublisher:
+    """A Foxglove WebSocket server (`foxglove.start_server`, its own `Context`) on host:port,
+    with the Time capability (its clock is simulated time)."""
+
+    def __init__(self, host: str, port: int) -> None:
+        import foxglove
+        from foxglove.websocket import Capability
+
+        self._foxglove = foxglove
+        self._context = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(
+                name="dodeca-sitl",
+                host=host,
+                port=port,
+                capabilities=[Capability.Time],
+                context=self._context,
+            )
+        except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
+            raise SitlError(f"--foxglove {host}:{port}: {exc}") from None
+        self.host, self.port = host, int(self.server.port)
+
+    def channel(self, topic: str, schema_name: str, schema_data: bytes) -> Any:
+        fg = self._foxglove
+        schema = fg.Schema(name=schema_name, encoding="protobuf", data=schema_data)
+        return fg.Channel(topic, schema=schema, message_encoding="protobuf", context=self._context)
+
+    def wanted(self, channel: Any) -> bool:
+        return bool(channel.has_sinks())
+
+    def send(self, channel: Any, data: bytes, time_ns: int) -> None:
+        channel.log(data, log_time=time_ns)
+
+    def set_time(self, time_ns: int) -> None:
+        self.server.broadcast_time(time_ns)
+
+    def close(self) -> None:
+        self.server.stop()
+
+
+def live_stride(speed: float | None, physics_hz: int) -> int:
+    """Ticks between two `on_tick` calls: as many as keep a call at least every 1/120 s of wall
+    time at `speed` (None: flat out), among the divisors of a tenth of a second of ticks (so the
+    calls fall on the recorder's, and split no more of `Vehicle.advance`'s runs)."""
+    tenth = max(1, physics_hz // 10)
+    limit = tenth if speed is None else speed * physics_hz / (4.0 * LIVE_RATE_HZ)
+    return max(d for d in range(1, tenth + 1) if tenth % d == 0 and (d <= limit or d == 1))
+
+
+class LiveView:
+    """The run hook of the live view (see the module docstring). `clock`: wall time (s)."""
+
+    def __init__(
+        self,
+        publisher: Publisher,
+        speed: float | None = 1.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.publisher = publisher
+        self.speed = speed
+        self._clock = clock
+        self._fast = WallGate(LIVE_RATE_HZ)
+        self._slow = WallGate(1.0 / SLOW_PERIOD_S)
+        self._events: deque[Any] = deque(maxlen=_EVENTS_KEPT)
+        self._path = PathTrace(spacing_m=0.5, max_points=1000)
+        self.tick_stride = 1  # set by on_start
+        self.sent = 0  # messages handed to the publisher
+        self._closed = False
+        self._scene: SceneModel
+        self._codecs: dict[str, DataclassProto] = {}
+        self._ch: dict[str, Any] = {}
+
+    # --- the hooks -----------------------------------------------------------------------------
+
+    def on_start(self, vehicle: Any, argv: list[str], seed: int) -> None:
+        params = vehicle.params
+        from sitl.physics.plant import PlantState
+
+        self._scene = SceneModel(params)
+        self._codecs = {
+            "/vehicle/state": DataclassProto(PlantState, "VehicleState"),
+            "/autopilot": DataclassProto(AutopilotSample),
+            "/estimator": DataclassProto(EstimateSample),
+            "/sensors": DataclassProto(SensorsSample),
+        }
+        pub = self.publisher
+        well_known: Sequence[tuple[str, Any]] = (
+            ("/vehicle/pose", PoseInFrame),
+            ("/tf", FrameTransforms),
+            ("/tf/rotors", FrameTransforms),
+            ("/scene", SceneUpdate),
+            ("/log", Log),
+        )
+        for topic, cls in well_known:
+            self._ch[topic] = pub.channel(
+                topic, cls.DESCRIPTOR.full_name, file_descriptor_set(cls.DESCRIPTOR)
+            )
+        for topic, codec in self._codecs.items():
+            self._ch[topic] = pub.channel(topic, codec.schema_name, codec.schema_data)
+        self.tick_stride = live_stride(self.speed, params.rates.physics_hz)
+        self._tee_events(vehicle)
+        self.on_tick(vehicle)
+
+    def on_tick(self, vehicle: Any) -> None:
+        """At a stride tick: the latest samples, if 1/30 s of wall time has passed."""
+        now = self._clock()
+        if self._closed or not self._fast.due(now):
+            return
+        try:
+            self._send_fast(vehicle, self._slow.due(now))
+        except Exception:  # noqa: BLE001 - the vehicle flies on whatever the live view does
+            log.exception("dodeca-sitl: the live view failed: it is stopped")
+            self.on_close()
+
+    def on_input(self, tick: int, item: Any, result: Any = None) -> None:
+        pass
+
+    def on_mavlink(
+        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
+    ) -> None:
+        pass
+
+    def on_mavlink_frames(
+        self,
+        time_us: int,
+        direction: str,
+        peer: tuple[str, int],
+        frames: Sequence[tuple[bytes, Any]],
+        data: bytes | None = None,
+    ) -> None:
+        """Nothing (present so that the bridge calls this once a datagram, not on_mavlink once
+        a frame)."""
+
+    def use_mavlink_decoder(self, decode: Any) -> None:
+        """Nothing (present so that the bridge need not make message objects for us)."""
+
+    def on_event(self, event: Any) -> None:
+        """A vehicle event: a /log message at the next send."""
+        self._events.append(event)
+
+    def on_close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.publisher.close()
+        except Exception:  # noqa: BLE001
+            log.exception("dodeca-sitl: closing the live view failed")
+
+    # --- the messages --------------------------------------------------------------------------
+
+    def _tee_events(self, vehicle: Any) -> None:
+        """See every event the runner drains from the vehicle, without taking them from it."""
+        original = getattr(vehicle, "drain_events", None)
+        if original is None:
+            return
+        on_event = self.on_event
+
+        def drain_events() -> list[Any]:
+            events: list[Any] = original()
+            for e in events:
+                on_event(e)
+            return events
+
+        try:
+            vehicle.drain_events = drain_events
+        except AttributeError:
+            log.info("dodeca-sitl: vehicle events are not in the live view")
+
+    def _send_fast(self, vehicle: Any, slow: bool) -> None:
+        pub, ch = self.publisher, self._ch
+        telem = vehicle.telemetry()
+        ps = telem.plant
+        time_ns = int(telem.time_us) * 1000
+        self._path.add(ps.pos_ned_m)
+        pub.set_time(time_ns)
+        sent = 0
+        sec, nanos = divmod(time_ns, 1_000_000_000)
+        x, y, z = ps.pos_ned_m
+        w, qx, qy, qz = ps.q_body_to_ned
+        if pub.wanted(c := ch["/vehicle/pose"]):
+            pose = PoseInFrame(frame_id="ned")
+            pose.timestamp.seconds, pose.timestamp.nanos = sec, nanos
+            p, q = pose.pose.position, pose.pose.orientation
+            p.x, p.y, p.z, q.x, q.y, q.z, q.w = x, y, z, qx, qy, qz, w
+            pub.send(c, pose.SerializeToString(), time_ns)
+            sent += 1
+        if pub.wanted(c := ch["/tf"]):
+            tf = FrameTransforms()
+            world = tf.transforms.add(parent_frame_id="world", child_frame_id="ned")
+            world.rotation.x = world.rotation.y = _SQRT_HALF  # 180 deg about north-east
+            body = tf.transforms.add(parent_frame_id="ned", child_frame_id="body")
+            for t in (world, body):
+                t.timestamp.seconds, t.timestamp.nanos = sec, nanos
+            body.translation.x, body.translation.y, body.translation.z = x, y, z
+            r = body.rotation
+            r.x, r.y, r.z, r.w = qx, qy, qz, w
+            pub.send(c, tf.SerializeToString(), time_ns)
+            sent += 1
+        if slow and pub.wanted(c := ch["/tf/rotors"]):
+            pub.send(c, self._scene.hub_transforms(time_ns), time_ns)
+            sent += 1
+        if pub.wanted(c := ch["/scene"]):
+            failed = rotor_failed(vehicle.plant.failures, telem.motors_failed)
+            data = self._scene.vehicle(time_ns, ps.motor_speed_rad_s, failed)
+            if slow:  # two SceneUpdate messages end to end are one with both entity lists
+                target = telem.target_pos_ned_m
+                data += self._scene.world(time_ns, self._path.points, target, telem.home_ned_m)
+            pub.send(c, data, time_ns)
+            sent += 1
+        codecs = self._codecs
+        records: tuple[tuple[str, Callable[[], Any]], ...] = (
+            ("/vehicle/state", lambda: ps),
+            ("/autopilot", lambda: autopilot_sample(vehicle)),
+            ("/estimator", lambda: sample_from_row(EstimateSample, estimate_row(vehicle))),
+            ("/sensors", lambda: sample_from_row(SensorsSample, sensors_row(vehicle))),
+        )
+        for topic, make in records:
+            if pub.wanted(c := ch[topic]):
+                pub.send(c, codecs[topic].encode(make()), time_ns)
+                sent += 1
+        if self._events:
+            c = ch["/log"]
+            wanted = pub.wanted(c)
+            while self._events:
+                event = self._events.popleft()
+                if wanted:
+                    pub.send(c, _log_record(event), int(event.time_us) * 1000)
+                    sent += 1
+        self.sent += sent
+
+
+def _log_record(event: Any) -> bytes:
+    """A vehicle event as a `foxglove.Log` message (as the log's /log records)."""
+    m = Log()
+    m.timestamp.seconds, m.timestamp.nanos = divmod(int(event.time_us) * 1000, 1_000_000_000)
+    m.level = _LOG_LEVEL.get(int(event.severity), Log.INFO)
+    m.message = str(event.text)
+    m.name = f"event {event.kind}"
+    return m.SerializeToString()
+
+
+def parse_foxglove(text: str) -> tuple[str, int]:
+    """`--foxglove` [HOST:]PORT (HOST 127.0.0.1 when absent)."""
+    from sitl.app.options import parse_hostport
+
+    return parse_hostport(text if ":" in text else f"{DEFAULT_HOST}:{text}", "--foxglove", False)
+
+
+def live_hooks(text: str, speed_text: str = "1") -> list[Any]:
+    """The live view's hook for `--foxglove TEXT` at `--speed SPEED_TEXT` (checked by run
+    already: a factor or max), its server listening (said on stdout)."""
+    host, port = parse_foxglove(text)
+    speed = None if speed_text.strip().lower() == "max" else float(speed_text)
+    if not (host.startswith("127.") or host in ("localhost", "::1")):
+        log.warning(
+            "dodeca-sitl: WARNING: the live view on %s can be read by anyone who can reach it", host
+        )
+    pub = FoxglovePublisher(host, port)
+    print(
+        f"dodeca-sitl: live view on ws://{pub.host}:{pub.port} (Foxglove: Open connection, "
+        "Foxglove WebSocket; layout docs/foxglove_layout.json)",
+        flush=True,
+    )
+    return [LiveView(pub, speed)]
