@@ -12,6 +12,9 @@ reason in the notes; none is ever estimated.
 - recorder_cost_pct: the wall time the recorder adds to the full loop, per repeat from two
   adjacent runs (with and without the log), then the median over repeats.
 - log_mb_per_min: the recorder's file size per simulated minute (a run of max(S, 30) s).
+- live_view_cost_pct: the wall time the live view (`run --foxglove`, sitl.app.live) adds to the
+  full loop with the recorder, with one Foxglove WebSocket client (a subprocess, subscribed to
+  every channel and reading all it is sent), per repeat from two adjacent runs, then the median.
 - realtime_error_pct, telemetry_jitter_p99_ms, ack_latency_p99_ms (and ack_latency_max_ticks,
   in physics ticks of sim time): --speed 1, a pymavlink client in a subprocess (a ground station
   is another process: a thread would share our GIL and add its waits) sending
@@ -49,6 +52,7 @@ LOOP_KEYS = (
     "full_loop_rtf_manoeuvres",
     "recorder_cost_pct",
     "log_mb_per_min",
+    "live_view_cost_pct",
     "realtime_error_pct",
     "telemetry_jitter_p99_ms",
     "ack_latency_p99_ms",
@@ -79,15 +83,21 @@ class _Sink:
 
 
 def _runner(
-    params: Params, outs: list[tuple[str, int]], log_path: Path | None, speed: float | None
+    params: Params,
+    outs: list[tuple[str, int]],
+    log_path: Path | None,
+    speed: float | None,
+    live: Any = None,
 ) -> Any:
     from sitl.app.runner import Runner
 
-    hooks = []
+    hooks: list[Any] = []
     if log_path is not None:
         from sitl.log.recorder import McapRecorder
 
         hooks.append(McapRecorder(log_path))
+    if live is not None:
+        hooks.append(live)
     runner = Runner(params, listen=("127.0.0.1", 0), outs=outs, speed=speed, hooks=hooks)
     runner.vehicle.start_hover(HOVER_ALT_M, FlightMode.GUIDED)
     return runner
@@ -105,16 +115,94 @@ def _drain(runner: Any) -> float:
     return time.perf_counter() - t0
 
 
+_LIVE_CHILD = """
+import json, sys
+from websockets.sync.client import connect
+port, n = int(sys.argv[1]), 0
+with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+             max_size=None) as ws:
+    told = False
+    while True:
+        try:
+            frame = ws.recv(timeout=30)
+        except Exception:
+            break
+        if isinstance(frame, str):
+            msg = json.loads(frame)
+            if msg["op"] == "advertise":
+                subs = [{"id": c["id"], "channelId": c["id"]} for c in msg["channels"]]
+                ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        elif frame[0] == 1:
+            n += 1
+            if not told:
+                print("subscribed", flush=True)
+                told = True
+print(n, flush=True)
+"""
+
+
+class _LiveClient:
+    """A live view on a free loopback port and one Foxglove WebSocket client of it in a
+    subprocess, subscribed to every channel (`start` after the run's first ticks)."""
+
+    def __init__(self) -> None:
+        from sitl.app.live import FoxglovePublisher, LiveView
+
+        self.view = LiveView(FoxglovePublisher("127.0.0.1", 0), speed=None)
+        self.proc: Any = None
+
+    def start(self, runner: Any) -> None:
+        port = self.view.publisher.port  # type: ignore[attr-defined]
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", _LIVE_CHILD, str(port)],
+            stdout=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+        )
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:  # the sim runs on until the client has a message
+            runner.run(0.05)
+            line = self._line(0.0)
+            if line == "subscribed":
+                return
+        raise RuntimeError("the live view's client did not subscribe within 60 s")
+
+    def _line(self, timeout_s: float) -> str:
+        import select
+
+        assert self.proc is not None and self.proc.stdout is not None
+        ready, _, _ = select.select([self.proc.stdout], [], [], timeout_s)
+        return self.proc.stdout.readline().strip() if ready else ""
+
+    def close(self) -> None:
+        if self.proc is not None:
+            try:
+                self.proc.wait(timeout=40)  # the server stopped: the client ends
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
 def _full_loop(
-    params: Params, seconds: float, peer: bool, log: bool, manoeuvres: bool = False
+    params: Params,
+    seconds: float,
+    peer: bool,
+    log: bool,
+    manoeuvres: bool = False,
+    live: bool = False,
 ) -> tuple[float, float]:
-    """(rtf, log MB per simulated minute) of one run; the first 0.2 s are a warm-up."""
+    """(rtf, log MB per simulated minute) of one run; the first 0.2 s are a warm-up (with
+    `live`, then the run until its client has subscribed)."""
     sink = _Sink() if peer else None
+    client = _LiveClient() if live else None
     with tempfile.TemporaryDirectory(prefix="dodeca-bench-") as tmp:
         path = Path(tmp) / "bench.mcap" if log else None
-        runner = _runner(params, [sink.addr] if sink else [], path, None)
+        view = client.view if client is not None else None
+        runner = _runner(params, [sink.addr] if sink else [], path, None, view)
         try:
             runner.run(0.2)
+            if client is not None:
+                client.start(runner)
             _drain(runner)
             if manoeuvres:
                 wall = 0.0
@@ -132,6 +220,8 @@ def _full_loop(
             runner.close()
             if sink:
                 sink.close()
+            if client is not None:
+                client.close()
         if abs(alt - HOVER_ALT_M) > 5.0:
             raise RuntimeError(f"the benchmark flight did not hold its altitude: {alt:.1f} m")
         mb_per_min = (
@@ -533,6 +623,15 @@ def loop_figures(
     }
     if have_log:
         samples["recorder_cost_pct"] = []
+    try:
+        import foxglove  # noqa: F401
+        import websockets  # noqa: F401
+
+        have_live = True
+        samples["live_view_cost_pct"] = []
+    except ImportError as exc:
+        have_live = False
+        notes["live_view_cost_pct"] = f"the live view or its test client is not available ({exc})"
     mbs: list[float] = []
     for _ in range(repeats):
         rtf, mb = _full_loop(params, seconds, peer=True, log=have_log)
@@ -541,6 +640,9 @@ def loop_figures(
         if have_log:
             rtf_no_log = _full_loop(params, seconds, peer=True, log=False)[0]
             samples["recorder_cost_pct"].append((rtf_no_log / rtf - 1.0) * 100.0)
+        if have_live:
+            rtf_live = _full_loop(params, seconds, peer=True, log=have_log, live=True)[0]
+            samples["live_view_cost_pct"].append((rtf / rtf_live - 1.0) * 100.0)
         samples["full_loop_rtf_no_io"].append(_full_loop(params, seconds, peer=False, log=False)[0])
         samples["full_loop_rtf_manoeuvres"].append(
             _full_loop(params, seconds, peer=True, log=have_log, manoeuvres=True)[0]
