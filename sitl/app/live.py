@@ -357,3 +357,76 @@ def live_hooks(text: str, speed_text: str = "1") -> list[Any]:
         flush=True,
     )
     return [LiveView(pub, speed)]
+
+
+def foxglove_layout() -> str:
+    """The Foxglove layout of docs/foxglove_layout.json (for the live view and for a log alike:
+    the same topics), as JSON (`foxglove.layouts`; a unit test keeps the file equal to it)."""
+    import json
+
+    import foxglove.layouts as fl
+
+    three_d = fl.ThreeDeePanel(
+        title="Vehicle",
+        config=fl.ThreeDeeConfig(
+            follow_tf="body",
+            fixed_frame="world",
+            follow_mode="follow-position",
+            topics={
+                "/scene": fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+                "/vehicle/pose": fl.BaseRendererPoseTopicSettings(
+                    visible=True, type="arrow", arrow_scale=(2.0, 0.3, 0.3)
+                ),
+            },
+        ),
+    )
+
+    def plot(title: str, *paths: tuple[str, str]) -> Any:
+        series = [fl.PlotSeries(value=v, label=label, enabled=True) for v, label in paths]
+        return fl.PlotPanel(
+            title=title,
+            config=fl.PlotConfig(paths=series, show_legend=True, following_view_width=30.0),
+        )
+
+    altitude = plot(
+        "Down (m): truth, target, estimate",
+        ("/vehicle/state.pos_ned_m[2]", "down"),
+        ("/autopilot.target_pos_ned_m[2]", "target"),
+        ("/estimator.pos_ned_m[2]", "estimate"),
+    )
+    rotors = plot(
+        "Rotor speeds (rad/s)",
+        *((f"/vehicle/state.motor_speed_rad_s[{i}]", f"rotor {i + 1}") for i in range(12)),
+    )
+    logs = fl.LogPanel(title="Log", config=fl.LogConfig(topic_to_render="/log"))
+    raw = fl.RawMessagesPanel(
+        title="Autopilot", config=fl.RawMessagesConfig(topic_path="/autopilot")
+    )
+    layout = fl.Layout(
+        content=fl.SplitContainer(
+            direction="row",
+            items=[
+                fl.SplitItem(proportion=3, content=three_d),
+                fl.SplitItem(
+                    proportion=2,
+                    content=fl.SplitContainer(
+                        direction="column",
+                        items=[
+                            fl.SplitItem(proportion=1, content=altitude),
+                            fl.SplitItem(proportion=1, content=rotors),
+                            fl.SplitItem(
+                                proportion=1,
+                                content=fl.TabContainer(
+                                    tabs=[
+                                        fl.TabItem(title="Log", content=logs),
+                                        fl.TabItem(title="Autopilot", content=raw),
+                                    ]
+                                ),
+                            ),
+                        ],
+                    ),
+                ),
+            ],
+        )
+    )
+    return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"

@@ -173,3 +173,15 @@ def test_run_parses_foxglove_with_and_without_a_value():
     assert p.parse_args([]).foxglove is None
     assert p.parse_args(["--foxglove"]).foxglove == "127.0.0.1:8765"
     assert p.parse_args(["--foxglove", "9000"]).foxglove == "9000"
+
+
+def test_the_layout_file_is_the_one_the_code_makes():
+    from pathlib import Path
+
+    from sitl.app.live import foxglove_layout
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "foxglove_layout.json"
+    assert path.read_text() == foxglove_layout()  # regenerate: see docs/live.md
+    text = path.read_text()
+    for topic in ("/scene", "/vehicle/pose", "/vehicle/state", "/autopilot", "/log"):
+        assert f'"{topic}' in text, topic
