@@ -12,6 +12,7 @@ z-up ENU, `ned` below it, `body` the FRD body), `/autopilot` (the rest of the te
 mode, targets, the 12 motor commands), `/pilot`, `/inputs` (every typed input with its tick
 and the vehicle's answer, JSON), `/mode` (on change), `/events` (JSON) and `/log`
 (`foxglove.Log`: events and STATUSTEXT), `/parameters` (all at start, then each change),
+`/scene` and `/tf/rotors` (the 3D scene once a simulated second, `sitl.log.scene_records`),
 `/digest` (the vehicle's state digest, see `TickDigest`, one record per
 `digest_interval_ticks`), `/mavlink/in/NAME`, `/mavlink/out/NAME` (raw frame, peer and
 decoded fields), and `/mavlink/bad_count`, `/mavlink/bad` (packets the bridge rejected: every
@@ -80,6 +81,7 @@ from sitl.log.flush import (
 from sitl.log.mavlink_records import FlushDue, MavlinkRecords
 from sitl.log.mcapfile import McapFileWriter
 from sitl.log.nav_samples import NavSamples
+from sitl.log.scene_records import SceneRecords
 from sitl.log.schema import (
     FORMAT,
     METADATA_NAME,
@@ -190,6 +192,7 @@ class McapRecorder:
         self._tap: LogTap | None = None
         self._nav: NavSamples | None = None  # /estimator and /sensors
         self._nav_every = 1  # ticks between two of their samples (full_digest_ticks)
+        self._scene: SceneRecords | None = None  # /scene and /tf/rotors
 
     # --- what the recorder tells ---------------------------------------------------------------
 
@@ -365,6 +368,8 @@ class McapRecorder:
                     nav.sample_imu(vehicle)
                 if tick % self._nav_every == 0:
                     nav.sample(vehicle)
+            if self._scene is not None:
+                self._scene.tick(vehicle, tick)
             self._modes.seen(tick, vehicle.mode)
             self._bad_second(tick)
             if (self.tick_stride > 1 or tick & 15 == 0) and self._flush_due():
@@ -384,6 +389,8 @@ class McapRecorder:
             tap.tick(tick, vehicle.control_digest())
             if tick % self._nav_every == 0 and self._nav is not None:
                 self._nav.sample(vehicle)
+            if self._scene is not None:
+                self._scene.tick(vehicle, tick)
             self._bad_second(tick)
             if self._flush_due():
                 self._flush()
@@ -621,6 +628,7 @@ class McapRecorder:
         full = int(self.full_digest_ticks or 1)
         self._nav = NavSamples(self._sink, vehicle, self.log_imu)  # then every `full` ticks
         self._nav_every = full
+        self._scene = SceneRecords(self._sink, vehicle)  # then once a simulated second
         if self.log_imu:  # every tick through on_tick: no tap
             return
         self._tap = LogTap.attach(

@@ -163,20 +163,22 @@ class SceneModel:
         path: Sequence[Vec3],
         target_ned_m: Sequence[float] | None,
         home_ned_m: Sequence[float],
+        path_id: str | None = "path",
     ) -> bytes:
-        """The `path`, `target` and `home` entities (frame `ned`); a `target` deletion when there
-        is none."""
+        """The `path` (named `path_id`; none if None), `target` and `home` entities (frame
+        `ned`); a `target` deletion when there is none."""
         upd = self._world
         upd.Clear()
         sec, nanos = divmod(int(time_ns), 1_000_000_000)
-        e = upd.entities.add(frame_id="ned", id="path")
-        e.timestamp.seconds, e.timestamp.nanos = sec, nanos
-        line = e.lines.add(type=LinePrimitive.LINE_STRIP, thickness=0.1)
-        line.pose.orientation.w = 1.0
-        _set_color(line.color, _PATH)
-        for x, y, z in path:
-            p = line.points.add()
-            p.x, p.y, p.z = x, y, z
+        if path_id is not None:
+            e = upd.entities.add(frame_id="ned", id=path_id)
+            e.timestamp.seconds, e.timestamp.nanos = sec, nanos
+            line = e.lines.add(type=LinePrimitive.LINE_STRIP, thickness=0.1)
+            line.pose.orientation.w = 1.0
+            _set_color(line.color, _PATH)
+            for x, y, z in path:
+                p = line.points.add()
+                p.x, p.y, p.z = x, y, z
         e = upd.entities.add(frame_id="ned", id="home")
         e.timestamp.seconds, e.timestamp.nanos = sec, nanos
         disc = e.cylinders.add(bottom_scale=1.0, top_scale=1.0)

@@ -15,6 +15,7 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from sitl import load_params
 from sitl.app.live import LiveView, WallGate, live_stride, parse_foxglove
 from sitl.errors import SitlError
+from sitl.inputs import FlightMode
 from sitl.log.scene import PathTrace, SceneModel, rotor_failed
 from sitl.physics.plant import FailureKind, RotorFailure
 from sitl.vehicle.facade import Vehicle
@@ -185,3 +186,48 @@ def test_the_layout_file_is_the_one_the_code_makes():
     text = path.read_text()
     for topic in ("/scene", "/vehicle/pose", "/vehicle/state", "/autopilot", "/log"):
         assert f'"{topic}' in text, topic
+
+
+def test_the_log_holds_the_scene_once_a_second_and_at_a_failure(tmp_path, params):
+    """The recorder's /scene (and /tf/rotors once): what the live view shows, in the log."""
+    from mcap.reader import make_reader
+    from pinned import on_truth
+
+    from sitl.inputs import Arm, InjectMotorFailure, MotorFailureType, SetMode, Takeoff
+    from sitl.log.recorder import McapRecorder
+
+    vehicle = Vehicle(on_truth(params))
+    rec = McapRecorder(tmp_path / "run.mcap")
+    rec.on_start(vehicle, [], 0)
+    script = {
+        5: SetMode(FlightMode.GUIDED),
+        10: Arm(),
+        15: Takeoff(5.0),
+        1500: InjectMotorFailure(MotorFailureType.OFF, (7,)),
+    }
+    for _ in range(2500):
+        if (cmd := script.get(vehicle.tick)) is not None:
+            rec.on_input(vehicle.tick, cmd, vehicle.handle(cmd))
+        vehicle.step()
+        rec.on_tick(vehicle)
+        vehicle.drain_events()
+    rec.on_close()
+    with open(tmp_path / "run.mcap", "rb") as f:
+        msgs = [(ch.topic, m) for _, ch, m in make_reader(f).iter_messages()]
+    hubs = [m for topic, m in msgs if topic == "/tf/rotors"]
+    assert len(hubs) == 1 and hubs[0].log_time == 0
+    scenes = [
+        (m.log_time, SceneUpdate.FromString(m.data)) for topic, m in msgs if topic == "/scene"
+    ]
+    # ticks 0, 1000, 2000, and the failure's: the first record after it (tick 1500 + a stride)
+    times_ms = [t // 1_000_000 for t, _ in scenes]
+    assert times_ms[:2] == [0, 1000] and times_ms[3] == 2000 and 1500 <= times_ms[2] <= 1600
+    for _, upd in scenes:
+        (veh,) = [e for e in upd.entities if e.id == "vehicle"]
+        assert len(veh.cylinders) == 12 and {e.id for e in upd.entities} >= {"home"}
+    last = scenes[-1][1]
+    (veh,) = [e for e in last.entities if e.id == "vehicle"]
+    assert [t.text for t in veh.texts] == ["rotor 7 failed"]
+    assert (round(veh.cylinders[6].color.r, 2), round(veh.cylinders[6].color.g, 2)) == (0.95, 0.05)
+    ids = [e.id for _, upd in scenes for e in upd.entities]
+    assert "target" in ids and any(i.startswith("path_") for i in ids)  # climbing to 5 m
