@@ -334,17 +334,9 @@ def _log_record(event: Any) -> bytes:
     return m.SerializeToString()
 
 
-def parse_foxglove(text: str) -> tuple[str, int]:
-    """`--foxglove` [HOST:]PORT (HOST 127.0.0.1 when absent)."""
-    from sitl.app.options import parse_hostport
-
-    return parse_hostport(text if ":" in text else f"{DEFAULT_HOST}:{text}", "--foxglove", False)
-
-
-def live_hooks(text: str, speed_text: str = "1") -> list[Any]:
-    """The live view's hook for `--foxglove TEXT` at `--speed SPEED_TEXT` (checked by run
+def live_hooks(host: str, port: int, speed_text: str = "1") -> list[Any]:
+    """The live view's hook for `--foxglove HOST:PORT` at `--speed SPEED_TEXT` (checked by run
     already: a factor or max), its server listening (said on stdout)."""
-    host, port = parse_foxglove(text)
     speed = None if speed_text.strip().lower() == "max" else float(speed_text)
     if not (host.startswith("127.") or host in ("localhost", "::1")):
         log.warning(

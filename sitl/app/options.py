@@ -48,6 +48,11 @@ def parse_hostport(text: str, option: str, scheme: bool) -> tuple[str, int]:
     return host, port
 
 
+def parse_foxglove(text: str) -> tuple[str, int]:
+    """`--foxglove` [HOST:]PORT (HOST 127.0.0.1 when absent)."""
+    return parse_hostport(text if ":" in text else f"127.0.0.1:{text}", "--foxglove", False)
+
+
 def build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
     """The run's recorder (--log / --log-dir / --log-rate; none with --no-log or without the
     recorder's dependencies, said once), then the live view with --foxglove
@@ -56,7 +61,8 @@ def build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
     if getattr(args, "foxglove", None) and getattr(args, "autopilot", "ours") == "ours":
         from sitl.app.live import live_hooks
 
-        hooks += live_hooks(args.foxglove, str(getattr(args, "speed", "1")))
+        host, port = parse_foxglove(args.foxglove)
+        hooks += live_hooks(host, port, str(getattr(args, "speed", "1")))
     return hooks
 
 

@@ -13,7 +13,8 @@ from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
 from sitl import load_params
-from sitl.app.live import LiveView, WallGate, live_stride, parse_foxglove
+from sitl.app.live import LiveView, WallGate, live_stride
+from sitl.app.options import parse_foxglove
 from sitl.errors import SitlError
 from sitl.inputs import FlightMode
 from sitl.log.scene import PathTrace, SceneModel, rotor_failed
