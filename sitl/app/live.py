@@ -262,24 +262,39 @@ class LiveView:
             log.info("dodeca-sitl: vehicle events are not in the live view")
 
     def _send_fast(self, vehicle: Any, slow: bool) -> None:
-        pub, ch = self.publisher, self._ch
+        """The latest sample on every channel a client reads (with `slow`, the path, target,
+        home and hub transforms too), stamped with the sim time now."""
         telem = vehicle.telemetry()
         ps = telem.plant
         time_ns = int(telem.time_us) * 1000
         self._path.add(ps.pos_ned_m)
-        pub.set_time(time_ns)
-        sent = 0
+        self.publisher.set_time(time_ns)
+        self._send_pose(ps, time_ns)
+        self._send_scene(vehicle, telem, time_ns, slow)
+        self._send_records(vehicle, ps, time_ns)
+        self._send_events()
+
+    def _send(self, topic: str, make: Callable[[], bytes], time_ns: int) -> None:
+        """`make()`'s bytes on `topic`, if a client reads it (else nothing is made)."""
+        c = self._ch[topic]
+        if self.publisher.wanted(c):
+            self.publisher.send(c, make(), time_ns)
+            self.sent += 1
+
+    def _send_pose(self, ps: Any, time_ns: int) -> None:
+        """/vehicle/pose (in `ned`) and /tf (world -> ned -> body), as the log's records."""
         sec, nanos = divmod(time_ns, 1_000_000_000)
         x, y, z = ps.pos_ned_m
         w, qx, qy, qz = ps.q_body_to_ned
-        if pub.wanted(c := ch["/vehicle/pose"]):
-            pose = PoseInFrame(frame_id="ned")
-            pose.timestamp.seconds, pose.timestamp.nanos = sec, nanos
-            p, q = pose.pose.position, pose.pose.orientation
+
+        def pose() -> bytes:
+            msg = PoseInFrame(frame_id="ned")
+            msg.timestamp.seconds, msg.timestamp.nanos = sec, nanos
+            p, q = msg.pose.position, msg.pose.orientation
             p.x, p.y, p.z, q.x, q.y, q.z, q.w = x, y, z, qx, qy, qz, w
-            pub.send(c, pose.SerializeToString(), time_ns)
-            sent += 1
-        if pub.wanted(c := ch["/tf"]):
+            return msg.SerializeToString()
+
+        def transforms() -> bytes:
             tf = FrameTransforms()
             world = tf.transforms.add(parent_frame_id="world", child_frame_id="ned")
             world.rotation.x = world.rotation.y = _SQRT_HALF  # 180 deg about north-east
@@ -289,19 +304,29 @@ class LiveView:
             body.translation.x, body.translation.y, body.translation.z = x, y, z
             r = body.rotation
             r.x, r.y, r.z, r.w = qx, qy, qz, w
-            pub.send(c, tf.SerializeToString(), time_ns)
-            sent += 1
-        if slow and pub.wanted(c := ch["/tf/rotors"]):
-            pub.send(c, self._scene.hub_transforms(time_ns), time_ns)
-            sent += 1
-        if pub.wanted(c := ch["/scene"]):
+            return tf.SerializeToString()
+
+        self._send("/vehicle/pose", pose, time_ns)
+        self._send("/tf", transforms, time_ns)
+
+    def _send_scene(self, vehicle: Any, telem: Any, time_ns: int, slow: bool) -> None:
+        """/scene: the vehicle; with `slow` also the path, target and home, and /tf/rotors."""
+        scene = self._scene
+
+        def update() -> bytes:
             failed = rotor_failed(vehicle.plant.failures, telem.motors_failed)
-            data = self._scene.vehicle(time_ns, ps.motor_speed_rad_s, failed)
+            data = scene.vehicle(time_ns, telem.plant.motor_speed_rad_s, failed)
             if slow:  # two SceneUpdate messages end to end are one with both entity lists
                 target = telem.target_pos_ned_m
-                data += self._scene.world(time_ns, self._path.points, target, telem.home_ned_m)
-            pub.send(c, data, time_ns)
-            sent += 1
+                data += scene.world(time_ns, self._path.points, target, telem.home_ned_m)
+            return data
+
+        self._send("/scene", update, time_ns)
+        if slow:
+            self._send("/tf/rotors", lambda: scene.hub_transforms(time_ns), time_ns)
+
+    def _send_records(self, vehicle: Any, ps: Any, time_ns: int) -> None:
+        """/vehicle/state, /autopilot, /estimator, /sensors: the log's protobuf records."""
         codecs = self._codecs
         records: tuple[tuple[str, Callable[[], Any]], ...] = (
             ("/vehicle/state", lambda: ps),
@@ -310,18 +335,13 @@ class LiveView:
             ("/sensors", lambda: sample_from_row(SensorsSample, sensors_row(vehicle))),
         )
         for topic, make in records:
-            if pub.wanted(c := ch[topic]):
-                pub.send(c, codecs[topic].encode(make()), time_ns)
-                sent += 1
-        if self._events:
-            c = ch["/log"]
-            wanted = pub.wanted(c)
-            while self._events:
-                event = self._events.popleft()
-                if wanted:
-                    pub.send(c, _log_record(event), int(event.time_us) * 1000)
-                    sent += 1
-        self.sent += sent
+            self._send(topic, lambda t=topic, m=make: codecs[t].encode(m()), time_ns)  # type: ignore[misc]
+
+    def _send_events(self) -> None:
+        """/log: the events drained since the last send, each at its own sim time."""
+        while self._events:
+            event = self._events.popleft()
+            self._send("/log", lambda e=event: _log_record(e), int(event.time_us) * 1000)  # type: ignore[misc]
 
 
 def _log_record(event: Any) -> bytes:
