@@ -58,7 +58,10 @@ def build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
     recorder's dependencies, said once), then the live view with --foxglove
     (`sitl.app.live`, imported only then)."""
     hooks = _recorder_hooks(args, airframe)
-    if getattr(args, "foxglove", None) and getattr(args, "autopilot", "ours") == "ours":
+    if getattr(args, "foxglove", None):
+        if getattr(args, "autopilot", "ours") != "ours":
+            log.warning("dodeca-sitl: --foxglove goes with --autopilot ours: no live view")
+            return hooks
         from sitl.app.live import live_hooks
 
         host, port = parse_foxglove(args.foxglove)

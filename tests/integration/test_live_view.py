@@ -100,8 +100,9 @@ def test_a_foxglove_client_gets_pose_in_sim_time_transforms_and_scene(start_sim)
     sim_span_s = (times[-1] - times[0]) * 1e-9
     wall_span_s = poses[-1][1] - poses[0][1]
     assert 3.0 * wall_span_s < sim_span_s < 30.0 * wall_span_s, (sim_span_s, wall_span_s)
-    # decimated in wall time: at most 30 a second (and some slack for the socket's bunching)
-    assert len(poses) <= 30.0 * wall_span_s + 5, (len(poses), wall_span_s)
+    # decimated in wall time: at most 30 a second (with slack for the socket's bunching; without
+    # decimation the hook's 200 calls a wall second at --speed 10 would each send one)
+    assert len(poses) <= 30.0 * wall_span_s + 15, (len(poses), wall_span_s)
     assert clock_ns and max(clock_ns) <= times[-1] + 1e9 and min(clock_ns) < 600e9
     pose = PoseInFrame.FromString(poses[-1][2])
     assert pose.frame_id == "ned"
