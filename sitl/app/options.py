@@ -48,9 +48,28 @@ def parse_hostport(text: str, option: str, scheme: bool) -> tuple[str, int]:
     return host, port
 
 
+def parse_foxglove(text: str) -> tuple[str, int]:
+    """`--foxglove` [HOST:]PORT (HOST 127.0.0.1 when absent)."""
+    return parse_hostport(text if ":" in text else f"127.0.0.1:{text}", "--foxglove", False)
+
+
 def build_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
-    """The run's recorder as its one hook (--log / --log-dir / --log-rate), none with --no-log
-    or without the recorder's dependencies (said once)."""
+    """The run's recorder (--log / --log-dir / --log-rate; none with --no-log or without the
+    recorder's dependencies, said once), then the live view with --foxglove
+    (`sitl.app.live`, imported only then)."""
+    hooks = _recorder_hooks(args, airframe)
+    if getattr(args, "foxglove", None):
+        if getattr(args, "autopilot", "ours") != "ours":
+            log.warning("dodeca-sitl: --foxglove goes with --autopilot ours: no live view")
+            return hooks
+        from sitl.app.live import live_hooks
+
+        host, port = parse_foxglove(args.foxglove)
+        hooks += live_hooks(host, port, str(getattr(args, "speed", "1")))
+    return hooks
+
+
+def _recorder_hooks(args: argparse.Namespace, airframe: str) -> list[Any]:
     if args.no_log:
         return []
     try:
