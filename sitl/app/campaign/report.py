@@ -49,23 +49,37 @@ def _label(rotors: str) -> str:
 
 
 def _survival(ax: Any, rows: list[dict[str, Any]], key: str, xlabel: str) -> None:
-    by: dict[str, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    """Share that holds against `key`: by rotor set, or by the number of rotors failed when
+    there are more than 8 sets; a sampled input (more than 10 values) in 8 bins."""
+    sets = {r["rotors"] for r in rows}
+    group = (lambda s: s) if len(sets) <= 8 else (lambda s: len(s.split(",")) if s else 0)
+    xs_all = sorted({float(r[key]) for r in rows if r[key] is not None})
+    if len(xs_all) > 10:
+        lo, hi = xs_all[0], xs_all[-1]
+        width = (hi - lo) / 8 or 1.0
+
+        def at(x: float) -> float:
+            return lo + width * (min(int((x - lo) / width), 7) + 0.5)
+    else:
+
+        def at(x: float) -> float:
+            return x
+
+    by: dict[Any, dict[float, list[bool]]] = defaultdict(lambda: defaultdict(list))
     for r in rows:
-        x = r[key]
-        if x is None:
-            continue
-        by[r["rotors"]][float(x)].append(r["outcome"] == "holds")
-    sets = sorted(by, key=lambda s: (len(s.split(",")) if s else 0, s))
-    for s in sets[:12]:
-        xs = sorted(by[s])
-        p = [wilson(sum(by[s][x]), len(by[s][x])) for x in xs]
+        if r[key] is not None:
+            by[group(r["rotors"])][at(float(r[key]))].append(r["outcome"] == "holds")
+    for g in sorted(by, key=lambda g: (str(type(g)), g)):
+        xs = sorted(by[g])
+        p = [wilson(sum(by[g][x]), len(by[g][x])) for x in xs]
+        label = _label(g) if isinstance(g, str) else f"{g} rotors failed"
         ax.errorbar(
             xs,
             [v[0] for v in p],
-            yerr=[[v[0] - v[1] for v in p], [v[2] - v[0] for v in p]],
+            yerr=[[max(0.0, v[0] - v[1]) for v in p], [max(0.0, v[2] - v[0]) for v in p]],
             marker="o",
             capsize=3,
-            label=_label(s),
+            label=label,
         )
     ax.set_xlabel(xlabel)
     ax.set_ylabel("share that holds")
