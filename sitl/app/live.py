@@ -45,6 +45,7 @@ from sitl.log.nav_samples import (
 from sitl.log.scene import PathTrace, SceneModel, rotor_failed
 from sitl.log.schema import _LOG_LEVEL
 from sitl.log.state_samples import AutopilotSample, autopilot_sample
+from sitl.vehicle.runhooks import NoHooks
 
 log = logging.getLogger(__name__)
 
@@ -141,7 +142,7 @@ def live_stride(speed: float | None, physics_hz: int) -> int:
     return max(d for d in range(1, tenth + 1) if tenth % d == 0 and (d <= limit or d == 1))
 
 
-class LiveView:
+class LiveView(NoHooks):
     """The run hook of the live view (see the module docstring). `clock`: wall time (s)."""
 
     def __init__(
@@ -205,14 +206,6 @@ class LiveView:
         except Exception:  # noqa: BLE001 - the vehicle flies on whatever the live view does
             log.exception("dodeca-sitl: the live view failed: it is stopped")
             self.on_close()
-
-    def on_input(self, tick: int, item: Any, result: Any = None) -> None:
-        pass
-
-    def on_mavlink(
-        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
-    ) -> None:
-        pass
 
     def on_mavlink_frames(
         self,

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 from sitl import jitcache
+from sitl.vehicle.runhooks import NoHooks
 
 REFRESH_S = 0.25  # wall seconds between two rewrites of the line
 
@@ -53,7 +54,7 @@ class FirstRun:
             self.out.flush()
 
 
-class StatusLine:
+class StatusLine(NoHooks):
     """A run hook writing the live line to `out` (a terminal). `peers()` counts the ground
     stations the bridge serves; `log_path` is the recorder's file ("" without a log)."""
 
@@ -70,14 +71,6 @@ class StatusLine:
     def on_start(self, vehicle: Any, argv: list[str], seed: int) -> None:
         self._wall0 = time.monotonic()
         self._sim0_us = vehicle.time_us
-
-    def on_input(self, tick: int, item: Any, result: Any = None) -> None:
-        pass
-
-    def on_mavlink(
-        self, time_us: int, direction: str, peer: tuple[str, int], raw: bytes, msg: Any
-    ) -> None:
-        pass
 
     def on_tick(self, vehicle: Any) -> None:
         now = time.monotonic()
