@@ -54,6 +54,16 @@ class FirstRun:
             self.out.flush()
 
 
+def load_kernels_first(out: TextIO | None = None) -> None:
+    """The compiled kernels, before a command imports the modules that use them (an import
+    first would compile the autopilot's alone, then the plant's: `jitcache.load_kernels` compiles
+    them at once); on a cold cache with the first-run message on `out` (default stdout)."""
+    import sys
+
+    with FirstRun(out or sys.stdout):
+        jitcache.load_kernels()
+
+
 class StatusLine(NoHooks):
     """A run hook writing the live line to `out` (a terminal). `peers()` counts the ground
     stations the bridge serves; `log_path` is the recorder's file ("" without a log)."""

@@ -122,6 +122,10 @@ def run_campaign(
         if scheduler:
             client = Client(scheduler)
         else:
+            # compiled here once, before the workers start: each would compile them itself
+            from sitl.app.status import load_kernels_first
+
+            load_kernels_first(sys.stderr)
             n = workers or os.cpu_count() or 1
             cluster = LocalCluster(
                 n_workers=n,

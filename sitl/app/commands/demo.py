@@ -17,8 +17,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from sitl.app.demo import hop
+    from sitl.app.status import load_kernels_first
 
     params = load_params(args.params)
+    load_kernels_first()
     print(
         f"dodeca-sitl: airframe {params.vehicle.name} ({params.source}), {params.vehicle.mass_kg:g} kg"
     )

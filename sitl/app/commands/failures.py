@@ -61,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
 
         raise InputError("--rotors: only with --triples")
     params = load_params(args.params)
+    from sitl.app.status import load_kernels_first
+
+    load_kernels_first(sys.stderr)
     if args.triples:
         return _run_triples(params, args)
     cases = pair_cases() if args.pairs else single_cases()

@@ -239,15 +239,12 @@ def run(args: argparse.Namespace) -> int:
         )
     saved_path = Path(args.save_params) if args.save_params else None
     saved = load_saved_params(saved_path) if saved_path is not None and saved_path.exists() else {}
-    from sitl.app.status import FirstRun, StatusLine
+    from sitl.app.status import StatusLine, load_kernels_first
 
     # The kernels first (on a cold cache the two compile at once, and the fused loop in the
     # background), then the modules that import them (the runner, the vehicle, the bridge): an
     # import before would compile the autopilot's here, alone, and the plant's after it.
-    with FirstRun(sys.stdout):  # on a cold cache: "compiling the kernels", then how long
-        from sitl import jitcache
-
-        jitcache.load_kernels()
+    load_kernels_first()  # on a cold cache: "compiling the kernels", then how long
     from sitl.app.runner import DEFAULT_OUTS, Runner, freeze_startup_objects
 
     if outs is None:

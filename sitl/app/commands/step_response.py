@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -111,7 +112,10 @@ def _plot(raw: dict[str, Any], gains: str, out: Path) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sitl.app.status import load_kernels_first
+
     params = load_params(args.params)
+    load_kernels_first(sys.stderr if args.json else None)
     result, raw = run_steps(params, args.gains)
     files = _plot(raw, args.gains, Path(args.plot)) if args.plot else []
     if args.json:
