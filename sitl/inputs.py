@@ -260,6 +260,20 @@ class InjectMotorFailure:
 
 
 @dataclass(frozen=True, slots=True)
+class StartHover:
+    """Put the vehicle in trimmed hover at `alt_m` above home, armed, in `mode`
+    (`Vehicle.start_hover`): a scenario's start (the campaigns' cases), as a typed input so that
+    a log of it re-simulates (`rerun`). Not a MAVLink command."""
+
+    alt_m: float
+    mode: FlightMode = FlightMode.GUIDED
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.alt_m, (int, float)) and 0.0 < self.alt_m <= 10_000.0):
+            raise ValueError(f"hover altitude {self.alt_m!r}: expected 0 < alt_m <= 10000 m")
+
+
+@dataclass(frozen=True, slots=True)
 class GcsHeartbeat:
     """A ground station was heard from (feeds the GCS-heartbeat failsafe, which is off by default)."""
 
@@ -284,6 +298,7 @@ Command = (
     | SetParam
     | GcsHeartbeat
     | InjectMotorFailure
+    | StartHover
 )
 
 

@@ -26,6 +26,7 @@ from sitl.inputs import (
     GcsHeartbeat,
     GuidedTarget,
     InjectMotorFailure,
+    StartHover,
     Land,
     Result,
     ReturnToLaunch,
@@ -92,6 +93,11 @@ def _gcs_heartbeat(v: Any, cmd: GcsHeartbeat) -> CommandResult:
 
 
 #: command type -> handler(vehicle, command)
+def _start_hover(v: Any, c: StartHover) -> CommandResult:
+    v.start_hover(float(c.alt_m), c.mode)
+    return ACCEPTED
+
+
 _HANDLERS: dict[type, Callable[[Any, Any], CommandResult]] = {
     SetParam: lambda v, c: parameters.set_param(v, c.name, c.value),
     Arm: lambda v, c: arming.arm(v, c.force),
@@ -110,4 +116,5 @@ _HANDLERS: dict[type, Callable[[Any, Any], CommandResult]] = {
     SetMissionCurrent: _set_mission_current,
     InjectMotorFailure: lambda v, c: simparams.inject_failure(v, c),
     GcsHeartbeat: _gcs_heartbeat,
+    StartHover: _start_hover,
 }

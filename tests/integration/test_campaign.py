@@ -1,6 +1,7 @@
 """Campaigns on dask.distributed (issue 17): the 20-case example on a 2-worker LocalCluster gives
-the same row for every case as the case flown alone in this process (and its report's figures
-and page, and `campaign case` flying one again); a worker killed mid-campaign
+the same row for every case as the case flown alone in this process (the cases that did not
+hold logged, and their logs re-run identical; its report's figures and page, and `campaign case`
+flying one again); a worker killed mid-campaign
 and a client stopped and started again still give every case exactly once."""
 
 from __future__ import annotations
@@ -61,6 +62,18 @@ def test_the_example_on_two_workers_matches_each_case_flown_alone(tmp_path):
             assert _same(row[key], alone[key]), (case.case_id, key, row[key], alone[key])
     outcomes = {r["rotors"]: r["outcome"] for r in rows}
     assert outcomes[""] == "holds" and outcomes["1"] == "holds"  # no failure; one rotor
+    # the cases that did not hold have their logs, and a log re-simulates identically
+    failed = [r for r in rows if r["outcome"] != "holds"]
+    assert failed and all(r["log"] == f"logs/{r['case_id']}.mcap" for r in failed)
+    assert all(r["log"] == "" for r in rows if r["outcome"] == "holds")
+    assert sorted(p.name for p in (tmp_path / "out" / "logs").iterdir()) == sorted(
+        f"{r['case_id']}.mcap" for r in failed
+    )  # and nothing else (the held cases' logs are gone)
+    rerun = subprocess.run(
+        [sys.executable, "-m", "sitl.app.cli", "rerun", str(tmp_path / "out" / failed[0]["log"])],
+        env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert rerun.returncode == 0 and rerun.stdout.startswith("identical"), rerun.stdout
     again = run_campaign(EXAMPLE, tmp_path / "out", workers=2, dashboard=False)
     assert (again.flown, again.skipped) == (0, 20)  # nothing flown twice
     _report_and_one_case(tmp_path / "out")

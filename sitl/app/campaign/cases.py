@@ -14,11 +14,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from pathlib import Path
 from typing import Any
 
 from sitl.app.campaign.spec import Case, Scenario
 from sitl.app.failcases import outcome
-from sitl.inputs import FlightMode, Land, SetParam
+from sitl.inputs import (
+    FlightMode,
+    InjectMotorFailure,
+    Land,
+    MotorFailureType,
+    SetParam,
+    StartHover,
+)
 from sitl.params import Params
 
 SAMPLE_S = 0.02  # the figures' sampling period (sim time)
@@ -38,41 +46,58 @@ def case_params(params: Params, case: Case) -> Params:
     return dataclasses.replace(params, vehicle=vehicle, inertia=inertia)
 
 
-def fly_case(params: Params, scenario: Scenario, case: Case) -> dict[str, Any]:
-    """Fly `case`; its inputs and figures as one results row (a flat dict)."""
-    from sitl.physics.plant import FailureKind, RotorFailure
+def fly_case(
+    params: Params, scenario: Scenario, case: Case, log: Path | None = None
+) -> dict[str, Any]:
+    """Fly `case`; its inputs and figures as one results row (a flat dict). With `log`, the
+    flight is recorded there (an MCAP log that `dodeca-sitl rerun` re-simulates: every input,
+    the start in hover too, is a typed input)."""
     from sitl.vehicle.facade import Vehicle
 
     wall0 = time.perf_counter()
     p = case_params(params, case)
     v = Vehicle(p, seed=case.seed)
-    v.start_hover(scenario.alt_m)
+    rec = None
+    if log is not None:
+        from sitl.log.recorder import McapRecorder
+
+        rec = McapRecorder(log)
+        rec.on_start(v, ["dodeca-sitl", "campaign", "case", case.case_id], case.seed)
+
+    def apply(item: Any, what: str) -> None:
+        r = v.handle(item)
+        if rec is not None:
+            rec.on_input(v.tick, item, r)
+        if not r.ok:
+            raise ValueError(f"case {case.case_id}: {what}: {r.reason}")
+
+    def advance(n: int) -> None:
+        v.advance(n)
+        if rec is not None and v.tick % rec.tick_stride == 0:
+            rec.on_tick(v)
+
+    apply(StartHover(scenario.alt_m), "the start in hover")
     for name, value in (
         ("SIM_WIND_SPD", case.wind_speed_m_s),
         ("SIM_WIND_DIR", case.wind_dir_deg % 360.0),
         ("SIM_WIND_TURB", case.turbulence_m_s),
     ):
         if value:
-            r = v.handle(SetParam(name, float(value)))
-            if not r.ok:
-                raise ValueError(f"case {case.case_id}: {name} {value}: {r.reason}")
+            apply(SetParam(name, float(value)), f"{name} {value}")
     if case.battery_soc < 1.0:
-        r = v.handle(SetParam("SIM_BATT_SOC", 100.0 * case.battery_soc))
-        if not r.ok:
-            raise ValueError(f"case {case.case_id}: SIM_BATT_SOC: {r.reason}")
+        apply(SetParam("SIM_BATT_SOC", 100.0 * case.battery_soc), "SIM_BATT_SOC")
     hz = p.rates.physics_hz
     chunk = max(1, int(round(SAMPLE_S * hz)))
-    v.advance(int(round(scenario.fail_at_s * hz)))
+    before = int(round(scenario.fail_at_s * hz))  # ticks to the failure
+    for _ in range(before // chunk):
+        advance(chunk)
+    if before % chunk:
+        advance(before % chunk)
     t_fail_us = v.time_us
     home = v.plant.state().pos_ned_m
     charge0 = v.plant.state().charge_used_ah
     if case.rotors:
-        v.set_failures(
-            tuple(
-                RotorFailure(FailureKind.STOPPED) if i + 1 in case.rotors else RotorFailure()
-                for i in range(12)
-            )
-        )
+        apply(InjectMotorFailure(MotorFailureType.OFF, case.rotors), "the failure")
     end_hold_us = t_fail_us + int(scenario.hold_s * 1e6)
     end_us = end_hold_us + int(scenario.land_limit_s * 1e6)
     tilt = low = err = pos = 0.0
@@ -82,7 +107,7 @@ def fly_case(params: Params, scenario: Scenario, case: Case) -> dict[str, Any]:
     found: dict[int, int] = {}
     landing = False
     while True:
-        v.advance(chunk)
+        advance(chunk)
         st = v.plant.state()
         _, qx, qy, _ = st.q_body_to_ned
         c = 1.0 - 2.0 * (qx * qx + qy * qy)
@@ -95,6 +120,8 @@ def fly_case(params: Params, scenario: Scenario, case: Case) -> dict[str, Any]:
             err = max(err, abs(up - scenario.alt_m))
             pos = max(pos, math.hypot(st.pos_ned_m[0] - home[0], st.pos_ned_m[1] - home[1]))
         for e in v.drain_events():
+            if rec is not None:
+                rec.on_event(e)
             if e.kind == "motor_failure_detected":
                 found.setdefault(int(e.value), e.time_us)
             elif e.kind == "touchdown" and touchdown is None:
@@ -109,7 +136,7 @@ def fly_case(params: Params, scenario: Scenario, case: Case) -> dict[str, Any]:
                     break
             landing = True
             if v.mode is not FlightMode.LAND:
-                v.handle(Land())
+                apply(Land(), "LAND")
     det = (
         max((found[r] - t_fail_us) * 1e-6 for r in case.rotors)
         if case.rotors and all(r in found for r in case.rotors)
@@ -119,6 +146,8 @@ def fly_case(params: Params, scenario: Scenario, case: Case) -> dict[str, Any]:
     if touchdown_in_hold is None and v.time_us < end_hold_us:
         result = "crashes"  # it stopped flying (tilted over) before the hold ended
     st = v.plant.state()
+    if rec is not None:
+        rec.on_close()
     return {
         **case.inputs(),
         "outcome": result,

@@ -31,6 +31,7 @@ from sitl.app.campaign.spec import Case, Scenario, Spec, load_spec
 from sitl.errors import SitlError
 
 PARTS = "parts"
+LOGS = "logs"  # the MCAP logs of the cases that did not hold
 RESULTS = "results.parquet"
 
 _params_cache: dict[str, Any] = {}  # per worker process: the airframe file, loaded once
@@ -46,12 +47,28 @@ def _params(path: str | None) -> Any:
 
 
 def fly_and_write(
-    case: Case, scenario: Scenario, params_path: str | None, parts: str
+    case: Case, scenario: Scenario, params_path: str | None, parts: str, logs: bool = True
 ) -> dict[str, Any]:
-    """A worker's task: fly `case`, write its part atomically, return its row."""
-    from sitl.app.campaign.cases import fly_case
+    """A worker's task: fly `case`, write its part atomically, return its row. A case that did
+    not hold is flown again with the recorder (when `logs`): a case is a function of its inputs
+    and the recorder does not change the flight (checked: the same figures), so only those
+    cases pay for a log, kept as DIR/logs/<case id>.mcap."""
+    from sitl.app.campaign.cases import FIGURES, fly_case
 
-    row = fly_case(_params(params_path), scenario, case)
+    params = _params(params_path)
+    row = fly_case(params, scenario, case)
+    row["log"] = ""
+    if logs and row["outcome"] != "holds":
+        log_dir = Path(parts).parent / LOGS
+        log_dir.mkdir(exist_ok=True)
+        tmp_log = log_dir / f".{case.case_id}.{os.getpid()}.mcap"
+        again = fly_case(params, scenario, case, tmp_log)
+        differ = [k for k in FIGURES if again[k] != row[k] and again[k] == again[k]]
+        if differ:
+            raise RuntimeError(f"case {case.case_id}: the recorded flight differs in {differ}")
+        kept = log_dir / f"{case.case_id}.mcap"
+        os.replace(tmp_log, kept)
+        row["log"] = f"{LOGS}/{kept.name}"
     row["worker_pid"] = os.getpid()
     final = Path(parts) / f"{case.case_id}.json"
     tmp = final.with_name(f".{case.case_id}.{os.getpid()}.tmp")
@@ -97,6 +114,7 @@ def run_campaign(
     scheduler: str | None = None,
     params_path: str | None = None,
     dashboard: bool = True,
+    logs: bool = True,
     progress: Callable[[int, int, float], None] | None = None,
     client_hook: Callable[[Any], None] | None = None,
 ) -> CampaignRun:
@@ -145,6 +163,7 @@ def run_campaign(
                 scenario=spec.scenario,
                 params_path=params_path,
                 parts=str(parts),
+                logs=logs,
                 pure=False,
                 retries=3,
                 key=[f"case-{spec.digest[:8]}-{c.case_id}" for c in todo],

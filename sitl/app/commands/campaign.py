@@ -33,6 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--params", default=None, metavar="FILE", help="airframe file (default: the shipped one)"
     )
     r.add_argument("--no-dashboard", action="store_true", help="no Dask dashboard")
+    r.add_argument(
+        "--no-logs", action="store_true", help="no MCAP log of the cases that did not hold"
+    )
     rep = sub.add_parser("report", help="figures and an HTML page from DIR/results.parquet")
     rep.add_argument("out", metavar="DIR")
     one = sub.add_parser("case", help="fly one case of a spec alone, here; print its row (JSON)")
@@ -65,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             params_path=args.params,
             dashboard=not args.no_dashboard,
+            logs=not args.no_logs,
             progress=progress_bar(sys.stderr),
         )
     except KeyboardInterrupt:
