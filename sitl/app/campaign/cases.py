@@ -131,9 +131,8 @@ def fly_case(
         if touchdown is not None or now >= end_us or tilt >= 90.0:
             break
         if now >= end_hold_us and not landing:
-            if not scenario.land or v.mode is FlightMode.LAND:
-                if not scenario.land:
-                    break
+            if not scenario.land:
+                break
             landing = True
             if v.mode is not FlightMode.LAND:
                 apply(Land(), "LAND")
