@@ -92,7 +92,8 @@ def test_virtual_joystick_flies_alt_hold_and_unplugging_it_lands(start_sim):
         rig.axis(SLIDER, FULL)
         rig.until("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 4000, 40)
         rig.axis(SLIDER, 0)
-        assert rig.link.sticks[2] == 500 or rig.until("ATTITUDE", lambda m: True, 2)
+        rig.pump(0.1)
+        assert rig.link.sticks[2] == 500  # the slider centred: hold the height
         # X to the right: the right side goes down (roll +)
         rig.axis(ROLL, 24000)
         rig.until("ATTITUDE", lambda m: m.roll > 0.05, 10)
