@@ -27,9 +27,8 @@ from __future__ import annotations
 from typing import Any
 
 from mavlink_bridge.wire import mavlink
-from sitl.autopilot.estimator_layout import EkfStatus, EstimatorHealth
+from sitl.autopilot.estimator_layout import EkfStatus, EkfType, EstimatorHealth
 from sitl.autopilot.estimator_view import ekf_variance_bad
-from sitl.autopilot.kernel import EkfType
 from sitl.physics.sensors.layout import FixType, RangefinderStatus
 
 _m = mavlink

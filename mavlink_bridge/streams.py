@@ -40,7 +40,7 @@ from mavlink_bridge.wire import (
     mavlink,
     payload,
 )
-from sitl.autopilot.kernel import EkfType
+from sitl.autopilot.estimator_layout import EkfType
 from sitl.inputs import FlightMode
 from sitl.physics.airframe import ARDUPILOT_MOTOR_OF_ROTOR
 from sitl.vehicle.plant_sample import PlantSample

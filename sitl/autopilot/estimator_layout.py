@@ -27,6 +27,14 @@ from sitl.physics.layout import Field, Layout
 GRAVITY_M_S2 = 9.80665  # standard gravity, down (+z NED)
 RING = 64  # ticks of the delay ring: lags up to 63 ticks (0.252 s at 250 Hz)
 
+
+class EkfType(enum.IntEnum):
+    """AHRS_EKF_TYPE: where the loops' view of the vehicle (the kernel's S_TRUTH) comes from."""
+
+    NAVEKF3 = 3  # the estimator (ArduPilot's EKF3 number; sitl/autopilot/estimator*.py)
+    SITL = 10  # the plant's true state (ArduPilot's SITL 'truth' type)
+
+
 # --- the error state: the covariance's row and column order ----------------------------------
 ERROR = Layout(
     "error",

@@ -35,7 +35,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from sitl.autopilot.estimator_layout import E_POS, E_QUAT, E_RATES_LPF, E_VEL
+from sitl.autopilot.estimator_layout import E_POS, E_QUAT, E_RATES_LPF, E_VEL, EkfType
 from sitl.autopilot.navigation import estimator_needs_python, estimator_tick
 from sitl.jitcache import entry_point
 from sitl.physics.layout import X_CHARGE, X_MOTOR, X_POS, X_QUAT, X_RATES, X_VEL
@@ -176,13 +176,6 @@ class YawMode(enum.IntEnum):
 
 # (The modes are stored in `s` as floats; compiled code compares `int(s[i])` with a member,
 # since numba has no float <-> IntEnum cast, and writes a member's `.value`.)
-
-
-class EkfType(enum.IntEnum):
-    """AHRS_EKF_TYPE: where the loops' view of the vehicle (S_TRUTH) comes from."""
-
-    NAVEKF3 = 3  # the estimator (ArduPilot's EKF3 number; sitl/autopilot/estimator*.py)
-    SITL = 10  # the plant's true state (ArduPilot's SITL 'truth' type)
 
 
 class Op(enum.IntEnum):

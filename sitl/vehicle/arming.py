@@ -12,9 +12,8 @@ from __future__ import annotations
 from typing import Any
 
 from sitl.autopilot.control import DEG, ZMode
-from sitl.autopilot.estimator_layout import EstimatorHealth
+from sitl.autopilot.estimator_layout import EkfType, EstimatorHealth
 from sitl.autopilot.events import EventKind
-from sitl.autopilot.kernel import EkfType
 from sitl.inputs import ACCEPTED, CommandResult, FlightMode, Result, Severity
 from sitl.physics.sensors.layout import FixType
 from sitl.vehicle import events, flightmodes

@@ -18,10 +18,9 @@ from collections.abc import Iterable
 from typing import Any
 
 from sitl.autopilot import kernel as ap_kernel
-from sitl.autopilot.estimator_layout import EkfStatus, EstimatorHealth
+from sitl.autopilot.estimator_layout import EkfStatus, EkfType, EstimatorHealth
 from sitl.autopilot.estimator_view import ekf_variance_bad
 from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
-from sitl.autopilot.kernel import EkfType
 from sitl.autopilot.navigation import estimator_word
 from sitl.inputs import FlightMode, Severity
 from sitl.physics.layout import X_CHARGE

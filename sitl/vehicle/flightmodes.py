@@ -15,9 +15,8 @@ from typing import Any
 
 from sitl.autopilot import kernel as ap_kernel
 from sitl.autopilot.control import DEG, XyMode, YawMode, ZMode
-from sitl.autopilot.estimator_layout import EkfStatus
+from sitl.autopilot.estimator_layout import EkfStatus, EkfType
 from sitl.autopilot.events import EventKind, Failsafe, RtlPhase
-from sitl.autopilot.kernel import EkfType
 from sitl.autopilot.pilot import shape_stick, throttle_to_climb, throttle_to_thrust
 from sitl.autopilot.truth import Truth
 from sitl.inputs import (

@@ -26,8 +26,8 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from sitl.autopilot import kernel as ap_kernel
+from sitl.autopilot.estimator_layout import EkfType
 from sitl.autopilot.events import Failsafe
-from sitl.autopilot.kernel import EkfType
 from sitl.inputs import FlightMode
 from sitl.vehicle import arming, failsafes, flightmodes, parameters, wind
 from sitl.vehicle.wind import TURB_TICKS

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from sitl.autopilot.kernel import EkfType
+from sitl.autopilot.estimator_layout import EkfType
 from sitl.params import Params
 
 

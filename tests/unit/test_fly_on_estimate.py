@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 from pinned import on_estimate, on_truth
 
-from sitl.autopilot.estimator_layout import EstimatorHealth
-from sitl.autopilot.kernel import EkfType
+from sitl.autopilot.estimator_layout import EkfType, EstimatorHealth
 from sitl.inputs import Arm, FlightMode, GuidedTarget, SetMode, SetParam, Takeoff
 from sitl.params import Params
 from sitl.physics.sensors.layout import FixType, Sensor

@@ -85,7 +85,11 @@ def run(args: argparse.Namespace) -> int:
 
 def _case(args: argparse.Namespace) -> int:
     import json
+    import sys
 
+    from sitl.app.status import load_kernels_first
+
+    load_kernels_first(sys.stderr)  # before the case's modules import them
     from sitl.app.campaign.cases import fly_case
     from sitl.app.campaign.spec import load_spec
     from sitl.params import load_params

@@ -78,6 +78,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from sitl.app.status import load_kernels_first
+
+    load_kernels_first(sys.stderr)  # before the reader and the vehicle import them
     from sitl.log.reader import read_log
 
     overrides = [_parse_set(s) for s in args.set]

@@ -22,6 +22,7 @@ import math
 import random
 import shutil
 import socket
+import sys
 import tempfile
 import threading
 import time
@@ -323,6 +324,9 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.minutes) and 0 < args.minutes <= 10_000):
         raise SitlError(f"--minutes {args.minutes!r}: expected a positive number up to 10000")
     params = load_params(args.params)
+    from sitl.app.status import load_kernels_first
+
+    load_kernels_first(sys.stderr)  # before the modules that import them
     if not args.battery:
         params = dataclasses.replace(
             params, battery=dataclasses.replace(params.battery, unlimited=True)
