@@ -63,15 +63,28 @@ class InertiaParams:
 
 @dataclass(frozen=True, slots=True)
 class GeometryParams:
+    """Where the hubs, the gear and the sensors are, about the airframe's geometric centre (the
+    nominal CG, the autopilot's), and where the CG really is (`cg_offset_frd_m`)."""
+
     arm_length_m: float = _num(0.0, 100.0, lo_open=True)
     upper_rotor_z_m: float = _num(-10.0, 10.0)
     lower_rotor_z_m: float = _num(-10.0, 10.0)
     rotor_diameter_m: float = _num(0.0, 20.0, lo_open=True)
-    # Landing gear: two skids, their contact lines `gear_height_m` below the CG (body z), at
+    # Landing gear: two skids, their contact lines `gear_height_m` below the centre (body z), at
     # y = +-gear_track_m / 2, from x = -gear_length_m / 2 to +gear_length_m / 2
     gear_height_m: float = _num(0.0, 20.0, lo_open=True)
     gear_track_m: float = _num(0.0, 50.0)
     gear_length_m: float = _num(0.0, 50.0)
+    # The CG's offset from the geometric centre (m, body FRD; optional, default 0: the nominal
+    # vehicle). The plant places the hubs, the gear and the sensors about the shifted CG; the
+    # autopilot keeps the nominal geometry (docs/physics.md, "CG offset").
+    cg_offset_frd_m: tuple[float, ...] = field(
+        default=(0.0, 0.0, 0.0), metadata={"lo": -1.0, "hi": 1.0, "lo_open": False}
+    )
+    # The mass (kg) whose move from the centre made the offset: its parallel-axis term
+    # m (1 - m / M) (|s|^2 E - s s^T), s = M d / m, is added to the inertia about the CG. 0 (the
+    # default): the offset leaves the inertia as given (the file's inertia is about the CG).
+    cg_moved_mass_kg: float = field(default=0.0, metadata={"lo": 0.0, "hi": 1e5})
 
 
 @dataclass(frozen=True, slots=True)
@@ -594,6 +607,15 @@ def _check_cross(p: Params, file: str) -> None:
             "a rate that divides 1 s into whole microseconds",
         )
     g = p.geometry
+    if len(g.cg_offset_frd_m) != 3:
+        raise ParamError(file, "geometry.cg_offset_frd_m", list(g.cg_offset_frd_m), "3 numbers")
+    if g.cg_moved_mass_kg > p.vehicle.mass_kg:
+        raise ParamError(
+            file,
+            "geometry.cg_moved_mass_kg",
+            g.cg_moved_mass_kg,
+            f"at most the vehicle's mass, {p.vehicle.mass_kg:g} kg",
+        )
     low_rotor_z = max(g.upper_rotor_z_m, g.lower_rotor_z_m)
     if g.gear_height_m <= low_rotor_z:
         raise ParamError(

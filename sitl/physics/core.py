@@ -77,7 +77,11 @@ class Core:
         seed = sensor_seed if sensor_seed is not None else default_sensor_seed()
         #: the sensor models (their arrays moved into the work array's tail, `sense.py`)
         self.sensors = SensorBank.from_seed(
-            params.sensors, seed, physics_hz=params.rates.physics_hz, home_alt_m=params.home.alt_m
+            params.sensors,
+            seed,
+            physics_hz=params.rates.physics_hz,
+            home_alt_m=params.home.alt_m,
+            cg_frd_m=model.cg_offset_m,
         )
         sens_at = W_SIZE + const.size
         # the state, then the constants, then the sensors' arrays

@@ -21,6 +21,7 @@ import numpy as np
 
 from sitl.physics.jit import hot, inner
 from sitl.physics.layout import (
+    C_CG,
     C_GEAR_A,
     C_GEAR_B,
     C_GEAR_H,
@@ -47,10 +48,16 @@ from sitl.rotations import body_to_ned, dcm_of, euler_of, ned_to_heading, quat_o
 def contact_drop(x: np.ndarray, xo: int, c: np.ndarray) -> float:
     """How far the lowest skid end lies below the level-landed gear plane at the attitude of the
     state at x[xo:] (m; 0 when level) if the gear touches down there (module docstring), else
-    NaN."""
+    NaN. The skids are centred at -d from the CG (the CG offset d, `Model`): their ends at
+    (+-a - d_x, +-b - d_y, h), the lowest at z_cg + |r20| a + |r21| b - (r20 d_x + r21 d_y) + r22 h."""
     r = dcm_of(x[xo + X_QUAT], x[xo + X_QUAT + 1], x[xo + X_QUAT + 2], x[xo + X_QUAT + 3])
     r20, r21, r22 = r[6], r[7], r[8]
-    drop = abs(r20) * c[C_GEAR_A] + abs(r21) * c[C_GEAR_B] - (1.0 - r22) * c[C_GEAR_H]
+    drop = (
+        abs(r20) * c[C_GEAR_A]
+        + abs(r21) * c[C_GEAR_B]
+        - (r20 * c[C_CG] + r21 * c[C_CG + 1])
+        - (1.0 - r22) * c[C_GEAR_H]
+    )
     z = x[xo + X_POS + 2]
     if z + drop > 0.0 and (
         z > 0.0 or r20 * x[xo + X_VEL] + r21 * x[xo + X_VEL + 1] + r22 * x[xo + X_VEL + 2] > 0.0

@@ -8,6 +8,12 @@ constant enters: motors (eq. 25) `motor_*`, `current_limit_a`; rotors (eqs. 6, 9
 ground effect (airframe.md 4.3) `rotor_quarter_radius_m`, `ge_knee_m`, `ge_low`; rigid body
 (eq. 2) `mass_kg`, `inertia`, `inertia_inv`; body drag `half_rho_cda`; the battery
 (airframe.md 4.5) and the ESC gains (eq. 26) come from `Params` in `plant_const`.
+
+The CG offset d (`geometry.cg_offset_frd_m`, from the geometric centre the airframe file gives
+the hubs, the gear and the sensors about): every position here is from the true CG, so the hubs
+are at r_i - d, the ground plane at gear_h - d_z and the skids centred at -d (`ground`), the
+inertia about the CG (`inertia_about_cg`). The autopilot's geometry stays the nominal one
+(`airframe.rotor_layout`). d = 0 gives the nominal vehicle bit for bit (x - 0.0 is x).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from sitl.physics.airframe import N_ARMS, N_ROTORS, rotor_layout
 from sitl.physics.layout import (
     C_ARMS,
     C_CDA,
+    C_CG,
     C_DIAG,
     C_DT,
     C_ESC_EFF,
@@ -72,14 +79,15 @@ class Model:
     inertia: tuple[tuple[float, float, float], ...]
     inertia_inv: tuple[tuple[float, float, float], ...]
     inertia_diagonal: bool
-    rx: tuple[float, ...]
+    cg_offset_m: tuple[float, float, float]  # d: the CG from the geometric centre (m, FRD)
+    rx: tuple[float, ...]  # hubs from the CG (m, FRD): the layout's less d
     ry: tuple[float, ...]
     rz: tuple[float, ...]
     spin: tuple[float, ...]
     rotors: tuple[tuple[int, float, float, float, float], ...]  # (index, x, y, z, spin)
     arms: tuple[tuple[int, int, float, float], ...]  # (upper index, lower index, x, y)
-    hub_radius_sq: float  # x^2 + y^2 of every hub (m^2): all arms are one length
-    z_upper: float  # every upper rotor's hub z (m, FRD)
+    hub_radius_sq: float  # R^2 - (d_x^2 + d_y^2), R the arm length (m^2): see rotors.h_drag
+    z_upper: float  # every upper rotor's hub z from the CG (m, FRD)
     z_lower: float
     k_t: float
     k_d: float
@@ -95,7 +103,8 @@ class Model:
     current_limit_a: float
     unlimited_battery: bool
     esc_efficiency: float
-    gear_height_m: float  # the ground is at z_ned = gear_height_m (the landed CG is at z = 0)
+    gear_height_m: float  # the ground is at z_ned = gear_height_m (the landed CG is at z = 0):
+    # the skids' height below the centre less d_z
     gear_half_length_m: float
     gear_half_track_m: float
     rotor_quarter_radius_m: float  # R/4 of the ground-effect formula
@@ -105,7 +114,11 @@ class Model:
     @staticmethod
     def from_params(p: Params) -> Model:
         lay = rotor_layout(p)
-        inertia = p.inertia.matrix()
+        inertia = inertia_about_cg(p)
+        dx, dy, dz = (float(v) for v in p.geometry.cg_offset_frd_m)
+        rx = tuple(x - dx for x in lay.x_m)
+        ry = tuple(y - dy for y in lay.y_m)
+        rz = tuple(z - dz for z in lay.z_m)
         d = p.drag
         half_rho = 0.5 * p.environment.air_density_kg_m3
         r4, knee, low = _ground_effect_constants(
@@ -121,17 +134,16 @@ class Model:
             inertia_diagonal=all(
                 inertia[a][b] == 0.0 for a in range(3) for b in range(3) if a != b
             ),
-            rx=lay.x_m,
-            ry=lay.y_m,
-            rz=lay.z_m,
+            cg_offset_m=(dx, dy, dz),
+            rx=rx,
+            ry=ry,
+            rz=rz,
             spin=tuple(float(s) for s in lay.spin),
-            rotors=tuple(
-                (i, lay.x_m[i], lay.y_m[i], lay.z_m[i], float(lay.spin[i])) for i in range(N_ROTORS)
-            ),
-            arms=tuple((j, j + N_ARMS, lay.x_m[j], lay.y_m[j]) for j in range(N_ARMS)),
-            hub_radius_sq=p.geometry.arm_length_m**2,
-            z_upper=lay.z_m[0],
-            z_lower=lay.z_m[N_ARMS],
+            rotors=tuple((i, rx[i], ry[i], rz[i], float(lay.spin[i])) for i in range(N_ROTORS)),
+            arms=tuple((j, j + N_ARMS, rx[j], ry[j]) for j in range(N_ARMS)),
+            hub_radius_sq=p.geometry.arm_length_m**2 - (dx * dx + dy * dy),
+            z_upper=rz[0],
+            z_lower=rz[N_ARMS],
             k_t=p.rotor.thrust_coeff_n_per_rad_s2,
             k_d=p.rotor.torque_coeff_nm_per_rad_s2,
             eta_t=p.coax.thrust_factor,
@@ -146,7 +158,7 @@ class Model:
             current_limit_a=p.motor.current_limit_a,
             unlimited_battery=p.battery.unlimited,
             esc_efficiency=p.motor.esc_efficiency,
-            gear_height_m=p.geometry.gear_height_m,
+            gear_height_m=p.geometry.gear_height_m - dz,
             gear_half_length_m=0.5 * p.geometry.gear_length_m,
             gear_half_track_m=0.5 * p.geometry.gear_track_m,
             rotor_quarter_radius_m=r4,
@@ -226,6 +238,7 @@ def model_const(m: Model) -> np.ndarray:
         if k != j + N_ARMS:
             raise ValueError(f"arm {j + 1}: lower rotor index {k}, expected {j + N_ARMS}")
         c[C_ARMS + 2 * j : C_ARMS + 2 * j + 2] = (xj, yj)
+    c[C_CG], c[C_CG + 1] = m.cg_offset_m[0], m.cg_offset_m[1]
     c[C_ESC_EFF] = m.esc_efficiency
     c[C_GEAR_H], c[C_GEAR_A], c[C_GEAR_B] = (
         m.gear_height_m,
@@ -255,6 +268,28 @@ def plant_const(params: Params, m: Model) -> np.ndarray:
     c[C_TIP_SIDE] = v.tipover_side_speed_m_s
     battery.put_constants(c, params.battery, dt_s)
     return c
+
+
+def inertia_about_cg(p: Params) -> tuple[tuple[float, float, float], ...]:
+    """The inertia tensor about the true CG (kg m^2, FRD): the file's, plus, when the offset d
+    came from moving a mass m (`geometry.cg_moved_mass_kg` > 0) from the centre by
+    s = M d / m, its parallel-axis term m (1 - m/M) (|s|^2 E - s s^T) (the moved mass's about
+    the new CG, less the whole vehicle's about the old point: docs/plant.md, "CG offset")."""
+    base = p.inertia.matrix()
+    m_moved = p.geometry.cg_moved_mass_kg
+    d = [float(v) for v in p.geometry.cg_offset_frd_m]
+    if m_moved <= 0.0 or not any(d):
+        return base
+    mass = p.vehicle.mass_kg
+    s = [mass * v / m_moved for v in d]
+    k = m_moved * (1.0 - m_moved / mass)
+    s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+
+    def row(a: int) -> tuple[float, float, float]:
+        e = [base[a][b] + k * ((s2 if a == b else 0.0) - s[a] * s[b]) for b in range(3)]
+        return (e[0], e[1], e[2])
+
+    return (row(0), row(1), row(2))
 
 
 def _inverse3(a: tuple[tuple[float, float, float], ...]) -> tuple[tuple[float, float, float], ...]:

@@ -15,7 +15,9 @@ upper's wake, ground effect, and the rotors' in-plane (H) drag.
   z_ned = gear_height (the landed CG is at z = 0): a hub's height is gear_h - z_cg - (R r_hub)_z.
 - H drag: -k_h w_i (v_air + omega x r_i)_xy at each hub, linear in w_i, so the sums of w_i,
   x_i w_i, y_i w_i per rotor level (all uppers share one z, all lowers another, and every hub is
-  one arm length from the z axis) give its force and moment (`h_drag`).
+  one arm length R from the geometric centre's z axis) give its force and moment (`h_drag`).
+  The hubs r_i are from the CG, which may sit d from the centre: then
+  sum (x_i^2 + y_i^2) w_i = (R^2 - |d_xy|^2) sum w_i - 2 (d_x sum x_i w_i + d_y sum y_i w_i).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 from sitl.physics.airframe import N_ROTORS
 from sitl.physics.jit import hot, inner
 from sitl.physics.layout import (
+    C_CG,
     C_ETA_Q,
     C_ETA_T,
     C_GE_KNEE,
@@ -130,7 +133,8 @@ def h_drag(
     s_w = su + sl
     s_wx = sxu + sxl
     s_wy = syu + syl
-    s_wrr = c[C_R2] * s_w  # sum of (x_i^2 + y_i^2) w_i
+    # sum of (x_i^2 + y_i^2) w_i; C_R2 = R^2 - |d|^2 (module docstring; d = 0: R^2 s_w)
+    s_wrr = c[C_R2] * s_w - 2.0 * (c[C_CG] * s_wx + c[C_CG + 1] * s_wy)
     s_wz = zu * su + zl * sl
     s_wzz = zu * zu * su + zl * zl * sl
     s_wxz = zu * sxu + zl * sxl

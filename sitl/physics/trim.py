@@ -7,7 +7,8 @@ held at zero, and a lower rotor whose upper rotor has failed gets its isolated t
 The trim is for a height (`alt_m` above the landed CG, i.e. the altitude the vehicle reports;
 by default infinite: out of ground effect, the allocator's model): each rotor's thrust carries its
 ground effect there (rotors.ge_ratio: +0.03 % at 10 m, +2.6 % for a lower rotor standing
-on the gear).
+on the gear). It is the plant's trim: with a CG offset the hubs are placed about the true CG
+(`Model`), so the thrusts balance the moment m g x d that the offset adds.
 `hover_wrench` evaluates the plant's own (compiled) dynamics at the trim, so tests can check it.
 """
 
@@ -50,7 +51,7 @@ def hover_trim(params: Params, failed: Iterable[int] = (), alt_m: float = math.i
     level[X_QUAT] = 1.0
     level[X_POS + 2] = -float(alt_m)
     ground = [dynamics.ground_effect(h, model) for h in dynamics.rotor_heights_m(level, model)]
-    lay = rotor_layout(params)
+    lay = rotor_layout(params)  # (the spins; the hubs are the plant's, from the true CG)
     r, c = params.rotor, params.coax
     a = np.zeros((4, N_ROTORS))
     for i in range(N_ROTORS):
@@ -60,7 +61,7 @@ def hover_trim(params: Params, failed: Iterable[int] = (), alt_m: float = math.i
         wake = lower and (i - N_ARMS) not in dead
         kt = r.thrust_coeff_n_per_rad_s2 * (c.thrust_factor if wake else 1.0) * ground[i]
         kd = r.torque_coeff_nm_per_rad_s2 * (c.torque_factor if wake else 1.0)
-        a[:, i] = (kt, -lay.y_m[i] * kt, lay.x_m[i] * kt, -lay.spin[i] * kd)
+        a[:, i] = (kt, -model.ry[i] * kt, model.rx[i] * kt, -lay.spin[i] * kd)
     b = np.array([params.vehicle.mass_kg * params.environment.gravity_m_s2, 0.0, 0.0, 0.0])
     alive = [i for i in range(N_ROTORS) if i not in dead]
     sub = a[:, alive]

@@ -168,15 +168,22 @@ def _lag_ticks(lag_ms: float, physics_hz: int) -> int:
     return ticks
 
 
-def params_array(params: SensorsParams, physics_hz: int, home_alt_m: float) -> np.ndarray:
-    """The PARAMS array for `params` at `physics_hz`, no faults set."""
+def params_array(
+    params: SensorsParams,
+    physics_hz: int,
+    home_alt_m: float,
+    cg_frd_m: Sequence[float] = (0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """The PARAMS array for `params` at `physics_hz`, no faults set. The sensors' places are
+    given about the airframe's geometric centre; their lever arms are from the CG, which sits
+    `cg_frd_m` (m, FRD) from it (`geometry.cg_offset_frd_m`)."""
     p = np.zeros(L.P_SIZE)
     dt = 1.0 / physics_hz
     p[L.P_DT] = dt
     p[L.P_DT_US] = 1_000_000 // physics_hz
     imu = params.imu
     root_fs = math.sqrt(physics_hz)
-    p[L.P_IMU_POS : L.P_IMU_POS + 3] = imu.pos_frd_m
+    p[L.P_IMU_POS : L.P_IMU_POS + 3] = [a - d for a, d in zip(imu.pos_frd_m, cg_frd_m, strict=True)]
     p[L.P_G_WHITE] = imu.gyro_noise_density_rad_s_rt_hz * root_fs
     bias_period = max(1, physics_hz // L.IMU_BIAS_HZ)
     dt_bias = bias_period * dt
@@ -238,7 +245,7 @@ def params_array(params: SensorsParams, physics_hz: int, home_alt_m: float) -> n
     p[L.P_RNG_MIN] = r.min_m
     p[L.P_RNG_MAX] = r.max_m
     p[L.P_RNG_NOISE] = r.noise_m
-    p[L.P_RNG_POS : L.P_RNG_POS + 3] = r.pos_frd_m
+    p[L.P_RNG_POS : L.P_RNG_POS + 3] = [a - d for a, d in zip(r.pos_frd_m, cg_frd_m, strict=True)]
     # ArduPilot's LowPassFilter gain dt / (dt + 1 / (2 pi f_c)), for the vibration metric
     for slot, hz in ((L.P_VIBE_FLOOR_GAIN, L.VIBE_FLOOR_HZ), (L.P_VIBE_GAIN, L.VIBE_HZ)):
         p[slot] = dt / (dt + 1.0 / (2.0 * math.pi * hz))
@@ -266,6 +273,7 @@ class SensorBank:
         physics_hz: int,
         home_alt_m: float,
         block_samples: int = 1024,
+        cg_frd_m: Sequence[float] = (0.0, 0.0, 0.0),
     ) -> None:
         if len(generators) != L.N_SENSORS:
             raise ValueError(f"{len(generators)} generators: expected one per sensor (5)")
@@ -279,7 +287,7 @@ class SensorBank:
         self.truth = np.zeros(L.U_SIZE)
         self.truth[L.U_QUAT] = 1.0
         #: parameters and fault slots (PARAMS layout)
-        self.p = params_array(params, self.physics_hz, home_alt_m)
+        self.p = params_array(params, self.physics_hz, home_alt_m, cg_frd_m)
         #: model state (STATE layout) and outputs (OUTPUT layout)
         self.z = np.zeros(L.Z_SIZE)
         self.y = np.zeros(L.Y_SIZE)
@@ -306,11 +314,18 @@ class SensorBank:
         physics_hz: int,
         home_alt_m: float,
         block_samples: int = 1024,
+        cg_frd_m: Sequence[float] = (0.0, 0.0, 0.0),
     ) -> SensorBank:
-        """A bank whose five streams are `seed.spawn(5)`'s children, in `Sensor` order."""
+        """A bank whose five streams are `seed.spawn(5)`'s children, in `Sensor` order; its
+        lever arms from a CG `cg_frd_m` (m, FRD) from the geometric centre."""
         gens = [np.random.Generator(np.random.PCG64(c)) for c in seed.spawn(L.N_SENSORS)]
         return cls(
-            params, gens, physics_hz=physics_hz, home_alt_m=home_alt_m, block_samples=block_samples
+            params,
+            gens,
+            physics_hz=physics_hz,
+            home_alt_m=home_alt_m,
+            block_samples=block_samples,
+            cg_frd_m=cg_frd_m,
         )
 
     # --- the compiled caller's side ------------------------------------------------------------
