@@ -83,3 +83,64 @@ def test_a_scenario_mistake_names_its_key(tmp_path):
     p.write_text("not toml [")
     with pytest.raises(SitlError, match="not TOML"):
         load_spec(p)
+
+
+CG_FAULTS = """rotors = [[], [1, 7]]
+cg_offset_m = {x = [0.0, 0.08], y = -0.03}
+inertia_scale = [1.0, 1.2]
+sensor_faults = [{}, {SIM_GPS1_ENABLE = 0}, {SIM_MAG1_FAIL = 1}]
+"""
+
+
+def test_cg_offset_inertia_scale_and_sensor_faults_are_axes_recorded_in_the_row(tmp_path):
+    s = _spec(tmp_path, CG_FAULTS)
+    assert len(s.cases) == 2 * 3 * 2 * 2
+    assert {(c.cg_x_m, c.cg_y_m) for c in s.cases} == {(0.0, -0.03), (0.08, -0.03)}
+    assert {c.inertia_scale for c in s.cases} == {1.0, 1.2}
+    assert {c.sensor_faults for c in s.cases} == {
+        (),
+        (("SIM_GPS1_ENABLE", 0.0),),
+        (("SIM_MAG1_FAIL", 1.0),),
+    }
+    row = s.cases[-1].inputs()
+    assert row["rotors"] == "1,7" and row["sensor_faults"] == "SIM_MAG1_FAIL=1"
+    assert (row["cg_x_m"], row["cg_y_m"], row["inertia_scale"]) == (0.08, -0.03, 1.2)
+    plain = _spec(tmp_path, "rotors = [[1]]\n").cases[0].inputs()
+    assert (plain["cg_x_m"], plain["cg_y_m"], plain["inertia_scale"]) == (0.0, 0.0, 1.0)
+    assert plain["sensor_faults"] == ""
+
+
+def test_a_sampled_design_draws_the_cg_and_picks_fault_sets(tmp_path):
+    text = (
+        'rotors = "singles"\ncg_offset_m = {x = {lo = -0.1, hi = 0.1}, y = {lo = -0.05, hi = 0.05}}\n'
+        "inertia_scale = {lo = 0.8, hi = 1.25}\n"
+        "sensor_faults = [{}, {SIM_BARO_DISABLE = 1}]\n"
+        '[design]\nkind = "lhs"\nn = 32\n'
+    )
+    s = _spec(tmp_path, text)
+    assert len(s.cases) == 32
+    assert all(-0.1 <= c.cg_x_m <= 0.1 and -0.05 <= c.cg_y_m <= 0.05 for c in s.cases)
+    assert all(0.8 <= c.inertia_scale <= 1.25 for c in s.cases)
+    assert {c.sensor_faults for c in s.cases} == {(), (("SIM_BARO_DISABLE", 1.0),)}
+    assert len({c.cg_x_m for c in s.cases}) == 32
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ("cg_offset_m = 0.1\n", "vary.cg_offset_m: 0.1: expected a table"),
+        ("cg_offset_m = {z = 0.1}\n", "vary.cg_offset_m.z: unknown key"),
+        ("cg_offset_m = {x = [0.0, 0.9]}\n", "vary.cg_offset_m.x: 0.9"),
+        ("cg_offset_m = {y = {lo = 0.0, hi = 0.1}}\n", "vary.cg_offset_m.y: a range"),
+        ("inertia_scale = 0.0\n", "vary.inertia_scale: 0.0"),
+        ("sensor_faults = [{SIM_GPS9 = 1}]\n", "vary.sensor_faults.SIM_GPS9: unknown"),
+        ("sensor_faults = [{SIM_GPS1_ENABLE = 0.5}]\n", "vary.sensor_faults.SIM_GPS1_ENABLE: 0.5"),
+        ("sensor_faults = [{SIM_MAG1_FAIL = 3}]\n", "vary.sensor_faults.SIM_MAG1_FAIL: 3"),
+        ('sensor_faults = ["gps"]\n', "vary.sensor_faults: 'gps'"),
+        ("sensor_faults = []\n", "vary.sensor_faults: an empty list"),
+    ],
+)
+def test_a_mistake_in_the_new_inputs_is_one_error_naming_the_key(tmp_path, text, key):
+    with pytest.raises(SitlError, match=key.replace("[", r"\[").replace("{", r"\{")) as err:
+        _spec(tmp_path, text)
+    assert str(err.value).count("vary.") == 1  # one error, one key

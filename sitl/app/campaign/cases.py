@@ -1,7 +1,8 @@
 """One campaign case flown headless (no sockets), deterministic from its own seed
-(`fly_case`): hover at the scenario's height in GUIDED (trimmed, armed: `Vehicle.start_hover`),
-the wind and the battery set as the SIM_* parameters would, the rotors stopped at fail_at_s (the
-autopilot is not told), a hold of hold_s, then LAND.
+(`fly_case`): the airframe with the case's mass, CG offset and inertia scale (`case_params`),
+hover at the scenario's height in GUIDED (trimmed, armed: `Vehicle.start_hover`), the wind and
+the battery set as the SIM_* parameters would, the rotors stopped and the sensor faults (SIM_*
+parameters) set at fail_at_s (the autopilot is told of neither), a hold of hold_s, then LAND.
 
 The outcome is the failures command's (`sitl.app.failcases.outcome`, OUTCOME_LIMITS): `holds`
 (airborne through the hold, within 1 m of its height, tilt under 30 deg), `lands` (came down
@@ -33,17 +34,29 @@ SAMPLE_S = 0.02  # the figures' sampling period (sim time)
 
 
 def case_params(params: Params, case: Case) -> Params:
-    """The airframe with the case's mass, its inertia scaled with it (the same shape, the CG
-    where it was: a uniform change of the mass distribution)."""
-    if case.mass_kg is None:
-        return params
-    k = case.mass_kg / params.vehicle.mass_kg
-    i = params.inertia
-    inertia = dataclasses.replace(
-        i, **{f.name: getattr(i, f.name) * k for f in dataclasses.fields(i)}
-    )
-    vehicle = dataclasses.replace(params.vehicle, mass_kg=case.mass_kg)
-    return dataclasses.replace(params, vehicle=vehicle, inertia=inertia)
+    """The airframe of `case`: its mass, the inertia scaled with it (the same shape: a uniform
+    change of the mass distribution) and by `inertia_scale`, and the CG moved by (cg_x_m,
+    cg_y_m) from where the file puts it (the geometric centre by default). The offset is the
+    plant's alone: the autopilot keeps the nominal geometry (docs/plant.md, "CG offset"); the
+    inertia about the CG is the scaled one, plus the file's `cg_moved_mass_kg` term if any."""
+    out = params
+    k = case.inertia_scale
+    if case.mass_kg is not None:
+        k *= case.mass_kg / params.vehicle.mass_kg
+        vehicle = dataclasses.replace(params.vehicle, mass_kg=case.mass_kg)
+        out = dataclasses.replace(out, vehicle=vehicle)
+    if k != 1.0:
+        i = params.inertia
+        inertia = dataclasses.replace(
+            i, **{f.name: getattr(i, f.name) * k for f in dataclasses.fields(i)}
+        )
+        out = dataclasses.replace(out, inertia=inertia)
+    if case.cg_x_m or case.cg_y_m:
+        g = params.geometry
+        x, y, z = g.cg_offset_frd_m
+        cg = (x + case.cg_x_m, y + case.cg_y_m, z)
+        out = dataclasses.replace(out, geometry=dataclasses.replace(g, cg_offset_frd_m=cg))
+    return out
 
 
 def fly_case(
@@ -98,6 +111,8 @@ def fly_case(
     charge0 = v.plant.state().charge_used_ah
     if case.rotors:
         apply(InjectMotorFailure(MotorFailureType.OFF, case.rotors), "the failure")
+    for name, value in case.sensor_faults:
+        apply(SetParam(name, value), f"{name} {value:g}")
     end_hold_us = t_fail_us + int(scenario.hold_s * 1e6)
     end_us = end_hold_us + int(scenario.land_limit_s * 1e6)
     tilt = low = err = pos = 0.0

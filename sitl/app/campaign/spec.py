@@ -17,6 +17,9 @@
     wind_dir_deg = 270.0
     turbulence_m_s = 0.0           # SIM_WIND_TURB
     battery_soc = 1.0              # state of charge at the start (0..1)
+    cg_offset_m = {x = [0.0, 0.05], y = 0.0}   # the CG from the centre (m, FRD; the plant's only)
+    inertia_scale = 1.0            # times the inertia (after the mass's scaling)
+    sensor_faults = [{}, {SIM_GPS1_ENABLE = 0}, {SIM_MAG1_FAIL = 1}]   # SIM_* sets at fail_at_s
 
     [design]
     kind = "grid"                  # grid (every combination) | sobol | lhs (scipy.stats.qmc)
@@ -43,6 +46,7 @@ import numpy as np
 
 from sitl.errors import SitlError
 from sitl.physics.airframe import N_ARMS
+from sitl.vehicle.simparams import SENSOR_FAULTS
 
 # each varied input: (lowest, highest) accepted
 RANGES: dict[str, tuple[float, float]] = {
@@ -51,6 +55,9 @@ RANGES: dict[str, tuple[float, float]] = {
     "wind_dir_deg": (0.0, 360.0),
     "turbulence_m_s": (0.0, 10.0),
     "battery_soc": (0.05, 1.0),
+    "cg_x_m": (-0.5, 0.5),
+    "cg_y_m": (-0.5, 0.5),
+    "inertia_scale": (0.25, 4.0),
 }
 DEFAULTS = {
     "mass_kg": None,
@@ -58,7 +65,14 @@ DEFAULTS = {
     "wind_dir_deg": 0.0,
     "turbulence_m_s": 0.0,
     "battery_soc": 1.0,
+    "cg_x_m": 0.0,
+    "cg_y_m": 0.0,
+    "inertia_scale": 1.0,
 }
+#: where each axis is in the spec (its key in errors): the CG's two are one table
+SPEC_KEY = {"cg_x_m": "vary.cg_offset_m.x", "cg_y_m": "vary.cg_offset_m.y"}
+#: the SIM_* sensor faults a case may set: name -> (integer, lowest, highest)
+FAULTS = {f.name: (f.is_int, float(f.lo), float(f.hi)) for f in SENSOR_FAULTS}
 SCENARIO = {
     "alt_m": (10.0, 1.0, 100.0),
     "fail_at_s": (1.0, 0.0, 600.0),
@@ -81,6 +95,10 @@ class Case:
     wind_dir_deg: float  # where the wind comes from, degrees from north
     turbulence_m_s: float
     battery_soc: float
+    cg_x_m: float = 0.0  # the CG's offset from the geometric centre (m, FRD)
+    cg_y_m: float = 0.0
+    inertia_scale: float = 1.0  # times the inertia (after the mass's scaling)
+    sensor_faults: tuple[tuple[str, float], ...] = ()  # SIM_* (name, value) set at fail_at_s
 
     def inputs(self) -> dict[str, Any]:
         return {
@@ -92,6 +110,10 @@ class Case:
             "wind_dir_deg": self.wind_dir_deg,
             "turbulence_m_s": self.turbulence_m_s,
             "battery_soc": self.battery_soc,
+            "cg_x_m": self.cg_x_m,
+            "cg_y_m": self.cg_y_m,
+            "inertia_scale": self.inertia_scale,
+            "sensor_faults": ",".join(f"{k}={v:g}" for k, v in self.sensor_faults),
         }
 
 
@@ -182,8 +204,19 @@ def load_spec(path: str | Path) -> Spec:
     scenario = Scenario(
         vals["alt_m"], vals["fail_at_s"], vals["hold_s"], land, vals["land_limit_s"]
     )
-    vary = dict(data.get("vary", {}))
+    vary = data.get("vary", {})
+    if not isinstance(vary, dict):
+        raise _fail(where, "vary", f"{vary!r}: expected a table of inputs")
+    vary = dict(vary)
     rotors = _rotor_sets(where, vary.pop("rotors", "none"))
+    faults = _fault_sets(where, vary.pop("sensor_faults", {}))
+    cg = vary.pop("cg_offset_m", {})
+    if not isinstance(cg, dict):
+        raise _fail(where, "vary.cg_offset_m", f"{cg!r}: expected a table {{x = ..., y = ...}}")
+    cg = dict(cg)
+    vary["cg_x_m"], vary["cg_y_m"] = cg.pop("x", 0.0), cg.pop("y", 0.0)
+    if cg:
+        raise _fail(where, f"vary.cg_offset_m.{sorted(cg)[0]}", "unknown key (x or y)")
     axes: dict[str, Any] = {}
     for key in RANGES:
         axes[key] = _axis(where, key, vary.pop(key, DEFAULTS[key]))
@@ -204,22 +237,23 @@ def load_spec(path: str | Path) -> Spec:
     if kind == "grid":
         if any(isinstance(a, tuple) for a in axes.values()):
             key = next(k for k, a in axes.items() if isinstance(a, tuple))
-            raise _fail(where, f"vary.{key}", "a range {lo, hi} needs a sampled design")
+            raise _fail(where, _key(key), "a range {lo, hi} needs a sampled design")
         if rotor_sample:
             pick = rng.choice(len(rotors), size=min(rotor_sample, len(rotors)), replace=False)
             rotors = [rotors[i] for i in sorted(pick)]
         grids = [a if isinstance(a, list) else [a] for a in axes.values()]
         combos: list[tuple[Any, ...]] = [
-            (r, *vals_) for r in rotors for vals_ in itertools.product(*grids)
+            (r, f, *vals_) for r in rotors for f in faults for vals_ in itertools.product(*grids)
         ]
     else:
         if n < 1:
             raise _fail(where, "design.n", "a sampled design needs n >= 1 cases")
-        combos = _sampled(where, kind, n, seed, rotors, axes)
+        combos = _sampled(where, kind, n, seed, rotors, faults, axes)
     cases = []
-    for i, (r, mass, wind, wdir, turb, soc) in enumerate(combos):
+    for i, (r, f, *vals_) in enumerate(combos):
         case_seed = int(np.random.SeedSequence([seed, i]).generate_state(1)[0])
-        cases.append(Case(f"{i:05d}", case_seed, tuple(r), mass, wind, wdir, turb, soc))
+        named = dict(zip(RANGES, vals_, strict=True))
+        cases.append(Case(f"{i:05d}", case_seed, tuple(r), sensor_faults=f, **named))
     return Spec(
         str(data.get("name", path.stem)),
         seed,
@@ -230,40 +264,85 @@ def load_spec(path: str | Path) -> Spec:
     )
 
 
+def _key(key: str) -> str:
+    """Where the axis `key` is written in a spec (errors name it so)."""
+    return SPEC_KEY.get(key, f"vary.{key}")
+
+
 def _axis(where: str, key: str, v: Any) -> Any:
     """A constant (number or None), a grid (list) or a range (lo, hi) tuple, checked."""
     lo, hi = RANGES[key]
+    name = _key(key)
 
     def ok(x: Any) -> float:
         if not (isinstance(x, (int, float)) and not isinstance(x, bool) and lo <= x <= hi):
-            raise _fail(where, f"vary.{key}", f"{x!r}: expected a number in [{lo:g}, {hi:g}]")
+            raise _fail(where, name, f"{x!r}: expected a number in [{lo:g}, {hi:g}]")
         return float(x)
 
-    if v is None:
+    if v is None and DEFAULTS[key] is None:
         return None
     if isinstance(v, list):
         if not v:
-            raise _fail(where, f"vary.{key}", "an empty list")
+            raise _fail(where, name, "an empty list")
         return [ok(x) for x in v]
     if isinstance(v, dict):
         if set(v) != {"lo", "hi"}:
-            raise _fail(where, f"vary.{key}", "a range is {lo = ..., hi = ...}")
+            raise _fail(where, name, "a range is {lo = ..., hi = ...}")
         a, b = ok(v["lo"]), ok(v["hi"])
         if not a < b:
-            raise _fail(where, f"vary.{key}", "expected lo < hi")
+            raise _fail(where, name, "expected lo < hi")
         return (a, b)
     return ok(v)
 
 
+def _fault_sets(where: str, value: Any) -> list[tuple[tuple[str, float], ...]]:
+    """The sensor-fault sets: a table of SIM_* name = value (one set, `{}` none) or a list of
+    them (a grid axis, or a dimension of a sampled design), each checked against the vehicle's
+    SIM_* table (`sitl.vehicle.simparams.SENSOR_FAULTS`)."""
+    key = "vary.sensor_faults"
+    sets = value if isinstance(value, list) else [value]
+    if not sets:
+        raise _fail(where, key, "an empty list")
+    out = []
+    for one in sets:
+        if not isinstance(one, dict):
+            raise _fail(where, key, f"{one!r}: expected a table of SIM_* = value ({{}}: none)")
+        pairs = []
+        for name, v in one.items():
+            if name not in FAULTS:
+                raise _fail(
+                    where, f"{key}.{name}", f"unknown; expected one of {', '.join(sorted(FAULTS))}"
+                )
+            whole, lo, hi = FAULTS[name]
+            if not (
+                isinstance(v, (int, float))
+                and not isinstance(v, bool)
+                and lo <= v <= hi
+                and (not whole or float(v).is_integer())
+            ):
+                kind = "an integer" if whole else "a number"
+                raise _fail(where, f"{key}.{name}", f"{v!r}: expected {kind} in [{lo:g}, {hi:g}]")
+            pairs.append((name, float(v)))
+        out.append(tuple(pairs))
+    return out
+
+
 def _sampled(
-    where: str, kind: str, n: int, seed: int, rotors: list[tuple[int, ...]], axes: dict[str, Any]
+    where: str,
+    kind: str,
+    n: int,
+    seed: int,
+    rotors: list[tuple[int, ...]],
+    faults: list[tuple[tuple[str, float], ...]],
+    axes: dict[str, Any],
 ) -> list[tuple[Any, ...]]:
     """n cases from a Sobol or Latin hypercube design (scipy.stats.qmc, seeded by the
-    campaign's seed) over the ranges, one more dimension picking the rotor set."""
+    campaign's seed) over the ranges, one more dimension picking the rotor set and, with more
+    than one, one more (the last) picking the sensor-fault set."""
     from scipy.stats import qmc
 
     ranged = [k for k, a in axes.items() if isinstance(a, tuple)]
-    d = len(ranged) + 1
+    d = len(ranged) + 1 + (len(faults) > 1)
     sampler = (
         qmc.Sobol(d, scramble=True, seed=seed)
         if kind == "sobol"
@@ -275,6 +354,11 @@ def _sampled(
     out = []
     for row in u:
         r = rotors[min(int(row[0] * len(rotors)), len(rotors) - 1)]
+        f = (
+            faults[min(int(row[-1] * len(faults)), len(faults) - 1)]
+            if len(faults) > 1
+            else faults[0]
+        )
         vals = []
         j = 1
         for key, a in axes.items():
@@ -282,10 +366,10 @@ def _sampled(
                 vals.append(float(a[0] + row[j] * (a[1] - a[0])))
                 j += 1
             elif isinstance(a, list):
-                raise SitlError(
-                    f"vary.{key}: a grid list in a sampled design: give a range or a number"
+                raise _fail(
+                    where, _key(key), "a grid list in a sampled design: give a range or a number"
                 )
             else:
                 vals.append(a)
-        out.append((r, *vals))
+        out.append((r, f, *vals))
     return out
