@@ -7,14 +7,17 @@ Three rotors at once (issue 13, `run_triple`, `dodeca-sitl failures --triples`):
 margin (`margin.hover_margin`) and the outcome `holds`, `lands` or `crashes` by OUTCOME_LIMITS.
 
 Every figure is measured on the plant's true state (the scenario's trajectory, `plant.state()`),
-whatever the loops fly on (AHRS_EKF_TYPE 3: the estimate, which `refresh_truth` returns).
+whatever the loops fly on (AHRS_EKF_TYPE 3: the estimate, which `refresh_truth` returns). The
+triples' measurement (`Watch`: tilt, altitude lost, touchdown, detection) is also the campaign's
+(`sitl.app.campaign.cases.fly_case`): one source.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from itertools import combinations
+from typing import Any
 
 import numpy as np
 
@@ -155,6 +158,63 @@ class TripleCase:
         }
 
 
+@dataclass(slots=True)
+class Watch:
+    """What a failure case measures, sampled every `dt_s` of sim time on the plant's true state
+    (`plant.state()`, whatever the loops fly on), from the failure on: the one measurement of
+    `run_triple` and the campaign's `fly_case`.
+
+    Tilt from vertical from the attitude quaternion (cos tilt = R_22 = 1 - 2 (x^2 + y^2)), the
+    altitude lost below and the altitude error about `alt_m`, the horizontal distance from
+    `home_ne`, the battery's energy (V I dt), the first touchdown's speed and when each rotor's
+    failure was detected (`motor_failure_detected`)."""
+
+    alt_m: float
+    dt_s: float
+    home_ne: tuple[float, float] = (0.0, 0.0)
+    max_tilt_deg: float = 0.0
+    altitude_lost_m: float = 0.0
+    max_altitude_err_m: float = 0.0
+    max_position_err_m: float = 0.0
+    energy_wh: float = 0.0
+    touchdown_m_s: float | None = None
+    found_us: dict[int, int] = field(default_factory=dict)
+
+    def sample(self, v: Any, attitude: bool = True) -> list[Any]:
+        """Take one sample of vehicle `v` (after it advanced dt_s): the energy always, the
+        attitude and position figures if `attitude` (a campaign stops them when it lands);
+        returns the events drained from `v`, in order."""
+        st = v.plant.state()
+        self.energy_wh += st.battery_v * st.battery_a * self.dt_s / 3600.0
+        if attitude:
+            _, qx, qy, _ = st.q_body_to_ned
+            c = 1.0 - 2.0 * (qx * qx + qy * qy)
+            self.max_tilt_deg = max(
+                self.max_tilt_deg, math.degrees(math.acos(max(-1.0, min(1.0, c))))
+            )
+            up = -st.pos_ned_m[2]
+            self.altitude_lost_m = max(self.altitude_lost_m, self.alt_m - up)
+            self.max_altitude_err_m = max(self.max_altitude_err_m, abs(up - self.alt_m))
+            off = math.hypot(st.pos_ned_m[0] - self.home_ne[0], st.pos_ned_m[1] - self.home_ne[1])
+            self.max_position_err_m = max(self.max_position_err_m, off)
+        events = v.drain_events()
+        for e in events:
+            if e.kind == "motor_failure_detected":
+                self.found_us.setdefault(int(e.value), e.time_us)
+            elif e.kind == "touchdown" and self.touchdown_m_s is None:
+                self.touchdown_m_s = e.value
+        return list(events)
+
+    def detection_s(self, rotors: tuple[int, ...], t_fail_us: int) -> float:
+        """From the failure at t_fail_us to the last of `rotors` detected (s); inf if one never
+        was; 0 with no rotors failed."""
+        if not rotors:
+            return 0.0
+        if all(r in self.found_us for r in rotors):
+            return max((self.found_us[r] - t_fail_us) * 1e-6 for r in rotors)
+        return math.inf
+
+
 def triple_cases() -> list[tuple[int, ...]]:
     """The 220 sets of three rotors (paper numbers)."""
     return list(combinations(range(1, 13), 3))
@@ -192,42 +252,34 @@ def run_triple(
             for i in range(12)
         )
     )
-    tilt = 0.0
-    low = 0.0
-    err = 0.0
-    touchdown: float | None = None
-    found: dict[int, int] = {}
     end_hold_us = t_fail_us + int(hold_s * 1e6)
     end_us = end_hold_us + int(land_limit_s * 1e6)
     from sitl.inputs import FlightMode
 
+    w = Watch(alt_m, chunk / hz)
     while True:
         v.advance(chunk)
-        # the plant's true state (the loops' view, `refresh_truth`, is the estimate on
-        # AHRS_EKF_TYPE 3): cos tilt = R_22 = 1 - 2 (x^2 + y^2) of the attitude quaternion
-        st = v.plant.state()
-        _, qx, qy, _ = st.q_body_to_ned
-        c = 1.0 - 2.0 * (qx * qx + qy * qy)
-        tilt = max(tilt, math.degrees(math.acos(max(-1.0, min(1.0, c)))))
-        up = -st.pos_ned_m[2]
-        low = max(low, alt_m - up)
-        err = max(err, abs(up - alt_m))
-        for e in v.drain_events():
-            if e.kind == "motor_failure_detected":
-                found.setdefault(int(e.value), e.time_us)
-            elif e.kind == "touchdown" and touchdown is None:
-                touchdown = e.value
+        w.sample(v)
         now = v.time_us
-        if touchdown is not None or now >= end_us or tilt >= 90.0:
+        if w.touchdown_m_s is not None or now >= end_us or w.max_tilt_deg >= 90.0:
             break
-        if now >= end_hold_us and v.mode is not FlightMode.LAND and err < alt_m * 0.5:
+        if (
+            now >= end_hold_us
+            and v.mode is not FlightMode.LAND
+            and w.max_altitude_err_m < alt_m * 0.5
+        ):
             break  # held (or failed to) through the hold, and not coming down
-    det = (
-        max((found[r] - t_fail_us) * 1e-6 for r in rotors)
-        if all(r in found for r in rotors)
-        else math.inf
-    )
-    res = outcome(err, tilt, touchdown)
+    touchdown = w.touchdown_m_s
+    res = outcome(w.max_altitude_err_m, w.max_tilt_deg, touchdown)
     if touchdown is None and v.time_us >= end_us:
         res = "crashes"  # neither held nor came down in time
-    return TripleCase(tuple(rotors), m_yaw, m_free, res, tilt, low, touchdown, det)
+    return TripleCase(
+        tuple(rotors),
+        m_yaw,
+        m_free,
+        res,
+        w.max_tilt_deg,
+        w.altitude_lost_m,
+        touchdown,
+        w.detection_s(tuple(rotors), t_fail_us),
+    )

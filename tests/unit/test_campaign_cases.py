@@ -50,3 +50,22 @@ def test_a_case_with_a_cg_offset_and_a_sensor_fault_flies_and_reruns_identical(t
     assert all(_same(again[k], row[k]) for k in FIGURES)
     result = rerun_log(read_log(tmp_path / "case.mcap"))
     assert result.identical, result
+
+
+def test_a_case_and_the_failures_triple_measure_one_flight_alike():
+    """`dodeca-sitl failures --triples` and a campaign case share one measurement
+    (`failcases.Watch`): the same flight (seed 0, the rotors stopped at 0.5 s, a 4 s hold) gives
+    the same outcome, tilt, altitude lost and detection time, to the bit."""
+    from sitl.app.failcases import run_triple
+
+    p = load_params()
+    rotors = (1, 3, 5)
+    t = run_triple(p, rotors, hold_s=4.0)
+    row = fly_case(p, dataclasses.replace(SCENARIO, fail_at_s=0.5), _case(seed=0, rotors=rotors))
+    assert (t.outcome, t.max_tilt_deg, t.altitude_lost_m, t.detection_s) == (
+        row["outcome"],
+        row["max_tilt_deg"],
+        row["altitude_lost_m"],
+        row["detection_s"],
+    )
+    assert t.outcome == "holds" and 0.0 < t.detection_s < 1.0

@@ -4,7 +4,8 @@ hover at the scenario's height in GUIDED (trimmed, armed: `Vehicle.start_hover`)
 the battery set as the SIM_* parameters would, the rotors stopped and the sensor faults (SIM_*
 parameters) set at fail_at_s (the autopilot is told of neither), a hold of hold_s, then LAND.
 
-The outcome is the failures command's (`sitl.app.failcases.outcome`, OUTCOME_LIMITS): `holds`
+The figures are measured as the failures command's triples are (`sitl.app.failcases.Watch`),
+and the outcome is theirs (`sitl.app.failcases.outcome`, OUTCOME_LIMITS): `holds`
 (airborne through the hold, within 1 m of its height, tilt under 30 deg), `lands` (came down
 upright during the hold, slower than 3 m/s) or `crashes`. Every figure is measured on the plant's
 true state, whatever the loops fly on.
@@ -19,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from sitl.app.campaign.spec import Case, Scenario
-from sitl.app.failcases import outcome
+from sitl.app.failcases import Watch, outcome
 from sitl.inputs import (
     FlightMode,
     InjectMotorFailure,
@@ -115,35 +116,18 @@ def fly_case(
         apply(SetParam(name, value), f"{name} {value:g}")
     end_hold_us = t_fail_us + int(scenario.hold_s * 1e6)
     end_us = end_hold_us + int(scenario.land_limit_s * 1e6)
-    tilt = low = err = pos = 0.0
-    energy_wh = 0.0
-    touchdown: float | None = None
+    w = Watch(scenario.alt_m, SAMPLE_S, home_ne=(home[0], home[1]))
     touchdown_in_hold: float | None = None
-    found: dict[int, int] = {}
     landing = False
     while True:
         advance(chunk)
-        st = v.plant.state()
-        _, qx, qy, _ = st.q_body_to_ned
-        c = 1.0 - 2.0 * (qx * qx + qy * qy)
-        up = -st.pos_ned_m[2]
         now = v.time_us
-        energy_wh += st.battery_v * st.battery_a * SAMPLE_S / 3600.0
-        if not landing:
-            tilt = max(tilt, math.degrees(math.acos(max(-1.0, min(1.0, c)))))
-            low = max(low, scenario.alt_m - up)
-            err = max(err, abs(up - scenario.alt_m))
-            pos = max(pos, math.hypot(st.pos_ned_m[0] - home[0], st.pos_ned_m[1] - home[1]))
-        for e in v.drain_events():
+        for e in w.sample(v, attitude=not landing):  # the figures stop when it lands
             if rec is not None:
                 rec.on_event(e)
-            if e.kind == "motor_failure_detected":
-                found.setdefault(int(e.value), e.time_us)
-            elif e.kind == "touchdown" and touchdown is None:
-                touchdown = e.value
-                if not landing:
-                    touchdown_in_hold = e.value
-        if touchdown is not None or now >= end_us or tilt >= 90.0:
+        if w.touchdown_m_s is not None and not landing:
+            touchdown_in_hold = w.touchdown_m_s
+        if w.touchdown_m_s is not None or now >= end_us or w.max_tilt_deg >= 90.0:
             break
         if now >= end_hold_us and not landing:
             if not scenario.land:
@@ -151,11 +135,8 @@ def fly_case(
             landing = True
             if v.mode is not FlightMode.LAND:
                 apply(Land(), "LAND")
-    det = (
-        max((found[r] - t_fail_us) * 1e-6 for r in case.rotors)
-        if case.rotors and all(r in found for r in case.rotors)
-        else (math.inf if case.rotors else 0.0)
-    )
+    det = w.detection_s(case.rotors, t_fail_us)
+    err, tilt, touchdown = w.max_altitude_err_m, w.max_tilt_deg, w.touchdown_m_s
     result = outcome(err, tilt, touchdown_in_hold)
     if touchdown_in_hold is None and v.time_us < end_hold_us:
         result = "crashes"  # it stopped flying (tilted over) before the hold ended
@@ -166,10 +147,10 @@ def fly_case(
         **case.inputs(),
         "outcome": result,
         "max_tilt_deg": tilt,
-        "altitude_lost_m": low,
-        "max_position_err_m": pos,
+        "altitude_lost_m": w.altitude_lost_m,
+        "max_position_err_m": w.max_position_err_m,
         "touchdown_m_s": math.nan if touchdown is None else float(touchdown),
-        "energy_wh": energy_wh,
+        "energy_wh": w.energy_wh,
         "charge_used_ah": st.charge_used_ah - charge0,
         "detection_s": det,
         "sim_s": (v.time_us - t_fail_us) * 1e-6 + scenario.fail_at_s,
