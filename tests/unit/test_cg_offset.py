@@ -182,6 +182,29 @@ def test_the_gear_touches_where_its_skids_are_about_the_shifted_cg():
 
 
 @pytest.mark.physics
+def test_the_imu_lever_arm_is_from_the_shifted_cg():
+    """An IMU 0.1 m ahead of and 0.2 m above the centre, the CG 0.3 m ahead and 0.1 m below it:
+    the lever arm is r = (-0.2, 0, -0.3); spinning at 2 rad/s (yaw), accelerating at 1 rad/s^2:
+    alpha x r = (0, -0.2, 0), omega x (omega x r) = (-omega^2 r_x, 0, 0) = (0.8, 0, 0)."""
+    from sensor_setup import G, quiet_imu, sensors_with
+
+    from sitl.physics.sensors.bank import SensorBank
+
+    b = SensorBank.from_seed(
+        sensors_with(imu=quiet_imu(pos_frd_m=(0.1, 0.0, -0.2))),
+        np.random.SeedSequence(7),
+        physics_hz=1000,
+        home_alt_m=0.0,
+        cg_frd_m=(0.3, 0.0, 0.1),
+    )
+    b.set_truth(
+        time_us=1000, rates_frd_rad_s=(0.0, 0.0, 2.0), rate_accel_frd_rad_s2=(0.0, 0.0, 1.0)
+    )
+    b.tick()
+    assert b.imu().accel_frd_m_s2 == pytest.approx((0.8, -0.2, -G), abs=1e-12)
+
+
+@pytest.mark.physics
 def test_the_rangefinder_looks_from_its_place_on_the_frame():
     """The rangefinder is fixed to the frame: its ray from p_cg + R (r_s - d) to the ground at
     z = gear_h - d_z (where the landed skids put it), along the body's down axis."""
