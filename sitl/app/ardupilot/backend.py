@@ -124,7 +124,6 @@ class JsonBackend:
         self.counts = Counts()
         self._max_speed = params.rotor.max_speed_rad_s
         self._speed_of_pwm = self.curve.table(self._max_speed)  # rad/s by whole PWM us
-        self._gear_m = params.geometry.gear_height_m
         self._physics_hz = params.rates.physics_hz
         self._rate_hz = 0
         self._ticks = 0
@@ -275,7 +274,8 @@ class JsonBackend:
         s = self.vehicle.plant.state()
         roll, pitch, _ = s.euler_rad
         tilt = math.cos(roll) * math.cos(pitch)
-        height = self._gear_m - s.pos_ned_m[2]  # the CG above the ground (the sensor's place)
+        # the CG above the ground (the sensor's place; the plant's ground plane, CG offset included)
+        height = self.vehicle.plant.model.gear_height_m - s.pos_ned_m[2]
         rng = height / tilt if tilt > 0.1 else math.inf
         return protocol.reply(
             s.time_us / 1e6,
