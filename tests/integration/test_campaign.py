@@ -97,11 +97,28 @@ def test_a_worker_killed_mid_campaign_still_gives_every_case_once(tmp_path):
 
         threading.Thread(target=later, daemon=True).start()
 
-    run = run_campaign(spec_path, out, workers=2, dashboard=False, client_hook=kill_one_worker)
+    seen: list[int] = []
+    run = run_campaign(
+        spec_path, out, workers=2, dashboard=False, client_hook=kill_one_worker, batch=4,
+        progress=lambda done, total, eta: seen.append(done),
+    )  # fmt: skip
     assert killed
     rows = pq.read_table(run.results).to_pylist()
     ids = [r["case_id"] for r in rows]
     assert ids == [f"{i:05d}" for i in range(40)]  # every case, once
+    assert seen == sorted(seen) and seen[-1] == 40  # batches of 4: progress counts cases
+    assert len(seen) == 10  # one report a batch
+
+
+def test_batches_grow_with_the_campaign_but_every_thread_keeps_many_tasks():
+    from sitl.app.campaign.runner import MAX_BATCH, batch_size
+
+    assert batch_size(20, 2) == 1 and batch_size(40, 2) == 1  # each case its own task
+    assert batch_size(1000, 2) == MAX_BATCH
+    for cases, threads in ((100, 2), (300, 2), (1000, 2), (1000, 64), (5, 0)):
+        size = batch_size(cases, threads)
+        assert 1 <= size <= MAX_BATCH
+        assert size == 1 or cases / size >= 16 * threads  # many tasks a thread
 
 
 def test_a_stopped_client_resumes_where_it_stopped(tmp_path):

@@ -10,9 +10,16 @@
 - Resumable: a case's row is written to DIR/parts/<case id>.json through a temporary file and an
   atomic rename, so a part is whole or absent; a run skips the cases whose part exists. DIR
   remembers its spec's digest (DIR/campaign.json): a different spec in the same DIR is refused.
-- A worker that dies mid-case: the scheduler gives the case to another worker (`retries`); a
-  case flown twice writes the same part twice (the flight is a function of the case), so every
-  case is in the results exactly once.
+- A task is a batch of consecutive cases (`batch_size`: up to 8, so that each worker still
+  gets many tasks and the last ones end together), each case written as its own part as soon as
+  it is flown: the scheduler's work per case is divided by the batch's size.
+- A worker that dies mid-batch: the scheduler gives the batch to another worker (`retries`),
+  which skips the cases whose part is there; a case flown twice (it died while writing) writes
+  the same part twice (the flight is a function of the case), so every case is in the results
+  exactly once.
+- The workers of the LocalCluster run without Dask's statistical profiler (it samples the
+  flying thread's stack 100 times a second: measured, 12 % of a worker's throughput); give
+  your own `dask worker`s `DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False` (docs/campaigns.md).
 """
 
 from __future__ import annotations
@@ -77,6 +84,30 @@ def fly_and_write(
     return row
 
 
+def fly_batch(
+    cases: list[Case], scenario: Scenario, params_path: str | None, parts: str, logs: bool = True
+) -> int:
+    """A worker's task: the cases of a batch in order, each flown and written by
+    `fly_and_write`; a case whose part is already there (the batch given again after its first
+    worker died) is not flown again. Returns how many it flew."""
+    flown = 0
+    for case in cases:
+        if not (Path(parts) / f"{case.case_id}.json").exists():
+            fly_and_write(case, scenario, params_path, parts, logs)
+            flown += 1
+    return flown
+
+
+MAX_BATCH = 8  # cases a task at most (0.1-0.2 s each: a task of about a second)
+TASKS_PER_THREAD = 16  # at least this many tasks a worker thread before batches grow
+
+
+def batch_size(cases: int, threads: int) -> int:
+    """Cases a task: 1 for a small campaign (each case its own task, as a dying worker would
+    lose least), up to MAX_BATCH once every thread still gets TASKS_PER_THREAD tasks."""
+    return max(1, min(MAX_BATCH, cases // (max(1, threads) * TASKS_PER_THREAD)))
+
+
 @dataclass(frozen=True, slots=True)
 class CampaignRun:
     spec: Spec
@@ -117,12 +148,14 @@ def run_campaign(
     logs: bool = True,
     progress: Callable[[int, int, float], None] | None = None,
     client_hook: Callable[[Any], None] | None = None,
+    batch: int | None = None,
 ) -> CampaignRun:
     """Fly every case of the spec not yet in `out`, then merge the parts into results.parquet.
-    `progress(done, total, eta_s)` after each case; `client_hook(client)` once the cluster is
-    up (the tests' way in)."""
+    `progress(done, total, eta_s)` after each task (cases done so far); `client_hook(client)`
+    once the cluster is up (the tests' way in); `batch` cases a task (default `batch_size`)."""
     import logging
 
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
     for name in ("distributed", "distributed.nanny", "distributed.scheduler", "distributed.worker"):
@@ -140,35 +173,46 @@ def run_campaign(
         if scheduler:
             client = Client(scheduler)
         else:
-            # compiled here once, before the workers start: each would compile them itself
-            from sitl.app.status import load_kernels_first
+            # On a cold cache, compiled here once, before the workers start (each would compile
+            # them itself), the fused loop included; on a warm one the client flies nothing and
+            # loads nothing (a second of serial time before the cluster starts).
+            from sitl import jitcache
+            from sitl.app.status import kernels_are_cold, load_kernels_first
 
-            load_kernels_first(sys.stderr)
+            if kernels_are_cold():
+                load_kernels_first(sys.stderr)
+                jitcache.fused_loop(wait=True)
             n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=":0" if dashboard else None,
-            )
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                cluster = LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0" if dashboard else None,
+                )
             client = Client(cluster)
         try:
             if dashboard and client.dashboard_link:
                 print(f"campaign: Dask dashboard at {client.dashboard_link}", file=sys.stderr)
             if client_hook is not None:
                 client_hook(client)
+            size = batch or batch_size(len(todo), sum(client.nthreads().values()))
+            batches = [todo[i : i + size] for i in range(0, len(todo), size)]
             futures = client.map(
-                fly_and_write,
-                todo,
+                fly_batch,
+                batches,
                 scenario=spec.scenario,
                 params_path=params_path,
                 parts=str(parts),
                 logs=logs,
                 pure=False,
                 retries=3,
-                key=[f"case-{spec.digest[:8]}-{c.case_id}" for c in todo],
+                key=[f"cases-{spec.digest[:8]}-{b[0].case_id}-{b[-1].case_id}" for b in batches],
             )
-            for k, _ in enumerate(as_completed(futures), start=1):
+            cases_of = {f.key: len(b) for f, b in zip(futures, batches, strict=True)}
+            k = 0
+            for future in as_completed(futures):
+                k += cases_of[future.key]
                 if progress is not None:
                     el = time.monotonic() - t0
                     progress(k, len(todo), el / k * (len(todo) - k))
@@ -206,14 +250,17 @@ def merge_parts(spec: Spec, out: Path) -> Path:
 def progress_bar(stream: Any = sys.stderr) -> Callable[[int, int, float], None]:
     """A one-line bar with the count and the ETA (rewritten in place on a terminal)."""
     tty = hasattr(stream, "isatty") and stream.isatty()
+    shown = [-1]  # the last tenth written (not on a terminal)
 
     def show(done: int, total: int, eta_s: float) -> None:
         width = 30
         fill = int(width * done / total) if total else width
         line = f"campaign: [{'#' * fill}{'.' * (width - fill)}] {done}/{total} ETA {eta_s:5.0f} s"
+        tenth = 10 * done // total if total else 10
         if tty:
             stream.write("\r" + line + ("\n" if done == total else ""))
-        elif done == total or done % max(1, total // 10) == 0:
+        elif tenth > shown[0]:  # a line at each tenth (a task may hold several cases)
+            shown[0] = tenth
             stream.write(line + "\n")
         stream.flush()
 
