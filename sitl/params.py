@@ -77,7 +77,7 @@ class GeometryParams:
     gear_length_m: float = _num(0.0, 50.0)
     # The CG's offset from the geometric centre (m, body FRD; optional, default 0: the nominal
     # vehicle). The plant places the hubs, the gear and the sensors about the shifted CG; the
-    # autopilot keeps the nominal geometry (docs/physics.md, "CG offset").
+    # autopilot keeps the nominal geometry (docs/plant.md, "CG offset").
     cg_offset_frd_m: tuple[float, ...] = field(
         default=(0.0, 0.0, 0.0), metadata={"lo": -1.0, "hi": 1.0, "lo_open": False}
     )
