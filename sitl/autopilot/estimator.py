@@ -30,6 +30,7 @@ from sitl.autopilot.estimator_layout import (
     D_GB,
     D_POS,
     D_VEL,
+    D_WIND,
     E_AB,
     E_ACC,
     E_ACC_DT,
@@ -39,14 +40,19 @@ from sitl.autopilot.estimator_layout import (
     E_ALIGN,
     E_BARO,
     E_BARO_INIT,
+    E_DRAG_ACC,
     E_DX,
     E_GB,
+    E_H,
     E_HEALTH,
+    E_IN_DRAG,
     E_MAG_NORM,
     E_MAG_REF,
+    E_N_DRAG,
     E_PHT,
     E_POS,
     E_QUAT,
+    E_R_DRAG,
     E_RATES,
     E_RATES_LPF,
     E_RING,
@@ -54,6 +60,7 @@ from sitl.autopilot.estimator_layout import (
     E_T_LAST,
     E_TICK,
     E_VEL,
+    E_WIND,
     GRAVITY_M_S2,
     H_ALIGNED,
     H_BARO_TIMEOUT,
@@ -65,13 +72,19 @@ from sitl.autopilot.estimator_layout import (
     H_MAG_TIMEOUT,
     H_RNG_IN_USE,
     K_ALIGN_N,
+    K_BDRAG,
     K_CONST_EVERY,
     K_COV_EVERY,
     K_DECL,
+    K_DRAG_EVERY,
+    K_DRAG_HMIN,
     K_DT,
+    K_G_DRAG,
     K_HGT_GNSS,
     K_HGT_LIM2,
+    K_IMU_POS,
     K_LPF_A,
+    K_MCOEF,
     K_P0_AB,
     K_P0_GB,
     K_P0_GB_CAL,
@@ -79,8 +92,10 @@ from sitl.autopilot.estimator_layout import (
     K_P0_POS,
     K_P0_TILT,
     K_P0_VEL,
+    K_P0_WIND,
     K_P0_YAW,
     K_POS_LIM2,
+    K_Q_WIND,
     K_QA,
     K_QAB,
     K_QBARO,
@@ -88,6 +103,7 @@ from sitl.autopilot.estimator_layout import (
     K_QGB,
     K_R_BARO,
     K_R_CONST,
+    K_R_DRAG,
     K_T_BARO,
     K_T_GNSS,
     K_T_HGT_RESET,
@@ -122,8 +138,8 @@ from sitl.rotations import body_to_ned, dcm_of, euler_of, quat_of_euler
 MAT = numba.float64[:, ::1]  # the 16 x 16 covariance
 _MAX_BOOT_GYRO = 0.05  # rad/s: a larger mean rate at alignment is motion, not a bias
 # the largest variance of each error block: attitude (rad^2), velocity, position, gyro bias,
-# accelerometer bias, baro offset
-_VAR_CAP = (0.5, 1.0e4, 1.0e8, 0.01, 4.0, 1.0e4)
+# accelerometer bias, baro offset, wind (EKF3's WIND_VEL_VARIANCE_MAX)
+_VAR_CAP = (0.5, 1.0e4, 1.0e8, 0.01, 4.0, 1.0e4, 400.0)
 
 
 @hot
@@ -225,6 +241,8 @@ def inject(est: np.ndarray) -> None:
         est[E_GB + i] += est[E_DX + D_GB + i]
         est[E_AB + i] += est[E_DX + D_AB + i]
     est[E_BARO] += est[E_DX + D_BARO]
+    est[E_WIND] += est[E_DX + D_WIND]
+    est[E_WIND + 1] += est[E_DX + D_WIND + 1]
     for i in range(N_ERR):
         est[E_DX + i] = 0.0
 
@@ -351,6 +369,8 @@ def _align(est: np.ndarray, cov: np.ndarray) -> None:
         cov[D_GB + i, D_GB + i] = est[K_P0_GB_CAL] if boot_cal else est[K_P0_GB]
         cov[D_AB + i, D_AB + i] = pab_h if i < 2 else pab
     cov[D_BARO, D_BARO] = est[K_R_BARO]
+    est[E_WIND] = est[E_WIND + 1] = 0.0
+    cov[D_WIND, D_WIND] = cov[D_WIND + 1, D_WIND + 1] = est[K_P0_WIND]
     if est[E_BARO_INIT] > 0.5:  # the offset makes the height at alignment zero (home)
         cov[D_POS + 2, D_POS + 2] = est[K_R_BARO]
     est[E_T_LAST + T_MAG_OK] = est[E_TICK]
@@ -409,6 +429,9 @@ def _cov_predict(est: np.ndarray, cov: np.ndarray) -> None:
         cov[D_GB + k, D_GB + k] += est[K_QGB] * t
         cov[D_AB + k, D_AB + k] += est[K_QAB] * t
     cov[D_BARO, D_BARO] += est[K_QBARO] * t
+    if not has(est, H_DEAD_RECKONING):  # the wind is held while nothing observes it (EKF3)
+        cov[D_WIND, D_WIND] += est[K_Q_WIND] * t
+        cov[D_WIND + 1, D_WIND + 1] += est[K_Q_WIND] * t
     for i in range(N_ERR):  # symmetric against rounding
         for j in range(i + 1, N_ERR):
             m = 0.5 * (cov[i, j] + cov[j, i])
@@ -417,7 +440,7 @@ def _cov_predict(est: np.ndarray, cov: np.ndarray) -> None:
     # bounded variances (EKF3's ConstrainVariances) for hours of dead reckoning; a row and its
     # column scaled together (D P D), so P stays positive semi-definite
     for i in range(N_ERR):
-        cap = _VAR_CAP[i // 3] if i < D_BARO else _VAR_CAP[5]
+        cap = _VAR_CAP[i // 3] if i < D_BARO else _VAR_CAP[5 if i == D_BARO else 6]
         if cov[i, i] > cap:
             f = math.sqrt(cap / cov[i, i])
             for j in range(N_ERR):
@@ -436,6 +459,118 @@ def _const_pos(est: np.ndarray, cov: np.ndarray) -> None:
     fuse1(est, cov, D_POS, 1.0, D_POS, 0.0, -est[E_POS], r)
     fuse1(est, cov, D_POS + 1, 1.0, D_POS + 1, 0.0, -est[E_POS + 1], r)
     inject(est)
+
+
+@inner
+def _drag_row(est: np.ndarray, r: tuple[float, ...], k: int) -> float:
+    """The drag measurement of body axis k (0: x, 1: y): its row H into est[E_H:] and its
+    prediction f_k = -mcoef u_k - rho |u_k| u_k / (2 BCOEF_k) + ba_k (m/s^2), u = R^T (v - w) the air-relative velocity in
+    body axes (the wind horizontal). With the global attitude error R_true = Exp(dtheta) R,
+    du_k = c_k . (dv - dw) + dtheta . (c_k x a) (c_k column k of R, a = v - w in NED)."""
+    ax = est[E_VEL] - est[E_WIND]
+    ay = est[E_VEL + 1] - est[E_WIND + 1]
+    az = est[E_VEL + 2]
+    c0, c1, c2 = r[k], r[3 + k], r[6 + k]
+    u = c0 * ax + c1 * ay + c2 * az
+    kb = est[K_BDRAG + k]
+    f = -est[K_MCOEF] * u - kb * abs(u) * u + est[E_AB + k]
+    m = est[K_MCOEF] + 2.0 * kb * abs(u)  # -df/du
+    for i in range(N_ERR):
+        est[E_H + i] = 0.0
+    est[E_H + D_ATT] = -m * (c1 * az - c2 * ay)
+    est[E_H + D_ATT + 1] = -m * (c2 * ax - c0 * az)
+    est[E_H + D_ATT + 2] = -m * (c0 * ay - c1 * ax)
+    est[E_H + D_VEL] = -m * c0
+    est[E_H + D_VEL + 1] = -m * c1
+    est[E_H + D_VEL + 2] = -m * c2
+    est[E_H + D_WIND] = m * c0
+    est[E_H + D_WIND + 1] = m * c1
+    est[E_H + D_AB + k] = 1.0
+    return f
+
+
+@inner
+def _pht(est: np.ndarray, cov: np.ndarray) -> float:
+    """P H^T of the dense row est[E_H:] into est[E_PHT:]; returns H P H^T."""
+    hph = 0.0
+    for i in range(N_ERR):
+        s = 0.0
+        for j in range(N_ERR):
+            s += cov[i, j] * est[E_H + j]
+        est[E_PHT + i] = s
+        hph += est[E_H + i] * s
+    return hph
+
+
+@inner
+def _fuse_row(est: np.ndarray, cov: np.ndarray, nu: float, r: float, hold_wind: bool) -> None:
+    """`fuse1` for the dense row est[E_H:]. hold_wind: the wind is a consider state (Schmidt):
+    no correction of it and its own covariance block kept, the rest updated as usual."""
+    s = _pht(est, cov) + r
+    if not s > 0.0:
+        return
+    for i in range(N_ERR):
+        nu -= est[E_H + i] * est[E_DX + i]
+    inv = 1.0 / s
+    for i in range(N_ERR):
+        held = hold_wind and i >= D_WIND
+        if not held:
+            est[E_DX + i] += est[E_PHT + i] * inv * nu
+        for j in range(N_ERR):
+            if not (held and j >= D_WIND):
+                cov[i, j] -= est[E_PHT + i] * est[E_PHT + j] * inv
+    for i in range(N_ERR):
+        if cov[i, i] < 1e-14:
+            cov[i, i] = 1e-14
+
+
+@inner
+def _drag(est: np.ndarray, cov: np.ndarray, fx: float, fy: float) -> None:
+    """Drag fusion (EKF3's FuseDragForces with the momentum term, EK3_DRAG_MCOEF): the mean
+    body-horizontal specific force (fx, fy, m/s^2, the raw accelerometer) of the covariance
+    step against -mcoef x the air-relative velocity plus the accelerometer bias; gated as one
+    group; fused in flight (above drag_min_height_m) once GNSS has aided, the wind held while
+    dead reckoning."""
+    if est[K_MCOEF] <= 0.0 or not has(est, H_GNSS_AIDING) or -est[E_POS + 2] < est[K_DRAG_HMIN]:
+        return
+    r = dcm_of(est[E_QUAT], est[E_QUAT + 1], est[E_QUAT + 2], est[E_QUAT + 3])
+    rd = est[K_R_DRAG]
+    nux = fx - _drag_row(est, r, 0)
+    sx = _pht(est, cov) + rd
+    nuy = fy - _drag_row(est, r, 1)
+    sy = _pht(est, cov) + rd
+    g = est[K_G_DRAG]
+    ratio = (nux * nux + nuy * nuy) / (g * g * (sx + sy))
+    est[E_IN_DRAG], est[E_IN_DRAG + 1], est[E_R_DRAG] = nux, nuy, ratio
+    if not ratio < 1.0:
+        est[E_N_DRAG + 1] += 1.0
+        return
+    hold = has(est, H_DEAD_RECKONING)
+    _drag_row(est, r, 0)
+    _fuse_row(est, cov, nux, rd, hold)
+    _drag_row(est, r, 1)
+    _fuse_row(est, cov, nuy, rd, hold)
+    inject(est)
+    est[E_N_DRAG] += 1.0
+
+
+@inner
+def _drag_window(est: np.ndarray, cov: np.ndarray) -> None:
+    """The end of a drag window: the mean specific force at the IMU over it, less the lever
+    arm's (mean angular acceleration x r, from the filtered rates at its ends, plus the
+    centripetal w x (w x r)), is the CG's, fused by `_drag`; the window restarts."""
+    a = est[E_DRAG_ACC : E_DRAG_ACC + 6]
+    t = a[2] * est[K_DT]
+    w0, w1, w2 = est[E_RATES_LPF], est[E_RATES_LPF + 1], est[E_RATES_LPF + 2]
+    al0, al1, al2 = (w0 - a[3]) / t, (w1 - a[4]) / t, (w2 - a[5]) / t
+    r0, r1, r2 = est[K_IMU_POS], est[K_IMU_POS + 1], est[K_IMU_POS + 2]
+    wr = w0 * r0 + w1 * r1 + w2 * r2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    fx = a[0] / t - (al1 * r2 - al2 * r1) - (w0 * wr - r0 * ww)
+    fy = a[1] / t - (al2 * r0 - al0 * r2) - (w1 * wr - r1 * ww)
+    a[0] = a[1] = a[2] = 0.0
+    a[3], a[4], a[5] = w0, w1, w2
+    _drag(est, cov, fx, fy)
 
 
 @jit(numba.void(ARR, MAT, F64, F64, F64, F64, F64, F64))
@@ -497,6 +632,9 @@ def predict(
         est[slot + 3 + i] = dv
         est[E_ACC + i] = dv / dt
         est[E_ACC_DV + i] += dv if i < 2 else dv - GRAVITY_M_S2 * dt
+    est[E_DRAG_ACC] += dvel_x_m_s
+    est[E_DRAG_ACC + 1] += dvel_y_m_s
+    est[E_DRAG_ACC + 2] += 1.0
     # q <- q * Exp(a): the body-frame increment, its half-angle series to 4th order
     a2 = ax * ax + ay * ay + az * az
     c = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
@@ -516,6 +654,8 @@ def predict(
         _cov_predict(est, cov)
         if has(est, H_CONST_POS):
             _const_pos(est, cov)
+        if est[E_DRAG_ACC + 2] >= est[K_DRAG_EVERY]:
+            _drag_window(est, cov)
         status(est, cov)
 
 

@@ -4,9 +4,9 @@ measurement row a tick hands in, and `EstimatorParams` with its documented defau
 
 The tables use the plant's `Field`/`Layout` (sitl/physics/layout.py); the index constants
 (`E_*`, `D_*`, `M_*`, `K_*`) are plain module-level ints so that numba freezes them into the
-compiled functions. The error state is 16 elements: attitude error (a rotation vector in NED:
+compiled functions. The error state is 18 elements: attitude error (a rotation vector in NED:
 the global error, q_true = Exp(dtheta) * q), velocity, position, gyro bias, accelerometer bias,
-baro offset; the covariance is a separate 16 x 16 C-contiguous array.
+baro offset, wind NE; the covariance is a separate 18 x 18 C-contiguous array.
 
 Status bits: `ST_*` are EKF_STATUS_REPORT's `EKF_STATUS_FLAGS` values (ardupilotmega), `H_*`
 the estimator's own health and fault bits; both are held as exact integer-valued floats in the
@@ -25,6 +25,7 @@ from sitl.errors import ParamError
 from sitl.physics.layout import Field, Layout
 
 GRAVITY_M_S2 = 9.80665  # standard gravity, down (+z NED)
+AIR_DENSITY_KG_M3 = 1.225  # ISA sea level, for the bluff-body drag
 RING = 64  # ticks of the delay ring: lags up to 63 ticks (0.252 s at 250 Hz)
 
 # --- the error state: the covariance's row and column order ----------------------------------
@@ -37,9 +38,10 @@ ERROR = Layout(
         Field("gyro_bias", 3, "rad/s", "FRD", "gyro bias error"),
         Field("accel_bias", 3, "m/s^2", "FRD", "accelerometer bias error"),
         Field("baro_offset", 1, "m", "-", "baro offset error"),
+        Field("wind", 2, "m/s", "NE", "wind velocity error (drag fusion)"),
     ),
 )
-D_ATT, D_VEL, D_POS, D_GB, D_AB, D_BARO = ERROR.starts
+D_ATT, D_VEL, D_POS, D_GB, D_AB, D_BARO, D_WIND = ERROR.starts
 N_ERR = ERROR.size
 
 # --- the measurement row of one autopilot tick (`step`, `run`) --------------------------------
@@ -135,6 +137,15 @@ CONST = Layout(
         Field("t_pos_lost", 1, "ticks", "-", "dead reckoning this long: no horizontal position"),
         Field("mag_ofs", 3, "any", "FRD", "compass offset added to the raw field (COMPASS_OFS)"),
         Field("mag_mot", 3, "any/A", "FRD", "added per battery amp (COMPASS_MOT)"),
+        Field("mcoef", 1, "1/s", "-", "rotor momentum drag per unit air speed (0: no drag fusion)"),
+        Field("bdrag", 2, "1/m", "FRD", "rho / (2 BCOEF) of body x, y (0: no bluff-body drag)"),
+        Field("r_drag", 1, "m^2/s^4", "-", "drag specific force variance per fusion"),
+        Field("g_drag", 1, "-", "-", "drag gate (sigmas)"),
+        Field("q_wind", 1, "m^2/s^3", "-", "wind random walk PSD (while GNSS aids)"),
+        Field("p0_wind", 1, "m^2/s^2", "-", "initial wind variance"),
+        Field("drag_hmin", 1, "m", "-", "drag fused above this height over home"),
+        Field("drag_every", 1, "ticks", "-", "drag window: ticks averaged per fusion"),
+        Field("imu_pos", 3, "m", "FRD", "IMU position from the CG (lever arm)"),
     ),
 )
 
@@ -149,6 +160,7 @@ EST = Layout(
         Field("gyro_bias", 3, "rad/s", "FRD", "gyro bias (subtracted from the gyro)"),
         Field("accel_bias", 3, "m/s^2", "FRD", "accelerometer bias (subtracted)"),
         Field("baro_offset", 1, "m", "-", "baro altitude minus height above home"),
+        Field("wind", 2, "m/s", "NE", "wind: the air's velocity over the ground"),
         Field("rates", 3, "rad/s", "FRD", "gyro minus bias over the last tick"),
         Field("rates_lpf", 3, "rad/s", "FRD", "the same, low-passed (gyro_lpf_hz)"),
         Field("accel_ned", 3, "m/s^2", "NED", "kinematic acceleration (gravity included)"),
@@ -161,6 +173,7 @@ EST = Layout(
         Field("innov_hgt", 1, "m", "-", "last height innovation (baro, or GNSS D)"),
         Field("innov_mag", 1, "rad", "-", "last heading innovation"),
         Field("innov_rng", 1, "m", "-", "last rangefinder innovation"),
+        Field("innov_drag", 2, "m/s^2", "FRD", "last drag innovations (body x, y)"),
         Field("var_pos", 3, "m^2", "NED", "their innovation variances"),
         Field("var_vel", 3, "m^2/s^2", "NED", "..."),
         Field("var_hgt", 1, "m^2", "-", "..."),
@@ -171,6 +184,8 @@ EST = Layout(
         Field("ratio_hgt", 1, "-", "-", "height test ratio"),
         Field("ratio_mag", 1, "-", "-", "heading test ratio"),
         Field("ratio_rng", 1, "-", "-", "rangefinder test ratio"),
+        Field("ratio_drag", 1, "-", "-", "drag test ratio"),
+        Field("n_drag", 2, "-", "-", "drag groups fused, rejected"),
         Field("n_rej", 5, "-", "-", "rejected: GNSS pos, GNSS vel, height, mag, range"),
         Field("n_reset", 3, "-", "-", "resets to GNSS: position, velocity; height resets"),
         Field("n_fused", 5, "-", "-", "fused: GNSS pos, GNSS vel, height, mag, range"),
@@ -185,8 +200,16 @@ EST = Layout(
         Field("acc_dt", 1, "s", "-", "their time"),
         Field("acc_r", 9, "s", "-", "sum of R dt (row-major)"),
         Field("acc_dv", 3, "m/s", "NED", "sum of the rotated, bias-corrected delta velocities"),
+        Field(
+            "drag_acc",
+            6,
+            "-",
+            "FRD",
+            "drag window: raw dvel x, y sums (m/s), ticks, rates at its start",
+        ),
         Field("dx", N_ERR, "-", "-", "error-state correction of the group being fused"),
         Field("pht", N_ERR, "-", "-", "P H^T scratch"),
+        Field("h", N_ERR, "-", "-", "a dense measurement row (the drag fusion's)"),
         Field("ring", 6 * RING, "-", "NED", "per tick: position and velocity increments"),
         Field("const", CONST.size, "-", "-", "constants (CONST layout)"),
     ),
@@ -198,6 +221,7 @@ EST = Layout(
     E_GB,
     E_AB,
     E_BARO,
+    E_WIND,
     E_RATES,
     E_RATES_LPF,
     E_ACC,
@@ -209,6 +233,7 @@ EST = Layout(
     E_IN_HGT,
     E_IN_MAG,
     E_IN_RNG,
+    E_IN_DRAG,
     E_VAR_POS,
     E_VAR_VEL,
     E_VAR_HGT,
@@ -219,6 +244,8 @@ EST = Layout(
     E_R_HGT,
     E_R_MAG,
     E_R_RNG,
+    E_R_DRAG,
+    E_N_DRAG,
     E_N_REJ,
     E_N_RESET,
     E_N_FUSED,
@@ -231,8 +258,10 @@ EST = Layout(
     E_ACC_DT,
     E_ACC_R,
     E_ACC_DV,
+    E_DRAG_ACC,
     E_DX,
     E_PHT,
+    E_H,
     E_RING,
     E_CONST,
 ) = EST.starts
@@ -295,6 +324,15 @@ K_R_CONST = E_CONST + _C["r_const"]
 K_CONST_EVERY = E_CONST + _C["const_every"]
 K_MAG_OFS = E_CONST + _C["mag_ofs"]
 K_MAG_MOT = E_CONST + _C["mag_mot"]
+K_MCOEF = E_CONST + _C["mcoef"]
+K_R_DRAG = E_CONST + _C["r_drag"]
+K_BDRAG = E_CONST + _C["bdrag"]
+K_G_DRAG = E_CONST + _C["g_drag"]
+K_Q_WIND = E_CONST + _C["q_wind"]
+K_P0_WIND = E_CONST + _C["p0_wind"]
+K_DRAG_HMIN = E_CONST + _C["drag_hmin"]
+K_DRAG_EVERY = E_CONST + _C["drag_every"]
+K_IMU_POS = E_CONST + _C["imu_pos"]
 
 # the rejection/fusion counters (offsets into n_rej, n_fused) and the reset counters
 N_GNSS_POS, N_GNSS_VEL, N_HGT, N_MAG, N_RNG = 0, 1, 2, 3, 4
@@ -387,7 +425,7 @@ class EstimatorParams:
     gyro_noise_rad_s_rt_hz: float = 5.0e-4  # 1.5x the 3.39e-4 of section 4.6 (vibration, coning)
     accel_noise_m_s2_rt_hz: float = 0.05  # 12x section 4.6's 4.0e-3 (vibration, lever arm)
     gyro_bias_rw_rad_s2_rt_hz: float = 1.0e-4  # 2.6x the 3.88e-5 of section 4.6
-    accel_bias_rw_m_s3_rt_hz: float = 2.0e-3  # a third of section 4.6's 6.0e-3 (tau 300 s GM)
+    accel_bias_rw_m_s3_rt_hz: float = 6.0e-3  # section 4.6 (its Gauss-Markov over t << 300 s)
     baro_offset_rw_m_s_rt_hz: float = 0.02  # 0.5 m of drift over 10 min (section 4.6)
     # measurement noise (1 sigma)
     gnss_pos_ne_noise_m: float = 0.5  # EK3_POSNE_M_NSE 0.5
@@ -453,6 +491,21 @@ class EstimatorParams:
     vel_limit_m_s: float = 2.0  # velocity sigma beyond which there is no velocity
     height_limit_m: float = 5.0  # vertical sigma beyond which there is no height
     tilt_limit_rad: float = 0.1  # tilt sigma beyond which there is no attitude
+    # drag fusion (EKF3's FuseDragForces, momentum drag only): in flight the accelerometer's
+    # body-horizontal specific force is the rotors' in-plane drag, -mcoef x the air-relative
+    # velocity (body axes), which makes the velocity observable without GNSS through two wind
+    # states (learnt while GNSS aids, held while dead reckoning); docs/estimator.md "Drag"
+    drag_mcoef_per_s: float = 0.0  # EK3_DRAG_MCOEF (0: off); the airframe's in estimator_view
+    # EK3_DRAG_BCOEF_X/Y: the body's ballistic coefficient m / CdA (kg/m^2; 0: off), with
+    # the bluff-body drag rho |u| u / (2 BCOEF) per axis beside the momentum drag
+    drag_bcoef_kg_m2: tuple[float, float] = (0.0, 0.0)
+    drag_noise_m_s2: float = 0.2  # EK3_DRAG_M_NSE 0.5: sigma per fusion
+    drag_period_s: float = 0.1  # the specific force averaged over this window per fusion
+    imu_pos_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # lever arm, [sensors.imu]
+    drag_gate: float = 5.0  # EK3_DRAG_I_GATE 500
+    wind_noise_m_s2_rt_hz: float = 0.05  # the wind's random walk while GNSS aids
+    init_wind_sigma_m_s: float = 5.0  # at the first GNSS fix (wind unknown)
+    drag_min_height_m: float = 1.0  # on the gear the ground, not the air, holds the vehicle
     # cost
     cov_every_ticks: int = 4  # covariance predicted every 4 ticks (62.5 Hz at 250 Hz)
     gyro_lpf_hz: float = 40.0  # the filtered rates (rates_lpf)
@@ -478,7 +531,7 @@ def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
     def ticks(s: float) -> float:
         return float(max(1, int(round(s / dt_s))))
 
-    vals: dict[str, float | tuple[float, float, float]] = {
+    vals: dict[str, float | tuple[float, ...]] = {
         "dt": dt_s,
         "cov_every": float(p.cov_every_ticks),
         "q_gyro": p.gyro_noise_rad_s_rt_hz**2,
@@ -534,6 +587,15 @@ def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
         "t_pos_lost": ticks(p.dead_reckoning_limit_s),
         "mag_ofs": p.compass_ofs,
         "mag_mot": p.compass_mot_per_a,
+        "mcoef": p.drag_mcoef_per_s,
+        "r_drag": p.drag_noise_m_s2**2,
+        "bdrag": tuple(0.5 * AIR_DENSITY_KG_M3 / b if b > 0.0 else 0.0 for b in p.drag_bcoef_kg_m2),
+        "g_drag": p.drag_gate,
+        "q_wind": p.wind_noise_m_s2_rt_hz**2,
+        "p0_wind": p.init_wind_sigma_m_s**2,
+        "drag_hmin": p.drag_min_height_m,
+        "drag_every": ticks(p.drag_period_s),
+        "imu_pos": p.imu_pos_frd_m,
     }
     out = np.zeros(CONST.size)
     for f, at in zip(CONST.fields, CONST.starts, strict=True):

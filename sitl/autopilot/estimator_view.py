@@ -77,10 +77,11 @@ Vec3 = tuple[float, float, float]
 #: The error-state sigmas after a teleport (`Estimator.reset_to`): a filter that knows the
 #: state it is put in, as one would after a flight with turns (biases separated from the tilt)
 #: and calibrated sensors: attitude (rad: tilt, tilt, heading), velocity (m/s), position (m),
-#: gyro bias (rad/s), accelerometer bias (m/s^2), baro offset (m).
+#: gyro bias (rad/s), accelerometer bias (m/s^2), baro offset (m), wind (m/s: not known, so
+#: that the first drag fusions move the wind, not the attitude and the biases).
 RESET_SIGMAS = (
     (1.0e-3, 1.0e-3, 2.0e-3), (0.05, 0.05, 0.05), (0.3, 0.3, 0.1),
-    (1.0e-4, 1.0e-4, 1.0e-4), (0.01, 0.01, 0.01), (0.1,),
+    (1.0e-4, 1.0e-4, 1.0e-4), (0.01, 0.01, 0.01), (0.1,), (5.0, 5.0),
 )  # fmt: skip
 
 
@@ -166,7 +167,30 @@ def estimator_params(params: Params) -> EstimatorParams:
         range_use_below_m=0.7 * sp.rangefinder.max_m,  # EK3_RNG_USE_HGT 70 (% of the maximum)
         range_offset_m=params.geometry.gear_height_m - sp.rangefinder.pos_frd_m[2],
         boot_level_sigma_rad=math.radians(sp.imu.level_sigma_deg),
+        drag_mcoef_per_s=drag_mcoef_per_s(params),
+        drag_bcoef_kg_m2=(
+            _bcoef(params, params.drag.cda_x_m2),
+            _bcoef(params, params.drag.cda_y_m2),
+        ),
+        imu_pos_frd_m=(sp.imu.pos_frd_m[0], sp.imu.pos_frd_m[1], sp.imu.pos_frd_m[2]),
     )
+
+
+def _bcoef(params: Params, cda_m2: float) -> float:
+    """EK3_DRAG_BCOEF_X/Y (kg/m^2) of a body axis: the mass over its CdA ([drag]; 0: none)."""
+    return params.vehicle.mass_kg / cda_m2 if cda_m2 > 0.0 else 0.0
+
+
+def drag_mcoef_per_s(params: Params) -> float:
+    """EK3_DRAG_MCOEF (1/s) of the airframe: the rotors' in-plane drag per m/s of air speed,
+    k_d x the sum of the twelve rotor speeds at hover, over the mass (docs/estimator.md "Drag":
+    hover speed sqrt(m g / (6 k_T (1 + eta_T))) with equal upper and lower speeds)."""
+    r = params.rotor
+    m = params.vehicle.mass_kg
+    w = math.sqrt(
+        m * GRAVITY_M_S2 / (6.0 * r.thrust_coeff_n_per_rad_s2 * (1.0 + params.coax.thrust_factor))
+    )
+    return 12.0 * r.inplane_drag_n_per_m_s_rad_s * w / m
 
 
 def new_arrays(params: EstimatorParams, dt_s: float) -> tuple[np.ndarray, np.ndarray]:

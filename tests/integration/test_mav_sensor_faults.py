@@ -96,10 +96,6 @@ def hover_on_estimate(sim: Any, alt_m: float = 10.0) -> Watch:
     return w
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 15 done-when not met yet: true drift after GNSS loss 14.6 m here (limit 10 m), the GNSS-aided tilt error of a 3 s hover flown level (docs/estimator.md, Initialisation)",
-)
 def test_gnss_lost_in_a_hover_lands_within_10_m_of_where_it_was_lost(start_sim):
     sim = start_sim(speed="20")
     w = hover_on_estimate(sim)

@@ -47,7 +47,7 @@ def test_layout_indices_are_the_tables() -> None:
     assert EST.slice("quat") == slice(E_QUAT, E_QUAT + 4)
     assert EST.slice("vel").start == E_VEL and EST.slice("pos").start == E_POS
     assert EST.slice("gyro_bias").start == E_GB and EST.slice("accel_bias").start == E_AB
-    assert EST.size == N_EST and MEAS.size == N_MEAS and N_ERR == 16
+    assert EST.size == N_EST and MEAS.size == N_MEAS and N_ERR == 18
     assert N_OUT == E_TICK + 1
     est, cov = new_arrays(PARAMS, 0.004)
     assert est.shape == (N_EST,) and cov.shape == (N_ERR, N_ERR)
