@@ -267,6 +267,9 @@ class AutopilotParams:
     compass_mot_x: float = _num(-1000.0, 1000.0)  # mGauss per A of battery current (added)
     compass_mot_y: float = _num(-1000.0, 1000.0)
     compass_mot_z: float = _num(-1000.0, 1000.0)
+    # EKF3's drag fusion (docs/estimator.md "Drag fusion"): the rotors' momentum drag per m/s of
+    # air speed over the mass, 1/s (EK3_DRAG_MCOEF; 0 turns the drag fusion off)
+    ek3_drag_mcoef: float = _num(0.0, 10.0)
 
 
 # --- sensors (docs/sensors.md) ----------------------------------------------------------------

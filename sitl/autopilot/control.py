@@ -206,6 +206,7 @@ class Cascade:
             (ap.compass_ofs_x, ap.compass_ofs_y, ap.compass_ofs_z),
             (ap.compass_mot_x, ap.compass_mot_y, ap.compass_mot_z),
         )
+        self.estimator.set_drag_mcoef(ap.ek3_drag_mcoef)
 
     def set_xy_speed(self, speed_m_s: float) -> None:
         self.xy_speed = speed_m_s

@@ -525,15 +525,26 @@ def _fuse_row(est: np.ndarray, cov: np.ndarray, nu: float, r: float, hold_wind: 
 
 
 @inner
-def _drag(est: np.ndarray, cov: np.ndarray, fx: float, fy: float) -> None:
-    """Drag fusion (EKF3's FuseDragForces with the momentum term, EK3_DRAG_MCOEF): the mean
-    body-horizontal specific force (fx, fy, m/s^2, the raw accelerometer) of the covariance
-    step against -mcoef x the air-relative velocity plus the accelerometer bias; gated as one
-    group; fused in flight (above drag_min_height_m) once GNSS has aided, the wind held while
-    dead reckoning."""
+def _drag(est: np.ndarray, cov: np.ndarray, r: tuple[float, ...]) -> None:
+    """Drag fusion (EKF3's FuseDragForces, EK3_DRAG_MCOEF and BCOEF) at the end of a drag
+    window, `r` the attitude's DCM: the window's mean raw specific force at the IMU, less the
+    lever arm's (the mean angular acceleration x r, from the filtered rates at its ends, plus
+    the centripetal w x (w x r)), body x and y (m/s^2), against `_drag_row`'s prediction;
+    gated as one group; fused in flight (above drag_min_height_m) once GNSS has aided, the
+    wind held while dead reckoning. The window restarts."""
+    a = est[E_DRAG_ACC : E_DRAG_ACC + 6]
+    t = a[2] * est[K_DT]
+    w0, w1, w2 = est[E_RATES_LPF], est[E_RATES_LPF + 1], est[E_RATES_LPF + 2]
+    al0, al1, al2 = (w0 - a[3]) / t, (w1 - a[4]) / t, (w2 - a[5]) / t
+    r0, r1, r2 = est[K_IMU_POS], est[K_IMU_POS + 1], est[K_IMU_POS + 2]
+    wr = w0 * r0 + w1 * r1 + w2 * r2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    fx = a[0] / t - (al1 * r2 - al2 * r1) - (w0 * wr - r0 * ww)
+    fy = a[1] / t - (al2 * r0 - al0 * r2) - (w1 * wr - r1 * ww)
+    a[0] = a[1] = a[2] = 0.0
+    a[3], a[4], a[5] = w0, w1, w2
     if est[K_MCOEF] <= 0.0 or not has(est, H_GNSS_AIDING) or -est[E_POS + 2] < est[K_DRAG_HMIN]:
         return
-    r = dcm_of(est[E_QUAT], est[E_QUAT + 1], est[E_QUAT + 2], est[E_QUAT + 3])
     rd = est[K_R_DRAG]
     nux = fx - _drag_row(est, r, 0)
     sx = _pht(est, cov) + rd
@@ -552,25 +563,6 @@ def _drag(est: np.ndarray, cov: np.ndarray, fx: float, fy: float) -> None:
     _fuse_row(est, cov, nuy, rd, hold)
     inject(est)
     est[E_N_DRAG] += 1.0
-
-
-@inner
-def _drag_window(est: np.ndarray, cov: np.ndarray) -> None:
-    """The end of a drag window: the mean specific force at the IMU over it, less the lever
-    arm's (mean angular acceleration x r, from the filtered rates at its ends, plus the
-    centripetal w x (w x r)), is the CG's, fused by `_drag`; the window restarts."""
-    a = est[E_DRAG_ACC : E_DRAG_ACC + 6]
-    t = a[2] * est[K_DT]
-    w0, w1, w2 = est[E_RATES_LPF], est[E_RATES_LPF + 1], est[E_RATES_LPF + 2]
-    al0, al1, al2 = (w0 - a[3]) / t, (w1 - a[4]) / t, (w2 - a[5]) / t
-    r0, r1, r2 = est[K_IMU_POS], est[K_IMU_POS + 1], est[K_IMU_POS + 2]
-    wr = w0 * r0 + w1 * r1 + w2 * r2
-    ww = w0 * w0 + w1 * w1 + w2 * w2
-    fx = a[0] / t - (al1 * r2 - al2 * r1) - (w0 * wr - r0 * ww)
-    fy = a[1] / t - (al2 * r0 - al0 * r2) - (w1 * wr - r1 * ww)
-    a[0] = a[1] = a[2] = 0.0
-    a[3], a[4], a[5] = w0, w1, w2
-    _drag(est, cov, fx, fy)
 
 
 @jit(numba.void(ARR, MAT, F64, F64, F64, F64, F64, F64))
@@ -655,7 +647,7 @@ def predict(
         if has(est, H_CONST_POS):
             _const_pos(est, cov)
         if est[E_DRAG_ACC + 2] >= est[K_DRAG_EVERY]:
-            _drag_window(est, cov)
+            _drag(est, cov, r)  # r: the attitude before this tick's increment
         status(est, cov)
 
 

@@ -56,6 +56,7 @@ from sitl.autopilot.estimator_layout import (
     K_ALIGN_N,
     K_MAG_MOT,
     K_MAG_OFS,
+    K_MCOEF,
     K_P0_LEVEL,
     MEAS,
     N_ERR,
@@ -154,7 +155,8 @@ def estimator_params(params: Params) -> EstimatorParams:
     declination, the GNSS lag, the rangefinder's minimum range and landed reading and the
     level-pad prior taken from the sensor models' parameters ([sensors.*]; the reading of a
     rangefinder `pos_frd_m[2]` below the CG when standing level on the gear is
-    gear_height_m - pos_frd_m[2])."""
+    gear_height_m - pos_frd_m[2]); the drag fusion's EK3_DRAG_MCOEF from [autopilot], its
+    EK3_DRAG_BCOEF_X/Y from [drag] and the IMU's lever arm from [sensors.imu]."""
     sp = params.sensors
     ap = params.autopilot
     return dataclasses.replace(
@@ -167,7 +169,7 @@ def estimator_params(params: Params) -> EstimatorParams:
         range_use_below_m=0.7 * sp.rangefinder.max_m,  # EK3_RNG_USE_HGT 70 (% of the maximum)
         range_offset_m=params.geometry.gear_height_m - sp.rangefinder.pos_frd_m[2],
         boot_level_sigma_rad=math.radians(sp.imu.level_sigma_deg),
-        drag_mcoef_per_s=drag_mcoef_per_s(params),
+        drag_mcoef_per_s=ap.ek3_drag_mcoef,
         drag_bcoef_kg_m2=(
             _bcoef(params, params.drag.cda_x_m2),
             _bcoef(params, params.drag.cda_y_m2),
@@ -181,8 +183,9 @@ def _bcoef(params: Params, cda_m2: float) -> float:
     return params.vehicle.mass_kg / cda_m2 if cda_m2 > 0.0 else 0.0
 
 
-def drag_mcoef_per_s(params: Params) -> float:
-    """EK3_DRAG_MCOEF (1/s) of the airframe: the rotors' in-plane drag per m/s of air speed,
+def airframe_drag_mcoef(params: Params) -> float:
+    """The EK3_DRAG_MCOEF (1/s) the airframe's model gives ([autopilot] sets it, checked
+    against this in tests/unit/test_estimator.py): the rotors' in-plane drag per m/s of air speed,
     k_d x the sum of the twelve rotor speeds at hover, over the mass (docs/estimator.md "Drag":
     hover speed sqrt(m g / (6 k_T (1 + eta_T))) with equal upper and lower speeds)."""
     r = params.rotor
@@ -240,6 +243,11 @@ class Estimator:
         self.params = dataclasses.replace(self.params, compass_ofs=ofs, compass_mot_per_a=mot_per_a)
         self.est[K_MAG_OFS : K_MAG_OFS + 3] = ofs
         self.est[K_MAG_MOT : K_MAG_MOT + 3] = mot_per_a
+
+    def set_drag_mcoef(self, mcoef_per_s: float) -> None:
+        """EK3_DRAG_MCOEF (1/s): the drag fusion's momentum coefficient, 0 turns it off."""
+        self.params = dataclasses.replace(self.params, drag_mcoef_per_s=mcoef_per_s)
+        self.est[K_MCOEF] = mcoef_per_s
 
     def reset_to(
         self,

@@ -40,6 +40,7 @@ UNITS: dict[str, str] = {
     "compass_mot_x": "mGauss/A",
     "compass_mot_y": "mGauss/A",
     "compass_mot_z": "mGauss/A",
+    "ek3_drag_mcoef": "1/s",
 }
 
 

@@ -22,6 +22,7 @@ from sitl.autopilot.estimator_layout import (
     E_TICK,
     E_VEL,
     EST,
+    K_MCOEF,
     MEAS,
     N_ERR,
     N_EST,
@@ -34,11 +35,16 @@ from sitl.autopilot.estimator_layout import (
 from sitl.autopilot.estimator_view import (
     EkfStatusReport,
     Estimator,
+    airframe_drag_mcoef,
     ekf_variance_bad,
+    estimator_params,
     new_arrays,
 )
 from sitl.errors import ParamError
+from sitl.inputs import SetParam
+from sitl.params import default_params_path, load_params
 from sitl.rotations import quat_of_euler
+from sitl.vehicle.facade import Vehicle
 
 PARAMS = EstimatorParams(mag_declination_rad=sim.Sensors().declination_rad)
 
@@ -228,3 +234,21 @@ def test_uncompiled_path_agrees() -> None:
     assert int(est[E_STATUS]) == int(compiled.est[E_STATUS])
     assert np.allclose(est, compiled.est, rtol=0.0, atol=1e-9)
     assert np.allclose(cov, compiled.cov, rtol=0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["dodeca_pav.toml", "dodeca_pav_empty.toml"])
+def test_each_airframes_ek3_drag_mcoef_is_its_rotor_drag(name: str) -> None:
+    """[autopilot] ek3_drag_mcoef is what the airframe's in-plane rotor drag gives (12 k_d
+    w_hover / m, docs/estimator.md "Drag fusion"), within 1 %."""
+    params = load_params(default_params_path().parent / name)
+    derived = airframe_drag_mcoef(params)
+    assert params.autopilot.ek3_drag_mcoef == pytest.approx(derived, rel=0.01)
+    assert estimator_params(params).drag_mcoef_per_s == params.autopilot.ek3_drag_mcoef
+
+
+def test_ek3_drag_mcoef_on_the_wire_reaches_the_estimator_and_0_turns_it_off() -> None:
+    v = Vehicle(load_params(), seed=1)
+    assert v.estimator.est[K_MCOEF] == pytest.approx(0.102)
+    assert v.handle(SetParam("EK3_DRAG_MCOEF", 0.0)).ok
+    v.step()  # parameters apply at the next tick
+    assert v.estimator.est[K_MCOEF] == 0.0
