@@ -51,6 +51,7 @@ from sitl.autopilot.estimator_layout import (
     E_VAR_POS,
     E_VAR_VEL,
     E_VEL,
+    E_WIND,
     GRAVITY_M_S2,
     H_RNG_IN_USE,
     K_ALIGN_N,
@@ -346,6 +347,12 @@ class Estimator:
         return float(self.est[E_BARO])
 
     @property
+    def wind_ne_m_s(self) -> tuple[float, float]:
+        """The wind (the air's velocity over the ground, m/s, north and east) the drag fusion
+        estimates (0, 0 while it is off)."""
+        return (float(self.est[E_WIND]), float(self.est[E_WIND + 1]))
+
+    @property
     def rates_frd_rad_s(self) -> Vec3:
         """Gyro minus the estimated bias over the last tick (rad/s)."""
         return _v3(self.est, E_RATES)
@@ -431,10 +438,17 @@ class Estimator:
         )
 
 
+_BENCH_PARAMS = EstimatorParams(
+    drag_mcoef_per_s=0.102, drag_bcoef_kg_m2=(231.0, 231.0), drag_min_height_m=0.0
+)
+
+
 def measure_us_per_tick(seconds: float = 20.0, repeats: int = 5) -> float:
     """Compiled cost of the estimator (µs per autopilot tick, median of `repeats`): `run` over
     `seconds` of a hovering vehicle's samples with GNSS at 5 Hz, baro at 50 Hz, magnetometer at
-    100 Hz and rangefinder at 20 Hz, as the flight loop would feed it (for `bench`)."""
+    100 Hz and rangefinder at 20 Hz, as the flight loop would feed it (for `bench`), with the
+    default airframe's drag fusion on (EK3_DRAG_MCOEF 0.102, BCOEF 231; fused from the ground,
+    as this hover is at home height)."""
     dt = 0.004
     n = int(seconds / dt)
     rng = np.random.default_rng(1)
@@ -454,7 +468,7 @@ def measure_us_per_tick(seconds: float = 20.0, repeats: int = 5) -> float:
     meas[:, sl("rng")] = 0.3
     times = []
     for _ in range(repeats):
-        est = Estimator(dt_s=dt)
+        est = Estimator(_BENCH_PARAMS, dt_s=dt)
         t0 = time.perf_counter()
         est.run(meas)
         times.append((time.perf_counter() - t0) / n * 1e6)
