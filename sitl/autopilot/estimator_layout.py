@@ -25,7 +25,6 @@ from sitl.errors import ParamError
 from sitl.physics.layout import Field, Layout
 
 GRAVITY_M_S2 = 9.80665  # standard gravity, down (+z NED)
-AIR_DENSITY_KG_M3 = 1.225  # ISA sea level, for the bluff-body drag
 RING = 64  # ticks of the delay ring: lags up to 63 ticks (0.252 s at 250 Hz)
 
 # --- the error state: the covariance's row and column order ----------------------------------
@@ -517,6 +516,9 @@ class EstimatorParams:
                 raise ParamError("EstimatorParams", f.name, v, "a finite value >= 0")
         if self.cov_every_ticks < 1:
             raise ParamError("EstimatorParams", "cov_every_ticks", self.cov_every_ticks, ">= 1")
+
+
+AIR_DENSITY_KG_M3 = 1.225  # ISA sea level, for the drag fusion's bluff-body term
 
 
 def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
