@@ -51,11 +51,13 @@ from sitl.autopilot.estimator_layout import (
     E_VAR_POS,
     E_VAR_VEL,
     E_VEL,
+    E_WIND,
     GRAVITY_M_S2,
     H_RNG_IN_USE,
     K_ALIGN_N,
     K_MAG_MOT,
     K_MAG_OFS,
+    K_MCOEF,
     K_P0_LEVEL,
     MEAS,
     N_ERR,
@@ -77,10 +79,11 @@ Vec3 = tuple[float, float, float]
 #: The error-state sigmas after a teleport (`Estimator.reset_to`): a filter that knows the
 #: state it is put in, as one would after a flight with turns (biases separated from the tilt)
 #: and calibrated sensors: attitude (rad: tilt, tilt, heading), velocity (m/s), position (m),
-#: gyro bias (rad/s), accelerometer bias (m/s^2), baro offset (m).
+#: gyro bias (rad/s), accelerometer bias (m/s^2), baro offset (m), wind (m/s: not known, so
+#: that the first drag fusions move the wind, not the attitude and the biases).
 RESET_SIGMAS = (
     (1.0e-3, 1.0e-3, 2.0e-3), (0.05, 0.05, 0.05), (0.3, 0.3, 0.1),
-    (1.0e-4, 1.0e-4, 1.0e-4), (0.01, 0.01, 0.01), (0.1,),
+    (1.0e-4, 1.0e-4, 1.0e-4), (0.01, 0.01, 0.01), (0.1,), (5.0, 5.0),
 )  # fmt: skip
 
 
@@ -153,7 +156,8 @@ def estimator_params(params: Params) -> EstimatorParams:
     declination, the GNSS lag, the rangefinder's minimum range and landed reading and the
     level-pad prior taken from the sensor models' parameters ([sensors.*]; the reading of a
     rangefinder `pos_frd_m[2]` below the CG when standing level on the gear is
-    gear_height_m - pos_frd_m[2])."""
+    gear_height_m - pos_frd_m[2]); the drag fusion's EK3_DRAG_MCOEF from [autopilot], its
+    EK3_DRAG_BCOEF_X/Y from [drag] and the IMU's lever arm from [sensors.imu]."""
     sp = params.sensors
     ap = params.autopilot
     return dataclasses.replace(
@@ -166,7 +170,31 @@ def estimator_params(params: Params) -> EstimatorParams:
         range_use_below_m=0.7 * sp.rangefinder.max_m,  # EK3_RNG_USE_HGT 70 (% of the maximum)
         range_offset_m=params.geometry.gear_height_m - sp.rangefinder.pos_frd_m[2],
         boot_level_sigma_rad=math.radians(sp.imu.level_sigma_deg),
+        drag_mcoef_per_s=ap.ek3_drag_mcoef,
+        drag_bcoef_kg_m2=(
+            _bcoef(params, params.drag.cda_x_m2),
+            _bcoef(params, params.drag.cda_y_m2),
+        ),
+        imu_pos_frd_m=(sp.imu.pos_frd_m[0], sp.imu.pos_frd_m[1], sp.imu.pos_frd_m[2]),
     )
+
+
+def _bcoef(params: Params, cda_m2: float) -> float:
+    """EK3_DRAG_BCOEF_X/Y (kg/m^2) of a body axis: the mass over its CdA ([drag]; 0: none)."""
+    return params.vehicle.mass_kg / cda_m2 if cda_m2 > 0.0 else 0.0
+
+
+def airframe_drag_mcoef(params: Params) -> float:
+    """The EK3_DRAG_MCOEF (1/s) the airframe's model gives ([autopilot] sets it, checked
+    against this in tests/unit/test_estimator.py): the rotors' in-plane drag per m/s of air speed,
+    k_d x the sum of the twelve rotor speeds at hover, over the mass (docs/estimator.md "Drag":
+    hover speed sqrt(m g / (6 k_T (1 + eta_T))) with equal upper and lower speeds)."""
+    r = params.rotor
+    m = params.vehicle.mass_kg
+    w = math.sqrt(
+        m * GRAVITY_M_S2 / (6.0 * r.thrust_coeff_n_per_rad_s2 * (1.0 + params.coax.thrust_factor))
+    )
+    return 12.0 * r.inplane_drag_n_per_m_s_rad_s * w / m
 
 
 def new_arrays(params: EstimatorParams, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -216,6 +244,11 @@ class Estimator:
         self.params = dataclasses.replace(self.params, compass_ofs=ofs, compass_mot_per_a=mot_per_a)
         self.est[K_MAG_OFS : K_MAG_OFS + 3] = ofs
         self.est[K_MAG_MOT : K_MAG_MOT + 3] = mot_per_a
+
+    def set_drag_mcoef(self, mcoef_per_s: float) -> None:
+        """EK3_DRAG_MCOEF (1/s): the drag fusion's momentum coefficient, 0 turns it off."""
+        self.params = dataclasses.replace(self.params, drag_mcoef_per_s=mcoef_per_s)
+        self.est[K_MCOEF] = mcoef_per_s
 
     def reset_to(
         self,
@@ -314,6 +347,12 @@ class Estimator:
         return float(self.est[E_BARO])
 
     @property
+    def wind_ne_m_s(self) -> tuple[float, float]:
+        """The wind (the air's velocity over the ground, m/s, north and east) the drag fusion
+        estimates (0, 0 while it is off)."""
+        return (float(self.est[E_WIND]), float(self.est[E_WIND + 1]))
+
+    @property
     def rates_frd_rad_s(self) -> Vec3:
         """Gyro minus the estimated bias over the last tick (rad/s)."""
         return _v3(self.est, E_RATES)
@@ -399,10 +438,17 @@ class Estimator:
         )
 
 
+_BENCH_PARAMS = EstimatorParams(
+    drag_mcoef_per_s=0.102, drag_bcoef_kg_m2=(231.0, 231.0), drag_min_height_m=0.0
+)
+
+
 def measure_us_per_tick(seconds: float = 20.0, repeats: int = 5) -> float:
     """Compiled cost of the estimator (µs per autopilot tick, median of `repeats`): `run` over
     `seconds` of a hovering vehicle's samples with GNSS at 5 Hz, baro at 50 Hz, magnetometer at
-    100 Hz and rangefinder at 20 Hz, as the flight loop would feed it (for `bench`)."""
+    100 Hz and rangefinder at 20 Hz, as the flight loop would feed it (for `bench`), with the
+    default airframe's drag fusion on (EK3_DRAG_MCOEF 0.102, BCOEF 231; fused from the ground,
+    as this hover is at home height)."""
     dt = 0.004
     n = int(seconds / dt)
     rng = np.random.default_rng(1)
@@ -422,7 +468,7 @@ def measure_us_per_tick(seconds: float = 20.0, repeats: int = 5) -> float:
     meas[:, sl("rng")] = 0.3
     times = []
     for _ in range(repeats):
-        est = Estimator(dt_s=dt)
+        est = Estimator(_BENCH_PARAMS, dt_s=dt)
         t0 = time.perf_counter()
         est.run(meas)
         times.append((time.perf_counter() - t0) / n * 1e6)
