@@ -17,9 +17,9 @@
   which skips the cases whose part is there; a case flown twice (it died while writing) writes
   the same part twice (the flight is a function of the case), so every case is in the results
   exactly once.
-- The workers of the LocalCluster run without Dask's statistical profiler (it samples the
-  flying thread's stack 100 times a second: measured, 12 % of a worker's throughput); give
-  your own `dask worker`s `DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False` (docs/campaigns.md).
+- The LocalCluster's processes run without Dask's statistical profiler and with its event-loop
+  tick and system monitor slowed (`QUIET_DASK`); give your own `dask worker`s the same
+  settings in their environment (docs/campaigns.md).
 """
 
 from __future__ import annotations
@@ -97,6 +97,17 @@ def fly_batch(
             flown += 1
     return flown
 
+
+# Dask's periodic work that a campaign does not need, off or slower in the LocalCluster's
+# processes (its workers, and the scheduler in this one): the statistical profiler (it samples
+# the flying thread's stack every 10 ms), the 20 ms tick that watches for a blocked event loop
+# (a case blocks it on purpose) and the 0.5 s system monitor. Measured on this 2-core machine:
+# an idle worker used 2.4 % of a core and the client process 5 %; with these, 0.8 % and 1.2 %.
+QUIET_DASK = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+}
 
 MAX_BATCH = 8  # cases a task at most (0.1-0.2 s each: a task of about a second)
 TASKS_PER_THREAD = 16  # at least this many tasks a worker thread before batches grow
@@ -183,14 +194,14 @@ def run_campaign(
                 load_kernels_first(sys.stderr)
                 jitcache.fused_loop(wait=True)
             n = workers or os.cpu_count() or 1
-            with dask.config.set({"distributed.worker.profile.enabled": False}):
+            with dask.config.set(QUIET_DASK):
                 cluster = LocalCluster(
                     n_workers=n,
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=":0" if dashboard else None,
                 )
-            client = Client(cluster)
+                client = Client(cluster)
         try:
             if dashboard and client.dashboard_link:
                 print(f"campaign: Dask dashboard at {client.dashboard_link}", file=sys.stderr)
