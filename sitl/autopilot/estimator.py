@@ -105,10 +105,13 @@ from sitl.autopilot.estimator_layout import (
     K_R_CONST,
     K_R_DRAG,
     K_T_BARO,
+    K_T_DRAG_FAIL,
+    K_T_DRAG_USED,
     K_T_GNSS,
     K_T_HGT_RESET,
     K_T_MAG,
     K_T_POS_LOST,
+    K_T_POS_LOST_VEL,
     K_T_RNG,
     K_TILT_LIM2,
     K_VEL_LIM2,
@@ -127,6 +130,7 @@ from sitl.autopilot.estimator_layout import (
     ST_VELOCITY_HORIZ,
     ST_VELOCITY_VERT,
     T_BARO_SEEN,
+    T_DRAG_OK,
     T_GNSS_SEEN,
     T_HGT_OK,
     T_MAG_OK,
@@ -280,9 +284,16 @@ def status(est: np.ndarray, cov: np.ndarray) -> None:
         st |= ST_VELOCITY_HORIZ
     if cov[D_VEL + 2, D_VEL + 2] < est[K_VEL_LIM2] and since(est, T_HGT_OK) <= est[K_T_HGT_RESET]:
         st |= ST_VELOCITY_VERT
-    lost = has(est, H_DEAD_RECKONING) and since(est, T_GNSS_SEEN) > est[K_T_POS_LOST]
-    if aiding and not lost and cov[D_POS, D_POS] + cov[D_POS + 1, D_POS + 1] < est[K_POS_LIM2]:
-        st |= ST_POS_HORIZ_REL | ST_POS_HORIZ_ABS | ST_PRED_POS_HORIZ_REL | ST_PRED_POS_HORIZ_ABS
+    # EKF3's posAidLossCritical: 10 s without a GNSS position while the drag aids the velocity,
+    # else 7 s; then only the relative position while the drag has not timed out (doingWindRelNav)
+    drag = since(est, T_DRAG_OK)
+    t_lost = est[K_T_POS_LOST_VEL] if drag <= est[K_T_DRAG_USED] else est[K_T_POS_LOST]
+    lost = has(est, H_DEAD_RECKONING) and since(est, T_GNSS_SEEN) > t_lost
+    if aiding and cov[D_POS, D_POS] + cov[D_POS + 1, D_POS + 1] < est[K_POS_LIM2]:
+        if not lost:
+            st |= ST_POS_HORIZ_ABS | ST_PRED_POS_HORIZ_ABS
+        if not lost or drag <= est[K_T_DRAG_FAIL]:
+            st |= ST_POS_HORIZ_REL | ST_PRED_POS_HORIZ_REL
     if cov[D_POS + 2, D_POS + 2] < est[K_HGT_LIM2] and since(est, T_HGT_OK) <= est[K_T_HGT_RESET]:
         st |= ST_POS_VERT_ABS | ST_POS_VERT_AGL  # flat ground at home height assumed
     elif rng:
@@ -563,6 +574,7 @@ def _drag(est: np.ndarray, cov: np.ndarray, r: tuple[float, ...]) -> None:
     _fuse_row(est, cov, nuy, rd, hold)
     inject(est)
     est[E_N_DRAG] += 1.0
+    est[E_T_LAST + T_DRAG_OK] = est[E_TICK]
 
 
 @jit(numba.void(ARR, MAT, F64, F64, F64, F64, F64, F64))

@@ -142,6 +142,9 @@ CONST = Layout(
         Field("r_const", 1, "m^2", "-", "constant-position pseudo-measurement variance"),
         Field("const_every", 1, "ticks", "-", "ticks between constant-position fusions"),
         Field("t_pos_lost", 1, "ticks", "-", "dead reckoning this long: no horizontal position"),
+        Field("t_pos_lost_vel", 1, "ticks", "-", "the same with drag aiding the velocity"),
+        Field("t_drag_used", 1, "ticks", "-", "a drag group passed within this: velocity aided"),
+        Field("t_drag_fail", 1, "ticks", "-", "no drag group passed this long: drag timed out"),
         Field("mag_ofs", 3, "any", "FRD", "compass offset added to the raw field (COMPASS_OFS)"),
         Field("mag_mot", 3, "any/A", "FRD", "added per battery amp (COMPASS_MOT)"),
         Field("mcoef", 1, "1/s", "-", "rotor momentum drag per unit air speed (0: no drag fusion)"),
@@ -197,7 +200,7 @@ EST = Layout(
         Field("n_reset", 3, "-", "-", "resets to GNSS: position, velocity; height resets"),
         Field("n_fused", 5, "-", "-", "fused: GNSS pos, GNSS vel, height, mag, range"),
         # the timers (ticks of the last event)
-        Field("t_last", 10, "ticks", "-", "last tick of each T_* event"),
+        Field("t_last", 11, "ticks", "-", "last tick of each T_* event"),
         # alignment and the covariance accumulators
         Field("align", 7, "-", "-", "samples summed, sums of dvel and dang (FRD)"),
         Field("mag_ref", 4, "-", "-", "last body field before alignment, 1.0 once seen"),
@@ -309,6 +312,9 @@ K_P0_AB = E_CONST + _C["p0_ab"]
 K_P0_LEVEL = E_CONST + _C["p0_level"]
 K_T_GNSS = E_CONST + _C["t_gnss"]
 K_T_POS_LOST = E_CONST + _C["t_pos_lost"]
+K_T_POS_LOST_VEL = E_CONST + _C["t_pos_lost_vel"]
+K_T_DRAG_USED = E_CONST + _C["t_drag_used"]
+K_T_DRAG_FAIL = E_CONST + _C["t_drag_fail"]
 K_T_BARO = E_CONST + _C["t_baro"]
 K_T_MAG = E_CONST + _C["t_mag"]
 K_T_RNG = E_CONST + _C["t_rng"]
@@ -347,6 +353,8 @@ R_POS, R_VEL, R_HGT = 0, 1, 2
 # the timers (offsets into t_last): the tick each happened last; -1e9 = never
 T_GNSS_SEEN, T_POS_OK, T_VEL_OK, T_POS_BAD, T_VEL_BAD = 0, 1, 2, 3, 4
 T_BARO_SEEN, T_HGT_OK, T_HGT_BAD, T_MAG_OK, T_RNG_OK = 5, 6, 7, 8, 9
+T_DRAG_OK = 10
+N_TIMERS = 11
 NEVER = -1.0e9
 
 # --- EKF_STATUS_FLAGS (ardupilotmega), the bits EKF_STATUS_REPORT.flags carries ------------------
@@ -484,9 +492,17 @@ class EstimatorParams:
     const_pos_s: float = 0.1  # its fusion period
     # timeouts, resets and the limits of a usable estimate
     gnss_timeout_s: float = 1.0  # no fix this long: dead reckoning
-    # dead reckoning this long: the horizontal position is no longer claimed (EKF_STATUS_REPORT
-    # drops POS_HORIZ_ABS, so ArduCopter's EKF failsafe acts); EKF3's gpsRetryTimeNoTAS_ms
+    # no GNSS position this long: the absolute horizontal position is no longer claimed
+    # (EKF_STATUS_REPORT drops POS_HORIZ_ABS, so the EKF failsafe acts); EKF3's
+    # posAidLossCritical (AP_NavEKF3_Control.cpp setAidingMode): posRetryTimeNoVel_ms 7 s
+    # without velocity aiding, posRetryTimeUseVel_ms 10 s while drag fusion aids the velocity
+    # (a drag group passed within drag_used_s, EKF3's minTestTime_ms = 7 s)
     dead_reckoning_limit_s: float = 7.0
+    dead_reckoning_vel_limit_s: float = 10.0
+    drag_used_s: float = 7.0
+    # no drag group passed this long: dragTimeout (EKF3's dragFailTimeLimit_ms); until then
+    # the dead-reckoned position is claimed as relative (POS_HORIZ_REL, EKF3's doingWindRelNav)
+    drag_fail_s: float = 5.0
     baro_timeout_s: float = 1.0
     mag_timeout_s: float = 1.0
     range_timeout_s: float = 0.5
@@ -595,6 +611,9 @@ def constants(params: EstimatorParams, dt_s: float) -> np.ndarray:
         "r_const": p.const_pos_noise_m**2,
         "const_every": ticks(p.const_pos_s),
         "t_pos_lost": ticks(p.dead_reckoning_limit_s),
+        "t_pos_lost_vel": ticks(p.dead_reckoning_vel_limit_s),
+        "t_drag_used": ticks(p.drag_used_s),
+        "t_drag_fail": ticks(p.drag_fail_s),
         "mag_ofs": p.compass_ofs,
         "mag_mot": p.compass_mot_per_a,
         "mcoef": p.drag_mcoef_per_s,

@@ -64,6 +64,7 @@ from sitl.autopilot.estimator_layout import (
     N_EST,
     N_MEAS,
     N_OUT,
+    N_TIMERS,
     NEVER,
     ST_UNINITIALIZED,
     EkfStatus,
@@ -202,7 +203,7 @@ def new_arrays(params: EstimatorParams, dt_s: float) -> tuple[np.ndarray, np.nda
     aligned, every timer at 'never', the constants written."""
     est = np.zeros(N_EST)
     est[E_QUAT] = 1.0
-    est[E_T_LAST : E_T_LAST + 10] = NEVER
+    est[E_T_LAST : E_T_LAST + N_TIMERS] = NEVER
     est[E_STATUS] = float(ST_UNINITIALIZED)
     est[E_CONST : E_CONST + CONST.size] = constants(params, dt_s)
     return est, np.zeros((N_ERR, N_ERR))

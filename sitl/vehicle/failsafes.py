@@ -195,7 +195,12 @@ EKF_CHECK_PERIOD_US = 100_000  # ArduCopter runs ekf_check at 10 Hz ...
 EKF_CHECK_ITERATIONS = 10  # ... and acts after 10 bad checks in a row (1 s)
 # modes that need a position estimate (ArduCopter's requires_GPS): the EKF failsafe acts in them
 _NEEDS_POSITION = (FlightMode.AUTO, FlightMode.GUIDED, FlightMode.LOITER, FlightMode.RTL)
-_NAVIGATING = EkfStatus.POS_HORIZ_ABS | EkfStatus.POS_HORIZ_REL
+# ekf_check's "navigating": the absolute position. ArduCopter also counts a dead-reckoned
+# relative one (ekf_has_relative_position, until FS_DR_TIMEOUT 30 s) and instead takes its
+# dead-reckoning failsafe (FS_DR_ENABLE) when EKF3 starts dead reckoning (its GNSS position
+# timed out: 10 s with drag fusion); here the EKF failsafe acts then, and its LAND holds the
+# dead-reckoned position (flightmodes.dead_reckoned_position_ok) as that failsafe's would.
+_NAVIGATING = EkfStatus.POS_HORIZ_ABS
 
 # what the estimator stopped (set) and started (cleared) using, said when its bit changes:
 # (bit, text when set, severity, text when cleared). EKF3 says "EKF3 IMU0 stopped aiding" and
@@ -294,8 +299,9 @@ def ekf_check(self: Any) -> None:
 def failsafe_ekf_event(self: Any) -> None:
     """The EKF failsafe (Copter::failsafe_ekf_event): said once; in a mode that needs a position
     (or with FS_EKF_ACTION 3 in any), LAND without the position estimate (level, descending on
-    the height estimate), or ALT_HOLD with FS_EKF_ACTION 2 (LAND when the pilot input is lost);
-    already landing: the landing stops using the position."""
+    the height estimate) or, while the estimate dead-reckons a relative position on the drag
+    fusion, holding that; or ALT_HOLD with FS_EKF_ACTION 2 (LAND when the pilot input is lost);
+    already landing: the landing stops using the absolute position."""
     self._fs[Failsafe.EKF] = True
     self._event(EventKind.FAILSAFE_EKF, "EKF variance", Severity.CRITICAL)
     if not (self.armed and not self.plant.landed):
@@ -303,7 +309,7 @@ def failsafe_ekf_event(self: Any) -> None:
     if self.mode is FlightMode.LAND or (
         self.mode is FlightMode.RTL and self._rtl_phase is RtlPhase.LAND
     ):
-        self._land_gps = False
+        self._land_gps = self._land_gps and flightmodes.dead_reckoned_position_ok(self)
         return
     action = self.ap.fs_ekf_action
     if self.mode not in _NEEDS_POSITION and action != 3:
@@ -314,7 +320,7 @@ def failsafe_ekf_event(self: Any) -> None:
         self._event(EventKind.MODE, "Mode ALT_HOLD (EKF failsafe)", Severity.WARNING, 2.0)
         return
     failsafe_action(self, 3, "EKF")
-    self._land_gps = False
+    self._land_gps = flightmodes.dead_reckoned_position_ok(self)
 
 
 def failsafe_ekf_off(self: Any) -> None:

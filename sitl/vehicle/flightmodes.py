@@ -380,15 +380,31 @@ def position_ok(self: Any) -> bool:
     return bool(flags & EkfStatus.POS_HORIZ_ABS) and not flags & EkfStatus.CONST_POS_MODE
 
 
+def dead_reckoned_position_ok(self: Any) -> bool:
+    """The estimate has only a relative horizontal position: EKF3 dead-reckoning on drag fusion
+    after its GNSS position timed out (POS_HORIZ_REL without POS_HORIZ_ABS, doingWindRelNav;
+    ArduCopter's ekf_has_relative_position while dead reckoning). The EKF failsafe's landing
+    holds it, as ArduCopter's dead-reckoning failsafe lands with position_ok() on it."""
+    if self.ap.ahrs_ekf_type == EkfType.SITL:
+        return False
+    flags = self.estimator.status
+    rel = bool(flags & EkfStatus.POS_HORIZ_REL) and not flags & EkfStatus.POS_HORIZ_ABS
+    return rel and not flags & EkfStatus.CONST_POS_MODE
+
+
 def land_update(self: Any, t: Truth) -> None:
-    """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position; without
-    a position estimate (ArduCopter's land without GPS: decided when the descent starts, or by
-    the EKF failsafe) level, or at the pilot's stick angles, on the height estimate alone."""
+    """Descend at LAND_SPEED_HIGH, then LAND_SPEED below LAND_ALT_LOW, holding position (the
+    absolute one, or in the EKF failsafe the dead-reckoned relative one while it lasts); without
+    a position estimate (ArduCopter's land without GPS: decided when the descent starts, by the
+    EKF failsafe, or when the relative position ends) level, or at the pilot's stick angles, on
+    the height estimate alone."""
     c = self.cascade
     ap = self.ap
     if not self._land_phase:
         self._land_phase = True
-        self._land_gps = position_ok(self)
+        self._land_gps = position_ok(self) or dead_reckoned_position_ok(self)
+    elif self._land_gps and self._fs[Failsafe.EKF] and not dead_reckoned_position_ok(self):
+        self._land_gps = False  # the drag timed out (below drag_min_height_m): level from here
         c.reset_z(t)
         c.xy_mode = XyMode.POSITION
         if c.pos_target is None:

@@ -110,12 +110,17 @@ def test_gnss_lost_in_a_hover_lands_within_10_m_of_where_it_was_lost(start_sim):
         return w.landed_state == M.MAV_LANDED_STATE_ON_GROUND and w.t_ms - lost_ms > 30_000
 
     assert w.until(watch, 90.0), "never landed"
+    print(f"drift {drift:.1f} m, touchdown {math.dist(w.truth_ne(), lost_at):.1f} m")
     assert drift <= 10.0, drift  # true horizontal drift over the 30 s after the loss
     assert math.dist(w.truth_ne(), lost_at) <= 10.0  # where it touched down
     assert w.said("EKF variance") and w.said("EKF3 IMU0 stopped aiding")
     assert w.mode == 9  # LAND, ArduCopter's number
     fs_ms = next(t for t, text in w.texts if text == "EKF variance")
-    assert 7_000 <= fs_ms - lost_ms <= 9_500  # 7 s of dead reckoning, then 1 s of checks
+    # 10 s of dead reckoning, then 1 s of checks: EKF3 keeps the absolute position for
+    # posRetryTimeUseVel_ms while the drag fusion aids the velocity (AP_NavEKF3.h
+    # "posRetryTimeUseVel_ms = 10000"; AP_NavEKF3_Control.cpp setAidingMode: "if (!velAiding)
+    # maxLossTime_ms = posRetryTimeNoVel_ms; else maxLossTime_ms = posRetryTimeUseVel_ms")
+    assert 10_000 <= fs_ms - lost_ms <= 12_500
 
 
 def test_a_50_m_glitch_for_10_s_is_rejected_said_and_the_estimate_does_not_jump(start_sim):

@@ -1,6 +1,6 @@
 """Issue 15, item 5: the autopilot's reactions to what the estimator says, flying on the
 estimate (`pinned.on_estimate`): GNSS lost in a GUIDED hover flies on dead reckoning, then
-ArduCopter's EKF failsafe ("EKF variance", FS_EKF_ACTION, FS_EKF_THRESH) lands without the
+ArduCopter's EKF failsafe ("EKF variance", FS_EKF_ACTION, FS_EKF_THRESH) lands on the dead-reckoned
 position estimate and near where the GNSS was lost; a glitch beyond the gate is rejected and
 said ("GPS Glitch or Compass error", "Glitch cleared") with no jump in the estimate. (The same
 over UDP with the SIM_* parameters: tests/integration/test_mav_sensor_faults.py.)"""
@@ -12,6 +12,7 @@ import math
 import pytest
 from pinned import on_estimate
 
+from sitl.autopilot.estimator_layout import EkfStatus
 from sitl.autopilot.events import EventKind, Failsafe
 from sitl.inputs import FlightMode, GuidedTarget, SetParam
 from sitl.params import Params
@@ -43,9 +44,10 @@ def test_gnss_lost_in_a_hover_dead_reckons_then_lands_near_where_it_was_lost(par
     v = _hover(params, seed=3)
     lost_at = v.plant.state().pos_ned_m
     v.sensors.set_fault(Fault.GNSS_ENABLE, 0.0)
-    drift, touchdown = 0.0, None
-    for _ in range(45):  # 45 s: dead reckoning, the failsafe, a landing from 10 m
+    drift, touchdown, flags = 0.0, None, {}
+    for i in range(45):  # 45 s: dead reckoning, the failsafe, a landing from 10 m
         v.run(1.0)
+        flags[i + 1] = v.estimator.status
         st = v.plant.state()
         if v.time_us * 1e-6 <= 10.0 + 30.0:
             drift = max(drift, _horizontal(st.pos_ned_m, lost_at))
@@ -58,9 +60,14 @@ def test_gnss_lost_in_a_hover_dead_reckons_then_lands_near_where_it_was_lost(par
     assert "EKF3 IMU0 GNSS timeout: dead reckoning" in texts
     fs = [e for e in events if e.kind is EventKind.FAILSAFE_EKF]
     assert [e.text for e in fs] == ["EKF variance"]
-    # the estimate gives up the position 7 s after the last fix (EKF3's retry time), then
-    # ekf_check's 10 bad checks at 10 Hz
-    assert 10.0 + 7.0 + 0.8 <= fs[0].time_us * 1e-6 <= 10.0 + 7.0 + 1.1
+    # the estimate gives up the absolute position 10 s after the last fix (EKF3's
+    # posRetryTimeUseVel_ms: the drag fusion aids the velocity), then ekf_check's 10 bad
+    # checks at 10 Hz
+    assert 10.0 + 10.0 + 0.8 <= fs[0].time_us * 1e-6 <= 10.0 + 10.0 + 1.1
+    rel, absolute = EkfStatus.POS_HORIZ_REL, EkfStatus.POS_HORIZ_ABS
+    assert absolute in flags[9] and absolute not in flags[11]
+    # the dead-reckoned position stays relative (EKF3's doingWindRelNav) through the landing
+    assert all(rel in flags[i] for i in range(1, 20))
     modes = [e.text for e in events if e.kind is EventKind.MODE]
     assert modes[0] == "Mode LAND (EKF failsafe)"
     assert any(e.kind is EventKind.TOUCHDOWN for e in events)
@@ -79,7 +86,7 @@ def test_fs_ekf_action_2_takes_alt_hold_and_the_failsafe_clears_when_gnss_is_bac
     v = _hover(params, seed=5)
     assert v.handle(SetParam("FS_EKF_ACTION", 2.0)).ok
     v.sensors.set_fault(Fault.GNSS_ENABLE, 0.0)
-    v.run(10.0)
+    v.run(12.0)  # 10 s to the absolute position's timeout, then 1 s of checks
     assert v.mode is FlightMode.ALT_HOLD
     assert v.active_failsafe() == Failsafe.EKF
     alt = -v.plant.state().pos_ned_m[2]
