@@ -15,7 +15,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 M = mavutil.mavlink
 STREAM_PERIOD_S = 0.04  # QGroundControl's joystick rate, 25 Hz
-SPEED = "2"
+SPEED = "4"
 
 
 class Sticks:

@@ -66,8 +66,8 @@ def sim_and_mavsdk_server(start_sim, speed: str) -> Iterator[tuple[object, int]]
 
 @pytest.fixture
 def mavsdk_sim(start_sim):
-    """(sim, mavsdk_server's gRPC port): the simulator at --speed 2, also sending to the server."""
-    with sim_and_mavsdk_server(start_sim, "2") as pair:
+    """(sim, mavsdk_server's gRPC port): the simulator at --speed 4, also sending to the server."""
+    with sim_and_mavsdk_server(start_sim, "4") as pair:
         yield pair
 
 
