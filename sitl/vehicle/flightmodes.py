@@ -403,8 +403,6 @@ def land_update(self: Any, t: Truth) -> None:
     if not self._land_phase:
         self._land_phase = True
         self._land_gps = position_ok(self) or dead_reckoned_position_ok(self)
-    elif self._land_gps and self._fs[Failsafe.EKF] and not dead_reckoned_position_ok(self):
-        self._land_gps = False  # the drag timed out (below drag_min_height_m): level from here
         c.reset_z(t)
         c.xy_mode = XyMode.POSITION
         if c.pos_target is None:
@@ -413,6 +411,8 @@ def land_update(self: Any, t: Truth) -> None:
         c.yaw_mode = YawMode.ANGLE
         self._yaw_face_target = False
         self._takeoff = False
+    elif self._land_gps and self._fs[Failsafe.EKF] and not dead_reckoned_position_ok(self):
+        self._land_gps = False  # the drag timed out (below drag_min_height_m): level from here
     if not self._land_gps:
         roll, pitch, _, _ = sticks(self)
         c.xy_mode = XyMode.ANGLE
